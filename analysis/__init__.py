@@ -1,0 +1,1 @@
+"""Step-response metrics, tables, figures and the physical-limit bound."""

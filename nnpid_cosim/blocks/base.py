@@ -1,0 +1,117 @@
+"""The block contract of the co-simulation master.
+
+A block is a small object with named, vector-valued input and output ports, explicit
+state, and the FMI 2.0 co-simulation life cycle:
+
+1. ``initialize(t0)``: reset every state to its initial value at time ``t0`` (s);
+2. ``outputs(t, inputs)``: return the output ports' values at time ``t``;
+3. ``step(t, h, inputs)``: advance the internal state from ``t`` to ``t + h`` with the
+   inputs held constant over the interval (zero-order hold);
+4. ``terminate()``: free external resources (FMU instances, files). Called even when a
+   run fails.
+
+Direct feedthrough
+    A block whose outputs at ``t`` depend on its inputs at ``t`` sets
+    ``direct_feedthrough = True``; the master then calls ``outputs(t, inputs)`` with the
+    current inputs, after every upstream block on a feedthrough path has produced its
+    outputs (topological order, Gauss-Seidel). A block without direct feedthrough gets
+    ``inputs=None`` in ``outputs`` and must compute its outputs from its state alone (a
+    plant: ``q`` from the integrated state).
+
+Sampled blocks
+    A block with ``sample_period = T`` (s, an integer multiple of the master's step h)
+    is called only on its ticks ``t0 + j*T``: ``outputs`` and then ``step(t, T, inputs)``.
+    Between ticks the master holds the last outputs (zero-order hold) and does not call
+    the block. ``sample_period = None`` means "every communication step". A learning
+    controller therefore does its weight update once per tick and never inside an ODE
+    right-hand side.
+
+Purity
+    ``outputs`` must not commit state: calling it twice at the same ``t`` with the same
+    inputs returns the same values. A block that must do work in ``outputs`` (a
+    controller computing its posterior weights) caches the pending state and commits it in
+    ``step``.
+
+Ports are :class:`Port` records with a width and a unit; values are 1-D float arrays of
+that width (scalars are arrays of width 1).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Port", "Block", "BlockError"]
+
+
+@dataclass(frozen=True)
+class Port:
+    """One input or output port of a block.
+
+    Parameters
+    ----------
+    width : int
+        Number of scalar signals carried (>= 1).
+    unit : str
+        SI unit of every element ("rad", "V", "N m", "1" for dimensionless).
+    description : str
+        What the signal is.
+    """
+
+    width: int = 1
+    unit: str = "1"
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.width, (int, np.integer)) or self.width < 1:
+            raise ValueError(f"Port width must be an integer >= 1, got {self.width!r}")
+
+
+class BlockError(RuntimeError):
+    """A block failed during a run; the message names the block, the port and the time."""
+
+
+class Block:
+    """Base class of every block of a diagram.
+
+    Subclasses set :attr:`input_ports` and :attr:`output_ports` (``dict[str, Port]``),
+    optionally :attr:`direct_feedthrough` and :attr:`sample_period`, and override
+    :meth:`initialize`, :meth:`outputs` and :meth:`step`. See the module docstring for the
+    contract the master relies on.
+
+    Attributes
+    ----------
+    input_ports : Mapping[str, Port]
+        Named inputs.
+    output_ports : Mapping[str, Port]
+        Named outputs.
+    direct_feedthrough : bool
+        Whether ``outputs(t, ...)`` reads the inputs at ``t``.
+    sample_period : float or None
+        Sample period (s) of a discrete block, or None to run every communication step.
+    """
+
+    input_ports: Mapping[str, Port] = {}
+    output_ports: Mapping[str, Port] = {}
+    direct_feedthrough: bool = False
+    sample_period: float | None = None
+
+    def initialize(self, t0: float) -> None:
+        """Reset the block's state for a run that starts at ``t0`` (s)."""
+
+    def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+        """Return ``{port: value}`` for every output port at time ``t`` (s)."""
+        raise NotImplementedError(f"{type(self).__name__} does not implement outputs()")
+
+    def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
+        """Advance the state from ``t`` to ``t + h`` (s) with ``inputs`` held constant."""
+
+    def terminate(self) -> None:
+        """Release external resources; called once after a run, also after a failure."""
+
+    def __repr__(self) -> str:
+        ins = ", ".join(f"{k}[{p.width}]" for k, p in self.input_ports.items())
+        outs = ", ".join(f"{k}[{p.width}]" for k, p in self.output_ports.items())
+        return f"{type(self).__name__}(in: {ins or '-'}; out: {outs or '-'})"

@@ -1,0 +1,72 @@
+"""The ``nnpid-cosim`` command line.
+
+Each subcommand lives in its own module ``nnpid_cosim.commands.<name>`` with two
+functions, ``add_arguments(parser)`` and ``run(args) -> int``; this module only routes.
+Exit status: 0 on success, 2 on a usage error, 1 when a run fails. Errors go to stderr as
+one or two plain lines; ``--debug`` shows the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+__all__ = ["main", "COMMANDS"]
+
+#: subcommand name -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "reproduce": ("nnpid_cosim.commands.reproduce", "run the paper's experiments and write tables and figures"),
+}
+
+
+class UsageError(Exception):
+    """Bad command-line input (exit status 2)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the top-level parser with one subparser per command."""
+    parser = argparse.ArgumentParser(
+        prog="nnpid-cosim",
+        description="NNPID-AC controllers, a 4-joint robot-arm plant (CasADi and FMU) and a "
+        "fixed-step co-simulation master.",
+    )
+    parser.add_argument("--debug", action="store_true", help="show the full traceback on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module_name, help_text) in COMMANDS.items():
+        module = importlib.import_module(module_name)
+        p = sub.add_parser(name, help=help_text, description=module.__doc__)
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+        module.add_arguments(p)
+        p.set_defaults(_module=module)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(args._module.run(args) or 0)
+    except UsageError as exc:
+        if args.debug:
+            raise
+        print(f"nnpid-cosim {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"nnpid-cosim {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the CLI boundary turns failures into one line
+        if args.debug:
+            raise
+        print(f"nnpid-cosim {args.command}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        print("(run with --debug for the traceback)", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of the ``nnpid-cosim`` command line, one module each."""

@@ -1,0 +1,1 @@
+"""The paper's controllers: PID, gradient NNPID, hybrid CKF-NNPID and NNPID-AC."""

@@ -1,0 +1,1 @@
+"""Cubature rules and the square-root cubature Kalman filter for weight estimation."""
