@@ -1,0 +1,115 @@
+"""The analytical plant as a numeric stepper: state in, state out, one call per step.
+
+:class:`ArmPlant` evaluates the CasADi step function of :mod:`nnpid_cosim.plants.stepping`
+(compiled once per scheme and step size) on numpy arrays. It is what the co-simulation
+block wraps and what the FMU tests compare against.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .arm import N_STATES
+from .parameters import N_JOINTS, Q0_HANGING, ArmParameters
+from .stepping import step_function
+
+__all__ = ["ArmPlant", "NonFiniteInputError"]
+
+
+class NonFiniteInputError(ValueError):
+    """An input of the plant step was NaN or infinite."""
+
+
+class ArmPlant:
+    """Fixed-step analytical plant of the 4-joint arm.
+
+    Parameters
+    ----------
+    params : ArmParameters, optional
+        Plant parameters (default: the benchmark's, no payload).
+    scheme : {"radau5", "quasi-static"}
+        Stepping scheme (see :mod:`nnpid_cosim.plants.stepping`). Default "radau5".
+    h : float
+        Communication step (s). Default 1e-3.
+    substeps : int
+        Substeps per communication step. Default 1.
+    newton_iterations : int
+        Newton iterations per Radau substep. Default 3.
+
+    Notes
+    -----
+    State ``x`` = [q (4, rad), qd (4, rad/s), i (4, A)]. Inputs: ``u`` (4,) drive command
+    (V, saturated to +-command_limit inside the plant), ``tau_d`` (4,) external joint
+    torques (N m), both held over the step.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from nnpid_cosim.plants import ArmPlant, Q0_HANGING
+    >>> plant = ArmPlant()
+    >>> x = plant.initial_state(Q0_HANGING)
+    >>> x = plant.step(x, u=np.full(4, 1.0), tau_d=np.zeros(4))
+    >>> bool(plant.output(x)["qd"][0] > 0)     # +1 V turns the base the positive way
+    True
+    """
+
+    def __init__(
+        self,
+        params: ArmParameters | None = None,
+        scheme: str = "radau5",
+        h: float = 1e-3,
+        substeps: int = 1,
+        newton_iterations: int = 3,
+    ) -> None:
+        self.params = ArmParameters() if params is None else params
+        if not isinstance(self.params, ArmParameters):
+            raise TypeError(f"params must be an ArmParameters, got {type(params).__name__}")
+        self.scheme = scheme
+        self.h = float(h)
+        self.substeps = int(substeps)
+        self._step = step_function(scheme, h, substeps, newton_iterations)
+        self._p = self.params.to_vector()
+        self.last_residual = 0.0
+
+    def initial_state(self, q0: np.ndarray | None = None) -> np.ndarray:
+        """State at rest at pose ``q0`` (rad; default the hanging pose) with zero current."""
+        q0 = Q0_HANGING if q0 is None else np.asarray(q0, dtype=float).reshape(-1)
+        if q0.shape != (N_JOINTS,) or not np.all(np.isfinite(q0)):
+            raise ValueError(f"q0 must be 4 finite joint angles (rad), got {q0!r}")
+        x = np.zeros(N_STATES)
+        x[:N_JOINTS] = q0
+        return x
+
+    def step(self, x: np.ndarray, u: np.ndarray, tau_d: np.ndarray | None = None) -> np.ndarray:
+        """Advance the state by one communication step h with u and tau_d held.
+
+        Raises
+        ------
+        NonFiniteInputError
+            If the state or an input contains NaN or Inf.
+        """
+        u = np.asarray(u, dtype=float).reshape(-1)
+        tau = np.zeros(N_JOINTS) if tau_d is None else np.asarray(tau_d, float).reshape(-1)
+        for name, value, width in (
+            ("x", x, N_STATES),
+            ("u", u, N_JOINTS),
+            ("tau_d", tau, N_JOINTS),
+        ):
+            value = np.asarray(value)
+            if value.size != width:
+                raise ValueError(f"plant input {name} must have {width} entries, got {value.size}")
+            if not np.all(np.isfinite(value)):
+                raise NonFiniteInputError(f"plant input {name} is not finite: {value}")
+        x_next, residual = self._step(x, u, tau, self._p)
+        self.last_residual = float(residual)
+        return np.asarray(x_next).reshape(-1)
+
+    @staticmethod
+    def output(x: np.ndarray) -> dict[str, np.ndarray]:
+        """Split a state into ``q`` (rad), ``qd`` (rad/s) and ``i`` (A)."""
+        x = np.asarray(x, dtype=float).reshape(-1)
+        return {
+            "q": x[:N_JOINTS].copy(),
+            "qd": x[N_JOINTS : 2 * N_JOINTS].copy(),
+            "i": x[2 * N_JOINTS :].copy(),
+        }
