@@ -40,7 +40,7 @@ import numpy as np
 from .arm import N_STATES, ArmModel, ParameterSymbols, shared_model
 from .parameters import N_JOINTS, PARAMETER_NAMES
 
-__all__ = ["SCHEMES", "step_function", "RADAU_A", "RADAU_C"]
+__all__ = ["SCHEMES", "step_function", "substep_function", "RADAU_A", "RADAU_C"]
 
 SCHEMES = ("radau5", "quasi-static")
 
@@ -151,7 +151,13 @@ def _rk4_quasi_static_substep(model: ArmModel) -> ca.Function:
 
 
 @lru_cache(maxsize=16)
-def _substep_function(scheme: str, newton_iterations: int) -> ca.Function:
+def substep_function(scheme: str = "radau5", newton_iterations: int = 3) -> ca.Function:
+    """One substep as a CasADi function with the step length as an input.
+
+    ``arm_<scheme>_substep(x[12], u[4], tau_d[4], p[NP], h) -> (x_next[12], residual)``;
+    the FMU generator emits C for it and loops over substeps of any communication step.
+    """
+    _check(scheme, 1.0, 1, newton_iterations)
     model = shared_model()
     if scheme == "radau5":
         return _radau_substep(model, newton_iterations)
@@ -186,7 +192,7 @@ def step_function(
         substeps (rad/s; 0 for "quasi-static").
     """
     _check(scheme, h, substeps, newton_iterations)
-    sub = _substep_function(scheme, int(newton_iterations))
+    sub = substep_function(scheme, int(newton_iterations))
     x = ca.MX.sym("x", N_STATES)
     u = ca.MX.sym("u", N_JOINTS)
     tau_d = ca.MX.sym("tau_d", N_JOINTS)
