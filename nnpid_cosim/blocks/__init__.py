@@ -1,5 +1,65 @@
-"""Blocks of the co-simulation diagram: the contract and the library."""
+"""Blocks of the co-simulation diagram: the contract and the library.
+
+The contract is :mod:`~nnpid_cosim.blocks.base`. The library:
+
+- sources (:mod:`.sources`): :class:`Constant`, :class:`Step`, :class:`Pulse`,
+  :class:`TorquePulse` (the joint-torque disturbance);
+- signal blocks (:mod:`.signal`): :class:`Gain`, :class:`Sum`, :class:`Saturation`,
+  :class:`UnitDelay`;
+- :class:`MeasurementNoise` (:mod:`.noise`), :class:`Drive` (:mod:`.drive`, the PWM
+  H-bridge), :class:`Recorder` (:mod:`.recorder`);
+- plants: :class:`LinearPlant` (:mod:`.linear`, python-control, exact ZOH),
+  :class:`FMUBlock` (:mod:`.fmu`, any FMI 2.0 co-simulation FMU through fmpy) and
+  ``ArmPlantBlock`` (:mod:`.arm`, the nonlinear CasADi arm; imported on first use because
+  it loads CasADi).
+"""
+
+from __future__ import annotations
+
+from typing import Any
 
 from .base import Block, BlockError, Port
+from .drive import DRIVE_MODES, Drive
+from .linear import LinearPlant
+from .noise import MeasurementNoise
+from .recorder import Recorder
+from .signal import Gain, Saturation, Sum, UnitDelay
+from .sources import Constant, Pulse, Step, TorquePulse
 
-__all__ = ["Block", "BlockError", "Port"]
+__all__ = [
+    "ArmPlantBlock",
+    "Block",
+    "BlockError",
+    "Constant",
+    "DRIVE_MODES",
+    "Drive",
+    "FMUBlock",
+    "FMUError",
+    "Gain",
+    "LinearPlant",
+    "MeasurementNoise",
+    "Port",
+    "Pulse",
+    "Recorder",
+    "Saturation",
+    "Step",
+    "Sum",
+    "TorquePulse",
+    "UnitDelay",
+]
+
+_LAZY = {
+    "ArmPlantBlock": ".arm",
+    "FMUBlock": ".fmu",
+    "FMUError": ".fmu",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """Import the plant blocks with heavy dependencies (CasADi, fmpy) on first use."""
+    if name in _LAZY:
+        import importlib
+
+        module = importlib.import_module(_LAZY[name], __name__)
+        return getattr(module, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,219 @@
+"""Signal-routing and math blocks: gain, sum, saturation and a unit delay.
+
+``Gain``, ``Sum`` and ``Saturation`` are memoryless with direct feedthrough. ``UnitDelay``
+has a state and no feedthrough: it is the block that breaks an algebraic loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from ._util import as_vector, check_width, common_width
+from .base import Block, Port
+
+__all__ = ["Gain", "Sum", "Saturation", "UnitDelay"]
+
+ArrayLike = float | Sequence[float] | np.ndarray
+
+
+class Gain(Block):
+    """Multiply the input by a scalar, elementwise by a vector, or by a matrix.
+
+    Parameters
+    ----------
+    k : float, sequence of float, or 2-D array
+        Scalar gain (width from ``width``), elementwise gains (width = ``len(k)``), or a
+        matrix ``K`` of shape (p, m): input width m, output width p.
+    width : int, optional
+        Port width for a scalar gain (default 1).
+    input_unit, output_unit : str
+        Units of ``u`` and ``y`` (``output_unit`` defaults to ``input_unit``).
+
+    Ports
+    -----
+    in ``u`` [m] (input_unit); out ``y`` [p] (output_unit).
+
+    States: none (direct feedthrough). Maths: ``y = k * u`` (scalar or elementwise) or
+    ``y = K @ u`` (matrix).
+    """
+
+    direct_feedthrough = True
+
+    def __init__(
+        self,
+        k: ArrayLike | Sequence[Sequence[float]] = 1.0,
+        *,
+        width: int | None = None,
+        input_unit: str = "1",
+        output_unit: str | None = None,
+    ) -> None:
+        K = np.array(k, dtype=float)
+        if not np.all(np.isfinite(K)):
+            raise ValueError(f"Gain k must be finite, got {k!r}")
+        if K.ndim == 2:
+            if width is not None and width != K.shape[1]:
+                raise ValueError(f"Gain: width={width} but the matrix k has {K.shape[1]} columns")
+            m, p = K.shape[1], K.shape[0]
+            self._matrix = True
+        elif K.ndim <= 1:
+            if K.ndim == 1 and width is not None and width != K.size:
+                raise ValueError(f"Gain: width={width} but k has {K.size} elements")
+            m = p = K.size if K.ndim == 1 else check_width(width or 1, "Gain width")
+            self._matrix = False
+        else:
+            raise ValueError(f"Gain k must be a scalar, a vector or a matrix, got shape {K.shape}")
+        self.k = K
+        out_unit = input_unit if output_unit is None else output_unit
+        self.input_ports = {"u": Port(m, input_unit, "input")}
+        self.output_ports = {"y": Port(p, out_unit, "gain times input")}
+
+    def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+        u = inputs["u"]
+        return {"y": self.k @ u if self._matrix else self.k * u}
+
+
+class Sum(Block):
+    """Add and subtract inputs (Simulink's Sum block).
+
+    Parameters
+    ----------
+    signs : str or sequence of {+1, -1}
+        One sign per input, e.g. ``"+-"`` for ``y = u1 - u2``.
+    width : int
+        Width of every input and of the output.
+    unit : str
+        Unit of the signals.
+
+    Ports
+    -----
+    in ``u1`` .. ``un`` [width] (unit); out ``y`` [width] (unit).
+
+    States: none (direct feedthrough). Maths: ``y = sum_i s_i u_i``.
+    """
+
+    direct_feedthrough = True
+
+    def __init__(self, signs: str | Sequence[int] = "++", *, width: int = 1, unit: str = "1"):
+        if isinstance(signs, str):
+            if not signs or set(signs) - {"+", "-"}:
+                raise ValueError(f"Sum signs must be a string of '+' and '-', got {signs!r}")
+            values = [1.0 if c == "+" else -1.0 for c in signs]
+        else:
+            values = [float(s) for s in signs]
+            if not values or any(s not in (1.0, -1.0) for s in values):
+                raise ValueError(f"Sum signs must be +1 or -1, got {signs!r}")
+        width = check_width(width, "Sum width")
+        self.signs = tuple(values)
+        self._names = tuple(f"u{i}" for i in range(1, len(values) + 1))
+        self.input_ports = {n: Port(width, unit, f"input {n}") for n in self._names}
+        self.output_ports = {"y": Port(width, unit, "signed sum of the inputs")}
+
+    def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+        y = 0.0
+        for name, s in zip(self._names, self.signs, strict=True):
+            y = y + inputs[name] if s > 0 else y - inputs[name]
+        return {"y": y}
+
+
+class Saturation(Block):
+    """Clip the input to ``[lower, upper]``.
+
+    Parameters
+    ----------
+    lower, upper : float or sequence of float
+        Limits (one per element, or scalars), ``lower <= upper``.
+    width : int, optional
+        Port width when both limits are scalars (default 1).
+    unit : str
+        Unit of the signals.
+
+    Ports
+    -----
+    in ``u`` [width] (unit); out ``y`` [width] (unit).
+
+    States: none (direct feedthrough). Maths: ``y = min(max(u, lower), upper)``; NaN stays
+    NaN (the master reports it where it arrives).
+    """
+
+    direct_feedthrough = True
+
+    def __init__(
+        self,
+        lower: ArrayLike = -1.0,
+        upper: ArrayLike = 1.0,
+        *,
+        width: int | None = None,
+        unit: str = "1",
+    ) -> None:
+        w = common_width("Saturation", lower=lower, upper=upper)
+        if width is not None:
+            if w != 1 and w != width:
+                raise ValueError(f"Saturation: width={width} but the limits have {w} elements")
+            w = check_width(width, "Saturation width")
+        self.lower = as_vector(lower, w, "Saturation lower")
+        self.upper = as_vector(upper, w, "Saturation upper")
+        if np.any(self.lower > self.upper):
+            raise ValueError(
+                f"Saturation needs lower <= upper, got lower={lower!r}, upper={upper!r}"
+            )
+        self.input_ports = {"u": Port(w, unit, "input")}
+        self.output_ports = {"y": Port(w, unit, "clipped input")}
+
+    def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+        return {"y": np.minimum(np.maximum(inputs["u"], self.lower), self.upper)}
+
+
+class UnitDelay(Block):
+    """Delay the input by one step (or one sample period): ``y_k = u_(k-1)``.
+
+    Parameters
+    ----------
+    initial : float or sequence of float
+        Output before the first update; its length sets the width unless ``width`` is given.
+    width : int, optional
+        Port width when ``initial`` is a scalar.
+    sample_period : float, optional
+        Delay length T (s), a multiple of the master's step; default: one step.
+    unit : str
+        Unit of the signals.
+
+    Ports
+    -----
+    in ``u`` [width] (unit); out ``y`` [width] (unit).
+
+    States: ``x`` [width], the held input. Maths: ``y(t_k) = x_k``, ``x_(k+1) = u(t_k)``,
+    ``x_0 = initial``. No direct feedthrough.
+    """
+
+    direct_feedthrough = False
+
+    def __init__(
+        self,
+        initial: ArrayLike = 0.0,
+        *,
+        width: int | None = None,
+        sample_period: float | None = None,
+        unit: str = "1",
+    ) -> None:
+        w = None if np.ndim(initial) else check_width(width or 1, "UnitDelay width")
+        self.initial = as_vector(initial, w, "UnitDelay initial")
+        if width is not None and self.initial.size != width:
+            raise ValueError(
+                f"UnitDelay: width={width} but initial has {self.initial.size} elements"
+            )
+        self.sample_period = sample_period
+        n = self.initial.size
+        self.input_ports = {"u": Port(n, unit, "input")}
+        self.output_ports = {"y": Port(n, unit, "input delayed by one sample")}
+        self._x = self.initial.copy()
+
+    def initialize(self, t0: float) -> None:
+        self._x = self.initial.copy()
+
+    def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+        return {"y": self._x}
+
+    def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
+        self._x = np.array(inputs["u"], dtype=float)
