@@ -1,0 +1,221 @@
+"""The angle and error figures per scenario (like the paper's Figs. 4-7).
+
+Each figure has four panels, one per joint, with every controller overlaid, in degrees
+against time in seconds:
+
+- ``<scenario>_angles.png``: the joint angles q_j(t) and the reference r_j(t) (black, dashed);
+- ``<scenario>_errors.png``: the tracking errors e_j(t) = r_j(t) - q_j(t) and the zero line.
+
+When a disturbance instant is given it is marked by a vertical line in every panel. The
+input is a mapping ``controller -> trace`` where a trace is a mapping with ``"t"`` (N,) in s
+and ``"r"`` and ``"q"`` (N, 4) in rad (other keys, e.g. ``"u"``, are ignored). Matplotlib
+runs with the non-interactive Agg backend; nothing is shown on screen.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from .tables import CONTROLLER_LABELS  # noqa: E402
+
+__all__ = [
+    "angles_figure",
+    "errors_figure",
+    "save_scenario_figures",
+    "CONTROLLER_STYLES",
+]
+
+#: Line colour and width per registered controller (the same in every figure).
+CONTROLLER_STYLES: dict[str, dict[str, object]] = {
+    "nnpid-ac": {"color": "tab:red", "linewidth": 1.8},
+    "ckf-nnpid": {"color": "tab:blue", "linewidth": 1.3},
+    "nnpid": {"color": "tab:green", "linewidth": 1.3},
+    "pid": {"color": "tab:orange", "linewidth": 1.3},
+    "pid-tuned": {"color": "tab:purple", "linewidth": 1.3},
+    "nnpid-ac-stroud": {"color": "tab:brown", "linewidth": 1.3, "linestyle": "-."},
+}
+_EXTRA_COLORS = ("tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+
+Trace = Mapping[str, np.ndarray]
+
+
+def _check_traces(traces: Mapping[str, Trace]) -> dict[str, tuple[np.ndarray, ...]]:
+    if not traces:
+        raise ValueError("no traces given")
+    out = {}
+    for name, trace in traces.items():
+        for key in ("t", "r", "q"):
+            if key not in trace:
+                raise ValueError(f"trace of {name!r} lacks {key!r}")
+        t = np.asarray(trace["t"], dtype=float)
+        r = np.asarray(trace["r"], dtype=float)
+        q = np.asarray(trace["q"], dtype=float)
+        if t.ndim != 1 or t.size < 2:
+            raise ValueError(f"trace of {name!r}: t must be 1-D with >= 2 samples, got {t.shape}")
+        if q.ndim != 2 or q.shape[0] != t.size:
+            raise ValueError(f"trace of {name!r}: q must have shape ({t.size}, J), got {q.shape}")
+        if r.shape != q.shape:
+            raise ValueError(f"trace of {name!r}: r must have shape {q.shape}, got {r.shape}")
+        out[name] = (t, np.degrees(r), np.degrees(q))
+    widths = {v[2].shape[1] for v in out.values()}
+    if len(widths) != 1:
+        raise ValueError(f"traces have different numbers of joints: {sorted(widths)}")
+    return out
+
+
+def _style(name: str, index: int) -> dict[str, object]:
+    if name in CONTROLLER_STYLES:
+        return dict(CONTROLLER_STYLES[name])
+    return {"color": _EXTRA_COLORS[index % len(_EXTRA_COLORS)], "linewidth": 1.3}
+
+
+def _order(names: list[str]) -> list[str]:
+    known = [c for c in CONTROLLER_STYLES if c in names]
+    return known + [c for c in names if c not in CONTROLLER_STYLES]
+
+
+def _figure(
+    traces: Mapping[str, Trace],
+    kind: str,
+    scenario: str,
+    disturbance_time: float | None,
+    title: str | None,
+) -> Figure:
+    data = _check_traces(traces)
+    n_joints = next(iter(data.values()))[2].shape[1]
+    n_cols = 2 if n_joints > 1 else 1
+    n_rows = int(np.ceil(n_joints / n_cols))
+    fig, axes = plt.subplots(
+        n_rows, n_cols, figsize=(11.0, 3.1 * n_rows + 1.2), sharex=True, squeeze=False
+    )
+    names = _order(list(data))
+    for j in range(n_joints):
+        ax = axes.flat[j]
+        if kind == "angles":
+            t_ref, r_deg, _ = data[names[0]]
+            ax.plot(t_ref, r_deg[:, j], color="black", linestyle="--", linewidth=1.2,
+                    label="reference", zorder=5)  # fmt: skip
+        else:
+            ax.axhline(0.0, color="black", linewidth=0.8, zorder=1)
+        for i, name in enumerate(names):
+            t, r_deg, q_deg = data[name]
+            y = q_deg[:, j] if kind == "angles" else r_deg[:, j] - q_deg[:, j]
+            ax.plot(t, y, label=CONTROLLER_LABELS.get(name, name), zorder=3, **_style(name, i))
+        if disturbance_time is not None:
+            ax.axvline(disturbance_time, color="0.35", linestyle=":", linewidth=1.4,
+                       label=f"disturbance (t = {disturbance_time:g} s)", zorder=2)  # fmt: skip
+        ax.set_title(f"joint {j + 1}")
+        quantity = "angle" if kind == "angles" else "error r - q"
+        ax.set_ylabel(f"{quantity} (deg)")
+        ax.grid(True, alpha=0.3)
+        if j >= n_joints - n_cols:
+            ax.set_xlabel("time (s)")
+            ax.xaxis.set_tick_params(labelbottom=True)
+    for k in range(n_joints, n_rows * n_cols):
+        axes.flat[k].set_visible(False)
+    t_all = np.concatenate([v[0] for v in data.values()])
+    axes.flat[0].set_xlim(float(t_all.min()), float(t_all.max()))
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), frameon=False)
+    if title is None:
+        what = "Joint angles" if kind == "angles" else "Tracking errors"
+        title = f"{what}, scenario '{scenario}'"
+    fig.suptitle(title, fontsize=13)
+    n_legend_rows = int(np.ceil(len(labels) / 4))
+    fig.tight_layout(rect=(0.0, 0.035 * n_legend_rows + 0.02, 1.0, 1.0))
+    return fig
+
+
+def angles_figure(
+    traces: Mapping[str, Trace],
+    *,
+    scenario: str,
+    disturbance_time: float | None = None,
+    title: str | None = None,
+) -> Figure:
+    """Joint angles of every controller against the reference, one panel per joint.
+
+    Parameters
+    ----------
+    traces : mapping of str to trace
+        ``controller -> {"t": (N,) s, "r": (N, J) rad, "q": (N, J) rad}``; controllers may
+        have different time grids. The reference drawn is the first listed controller's.
+    scenario : str
+        Scenario name, used in the title.
+    disturbance_time : float, optional
+        Time (s) of the disturbance, marked by a vertical dotted line.
+    title : str, optional
+        Figure title; default ``"Joint angles, scenario '<scenario>'"``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Angles in degrees against time in seconds. The caller closes it.
+    """
+    return _figure(traces, "angles", scenario, disturbance_time, title)
+
+
+def errors_figure(
+    traces: Mapping[str, Trace],
+    *,
+    scenario: str,
+    disturbance_time: float | None = None,
+    title: str | None = None,
+) -> Figure:
+    """Tracking errors ``r - q`` (deg) of every controller, one panel per joint.
+
+    Parameters are those of :func:`angles_figure`.
+    """
+    return _figure(traces, "errors", scenario, disturbance_time, title)
+
+
+def save_scenario_figures(
+    traces: Mapping[str, Trace],
+    out_dir: str | os.PathLike[str],
+    *,
+    scenario: str,
+    disturbance_time: float | None = None,
+    dpi: int = 130,
+) -> list[Path]:
+    """Write ``<scenario>_angles.png`` and ``<scenario>_errors.png`` into ``out_dir``.
+
+    Parameters
+    ----------
+    traces : mapping of str to trace
+        As for :func:`angles_figure` (angles in rad).
+    out_dir : path
+        Output folder (created if missing).
+    scenario : str
+        Scenario name: the file-name prefix and part of the titles.
+    disturbance_time : float, optional
+        Time (s) of the disturbance to mark.
+    dpi : int
+        Resolution of the PNG files.
+
+    Returns
+    -------
+    list of Path
+        The two files written.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for kind, make in (("angles", angles_figure), ("errors", errors_figure)):
+        fig = make(traces, scenario=scenario, disturbance_time=disturbance_time)
+        path = out / f"{scenario}_{kind}.png"
+        try:
+            fig.savefig(path, dpi=dpi)
+        finally:
+            plt.close(fig)
+        paths.append(path)
+    return paths

@@ -1,0 +1,491 @@
+"""Markdown tables from a metrics table: the paper's Table 1 beside ours, and per scenario.
+
+The input is the metrics table of architecture.md section 7 (``metrics.csv``): one row per
+scenario x controller x plant x joint x seed with the columns :data:`COLUMNS`. Angles are in
+degrees, times in s, the overshoot in %, ``max_abs_u_V`` in V and ``saturated_frac`` is a
+fraction of the run's duration. Joints are numbered 1 to 4 as in the paper (joint 2 is the
+shoulder, which carries the largest gravity load).
+
+Statistics over seeds
+    For every cell the table shows the median over seeds and the worst case (the maximum:
+    larger is worse for every metric here). A metric that is NaN (a response that never
+    settles, or never reaches the band) or that comes from a diverged run counts as +inf,
+    i.e. as worse than any number: a median that is +inf prints as ``n.s.`` (not settled) and
+    the number of such seeds is given beside it.
+
+Examples
+--------
+>>> rows = [dict(scenario="max-load", controller="pid", plant="analytical", joint=2, seed=s,
+...              e_ss_deg=0.1 * s, peak_time_s=1.0, settling_time_s=2.0, overshoot_pct=10.0,
+...              rise_time_s=0.5, iae_deg_s=3.0, max_abs_u_V=5.0, saturated_frac=0.2,
+...              diverged=False) for s in (1, 2, 3)]
+>>> s = summarize(rows, "e_ss_deg", scenario="max-load", controller="pid", joint=2)
+>>> round(s.median, 3), round(s.worst, 3), s.n
+(0.2, 0.3, 3)
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "COLUMNS",
+    "METRIC_COLUMNS",
+    "PAPER_TABLE1",
+    "CONTROLLER_LABELS",
+    "Summary",
+    "load_metrics",
+    "summarize",
+    "table1_markdown",
+    "scenario_tables_markdown",
+    "build_table1",
+]
+
+#: The columns of ``metrics.csv`` (architecture.md section 7), in order.
+COLUMNS: tuple[str, ...] = (
+    "scenario",
+    "controller",
+    "plant",
+    "joint",
+    "seed",
+    "e_ss_deg",
+    "peak_time_s",
+    "settling_time_s",
+    "overshoot_pct",
+    "rise_time_s",
+    "iae_deg_s",
+    "max_abs_u_V",
+    "saturated_frac",
+    "diverged",
+)
+
+#: The numeric metric columns, with a short heading and a number format each.
+METRIC_COLUMNS: dict[str, tuple[str, str]] = {
+    "e_ss_deg": ("e_ss (deg)", "{:.3f}"),
+    "peak_time_s": ("Tp (s)", "{:.3f}"),
+    "settling_time_s": ("Ts (s)", "{:.3f}"),
+    "overshoot_pct": ("%OS", "{:.2f}"),
+    "rise_time_s": ("Tr (s)", "{:.3f}"),
+    "iae_deg_s": ("IAE (deg s)", "{:.3f}"),
+    "max_abs_u_V": ("max abs u (V)", "{:.2f}"),
+    "saturated_frac": ("saturated", "{:.3f}"),
+}
+
+#: The paper's Table 1 (maximum load, joint 2) as printed: e_ss (deg), Tp (s), Ts (s), %OS.
+_PAPER_TABLE1_TEXT: dict[str, tuple[str, str, str, str]] = {
+    "nnpid-ac": ("0.05", "0.44", "0.63", "15.50"),
+    "ckf-nnpid": ("0.53", "0.60", "2.6", "34.45"),
+    "nnpid": ("3.13", "0.51", "1.29", "22.85"),
+    "pid": ("0.33", "1.25", "3.02", "11.30"),
+}
+
+_TABLE1_METRICS = ("e_ss_deg", "peak_time_s", "settling_time_s", "overshoot_pct")
+
+#: The paper's Table 1 (maximum load, joint 2): e_ss (deg), Tp (s), Ts (s), %OS (%).
+PAPER_TABLE1: dict[str, dict[str, float]] = {
+    ctrl: {col: float(v) for col, v in zip(_TABLE1_METRICS, values, strict=True)}
+    for ctrl, values in _PAPER_TABLE1_TEXT.items()
+}
+
+#: Display names of the registered controllers, in the order the tables list them.
+CONTROLLER_LABELS: dict[str, str] = {
+    "nnpid-ac": "NNPID-AC",
+    "ckf-nnpid": "Hybrid CKF-NNPID",
+    "nnpid": "NNPID",
+    "pid": "PID",
+    "pid-tuned": "PID (tuned)",
+    "nnpid-ac-stroud": "NNPID-AC (Stroud 5th-degree ablation)",
+}
+
+_INTS = ("joint", "seed")
+_STRINGS = ("scenario", "controller", "plant")
+
+
+@dataclass(frozen=True)
+class Summary:
+    """Median and worst case of one metric over seeds.
+
+    Attributes
+    ----------
+    median, worst : float
+        Median and maximum over seeds, NaN and diverged runs counted as +inf (metric units).
+    n : int
+        Number of seeds (rows) summarised.
+    n_missing : int
+        Number of seeds whose value was NaN (not settled, threshold never reached).
+    n_diverged : int
+        Number of seeds whose run diverged.
+    """
+
+    median: float
+    worst: float
+    n: int
+    n_missing: int = 0
+    n_diverged: int = 0
+
+
+# --------------------------------------------------------------------------------------------
+# input
+# --------------------------------------------------------------------------------------------
+
+
+def _parse_bool(value: object) -> bool:
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, int | float):
+        return bool(value)
+    text = str(value).strip().lower()
+    if text in ("true", "1", "yes"):
+        return True
+    if text in ("false", "0", "no", ""):
+        return False
+    raise ValueError(f"diverged must be a boolean, got {value!r}")
+
+
+def _normalise_row(row: Mapping[str, object], index: int) -> dict[str, object]:
+    missing = [c for c in COLUMNS if c not in row]
+    if missing:
+        raise ValueError(f"metrics row {index} lacks the column(s) {', '.join(missing)}")
+    out: dict[str, object] = {}
+    for name in _STRINGS:
+        out[name] = str(row[name])
+    for name in _INTS:
+        try:
+            out[name] = int(row[name])  # type: ignore[call-overload]
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"metrics row {index}: {name} must be an integer") from exc
+    for name in METRIC_COLUMNS:
+        raw = row[name]
+        try:
+            out[name] = float("nan") if raw in ("", None) else float(raw)  # type: ignore[arg-type]
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"metrics row {index}: {name} must be a number, got {raw!r}") from exc
+    out["diverged"] = _parse_bool(row["diverged"])
+    return out
+
+
+def load_metrics(
+    source: str | os.PathLike[str] | Iterable[Mapping[str, object]],
+) -> list[dict[str, object]]:
+    """Read a metrics table into a list of typed rows.
+
+    Parameters
+    ----------
+    source : path or iterable of mappings
+        A ``metrics.csv`` path or rows with (at least) the columns :data:`COLUMNS`.
+
+    Returns
+    -------
+    list of dict
+        ``scenario``, ``controller``, ``plant`` as str; ``joint``, ``seed`` as int; the
+        metrics as float (empty cells become NaN); ``diverged`` as bool.
+
+    Raises
+    ------
+    ValueError
+        A missing column or a value of the wrong type (the message names the row).
+    """
+    if isinstance(source, str | os.PathLike):
+        with open(source, newline="", encoding="utf-8") as fh:
+            rows: Iterable[Mapping[str, object]] = list(csv.DictReader(fh))
+    else:
+        rows = source
+    return [_normalise_row(row, i) for i, row in enumerate(rows)]
+
+
+# --------------------------------------------------------------------------------------------
+# statistics
+# --------------------------------------------------------------------------------------------
+
+
+def _select(rows: Sequence[Mapping[str, object]], **where: object) -> list[Mapping[str, object]]:
+    return [r for r in rows if all(r[k] == v for k, v in where.items() if v is not None)]
+
+
+def summarize(
+    rows: Sequence[Mapping[str, object]],
+    column: str,
+    *,
+    scenario: str,
+    controller: str,
+    joint: int,
+    plant: str | None = None,
+) -> Summary:
+    """Median and worst case over seeds of one metric column.
+
+    Parameters
+    ----------
+    rows : sequence of mappings
+        Rows as returned by :func:`load_metrics`.
+    column : str
+        A key of :data:`METRIC_COLUMNS`.
+    scenario, controller : str
+        The selection.
+    joint : int
+        Joint number, 1 to 4.
+    plant : str, optional
+        Restrict to one plant (``"analytical"`` or ``"fmu"``); default all rows.
+
+    Returns
+    -------
+    Summary
+        NaN median and worst (``n = 0``) when no row matches.
+    """
+    if column not in METRIC_COLUMNS:
+        raise ValueError(
+            f"unknown metric column {column!r}; expected one of {list(METRIC_COLUMNS)}"
+        )
+    sel = _select(rows, scenario=scenario, controller=controller, joint=joint, plant=plant)
+    if not sel:
+        return Summary(float("nan"), float("nan"), 0, 0)
+    diverged = np.array([bool(r["diverged"]) for r in sel])
+    values = np.array([float(r[column]) for r in sel], dtype=float)  # type: ignore[arg-type]
+    missing = ~np.isfinite(values) & ~diverged
+    values[missing | diverged] = math.inf
+    ordered = np.sort(values)
+    n = ordered.size
+    mid = n // 2
+    if n % 2:
+        median = float(ordered[mid])
+    else:
+        a, b = ordered[mid - 1], ordered[mid]
+        median = math.inf if math.isinf(b) else float(0.5 * (a + b))
+    return Summary(median, float(ordered[-1]), n, int(np.sum(missing)), int(np.sum(diverged)))
+
+
+def _fmt(value: float, spec: str) -> str:
+    if math.isnan(value):
+        return "-"
+    if math.isinf(value):
+        return "n.s."  # not settled / never reached / diverged: worse than any number
+    return spec.format(value)
+
+
+def _cell(summary: Summary, spec: str, *, worst: bool = True) -> str:
+    if summary.n == 0:
+        return "-"
+    text = _fmt(summary.median, spec)
+    if worst and summary.n > 1:
+        text += f" ({_fmt(summary.worst, spec)})"
+    if summary.n_missing:
+        text += f" [{summary.n_missing}/{summary.n} n.s.]"
+    if summary.n_diverged:
+        text += f" [{summary.n_diverged}/{summary.n} diverged]"
+    return text
+
+
+def _controllers(rows: Sequence[Mapping[str, object]]) -> list[str]:
+    present = {str(r["controller"]) for r in rows}
+    known = [c for c in CONTROLLER_LABELS if c in present]
+    return known + sorted(present - set(CONTROLLER_LABELS))
+
+
+def _label(controller: str) -> str:
+    return CONTROLLER_LABELS.get(controller, controller)
+
+
+def _seeds_text(rows: Sequence[Mapping[str, object]]) -> str:
+    seeds = sorted({int(r["seed"]) for r in rows})  # type: ignore[call-overload]
+    if not seeds:
+        return "no seeds"
+    if seeds == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 2:
+        return f"seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} runs per cell)"
+    return f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}"
+
+
+def _plants(rows: Sequence[Mapping[str, object]], plant: str | None) -> list[str]:
+    if plant is not None:
+        return [plant]
+    return sorted({str(r["plant"]) for r in rows})
+
+
+# --------------------------------------------------------------------------------------------
+# tables
+# --------------------------------------------------------------------------------------------
+
+
+def table1_markdown(
+    source: str | os.PathLike[str] | Iterable[Mapping[str, object]],
+    *,
+    scenario: str = "max-load",
+    joint: int = 2,
+    plant: str | None = None,
+    t_min: Mapping[str, float] | None = None,
+) -> str:
+    """The paper's Table 1 (maximum load, joint 2) beside ours, as Markdown.
+
+    One row per controller: the paper's e_ss (deg), Tp (s), Ts (s) and %OS next to our
+    median over seeds and, in parentheses, our worst case. With ``t_min`` (s, per scenario,
+    from :mod:`nnpid_cosim.analysis.physical_limit`) a column gives our median Ts / T_min.
+
+    Parameters
+    ----------
+    source : path or iterable of mappings
+        The metrics table (see :func:`load_metrics`).
+    scenario : str
+        Scenario of the comparison (the paper's: ``"max-load"``).
+    joint : int
+        Joint number, 1 to 4 (the paper's: 2).
+    plant : str, optional
+        One plant only; default: one table per plant present.
+    t_min : mapping of str to float, optional
+        Minimum move time T_min (s) per scenario.
+    """
+    rows = load_metrics(source)
+    lines: list[str] = []
+    for plant_name in _plants(rows, plant):
+        sel = _select(rows, scenario=scenario, joint=joint, plant=plant_name)
+        lines.append(f"### Table 1: {scenario}, joint {joint} ({plant_name} plant)")
+        lines.append("")
+        lines.append(
+            f"Paper = the paper's Table 1; ours = median over {_seeds_text(sel)}, worst case in "
+            "parentheses; n.s. = not settled within the run."
+        )
+        lines.append("")
+        head = ["controller"]
+        for col in _TABLE1_METRICS:
+            name = METRIC_COLUMNS[col][0]
+            head += [f"{name} paper", f"{name} ours"]
+        tmin = None if t_min is None else t_min.get(scenario)
+        if tmin is not None:
+            head.append(f"Ts / T_min (T_min = {tmin:.3f} s)")
+        lines.append("| " + " | ".join(head) + " |")
+        lines.append("|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|")
+        controllers = [c for c in PAPER_TABLE1] + [
+            c for c in _controllers(sel) if c not in PAPER_TABLE1
+        ]
+        for ctrl in controllers:
+            cells = [_label(ctrl)]
+            ts_median = math.nan
+            paper = _PAPER_TABLE1_TEXT.get(ctrl, ("-",) * len(_TABLE1_METRICS))
+            for col, paper_text in zip(_TABLE1_METRICS, paper, strict=True):
+                spec = METRIC_COLUMNS[col][1]
+                cells.append(paper_text)
+                s = summarize(
+                    sel, col, scenario=scenario, controller=ctrl, joint=joint, plant=plant_name
+                )
+                cells.append(_cell(s, spec))
+                if col == "settling_time_s":
+                    ts_median = s.median
+            if tmin is not None:
+                cells.append(_fmt(ts_median / tmin, "{:.2f}"))
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def scenario_tables_markdown(
+    source: str | os.PathLike[str] | Iterable[Mapping[str, object]],
+    *,
+    plant: str | None = None,
+    t_min: Mapping[str, float] | None = None,
+) -> str:
+    """Every scenario and joint: all metrics, median over seeds (worst case), as Markdown.
+
+    Parameters
+    ----------
+    source : path or iterable of mappings
+        The metrics table (see :func:`load_metrics`).
+    plant : str, optional
+        One plant only; default: every plant present.
+    t_min : mapping of str to float, optional
+        Minimum move time T_min (s) per scenario; adds a Ts / T_min column.
+    """
+    rows = load_metrics(source)
+    lines: list[str] = []
+    scenario_order = ("no-load", "disturbance", "max-load", "sensor-noise")
+    for plant_name in _plants(rows, plant):
+        prows = _select(rows, plant=plant_name)
+        present = {str(r["scenario"]) for r in prows}
+        scenarios = [s for s in scenario_order if s in present] + sorted(
+            present - set(scenario_order)
+        )
+        for scenario in scenarios:
+            srows = _select(prows, scenario=scenario)
+            tmin = None if t_min is None else t_min.get(scenario)
+            title = f"### {scenario} ({plant_name} plant)"
+            if tmin is not None:
+                title += f", T_min = {tmin:.3f} s"
+            lines += [
+                title,
+                "",
+                f"Median over {_seeds_text(srows)}, worst case in parentheses.",
+                "",
+            ]
+            for joint in sorted({int(r["joint"]) for r in srows}):  # type: ignore[call-overload]
+                head = ["joint " + str(joint)] + [h for h, _ in METRIC_COLUMNS.values()]
+                if tmin is not None:
+                    head.append("Ts / T_min")
+                lines.append("| " + " | ".join(head) + " |")
+                lines.append("|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|")
+                for ctrl in _controllers(srows):
+                    stats = {
+                        col: summarize(
+                            srows,
+                            col,
+                            scenario=scenario,
+                            controller=ctrl,
+                            joint=joint,
+                            plant=plant_name,
+                        )  # fmt: skip
+                        for col in METRIC_COLUMNS
+                    }
+                    cells = [_label(ctrl)]
+                    cells += [_cell(stats[col], spec) for col, (_, spec) in METRIC_COLUMNS.items()]
+                    if tmin is not None:
+                        cells.append(_fmt(stats["settling_time_s"].median / tmin, "{:.2f}"))
+                    lines.append("| " + " | ".join(cells) + " |")
+                lines.append("")
+    return "\n".join(lines)
+
+
+def build_table1(
+    source: str | os.PathLike[str] | Iterable[Mapping[str, object]],
+    path: str | os.PathLike[str] | None = None,
+    *,
+    t_min: Mapping[str, float] | None = None,
+) -> str:
+    """The whole ``table1.md``: the paper's Table 1 beside ours, then every scenario and joint.
+
+    Parameters
+    ----------
+    source : path or iterable of mappings
+        The metrics table (see :func:`load_metrics`).
+    path : path, optional
+        Where to write the Markdown (UTF-8); default: only return it.
+    t_min : mapping of str to float, optional
+        Minimum move time T_min (s) per scenario.
+
+    Returns
+    -------
+    str
+        The Markdown text.
+    """
+    rows = load_metrics(source)
+    parts = [
+        "# Table 1: step-response characteristics",
+        "",
+        "e_ss: steady-state error (deg, mean over the last 0.5 s); Tp: peak time (s; the first "
+        "entry into the 2 % band when there is no overshoot); Ts: 2 % settling time (s); %OS: "
+        "percent overshoot; Tr: 10-90 % rise time (s); IAE: integral of the absolute error "
+        "(deg s); max abs u: peak drive command (V); saturated: fraction of the run at the "
+        "5 V limit. Definitions: architecture.md section 6.",
+        "",
+        "## The paper's Table 1 beside ours",
+        "",
+        table1_markdown(rows, t_min=t_min),
+        "## Every scenario and joint",
+        "",
+        scenario_tables_markdown(rows, t_min=t_min),
+    ]
+    text = "\n".join(parts).rstrip() + "\n"
+    if path is not None:
+        Path(path).write_text(text, encoding="utf-8")
+    return text
