@@ -7,13 +7,20 @@ block wraps and what the FMU tests compare against.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from .arm import N_STATES
+from .compiled import CompiledFunction, CompilerNotFoundError
 from .parameters import N_JOINTS, Q0_HANGING, ArmParameters
 from .stepping import step_function
 
-__all__ = ["ArmPlant", "NonFiniteInputError"]
+__all__ = ["ArmPlant", "NonFiniteInputError", "BACKENDS"]
+
+#: Ways to evaluate the step: "compiled" (C through ctypes, ~10x faster), "casadi" (the
+#: CasADi virtual machine, needs no compiler), "auto" (compiled, else casadi with a warning).
+BACKENDS = ("auto", "compiled", "casadi")
 
 
 class NonFiniteInputError(ValueError):
@@ -35,6 +42,9 @@ class ArmPlant:
         Substeps per communication step. Default 1.
     newton_iterations : int
         Newton iterations per Radau substep. Default 3.
+    backend : {"auto", "compiled", "casadi"}
+        How the CasADi step is evaluated (see :data:`BACKENDS`); both give the same
+        numbers to round-off. Default "auto".
 
     Notes
     -----
@@ -60,6 +70,7 @@ class ArmPlant:
         h: float = 1e-3,
         substeps: int = 1,
         newton_iterations: int = 3,
+        backend: str = "auto",
     ) -> None:
         self.params = ArmParameters() if params is None else params
         if not isinstance(self.params, ArmParameters):
@@ -67,7 +78,23 @@ class ArmPlant:
         self.scheme = scheme
         self.h = float(h)
         self.substeps = int(substeps)
-        self._step = step_function(scheme, h, substeps, newton_iterations)
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown backend {backend!r}; accepted: {', '.join(BACKENDS)}")
+        function = step_function(scheme, h, substeps, newton_iterations)
+        self.backend = "casadi"
+        self._step = function
+        if backend in ("auto", "compiled"):
+            try:
+                self._step = CompiledFunction(function)
+                self.backend = "compiled"
+            except CompilerNotFoundError:
+                if backend == "compiled":
+                    raise
+                warnings.warn(
+                    "no C compiler found: the plant runs in CasADi's virtual machine (slower)",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
         self._p = self.params.to_vector()
         self.last_residual = 0.0
 
@@ -101,8 +128,8 @@ class ArmPlant:
             if not np.all(np.isfinite(value)):
                 raise NonFiniteInputError(f"plant input {name} is not finite: {value}")
         x_next, residual = self._step(x, u, tau, self._p)
-        self.last_residual = float(residual)
-        return np.asarray(x_next).reshape(-1)
+        self.last_residual = float(np.asarray(residual).reshape(-1)[0])
+        return np.array(x_next, dtype=float).reshape(-1)
 
     @staticmethod
     def output(x: np.ndarray) -> dict[str, np.ndarray]:

@@ -368,3 +368,20 @@ def test_joint_transfer_function_matches_state_space():
         resp_ss = ss[0, 0](1j * w)
         assert np.allclose(resp_tf, resp_ss, rtol=1e-9)
         assert tf.input_labels == ["u[2]"]
+
+
+def test_compiled_backend_equals_the_casadi_virtual_machine(tmp_path, monkeypatch):
+    monkeypatch.setenv("NNPID_COSIM_CACHE", str(tmp_path))
+    params = ArmParameters(payload=1.0)
+    compiled = ArmPlant(params, backend="compiled")
+    virtual = ArmPlant(params, backend="casadi")
+    assert compiled.backend == "compiled" and virtual.backend == "casadi"
+    assert list(tmp_path.glob("arm_step_*.so"))
+    x_c = x_v = compiled.initial_state()
+    for k in range(200):
+        u = _input_sequence(k * 5e-3)
+        x_c = compiled.step(x_c, u, np.full(4, 0.5))
+        x_v = virtual.step(x_v, u, np.full(4, 0.5))
+    assert np.abs(x_c - x_v).max() <= 1e-9 * max(1.0, np.abs(x_v).max())
+    with pytest.raises(ValueError, match="unknown backend 'gpu'; accepted: auto, compiled"):
+        ArmPlant(backend="gpu")

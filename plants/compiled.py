@@ -1,0 +1,133 @@
+"""Run a CasADi function as compiled C, called through ctypes with no per-call conversion.
+
+CasADi's virtual machine spends about 300 us on one Radau step of the arm and a call
+through ``casadi.external`` about 70 us, mostly converting arguments. Here the function is
+code-generated once, compiled with the system C compiler into a cache folder (keyed by a
+hash of the generated source, so a changed model recompiles), loaded with :mod:`ctypes`,
+and called with pointers into preallocated numpy buffers.
+
+Cache folder: ``$NNPID_COSIM_CACHE`` if set, else ``~/.cache/nnpid-cosim``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["CompiledFunction", "CompilerNotFoundError", "cache_dir"]
+
+
+class CompilerNotFoundError(RuntimeError):
+    """No C compiler (``$CC``, gcc or cc) is on the PATH."""
+
+
+def cache_dir() -> Path:
+    """The folder compiled functions are cached in (created on demand)."""
+    root = os.environ.get("NNPID_COSIM_CACHE") or Path.home() / ".cache" / "nnpid-cosim"
+    path = Path(root)
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def _compiler() -> str:
+    for candidate in (os.environ.get("CC"), "gcc", "cc"):
+        if candidate and shutil.which(candidate):
+            return candidate
+    raise CompilerNotFoundError(
+        "no C compiler found (tried $CC, gcc, cc); install gcc or use backend='casadi'"
+    )
+
+
+class CompiledFunction:
+    """A CasADi function compiled to C and called through ctypes.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        Any function with dense inputs and outputs (MX functions are expanded to SX).
+    directory : path-like, optional
+        Cache folder; default :func:`cache_dir`.
+
+    Notes
+    -----
+    ``__call__`` takes one array per input (copied into the input buffers) and returns
+    views of the output buffers, which the next call overwrites: copy what you keep.
+    """
+
+    def __init__(self, function: ca.Function, directory: str | os.PathLike | None = None):
+        if function.is_a("MXFunction"):
+            function = function.expand()
+        self.name = function.name()
+        self.n_in, self.n_out = function.n_in(), function.n_out()
+        for kind, count, sparsity in (
+            ("input", self.n_in, function.sparsity_in),
+            ("output", self.n_out, function.sparsity_out),
+        ):
+            for k in range(count):
+                if not sparsity(k).is_dense():
+                    raise ValueError(f"{self.name}: {kind} {k} is sparse; only dense supported")
+        source = self._generate(function)
+        digest = hashlib.sha256(source.encode()).hexdigest()[:16]
+        folder = Path(directory) if directory is not None else cache_dir()
+        library = folder / f"{self.name}_{digest}.so"
+        if not library.exists():
+            self._compile(source, library)
+        self.library_path = library
+        self._lib = ctypes.CDLL(str(library))
+        self._bind(function)
+
+    @staticmethod
+    def _generate(function: ca.Function) -> str:
+        with tempfile.TemporaryDirectory() as tmp:
+            generator = ca.CodeGenerator("f.c", {"casadi_int": "long long", "with_header": False})
+            generator.add(function)
+            generator.generate(tmp + os.sep)
+            return Path(tmp, "f.c").read_text()
+
+    @staticmethod
+    def _compile(source: str, library: Path) -> None:
+        compiler = _compiler()
+        library.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
+            c_file = Path(tmp, "f.c")
+            c_file.write_text(source)
+            so_file = Path(tmp, library.name)
+            command = [compiler, "-O2", "-fPIC", "-shared", str(c_file), "-o", str(so_file)]
+            result = subprocess.run(command, capture_output=True, text=True)
+            if result.returncode != 0:
+                raise RuntimeError(f"compiling {library.name} failed:\n{result.stderr[-2000:]}")
+            os.replace(so_file, library)  # atomic: concurrent builders cannot see half a file
+
+    def _bind(self, function: ca.Function) -> None:
+        entry = getattr(self._lib, self.name)
+        entry.restype = ctypes.c_int
+        work = getattr(self._lib, f"{self.name}_work")
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        work(*(ctypes.byref(s) for s in sizes))
+        sz_arg, sz_res, sz_iw, sz_w = (max(int(s.value), 1) for s in sizes)
+        self._inputs = [np.zeros(function.nnz_in(k)) for k in range(self.n_in)]
+        self._outputs = [np.zeros(function.nnz_out(k)) for k in range(self.n_out)]
+        ptr = ctypes.POINTER(ctypes.c_double)
+        self._arg = (ptr * sz_arg)(*(a.ctypes.data_as(ptr) for a in self._inputs))
+        self._res = (ptr * sz_res)(*(r.ctypes.data_as(ptr) for r in self._outputs))
+        self._iw = (ctypes.c_longlong * sz_iw)()
+        self._w = (ctypes.c_double * sz_w)()
+        self._entry = entry
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        if len(args) != self.n_in:
+            raise TypeError(f"{self.name} takes {self.n_in} inputs, got {len(args)}")
+        for buffer, value in zip(self._inputs, args, strict=True):
+            buffer[:] = np.asarray(value, dtype=float).reshape(-1)
+        status = self._entry(self._arg, self._res, self._iw, self._w, 0)
+        if status != 0:
+            raise RuntimeError(f"{self.name} returned status {status}")
+        return self._outputs
