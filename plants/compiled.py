@@ -53,6 +53,8 @@ class CompiledFunction:
     ----------
     function : casadi.Function
         Any function with dense inputs and outputs (MX functions are expanded to SX).
+        It is compiled with ``-O1``: for the arm's 30k-instruction step that halves the
+        compile time of ``-O2`` (6 s against 10 s) at the same speed within a few percent.
     directory : path-like, optional
         Cache folder; default :func:`cache_dir`.
 
@@ -100,7 +102,7 @@ class CompiledFunction:
             c_file = Path(tmp, "f.c")
             c_file.write_text(source)
             so_file = Path(tmp, library.name)
-            command = [compiler, "-O2", "-fPIC", "-shared", str(c_file), "-o", str(so_file)]
+            command = [compiler, "-O1", "-fPIC", "-shared", str(c_file), "-o", str(so_file)]
             result = subprocess.run(command, capture_output=True, text=True)
             if result.returncode != 0:
                 raise RuntimeError(f"compiling {library.name} failed:\n{result.stderr[-2000:]}")

@@ -14,7 +14,7 @@ import numpy as np
 from .arm import N_STATES
 from .compiled import CompiledFunction, CompilerNotFoundError
 from .parameters import N_JOINTS, Q0_HANGING, ArmParameters
-from .stepping import step_function
+from .stepping import check_step_settings, substep_function
 
 __all__ = ["ArmPlant", "NonFiniteInputError", "BACKENDS"]
 
@@ -80,7 +80,10 @@ class ArmPlant:
         self.substeps = int(substeps)
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; accepted: {', '.join(BACKENDS)}")
-        function = step_function(scheme, h, substeps, newton_iterations)
+        check_step_settings(scheme, h, substeps, newton_iterations)
+        # one compiled substep (h is an input) serves every step size and substep count
+        function = substep_function(scheme, int(newton_iterations))
+        self._h_sub = self.h / self.substeps
         self.backend = "casadi"
         self._step = function
         if backend in ("auto", "compiled"):
@@ -127,9 +130,14 @@ class ArmPlant:
                 raise ValueError(f"plant input {name} must have {width} entries, got {value.size}")
             if not np.all(np.isfinite(value)):
                 raise NonFiniteInputError(f"plant input {name} is not finite: {value}")
-        x_next, residual = self._step(x, u, tau, self._p)
-        self.last_residual = float(np.asarray(residual).reshape(-1)[0])
-        return np.array(x_next, dtype=float).reshape(-1)
+        worst = 0.0
+        x_next = x
+        for _ in range(self.substeps):
+            x_next, residual = self._step(x_next, u, tau, self._p, self._h_sub)
+            x_next = np.array(x_next, dtype=float).reshape(-1)
+            worst = max(worst, float(np.asarray(residual).reshape(-1)[0]))
+        self.last_residual = worst
+        return x_next
 
     @staticmethod
     def output(x: np.ndarray) -> dict[str, np.ndarray]:

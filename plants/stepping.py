@@ -40,7 +40,14 @@ import numpy as np
 from .arm import N_STATES, ArmModel, ParameterSymbols, shared_model
 from .parameters import N_JOINTS, PARAMETER_NAMES
 
-__all__ = ["SCHEMES", "step_function", "substep_function", "RADAU_A", "RADAU_C"]
+__all__ = [
+    "SCHEMES",
+    "check_step_settings",
+    "step_function",
+    "substep_function",
+    "RADAU_A",
+    "RADAU_C",
+]
 
 SCHEMES = ("radau5", "quasi-static")
 
@@ -57,7 +64,8 @@ RADAU_A = np.array(
 RADAU_C = np.array([(4 - _S6) / 10, (4 + _S6) / 10, 1.0])
 
 
-def _check(scheme: str, h: float, substeps: int, newton_iterations: int) -> None:
+def check_step_settings(scheme: str, h: float, substeps: int, newton_iterations: int) -> None:
+    """Raise ValueError naming the bad setting and what is accepted."""
     if scheme not in SCHEMES:
         raise ValueError(f"unknown stepping scheme {scheme!r}; accepted: {', '.join(SCHEMES)}")
     if not (isinstance(h, (int, float)) and math.isfinite(h) and h > 0):
@@ -157,7 +165,7 @@ def substep_function(scheme: str = "radau5", newton_iterations: int = 3) -> ca.F
     ``arm_<scheme>_substep(x[12], u[4], tau_d[4], p[NP], h) -> (x_next[12], residual)``;
     the FMU generator emits C for it and loops over substeps of any communication step.
     """
-    _check(scheme, 1.0, 1, newton_iterations)
+    check_step_settings(scheme, 1.0, 1, newton_iterations)
     model = shared_model()
     if scheme == "radau5":
         return _radau_substep(model, newton_iterations)
@@ -191,7 +199,7 @@ def step_function(
         (N m), p the parameter vector; ``residual`` the largest Newton residual over the
         substeps (rad/s; 0 for "quasi-static").
     """
-    _check(scheme, h, substeps, newton_iterations)
+    check_step_settings(scheme, h, substeps, newton_iterations)
     sub = substep_function(scheme, int(newton_iterations))
     x = ca.MX.sym("x", N_STATES)
     u = ca.MX.sym("u", N_JOINTS)

@@ -376,7 +376,7 @@ def test_compiled_backend_equals_the_casadi_virtual_machine(tmp_path, monkeypatc
     compiled = ArmPlant(params, backend="compiled")
     virtual = ArmPlant(params, backend="casadi")
     assert compiled.backend == "compiled" and virtual.backend == "casadi"
-    assert list(tmp_path.glob("arm_step_*.so"))
+    assert list(tmp_path.glob("arm_radau_substep_*.so"))
     x_c = x_v = compiled.initial_state()
     for k in range(200):
         u = _input_sequence(k * 5e-3)
