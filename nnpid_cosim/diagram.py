@@ -579,8 +579,9 @@ class Diagram:
         while True:
             node = sorted(preds[node], key=list(preds).index)[0]
             if node in seen:
-                cycle = path[seen[node] :]
-                return cycle[::-1]  # preds walk goes against the signal flow
+                cycle = path[seen[node] :][::-1]  # the walk went against the signal flow
+                first = min(range(len(cycle)), key=lambda i: list(preds).index(cycle[i]))
+                return cycle[first:] + cycle[:first]  # start at the first block added
             seen[node] = len(path)
             path.append(node)
 

@@ -360,13 +360,12 @@ class FMUBlock(Block):
         self.log.append(f"[{label}] {cat}: {text}" if cat else f"[{label}] {text}")
 
     def _make_callbacks(self) -> Any:
+        import fmpy
         from fmpy.fmi1 import (
             fmi1CallbackAllocateMemoryTYPE,
             fmi1CallbackFreeMemoryTYPE,
         )
         from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-
-        import fmpy
 
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
