@@ -16,9 +16,7 @@ from collections.abc import Sequence
 __all__ = ["main", "COMMANDS"]
 
 #: subcommand name -> (module, one-line help)
-COMMANDS: dict[str, tuple[str, str]] = {
-    "reproduce": ("nnpid_cosim.commands.reproduce", "run the paper's experiments and write tables and figures"),
-}
+COMMANDS: dict[str, tuple[str, str]] = {}
 
 
 class UsageError(Exception):
@@ -37,7 +35,9 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (module_name, help_text) in COMMANDS.items():
         module = importlib.import_module(module_name)
         p = sub.add_parser(name, help=help_text, description=module.__doc__)
-        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+        p.add_argument(
+            "--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS
+        )
         module.add_arguments(p)
         p.set_defaults(_module=module)
     return parser

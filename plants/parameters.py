@@ -95,15 +95,7 @@ PARAMETER_TABLE: tuple[ParameterSpec, ...] = (
         "no_load_current", 0.008, "A", "motor no-load current at the supply voltage", "paper", 0.0
     ),
     ParameterSpec("armature_inductance", 0.12e-6, "H", "armature inductance L", "paper", 0.0),
-    ParameterSpec(
-        "rotor_inertia",
-        1.0e-6,
-        "kg.m2",
-        "motor rotor inertia J_m",
-        "assumed",
-        0.0,
-        lower_open=False,
-    ),
+    ParameterSpec("rotor_inertia", 1.0e-6, "kg.m2", "motor rotor inertia J_m", "assumed", 0.0),
     # --- drive and gearing ---
     ParameterSpec(
         "command_limit",
