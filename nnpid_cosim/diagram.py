@@ -315,7 +315,7 @@ class SimulationResult:
 # ---------------------------------------------------------------------------------------
 
 
-@dataclass
+@dataclass(eq=False)
 class _Entry:
     """One block as the run loop sees it (precomputed slices into the signal row)."""
 
@@ -329,6 +329,9 @@ class _Entry:
     outs: list[tuple[str, int, int]]
     ins: list[tuple[str, int, int]]
     sources: dict[str, str]  # input port -> "block.port" driving it
+    outputs: Any  # bound block.outputs
+    step: Any  # bound block.step
+    steps: bool  # False when the block keeps Block's no-op step (not called)
 
 
 @dataclass
@@ -624,6 +627,9 @@ class Diagram:
                     outs=outs,
                     ins=ins,
                     sources=sources,
+                    outputs=block.outputs,
+                    step=block.step,
+                    steps=type(block).step is not Block.step,
                 )
             )
         return _Plan(entries, pos, columns, units, np.array(sorted(consumed), dtype=int))
@@ -783,10 +789,13 @@ class _Run:
                     port=p,
                 )
 
-    def _find_non_finite(self, k: int, active: list[tuple[_Entry, Any]]) -> None:
+    def _find_non_finite(self, k: int, only: _Entry | None = None) -> None:
+        """Raise for the first input (in execution order) that consumes a NaN/Inf at step k."""
         row = self.data[k]
         t = self.t0 + k * self.h
-        for e, _ in active:
+        for e in self.plan.entries if only is None else [only]:
+            if e.every != 1 and k % e.every:
+                continue  # not on its tick: the block does not read its inputs now
             for p, lo, hi in e.ins:
                 value = row[lo:hi]
                 if not np.all(np.isfinite(value)):
@@ -806,7 +815,7 @@ class _Run:
     def _loop(self) -> None:  # noqa: C901 - the hot loop is kept in one place on purpose
         plan, data, t0, h, n = self.plan, self.data, self.t0, self.h, self.n
         ro = data.view()
-        ro.flags.writeable = False
+        ro.flags.writeable = False  # inputs are read-only views into the record
         entries = plan.entries
         check_all = len(plan.consumed) == plan.n_signals
         consumed = plan.consumed
@@ -818,40 +827,37 @@ class _Run:
             t = t0 + k * h
             row = data[k]
             rorow = ro[k]
-            active = []
+            stepping = []
             phase = "outputs"
             try:
                 for e in entries:
-                    if e.every != 1 and k % e.every:
+                    every = e.every
+                    if every != 1 and k % every:
                         row[e.lo : e.hi] = data[k - 1, e.lo : e.hi]  # zero-order hold
                         continue
-                    if e.feedthrough:
-                        ins = {p: rorow[lo:hi] for p, lo, hi in e.ins}
-                    else:
-                        ins = None
-                    out = e.block.outputs(t, ins)
+                    ins = {p: rorow[lo:hi] for p, lo, hi in e.ins} if e.feedthrough else None
+                    out = e.outputs(t, ins)
                     if k == 0:
                         self._validate_outputs(e, out, t)
                     for p, lo, hi in e.outs:
                         row[lo:hi] = out[p]
-                    active.append((e, ins))
+                    if e.steps:
+                        stepping.append((e, ins))
                 probe = rorow if check_all else rorow[consumed]
                 if not isfinite(probe.dot(probe)):
-                    self._find_non_finite(k, active)
+                    self._find_non_finite(k)
                 self.rows_done = k + 1
                 if k == n:
                     break
                 phase = "step"
-                for e, ins in active:
+                for e, ins in stepping:
                     if ins is None:
                         ins = {p: rorow[lo:hi] for p, lo, hi in e.ins}
-                    e.block.step(t, e.period, ins)
+                    e.step(t, e.period, ins)
             except SimulationError:
                 raise
             except Exception as exc:
-                if phase == "outputs":
+                if phase == "outputs" and e.feedthrough:
                     # a block that chokes on NaN: report the NaN, not the symptom
-                    for _p, lo, hi in e.ins:
-                        if e.feedthrough and not np.all(np.isfinite(data[k, lo:hi])):
-                            self._find_non_finite(k, [(e, None)])
+                    self._find_non_finite(k, only=e)
                 raise self._wrap(exc, e, phase, t) from exc

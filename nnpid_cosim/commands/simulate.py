@@ -1,0 +1,135 @@
+"""Run a block diagram from a TOML file, or one of the paper's scenarios, and write a CSV.
+
+  nnpid-cosim simulate DIAGRAM.toml [--out run.csv] [--t-end T] [--plot run.png]
+  nnpid-cosim simulate --scenario no-load --controller pid [--plant analytical|fmu]
+                       [--seed N] [--t-end T] [--out run.csv]
+
+The diagram file format is described in nnpid_cosim.diagram_file (see examples/). A run
+that fails (a block error, a NaN reaching a block) exits with status 1; with --out the
+samples computed before the failure are still written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+from nnpid_cosim.cli import UsageError
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``simulate`` arguments to ``parser``."""
+    parser.add_argument(
+        "diagram", nargs="?", type=Path, metavar="DIAGRAM.toml", help="diagram file to run"
+    )
+    parser.add_argument("--out", type=Path, metavar="CSV", help="write the signals to this CSV")
+    parser.add_argument(
+        "--t-end", type=float, metavar="T", help="end time in s (default: the file's t_end)"
+    )
+    parser.add_argument("--plot", type=Path, metavar="PNG", help="save a plot of the signals")
+    scenario = parser.add_argument_group("scenario mode (instead of DIAGRAM.toml)")
+    scenario.add_argument("--scenario", metavar="S", help="no-load, disturbance, max-load, ...")
+    scenario.add_argument("--controller", metavar="C", help="pid, pid-tuned, nnpid, ...")
+    scenario.add_argument("--plant", metavar="P", help="analytical (default) or fmu")
+    scenario.add_argument("--seed", type=int, metavar="N", help="seed of the run")
+
+
+def _format_value(value: Any) -> str:
+    try:
+        values = [float(v) for v in value]
+    except TypeError:
+        values = [float(value)]
+    return ", ".join(f"{v:.6g}" for v in values)
+
+
+def _run_diagram(args: argparse.Namespace) -> int:
+    from nnpid_cosim.diagram import DiagramError, SimulationError
+    from nnpid_cosim.diagram_file import DiagramFileError, load_diagram
+
+    if args.t_end is not None and not math.isfinite(args.t_end):
+        raise UsageError(f"--t-end must be a finite number of seconds, got {args.t_end}")
+    try:
+        loaded = load_diagram(args.diagram)
+    except DiagramFileError as exc:
+        raise UsageError(str(exc)) from None
+    t_end = loaded.t_end if args.t_end is None else args.t_end
+    try:
+        result = loaded.run(t_end)
+    except DiagramError as exc:
+        raise UsageError(f"{args.diagram}: {exc}") from None
+    except SimulationError as exc:
+        if args.out is not None and exc.result is not None and len(exc.result.time):
+            exc.result.to_csv(args.out)
+            if hasattr(exc, "add_note"):
+                exc.add_note(f"the {len(exc.result.time)} samples before it are in {args.out}")
+        raise
+    d = loaded.diagram
+    title = loaded.description or str(args.diagram)
+    print(
+        f"{title}: {len(result.time) - 1} steps of {d.step:g} s, t = {d.t0:g} .. {t_end:g} s, "
+        f"{len(d.blocks)} blocks, wall time {result.wall_time:.3g} s"
+    )
+    print("final values:")
+    for name in result.signals:
+        print(f"  {name} = [{_format_value(result[name][-1])}] {result.units[name]}")
+    if args.out is not None:
+        result.to_csv(args.out)
+        print(f"wrote {args.out} ({len(result.signals)} signals, {len(result.time)} samples)")
+    if args.plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        fig = result.plot(title=title)
+        fig.savefig(args.plot, dpi=120)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _run_scenario(args: argparse.Namespace) -> int:
+    if args.controller is None:
+        raise UsageError("--scenario needs --controller (pid, pid-tuned, nnpid, ...)")
+    if args.plot is not None:
+        raise UsageError("--plot is for diagram files; use `nnpid-cosim reproduce` for figures")
+    from nnpid_cosim.scenarios import run_scenario
+
+    options: dict[str, Any] = {}
+    for key in ("plant", "seed", "t_end"):
+        if getattr(args, key) is not None:
+            options[key] = getattr(args, key)
+    try:
+        outcome = run_scenario(args.scenario, args.controller, **options)
+    except (KeyError, ValueError) as exc:  # unknown scenario, controller or plant
+        raise UsageError(str(exc.args[0] if exc.args else exc)) from None
+    if args.out is not None and hasattr(outcome, "to_csv"):
+        outcome.to_csv(args.out)
+    summary = ", ".join(
+        f"{key} {getattr(outcome, key)}"
+        for key in ("scenario", "controller", "plant", "seed")
+        if hasattr(outcome, key)
+    )
+    print(f"{summary}: wall time {getattr(outcome, 'wall_time', float('nan')):.3g} s")
+    if args.out is not None:
+        print(f"wrote {args.out}")
+    if getattr(outcome, "diverged", False):
+        print(f"the run diverged: {getattr(outcome, 'error', '')}")
+        return 1
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the ``simulate`` command; return the exit status."""
+    scenario_mode = args.scenario is not None
+    if scenario_mode and args.diagram is not None:
+        raise UsageError("give either DIAGRAM.toml or --scenario, not both")
+    if not scenario_mode:
+        extra = [f"--{k}" for k in ("controller", "plant", "seed") if getattr(args, k) is not None]
+        if extra:
+            raise UsageError(f"{', '.join(extra)} need --scenario")
+        if args.diagram is None:
+            raise UsageError("give a diagram file (DIAGRAM.toml) or --scenario S --controller C")
+        return _run_diagram(args)
+    return _run_scenario(args)
