@@ -1,1 +1,96 @@
-"""The paper's controllers: PID, gradient NNPID, hybrid CKF-NNPID and NNPID-AC."""
+"""The paper's controllers: PID, gradient NNPID, hybrid CKF-NNPID and NNPID-AC.
+
+Every controller is a co-simulation block (:class:`~nnpid_cosim.controllers.base.JointController`)
+with inputs ``r``, ``y`` (4 joint angles, rad) and output ``u`` (4 drive commands, V,
+saturated to +-5 V), sampled at Ts = 1 ms, one independent controller per joint. The registry
+maps the names used by the scenarios and the command line to configured instances:
+
+========================  =================================================================
+``pid``                   :class:`PID` with the paper's gains Kp 25, Ki 1.5, Kd -1.0
+``pid-tuned``             :class:`PID` with per-joint SIMC gains (``settings.PID_TUNED_GAINS``)
+``nnpid``                 :class:`GradientNNPID` (Cong & Liang sign-Jacobian gradient)
+``ckf-nnpid``             :class:`HybridCKFNNPID` (third-degree CKF, innovation from e)
+``nnpid-ac``              :class:`NNPIDAC`, Jia's fifth-degree rule with the guard
+``nnpid-ac-stroud``       :class:`NNPIDAC` with the positive Stroud 5-3 rule (ablation)
+========================  =================================================================
+
+The learning controllers use the hyperparameters stored in
+:mod:`~nnpid_cosim.controllers.settings` (chosen by ``scripts/tune_learning_controllers.py``
+on ``no-load`` with seeds 0-4).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from .actor import PIDActor
+from .base import JointController
+from .ckf_nnpid import HybridCKFNNPID
+from .nnpid import GradientNNPID
+from .nnpid_ac import NNPIDAC, PAPER_LITERAL
+from .pid import PAPER_GAINS, PID, simc_pid_gains
+from .settings import LEARNING_SETTINGS, PID_TUNED_GAINS
+
+__all__ = [
+    "CONTROLLERS",
+    "make_controller",
+    "controller_settings",
+    "JointController",
+    "PID",
+    "PAPER_GAINS",
+    "simc_pid_gains",
+    "PIDActor",
+    "GradientNNPID",
+    "HybridCKFNNPID",
+    "NNPIDAC",
+    "PAPER_LITERAL",
+]
+
+#: name -> (class, one-line description)
+CONTROLLERS: dict[str, tuple[Callable[..., JointController], str]] = {
+    "pid": (PID, "discrete PID, the paper's gains (Kp 25 V/rad, Ki 1.5 V/(rad s), Kd -1 V s/rad)"),
+    "pid-tuned": (PID, "discrete PID, per-joint SIMC gains on the linear joint models"),
+    "nnpid": (GradientNNPID, "PID-like network, sign-Jacobian gradient learning (Cong & Liang)"),
+    "ckf-nnpid": (HybridCKFNNPID, "PID-like network, third-degree CKF weight estimation"),
+    "nnpid-ac": (NNPIDAC, "NNPID-AC, fifth-degree SRCKF (Jia rule, guarded) actor-critic"),
+    "nnpid-ac-stroud": (NNPIDAC, "NNPID-AC with the positive Stroud 5-3 rule (ablation)"),
+}
+
+
+def controller_settings(name: str) -> dict:
+    """The stored keyword arguments that :func:`make_controller` passes for ``name``."""
+    if name not in CONTROLLERS:
+        raise ValueError(
+            f"unknown controller {name!r}; accepted: " + ", ".join(repr(k) for k in CONTROLLERS)
+        )
+    if name == "pid":
+        return {}
+    if name == "pid-tuned":
+        return {k: tuple(v) for k, v in PID_TUNED_GAINS.items()}
+    if name == "nnpid-ac-stroud":
+        return {**LEARNING_SETTINGS["nnpid-ac"], "rule": "stroud53"}
+    return dict(LEARNING_SETTINGS[name])
+
+
+def make_controller(name: str, seed: int | None = None, **overrides) -> JointController:
+    """A fresh controller of the registry.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`CONTROLLERS` ("pid", "pid-tuned", "nnpid", "ckf-nnpid", "nnpid-ac",
+        "nnpid-ac-stroud").
+    seed : int or None
+        Seed of the controller's random initial weights.
+    **overrides
+        Keyword arguments replacing stored settings (e.g. ``ts=2e-3``, ``kd_projection=True``).
+
+    Raises
+    ------
+    ValueError
+        For an unknown name (the message lists the accepted ones).
+    """
+    kwargs = controller_settings(name)
+    kwargs.update(overrides)
+    cls = CONTROLLERS[name][0]
+    return cls(seed=seed, **kwargs)

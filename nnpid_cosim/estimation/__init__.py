@@ -18,10 +18,12 @@ from .srckf import (
     ckf_measurement_update,
     cubature_points,
     guard_pzz,
+    rank1_factor,
     resolve_guard_eps,
     sr_measurement_update,
     sr_measurement_update_scalar,
     sr_time_update,
+    sr_update_scalar_structured,
     tria,
 )
 
@@ -41,7 +43,9 @@ __all__ = [
     "guard_pzz",
     "resolve_guard_eps",
     "sr_measurement_update",
+    "rank1_factor",
     "sr_measurement_update_scalar",
     "sr_time_update",
+    "sr_update_scalar_structured",
     "tria",
 ]

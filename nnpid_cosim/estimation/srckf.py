@@ -66,6 +66,8 @@ __all__ = [
     "sr_time_update",
     "sr_measurement_update",
     "sr_measurement_update_scalar",
+    "sr_update_scalar_structured",
+    "rank1_factor",
     "ckf_measurement_update",
     "guard_pzz",
     "resolve_guard_eps",
@@ -109,34 +111,65 @@ def tria(a: np.ndarray) -> np.ndarray:
     return s * sign[..., None, :]
 
 
-def _rank1_factor(a: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+#: smallest admissible beta_n of a downdate (below it the downdate counts as failed)
+_BETA_MIN = 1e-12
+
+
+def rank1_factor(a: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
     """Cholesky factor ``L`` of :math:`I + \\sigma a a^T` in closed form, and validity flags.
 
     With :math:`\\beta_0 = 1`, :math:`\\beta_j = 1 + \\sigma\\sum_{i\\le j} a_i^2`:
     :math:`L_{jj} = \\sqrt{\\beta_j/\\beta_{j-1}}` and
     :math:`L_{ij} = \\sigma a_i a_j / \\sqrt{\\beta_{j-1}\\beta_j}` for ``i > j``. The factor
-    exists iff every :math:`\\beta_j > 0` (for a downdate: :math:`\\lVert a\\rVert < 1`).
+    exists iff every :math:`\\beta_j > 0` (for a downdate, :math:`\\sigma = -1`:
+    :math:`\\lVert a\\rVert < 1`); where it does not, ``L = I`` and the flag is False.
+
+    Parameters
+    ----------
+    a : numpy.ndarray, shape (..., n)
+    sigma : float
+        +1 (update) or -1 (downdate).
+
+    Returns
+    -------
+    low : numpy.ndarray, shape (..., n, n)
+    ok : numpy.ndarray of bool, shape (...)
     """
-    beta = 1.0 + sigma * np.cumsum(a * a, axis=-1)
-    beta_prev = np.concatenate([np.ones(a.shape[:-1] + (1,)), beta[..., :-1]], axis=-1)
-    ok = beta[..., -1] > 1e-12
-    beta_safe = np.where(ok[..., None], beta, 1.0)
-    beta_prev_safe = np.where(ok[..., None], beta_prev, 1.0)
-    denom = np.sqrt(beta_prev_safe * beta_safe)
-    low = sigma * a[..., :, None] * (a / denom)[..., None, :]
-    low = np.tril(low, -1)
-    diag = np.sqrt(beta_safe / beta_prev_safe)
     n = a.shape[-1]
-    idx = np.arange(n)
-    low[..., idx, idx] = diag
+    upper, strict, eye = _masks(n)
+    a2 = a * a
+    beta = 1.0 + sigma * (a2 @ upper)  # 1 + sigma * cumsum(a^2)
+    ok = beta[..., -1] > _BETA_MIN
+    if not ok.all():
+        a = a * ok[..., None]
+        a2 = a * a
+        beta = 1.0 + sigma * (a2 @ upper)
+    beta_prev = 1.0 + sigma * (a2 @ strict)
+    scaled = a / np.sqrt(beta_prev * beta)
+    low = (a[..., :, None] * scaled[..., None, :]) * (sigma * strict.T)
+    low += np.sqrt(beta / beta_prev)[..., None, :] * eye
     return low, ok
+
+
+_MASKS: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _masks(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(upper-triangular ones, strictly upper ones, identity) of size n, cached read-only."""
+    masks = _MASKS.get(n)
+    if masks is None:
+        masks = (np.triu(np.ones((n, n))), np.triu(np.ones((n, n)), 1), np.eye(n))
+        for m in masks:
+            m.setflags(write=False)
+        _MASKS[n] = masks
+    return masks
 
 
 def _rank1_modify(s: np.ndarray, v: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
     s = np.asarray(s, dtype=float)
     v = np.asarray(v, dtype=float)
     a = np.linalg.solve(s, v[..., None])[..., 0]
-    low, ok = _rank1_factor(a, sigma)
+    low, ok = rank1_factor(a, sigma)
     out = s @ low
     ok = ok & np.all(np.isfinite(out), axis=(-2, -1))
     out = np.where(ok[..., None, None], out, s)
@@ -549,7 +582,7 @@ def sr_measurement_update_scalar(
     gain = pxz / pzz[:, None]
     # downdate with v = K sqrt(Pzz): S^{-1} v = a / sqrt(Pzz)
     aa = a / np.sqrt(np.abs(pzz))[:, None]
-    low, ok = _rank1_factor(aa, -1.0)
+    low, ok = rank1_factor(aa, -1.0)
     s_new = s @ low
     ok &= pzz > 0.0
     x_new = x + gain * innovation[:, None]
@@ -557,6 +590,73 @@ def sr_measurement_update_scalar(
         x_new = np.where(ok[:, None], x_new, x)
         s_new = np.where(ok[:, None, None], s_new, s)
     return x_new, s_new, u_hat, pzz, fired, ~ok
+
+
+def sr_update_scalar_structured(
+    x: np.ndarray,
+    s: np.ndarray,
+    xi: np.ndarray,
+    weights: np.ndarray,
+    u_points: np.ndarray,
+    r: np.ndarray,
+    innovation: np.ndarray,
+    guard_eps: float | None = DEFAULT_GUARD_EPS,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`sr_measurement_update_scalar` for points generated as :math:`X_i = x + S\\xi_i`.
+
+    For such points :math:`S^{-1}P_{xz} = \\sum_i W_i\\xi_i(U_i - \\hat u) =: a`, so no
+    triangular solve is needed: :math:`P_{xz} = S a`, the guard's
+    :math:`P_{xz}^T P^{-1} P_{xz} = a^T a`, and the downdate vector in whitened coordinates is
+    :math:`a/\\sqrt{P_{zz}}`. Same results to round-off, fewer operations.
+
+    Parameters
+    ----------
+    x : numpy.ndarray, shape (B, n)
+    s : numpy.ndarray, shape (B, n, n)
+    xi : numpy.ndarray, shape (m, n)
+        Unit points that generated the points at which ``u_points`` was evaluated.
+    weights : numpy.ndarray, shape (m,)
+    u_points : numpy.ndarray, shape (B, m)
+    r : numpy.ndarray, shape (B,)
+        Measurement-noise variances (units of u squared).
+    innovation : numpy.ndarray, shape (B,)
+    guard_eps : float or None
+
+    Returns
+    -------
+    x_new, s_new, u_hat, pzz, guard_fired, failed
+        As :func:`sr_measurement_update_scalar`;
+    a : numpy.ndarray, shape (B, n)
+        :math:`S^{-1} P_{xz}`; the statistical-linearisation gradient is
+        :math:`P^{-1}P_{xz} = S^{-T} a`.
+    """
+    u_hat = u_points @ weights
+    udev = u_points - u_hat[:, None]
+    wu = udev * weights
+    spread = np.einsum("bm,bm->b", wu, udev)
+    pzz = spread + r
+    a = wu @ xi
+    b = np.einsum("bn,bn->b", a, a)
+    if guard_eps is None:
+        fired = np.zeros(x.shape[0], dtype=bool)
+    else:
+        fired = pzz - b <= guard_eps * pzz
+        if fired.any():
+            inflated = b / (1.0 - guard_eps) + np.where(pzz > 0.0, 0.0, r)
+            pzz = np.where(fired, inflated, pzz)
+    pos = pzz > 0.0
+    if not pos.all():  # only reachable without the guard
+        pzz = np.where(pos, pzz, 1.0)
+    root = np.sqrt(pzz)
+    low, ok = rank1_factor(a / root[:, None], -1.0)
+    ok &= pos
+    pxz = np.einsum("bij,bj->bi", s, a)
+    x_new = x + pxz * (innovation / pzz)[:, None]
+    s_new = s @ low
+    if not ok.all():
+        x_new = np.where(ok[:, None], x_new, x)
+        s_new = np.where(ok[:, None, None], s_new, s)
+    return x_new, s_new, u_hat, pzz, fired, ~ok, a
 
 
 def ckf_measurement_update(

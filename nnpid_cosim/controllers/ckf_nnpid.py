@@ -1,0 +1,179 @@
+"""HybridCKFNNPID: the PID-like network with third-degree CKF weight estimation.
+
+The hybrid CKF-NNPID of Sento & Kitjaidure (2017), reference [19] of the paper, in the
+concrete reading of ``algorithms.md`` 4.2 (its text was not available; the NNPID-AC paper
+says it "uses the prediction algorithm of the next updated weights according to only the
+error of the system" and starts from random weights). Per joint and sample k:
+
+1. regressors :math:`\\rho_k = [e_k, z_k, d_k]` and the plant-sensitivity sign
+   :math:`s_k` (:mod:`~nnpid_cosim.controllers.sensitivity`);
+2. time update ("gradient fusion"): :math:`\\hat w^- = \\hat w + \\Delta w_{BP}` with
+   :math:`\\Delta w_{BP} = \\eta_{BP}\\,s_k\\,e_k\\,\\widehat{\\partial u/\\partial w}`, the
+   statistical-linearisation gradient :math:`P^{-1}P_{wu}` of the previous step (default
+   :math:`\\eta_{BP} = 0`), and :math:`P^- = P + qI` (square root by QR or Cholesky);
+3. CKF-3 points :math:`X_i = \\hat w^- + S^-\\xi_i` (2n = 12), :math:`U_i = h(X_i; \\rho_k)` (V),
+   :math:`P_{uu} = \\sum W(U_i - \\hat u)^2 + R` with a fixed ``R`` (V^2), :math:`P_{wu}`;
+4. innovation from the error alone, :math:`\\nu_k = \\kappa\\,s_k\\,e_k` (V);
+5. :math:`K = P_{wu}/P_{uu}`, :math:`\\hat w = \\hat w^- + K\\nu_k`,
+   :math:`S = \\mathrm{chol}_-(S^-, K\\sqrt{P_{uu}})`;
+6. "inner loop": steps 3-5 repeated ``inner_iterations`` = M times at the updated mean with
+   :math:`\\nu_k/M` (M = 1 by default);
+7. optional projection to an effective Kd >= 0 (``kd_projection``);
+8. :math:`u_k = h(\\hat w; \\rho_k)`, saturated to +-5 V.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from nnpid_cosim.estimation.cubature import cubature_rule
+from nnpid_cosim.estimation.srckf import resolve_guard_eps, sr_update_scalar_structured, tria
+
+from .actor import N_WEIGHTS
+from .base import N_JOINTS
+from .learning import LearningController
+from .regressors import pid_regressors
+from .sensitivity import update_sensitivity
+
+__all__ = ["HybridCKFNNPID"]
+
+
+class HybridCKFNNPID(LearningController):
+    """Hybrid CKF-NNPID (see the module docstring).
+
+    Parameters
+    ----------
+    rule : {"ckf3", "jia5", "stroud53"}
+        Cubature rule; default the third-degree "ckf3" of [19].
+    guard_eps : float, "auto" or None
+        Guard margin for rules with negative weights.
+    p0 : float
+        Initial weight variance (dimensionless).
+    q : float
+        Random-walk variance per sample (dimensionless), >= 0.
+    time_update : {"tria", "cholesky"}
+        How the square root of :math:`S S^T + qI` is formed.
+    r : float
+        Fixed measurement-noise variance R (V^2), > 0.
+    kappa : float
+        Innovation gain (V/rad).
+    inner_iterations : int
+        M >= 1 (the "inner loop").
+    eta_bp : float
+        Gradient-fusion step (dimensionless per rad), >= 0; 0 disables it.
+    **kwargs
+        Options of :class:`~nnpid_cosim.controllers.learning.LearningController`
+        (default ``init="random"``, ``activation="bipolar"``).
+
+    Attributes
+    ----------
+    weights, covariance, effective_gains, guard_events, downdate_failures
+        Inspectable state.
+    """
+
+    def __init__(
+        self,
+        *,
+        rule: str = "ckf3",
+        guard_eps: float | str | None = "auto",
+        p0: float = 1.0,
+        q: float = 1e-6,
+        time_update: str = "cholesky",
+        r: float = 1.0,
+        kappa: float = 25.0,
+        inner_iterations: int = 1,
+        eta_bp: float = 0.0,
+        **kwargs,
+    ) -> None:
+        if time_update not in ("tria", "cholesky"):
+            raise ValueError(f"time_update must be 'tria' or 'cholesky', got {time_update!r}")
+        if not p0 > 0 or not q >= 0 or not r > 0 or not eta_bp >= 0:
+            raise ValueError(
+                f"need p0 > 0, q >= 0, r > 0 V^2, eta_bp >= 0; got {p0!r}, {q!r}, {r!r}, {eta_bp!r}"
+            )
+        if isinstance(inner_iterations, bool) or not isinstance(inner_iterations, int):
+            raise ValueError(f"inner_iterations must be an int >= 1, got {inner_iterations!r}")
+        if inner_iterations < 1:
+            raise ValueError(f"inner_iterations must be >= 1, got {inner_iterations!r}")
+        self.rule = rule
+        self.xi, self.rule_weights = cubature_rule(rule, N_WEIGHTS)
+        self._xi_t = np.ascontiguousarray(self.xi.T)
+        self.guard_eps = resolve_guard_eps(guard_eps, self.rule_weights)
+        self.p0, self.q, self.time_update = float(p0), float(q), time_update
+        self.r, self.kappa = float(r), float(kappa)
+        self.inner_iterations, self.eta_bp = inner_iterations, float(eta_bp)
+        self._sqrt_q_eye = np.broadcast_to(np.sqrt(self.q) * np.eye(N_WEIGHTS), (N_JOINTS, 6, 6))
+        self._q_eye = self.q * np.eye(N_WEIGHTS)
+        self._r_vec = np.full(N_JOINTS, self.r)
+        super().__init__(**kwargs)
+
+    def _initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        state = self._common_initial_state(rng)
+        state["S"] = np.broadcast_to(np.sqrt(self.p0) * np.eye(N_WEIGHTS), (N_JOINTS, 6, 6)).copy()
+        state["slg"] = np.zeros((N_JOINTS, N_WEIGHTS))
+        state["guard_events"] = np.zeros(N_JOINTS)
+        state["downdate_failures"] = np.zeros(N_JOINTS)
+        return state
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Weight covariances :math:`S S^T` per joint, (4, 6, 6)."""
+        s = self.state["S"]
+        return s @ np.swapaxes(s, -1, -2)
+
+    @property
+    def guard_events(self) -> np.ndarray:
+        """Number of guard firings per joint."""
+        return self.state["guard_events"].astype(int)
+
+    @property
+    def downdate_failures(self) -> np.ndarray:
+        """Number of failed downdates (prior kept) per joint."""
+        return self.state["downdate_failures"].astype(int)
+
+    def _compute(
+        self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        w = state["w"]
+        rho, new = pid_regressors(r, y, state, w[:, 1] * w[:, 4], self.regressor_settings)
+        x = rho * self._inv_scales
+        g = update_sensitivity(y, state, self.sensitivity_settings, self.u_max)
+        sgn = np.sign(g)
+        e = rho[:, 0]
+        if self.eta_bp > 0.0:
+            w = w + (self.eta_bp * sgn * e)[:, None] * state["slg"]
+        s = state["S"]
+        if self.q > 0.0:
+            if self.time_update == "tria":
+                s = tria(np.concatenate([s, self._sqrt_q_eye], axis=-1))
+            else:
+                s = np.linalg.cholesky(s @ np.swapaxes(s, -1, -2) + self._q_eye)
+        nu = (self.kappa / self.inner_iterations) * sgn * e
+        fired_total = np.zeros(N_JOINTS)
+        failed_total = np.zeros(N_JOINTS)
+        a = None
+        s_prior = s
+        for _ in range(self.inner_iterations):
+            s_prior = s
+            pts = self._points(w, s, self._xi_t)
+            u_pts = self._points_command(pts, x, None)
+            w, s, _, _, fired, failed, a = sr_update_scalar_structured(
+                w, s, self.xi, self.rule_weights, u_pts, self._r_vec, nu, self.guard_eps
+            )
+            fired_total = fired_total + fired
+            failed_total = failed_total + failed
+        w = self._project(w)
+        u, v, _ = self._mean_command(w, x, None)
+        new["v_prev"] = v
+        self._store_history(new, state, y, u, g)
+        new["w"] = w
+        new["S"] = s
+        if self.eta_bp > 0.0:  # P^{-1} P_wu = S^{-T} a
+            new["slg"] = np.linalg.solve(np.swapaxes(s_prior, -1, -2), a[..., None])[..., 0]
+        else:
+            new["slg"] = state["slg"]
+        new["guard_events"] = state["guard_events"] + fired_total
+        new["downdate_failures"] = state["downdate_failures"] + failed_total
+        return u, new

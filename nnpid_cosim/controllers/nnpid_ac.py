@@ -1,0 +1,279 @@
+"""NNPID-AC: the paper's actor-critic PID-like network trained by a fifth-degree SRCKF.
+
+One controller per joint, all four vectorised; ``algorithms.md`` 4.3 step by step. Per joint
+and sample k, with weights :math:`\\hat w \\in R^6`, lower square root ``S`` of their covariance,
+rule points :math:`\\xi_i` and weights :math:`W_i`:
+
+1. regressors :math:`\\rho_k = [e_k, z_k, d_k]`, :math:`e_k = r_k - y_k` (rad), with
+   anti-windup (:mod:`~nnpid_cosim.controllers.regressors`);
+2. plant sensitivity :math:`\\hat g_k` (rad/V, :mod:`~nnpid_cosim.controllers.sensitivity`),
+   :math:`s_k = \\mathrm{sgn}\\,\\hat g_k`;
+3. time update (Eqs. 10, 13): :math:`\\hat w^- = \\hat w`,
+   :math:`S^- = \\mathrm{tria}([S,\\ \\sqrt q\\,I])` (``S^- = S`` for q = 0, the paper);
+4. cubature points :math:`X_i = \\hat w^- + S^-\\xi_i` (the corrected Eq. 19 Jia rule, 73
+   points, or Stroud 5-3, 76 points);
+5. actor at every point, :math:`U_i = h(X_i; \\rho_k)` (V), :math:`\\hat u = \\sum W_i U_i`;
+6. critic: one-step successor error per candidate action,
+   :math:`\\hat e_i = e_k + H[(e_k - e_{k-1}) - \\hat g_k(U_i - u_{k-1})]` (rad), and the
+   action-state value
+   :math:`V_k = \\tfrac12 e_k^2 + \\gamma\\sum_i W_i \\tfrac12\\hat e_i^2` (rad^2);
+7. signed cost replacing the innovation of Eq. 7 (V):
+   :math:`\\nu_k = \\kappa\\,s_k\\sum_i W_i\\hat e_i`;
+8. adaptive R (Eq. 15, floored): :math:`R_k = \\max(R_{min}, R_{k-1} + d_k(\\nu_k^2 - R_{k-1}))`
+   with :math:`d_k = 1/k` (the paper) or :math:`\\max(1/k, 1 - b)` (fading, remedy 2);
+9. :math:`P_{uu} = \\sum W_i (U_i - \\hat u)^2 + R_k`,
+   :math:`P_{wu} = \\sum W_i (X_i - \\hat w^-)(U_i - \\hat u)`, and for signed weights the guard
+   of ``algorithms.md`` 2.4 (counted in :attr:`NNPIDAC.guard_events`);
+10. :math:`K = P_{wu}/P_{uu}` (Eq. 8); 11. :math:`\\hat w = \\hat w^- + K\\nu_k` (Eq. 7),
+    :math:`S = \\mathrm{chol}_-(S^-, K\\sqrt{P_{uu}})` (corrected Eq. 9; a failed downdate keeps
+    the prior and is counted in :attr:`NNPIDAC.downdate_failures`);
+12. optional projection :math:`w^1_3 \\leftarrow 0` if :math:`w^1_3 w^2_3 < 0` (effective
+    :math:`K_d \\ge 0`, remedy 6);
+13. :math:`u_k = h(\\hat w; \\rho_k)` with the posterior weights, saturated to +-5 V.
+
+Options for each pitfall of ``algorithms.md`` 4.5 (paper-literal value in brackets; see
+:data:`PAPER_LITERAL`): ``q`` (remedy 1, [0]); ``r_fading`` and ``r_min`` (remedy 2,
+[None, 0]); ``innovation`` (remedy 3, ["value"]: the nonnegative cost :math:`\\kappa V_k`);
+``activation`` (remedy 4, ["logistic"]); ``p0`` and ``init`` (remedy 5, [1, "random"]);
+``kd_projection`` (remedy 6, [False]); ``rule`` / ``guard_eps`` (remedy 7, ["jia5"]);
+``integral`` (remedy 8, ["recurrence"]: the I pre-activation
+:math:`a_{2,k} = a_{2,k-1} + w^1_2\\Delta z_k/c_I` with the memory frozen at the points);
+``derivative`` / ``derivative_filter`` (remedy 9, ["error", 0]); ``sensitivity`` (remedy 10).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from nnpid_cosim.estimation.cubature import cubature_rule
+from nnpid_cosim.estimation.srckf import resolve_guard_eps, sr_update_scalar_structured, tria
+
+from .actor import N_WEIGHTS
+from .base import N_JOINTS
+from .learning import LearningController
+from .regressors import pid_regressors
+from .sensitivity import update_sensitivity
+
+__all__ = ["NNPIDAC", "PAPER_LITERAL", "INNOVATIONS", "INTEGRALS"]
+
+#: accepted innovation modes
+INNOVATIONS = ("signed", "value", "signed-sqrt")
+#: accepted I-branch forms
+INTEGRALS = ("state", "recurrence")
+#: the paper-literal setting (pass as ``NNPIDAC(**PAPER_LITERAL)``)
+PAPER_LITERAL = {
+    "rule": "jia5",
+    "q": 0.0,
+    "r_fading": None,
+    "r_min": 0.0,
+    "innovation": "value",
+    "activation": "logistic",
+    "p0": 1.0,
+    "init": "random",
+    "kd_projection": False,
+    "integral": "recurrence",
+    "derivative": "error",
+    "derivative_filter": 0.0,
+}
+
+
+class NNPIDAC(LearningController):
+    """The NNPID-AC controller (see the module docstring for the algorithm).
+
+    Parameters
+    ----------
+    rule : {"jia5", "stroud53", "ckf3"}
+        Cubature rule for the weights (n = 6). Default "jia5" (the paper's rule).
+    guard_eps : float, "auto" or None
+        Guard margin (``"auto"``: 0.05 for rules with negative weights, none otherwise).
+    p0 : float
+        Initial weight variance (dimensionless); :math:`S_0 = \\sqrt{p_0} I`.
+    q : float
+        Random-walk variance per sample (dimensionless); 0 = the paper.
+    time_update : {"tria", "cholesky"}
+        Square root of :math:`S S^T + qI` by QR of ``[S, sqrt(q) I]`` or by a Cholesky
+        factorisation (the same unique factor; the latter is faster).
+    r0 : float
+        Initial R (V^2).
+    r_min : float
+        Floor of R (V^2), >= 0.
+    r_fading : float or None
+        b of the fading weight :math:`d_k = \\max(1/k, 1 - b)`; None = the paper's 1/k.
+    kappa : float
+        Innovation gain (V/rad; V/rad^2 with ``innovation="value"``).
+    gamma : float
+        Critic discount of the successor value (dimensionless).
+    horizon : float
+        Critic lookahead H (samples).
+    innovation : {"signed", "value", "signed-sqrt"}
+        :math:`\\kappa s\\bar e` (default), the paper-literal cost :math:`\\kappa V_k`, or
+        :math:`\\kappa\\,\\mathrm{sgn}(s\\bar e)\\sqrt{2V_k}`.
+    integral : {"state", "recurrence"}
+        I branch as :math:`w^1_2 z_k` or the literal recurrence.
+    **kwargs
+        Actor, regressor, sensitivity, initialisation, ``kd_projection``, ``ts``, ``u_max``
+        and ``seed`` options of :class:`~nnpid_cosim.controllers.learning.LearningController`.
+
+    Attributes
+    ----------
+    weights, covariance, effective_gains, guard_events, downdate_failures, r_noise
+        Inspectable state (see the properties).
+    """
+
+    def __init__(
+        self,
+        *,
+        rule: str = "jia5",
+        guard_eps: float | str | None = "auto",
+        p0: float = 1.0,
+        q: float = 1e-6,
+        time_update: str = "cholesky",
+        r0: float = 1.0,
+        r_min: float = 1e-2,
+        r_fading: float | None = 0.99,
+        kappa: float = 25.0,
+        gamma: float = 1.0,
+        horizon: float = 10.0,
+        innovation: str = "signed",
+        integral: str = "state",
+        **kwargs,
+    ) -> None:
+        if innovation not in INNOVATIONS:
+            raise ValueError(
+                f"unknown innovation {innovation!r}; accepted: " + ", ".join(map(repr, INNOVATIONS))
+            )
+        if integral not in INTEGRALS:
+            raise ValueError(
+                f"unknown integral {integral!r}; accepted: " + ", ".join(map(repr, INTEGRALS))
+            )
+        if time_update not in ("tria", "cholesky"):
+            raise ValueError(f"time_update must be 'tria' or 'cholesky', got {time_update!r}")
+        if not p0 > 0 or not q >= 0 or not r0 > 0 or not r_min >= 0:
+            raise ValueError(
+                f"need p0 > 0, q >= 0, r0 > 0 V^2, r_min >= 0 V^2; got p0={p0!r}, q={q!r}, "
+                f"r0={r0!r}, r_min={r_min!r}"
+            )
+        if r_fading is not None and not 0 < r_fading < 1:
+            raise ValueError(f"r_fading must be in (0, 1) or None, got {r_fading!r}")
+        if not horizon > 0 or not gamma >= 0:
+            raise ValueError(f"need horizon > 0 samples and gamma >= 0; got {horizon!r}, {gamma!r}")
+        self.rule = rule
+        self.xi, self.rule_weights = cubature_rule(rule, N_WEIGHTS)
+        self.guard_eps = resolve_guard_eps(guard_eps, self.rule_weights)
+        self.p0, self.q, self.time_update = float(p0), float(q), time_update
+        self.r0, self.r_min, self.r_fading = float(r0), float(r_min), r_fading
+        self.kappa, self.gamma, self.horizon = float(kappa), float(gamma), float(horizon)
+        self.innovation, self.integral = innovation, integral
+        self._sqrt_q_eye = np.broadcast_to(np.sqrt(self.q) * np.eye(N_WEIGHTS), (N_JOINTS, 6, 6))
+        self._q_eye = self.q * np.eye(N_WEIGHTS)
+        self._xi_t = np.ascontiguousarray(self.xi.T)
+        super().__init__(**kwargs)
+
+    # -- state -----------------------------------------------------------------------------
+    def _initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        state = self._common_initial_state(rng)
+        state["S"] = np.broadcast_to(np.sqrt(self.p0) * np.eye(N_WEIGHTS), (N_JOINTS, 6, 6)).copy()
+        state["R"] = np.full(N_JOINTS, self.r0)
+        state["k"] = np.zeros(1)
+        state["a2"] = np.zeros(N_JOINTS)
+        state["value"] = np.zeros(N_JOINTS)
+        state["nu"] = np.zeros(N_JOINTS)
+        state["guard_events"] = np.zeros(N_JOINTS)
+        state["downdate_failures"] = np.zeros(N_JOINTS)
+        return state
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Weight covariances :math:`S S^T` per joint, (4, 6, 6)."""
+        s = self.state["S"]
+        return s @ np.swapaxes(s, -1, -2)
+
+    @property
+    def guard_events(self) -> np.ndarray:
+        """Number of guard firings per joint."""
+        return self.state["guard_events"].astype(int)
+
+    @property
+    def downdate_failures(self) -> np.ndarray:
+        """Number of failed downdates (prior kept) per joint."""
+        return self.state["downdate_failures"].astype(int)
+
+    @property
+    def r_noise(self) -> np.ndarray:
+        """Adaptive measurement-noise variance R per joint (V^2)."""
+        return self.state["R"].copy()
+
+    # -- the law ---------------------------------------------------------------------------
+    def _actor_inputs(self, rho: np.ndarray, state: Mapping[str, np.ndarray]):
+        """Normalised actor inputs (J, 3) and the I memory (recurrence form) or None."""
+        x = rho * self._inv_scales
+        if self.integral == "recurrence":
+            x[:, 1] = (rho[:, 1] - state["z"]) * self._inv_scales[1]
+            return x, state["a2"]
+        return x, None
+
+    def _compute(
+        self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        w = state["w"]
+        # 1. regressors (anti-windup uses the sign of the I gain w1_2 w2_2)
+        rho, new = pid_regressors(r, y, state, w[:, 1] * w[:, 4], self.regressor_settings)
+        x, a2 = self._actor_inputs(rho, state)
+        # 2. plant sensitivity
+        g = update_sensitivity(y, state, self.sensitivity_settings, self.u_max)
+        # 3. time update
+        s = state["S"]
+        if self.q > 0.0:
+            if self.time_update == "tria":
+                s = tria(np.concatenate([s, self._sqrt_q_eye], axis=-1))
+            else:
+                s = np.linalg.cholesky(s @ np.swapaxes(s, -1, -2) + self._q_eye)
+        # 4. cubature points X_i = w + S xi_i, 5. the actor at every point
+        pts = self._points(w, s, self._xi_t)
+        u_pts = self._points_command(pts, x, a2)
+        # 6. critic; e_hat_i is affine in U_i, so its weighted mean and mean square are
+        #    closed forms in u_hat and the weighted spread of U
+        wts = self.rule_weights
+        u_hat = u_pts @ wts
+        e = rho[:, 0]
+        de = rho[:, 2] * self.ts if self.regressor_settings.derivative == "error" else (
+            e - state["e_prev"] if state["started"][0] > 0.0 else 0.0 * e)  # fmt: skip
+        hg = self.horizon * g
+        e_bar = e + self.horizon * de - hg * (u_hat - state["u1"])
+        udev = u_pts - u_hat[:, None]
+        spread = (udev * udev) @ wts
+        value = 0.5 * e * e + (0.5 * self.gamma) * (e_bar * e_bar + hg * hg * spread)
+        # 7. signed cost
+        if self.innovation == "signed":
+            nu = (self.kappa * np.sign(g)) * e_bar
+        elif self.innovation == "value":
+            nu = self.kappa * value
+        else:
+            nu = self.kappa * np.sign(np.sign(g) * e_bar) * np.sqrt(2.0 * value)
+        # 8. adaptive R (Eq. 15 with a floor and optional fading)
+        k = state["k"][0] + 1.0
+        d_k = 1.0 / k if self.r_fading is None else max(1.0 / k, 1.0 - self.r_fading)
+        r_prev = state["R"]
+        r_new = np.maximum(r_prev + d_k * (nu * nu - r_prev), self.r_min)
+        # 9.-11. SRCKF measurement update with the guard and the rank-one downdate
+        w_new, s_new, _, _, fired, failed, _ = sr_update_scalar_structured(
+            w, s, self.xi, wts, u_pts, r_new, nu, self.guard_eps
+        )
+        # 12. optional projection to an effective Kd >= 0
+        w_new = self._project(w_new)
+        # 13. command with the posterior weights
+        u, v, pre = self._mean_command(w_new, x, a2)
+        new["v_prev"] = v
+        self._store_history(new, state, y, u, g)
+        new["w"] = w_new
+        new["S"] = s_new
+        new["R"] = r_new
+        new["k"] = np.array([k])
+        new["a2"] = pre[:, 1] if a2 is not None else state["a2"]
+        new["value"] = value
+        new["nu"] = nu
+        new["guard_events"] = state["guard_events"] + fired
+        new["downdate_failures"] = state["downdate_failures"] + failed
+        return u, new

@@ -1,0 +1,100 @@
+"""Model-free estimate of the plant sensitivity used by the learning controllers.
+
+``algorithms.md`` 4.1: a local estimate :math:`\\hat g_k \\approx \\partial^2 y/\\partial u`
+(rad/V: the change of the per-sample output increment per unit change of the command),
+updated by the projection algorithm of model-free adaptive control,
+
+.. math::
+
+    \\hat g_k = \\hat g_{k-1} + \\mu\\,\\frac{\\Delta u_{k-1}\\,(\\Delta^2 y_k
+        - \\hat g_{k-1}\\Delta u_{k-1})}{\\lambda + \\Delta u_{k-1}^2},
+
+with :math:`\\Delta^2 y_k = y_k - 2y_{k-1} + y_{k-2}` and
+:math:`\\Delta u_{k-1} = u_{k-1} - u_{k-2}`. It is held while the command was saturated
+(pitfall 10) and reset to :math:`\\hat g_0` when its sign flips away from the actuator
+polarity or its magnitude falls below ``g_min``. Only its sign is essential; the DC drive's
+polarity (+V gives +angle) fixes :math:`\\hat g_0 > 0`. With ``mode="fixed"`` the estimate stays
+at :math:`\\hat g_0`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["SensitivitySettings", "initial_sensitivity_memory", "update_sensitivity"]
+
+
+@dataclass(frozen=True)
+class SensitivitySettings:
+    """Settings of :func:`update_sensitivity`.
+
+    Parameters
+    ----------
+    g0 : float
+        Initial / reset value (rad/V), sign = actuator polarity. Default 1.7e-4 (about the
+        per-sample velocity response of the benchmark's drive at 1 ms; any positive value
+        works since the estimator adapts the magnitude).
+    mu : float
+        Projection step (dimensionless, in (0, 2)).
+    lam : float
+        Regularisation (V^2), > 0.
+    g_min : float
+        Reset threshold (rad/V), >= 0.
+    mode : {"projection", "fixed"}
+        Adapt the magnitude or keep g0.
+    """
+
+    g0: float = 1.7e-4
+    mu: float = 0.05
+    lam: float = 1.0
+    g_min: float = 1e-6
+    mode: str = "projection"
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("projection", "fixed"):
+            raise ValueError(f"mode must be 'projection' or 'fixed', got {self.mode!r}")
+        if self.g0 == 0 or not np.isfinite(self.g0):
+            raise ValueError(f"g0 must be finite and nonzero (rad/V), got {self.g0!r}")
+        if not 0 < self.mu < 2 or not self.lam > 0 or not self.g_min >= 0:
+            raise ValueError("need 0 < mu < 2, lam > 0 V^2 and g_min >= 0 rad/V")
+
+
+def initial_sensitivity_memory(n_joints: int, settings: SensitivitySettings) -> dict:
+    """g (rad/V), y1, y2 (y_{k-1}, y_{k-2}, rad), u1, u2 (u_{k-1}, u_{k-2}, V), count."""
+    z = np.zeros(n_joints)
+    return {
+        "g": np.full(n_joints, float(settings.g0)),
+        "y1": z.copy(),
+        "y2": z.copy(),
+        "u1": z.copy(),
+        "u2": z.copy(),
+        "n_samples": np.zeros(1),
+    }
+
+
+def update_sensitivity(
+    y: np.ndarray, mem: Mapping[str, np.ndarray], settings: SensitivitySettings, u_max: float
+) -> np.ndarray:
+    """The new estimate :math:`\\hat g_k` (rad/V) from ``y_k`` and the memories (pure).
+
+    The caller stores ``y``/``u`` histories (``y1 <- y``, ``y2 <- y1``, ``u1 <- u``,
+    ``u2 <- u1``) and ``n_samples`` after computing the command.
+    """
+    g = mem["g"]
+    if settings.mode == "fixed" or mem["n_samples"][0] < 2:
+        return g
+    u1 = mem["u1"]
+    u2 = mem["u2"]
+    du = u1 - u2
+    d2y = y - 2.0 * mem["y1"] + mem["y2"]
+    g_new = g + settings.mu * du * (d2y - g * du) / (settings.lam + du * du)
+    held = (np.abs(u1) >= u_max) | (np.abs(u2) >= u_max)
+    if held.any():
+        g_new = np.where(held, g, g_new)
+    bad = (g_new * settings.g0 <= 0.0) | (np.abs(g_new) < settings.g_min)
+    if bad.any():
+        g_new = np.where(bad, settings.g0, g_new)
+    return g_new
