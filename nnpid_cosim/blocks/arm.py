@@ -1,0 +1,158 @@
+"""The nonlinear 4-joint arm (CasADi model) as a block.
+
+Wraps :class:`nnpid_cosim.plants.ArmPlant`, the fixed-step stiff-safe stepper of the
+Lagrangian arm with its DC motors, gears and drive. One plant step per communication step,
+with the inputs held (zero-order hold), exactly as the FMU does it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import fields
+
+import numpy as np
+
+from nnpid_cosim.plants import N_JOINTS, N_STATES, Q0_HANGING, ArmParameters, ArmPlant
+
+from .base import Block, BlockError, Port
+
+__all__ = ["ArmPlantBlock"]
+
+
+class ArmPlantBlock(Block):
+    """The benchmark arm: drive commands and disturbance torques in, joint motion out.
+
+    The drive (PWM H-bridge, ``V_a = (6 V / 5 V) sat(u)``) is part of the plant: connect the
+    controller's command directly to ``u``; do not add a :class:`~nnpid_cosim.blocks.Drive`.
+
+    Parameters
+    ----------
+    payload : float, optional
+        Point mass at the tip (kg): 0 without load (default), 2.0 at maximum load.
+        Overrides the payload of ``parameters``.
+    scheme : {"radau5", "quasi-static"}
+        Stepping scheme of the plant (see :mod:`nnpid_cosim.plants.stepping`); "radau5"
+        integrates the full electrical model with an L-stable implicit method.
+    q0 : sequence of 4 float, optional
+        Initial joint angles (rad); default the hanging pose [0, -90, 0, 0] deg. The arm
+        starts at rest with zero currents.
+    h : float, optional
+        Step (s) the plant is built for. Default: the master's communication step, read at
+        the first step (one plant is built, and cached, per step size). If given, the master
+        must step the block with exactly this ``h``.
+    substeps, newton_iterations : int
+        Substeps per step and Newton iterations per Radau substep (plant settings).
+    backend : {"auto", "compiled", "casadi"}
+        How the plant's CasADi step is evaluated (compiled C or the CasADi VM).
+    parameters : mapping or ArmParameters, optional
+        Other plant parameters (``ArmParameters`` field names, SI units), e.g.
+        ``{"gear_ratio": 50.0}``; default the benchmark's.
+
+    Ports
+    -----
+    in ``u`` [4] (V): drive commands (saturated to +-5 V inside the plant);
+    ``tau_d`` [4] (N m): external joint torques.
+    out ``q`` [4] (rad): joint angles; ``qd`` [4] (rad/s): joint rates;
+    ``i`` [4] (A): motor currents.
+
+    States: ``x`` = [q, qd, i] (12). Maths: ``x_(k+1) = Phi_h(x_k, u_k, tau_d,k)``, one step
+    of the plant's scheme over ``[t_k, t_k + h]``; outputs are read from the state, so the
+    block has no direct feedthrough.
+    """
+
+    input_ports = {
+        "u": Port(N_JOINTS, "V", "drive commands"),
+        "tau_d": Port(N_JOINTS, "N m", "external joint torques"),
+    }
+    output_ports = {
+        "q": Port(N_JOINTS, "rad", "joint angles"),
+        "qd": Port(N_JOINTS, "rad/s", "joint rates"),
+        "i": Port(N_JOINTS, "A", "motor currents"),
+    }
+    direct_feedthrough = False
+
+    def __init__(
+        self,
+        payload: float | None = None,
+        scheme: str = "radau5",
+        q0: Sequence[float] | None = None,
+        *,
+        h: float | None = None,
+        substeps: int = 1,
+        newton_iterations: int = 3,
+        backend: str = "auto",
+        parameters: Mapping[str, float] | ArmParameters | None = None,
+    ) -> None:
+        if isinstance(parameters, ArmParameters):
+            params = parameters
+        else:
+            given = dict(parameters or {})
+            known = [f.name for f in fields(ArmParameters)]
+            unknown = [k for k in given if k not in known]
+            if unknown:
+                raise ValueError(
+                    f"ArmPlantBlock: unknown plant parameters {unknown}; accepted: "
+                    + ", ".join(known)
+                )
+            params = ArmParameters(**given)
+        if payload is not None:
+            params = params.replace(payload=float(payload))
+        self.params = params
+        self.scheme = scheme
+        self.substeps = substeps
+        self.newton_iterations = newton_iterations
+        self.backend = backend
+        q0 = Q0_HANGING if q0 is None else np.asarray(q0, dtype=float).reshape(-1)
+        if q0.shape != (N_JOINTS,) or not np.all(np.isfinite(q0)):
+            raise ValueError(f"ArmPlantBlock q0 must be {N_JOINTS} finite angles (rad), got {q0}")
+        self.q0 = np.array(q0, dtype=float)
+        self.h = None if h is None else float(h)
+        self._plants: dict[float, ArmPlant] = {}
+        if self.h is not None:
+            self._plants[self.h] = self._build(self.h)  # fail early on bad settings
+        self._x = self._initial_state()
+
+    def _build(self, h: float) -> ArmPlant:
+        return ArmPlant(
+            self.params,
+            scheme=self.scheme,
+            h=h,
+            substeps=self.substeps,
+            newton_iterations=self.newton_iterations,
+            backend=self.backend,
+        )
+
+    def _initial_state(self) -> np.ndarray:
+        x = np.zeros(N_STATES)
+        x[:N_JOINTS] = self.q0
+        return x
+
+    def plant(self, h: float) -> ArmPlant:
+        """The :class:`ArmPlant` that steps this block with step ``h`` (s)."""
+        if self.h is not None and not math.isclose(h, self.h, rel_tol=1e-12):
+            raise BlockError(
+                f"ArmPlantBlock was built for h = {self.h:g} s but is stepped with h = {h:g} s; "
+                "leave h=None to use the master's step"
+            )
+        key = self.h if self.h is not None else h
+        try:
+            return self._plants[key]
+        except KeyError:
+            self._plants[key] = plant = self._build(key)
+            return plant
+
+    @property
+    def state(self) -> np.ndarray:
+        """The current state [q (rad), qd (rad/s), i (A)] (a copy)."""
+        return self._x.copy()
+
+    def initialize(self, t0: float) -> None:
+        self._x = self._initial_state()
+
+    def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+        x = self._x
+        return {"q": x[:N_JOINTS], "qd": x[N_JOINTS : 2 * N_JOINTS], "i": x[2 * N_JOINTS :]}
+
+    def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
+        self._x = self.plant(h).step(self._x, inputs["u"], inputs["tau_d"])
