@@ -31,7 +31,7 @@ import nnpid_cosim.plants
 import nnpid_cosim
 
 from . import variables
-from .generate import SOURCE_FILES, generate_sources
+from .generate import GLUE_DIR, GLUE_FILES, SOURCE_FILES, generate_sources
 
 __all__ = [
     "BuildError",
@@ -191,7 +191,7 @@ def model_sources() -> list[Path]:
     """Every file the FMU is generated from: this package, its C glue, the plant package."""
     fmus_dir = Path(__file__).resolve().parent
     plants_dir = Path(nnpid_cosim.plants.__file__).resolve().parent
-    files = [*fmus_dir.glob("*.py"), *fmus_dir.glob("c/*.[ch]"), *plants_dir.glob("*.py")]
+    files = [*fmus_dir.glob("*.py"), *(GLUE_DIR / n for n in GLUE_FILES), *plants_dir.glob("*.py")]
     files.append(Path(nnpid_cosim.__file__).resolve())  # the version in generationTool
     return sorted(files)
 

@@ -63,8 +63,8 @@ DEFAULT_STEP_SIZE = 1e-3
 #: Values of the Integer parameter ``scheme`` -> the scheme names of
 #: :mod:`nnpid_cosim.plants.stepping`.
 SCHEME_CODES = {1: "radau5", 2: "quasi-static"}
-#: Default number of Radau substeps per communication step (1 ms / 5 = 0.2 ms).
-DEFAULT_SUBSTEPS = 5
+#: Default number of substeps per communication step (as :class:`ArmPlant`'s default).
+DEFAULT_SUBSTEPS = 1
 #: Default largest accepted Newton residual of a Radau substep (rad/s).
 DEFAULT_NEWTON_TOLERANCE = 1e-6
 #: Newton iterations of the generated Radau substep (as :class:`ArmPlant`'s default).
