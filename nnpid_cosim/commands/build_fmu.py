@@ -1,4 +1,4 @@
-"""Build the plant FMU ``RobotArm4.fmu`` (FMI 2.0 Co-Simulation + Model Exchange) and print its path.
+"""Build the plant FMU RobotArm4.fmu (FMI 2.0 Co-Simulation + Model Exchange); print its path.
 
 The FMU is generated from the CasADi plant (C by CasADi's CodeGenerator plus a hand-written
 FMI 2.0 glue), compiled with gcc and zipped with its C sources. Default output:
