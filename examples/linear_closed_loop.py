@@ -16,14 +16,15 @@ import control
 from nnpid_cosim.blocks import Drive, Gain, LinearPlant, Saturation, Step, Sum
 from nnpid_cosim.diagram import Diagram
 
-N, K_M, R, J = 100.0, 0.01898, 0.28329, 0.02  # gear ratio, V s/rad, ohm, kg m^2 at the joint
+# One joint: N = 100, k = 0.01898 V s/rad, R = 0.28329 ohm, J = 0.02 kg m^2 at the joint give
+# K = 1 / (N k) = 0.5269 rad/(V s) and tau = J R / (N k)^2 = 1.573 ms (rounded as in the TOML).
+K = 0.5269  # rad/(V s)
+TAU = 0.001573  # s
 
 
 def build() -> Diagram:
     """Return the diagram of the loop (1 ms step)."""
-    K = 1.0 / (N * K_M)  # rad/(V s)
-    tau = J * R / (N * K_M) ** 2  # s
-    joint = control.tf([K], [tau, 1.0, 0.0])
+    joint = control.tf([K], [TAU, 1.0, 0.0])
 
     d = Diagram(step=1e-3)
     d.add("ref", Step(time=0.1, final=0.5, unit="rad"))

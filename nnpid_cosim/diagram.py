@@ -819,6 +819,7 @@ class _Run:
         entries = plan.entries
         check_all = len(plan.consumed) == plan.n_signals
         consumed = plan.consumed
+        ones = np.ones(plan.n_signals if check_all else len(consumed))
         isfinite = math.isfinite
         e = entries[0]
         phase = "outputs"
@@ -844,7 +845,7 @@ class _Run:
                     if e.steps:
                         stepping.append((e, ins))
                 probe = rorow if check_all else rorow[consumed]
-                if not isfinite(probe.dot(probe)):
+                if not isfinite(probe.dot(ones)):  # a BLAS sum: NaN and Inf propagate
                     self._find_non_finite(k)
                 self.rows_done = k + 1
                 if k == n:

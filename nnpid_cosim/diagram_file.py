@@ -188,6 +188,11 @@ def _builtin_registry() -> BlockRegistry:
     registry.register("LinearPlant", blocks.LinearPlant.from_data)
     registry.register("FMUBlock", "nnpid_cosim.blocks.fmu:FMUBlock", path_parameters=("path",))
     registry.register("ArmPlantBlock", "nnpid_cosim.blocks.arm:ArmPlantBlock")
+    # the controllers (nnpid_cosim.controllers), imported on first use: by class, or
+    # "Controller" with name = "pid" | "nnpid-ac" | ... for the stored configurations
+    for cls_name in ("PID", "GradientNNPID", "HybridCKFNNPID", "NNPIDAC"):
+        registry.register(cls_name, f"nnpid_cosim.controllers:{cls_name}")
+    registry.register("Controller", "nnpid_cosim.controllers:make_controller")
     registry.add_provider("nnpid_cosim.controllers")
     return registry
 

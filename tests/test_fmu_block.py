@@ -360,3 +360,84 @@ def test_not_a_cosimulation_fmu_is_refused(tmp_path, lag2_fmu):
     (tmp_path / "modelDescription.xml").write_text(xml)
     with pytest.raises(FMUError, match="no Co-Simulation interface"):
         FMUBlock(tmp_path)
+
+
+def test_a_diagram_file_finds_the_fmu_relative_to_itself(tmp_path, lag2_fmu):
+    from nnpid_cosim.diagram_file import load_diagram
+
+    (tmp_path / "models").mkdir()
+    shutil.copy(lag2_fmu, tmp_path / "models" / "Lag2.fmu")
+    f = tmp_path / "lag.toml"
+    f.write_text(
+        'connections = ["u.y -> lag.u"]\n[run]\nstep = 1e-3\nt_end = 0.01\n'
+        '[blocks.u]\ntype = "Constant"\nvalue = [1.0, 2.0]\n'
+        '[blocks.lag]\ntype = "FMUBlock"\npath = "models/Lag2.fmu"\n'
+        "parameters = { k = 2.0, tau = 0.01 }\n"
+    )
+    r = load_diagram(f).run()
+    expected = lag_closed_form(np.full(11, 2.0), 1e-3, 2.0, 0.01)
+    np.testing.assert_allclose(r["lag.y"][:, 1], expected, rtol=0, atol=1e-14)
+
+
+# --------------------------------------------------------------------------- RobotArm4.fmu
+
+
+@pytest.fixture(scope="module")
+def robot_arm_fmu() -> Path:
+    """The project's FMU, if it is built and up to date (this suite does not build it)."""
+    try:
+        from nnpid_cosim.fmus.build import default_fmu_path, is_stale
+    except ImportError:
+        pytest.skip("nnpid_cosim.fmus is not available")
+    path = default_fmu_path()
+    if not path.exists() or is_stale(path):
+        pytest.skip("RobotArm4.fmu is missing or stale: run `nnpid-cosim build-fmu`")
+    return path
+
+
+def test_robot_arm_fmu_agrees_with_simulate_fmu_and_with_the_casadi_block(robot_arm_fmu):
+    from nnpid_cosim.blocks import TorquePulse
+    from nnpid_cosim.blocks.arm import ArmPlantBlock
+
+    h, t_end = 1e-3, 0.1
+    u = np.array([1.0, 2.0, -1.0, 0.5])
+
+    def run(plant):
+        d = Diagram(step=h)
+        d.add("u", Step(time=0.02, initial=0.0, final=u, unit="V"))
+        d.add("tau", TorquePulse(amplitude=-2.0, start=0.05, duration=0.01))
+        d.add("arm", plant)
+        d.connect("u.y", "arm.u")
+        d.connect("tau.y", "arm.tau_d")
+        return d.run(t_end)
+
+    block = FMUBlock(robot_arm_fmu, parameters={"payload": 2.0})
+    assert {k: p.width for k, p in block.input_ports.items()} == {"u": 4, "tau_d": 4}
+    assert {k: p.unit for k, p in block.output_ports.items()} == {
+        "q": "rad",
+        "qd": "rad/s",
+        "i": "A",
+    }
+    assert block.direct_feedthrough is False
+    r = run(block)
+
+    names = [f"u[{j}]" for j in range(1, 5)] + [f"tau_d[{j}]" for j in range(1, 5)]
+    t_in = np.array([0.0, 0.02, 0.02, 0.05, 0.05, 0.06, 0.06, t_end])
+    on_u = np.array([0, 0, 1, 1, 1, 1, 1, 1], dtype=float)
+    on_tau = np.array([0, 0, 0, 0, 1, 1, 0, 0], dtype=float)
+    rows = [(t, *(on_u[i] * u), *(on_tau[i] * np.full(4, -2.0))) for i, t in enumerate(t_in)]
+    signal = np.array(rows, dtype=[("time", float)] + [(n, float) for n in names])
+    outputs = [f"q[{j}]" for j in range(1, 5)] + [f"i[{j}]" for j in range(1, 5)]
+    ref = fmpy.simulate_fmu(
+        str(robot_arm_fmu), fmi_type="CoSimulation", start_time=0.0, stop_time=t_end,
+        output_interval=h, input=signal, start_values={"payload": 2.0}, output=outputs,
+    )  # fmt: skip
+    q_ref = np.column_stack([ref[f"q[{j}]"] for j in range(1, 5)])
+    i_ref = np.column_stack([ref[f"i[{j}]"] for j in range(1, 5)])
+    np.testing.assert_allclose(r["arm.q"], q_ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r["arm.i"], i_ref, rtol=0, atol=1e-9)
+    assert np.ptp(r["arm.q"][:, 0]) > 1e-3  # it moved
+
+    casadi = run(ArmPlantBlock(payload=2.0))
+    np.testing.assert_allclose(r["arm.q"], casadi["arm.q"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r["arm.i"], casadi["arm.i"], rtol=0, atol=1e-9)

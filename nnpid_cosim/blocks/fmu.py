@@ -518,4 +518,6 @@ class FMUBlock(Block):
         return self._fmu is not None
 
     def __repr__(self) -> str:
-        return f"FMUBlock({self.path.name!r}, {Block.__repr__(self)})"
+        ins = ", ".join(f"{k}[{p.width}]" for k, p in self.input_ports.items())
+        outs = ", ".join(f"{k}[{p.width}]" for k, p in self.output_ports.items())
+        return f"FMUBlock({self.path.name!r}; in: {ins or '-'}; out: {outs or '-'})"
