@@ -31,6 +31,12 @@ Measurement update (2.2, 2.3)
     * ``"rank1"`` (scalar measurements only): :math:`S^+ = \\mathrm{chol}_-(S, K\\sqrt{P_{zz}})`,
       a single rank-one downdate.
 
+    Both are exact; numerically the split form subtracts the negative-weight terms from a
+    large positive sum, and when the measurement has strong odd terms (e.g. a cubic) and a
+    tiny ``R`` that cancellation can make a downdate fail (counted, prior kept), whereas the
+    single rank-one downdate is protected by the guard (:math:`\\lVert S^{-1}v\\rVert^2 \\le
+    1 - \\varepsilon`). The controllers therefore use ``"rank1"``.
+
 Guard for signed weights (2.4)
     The posterior is positive definite iff :math:`C = P_{zz} - P_{xz}^T P^{-1} P_{xz} \\succ 0`.
     With negative cubature weights this can fail. For a scalar measurement the guard fires
@@ -633,10 +639,9 @@ def sr_update_scalar_structured(
     u_hat = u_points @ weights
     udev = u_points - u_hat[:, None]
     wu = udev * weights
-    spread = np.einsum("bm,bm->b", wu, udev)
-    pzz = spread + r
+    pzz = (wu * udev).sum(axis=-1) + r
     a = wu @ xi
-    b = np.einsum("bn,bn->b", a, a)
+    b = (a * a).sum(axis=-1)
     if guard_eps is None:
         fired = np.zeros(x.shape[0], dtype=bool)
     else:
@@ -650,7 +655,7 @@ def sr_update_scalar_structured(
     root = np.sqrt(pzz)
     low, ok = rank1_factor(a / root[:, None], -1.0)
     ok &= pos
-    pxz = np.einsum("bij,bj->bi", s, a)
+    pxz = (s @ a[:, :, None])[:, :, 0]
     x_new = x + pxz * (innovation / pzz)[:, None]
     s_new = s @ low
     if not ok.all():
