@@ -50,9 +50,9 @@ from multiprocessing import Pool
 from pathlib import Path
 
 import numpy as np
+from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmParameters, ArmPlant
 
 from nnpid_cosim.controllers import CONTROLLERS, settings
-from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmParameters, ArmPlant
 
 TUNING_SEEDS = (0, 1, 2, 3, 4)
 T_END = 5.0
@@ -145,7 +145,8 @@ def _job(args):
 def tune(name: str, jobs: int) -> tuple[dict, float, list[dict], list]:
     grid = GRIDS[name]
     keys = list(grid)
-    configs = [dict(zip(keys, vals)) for vals in itertools.product(*(grid[k] for k in keys))]
+    values = itertools.product(*(grid[k] for k in keys))
+    configs = [dict(zip(keys, vals, strict=True)) for vals in values]
     tasks = [(name, c, s) for c in configs for s in TUNING_SEEDS]
     results: dict[str, list[dict]] = {}
     with Pool(jobs) as pool:
@@ -162,8 +163,9 @@ def tune(name: str, jobs: int) -> tuple[dict, float, list[dict], list]:
 
 def pid_tuned_gains() -> dict:
     """SIMC gains per joint on the linear joint models (see settings.PID_TUNED_GAINS)."""
-    from nnpid_cosim.controllers.pid import simc_pid_gains
     from nnpid_cosim.plants.linear import joint_transfer_function
+
+    from nnpid_cosim.controllers.pid import simc_pid_gains
 
     gains = {"kp": [], "ki": [], "kd": []}
     for j in range(1, 5):
@@ -178,9 +180,9 @@ def pid_tuned_gains() -> dict:
 
 def _summary(runs: list[dict]) -> dict:
     return {
-        "worst_final_error_deg": max(max(m["final_deg"]) for m in runs),
-        "worst_chatter_V": max(max(m["chatter"]) for m in runs),
-        "max_total_iae_deg_s": max(sum(m["iae"]) for m in runs),
+        "worst_final_error_deg": round(max(max(m["final_deg"]) for m in runs), 4),
+        "worst_chatter_V": round(max(max(m["chatter"]) for m in runs), 4),
+        "max_total_iae_deg_s": round(max(sum(m["iae"]) for m in runs), 4),
     }
 
 
@@ -222,7 +224,6 @@ def main(argv=None) -> int:
         print(f"-> {name}: {best} (score {best_score:.3f})")
         chosen[name] = best
         record[name] = {"score": round(best_score, 4), **_summary(runs)}
-        record[name] = {k: round(v, 4) if isinstance(v, float) else v for k, v in record[name].items()}
     # the ablation row: nnpid-ac's set with the positive rule
     stroud = {**chosen["nnpid-ac"], "rule": "stroud53"}
     runs = [run_metrics("nnpid-ac-stroud", stroud, s) for s in TUNING_SEEDS]
