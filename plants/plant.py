@@ -8,11 +8,12 @@ block wraps and what the FMU tests compare against.
 from __future__ import annotations
 
 import warnings
+from functools import lru_cache
 
 import numpy as np
 
 from .arm import N_STATES
-from .compiled import CompiledFunction, CompilerNotFoundError
+from .compiled import CompiledFunction, CompilerNotFoundError, cache_dir
 from .parameters import N_JOINTS, Q0_HANGING, ArmParameters
 from .stepping import check_step_settings, substep_function
 
@@ -25,6 +26,14 @@ BACKENDS = ("auto", "compiled", "casadi")
 
 class NonFiniteInputError(ValueError):
     """An input of the plant step was NaN or infinite."""
+
+
+@lru_cache(maxsize=8)
+def _compiled_substep(scheme: str, newton_iterations: int, directory: str) -> CompiledFunction:
+    """One loaded library per scheme and cache folder per process (generating the C to
+    find the cached library costs ~0.4 s). Plants share it: a call copies its inputs in
+    and :meth:`ArmPlant.step` copies the outputs out before the next call."""
+    return CompiledFunction(substep_function(scheme, newton_iterations), directory)
 
 
 class ArmPlant:
@@ -88,7 +97,7 @@ class ArmPlant:
         self._step = function
         if backend in ("auto", "compiled"):
             try:
-                self._step = CompiledFunction(function)
+                self._step = _compiled_substep(scheme, int(newton_iterations), str(cache_dir()))
                 self.backend = "compiled"
             except CompilerNotFoundError:
                 if backend == "compiled":

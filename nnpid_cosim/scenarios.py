@@ -1,0 +1,356 @@
+"""The paper's experiments as data, built into diagrams and run.
+
+A :class:`Scenario` says what the plant carries and what happens to it; the controller
+registry (:mod:`nnpid_cosim.controllers`) says what controls it. :func:`build_diagram`
+wires the closed loop::
+
+    reference (Constant q_ref) --r--> controller --u--> plant (arm or FMU) --q--+
+                                         ^                 ^ tau_d             |
+                                         |            disturbance              |
+                                         +----y---- [measurement noise] <------+
+
+and :func:`run_scenario` runs it and returns a :class:`ScenarioRun` with the traces.
+
+Scenarios (architecture.md section 5): every run starts at rest at
+q0 = [0, -90, 0, 0] deg (hanging) with a reference step at t = 0 to
+q_ref = [45, -30, 60, 30] deg, control period and communication step 1 ms, 5 s:
+
+- ``no-load``: payload 0 kg;
+- ``disturbance``: no load; at t = 2.0 s a torque pulse of -10 N m on every joint for
+  50 ms (the paper's "instantaneous noise at 2 s");
+- ``max-load``: payload 2.0 kg;
+- ``sensor-noise`` (beyond the paper): no load, white noise of sigma 0.05 deg on every
+  measured angle, seeded from the run's seed.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .blocks import Constant, MeasurementNoise, TorquePulse
+from .blocks.base import Block
+from .diagram import Diagram, SimulationError, SimulationResult
+from .plants import Q0_HANGING, Q_REF
+
+__all__ = [
+    "PLANTS",
+    "SCENARIOS",
+    "Scenario",
+    "ScenarioRun",
+    "TorqueDisturbance",
+    "build_diagram",
+    "get_scenario",
+    "noise_seed",
+    "run_scenario",
+    "with_overrides",
+]
+
+#: Plants a scenario can run on.
+PLANTS = ("analytical", "fmu")
+
+
+@dataclass(frozen=True)
+class TorqueDisturbance:
+    """A rectangular external torque pulse on every joint.
+
+    Parameters
+    ----------
+    amplitude : float
+        Torque during the pulse (N m), the same on every joint.
+    start : float
+        Start time (s).
+    duration : float
+        Length (s).
+    """
+
+    amplitude: float = -10.0
+    start: float = 2.0
+    duration: float = 0.05
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One experiment: the plant's load, its disturbances and the step to follow.
+
+    Parameters
+    ----------
+    name : str
+        Registry name.
+    description : str
+        One line for tables and figures.
+    payload : float
+        Point mass at the tip (kg).
+    disturbance : TorqueDisturbance or None
+        External torque pulse, if any.
+    noise_sigma_deg : float
+        Standard deviation of white measurement noise on every angle (deg); 0 for none.
+    q0 : tuple of float
+        Initial pose (rad), at rest.
+    q_ref : tuple of float
+        Reference pose (rad), a step at t = 0.
+    t_end : float
+        Default duration (s).
+    """
+
+    name: str
+    description: str
+    payload: float = 0.0
+    disturbance: TorqueDisturbance | None = None
+    noise_sigma_deg: float = 0.0
+    q0: tuple[float, ...] = field(default=tuple(Q0_HANGING.tolist()))
+    q_ref: tuple[float, ...] = field(default=tuple(Q_REF.tolist()))
+    t_end: float = 5.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.payload) and self.payload >= 0):
+            raise ValueError(f"scenario {self.name!r}: payload must be >= 0 kg, got {self.payload}")
+        if not (math.isfinite(self.noise_sigma_deg) and self.noise_sigma_deg >= 0):
+            raise ValueError(
+                f"scenario {self.name!r}: noise_sigma_deg must be >= 0 deg, "
+                f"got {self.noise_sigma_deg}"
+            )
+        for label, pose in (("q0", self.q0), ("q_ref", self.q_ref)):
+            if len(pose) != 4 or not all(math.isfinite(v) for v in pose):
+                raise ValueError(f"scenario {self.name!r}: {label} must be 4 finite angles (rad)")
+
+
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario("no-load", "no load"),
+        Scenario(
+            "disturbance",
+            "no load, -10 N m torque pulse on every joint at 2 s for 50 ms",
+            disturbance=TorqueDisturbance(),
+        ),
+        Scenario("max-load", "maximum load, 2 kg payload", payload=2.0),
+        Scenario("sensor-noise", "no load, 0.05 deg white measurement noise", noise_sigma_deg=0.05),
+    )
+}
+
+
+def get_scenario(name: str | Scenario) -> Scenario:
+    """Look a scenario up by name (a :class:`Scenario` is returned as it is)."""
+    if isinstance(name, Scenario):
+        return name
+    try:
+        return SCENARIOS[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown scenario {name!r}; accepted: {', '.join(SCENARIOS)}") from None
+
+
+def noise_seed(seed: int) -> int:
+    """The measurement-noise seed of a run: derived from the run's seed, independent of the
+    controller's random stream (``SeedSequence([seed, 1])``)."""
+    return int(np.random.SeedSequence([int(seed), 1]).generate_state(1)[0])
+
+
+def _plant_block(plant: str, scenario: Scenario, fmu_path: str | Path | None) -> Block:
+    if plant == "analytical":
+        from .blocks.arm import ArmPlantBlock
+
+        return ArmPlantBlock(payload=scenario.payload, q0=np.array(scenario.q0))
+    if plant == "fmu":
+        from .blocks.fmu import FMUBlock
+        from .fmus import ensure_fmu
+
+        path = ensure_fmu() if fmu_path is None else Path(fmu_path)
+        parameters = {"payload": scenario.payload}
+        parameters.update({f"q0[{j + 1}]": float(v) for j, v in enumerate(scenario.q0)})
+        return FMUBlock(path, parameters=parameters)
+    raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
+
+
+def build_diagram(
+    scenario: str | Scenario,
+    controller: str | Block,
+    *,
+    plant: str = "analytical",
+    seed: int = 100,
+    step: float = 1e-3,
+    fmu_path: str | Path | None = None,
+    controller_options: Mapping[str, Any] | None = None,
+) -> Diagram:
+    """The closed loop of a scenario as a :class:`~nnpid_cosim.diagram.Diagram`.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        A name from :data:`SCENARIOS` or a custom scenario.
+    controller : str or Block
+        A registry name (``pid``, ``pid-tuned``, ``nnpid``, ``ckf-nnpid``, ``nnpid-ac``,
+        ``nnpid-ac-stroud``) or a controller block with ports r, y (rad) -> u (V).
+    plant : {"analytical", "fmu"}
+        The CasADi arm or the RobotArm4 FMU (built on demand).
+    seed : int
+        Seed of the controller's random initial weights and of the measurement noise.
+    step : float
+        Communication step h (s).
+    fmu_path : path-like, optional
+        An FMU to use instead of the project's RobotArm4.fmu.
+    controller_options : mapping, optional
+        Overrides of the registered controller's settings.
+
+    Blocks are named ``reference``, ``controller``, ``plant``, ``disturbance`` and, with
+    noise, ``sensor``.
+    """
+    scenario = get_scenario(scenario)
+    if isinstance(controller, str):
+        from .controllers import make_controller
+
+        controller_block = make_controller(controller, seed=seed, **dict(controller_options or {}))
+    else:
+        controller_block = controller
+    d = Diagram(step=step)
+    d.add("reference", Constant(np.array(scenario.q_ref), unit="rad"))
+    d.add("controller", controller_block)
+    d.add("plant", _plant_block(plant, scenario, fmu_path))
+    dist = scenario.disturbance
+    if dist is None:
+        d.add("disturbance", Constant(np.zeros(4), unit="N m"))
+    else:
+        d.add(
+            "disturbance",
+            TorquePulse(amplitude=dist.amplitude, start=dist.start, duration=dist.duration),
+        )
+    d.connect("reference.y", "controller.r")
+    d.connect("controller.u", "plant.u")
+    d.connect("disturbance.y", "plant.tau_d")
+    if scenario.noise_sigma_deg > 0:
+        sigma = math.radians(scenario.noise_sigma_deg)
+        d.add("sensor", MeasurementNoise(sigma, noise_seed(seed), width=4, unit="rad"))
+        d.connect("plant.q", "sensor.u")
+        d.connect("sensor.y", "controller.y")
+    else:
+        d.connect("plant.q", "controller.y")
+    return d
+
+
+@dataclass
+class ScenarioRun:
+    """Traces of one closed-loop run.
+
+    Attributes
+    ----------
+    scenario, controller, plant : str
+        What ran.
+    seed : int
+        The run's seed.
+    time : ndarray (N,)
+        Sample times t_k = k h (s).
+    r, q, y : ndarray (N, 4)
+        Reference, true joint angles and measured angles (rad).
+    u : ndarray (N, 4)
+        Controller commands (V).
+    tau_d : ndarray (N, 4)
+        External torques (N m).
+    diverged : bool
+        True if the run stopped early on a non-finite signal or a failing block.
+    error : str or None
+        What stopped it.
+    wall_time : float
+        Wall-clock time of the run (s).
+    controller_block : Block
+        The controller after the run (its weights and gains can be inspected).
+    """
+
+    scenario: str
+    controller: str
+    plant: str
+    seed: int
+    time: np.ndarray
+    r: np.ndarray
+    q: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    tau_d: np.ndarray
+    diverged: bool = False
+    error: str | None = None
+    wall_time: float = 0.0
+    controller_block: Block | None = None
+
+    TRACE_COLUMNS = (
+        ["t"] + [f"r{j}" for j in range(1, 5)] + [f"q{j}" for j in range(1, 5)]
+        + [f"u{j}" for j in range(1, 5)]
+    )  # fmt: skip
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write ``t,r1..r4,q1..q4`` (s, degrees) and ``u1..u4`` (V) to ``path``."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        data = np.column_stack([self.time, np.degrees(self.r), np.degrees(self.q), self.u])
+        with path.open("w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(self.TRACE_COLUMNS)
+            for row in data:
+                writer.writerow([f"{v:.10g}" for v in row])
+        return path
+
+
+def _traces(result: SimulationResult) -> dict[str, Any]:
+    y_key = "sensor.y" if "sensor.y" in result else "plant.q"
+    return {
+        "time": np.asarray(result.time),
+        "r": np.asarray(result["reference.y"]).reshape(-1, 4),
+        "q": np.asarray(result["plant.q"]).reshape(-1, 4),
+        "y": np.asarray(result[y_key]).reshape(-1, 4),
+        "u": np.asarray(result["controller.u"]).reshape(-1, 4),
+        "tau_d": np.asarray(result["disturbance.y"]).reshape(-1, 4),
+    }
+
+
+def run_scenario(
+    scenario: str | Scenario,
+    controller: str | Block,
+    *,
+    plant: str = "analytical",
+    seed: int = 100,
+    t_end: float | None = None,
+    step: float = 1e-3,
+    fmu_path: str | Path | None = None,
+    controller_options: Mapping[str, Any] | None = None,
+) -> ScenarioRun:
+    """Run one scenario with one controller and return the traces.
+
+    Parameters are those of :func:`build_diagram`, plus ``t_end`` (s; default the
+    scenario's, 5 s). A run that stops on a non-finite signal or a failing block is
+    returned with ``diverged=True``, its ``error`` and the traces up to the failure; a
+    diagram that cannot run at all (bad settings) raises.
+    """
+    scenario = get_scenario(scenario)
+    if plant not in PLANTS:
+        raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
+    t_end = scenario.t_end if t_end is None else float(t_end)
+    name = controller if isinstance(controller, str) else type(controller).__name__
+    diagram = build_diagram(
+        scenario, controller, plant=plant, seed=seed, step=step, fmu_path=fmu_path,
+        controller_options=controller_options,
+    )  # fmt: skip
+    record = ["reference.y", "plant.q", "controller.u", "disturbance.y"]
+    if "sensor" in diagram.blocks:
+        record.append("sensor.y")
+    diverged, error = False, None
+    try:
+        result = diagram.run(t_end, record=record)
+    except SimulationError as exc:
+        if exc.result is None:
+            raise
+        result, diverged, error = exc.result, True, str(exc)
+    traces = _traces(result)
+    return ScenarioRun(
+        scenario=scenario.name, controller=name, plant=plant, seed=int(seed), diverged=diverged,
+        error=error, wall_time=float(getattr(result, "wall_time", 0.0)),
+        controller_block=diagram.blocks["controller"], **traces,
+    )  # fmt: skip
+
+
+def with_overrides(scenario: str | Scenario, **changes: Any) -> Scenario:
+    """A copy of a scenario with some fields changed (e.g. ``payload=1.0``)."""
+    return replace(get_scenario(scenario), **changes)
