@@ -34,10 +34,13 @@
 /* ------------------------------------------------------------------ sizes and modes */
 
 #define RA4_MAX(a, b) ((a) > (b) ? (a) : (b))
-#define RA4_SZ_ARG RA4_MAX(RA4_MAX(arm_rhs_SZ_ARG, arm_radau_substep_SZ_ARG), arm_rk4_qs_substep_SZ_ARG)
-#define RA4_SZ_RES RA4_MAX(RA4_MAX(arm_rhs_SZ_RES, arm_radau_substep_SZ_RES), arm_rk4_qs_substep_SZ_RES)
-#define RA4_SZ_IW RA4_MAX(1, RA4_MAX(RA4_MAX(arm_rhs_SZ_IW, arm_radau_substep_SZ_IW), arm_rk4_qs_substep_SZ_IW))
-#define RA4_SZ_W RA4_MAX(1, RA4_MAX(RA4_MAX(arm_rhs_SZ_W, arm_radau_substep_SZ_W), arm_rk4_qs_substep_SZ_W))
+#define RA4_MAX3(a, b, c) RA4_MAX(RA4_MAX(a, b), c)
+#define RA4_SZ(what) \
+    RA4_MAX(1, RA4_MAX3(arm_rhs_##what, arm_radau_substep_##what, arm_rk4_qs_substep_##what))
+#define RA4_SZ_ARG RA4_SZ(SZ_ARG)
+#define RA4_SZ_RES RA4_SZ(SZ_RES)
+#define RA4_SZ_IW RA4_SZ(SZ_IW)
+#define RA4_SZ_W RA4_SZ(SZ_W)
 
 enum {
     MODE_INSTANTIATED = 1 << 0,
@@ -163,6 +166,14 @@ static int interface_allowed(Instance *s, const char *function, fmi2Type type) {
          type == fmi2ModelExchange ? "Model Exchange" : "Co-Simulation",
          s->type == fmi2ModelExchange ? "Model Exchange" : "Co-Simulation");
     return 0;
+}
+
+static int me_only(Instance *s, const char *function) {
+    return s != NULL && interface_allowed(s, function, fmi2ModelExchange);
+}
+
+static int cs_only(Instance *s, const char *function) {
+    return s != NULL && interface_allowed(s, function, fmi2CoSimulation);
 }
 
 /* ------------------------------------------------------------------ model helpers */
@@ -638,8 +649,8 @@ FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component c,
 
 FMI2_Export fmi2Status fmi2EnterEventMode(fmi2Component c) {
     Instance *s = (Instance *)c;
+    if (!me_only(s, "fmi2EnterEventMode")) return fmi2Error;
     if (!allowed(s, "fmi2EnterEventMode", MODE_EVENT | MODE_CONTINUOUS)) return fmi2Error;
-    if (!interface_allowed(s, "fmi2EnterEventMode", fmi2ModelExchange)) return fmi2Error;
     trace(s, "fmi2EnterEventMode at t = %.17g", s->d.time);
     s->d.mode = MODE_EVENT;
     return fmi2OK;
@@ -647,6 +658,7 @@ FMI2_Export fmi2Status fmi2EnterEventMode(fmi2Component c) {
 
 FMI2_Export fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo) {
     Instance *s = (Instance *)c;
+    if (!me_only(s, "fmi2NewDiscreteStates")) return fmi2Error;
     if (!allowed(s, "fmi2NewDiscreteStates", MODE_EVENT)) return fmi2Error;
     if (eventInfo == NULL) return fail(s, "fmi2NewDiscreteStates: eventInfo is NULL");
     /* no discrete states, no state or time events of its own */
@@ -661,8 +673,8 @@ FMI2_Export fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eve
 
 FMI2_Export fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
     Instance *s = (Instance *)c;
+    if (!me_only(s, "fmi2EnterContinuousTimeMode")) return fmi2Error;
     if (!allowed(s, "fmi2EnterContinuousTimeMode", MODE_EVENT)) return fmi2Error;
-    if (!interface_allowed(s, "fmi2EnterContinuousTimeMode", fmi2ModelExchange)) return fmi2Error;
     s->d.mode = MODE_CONTINUOUS;
     return fmi2OK;
 }
@@ -673,6 +685,7 @@ FMI2_Export fmi2Status fmi2CompletedIntegratorStep(fmi2Component c,
                                                    fmi2Boolean *terminateSimulation) {
     Instance *s = (Instance *)c;
     (void)noSetFMUStatePriorToCurrentPoint;
+    if (!me_only(s, "fmi2CompletedIntegratorStep")) return fmi2Error;
     if (!allowed(s, "fmi2CompletedIntegratorStep", MODE_CONTINUOUS)) return fmi2Error;
     if (enterEventMode == NULL || terminateSimulation == NULL) {
         return fail(s, "fmi2CompletedIntegratorStep: NULL argument");
@@ -684,6 +697,7 @@ FMI2_Export fmi2Status fmi2CompletedIntegratorStep(fmi2Component c,
 
 FMI2_Export fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
     Instance *s = (Instance *)c;
+    if (!me_only(s, "fmi2SetTime")) return fmi2Error;
     if (!allowed(s, "fmi2SetTime", MODE_EVENT | MODE_CONTINUOUS)) return fmi2Error;
     if (!isfinite(time)) return fail(s, "fmi2SetTime: time is not finite");
     s->d.time = time;
@@ -693,6 +707,7 @@ FMI2_Export fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
 FMI2_Export fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
     Instance *s = (Instance *)c;
     size_t k;
+    if (!me_only(s, "fmi2SetContinuousStates")) return fmi2Error;
     if (!allowed(s, "fmi2SetContinuousStates", MODE_EVENT | MODE_CONTINUOUS)) return fmi2Error;
     if (nx != RA4_N_STATES || x == NULL) {
         return fail(s, "fmi2SetContinuousStates: expected %d states, got %lu", RA4_N_STATES,
@@ -789,8 +804,8 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunication
     const double tolerance_time = 1e-9 * (1.0 + fabs(s != NULL ? s->d.time : 0.0));
     int n, j, substeps, scheme;
     (void)noSetFMUStatePriorToCurrentCommunicationPoint;
+    if (!cs_only(s, "fmi2DoStep")) return fmi2Error;
     if (!allowed(s, "fmi2DoStep", MODE_STEP_COMPLETE)) return fmi2Error;
-    if (!interface_allowed(s, "fmi2DoStep", fmi2CoSimulation)) return fmi2Error;
     trace(s, "fmi2DoStep(%.17g, %.17g)", currentCommunicationPoint, communicationStepSize);
     if (!(communicationStepSize > 0.0) || !isfinite(communicationStepSize)) {
         return fail(s, "fmi2DoStep: communicationStepSize = %g must be positive and finite",

@@ -1,0 +1,27 @@
+"""Shared pytest fixtures.
+
+``robot_arm_fmu``: the plant FMU ``RobotArm4.fmu``, built once per test session into a
+temporary folder (never the repository's ``fmus/build``), so every test sees an FMU made
+from the sources under test. Skipped where it cannot be built (no C compiler, not Linux).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def robot_arm_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Path of a freshly built ``RobotArm4.fmu`` (FMI 2.0, CS + ME, linux64)."""
+    if not sys.platform.startswith("linux"):
+        pytest.skip("RobotArm4.fmu is built for linux64 only")
+    if not any(shutil.which(c) for c in (os.environ.get("CC"), "gcc", "cc") if c):
+        pytest.skip("a C compiler is needed to build RobotArm4.fmu")
+    from nnpid_cosim.fmus import build_fmu
+
+    return build_fmu(tmp_path_factory.mktemp("robot_arm_fmu") / "RobotArm4.fmu")
