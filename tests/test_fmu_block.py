@@ -382,17 +382,7 @@ def test_a_diagram_file_finds_the_fmu_relative_to_itself(tmp_path, lag2_fmu):
 # --------------------------------------------------------------------------- RobotArm4.fmu
 
 
-@pytest.fixture(scope="module")
-def robot_arm_fmu() -> Path:
-    """The project's FMU, if it is built and up to date (this suite does not build it)."""
-    try:
-        from nnpid_cosim.fmus.build import default_fmu_path, is_stale
-    except ImportError:
-        pytest.skip("nnpid_cosim.fmus is not available")
-    path = default_fmu_path()
-    if not path.exists() or is_stale(path):
-        pytest.skip("RobotArm4.fmu is missing or stale: run `nnpid-cosim build-fmu`")
-    return path
+# ``robot_arm_fmu`` (tests/conftest.py): RobotArm4.fmu built once per session from the sources.
 
 
 def test_robot_arm_fmu_agrees_with_simulate_fmu_and_with_the_casadi_block(robot_arm_fmu):

@@ -1,0 +1,329 @@
+"""Benchmark of the co-simulation master.
+
+1. Master overhead per block per step (us): a chain of pass-through blocks that do no work,
+   for several chain lengths, with and without a ``step`` method.
+2. A 5 s, 1 kHz PID loop around a plant, run by the master and by python-control's
+   ``input_output_response`` on the equivalent all-discrete loop (``control.interconnect`` of
+   discrete systems), timed in the same run; the two trajectories are checked to agree:
+   a. the linear plant (one arm joint, python-control, exact ZOH) with a Python PID;
+   b. the nonlinear CasADi arm (``ArmPlantBlock`` / ``ArmPlant.step``) with the project's
+      PID controller (``nnpid_cosim.controllers.PID``, paper gains; its ``as_iosys`` bridge
+      on the python-control side).
+
+Run:  python benchmarks/bench_master.py [--repeat 3] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+from collections.abc import Callable
+
+import control
+import numpy as np
+
+from nnpid_cosim.blocks import Block, Constant, LinearPlant, Port, Step, Sum
+from nnpid_cosim.diagram import Diagram
+
+H = 1e-3
+T_END = 5.0
+
+
+def machine() -> str:
+    """One line describing the machine and the versions."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return (
+        f"{cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, "
+        f"Python {platform.python_version()}, numpy {np.__version__}, control {control.__version__}"
+    )
+
+
+def best_of(repeat: int, fn: Callable[[], object]) -> tuple[float, object]:
+    """Smallest wall time (s) of ``repeat`` calls, and the last result."""
+    best, out = float("inf"), None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+# --------------------------------------------------------------------------- overhead
+
+
+class Pass(Block):
+    """A feedthrough block that does no work (returns a cached dict)."""
+
+    direct_feedthrough = True
+
+    def __init__(self) -> None:
+        self.input_ports = {"u": Port(1)}
+        self.output_ports = {"y": Port(1)}
+        self._out = {"y": np.zeros(1)}
+
+    def outputs(self, t, inputs):
+        return self._out
+
+
+class PassWithStep(Pass):
+    """The same, with a (no-op) ``step`` that the master must call."""
+
+    def step(self, t, h, inputs):
+        pass
+
+
+def overhead(n_blocks: int, cls: type, steps: int, repeat: int) -> float:
+    """Master time per block per step (us) for a chain of ``n_blocks`` + 1 source."""
+    d = Diagram(step=H)
+    d.add("src", Constant(1.0))
+    prev = "src.y"
+    for i in range(n_blocks):
+        d.add(f"b{i}", cls())
+        d.connect(prev, f"b{i}.u")
+        prev = f"b{i}.y"
+    wall, _ = best_of(repeat, lambda: d.run(steps * H))
+    return wall / steps / (n_blocks + 1) * 1e6
+
+
+# --------------------------------------------------------------------------- linear loop
+
+KP, KI, KD = 20.0, 5.0, 0.05  # V/rad, V/(rad s), V s/rad
+JOINT = control.tf([0.5269], [0.001573, 1.0, 0.0])  # rad per V, one arm joint
+
+
+class PID(Block):
+    """u = kp e + ki Ts sum e + kd (e - e_prev)/Ts, saturated to +-5 V; sampled at Ts = h."""
+
+    direct_feedthrough = True
+    sample_period = H
+
+    def __init__(self) -> None:
+        self.input_ports = {"e": Port(1, "rad")}
+        self.output_ports = {"u": Port(1, "V")}
+
+    def initialize(self, t0):
+        self.z = 0.0
+        self.e_prev = 0.0
+
+    def outputs(self, t, inputs):
+        e = inputs["e"][0]
+        u = KP * e + KI * (self.z + H * e) + KD * (e - self.e_prev) / H
+        return {"u": np.array([min(max(u, -5.0), 5.0)])}
+
+    def step(self, t, h, inputs):
+        e = inputs["e"][0]
+        self.z += H * e
+        self.e_prev = e
+
+
+def linear_master() -> Callable[[], np.ndarray]:
+    """Build the loop; return the run (timed) as a callable."""
+    d = Diagram(step=H)
+    d.add("ref", Step(time=0.0, final=0.5))
+    d.add("err", Sum("+-"))
+    d.add("pid", PID())
+    d.add("joint", LinearPlant(JOINT))
+    d.connect("ref.y", "err.u1")
+    d.connect("joint.y", "err.u2")
+    d.connect("err.y", "pid.e")
+    d.connect("pid.u", "joint.u")
+    return lambda: d.run(T_END)["joint.y"]
+
+
+def linear_python_control() -> Callable[[], np.ndarray]:
+    """Build the same loop with control.interconnect; return the (timed) response."""
+
+    def upd(t, x, u, params):
+        return np.array([x[0] + H * u[0], u[0]])
+
+    def out(t, x, u, params):
+        e = u[0]
+        v = KP * e + KI * (x[0] + H * e) + KD * (e - x[1]) / H
+        return np.array([min(max(v, -5.0), 5.0)])
+
+    pid = control.nlsys(upd, out, inputs="e", outputs="u", states=2, dt=H, name="pid")
+    plant = control.ss(control.c2d(control.ss(JOINT), H, "zoh"), inputs="u", outputs="y",
+                       name="joint")  # fmt: skip
+    err = control.summing_junction(inputs=["r", "-y"], output="e", dt=H, name="err")
+    loop = control.interconnect([pid, plant, err], inputs="r", outputs="y")
+    n = round(T_END / H) + 1
+    T = np.arange(n) * H
+    U = np.full(n, 0.5)
+    return lambda: control.input_output_response(loop, T, U).outputs
+
+
+# --------------------------------------------------------------------------- arm loop
+
+
+def arm_master() -> Callable[[], np.ndarray]:
+    from nnpid_cosim.plants import Q_REF
+
+    from nnpid_cosim.blocks.arm import ArmPlantBlock
+    from nnpid_cosim.controllers import PID as ArmPID
+
+    d = Diagram(step=H)
+    d.add("ref", Constant(Q_REF, unit="rad"))
+    d.add("ctl", ArmPID())
+    d.add("arm", ArmPlantBlock(h=H))
+    d.add("tau", Constant(np.zeros(4), unit="N m"))
+    d.connect("ref.y", "ctl.r")
+    d.connect("arm.q", "ctl.y")
+    d.connect("ctl.u", "arm.u")
+    d.connect("tau.y", "arm.tau_d")
+    return lambda: d.run(T_END)["arm.q"]
+
+
+def arm_python_control() -> Callable[[], np.ndarray]:
+    from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmPlant
+
+    from nnpid_cosim.controllers import PID as ArmPID
+
+    plant = ArmPlant(h=H)
+    ctl = ArmPID()
+    ctl_sys = ctl.as_iosys(name="ctl")
+
+    def upd(t, x, u, params):
+        return plant.step(x, u[:4], u[4:])
+
+    def out(t, x, u, params):
+        return x[:4]
+
+    arm = control.nlsys(
+        upd, out, states=12, dt=H, name="arm",
+        inputs=[f"u[{j}]" for j in range(4)] + [f"tau_d[{j}]" for j in range(4)],
+        outputs=[f"q[{j}]" for j in range(4)],
+    )  # fmt: skip
+    loop = control.interconnect(
+        [ctl_sys, arm],
+        connections=[
+            *[[f"ctl.y[{j}]", f"arm.q[{j}]"] for j in range(4)],
+            *[[f"arm.u[{j}]", f"ctl.u[{j}]"] for j in range(4)],
+        ],
+        inplist=[f"ctl.r[{j}]" for j in range(4)] + [f"arm.tau_d[{j}]" for j in range(4)],
+        outlist=[f"arm.q[{j}]" for j in range(4)],
+    )
+    n = round(T_END / H) + 1
+    T = np.arange(n) * H
+    U = np.zeros((8, n))
+    U[:4] = np.asarray(Q_REF)[:, None]
+    x_plant = plant.initial_state(Q0_HANGING)
+    X0 = np.concatenate([ctl_sys.x0 if hasattr(ctl_sys, "x0") else ctl.iosys_x0(), x_plant])
+    return lambda: control.input_output_response(loop, T, U, X0).outputs.T
+
+
+class Stub(Block):
+    """A block with given ports and feedthrough that does no work (cached outputs)."""
+
+    def __init__(self, ins: dict, outs: dict, feedthrough: bool) -> None:
+        self.input_ports = {k: Port(w) for k, w in ins.items()}
+        self.output_ports = {k: Port(w) for k, w in outs.items()}
+        self.direct_feedthrough = feedthrough
+        self._out = {k: np.zeros(w) for k, w in outs.items()}
+
+    def outputs(self, t, inputs):
+        return self._out
+
+    def step(self, t, h, inputs):
+        pass
+
+
+def arm_master_stubs(repeat: int) -> float:
+    """Time (s) of the arm diagram's run with costless stand-ins: the master's own cost."""
+    d = Diagram(step=H)
+    d.add("ref", Constant(np.zeros(4)))
+    d.add("ctl", Stub({"r": 4, "y": 4}, {"u": 4}, True))
+    d.add("arm", Stub({"u": 4, "tau_d": 4}, {"q": 4, "qd": 4, "i": 4}, False))
+    d.add("tau", Constant(np.zeros(4)))
+    d.connect("ref.y", "ctl.r")
+    d.connect("arm.q", "ctl.y")
+    d.connect("ctl.u", "arm.u")
+    d.connect("tau.y", "arm.tau_d")
+    return best_of(repeat, lambda: d.run(T_END))[0]
+
+
+def arm_block_costs(repeat: int) -> tuple[float, float]:
+    """Time (s) of 5000 bare ``ArmPlant.step`` calls and of 5000 controller updates."""
+    from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmPlant
+
+    from nnpid_cosim.controllers import PID as ArmPID
+
+    plant = ArmPlant(h=H)
+    ctl = ArmPID()
+    n = round(T_END / H)
+    u, tau = np.full(4, 0.5), np.zeros(4)
+
+    def plant_only():
+        x = plant.initial_state(Q0_HANGING)
+        for _ in range(n):
+            x = plant.step(x, u, tau)
+
+    r = {"r": np.asarray(Q_REF, dtype=float), "y": np.asarray(Q0_HANGING, dtype=float)}
+
+    def controller_only():
+        ctl.initialize(0.0)
+        for k in range(n):
+            ctl.outputs(k * H, r)
+            ctl.step(k * H, H, r)
+
+    return best_of(repeat, plant_only)[0], best_of(repeat, controller_only)[0]
+
+
+def compare(label: str, master: Callable, reference: Callable, repeat: int) -> None:
+    """Build both loops (untimed), then time the runs and check that they agree."""
+    setup = time.perf_counter()
+    run_master = master()
+    run_reference = reference()
+    setup = time.perf_counter() - setup
+    run_master()  # warm-up (first-step plant build, caches)
+    t_m, y_m = best_of(repeat, run_master)
+    t_r, y_r = best_of(max(1, repeat // 2), run_reference)
+    err = float(np.max(np.abs(np.asarray(y_m) - np.asarray(y_r))))
+    print(
+        f"{label:44s} master {t_m:6.3f} s ({t_m / (T_END / H) * 1e6:5.1f} us/step)  "
+        f"input_output_response {t_r:6.3f} s  ratio {t_r / t_m:5.1f}x  max|diff| {err:.1e}"
+        f"  (setup {setup:.2f} s, untimed)"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=3, help="best of N runs (default 3)")
+    parser.add_argument("--quick", action="store_true", help="overhead and linear loop only")
+    args = parser.parse_args()
+    print(machine())
+    print()
+    print("master overhead per block per step (us), chain of pass-through blocks, 5000 steps")
+    for n in (1, 10, 50):
+        a = overhead(n, Pass, 5000, args.repeat)
+        b = overhead(n, PassWithStep, 5000, args.repeat)
+        print(f"  {n + 1:3d} blocks: {a:5.2f} us (outputs only)   {b:5.2f} us (outputs + step)")
+    print()
+    print(f"PID loop, {T_END:g} s at {1 / H:g} Hz ({round(T_END / H)} steps), best of runs")
+    compare("linear joint (python-control plant)", linear_master, linear_python_control,
+            args.repeat)  # fmt: skip
+    if not args.quick:
+        compare("nonlinear arm (CasADi ArmPlant, paper PID)", arm_master, arm_python_control,
+                args.repeat)  # fmt: skip
+        t_plant, t_ctl = arm_block_costs(args.repeat)
+        steps = T_END / H
+        t_stub = arm_master_stubs(args.repeat)
+        print(
+            f"  breakdown per step: ArmPlant.step {t_plant / steps * 1e6:.1f} us and PID "
+            f"outputs+step {t_ctl / steps * 1e6:.1f} us (called bare; both loops pay them, "
+            f"python-control evaluates the PID law twice per step); the master on the same "
+            f"diagram with costless blocks {t_stub / steps * 1e6:.1f} us"
+        )
+
+
+if __name__ == "__main__":
+    main()
