@@ -16,7 +16,17 @@ from collections.abc import Sequence
 __all__ = ["main", "COMMANDS"]
 
 #: subcommand name -> (module, one-line help)
-COMMANDS: dict[str, tuple[str, str]] = {}
+COMMANDS: dict[str, tuple[str, str]] = {
+    "reproduce": (
+        "nnpid_cosim.commands.reproduce",
+        "run the paper's experiments; write metrics, Table 1, figures, traces",
+    ),
+    "simulate": (
+        "nnpid_cosim.commands.simulate",
+        "run a diagram file, or one scenario with one controller, and write a CSV",
+    ),
+    "build-fmu": ("nnpid_cosim.commands.build_fmu", "build RobotArm4.fmu (FMI 2.0 CS + ME)"),
+}
 
 
 class UsageError(Exception):
