@@ -7,7 +7,7 @@
  *   gcc -std=c99 -O2 -Wall -Wextra -Werror -I<fmi headers> -I<fmu>/sources c_host.c \
  *       -o c_host -ldl
  *
- * Usage: c_host <path to RobotArm4.so> <payload kg> <step size s> < inputs
+ * Usage: c_host <path to RobotArm4.so> <payload kg> <step size s> [scheme substeps] < inputs
  *   stdin : one line per communication step: u[1..4] (V) and tau_d[1..4] (N m)
  *   stdout: "t <time>", "x <q[1..4] qd[1..4] i[1..4]>" after the last step (%.17g), and
  *           "us_per_step <mean wall time of set inputs + fmi2DoStep + get outputs>"
@@ -66,14 +66,17 @@ int main(int argc, char **argv) {
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
     fmi2ValueReference vr_in[2 * RA4_N_JOINTS], vr_x[RA4_N_STATES];
     fmi2ValueReference vr_payload = RA4_REAL_payload;
+    fmi2ValueReference vr_int[2] = {RA4_INTEGER_scheme, RA4_INTEGER_substeps};
+    fmi2Integer ints[2] = {0, 0};
     fmi2Real in[2 * RA4_N_JOINTS], x[RA4_N_STATES] = {0.0}, payload, h, t = 0.0;
     struct timespec t0, t1;
     double busy = 0.0;
     long n = 0;
     int k;
 
-    if (argc != 4) {
-        fprintf(stderr, "usage: c_host <RobotArm4.so> <payload kg> <step size s> < inputs\n");
+    if (argc != 4 && argc != 6) {
+        fprintf(stderr, "usage: c_host <RobotArm4.so> <payload kg> <step size s> "
+                        "[scheme substeps] < inputs\n");
         return 1;
     }
     payload = atof(argv[2]);
@@ -90,6 +93,7 @@ int main(int argc, char **argv) {
         LOAD(fmi2EnterInitializationModeTYPE, fmi2EnterInitializationMode);
         LOAD(fmi2ExitInitializationModeTYPE, fmi2ExitInitializationMode);
         LOAD(fmi2SetRealTYPE, fmi2SetReal);
+        LOAD(fmi2SetIntegerTYPE, fmi2SetInteger);
         LOAD(fmi2GetRealTYPE, fmi2GetReal);
         LOAD(fmi2DoStepTYPE, fmi2DoStep);
         LOAD(fmi2TerminateTYPE, fmi2Terminate);
@@ -104,6 +108,11 @@ int main(int argc, char **argv) {
             return 1;
         }
         CHECK(fmi2SetReal(c, &vr_payload, 1, &payload));
+        if (argc == 6) {
+            ints[0] = atoi(argv[4]);
+            ints[1] = atoi(argv[5]);
+            CHECK(fmi2SetInteger(c, vr_int, 2, ints));
+        }
         CHECK(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
         CHECK(fmi2EnterInitializationMode(c));
         CHECK(fmi2ExitInitializationMode(c));
