@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import csv
 import math
+import numbers
 import re
 import time as _time
 from collections.abc import Iterable, Mapping, Sequence
@@ -156,6 +157,10 @@ def _split_endpoint(text: str, role: str) -> tuple[str, str]:
     if not block or not port:
         raise ValueError(f"{role} must be written 'block.port', got {text!r}")
     return block, port
+
+
+def _is_number(x: object) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
 
 
 def _time_str(t: float) -> str:
@@ -357,9 +362,9 @@ class Diagram:
     """
 
     def __init__(self, step: float = 1e-3, t0: float = 0.0) -> None:
-        if not isinstance(step, (int, float)) or not math.isfinite(step) or step <= 0:
+        if not _is_number(step) or not math.isfinite(step) or step <= 0:
             raise ValueError(f"step must be a finite number > 0 (s), got {step!r}")
-        if not isinstance(t0, (int, float)) or not math.isfinite(t0):
+        if not _is_number(t0) or not math.isfinite(t0):
             raise ValueError(f"t0 must be a finite number (s), got {t0!r}")
         self.step = float(step)
         self.t0 = float(t0)
@@ -370,7 +375,7 @@ class Diagram:
 
     @property
     def blocks(self) -> Mapping[str, Block]:
-        """The blocks by name, in the order they were added (read-only view)."""
+        """The blocks by name, in the order they were added (a new dict each time)."""
         return dict(self._blocks)
 
     @property
@@ -455,8 +460,8 @@ class Diagram:
             if T is None:
                 every[name] = 1
                 continue
-            m = round(T / h) if isinstance(T, (int, float)) and math.isfinite(T) else 0
-            if not (isinstance(T, (int, float)) and math.isfinite(T) and T > 0):
+            m = round(T / h) if _is_number(T) and math.isfinite(T) else 0
+            if not (_is_number(T) and math.isfinite(T) and T > 0):
                 problems.append(
                     f"block {name!r} ({type(block).__name__}): sample_period must be a number "
                     f"> 0 (s) or None, got {T!r}"
@@ -526,7 +531,7 @@ class Diagram:
         return self._layout(order, driver, every)
 
     def _check_end(self, t_end: float) -> list[str]:
-        if not isinstance(t_end, (int, float)) or not math.isfinite(t_end):
+        if not _is_number(t_end) or not math.isfinite(t_end):
             return [f"t_end must be a finite number (s), got {t_end!r}"]
         span = (t_end - self.t0) / self.step
         n = round(span)
@@ -621,7 +626,7 @@ class Diagram:
                     block=block,
                     feedthrough=bool(block.direct_feedthrough),
                     every=m,
-                    period=self.step if block.sample_period is None else block.sample_period,
+                    period=self.step if block.sample_period is None else float(block.sample_period),
                     lo=spans[name][0],
                     hi=spans[name][1],
                     outs=outs,
@@ -633,6 +638,12 @@ class Diagram:
                 )
             )
         return _Plan(entries, pos, columns, units, np.array(sorted(consumed), dtype=int))
+
+    def __repr__(self) -> str:
+        return (
+            f"Diagram(step={self.step:g}, t0={self.t0:g}; {len(self._blocks)} blocks, "
+            f"{len(self._connections)} connections)"
+        )
 
     # -- running -------------------------------------------------------------------------
 
@@ -668,7 +679,7 @@ class Diagram:
                         for r in unknown
                     ]
                 )
-        n = round((t_end - self.t0) / self.step)
+        n = round((float(t_end) - self.t0) / self.step)
         return _Run(plan, self.t0, self.step, n, record).execute()
 
 
