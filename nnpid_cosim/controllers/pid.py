@@ -39,7 +39,10 @@ PAPER_GAINS = (25.0, 1.5, -1.0)
 
 
 def _per_joint(value, name: str) -> np.ndarray:
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (N_JOINTS,)).copy()
+    arr = np.asarray(value, dtype=float)
+    if arr.shape not in ((), (N_JOINTS,)):
+        raise ValueError(f"{name} must be a scalar or {N_JOINTS} per-joint values, got {value!r}")
+    arr = np.broadcast_to(arr, (N_JOINTS,)).copy()
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {value!r}")
     return arr
