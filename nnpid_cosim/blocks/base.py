@@ -33,7 +33,9 @@ Purity
     ``step``.
 
 Ports are :class:`Port` records with a width and a unit; values are 1-D float arrays of
-that width (scalars are arrays of width 1).
+that width (scalars are arrays of width 1). The master hands ``inputs`` as read-only views
+of its record (they never change afterwards, so a block may keep them; copy before
+modifying) and copies every returned output, so a block may return an internal array.
 """
 
 from __future__ import annotations
