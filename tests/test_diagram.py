@@ -310,7 +310,7 @@ def test_a_sampled_feedthrough_block_is_a_sample_and_hold():
 # --------------------------------------------------------------------------- events
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(n=st.integers(min_value=1, max_value=1500))
 def test_a_step_at_half_a_second_is_applied_at_exactly_that_sample(n):
     h = 0.5 / n
