@@ -25,6 +25,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "nnpid_cosim.commands.simulate",
         "run a diagram file, or one scenario with one controller, and write a CSV",
     ),
+    "analyze": (
+        "nnpid_cosim.commands.analyze",
+        "poles, margins and Bode plots of the PID loops at each scenario's target",
+    ),
     "build-fmu": ("nnpid_cosim.commands.build_fmu", "build RobotArm4.fmu (FMI 2.0 CS + ME)"),
 }
 

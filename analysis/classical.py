@@ -1,0 +1,297 @@
+"""Classical analysis of the arm around a scenario's target: poles, margins, Bode.
+
+For each scenario the full nonlinear plant is linearised exactly at the reference pose
+q_ref, at rest, with the drive command that holds it against the scenario's payload
+(:func:`nnpid_cosim.plants.linear.linearize`). The 4x4 channel u (V) -> q (rad)
+of that 12-state model is discretised with a zero-order hold at the control period Ts and
+closed, joint by joint, with a discrete PID in the controllers' form
+
+.. math:: C(z) = K_p + K_i T_s \\frac{z}{z-1} + K_d \\frac{z-1}{T_s z},
+
+which is the z-transform of :math:`u_k = K_p e_k + K_i T_s\\sum_{j\\le k} e_j
++ K_d (e_k - e_{k-1})/T_s` (:mod:`nnpid_cosim.controllers.pid`). The loop gain
+L = C G gives the gain and phase margins (``control.stability_margins``) and the closed
+loop's stability (its poles inside the unit circle). The analysis ignores the drive's
+saturation and the coupling through the other joints' motion: it describes small motions
+around the target, not the 5 V-limited step from the hanging pose.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import control
+import numpy as np
+
+from ..plants import ArmParameters
+from ..plants.linear import linearize
+
+__all__ = [
+    "JointLoopAnalysis",
+    "analyze_loops",
+    "discrete_pid",
+    "arm_channels",
+    "loop_at_a_time",
+    "bode_figure",
+    "analysis_markdown",
+]
+
+
+def discrete_pid(kp: float, ki: float, kd: float, ts: float) -> control.TransferFunction:
+    """The controllers' discrete PID as a transfer function in z (V per rad), period ``ts`` (s).
+
+    Parameters
+    ----------
+    kp : float
+        Proportional gain (V/rad).
+    ki : float
+        Integral gain (V/(rad s)).
+    kd : float
+        Derivative gain (V s/rad).
+    ts : float
+        Sample period (s), > 0.
+    """
+    if not (math.isfinite(ts) and ts > 0):
+        raise ValueError(f"ts must be a positive sample period (s), got {ts!r}")
+    z = control.tf([1, 0], [1], ts)
+    return kp + ki * ts * z / (z - 1) + kd * (z - 1) / (ts * z)
+
+
+def arm_channels(
+    params: ArmParameters, q_op: np.ndarray, ts: float
+) -> tuple[control.StateSpace, control.StateSpace]:
+    """The 4x4 channel u (V) -> q (rad) of the linearised arm, continuous and ZOH-discretised.
+
+    Parameters
+    ----------
+    params : ArmParameters
+        Plant parameters (payload included).
+    q_op : array_like
+        Operating pose (rad), at rest, held by the gravity-compensating command.
+    ts : float
+        Sample period (s).
+    """
+    full = linearize(params, np.asarray(q_op, float))
+    channel = full[0:4, 0:4]
+    return channel, control.c2d(channel, ts, "zoh")
+
+
+@dataclass(frozen=True)
+class JointLoopAnalysis:
+    """Loop-at-a-time figures of one joint with one PID (the other joints' loops closed).
+
+    Attributes
+    ----------
+    scenario, controller : str
+        Names.
+    joint : int
+        Joint 1..4.
+    gain_margin_db : float
+        Gain margin (dB) of loop j broken at the plant input; inf when the phase never
+        crosses -180 deg.
+    phase_margin_deg : float
+        Phase margin (deg).
+    crossover_rad_s : float
+        Gain-crossover frequency (rad/s).
+    closed_loop_stable : bool
+        All poles of the closed loop with all four PIDs strictly inside the unit circle.
+    gains : tuple of float
+        (Kp V/rad, Ki V/(rad s), Kd V s/rad).
+    """
+
+    scenario: str
+    controller: str
+    joint: int
+    gain_margin_db: float
+    phase_margin_deg: float
+    crossover_rad_s: float
+    closed_loop_stable: bool
+    gains: tuple[float, float, float]
+
+
+def _gains(controller: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    from ..controllers import controller_settings
+    from ..controllers.pid import PAPER_GAINS
+
+    settings = controller_settings(controller)
+    kp = np.broadcast_to(np.asarray(settings.get("kp", PAPER_GAINS[0]), float), (4,))
+    ki = np.broadcast_to(np.asarray(settings.get("ki", PAPER_GAINS[1]), float), (4,))
+    kd = np.broadcast_to(np.asarray(settings.get("kd", PAPER_GAINS[2]), float), (4,))
+    return kp, ki, kd
+
+
+def _diagonal(pids: list[control.TransferFunction], ts: float) -> control.StateSpace:
+    """The block-diagonal 4x4 controller (zero where an entry is None)."""
+    blocks = [control.ss(p) if p is not None else control.ss([], [], [], [[0.0]], ts)
+              for p in pids]  # fmt: skip
+    return control.append(*blocks)
+
+
+def loop_at_a_time(
+    plant_d: control.StateSpace, pids: list[control.TransferFunction], joint: int, ts: float
+) -> control.TransferFunction:
+    """Loop gain of joint ``joint`` broken at its plant input, the other loops closed.
+
+    With the other joints under their PIDs, the plant seen by loop j is
+    :math:`T_{jj}` of :math:`T = (I + G K_o)^{-1} G` (``K_o`` = the diagonal controller
+    without entry j), and the loop gain is :math:`L_j = C_j T_{jj}`.
+    """
+    others = [p if k != joint - 1 else None for k, p in enumerate(pids)]
+    closed = control.feedback(plant_d, _diagonal(others, ts), sign=-1)
+    return pids[joint - 1] * control.ss2tf(closed[joint - 1, joint - 1])
+
+
+def analyze_loops(
+    scenarios: list[str] | None = None,
+    controllers: tuple[str, ...] = ("pid", "pid-tuned"),
+    ts: float = 1e-3,
+) -> tuple[list[JointLoopAnalysis], dict[str, tuple[complex, ...]]]:
+    """Margins and stability of the PID loops, for every scenario's q_ref.
+
+    Parameters
+    ----------
+    scenarios : list of str, optional
+        Scenario names (default all of :data:`nnpid_cosim.scenarios.SCENARIOS`).
+    controllers : tuple of str
+        PID controllers of the registry whose gains are analysed.
+    ts : float
+        Control period (s).
+
+    Returns
+    -------
+    (results, poles)
+        The per-joint loop figures and, per scenario, the open-loop poles (1/s) of the
+        linearised arm's mechanical modes (|p| < 1e5 1/s; the four electrical modes near
+        -2.4e6 1/s are left out).
+    """
+    import warnings
+
+    from ..scenarios import SCENARIOS, get_scenario
+
+    results, poles = [], {}
+    for name in scenarios or list(SCENARIOS):
+        scenario = get_scenario(name)
+        params = ArmParameters(payload=scenario.payload)
+        plant_c, plant_d = arm_channels(params, np.array(scenario.q_ref), ts)
+        p = np.sort_complex(plant_c.poles())
+        poles[name] = tuple(complex(v) for v in p if abs(v) < 1e5)
+        for controller in controllers:
+            kp, ki, kd = _gains(controller)
+            pids = [discrete_pid(kp[j], ki[j], kd[j], ts) for j in range(4)]
+            full = control.feedback(plant_d, _diagonal(pids, ts), sign=-1)
+            stable = bool(np.all(np.abs(full.poles()) < 1.0))
+            for joint in range(1, 5):
+                loop = loop_at_a_time(plant_d, pids, joint, ts)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", UserWarning)
+                    gm, pm, _, wcp = control.stability_margins(loop)[:4]
+                gm_db = 20 * math.log10(gm) if np.isfinite(gm) and gm > 0 else float("inf")
+                results.append(
+                    JointLoopAnalysis(
+                        scenario=name, controller=controller, joint=joint,
+                        gain_margin_db=gm_db, phase_margin_deg=float(pm),
+                        crossover_rad_s=float(wcp), closed_loop_stable=stable,
+                        gains=(float(kp[joint - 1]), float(ki[joint - 1]), float(kd[joint - 1])),
+                    )
+                )  # fmt: skip
+    return results, poles
+
+
+def _pole_text(poles: tuple[complex, ...]) -> str:
+    parts = []
+    for p in poles:
+        if abs(p.imag) < 1e-9 * max(1.0, abs(p)):
+            parts.append(f"{p.real:.4g}")
+        elif p.imag > 0:
+            parts.append(f"{p.real:.4g}±{p.imag:.4g}j")
+    return ", ".join(parts)
+
+
+def analysis_markdown(
+    results: list[JointLoopAnalysis], poles: dict[str, tuple[complex, ...]]
+) -> str:
+    """The analysis as Markdown: open-loop poles per scenario, then one row per loop."""
+    lines = [
+        "# Classical analysis at q_ref",
+        "",
+        "Full arm linearised at the reference pose, at rest, held by the gravity-compensating "
+        "command; channel u -> q (4x4), ZOH at Ts = 1 ms, closed by the diagonal discrete PID. "
+        "Margins are loop-at-a-time: loop j broken at its plant input, the other three "
+        "closed. GM: gain margin; PM: phase margin; wc: gain crossover. With the arm's "
+        "gravity-unstable open-loop modes (positive poles below) and several crossings, the "
+        "margins are python-control's `stability_margins` (the smallest over all crossings) "
+        "and can be negative for a stable loop; the closed-loop column (poles of the loop "
+        "with all four PIDs) is the authoritative stability test.",
+        "",
+        "## Open-loop poles of the linearised arm (mechanical modes, 1/s)",
+        "",
+        "| scenario | poles |",
+        "|---|---|",
+    ]
+    for name, p in poles.items():
+        lines.append(f"| {name} | {_pole_text(p)} |")
+    lines += [
+        "",
+        "## PID loops",
+        "",
+        "| scenario | joint | controller | Kp, Ki, Kd | GM (dB) | PM (deg) | wc (rad/s) "
+        "| closed loop (all 4) |",
+        "|---|---:|---|---|---:|---:|---:|---|",
+    ]
+    for r in results:
+        gm = "inf" if math.isinf(r.gain_margin_db) else f"{r.gain_margin_db:.1f}"
+        lines.append(
+            f"| {r.scenario} | {r.joint} | {r.controller} | "
+            f"{r.gains[0]:.3g}, {r.gains[1]:.3g}, {r.gains[2]:.3g} | {gm} | "
+            f"{r.phase_margin_deg:.1f} | {r.crossover_rad_s:.3g} | "
+            f"{'stable' if r.closed_loop_stable else 'UNSTABLE'} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def bode_figure(
+    scenario: str,
+    controllers: tuple[str, ...] = ("pid", "pid-tuned"),
+    ts: float = 1e-3,
+    path: str | Path | None = None,
+):
+    """Bode plots of every joint's loop-at-a-time gain L_j for a scenario (one column a joint).
+
+    Returns the matplotlib figure; with ``path`` it is also saved there (PNG).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..scenarios import get_scenario
+
+    sc = get_scenario(scenario)
+    params = ArmParameters(payload=sc.payload)
+    omega = np.logspace(-1, math.log10(0.99 * math.pi / ts), 400)
+    fig, axes = plt.subplots(2, 4, figsize=(15, 6.5), sharex=True, constrained_layout=True)
+    _, plant_d = arm_channels(params, np.array(sc.q_ref), ts)
+    for joint in range(1, 5):
+        for controller in controllers:
+            kp, ki, kd = _gains(controller)
+            pids = [discrete_pid(kp[j], ki[j], kd[j], ts) for j in range(4)]
+            loop = loop_at_a_time(plant_d, pids, joint, ts)
+            response = loop(np.exp(1j * omega * ts))
+            axes[0, joint - 1].semilogx(omega, 20 * np.log10(np.abs(response)), label=controller)
+            axes[1, joint - 1].semilogx(omega, np.degrees(np.unwrap(np.angle(response))),
+                                        label=controller)  # fmt: skip
+        axes[0, joint - 1].axhline(0, color="k", lw=0.8, ls="--")
+        axes[1, joint - 1].axhline(-180, color="k", lw=0.8, ls="--")
+        axes[0, joint - 1].set_title(f"joint {joint}")
+        axes[1, joint - 1].set_xlabel("frequency (rad/s)")
+        for ax in axes[:, joint - 1]:
+            ax.grid(True, which="both", alpha=0.3)
+    axes[0, 0].set_ylabel("|L| (dB)")
+    axes[1, 0].set_ylabel("phase of L (deg)")
+    axes[0, 0].legend()
+    fig.suptitle(f"Loop gain C(z)G(z) at q_ref, scenario '{scenario}' (Ts = {ts * 1e3:g} ms)")
+    if path is not None:
+        fig.savefig(path, dpi=110)
+    return fig
