@@ -408,7 +408,7 @@ def test_out_of_range_parameters_are_refused_with_a_message(unzipped: Path):
             with pytest.raises(FMICallException):
                 fmu.setReal([V.value_reference(spec.name)], [value])
             assert spec.name in capture.last
-            assert not spec.accepts(value)
+            assert not spec.accepts(value) and not V.variable(spec.name).accepts(value)
         fmu.setReal([V.value_reference(spec.name)], [spec.default])  # the default is accepted
     for name, value in (("scheme", 3), ("substeps", 0)):
         with pytest.raises(FMICallException):
