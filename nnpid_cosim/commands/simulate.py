@@ -1,12 +1,10 @@
 """Run a block diagram from a TOML file, or one of the paper's scenarios, and write a CSV.
 
-  nnpid-cosim simulate DIAGRAM.toml [--out run.csv] [--t-end T] [--plot run.png]
-  nnpid-cosim simulate --scenario no-load --controller pid [--plant analytical|fmu]
-                       [--seed N] [--t-end T] [--out run.csv]
-
-The diagram file format is described in nnpid_cosim.diagram_file (see examples/). A run
-that fails (a block error, a NaN reaching a block) exits with status 1; with --out the
-samples computed before the failure are still written.
+Diagram mode: ``simulate DIAGRAM.toml [--out run.csv] [--t-end T] [--plot run.png]`` (the
+file format is described in nnpid_cosim.diagram_file; see examples/). Scenario mode:
+``simulate --scenario no-load --controller pid [--plant fmu] [--seed N] [--t-end T] [--out
+run.csv]``. A run that fails (a block error, a NaN reaching a block) exits with status 1;
+with --out the samples computed before the failure are still written.
 """
 
 from __future__ import annotations
