@@ -33,8 +33,11 @@ ablation of the rule only); the script reports its score with that set.
 Usage::
 
     python scripts/tune_learning_controllers.py [--jobs 2] [--only nnpid-ac] [--write]
+    python scripts/tune_learning_controllers.py --record-only --write
 
-``--write`` regenerates ``nnpid_cosim/controllers/settings.py`` with the winners.
+``--write`` regenerates ``nnpid_cosim/controllers/settings.py`` with the winners;
+``--record-only`` re-evaluates the stored sets (after a change of the code that should not
+change the choice) and refreshes the record.
 Run time: about 15-30 min on 2 cores.
 """
 
@@ -60,8 +63,8 @@ H = 1e-3
 
 GRIDS: dict[str, dict[str, list]] = {
     "nnpid": {
-        "eta_out": [1e-3, 1e-2, 1e-1, 1.0],
-        "eta_hidden": [0.0, 1e-3, 1e-2],
+        "eta_out": [1e-2, 1e-1, 1.0, 10.0, 100.0],
+        "eta_hidden": [0.0, 1e-2, 1e-1],
         "jacobian": ["fixed", "estimated"],
     },
     "ckf-nnpid": {
@@ -209,8 +212,13 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--only", choices=sorted(GRIDS), action="append", help="tune only this")
     parser.add_argument("--write", action="store_true", help="regenerate settings.py")
+    parser.add_argument(
+        "--record-only",
+        action="store_true",
+        help="do not tune: re-evaluate the stored settings and refresh TUNING_RECORD",
+    )
     args = parser.parse_args(argv)
-    names = args.only or list(GRIDS)
+    names = [] if args.record_only else (args.only or list(GRIDS))
     chosen = {k: dict(v) for k, v in settings.LEARNING_SETTINGS.items()}
     record = {k: dict(v) for k, v in settings.TUNING_RECORD.items()}
     for name in names:
@@ -224,6 +232,11 @@ def main(argv=None) -> int:
         print(f"-> {name}: {best} (score {best_score:.3f})")
         chosen[name] = best
         record[name] = {"score": round(best_score, 4), **_summary(runs)}
+    if args.record_only:
+        for name in GRIDS:
+            runs = [run_metrics(name, chosen[name], seed) for seed in TUNING_SEEDS]
+            record[name] = {"score": round(score(runs), 4), **_summary(runs)}
+            print(f"{name} with its stored set {chosen[name]}: {record[name]}")
     # the ablation row: nnpid-ac's set with the positive rule
     stroud = {**chosen["nnpid-ac"], "rule": "stroud53"}
     runs = [run_metrics("nnpid-ac-stroud", stroud, s) for s in TUNING_SEEDS]

@@ -108,6 +108,7 @@ class HybridCKFNNPID(LearningController):
         self._q_eye = self.q * np.eye(N_WEIGHTS)
         self._r_vec = np.full(N_JOINTS, self.r)
         super().__init__(**kwargs)
+        self._sign_g = float(np.sign(self.sensitivity_settings.g0))
 
     def _initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
         state = self._common_initial_state(rng)
@@ -140,7 +141,7 @@ class HybridCKFNNPID(LearningController):
         rho, new = pid_regressors(r, y, state, w[:, 1] * w[:, 4], self.regressor_settings)
         x = rho * self._inv_scales
         g = update_sensitivity(y, state, self.sensitivity_settings, self.u_max)
-        sgn = np.sign(g)
+        sgn = self._sign_g  # the estimator keeps the actuator polarity
         e = rho[:, 0]
         if self.eta_bp > 0.0:
             w = w + (self.eta_bp * sgn * e)[:, None] * state["slg"]

@@ -101,6 +101,7 @@ class LearningController(JointController):
         self.kd_projection = bool(kd_projection)
         super().__init__(ts=ts, u_max=u_max, seed=seed)
         self._inv_scales = 1.0 / np.asarray(self.actor.scales, dtype=float)
+        self._u_max3 = np.full(3, self.u_max)
 
     def initial_weights(self, rng: np.random.Generator) -> np.ndarray:
         """Initial weights (4, 6) per ``init``."""
@@ -140,21 +141,27 @@ class LearningController(JointController):
         pts = (s.reshape(-1, n) @ xi_t).reshape(w.shape[0], n, -1)
         return np.swapaxes(pts, -1, -2) + w[:, None, :]
 
+    def _hidden(self, w: np.ndarray, x: np.ndarray, a2) -> tuple[np.ndarray, np.ndarray]:
+        """Hidden outputs and pre-activations; ``x`` broadcast against ``w[..., :3]``."""
+        if a2 is None and self.actor.activation == "bipolar":  # tanh(pre / 2), one pass
+            return np.tanh(w[..., :3] * (0.5 * x)), None
+        pre = w[..., :3] * x
+        if a2 is not None:
+            pre[..., 1] += a2
+        return self.actor.phi(pre), pre
+
     def _points_command(self, pts: np.ndarray, x: np.ndarray, a2) -> np.ndarray:
         """Saturated actor command (J, m) at weight points (J, m, 6)."""
-        pre = pts[..., :3] * x[:, None, :]
-        if a2 is not None:
-            pre[..., 1] += a2[:, None]
-        v = (pts[..., 3:] * self.actor.phi(pre)).sum(axis=-1)
-        v *= self.u_max
+        hidden, _ = self._hidden(pts, x[:, None, :], None if a2 is None else a2[:, None])
+        v = (pts[..., 3:] * hidden) @ self._u_max3
         return np.minimum(np.maximum(v, -self.u_max), self.u_max)
 
     def _mean_command(self, w: np.ndarray, x: np.ndarray, a2):
         """Saturated and raw command (J,) and pre-activations (J, 3) at weights (J, 6)."""
-        pre = w[:, :3] * x
-        if a2 is not None:
-            pre[:, 1] += a2
-        v = self.u_max * (w[:, 3:] * self.actor.phi(pre)).sum(axis=-1)
+        hidden, pre = self._hidden(w, x, a2)
+        if pre is None:
+            pre = w[:, :3] * x
+        v = (w[:, 3:] * hidden) @ self._u_max3
         return np.minimum(np.maximum(v, -self.u_max), self.u_max), v, pre
 
     # -- inspection ------------------------------------------------------------------------

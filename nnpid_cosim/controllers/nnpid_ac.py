@@ -170,6 +170,8 @@ class NNPIDAC(LearningController):
         self._q_eye = self.q * np.eye(N_WEIGHTS)
         self._xi_t = np.ascontiguousarray(self.xi.T)
         super().__init__(**kwargs)
+        self._sign_g = float(np.sign(self.sensitivity_settings.g0))
+        self._kappa_s = self.kappa * self._sign_g
 
     # -- state -----------------------------------------------------------------------------
     def _initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -245,13 +247,13 @@ class NNPIDAC(LearningController):
         udev = u_pts - u_hat[:, None]
         spread = (udev * udev) @ wts
         value = 0.5 * e * e + (0.5 * self.gamma) * (e_bar * e_bar + hg * hg * spread)
-        # 7. signed cost
+        # 7. signed cost (s_k = sgn g_k is the actuator polarity: the estimator keeps it)
         if self.innovation == "signed":
-            nu = (self.kappa * np.sign(g)) * e_bar
+            nu = self._kappa_s * e_bar
         elif self.innovation == "value":
             nu = self.kappa * value
         else:
-            nu = self.kappa * np.sign(np.sign(g) * e_bar) * np.sqrt(2.0 * value)
+            nu = self.kappa * np.sign(self._sign_g * e_bar) * np.sqrt(2.0 * value)
         # 8. adaptive R (Eq. 15 with a floor and optional fading)
         k = state["k"][0] + 1.0
         d_k = 1.0 / k if self.r_fading is None else max(1.0 / k, 1.0 - self.r_fading)

@@ -74,6 +74,7 @@ __all__ = [
     "sr_measurement_update_scalar",
     "sr_update_scalar_structured",
     "rank1_factor",
+    "rank1_apply",
     "ckf_measurement_update",
     "guard_pzz",
     "resolve_guard_eps",
@@ -157,6 +158,42 @@ def rank1_factor(a: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
     return low, ok
 
 
+def rank1_apply(s: np.ndarray, a: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """:math:`S L` with ``L`` from :func:`rank1_factor`, without forming ``L``.
+
+    :math:`(SL)_{kj} = S_{kj}\\sqrt{\\beta_j/\\beta_{j-1}}
+    + \\sigma\\,\\frac{a_j}{\\sqrt{\\beta_{j-1}\\beta_j}}\\sum_{i>j} S_{ki} a_i`, so
+    :math:`(SL)(SL)^T = S(I + \\sigma a a^T)S^T`. Where the factor does not exist, ``S`` is
+    returned unchanged and the flag is False.
+
+    Parameters
+    ----------
+    s : numpy.ndarray, shape (..., n, n)
+    a : numpy.ndarray, shape (..., n)
+        Whitened update vector :math:`S^{-1}v`.
+    sigma : float
+        +1 (update) or -1 (downdate).
+
+    Returns
+    -------
+    s_new : numpy.ndarray, shape (..., n, n)
+    ok : numpy.ndarray of bool, shape (...)
+    """
+    upper, strict, _ = _masks(a.shape[-1])
+    a2 = a * a
+    beta = 1.0 + sigma * (a2 @ upper)
+    ok = beta[..., -1] > _BETA_MIN
+    if not ok.all():
+        a = a * ok[..., None]
+        a2 = a * a
+        beta = 1.0 + sigma * (a2 @ upper)
+    root = np.sqrt((beta - sigma * a2) * beta)  # sqrt(beta_{j-1} beta_j)
+    d = beta / root
+    c = (sigma * a) / root
+    tail = (s * a[..., None, :]) @ strict.T  # sum_{i > j} S_ki a_i
+    return s * d[..., None, :] + tail * c[..., None, :], ok
+
+
 _MASKS: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
@@ -175,8 +212,7 @@ def _rank1_modify(s: np.ndarray, v: np.ndarray, sigma: float) -> tuple[np.ndarra
     s = np.asarray(s, dtype=float)
     v = np.asarray(v, dtype=float)
     a = np.linalg.solve(s, v[..., None])[..., 0]
-    low, ok = rank1_factor(a, sigma)
-    out = s @ low
+    out, ok = rank1_apply(s, a, sigma)
     ok = ok & np.all(np.isfinite(out), axis=(-2, -1))
     out = np.where(ok[..., None, None], out, s)
     return out, ok
@@ -588,8 +624,7 @@ def sr_measurement_update_scalar(
     gain = pxz / pzz[:, None]
     # downdate with v = K sqrt(Pzz): S^{-1} v = a / sqrt(Pzz)
     aa = a / np.sqrt(np.abs(pzz))[:, None]
-    low, ok = rank1_factor(aa, -1.0)
-    s_new = s @ low
+    s_new, ok = rank1_apply(s, aa, -1.0)
     ok &= pzz > 0.0
     x_new = x + gain * innovation[:, None]
     if not ok.all():
@@ -639,9 +674,9 @@ def sr_update_scalar_structured(
     u_hat = u_points @ weights
     udev = u_points - u_hat[:, None]
     wu = udev * weights
-    pzz = (wu * udev).sum(axis=-1) + r
+    pzz = (udev * udev) @ weights + r
     a = wu @ xi
-    b = (a * a).sum(axis=-1)
+    b = (a * a) @ _masks(a.shape[-1])[0][:, -1]  # sum of squares
     if guard_eps is None:
         fired = np.zeros(x.shape[0], dtype=bool)
     else:
@@ -652,12 +687,10 @@ def sr_update_scalar_structured(
     pos = pzz > 0.0
     if not pos.all():  # only reachable without the guard
         pzz = np.where(pos, pzz, 1.0)
-    root = np.sqrt(pzz)
-    low, ok = rank1_factor(a / root[:, None], -1.0)
+    s_new, ok = rank1_apply(s, a * (1.0 / np.sqrt(pzz))[:, None], -1.0)
     ok &= pos
     pxz = (s @ a[:, :, None])[:, :, 0]
     x_new = x + pxz * (innovation / pzz)[:, None]
-    s_new = s @ low
     if not ok.all():
         x_new = np.where(ok[:, None], x_new, x)
         s_new = np.where(ok[:, None, None], s_new, s)
