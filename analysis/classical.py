@@ -3,7 +3,8 @@
 For each scenario the full nonlinear plant is linearised exactly at the reference pose
 q_ref, at rest, with the drive command that holds it against the scenario's payload
 (:func:`nnpid_cosim.plants.linear.linearize`). The 4x4 channel u (V) -> q (rad)
-of that 12-state model is discretised with a zero-order hold at the control period Ts and
+of the quasi-static (8-state) linearisation (the electrical modes at -2.4e6 1/s vanish
+under a 1 ms hold) is discretised with a zero-order hold at the control period Ts and
 closed, joint by joint, with a discrete PID in the controllers' form
 
 .. math:: C(z) = K_p + K_i T_s \\frac{z}{z-1} + K_d \\frac{z-1}{T_s z},
@@ -34,6 +35,7 @@ __all__ = [
     "discrete_pid",
     "arm_channels",
     "loop_at_a_time",
+    "loop_margins",
     "bode_figure",
     "analysis_markdown",
 ]
@@ -73,7 +75,9 @@ def arm_channels(
     ts : float
         Sample period (s).
     """
-    full = linearize(params, np.asarray(q_op, float))
+    # the quasi-static model: the electrical modes (-2.4e6 1/s) are z = exp(-2400) = 0 after
+    # the 1 ms hold and only make the discrete model ill-conditioned
+    full = linearize(params, np.asarray(q_op, float), model="quasi-static")
     channel = full[0:4, 0:4]
     return channel, control.c2d(channel, ts, "zoh")
 
@@ -131,7 +135,7 @@ def _diagonal(pids: list[control.TransferFunction], ts: float) -> control.StateS
 
 def loop_at_a_time(
     plant_d: control.StateSpace, pids: list[control.TransferFunction], joint: int, ts: float
-) -> control.TransferFunction:
+) -> control.StateSpace:
     """Loop gain of joint ``joint`` broken at its plant input, the other loops closed.
 
     With the other joints under their PIDs, the plant seen by loop j is
@@ -140,7 +144,51 @@ def loop_at_a_time(
     """
     others = [p if k != joint - 1 else None for k, p in enumerate(pids)]
     closed = control.feedback(plant_d, _diagonal(others, ts), sign=-1)
-    return pids[joint - 1] * control.ss2tf(closed[joint - 1, joint - 1])
+    return control.ss(pids[joint - 1]) * closed[joint - 1, joint - 1]
+
+
+def loop_margins(
+    loop: control.StateSpace, ts: float, points: int = 20000
+) -> tuple[float, float, float]:
+    """Gain margin (dB), phase margin (deg) and gain crossover (rad/s) of a discrete loop.
+
+    Evaluated on a dense logarithmic grid from 1e-2 rad/s to the Nyquist frequency pi/Ts,
+    with the crossings interpolated linearly between grid points:
+
+    - gain crossovers: |L| = 1; the phase margin is 180 deg + arg L there, wrapped to
+      (-180, 180], the smallest over all crossovers;
+    - phase crossovers: arg L = -180 deg (Im L changes sign with Re L < 0); the gain margin
+      is -20 log10 |L| there, the smallest over all crossovers (negative for a
+      conditionally stable loop whose gain exceeds 1 at a phase crossover).
+
+    NaN crossover (and infinite margins) when there is no crossing. This avoids the
+    polynomial route of ``control.stability_margins``, which near-cancelled slow poles of
+    the arm make unreliable.
+    """
+    omega = np.logspace(-2, math.log10(0.999 * math.pi / ts), points)
+    response = np.asarray(loop(np.exp(1j * omega * ts))).reshape(-1)
+    magnitude = np.abs(response)
+    pm, wc = float("inf"), float("nan")
+    above = magnitude >= 1.0
+    for k in np.flatnonzero(above[:-1] != above[1:]):
+        lm0, lm1 = math.log(magnitude[k]), math.log(magnitude[k + 1])
+        frac = lm0 / (lm0 - lm1) if lm1 != lm0 else 0.0
+        value = response[k] + frac * (response[k + 1] - response[k])
+        margin = (math.degrees(np.angle(value)) + 180.0 + 180.0) % 360.0 - 180.0
+        if abs(margin) < abs(pm):
+            pm, wc = margin, float(omega[k] + frac * (omega[k + 1] - omega[k]))
+    gm = float("inf")
+    imag = response.imag
+    for k in np.flatnonzero(np.sign(imag[:-1]) * np.sign(imag[1:]) < 0):
+        frac = imag[k] / (imag[k] - imag[k + 1])
+        value = response[k] + frac * (response[k + 1] - response[k])
+        if value.real < 0:
+            gm = (
+                min(gm, -20 * math.log10(abs(value.real)), key=abs)
+                if np.isfinite(gm)
+                else (-20 * math.log10(abs(value.real)))
+            )
+    return gm, pm, wc
 
 
 def analyze_loops(
@@ -163,11 +211,9 @@ def analyze_loops(
     -------
     (results, poles)
         The per-joint loop figures and, per scenario, the open-loop poles (1/s) of the
-        linearised arm's mechanical modes (|p| < 1e5 1/s; the four electrical modes near
-        -2.4e6 1/s are left out).
+        linearised quasi-static arm (its mechanical modes; the four electrical modes of the
+        full model sit near -2.4e6 1/s).
     """
-    import warnings
-
     from ..scenarios import SCENARIOS, get_scenario
 
     results, poles = [], {}
@@ -176,7 +222,7 @@ def analyze_loops(
         params = ArmParameters(payload=scenario.payload)
         plant_c, plant_d = arm_channels(params, np.array(scenario.q_ref), ts)
         p = np.sort_complex(plant_c.poles())
-        poles[name] = tuple(complex(v) for v in p if abs(v) < 1e5)
+        poles[name] = tuple(complex(v) for v in p)
         for controller in controllers:
             kp, ki, kd = _gains(controller)
             pids = [discrete_pid(kp[j], ki[j], kd[j], ts) for j in range(4)]
@@ -184,10 +230,7 @@ def analyze_loops(
             stable = bool(np.all(np.abs(full.poles()) < 1.0))
             for joint in range(1, 5):
                 loop = loop_at_a_time(plant_d, pids, joint, ts)
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", UserWarning)
-                    gm, pm, _, wcp = control.stability_margins(loop)[:4]
-                gm_db = 20 * math.log10(gm) if np.isfinite(gm) and gm > 0 else float("inf")
+                gm_db, pm, wcp = loop_margins(loop, ts)
                 results.append(
                     JointLoopAnalysis(
                         scenario=name, controller=controller, joint=joint,
@@ -219,11 +262,10 @@ def analysis_markdown(
         "Full arm linearised at the reference pose, at rest, held by the gravity-compensating "
         "command; channel u -> q (4x4), ZOH at Ts = 1 ms, closed by the diagonal discrete PID. "
         "Margins are loop-at-a-time: loop j broken at its plant input, the other three "
-        "closed. GM: gain margin; PM: phase margin; wc: gain crossover. With the arm's "
-        "gravity-unstable open-loop modes (positive poles below) and several crossings, the "
-        "margins are python-control's `stability_margins` (the smallest over all crossings) "
-        "and can be negative for a stable loop; the closed-loop column (poles of the loop "
-        "with all four PIDs) is the authoritative stability test.",
+        "closed. GM: gain margin; PM: phase margin; wc: gain crossover. Margins are the "
+        "smallest over all crossings of a dense frequency grid up to pi/Ts; the arm has "
+        "gravity-unstable open-loop modes (the positive poles below), so the closed-loop "
+        "column (poles of the loop with all four PIDs) is the authoritative stability test.",
         "",
         "## Open-loop poles of the linearised arm (mechanical modes, 1/s)",
         "",
@@ -270,7 +312,7 @@ def bode_figure(
 
     sc = get_scenario(scenario)
     params = ArmParameters(payload=sc.payload)
-    omega = np.logspace(-1, math.log10(0.99 * math.pi / ts), 400)
+    omega = np.logspace(-1, math.log10(0.999 * math.pi / ts), 600)
     fig, axes = plt.subplots(2, 4, figsize=(15, 6.5), sharex=True, constrained_layout=True)
     _, plant_d = arm_channels(params, np.array(sc.q_ref), ts)
     for joint in range(1, 5):
@@ -280,8 +322,9 @@ def bode_figure(
             loop = loop_at_a_time(plant_d, pids, joint, ts)
             response = loop(np.exp(1j * omega * ts))
             axes[0, joint - 1].semilogx(omega, 20 * np.log10(np.abs(response)), label=controller)
-            axes[1, joint - 1].semilogx(omega, np.degrees(np.unwrap(np.angle(response))),
-                                        label=controller)  # fmt: skip
+            phase = np.degrees(np.unwrap(np.angle(response)))
+            phase -= 360.0 * np.round(phase[0] / 360.0 + 0.25)  # start in (-450, -90]
+            axes[1, joint - 1].semilogx(omega, phase, label=controller)
         axes[0, joint - 1].axhline(0, color="k", lw=0.8, ls="--")
         axes[1, joint - 1].axhline(-180, color="k", lw=0.8, ls="--")
         axes[0, joint - 1].set_title(f"joint {joint}")
