@@ -58,6 +58,11 @@ class RunSpec:
         Duration (s).
     fmu_path : str or None
         The FMU for ``plant="fmu"``.
+    scenario_overrides : tuple of (name, value) pairs
+        Fields of the :class:`~nnpid_cosim.scenarios.Scenario` to change (e.g.
+        ``(("payload", 1.0),)``); hashable so that a spec can be a key.
+    controller_options : tuple of (name, value) pairs
+        Overrides of the registered controller's settings.
     """
 
     scenario: str
@@ -66,6 +71,8 @@ class RunSpec:
     plant: str = "analytical"
     t_end: float = 5.0
     fmu_path: str | None = None
+    scenario_overrides: tuple[tuple[str, Any], ...] = ()
+    controller_options: tuple[tuple[str, Any], ...] = ()
 
     @property
     def key(self) -> tuple[str, str, str, int]:
@@ -149,13 +156,17 @@ def metrics_rows(run: Any, spec: RunSpec) -> list[dict[str, Any]]:
 
 def run_one(spec: RunSpec, out_dir: str | os.PathLike) -> RunOutcome:
     """Run one spec, write its trace, return its metrics rows (never raises)."""
-    from .scenarios import run_scenario
+    from .scenarios import run_scenario, with_overrides
 
     start = time.perf_counter()
     try:
+        scenario = (
+            with_overrides(spec.scenario, **dict(spec.scenario_overrides))
+            if spec.scenario_overrides else spec.scenario
+        )  # fmt: skip
         run = run_scenario(
-            spec.scenario, spec.controller, plant=spec.plant, seed=spec.seed, t_end=spec.t_end,
-            fmu_path=spec.fmu_path,
+            scenario, spec.controller, plant=spec.plant, seed=spec.seed, t_end=spec.t_end,
+            fmu_path=spec.fmu_path, controller_options=dict(spec.controller_options),
         )  # fmt: skip
         path = trace_path(Path(out_dir), spec)
         tmp = path.with_suffix(".csv.part")
