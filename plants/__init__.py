@@ -19,7 +19,7 @@ from .parameters import (
     ArmParameters,
     ParameterSpec,
 )
-from .plant import ArmPlant, NonFiniteInputError
+from .plant import ArmPlant, NewtonConvergenceError, NonFiniteInputError
 from .stepping import SCHEMES, step_function
 
 __all__ = [
@@ -29,6 +29,7 @@ __all__ = [
     "MotorConstants",
     "N_JOINTS",
     "N_STATES",
+    "NewtonConvergenceError",
     "NonFiniteInputError",
     "PARAMETER_NAMES",
     "PARAMETER_TABLE",

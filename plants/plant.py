@@ -17,7 +17,7 @@ from .compiled import CompiledFunction, CompilerNotFoundError, cache_dir
 from .parameters import N_JOINTS, Q0_HANGING, ArmParameters
 from .stepping import check_step_settings, substep_function
 
-__all__ = ["ArmPlant", "NonFiniteInputError", "BACKENDS"]
+__all__ = ["ArmPlant", "NonFiniteInputError", "NewtonConvergenceError", "BACKENDS"]
 
 #: Ways to evaluate the step: "compiled" (C through ctypes, ~10x faster), "casadi" (the
 #: CasADi virtual machine, needs no compiler), "auto" (compiled, else casadi with a warning).
@@ -26,6 +26,10 @@ BACKENDS = ("auto", "compiled", "casadi")
 
 class NonFiniteInputError(ValueError):
     """An input of the plant step was NaN or infinite."""
+
+
+class NewtonConvergenceError(RuntimeError):
+    """The Radau step's Newton iterations did not converge (the step is too long)."""
 
 
 @lru_cache(maxsize=8)
@@ -51,6 +55,10 @@ class ArmPlant:
         Substeps per communication step. Default 1.
     newton_iterations : int
         Newton iterations per Radau substep. Default 3.
+    newton_tolerance : float
+        Largest accepted Newton residual of a Radau substep (rad/s), as in the FMU; a step
+        beyond it raises :class:`NewtonConvergenceError` and leaves the caller's state as
+        it was. Default 1e-6.
     backend : {"auto", "compiled", "casadi"}
         How the CasADi step is evaluated (see :data:`BACKENDS`); both give the same
         numbers to round-off. Default "auto".
@@ -79,6 +87,7 @@ class ArmPlant:
         h: float = 1e-3,
         substeps: int = 1,
         newton_iterations: int = 3,
+        newton_tolerance: float = 1e-6,
         backend: str = "auto",
     ) -> None:
         self.params = ArmParameters() if params is None else params
@@ -109,6 +118,9 @@ class ArmPlant:
                 )
         self._p = self.params.to_vector()
         self.last_residual = 0.0
+        if not (np.isfinite(newton_tolerance) and newton_tolerance > 0):
+            raise ValueError(f"newton_tolerance must be > 0 rad/s, got {newton_tolerance!r}")
+        self.newton_tolerance = float(newton_tolerance)
 
     def initial_state(self, q0: np.ndarray | None = None) -> np.ndarray:
         """State at rest at pose ``q0`` (rad; default the hanging pose) with zero current."""
@@ -146,6 +158,12 @@ class ArmPlant:
             x_next = np.array(x_next, dtype=float).reshape(-1)
             worst = max(worst, float(np.asarray(residual).reshape(-1)[0]))
         self.last_residual = worst
+        if not worst <= self.newton_tolerance:
+            raise NewtonConvergenceError(
+                f"the Radau step did not converge (Newton residual {worst:.3g} rad/s > "
+                f"{self.newton_tolerance:g}); use more substeps or a shorter step than "
+                f"h = {self.h:g} s"
+            )
         return x_next
 
     @staticmethod

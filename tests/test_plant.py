@@ -15,6 +15,7 @@ from nnpid_cosim.plants import (
     ArmModel,
     ArmParameters,
     ArmPlant,
+    NewtonConvergenceError,
     NonFiniteInputError,
     motor_constants,
     motor_figures,
@@ -264,7 +265,11 @@ def test_quasi_static_step_error_is_within_its_bound(radau_reference):
 @pytest.mark.parametrize("h", [1e-4, 1e-3, 1e-2])
 def test_radau_step_is_stable_from_a_tenth_of_a_millisecond_to_ten(radau_reference, h):
     params, times, ref = radau_reference
-    plant = ArmPlant(params, scheme="radau5", h=h)
+    # the simplified Newton converges linearly: 3 iterations reach 1e-17 rad/s at 1 ms but
+    # only 4e-3 at 10 ms, where 8 do (2e-9); stability is the scheme's (L-stable) either way
+    iterations = 8 if h > 2e-3 else 3
+    backend = "casadi" if h > 2e-3 else "auto"
+    plant = ArmPlant(params, scheme="radau5", h=h, newton_iterations=iterations, backend=backend)
     x = plant.initial_state(Q0_HANGING)
     n = round(1.0 / h)
     for k in range(n):
@@ -273,6 +278,15 @@ def test_radau_step_is_stable_from_a_tenth_of_a_millisecond_to_ten(radau_referen
     # stable and still accurate at 100x the stiff mode's time constant ... and beyond
     assert np.abs(x[:4] - ref[-1, :4]).max() < 1e-3
     assert np.abs(x[8:] - ref[-1, 8:]).max() < 0.5
+
+
+def test_a_step_too_long_for_the_newton_iterations_is_refused():
+    plant = ArmPlant(ArmParameters(payload=2.0), h=1e-2, backend="casadi")
+    x = plant.initial_state(Q0_HANGING)
+    with pytest.raises(NewtonConvergenceError, match="did not converge.*more substeps"):
+        for k in range(100):
+            x = plant.step(x, _input_sequence(k * 1e-2 + 1e-12), np.zeros(4))
+    assert np.all(np.isfinite(x))
 
 
 def test_plant_rejects_non_finite_inputs():
