@@ -24,6 +24,8 @@ Two models:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import casadi as ca
 import control
 import numpy as np
@@ -58,6 +60,43 @@ def joint_load_inertia(params: ArmParameters, joint: int, q: np.ndarray) -> floa
     return float(mass[joint - 1, joint - 1] - params.gear_ratio**2 * params.rotor_inertia)
 
 
+@dataclass(frozen=True)
+class _JointPhysics:
+    """The constants of one joint's linear model (SI units)."""
+
+    inertia: float  # J = N^2 J_m + J_load (kg m^2)
+    kn: float  # k N (N m/A)
+    damping: float  # N^2 b_m (N m s/rad)
+    drive_gain: float  # V_s / u_max (1)
+    resistance: float  # R (ohm)
+    inductance: float  # L (H)
+
+
+def _joint_physics(
+    params: ArmParameters | None, joint: int, load_inertia: float | None, q: np.ndarray | None
+) -> tuple[ArmParameters, int, _JointPhysics]:
+    from .parameters import Q_REF
+
+    params = ArmParameters() if params is None else params
+    joint = _check_joint(joint)
+    if load_inertia is None:
+        load_inertia = joint_load_inertia(params, joint, Q_REF if q is None else q)
+    if not np.isfinite(load_inertia) or load_inertia < 0:
+        raise ValueError(f"load_inertia must be a finite value >= 0 kg m^2, got {load_inertia!r}")
+    m = motor_constants(
+        params.supply_voltage, params.no_load_speed, params.stall_torque,
+        params.no_load_current, params.armature_inductance, params.rotor_inertia,
+    )  # fmt: skip
+    n = params.gear_ratio
+    physics = _JointPhysics(
+        inertia=n**2 * m.rotor_inertia + load_inertia, kn=m.torque_constant * n,
+        damping=n**2 * m.viscous_friction,
+        drive_gain=params.supply_voltage / params.command_limit,
+        resistance=m.resistance, inductance=m.inductance,
+    )  # fmt: skip
+    return params, joint, physics
+
+
 def joint_state_space(
     params: ArmParameters | None = None,
     joint: int = 1,
@@ -87,32 +126,17 @@ def joint_state_space(
         Inputs ``u`` (V) and ``tau_d`` (N m); outputs ``q`` (rad); states ``q``, ``qd``
         (and ``i``). Continuous time.
     """
-    from .parameters import Q_REF
-
-    params = ArmParameters() if params is None else params
-    joint = _check_joint(joint)
-    if load_inertia is None:
-        load_inertia = joint_load_inertia(params, joint, Q_REF if q is None else q)
-    if not np.isfinite(load_inertia) or load_inertia < 0:
-        raise ValueError(f"load_inertia must be a finite value >= 0 kg m^2, got {load_inertia!r}")
-    m = motor_constants(
-        params.supply_voltage, params.no_load_speed, params.stall_torque,
-        params.no_load_current, params.armature_inductance, params.rotor_inertia,
-    )  # fmt: skip
-    n = params.gear_ratio
-    inertia = n**2 * m.rotor_inertia + load_inertia
-    drive_gain = params.supply_voltage / params.command_limit
-    kn = m.torque_constant * n
-    damping = n**2 * m.viscous_friction
+    params, joint, jp = _joint_physics(params, joint, load_inertia, q)
+    inertia, kn, damping, drive_gain = jp.inertia, jp.kn, jp.damping, jp.drive_gain
     tag = f"[{joint}]"
     if include_inductance:
-        a = [[0, 1, 0], [0, -damping / inertia, kn / inertia], [0, -kn / m.inductance,
-             -m.resistance / m.inductance]]  # fmt: skip
-        b = [[0, 0], [0, 1 / inertia], [drive_gain / m.inductance, 0]]
+        a = [[0, 1, 0], [0, -damping / inertia, kn / inertia], [0, -kn / jp.inductance,
+             -jp.resistance / jp.inductance]]  # fmt: skip
+        b = [[0, 0], [0, 1 / inertia], [drive_gain / jp.inductance, 0]]
         states = [f"q{tag}", f"qd{tag}", f"i{tag}"]
     else:
-        a = [[0, 1], [0, -(damping + kn**2 / m.resistance) / inertia]]
-        b = [[0, 0], [kn * drive_gain / (m.resistance * inertia), 1 / inertia]]
+        a = [[0, 1], [0, -(damping + kn**2 / jp.resistance) / inertia]]
+        b = [[0, 0], [kn * drive_gain / (jp.resistance * inertia), 1 / inertia]]
         states = [f"q{tag}", f"qd{tag}"]
     c = [[1] + [0] * (len(states) - 1)]
     return control.ss(
@@ -138,25 +162,13 @@ def joint_transfer_function(
     (with L = 0 when ``include_inductance`` is False). Arguments as for
     :func:`joint_state_space`.
     """
-    from .parameters import Q_REF
-
-    params = ArmParameters() if params is None else params
-    joint = _check_joint(joint)
-    if load_inertia is None:
-        load_inertia = joint_load_inertia(params, joint, Q_REF if q is None else q)
-    m = motor_constants(
-        params.supply_voltage, params.no_load_speed, params.stall_torque,
-        params.no_load_current, params.armature_inductance, params.rotor_inertia,
-    )  # fmt: skip
-    n = params.gear_ratio
-    inertia = n**2 * m.rotor_inertia + load_inertia
-    kn = m.torque_constant * n
-    inductance = m.inductance if include_inductance else 0.0
-    mech = np.array([inertia, n**2 * m.viscous_friction])
-    elec = np.array([inductance, m.resistance])
-    den = np.polyadd(np.polymul(mech, elec), [kn**2])
+    params, joint, jp = _joint_physics(params, joint, load_inertia, q)
+    inductance = jp.inductance if include_inductance else 0.0
+    mech = np.array([jp.inertia, jp.damping])
+    elec = np.array([inductance, jp.resistance])
+    den = np.polyadd(np.polymul(mech, elec), [jp.kn**2])
     den = np.polymul(den, [1.0, 0.0])
-    num = [params.supply_voltage / params.command_limit * kn]
+    num = [jp.drive_gain * jp.kn]
     return control.tf(
         num, np.trim_zeros(den, "f"), inputs=[f"u[{joint}]"], outputs=[f"q[{joint}]"],
         name=f"joint{joint}",
