@@ -29,14 +29,20 @@ Semantics (the FMI 2.0 co-simulation contract, see :mod:`nnpid_cosim.blocks.base
 - a block with ``sample_period = T = m*h`` is called only on its ticks (``k`` a multiple of
   ``m``), with ``step(t_k, T, inputs)``; between ticks its outputs are held;
 - a non-finite value (NaN, Inf) arriving at an input the block consumes stops the run with
-  :class:`NonFiniteSignalError` naming the block, the port, the source and the time; every
-  other exception raised by a block is wrapped in :class:`SimulationError` with the block's
-  name, the phase and the time. Both carry the partial result in ``.result``;
+  :class:`NonFiniteSignalError` naming the block, the port, the source and the time; a
+  check registered with :meth:`Diagram.watch` that reports a problem after a block's step
+  (a controller's weights diverging) stops it with :class:`DivergenceError`; every other
+  exception raised by a block is wrapped in :class:`SimulationError` with the block's name,
+  the phase and the time. All three carry the partial result in ``.result`` and describe
+  themselves as a plain dict with :meth:`SimulationError.to_dict` (for error records);
 - ``terminate()`` is called on every initialised block, also when the run fails.
 
 Before running, :meth:`Diagram.check` refuses an inconsistent diagram with a
 :class:`DiagramError` listing every problem (unknown block or port, unconnected input, input
-driven twice, mismatched widths, sample period not a multiple of the step, algebraic loop).
+driven twice, mismatched widths or units, sample period not a multiple of the step, t_end not
+a whole number of steps, algebraic loop). A block may help with its own ports: a method
+``port_hint(role, port) -> str | None`` (role ``"input"`` or ``"output"``) adds its text to the
+message about an unknown port (an FMU names the variables it has).
 """
 
 from __future__ import annotations
@@ -46,7 +52,7 @@ import math
 import numbers
 import re
 import time as _time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -59,6 +65,7 @@ __all__ = [
     "Connection",
     "Diagram",
     "DiagramError",
+    "DivergenceError",
     "NonFiniteSignalError",
     "SimulationError",
     "SimulationResult",
@@ -117,6 +124,29 @@ class SimulationError(BlockError):
         self.phase = phase
         self.result = result
 
+    def to_dict(self) -> dict[str, Any]:
+        """The error as plain data (JSON-ready): what failed, where and when.
+
+        Keys: ``error`` (the class name), ``message``, ``block``, ``port``, ``phase``,
+        ``time_s``, ``cause`` (the class name of the block's own exception, if any),
+        ``samples`` (rows of the partial result), ``last_time_s`` (its last sample time) and,
+        for the subclasses, ``source`` / ``value`` or ``check``.
+        """
+        cause = self.__cause__
+        result = self.result
+        samples = 0 if result is None else len(result.time)
+        return {
+            "error": type(self).__name__,
+            "message": str(self),
+            "block": self.block,
+            "port": self.port,
+            "phase": self.phase,
+            "time_s": float(self.time),
+            "cause": None if cause is None else type(cause).__name__,
+            "samples": samples,
+            "last_time_s": float(result.time[-1]) if samples else None,
+        }
+
 
 class NonFiniteSignalError(SimulationError):
     """A NaN or Inf arrived at a block input; ``source`` names the output it came from."""
@@ -125,6 +155,34 @@ class NonFiniteSignalError(SimulationError):
         super().__init__(message, **kwargs)
         self.source = source
         self.value = value
+
+    def to_dict(self) -> dict[str, Any]:
+        record = super().to_dict()
+        record["source"] = self.source
+        record["value"] = [float(v) if math.isfinite(v) else repr(float(v)) for v in self.value]
+        return record
+
+
+class DivergenceError(SimulationError):
+    """A check registered with :meth:`Diagram.watch` reported a problem after a block's step.
+
+    ``check`` is the check's message (what diverged, e.g. a controller's weights); ``time``
+    is the end of the step after which the block's state was found bad.
+    """
+
+    def __init__(self, message: str, *, check: str, **kwargs: Any) -> None:
+        super().__init__(message, **kwargs)
+        self.check = check
+
+    def to_dict(self) -> dict[str, Any]:
+        record = super().to_dict()
+        record["check"] = self.check
+        return record
+
+
+#: A divergence check: called with the block after each of its steps; returns None while
+#: the block is sound, else a message saying what went wrong.
+WatchCheck = Callable[[Block], "str | None"]
 
 
 @dataclass(frozen=True)
@@ -165,6 +223,23 @@ def _is_number(x: object) -> bool:
 
 def _time_str(t: float) -> str:
     return f"t = {t:.9g} s"
+
+
+#: Units that say nothing (dimensionless, or a generic block that takes any unit).
+_ANY_UNIT = ("", "1")
+
+
+def _unit_key(unit: str) -> str:
+    """A unit's spelling normalised for comparison: ``N m``, ``N.m``, ``N*m`` are one unit,
+    as are ``m/s2`` and ``m/s^2``."""
+    return re.sub(r"[\s.*\u00b7]+", ".", str(unit).strip()).replace("^", "")
+
+
+def _units_clash(a: str, b: str) -> bool:
+    """Whether two port units are both specific and different."""
+    if a in _ANY_UNIT or b in _ANY_UNIT:
+        return False
+    return _unit_key(a) != _unit_key(b)
 
 
 # ---------------------------------------------------------------------------------------
@@ -337,6 +412,7 @@ class _Entry:
     outputs: Any  # bound block.outputs
     step: Any  # bound block.step
     steps: bool  # False when the block keeps Block's no-op step (not called)
+    watches: tuple[WatchCheck, ...] = ()  # divergence checks after each step
 
 
 @dataclass
@@ -370,6 +446,7 @@ class Diagram:
         self.t0 = float(t0)
         self._blocks: dict[str, Block] = {}
         self._connections: list[Connection] = []
+        self._watches: dict[str, list[WatchCheck]] = {}
 
     # -- building ------------------------------------------------------------------------
 
@@ -417,6 +494,18 @@ class Diagram:
         for dst in destinations:
             db, dp = _split_endpoint(dst, "the destination")
             self._connections.append(Connection(sb, sp, db, dp))
+
+    def watch(self, name: str, check: WatchCheck) -> None:
+        """Check block ``name`` after each of its steps with ``check(block) -> str | None``.
+
+        A check returns None while the block is sound and a message otherwise (for example
+        "weights diverged: max |w| = 3e12"); the run then stops with
+        :class:`DivergenceError` naming the block, the message and the time, with the partial
+        result. The block's name is checked by :meth:`check`.
+        """
+        if not callable(check):
+            raise TypeError(f"watch({name!r}, ...) needs a callable check, got {check!r}")
+        self._watches.setdefault(name, []).append(check)
 
     # -- checking ------------------------------------------------------------------------
 
@@ -493,9 +582,10 @@ class Diagram:
                 ports = self._ports(block, kind)
                 if pname not in ports:
                     listed = ", ".join(ports) or "none"
+                    hint = self._port_hint(block, role, pname)
                     problems.append(
                         f"connection '{c}': block {bname!r} ({type(block).__name__}) has no "
-                        f"{role} port {pname!r} ({role} ports: {listed})"
+                        f"{role} port {pname!r} ({role} ports: {listed})" + hint
                     )
                     ok = False
             key = (c.dst_block, c.dst_port)
@@ -515,6 +605,18 @@ class Diagram:
                     f"connection '{c}': width mismatch, output '{c.source}' has width {w_src} "
                     f"but input '{c.destination}' has width {w_dst}"
                 )
+            u_src = self._ports(self._blocks[c.src_block], "output_ports")[c.src_port].unit
+            u_dst = self._ports(self._blocks[c.dst_block], "input_ports")[c.dst_port].unit
+            if _units_clash(u_src, u_dst):
+                problems.append(
+                    f"connection '{c}': unit mismatch, output '{c.source}' is in {u_src} but "
+                    f"input '{c.destination}' expects {u_dst} (convert with a Gain whose "
+                    "input_unit and output_unit say so)"
+                )
+
+        for name in self._watches:
+            if name not in self._blocks:
+                problems.append(f"watch: no block named {name!r} (blocks: {names})")
 
         for name, block in self._blocks.items():
             for pname in self._ports(block, "input_ports"):
@@ -529,6 +631,18 @@ class Diagram:
 
         order = self._topological_order(driver)
         return self._layout(order, driver, every)
+
+    @staticmethod
+    def _port_hint(block: Block, role: str, port: str) -> str:
+        """``"; " + block.port_hint(role, port)`` when the block offers one, else ``""``."""
+        hint = getattr(block, "port_hint", None)
+        if not callable(hint):
+            return ""
+        try:
+            text = hint(role, port)
+        except Exception:  # noqa: BLE001 - a hint must never hide the problem itself
+            return ""
+        return f"; {text}" if text else ""
 
     def _check_end(self, t_end: float) -> list[str]:
         if not _is_number(t_end) or not math.isfinite(t_end):
@@ -634,7 +748,8 @@ class Diagram:
                     sources=sources,
                     outputs=block.outputs,
                     step=block.step,
-                    steps=type(block).step is not Block.step,
+                    steps=type(block).step is not Block.step or bool(self._watches.get(name)),
+                    watches=tuple(self._watches.get(name, ())),
                 )
             )
         return _Plan(entries, pos, columns, units, np.array(sorted(consumed), dtype=int))
@@ -823,6 +938,20 @@ class _Run:
                         value=value.copy(),
                     )
 
+    def _run_watches(self, e: _Entry, t: float) -> None:
+        """Raise :class:`DivergenceError` if a check of ``e`` reports a problem at ``t``."""
+        for check in e.watches:
+            message = check(e.block)
+            if message:
+                raise DivergenceError(
+                    f"block {e.name!r} ({type(e.block).__name__}) diverged at {_time_str(t)}: "
+                    f"{message}; the run was stopped (partial result in .result)",
+                    block=e.name,
+                    time=t,
+                    phase="step",
+                    check=str(message),
+                )
+
     def _loop(self) -> None:  # noqa: C901 - the hot loop is kept in one place on purpose
         plan, data, t0, h, n = self.plan, self.data, self.t0, self.h, self.n
         ro = data.view()
@@ -866,6 +995,8 @@ class _Run:
                     if ins is None:
                         ins = {p: rorow[lo:hi] for p, lo, hi in e.ins}
                     e.step(t, e.period, ins)
+                    if e.watches:
+                        self._run_watches(e, t + e.period)
             except SimulationError:
                 raise
             except Exception as exc:

@@ -183,6 +183,9 @@ def _builtin_registry() -> BlockRegistry:
         blocks.MeasurementNoise,
         blocks.Drive,
         blocks.Recorder,
+        blocks.SensorDropout,
+        blocks.StuckActuator,
+        blocks.PayloadChange,
     ):
         registry.register(cls.__name__, cls)
     registry.register("LinearPlant", blocks.LinearPlant.from_data)
@@ -287,6 +290,101 @@ def _accepted_parameters(factory: Callable[..., Any]) -> tuple[list[str], list[s
     return accepted, required, var_kw
 
 
+#: TOML value kinds accepted by the head of each annotation member (``float | None`` ...)
+_KINDS = {
+    "float": {"number"},
+    "int": {"integer"},
+    "bool": {"bool"},
+    "str": {"string"},
+    "Path": {"string"},
+    "PathLike": {"string"},
+    "Sequence": {"list"},
+    "list": {"list"},
+    "tuple": {"list"},
+    "ndarray": {"list"},
+    "Mapping": {"table"},
+    "dict": {"table"},
+    "None": set(),
+}
+_KIND_TEXT = {
+    "number": "a number",
+    "integer": "an integer",
+    "bool": "true or false",
+    "string": "a string",
+    "list": "a list",
+    "table": "a table { ... }",
+}
+#: Units a user may write after a number by mistake, with their factor to SI.
+_UNIT_FACTORS = {
+    "s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "min": 60.0,
+    "rad": 1.0, "deg": math.pi / 180.0, "°": math.pi / 180.0,
+    "V": 1.0, "mV": 1e-3, "kg": 1.0, "g": 1e-3, "m": 1.0, "mm": 1e-3, "cm": 1e-2,
+    "N m": 1.0, "Nm": 1.0, "N.m": 1.0, "A": 1.0, "mA": 1e-3, "Hz": 1.0,
+}  # fmt: skip
+_NUMBER_WITH_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(\S.*?)\s*$")
+
+
+def _annotation_kinds(annotation: Any) -> set[str] | None:
+    """TOML kinds a parameter annotation accepts, or None when it cannot be told (any)."""
+    if annotation is inspect.Parameter.empty:
+        return None
+    text = annotation if isinstance(annotation, str) else getattr(annotation, "__name__", "")
+    if not text:
+        return None
+    members, depth, start = [], 0, 0
+    for i, ch in enumerate(text):  # split at the top-level "|" only
+        depth += ch == "["
+        depth -= ch == "]"
+        if ch == "|" and depth == 0:
+            members.append(text[start:i])
+            start = i + 1
+    members.append(text[start:])
+    kinds: set[str] = set()
+    for member in members:
+        head = member.split("[", 1)[0].strip().rsplit(".", 1)[-1]
+        if head not in _KINDS:
+            return None
+        kinds |= _KINDS[head]
+    if "number" in kinds:
+        kinds.add("integer")
+    return kinds
+
+
+def _kind_of(value: Any) -> str:
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int):
+        return "integer"
+    if isinstance(value, float):
+        return "number"
+    if isinstance(value, str):
+        return "string"
+    if isinstance(value, list):
+        return "list"
+    if isinstance(value, Mapping):
+        return "table"
+    return type(value).__name__
+
+
+def _type_problem(factory: Callable[..., Any], key: str, value: Any) -> str | None:
+    """Why ``value`` does not fit the annotation of parameter ``key``, or None."""
+    try:
+        parameter = inspect.signature(factory).parameters.get(key)
+    except (TypeError, ValueError):
+        return None
+    kinds = None if parameter is None else _annotation_kinds(parameter.annotation)
+    if kinds is None or _kind_of(value) in kinds:
+        return None
+    wanted = " or ".join(_KIND_TEXT[k] for k in sorted(kinds) if k != "integer" or len(kinds) == 1)
+    message = f"parameter {key!r} must be {wanted or 'left out'}, got {value!r}"
+    m = _NUMBER_WITH_UNIT.match(value) if isinstance(value, str) else None
+    if m and "number" in kinds:
+        factor = _UNIT_FACTORS.get(m.group(2))
+        si = f": write {key} = {float(m.group(1)) * factor:.12g}" if factor else ""
+        message += f" (diagram files take plain numbers in SI units, without the unit{si})"
+    return message
+
+
 def _unknown_keys(given: Iterable[str], accepted: Sequence[str], what: str) -> str | None:
     unknown = [k for k in given if k not in accepted]
     if not unknown:
@@ -385,6 +483,12 @@ def loads_diagram(
             if message:
                 key = next(k for k in params if k not in accepted)
                 raise loc.error(message, loc.block_line(name, key))
+        for key, value in params.items():
+            problem = _type_problem(factory, key, value)
+            if problem:
+                raise loc.error(
+                    f"block {name!r} ({type_name}): {problem}", loc.block_line(name, key)
+                )
         missing = [r for r in required if r not in params]
         if missing:
             raise loc.error(

@@ -8,6 +8,8 @@ The contract is :mod:`~nnpid_cosim.blocks.base`. The library:
   :class:`UnitDelay`;
 - :class:`MeasurementNoise` (:mod:`.noise`), :class:`Drive` (:mod:`.drive`, the PWM
   H-bridge), :class:`Recorder` (:mod:`.recorder`);
+- faults (:mod:`.faults`): :class:`SensorDropout`, :class:`StuckActuator`,
+  :class:`PayloadChange`;
 - plants: :class:`LinearPlant` (:mod:`.linear`, python-control, exact ZOH),
   :class:`FMUBlock` (:mod:`.fmu`, any FMI 2.0 co-simulation FMU through fmpy) and
   ``ArmPlantBlock`` (:mod:`.arm`, the nonlinear CasADi arm; imported on first use because
@@ -20,6 +22,7 @@ from typing import Any
 
 from .base import Block, BlockError, Port
 from .drive import DRIVE_MODES, Drive
+from .faults import PayloadChange, SensorDropout, StuckActuator
 from .linear import LinearPlant
 from .noise import MeasurementNoise
 from .recorder import Recorder
@@ -38,11 +41,14 @@ __all__ = [
     "Gain",
     "LinearPlant",
     "MeasurementNoise",
+    "PayloadChange",
     "Port",
     "Pulse",
     "Recorder",
     "Saturation",
+    "SensorDropout",
     "Step",
+    "StuckActuator",
     "Sum",
     "TorquePulse",
     "UnitDelay",

@@ -2,7 +2,10 @@
 
 Wraps :class:`nnpid_cosim.plants.ArmPlant`, the fixed-step stiff-safe stepper of the
 Lagrangian arm with its DC motors, gears and drive. One plant step per communication step,
-with the inputs held (zero-order hold), exactly as the FMU does it.
+with the inputs held (zero-order hold), exactly as the FMU does it. With
+``payload_input=True`` the payload is an input too (a payload that changes during the run,
+see :class:`~nnpid_cosim.blocks.faults.PayloadChange`): the plant's parameter vector, which
+every step call takes, is then built for the payload at the start of each step.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from dataclasses import fields
 import numpy as np
 
 from nnpid_cosim.plants import N_JOINTS, N_STATES, Q0_HANGING, ArmParameters, ArmPlant
+from nnpid_cosim.plants.parameters import PARAMETER_TABLE
 
 from .base import Block, BlockError, Port
 
@@ -48,17 +52,25 @@ class ArmPlantBlock(Block):
     parameters : mapping or ArmParameters, optional
         Other plant parameters (``ArmParameters`` field names, SI units), e.g.
         ``{"gear_ratio": 50.0}``; default the benchmark's.
+    payload_input : bool
+        Add the input port ``payload`` (kg): the payload of each step is read from it
+        (held over the step) instead of being fixed; ``payload`` is then only the value
+        before the first step. A value outside the accepted range [0, 50] kg stops the run
+        with an error naming it. Default False.
 
     Ports
     -----
     in ``u`` [4] (V): drive commands (saturated to +-5 V inside the plant);
-    ``tau_d`` [4] (N m): external joint torques.
+    ``tau_d`` [4] (N m): external joint torques; with ``payload_input``, ``payload`` [1]
+    (kg): the payload at the tip.
     out ``q`` [4] (rad): joint angles; ``qd`` [4] (rad/s): joint rates;
     ``i`` [4] (A): motor currents.
 
-    States: ``x`` = [q, qd, i] (12). Maths: ``x_(k+1) = Phi_h(x_k, u_k, tau_d,k)``, one step
-    of the plant's scheme over ``[t_k, t_k + h]``; outputs are read from the state, so the
-    block has no direct feedthrough.
+    States: ``x`` = [q, qd, i] (12). Maths: ``x_(k+1) = Phi_h(x_k, u_k, tau_d,k; p_k)``, one
+    step of the plant's scheme over ``[t_k, t_k + h]`` with the parameter vector ``p_k`` (the
+    payload of step k); outputs are read from the state, so the block has no direct
+    feedthrough. A payload change keeps the state: q and qd are continuous, the arm's
+    inertia and gravity load jump.
     """
 
     input_ports = {
@@ -83,6 +95,7 @@ class ArmPlantBlock(Block):
         newton_iterations: int = 3,
         backend: str = "auto",
         parameters: Mapping[str, float] | ArmParameters | None = None,
+        payload_input: bool = False,
     ) -> None:
         if isinstance(parameters, ArmParameters):
             params = parameters
@@ -108,14 +121,28 @@ class ArmPlantBlock(Block):
             raise ValueError(f"ArmPlantBlock q0 must be {N_JOINTS} finite angles (rad), got {q0}")
         self.q0 = np.array(q0, dtype=float)
         self.h = None if h is None else float(h)
-        self._plants: dict[float, ArmPlant] = {}
+        if not isinstance(payload_input, bool):
+            raise ValueError(
+                f"ArmPlantBlock payload_input must be true or false, got {payload_input!r}"
+            )
+        self.payload_input = payload_input
+        if payload_input:
+            self.input_ports = {
+                **type(self).input_ports,
+                "payload": Port(1, "kg", "payload at the tip"),
+            }
+        self._payload = self.params.payload  # the payload of the next step (kg)
+        self._plants: dict[tuple[float, float], ArmPlant] = {}
         if self.h is not None:
-            self._plants[self.h] = self._build(self.h)  # fail early on bad settings
+            self._plants[(self.h, self._payload)] = self._build(self.h)  # fail early
         self._x = self._initial_state()
 
     def _build(self, h: float) -> ArmPlant:
+        params = self.params
+        if self._payload != params.payload:
+            params = params.replace(payload=self._payload)
         return ArmPlant(
-            self.params,
+            params,
             scheme=self.scheme,
             h=h,
             substeps=self.substeps,
@@ -135,12 +162,18 @@ class ArmPlantBlock(Block):
                 f"ArmPlantBlock was built for h = {self.h:g} s but is stepped with h = {h:g} s; "
                 "leave h=None to use the master's step"
             )
-        key = self.h if self.h is not None else h
+        step = self.h if self.h is not None else h
+        key = (step, self._payload)
         try:
             return self._plants[key]
         except KeyError:
-            self._plants[key] = plant = self._build(key)
+            self._plants[key] = plant = self._build(step)
             return plant
+
+    @property
+    def payload(self) -> float:
+        """The payload (kg) of the last step (of the next one before the run)."""
+        return self._payload
 
     @property
     def state(self) -> np.ndarray:
@@ -149,10 +182,24 @@ class ArmPlantBlock(Block):
 
     def initialize(self, t0: float) -> None:
         self._x = self._initial_state()
+        self._payload = self.params.payload
 
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         x = self._x
         return {"q": x[:N_JOINTS], "qd": x[N_JOINTS : 2 * N_JOINTS], "i": x[2 * N_JOINTS :]}
 
     def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
+        if self.payload_input:
+            self._set_payload(float(inputs["payload"][0]), t)
         self._x = self.plant(h).step(self._x, inputs["u"], inputs["tau_d"])
+
+    def _set_payload(self, value: float, t: float) -> None:
+        if value == self._payload:
+            return
+        spec = next(s for s in PARAMETER_TABLE if s.name == "payload")
+        if not spec.accepts(value):
+            raise BlockError(
+                f"ArmPlantBlock input payload = {value!r} kg at t = {t:.9g} s is out of range; "
+                f"accepted: {spec.range_text()} kg"
+            )
+        self._payload = value

@@ -19,6 +19,15 @@ not mapped (they keep their start values; see :attr:`FMUBlock.unmapped`).
 
 A call that returns ``fmi2Discard``, ``fmi2Error`` or ``fmi2Fatal`` raises :class:`FMUError`
 with the FMI function, the status, the simulation time and what the FMU logged.
+
+Hostile files are refused at construction with an :class:`FMUError` saying what is wrong,
+before anything is extracted: a file that is not a zip archive, an archive without
+``modelDescription.xml`` at its root, a malformed ``modelDescription.xml``, an FMI version
+other than 2.0, no Co-Simulation interface, no binary for this platform, and archive members
+that would land outside the extraction folder (``..`` components, absolute paths, drive
+letters, backslashes, symbolic links: fmpy's own extraction refuses absolute paths and drive
+letters but lets ``zipfile`` silently rename ``../`` members). Parameter values outside the
+``min``/``max`` of the model description are refused too, naming the accepted range.
 """
 
 from __future__ import annotations
@@ -28,7 +37,9 @@ import ctypes
 import math
 import re
 import shutil
+import stat
 import weakref
+import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,10 +49,11 @@ import numpy as np
 
 from .base import Block, BlockError, Port
 
-__all__ = ["FMUBlock", "FMUError", "FMUPort"]
+__all__ = ["FMUBlock", "FMUError", "FMUPort", "check_fmu_archive"]
 
 _ELEMENT = re.compile(r"^(.+)\[(\d+)\]$")
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+_MODEL_DESCRIPTION = "modelDescription.xml"
 
 
 class FMUError(BlockError):
@@ -143,6 +155,89 @@ def _group_ports(variables: list[Any]) -> list[FMUPort]:
     return ports
 
 
+def _unsafe_member(info: zipfile.ZipInfo) -> str | None:
+    """Why an archive member would be written outside the extraction folder, or None."""
+    name = info.filename
+    if "\\" in name:
+        return "it contains a backslash (zip names use forward slashes)"
+    if name.startswith("/"):
+        return "it is an absolute path"
+    if ":" in name:
+        return "it names a drive or device (':')"
+    if ".." in name.split("/"):
+        return "it climbs out of the folder with '..'"
+    if stat.S_ISLNK(info.external_attr >> 16):
+        return "it is a symbolic link"
+    return None
+
+
+def check_fmu_archive(path: str | Path) -> None:
+    """Refuse an FMU file that is not a safe zip archive with ``modelDescription.xml``.
+
+    Reads only the archive's directory (nothing is extracted). Raises :class:`FMUError`
+    naming the file and the problem: not a zip archive; a member whose name climbs out of
+    the extraction folder (``..``), is absolute, names a drive, has backslashes or is a
+    symbolic link; no ``modelDescription.xml`` at the root. A folder (an extracted FMU)
+    only needs its ``modelDescription.xml``.
+    """
+    path = Path(path)
+    if path.is_dir():
+        if not (path / _MODEL_DESCRIPTION).is_file():
+            raise FMUError(
+                f"FMUBlock: {path} is a folder without {_MODEL_DESCRIPTION}; give an .fmu file "
+                "or the folder of an extracted FMU"
+            )
+        return
+    try:
+        with zipfile.ZipFile(path) as archive:
+            infos = archive.infolist()
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise FMUError(
+            f"FMUBlock: {path.name} is not an FMU: it is not a zip archive ({exc}); an FMU is a "
+            f"zip file with {_MODEL_DESCRIPTION} at its root"
+        ) from None
+    for info in infos:
+        reason = _unsafe_member(info)
+        if reason:
+            raise FMUError(
+                f"FMUBlock: {path.name} is refused: its member {info.filename!r} would be "
+                f"written outside the extraction folder ({reason}); nothing was extracted"
+            )
+    names = [i.filename for i in infos]
+    if _MODEL_DESCRIPTION not in names:
+        shown = ", ".join(names[:5]) + (", ..." if len(names) > 5 else "")
+        raise FMUError(
+            f"FMUBlock: {path.name} is not an FMU: the archive has no {_MODEL_DESCRIPTION} at "
+            f"its root (it holds: {shown or 'nothing'})"
+        )
+
+
+def _read_fmi_version(path: Path) -> str:
+    """The ``fmiVersion`` attribute of the model description (FMUError if malformed)."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        if path.is_dir():
+            text = (path / _MODEL_DESCRIPTION).read_bytes()
+        else:
+            with zipfile.ZipFile(path) as archive:
+                text = archive.read(_MODEL_DESCRIPTION)
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise FMUError(
+            f"FMUBlock: {path.name}: {_MODEL_DESCRIPTION} is malformed XML: {exc}"
+        ) from None
+    if root.tag != "fmiModelDescription":
+        raise FMUError(
+            f"FMUBlock: {path.name}: {_MODEL_DESCRIPTION} has the root element <{root.tag}>, "
+            "expected <fmiModelDescription>"
+        )
+    version = root.get("fmiVersion")
+    if version is None:
+        raise FMUError(f"FMUBlock: {path.name}: {_MODEL_DESCRIPTION} has no fmiVersion attribute")
+    return version
+
+
 def _has_feedthrough(model_description: Any, outputs: set[str]) -> bool:
     """Whether an output (by variable name) depends directly on an input (ModelStructure)."""
     has_inputs = any(v.causality == "input" for v in model_description.modelVariables)
@@ -208,15 +303,20 @@ class FMUBlock(Block):
         self.path = Path(path)
         if not self.path.exists():
             raise FileNotFoundError(f"FMUBlock: no FMU at {str(self.path)!r}")
+        check_fmu_archive(self.path)
+        version = _read_fmi_version(self.path)
+        if version != "2.0":
+            raise FMUError(
+                f"FMUBlock: {self.path.name} is an FMI {version} FMU; FMUBlock supports FMI 2.0 "
+                "Co-Simulation only (export the model as FMI 2.0 CS)"
+            )
         try:
             md = fmpy.read_model_description(str(self.path), validate=False)
         except Exception as exc:
-            raise FMUError(f"FMUBlock: cannot read {self.path.name}: {exc}") from exc
-        if md.fmiVersion != "2.0":
             raise FMUError(
-                f"FMUBlock: {self.path.name} is an FMI {md.fmiVersion} FMU; FMUBlock supports "
-                "FMI 2.0 Co-Simulation"
-            )
+                f"FMUBlock: cannot read the model description of {self.path.name}: "
+                f"{type(exc).__name__}: {exc}"
+            ) from exc
         if md.coSimulation is None:
             raise FMUError(
                 f"FMUBlock: {self.path.name} has no Co-Simulation interface (Model Exchange "
@@ -327,7 +427,32 @@ class FMUBlock(Block):
                 raise FMUError(
                     f"FMUBlock {self.path.name}: parameter {v.name!r} is Real, got {value!r}"
                 )
+            self._check_range(v, value)
         return resolved
+
+    def _check_range(self, variable: Any, value: Any) -> None:
+        """Refuse a number outside the variable's ``min``/``max`` (model description)."""
+        if variable.type not in ("Real", "Integer") or isinstance(value, bool):
+            return
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            return
+        lo = None if variable.min is None else float(variable.min)
+        hi = None if variable.max is None else float(variable.max)
+        if (
+            math.isnan(number)
+            or (lo is not None and number < lo)
+            or (hi is not None and number > hi)
+        ):
+            unit = _unit_of(variable)
+            accepted = (
+                f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
+            )
+            raise FMUError(
+                f"FMUBlock {self.path.name}: parameter {variable.name!r} = {value!r} {unit} is out "
+                f"of range; accepted: {accepted} {unit} (the model description's min/max)"
+            )
 
     def _setup_buffers(self) -> None:
         from fmpy.fmi2 import fmi2Real, fmi2ValueReference
@@ -511,6 +636,42 @@ class FMUBlock(Block):
                 fmu.freeLibrary()
             except Exception:  # noqa: BLE001
                 pass
+
+    def port_hint(self, role: str, port: str) -> str:
+        """What the FMU has instead of the missing ``role`` (``"input"``/``"output"``) port.
+
+        Used by :meth:`Diagram.check`: names the FMU variables the port would need and lists
+        the FMU's Real inputs and outputs (by variable name), so a mismatch between an FMU
+        from another tool and the diagram is explained in its own terms.
+        """
+
+        def variables(ports: list[FMUPort]) -> str:
+            names = []
+            for p in ports:
+                vs = p.variables
+                names.append(vs[0] if len(vs) == 1 else f"{vs[0]}..{vs[-1]}")
+            return ", ".join(names) or "none"
+
+        listing = (
+            f"its Real inputs: {variables(self._in_map)}; its Real outputs: "
+            f"{variables(self._out_map)}"
+        )
+        if self.unmapped:
+            listing += f"; non-Real inputs/outputs without a port: {', '.join(self.unmapped)}"
+        m = _ELEMENT.match(port)
+        if m and m.group(1) in self.port_map:
+            whole = self.port_map[m.group(1)]
+            return (
+                f"'{port}' is element {m.group(2)} of the FMU port '{whole.name}' (width "
+                f"{len(whole.variables)}): connect the whole port '{whole.name}'"
+            )
+        other_role = "output" if role == "input" else "input"
+        others = self._out_map if role == "input" else self._in_map
+        wanted = f"{port!r}" if m else f"{port!r} or {port + '[1]'!r}.."
+        text = f"the FMU {self.path.name} has no Real {role} variable {wanted}"
+        if any(p.name == port for p in others):
+            text += f" ('{port}' is an {other_role} of the FMU)"
+        return f"{text}; {listing}"
 
     @property
     def instantiated(self) -> bool:
