@@ -74,8 +74,8 @@ GRIDS: dict[str, dict[str, list]] = {
         "kd_projection": [False, True],
     },
     "nnpid-ac": {
-        "kappa": [5.0, 25.0, 100.0],
-        "horizon": [10.0, 50.0],
+        "kappa": [2.0, 5.0, 10.0, 25.0],
+        "horizon": [10.0, 25.0, 50.0],
         "q": [0.0, 1e-6, 1e-4],
         "kd_projection": [False, True],
     },

@@ -136,32 +136,33 @@ class LearningController(JointController):
     # -- vectorised actor evaluation (hot path) --------------------------------------------
     @staticmethod
     def _points(w: np.ndarray, s: np.ndarray, xi_t: np.ndarray) -> np.ndarray:
-        """Cubature points :math:`w + S\\xi_i`, (J, m, 6), from unit points ``xi_t`` (6, m)."""
-        n = w.shape[-1]
-        pts = (s.reshape(-1, n) @ xi_t).reshape(w.shape[0], n, -1)
-        return np.swapaxes(pts, -1, -2) + w[:, None, :]
+        """Cubature points :math:`w + S\\xi_i` in the layout (J, 6, m), from ``xi_t`` (6, m).
 
-    def _hidden(self, w: np.ndarray, x: np.ndarray, a2) -> tuple[np.ndarray, np.ndarray]:
-        """Hidden outputs and pre-activations; ``x`` broadcast against ``w[..., :3]``."""
-        if a2 is None and self.actor.activation == "bipolar":  # tanh(pre / 2), one pass
-            return np.tanh(w[..., :3] * (0.5 * x)), None
-        pre = w[..., :3] * x
-        if a2 is not None:
-            pre[..., 1] += a2
-        return self.actor.phi(pre), pre
+        Weights along the middle axis and points along the last keep every later operation
+        on contiguous (J, 3, m) blocks.
+        """
+        n = w.shape[-1]
+        return (s.reshape(-1, n) @ xi_t).reshape(w.shape[0], n, -1) + w[:, :, None]
 
     def _points_command(self, pts: np.ndarray, x: np.ndarray, a2) -> np.ndarray:
-        """Saturated actor command (J, m) at weight points (J, m, 6)."""
-        hidden, _ = self._hidden(pts, x[:, None, :], None if a2 is None else a2[:, None])
-        v = (pts[..., 3:] * hidden) @ self._u_max3
+        """Saturated actor command (J, m) at weight points ``pts`` (J, 6, m)."""
+        if a2 is None and self.actor.activation == "bipolar":  # tanh(pre / 2) in one pass
+            hidden = np.tanh(pts[:, :3, :] * (0.5 * x)[:, :, None])
+        else:
+            pre = pts[:, :3, :] * x[:, :, None]
+            if a2 is not None:
+                pre[:, 1, :] += a2[:, None]
+            hidden = self.actor.phi(pre)
+        p = pts[:, 3:, :] * hidden
+        v = (p[:, 0] + p[:, 1] + p[:, 2]) * self.u_max
         return np.minimum(np.maximum(v, -self.u_max), self.u_max)
 
     def _mean_command(self, w: np.ndarray, x: np.ndarray, a2):
         """Saturated and raw command (J,) and pre-activations (J, 3) at weights (J, 6)."""
-        hidden, pre = self._hidden(w, x, a2)
-        if pre is None:
-            pre = w[:, :3] * x
-        v = (w[:, 3:] * hidden) @ self._u_max3
+        pre = w[:, :3] * x
+        if a2 is not None:
+            pre[:, 1] += a2
+        v = (w[:, 3:] * self.actor.phi(pre)) @ self._u_max3
         return np.minimum(np.maximum(v, -self.u_max), self.u_max), v, pre
 
     # -- inspection ------------------------------------------------------------------------

@@ -86,15 +86,18 @@ def update_sensitivity(
     g = mem["g"]
     if settings.mode == "fixed" or mem["n_samples"][0] < 2:
         return g
-    u1 = mem["u1"]
-    u2 = mem["u2"]
+    u1, u2 = mem["u1"], mem["u2"]
     du = u1 - u2
     d2y = y - 2.0 * mem["y1"] + mem["y2"]
-    g_new = g + settings.mu * du * (d2y - g * du) / (settings.lam + du * du)
-    held = (np.abs(u1) >= u_max) | (np.abs(u2) >= u_max)
-    if held.any():
+    g_new = g + (settings.mu * du) * (d2y - g * du) / (settings.lam + du * du)
+    # hold while saturated (one test in the common unsaturated case)
+    if max(np.abs(u1).max(), np.abs(u2).max()) >= u_max:
+        held = (np.abs(u1) >= u_max) | (np.abs(u2) >= u_max)
         g_new = np.where(held, g, g_new)
-    bad = (g_new * settings.g0 <= 0.0) | (np.abs(g_new) < settings.g_min)
-    if bad.any():
+    # reset on a sign flip away from the polarity or a magnitude below g_min
+    polarity = 1.0 if settings.g0 > 0 else -1.0
+    signed = g_new * polarity
+    if signed.min() < settings.g_min or (settings.g_min == 0.0 and signed.min() <= 0.0):
+        bad = (signed < settings.g_min) | (signed <= 0.0)
         g_new = np.where(bad, settings.g0, g_new)
     return g_new

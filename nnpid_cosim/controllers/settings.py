@@ -23,17 +23,42 @@ PID_TUNED_TAU_C = 0.05
 
 #: per-joint gains of ``pid-tuned``: Kp (V/rad), Ki (V/(rad s)), Kd (V s/rad)
 PID_TUNED_GAINS = {
-    "kp": (32.1986739701872, 32.23398210422212, 31.63704602521449, 31.45823876373904),
-    "ki": (155.11013439982926, 155.11013439982926, 155.11013439982926, 155.11013439982926),
     "kd": (0.175018217927182, 0.1821504610022358, 0.06156937304269355, 0.025450306224652317),
+    "ki": (155.11013439982926, 155.11013439982926, 155.11013439982926, 155.11013439982926),
+    "kp": (32.1986739701872, 32.23398210422212, 31.63704602521449, 31.45823876373904),
 }
 
 #: hyperparameters per learning controller (keyword arguments of its class)
 LEARNING_SETTINGS: dict[str, dict] = {
-    "nnpid": {},
-    "ckf-nnpid": {},
-    "nnpid-ac": {},
+    "ckf-nnpid": {"kappa": 100.0, "kd_projection": True, "q": 1e-06, "r": 100.0},
+    "nnpid": {"eta_hidden": 0.01, "eta_out": 1.0, "jacobian": "fixed"},
+    "nnpid-ac": {"horizon": 10.0, "kappa": 5.0, "kd_projection": True, "q": 0.0001},
 }
 
-#: what the tuning script saw for the chosen settings (objective and worst final error, deg)
-TUNING_RECORD: dict[str, dict] = {}
+#: what the tuning script saw for the chosen settings (no-load, seeds 0-4)
+TUNING_RECORD: dict[str, dict] = {
+    "ckf-nnpid": {
+        "max_total_iae_deg_s": 30.227,
+        "score": 31.8793,
+        "worst_chatter_V": 0.0,
+        "worst_final_error_deg": 0.1374,
+    },
+    "nnpid": {
+        "max_total_iae_deg_s": 31.926,
+        "score": 35.6883,
+        "worst_chatter_V": 0.0,
+        "worst_final_error_deg": 0.2225,
+    },
+    "nnpid-ac": {
+        "max_total_iae_deg_s": 31.5422,
+        "score": 31.6983,
+        "worst_chatter_V": 0.0,
+        "worst_final_error_deg": 0.0289,
+    },
+    "nnpid-ac-stroud": {
+        "max_total_iae_deg_s": 31.393311626591636,
+        "score": 31.8874,
+        "worst_chatter_V": 1.1406839878453893e-05,
+        "worst_final_error_deg": 0.03248925360732787,
+    },
+}
