@@ -39,6 +39,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["PIDActor", "ACTIVATIONS", "DEFAULT_SCALES", "N_WEIGHTS"]
 
@@ -154,7 +155,9 @@ class PIDActor:
         g2 = self.u_max * hidden
         return np.concatenate([g1, np.broadcast_to(g2, g1.shape)], axis=-1)
 
-    def pid_weights(self, kp, ki, kd, n_joints: int = 4) -> np.ndarray:
+    def pid_weights(
+        self, kp: ArrayLike, ki: ArrayLike, kd: ArrayLike, n_joints: int = 4
+    ) -> np.ndarray:
         """Weights (n_joints, 6) realising gains Kp, Ki, Kd (V/rad, V/(rad s), V s/rad)."""
         k = np.stack(
             [np.broadcast_to(np.asarray(g, dtype=float), (n_joints,)) for g in (kp, ki, kd)],

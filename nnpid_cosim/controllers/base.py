@@ -22,6 +22,7 @@ from collections.abc import Mapping
 
 import control
 import numpy as np
+from numpy.typing import ArrayLike
 
 from nnpid_cosim.blocks.base import Block, Port
 
@@ -135,7 +136,7 @@ class JointController(Block):
         self.state = new
         self._pending = None
 
-    def step_control(self, r, y) -> np.ndarray:
+    def step_control(self, r: ArrayLike, y: ArrayLike) -> np.ndarray:
         """Compute the command for ``r``, ``y`` (rad, 4 each) and commit the state; return u (V)."""
         u, new = self._compute(self.state, _vec(r, "r"), _vec(y, "y"))
         self.state = new

@@ -28,6 +28,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .base import DEFAULT_TS, DEFAULT_U_MAX, N_JOINTS, JointController
 from .regressors import RegressorSettings, initial_memory, pid_regressors
@@ -122,9 +123,9 @@ class PID(JointController):
 
     def __init__(
         self,
-        kp=PAPER_GAINS[0],
-        ki=PAPER_GAINS[1],
-        kd=PAPER_GAINS[2],
+        kp: ArrayLike = PAPER_GAINS[0],
+        ki: ArrayLike = PAPER_GAINS[1],
+        kd: ArrayLike = PAPER_GAINS[2],
         *,
         ts: float = DEFAULT_TS,
         u_max: float = DEFAULT_U_MAX,

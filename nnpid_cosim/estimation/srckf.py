@@ -58,9 +58,11 @@ same guard, used as the test reference.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .cubature import cubature_rule
 
@@ -298,7 +300,7 @@ def _as_sqrt_q(sqrt_q, n: int) -> np.ndarray | None:
     return arr
 
 
-def sr_time_update(s: np.ndarray, sqrt_q=None) -> np.ndarray:
+def sr_time_update(s: np.ndarray, sqrt_q: ArrayLike | None = None) -> np.ndarray:
     """Random-walk time update of the square root: :math:`\\mathrm{tria}([S,\\ S_Q])`.
 
     Parameters
@@ -492,10 +494,10 @@ def sr_measurement_update(
     points: np.ndarray,
     z_points: np.ndarray,
     weights: np.ndarray,
-    r,
+    r: ArrayLike,
     *,
-    z=None,
-    innovation=None,
+    z: ArrayLike | None = None,
+    innovation: ArrayLike | None = None,
     guard_eps: float | None = DEFAULT_GUARD_EPS,
     method: str = "tria",
 ) -> MeasurementUpdate:
@@ -702,11 +704,11 @@ def ckf_measurement_update(
     p_cov: np.ndarray,
     xi: np.ndarray,
     weights: np.ndarray,
-    h,
-    r,
+    h: Callable[[np.ndarray], np.ndarray],
+    r: ArrayLike,
     *,
-    z=None,
-    innovation=None,
+    z: ArrayLike | None = None,
+    innovation: ArrayLike | None = None,
     guard_eps: float | None = DEFAULT_GUARD_EPS,
 ) -> MeasurementUpdate:
     """Covariance-form CKF measurement update (the reference for the square-root filter).
@@ -824,12 +826,12 @@ class SquareRootCKF:
     def __init__(
         self,
         rule: str,
-        x0,
+        x0: ArrayLike,
         *,
         batch: int = 1,
-        P0=None,
-        S0=None,
-        sqrt_q=None,
+        P0: ArrayLike | None = None,
+        S0: ArrayLike | None = None,
+        sqrt_q: ArrayLike | None = None,
         guard_eps: float | str | None = "auto",
         method: str = "tria",
     ) -> None:
@@ -865,7 +867,14 @@ class SquareRootCKF:
         """Cubature points at the current mean and square root, shape (B, m, n)."""
         return cubature_points(self.x, self.S, self.xi)
 
-    def update(self, h, r, *, z=None, innovation=None) -> MeasurementUpdate:
+    def update(
+        self,
+        h: Callable[[np.ndarray], np.ndarray],
+        r: ArrayLike,
+        *,
+        z: ArrayLike | None = None,
+        innovation: ArrayLike | None = None,
+    ) -> MeasurementUpdate:
         """Measurement update with the measurement function ``h`` and commit it.
 
         Parameters
@@ -913,12 +922,12 @@ class CovarianceCKF:
     def __init__(
         self,
         rule: str,
-        x0,
+        x0: ArrayLike,
         *,
         batch: int = 1,
-        P0=None,
-        S0=None,
-        sqrt_q=None,
+        P0: ArrayLike | None = None,
+        S0: ArrayLike | None = None,
+        sqrt_q: ArrayLike | None = None,
         guard_eps: float | str | None = "auto",
     ) -> None:
         x0 = np.asarray(x0, dtype=float)
@@ -942,7 +951,14 @@ class CovarianceCKF:
         if self.Q is not None:
             self.P = self.P + self.Q
 
-    def update(self, h, r, *, z=None, innovation=None) -> MeasurementUpdate:
+    def update(
+        self,
+        h: Callable[[np.ndarray], np.ndarray],
+        r: ArrayLike,
+        *,
+        z: ArrayLike | None = None,
+        innovation: ArrayLike | None = None,
+    ) -> MeasurementUpdate:
         """Measurement update (see :func:`ckf_measurement_update`) and commit it."""
         res = ckf_measurement_update(
             self.x,
