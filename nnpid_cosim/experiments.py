@@ -6,8 +6,11 @@
 - appends its four per-joint rows to ``<out>/metrics.csv`` (flushed at once),
 
 so an interrupted campaign keeps every finished run, and ``resume=True`` skips them. A run
-whose controller diverges is kept and marked ``diverged``; a run that fails outright is
-recorded in ``<out>/failures.json`` with its error, and the others carry on.
+whose controller diverges is kept and marked ``diverged``; a run that fails is recorded in
+``<out>/failures.json`` with its error (for a run that failed part-way, also the block, the
+time and the partial trace it left), and the others carry on. On Ctrl-C (SIGINT) the queued
+runs are cancelled and the ones already running are finished and written (the workers
+ignore SIGINT); a second Ctrl-C abandons them.
 """
 
 from __future__ import annotations
@@ -16,7 +19,9 @@ import csv
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
@@ -92,6 +97,7 @@ class RunOutcome:
     diverged: bool = False
     error: str | None = None
     failure: str | None = None  # traceback of an outright failure
+    detail: dict[str, Any] | None = None  # error record of a run that failed part-way
 
 
 @dataclass
@@ -172,6 +178,10 @@ def run_one(spec: RunSpec, out_dir: str | os.PathLike) -> RunOutcome:
         tmp = path.with_suffix(".csv.part")
         run.to_csv(tmp)
         os.replace(tmp, path)
+        if getattr(run, "failed", False):  # failed part-way: the trace is kept, no metrics
+            detail = dict(run.error_record or {}, trace=str(path))
+            return RunOutcome(spec, [], time.perf_counter() - start, error=run.error,
+                              failure=run.error, detail=detail)  # fmt: skip
         rows = metrics_rows(run, spec)
         return RunOutcome(
             spec, rows, time.perf_counter() - start, diverged=run.diverged, error=run.error
@@ -322,35 +332,102 @@ def run_campaign(
         if on_outcome:
             on_outcome(outcome)
 
-    interrupted = False
-    try:
-        if jobs == 1 or len(todo) <= 1:
-            for spec in todo:
-                accept(run_one(spec, out))
-        else:
-            with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-                pending: set[Future] = {pool.submit(run_one, s, str(out)) for s in todo}
-                try:
-                    while pending:
-                        finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                        for future in finished:
-                            accept(future.result())
-                except KeyboardInterrupt:
-                    for future in pending:
-                        future.cancel()
-                    raise
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        writer.close()
+    with _Interrupt() as stop:
+        try:
+            if jobs == 1 or len(todo) <= 1:
+                for spec in todo:
+                    if stop.requested:
+                        break
+                    accept(run_one(spec, out))
+            else:
+                _run_pool(todo, out, jobs, accept, stop)
+        except KeyboardInterrupt:  # a second Ctrl-C: the runs in progress are abandoned
+            stop.requested = True
+        finally:
+            writer.close()
+    if stop.requested:
+        finished = {o.spec.key for o in outcomes}
+        for spec in todo:  # abandoned runs may have left a half-written trace
+            if spec.key not in finished:
+                trace_path(out, spec).with_suffix(".csv.part").unlink(missing_ok=True)
     _write_failures(out, outcomes)
-    return CampaignResult(outcomes, skipped, interrupted)
+    return CampaignResult(outcomes, skipped, stop.requested)
+
+
+class _Interrupt:
+    """Ctrl-C (SIGINT) during a campaign: the first one stops starting new runs and lets the
+    runs in progress finish (they are written); a second one raises KeyboardInterrupt.
+
+    Installed only in the main thread and only where SIGINT has Python's default handler.
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: Any = None
+
+    def __enter__(self) -> _Interrupt:
+        if (
+            threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        ):
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        print("interrupted: finishing the run(s) in progress, then stopping "
+              "(Ctrl-C again to abandon them)", file=sys.stderr, flush=True)  # fmt: skip
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is for the parent, which lets running runs finish."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _run_pool(
+    todo: Sequence[RunSpec],
+    out: Path,
+    jobs: int,
+    accept: Callable[[RunOutcome], None],
+    stop: _Interrupt,
+) -> None:
+    """Run ``todo`` in ``jobs`` worker processes, at most ``jobs`` submitted at a time (so
+    every submitted run is running: after Ctrl-C those finish and no other starts)."""
+    with ProcessPoolExecutor(
+        max_workers=jobs, mp_context=get_context("spawn"), initializer=_ignore_sigint
+    ) as pool:
+        queue = iter(todo)
+        pending: set[Future] = set()
+        try:
+            while True:
+                if not stop.requested:
+                    for spec in queue:
+                        pending.add(pool.submit(run_one, spec, str(out)))
+                        if len(pending) >= jobs:
+                            break
+                if not pending:
+                    break
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    accept(future.result())
+        except KeyboardInterrupt:
+            for process in list((getattr(pool, "_processes", None) or {}).values()):
+                process.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
 
 
 def _write_failures(out: Path, outcomes: Sequence[RunOutcome]) -> None:
     failed = [
         {"scenario": o.spec.scenario, "controller": o.spec.controller, "plant": o.spec.plant,
-         "seed": o.spec.seed, "error": o.error, "traceback": o.failure}
+         "seed": o.spec.seed, "error": o.error, "traceback": o.failure,
+         **({"detail": o.detail} if o.detail else {})}
         for o in outcomes if o.failure is not None
     ]  # fmt: skip
     path = out / "failures.json"

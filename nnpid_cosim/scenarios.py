@@ -11,6 +11,15 @@ wires the closed loop::
 
 and :func:`run_scenario` runs it and returns a :class:`ScenarioRun` with the traces.
 
+Faults (optional fields of :class:`Scenario`, none in the four experiments): a sensor
+dropout (:class:`SensorDropoutFault`, the measured angles frozen for a period, between the
+sensor and the controller), a stuck actuator (:class:`StuckActuatorFault`, commands stuck at
+the drive's limit for a period, between the controller and the plant) and a payload change
+(:class:`PayloadChangeFault`, the payload jumps during the run; analytical plant only, the
+FMU's payload is a fixed parameter). A learning controller's weights are watched: weights
+that become non-finite or exceed :data:`WEIGHT_LIMIT` stop the run, which is then returned
+as diverged with the time, like a NaN reaching the plant.
+
 Scenarios (architecture.md section 5): every run starts at rest at
 q0 = [0, -90, 0, 0] deg (hanging) with a reference step at t = 0 to
 q_ref = [45, -30, 60, 30] deg, control period and communication step 1 ms, 5 s:
@@ -34,26 +43,49 @@ from typing import Any
 
 import numpy as np
 
-from .blocks import Constant, MeasurementNoise, TorquePulse
+from .blocks import (
+    Constant,
+    MeasurementNoise,
+    PayloadChange,
+    SensorDropout,
+    StuckActuator,
+    TorquePulse,
+)
 from .blocks.base import Block
-from .diagram import Diagram, SimulationError, SimulationResult
+from .blocks.faults import fault_window
+from .diagram import (
+    Diagram,
+    DivergenceError,
+    NonFiniteSignalError,
+    SimulationError,
+    SimulationResult,
+)
 from .plants import Q0_HANGING, Q_REF
 
 __all__ = [
     "PLANTS",
     "SCENARIOS",
+    "WEIGHT_LIMIT",
+    "PayloadChangeFault",
     "Scenario",
     "ScenarioRun",
+    "SensorDropoutFault",
+    "StuckActuatorFault",
     "TorqueDisturbance",
     "build_diagram",
     "get_scenario",
     "noise_seed",
     "run_scenario",
+    "weight_check",
     "with_overrides",
 ]
 
 #: Plants a scenario can run on.
 PLANTS = ("analytical", "fmu")
+
+#: Largest magnitude a learning controller's weight may reach before the run counts as
+#: diverged (dimensionless; the tuned controllers stay below 20 on every scenario).
+WEIGHT_LIMIT = 1e6
 
 
 @dataclass(frozen=True)
@@ -73,6 +105,89 @@ class TorqueDisturbance:
     amplitude: float = -10.0
     start: float = 2.0
     duration: float = 0.05
+
+
+def _check_joints(joints: tuple[int, ...], what: str) -> None:
+    if not joints or not all(
+        isinstance(j, int) and not isinstance(j, bool) and 1 <= j <= 4 for j in joints
+    ):
+        raise ValueError(
+            f"{what}: joints must be a non-empty tuple of joint numbers 1..4, got {joints!r}"
+        )
+
+
+@dataclass(frozen=True)
+class SensorDropoutFault:
+    """The measured angles freeze for a period (see :class:`~nnpid_cosim.blocks.SensorDropout`).
+
+    Parameters
+    ----------
+    start : float
+        Start of the dropout (s).
+    duration : float
+        Length (s), > 0 (``inf``: to the end of the run).
+    joints : tuple of int
+        The joints (1..4) whose measurement freezes. Default all.
+    """
+
+    start: float = 1.0
+    duration: float = 0.5
+    joints: tuple[int, ...] = (1, 2, 3, 4)
+
+    def __post_init__(self) -> None:
+        fault_window(self.start, self.duration, "SensorDropoutFault")
+        _check_joints(self.joints, "SensorDropoutFault")
+
+
+@dataclass(frozen=True)
+class StuckActuatorFault:
+    """Drive commands stuck at a value for a period (see
+    :class:`~nnpid_cosim.blocks.StuckActuator`).
+
+    Parameters
+    ----------
+    start : float
+        Start of the fault (s).
+    duration : float
+        Length (s), > 0 (``inf``: to the end of the run).
+    value : float
+        The stuck command (V); default +5 V, the drive's limit.
+    joints : tuple of int
+        The stuck joints (1..4). Default all.
+    """
+
+    start: float = 1.0
+    duration: float = 0.5
+    value: float = 5.0
+    joints: tuple[int, ...] = (1, 2, 3, 4)
+
+    def __post_init__(self) -> None:
+        fault_window(self.start, self.duration, "StuckActuatorFault")
+        if not (isinstance(self.value, (int, float)) and math.isfinite(self.value)):
+            raise ValueError(
+                f"StuckActuatorFault: value must be a finite voltage, got {self.value!r}"
+            )
+        _check_joints(self.joints, "StuckActuatorFault")
+
+
+@dataclass(frozen=True)
+class PayloadChangeFault:
+    """The payload jumps during the run (see :class:`~nnpid_cosim.blocks.PayloadChange`).
+
+    Parameters
+    ----------
+    time : float
+        Instant of the change (s).
+    payload : float
+        Payload from then on (kg), in [0, 50] kg; the scenario's ``payload`` is the one
+        before.
+    """
+
+    time: float = 2.0
+    payload: float = 2.0
+
+    def __post_init__(self) -> None:
+        PayloadChange(self.time, self.payload)  # validates, naming the accepted range
 
 
 @dataclass(frozen=True)
@@ -97,6 +212,12 @@ class Scenario:
         Reference pose (rad), a step at t = 0.
     t_end : float
         Default duration (s).
+    sensor_dropout : SensorDropoutFault or None
+        Measurement frozen for a period (default none).
+    stuck_actuator : StuckActuatorFault or None
+        Actuator stuck at its limit for a period (default none).
+    payload_change : PayloadChangeFault or None
+        Payload changing during the run (default none; analytical plant only).
     """
 
     name: str
@@ -107,6 +228,9 @@ class Scenario:
     q0: tuple[float, ...] = field(default=tuple(Q0_HANGING.tolist()))
     q_ref: tuple[float, ...] = field(default=tuple(Q_REF.tolist()))
     t_end: float = 5.0
+    sensor_dropout: SensorDropoutFault | None = None
+    stuck_actuator: StuckActuatorFault | None = None
+    payload_change: PayloadChangeFault | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.payload) and self.payload >= 0):
@@ -119,6 +243,17 @@ class Scenario:
         for label, pose in (("q0", self.q0), ("q_ref", self.q_ref)):
             if len(pose) != 4 or not all(math.isfinite(v) for v in pose):
                 raise ValueError(f"scenario {self.name!r}: {label} must be 4 finite angles (rad)")
+        for label, kind in (
+            ("sensor_dropout", SensorDropoutFault),
+            ("stuck_actuator", StuckActuatorFault),
+            ("payload_change", PayloadChangeFault),
+        ):
+            value = getattr(self, label)
+            if value is not None and not isinstance(value, kind):
+                raise ValueError(
+                    f"scenario {self.name!r}: {label} must be a {kind.__name__} or None, "
+                    f"got {value!r}"
+                )
 
 
 SCENARIOS: dict[str, Scenario] = {
@@ -152,11 +287,43 @@ def noise_seed(seed: int) -> int:
     return int(np.random.SeedSequence([int(seed), 1]).generate_state(1)[0])
 
 
+def weight_check(limit: float = WEIGHT_LIMIT) -> Any:
+    """A :meth:`Diagram.watch` check of a learning controller's weights ``state["w"]``.
+
+    Returns None while every weight is finite with magnitude <= ``limit``; otherwise a
+    message naming the worst weight (joint and index) and its value.
+    """
+
+    def check(block: Block) -> str | None:
+        w = block.state["w"]
+        worst = float(np.max(np.abs(w)))
+        if worst <= limit:  # False for NaN too
+            return None
+        magnitude = np.where(np.isnan(w), np.inf, np.abs(w))
+        joint, index = np.unravel_index(int(np.argmax(magnitude)), np.shape(w))
+        value = float(np.asarray(w)[joint, index])
+        return (
+            f"its weights diverged: weight {index + 1} of {np.shape(w)[1]} of joint {joint + 1} "
+            f"= {value:.6g} (limit |w| <= {limit:g})"
+        )
+
+    return check
+
+
 def _plant_block(plant: str, scenario: Scenario, fmu_path: str | Path | None) -> Block:
     if plant == "analytical":
         from .blocks.arm import ArmPlantBlock
 
-        return ArmPlantBlock(payload=scenario.payload, q0=np.array(scenario.q0))
+        return ArmPlantBlock(
+            payload=scenario.payload,
+            q0=np.array(scenario.q0),
+            payload_input=scenario.payload_change is not None,
+        )
+    if scenario.payload_change is not None:
+        raise ValueError(
+            f"scenario {scenario.name!r}: payload_change needs plant='analytical'; the FMU's "
+            "payload is a fixed parameter (it cannot change during a run)"
+        )
     if plant == "fmu":
         from .blocks.fmu import FMUBlock
         from .fmus import ensure_fmu
@@ -199,7 +366,10 @@ def build_diagram(
         Overrides of the registered controller's settings.
 
     Blocks are named ``reference``, ``controller``, ``plant``, ``disturbance`` and, with
-    noise, ``sensor``.
+    noise, ``sensor``; with faults, ``dropout`` (between the sensor and the controller),
+    ``actuator`` (between the controller and the plant) and ``payload`` (into the plant's
+    payload input). A controller with weights (``state["w"]``) is watched with
+    :func:`weight_check`.
     """
     scenario = get_scenario(scenario)
     if isinstance(controller, str):
@@ -221,15 +391,41 @@ def build_diagram(
             TorquePulse(amplitude=dist.amplitude, start=dist.start, duration=dist.duration),
         )
     d.connect("reference.y", "controller.r")
-    d.connect("controller.u", "plant.u")
     d.connect("disturbance.y", "plant.tau_d")
+    stuck = scenario.stuck_actuator
+    if stuck is None:
+        d.connect("controller.u", "plant.u")
+    else:
+        d.add(
+            "actuator",
+            StuckActuator(stuck.start, stuck.duration, stuck.value, width=4, channels=stuck.joints),
+        )
+        d.connect("controller.u", "actuator.u")
+        d.connect("actuator.y", "plant.u")
+    measured = "plant.q"
     if scenario.noise_sigma_deg > 0:
         sigma = math.radians(scenario.noise_sigma_deg)
         d.add("sensor", MeasurementNoise(sigma, noise_seed(seed), width=4, unit="rad"))
         d.connect("plant.q", "sensor.u")
-        d.connect("sensor.y", "controller.y")
-    else:
-        d.connect("plant.q", "controller.y")
+        measured = "sensor.y"
+    dropout = scenario.sensor_dropout
+    if dropout is not None:
+        d.add(
+            "dropout",
+            SensorDropout(
+                dropout.start, dropout.duration, width=4, channels=dropout.joints, unit="rad"
+            ),
+        )
+        d.connect(measured, "dropout.u")
+        measured = "dropout.y"
+    d.connect(measured, "controller.y")
+    change = scenario.payload_change
+    if change is not None:
+        d.add("payload", PayloadChange(change.time, change.payload, initial=scenario.payload))
+        d.connect("payload.y", "plant.payload")
+    state = getattr(controller_block, "state", None)
+    if isinstance(state, Mapping) and "w" in state:
+        d.watch("controller", weight_check())
     return d
 
 
@@ -252,13 +448,21 @@ class ScenarioRun:
     tau_d : ndarray (N, 4)
         External torques (N m).
     diverged : bool
-        True if the run stopped early on a non-finite signal or a failing block.
+        True if the run stopped early because the loop blew up numerically: a non-finite
+        signal reached a block, or the controller's weights diverged.
+    failed : bool
+        True if the run stopped early because a block failed otherwise (an FMU returning
+        fmi2Error, a plant refusing an input); the traces hold the samples before it.
     error : str or None
-        What stopped it.
+        What stopped it (the message names the block, the port and the time).
+    error_record : dict or None
+        The same as plain data (:meth:`SimulationError.to_dict`), for error records.
     wall_time : float
         Wall-clock time of the run (s).
     controller_block : Block
         The controller after the run (its weights and gains can be inspected).
+    u_applied : ndarray (N, 4) or None
+        Commands the plant received when they differ from ``u`` (a stuck actuator).
     """
 
     scenario: str
@@ -275,6 +479,9 @@ class ScenarioRun:
     error: str | None = None
     wall_time: float = 0.0
     controller_block: Block | None = None
+    failed: bool = False
+    error_record: dict[str, Any] | None = None
+    u_applied: np.ndarray | None = None
 
     TRACE_COLUMNS = (
         ["t"] + [f"r{j}" for j in range(1, 5)] + [f"q{j}" for j in range(1, 5)]
@@ -295,8 +502,12 @@ class ScenarioRun:
 
 
 def _traces(result: SimulationResult) -> dict[str, Any]:
-    y_key = "sensor.y" if "sensor.y" in result else "plant.q"
+    y_key = next(k for k in ("dropout.y", "sensor.y", "plant.q") if k in result)
+    extra = {}
+    if "actuator.y" in result:
+        extra["u_applied"] = np.asarray(result["actuator.y"]).reshape(-1, 4)
     return {
+        **extra,
         "time": np.asarray(result.time),
         "r": np.asarray(result["reference.y"]).reshape(-1, 4),
         "q": np.asarray(result["plant.q"]).reshape(-1, 4),
@@ -320,9 +531,11 @@ def run_scenario(
     """Run one scenario with one controller and return the traces.
 
     Parameters are those of :func:`build_diagram`, plus ``t_end`` (s; default the
-    scenario's, 5 s). A run that stops on a non-finite signal or a failing block is
-    returned with ``diverged=True``, its ``error`` and the traces up to the failure; a
-    diagram that cannot run at all (bad settings) raises.
+    scenario's, 5 s). A run that stops on a non-finite signal or on diverging controller
+    weights is returned with ``diverged=True``; one stopped by another block failure with
+    ``failed=True``; both with ``error``, ``error_record`` and the traces up to the
+    failure. A diagram that cannot run at all (bad settings, a step that does not divide
+    the end time or a sample period) raises.
     """
     scenario = get_scenario(scenario)
     if plant not in PLANTS:
@@ -334,19 +547,22 @@ def run_scenario(
         controller_options=controller_options,
     )  # fmt: skip
     record = ["reference.y", "plant.q", "controller.u", "disturbance.y"]
-    if "sensor" in diagram.blocks:
-        record.append("sensor.y")
-    diverged, error = False, None
+    record += [f"{b}.y" for b in ("sensor", "dropout", "actuator") if b in diagram.blocks]
+    diverged = failed = False
+    error, error_record = None, None
     try:
         result = diagram.run(t_end, record=record)
     except SimulationError as exc:
         if exc.result is None:
             raise
-        result, diverged, error = exc.result, True, str(exc)
+        result, error, error_record = exc.result, str(exc), exc.to_dict()
+        diverged = isinstance(exc, (NonFiniteSignalError, DivergenceError))
+        failed = not diverged
     traces = _traces(result)
     return ScenarioRun(
         scenario=scenario.name, controller=name, plant=plant, seed=int(seed), diverged=diverged,
-        error=error, wall_time=float(getattr(result, "wall_time", 0.0)),
+        failed=failed, error=error, error_record=error_record,
+        wall_time=float(getattr(result, "wall_time", 0.0)),
         controller_block=diagram.blocks["controller"], **traces,
     )  # fmt: skip
 

@@ -4,7 +4,10 @@ Every scenario (no-load, disturbance, max-load, sensor-noise) with every registe
 controller (pid, pid-tuned, nnpid, ckf-nnpid, nnpid-ac, nnpid-ac-stroud), seeds 100-104
 by default (``--seeds 20`` for the full protocol, 100-119), on the analytical plant or the
 FMU. Finished runs are written as they finish; ``--resume`` skips them after an
-interruption. Exit status 1 if any run failed (the others are still written).
+interruption (Ctrl-C lets the runs in progress finish; a second Ctrl-C abandons them). A
+diverged run is kept, marked ``diverged`` in metrics.csv and reported with its time; a failed
+run is listed in failures.json. Exit status 1 if any run failed or the campaign was
+interrupted (the other runs are still written).
 """
 
 from __future__ import annotations
@@ -237,9 +240,14 @@ def run(args: argparse.Namespace) -> int:
     print(f"{len(runs)} runs in {info['total_wall_time_s']:.0f} s "
           f"({info['skipped_on_resume']} already done), {len(diverged)} diverged, "
           f"{len(failed)} failed")  # fmt: skip
+    for r in diverged:
+        print(f"  diverged {r['scenario']}/{r['controller']} seed {r['seed']}: {r['error']}",
+              file=sys.stderr)  # fmt: skip
     for r in failed:
         print(f"  FAILED {r['scenario']}/{r['controller']} seed {r['seed']}: {r['error']}",
               file=sys.stderr)  # fmt: skip
+    if failed:
+        print(f"failed runs: {out}/failures.json (errors, partial traces)", file=sys.stderr)
     if info["interrupted"]:
         print("interrupted: finished runs are kept; rerun with --resume", file=sys.stderr)
     print(f"results in {out}/ (metrics.csv, table1.md, *_angles.png, *_errors.png, traces/, "
