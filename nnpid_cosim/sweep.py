@@ -129,6 +129,7 @@ __all__ = [
     "loads_spec",
     "expand",
     "run_config",
+    "code_version",
     "ResultStore",
     "run_sweep",
     "percentile",
@@ -1081,6 +1082,8 @@ class RunResult:
         Wall-clock time of the run (s).
     worker : str
         ``host:pid`` of the process that ran it.
+    code_version : str
+        :func:`code_version` of the process that ran it.
     trace : ndarray or None
         ``(N, 13)``: t (s), r (deg), q (deg), u (V), when asked for.
     """
@@ -1092,6 +1095,7 @@ class RunResult:
     traceback: str | None = None
     wall_time_s: float = 0.0
     worker: str = ""
+    code_version: str = ""
     trace: np.ndarray | None = None
 
 
@@ -1101,6 +1105,52 @@ _RUN_LOCK = threading.Lock()
 
 def _worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
+
+
+_CODE_VERSION: str | None = None
+
+
+def code_version() -> str:
+    """16 hex digits identifying the code that computes a run's result.
+
+    SHA-256 of the package's sources (``*.py``, ``*.c``, ``*.h`` of ``nnpid_cosim`` and
+    its mapped ``plants``, ``analysis``, ``fmus``; build folders excluded) and of the
+    versions of Python, numpy, scipy and casadi. Not part of a run's identity (editing a
+    comment would otherwise invalidate a sweep) but stored with every row, so that results
+    of different code are visible (:func:`write_summary` warns).
+    """
+    global _CODE_VERSION
+    if _CODE_VERSION is None:
+        import importlib
+        import platform
+
+        digest = hashlib.sha256()
+        for name in (
+            "nnpid_cosim",
+            "nnpid_cosim.plants",
+            "nnpid_cosim.analysis",
+            "nnpid_cosim.fmus",
+        ):
+            with contextlib.suppress(ImportError):
+                for folder in importlib.import_module(name).__path__:
+                    base = Path(folder)
+                    files = [
+                        f
+                        for f in base.rglob("*")
+                        if f.suffix in (".py", ".c", ".h")
+                        and "build" not in f.relative_to(base).parts[:-1]
+                        and "__pycache__" not in f.parts
+                    ]
+                    for f in sorted(files):
+                        digest.update(f"{name}/{f.relative_to(base).as_posix()}\0".encode())
+                        digest.update(f.read_bytes())
+        versions = [platform.python_version()]
+        for module in ("numpy", "scipy", "casadi"):
+            with contextlib.suppress(ImportError):
+                versions.append(f"{module} {importlib.import_module(module).__version__}")
+        digest.update("; ".join(versions).encode())
+        _CODE_VERSION = digest.hexdigest()[:16]
+    return _CODE_VERSION
 
 
 def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
@@ -1158,6 +1208,7 @@ def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
                 error=run.error,
                 wall_time_s=time.perf_counter() - start,
                 worker=_worker_name(),
+                code_version=code_version(),
                 trace=trace,
             )
         except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the sweep goes on
@@ -1169,6 +1220,7 @@ def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
                 traceback=traceback.format_exc(),
                 wall_time_s=time.perf_counter() - start,
                 worker=_worker_name(),
+                code_version=code_version(),
             )
 
 
@@ -1268,6 +1320,19 @@ class ResultStore:
             done.update(table.column("run_id").to_pylist())
         return done
 
+    def code_versions(self) -> set[str]:
+        """The :func:`code_version` values of the stored results."""
+        versions: set[str] = set()
+        for part in self._parts(self.results_dir):
+            _, pq = _pyarrow()
+            if "code_version" in pq.read_schema(part).names:
+                versions.update(
+                    pq.read_table(part, columns=["code_version"])["code_version"]
+                    .unique()
+                    .to_pylist()
+                )
+        return versions
+
     def read_results(self) -> Any:
         """Every stored result row as one ``pyarrow.Table`` (None when there is none)."""
         return self._concat(self._read_parts(self.results_dir))
@@ -1320,6 +1385,7 @@ class ResultStore:
             "error": result.error,
             "wall_time_s": float(result.wall_time_s),
             "worker": result.worker,
+            "code_version": result.code_version,
             "config_json": result.config.config_json(),
         }
         if result.status == "failed":
@@ -1359,6 +1425,7 @@ class ResultStore:
             ("error", pa.string()),
             ("wall_time_s", pa.float64()),
             ("worker", pa.string()),
+            ("code_version", pa.string()),
             ("config_json", pa.string()),
         ]
         if failures:
@@ -1505,7 +1572,7 @@ def _dask_results(
         by_key = {f.key: c for f, c in zip(futures, configs, strict=True)}
         pending = set(futures)
         try:
-            for future in as_completed(futures):
+            for future in as_completed(futures, loop=client.loop):
                 pending.discard(future)
                 config = by_key[future.key]
                 if future.status == "finished":
@@ -1737,6 +1804,14 @@ def run_sweep(
             )
         (root / "spec.toml").write_text(spec.text, encoding="utf-8")
         done = store.done_ids()
+        other = store.code_versions() - {code_version()}
+        if done and other:
+            print(
+                f"sweep: warning: {root} holds runs computed by other code "
+                f"({', '.join(sorted(other))}; now {code_version()}); the new runs may not "
+                "match them bit for bit",
+                file=stream or sys.stderr,
+            )
         todo = [c for c in configs if c.run_id not in done]
         skipped = len(configs) - len(todo)
         meter = _Progress(len(todo), stream) if progress and todo else None
@@ -1949,11 +2024,14 @@ def summary_markdown(
     by: Sequence[str],
     counts: Mapping[str, int],
     failures: Sequence[Mapping[str, Any]] = (),
+    notes: Sequence[str] = (),
 ) -> str:
     """The summary as Markdown: counts, then per metric the overall and per-condition tables."""
     lines = [f"# Sweep {spec.name}: summary", ""]
     if spec.description:
         lines += [spec.description, ""]
+    for note in notes:
+        lines += [f"> **Note:** {note}", ""]
     swept = (
         ", ".join(
             f"{spec.variable_label(v)} "
@@ -2084,7 +2162,16 @@ def write_summary(
         "failed": len(failures),
         "missing": len(configs) - len(done) - len(failures),
     }
-    text = summary_markdown(spec, per_condition, overall, by, counts, failures)
+    versions = Counter(r["code_version"] for r in rows if r["joint"] == 1)
+    notes = []
+    if len(versions) > 1:
+        listed = ", ".join(f"{v} ({n} runs)" for v, n in versions.most_common())
+        notes.append(
+            f"the stored runs were computed by {len(versions)} different code versions "
+            f"({listed}); results of different code can differ. Run the sweep into a new "
+            "folder for results of one version."
+        )
+    text = summary_markdown(spec, per_condition, overall, by, counts, failures, notes)
     files["summary.md"].write_text(text, encoding="utf-8")
     if rows:
         files.update(sweep_figures(rows, spec, root / "figures"))
@@ -2106,12 +2193,15 @@ def sweep_figures(
 ) -> dict[str, Path]:
     """Distribution of each metric per controller, and each metric against each swept variable.
 
-    Files (one row of panels per scenario, one column per joint of ``spec.joints``):
+    Files (one row of panels per scenario, one column per joint of ``spec.joints``), for
+    every metric of ``spec.figure_metrics``:
 
-    - ``distribution_<metric>.png``: box plots over every run of each controller (finite
-      values; the count of undefined or diverged runs is printed above each box);
-    - ``<metric>_vs_<variable>.png``: every run as a dot, and the median per value for a
-      grid variable, per controller (a controller's setting: that controller only).
+    - ``distribution_<metric>.png``: box plots (quartiles, whiskers at 1.5 IQR) over every
+      run of each controller, all conditions pooled; finite values only, the count of
+      undefined or diverged runs is printed above each box;
+    - ``<metric>_vs_<variable>.png``: every run as a dot and, for a grid variable, the
+      median per value as a line, per controller (a controller's setting: that controller
+      only); log x axis for a log-uniform variable or values spanning over 100x.
 
     Returns
     -------
@@ -2125,148 +2215,100 @@ def sweep_figures(
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    scenarios = [s for s in spec.scenarios if any(r["scenario"] == s for r in rows)]
-    controllers = [c for c in spec.controllers if any(r["controller"] == c for r in rows)]
+    cells: dict[tuple[str, str, int], list[Mapping[str, Any]]] = {}
+    for r in rows:
+        cells.setdefault((r["scenario"], r["controller"], int(r["joint"])), []).append(r)
+    scenarios = [s for s in spec.scenarios if any(k[0] == s for k in cells)]
+    controllers = [c for c in spec.controllers if any(k[1] == c for k in cells)]
     joints = list(spec.joints)
+    n_runs = len({r["run_id"] for r in rows})
     files: dict[str, Path] = {}
 
-    def values_of(sel: Iterable[Mapping[str, Any]], metric: str) -> tuple[np.ndarray, int]:
-        v = np.array([np.nan if r["diverged"] else float(r[metric]) for r in sel], dtype=float)
-        return v[np.isfinite(v)], int(np.sum(~np.isfinite(v)))
+    def metric_values(sel: Sequence[Mapping[str, Any]], metric: str) -> np.ndarray:
+        return np.array([np.nan if r["diverged"] else float(r[metric]) for r in sel], dtype=float)
 
     def panels(title: str) -> tuple[Any, np.ndarray]:
         fig, axes = plt.subplots(
-            len(scenarios),
-            len(joints),
-            squeeze=False,
+            len(scenarios), len(joints), squeeze=False, constrained_layout=True,
             figsize=(3.2 * len(joints) + 1.0, 2.8 * len(scenarios) + 1.0),
-            constrained_layout=True,
-        )
+        )  # fmt: skip
         fig.suptitle(title)
         return fig, axes
 
-    for metric in spec.figure_metrics:
-        n_runs = len({r["run_id"] for r in rows})
-        fig, axes = panels(
-            f"{spec.name}: {METRIC_LABELS[metric]} per controller "
-            f"({n_runs} runs, {spec.t_end:g} s each)"
-        )
-        for i, scen in enumerate(scenarios):
-            for k, joint in enumerate(joints):
-                ax = axes[i, k]
-                data, bad = [], []
-                for ctrl in controllers:
-                    v, n_bad = values_of(
-                        (
-                            r
-                            for r in rows
-                            if r["scenario"] == scen
-                            and r["controller"] == ctrl
-                            and r["joint"] == joint
-                        ),
-                        metric,
-                    )
-                    data.append(v)
-                    bad.append(n_bad)
-                positions = np.arange(1, len(controllers) + 1)
-                ax.boxplot(
-                    [d if d.size else [np.nan] for d in data],
-                    positions=positions,
-                    widths=0.6,
-                    showfliers=True,
-                )
-                for p, n_bad in zip(positions, bad, strict=True):
-                    if n_bad:
-                        ax.annotate(
-                            f"{n_bad} n.s.",
-                            (p, 1.0),
-                            xycoords=("data", "axes fraction"),
-                            ha="center",
-                            va="bottom",
-                            fontsize=7,
-                            color="tab:red",
-                        )
-                ax.set_xticks(positions)
-                ax.set_xticklabels(
-                    [CONTROLLER_LABELS.get(c, c) for c in controllers],
-                    rotation=30,
-                    ha="right",
-                    fontsize=7,
-                )
-                ax.set_title(f"{scen}, joint {joint}", fontsize=9)
-                if k == 0:
-                    ax.set_ylabel(METRIC_LABELS[metric], fontsize=8)
-                ax.grid(True, axis="y", alpha=0.3)
-        name = f"distribution_{metric}.png"
+    def save(fig: Any, name: str) -> None:
         fig.savefig(folder / name, dpi=110)
         plt.close(fig)
         files[name] = folder / name
+
+    for metric in spec.figure_metrics:
+        label = METRIC_LABELS[metric]
+        fig, axes = panels(f"{spec.name}: {label} per controller, all conditions pooled "
+                           f"({n_runs} runs of {spec.t_end:g} s)")  # fmt: skip
+        positions = np.arange(1, len(controllers) + 1)
+        for i, scen in enumerate(scenarios):
+            for k, joint in enumerate(joints):
+                ax = axes[i, k]
+                values = [metric_values(cells.get((scen, c, joint), []), metric)
+                          for c in controllers]  # fmt: skip
+                finite = [v[np.isfinite(v)] for v in values]
+                ax.boxplot([f if f.size else [np.nan] for f in finite], positions=positions,
+                           widths=0.6)  # fmt: skip
+                for p, v, f in zip(positions, values, finite, strict=True):
+                    if v.size > f.size:
+                        ax.annotate(f"{v.size - f.size} n.s.", (p, 1.0), ha="center",
+                                    xycoords=("data", "axes fraction"), va="bottom",
+                                    fontsize=7, color="tab:red")  # fmt: skip
+                ax.set_xticks(positions)
+                ax.set_xticklabels([CONTROLLER_LABELS.get(c, c) for c in controllers],
+                                   rotation=30, ha="right", fontsize=7)  # fmt: skip
+                ax.set_title(f"{scen}, joint {joint}", fontsize=9)
+                if k == 0:
+                    ax.set_ylabel(label, fontsize=8)
+                ax.grid(True, axis="y", alpha=0.3)
+        save(fig, f"distribution_{metric}.png")
 
     for var in spec.swept:
         if not spec.is_numeric(var):
             continue
         owner = _owner(var)
         ctrls = [c for c in controllers if owner in (None, c)]
-        xs_all = np.array([float(r[var]) for r in rows if r.get(var) is not None], dtype=float)
-        log_x = (var in spec.random and spec.random[var][0] == "loguniform") or (
-            xs_all.size and np.min(xs_all) > 0 and np.max(xs_all) / np.min(xs_all) > 100
+        xs = np.array([float(r[var]) for r in rows if r.get(var) is not None], dtype=float)
+        log_x = (var in spec.random and spec.random[var][0] == "loguniform") or bool(
+            xs.size and xs.min() > 0 and xs.max() / xs.min() > 100
         )
         for metric in spec.figure_metrics:
-            fig, axes = panels(
-                f"{spec.name}: {METRIC_LABELS[metric]} against {spec.variable_label(var)}"
-            )
+            label = METRIC_LABELS[metric]
+            fig, axes = panels(f"{spec.name}: {label} against {spec.variable_label(var)}")
             for i, scen in enumerate(scenarios):
                 for k, joint in enumerate(joints):
                     ax = axes[i, k]
                     for ci, ctrl in enumerate(ctrls):
-                        sel = [
-                            r
-                            for r in rows
-                            if r["scenario"] == scen
-                            and r["controller"] == ctrl
-                            and r["joint"] == joint
-                            and r.get(var) is not None
-                        ]
+                        sel = [r for r in cells.get((scen, ctrl, joint), [])
+                               if r.get(var) is not None]  # fmt: skip
                         if not sel:
                             continue
                         x = np.array([float(r[var]) for r in sel])
-                        y = np.array([np.nan if r["diverged"] else float(r[metric]) for r in sel])
+                        y = metric_values(sel, metric)
                         color = _controller_color(ctrl, ci)
                         ok = np.isfinite(y)
-                        ax.plot(
-                            x[ok],
-                            y[ok],
-                            "o",
-                            ms=3,
-                            alpha=0.5,
-                            color=color,
-                            label=CONTROLLER_LABELS.get(ctrl, ctrl),
-                        )
+                        ax.plot(x[ok], y[ok], "o", ms=3, alpha=0.5, color=color,
+                                label=CONTROLLER_LABELS.get(ctrl, ctrl))  # fmt: skip
                         if var in spec.grid:
                             grid_x = sorted(set(x.tolist()))
                             med = [percentile(y[x == gx], 50) for gx in grid_x]
-                            med = [m if math.isfinite(m) else np.nan for m in med]
-                            ax.plot(grid_x, med, "-", color=color, lw=1.3)
+                            ax.plot(grid_x, [m if math.isfinite(m) else np.nan for m in med],
+                                    "-", color=color, lw=1.3)  # fmt: skip
                     if log_x:
                         ax.set_xscale("log")
                     ax.set_title(f"{scen}, joint {joint}", fontsize=9)
                     ax.set_xlabel(spec.variable_label(var), fontsize=8)
                     if k == 0:
-                        ax.set_ylabel(METRIC_LABELS[metric], fontsize=8)
+                        ax.set_ylabel(label, fontsize=8)
                     ax.grid(True, alpha=0.3)
             handles, labels = axes[0, 0].get_legend_handles_labels()
             if handles:
-                fig.legend(
-                    handles,
-                    labels,
-                    loc="outside lower center",
-                    ncol=len(handles),
-                    fontsize=8,
-                    title="dots: runs; lines: median per grid value",
-                    title_fontsize=8,
-                )
-            name = f"{metric}_vs_{re.sub(r'[^A-Za-z0-9_-]+', '_', var)}.png"
-            fig.savefig(folder / name, dpi=110)
-            plt.close(fig)
-            files[name] = folder / name
+                what = "dots: runs" + ("; lines: median per grid value" if var in spec.grid else "")
+                fig.legend(handles, labels, loc="outside lower center", ncol=len(handles),
+                           fontsize=8, title=what, title_fontsize=8)  # fmt: skip
+            save(fig, f"{metric}_vs_{re.sub(r'[^A-Za-z0-9_-]+', '_', var)}.png")
     return files
