@@ -2,8 +2,12 @@
 
 Each subcommand lives in its own module ``nnpid_cosim.commands.<name>`` with two
 functions, ``add_arguments(parser)`` and ``run(args) -> int``; this module only routes.
-Exit status: 0 on success, 2 on a usage error, 1 when a run fails. Errors go to stderr as
-one or two plain lines; ``--debug`` shows the traceback.
+Exit status: 0 on success, 2 on a usage error (bad arguments, a bad diagram file or bad
+settings: nothing was run), 1 when a run fails, 130 on Ctrl-C. Errors go to stderr as one or
+two plain lines: ``nnpid-cosim COMMAND: error: ...`` for usage errors, ``nnpid-cosim COMMAND:
+ErrorType: ...`` then what was kept (the exception's notes) and the ``--debug`` hint for run
+failures (a diagram with several problems lists one per line); ``--debug`` shows the
+traceback instead.
 """
 
 from __future__ import annotations
@@ -62,7 +66,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
-        parser.print_help()
+        parser.print_usage(sys.stderr)
+        print(f"nnpid-cosim: error: give a command: {', '.join(COMMANDS)} (--help for more)",
+              file=sys.stderr)  # fmt: skip
         return 2
     try:
         return int(args._module.run(args) or 0)
@@ -77,9 +83,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:  # noqa: BLE001 - the CLI boundary turns failures into one line
         if args.debug:
             raise
-        print(f"nnpid-cosim {args.command}: {type(exc).__name__}: {exc}", file=sys.stderr)
-        print("(run with --debug for the traceback)", file=sys.stderr)
+        print(f"nnpid-cosim {args.command}: {_describe(exc)}", file=sys.stderr)
+        notes = [str(n) for n in getattr(exc, "__notes__", ())]
+        print("; ".join([*notes, "run with --debug for the traceback"]), file=sys.stderr)
         return 1
+
+
+def _describe(exc: BaseException) -> str:
+    """``ErrorType: message``; for an OSError ``ErrorType: what: path`` without the errno."""
+    if isinstance(exc, OSError) and exc.strerror and exc.filename is not None:
+        return f"{type(exc).__name__}: {exc.strerror}: {exc.filename}"
+    return f"{type(exc).__name__}: {exc}"
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -3,14 +3,19 @@
 Diagram mode: ``simulate DIAGRAM.toml [--out run.csv] [--t-end T] [--plot run.png]`` (the
 file format is described in nnpid_cosim.diagram_file; see examples/). Scenario mode:
 ``simulate --scenario no-load --controller pid [--plant fmu] [--seed N] [--t-end T] [--out
-run.csv]``. A run that fails (a block error, a NaN reaching a block) exits with status 1;
-with --out the samples computed before the failure are still written.
+run.csv]``. A run that fails (a block error, a NaN reaching a block, diverging controller
+weights) exits with status 1; with --out the samples computed before the failure are still
+written to the CSV, and the error to ``<CSV stem>.error.json`` beside it (what failed, the
+block, the port, the time, the number of samples), which a later successful run removes.
+A bad diagram file or bad settings exit with status 2 and nothing is run.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +39,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     scenario.add_argument("--controller", metavar="C", help="pid, pid-tuned, nnpid, ...")
     scenario.add_argument("--plant", metavar="P", help="analytical (default) or fmu")
     scenario.add_argument("--seed", type=int, metavar="N", help="seed of the run")
+
+
+def error_record_path(csv_path: Path) -> Path:
+    """Where the error record of a run writing ``csv_path`` goes: ``<stem>.error.json``."""
+    return csv_path.with_name(csv_path.stem + ".error.json")
+
+
+def _write_error_record(csv_path: Path, record: dict[str, Any], **context: Any) -> Path:
+    path = error_record_path(csv_path)
+    data = {**record, "csv": str(csv_path), **context}
+    path.write_text(json.dumps(data, indent=2, default=str) + "\n")
+    return path
+
+
+def _clear_error_record(csv_path: Path | None) -> None:
+    if csv_path is not None:
+        error_record_path(csv_path).unlink(missing_ok=True)
 
 
 def _format_value(value: Any) -> str:
@@ -60,10 +82,18 @@ def _run_diagram(args: argparse.Namespace) -> int:
     except DiagramError as exc:
         raise UsageError(f"{args.diagram}: {exc}") from None
     except SimulationError as exc:
-        if args.out is not None and exc.result is not None and len(exc.result.time):
-            exc.result.to_csv(args.out)
-            if hasattr(exc, "add_note"):
-                exc.add_note(f"the {len(exc.result.time)} samples before it are in {args.out}")
+        if args.out is None:
+            note = "give --out CSV to keep the samples before the failure and an error record"
+        else:
+            samples = 0 if exc.result is None else len(exc.result.time)
+            if exc.result is not None:
+                exc.result.to_csv(args.out)
+            record = _write_error_record(
+                args.out, exc.to_dict(), diagram=str(args.diagram), t_end_s=t_end, complete=False
+            )
+            note = f"the {samples} samples before it are in {args.out}, the error in {record}"
+        if hasattr(exc, "add_note"):
+            exc.add_note(note)
         raise
     d = loaded.diagram
     title = loaded.description or str(args.diagram)
@@ -76,6 +106,7 @@ def _run_diagram(args: argparse.Namespace) -> int:
         print(f"  {name} = [{_format_value(result[name][-1])}] {result.units[name]}")
     if args.out is not None:
         result.to_csv(args.out)
+        _clear_error_record(args.out)
         print(f"wrote {args.out} ({len(result.signals)} signals, {len(result.time)} samples)")
     if args.plot is not None:
         import matplotlib
@@ -100,10 +131,19 @@ def _run_scenario(args: argparse.Namespace) -> int:
             options[key] = getattr(args, key)
     try:
         outcome = run_scenario(args.scenario, args.controller, **options)
-    except (KeyError, ValueError) as exc:  # unknown scenario, controller or plant
+    except (KeyError, ValueError) as exc:  # unknown scenario, controller or plant; bad t_end
         raise UsageError(str(exc.args[0] if exc.args else exc)) from None
+    stopped = bool(getattr(outcome, "diverged", False) or getattr(outcome, "failed", False))
+    record = None
     if args.out is not None and hasattr(outcome, "to_csv"):
         outcome.to_csv(args.out)
+        if stopped:
+            record = _write_error_record(
+                args.out, getattr(outcome, "error_record", None) or {"message": outcome.error},
+                scenario=args.scenario, controller=args.controller, complete=False,
+            )  # fmt: skip
+        else:
+            _clear_error_record(args.out)
     summary = ", ".join(
         f"{key} {getattr(outcome, key)}"
         for key in ("scenario", "controller", "plant", "seed")
@@ -112,8 +152,15 @@ def _run_scenario(args: argparse.Namespace) -> int:
     print(f"{summary}: wall time {getattr(outcome, 'wall_time', float('nan')):.3g} s")
     if args.out is not None:
         print(f"wrote {args.out}")
-    if getattr(outcome, "diverged", False):
-        print(f"the run diverged: {getattr(outcome, 'error', '')}")
+    if stopped:
+        what = "diverged" if getattr(outcome, "diverged", False) else "failed"
+        print(f"nnpid-cosim simulate: the run {what}: {outcome.error}", file=sys.stderr)
+        samples = len(getattr(outcome, "time", ()))
+        if record is not None:
+            where = f"the {samples} samples before it are in {args.out}, the error in {record}"
+        else:
+            where = "give --out CSV to keep the samples before it and an error record"
+        print(where, file=sys.stderr)
         return 1
     return 0
 

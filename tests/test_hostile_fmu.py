@@ -1,0 +1,328 @@
+"""Hostile FMU files: every one ends in a clear FMUError (or a diagram/simulation error) that
+names the problem, before anything is extracted or run.
+
+The hostile archives are made from the session's ``RobotArm4.fmu`` (``robot_arm_fmu``
+fixture): its model description edited, members dropped or added.
+"""
+
+from __future__ import annotations
+
+import re
+import stat
+import tempfile
+import zipfile
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+
+from nnpid_cosim.blocks import Constant, Gain, Step
+from nnpid_cosim.blocks.fmu import FMUBlock, FMUError
+from nnpid_cosim.diagram import Diagram, DiagramError, NonFiniteSignalError, SimulationError
+from nnpid_cosim.diagram_file import DiagramFileError, loads_diagram
+from nnpid_cosim.scenarios import run_scenario
+
+
+def _members(fmu: Path) -> dict[str, tuple[zipfile.ZipInfo, bytes]]:
+    with zipfile.ZipFile(fmu) as z:
+        return {i.filename: (i, z.read(i)) for i in z.infolist()}
+
+
+def _repack(
+    fmu: Path,
+    out: Path,
+    *,
+    drop: tuple[str, ...] = (),
+    xml: str | None = None,
+    extra: dict[str, bytes] | None = None,
+) -> Path:
+    """A copy of ``fmu`` without the members starting with ``drop``, with another XML and
+    extra members (names written verbatim)."""
+    with zipfile.ZipFile(out, "w") as z:
+        for name, (info, data) in _members(fmu).items():
+            if any(name.startswith(d) for d in drop):
+                continue
+            if name == "modelDescription.xml" and xml is not None:
+                data = xml.encode()
+            z.writestr(info, data)
+        for name, data in (extra or {}).items():
+            z.writestr(zipfile.ZipInfo(name), data)
+    return out
+
+
+def _xml(fmu: Path) -> str:
+    return _members(fmu)["modelDescription.xml"][1].decode()
+
+
+# --------------------------------------------------------------------------- the file
+
+
+def test_a_path_that_does_not_exist(tmp_path):
+    with pytest.raises(FileNotFoundError, match="FMUBlock: no FMU at '.*nowhere.fmu'"):
+        FMUBlock(tmp_path / "nowhere.fmu")
+
+
+def test_a_file_that_is_not_a_zip(tmp_path):
+    bad = tmp_path / "text.fmu"
+    bad.write_text("this is not an FMU\n")
+    with pytest.raises(FMUError, match="text.fmu is not an FMU: it is not a zip archive"):
+        FMUBlock(bad)
+
+
+def test_a_zip_without_model_description(tmp_path, robot_arm_fmu):
+    bad = _repack(robot_arm_fmu, tmp_path / "nomd.fmu", drop=("modelDescription.xml",))
+    with pytest.raises(FMUError) as info:
+        FMUBlock(bad)
+    msg = str(info.value)
+    assert "nomd.fmu is not an FMU: the archive has no modelDescription.xml at its root" in msg
+    assert "binaries/linux64/RobotArm4.so" in msg  # says what the archive holds instead
+
+
+def test_a_folder_without_model_description(tmp_path):
+    with pytest.raises(FMUError, match="is a folder without modelDescription.xml"):
+        FMUBlock(tmp_path)
+
+
+def test_a_malformed_model_description_names_the_line(tmp_path, robot_arm_fmu):
+    xml = _xml(robot_arm_fmu).replace("<ModelVariables>", "<ModelVariables", 1)
+    line = xml[: xml.index("<ModelVariables")].count("\n") + 1
+    bad = _repack(robot_arm_fmu, tmp_path / "malformed.fmu", xml=xml)
+    with pytest.raises(FMUError) as info:
+        FMUBlock(bad)
+    msg = str(info.value)
+    assert "malformed.fmu: modelDescription.xml is malformed XML" in msg
+    # the unclosed tag is noticed on the next line, where its attributes should be
+    assert f"line {line + 1}, column" in msg
+
+
+def test_a_model_description_that_is_not_fmi(tmp_path, robot_arm_fmu):
+    bad = _repack(robot_arm_fmu, tmp_path / "other.fmu", xml="<?xml version='1.0'?><html/>")
+    with pytest.raises(FMUError, match="root element <html>, expected <fmiModelDescription>"):
+        FMUBlock(bad)
+
+
+@pytest.mark.parametrize("version", ["1.0", "3.0"])
+def test_fmi_1_and_3_are_refused_by_version(tmp_path, robot_arm_fmu, version):
+    xml = _xml(robot_arm_fmu).replace('fmiVersion="2.0"', f'fmiVersion="{version}"', 1)
+    bad = _repack(robot_arm_fmu, tmp_path / f"fmi{version}.fmu", xml=xml)
+    with pytest.raises(FMUError, match=rf"is an FMI {version} FMU; FMUBlock supports FMI 2.0 "
+                       r"Co-Simulation only"):  # fmt: skip
+        FMUBlock(bad)
+
+
+def test_model_exchange_only_is_refused(tmp_path, robot_arm_fmu):
+    xml = re.sub(r"<CoSimulation[^>]*?/>|<CoSimulation.*?</CoSimulation>", "",
+                 _xml(robot_arm_fmu), count=1, flags=re.S)  # fmt: skip
+    assert "<CoSimulation" not in xml and "<ModelExchange" in xml
+    bad = _repack(robot_arm_fmu, tmp_path / "me.fmu", xml=xml)
+    with pytest.raises(FMUError, match="has no Co-Simulation interface .*needs an FMI 2.0 "
+                       "Co-Simulation FMU"):  # fmt: skip
+        FMUBlock(bad)
+
+
+def test_no_binary_for_this_platform(tmp_path, robot_arm_fmu):
+    bad = _repack(robot_arm_fmu, tmp_path / "sources_only.fmu", drop=("binaries/",))
+    with pytest.raises(FMUError) as info:
+        FMUBlock(bad)
+    msg = str(info.value)
+    assert f"sources_only.fmu has no binary for this platform ({fmpy.platform})" in msg
+    assert "c-code" in msg and "fmpy compile" in msg  # it ships C sources: says how to go on
+
+
+# --------------------------------------------------------------------------- zip slip
+
+
+EVIL_MEMBERS = [
+    ("../escaped.txt", "climbs out of the folder with '..'"),
+    ("binaries/../../escaped.txt", "climbs out of the folder with '..'"),
+    ("/tmp/escaped.txt", "is an absolute path"),
+    ("C:/escaped.txt", "names a drive or device"),
+    ("..\\escaped.txt", "contains a backslash"),
+]
+
+
+@pytest.mark.parametrize(("member", "reason"), EVIL_MEMBERS)
+def test_members_that_climb_out_are_refused_before_anything_is_written(
+    tmp_path, robot_arm_fmu, monkeypatch, member, reason
+):
+    folder = tmp_path / "fmus"
+    folder.mkdir()
+    evil = _repack(robot_arm_fmu, folder / "evil.fmu", extra={member: b"pwned\n"})
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))  # where fmpy.extract would unpack
+    extracted = []
+    monkeypatch.setattr(fmpy, "extract", lambda *a, **k: extracted.append(a) or str(temp / "x"))
+    with pytest.raises(FMUError) as info:
+        FMUBlock(evil)
+    msg = str(info.value)
+    assert f"evil.fmu is refused: its member {member!r}" in msg
+    assert "would be written outside the extraction folder" in msg and reason in msg
+    assert "nothing was extracted" in msg
+    assert extracted == []  # refused before extraction
+    assert list(temp.iterdir()) == []
+    assert sorted(p.name for p in tmp_path.rglob("*escaped*")) == []
+    assert sorted(p.name for p in folder.iterdir()) == ["evil.fmu"]
+
+
+def test_a_symbolic_link_member_is_refused(tmp_path, robot_arm_fmu):
+    link = zipfile.ZipInfo("resources/link")
+    link.external_attr = (stat.S_IFLNK | 0o777) << 16
+    out = tmp_path / "link.fmu"
+    _repack(robot_arm_fmu, out)
+    with zipfile.ZipFile(out, "a") as z:
+        z.writestr(link, "/etc/passwd")
+    with pytest.raises(FMUError, match="member 'resources/link' would be written outside the "
+                       r"extraction folder \(it is a symbolic link\)"):  # fmt: skip
+        FMUBlock(out)
+
+
+def test_the_same_archive_without_the_evil_member_is_accepted(tmp_path, robot_arm_fmu):
+    block = FMUBlock(_repack(robot_arm_fmu, tmp_path / "clean.fmu"))
+    assert set(block.input_ports) == {"u", "tau_d"}
+    assert Path(block.unzip_directory, "modelDescription.xml").is_file()
+
+
+# --------------------------------------------------------------------------- ports
+
+
+def _renamed_fmu(tmp_path: Path, fmu: Path) -> Path:
+    """RobotArm4 whose torque inputs are called torque[1..4], as another tool might."""
+    xml = _xml(fmu).replace('name="tau_d[', 'name="torque[')
+    return _repack(fmu, tmp_path / "Foreign.fmu", xml=xml)
+
+
+def test_ports_the_diagram_connects_but_the_fmu_lacks_are_named(tmp_path, robot_arm_fmu):
+    with pytest.raises(DiagramError) as info:
+        run_scenario("no-load", "pid", plant="fmu", fmu_path=_renamed_fmu(tmp_path, robot_arm_fmu),
+                     t_end=0.01)  # fmt: skip
+    msg = str(info.value)
+    assert "block 'plant' (FMUBlock) has no input port 'tau_d' (input ports: u, torque)" in msg
+    assert "the FMU Foreign.fmu has no Real input variable 'tau_d' or 'tau_d[1]'" in msg
+    assert "its Real inputs: u[1]..u[4], torque[1]..torque[4]" in msg
+    assert "its Real outputs: q[1]..q[4], qd[1]..qd[4], i[1]..i[4]" in msg
+    assert "input port 'torque' is not connected" in msg
+
+
+def test_elements_outputs_as_inputs_and_widths_are_explained(robot_arm_fmu):
+    d = Diagram()
+    d.add("plant", FMUBlock(robot_arm_fmu))
+    d.add("c", Constant(np.zeros(3), unit="V"))
+    d.add("tau", Constant(np.zeros(4), unit="N m"))
+    d.connect("c.y", "plant.u")
+    d.connect("tau.y", "plant.u[1]", "plant.q")
+    with pytest.raises(DiagramError) as info:
+        d.check()
+    msg = str(info.value)
+    assert "width mismatch, output 'c.y' has width 3 but input 'plant.u' has width 4" in msg
+    assert "'u[1]' is element 1 of the FMU port 'u' (width 4): connect the whole port 'u'" in msg
+    assert "no input port 'q'" in msg and "('q' is an output of the FMU)" in msg
+    assert "input port 'tau_d' is not connected" in msg
+
+
+def test_an_unknown_output_is_named_with_the_available_ones(robot_arm_fmu):
+    d = Diagram()
+    d.add("plant", FMUBlock(robot_arm_fmu))
+    d.add("g", Constant(np.zeros(4), unit="V"))
+    d.add("probe", Gain(1.0, width=4, input_unit="rad"))
+    d.connect("g.y", "plant.u", "plant.tau_d")
+    d.connect("plant.angle", "probe.u")
+    with pytest.raises(DiagramError) as info:
+        d.check()
+    msg = str(info.value)
+    assert "has no output port 'angle' (output ports: q, qd, i)" in msg
+    assert "no Real output variable 'angle' or 'angle[1]'" in msg
+    assert "its Real outputs: q[1]..q[4]" in msg
+
+
+# --------------------------------------------------------------------------- values and calls
+
+
+def test_a_parameter_outside_the_model_descriptions_range_is_refused_at_once(robot_arm_fmu):
+    with pytest.raises(FMUError, match=r"parameter 'payload' = 60.0 kg is out of range; "
+                       r"accepted: \[0, 50\] kg"):  # fmt: skip
+        FMUBlock(robot_arm_fmu, parameters={"payload": 60.0})
+
+
+def test_a_diagram_file_with_a_bad_fmu_parameter_names_the_line(tmp_path, robot_arm_fmu):
+    text = f"""connections = []
+[run]
+t_end = 0.01
+[blocks.arm]
+type = "FMUBlock"
+path = "{robot_arm_fmu}"
+parameters = {{ payload = -1.0 }}
+"""
+    with pytest.raises(DiagramFileError, match=r"d.toml:4: block 'arm' \(FMUBlock\): FMUError: "
+                       r".*'payload' = -1.0 kg is out of range"):  # fmt: skip
+        loads_diagram(text, source="d.toml")
+    missing = text.replace(str(robot_arm_fmu), str(tmp_path / "gone.fmu"))
+    with pytest.raises(DiagramFileError, match="d.toml:4: block 'arm' .*no FMU at .*gone.fmu"):
+        loads_diagram(missing, source="d.toml")
+
+
+def _arm_loop(fmu: Path, **parameters) -> tuple[Diagram, FMUBlock]:
+    block = FMUBlock(fmu, parameters=parameters)
+    d = Diagram(step=1e-3)
+    d.add("u", Step(0.05, 0.0, [5.0] * 4, unit="V"))
+    d.add("tau", Constant(np.zeros(4), unit="N m"))
+    d.add("plant", block)
+    d.connect("u.y", "plant.u")
+    d.connect("tau.y", "plant.tau_d")
+    return d, block
+
+
+def test_fmi2_error_in_the_middle_of_a_run(robot_arm_fmu):
+    # a Newton tolerance no step can meet once the arm moves: fmi2DoStep returns fmi2Error
+    d, block = _arm_loop(robot_arm_fmu, newton_tolerance=1e-20)
+    with pytest.raises(SimulationError) as info:
+        d.run(0.2)
+    err = info.value
+    msg = str(err)
+    assert err.block == "plant" and err.phase == "step" and err.time == pytest.approx(0.05)
+    assert "block 'plant' (FMUBlock) failed in step() at t = 0.05 s" in msg
+    assert "fmi2DoStep failed with status 3 (error)" in msg
+    assert "the FMU logged: [error]" in msg and "did not converge" in msg
+    assert isinstance(err.__cause__, FMUError) and err.__cause__.status == 3
+    assert err.result is not None and len(err.result.time) == 51  # t = 0 .. 0.05 s kept
+    assert not block.instantiated  # terminated and freed
+    record = err.to_dict()
+    assert record["cause"] == "FMUError" and record["samples"] == 51
+    assert record["time_s"] == pytest.approx(0.05)
+
+
+def test_an_out_of_range_parameter_the_xml_cannot_express_fails_initialization(robot_arm_fmu):
+    d, block = _arm_loop(robot_arm_fmu, gear_ratio=0.0)  # (0, inf): min="0" is inclusive
+    with pytest.raises(SimulationError) as info:
+        d.run(0.01)
+    msg = str(info.value)
+    assert "failed in initialize() at t = 0 s" in msg
+    assert "parameter gear_ratio = 0 1 is out of range; accepted: (0, inf)" in msg
+    assert not block.instantiated
+
+
+def test_nan_at_the_fmu_input_is_stopped_by_the_master_and_refused_by_the_fmu(robot_arm_fmu):
+    class NaNAfter(Constant):
+        def outputs(self, t, inputs):
+            return {"y": np.full(4, np.nan if t >= 0.01 else 0.0)}
+
+    d = Diagram(step=1e-3)
+    d.add("u", NaNAfter(np.zeros(4), unit="V"))
+    d.add("tau", Constant(np.zeros(4), unit="N m"))
+    d.add("plant", FMUBlock(robot_arm_fmu))
+    d.connect("u.y", "plant.u")
+    d.connect("tau.y", "plant.tau_d")
+    stopped = (r"non-finite value \[nan, nan, nan, nan\] at input 'plant.u' \(FMUBlock\) at "
+               r"t = 0.01 s, coming from 'u.y'")  # fmt: skip
+    with pytest.raises(NonFiniteSignalError, match=stopped):
+        d.run(0.05)
+    # called directly (no master in between), the FMU itself refuses it with fmi2Error
+    block = FMUBlock(robot_arm_fmu)
+    block.initialize(0.0)
+    try:
+        with pytest.raises(FMUError, match=r"fmi2SetReal failed with status 3 \(error\) at "
+                           r"t = 0 s; the FMU logged: .*input u\[2\] = nan refused"):  # fmt: skip
+            block.step(0.0, 1e-3, {"u": np.array([0.0, np.nan, 0, 0]), "tau_d": np.zeros(4)})
+    finally:
+        block.terminate()
