@@ -1077,7 +1077,9 @@ class RunResult:
     error : str or None
         What stopped a diverged run, or the failure.
     traceback : str or None
-        Traceback of a failure.
+        Traceback of a failure that raised.
+    detail : str or None
+        JSON error record of a run stopped part-way by a failing block (block, port, time).
     wall_time_s : float
         Wall-clock time of the run (s).
     worker : str
@@ -1093,6 +1095,7 @@ class RunResult:
     rows: list[dict[str, Any]] = field(default_factory=list)
     error: str | None = None
     traceback: str | None = None
+    detail: str | None = None
     wall_time_s: float = 0.0
     worker: str = ""
     code_version: str = ""
@@ -1183,6 +1186,17 @@ def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
                 fmu_path=config.fmu_path,
                 controller_options=dict(config.controller_options),
             )
+            trace = None
+            if with_trace:
+                trace = np.column_stack([run.time, np.degrees(run.r), np.degrees(run.q), run.u])
+            if getattr(run, "failed", False):  # a block failed part-way: no metrics
+                record = getattr(run, "error_record", None)
+                return RunResult(
+                    config, "failed", [], error=run.error,
+                    detail=None if record is None else json.dumps(_jsonable(record)),
+                    wall_time_s=time.perf_counter() - start, worker=_worker_name(),
+                    code_version=code_version(), trace=trace,
+                )  # fmt: skip
             spec = RunSpec(
                 config.scenario,
                 config.controller,
@@ -1198,9 +1212,6 @@ def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
                 }
                 for r in metrics_rows(run, spec)
             ]
-            trace = None
-            if with_trace:
-                trace = np.column_stack([run.time, np.degrees(run.r), np.degrees(run.q), run.u])
             return RunResult(
                 config,
                 "diverged" if run.diverged else "ok",
@@ -1390,7 +1401,13 @@ class ResultStore:
         }
         if result.status == "failed":
             self._failures.append(
-                {**base, **common, "traceback": result.traceback, "finished_at": time.time()}
+                {
+                    **base,
+                    **common,
+                    "traceback": result.traceback,
+                    "detail": result.detail,
+                    "finished_at": time.time(),
+                }
             )
             return
         for row in result.rows:
@@ -1429,7 +1446,11 @@ class ResultStore:
             ("config_json", pa.string()),
         ]
         if failures:
-            fields += [("traceback", pa.string()), ("finished_at", pa.float64())]
+            fields += [
+                ("traceback", pa.string()),
+                ("detail", pa.string()),
+                ("finished_at", pa.float64()),
+            ]
         return pa.schema(fields)
 
     def _write(self, folder: Path, rows: list[dict[str, Any]], failures: bool) -> None:
@@ -1482,43 +1503,110 @@ def _ignore_sigint() -> None:  # pragma: no cover - runs in the pool's processes
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _serial_results(configs: Sequence[RunConfig], with_trace: bool) -> Iterator[RunResult]:
+class _Interrupt:
+    """Ctrl-C during a sweep: the first stops starting runs and lets the running ones finish
+    (they are stored); a second raises KeyboardInterrupt (they are abandoned).
+
+    Installed only in the main thread and where SIGINT has Python's default handler.
+    """
+
+    def __init__(self, stream: Any = None) -> None:
+        self.requested = False
+        self.stream = stream
+        self._previous: Any = None
+
+    def __enter__(self) -> _Interrupt:
+        import signal
+
+        if (
+            threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        ):
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        print("\ninterrupted: finishing the runs in progress, then stopping (Ctrl-C again to "
+              "abandon them)", file=self.stream or sys.stderr, flush=True)  # fmt: skip
+
+    def __exit__(self, *exc: Any) -> None:
+        import signal
+
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
+def _mp_context() -> Any:
+    """A fork server that has imported the simulation code (POSIX), else spawn.
+
+    Workers forked from it start in milliseconds instead of importing numpy, scipy and
+    casadi again (seconds each), which also makes restarting a broken pool cheap. The fork
+    server is a single-threaded process of its own, so forking it is safe.
+    """
+    import multiprocessing
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():  # pragma: no cover
+        return get_context("spawn")
+    context = get_context("forkserver")
+    with contextlib.suppress(Exception):
+        context.set_forkserver_preload(["nnpid_cosim.sweep", "nnpid_cosim.scenarios"])
+    return context
+
+
+def _serial_results(
+    configs: Sequence[RunConfig], with_trace: bool, stop: _Interrupt
+) -> Iterator[RunResult]:
     for config in configs:
+        if stop.requested:
+            return
         yield run_config(config, with_trace)
 
 
 def _pool_results(
-    configs: Sequence[RunConfig], jobs: int, with_trace: bool, max_strikes: int = 3
+    configs: Sequence[RunConfig],
+    jobs: int,
+    with_trace: bool,
+    stop: _Interrupt,
+    max_strikes: int = 3,
 ) -> Iterator[RunResult]:
     """Results from a pool of ``jobs`` spawned processes, restarted when a worker dies.
 
-    At most ``2 * jobs`` runs are in flight; when the pool breaks (a worker process died)
-    each run in flight gets a strike and goes back in the queue; after ``max_strikes``
-    strikes it is reported as failed.
+    At most ``2 * jobs`` runs are in flight. When the pool breaks (a worker process died)
+    the runs in flight get a strike each and go back in the queue; a run with
+    ``max_strikes`` strikes is reported as failed. After ``stop.requested`` the queued runs
+    are dropped and the running ones finish.
     """
     queue = deque(configs)
     strikes: Counter[str] = Counter()
     window = 2 * jobs
-    while queue:
+    while queue and not stop.requested:
         pool = ProcessPoolExecutor(
-            max_workers=jobs, mp_context=get_context("spawn"), initializer=_ignore_sigint
+            max_workers=jobs, mp_context=_mp_context(), initializer=_ignore_sigint
         )
         inflight: dict[Future, RunConfig] = {}
         broken = False
         try:
-            while (queue or inflight) and not broken:
-                while queue and len(inflight) < window:
+            while not broken and (inflight or (queue and not stop.requested)):
+                if stop.requested:  # drop what has not started; let the rest finish
+                    for future in [f for f in inflight if f.cancel()]:
+                        del inflight[future]
+                    if not inflight:
+                        break
+                while queue and len(inflight) < window and not stop.requested:
                     config = queue.popleft()
                     inflight[pool.submit(run_config, config, with_trace)] = config
-                finished, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                finished, _ = wait(inflight, timeout=0.5, return_when=FIRST_COMPLETED)
                 for future in finished:
-                    config = inflight.pop(future)
                     exc = future.exception()
+                    if isinstance(exc, BrokenProcessPool):
+                        broken = True  # handled with the others below
+                        continue
+                    config = inflight.pop(future)
                     if exc is None:
                         yield future.result()
-                    elif isinstance(exc, BrokenProcessPool):
-                        inflight[future] = config  # handled with the others below
-                        broken = True
                     else:  # e.g. the result could not be pickled
                         yield _failed(config, f"{type(exc).__name__}: {exc}")
             if broken:
@@ -1533,8 +1621,8 @@ def _pool_results(
                     if strikes[config.run_id] >= max_strikes:
                         yield _failed(
                             config,
-                            f"a worker process died while this run was in "
-                            f"flight, {max_strikes} times",
+                            f"a worker process died while this run was in flight, "
+                            f"{max_strikes} times",
                         )
                     else:
                         queue.appendleft(config)
@@ -1544,12 +1632,17 @@ def _pool_results(
 
 
 def _dask_results(
-    configs: Sequence[RunConfig], scheduler: Any, with_trace: bool, lost: list[RunConfig]
+    configs: Sequence[RunConfig],
+    scheduler: Any,
+    with_trace: bool,
+    lost: list[RunConfig],
+    stop: _Interrupt,
 ) -> Iterator[RunResult]:
     """Results from a Dask distributed cluster (``scheduler``: address or ``Client``).
 
     Runs whose futures are lost (cancelled, the cluster went away) are appended to
     ``lost``; a run that killed its workers too often (``KilledWorker``) is a failure.
+    After ``stop.requested`` the runs not finished are cancelled.
     """
     try:
         from distributed import Client, as_completed
@@ -1589,6 +1682,8 @@ def _dask_results(
                     continue
                 future.release()
                 yield result
+                if stop.requested:
+                    break
         finally:
             if pending:
                 client.cancel(list(pending))
@@ -1817,16 +1912,16 @@ def run_sweep(
         meter = _Progress(len(todo), stream) if progress and todo else None
         results: list[RunResult] = []
         lost: list[RunConfig] = []
-        interrupted = False
         last_flush = time.perf_counter()
+        stop = _Interrupt(stream).__enter__()
         if not todo:
             source: Iterator[RunResult] = iter(())
         elif scheduler is not None:
-            source = _dask_results(todo, scheduler, spec.traces, lost)
+            source = _dask_results(todo, scheduler, spec.traces, lost, stop)
         elif jobs == 1 or len(todo) == 1:
-            source = _serial_results(todo, spec.traces)
+            source = _serial_results(todo, spec.traces, stop)
         else:
-            source = _pool_results(todo, min(jobs, len(todo)), spec.traces)
+            source = _pool_results(todo, min(jobs, len(todo)), spec.traces, stop)
         try:
             for result in source:
                 if result.trace is not None:
@@ -1841,9 +1936,10 @@ def run_sweep(
                     last_flush = time.perf_counter()
                 if on_result:
                     on_result(result)
-        except KeyboardInterrupt:
-            interrupted = True
+        except KeyboardInterrupt:  # a second Ctrl-C: the runs in progress are abandoned
+            stop.requested = True
         finally:
+            stop.__exit__()
             with contextlib.suppress(Exception):
                 close = getattr(source, "close", None)
                 if close:
@@ -1851,6 +1947,7 @@ def run_sweep(
             store.flush()
             if meter:
                 meter.close()
+        interrupted = stop.requested
         outcome = SweepResult(
             configs, skipped, results, lost, interrupted, time.perf_counter() - started, engine
         )
