@@ -1,0 +1,585 @@
+"""Tests of the sweep: spec parsing and errors, expansion, engines, the store, resume, summary.
+
+Runs are short (0.2 s of simulated time, ~0.05 s of wall time each). The Dask tests use a
+``LocalCluster`` on the loopback interface with 2 single-threaded worker processes.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import multiprocessing
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nnpid_cosim import cli
+from nnpid_cosim.sweep import (
+    ResultStore,
+    SpecError,
+    SweepError,
+    expand,
+    loads_spec,
+    percentile,
+    run_sweep,
+    summarize_sweep,
+)
+
+pq = pytest.importorskip("pyarrow.parquet")
+
+#: 12 runs: pid 2 payloads x 2 seeds, nnpid-ac 2 payloads x 2 q x 2 seeds.
+SMALL = """\
+name = "small"
+controllers = ["pid", "nnpid-ac"]
+scenarios = ["no-load"]
+seeds = [1, 2]
+
+[run]
+t_end = 0.2
+
+[grid]
+payload = [0.0, 2.0]
+nnpid-ac.q = [1e-6, 1e-5]
+
+[summary]
+metrics = ["iae_deg_s"]
+joints = [2]
+"""
+
+#: columns that differ between two executions of the same runs (time, process)
+VOLATILE = ("wall_time_s", "worker")
+
+
+def _spec(text: str = SMALL, **kwargs):
+    return loads_spec(textwrap.dedent(text), source="spec.toml", **kwargs)
+
+
+def _table(out: Path):
+    table = ResultStore(out).read_results()
+    return table.sort_by([("run_id", "ascending"), ("joint", "ascending")])
+
+
+def _assert_bit_identical(a, b) -> None:
+    """Every column but the volatile ones equal, floats compared as bit patterns."""
+    assert a.num_rows == b.num_rows
+    for name in a.column_names:
+        if name in VOLATILE:
+            continue
+        x = a.column(name).to_numpy(zero_copy_only=False)
+        y = b.column(name).to_numpy(zero_copy_only=False)
+        if x.dtype == np.float64:
+            assert np.array_equal(x.view(np.int64), y.view(np.int64)), name
+        else:
+            assert list(x) == list(y), name
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The small sweep run in this process: the reference for every other engine."""
+    out = tmp_path_factory.mktemp("reference")
+    result = run_sweep(_spec(), out, jobs=1, progress=False, summary=False)
+    assert result.complete
+    return out, _table(out)
+
+
+# --------------------------------------------------------------------------------------------
+# the spec
+# --------------------------------------------------------------------------------------------
+
+
+def test_spec_parsing():
+    spec = _spec(
+        """\
+        name = "all"
+        description = "every table"
+        controllers = ["pid", "nnpid-ac"]
+        scenarios = ["no-load", "disturbance"]
+        seeds = { first = 100, count = 3 }
+
+        [run]
+        t_end = 1.5
+        traces = true
+
+        [fixed]
+        noise_sigma_deg = 0.01
+        nnpid-ac.rule = "ckf3"
+
+        [grid]
+        payload = [0, 1.0]
+
+        [grid.nnpid-ac]
+        kappa = [10.0, 25.0]
+
+        [random]
+        samples = 4
+        seed = 9
+        disturbance_start = { uniform = [0.5, 1.0] }
+        nnpid-ac.time_update = { choice = ["cholesky", "tria"] }
+
+        [summary]
+        metrics = ["overshoot_pct"]
+        joints = [3, 2]
+        """
+    )
+    assert spec.name == "all" and spec.description == "every table"
+    assert spec.controllers == ("pid", "nnpid-ac")
+    assert spec.seeds == (100, 101, 102)
+    assert spec.t_end == 1.5 and spec.plant == "analytical" and spec.traces
+    assert spec.fixed == {"noise_sigma_deg": 0.01, "nnpid-ac.rule": "ckf3"}
+    assert spec.grid == {"payload": (0.0, 1.0), "nnpid-ac.kappa": (10.0, 25.0)}
+    assert isinstance(spec.grid["payload"][0], float)
+    assert spec.random == {
+        "disturbance_start": ("uniform", (0.5, 1.0)),
+        "nnpid-ac.time_update": ("choice", ("cholesky", "tria")),
+    }
+    assert spec.samples == 4 and spec.random_seed == 9
+    assert spec.swept == ("payload", "nnpid-ac.kappa", "disturbance_start", "nnpid-ac.time_update")
+    assert spec.figure_metrics == ("overshoot_pct",) and spec.joints == (2, 3)
+    assert spec.variable_label("payload") == "payload (kg)"
+    assert spec.is_numeric("nnpid-ac.kappa") and not spec.is_numeric("nnpid-ac.time_update")
+
+
+BASE = 'controllers = ["pid", "nnpid-ac"]\nscenarios = ["no-load"]\nseeds = [1, 2]\n'
+
+SPEC_ERRORS = [
+    # (text, line, words in the message)
+    (BASE + "colour = 1\n", 4, ["unknown key 'colour'", "accepted: name, description"]),
+    ('controllers = ["pid", "nope"]\nscenarios = ["no-load"]\nseeds = [1]\n', 1,
+     ["unknown controller 'nope'", "nnpid-ac"]),
+    ('controllers = ["pid"]\nscenarios = ["x"]\nseeds = [1]\n', 2,
+     ["unknown scenario 'x'", "max-load"]),
+    ('controllers = ["pid"]\nscenarios = ["no-load"]\n', None, ["`seeds` is required"]),
+    ('controllers = ["pid"]\nscenarios = ["no-load"]\nseeds = [1, -2]\n', 3, ["integers >= 0"]),
+    (BASE + "[run]\nt_end = 1\nstep = 2\n", 6, ["unknown key 'step' in [run]", "t_end, plant"]),
+    (BASE + '[run]\nplant = "hw"\n', 5, ["unknown plant 'hw'", "analytical, fmu"]),
+    (BASE + "[run]\nt_end = -1\n", 5, ["t_end must be a number > 0"]),
+    (BASE + "\n[grid]\npayload = [1.0]\nmass = [1.0]\n", 7,
+     ["unknown variable 'mass' in [grid]", "payload, disturbance_amplitude", "noise_sigma_deg"]),
+    (BASE + "\n[grid]\npayload = 1.0\n", 6, ["non-empty list", "[fixed]"]),
+    (BASE + "\n[grid]\npayload = [1.0, -1.0]\n", 6, ["payload must be >= 0 kg"]),
+    (BASE + "\n[grid]\npayload = [1.0, 1]\n", 6, ["lists a value twice"]),
+    (BASE + "\n[grid]\nnnpid-ac.qq = [1.0]\n", 6,
+     ["unknown setting 'qq' of controller 'nnpid-ac'", "kappa", "rule"]),
+    (BASE + "\n[grid.nnpid-ac]\nkappa = [1.0]\nfoo = [2]\n", 7, ["unknown setting 'foo'"]),
+    (BASE + '\n[grid]\nnnpid-ac.rule = ["jia5", "bogus"]\n', 6,
+     ["nnpid-ac.rule = 'bogus' is not accepted", "'ckf3', 'jia5', 'stroud53'"]),
+    (BASE + "\n[grid]\nnnpid.eta_out = [1.0]\n", 6, ["'nnpid' is not among the controllers"]),
+    (BASE + "\n[fixed]\nnnpid-ac.seed = 3\n", 6, ["cannot be set", "`seeds`"]),
+    (BASE + "\n[random]\nsamples = 3\npayload = { gauss = [0, 1] }\n", 7,
+     ["one distribution", "uniform", "loguniform", "choice"]),
+    (BASE + "\n[random]\npayload = { uniform = [0, 1] }\n", 5, ["needs `samples`"]),
+    (BASE + "\n[random]\nsamples = 2\nnnpid-ac.q = { loguniform = [0, 1] }\n", 7,
+     ["loguniform needs 0 < low"]),
+    (BASE + "\n[random]\nsamples = 2\npayload = { uniform = [1, 0] }\n", 7, ["low <= high"]),
+    (BASE + "\n[fixed]\npayload = 1.0\n[grid]\npayload = [1.0, 2.0]\n", 8,
+     ["in both [fixed] and [grid]"]),
+    (BASE + "[run]\nt_end = 1.0\n[grid]\ndisturbance_start = [0.5, 1.5]\n", 7,
+     ["disturbance_start 1.5 s is not before t_end 1.0 s"]),
+    (BASE + "[grid\n", 4, ["TOML syntax error"]),
+    (BASE + '[summary]\nmetrics = ["overshoot"]\n', 5,
+     ["unknown metric 'overshoot'", "overshoot_pct"]),
+    (BASE + "[summary]\njoints = [0, 2]\n", 5, ["joints must be"]),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("text", "line", "words"), SPEC_ERRORS)
+def test_spec_errors_name_the_line_and_what_is_accepted(text, line, words):
+    with pytest.raises(SpecError) as info:
+        loads_spec(text, source="s.toml")
+    message = str(info.value)
+    assert message.startswith(f"s.toml:{line}: " if line else "s.toml: "), message
+    for word in words:
+        assert word in message, message
+
+
+def test_fmu_path_must_exist(tmp_path):
+    with pytest.raises(SpecError, match="no FMU at"):
+        loads_spec(BASE + '[run]\nplant = "fmu"\nfmu = "missing.fmu"\n', base_dir=tmp_path)
+    with pytest.raises(SpecError, match='plant is not "fmu"'):
+        loads_spec(BASE + '[run]\nfmu = "x.fmu"\n')
+
+
+# --------------------------------------------------------------------------------------------
+# expansion
+# --------------------------------------------------------------------------------------------
+
+EXPANSION = """\
+controllers = ["pid", "nnpid-ac"]
+scenarios = ["no-load", "max-load"]
+seeds = [1, 2, 3]
+[run]
+t_end = 1.0
+[grid]
+payload = [0.0, 1.0, 2.0]
+nnpid-ac.q = [1e-6, 1e-5]
+[random]
+samples = 2
+seed = 5
+disturbance_amplitude = { uniform = [-20.0, -5.0] }
+nnpid-ac.kappa = { loguniform = [5.0, 50.0] }
+"""
+
+
+def test_grid_expansion_count_and_content():
+    spec = _spec(EXPANSION)
+    configs = expand(spec)
+    # pid: 2 scenarios x 3 payloads x 2 draws x 3 seeds; nnpid-ac: also x 2 q
+    assert spec.n_runs() == len(configs) == 36 + 72
+    assert len({c.run_id for c in configs}) == len(configs)
+    pid = [c for c in configs if c.controller == "pid"]
+    ac = [c for c in configs if c.controller == "nnpid-ac"]
+    assert len(pid) == 36 and all(c.controller_options == () for c in pid)
+    assert {dict(c.controller_options)["q"] for c in ac} == {1e-6, 1e-5}
+    assert {c.payload for c in configs} == {0.0, 1.0, 2.0}  # the grid replaces max-load's 2 kg
+    # the random draws: in range, the same for every controller, scenario and seed
+    amplitudes = {c.disturbance_amplitude for c in configs}
+    assert len(amplitudes) == 2 and all(-20.0 <= a <= -5.0 for a in amplitudes)
+    kappas = {dict(c.controller_options)["kappa"] for c in ac}
+    assert len(kappas) == 2 and all(5.0 <= k <= 50.0 for k in kappas)
+    # no-load had no disturbance: it gets the default pulse with the drawn amplitude
+    assert {(c.disturbance_start, c.disturbance_duration) for c in configs} == {(2.0, 0.05)}
+    # the nesting order: controllers, scenarios, grid, draws, seeds
+    assert [c.seed for c in configs[:6]] == [1, 2, 3, 1, 2, 3]
+    assert [c.controller for c in configs[:36]] == ["pid"] * 36
+
+
+def test_random_draws_are_seeded_by_the_spec():
+    a, b = expand(_spec(EXPANSION)), expand(_spec(EXPANSION))
+    assert [c.run_id for c in a] == [c.run_id for c in b]
+    other = expand(_spec(EXPANSION.replace("seed = 5", "seed = 6")))
+    assert {c.disturbance_amplitude for c in other}.isdisjoint({c.disturbance_amplitude for c in a})
+    # a variable's draws do not depend on the other random variables
+    fewer = expand(_spec(EXPANSION.replace("nnpid-ac.kappa = { loguniform = [5.0, 50.0] }", "")))
+    assert {c.disturbance_amplitude for c in fewer} == {c.disturbance_amplitude for c in a}
+
+
+def test_run_id_is_the_configuration():
+    spec = _spec(SMALL)
+    configs = expand(spec)
+    first = configs[0]
+    assert len(first.run_id) == 16 and int(first.run_id, 16) >= 0
+    # changing the spec's irrelevant parts does not change the ids of the same runs
+    renamed = expand(_spec(SMALL.replace('name = "small"', 'name = "other"')))
+    assert [c.run_id for c in renamed] == [c.run_id for c in configs]
+    identity = json.loads(first.config_json())
+    assert identity["seed"] == 1 and identity["t_end_s"] == 0.2 and identity["payload_kg"] == 0.0
+    # identical configurations are one run: a choice of one value drawn 3 times
+    merged = expand(_spec(BASE + "[random]\nsamples = 3\npayload = { choice = [1.0] }\n"))
+    assert len(merged) == 2 * 2  # 2 controllers x 2 seeds
+
+
+# --------------------------------------------------------------------------------------------
+# engines
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address=None, silence_logs=50,
+    )  # fmt: skip
+    yield cluster
+    cluster.close()
+
+
+def test_dask_gives_the_same_results_bit_for_bit(reference, dask_cluster, tmp_path):
+    _, expected = reference
+    result = run_sweep(
+        _spec(), tmp_path, scheduler=dask_cluster.scheduler_address, progress=False,
+        summary=False,
+    )  # fmt: skip
+    assert result.complete and result.engine.startswith("dask")
+    got = _table(tmp_path)
+    _assert_bit_identical(got, expected)
+    workers = set(got.column("worker").to_pylist())
+    assert all(str(os.getpid()) not in w for w in workers)  # ran in the cluster's processes
+
+
+def test_pool_survives_a_killed_worker_bit_for_bit(reference, tmp_path):
+    _, expected = reference
+    killed: list[int] = []
+
+    def kill_a_worker(result):
+        if not killed:  # a process of the sweep's pool (not of the Dask cluster's nannies)
+            pool = [p for p in multiprocessing.active_children()
+                    if isinstance(p, multiprocessing.context.ForkServerProcess)]  # fmt: skip
+            os.kill(pool[-1].pid, signal.SIGKILL)
+            killed.append(pool[-1].pid)
+
+    result = run_sweep(
+        _spec(), tmp_path, jobs=2, progress=False, summary=False, on_result=kill_a_worker
+    )
+    assert killed and result.complete and not result.failures
+    got = _table(tmp_path)
+    assert got.num_rows == 12 * 4
+    workers = {w.rsplit(":", 1)[1] for w in got.column("worker").to_pylist()}
+    assert len(workers) >= 3  # the 2 first workers and at least one of the restarted pool
+    _assert_bit_identical(got, expected)
+
+
+# --------------------------------------------------------------------------------------------
+# the store and resume
+# --------------------------------------------------------------------------------------------
+
+
+def test_resume_after_interrupt_neither_duplicates_nor_loses(reference, tmp_path):
+    _, expected = reference
+    seen = []
+
+    def interrupt(result):
+        seen.append(result.config.run_id)
+        if len(seen) == 5:
+            raise KeyboardInterrupt  # as a second Ctrl-C: abandon
+
+    progress = io.StringIO()
+    first = run_sweep(_spec(), tmp_path, jobs=1, stream=progress, summary=False,
+                      on_result=interrupt)  # fmt: skip
+    assert first.interrupted and not first.complete and len(first.results) == 5
+    stored = set(ResultStore(tmp_path).done_ids())
+    assert stored == set(seen)  # every accepted run was flushed on the way out
+    text = progress.getvalue()
+    assert "runs/s" in text and "left" in text and "\r" not in text  # plain lines, no tty
+
+    with pytest.raises(SweepError, match="--resume"):
+        run_sweep(_spec(), tmp_path, jobs=1, progress=False, summary=False)
+
+    second = run_sweep(_spec(), tmp_path, jobs=1, resume=True, progress=False, summary=False)
+    assert second.skipped == 5 and len(second.results) == 7 and second.complete
+    assert not {r.config.run_id for r in second.results} & stored
+    got = _table(tmp_path)
+    ids = got.column("run_id").to_pylist()
+    assert len(ids) == 48 and all(ids.count(i) == 4 for i in set(ids))
+    _assert_bit_identical(got, expected)
+    third = run_sweep(_spec(), tmp_path, jobs=1, resume=True, progress=False, summary=False)
+    assert third.skipped == 12 and not third.results
+
+
+def test_first_ctrl_c_finishes_the_running_run(tmp_path):
+    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        pytest.skip("SIGINT has a custom handler here")
+
+    def ctrl_c(result):
+        if not hasattr(ctrl_c, "sent"):
+            ctrl_c.sent = True
+            os.kill(os.getpid(), signal.SIGINT)
+
+    stream = io.StringIO()
+    result = run_sweep(_spec(), tmp_path, jobs=1, stream=stream, summary=False, on_result=ctrl_c)
+    assert "finishing the runs in progress" in stream.getvalue()
+    assert result.interrupted and len(result.results) == 1
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert ResultStore(tmp_path).done_ids() == {r.config.run_id for r in result.results}
+
+
+def _cli_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).parents[1]), env.get("PYTHONPATH", "")])
+    return env
+
+
+def test_resume_after_the_master_is_killed(reference, tmp_path):
+    """SIGKILL of the sweep process: no cleanup at all; resume completes every run once."""
+    _, expected = reference
+    spec_path = tmp_path / "small.toml"
+    spec_path.write_text(SMALL)
+    out = tmp_path / "out"
+    code = (
+        "import sys; from nnpid_cosim import cli; "
+        "cli.COMMANDS['sweep'] = ('nnpid_cosim.commands.sweep', 'sweep'); "
+        "sys.exit(cli.main(sys.argv[1:]))"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, "sweep", str(spec_path), "--out", str(out), "--jobs", "1",
+         "--flush-seconds", "0.001", "--no-progress"],
+        env=_cli_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    deadline = time.monotonic() + 60
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if len(list((out / "results").glob("part-*.parquet"))) >= 3:
+                break
+            time.sleep(0.02)
+    finally:
+        proc.kill()
+        proc.wait()
+    done = ResultStore(out).done_ids()
+    assert 3 <= len(done) < 12, "the sweep should have been killed part-way"
+    result = run_sweep(_spec(), out, jobs=1, resume=True, progress=False, summary=False)
+    assert result.complete and result.skipped == len(done)
+    _assert_bit_identical(_table(out), expected)
+
+
+def test_partial_and_unreadable_part_files(reference, tmp_path, capsys):
+    out, _ = reference
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "part-0.parquet.tmp").write_bytes(b"PAR1 half written")
+    (results / "part-1.parquet").write_bytes(b"not parquet")  # e.g. a disk error
+    good = sorted((out / "results").glob("part-*.parquet"))[0]
+    (results / good.name).write_bytes(good.read_bytes())
+    store = ResultStore(tmp_path)  # opening removes what a crash left behind
+    assert not list(results.glob("*.tmp"))
+    done = store.done_ids()  # the unreadable part is set aside: its runs are run again
+    assert done == set(pq.read_table(good)["run_id"].to_pylist())
+    assert (results / "part-1.parquet.unreadable").exists()
+    assert "unreadable" in capsys.readouterr().err
+
+
+def test_failures_are_recorded_and_retried_on_resume(monkeypatch, tmp_path):
+    import nnpid_cosim.scenarios as scenarios
+
+    original = scenarios.run_scenario
+
+    def flaky(scenario, controller, **kwargs):
+        if controller == "nnpid-ac" and kwargs["seed"] == 2:
+            raise RuntimeError("solver exploded (test)")
+        return original(scenario, controller, **kwargs)
+
+    monkeypatch.setattr(scenarios, "run_scenario", flaky)
+    spec = _spec(SMALL)
+    first = run_sweep(spec, tmp_path, jobs=1, progress=False)
+    assert len(first.failures) == 4 and not first.complete
+    failures = ResultStore(tmp_path).read_failures().to_pylist()
+    assert len(failures) == 4
+    assert all(f["error"] == "RuntimeError: solver exploded (test)" for f in failures)
+    assert all("Traceback" in f["traceback"] and f["controller"] == "nnpid-ac" for f in failures)
+    assert all(json.loads(f["config_json"])["seed"] == 2 for f in failures)
+    assert ResultStore(tmp_path).done_ids().isdisjoint(f["run_id"] for f in failures)
+    summary = (tmp_path / "summary.md").read_text()
+    assert "4 failed" in summary and "solver exploded (test)" in summary
+
+    monkeypatch.setattr(scenarios, "run_scenario", original)
+    second = run_sweep(spec, tmp_path, jobs=1, resume=True, progress=False, summary=False)
+    assert len(second.results) == 4 and second.complete and not second.failures
+    assert _table(tmp_path).num_rows == 48
+
+
+def test_one_session_per_folder(tmp_path):
+    from nnpid_cosim.sweep import _folder_lock
+
+    with _folder_lock(tmp_path), pytest.raises(SweepError, match="in use"):
+        run_sweep(_spec(), tmp_path, jobs=1, progress=False)
+
+
+# --------------------------------------------------------------------------------------------
+# summary
+# --------------------------------------------------------------------------------------------
+
+
+def test_percentile_counts_nan_as_worst():
+    values = [3.0, 1.0, 2.0, 5.0]
+    for q in (0, 5, 25, 50, 95, 100):
+        assert percentile(values, q) == np.percentile(values, q)
+    assert percentile([1.0, 2.0, math.nan], 50) == 2.0
+    assert percentile([1.0, 2.0, math.nan], 25) == 1.5
+    assert percentile([1.0, 2.0, math.nan], 75) == math.inf
+    assert percentile([1.0, math.nan], 50) == math.inf
+    assert math.isnan(percentile([], 50))
+
+
+def test_summary_statistics_match_numpy_on_the_stored_rows(reference, tmp_path):
+    out, _ = reference
+    spec = _spec()
+    from nnpid_cosim.sweep import write_summary
+
+    files = write_summary(out, spec)
+    rows = ResultStore(out).read_results().to_pylist()
+    with open(files["summary.csv"], newline="") as handle:
+        summary = list(csv.DictReader(handle))
+    by = ["controller", "scenario", "payload", "nnpid-ac.q", "joint"]
+    assert list(summary[0])[: len(by) + 1] == [*by, "metric"]
+    assert len(summary) == (2 + 4) * 4 * 8  # conditions x joints x metrics
+    checked = 0
+    for s in summary:
+        sel = [
+            r for r in rows
+            if r["controller"] == s["controller"] and r["scenario"] == s["scenario"]
+            and r["payload"] == float(s["payload"]) and r["joint"] == int(s["joint"])
+            and (r["nnpid-ac.q"] is None if s["nnpid-ac.q"] == ""
+                 else r["nnpid-ac.q"] == float(s["nnpid-ac.q"]))
+        ]  # fmt: skip
+        values = np.array([r[s["metric"]] for r in sel], dtype=float)
+        assert int(s["n"]) == len(sel) == 2
+        if np.all(np.isfinite(values)):
+            assert float(s["median"]) == np.median(values)
+            assert float(s["p5"]) == np.percentile(values, 5)
+            assert float(s["p95"]) == np.percentile(values, 95)
+            assert float(s["worst"]) == np.max(values)
+            checked += 1
+        else:
+            assert float(s["worst"]) == math.inf
+            assert int(s["n_undefined"]) == int(np.sum(np.isnan(values)))
+    assert checked >= len(summary) // 2
+    # the pooled table: every condition of a controller together
+    overall = summarize_sweep(rows, ["controller", "joint"])
+    iae = {(o["controller"], o["joint"]): o for o in overall if o["metric"] == "iae_deg_s"}
+    ac2 = [r["iae_deg_s"] for r in rows if r["controller"] == "nnpid-ac" and r["joint"] == 2]
+    assert iae[("nnpid-ac", 2)]["n"] == 8
+    assert iae[("nnpid-ac", 2)]["p95"] == np.percentile(ac2, 95)
+    # Markdown and figures
+    text = files["summary.md"].read_text()
+    assert text.startswith("# Sweep small: summary")
+    assert "## IAE (deg s)" in text and "| NNPID-AC | no-load | 2 | 1e-05 |" in text
+    for name in ("distribution_iae_deg_s.png", "iae_deg_s_vs_payload.png",
+                 "iae_deg_s_vs_nnpid-ac_q.png"):  # fmt: skip
+        assert files[name].stat().st_size > 10_000
+
+
+# --------------------------------------------------------------------------------------------
+# the command line
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def sweep_command(monkeypatch):
+    """``nnpid-cosim sweep`` in the router (until the lead wires it into ``cli.COMMANDS``)."""
+    monkeypatch.setitem(cli.COMMANDS, "sweep", ("nnpid_cosim.commands.sweep", "run a sweep"))
+    return cli.main
+
+
+def test_cli_sweep_with_traces(sweep_command, tmp_path, capsys):
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(
+        'controllers = ["pid"]\nscenarios = ["disturbance"]\nseeds = [3]\n'
+        "[run]\nt_end = 0.2\ntraces = true\n[grid]\ndisturbance_start = [0.05, 0.1]\n"
+        '[summary]\nmetrics = ["overshoot_pct"]\njoints = [1]\n'
+    )
+    out = tmp_path / "out"
+    assert sweep_command(["sweep", str(spec), "--out", str(out), "--dry-run"]) == 0
+    assert "2 runs (pid: 2)" in capsys.readouterr().out and not out.exists()
+    assert sweep_command(["sweep", str(spec), "--out", str(out), "--jobs", "1"]) == 0
+    captured = capsys.readouterr()
+    assert "2 runs in the spec: 0 already done, 2 run now" in captured.out
+    assert "runs/s" in captured.err
+    ids = ResultStore(out).done_ids()
+    for run_id in ids:
+        with open(out / "traces" / f"{run_id}.csv") as handle:
+            assert handle.readline().strip() == "t,r1,r2,r3,r4,q1,q2,q3,q4,u1,u2,u3,u4"
+            assert len(handle.readlines()) == 201
+    info = json.loads((out / "sweep.json").read_text())
+    assert info["complete"] and info["ran"] == 2 and info["engine"] == "in process"
+    assert (out / "spec.toml").read_text() == spec.read_text()
+    # a second session without --resume is a usage error; with it, nothing to do
+    assert sweep_command(["sweep", str(spec), "--out", str(out), "--jobs", "1"]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert sweep_command(["sweep", str(spec), "--out", str(out), "--resume"]) == 0
+    assert "2 already done, 0 run now" in capsys.readouterr().out
+
+
+def test_cli_spec_error_is_a_usage_error(sweep_command, tmp_path, capsys):
+    spec = tmp_path / "bad.toml"
+    spec.write_text(BASE + "[grid]\nmass = [1.0]\n")
+    assert sweep_command(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert f"{spec}:5: unknown variable 'mass'" in err and "accepted: payload" in err
