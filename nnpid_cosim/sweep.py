@@ -198,17 +198,6 @@ _RESERVED_SETTINGS = {
     "ts": "the control period is the 1 ms communication step",
 }
 _METRICS = tuple(METRIC_COLUMNS)
-_CONFIG_COLUMNS = (
-    "run_id",
-    "controller",
-    "scenario",
-    "plant",
-    "t_end",
-    "seed",
-    "sample",
-    *VARIABLES,
-    "controller_options",
-)
 
 
 class SpecError(ValueError):
@@ -1294,8 +1283,27 @@ class ResultStore:
         self._counter = 0
         for folder in (self.results_dir, self.failures_dir):
             folder.mkdir(parents=True, exist_ok=True)
-            for leftover in folder.glob("*.tmp"):  # a write that never finished
+
+    def recover(self) -> list[Path]:
+        """Clean up after a crash (only while holding the folder, as :func:`run_sweep` does).
+
+        Deletes temporary files of writes that never finished and renames part files that
+        cannot be read (e.g. after a disk error) to ``*.parquet.unreadable``, so that their
+        runs count as not done and are run again. Returns the files set aside.
+        """
+        _, pq = _pyarrow()
+        set_aside = []
+        for folder in (self.results_dir, self.failures_dir):
+            for leftover in folder.glob("*.tmp"):
                 leftover.unlink()
+            for part in self._parts(folder):
+                try:
+                    pq.read_schema(part)
+                except Exception:  # noqa: BLE001 - any unreadable file is set aside
+                    bad = part.with_suffix(".parquet.unreadable")
+                    os.replace(part, bad)
+                    set_aside.append(bad)
+        return set_aside
 
     # ---- reading --------------------------------------------------------------------------
 
@@ -1309,15 +1317,8 @@ class ResultStore:
         for part in self._parts(folder):
             try:
                 tables.append(pq.read_table(part, columns=columns))
-            except (OSError, pa.ArrowInvalid) as exc:
-                # unreadable (e.g. a disk error): set aside, its runs are run again
-                bad = part.with_suffix(".parquet.unreadable")
-                os.replace(part, bad)
-                print(
-                    f"sweep: {part} is unreadable ({exc}); moved to {bad.name}, its runs "
-                    "will be run again",
-                    file=sys.stderr,
-                )
+            except (OSError, pa.ArrowInvalid) as exc:  # its runs count as not done
+                print(f"sweep: skipped the unreadable {part}: {exc}", file=sys.stderr)
         return tables
 
     def has_data(self) -> bool:
@@ -1897,6 +1898,9 @@ def run_sweep(
                 f"{root} holds the results of a sweep; resume it (--resume) or "
                 "choose another folder"
             )
+        for bad in store.recover():
+            print(f"sweep: {bad.with_suffix('')} was unreadable; set aside as {bad.name}, its "
+                  "runs are run again", file=stream or sys.stderr)  # fmt: skip
         (root / "spec.toml").write_text(spec.text, encoding="utf-8")
         done = store.done_ids()
         other = store.code_versions() - {code_version()}

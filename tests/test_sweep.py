@@ -428,12 +428,14 @@ def test_partial_and_unreadable_part_files(reference, tmp_path, capsys):
     (results / "part-1.parquet").write_bytes(b"not parquet")  # e.g. a disk error
     good = sorted((out / "results").glob("part-*.parquet"))[0]
     (results / good.name).write_bytes(good.read_bytes())
-    store = ResultStore(tmp_path)  # opening removes what a crash left behind
-    assert not list(results.glob("*.tmp"))
-    done = store.done_ids()  # the unreadable part is set aside: its runs are run again
-    assert done == set(pq.read_table(good)["run_id"].to_pylist())
-    assert (results / "part-1.parquet.unreadable").exists()
-    assert "unreadable" in capsys.readouterr().err
+    store = ResultStore(tmp_path)
+    expected = set(pq.read_table(good)["run_id"].to_pylist())
+    assert store.done_ids() == expected  # a reader skips what it cannot read, and says so
+    assert "skipped the unreadable" in capsys.readouterr().err
+    assert (results / "part-0.parquet.tmp").exists()  # a reader never deletes anything
+    assert store.recover() == [results / "part-1.parquet.unreadable"]  # the sweep does
+    assert not list(results.glob("*.tmp")) and store.done_ids() == expected
+    assert capsys.readouterr().err == ""
 
 
 def test_failures_are_recorded_and_retried_on_resume(monkeypatch, tmp_path):
