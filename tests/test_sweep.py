@@ -585,3 +585,16 @@ def test_cli_spec_error_is_a_usage_error(sweep_command, tmp_path, capsys):
     assert sweep_command(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert f"{spec}:5: unknown variable 'mass'" in err and "accepted: payload" in err
+
+
+@pytest.mark.parametrize(
+    "path",
+    sorted((Path(__file__).parents[1] / "examples").glob("sweep_*.toml")),
+    ids=lambda p: p.name,
+)
+def test_example_specs_parse(path):
+    from nnpid_cosim.sweep import load_spec
+
+    spec = load_spec(path)
+    configs = expand(spec)
+    assert configs and len({c.run_id for c in configs}) == len(configs)

@@ -2,7 +2,7 @@
 
 SPEC.toml names the controllers, scenarios and seeds, and the grid or random ranges to vary
 (payload, disturbance amplitude and instant, sensor noise, controller settings); every
-combination is one run with the metrics of ``reproduce`` (per joint). Finished runs go to
+combination is one run with the metrics of reproduce (per joint). Finished runs go to
 a Parquet store in --out as they finish; after an interruption, rerun with --resume to do
 only the missing runs. At the end: summary.md and summary.csv (median, 5th and 95th
 percentile and worst case of each metric per controller and condition) and figures/.
