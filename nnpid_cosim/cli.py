@@ -29,6 +29,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "nnpid_cosim.commands.simulate",
         "run a diagram file, or one scenario with one controller, and write a CSV",
     ),
+    "sweep": (
+        "nnpid_cosim.commands.sweep",
+        "run a campaign over seeds and conditions from a TOML spec (local pool or Dask)",
+    ),
     "analyze": (
         "nnpid_cosim.commands.analyze",
         "poles, margins and Bode plots of the PID loops at each scenario's target",
@@ -41,9 +45,16 @@ class UsageError(Exception):
     """Bad command-line input (exit status 2)."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (``PROG: error: ... (see PROG --help)``), exit 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the top-level parser with one subparser per command."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="nnpid-cosim",
         description="NNPID-AC controllers, a 4-joint robot-arm plant (CasADi and FMU) and a "
         "fixed-step co-simulation master.",
@@ -97,4 +108,8 @@ def _describe(exc: BaseException) -> str:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    # run the package's module, not this __main__ copy: the commands raise
+    # nnpid_cosim.cli.UsageError, which must be the class main() catches
+    from nnpid_cosim.cli import main as _main
+
+    sys.exit(_main())

@@ -220,7 +220,10 @@ def run(args: argparse.Namespace) -> int:
     from ..controllers import CONTROLLERS
     from ..scenarios import SCENARIOS
 
-    n_seeds = 1 if args.quick and args.seeds is None else (args.seeds or DEFAULT_SEEDS)
+    if args.seeds is not None:
+        n_seeds = args.seeds
+    else:
+        n_seeds = 1 if args.quick else DEFAULT_SEEDS
     if n_seeds < 1:
         raise UsageError(f"--seeds must be >= 1, got {n_seeds}")
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
