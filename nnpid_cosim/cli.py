@@ -77,9 +77,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
-        parser.print_usage(sys.stderr)
-        print(f"nnpid-cosim: error: give a command: {', '.join(COMMANDS)} (--help for more)",
-              file=sys.stderr)  # fmt: skip
+        print(f"nnpid-cosim: error: give a command: {', '.join(COMMANDS)} "
+              "(see nnpid-cosim --help)", file=sys.stderr)  # fmt: skip
         return 2
     try:
         return int(args._module.run(args) or 0)

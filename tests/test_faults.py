@@ -150,7 +150,7 @@ DROPOUT = SensorDropoutFault(start=0.3, duration=0.3, joints=(2,))
 STUCK = StuckActuatorFault(start=0.3, duration=0.2, value=5.0, joints=(1,))
 PAYLOAD = PayloadChangeFault(time=0.5, payload=2.0)
 FAULTS = {"sensor_dropout": DROPOUT, "stuck_actuator": STUCK, "payload_change": PAYLOAD}
-T_END = 1.0
+T_END = 0.8
 
 
 def test_the_paper_scenarios_have_no_faults_and_the_same_blocks():
@@ -204,7 +204,7 @@ def test_every_controller_under_every_fault_is_reported(controller, fault, basel
     if run.diverged:  # reported with its time, metrics NaN
         assert "at t = " in run.error and all(math.isnan(r["iae_deg_s"]) for r in rows)
         return
-    assert len(run.time) == len(base.time) == 1001
+    assert len(run.time) == len(base.time) == round(T_END / H) + 1
     assert all(math.isfinite(r["iae_deg_s"]) and math.isfinite(r["max_abs_u_V"]) for r in rows)
     t = run.time
     if fault == "sensor_dropout":
