@@ -115,7 +115,11 @@ class CompiledFunction:
         sizes = [ctypes.c_longlong() for _ in range(4)]
         work(*(ctypes.byref(s) for s in sizes))
         sz_arg, sz_res, sz_iw, sz_w = (max(int(s.value), 1) for s in sizes)
-        self._inputs = [np.zeros(function.nnz_in(k)) for k in range(self.n_in)]
+        # the inputs are consecutive views of one array: a caller can check them all at once
+        sizes_in = [function.nnz_in(k) for k in range(self.n_in)]
+        self.input_block = np.zeros(max(sum(sizes_in), 1))
+        offsets = np.cumsum([0, *sizes_in])
+        self._inputs = [self.input_block[offsets[k] : offsets[k + 1]] for k in range(self.n_in)]
         self._outputs = [np.zeros(function.nnz_out(k)) for k in range(self.n_out)]
         ptr = ctypes.POINTER(ctypes.c_double)
         self._arg = (ptr * sz_arg)(*(a.ctypes.data_as(ptr) for a in self._inputs))
@@ -123,6 +127,18 @@ class CompiledFunction:
         self._iw = (ctypes.c_longlong * sz_iw)()
         self._w = (ctypes.c_double * sz_w)()
         self._entry = entry
+
+    @property
+    def inputs(self) -> list[np.ndarray]:
+        """The input buffers (write into them, then :meth:`evaluate`)."""
+        return self._inputs
+
+    def evaluate(self) -> list[np.ndarray]:
+        """Run the function on the current input buffers; returns the output buffers."""
+        status = self._entry(self._arg, self._res, self._iw, self._w, 0)
+        if status != 0:
+            raise RuntimeError(f"{self.name} returned status {status}")
+        return self._outputs
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         if len(args) != self.n_in:

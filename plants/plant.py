@@ -7,6 +7,7 @@ block wraps and what the FMU tests compare against.
 
 from __future__ import annotations
 
+import math
 import warnings
 from functools import lru_cache
 
@@ -139,24 +140,10 @@ class ArmPlant:
         NonFiniteInputError
             If the state or an input contains NaN or Inf.
         """
-        u = np.asarray(u, dtype=float).reshape(-1)
-        tau = np.zeros(N_JOINTS) if tau_d is None else np.asarray(tau_d, float).reshape(-1)
-        for name, value, width in (
-            ("x", x, N_STATES),
-            ("u", u, N_JOINTS),
-            ("tau_d", tau, N_JOINTS),
-        ):
-            value = np.asarray(value)
-            if value.size != width:
-                raise ValueError(f"plant input {name} must have {width} entries, got {value.size}")
-            if not np.all(np.isfinite(value)):
-                raise NonFiniteInputError(f"plant input {name} is not finite: {value}")
-        worst = 0.0
-        x_next = x
-        for _ in range(self.substeps):
-            x_next, residual = self._step(x_next, u, tau, self._p, self._h_sub)
-            x_next = np.array(x_next, dtype=float).reshape(-1)
-            worst = max(worst, float(np.asarray(residual).reshape(-1)[0]))
+        if self.backend == "compiled":
+            x_next, worst = self._step_compiled(x, u, tau_d)
+        else:
+            x_next, worst = self._step_generic(x, u, tau_d)
         self.last_residual = worst
         if not worst <= self.newton_tolerance:
             raise NewtonConvergenceError(
@@ -165,6 +152,57 @@ class ArmPlant:
                 f"h = {self.h:g} s"
             )
         return x_next
+
+    def _step_compiled(
+        self, x: np.ndarray, u: np.ndarray, tau_d: np.ndarray | None
+    ) -> tuple[np.ndarray, float]:
+        """The hot path: inputs copied straight into the C function's buffers."""
+        fn = self._step
+        buf_x, buf_u, buf_tau, buf_p, buf_h = fn.inputs
+        try:
+            buf_x[:] = x
+            buf_u[:] = u
+            if tau_d is None:
+                buf_tau[:] = 0.0
+            else:
+                buf_tau[:] = tau_d
+        except (ValueError, TypeError):
+            return self._step_generic(x, u, tau_d)  # reports the bad shape
+        # x, u, tau_d are the first 20 entries of one block: one sum detects any NaN or Inf
+        # (they propagate); only then look closer
+        if not math.isfinite(fn.input_block[: 3 * N_JOINTS + 2 * N_JOINTS].sum()):
+            return self._step_generic(x, u, tau_d)
+        buf_p[:] = self._p  # the compiled function is shared by every plant of the process
+        buf_h[0] = self._h_sub
+        worst = 0.0
+        for _ in range(self.substeps):
+            x_out, residual = fn.evaluate()
+            worst = max(worst, residual[0])
+            buf_x[:] = x_out
+        return buf_x.copy(), float(worst)
+
+    def _step_generic(
+        self, x: np.ndarray, u: np.ndarray, tau_d: np.ndarray | None
+    ) -> tuple[np.ndarray, float]:
+        u = np.asarray(u, dtype=float).reshape(-1)
+        tau = np.zeros(N_JOINTS) if tau_d is None else np.asarray(tau_d, float).reshape(-1)
+        for name, value, width in (
+            ("x", x, N_STATES),
+            ("u", u, N_JOINTS),
+            ("tau_d", tau, N_JOINTS),
+        ):
+            value = np.asarray(value, dtype=float)
+            if value.size != width:
+                raise ValueError(f"plant input {name} must have {width} entries, got {value.size}")
+            if not np.all(np.isfinite(value)):
+                raise NonFiniteInputError(f"plant input {name} is not finite: {value}")
+        worst = 0.0
+        x_next = np.asarray(x, dtype=float).reshape(-1)
+        for _ in range(self.substeps):
+            x_next, residual = self._step(x_next, u, tau, self._p, self._h_sub)
+            x_next = np.array(x_next, dtype=float).reshape(-1)
+            worst = max(worst, float(np.asarray(residual).reshape(-1)[0]))
+        return x_next, worst
 
     @staticmethod
     def output(x: np.ndarray) -> dict[str, np.ndarray]:
