@@ -1,1 +1,32 @@
-"""Step-response metrics, tables, figures and the physical-limit bound."""
+"""Step-response metrics, tables, figures and the physical-limit bound.
+
+- :mod:`~nnpid_cosim.analysis.metrics`: step metrics of one signal (architecture.md section 6),
+  a python-control-compatible mode, the ``metrics.csv`` columns;
+- :mod:`~nnpid_cosim.analysis.tables`: ``table1.md`` (the paper's Table 1 beside ours, and
+  every scenario and joint) from a metrics table;
+- :mod:`~nnpid_cosim.analysis.figures`: ``<scenario>_angles.png`` and ``<scenario>_errors.png``
+  (matplotlib, Agg backend);
+- :mod:`~nnpid_cosim.analysis.physical_limit`: the minimum move time T_min with |u| <= 5 V,
+  an optimal control problem in CasADi/IPOPT.
+
+Only the metrics are imported here; the other modules load matplotlib or CasADi and are
+imported on first use (``from nnpid_cosim.analysis.tables import build_table1``).
+"""
+
+from .metrics import (
+    METRICS_CSV_COLUMNS,
+    StepMetrics,
+    csv_row,
+    step_metrics,
+    step_metrics_deg,
+    trace_metrics_deg,
+)
+
+__all__ = [
+    "METRICS_CSV_COLUMNS",
+    "StepMetrics",
+    "csv_row",
+    "step_metrics",
+    "step_metrics_deg",
+    "trace_metrics_deg",
+]
