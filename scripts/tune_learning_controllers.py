@@ -35,7 +35,8 @@ Usage::
     python scripts/tune_learning_controllers.py [--jobs 2] [--only nnpid-ac] [--write]
     python scripts/tune_learning_controllers.py --record-only --write
 
-``--write`` regenerates ``nnpid_cosim/controllers/settings.py`` with the winners;
+``--write`` regenerates ``nnpid_cosim/controllers/settings.py`` with the winners (run
+``ruff format`` on it afterwards);
 ``--record-only`` re-evaluates the stored sets (after a change of the code that should not
 change the choice) and refreshes the record.
 Run time: about 15-30 min on 2 cores.

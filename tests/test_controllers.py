@@ -61,8 +61,9 @@ def no_load_runs():
 def test_no_load_benchmark_within_one_degree_at_5s(name, no_load_runs):
     """Every joint within 1 deg of the target at t = 5 s, seed 100, stored settings.
 
-    Figures seen (max over joints of |e(5 s)|, deg): pid 0.392, pid-tuned 0.000,
-    nnpid 0.234, ckf-nnpid 0.xxx, nnpid-ac 0.0035, nnpid-ac-stroud 0.xxx.
+    Figures seen (max over joints of |e(5 s)|, deg, with the settings stored on
+    2026-12-14): pid 0.392 (joint 2), pid-tuned < 1e-4, nnpid 0.070 (joint 3), ckf-nnpid
+    0.094 (joint 2), nnpid-ac 0.0011 (joint 2), nnpid-ac-stroud 0.0009 (joint 2).
     """
     run = run_scenario("no-load", name, seed=100)
     assert not run.diverged, run.error

@@ -31,7 +31,7 @@ PID_TUNED_GAINS = {
 #: hyperparameters per learning controller (keyword arguments of its class)
 LEARNING_SETTINGS: dict[str, dict] = {
     "ckf-nnpid": {"kappa": 100.0, "kd_projection": True, "q": 1e-06, "r": 100.0},
-    "nnpid": {"eta_hidden": 0.01, "eta_out": 1.0, "jacobian": "fixed"},
+    "nnpid": {"eta_hidden": 0.0, "eta_out": 10.0, "jacobian": "fixed"},
     "nnpid-ac": {"horizon": 10.0, "kappa": 5.0, "kd_projection": True, "q": 0.0001},
 }
 
@@ -44,10 +44,10 @@ TUNING_RECORD: dict[str, dict] = {
         "worst_final_error_deg": 0.1374,
     },
     "nnpid": {
-        "max_total_iae_deg_s": 31.926,
-        "score": 35.6883,
-        "worst_chatter_V": 0.0,
-        "worst_final_error_deg": 0.2225,
+        "max_total_iae_deg_s": 31.0815,
+        "score": 32.6615,
+        "worst_chatter_V": 0.0001,
+        "worst_final_error_deg": 0.0699,
     },
     "nnpid-ac": {
         "max_total_iae_deg_s": 31.5422,
@@ -56,9 +56,9 @@ TUNING_RECORD: dict[str, dict] = {
         "worst_final_error_deg": 0.0289,
     },
     "nnpid-ac-stroud": {
-        "max_total_iae_deg_s": 31.393311626591636,
+        "max_total_iae_deg_s": 31.3933,
         "score": 31.8874,
-        "worst_chatter_V": 1.1406839878453893e-05,
-        "worst_final_error_deg": 0.03248925360732787,
+        "worst_chatter_V": 0.0,
+        "worst_final_error_deg": 0.0325,
     },
 }
