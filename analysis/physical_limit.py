@@ -40,6 +40,7 @@ import math
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -104,7 +105,8 @@ class MinimumTimeResult:
     iterations : int
         IPOPT iterations.
     solve_time : float
-        Wall time of building and solving the problem (s).
+        Wall time of the call (s). The NLP and its solver are built once per process and
+        settings (a few seconds) and reused with new data (about 1 s per solve).
     model : str
         The model and transcription used (:data:`MODEL_STATEMENT`).
     """
@@ -225,6 +227,61 @@ def _interval_residual(degree: int) -> ca.Function:
     return ca.Function("radau_interval", [x0, xc, u, h, p], [ca.vec(ca.horzcat(*residuals))])
 
 
+@dataclass(frozen=True)
+class _Problem:
+    """The transcribed NLP for one (degree, mesh), with the problem data as parameters."""
+
+    opti: ca.Opti
+    x: ca.MX
+    xc: ca.MX
+    u: ca.MX
+    t_final: ca.MX
+    p: ca.MX
+    x_start: ca.MX
+    x_end: ca.MX
+    u_max: ca.MX
+    t_bound: ca.MX
+    fractions: np.ndarray
+
+
+@lru_cache(maxsize=4)
+def _problem(degree: int, mesh: tuple[float, ...], max_iter: int) -> _Problem:
+    """Build (once per process and settings) the collocation NLP and its IPOPT solver."""
+    fractions = _mesh_fractions(*mesh)
+    n = fractions.size
+    opti = ca.Opti()
+    x = opti.variable(_N_X, n + 1)
+    xc = opti.variable(_N_X, degree * n)
+    u = opti.variable(N_JOINTS, n)
+    t_final = opti.variable()
+    p = opti.parameter(len(ArmParameters().to_vector()))
+    x_start, x_end = opti.parameter(_N_X), opti.parameter(_N_X)
+    u_max, t_bound = opti.parameter(), opti.parameter()
+    residual = _interval_residual(degree).map(n)(
+        x[:, :n], xc, u, t_final * ca.DM(fractions).T, ca.repmat(p, 1, n)
+    )
+    opti.subject_to(ca.vec(residual) == 0)
+    opti.subject_to(x[:, 1:] == xc[:, degree - 1 :: degree])  # Radau: last point = end
+    opti.subject_to(x[:, 0] == x_start)
+    opti.subject_to(x[:, n] == x_end)
+    opti.subject_to(opti.bounded(-u_max, u, u_max))
+    opti.subject_to(opti.bounded(0.2 * t_bound, t_final, 50.0 * t_bound + 1.0))
+    opti.minimize(t_final)
+    opti.solver(
+        "ipopt",
+        {"print_time": False, "expand": True},
+        {
+            "print_level": 0,
+            "sb": "yes",
+            "max_iter": max_iter,
+            "tol": 1e-9,
+            "mu_strategy": "adaptive",
+            "bound_relax_factor": 0.0,
+        },
+    )
+    return _Problem(opti, x, xc, u, t_final, p, x_start, x_end, u_max, t_bound, fractions)
+
+
 def minimum_time(
     q0: ArrayLike = Q0_HANGING,
     q_ref: ArrayLike = Q_REF,
@@ -286,25 +343,15 @@ def minimum_time(
             np.concatenate([q0_arr, np.zeros(N_JOINTS)])[None, :], u_hold, "trivial", 0, 0.0,
         )  # fmt: skip
 
-    fractions = _mesh_fractions(*mesh)
-    n = fractions.size
-    p = params.to_vector()
-    opti = ca.Opti()
-    x = opti.variable(_N_X, n + 1)
-    xc = opti.variable(_N_X, degree * n)
-    u = opti.variable(N_JOINTS, n)
-    t_final = opti.variable()
-    residual = _interval_residual(degree).map(n)(
-        x[:, :n], xc, u, t_final * ca.DM(fractions).T, ca.repmat(ca.DM(p), 1, n)
-    )
-    opti.subject_to(ca.vec(residual) == 0)
-    opti.subject_to(x[:, 1:] == xc[:, degree - 1 :: degree])  # Radau: last point = end
-    opti.subject_to(x[:, 0] == np.concatenate([q0_arr, np.zeros(N_JOINTS)]))
-    opti.subject_to(x[:, n] == np.concatenate([qr_arr, np.zeros(N_JOINTS)]))
-    opti.subject_to(opti.bounded(-u_max, u, u_max))
+    problem = _problem(int(degree), tuple(float(v) for v in mesh), int(max_iter))
+    opti, x, xc, u, t_final = problem.opti, problem.x, problem.xc, problem.u, problem.t_final
+    fractions, n = problem.fractions, problem.fractions.size
     t_bound = speed_limit_bound(q0_arr, qr_arr, params)
-    opti.subject_to(opti.bounded(0.2 * t_bound, t_final, 50.0 * t_bound + 1.0))
-    opti.minimize(t_final)
+    opti.set_value(problem.p, params.to_vector())
+    opti.set_value(problem.x_start, np.concatenate([q0_arr, np.zeros(N_JOINTS)]))
+    opti.set_value(problem.x_end, np.concatenate([qr_arr, np.zeros(N_JOINTS)]))
+    opti.set_value(problem.u_max, u_max)
+    opti.set_value(problem.t_bound, t_bound)
 
     # initial guess: a straight line in joint space at constant rate over 2.5x the bound
     t_guess = 2.5 * t_bound
@@ -318,18 +365,8 @@ def minimum_time(
     opti.set_initial(t_final, t_guess)
     opti.set_initial(x, x_guess)
     opti.set_initial(xc, np.repeat(x_guess[:, 1:], degree, axis=1))
-    opti.solver(
-        "ipopt",
-        {"print_time": False, "expand": True},
-        {
-            "print_level": 0,
-            "sb": "yes",
-            "max_iter": int(max_iter),
-            "tol": 1e-9,
-            "mu_strategy": "adaptive",
-            "bound_relax_factor": 0.0,
-        },
-    )
+    opti.set_initial(u, np.zeros((N_JOINTS, n)))
+    opti.set_initial(opti.lam_g, 0.0)
     try:
         sol = opti.solve()
     except RuntimeError as exc:

@@ -16,9 +16,14 @@ from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmParameters, ArmPlant
 H = 1e-3  # s, the plant's communication step
 
 
-@pytest.fixture(scope="module", params=[0.0, 2.0], ids=["no-load", "max-load"])
-def solved(request):
-    return minimum_time(Q0_HANGING, Q_REF, payload=request.param)
+@pytest.fixture(scope="module")
+def solutions():
+    return {payload: minimum_time(Q0_HANGING, Q_REF, payload=payload) for payload in (0.0, 2.0)}
+
+
+@pytest.fixture(params=[0.0, 2.0], ids=["no-load", "max-load"])
+def solved(request, solutions):
+    return solutions[request.param]
 
 
 def test_t_min_is_above_the_speed_limit_bound(solved) -> None:
@@ -66,12 +71,16 @@ def test_the_mean_resampling_keeps_the_voltage_integral(solved) -> None:
     np.testing.assert_allclose(u_seq.sum(axis=0) * H, exact, atol=1e-12)
 
 
-def test_more_load_takes_longer(solved) -> None:
-    if solved.payload == 0.0:
-        pytest.skip("compared on the max-load case")
-    no_load = scenario_minimum_times(["no-load", "sensor-noise", "disturbance"])
-    assert no_load["no-load"] == no_load["sensor-noise"] == no_load["disturbance"]
-    assert solved.t_min > no_load["no-load"]
+def test_more_load_takes_longer(solutions) -> None:
+    assert solutions[2.0].t_min > solutions[0.0].t_min
+
+
+def test_scenarios_share_a_solve_per_payload(solutions) -> None:
+    conditions = {"a": (0.0, None), "b": (0.0, 2.0)}
+    times = scenario_minimum_times(["a", "b"], conditions=conditions)
+    assert times["a"] == times["b"] == pytest.approx(solutions[0.0].t_min, rel=1e-9)
+    with pytest.raises(ValueError, match="disturbance"):
+        scenario_minimum_times(["c"], conditions={"c": (0.0, 0.1)})
 
 
 def test_bad_input() -> None:
