@@ -7,12 +7,13 @@ cubature points, actor at every point, critic, SRCKF update, posterior command -
 reports the median over repeats in microseconds per step, with the machine it ran on.
 
 It also relates NNPID-AC's time to the arithmetic it needs. Per joint and step with
-m points and n = 6 weights: points :math:`w + S\\xi_i` (S lower triangular, about
-m n (n+1) flops), the actor at every point (about 15 m plus m transcendental tanh), the
-statistics and cross covariance (about 2 m n + 6 m) and the rank-one downdate plus
-:math:`S L` (about n^3 + 10 n): roughly 3,000 flops for m = 73 if a tanh is counted as one
-operation, about 6,000 if a tanh costs ~20. The report prints the achieved flop rate
-``4 joints x flops / time`` for both counts.
+m points and n = 6 weights: points :math:`w + S\\xi_i` (about m n (n+1) flops with S lower
+triangular), the actor at every point (about 15 m plus 3 m tanh), the statistics and the
+cross covariance (about 2 m n + 6 m) and the rank-one downdate (about n^3 + 10 n): about
+6,000 flops for Jia's m = 73 with a tanh counted as one operation, about 10,000 with a
+tanh at ~20 (the issue's rough figure is 3,000). The report prints the achieved rate
+``4 joints x flops / time`` for both counts, and every step time also in units of one
+elementary numpy call on a 4-element array, the per-call overhead that dominates the cost.
 
 Usage::
 
@@ -80,6 +81,22 @@ def machine() -> dict:
     }
 
 
+def numpy_call_cost() -> float:
+    """Median time (us) of one elementary numpy call on 4-element arrays (``a + b``).
+
+    The controllers' steps are dominated by this per-call overhead, so the step times are
+    also reported in units of it (machine- and load-independent to first order).
+    """
+    a, b = np.ones(4), np.ones(4)
+    reps = []
+    for _ in range(7):
+        t0 = time.perf_counter()
+        for _ in range(20000):
+            a + b  # noqa: B018
+        reps.append((time.perf_counter() - t0) / 20000 * 1e6)
+    return statistics.median(reps)
+
+
 def time_controller(name: str, overrides: dict, steps: int, repeats: int) -> list[float]:
     """Microseconds per 4-joint step, one value per repeat."""
     ctrl = make_controller(name, seed=0, **overrides)
@@ -107,14 +124,18 @@ def main(argv=None) -> int:
     parser.add_argument("--json", help="also write the results to this JSON file")
     args = parser.parse_args(argv)
     info = machine()
+    info["numpy_call_us"] = round(numpy_call_cost(), 3)
     print("machine: " + ", ".join(f"{k} {v}" for k, v in info.items()))
     rows = []
     for label, name, overrides in CASES:
         times = time_controller(name, overrides, args.steps, args.repeats)
         med = statistics.median(times)
-        rows.append({"case": label, "median_us_per_step": med, "min_us": min(times)})
+        calls = med / info["numpy_call_us"]
+        rows.append(
+            {"case": label, "median_us_per_step": med, "min_us": min(times), "calls": calls}
+        )
         print(f"{label:34s} median {med:8.1f} us/step   min {min(times):8.1f}   "
-              f"({1e3 / med:6.1f}x real time at 1 kHz)")  # fmt: skip
+              f"({1e3 / med:6.1f}x real time at 1 kHz; = {calls:5.0f} numpy calls)")  # fmt: skip
     ac = next(r for r in rows if r["case"].startswith("nnpid-ac jia5 (73"))
     for tanh_cost in (1, 20):
         flops = 4 * flops_nnpid_ac(73, tanh_cost=tanh_cost)

@@ -94,7 +94,8 @@ class NNPIDAC(LearningController):
         Random-walk variance per sample (dimensionless); 0 = the paper.
     time_update : {"tria", "cholesky"}
         Square root of :math:`S S^T + qI` by QR of ``[S, sqrt(q) I]`` or by a Cholesky
-        factorisation (the same unique factor; the latter is faster).
+        factorisation (the same unique factor to round-off; "cholesky", the default, is
+        faster).
     r0 : float
         Initial R (V^2).
     r_min : float
@@ -120,6 +121,15 @@ class NNPIDAC(LearningController):
     ----------
     weights, covariance, effective_gains, guard_events, downdate_failures, r_noise
         Inspectable state (see the properties).
+
+    Notes
+    -----
+    The class defaults are the reading of ``algorithms.md`` 4.3/4.4: Jia's rule with the
+    guard, random N(0, 1) weights, p0 = 1, q = 1e-6, R0 = 1 V^2, R_min = 1e-2 V^2,
+    b = 0.99, kappa = 25 V/rad, gamma = 1, H = 10 samples, bipolar activation, regressor
+    scales (1 rad, 1 rad s, 5 rad/s). The registered ``nnpid-ac`` uses the set stored in
+    :mod:`~nnpid_cosim.controllers.settings` (chosen on no-load, seeds 0-4);
+    ``NNPIDAC(**PAPER_LITERAL)`` is the paper-literal variant.
     """
 
     def __init__(
