@@ -285,7 +285,7 @@ def _problem(degree: int, mesh: tuple[float, ...], max_iter: int) -> _Problem:
 def minimum_time(
     q0: ArrayLike = Q0_HANGING,
     q_ref: ArrayLike = Q_REF,
-    payload: float = 0.0,
+    payload: float | ArmParameters = 0.0,
     *,
     params: ArmParameters | None = None,
     degree: int = 3,
@@ -298,11 +298,12 @@ def minimum_time(
     ----------
     q0, q_ref : array_like, shape (4,)
         Start and target poses (rad); default the benchmark's hanging pose and step target.
-    payload : float
-        Payload mass at the tip (kg); ignored when ``params`` is given.
+    payload : float or ArmParameters
+        Payload mass at the tip (kg), with the benchmark's other parameters; or the full
+        plant parameters (then ``params`` must be omitted).
     params : ArmParameters, optional
-        Full plant parameters (default: the benchmark's with ``payload``). The command limit
-        is ``params.command_limit`` (V).
+        Full plant parameters (default: the benchmark's with ``payload``); ``payload`` is then
+        ignored. The command limit is ``params.command_limit`` (V).
     degree : int
         Radau collocation degree per interval (default 3).
     mesh : (float, float, float)
@@ -325,7 +326,12 @@ def minimum_time(
         IPOPT did not converge.
     """
     q0_arr, qr_arr = _check_pose("q0", q0), _check_pose("q_ref", q_ref)
-    params = ArmParameters(payload=payload) if params is None else params
+    if isinstance(payload, ArmParameters):
+        if params is not None:
+            raise ValueError("give the plant parameters once: as payload or as params")
+        params = payload
+    elif params is None:
+        params = ArmParameters(payload=payload)
     if not isinstance(params, ArmParameters):
         raise TypeError(f"params must be an ArmParameters, got {type(params).__name__}")
     if int(degree) != degree or not 1 <= degree <= 9:

@@ -92,5 +92,13 @@ def test_bad_input() -> None:
         scenario_minimum_times(["moon"])
     with pytest.raises(ValueError, match="cannot be held"):
         minimum_time(Q0_HANGING, np.radians([0.0, 0.0, 0.0, 0.0]), payload=40.0)
+    with pytest.raises(ValueError, match="once"):
+        minimum_time(Q0_HANGING, Q_REF, ArmParameters(), params=ArmParameters())
     trivial = minimum_time(Q_REF, Q_REF)
     assert trivial.t_min == 0.0
+
+
+def test_parameters_can_be_given_positionally(solutions) -> None:
+    result = minimum_time(Q0_HANGING, Q_REF, ArmParameters(payload=2.0))
+    assert result.payload == 2.0
+    assert result.t_min == pytest.approx(solutions[2.0].t_min, rel=1e-9)
