@@ -104,6 +104,12 @@ CONTROLLER_LABELS: dict[str, str] = {
     "nnpid-ac-stroud": "NNPID-AC (Stroud 5th-degree ablation)",
 }
 
+_T_MIN_NOTE = (
+    "T_min: the minimum time for all four joints to move from rest at q0 to rest exactly at "
+    "q_ref with |u| <= 5 V (an optimal control problem on the plant model, "
+    "nnpid_cosim.analysis.physical_limit). Ts / T_min below 1 is possible: the 2 % band is "
+    "entered before the exact arrival, and one joint alone can be faster than the slowest."
+)
 _INTS = ("joint", "seed")
 _STRINGS = ("scenario", "controller", "plant")
 
@@ -478,6 +484,7 @@ def build_table1(
         "(deg s); max abs u: peak drive command (V); saturated: fraction of the run at the "
         "5 V limit. Definitions: architecture.md section 6.",
         "",
+        *([_T_MIN_NOTE, ""] if t_min else []),
         "## The paper's Table 1 beside ours",
         "",
         table1_markdown(rows, t_min=t_min),
