@@ -4,7 +4,8 @@ Each figure has four panels, one per joint, with every controller overlaid, in d
 against time in seconds:
 
 - ``<scenario>_angles.png``: the joint angles q_j(t) and the reference r_j(t) (black, dashed);
-- ``<scenario>_errors.png``: the tracking errors e_j(t) = r_j(t) - q_j(t) and the zero line.
+- ``<scenario>_errors.png``: the tracking errors e_j(t) = r_j(t) - q_j(t) and the zero line,
+  with an inset showing the last 60 % of the run on its own scale.
 
 When a disturbance instant is given it is marked by a vertical line in every panel. The
 input is a mapping ``controller -> trace`` where a trace is a mapping with ``"t"`` (N,) in s
@@ -84,6 +85,48 @@ def _order(names: list[str]) -> list[str]:
     return known + [c for c in names if c not in CONTROLLER_STYLES]
 
 
+def _zoom_inset(
+    ax: plt.Axes,
+    data: Mapping[str, tuple[np.ndarray, ...]],
+    names: list[str],
+    joint: int,
+    disturbance_time: float | None,
+) -> None:
+    """An inset with the errors of the last 60 % of the run on their own scale (deg).
+
+    The steady-state errors (hundredths of a degree) are invisible on the scale of the
+    initial error (tens of degrees); the inset shows them.
+    """
+    t_end = max(float(v[0][-1]) for v in data.values())
+    t_start = min(float(v[0][0]) for v in data.values())
+    t_zoom = t_start + 0.4 * (t_end - t_start)
+    peak = 0.0
+    for name in names:
+        t, r_deg, q_deg = data[name]
+        sel = t >= t_zoom
+        if np.any(sel):
+            peak = max(peak, float(np.max(np.abs(r_deg[sel, joint] - q_deg[sel, joint]))))
+    # the inset goes where the large initial error is not: above the zero line for a step up
+    first = [data[name][1][0, joint] - data[name][2][0, joint] for name in names]
+    bottom = 0.42 if float(np.mean(first)) >= 0.0 else 0.08
+    inset = ax.inset_axes((0.45, bottom, 0.52, 0.5))
+    inset.axhline(0.0, color="black", linewidth=0.6)
+    for i, name in enumerate(names):
+        t, r_deg, q_deg = data[name]
+        sel = t >= t_zoom
+        style = _style(name, i)
+        style["linewidth"] = 1.0
+        inset.plot(t[sel], r_deg[sel, joint] - q_deg[sel, joint], **style)
+    if disturbance_time is not None and disturbance_time >= t_zoom:
+        inset.axvline(disturbance_time, color="0.35", linestyle=":", linewidth=1.0)
+    limit = 1.15 * max(peak, 1e-3)
+    inset.set_xlim(t_zoom, t_end)
+    inset.set_ylim(-limit, limit)
+    inset.tick_params(labelsize=7)
+    inset.set_title(f"zoom: t >= {t_zoom:.3g} s (deg)", fontsize=7, pad=2)
+    inset.grid(True, alpha=0.3)
+
+
 def _figure(
     traces: Mapping[str, Trace],
     kind: str,
@@ -114,6 +157,8 @@ def _figure(
         if disturbance_time is not None:
             ax.axvline(disturbance_time, color="0.35", linestyle=":", linewidth=1.4,
                        label=f"disturbance (t = {disturbance_time:g} s)", zorder=2)  # fmt: skip
+        if kind == "errors":
+            _zoom_inset(ax, data, names, j, disturbance_time)
         ax.set_title(f"joint {j + 1}")
         quantity = "angle" if kind == "angles" else "error r - q"
         ax.set_ylabel(f"{quantity} (deg)")

@@ -9,7 +9,7 @@ import statistics
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
-from nnpid_cosim.analysis.figures import angles_figure, save_scenario_figures
+from nnpid_cosim.analysis.figures import angles_figure, errors_figure, save_scenario_figures
 from nnpid_cosim.analysis.tables import (
     COLUMNS,
     PAPER_TABLE1,
@@ -177,6 +177,28 @@ def test_figures_are_written_and_labelled(tmp_path) -> None:
     finally:
         import matplotlib.pyplot as plt
 
+        plt.close(fig)
+
+
+def test_error_figure_has_a_zoom_inset_per_joint() -> None:
+    import matplotlib.pyplot as plt
+
+    traces = _traces()
+    fig = errors_figure(traces, scenario="no-load")
+    try:
+        panels = [ax for ax in fig.axes if ax.get_title().startswith("joint")]
+        assert len(panels) == 4
+        for j, ax in enumerate(panels):
+            assert ax.get_ylabel() == "error r - q (deg)"
+            insets = [c for c in ax.get_children() if isinstance(c, plt.Axes)]
+            assert len(insets) == 1
+            assert insets[0].get_xlim() == pytest.approx((0.8, 2.0))
+            # the NNPID-AC error in degrees, the zoomed window of the trace
+            t, r, q = (traces["nnpid-ac"][k] for k in ("t", "r", "q"))
+            line = insets[0].get_lines()[1]  # the zero line, then NNPID-AC (listed first)
+            sel = t >= 0.8
+            assert np.allclose(line.get_ydata(), np.degrees(r[sel, j] - q[sel, j]))
+    finally:
         plt.close(fig)
 
 
