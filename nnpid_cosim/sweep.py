@@ -1854,7 +1854,9 @@ def run_sweep(
     out_dir : path-like
         Output folder (created); see the module docstring for its contents.
     jobs : int, optional
-        Local worker processes (default: all cores); 1 runs in this process.
+        Local worker processes (default: all cores); 1 runs in this process. The workers
+        are started like ``spawn`` starts them (from a fork server on POSIX), so a script
+        that calls this with ``jobs > 1`` needs the ``if __name__ == "__main__":`` guard.
     scheduler : str or distributed.Client, optional
         A Dask scheduler address (``"tcp://host:8786"``) or client: run there instead.
     resume : bool
