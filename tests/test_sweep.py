@@ -598,3 +598,21 @@ def test_example_specs_parse(path):
     spec = load_spec(path)
     configs = expand(spec)
     assert configs and len({c.run_id for c in configs}) == len(configs)
+
+
+def test_progress_bar_on_a_terminal():
+    from nnpid_cosim.sweep import RunResult, _Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    stream = Terminal()
+    meter = _Progress(4, stream)
+    config = expand(_spec())[0]
+    for status in ("ok", "diverged", "failed", "ok"):
+        meter.update(RunResult(config, status))
+    text = stream.getvalue()
+    assert text.count("\r[") == 4 and text.endswith("\n")
+    assert "[##############################] 4/4 runs 100.0%" in text
+    assert "runs/s" in text and "left" in text and "(1 diverged, 1 failed)" in text
