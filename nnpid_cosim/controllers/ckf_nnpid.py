@@ -29,13 +29,11 @@ from collections.abc import Mapping
 import numpy as np
 
 from nnpid_cosim.estimation.cubature import cubature_rule
-from nnpid_cosim.estimation.srckf import resolve_guard_eps, sr_update_scalar_structured, tria
+from nnpid_cosim.estimation.srckf import StructuredScalarUpdate, resolve_guard_eps, tria
 
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
 from .learning import LearningController
-from .regressors import pid_regressors
-from .sensitivity import update_sensitivity
 
 __all__ = ["HybridCKFNNPID"]
 
@@ -99,8 +97,9 @@ class HybridCKFNNPID(LearningController):
             raise ValueError(f"inner_iterations must be >= 1, got {inner_iterations!r}")
         self.rule = rule
         self.xi, self.rule_weights = cubature_rule(rule, N_WEIGHTS)
-        self._xi_t = np.ascontiguousarray(self.xi.T)
+        self._xi_aug = np.vstack([self.xi.T, np.ones(len(self.rule_weights))])
         self.guard_eps = resolve_guard_eps(guard_eps, self.rule_weights)
+        self._update = StructuredScalarUpdate(self.xi, self.rule_weights, self.guard_eps)
         self.p0, self.q, self.time_update = float(p0), float(q), time_update
         self.r, self.kappa = float(r), float(kappa)
         self.inner_iterations, self.eta_bp = inner_iterations, float(eta_bp)
@@ -138,11 +137,11 @@ class HybridCKFNNPID(LearningController):
         self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         w = state["w"]
-        rho, new = pid_regressors(r, y, state, w[:, 1] * w[:, 4], self.regressor_settings)
-        x = rho * self._inv_scales
-        g = update_sensitivity(y, state, self.sensitivity_settings, self.u_max)
+        rho, new = self._regressors(state, r, y)
+        x, _ = self._actor_inputs_fast(rho, state, False)
+        g = self._sensitivity(y, state)
         sgn = self._sign_g  # the estimator keeps the actuator polarity
-        e = rho[:, 0]
+        e = rho[0]
         if self.eta_bp > 0.0:
             w = w + (self.eta_bp * sgn * e)[:, None] * state["slg"]
         s = state["S"]
@@ -150,21 +149,22 @@ class HybridCKFNNPID(LearningController):
             if self.time_update == "tria":
                 s = tria(np.concatenate([s, self._sqrt_q_eye], axis=-1))
             else:
-                s = np.linalg.cholesky(s @ np.swapaxes(s, -1, -2) + self._q_eye)
+                s = np.linalg.cholesky(s @ s.transpose(0, 2, 1) + self._q_eye)
         nu = (self.kappa / self.inner_iterations) * sgn * e
-        fired_total = np.zeros(N_JOINTS)
-        failed_total = np.zeros(N_JOINTS)
+        fired_total = failed_total = None
         a = None
         s_prior = s
         for _ in range(self.inner_iterations):
             s_prior = s
-            pts = self._points(w, s, self._xi_t)
-            u_pts = self._points_command(pts, x, None)
-            w, s, _, _, fired, failed, a = sr_update_scalar_structured(
-                w, s, self.xi, self.rule_weights, u_pts, self._r_vec, nu, self.guard_eps
+            u_pts = self._points_command(w, s, x, None)
+            _, spread, a = self._update.statistics(u_pts)
+            w, s, _, fired, failed = self._update.update(
+                w, s, a, spread + self._r_vec, self._r_vec, nu
             )
-            fired_total = fired_total + fired
-            failed_total = failed_total + failed
+            if fired_total is None:
+                fired_total, failed_total = fired, failed
+            else:
+                fired_total, failed_total = fired_total + fired, failed_total + failed
         w = self._project(w)
         u, v, _ = self._mean_command(w, x, None)
         new["v_prev"] = v

@@ -21,7 +21,7 @@ import numpy as np
 from .actor import DEFAULT_SCALES, N_WEIGHTS, PIDActor
 from .base import DEFAULT_TS, DEFAULT_U_MAX, N_JOINTS, JointController
 from .pid import PAPER_GAINS
-from .regressors import RegressorSettings, initial_memory
+from .regressors import _ONE, RegressorSettings, initial_memory
 from .sensitivity import SensitivitySettings, initial_sensitivity_memory
 
 __all__ = ["LearningController", "INITS"]
@@ -102,6 +102,92 @@ class LearningController(JointController):
         super().__init__(ts=ts, u_max=u_max, seed=seed)
         self._inv_scales = 1.0 / np.asarray(self.actor.scales, dtype=float)
         self._u_max3 = np.full(3, self.u_max)
+        self._setup_constants()
+
+    def _setup_constants(self) -> None:
+        """Constants of the hot path, precomputed once (read-only arrays).
+
+        Per-joint constants are (J,) arrays and the others 0-d arrays: numpy's ufuncs take
+        either faster than a Python float, which has to be converted at every call.
+        """
+        rs, ss = self.regressor_settings, self.sensitivity_settings
+
+        def full(value):
+            arr = np.full(N_JOINTS, float(value))
+            arr.setflags(write=False)
+            return arr
+
+        self._k_ts = full(rs.ts)
+        self._k_inv_ts = full(1.0 / rs.ts)
+        self._k_zmax, self._k_mzmax = full(rs.z_max), full(-rs.z_max)
+        self._k_umax, self._k_mumax = full(self.u_max), full(-self.u_max)
+        self._k_umax0, self._k_mumax0 = np.array(self.u_max), np.array(-self.u_max)
+        self._k_two, self._k_mu, self._k_lam = full(2.0), full(ss.mu), full(ss.lam)
+        #: rho -> actor inputs x, and -> x/2 (the argument of tanh for "bipolar")
+        self._half_inv_scales = 0.5 * self._inv_scales
+        self._bipolar = self.actor.activation == "bipolar"
+        self._polarity = 1.0 if ss.g0 > 0 else -1.0
+
+    # -- fast shared steps (same arithmetic as pid_regressors / update_sensitivity) ---------
+    def _regressors(self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray):
+        """:func:`~nnpid_cosim.controllers.regressors.pid_regressors` for the learners.
+
+        Returns ``rho`` as a (3, J) array (rows e, z, d) and the new memories; the
+        anti-windup sign is that of the integral gain :math:`w^1_2 w^2_2`. Same operations
+        in the same order, with fewer numpy calls (scalar tests in Python).
+        """
+        rs = self.regressor_settings
+        e = r - y
+        z_prev = state["z"]
+        z_new = np.minimum(np.maximum(z_prev + self._k_ts * e, self._k_mzmax), self._k_zmax)
+        if rs.anti_windup:
+            v_prev = state["v_prev"]
+            u_max = self.u_max
+            if any(abs(v) > u_max for v in v_prev.tolist()):
+                w = state["w"]
+                hold = (np.abs(v_prev) > u_max) & ((w[:, 1] * w[:, 4]) * e * v_prev > 0.0)
+                z_new = np.where(hold, z_prev, z_new)
+        if state["started"][0] > 0.0:
+            raw = (e - state["e_prev"]) if rs.derivative == "error" else (state["y_prev"] - y)
+            tf = rs.derivative_filter
+            if tf == 0.0:
+                d_new = raw * self._k_inv_ts
+            else:
+                d_new = (tf * state["d"] + raw) * (1.0 / (tf + rs.ts))
+        else:  # bumpless start: e_{-1} := e_0, y_{-1} := y_0
+            d_new = np.zeros(N_JOINTS)
+        rho = np.array((e, z_new, d_new))
+        new = {
+            "e_prev": e,
+            "y_prev": y.copy(),
+            "z": z_new,
+            "d": d_new,
+            "v_prev": state["v_prev"],
+            "started": _ONE,
+        }
+        return rho, new
+
+    def _sensitivity(self, y: np.ndarray, state: Mapping[str, np.ndarray]) -> np.ndarray:
+        """:func:`~nnpid_cosim.controllers.sensitivity.update_sensitivity`, fewer numpy calls."""
+        ss = self.sensitivity_settings
+        g = state["g"]
+        if ss.mode == "fixed" or state["n_samples"][0] < 2:
+            return g
+        u1, u2 = state["u1"], state["u2"]
+        du = u1 - u2
+        d2y = y - self._k_two * state["y1"] + state["y2"]
+        g_new = g + (self._k_mu * du) * (d2y - g * du) / (self._k_lam + du * du)
+        u_max = self.u_max
+        if any(abs(v) >= u_max for v in u1.tolist() + u2.tolist()):  # hold while saturated
+            held = (np.abs(u1) >= u_max) | (np.abs(u2) >= u_max)
+            g_new = np.where(held, g, g_new)
+        g_min = ss.g_min
+        signed = (g_new * self._polarity).tolist()
+        # reset on a sign flip or a small magnitude (skipped, as there, if a value is NaN)
+        if any(v < g_min or v <= 0.0 for v in signed) and not any(v != v for v in signed):
+            sg = g_new * self._polarity
+            g_new = np.where((sg < g_min) | (sg <= 0.0), ss.g0, g_new)
+        return g_new
 
     def initial_weights(self, rng: np.random.Generator) -> np.ndarray:
         """Initial weights (4, 6) per ``init``."""
@@ -128,42 +214,64 @@ class LearningController(JointController):
     def _project(self, w: np.ndarray) -> np.ndarray:
         """Apply the Kd >= 0 projection if enabled (``w`` is a fresh array, changed in place)."""
         if self.kd_projection:
-            neg = w[:, 2] * w[:, 5] < 0.0
-            if neg.any():
-                w[neg, 2] = 0.0
+            prod = w[:, 2] * w[:, 5]
+            if any(v < 0.0 for v in prod.tolist()):
+                w[prod < 0.0, 2] = 0.0
         return w
 
     # -- vectorised actor evaluation (hot path) --------------------------------------------
-    @staticmethod
-    def _points(w: np.ndarray, s: np.ndarray, xi_t: np.ndarray) -> np.ndarray:
-        """Cubature points :math:`w + S\\xi_i` in the layout (J, 6, m), from ``xi_t`` (6, m).
+    def _actor_inputs_fast(self, rho: np.ndarray, state: Mapping[str, np.ndarray], recurrence):
+        """Actor inputs (J, 3) from ``rho`` (3, J) and the I memory (recurrence) or None.
 
-        Weights along the middle axis and points along the last keep every later operation
-        on contiguous (J, 3, m) blocks.
+        For the bipolar activation without the recurrence the inputs are returned halved,
+        :math:`x/2`, the argument scale of :math:`\\tanh` (:meth:`_points_command` and
+        :meth:`_mean_command` then skip the factor 1/2: the same numbers, as halving is
+        exact).
         """
-        n = w.shape[-1]
-        return (s.reshape(-1, n) @ xi_t).reshape(w.shape[0], n, -1) + w[:, :, None]
+        if recurrence:
+            x = rho.T * self._inv_scales
+            x[:, 1] = (rho[1] - state["z"]) * self._inv_scales[1]
+            return x, state["a2"]
+        if self._bipolar:
+            return rho.T * self._half_inv_scales, None
+        return rho.T * self._inv_scales, None
 
-    def _points_command(self, pts: np.ndarray, x: np.ndarray, a2) -> np.ndarray:
-        """Saturated actor command (J, m) at weight points ``pts`` (J, 6, m)."""
-        if a2 is None and self.actor.activation == "bipolar":  # tanh(pre / 2) in one pass
-            hidden = np.tanh(pts[:, :3, :] * (0.5 * x)[:, :, None])
+    def _points_command(self, w: np.ndarray, s: np.ndarray, x: np.ndarray, a2) -> np.ndarray:
+        """Saturated actor command (J, m) at the cubature points :math:`w + S\\xi_i`.
+
+        The points are formed in the layout (J, 6, m) by one product
+        :math:`[S,\\ w]\\,[\\xi^T; 1]` (``self._xi_aug``, (7, m)); weights along the middle
+        axis and points along the last keep every later operation on contiguous blocks.
+        ``x`` and ``a2`` as returned by :meth:`_actor_inputs_fast`.
+        """
+        j, n = w.shape
+        aug = np.concatenate((s, w[:, :, None]), axis=2).reshape(j * n, n + 1)
+        pts = (aug @ self._xi_aug).reshape(j, n, -1)
+        if a2 is None and self._bipolar:  # x is already halved: tanh(pre / 2)
+            hidden = np.tanh(pts[:, :3, :] * x[:, :, None])
         else:
             pre = pts[:, :3, :] * x[:, :, None]
             if a2 is not None:
                 pre[:, 1, :] += a2[:, None]
             hidden = self.actor.phi(pre)
-        p = pts[:, 3:, :] * hidden
-        v = (p[:, 0] + p[:, 1] + p[:, 2]) * self.u_max
-        return np.minimum(np.maximum(v, -self.u_max), self.u_max)
+        v = self._u_max3 @ (pts[:, 3:, :] * hidden)
+        return np.minimum(np.maximum(v, self._k_mumax0), self._k_umax0)
 
     def _mean_command(self, w: np.ndarray, x: np.ndarray, a2):
-        """Saturated and raw command (J,) and pre-activations (J, 3) at weights (J, 6)."""
-        pre = w[:, :3] * x
-        if a2 is not None:
-            pre[:, 1] += a2
-        v = (w[:, 3:] * self.actor.phi(pre)) @ self._u_max3
-        return np.minimum(np.maximum(v, -self.u_max), self.u_max), v, pre
+        """Saturated and raw command (J,) and pre-activations (J, 3) at weights (J, 6).
+
+        ``x`` and ``a2`` as returned by :meth:`_actor_inputs_fast` (the pre-activations are
+        returned only with ``a2``, else None).
+        """
+        if a2 is None and self._bipolar:
+            v = (w[:, 3:] * np.tanh(w[:, :3] * x)) @ self._u_max3
+            pre = None
+        else:
+            pre = w[:, :3] * x
+            if a2 is not None:
+                pre[:, 1] += a2
+            v = (w[:, 3:] * self.actor.phi(pre)) @ self._u_max3
+        return np.minimum(np.maximum(v, self._k_mumax), self._k_umax), v, pre
 
     # -- inspection ------------------------------------------------------------------------
     @property

@@ -43,7 +43,6 @@ import numpy as np
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
 from .learning import LearningController
-from .regressors import pid_regressors
 
 __all__ = ["GradientNNPID", "JACOBIANS"]
 
@@ -106,8 +105,8 @@ class GradientNNPID(LearningController):
         self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         w = state["w"]
-        rho, new = pid_regressors(r, y, state, w[:, 1] * w[:, 4], self.regressor_settings)
-        x = rho * self._inv_scales
+        rho, new = self._regressors(state, r, y)
+        x = rho.T * self._inv_scales
         if self.jacobian == "estimated" and state["n_samples"][0] >= 2:
             dy = y - state["y1"]
             dv = state["v_prev"] - state["v2"]
@@ -121,7 +120,7 @@ class GradientNNPID(LearningController):
             jsign = state["jsign"]
         e_n = x[:, 0]
         w_new = self._project(w + self._eta * (e_n * jsign)[:, None] * state["grad"])
-        u, v, pre = self._mean_command(w_new, x, None)
+        u, v, _ = self._mean_command(w_new, x * 0.5 if self._bipolar else x, None)
         active = (np.abs(v) < self.u_max).astype(float)
         grad = self.actor.gradient(w_new, x) * (active / self.u_max)[:, None]
         new["v2"] = state["v_prev"]

@@ -48,13 +48,11 @@ from collections.abc import Mapping
 import numpy as np
 
 from nnpid_cosim.estimation.cubature import cubature_rule
-from nnpid_cosim.estimation.srckf import resolve_guard_eps, sr_update_scalar_structured, tria
+from nnpid_cosim.estimation.srckf import StructuredScalarUpdate, resolve_guard_eps, tria
 
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
 from .learning import LearningController
-from .regressors import pid_regressors
-from .sensitivity import update_sensitivity
 
 __all__ = ["NNPIDAC", "PAPER_LITERAL", "INNOVATIONS", "INTEGRALS"]
 
@@ -178,10 +176,14 @@ class NNPIDAC(LearningController):
         self.innovation, self.integral = innovation, integral
         self._sqrt_q_eye = np.broadcast_to(np.sqrt(self.q) * np.eye(N_WEIGHTS), (N_JOINTS, 6, 6))
         self._q_eye = self.q * np.eye(N_WEIGHTS)
-        self._xi_t = np.ascontiguousarray(self.xi.T)
+        self._xi_aug = np.vstack([self.xi.T, np.ones(len(self.rule_weights))])
+        self._update = StructuredScalarUpdate(self.xi, self.rule_weights, self.guard_eps)
         super().__init__(**kwargs)
         self._sign_g = float(np.sign(self.sensitivity_settings.g0))
         self._kappa_s = self.kappa * self._sign_g
+        self._k_horizon, self._k_half = np.full(N_JOINTS, self.horizon), np.full(N_JOINTS, 0.5)
+        self._k_half_gamma = np.full(N_JOINTS, 0.5 * self.gamma)
+        self._k_kappa_s, self._k_r_min = np.full(N_JOINTS, self._kappa_s), np.array(self.r_min)
 
     # -- state -----------------------------------------------------------------------------
     def _initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -218,48 +220,39 @@ class NNPIDAC(LearningController):
         return self.state["R"].copy()
 
     # -- the law ---------------------------------------------------------------------------
-    def _actor_inputs(self, rho: np.ndarray, state: Mapping[str, np.ndarray]):
-        """Normalised actor inputs (J, 3) and the I memory (recurrence form) or None."""
-        x = rho * self._inv_scales
-        if self.integral == "recurrence":
-            x[:, 1] = (rho[:, 1] - state["z"]) * self._inv_scales[1]
-            return x, state["a2"]
-        return x, None
-
     def _compute(
         self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         w = state["w"]
         # 1. regressors (anti-windup uses the sign of the I gain w1_2 w2_2)
-        rho, new = pid_regressors(r, y, state, w[:, 1] * w[:, 4], self.regressor_settings)
-        x, a2 = self._actor_inputs(rho, state)
+        rho, new = self._regressors(state, r, y)
+        recurrence = self.integral == "recurrence"
+        x, a2 = self._actor_inputs_fast(rho, state, recurrence)
         # 2. plant sensitivity
-        g = update_sensitivity(y, state, self.sensitivity_settings, self.u_max)
+        g = self._sensitivity(y, state)
         # 3. time update
         s = state["S"]
         if self.q > 0.0:
             if self.time_update == "tria":
                 s = tria(np.concatenate([s, self._sqrt_q_eye], axis=-1))
             else:
-                s = np.linalg.cholesky(s @ np.swapaxes(s, -1, -2) + self._q_eye)
+                s = np.linalg.cholesky(s @ s.transpose(0, 2, 1) + self._q_eye)
         # 4. cubature points X_i = w + S xi_i, 5. the actor at every point
-        pts = self._points(w, s, self._xi_t)
-        u_pts = self._points_command(pts, x, a2)
+        u_pts = self._points_command(w, s, x, a2)
         # 6. critic; e_hat_i is affine in U_i, so its weighted mean and mean square are
         #    closed forms in u_hat and the weighted spread of U
-        wts = self.rule_weights
-        u_hat = u_pts @ wts
-        e = rho[:, 0]
-        de = rho[:, 2] * self.ts if self.regressor_settings.derivative == "error" else (
-            e - state["e_prev"] if state["started"][0] > 0.0 else 0.0 * e)  # fmt: skip
-        hg = self.horizon * g
-        e_bar = e + self.horizon * de - hg * (u_hat - state["u1"])
-        udev = u_pts - u_hat[:, None]
-        spread = (udev * udev) @ wts
-        value = 0.5 * e * e + (0.5 * self.gamma) * (e_bar * e_bar + hg * hg * spread)
+        u_hat, spread, a = self._update.statistics(u_pts)
+        e = rho[0]
+        if self.regressor_settings.derivative == "error":
+            de = rho[2] * self._k_ts
+        else:
+            de = e - state["e_prev"] if state["started"][0] > 0.0 else 0.0 * e
+        hg = self._k_horizon * g
+        e_bar = e + self._k_horizon * de - hg * (u_hat - state["u1"])
+        value = self._k_half * e * e + self._k_half_gamma * (e_bar * e_bar + hg * hg * spread)
         # 7. signed cost (s_k = sgn g_k is the actuator polarity: the estimator keeps it)
         if self.innovation == "signed":
-            nu = self._kappa_s * e_bar
+            nu = self._k_kappa_s * e_bar
         elif self.innovation == "value":
             nu = self.kappa * value
         else:
@@ -268,11 +261,9 @@ class NNPIDAC(LearningController):
         k = state["k"][0] + 1.0
         d_k = 1.0 / k if self.r_fading is None else max(1.0 / k, 1.0 - self.r_fading)
         r_prev = state["R"]
-        r_new = np.maximum(r_prev + d_k * (nu * nu - r_prev), self.r_min)
+        r_new = np.maximum(r_prev + d_k * (nu * nu - r_prev), self._k_r_min)
         # 9.-11. SRCKF measurement update with the guard and the rank-one downdate
-        w_new, s_new, _, _, fired, failed, _ = sr_update_scalar_structured(
-            w, s, self.xi, wts, u_pts, r_new, nu, self.guard_eps
-        )
+        w_new, s_new, _, fired, failed = self._update.update(w, s, a, spread + r_new, r_new, nu)
         # 12. optional projection to an effective Kd >= 0
         w_new = self._project(w_new)
         # 13. command with the posterior weights
@@ -282,8 +273,8 @@ class NNPIDAC(LearningController):
         new["w"] = w_new
         new["S"] = s_new
         new["R"] = r_new
-        new["k"] = np.array([k])
-        new["a2"] = pre[:, 1] if a2 is not None else state["a2"]
+        new["k"] = np.array((k,))
+        new["a2"] = pre[:, 1] if recurrence else state["a2"]
         new["value"] = value
         new["nu"] = nu
         new["guard_events"] = state["guard_events"] + fired

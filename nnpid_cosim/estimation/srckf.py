@@ -75,6 +75,7 @@ __all__ = [
     "sr_measurement_update",
     "sr_measurement_update_scalar",
     "sr_update_scalar_structured",
+    "StructuredScalarUpdate",
     "rank1_factor",
     "rank1_apply",
     "ckf_measurement_update",
@@ -697,6 +698,137 @@ def sr_update_scalar_structured(
         x_new = np.where(ok[:, None], x_new, x)
         s_new = np.where(ok[:, None, None], s_new, s)
     return x_new, s_new, u_hat, pzz, fired, ~ok, a
+
+
+class StructuredScalarUpdate:
+    """:func:`sr_update_scalar_structured` with its constants precomputed for one rule.
+
+    The hot path of the controllers: for a batch of points :math:`X_i = x + S\\xi_i` and a
+    scalar measurement it splits the update into :meth:`statistics` (from the points' values
+    only) and :meth:`update`, and uses for symmetric rules (:math:`\\sum_i W_i\\xi_i = 0`, true
+    of all three rules) :math:`a = \\sum_i W_i\\xi_i U_i` (one product with the precomputed
+    matrix :math:`[W, W\\xi]`). The rank-one downdate is :math:`S L` with the closed-form
+    factor ``L`` of :func:`rank1_factor`. Same mathematics as
+    :func:`sr_update_scalar_structured`; results agree to round-off.
+
+    Parameters
+    ----------
+    xi : numpy.ndarray, shape (m, n)
+        Unit points of the rule.
+    weights : numpy.ndarray, shape (m,)
+        Its weights.
+    guard_eps : float or None
+        Guard margin (None: no guard).
+    """
+
+    def __init__(self, xi: np.ndarray, weights: np.ndarray, guard_eps: float | None) -> None:
+        xi = np.asarray(xi, dtype=float)
+        w = np.ascontiguousarray(weights, dtype=float)
+        m, n = xi.shape
+        if w.shape != (m,):
+            raise ValueError(f"weights must have shape ({m},), got {w.shape}")
+        if not np.allclose(w @ xi, 0.0, atol=1e-12):
+            raise ValueError("StructuredScalarUpdate needs a symmetric rule (sum W xi = 0)")
+        if guard_eps is not None and not 0.0 < guard_eps < 1.0:
+            raise ValueError(f"guard eps must be in (0, 1), got {guard_eps!r}")
+        self.n, self.guard_eps = n, guard_eps
+        self.weights = w
+        self.w_wxi = np.ascontiguousarray(np.column_stack([w, w[:, None] * xi]))
+        upper, strict, _ = _masks(n)
+        self._cumsum = upper  # a2 @ upper = cumsum(a2)
+        self._low_mask = -strict.T  # sigma = -1 on the strictly lower part
+        self._one = np.array(1.0)
+        self._ones = np.ones(n)
+        self._eps = None if guard_eps is None else np.array(guard_eps)
+        for arr in (self.weights, self.w_wxi):
+            arr.setflags(write=False)
+
+    def statistics(self, u_points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:math:`\\hat u`, the weighted spread :math:`\\sum W_i(U_i-\\hat u)^2` and ``a``.
+
+        Parameters
+        ----------
+        u_points : numpy.ndarray, shape (B, m)
+
+        Returns
+        -------
+        u_hat, spread : numpy.ndarray, shape (B,)
+        a : numpy.ndarray, shape (B, n)
+            :math:`S^{-1}P_{xz}`.
+        """
+        ua = u_points @ self.w_wxi
+        u_hat = ua[:, 0]
+        udev = u_points - u_hat[:, None]
+        return u_hat, (udev * udev) @ self.weights, ua[:, 1:]
+
+    def update(
+        self,
+        x: np.ndarray,
+        s: np.ndarray,
+        a: np.ndarray,
+        pzz: np.ndarray,
+        r: np.ndarray,
+        innovation: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Guard, gain, mean update and rank-one downdate (pure).
+
+        Parameters
+        ----------
+        x, s : prior means (B, n) and square roots (B, n, n)
+        a : numpy.ndarray, shape (B, n)
+            From :meth:`statistics`.
+        pzz : numpy.ndarray, shape (B,)
+            Innovation variance before the guard (spread + R).
+        r : numpy.ndarray, shape (B,)
+            Measurement-noise variances (for the guard's indefinite case).
+        innovation : numpy.ndarray, shape (B,)
+
+        Returns
+        -------
+        x_new, s_new, pzz, guard_fired, failed
+            As :func:`sr_update_scalar_structured` (failed filters keep their prior).
+        """
+        aa = a * a
+        b = aa @ self._ones  # sum of squares
+        eps = self.guard_eps
+        if eps is None:
+            fired = np.zeros(x.shape[0], dtype=bool)
+        else:
+            fired = pzz - b <= self._eps * pzz
+            if any(fired.tolist()):
+                inflated = b / (1.0 - eps) + np.where(pzz > 0.0, 0.0, r)
+                pzz = np.where(fired, inflated, pzz)
+        pos = None  # None: all positive (always, with the guard)
+        if not all(v > 0.0 for v in pzz.tolist()):
+            pos = pzz > 0.0
+            pzz = np.where(pos, pzz, 1.0)
+        # whitened downdate vector aw = a / sqrt(Pzz); beta_j = 1 - sum_{i<=j} aw_i^2
+        aw = a * (self._one / np.sqrt(pzz))[:, None]
+        a2 = aw * aw
+        beta = self._one - a2 @ self._cumsum
+        ok = None  # None: every downdate exists
+        if not all(v > _BETA_MIN for v in beta[:, -1].tolist()):
+            ok = beta[:, -1] > _BETA_MIN
+            aw = aw * ok[:, None]
+            a2 = aw * aw
+            beta = self._one - a2 @ self._cumsum
+        root = np.sqrt((beta + a2) * beta)  # sqrt(beta_{j-1} beta_j)
+        low = aw[:, :, None] * (aw / root)[:, None, :]
+        low *= self._low_mask
+        low.reshape(low.shape[0], -1)[:, :: self.n + 1] = beta / root
+        s_new = s @ low
+        pxz = (s @ a[:, :, None])[:, :, 0]
+        x_new = x + pxz * (innovation / pzz)[:, None]
+        if ok is None and pos is None:
+            return x_new, s_new, pzz, fired, np.zeros(x.shape[0], dtype=bool)
+        if ok is None:
+            ok = pos
+        elif pos is not None:
+            ok = ok & pos
+        x_new = np.where(ok[:, None], x_new, x)
+        s_new = np.where(ok[:, None, None], s_new, s)
+        failed = ~ok
+        return x_new, s_new, pzz, fired, failed
 
 
 def ckf_measurement_update(
