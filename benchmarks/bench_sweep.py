@@ -18,7 +18,7 @@ comparable at a low load.
 Usage::
 
     python benchmarks/bench_sweep.py [--runs 40] [--t-end 1.0] [--short-runs 200]
-                                     [--json out.json]
+                                     [--repeats 3] [--json out.json]
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ import argparse
 import json
 import os
 import shutil
+import statistics
 import sys
 import tempfile
 import time
@@ -87,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--t-end", type=float, default=1.0, help="simulated s per run (1.0)")
     parser.add_argument("--short-runs", type=int, default=200, help="short runs per engine")
     parser.add_argument("--short-t-end", type=float, default=0.002, help="short run length (s)")
+    parser.add_argument("--repeats", type=int, default=3, help="sessions per engine (best)")
     parser.add_argument("--no-dask", action="store_true", help="skip the Dask engine")
     parser.add_argument("--json", type=Path, default=None, help="also write the numbers here")
     args = parser.parse_args(argv)
@@ -112,15 +114,27 @@ def main(argv: list[str] | None = None) -> int:
         for label, (n, t_end) in (("long", (args.runs, args.t_end)),
                                   ("short", (args.short_runs, args.short_t_end))):  # fmt: skip
             spec = _spec(n, t_end)
-            print(f"\n{label} runs: {len(spec.seeds) * 2} runs of {t_end:g} s simulated")
-            print(f"{'engine':32s} {'wall s':>8s} {'runs/s':>8s} {'first s':>8s} "
-                  f"{'steady/s':>9s} {'s/run':>8s}")  # fmt: skip
-            for name, engine in engines:
-                r = _time_session(spec, **engine)
+            sessions: dict[str, list[dict[str, float]]] = {name: [] for name, _ in engines}
+            for _ in range(args.repeats):  # interleaved, so a busy spell hits every engine
+                for name, engine in engines:
+                    sessions[name].append(_time_session(spec, **engine))
+            print(
+                f"\n{label} runs: {len(spec.seeds) * 2} runs of {t_end:g} s simulated; best "
+                f"of {args.repeats} sessions (median wall time in the last column)"
+            )
+            print(
+                f"{'engine':32s} {'wall s':>8s} {'runs/s':>8s} {'first s':>8s} "
+                f"{'steady/s':>9s} {'s/run':>8s} {'median s':>9s}"
+            )
+            for name, _ in engines:
+                r = dict(min(sessions[name], key=lambda x: x["wall_s"]))
+                r["median_wall_s"] = statistics.median(x["wall_s"] for x in sessions[name])
                 report[f"{label}: {name}"] = r
-                print(f"{name:32s} {r['wall_s']:8.2f} {r['runs_per_s']:8.2f} "
-                      f"{r['first_result_s']:8.2f} {r['steady_runs_per_s']:9.2f} "
-                      f"{r['mean_run_s']:8.4f}")  # fmt: skip
+                print(
+                    f"{name:32s} {r['wall_s']:8.2f} {r['runs_per_s']:8.2f} "
+                    f"{r['first_result_s']:8.2f} {r['steady_runs_per_s']:9.2f} "
+                    f"{r['mean_run_s']:8.4f} {r['median_wall_s']:9.2f}"
+                )
         base = report["short: in process (jobs=1)"]
         print("\ndispatch cost per run (short runs, wall time over in-process, per run):")
         for name, _ in engines[1:]:
