@@ -44,9 +44,10 @@ from functools import lru_cache
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
+
 from nnpid_cosim.plants import N_JOINTS, Q0_HANGING, Q_REF, ArmParameters
 from nnpid_cosim.plants.arm import shared_model
-from numpy.typing import ArrayLike
 
 __all__ = [
     "MinimumTimeResult",

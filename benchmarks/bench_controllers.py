@@ -31,9 +31,9 @@ import sys
 import time
 
 import numpy as np
-from nnpid_cosim.plants import Q0_HANGING, Q_REF
 
 from nnpid_cosim.controllers import make_controller
+from nnpid_cosim.plants import Q0_HANGING, Q_REF
 
 #: (label, registry name, overrides)
 CASES = [

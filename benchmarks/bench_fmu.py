@@ -32,6 +32,7 @@ from fmpy.fmi2 import FMU2Slave
 sys.path.insert(0, str(Path(__file__).parent))
 
 from machine import machine_description  # noqa: E402
+
 from nnpid_cosim.fmus import ensure_fmu  # noqa: E402
 from nnpid_cosim.fmus import variables as V  # noqa: E402
 from nnpid_cosim.plants import Q0_HANGING, ArmParameters, ArmPlant  # noqa: E402

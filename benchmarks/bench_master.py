@@ -166,10 +166,9 @@ def linear_python_control() -> Callable[[], np.ndarray]:
 
 
 def arm_master() -> Callable[[], np.ndarray]:
-    from nnpid_cosim.plants import Q_REF
-
     from nnpid_cosim.blocks.arm import ArmPlantBlock
     from nnpid_cosim.controllers import PID as ArmPID
+    from nnpid_cosim.plants import Q_REF
 
     d = Diagram(step=H)
     d.add("ref", Constant(Q_REF, unit="rad"))
@@ -184,9 +183,8 @@ def arm_master() -> Callable[[], np.ndarray]:
 
 
 def arm_python_control() -> Callable[[], np.ndarray]:
-    from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmPlant
-
     from nnpid_cosim.controllers import PID as ArmPID
+    from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmPlant
 
     plant = ArmPlant(h=H)
     ctl = ArmPID()
@@ -253,9 +251,8 @@ def arm_master_stubs(repeat: int) -> float:
 
 def arm_block_costs(repeat: int) -> tuple[float, float]:
     """Time (s) of 5000 bare ``ArmPlant.step`` calls and of 5000 controller updates."""
-    from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmPlant
-
     from nnpid_cosim.controllers import PID as ArmPID
+    from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmPlant
 
     plant = ArmPlant(h=H)
     ctl = ArmPID()

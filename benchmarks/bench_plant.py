@@ -15,6 +15,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 
 from machine import machine_description  # noqa: E402
+
 from nnpid_cosim.plants import Q0_HANGING, ArmParameters, ArmPlant  # noqa: E402
 
 CASES = [

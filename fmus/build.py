@@ -26,9 +26,8 @@ import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import nnpid_cosim.plants
-
 import nnpid_cosim
+import nnpid_cosim.plants
 
 from . import variables
 from .generate import GLUE_DIR, GLUE_FILES, SOURCE_FILES, generate_sources

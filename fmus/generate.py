@@ -25,10 +25,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
-from nnpid_cosim.plants.arm import shared_model
-from nnpid_cosim.plants.stepping import substep_function
 
 import nnpid_cosim
+from nnpid_cosim.plants.arm import shared_model
+from nnpid_cosim.plants.stepping import substep_function
 
 from . import variables
 from .variables import NEWTON_ITERATIONS

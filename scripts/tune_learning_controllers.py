@@ -54,9 +54,9 @@ from multiprocessing import Pool
 from pathlib import Path
 
 import numpy as np
-from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmParameters, ArmPlant
 
 from nnpid_cosim.controllers import CONTROLLERS, settings
+from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmParameters, ArmPlant
 
 TUNING_SEEDS = (0, 1, 2, 3, 4)
 T_END = 5.0
@@ -167,9 +167,8 @@ def tune(name: str, jobs: int) -> tuple[dict, float, list[dict], list]:
 
 def pid_tuned_gains() -> dict:
     """SIMC gains per joint on the linear joint models (see settings.PID_TUNED_GAINS)."""
-    from nnpid_cosim.plants.linear import joint_transfer_function
-
     from nnpid_cosim.controllers.pid import simc_pid_gains
+    from nnpid_cosim.plants.linear import joint_transfer_function
 
     gains = {"kp": [], "ki": [], "kd": []}
     for j in range(1, 5):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
+
 from nnpid_cosim.analysis.classical import analyze_loops, discrete_pid, loop_margins
 from nnpid_cosim.plants import ArmParameters
 from nnpid_cosim.plants.linear import joint_state_space

@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from nnpid_cosim.plants import Q0_HANGING, Q_REF
 
 from nnpid_cosim.controllers import NNPIDAC, PAPER_LITERAL, GradientNNPID, HybridCKFNNPID
 from nnpid_cosim.controllers.regressors import pid_regressors
 from nnpid_cosim.controllers.sensitivity import SensitivitySettings, update_sensitivity
 from nnpid_cosim.estimation.srckf import cubature_points, sr_update_scalar_structured
+from nnpid_cosim.plants import Q0_HANGING, Q_REF
 
 STEPS = 600
 

@@ -49,6 +49,8 @@ from fmpy.fmi2 import (  # noqa: E402
     fmi2Real,
 )
 from fmpy.validation import validate_fmu  # noqa: E402
+
+from nnpid_cosim.commands import build_fmu as build_fmu_command  # noqa: E402
 from nnpid_cosim.fmus import is_stale  # noqa: E402
 from nnpid_cosim.fmus import variables as V  # noqa: E402
 from nnpid_cosim.plants import (  # noqa: E402
@@ -58,8 +60,6 @@ from nnpid_cosim.plants import (  # noqa: E402
     ArmParameters,
     ArmPlant,
 )
-
-from nnpid_cosim.commands import build_fmu as build_fmu_command  # noqa: E402
 
 H = 1e-3
 N_STEPS = 2000

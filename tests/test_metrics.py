@@ -7,6 +7,9 @@ import math
 import control as ct
 import numpy as np
 import pytest
+from scipy.linalg import expm
+from scipy.optimize import brentq
+
 from nnpid_cosim.analysis.metrics import (
     METRICS_CSV_COLUMNS,
     StepMetrics,
@@ -15,8 +18,6 @@ from nnpid_cosim.analysis.metrics import (
     step_metrics_deg,
     trace_metrics_deg,
 )
-from scipy.linalg import expm
-from scipy.optimize import brentq
 
 WN = 10.0  # rad/s, natural frequency of the second-order test system
 

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from nnpid_cosim.analysis.physical_limit import (
     minimum_time,
     scenario_minimum_times,

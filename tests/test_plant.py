@@ -7,6 +7,8 @@ import math
 import control
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
+
 from nnpid_cosim.plants import (
     PARAMETER_NAMES,
     PARAMETER_TABLE,
@@ -22,7 +24,6 @@ from nnpid_cosim.plants import (
 )
 from nnpid_cosim.plants.arm import shared_model
 from nnpid_cosim.plants.linear import joint_state_space, joint_transfer_function, linearize
-from scipy.integrate import solve_ivp
 
 # ----------------------------------------------------------------------------- motor
 

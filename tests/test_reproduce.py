@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 import pytest
-from nnpid_cosim.analysis.metrics import step_metrics_deg
 
+from nnpid_cosim.analysis.metrics import step_metrics_deg
 from nnpid_cosim.cli import main
 from nnpid_cosim.controllers import CONTROLLERS
 from nnpid_cosim.experiments import RunSpec, run_campaign

@@ -9,6 +9,7 @@ import statistics
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
+
 from nnpid_cosim.analysis.figures import angles_figure, errors_figure, save_scenario_figures
 from nnpid_cosim.analysis.tables import (
     COLUMNS,
