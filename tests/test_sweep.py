@@ -544,9 +544,9 @@ def test_summary_statistics_match_numpy_on_the_stored_rows(reference, tmp_path):
 
 
 @pytest.fixture
-def sweep_command(monkeypatch):
-    """``nnpid-cosim sweep`` in the router (until the lead wires it into ``cli.COMMANDS``)."""
-    monkeypatch.setitem(cli.COMMANDS, "sweep", ("nnpid_cosim.commands.sweep", "run a sweep"))
+def sweep_command():
+    """``nnpid-cosim``'s entry point, with the sweep command routed to its module."""
+    assert cli.COMMANDS["sweep"][0] == "nnpid_cosim.commands.sweep"
     return cli.main
 
 
