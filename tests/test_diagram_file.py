@@ -250,12 +250,9 @@ def test_the_arm_examples_load_and_the_fmu_one_equals_the_analytical_one():
     }
     r = analytical.run(0.2)
     assert r["arm.q"].shape == (201, 4)
-    try:
-        from nnpid_cosim.fmus.build import default_fmu_path, is_stale
-    except ImportError:
-        pytest.skip("nnpid_cosim.fmus is not available")
-    if not default_fmu_path().exists() or is_stale(default_fmu_path()):
-        pytest.skip("RobotArm4.fmu is missing or stale: run `nnpid-cosim build-fmu`")
+    from nnpid_cosim.fmus import ensure_fmu
+
+    ensure_fmu()  # the example names the default build path; build it when missing or stale
     fmu = load_diagram(EXAMPLES / "arm_pid_fmu.toml").run(0.2)
     np.testing.assert_allclose(fmu["arm.q"], r["arm.q"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(fmu["ctl.u"], r["ctl.u"], rtol=0, atol=1e-9)
