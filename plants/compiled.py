@@ -61,7 +61,9 @@ class CompiledFunction:
     Notes
     -----
     ``__call__`` takes one array per input (copied into the input buffers) and returns
-    views of the output buffers, which the next call overwrites: copy what you keep.
+    views of the output buffers, which the next call overwrites: copy what you keep. An
+    instance is not thread-safe; :meth:`clone` gives another set of buffers on the same
+    library.
     """
 
     def __init__(self, function: ca.Function, directory: str | os.PathLike | None = None):
@@ -84,7 +86,21 @@ class CompiledFunction:
             self._compile(source, library)
         self.library_path = library
         self._lib = ctypes.CDLL(str(library))
+        self._function = function
         self._bind(function)
+
+    def clone(self) -> CompiledFunction:
+        """The same loaded library with buffers of its own.
+
+        Each caller that may run concurrently with another (a thread, another plant
+        stepping in between) needs its own buffers; generating and loading the library is
+        what is expensive, and that is shared.
+        """
+        twin = object.__new__(CompiledFunction)
+        twin.name, twin.n_in, twin.n_out = self.name, self.n_in, self.n_out
+        twin.library_path, twin._lib, twin._function = self.library_path, self._lib, self._function
+        twin._bind(self._function)
+        return twin
 
     @staticmethod
     def _generate(function: ca.Function) -> str:

@@ -36,8 +36,7 @@ class NewtonConvergenceError(RuntimeError):
 @lru_cache(maxsize=8)
 def _compiled_substep(scheme: str, newton_iterations: int, directory: str) -> CompiledFunction:
     """One loaded library per scheme and cache folder per process (generating the C to
-    find the cached library costs ~0.4 s). Plants share it: a call copies its inputs in
-    and :meth:`ArmPlant.step` copies the outputs out before the next call."""
+    find the cached library costs ~0.4 s); every plant clones it for buffers of its own."""
     return CompiledFunction(substep_function(scheme, newton_iterations), directory)
 
 
@@ -107,7 +106,8 @@ class ArmPlant:
         self._step = function
         if backend in ("auto", "compiled"):
             try:
-                self._step = _compiled_substep(scheme, int(newton_iterations), str(cache_dir()))
+                shared = _compiled_substep(scheme, int(newton_iterations), str(cache_dir()))
+                self._step = shared.clone()  # buffers of its own: plants and threads independent
                 self.backend = "compiled"
             except CompilerNotFoundError:
                 if backend == "compiled":
@@ -172,7 +172,7 @@ class ArmPlant:
         # (they propagate); only then look closer
         if not math.isfinite(fn.input_block[: 3 * N_JOINTS + 2 * N_JOINTS].sum()):
             return self._step_generic(x, u, tau_d)
-        buf_p[:] = self._p  # the compiled function is shared by every plant of the process
+        buf_p[:] = self._p
         buf_h[0] = self._h_sub
         worst = 0.0
         for _ in range(self.substeps):

@@ -400,3 +400,33 @@ def test_compiled_backend_equals_the_casadi_virtual_machine(tmp_path, monkeypatc
     assert np.abs(x_c - x_v).max() <= 1e-9 * max(1.0, np.abs(x_v).max())
     with pytest.raises(ValueError, match="unknown backend 'gpu'; accepted: auto, compiled"):
         ArmPlant(backend="gpu")
+
+
+def test_plants_stepping_in_turn_or_in_threads_do_not_share_buffers():
+    import threading
+
+    def run(payload, steps=300):
+        plant = ArmPlant(ArmParameters(payload=payload))
+        x = plant.initial_state()
+        for k in range(steps):
+            x = plant.step(x, _input_sequence(k * 1e-3), np.zeros(4))
+        return x
+
+    alone = {p: run(p) for p in (0.0, 2.0)}
+    light, heavy = ArmPlant(ArmParameters()), ArmPlant(ArmParameters(payload=2.0))
+    x_l, x_h = light.initial_state(), heavy.initial_state()
+    for k in range(300):  # interleaved: each step of one plant between two of the other
+        x_l = light.step(x_l, _input_sequence(k * 1e-3), np.zeros(4))
+        x_h = heavy.step(x_h, _input_sequence(k * 1e-3), np.zeros(4))
+    assert np.array_equal(x_l, alone[0.0]) and np.array_equal(x_h, alone[2.0])
+    results = {}
+    threads = [
+        threading.Thread(target=lambda p=p, i=i: results.__setitem__(i, run(p)))
+        for i, p in enumerate((0.0, 2.0, 0.0, 2.0))
+    ]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert np.array_equal(results[0], alone[0.0]) and np.array_equal(results[2], alone[0.0])
+    assert np.array_equal(results[1], alone[2.0]) and np.array_equal(results[3], alone[2.0])
