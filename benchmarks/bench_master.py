@@ -16,10 +16,10 @@ Run:  python benchmarks/bench_master.py [--repeat 3] [--quick]
 from __future__ import annotations
 
 import argparse
-import os
-import platform
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import control
 import numpy as np
@@ -27,25 +27,11 @@ import numpy as np
 from nnpid_cosim.blocks import Block, Constant, LinearPlant, Port, Step, Sum
 from nnpid_cosim.diagram import Diagram
 
+sys.path.insert(0, str(Path(__file__).parent))
+from machine import machine_description  # noqa: E402
+
 H = 1e-3
 T_END = 5.0
-
-
-def machine() -> str:
-    """One line describing the machine and the versions."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return (
-        f"{cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, "
-        f"Python {platform.python_version()}, numpy {np.__version__}, control {control.__version__}"
-    )
 
 
 def best_of(repeat: int, fn: Callable[[], object]) -> tuple[float, object]:
@@ -297,7 +283,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="best of N runs (default 3)")
     parser.add_argument("--quick", action="store_true", help="overhead and linear loop only")
     args = parser.parse_args()
-    print(machine())
+    print(f"{machine_description()}, control {control.__version__}")
     print()
     print("master overhead per block per step (us), chain of pass-through blocks, 5000 steps")
     for n in (1, 10, 50):
