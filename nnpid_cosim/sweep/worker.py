@@ -1,0 +1,202 @@
+"""The worker of every engine: :func:`run_config` runs one :class:`RunConfig` and measures
+it into a :class:`RunResult` (never raises); :func:`code_version` identifies the code.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import socket
+import threading
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..experiments import RunSpec, metrics_rows
+from .expand import RunConfig
+from .spec import _METRICS, _STEP, _jsonable
+
+__all__ = [
+    "RunResult",
+    "run_config",
+    "code_version",
+]
+
+
+@dataclass
+class RunResult:
+    """What a worker hands back for one run.
+
+    Attributes
+    ----------
+    config : RunConfig
+        The run.
+    status : str
+        ``"ok"``, ``"diverged"`` (kept, metrics NaN) or ``"failed"`` (no metrics).
+    rows : list of dict
+        Four rows (joints 1-4): ``joint``, the metric columns, ``diverged``.
+    error : str or None
+        What stopped a diverged run, or the failure.
+    traceback : str or None
+        Traceback of a failure that raised.
+    detail : str or None
+        JSON error record of a run stopped part-way by a failing block (block, port, time).
+    wall_time_s : float
+        Wall-clock time of the run (s).
+    worker : str
+        ``host:pid`` of the process that ran it.
+    code_version : str
+        :func:`code_version` of the process that ran it.
+    trace : ndarray or None
+        ``(N, 13)``: t (s), r (deg), q (deg), u (V), when asked for.
+    """
+
+    config: RunConfig
+    status: str
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    error: str | None = None
+    traceback: str | None = None
+    detail: str | None = None
+    wall_time_s: float = 0.0
+    worker: str = ""
+    code_version: str = ""
+    trace: np.ndarray | None = None
+
+
+#: One run at a time per process: the compiled plant step keeps its buffers per process.
+_RUN_LOCK = threading.Lock()
+
+
+def _worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+_CODE_VERSION: str | None = None
+
+
+def code_version() -> str:
+    """16 hex digits identifying the code that computes a run's result.
+
+    SHA-256 of the package's sources (``*.py``, ``*.c``, ``*.h`` of ``nnpid_cosim`` and
+    its mapped ``plants``, ``analysis``, ``fmus``; build folders excluded) and of the
+    versions of Python, numpy, scipy and casadi. Not part of a run's identity (editing a
+    comment would otherwise invalidate a sweep) but stored with every row, so that results
+    of different code are visible (:func:`write_summary` warns).
+    """
+    global _CODE_VERSION
+    if _CODE_VERSION is None:
+        import importlib
+        import platform
+
+        digest = hashlib.sha256()
+        for name in (
+            "nnpid_cosim",
+            "nnpid_cosim.plants",
+            "nnpid_cosim.analysis",
+            "nnpid_cosim.fmus",
+        ):
+            with contextlib.suppress(ImportError):
+                for folder in importlib.import_module(name).__path__:
+                    base = Path(folder)
+                    files = [
+                        f
+                        for f in base.rglob("*")
+                        if f.suffix in (".py", ".c", ".h")
+                        and "build" not in f.relative_to(base).parts[:-1]
+                        and "__pycache__" not in f.parts
+                    ]
+                    for f in sorted(files):
+                        digest.update(f"{name}/{f.relative_to(base).as_posix()}\0".encode())
+                        digest.update(f.read_bytes())
+        versions = [platform.python_version()]
+        for module in ("numpy", "scipy", "casadi"):
+            with contextlib.suppress(ImportError):
+                versions.append(f"{module} {importlib.import_module(module).__version__}")
+        digest.update("; ".join(versions).encode())
+        _CODE_VERSION = digest.hexdigest()[:16]
+    return _CODE_VERSION
+
+
+def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
+    """Run one configuration and measure it (the worker of every engine; never raises).
+
+    Parameters
+    ----------
+    config : RunConfig
+        The run.
+    with_trace : bool
+        Also return the sampled trace.
+
+    Returns
+    -------
+    RunResult
+        ``status="failed"`` with the error and traceback when the run raised.
+    """
+    from ..scenarios import run_scenario
+
+    with _RUN_LOCK:
+        start = time.perf_counter()
+        try:
+            run = run_scenario(
+                config.scenario_object(),
+                config.controller,
+                plant=config.plant,
+                seed=config.seed,
+                t_end=config.t_end,
+                step=_STEP,
+                fmu_path=config.fmu_path,
+                controller_options=dict(config.controller_options),
+            )
+            trace = None
+            if with_trace:
+                trace = np.column_stack([run.time, np.degrees(run.r), np.degrees(run.q), run.u])
+            if getattr(run, "failed", False):  # a block failed part-way: no metrics
+                record = getattr(run, "error_record", None)
+                return RunResult(
+                    config, "failed", [], error=run.error,
+                    detail=None if record is None else json.dumps(_jsonable(record)),
+                    wall_time_s=time.perf_counter() - start, worker=_worker_name(),
+                    code_version=code_version(), trace=trace,
+                )  # fmt: skip
+            spec = RunSpec(
+                config.scenario,
+                config.controller,
+                config.seed,
+                plant=config.plant,
+                t_end=config.t_end,
+            )
+            rows = [
+                {
+                    "joint": int(r["joint"]),
+                    **{m: float(r[m]) for m in _METRICS},
+                    "diverged": bool(r["diverged"]),
+                }
+                for r in metrics_rows(run, spec)
+            ]
+            return RunResult(
+                config,
+                "diverged" if run.diverged else "ok",
+                rows,
+                error=run.error,
+                wall_time_s=time.perf_counter() - start,
+                worker=_worker_name(),
+                code_version=code_version(),
+                trace=trace,
+            )
+        except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the sweep goes on
+            return RunResult(
+                config,
+                "failed",
+                [],
+                error=f"{type(exc).__name__}: {exc}",
+                traceback=traceback.format_exc(),
+                wall_time_s=time.perf_counter() - start,
+                worker=_worker_name(),
+                code_version=code_version(),
+            )
