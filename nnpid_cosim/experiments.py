@@ -40,6 +40,8 @@ __all__ = [
     "RunSpec",
     "RunOutcome",
     "CampaignResult",
+    "InterruptGuard",
+    "ignore_sigint",
     "metrics_rows",
     "run_campaign",
     "run_one",
@@ -332,7 +334,7 @@ def run_campaign(
         if on_outcome:
             on_outcome(outcome)
 
-    with _Interrupt() as stop:
+    with InterruptGuard() as stop:
         try:
             if jobs == 1 or len(todo) <= 1:
                 for spec in todo:
@@ -354,18 +356,25 @@ def run_campaign(
     return CampaignResult(outcomes, skipped, stop.requested)
 
 
-class _Interrupt:
+class InterruptGuard:
     """Ctrl-C (SIGINT) during a campaign: the first one stops starting new runs and lets the
     runs in progress finish (they are written); a second one raises KeyboardInterrupt.
 
     Installed only in the main thread and only where SIGINT has Python's default handler.
+    Used as a context manager; ``requested`` says whether Ctrl-C came.
+
+    Parameters
+    ----------
+    stream : file-like, optional
+        Where the notice goes (default stderr).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, stream: Any = None) -> None:
         self.requested = False
+        self.stream = stream
         self._previous: Any = None
 
-    def __enter__(self) -> _Interrupt:
+    def __enter__(self) -> InterruptGuard:
         if (
             threading.current_thread() is threading.main_thread()
             and signal.getsignal(signal.SIGINT) is signal.default_int_handler
@@ -377,15 +386,16 @@ class _Interrupt:
         if self.requested:
             raise KeyboardInterrupt
         self.requested = True
-        print("interrupted: finishing the run(s) in progress, then stopping "
-              "(Ctrl-C again to abandon them)", file=sys.stderr, flush=True)  # fmt: skip
+        print("\ninterrupted: finishing the run(s) in progress, then stopping "
+              "(Ctrl-C again to abandon them)", file=self.stream or sys.stderr,
+              flush=True)  # fmt: skip
 
     def __exit__(self, *exc: Any) -> None:
         if self._previous is not None:
             signal.signal(signal.SIGINT, self._previous)
 
 
-def _ignore_sigint() -> None:
+def ignore_sigint() -> None:
     """Worker initializer: Ctrl-C is for the parent, which lets running runs finish."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
@@ -395,12 +405,12 @@ def _run_pool(
     out: Path,
     jobs: int,
     accept: Callable[[RunOutcome], None],
-    stop: _Interrupt,
+    stop: InterruptGuard,
 ) -> None:
     """Run ``todo`` in ``jobs`` worker processes, at most ``jobs`` submitted at a time (so
     every submitted run is running: after Ctrl-C those finish and no other starts)."""
     with ProcessPoolExecutor(
-        max_workers=jobs, mp_context=get_context("spawn"), initializer=_ignore_sigint
+        max_workers=jobs, mp_context=get_context("spawn"), initializer=ignore_sigint
     ) as pool:
         queue = iter(todo)
         pending: set[Future] = set()

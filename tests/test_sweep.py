@@ -376,7 +376,7 @@ def test_first_ctrl_c_finishes_the_running_run(tmp_path):
 
     stream = io.StringIO()
     result = run_sweep(_spec(), tmp_path, jobs=1, stream=stream, summary=False, on_result=ctrl_c)
-    assert "finishing the runs in progress" in stream.getvalue()
+    assert "finishing the run(s) in progress" in stream.getvalue()
     assert result.interrupted and len(result.results) == 1
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
     assert ResultStore(tmp_path).done_ids() == {r.config.run_id for r in result.results}

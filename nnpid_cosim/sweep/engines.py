@@ -11,7 +11,6 @@ import math
 import os
 import socket
 import sys
-import threading
 import time
 from collections import Counter, deque
 from collections.abc import Callable, Iterator, Sequence
@@ -24,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ..experiments import InterruptGuard, ignore_sigint
 from .expand import RunConfig, expand
 from .spec import SweepError, SweepSpec
 from .store import _store_for
@@ -51,48 +51,6 @@ def _write_trace(root: Path, result: RunResult) -> None:
     os.replace(tmp, path)
 
 
-def _ignore_sigint() -> None:  # pragma: no cover - runs in the pool's processes
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-class _Interrupt:
-    """Ctrl-C during a sweep: the first stops starting runs and lets the running ones finish
-    (they are stored); a second raises KeyboardInterrupt (they are abandoned).
-
-    Installed only in the main thread and where SIGINT has Python's default handler.
-    """
-
-    def __init__(self, stream: Any = None) -> None:
-        self.requested = False
-        self.stream = stream
-        self._previous: Any = None
-
-    def __enter__(self) -> _Interrupt:
-        import signal
-
-        if (
-            threading.current_thread() is threading.main_thread()
-            and signal.getsignal(signal.SIGINT) is signal.default_int_handler
-        ):
-            self._previous = signal.signal(signal.SIGINT, self._handle)
-        return self
-
-    def _handle(self, signum: int, frame: Any) -> None:
-        if self.requested:
-            raise KeyboardInterrupt
-        self.requested = True
-        print("\ninterrupted: finishing the runs in progress, then stopping (Ctrl-C again to "
-              "abandon them)", file=self.stream or sys.stderr, flush=True)  # fmt: skip
-
-    def __exit__(self, *exc: Any) -> None:
-        import signal
-
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-
-
 def _mp_context() -> Any:
     """A fork server that has imported the simulation code (POSIX), else spawn.
 
@@ -111,7 +69,7 @@ def _mp_context() -> Any:
 
 
 def _serial_results(
-    configs: Sequence[RunConfig], with_trace: bool, stop: _Interrupt
+    configs: Sequence[RunConfig], with_trace: bool, stop: InterruptGuard
 ) -> Iterator[RunResult]:
     for config in configs:
         if stop.requested:
@@ -123,7 +81,7 @@ def _pool_results(
     configs: Sequence[RunConfig],
     jobs: int,
     with_trace: bool,
-    stop: _Interrupt,
+    stop: InterruptGuard,
     max_strikes: int = 3,
 ) -> Iterator[RunResult]:
     """Results from a pool of ``jobs`` spawned processes, restarted when a worker dies.
@@ -138,7 +96,7 @@ def _pool_results(
     window = 2 * jobs
     while queue and not stop.requested:
         pool = ProcessPoolExecutor(
-            max_workers=jobs, mp_context=_mp_context(), initializer=_ignore_sigint
+            max_workers=jobs, mp_context=_mp_context(), initializer=ignore_sigint
         )
         inflight: dict[Future, RunConfig] = {}
         broken = False
@@ -190,7 +148,7 @@ def _dask_results(
     scheduler: Any,
     with_trace: bool,
     lost: list[RunConfig],
-    stop: _Interrupt,
+    stop: InterruptGuard,
 ) -> Iterator[RunResult]:
     """Results from a Dask distributed cluster (``scheduler``: address or ``Client``).
 
@@ -462,7 +420,7 @@ def run_sweep(
         results: list[RunResult] = []
         lost: list[RunConfig] = []
         last_flush = time.perf_counter()
-        stop = _Interrupt(stream).__enter__()
+        stop = InterruptGuard(stream).__enter__()
         if not todo:
             source: Iterator[RunResult] = iter(())
         elif scheduler is not None:
