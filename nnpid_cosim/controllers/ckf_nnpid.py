@@ -33,12 +33,12 @@ from nnpid_cosim.estimation.srckf import StructuredScalarUpdate, resolve_guard_e
 
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
-from .learning import LearningController
+from .learning import FilteredLearningController
 
 __all__ = ["HybridCKFNNPID"]
 
 
-class HybridCKFNNPID(LearningController):
+class HybridCKFNNPID(FilteredLearningController):
     """Hybrid CKF-NNPID (see the module docstring).
 
     Parameters
@@ -110,28 +110,9 @@ class HybridCKFNNPID(LearningController):
         self._sign_g = float(np.sign(self.sensitivity_settings.g0))
 
     def _initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
-        state = self._common_initial_state(rng)
-        state["S"] = np.broadcast_to(np.sqrt(self.p0) * np.eye(N_WEIGHTS), (N_JOINTS, 6, 6)).copy()
+        state = self._filter_initial_state(rng)
         state["slg"] = np.zeros((N_JOINTS, N_WEIGHTS))
-        state["guard_events"] = np.zeros(N_JOINTS)
-        state["downdate_failures"] = np.zeros(N_JOINTS)
         return state
-
-    @property
-    def covariance(self) -> np.ndarray:
-        """Weight covariances :math:`S S^T` per joint, (4, 6, 6)."""
-        s = self.state["S"]
-        return s @ np.swapaxes(s, -1, -2)
-
-    @property
-    def guard_events(self) -> np.ndarray:
-        """Number of guard firings per joint."""
-        return self.state["guard_events"].astype(int)
-
-    @property
-    def downdate_failures(self) -> np.ndarray:
-        """Number of failed downdates (prior kept) per joint."""
-        return self.state["downdate_failures"].astype(int)
 
     def _compute(
         self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray

@@ -24,7 +24,7 @@ from .pid import PAPER_GAINS
 from .regressors import _ONE, RegressorSettings, initial_memory
 from .sensitivity import SensitivitySettings, initial_sensitivity_memory
 
-__all__ = ["LearningController", "INITS"]
+__all__ = ["LearningController", "FilteredLearningController", "INITS"]
 
 #: accepted weight initialisations
 INITS = ("random", "pid")
@@ -288,3 +288,38 @@ class LearningController(JointController):
     def sensitivity(self) -> np.ndarray:
         """Plant-sensitivity estimate g per joint (rad/V)."""
         return self.state["g"].copy()
+
+
+class FilteredLearningController(LearningController):
+    """Base of the learners whose weights a square-root cubature Kalman filter estimates
+    (HybridCKFNNPID and NNPIDAC): the filter's state and its inspection.
+
+    State added to :class:`LearningController`'s: ``S`` (4, 6, 6), the lower Cholesky factor
+    of each joint's weight covariance, starting at :math:`\\sqrt{p_0} I`; the counters
+    ``guard_events`` and ``downdate_failures`` (4,). Subclasses set ``p0``.
+    """
+
+    p0: float
+
+    def _filter_initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        state = self._common_initial_state(rng)
+        state["S"] = np.broadcast_to(np.sqrt(self.p0) * np.eye(N_WEIGHTS), (N_JOINTS, 6, 6)).copy()
+        state["guard_events"] = np.zeros(N_JOINTS)
+        state["downdate_failures"] = np.zeros(N_JOINTS)
+        return state
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Weight covariances :math:`S S^T` per joint, (4, 6, 6)."""
+        s = self.state["S"]
+        return s @ np.swapaxes(s, -1, -2)
+
+    @property
+    def guard_events(self) -> np.ndarray:
+        """Number of guard firings per joint."""
+        return self.state["guard_events"].astype(int)
+
+    @property
+    def downdate_failures(self) -> np.ndarray:
+        """Number of failed downdates (prior kept) per joint."""
+        return self.state["downdate_failures"].astype(int)

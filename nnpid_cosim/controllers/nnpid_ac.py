@@ -52,7 +52,7 @@ from nnpid_cosim.estimation.srckf import StructuredScalarUpdate, resolve_guard_e
 
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
-from .learning import LearningController
+from .learning import FilteredLearningController
 
 __all__ = ["NNPIDAC", "PAPER_LITERAL", "INNOVATIONS", "INTEGRALS"]
 
@@ -77,7 +77,7 @@ PAPER_LITERAL = {
 }
 
 
-class NNPIDAC(LearningController):
+class NNPIDAC(FilteredLearningController):
     """The NNPID-AC controller (see the module docstring for the algorithm).
 
     Parameters
@@ -187,32 +187,13 @@ class NNPIDAC(LearningController):
 
     # -- state -----------------------------------------------------------------------------
     def _initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
-        state = self._common_initial_state(rng)
-        state["S"] = np.broadcast_to(np.sqrt(self.p0) * np.eye(N_WEIGHTS), (N_JOINTS, 6, 6)).copy()
+        state = self._filter_initial_state(rng)
         state["R"] = np.full(N_JOINTS, self.r0)
         state["k"] = np.zeros(1)
         state["a2"] = np.zeros(N_JOINTS)
         state["value"] = np.zeros(N_JOINTS)
         state["nu"] = np.zeros(N_JOINTS)
-        state["guard_events"] = np.zeros(N_JOINTS)
-        state["downdate_failures"] = np.zeros(N_JOINTS)
         return state
-
-    @property
-    def covariance(self) -> np.ndarray:
-        """Weight covariances :math:`S S^T` per joint, (4, 6, 6)."""
-        s = self.state["S"]
-        return s @ np.swapaxes(s, -1, -2)
-
-    @property
-    def guard_events(self) -> np.ndarray:
-        """Number of guard firings per joint."""
-        return self.state["guard_events"].astype(int)
-
-    @property
-    def downdate_failures(self) -> np.ndarray:
-        """Number of failed downdates (prior kept) per joint."""
-        return self.state["downdate_failures"].astype(int)
 
     @property
     def r_noise(self) -> np.ndarray:
