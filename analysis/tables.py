@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .metrics import METRICS_CSV_COLUMNS
+
 __all__ = [
     "COLUMNS",
     "METRIC_COLUMNS",
@@ -48,22 +50,10 @@ __all__ = [
     "build_table1",
 ]
 
-#: The columns of ``metrics.csv`` (architecture.md section 7), in order.
+#: The columns of ``metrics.csv`` (architecture.md section 7), in order: the run's keys, the
+#: metrics of :data:`~nnpid_cosim.analysis.metrics.METRICS_CSV_COLUMNS`, the divergence flag.
 COLUMNS: tuple[str, ...] = (
-    "scenario",
-    "controller",
-    "plant",
-    "joint",
-    "seed",
-    "e_ss_deg",
-    "peak_time_s",
-    "settling_time_s",
-    "overshoot_pct",
-    "rise_time_s",
-    "iae_deg_s",
-    "max_abs_u_V",
-    "saturated_frac",
-    "diverged",
+    ("scenario", "controller", "plant", "joint", "seed") + METRICS_CSV_COLUMNS + ("diverged",)
 )
 
 #: The numeric metric columns, with a short heading and a number format each.
