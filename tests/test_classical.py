@@ -73,3 +73,17 @@ def test_analysis_of_the_benchmark_loops():
     assert min(abs(p) for p in poles["no-load"]) < 1e-9
     tuned = [r for r in results if r.controller == "pid-tuned" and r.scenario == "no-load"]
     assert all(r.phase_margin_deg > 60 for r in tuned)
+
+
+def test_analyze_command_writes_the_table_and_the_bode_plots(tmp_path, capsys):
+    from nnpid_cosim.cli import main
+    from nnpid_cosim.scenarios import SCENARIOS
+
+    assert main(["analyze", "--out", str(tmp_path)]) == 0
+    text = (tmp_path / "analysis.md").read_text()
+    assert text == capsys.readouterr().out.split("written:")[0].rstrip("\n") + "\n"
+    rows = [line for line in text.splitlines() if line.startswith("| ") and "| pid" in line]
+    assert len(rows) == len(SCENARIOS) * 4 * 2  # scenario x joint x (pid, pid-tuned)
+    assert "UNSTABLE" not in text
+    for name in SCENARIOS:
+        assert (tmp_path / f"bode_{name}.png").read_bytes()[:4] == b"\x89PNG"
