@@ -1,0 +1,374 @@
+"""Checking a diagram and compiling it into the schedule the run loop executes.
+
+:func:`compile_plan` refuses an inconsistent diagram with a :class:`DiagramError` listing
+every problem (unknown block or port, unconnected input, input driven twice, mismatched
+widths or units, sample period not a multiple of the step, t_end not a whole number of
+steps, algebraic loop); for a sound one it returns the execution order (topological on the
+direct-feedthrough edges) with each block's slice of the signal row precomputed.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..blocks.base import Block, Port
+from .errors import DiagramError, WatchCheck
+
+__all__ = ["Connection", "compile_plan"]
+
+#: Relative tolerance for "T is an integer multiple of h" and "t_end - t0 is N steps".
+_MULTIPLE_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Connection:
+    """A wire from the output port ``src_block.src_port`` to the input ``dst_block.dst_port``."""
+
+    src_block: str
+    src_port: str
+    dst_block: str
+    dst_port: str
+
+    @property
+    def source(self) -> str:
+        """``"block.port"`` of the driving output."""
+        return f"{self.src_block}.{self.src_port}"
+
+    @property
+    def destination(self) -> str:
+        """``"block.port"`` of the driven input."""
+        return f"{self.dst_block}.{self.dst_port}"
+
+    def __str__(self) -> str:
+        return f"{self.source} -> {self.destination}"
+
+
+def _split_endpoint(text: str, role: str) -> tuple[str, str]:
+    if not isinstance(text, str) or "." not in text:
+        raise ValueError(f"{role} must be written 'block.port', got {text!r}")
+    block, port = text.strip().split(".", 1)
+    if not block or not port:
+        raise ValueError(f"{role} must be written 'block.port', got {text!r}")
+    return block, port
+
+
+def _is_number(x: object) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
+
+
+#: Units that say nothing (dimensionless, or a generic block that takes any unit).
+_ANY_UNIT = ("", "1")
+
+
+def _unit_key(unit: str) -> str:
+    """A unit's spelling normalised for comparison: ``N m``, ``N.m``, ``N*m`` are one unit,
+    as are ``m/s2`` and ``m/s^2``."""
+    return re.sub(r"[\s.*\u00b7]+", ".", str(unit).strip()).replace("^", "")
+
+
+def _units_clash(a: str, b: str) -> bool:
+    """Whether two port units are both specific and different."""
+    if a in _ANY_UNIT or b in _ANY_UNIT:
+        return False
+    return _unit_key(a) != _unit_key(b)
+
+
+@dataclass(eq=False)
+class _Entry:
+    """One block as the run loop sees it (precomputed slices into the signal row)."""
+
+    name: str
+    block: Block
+    feedthrough: bool
+    every: int  # call on steps k with k % every == 0
+    period: float  # h for continuous blocks, T for sampled ones
+    lo: int
+    hi: int
+    outs: list[tuple[str, int, int]]
+    ins: list[tuple[str, int, int]]
+    sources: dict[str, str]  # input port -> "block.port" driving it
+    outputs: Any  # bound block.outputs
+    step: Any  # bound block.step
+    steps: bool  # False when the block keeps Block's no-op step (not called)
+    watches: tuple[WatchCheck, ...] = ()  # divergence checks after each step
+
+
+@dataclass
+class _Plan:
+    entries: list[_Entry]
+    n_signals: int
+    columns: dict[str, tuple[int, int]]
+    units: dict[str, str]
+    consumed: np.ndarray  # column indices feeding some input
+
+
+class _Compiler:
+    """The checks and the layout over one diagram's blocks, connections and watches."""
+
+    def __init__(
+        self,
+        blocks: Mapping[str, Block],
+        connections: Sequence[Connection],
+        watches: Mapping[str, Sequence[WatchCheck]],
+        step: float,
+        t0: float,
+    ) -> None:
+        self._blocks = dict(blocks)
+        self._connections = list(connections)
+        self._watches = dict(watches)
+        self.step = step
+        self.t0 = t0
+
+    @staticmethod
+    def _ports(block: Block, kind: str) -> Mapping[str, Port]:
+        ports = getattr(block, kind, None)
+        return ports if isinstance(ports, Mapping) else {}
+
+    def compile(self, t_end: float | None) -> _Plan:
+        problems: list[str] = []
+        h = self.step
+        if not self._blocks:
+            raise DiagramError(["the diagram has no blocks; add some with Diagram.add()"])
+        if t_end is not None:
+            problems += self._check_end(t_end)
+
+        # ports and sample periods of each block
+        every: dict[str, int] = {}
+        for name, block in self._blocks.items():
+            for kind in ("input_ports", "output_ports"):
+                ports = getattr(block, kind, None)
+                if not isinstance(ports, Mapping) or not all(
+                    isinstance(k, str) and isinstance(p, Port) for k, p in ports.items()
+                ):
+                    problems.append(
+                        f"block {name!r} ({type(block).__name__}): {kind} must map port names "
+                        f"to Port records, got {ports!r}"
+                    )
+            T = block.sample_period
+            if T is None:
+                every[name] = 1
+                continue
+            m = round(T / h) if _is_number(T) and math.isfinite(T) else 0
+            if not (_is_number(T) and math.isfinite(T) and T > 0):
+                problems.append(
+                    f"block {name!r} ({type(block).__name__}): sample_period must be a number "
+                    f"> 0 (s) or None, got {T!r}"
+                )
+            elif m < 1 or abs(T / h - m) > _MULTIPLE_RTOL * max(1, m):
+                lower = max(1, math.floor(T / h)) * h
+                problems.append(
+                    f"block {name!r} ({type(block).__name__}): sample_period {T:g} s is not an "
+                    f"integer multiple of the step {h:g} s (nearest: {lower:g} s or "
+                    f"{lower + h:g} s)"
+                )
+            else:
+                every[name] = m
+
+        # connections
+        driver: dict[tuple[str, str], Connection] = {}
+        names = ", ".join(self._blocks)
+        for c in self._connections:
+            ok = True
+            for bname, pname, kind, role in (
+                (c.src_block, c.src_port, "output_ports", "output"),
+                (c.dst_block, c.dst_port, "input_ports", "input"),
+            ):
+                if bname not in self._blocks:
+                    problems.append(f"connection '{c}': no block named {bname!r} (blocks: {names})")
+                    ok = False
+                    continue
+                block = self._blocks[bname]
+                ports = self._ports(block, kind)
+                if pname not in ports:
+                    listed = ", ".join(ports) or "none"
+                    hint = self._port_hint(block, role, pname)
+                    problems.append(
+                        f"connection '{c}': block {bname!r} ({type(block).__name__}) has no "
+                        f"{role} port {pname!r} ({role} ports: {listed})" + hint
+                    )
+                    ok = False
+            key = (c.dst_block, c.dst_port)
+            if key in driver:
+                problems.append(
+                    f"input '{c.destination}' is driven twice: by '{driver[key].source}' and "
+                    f"by '{c.source}'"
+                )
+                continue
+            driver[key] = c
+            if not ok:
+                continue
+            w_src = self._ports(self._blocks[c.src_block], "output_ports")[c.src_port].width
+            w_dst = self._ports(self._blocks[c.dst_block], "input_ports")[c.dst_port].width
+            if w_src != w_dst:
+                problems.append(
+                    f"connection '{c}': width mismatch, output '{c.source}' has width {w_src} "
+                    f"but input '{c.destination}' has width {w_dst}"
+                )
+            u_src = self._ports(self._blocks[c.src_block], "output_ports")[c.src_port].unit
+            u_dst = self._ports(self._blocks[c.dst_block], "input_ports")[c.dst_port].unit
+            if _units_clash(u_src, u_dst):
+                problems.append(
+                    f"connection '{c}': unit mismatch, output '{c.source}' is in {u_src} but "
+                    f"input '{c.destination}' expects {u_dst} (convert with a Gain whose "
+                    "input_unit and output_unit say so)"
+                )
+
+        for name in self._watches:
+            if name not in self._blocks:
+                problems.append(f"watch: no block named {name!r} (blocks: {names})")
+
+        for name, block in self._blocks.items():
+            for pname in self._ports(block, "input_ports"):
+                if (name, pname) not in driver:
+                    problems.append(
+                        f"block {name!r} ({type(block).__name__}): input port {pname!r} is not "
+                        "connected"
+                    )
+
+        if problems:
+            raise DiagramError(problems)
+
+        order = self._topological_order(driver)
+        return self._layout(order, driver, every)
+
+    @staticmethod
+    def _port_hint(block: Block, role: str, port: str) -> str:
+        """``"; " + block.port_hint(role, port)`` when the block offers one, else ``""``."""
+        hint = getattr(block, "port_hint", None)
+        if not callable(hint):
+            return ""
+        try:
+            text = hint(role, port)
+        except Exception:  # noqa: BLE001 - a hint must never hide the problem itself
+            return ""
+        return f"; {text}" if text else ""
+
+    def _check_end(self, t_end: float) -> list[str]:
+        if not _is_number(t_end) or not math.isfinite(t_end):
+            return [f"t_end must be a finite number (s), got {t_end!r}"]
+        span = (t_end - self.t0) / self.step
+        n = round(span)
+        if n < 1:
+            return [
+                f"t_end = {t_end:g} s must be at least one step ({self.step:g} s) after "
+                f"t0 = {self.t0:g} s"
+            ]
+        if abs(span - n) > _MULTIPLE_RTOL * max(1, n):
+            return [
+                f"t_end = {t_end:g} s is not t0 + a whole number of steps of {self.step:g} s "
+                f"(nearest: {self.t0 + math.floor(span) * self.step:.9g} s or "
+                f"{self.t0 + math.ceil(span) * self.step:.9g} s)"
+            ]
+        return []
+
+    def _topological_order(self, driver: Mapping[tuple[str, str], Connection]) -> list[str]:
+        """Kahn's algorithm on feedthrough edges (src -> dst where dst has feedthrough)."""
+        preds: dict[str, set[str]] = {name: set() for name in self._blocks}
+        for (dst, _), c in driver.items():
+            if self._blocks[dst].direct_feedthrough:
+                preds[dst].add(c.src_block)
+        order: list[str] = []
+        placed: set[str] = set()
+        remaining = list(self._blocks)  # insertion order breaks ties
+        while remaining:
+            for name in remaining:
+                if preds[name] <= placed:
+                    order.append(name)
+                    placed.add(name)
+                    remaining.remove(name)
+                    break
+            else:
+                cycle = self._find_cycle({n: preds[n] - placed for n in remaining})
+                loop = " -> ".join(repr(n) for n in [*cycle, cycle[0]])
+                raise DiagramError(
+                    [
+                        f"algebraic loop through blocks {loop}: every block on it has direct "
+                        "feedthrough, so none of their outputs can be computed first; break "
+                        "the loop with a block without direct feedthrough (a plant, a "
+                        "UnitDelay) or give one block a state"
+                    ]
+                )
+        return order
+
+    @staticmethod
+    def _find_cycle(preds: Mapping[str, set[str]]) -> list[str]:
+        """Return one cycle (in signal-flow order) of the graph given by ``preds``."""
+        start = next(iter(preds))
+        path: list[str] = [start]
+        seen = {start: 0}
+        node = start
+        while True:
+            node = sorted(preds[node], key=list(preds).index)[0]
+            if node in seen:
+                cycle = path[seen[node] :][::-1]  # the walk went against the signal flow
+                first = min(range(len(cycle)), key=lambda i: list(preds).index(cycle[i]))
+                return cycle[first:] + cycle[:first]  # start at the first block added
+            seen[node] = len(path)
+            path.append(node)
+
+    def _layout(
+        self, order: list[str], driver: Mapping[tuple[str, str], Connection], every: dict
+    ) -> _Plan:
+        columns: dict[str, tuple[int, int]] = {}
+        units: dict[str, str] = {}
+        pos = 0
+        spans: dict[str, tuple[int, int]] = {}
+        for name in order:
+            start = pos
+            for pname, port in self._ports(self._blocks[name], "output_ports").items():
+                columns[f"{name}.{pname}"] = (pos, pos + port.width)
+                units[f"{name}.{pname}"] = port.unit
+                pos += port.width
+            spans[name] = (start, pos)
+        consumed: set[int] = set()
+        entries = []
+        for name in order:
+            block = self._blocks[name]
+            outs = [(p, *columns[f"{name}.{p}"]) for p in self._ports(block, "output_ports")]
+            ins, sources = [], {}
+            for p in self._ports(block, "input_ports"):
+                c = driver[(name, p)]
+                lo, hi = columns[c.source]
+                ins.append((p, lo, hi))
+                sources[p] = c.source
+                consumed.update(range(lo, hi))
+            m = every[name]
+            entries.append(
+                _Entry(
+                    name=name,
+                    block=block,
+                    feedthrough=bool(block.direct_feedthrough),
+                    every=m,
+                    period=self.step if block.sample_period is None else float(block.sample_period),
+                    lo=spans[name][0],
+                    hi=spans[name][1],
+                    outs=outs,
+                    ins=ins,
+                    sources=sources,
+                    outputs=block.outputs,
+                    step=block.step,
+                    steps=type(block).step is not Block.step or bool(self._watches.get(name)),
+                    watches=tuple(self._watches.get(name, ())),
+                )
+            )
+        return _Plan(entries, pos, columns, units, np.array(sorted(consumed), dtype=int))
+
+
+def compile_plan(
+    blocks: Mapping[str, Block],
+    connections: Sequence[Connection],
+    watches: Mapping[str, Sequence[WatchCheck]],
+    step: float,
+    t0: float,
+    t_end: float | None,
+) -> _Plan:
+    """Check a diagram and return its schedule; raise :class:`DiagramError` listing every
+    problem. With ``t_end`` also check that ``t_end - t0`` is a whole number of steps."""
+    return _Compiler(blocks, connections, watches, step, t0).compile(t_end)

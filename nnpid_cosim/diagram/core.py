@@ -1,0 +1,162 @@
+"""The :class:`Diagram`: blocks and wires, checked, then run by the co-simulation master."""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+
+from ..blocks.base import Block
+from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan
+from .errors import DiagramError, WatchCheck
+from .result import SimulationResult
+from .run import _Run
+
+__all__ = ["Diagram"]
+
+_BLOCK_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
+
+
+class Diagram:
+    """A block diagram run by a fixed-step co-simulation master.
+
+    Parameters
+    ----------
+    step : float
+        Communication step h (s), > 0. Default 1 ms.
+    t0 : float
+        Start time (s). Sample k is at ``t0 + k*step``.
+
+    See the module docstring for the semantics.
+    """
+
+    def __init__(self, step: float = 1e-3, t0: float = 0.0) -> None:
+        if not _is_number(step) or not math.isfinite(step) or step <= 0:
+            raise ValueError(f"step must be a finite number > 0 (s), got {step!r}")
+        if not _is_number(t0) or not math.isfinite(t0):
+            raise ValueError(f"t0 must be a finite number (s), got {t0!r}")
+        self.step = float(step)
+        self.t0 = float(t0)
+        self._blocks: dict[str, Block] = {}
+        self._connections: list[Connection] = []
+        self._watches: dict[str, list[WatchCheck]] = {}
+
+    # -- building ------------------------------------------------------------------------
+
+    @property
+    def blocks(self) -> Mapping[str, Block]:
+        """The blocks by name, in the order they were added (a new dict each time)."""
+        return dict(self._blocks)
+
+    @property
+    def connections(self) -> tuple[Connection, ...]:
+        """The connections, in the order they were made."""
+        return tuple(self._connections)
+
+    def add(self, name: str, block: Block) -> Block:
+        """Add ``block`` under ``name`` (letters, digits, ``_``, ``-``; no dots); return it."""
+        if not isinstance(name, str) or not _BLOCK_NAME.match(name):
+            raise ValueError(
+                f"block name {name!r} is not valid: use letters, digits, '_' and '-', "
+                "starting with a letter or '_' (no dots: 'block.port' names a port)"
+            )
+        if name in self._blocks:
+            raise ValueError(f"the diagram already has a block named {name!r}")
+        if not isinstance(block, Block):
+            raise TypeError(
+                f"block {name!r} must be an instance of nnpid_cosim.blocks.Block, "
+                f"got {type(block).__name__}"
+            )
+        for other, existing in self._blocks.items():
+            if existing is block:
+                raise ValueError(
+                    f"this {type(block).__name__} instance is already in the diagram as "
+                    f"{other!r}; a block holds state, create a second instance"
+                )
+        self._blocks[name] = block
+        return block
+
+    def connect(self, source: str, *destinations: str) -> None:
+        """Wire the output ``"block.port"`` ``source`` to one or more inputs ``"block.port"``.
+
+        Names are checked by :meth:`check` (run calls it), so blocks may be added later.
+        """
+        if not destinations:
+            raise ValueError(f"connect({source!r}) needs at least one destination 'block.port'")
+        sb, sp = _split_endpoint(source, "the source")
+        for dst in destinations:
+            db, dp = _split_endpoint(dst, "the destination")
+            self._connections.append(Connection(sb, sp, db, dp))
+
+    def watch(self, name: str, check: WatchCheck) -> None:
+        """Check block ``name`` after each of its steps with ``check(block) -> str | None``.
+
+        A check returns None while the block is sound and a message otherwise (for example
+        "weights diverged: max |w| = 3e12"); the run then stops with
+        :class:`DivergenceError` naming the block, the message and the time, with the partial
+        result. The block's name is checked by :meth:`check`.
+        """
+        if not callable(check):
+            raise TypeError(f"watch({name!r}, ...) needs a callable check, got {check!r}")
+        self._watches.setdefault(name, []).append(check)
+
+    # -- checking ------------------------------------------------------------------------
+
+    def check(self, t_end: float | None = None) -> None:
+        """Raise :class:`DiagramError` listing every problem of the diagram (None if sound).
+
+        With ``t_end`` also check that ``t_end - t0`` is a positive whole number of steps.
+        """
+        self._compile(t_end)
+
+    def order(self) -> list[str]:
+        """Block names in execution order (topological on direct-feedthrough edges)."""
+        return [e.name for e in self._compile(None).entries]
+
+    def _compile(self, t_end: float | None) -> _Plan:
+        return compile_plan(
+            self._blocks, self._connections, self._watches, self.step, self.t0, t_end
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"Diagram(step={self.step:g}, t0={self.t0:g}; {len(self._blocks)} blocks, "
+            f"{len(self._connections)} connections)"
+        )
+
+    # -- running -------------------------------------------------------------------------
+
+    def run(self, t_end: float, *, record: Sequence[str] | None = None) -> SimulationResult:
+        """Check the diagram, then simulate from ``t0`` to ``t_end`` (s).
+
+        Parameters
+        ----------
+        t_end : float
+            End time (s); ``t_end - t0`` must be a whole number of steps.
+        record : sequence of str, optional
+            ``"block.port"`` names to keep in the result (default: every output port).
+            All signals are held in memory during the run (8 bytes per element per sample).
+
+        Returns
+        -------
+        SimulationResult
+
+        Raises
+        ------
+        DiagramError
+            The diagram is inconsistent (nothing was run).
+        NonFiniteSignalError, SimulationError
+            A block failed or received NaN/Inf; ``.result`` holds the partial result.
+        """
+        plan = self._compile(t_end)
+        if record is not None:
+            unknown = [r for r in record if r not in plan.columns]
+            if unknown:
+                raise DiagramError(
+                    [
+                        f"record: no output port {r!r}; output ports: " + ", ".join(plan.columns)
+                        for r in unknown
+                    ]
+                )
+        n = round((float(t_end) - self.t0) / self.step)
+        return _Run(plan, self.t0, self.step, n, record).execute()
