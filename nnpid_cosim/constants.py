@@ -1,0 +1,20 @@
+"""The project's defaults, written once: the communication step, the run length, the seeds.
+
+Every module that needs one of these imports it from here; nothing else writes 1 ms.
+"""
+
+from __future__ import annotations
+
+__all__ = ["STEP", "DURATION", "TUNING_SEEDS", "EVALUATION_SEEDS"]
+
+#: Communication step of the master and sample period of every controller (s): 1 ms.
+STEP: float = 1e-3
+
+#: Length of one experiment run (s).
+DURATION: float = 5.0
+
+#: Seeds on which settings may be chosen (tuning); never used for reported results.
+TUNING_SEEDS: tuple[int, ...] = tuple(range(0, 5))
+
+#: Seeds on which results are reported (20 seeds, 100-119); never used for tuning.
+EVALUATION_SEEDS: tuple[int, ...] = tuple(range(100, 120))
