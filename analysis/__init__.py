@@ -1,7 +1,9 @@
 """Step-response metrics, tables, figures and the physical-limit bound.
 
 - :mod:`~nnpid_cosim.analysis.metrics`: step metrics of one signal (architecture.md section 6),
-  a python-control-compatible mode, the ``metrics.csv`` columns;
+  a python-control-compatible mode;
+- :mod:`~nnpid_cosim.analysis.registry`: the metric registry (name, unit, label, meaning)
+  behind ``metrics.csv``, the tables, the sweep and its figures;
 - :mod:`~nnpid_cosim.analysis.tables`: ``table1.md`` (the paper's Table 1 beside ours, and
   every scenario and joint) from a metrics table;
 - :mod:`~nnpid_cosim.analysis.figures`: ``<scenario>_angles.png`` and ``<scenario>_errors.png``
@@ -13,17 +15,14 @@ Only the metrics are imported here; the other modules load matplotlib or CasADi 
 imported on first use (``from nnpid_cosim.analysis.tables import build_table1``).
 """
 
-from .metrics import (
-    METRICS_CSV_COLUMNS,
-    StepMetrics,
-    csv_row,
-    step_metrics,
-    step_metrics_deg,
-    trace_metrics_deg,
-)
+from .metrics import StepMetrics, step_metrics, step_metrics_deg
+from .registry import METRICS, METRICS_CSV_COLUMNS, Metric, csv_row, run_rows, trace_metrics_deg
 
 __all__ = [
+    "METRICS",
     "METRICS_CSV_COLUMNS",
+    "Metric",
+    "run_rows",
     "StepMetrics",
     "csv_row",
     "step_metrics",

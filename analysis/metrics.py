@@ -15,8 +15,9 @@ the number's truthiness); this mode instead reports the threshold metrics as NaN
 because thresholds relative to a zero final value are undefined.
 
 Everything is computed in the signal's own units (rad in, rad out; s for times; % for the
-overshoot). :func:`step_metrics_deg` takes radians and reports angles in degrees, and
-:func:`csv_row` gives the ``metrics.csv`` columns of architecture.md section 7.
+overshoot). :func:`step_metrics_deg` takes radians and reports angles in degrees; the
+metric registry (:mod:`~nnpid_cosim.analysis.registry`) names the ``metrics.csv`` columns
+and measures multi-joint traces.
 
 Examples
 --------
@@ -35,7 +36,6 @@ Examples
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Literal
 
@@ -46,26 +46,11 @@ __all__ = [
     "StepMetrics",
     "step_metrics",
     "step_metrics_deg",
-    "trace_metrics_deg",
-    "csv_row",
-    "METRICS_CSV_COLUMNS",
     "MODES",
 ]
 
 #: The supported metric conventions.
 MODES: tuple[str, ...] = ("stepinfo", "python-control")
-
-#: The per-run metric columns of ``metrics.csv`` (architecture.md section 7), in order.
-METRICS_CSV_COLUMNS: tuple[str, ...] = (
-    "e_ss_deg",
-    "peak_time_s",
-    "settling_time_s",
-    "overshoot_pct",
-    "rise_time_s",
-    "iae_deg_s",
-    "max_abs_u_V",
-    "saturated_frac",
-)
 
 _NAN = float("nan")
 
@@ -588,83 +573,3 @@ def step_metrics_deg(
     return step_metrics(
         t, y_deg, math.degrees(_check_scalar("r_rad", r_rad)), y0=y0_deg, u=u, **options
     )  # type: ignore[arg-type]
-
-
-def trace_metrics_deg(
-    t: ArrayLike,
-    r: ArrayLike,
-    q: ArrayLike,
-    u: ArrayLike | None = None,
-    *,
-    q0: ArrayLike | None = None,
-    **options: object,
-) -> list[StepMetrics]:
-    """Per-joint metrics (in degrees) of a multi-joint trace given in radians.
-
-    Parameters
-    ----------
-    t : array_like, shape (N,)
-        Sample times (s).
-    r : array_like, shape (N, J) or (J,)
-        Reference angles (rad); the target of joint j is the last row ``r[-1, j]``.
-    q : array_like, shape (N, J)
-        Joint angles (rad).
-    u : array_like, shape (N, J), optional
-        Drive commands (V).
-    q0 : array_like, shape (J,), optional
-        Initial angles (rad); default ``q[0]``.
-    **options
-        Keyword options of :func:`step_metrics`.
-
-    Returns
-    -------
-    list of StepMetrics
-        One per joint, in degrees (see :func:`step_metrics_deg`).
-    """
-    q_arr = np.asarray(q, dtype=float)
-    if q_arr.ndim != 2:
-        raise ValueError(f"q must have shape (N, J), got {q_arr.shape}")
-    n, n_joints = q_arr.shape
-    r_arr = np.asarray(r, dtype=float)
-    if r_arr.ndim == 1:
-        r_arr = np.broadcast_to(r_arr, (n, r_arr.size))
-    if r_arr.shape != q_arr.shape:
-        raise ValueError(f"r must have shape {q_arr.shape} or ({n_joints},), got {r_arr.shape}")
-    u_arr = None if u is None else np.asarray(u, dtype=float)
-    if u_arr is not None and u_arr.shape != q_arr.shape:
-        raise ValueError(f"u must have shape {q_arr.shape}, got {u_arr.shape}")
-    q0_arr = None if q0 is None else np.asarray(q0, dtype=float).reshape(-1)
-    if q0_arr is not None and q0_arr.size != n_joints:
-        raise ValueError(f"q0 must have {n_joints} elements, got {q0_arr.size}")
-    return [
-        step_metrics_deg(
-            t,
-            q_arr[:, j],
-            float(r_arr[-1, j]),
-            y0_rad=None if q0_arr is None else float(q0_arr[j]),
-            u=None if u_arr is None else u_arr[:, j],
-            **options,
-        )
-        for j in range(n_joints)
-    ]
-
-
-def csv_row(metrics: StepMetrics) -> dict[str, float]:
-    """The ``metrics.csv`` columns of one joint's metrics.
-
-    ``metrics`` must already be in degrees (from :func:`step_metrics_deg` or
-    :func:`trace_metrics_deg`): ``e_ss_deg`` (deg), ``peak_time_s``, ``settling_time_s``,
-    ``rise_time_s`` (s), ``overshoot_pct`` (%), ``iae_deg_s`` (deg s), ``max_abs_u_V`` (V),
-    ``saturated_frac`` (1). Keys in the order of :data:`METRICS_CSV_COLUMNS`.
-    """
-    values: Mapping[str, float] = {
-        "e_ss_deg": metrics.e_ss,
-        "peak_time_s": metrics.peak_time,
-        "settling_time_s": metrics.settling_time,
-        "overshoot_pct": metrics.overshoot_pct,
-        "rise_time_s": metrics.rise_time,
-        "iae_deg_s": metrics.iae,
-        "max_abs_u_V": metrics.max_abs_u,
-        "saturated_frac": metrics.saturated_frac,
-    }
-    return {name: float(values[name]) for name in METRICS_CSV_COLUMNS}

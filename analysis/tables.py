@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import METRICS_CSV_COLUMNS
+from .registry import METRICS, METRICS_CSV_COLUMNS
 
 __all__ = [
     "COLUMNS",
@@ -51,22 +51,14 @@ __all__ = [
 ]
 
 #: The columns of ``metrics.csv`` (architecture.md section 7), in order: the run's keys, the
-#: metrics of :data:`~nnpid_cosim.analysis.metrics.METRICS_CSV_COLUMNS`, the divergence flag.
+#: metrics of :data:`~nnpid_cosim.analysis.registry.METRICS_CSV_COLUMNS`, the divergence flag.
 COLUMNS: tuple[str, ...] = (
     ("scenario", "controller", "plant", "joint", "seed") + METRICS_CSV_COLUMNS + ("diverged",)
 )
 
-#: The numeric metric columns, with a short heading and a number format each.
-METRIC_COLUMNS: dict[str, tuple[str, str]] = {
-    "e_ss_deg": ("e_ss (deg)", "{:.3f}"),
-    "peak_time_s": ("Tp (s)", "{:.3f}"),
-    "settling_time_s": ("Ts (s)", "{:.3f}"),
-    "overshoot_pct": ("%OS", "{:.2f}"),
-    "rise_time_s": ("Tr (s)", "{:.3f}"),
-    "iae_deg_s": ("IAE (deg s)", "{:.3f}"),
-    "max_abs_u_V": ("max abs u (V)", "{:.2f}"),
-    "saturated_frac": ("saturated", "{:.3f}"),
-}
+#: The numeric metric columns, with a short heading and a number format each (from the
+#: metric registry, :data:`~nnpid_cosim.analysis.registry.METRICS`).
+METRIC_COLUMNS: dict[str, tuple[str, str]] = {m.name: (m.heading, m.fmt) for m in METRICS.values()}
 
 #: The paper's Table 1 (maximum load, joint 2) as printed: e_ss (deg), Tp (s), Ts (s), %OS.
 _PAPER_TABLE1_TEXT: dict[str, tuple[str, str, str, str]] = {

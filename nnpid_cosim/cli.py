@@ -17,7 +17,9 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-__all__ = ["main", "COMMANDS"]
+from .commands import UsageError
+
+__all__ = ["main", "COMMANDS", "UsageError"]
 
 #: subcommand name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -39,10 +41,6 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "build-fmu": ("nnpid_cosim.commands.build_fmu", "build RobotArm4.fmu (FMI 2.0 CS + ME)"),
 }
-
-
-class UsageError(Exception):
-    """Bad command-line input (exit status 2)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -107,8 +105,7 @@ def _describe(exc: BaseException) -> str:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    # run the package's module, not this __main__ copy: the commands raise
-    # nnpid_cosim.cli.UsageError, which must be the class main() catches
+    # run the package's module, not this __main__ copy
     from nnpid_cosim.cli import main as _main
 
     sys.exit(_main())

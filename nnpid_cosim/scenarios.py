@@ -34,7 +34,6 @@ q_ref = [45, -30, 60, 30] deg, control period and communication step 1 ms, 5 s:
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -53,6 +52,7 @@ from .blocks import (
 )
 from .blocks.base import Block
 from .blocks.faults import fault_window
+from .constants import DURATION, STEP
 from .diagram import (
     Diagram,
     DivergenceError,
@@ -61,6 +61,7 @@ from .diagram import (
     SimulationResult,
 )
 from .plants import Q0_HANGING, Q_REF
+from .traces import TRACE_COLUMNS, trace_array, write_trace
 
 __all__ = [
     "PLANTS",
@@ -227,7 +228,7 @@ class Scenario:
     noise_sigma_deg: float = 0.0
     q0: tuple[float, ...] = field(default=tuple(Q0_HANGING.tolist()))
     q_ref: tuple[float, ...] = field(default=tuple(Q_REF.tolist()))
-    t_end: float = 5.0
+    t_end: float = DURATION
     sensor_dropout: SensorDropoutFault | None = None
     stuck_actuator: StuckActuatorFault | None = None
     payload_change: PayloadChangeFault | None = None
@@ -341,7 +342,7 @@ def build_diagram(
     *,
     plant: str = "analytical",
     seed: int = 100,
-    step: float = 1e-3,
+    step: float = STEP,
     fmu_path: str | Path | None = None,
     controller_options: Mapping[str, Any] | None = None,
 ) -> Diagram:
@@ -463,6 +464,10 @@ class ScenarioRun:
         The controller after the run (its weights and gains can be inspected).
     u_applied : ndarray (N, 4) or None
         Commands the plant received when they differ from ``u`` (a stuck actuator).
+    signals : SimulationResult or None
+        Every recorded signal of the diagram (``reference.y``, ``plant.q``, ...; SI units),
+        the view behind the arrays above: ``simulate --scenario`` writes and plots it like
+        a diagram file's result.
     """
 
     scenario: str
@@ -482,23 +487,14 @@ class ScenarioRun:
     failed: bool = False
     error_record: dict[str, Any] | None = None
     u_applied: np.ndarray | None = None
+    signals: SimulationResult | None = None
 
-    TRACE_COLUMNS = (
-        ["t"] + [f"r{j}" for j in range(1, 5)] + [f"q{j}" for j in range(1, 5)]
-        + [f"u{j}" for j in range(1, 5)]
-    )  # fmt: skip
+    TRACE_COLUMNS = TRACE_COLUMNS
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write ``t,r1..r4,q1..q4`` (s, degrees) and ``u1..u4`` (V) to ``path``."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        data = np.column_stack([self.time, np.degrees(self.r), np.degrees(self.q), self.u])
-        with path.open("w", newline="") as handle:
-            writer = csv.writer(handle)
-            writer.writerow(self.TRACE_COLUMNS)
-            for row in data:
-                writer.writerow([f"{v:.10g}" for v in row])
-        return path
+        """Write the run's trace file (:mod:`nnpid_cosim.traces`: ``t`` s, ``r1..r4``,
+        ``q1..q4`` deg, ``u1..u4`` V) to ``path``, atomically."""
+        return write_trace(path, trace_array(self))
 
 
 def _traces(result: SimulationResult) -> dict[str, Any]:
@@ -524,7 +520,7 @@ def run_scenario(
     plant: str = "analytical",
     seed: int = 100,
     t_end: float | None = None,
-    step: float = 1e-3,
+    step: float = STEP,
     fmu_path: str | Path | None = None,
     controller_options: Mapping[str, Any] | None = None,
 ) -> ScenarioRun:
@@ -563,7 +559,7 @@ def run_scenario(
         scenario=scenario.name, controller=name, plant=plant, seed=int(seed), diverged=diverged,
         failed=failed, error=error, error_record=error_record,
         wall_time=float(getattr(result, "wall_time", 0.0)),
-        controller_block=diagram.blocks["controller"], **traces,
+        controller_block=diagram.blocks["controller"], signals=result, **traces,
     )  # fmt: skip
 
 

@@ -11,11 +11,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from nnpid_cosim.analysis.registry import run_rows
 from nnpid_cosim.blocks import Block, Constant, PayloadChange, Port, SensorDropout, StuckActuator
 from nnpid_cosim.blocks.arm import ArmPlantBlock
 from nnpid_cosim.controllers import CONTROLLERS
 from nnpid_cosim.diagram import Diagram
-from nnpid_cosim.experiments import RunSpec, metrics_rows, run_campaign
 from nnpid_cosim.scenarios import (
     SCENARIOS,
     PayloadChangeFault,
@@ -26,6 +26,7 @@ from nnpid_cosim.scenarios import (
     run_scenario,
     with_overrides,
 )
+from nnpid_cosim.sweep import make_config, run_campaign
 
 H = 1e-3
 
@@ -188,7 +189,7 @@ def baselines():
 
 
 def _metrics(run, fault: str) -> list[dict]:
-    return metrics_rows(run, RunSpec("no-load", run.controller, run.seed, t_end=T_END))
+    return run_rows(run)
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
@@ -229,9 +230,9 @@ def test_every_controller_under_every_fault_is_reported(controller, fault, basel
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 @pytest.mark.parametrize("fault", sorted(FAULTS))
 def test_a_campaign_under_a_fault_writes_every_controllers_metrics(tmp_path, fault):
-    specs = [RunSpec("no-load", c, 100, t_end=0.5, scenario_overrides=((fault, FAULTS[fault]),))
-             for c in CONTROLLERS]  # fmt: skip
-    result = run_campaign(specs, tmp_path, jobs=1, progress=False)
+    configs = [make_config("no-load", c, 100, t_end=0.5, faults={fault: FAULTS[fault]})
+               for c in CONTROLLERS]  # fmt: skip
+    result = run_campaign(configs, tmp_path, jobs=1, progress=False)
     assert result.failures == []
     with open(tmp_path / "metrics.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
@@ -245,5 +246,6 @@ def test_a_campaign_under_a_fault_writes_every_controllers_metrics(tmp_path, fau
 
 
 def test_with_overrides_keeps_the_fault_dataclasses_hashable():
-    spec = RunSpec("no-load", "pid", 1, scenario_overrides=(("stuck_actuator", STUCK),))
-    assert hash(spec) == hash(replace(spec))
+    config = make_config("no-load", "pid", 1, faults={"stuck_actuator": STUCK})
+    assert hash(config) == hash(replace(config))
+    assert config.run_id != make_config("no-load", "pid", 1).run_id  # the fault is the run's

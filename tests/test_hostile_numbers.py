@@ -33,7 +33,6 @@ from nnpid_cosim.diagram import (
     NonFiniteSignalError,
     SimulationError,
 )
-from nnpid_cosim.experiments import RunSpec, run_campaign
 from nnpid_cosim.scenarios import (
     PayloadChangeFault,
     Scenario,
@@ -41,6 +40,7 @@ from nnpid_cosim.scenarios import (
     run_scenario,
     with_overrides,
 )
+from nnpid_cosim.sweep import make_config, run_campaign
 
 H = 1e-3
 T_BAD = 0.007  # the bad value appears at sample k = 7
@@ -188,14 +188,13 @@ def _rows(path):
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_a_diverged_run_is_marked_in_metrics_csv_and_the_campaign_goes_on(tmp_path):
     specs = [
-        RunSpec("no-load", "nnpid", 100, t_end=0.3,
-                controller_options=tuple(ABSURD["nnpid"].items())),
-        RunSpec("no-load", "pid", 100, t_end=0.3),
+        make_config("no-load", "nnpid", 100, t_end=0.3, controller_options=ABSURD["nnpid"]),
+        make_config("no-load", "pid", 100, t_end=0.3),
     ]  # fmt: skip
     result = run_campaign(specs, tmp_path, jobs=1, progress=False)
     assert result.failures == [] and not result.interrupted
     (diverged,) = result.diverged
-    assert diverged.spec.controller == "nnpid" and "diverged at t = " in diverged.error
+    assert diverged.config.controller == "nnpid" and "diverged at t = " in diverged.error
     rows = _rows(tmp_path / "metrics.csv")
     assert [(r["controller"], r["diverged"]) for r in rows] == [("nnpid", "True")] * 4 + [
         ("pid", "False")
@@ -308,8 +307,8 @@ def test_steps_that_do_not_divide_the_sample_periods_are_refused():
 
 def test_a_campaign_records_a_run_with_bad_settings_and_goes_on(tmp_path):
     specs = [
-        RunSpec("no-load", "pid", 100, t_end=0.0105),
-        RunSpec("no-load", "pid", 101, t_end=0.01),
+        make_config("no-load", "pid", 100, t_end=0.0105),
+        make_config("no-load", "pid", 101, t_end=0.01),
     ]
     result = run_campaign(specs, tmp_path, jobs=1, progress=False)
     (failure,) = result.failures

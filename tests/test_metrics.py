@@ -10,14 +10,8 @@ import pytest
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from nnpid_cosim.analysis.metrics import (
-    METRICS_CSV_COLUMNS,
-    StepMetrics,
-    csv_row,
-    step_metrics,
-    step_metrics_deg,
-    trace_metrics_deg,
-)
+from nnpid_cosim.analysis.metrics import StepMetrics, step_metrics, step_metrics_deg
+from nnpid_cosim.analysis.registry import METRICS_CSV_COLUMNS, csv_row, trace_metrics_deg
 
 WN = 10.0  # rad/s, natural frequency of the second-order test system
 

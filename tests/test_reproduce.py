@@ -12,14 +12,14 @@ import pytest
 from nnpid_cosim.analysis.metrics import step_metrics_deg
 from nnpid_cosim.cli import main
 from nnpid_cosim.controllers import CONTROLLERS
-from nnpid_cosim.experiments import RunSpec, run_campaign
 from nnpid_cosim.scenarios import SCENARIOS
+from nnpid_cosim.sweep import make_config, run_campaign
 
 EXPECTED_COLUMNS = (
     "scenario,controller,plant,joint,seed,e_ss_deg,peak_time_s,settling_time_s,overshoot_pct,"
     "rise_time_s,iae_deg_s,max_abs_u_V,saturated_frac,diverged"
 ).split(",")
-TRACE_COLUMNS = ["t"] + [f"{s}{j}" for s in "rqu" for j in range(1, 5)]
+TRACE_COLUMNS = ["t"] + [f"{s}{j}" for s in "rqu" for j in range(1, 5)]  # written out: a test
 
 
 def _rows(path):
@@ -122,17 +122,29 @@ def test_fmu_plant_reproduces_the_analytical_results(quick_analytical, tmp_path)
 
 
 def test_a_failing_run_is_recorded_and_the_others_go_on(tmp_path):
-    specs = [
-        RunSpec("no-load", "pid", 100, t_end=0.05),
-        RunSpec("no-load", "no-such-controller", 100, t_end=0.05),
+    configs = [
+        make_config("no-load", "pid", 100, t_end=0.05),
+        make_config("no-load", "nnpid", 100, t_end=0.05, controller_options={"no_such": 1.0}),
     ]
-    result = run_campaign(specs, tmp_path, jobs=1, progress=False)
-    assert len(result.failures) == 1
-    failures = json.loads((tmp_path / "failures.json").read_text())
-    assert failures[0]["controller"] == "no-such-controller"
-    assert "unknown controller" in failures[0]["error"]
+    result = run_campaign(configs, tmp_path, jobs=1, progress=False)
+    assert len(result.failures) == 1 and result.failures[0].failed
+    (failure,) = json.loads((tmp_path / "failures.json").read_text())
+    assert failure["controller"] == "nnpid" and failure["run_id"] == configs[1].run_id
+    assert "no_such" in failure["error"] and "TypeError" in failure["traceback"]
     _, rows = _rows(tmp_path / "metrics.csv")
     assert [r["controller"] for r in rows] == ["pid"] * 4
+    # the failed run is not done: resume runs it again (and only it)
+    again = run_campaign(configs, tmp_path, jobs=1, progress=False, resume=True)
+    assert again.skipped == 1 and [r.config.run_id for r in again.results] == [configs[1].run_id]
+
+
+def test_make_config_refuses_unknown_names():
+    with pytest.raises(ValueError, match="unknown controller 'lqr'"):
+        make_config("no-load", "lqr", 100)
+    with pytest.raises(ValueError, match="unknown scenario 'moon'"):
+        make_config("moon", "pid", 100)
+    with pytest.raises(ValueError, match="unknown condition 'mass'; accepted: payload"):
+        make_config("no-load", "pid", 100, conditions={"mass": 1.0})
 
 
 def test_reproduce_rejects_unknown_subsets(capsys, tmp_path):

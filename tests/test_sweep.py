@@ -468,7 +468,7 @@ def test_failures_are_recorded_and_retried_on_resume(monkeypatch, tmp_path):
 
 
 def test_one_session_per_folder(tmp_path):
-    from nnpid_cosim.sweep.engines import _folder_lock
+    from nnpid_cosim.sweep.campaign import _folder_lock
 
     with _folder_lock(tmp_path), pytest.raises(SweepError, match="in use"):
         run_sweep(_spec(), tmp_path, jobs=1, progress=False)
@@ -602,14 +602,14 @@ def test_example_specs_parse(path):
 
 def test_progress_bar_on_a_terminal():
     from nnpid_cosim.sweep import RunResult
-    from nnpid_cosim.sweep.engines import _Progress
+    from nnpid_cosim.sweep.progress import Progress
 
     class Terminal(io.StringIO):
         def isatty(self) -> bool:
             return True
 
     stream = Terminal()
-    meter = _Progress(4, stream)
+    meter = Progress(4, stream)
     config = expand(_spec())[0]
     for status in ("ok", "diverged", "failed", "ok"):
         meter.update(RunResult(config, status))

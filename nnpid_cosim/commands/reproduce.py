@@ -1,5 +1,8 @@
 """Run the paper's experiments and write metrics, Table 1, figures, traces and run.json.
 
+A preset of the campaign pipeline that ``sweep`` runs on (nnpid_cosim.sweep.run_campaign):
+the same runs, store (DIR/results/*.parquet), progress, traces and resume.
+
 Every scenario (no-load, disturbance, max-load, sensor-noise) with every registered
 controller (pid, pid-tuned, nnpid, ckf-nnpid, nnpid-ac, nnpid-ac-stroud), seeds 100-104
 by default (``--seeds 20`` for the full protocol, 100-119), on the analytical plant or the
@@ -24,10 +27,16 @@ from typing import Any
 
 import numpy as np
 
+from ..constants import DURATION, EVALUATION_SEEDS, STEP
+from . import UsageError
+
 __all__ = ["add_arguments", "run", "reproduce"]
 
 DEFAULT_SEEDS = 5
-FIRST_SEED = 100
+FIRST_SEED = EVALUATION_SEEDS[0]
+
+#: Duration of a run with --quick (s).
+QUICK_DURATION = 2.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -59,8 +68,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _subset(text: str | None, accepted: list[str], what: str) -> list[str]:
-    from ..cli import UsageError
-
     if text is None:
         return list(accepted)
     chosen = [t.strip() for t in text.split(",") if t.strip()]
@@ -81,14 +88,6 @@ def _versions() -> dict[str, str]:
     return versions
 
 
-def _load_trace(path: Path) -> dict[str, np.ndarray]:
-    data = np.genfromtxt(path, delimiter=",", names=True)
-    t = np.atleast_1d(data["t"])
-    r = np.radians(np.column_stack([data[f"r{j}"] for j in range(1, 5)]))
-    q = np.radians(np.column_stack([data[f"q{j}"] for j in range(1, 5)]))
-    return {"t": t, "r": r, "q": q}
-
-
 def reproduce(
     out: Path,
     *,
@@ -101,12 +100,16 @@ def reproduce(
     resume: bool = False,
     physical_limit: bool = True,
 ) -> tuple[dict[str, Any], int]:
-    """Run the campaign and write every output; returns (run.json content, exit status)."""
+    """Run the campaign and write every output; returns (run.json content, exit status).
+
+    Without ``resume`` the results of an earlier campaign in ``out`` are replaced.
+    """
     from ..analysis.figures import save_scenario_figures
     from ..analysis.tables import build_table1
-    from ..experiments import RunSpec, run_campaign, trace_path
     from ..plants import ArmParameters, ArmPlant
     from ..scenarios import SCENARIOS
+    from ..sweep import make_config, run_campaign, trace_path
+    from ..traces import read_trace
 
     started = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
@@ -118,11 +121,11 @@ def reproduce(
     else:
         ArmPlant()  # compile (or load) the plant's C once, before the workers start
 
-    specs = [
-        RunSpec(s, c, seed, plant=plant, t_end=t_end, fmu_path=fmu_path)
+    configs = [
+        make_config(s, c, seed, plant=plant, t_end=t_end, fmu_path=fmu_path)
         for s in scenarios for c in controllers for seed in seeds
     ]  # fmt: skip
-    campaign = run_campaign(specs, out, jobs=jobs, resume=resume)
+    campaign = run_campaign(configs, out, jobs=jobs, resume=resume, replace=True)
 
     t_min: dict[str, float] = {}
     if physical_limit and not campaign.interrupted:
@@ -144,10 +147,13 @@ def reproduce(
     figure_seed = seeds[0]
     for name in scenarios:
         traces = {}
-        for controller in controllers:
-            path = trace_path(out, RunSpec(name, controller, figure_seed, plant=plant))
+        for config in configs:
+            if (config.scenario, config.seed) != (name, figure_seed):
+                continue
+            path = trace_path(out, config)
             if path.exists():
-                traces[controller] = _load_trace(path)
+                trace = read_trace(path)
+                traces[config.controller] = {k: trace[k] for k in ("t", "r", "q")}
         if traces:
             dist = SCENARIOS[name].disturbance
             save_scenario_figures(
@@ -165,22 +171,23 @@ def reproduce(
         "controller_settings": _controller_settings(controllers),
         "seeds": seeds,
         "t_end_s": t_end,
-        "step_s": 1e-3,
+        "step_s": STEP,
         "jobs": jobs,
         "t_min_s": t_min,
         "runs": [
             {
-                "scenario": o.spec.scenario,
-                "controller": o.spec.controller,
-                "seed": o.spec.seed,
-                "wall_time_s": round(o.wall_time, 3),
-                "diverged": o.diverged,
-                "failed": o.failure is not None,
-                "error": o.error,
+                "scenario": r.config.scenario,
+                "controller": r.config.controller,
+                "seed": r.config.seed,
+                "run_id": r.config.run_id,
+                "wall_time_s": round(r.wall_time_s, 3),
+                "diverged": r.diverged,
+                "failed": r.failed,
+                "error": r.error,
             }
-            for o in campaign.outcomes
+            for r in campaign.results
         ],  # fmt: skip
-        "skipped_on_resume": len(campaign.skipped),
+        "skipped_on_resume": campaign.skipped,
         "interrupted": campaign.interrupted,
         "total_wall_time_s": round(time.perf_counter() - started, 2),
     }
@@ -216,9 +223,9 @@ def _controller_settings(controllers: list[str]) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``nnpid-cosim reproduce``."""
-    from ..cli import UsageError
     from ..controllers import CONTROLLERS
     from ..scenarios import SCENARIOS
+    from . import UsageError
 
     if args.seeds is not None:
         n_seeds = args.seeds
@@ -234,7 +241,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     info, status = reproduce(
         out, plant=args.plant, seeds=list(range(FIRST_SEED, FIRST_SEED + n_seeds)),
-        t_end=2.0 if args.quick else 5.0, jobs=jobs, scenarios=scenarios,
+        t_end=QUICK_DURATION if args.quick else DURATION, jobs=jobs, scenarios=scenarios,
         controllers=controllers, resume=args.resume, physical_limit=not args.no_limit,
     )  # fmt: skip
     runs = info["runs"]
@@ -254,5 +261,5 @@ def run(args: argparse.Namespace) -> int:
     if info["interrupted"]:
         print("interrupted: finished runs are kept; rerun with --resume", file=sys.stderr)
     print(f"results in {out}/ (metrics.csv, table1.md, *_angles.png, *_errors.png, traces/, "
-          "run.json)")  # fmt: skip
+          "run.json; the store in results/)")  # fmt: skip
     return status

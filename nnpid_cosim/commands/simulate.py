@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from nnpid_cosim.cli import UsageError
+from . import UsageError
 
 __all__ = ["add_arguments", "run"]
 

@@ -77,8 +77,8 @@ def _plan(spec, configs) -> str:  # noqa: ANN001 - SweepSpec, list of RunConfig
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``nnpid-cosim sweep``."""
-    from ..cli import UsageError
     from ..sweep import SpecError, SweepError, expand, load_spec, run_sweep
+    from . import UsageError
 
     if args.jobs is not None and args.jobs < 1:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")

@@ -73,6 +73,10 @@ master was killed (runs not flushed yet are simply run again) or workers died (t
 pool is restarted; Dask reschedules). A run in flight when a worker process died three
 times is recorded as failed.
 
+The pipeline is shared with ``nnpid-cosim reproduce``: :func:`run_campaign` runs any list
+of :class:`RunConfig` (:func:`make_config` builds one from a scenario and a controller
+name), and :func:`run_sweep` is its sweep preset.
+
 Engines: ``jobs=1`` runs in this process; ``jobs > 1`` a pool of spawned processes;
 ``scheduler="tcp://host:8786"`` an existing Dask distributed cluster (start its workers with
 ``--nthreads 1``: runs in one worker process are serialised anyway). The results are the
@@ -81,8 +85,8 @@ same bit for bit, whichever engine ran them.
 
 from __future__ import annotations
 
-from .engines import SweepResult, run_sweep
-from .expand import RunConfig, expand
+from .campaign import SweepResult, run_campaign, run_sweep, trace_path
+from .expand import RunConfig, expand, make_config
 from .figures import sweep_figures
 from .spec import (
     DEFAULT_FIGURE_METRICS,
@@ -114,6 +118,9 @@ __all__ = [
     "load_spec",
     "loads_spec",
     "expand",
+    "make_config",
+    "run_campaign",
+    "trace_path",
     "run_config",
     "code_version",
     "ResultStore",

@@ -1,5 +1,7 @@
-"""The runs of a spec: :class:`RunConfig` (one run and its ``run_id``) and :func:`expand`
-(controllers x scenarios x grid x random draws x seeds, identical runs once).
+"""The one run description: :class:`RunConfig` (one run and its ``run_id``),
+:func:`make_config` (a run of a named scenario and controller, as ``reproduce`` builds
+them) and :func:`expand` (a sweep spec's controllers x scenarios x grid x random draws x
+seeds, identical runs once).
 """
 
 from __future__ import annotations
@@ -16,10 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from .spec import _STEP, VARIABLES, SweepSpec, _freeze, _jsonable, _owner
+from ..constants import DURATION, STEP
+from .spec import VARIABLES, SweepSpec, _freeze, _jsonable, _owner
 
 __all__ = [
     "RunConfig",
+    "make_config",
     "expand",
 ]
 
@@ -57,13 +61,17 @@ class RunConfig:
         SHA-256 of the FMU file.
     sample : int
         Index of the random draw (-1 without ``[random]``); not in the identity.
+    faults : tuple of (name, fault)
+        Fault fields of the :class:`~nnpid_cosim.scenarios.Scenario` to set
+        (``sensor_dropout``, ``stuck_actuator``, ``payload_change``), sorted by name; in the
+        identity when given.
     """
 
     controller: str
     scenario: str
     seed: int
     plant: str = "analytical"
-    t_end: float = 5.0
+    t_end: float = DURATION
     payload: float = 0.0
     disturbance_amplitude: float | None = None
     disturbance_start: float | None = None
@@ -76,6 +84,7 @@ class RunConfig:
     fmu_path: str | None = None
     fmu_sha256: str | None = None
     sample: int = -1
+    faults: tuple[tuple[str, Any], ...] = ()
 
     def identity(self) -> dict[str, Any]:
         """The configuration that determines the result (JSON-able)."""
@@ -86,8 +95,10 @@ class RunConfig:
                 "start_s": self.disturbance_start,
                 "duration_s": self.disturbance_duration,
             }
+        faults = {"faults": dict(self.faults)} if self.faults else {}
         return _jsonable(
             {
+                **faults,
                 "controller": self.controller,
                 "controller_settings": dict(self.controller_settings),
                 "scenario": self.scenario,
@@ -99,7 +110,7 @@ class RunConfig:
                 "plant": self.plant,
                 "fmu_sha256": self.fmu_sha256,
                 "t_end_s": self.t_end,
-                "step_s": _STEP,
+                "step_s": STEP,
                 "seed": self.seed,
             }
         )
@@ -129,6 +140,7 @@ class RunConfig:
             payload=self.payload,
             disturbance=disturbance,
             noise_sigma_deg=self.noise_sigma_deg,
+            **dict(self.faults),
         )
 
     def label(self) -> str:
@@ -164,15 +176,117 @@ def _file_sha256(path: str | os.PathLike) -> str:
     return digest.hexdigest()
 
 
+def make_config(
+    scenario: str,
+    controller: str,
+    seed: int,
+    *,
+    plant: str = "analytical",
+    t_end: float = DURATION,
+    fmu_path: str | os.PathLike | None = None,
+    fmu_sha256: str | None = None,
+    controller_options: dict[str, Any] | None = None,
+    conditions: dict[str, float] | None = None,
+    faults: dict[str, Any] | None = None,
+    sample: int = -1,
+) -> RunConfig:
+    """One run of a registered scenario with a registered controller.
+
+    Parameters
+    ----------
+    scenario, controller : str
+        Registry names (:data:`~nnpid_cosim.scenarios.SCENARIOS`,
+        :data:`~nnpid_cosim.controllers.CONTROLLERS`).
+    seed : int
+        Seed of the controller's initial weights and of the measurement noise.
+    plant : {"analytical", "fmu"}
+        Which plant.
+    t_end : float
+        Duration (s).
+    fmu_path : path-like, optional
+        The FMU for ``plant="fmu"`` (default the project's RobotArm4.fmu, built on demand).
+    fmu_sha256 : str, optional
+        SHA-256 of that file (computed when omitted).
+    controller_options : dict, optional
+        Settings that replace the registered controller's.
+    conditions : dict, optional
+        Values of the condition variables of :data:`~nnpid_cosim.sweep.VARIABLES`
+        (``payload`` kg, ``disturbance_amplitude`` N m, ``disturbance_start`` s,
+        ``disturbance_duration`` s, ``noise_sigma_deg`` deg) replacing the scenario's; a
+        disturbance variable on a scenario without one starts from the default pulse.
+    faults : dict, optional
+        Fault fields of the scenario (``sensor_dropout``, ``stuck_actuator``,
+        ``payload_change``).
+    sample : int
+        Index of the random draw (-1: none).
+
+    Raises
+    ------
+    ValueError
+        An unknown scenario, controller, plant or variable.
+    """
+    from ..controllers import controller_settings
+    from ..scenarios import PLANTS, TorqueDisturbance, get_scenario
+
+    base = get_scenario(scenario)
+    stored = controller_settings(controller)
+    if plant not in PLANTS:
+        raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
+    values = dict(conditions or {})
+    unknown = [k for k in values if k not in VARIABLES]
+    if unknown:
+        raise ValueError(f"unknown condition {unknown[0]!r}; accepted: {', '.join(VARIABLES)}")
+    fault_fields = ("sensor_dropout", "stuck_actuator", "payload_change")
+    bad = [k for k in (faults or {}) if k not in fault_fields]
+    if bad:
+        raise ValueError(f"unknown fault {bad[0]!r}; accepted: {', '.join(fault_fields)}")
+    payload = float(values.get("payload", base.payload))
+    noise = float(values.get("noise_sigma_deg", base.noise_sigma_deg))
+    dist = base.disturbance
+    if any(k.startswith("disturbance_") for k in values):
+        dist = dist or TorqueDisturbance()
+    amp = start = duration = None
+    if dist is not None:
+        amp = float(values.get("disturbance_amplitude", dist.amplitude))
+        start = float(values.get("disturbance_start", dist.start))
+        duration = float(values.get("disturbance_duration", dist.duration))
+    if plant == "fmu":
+        if fmu_path is None:
+            from ..fmus import ensure_fmu
+
+            fmu_path = Path(ensure_fmu()).resolve()
+        fmu_path = str(fmu_path)
+        fmu_sha256 = fmu_sha256 or _file_sha256(fmu_path)
+    options = dict(controller_options or {})
+    settings = {**stored, **options}
+    return RunConfig(
+        controller=controller,
+        scenario=base.name,
+        seed=int(seed),
+        plant=plant,
+        t_end=float(t_end),
+        payload=payload,
+        disturbance_amplitude=amp,
+        disturbance_start=start,
+        disturbance_duration=duration,
+        noise_sigma_deg=noise,
+        controller_options=tuple(sorted((k, _freeze(v)) for k, v in options.items())),
+        controller_settings=tuple(sorted((k, _freeze(v)) for k, v in settings.items())),
+        q0=tuple(base.q0),
+        q_ref=tuple(base.q_ref),
+        fmu_path=None if plant != "fmu" else fmu_path,
+        fmu_sha256=None if plant != "fmu" else fmu_sha256,
+        sample=sample,
+        faults=tuple(sorted((faults or {}).items())),
+    )
+
+
 def expand(spec: SweepSpec) -> list[RunConfig]:
     """Every run of a spec, in order; identical configurations appear once.
 
     Nesting: controllers, scenarios, grid combinations (condition variables, then the
     controller's settings, each in spec order), random draws, seeds.
     """
-    from ..controllers import controller_settings
-    from ..scenarios import TorqueDisturbance, get_scenario
-
     fmu_path, fmu_sha = spec.fmu_path, None
     if spec.plant == "fmu":
         if fmu_path is None:
@@ -185,10 +299,8 @@ def expand(spec: SweepSpec) -> list[RunConfig]:
     out: list[RunConfig] = []
     seen: set[str] = set()
     for ctrl in spec.controllers:
-        stored = controller_settings(ctrl)
         axes = [(k, v) for k, v in spec.grid.items() if _owner(k) in (None, ctrl)]
         for scen_name in spec.scenarios:
-            base = get_scenario(scen_name)
             for combo in itertools.product(*(v for _, v in axes)):
                 for index, draw in enumerate(draws):
                     values: dict[str, Any] = {
@@ -196,48 +308,16 @@ def expand(spec: SweepSpec) -> list[RunConfig]:
                         **dict(zip([k for k, _ in axes], combo, strict=True)),
                         **draw,
                     }
-                    cond = {
-                        "payload": base.payload,
-                        "noise_sigma_deg": base.noise_sigma_deg,
-                    }
-                    dist = base.disturbance
-                    if any(k.startswith("disturbance_") for k in values):
-                        dist = dist or TorqueDisturbance()
-                    for var in VARIABLES:
-                        if var in values:
-                            cond[var] = float(values[var])
-                    if dist is not None:
-                        amp = cond.get("disturbance_amplitude", dist.amplitude)
-                        start = cond.get("disturbance_start", dist.start)
-                        duration = cond.get("disturbance_duration", dist.duration)
-                    else:
-                        amp = start = duration = None
+                    conditions = {k: float(v) for k, v in values.items() if k in VARIABLES}
                     options = {
                         k.split(".", 1)[1]: v for k, v in values.items() if _owner(k) == ctrl
                     }
-                    settings = {**stored, **options}
                     for seed in spec.seeds:
-                        config = RunConfig(
-                            controller=ctrl,
-                            scenario=scen_name,
-                            seed=int(seed),
-                            plant=spec.plant,
-                            t_end=spec.t_end,
-                            payload=float(cond["payload"]),
-                            disturbance_amplitude=None if amp is None else float(amp),
-                            disturbance_start=None if start is None else float(start),
-                            disturbance_duration=None if duration is None else float(duration),
-                            noise_sigma_deg=float(cond["noise_sigma_deg"]),
-                            controller_options=tuple(sorted(options.items())),
-                            controller_settings=tuple(
-                                sorted((k, _freeze(v)) for k, v in settings.items())
-                            ),
-                            q0=tuple(base.q0),
-                            q_ref=tuple(base.q_ref),
-                            fmu_path=fmu_path,
-                            fmu_sha256=fmu_sha,
-                            sample=index if sampled else -1,
-                        )
+                        config = make_config(
+                            scen_name, ctrl, int(seed), plant=spec.plant, t_end=spec.t_end,
+                            fmu_path=fmu_path, fmu_sha256=fmu_sha, controller_options=options,
+                            conditions=conditions, sample=index if sampled else -1,
+                        )  # fmt: skip
                         run_id = config.run_id
                         if run_id not in seen:
                             seen.add(run_id)

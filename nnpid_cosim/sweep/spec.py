@@ -20,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.tables import CONTROLLER_LABELS, METRIC_COLUMNS
+from ..analysis.registry import METRICS
+from ..analysis.tables import CONTROLLER_LABELS
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -58,17 +59,8 @@ DISTRIBUTIONS: dict[str, str] = {
 }
 
 
-#: Axis labels of the metric columns, with units.
-METRIC_LABELS: dict[str, str] = {
-    "e_ss_deg": "steady-state error e_ss (deg)",
-    "peak_time_s": "peak time Tp (s)",
-    "settling_time_s": "2 % settling time Ts (s)",
-    "overshoot_pct": "overshoot %OS (%)",
-    "rise_time_s": "10-90 % rise time Tr (s)",
-    "iae_deg_s": "IAE (deg s)",
-    "max_abs_u_V": "peak |u| (V)",
-    "saturated_frac": "time at the 5 V limit (fraction of the run)",
-}
+#: Axis labels of the metric columns, with units (from the metric registry).
+METRIC_LABELS: dict[str, str] = {m.name: m.label for m in METRICS.values()}
 
 
 #: Metrics drawn in the figures unless ``[summary] metrics`` says otherwise.
@@ -113,7 +105,7 @@ _RESERVED_SETTINGS = {
 }
 
 
-_METRICS = tuple(METRIC_COLUMNS)
+_METRICS = tuple(METRICS)
 
 
 class SpecError(ValueError):

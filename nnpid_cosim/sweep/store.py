@@ -94,6 +94,12 @@ class ResultStore:
                     set_aside.append(bad)
         return set_aside
 
+    def clear(self) -> None:
+        """Delete every part file (``reproduce`` without ``--resume`` starts afresh)."""
+        for folder in (self.results_dir, self.failures_dir):
+            for part in [*self._parts(folder), *folder.glob("*.tmp")]:
+                part.unlink()
+
     # ---- reading --------------------------------------------------------------------------
 
     @staticmethod
@@ -135,8 +141,34 @@ class ResultStore:
         return versions
 
     def read_results(self) -> Any:
-        """Every stored result row as one ``pyarrow.Table`` (None when there is none)."""
-        return self._concat(self._read_parts(self.results_dir))
+        """Every stored result row as one ``pyarrow.Table`` (None when there is none).
+
+        A run stored twice (run again on resume because its trace was missing) keeps the
+        rows of its latest part file only.
+        """
+        import pyarrow.compute as pc
+
+        tables = self._read_parts(self.results_dir)
+        seen: set[str] = set()
+        latest = []
+        for table in reversed(tables):
+            ids = table.column("run_id")
+            if seen:
+                table = table.filter(pc.invert(pc.is_in(ids, value_set=_pyarrow()[0].array(
+                    sorted(seen), type=ids.type))))  # fmt: skip
+            seen.update(table.column("run_id").to_pylist())
+            latest.append(table)
+        return self._concat(latest[::-1])
+
+    def rows_of(self, run_ids: Sequence[str]) -> list[dict[str, Any]]:
+        """The stored rows of the given runs, in the order of ``run_ids`` then joint."""
+        table = self.read_results()
+        if table is None or not run_ids:
+            return []
+        by_id: dict[str, list[dict[str, Any]]] = {}
+        for row in table.to_pylist():
+            by_id.setdefault(row["run_id"], []).append(row)
+        return [row for i in run_ids for row in sorted(by_id.get(i, []), key=lambda r: r["joint"])]
 
     def read_failures(self) -> Any:
         """Every recorded failed attempt as one ``pyarrow.Table`` (None when there is none)."""
@@ -167,6 +199,9 @@ class ResultStore:
             "disturbance_duration": config.disturbance_duration,
             "noise_sigma_deg": config.noise_sigma_deg,
             "controller_options": json.dumps(_jsonable(options), sort_keys=True),
+            "faults": json.dumps(_jsonable(dict(config.faults)), sort_keys=True)
+            if config.faults
+            else None,
         }
         for column in self.setting_columns:
             ctrl, name = column.split(".", 1)
@@ -220,7 +255,7 @@ class ResultStore:
             ("sample", pa.int64()),
         ]
         fields += [(v, pa.float64()) for v in VARIABLES]
-        fields += [("controller_options", pa.string())]
+        fields += [("controller_options", pa.string()), ("faults", pa.string())]
         fields += [
             (c, pa.float64() if self.numeric.get(c) else pa.string()) for c in self.setting_columns
         ]

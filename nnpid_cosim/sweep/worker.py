@@ -1,5 +1,6 @@
-"""The worker of every engine: :func:`run_config` runs one :class:`RunConfig` and measures
-it into a :class:`RunResult` (never raises); :func:`code_version` identifies the code.
+"""The worker of every campaign (``reproduce`` and ``sweep``, every engine):
+:func:`run_config` runs one :class:`RunConfig` and measures it with the metric registry into
+a :class:`RunResult` (never raises); :func:`code_version` identifies the code.
 """
 
 from __future__ import annotations
@@ -18,9 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from ..experiments import RunSpec, metrics_rows
+from ..analysis.registry import run_rows
+from ..constants import STEP
+from ..traces import trace_array
 from .expand import RunConfig
-from .spec import _METRICS, _STEP, _jsonable
+from .spec import _jsonable
 
 __all__ = [
     "RunResult",
@@ -31,7 +34,7 @@ __all__ = [
 
 @dataclass
 class RunResult:
-    """What a worker hands back for one run.
+    """What a campaign keeps of one run (the one result type of ``reproduce`` and ``sweep``).
 
     Attributes
     ----------
@@ -46,7 +49,8 @@ class RunResult:
     traceback : str or None
         Traceback of a failure that raised.
     detail : str or None
-        JSON error record of a run stopped part-way by a failing block (block, port, time).
+        JSON error record of a run stopped part-way by a failing block (block, port, time,
+        and ``trace``: where its partial trace was written).
     wall_time_s : float
         Wall-clock time of the run (s).
     worker : str
@@ -54,7 +58,8 @@ class RunResult:
     code_version : str
         :func:`code_version` of the process that ran it.
     trace : ndarray or None
-        ``(N, 13)``: t (s), r (deg), q (deg), u (V), when asked for.
+        ``(N, 13)`` in the trace schema (:data:`nnpid_cosim.traces.TRACE_COLUMNS`), when
+        asked for; the campaign writes it and drops it.
     """
 
     config: RunConfig
@@ -67,6 +72,16 @@ class RunResult:
     worker: str = ""
     code_version: str = ""
     trace: np.ndarray | None = None
+
+    @property
+    def failed(self) -> bool:
+        """True when the run raised or a block failed part-way (no metrics)."""
+        return self.status == "failed"
+
+    @property
+    def diverged(self) -> bool:
+        """True when the run diverged (kept, metrics NaN)."""
+        return self.status == "diverged"
 
 
 #: One run at a time per process: the compiled plant step keeps its buffers per process.
@@ -149,13 +164,11 @@ def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
                 plant=config.plant,
                 seed=config.seed,
                 t_end=config.t_end,
-                step=_STEP,
+                step=STEP,
                 fmu_path=config.fmu_path,
                 controller_options=dict(config.controller_options),
             )
-            trace = None
-            if with_trace:
-                trace = np.column_stack([run.time, np.degrees(run.r), np.degrees(run.q), run.u])
+            trace = trace_array(run) if with_trace else None
             if getattr(run, "failed", False):  # a block failed part-way: no metrics
                 record = getattr(run, "error_record", None)
                 return RunResult(
@@ -164,21 +177,7 @@ def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
                     wall_time_s=time.perf_counter() - start, worker=_worker_name(),
                     code_version=code_version(), trace=trace,
                 )  # fmt: skip
-            spec = RunSpec(
-                config.scenario,
-                config.controller,
-                config.seed,
-                plant=config.plant,
-                t_end=config.t_end,
-            )
-            rows = [
-                {
-                    "joint": int(r["joint"]),
-                    **{m: float(r[m]) for m in _METRICS},
-                    "diverged": bool(r["diverged"]),
-                }
-                for r in metrics_rows(run, spec)
-            ]
+            rows = run_rows(run)
             return RunResult(
                 config,
                 "diverged" if run.diverged else "ok",

@@ -1,0 +1,198 @@
+"""The metric registry: every per-joint metric of a run, written once.
+
+Each :class:`Metric` has its column name (with the unit in it, as in ``metrics.csv``), its
+unit, a short table heading, an axis label, what it means and a number format. The tables
+(:mod:`~nnpid_cosim.analysis.tables`), the sweep's store, summary and figures
+(:mod:`nnpid_cosim.sweep`) and :func:`run_rows` all read :data:`METRICS`; a new metric is
+one more entry below, and a run where it does not apply stores NaN.
+
+:func:`trace_metrics_deg` measures a multi-joint trace given in radians; :func:`run_rows`
+gives the four rows of one closed-loop run (the ``metrics.csv`` rows without the run's
+keys); :func:`csv_row` the metric columns of one joint.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .metrics import StepMetrics, step_metrics_deg
+
+__all__ = [
+    "Metric",
+    "METRICS",
+    "METRICS_CSV_COLUMNS",
+    "csv_row",
+    "run_rows",
+    "trace_metrics_deg",
+]
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One per-joint metric of a run.
+
+    Attributes
+    ----------
+    name : str
+        Column name in ``metrics.csv``, the store and the summaries (unit suffixed).
+    unit : str
+        Its unit (``"deg"``, ``"s"``, ``"%"``, ``"deg s"``, ``"V"``, ``"1"``).
+    heading : str
+        Short column heading of the tables.
+    label : str
+        Axis label of the figures, with the unit.
+    meaning : str
+        What it is, in one sentence.
+    fmt : str
+        Number format of the tables (``"{:.3f}"``).
+    value : callable
+        ``value(m)``: the metric of one joint's :class:`StepMetrics` in degrees.
+    """
+
+    name: str
+    unit: str
+    heading: str
+    label: str
+    meaning: str
+    fmt: str
+    value: Callable[[StepMetrics], float]
+
+
+_BUILTIN = (
+    Metric("e_ss_deg", "deg", "e_ss (deg)", "steady-state error e_ss (deg)",
+           "|r - mean of y over the last 0.5 s|", "{:.3f}", lambda m: m.e_ss),
+    Metric("peak_time_s", "s", "Tp (s)", "peak time Tp (s)",
+           "time of the largest excursion towards and past the target", "{:.3f}",
+           lambda m: m.peak_time),
+    Metric("settling_time_s", "s", "Ts (s)", "2 % settling time Ts (s)",
+           "last exit from the band of 2 % of the step", "{:.3f}", lambda m: m.settling_time),
+    Metric("overshoot_pct", "%", "%OS", "overshoot %OS (%)",
+           "peak past the target, in % of the step", "{:.2f}", lambda m: m.overshoot_pct),
+    Metric("rise_time_s", "s", "Tr (s)", "10-90 % rise time Tr (s)",
+           "time from 10 % to 90 % of the step", "{:.3f}", lambda m: m.rise_time),
+    Metric("iae_deg_s", "deg s", "IAE (deg s)", "IAE (deg s)",
+           "integral of |r - y| over the run", "{:.3f}", lambda m: m.iae),
+    Metric("max_abs_u_V", "V", "max abs u (V)", "peak |u| (V)",
+           "largest drive command magnitude", "{:.2f}", lambda m: m.max_abs_u),
+    Metric("saturated_frac", "1", "saturated", "time at the 5 V limit (fraction of the run)",
+           "fraction of the run with |u| at the drive limit", "{:.3f}",
+           lambda m: m.saturated_frac),
+)  # fmt: skip
+
+#: Every metric, by column name, in column order.
+METRICS: dict[str, Metric] = {m.name: m for m in _BUILTIN}
+
+#: The per-run metric columns of ``metrics.csv``, in order (the keys of :data:`METRICS`).
+METRICS_CSV_COLUMNS: tuple[str, ...] = tuple(METRICS)
+
+
+def _finite_or_nan(value: Any) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        return float("nan")
+    return value if math.isfinite(value) else float("nan")
+
+
+def csv_row(metrics: StepMetrics) -> dict[str, float]:
+    """The metric columns of one joint's metrics, in the order of :data:`METRICS`.
+
+    ``metrics`` must already be in degrees (from :func:`step_metrics_deg` or
+    :func:`trace_metrics_deg`); each value in the unit of its :class:`Metric`.
+    """
+    return {name: float(metric.value(metrics)) for name, metric in METRICS.items()}
+
+
+def trace_metrics_deg(
+    t: ArrayLike,
+    r: ArrayLike,
+    q: ArrayLike,
+    u: ArrayLike | None = None,
+    *,
+    q0: ArrayLike | None = None,
+    **options: object,
+) -> list[StepMetrics]:
+    """Per-joint metrics (in degrees) of a multi-joint trace given in radians.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Sample times (s).
+    r : array_like, shape (N, J) or (J,)
+        Reference angles (rad); the target of joint j is the last row ``r[-1, j]``.
+    q : array_like, shape (N, J)
+        Joint angles (rad).
+    u : array_like, shape (N, J), optional
+        Drive commands (V).
+    q0 : array_like, shape (J,), optional
+        Initial angles (rad); default ``q[0]``.
+    **options
+        Keyword options of :func:`~nnpid_cosim.analysis.metrics.step_metrics`.
+
+    Returns
+    -------
+    list of StepMetrics
+        One per joint, in degrees (see :func:`step_metrics_deg`).
+    """
+    q_arr = np.asarray(q, dtype=float)
+    if q_arr.ndim != 2:
+        raise ValueError(f"q must have shape (N, J), got {q_arr.shape}")
+    n, n_joints = q_arr.shape
+    r_arr = np.asarray(r, dtype=float)
+    if r_arr.ndim == 1:
+        r_arr = np.broadcast_to(r_arr, (n, r_arr.size))
+    if r_arr.shape != q_arr.shape:
+        raise ValueError(f"r must have shape {q_arr.shape} or ({n_joints},), got {r_arr.shape}")
+    u_arr = None if u is None else np.asarray(u, dtype=float)
+    if u_arr is not None and u_arr.shape != q_arr.shape:
+        raise ValueError(f"u must have shape {q_arr.shape}, got {u_arr.shape}")
+    q0_arr = None if q0 is None else np.asarray(q0, dtype=float).reshape(-1)
+    if q0_arr is not None and q0_arr.size != n_joints:
+        raise ValueError(f"q0 must have {n_joints} elements, got {q0_arr.size}")
+    return [
+        step_metrics_deg(
+            t,
+            q_arr[:, j],
+            float(r_arr[-1, j]),
+            y0_rad=None if q0_arr is None else float(q0_arr[j]),
+            u=None if u_arr is None else u_arr[:, j],
+            **options,
+        )
+        for j in range(n_joints)
+    ]
+
+
+def run_rows(run: Any) -> list[dict[str, Any]]:
+    """The four per-joint rows of one closed-loop run: ``joint``, the metrics, ``diverged``.
+
+    ``run`` is a :class:`~nnpid_cosim.scenarios.ScenarioRun` (``time`` s, ``r``, ``q`` rad,
+    ``u`` V, ``diverged``). Metrics follow :func:`step_metrics_deg` (degrees, seconds,
+    percent, volts), the target of joint j being ``r[-1, j]`` and the start ``q[0, j]``. A
+    diverged run's metrics are NaN: a partial trace has no steady state. So is a metric that
+    does not apply to the run (non-finite).
+    """
+    nan = dict.fromkeys(METRICS, float("nan"))
+    rows = []
+    n_joints = np.shape(run.q)[1] if np.ndim(run.q) == 2 else 4
+    for j in range(n_joints):
+        values = dict(nan)
+        if not run.diverged and len(run.time) >= 2:
+            m = step_metrics_deg(
+                run.time, run.q[:, j], float(run.r[-1, j]), y0_rad=float(run.q[0, j]),
+                u=run.u[:, j],
+            )  # fmt: skip
+            values.update(csv_row(m))
+        rows.append(
+            {
+                "joint": j + 1,
+                **{k: _finite_or_nan(v) for k, v in values.items()},
+                "diverged": bool(run.diverged),
+            }
+        )
+    return rows

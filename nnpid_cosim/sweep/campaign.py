@@ -1,0 +1,425 @@
+"""The one run pipeline: :func:`run_campaign` runs a list of :class:`RunConfig` (from
+``reproduce`` or from a sweep spec) on an engine, shows one progress meter, writes one kind
+of trace, keeps every finished run in one store and resumes from it; :func:`run_sweep` is
+its sweep preset (summary, ``sweep.json``), ``nnpid-cosim reproduce`` another
+(:mod:`nnpid_cosim.commands.reproduce`).
+
+A folder of a campaign::
+
+    DIR/results/part-*.parquet   4 rows (joints) per finished run, written atomically
+    DIR/failures/part-*.parquet  one row per failed attempt
+    DIR/traces/*.csv             traces (:mod:`nnpid_cosim.traces`), when asked for
+    DIR/metrics.csv              with ``csv_views``: the finished runs' rows (the columns of
+                                 :data:`nnpid_cosim.analysis.tables.COLUMNS`), appended and
+                                 fsynced as each run finishes
+    DIR/failures.json            with ``csv_views``: this session's failed runs
+
+A run is done when its rows are in the store and, when traces are written, its trace is on
+disk; ``resume=True`` runs the others (a run that failed before is tried again).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import json
+import math
+import os
+import socket
+import sys
+import time
+from collections import Counter
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..traces import write_trace
+from .engines import dask_results, engine_name, pool_results, serial_results
+from .expand import RunConfig, expand
+from .interrupt import InterruptGuard
+from .progress import Progress
+from .spec import SweepError, SweepSpec
+from .store import ResultStore, _store_for
+from .summary import write_summary
+from .worker import RunResult, code_version
+
+__all__ = ["TRACE_NAMES", "SweepResult", "run_campaign", "run_sweep", "trace_path"]
+
+#: How trace files are named: ``"named"`` ``<scenario>_<controller>_seed<k>.csv`` (one run
+#: per scenario, controller and seed, as ``reproduce`` has), ``"run_id"`` ``<run_id>.csv``.
+TRACE_NAMES = ("named", "run_id")
+
+
+def trace_path(root: str | os.PathLike, config: RunConfig, naming: str = "named") -> Path:
+    """Where the trace of ``config`` goes in the campaign folder ``root``."""
+    if naming == "run_id":
+        name = config.run_id
+    elif naming == "named":
+        name = f"{config.scenario}_{config.controller}_seed{config.seed}"
+    else:
+        raise ValueError(f"unknown trace naming {naming!r}; accepted: {', '.join(TRACE_NAMES)}")
+    return Path(root) / "traces" / f"{name}.csv"
+
+
+@dataclass
+class SweepResult:
+    """What a session of a campaign (:func:`run_campaign`, :func:`run_sweep`) did.
+
+    Attributes
+    ----------
+    configs : list of RunConfig
+        Every run of the campaign.
+    skipped : int
+        Runs already done (resume).
+    results : list of RunResult
+        Runs finished in this session (without traces).
+    lost : list of RunConfig
+        Runs the cluster lost (not recorded; run them with ``resume=True``).
+    interrupted : bool
+        Stopped by Ctrl-C (finished runs are stored).
+    wall_time_s : float
+        Duration of the session (s).
+    engine : str
+        What ran the runs.
+    files : dict
+        Summary files written: name -> path.
+    """
+
+    configs: list[RunConfig]
+    skipped: int
+    results: list[RunResult]
+    lost: list[RunConfig]
+    interrupted: bool
+    wall_time_s: float
+    engine: str
+    files: dict[str, Path] = field(default_factory=dict)
+
+    @property
+    def failures(self) -> list[RunResult]:
+        return [r for r in self.results if r.status == "failed"]
+
+    @property
+    def diverged(self) -> list[RunResult]:
+        return [r for r in self.results if r.status == "diverged"]
+
+    @property
+    def complete(self) -> bool:
+        """Every run of the campaign is done."""
+        ok = sum(r.status != "failed" for r in self.results)
+        return self.skipped + ok == len(self.configs)
+
+
+@contextlib.contextmanager
+def _folder_lock(root: Path) -> Iterator[None]:
+    """One campaign session per folder at a time (an flock on ``DIR/.sweep.lock``)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no lock
+        yield
+        return
+    handle = open(root / ".sweep.lock", "a+")  # noqa: SIM115 - held for the session
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise SweepError(f"{root} is in use by another sweep session") from None
+        yield
+    finally:
+        handle.close()
+
+
+class _CsvViews:
+    """``metrics.csv`` (rows appended and fsynced as runs finish) and ``failures.json``."""
+
+    #: the run's keys of a metrics.csv row, taken from its configuration
+    KEYS = ("scenario", "controller", "plant", "seed")
+
+    def __init__(self, root: Path, kept: Sequence[Mapping[str, Any]]) -> None:
+        from ..analysis.tables import COLUMNS
+
+        self.columns = list(COLUMNS)
+        self.root = root
+        self.handle = (root / "metrics.csv").open("w", newline="")
+        self.writer = csv.DictWriter(self.handle, fieldnames=self.columns)
+        self.writer.writeheader()
+        self._write(kept)
+
+    @staticmethod
+    def _text(value: Any) -> Any:
+        if isinstance(value, float):
+            return "nan" if math.isnan(value) else f"{value:.6g}"
+        return value
+
+    def _write(self, rows: Sequence[Mapping[str, Any]]) -> None:
+        for row in rows:
+            self.writer.writerow({k: self._text(row.get(k, float("nan"))) for k in self.columns})
+        self.handle.flush()
+        os.fsync(self.handle.fileno())
+
+    def add(self, result: RunResult) -> None:
+        if result.status == "failed":
+            return
+        keys = {k: getattr(result.config, k) for k in self.KEYS}
+        self._write([{**keys, **row} for row in result.rows])
+
+    def close(self, results: Sequence[RunResult]) -> None:
+        self.handle.close()
+        failed = []
+        for r in results:
+            if r.status != "failed":
+                continue
+            record = {k: getattr(r.config, k) for k in self.KEYS}
+            record.update(run_id=r.config.run_id, error=r.error, traceback=r.traceback or r.error)
+            if r.detail:
+                record["detail"] = json.loads(r.detail)
+            failed.append(record)
+        path = self.root / "failures.json"
+        if failed:
+            path.write_text(json.dumps(failed, indent=2))
+        else:
+            path.unlink(missing_ok=True)
+
+
+def run_campaign(
+    configs: Sequence[RunConfig],
+    out_dir: str | os.PathLike,
+    *,
+    jobs: int | None = None,
+    scheduler: Any = None,
+    resume: bool = False,
+    replace: bool = False,
+    progress: bool = True,
+    stream: Any = None,
+    on_result: Callable[[RunResult], None] | None = None,
+    flush_seconds: float = 5.0,
+    traces: str | None = "named",
+    csv_views: bool = True,
+    store: ResultStore | None = None,
+    prepare: Callable[[], None] | None = None,
+    finish: Callable[[SweepResult], None] | None = None,
+) -> SweepResult:
+    """Run every configuration not done yet in ``out_dir``; keep every finished run.
+
+    Parameters
+    ----------
+    configs : sequence of RunConfig
+        The runs (:func:`~nnpid_cosim.sweep.make_config`, :func:`~nnpid_cosim.sweep.expand`).
+    out_dir : path-like
+        The campaign folder (created; see the module docstring).
+    jobs : int, optional
+        Local worker processes (default: all cores); 1 runs in this process. The workers
+        start from a fork server on POSIX, so a script that calls this with ``jobs > 1``
+        needs the ``if __name__ == "__main__":`` guard.
+    scheduler : str or distributed.Client, optional
+        A Dask scheduler address (``"tcp://host:8786"``) or client: run there instead.
+    resume : bool
+        Continue the campaign in ``out_dir``: run only the runs not done.
+    replace : bool
+        Without ``resume``: delete the results of an earlier campaign in ``out_dir`` first
+        (``reproduce``); when False such a folder is an error (``sweep``).
+    progress : bool
+        Show progress on ``stream`` (default stderr).
+    stream : file-like, optional
+        Where the progress and notices go.
+    on_result : callable, optional
+        Called with each :class:`RunResult` as it is accepted.
+    flush_seconds : float
+        Finished runs are written to the store at least this often (s).
+    traces : {"named", "run_id"} or None
+        Write every run's trace, named as :func:`trace_path` says; None: no traces.
+    csv_views : bool
+        Also write ``metrics.csv`` and ``failures.json``.
+    store : ResultStore, optional
+        The store (default: one without swept-setting columns).
+    prepare : callable, optional
+        Called under the folder lock once the folder is checked, before any run.
+    finish : callable, optional
+        Called under the folder lock with the :class:`SweepResult` at the end.
+
+    Returns
+    -------
+    SweepResult
+        Also after Ctrl-C (``interrupted``): the finished runs are stored.
+
+    Raises
+    ------
+    SweepError
+        The folder holds results and neither ``resume`` nor ``replace`` is set, the folder
+        is in use, or the cluster cannot be reached.
+    """
+    if jobs is None:
+        jobs = os.cpu_count() or 1
+    if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
+        raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
+    if traces is not None and traces not in TRACE_NAMES:
+        raise ValueError(f"unknown trace naming {traces!r}; accepted: {', '.join(TRACE_NAMES)}")
+    notices = stream or sys.stderr
+    started = time.perf_counter()
+    root = Path(out_dir)
+    root.mkdir(parents=True, exist_ok=True)
+    configs = list(configs)
+    engine = engine_name(jobs, scheduler)
+    with _folder_lock(root):
+        store = store or ResultStore(root)
+        if store.has_data() and not resume:
+            if not replace:
+                raise SweepError(
+                    f"{root} holds the results of a sweep; resume it (--resume) or "
+                    "choose another folder"
+                )
+            store.clear()
+        for bad in store.recover():
+            print(f"sweep: {bad.with_suffix('')} was unreadable; set aside as {bad.name}, its "
+                  "runs are run again", file=notices)  # fmt: skip
+        if traces is not None:
+            for leftover in (root / "traces").glob("*.tmp"):
+                leftover.unlink()
+        if prepare:
+            prepare()
+        done = store.done_ids()
+        if traces is not None:
+            done = {
+                c.run_id
+                for c in configs
+                if c.run_id in done and trace_path(root, c, traces).exists()
+            }
+        other = store.code_versions() - {code_version()}
+        if done and other:
+            print(
+                f"sweep: warning: {root} holds runs computed by other code "
+                f"({', '.join(sorted(other))}; now {code_version()}); the new runs may not "
+                "match them bit for bit",
+                file=notices,
+            )
+        todo = [c for c in configs if c.run_id not in done]
+        skipped = len(configs) - len(todo)
+        views = None
+        if csv_views:
+            kept = store.rows_of([c.run_id for c in configs if c.run_id in done])
+            views = _CsvViews(root, kept)
+        meter = Progress(len(todo), stream) if progress and todo else None
+        results: list[RunResult] = []
+        lost: list[RunConfig] = []
+        last_flush = time.perf_counter()
+        with_trace = traces is not None
+        stop = InterruptGuard(stream).__enter__()
+        if not todo:
+            source: Iterator[RunResult] = iter(())
+        elif scheduler is not None:
+            source = dask_results(todo, scheduler, with_trace, lost, stop)
+        elif jobs == 1 or len(todo) == 1:
+            source = serial_results(todo, with_trace, stop)
+        else:
+            source = pool_results(todo, min(jobs, len(todo)), with_trace, stop)
+        try:
+            for result in source:
+                if result.trace is not None and traces is not None:
+                    path = write_trace(trace_path(root, result.config, traces), result.trace)
+                    if result.detail:
+                        detail = {**json.loads(result.detail), "trace": str(path)}
+                        result.detail = json.dumps(detail)
+                result.trace = None
+                store.add(result)
+                if views:
+                    views.add(result)
+                results.append(result)
+                if meter:
+                    meter.update(result)
+                if time.perf_counter() - last_flush >= flush_seconds:
+                    store.flush()
+                    last_flush = time.perf_counter()
+                if on_result:
+                    on_result(result)
+        except KeyboardInterrupt:  # a second Ctrl-C: the runs in progress are abandoned
+            stop.requested = True
+        finally:
+            stop.__exit__()
+            with contextlib.suppress(Exception):
+                close = getattr(source, "close", None)
+                if close:
+                    close()
+            store.flush()
+            if views:
+                views.close(results)
+            if meter:
+                meter.close()
+        outcome = SweepResult(
+            configs, skipped, results, lost, stop.requested, time.perf_counter() - started, engine
+        )
+        if finish:
+            finish(outcome)
+    return outcome
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out_dir: str | os.PathLike,
+    *,
+    jobs: int | None = None,
+    scheduler: Any = None,
+    resume: bool = False,
+    progress: bool = True,
+    stream: Any = None,
+    on_result: Callable[[RunResult], None] | None = None,
+    flush_seconds: float = 5.0,
+    summary: bool = True,
+) -> SweepResult:
+    """Run every run of a spec not yet in ``out_dir``'s store; write the summary.
+
+    The sweep preset of :func:`run_campaign`: the runs of :func:`expand`, traces named by
+    run id when the spec asks for them, no ``metrics.csv``; at the end ``summary.md``,
+    ``summary.csv``, ``summary_overall.csv``, ``figures/`` (with ``summary``) and the
+    session record ``sweep.json``. A folder with results needs ``resume``. The other
+    parameters are those of :func:`run_campaign`.
+    """
+    root = Path(out_dir)
+    configs = expand(spec)
+
+    def prepare() -> None:
+        (root / "spec.toml").write_text(spec.text, encoding="utf-8")
+
+    def finish(outcome: SweepResult) -> None:
+        if summary:
+            outcome.files = write_summary(root, spec, configs)
+        _write_session(root, spec, outcome, jobs or os.cpu_count() or 1)
+
+    root.mkdir(parents=True, exist_ok=True)
+    return run_campaign(
+        configs, root, jobs=jobs, scheduler=scheduler, resume=resume, progress=progress,
+        stream=stream, on_result=on_result, flush_seconds=flush_seconds,
+        traces="run_id" if spec.traces else None, csv_views=False,
+        store=_store_for(root, spec), prepare=prepare, finish=finish,
+    )  # fmt: skip
+
+
+def _write_session(root: Path, spec: SweepSpec, outcome: SweepResult, jobs: int) -> None:
+    import platform
+
+    counts = Counter(r.status for r in outcome.results)
+    info = {
+        "name": spec.name,
+        "spec": spec.source,
+        "engine": outcome.engine,
+        "jobs": jobs,
+        "machine": {
+            "host": socket.gethostname(),
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+        },
+        "runs_in_spec": len(outcome.configs),
+        "already_done": outcome.skipped,
+        "ran": len(outcome.results),
+        "ok": counts["ok"],
+        "diverged": counts["diverged"],
+        "failed": counts["failed"],
+        "lost": len(outcome.lost),
+        "interrupted": outcome.interrupted,
+        "complete": outcome.complete,
+        "wall_time_s": round(outcome.wall_time_s, 3),
+        "run_time_s": round(sum(r.wall_time_s for r in outcome.results), 3),
+        "files": {k: str(v) for k, v in outcome.files.items()},
+    }
+    tmp = root / "sweep.json.tmp"
+    tmp.write_text(json.dumps(info, indent=2))
+    os.replace(tmp, root / "sweep.json")

@@ -1,0 +1,59 @@
+"""Ctrl-C during a campaign: :class:`InterruptGuard` (the first SIGINT stops starting runs,
+a second abandons the ones in progress) and :func:`ignore_sigint` for worker processes."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from typing import Any
+
+__all__ = ["InterruptGuard", "ignore_sigint"]
+
+
+class InterruptGuard:
+    """Ctrl-C (SIGINT) during a campaign: the first one stops starting new runs and lets the
+    runs in progress finish (they are written); a second one raises KeyboardInterrupt.
+
+    Installed only in the main thread and only where SIGINT has Python's default handler.
+    Used as a context manager; ``requested`` says whether Ctrl-C came.
+
+    Parameters
+    ----------
+    stream : file-like, optional
+        Where the notice goes (default stderr).
+    """
+
+    def __init__(self, stream: Any = None) -> None:
+        self.requested = False
+        self.stream = stream
+        self._previous: Any = None
+
+    def __enter__(self) -> InterruptGuard:
+        if (
+            threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        ):
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        print(
+            "\ninterrupted: finishing the run(s) in progress, then stopping "
+            "(Ctrl-C again to abandon them)",
+            file=self.stream or sys.stderr,
+            flush=True,
+        )
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+
+def ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is for the parent, which lets running runs finish."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -1,0 +1,79 @@
+"""The one trace schema of a closed-loop run, and its writer and reader.
+
+Inside the package a run's signals are SI (rad, V, s); a trace file is an edge, written for
+people and spreadsheets in degrees. Its columns (:data:`TRACE_SCHEMA`)::
+
+    t            s    sample time t_k = k h
+    r1 .. r4     deg  reference of joints 1-4
+    q1 .. q4     deg  joint angles
+    u1 .. u4     V    drive commands
+
+``reproduce`` (``traces/<scenario>_<controller>_seed<k>.csv``) and ``sweep`` (with
+``traces = true``: ``traces/<run_id>.csv``) write every trace through :func:`write_trace`
+(to a temporary name, then renamed: a trace file is complete or absent), and
+:func:`read_trace` reads one back into radians.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["TRACE_SCHEMA", "TRACE_COLUMNS", "trace_array", "write_trace", "read_trace"]
+
+#: Column -> (unit, meaning) of a trace file, in column order.
+TRACE_SCHEMA: dict[str, tuple[str, str]] = {
+    "t": ("s", "sample time"),
+    **{f"r{j}": ("deg", f"reference of joint {j}") for j in range(1, 5)},
+    **{f"q{j}": ("deg", f"angle of joint {j}") for j in range(1, 5)},
+    **{f"u{j}": ("V", f"drive command of joint {j}") for j in range(1, 5)},
+}
+
+#: The column names of a trace file, in order.
+TRACE_COLUMNS: tuple[str, ...] = tuple(TRACE_SCHEMA)
+
+
+def trace_array(run: Any) -> np.ndarray:
+    """The ``(N, 13)`` trace of a run (``time`` s, ``r``, ``q`` rad, ``u`` V) in file units.
+
+    Parameters
+    ----------
+    run : ScenarioRun
+        Anything with ``time`` (N,), ``r``, ``q``, ``u`` (N, 4) in SI units.
+    """
+    return np.column_stack([run.time, np.degrees(run.r), np.degrees(run.q), run.u])
+
+
+def write_trace(path: str | os.PathLike, trace: np.ndarray) -> Path:
+    """Write a ``(N, 13)`` trace (file units, from :func:`trace_array`) to ``path``, atomically.
+
+    Values carry 10 significant digits. Returns the path.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    trace = np.asarray(trace, dtype=float).reshape(-1, len(TRACE_COLUMNS))
+    np.savetxt(tmp, trace, fmt="%.10g", delimiter=",", header=",".join(TRACE_COLUMNS), comments="")
+    os.replace(tmp, path)
+    return path
+
+
+def read_trace(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """A trace file back in SI units: ``t`` (N,) s, ``r``, ``q`` (N, 4) rad, ``u`` (N, 4) V."""
+    data = np.genfromtxt(path, delimiter=",", names=True, ndmin=1)
+    missing = [c for c in TRACE_COLUMNS if c not in (data.dtype.names or ())]
+    if missing:
+        raise ValueError(f"{path}: not a trace file: no column {missing[0]!r}")
+
+    def columns(prefix: str) -> np.ndarray:
+        return np.column_stack([data[f"{prefix}{j}"] for j in range(1, 5)])
+
+    return {
+        "t": np.atleast_1d(data["t"]),
+        "r": np.radians(columns("r")),
+        "q": np.radians(columns("q")),
+        "u": columns("u"),
+    }
