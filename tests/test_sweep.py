@@ -7,11 +7,13 @@ Runs are short (0.2 s of simulated time, ~0.05 s of wall time each). The Dask te
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
 import multiprocessing
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -266,7 +268,10 @@ def test_run_id_is_the_configuration():
     spec = _spec(SMALL)
     configs = expand(spec)
     first = configs[0]
-    assert len(first.run_id) == 16 and int(first.run_id, 16) >= 0
+    # 16 hex digits of the SHA-256 of the canonical configuration, as documented
+    assert re.fullmatch(r"[0-9a-f]{16}", first.run_id)
+    assert first.run_id == hashlib.sha256(first.config_json().encode()).hexdigest()[:16]
+    assert len({c.run_id for c in configs}) == len(configs)  # each differing run its own id
     # changing the spec's irrelevant parts does not change the ids of the same runs
     renamed = expand(_spec(SMALL.replace('name = "small"', 'name = "other"')))
     assert [c.run_id for c in renamed] == [c.run_id for c in configs]
@@ -436,6 +441,43 @@ def test_partial_and_unreadable_part_files(reference, tmp_path, capsys):
     assert store.recover() == [results / "part-1.parquet.unreadable"]  # the sweep does
     assert not list(results.glob("*.tmp")) and store.done_ids() == expected
     assert capsys.readouterr().err == ""
+
+
+def test_a_write_that_fails_part_way_leaves_no_part_file_and_resume_reruns_the_lost_runs(
+    reference, monkeypatch, tmp_path
+):
+    """The store's atomic write: a Parquet writer that writes a few bytes, then raises."""
+    _, expected = reference
+    real_write = pq.write_table
+    calls = []
+
+    def write_then_fail(table, where, *args, **kwargs):
+        calls.append(table.column("run_id")[0].as_py())
+        if len(calls) <= 2:
+            return real_write(table, where, *args, **kwargs)
+        where.write(b"PAR1\x15\x04")  # the first bytes of a Parquet file, then the disk fails
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(pq, "write_table", write_then_fail)
+    configs = expand(_spec())
+    with pytest.raises(OSError, match="No space left on device"):
+        run_sweep(_spec(), tmp_path, jobs=1, progress=False, summary=False, flush_seconds=0)
+    results = tmp_path / "results"
+    stored = calls[:2]  # one run per flush: runs 1 and 2 were written, run 3's write failed
+    assert stored == [c.run_id for c in configs[:2]] and calls[2] == configs[2].run_id
+    parts = sorted(results.glob("part-*.parquet"))
+    assert len(parts) == 2  # no part file under its final name for the failed write
+    assert {pq.read_table(p)["run_id"][0].as_py() for p in parts} == set(stored)
+    leftovers = list(results.glob("*.tmp"))
+    assert leftovers and all(p.read_bytes() == b"PAR1\x15\x04" for p in leftovers)
+    assert ResultStore(tmp_path).done_ids() == set(stored)
+
+    monkeypatch.setattr(pq, "write_table", real_write)
+    second = run_sweep(_spec(), tmp_path, jobs=1, resume=True, progress=False, summary=False)
+    assert not list(results.glob("*.tmp"))  # recovery removed the half-written file
+    assert second.skipped == 2 and second.complete
+    assert [r.config.run_id for r in second.results] == [c.run_id for c in configs[2:]]
+    _assert_bit_identical(_table(tmp_path), expected)
 
 
 def test_failures_are_recorded_and_retried_on_resume(monkeypatch, tmp_path):

@@ -339,11 +339,13 @@ def run_campaign(
                 close = getattr(source, "close", None)
                 if close:
                     close()
-            store.flush()
-            if views:
-                views.close(results)
-            if meter:
-                meter.close()
+            try:
+                store.flush()
+            finally:
+                if views:
+                    views.close(results)
+                if meter:
+                    meter.close()
         outcome = SweepResult(
             configs, skipped, results, lost, stop.requested, time.perf_counter() - started, engine
         )
