@@ -15,23 +15,31 @@ L = C G gives the gain and phase margins (``control.stability_margins``) and the
 loop's stability (its poles inside the unit circle). The analysis ignores the drive's
 saturation and the coupling through the other joints' motion: it describes small motions
 around the target, not the 5 V-limited step from the hanging pose.
+
+Everything here takes numbers: a plant is its payload (kg) and pose q_ref (rad), a
+controller its PID gains; the registry names of the scenarios and controllers are resolved
+by the ``analyze`` command (:mod:`nnpid_cosim.commands.analyze`).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import control
 import numpy as np
+from numpy.typing import ArrayLike
 
+from ..constants import STEP
 from ..plants import ArmParameters
 from ..plants.linear import linearize
 
 __all__ = [
     "JointLoopAnalysis",
-    "analyze_loops",
+    "analyze_plant",
+    "gain_margin_text",
     "discrete_pid",
     "arm_channels",
     "loop_at_a_time",
@@ -88,13 +96,14 @@ class JointLoopAnalysis:
 
     Attributes
     ----------
-    scenario, controller : str
-        Names.
+    plant, controller : str
+        Labels of the linearised plant (e.g. the scenarios that share it) and of the gains.
     joint : int
         Joint 1..4.
     gain_margin_db : float
         Gain margin (dB) of loop j broken at the plant input; inf when the phase never
-        crosses -180 deg.
+        crosses -180 deg. Negative when |L| > 1 at the phase crossover: a gain-reduction
+        margin (the loop is stable only above that gain; :func:`gain_margin_text`).
     phase_margin_deg : float
         Phase margin (deg).
     crossover_rad_s : float
@@ -105,7 +114,7 @@ class JointLoopAnalysis:
         (Kp V/rad, Ki V/(rad s), Kd V s/rad).
     """
 
-    scenario: str
+    plant: str
     controller: str
     joint: int
     gain_margin_db: float
@@ -115,15 +124,17 @@ class JointLoopAnalysis:
     gains: tuple[float, float, float]
 
 
-def _gains(controller: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    from ..controllers import controller_settings
-    from ..controllers.pid import PAPER_GAINS
-
-    settings = controller_settings(controller)
-    kp = np.broadcast_to(np.asarray(settings.get("kp", PAPER_GAINS[0]), float), (4,))
-    ki = np.broadcast_to(np.asarray(settings.get("ki", PAPER_GAINS[1]), float), (4,))
-    kd = np.broadcast_to(np.asarray(settings.get("kd", PAPER_GAINS[2]), float), (4,))
-    return kp, ki, kd
+def _per_joint_gains(gains: ArrayLike, label: str) -> np.ndarray:
+    """(4, 3) [Kp, Ki, Kd] per joint from (3,) or (4, 3), checked finite."""
+    array = np.asarray(gains, dtype=float)
+    if array.shape == (3,):
+        array = np.broadcast_to(array, (4, 3))
+    if array.shape != (4, 3) or not np.all(np.isfinite(array)):
+        raise ValueError(
+            f"gains of {label!r} must be finite [Kp V/rad, Ki V/(rad s), Kd V s/rad], one "
+            f"triple or one per joint (4 x 3), got shape {np.shape(gains)}"
+        )
+    return np.array(array)
 
 
 def _diagonal(pids: list[control.TransferFunction], ts: float) -> control.StateSpace:
@@ -191,55 +202,76 @@ def loop_margins(
     return gm, pm, wc
 
 
-def analyze_loops(
-    scenarios: list[str] | None = None,
-    controllers: tuple[str, ...] = ("pid", "pid-tuned"),
-    ts: float = 1e-3,
-) -> tuple[list[JointLoopAnalysis], dict[str, tuple[complex, ...]]]:
-    """Margins and stability of the PID loops, for every scenario's q_ref.
+def analyze_plant(
+    payload: float,
+    q_ref: ArrayLike,
+    gains: Mapping[str, ArrayLike],
+    ts: float = STEP,
+    *,
+    label: str = "",
+    on_loop: Callable[[str, int], None] | None = None,
+) -> tuple[list[JointLoopAnalysis], tuple[complex, ...]]:
+    """Margins and stability of PID loops around one operating point of the arm.
 
     Parameters
     ----------
-    scenarios : list of str, optional
-        Scenario names (default all of :data:`nnpid_cosim.scenarios.SCENARIOS`).
-    controllers : tuple of str
-        PID controllers of the registry whose gains are analysed.
+    payload : float
+        Tip mass (kg).
+    q_ref : array_like, shape (4,)
+        Operating pose (rad), at rest, held by the gravity-compensating command.
+    gains : mapping of str to array_like
+        Controller label -> [Kp V/rad, Ki V/(rad s), Kd V s/rad], one triple for every
+        joint or one row per joint (4 x 3).
     ts : float
         Control period (s).
+    label : str
+        Label of the plant in the results (e.g. the scenarios that share it).
+    on_loop : callable, optional
+        Called with (controller label, joint) before each loop is analysed (progress).
 
     Returns
     -------
     (results, poles)
-        The per-joint loop figures and, per scenario, the open-loop poles (1/s) of the
-        linearised quasi-static arm (its mechanical modes; the four electrical modes of the
-        full model sit near -2.4e6 1/s).
+        The per-joint loop figures and the open-loop poles (1/s) of the linearised
+        quasi-static arm (its mechanical modes; the four electrical modes of the full model
+        sit near -2.4e6 1/s).
     """
-    from ..scenarios import SCENARIOS, get_scenario
-
-    results, poles = [], {}
-    for name in scenarios or list(SCENARIOS):
-        scenario = get_scenario(name)
-        params = ArmParameters(payload=scenario.payload)
-        plant_c, plant_d = arm_channels(params, np.array(scenario.q_ref), ts)
-        p = np.sort_complex(plant_c.poles())
-        poles[name] = tuple(complex(v) for v in p)
-        for controller in controllers:
-            kp, ki, kd = _gains(controller)
-            pids = [discrete_pid(kp[j], ki[j], kd[j], ts) for j in range(4)]
-            full = control.feedback(plant_d, _diagonal(pids, ts), sign=-1)
-            stable = bool(np.all(np.abs(full.poles()) < 1.0))
-            for joint in range(1, 5):
-                loop = loop_at_a_time(plant_d, pids, joint, ts)
-                gm_db, pm, wcp = loop_margins(loop, ts)
-                results.append(
-                    JointLoopAnalysis(
-                        scenario=name, controller=controller, joint=joint,
-                        gain_margin_db=gm_db, phase_margin_deg=float(pm),
-                        crossover_rad_s=float(wcp), closed_loop_stable=stable,
-                        gains=(float(kp[joint - 1]), float(ki[joint - 1]), float(kd[joint - 1])),
-                    )
-                )  # fmt: skip
+    params = ArmParameters(payload=float(payload))
+    plant_c, plant_d = arm_channels(params, np.asarray(q_ref, float), ts)
+    poles = tuple(complex(v) for v in np.sort_complex(plant_c.poles()))
+    results = []
+    for controller, value in gains.items():
+        k = _per_joint_gains(value, controller)
+        pids = [discrete_pid(k[j, 0], k[j, 1], k[j, 2], ts) for j in range(4)]
+        full = control.feedback(plant_d, _diagonal(pids, ts), sign=-1)
+        stable = bool(np.all(np.abs(full.poles()) < 1.0))
+        for joint in range(1, 5):
+            if on_loop:
+                on_loop(controller, joint)
+            loop = loop_at_a_time(plant_d, pids, joint, ts)
+            gm_db, pm, wcp = loop_margins(loop, ts)
+            results.append(
+                JointLoopAnalysis(
+                    plant=label, controller=controller, joint=joint, gain_margin_db=gm_db,
+                    phase_margin_deg=float(pm), crossover_rad_s=float(wcp),
+                    closed_loop_stable=stable, gains=tuple(float(g) for g in k[joint - 1]),
+                )
+            )  # fmt: skip
     return results, poles
+
+
+def gain_margin_text(gain_margin_db: float) -> str:
+    """A gain margin for a table: ``inf``, ``4.2``, or ``-43.8 (reduction)`` when negative.
+
+    A negative gain margin is a gain-reduction margin: at the phase crossover |L| > 1, so the
+    loop (around an open-loop unstable plant) stays stable only while its gain is not lowered
+    by that many dB.
+    """
+    if math.isinf(gain_margin_db):
+        return "inf"
+    if gain_margin_db < 0:
+        return f"{gain_margin_db:.1f} (reduction)"
+    return f"{gain_margin_db:.1f}"
 
 
 def _pole_text(poles: tuple[complex, ...]) -> str:
@@ -255,7 +287,10 @@ def _pole_text(poles: tuple[complex, ...]) -> str:
 def analysis_markdown(
     results: list[JointLoopAnalysis], poles: dict[str, tuple[complex, ...]]
 ) -> str:
-    """The analysis as Markdown: open-loop poles per scenario, then one row per loop."""
+    """The analysis as Markdown: open-loop poles per plant, then one row per loop.
+
+    ``poles`` maps each plant label (that of the results) to its open-loop poles.
+    """
     lines = [
         "# Classical analysis at q_ref",
         "",
@@ -265,11 +300,15 @@ def analysis_markdown(
         "closed. GM: gain margin; PM: phase margin; wc: gain crossover. Margins are the "
         "smallest over all crossings of a dense frequency grid up to pi/Ts; the arm has "
         "gravity-unstable open-loop modes (the positive poles below), so the closed-loop "
-        "column (poles of the loop with all four PIDs) is the authoritative stability test.",
+        "column (poles of the loop with all four PIDs) is the authoritative stability test. "
+        "A negative GM, marked (reduction), is a gain-reduction margin: |L| > 1 at the -180 deg "
+        "crossing, so lowering the loop gain by that many dB destabilises the loop. Scenarios "
+        "that differ only in what the linearisation leaves out (a disturbance pulse, "
+        "measurement noise) share one plant and one row.",
         "",
         "## Open-loop poles of the linearised arm (mechanical modes, 1/s)",
         "",
-        "| scenario | poles |",
+        "| plant (scenarios) | poles |",
         "|---|---|",
     ]
     for name, p in poles.items():
@@ -278,14 +317,14 @@ def analysis_markdown(
         "",
         "## PID loops",
         "",
-        "| scenario | joint | controller | Kp, Ki, Kd | GM (dB) | PM (deg) | wc (rad/s) "
+        "| plant (scenarios) | joint | controller | Kp, Ki, Kd | GM (dB) | PM (deg) | wc (rad/s) "
         "| closed loop (all 4) |",
         "|---|---:|---|---|---:|---:|---:|---|",
     ]
     for r in results:
-        gm = "inf" if math.isinf(r.gain_margin_db) else f"{r.gain_margin_db:.1f}"
+        gm = gain_margin_text(r.gain_margin_db)
         lines.append(
-            f"| {r.scenario} | {r.joint} | {r.controller} | "
+            f"| {r.plant} | {r.joint} | {r.controller} | "
             f"{r.gains[0]:.3g}, {r.gains[1]:.3g}, {r.gains[2]:.3g} | {gm} | "
             f"{r.phase_margin_deg:.1f} | {r.crossover_rad_s:.3g} | "
             f"{'stable' if r.closed_loop_stable else 'UNSTABLE'} |"
@@ -294,31 +333,35 @@ def analysis_markdown(
 
 
 def bode_figure(
-    scenario: str,
-    controllers: tuple[str, ...] = ("pid", "pid-tuned"),
-    ts: float = 1e-3,
+    payload: float,
+    q_ref: ArrayLike,
+    gains: Mapping[str, ArrayLike],
+    ts: float = STEP,
+    *,
+    label: str = "",
     path: str | Path | None = None,
 ):
-    """Bode plots of every joint's loop-at-a-time gain L_j for a scenario (one column a joint).
+    """Bode plots of every joint's loop-at-a-time gain L_j around one operating point.
 
-    Returns the matplotlib figure; with ``path`` it is also saved there (PNG).
+    Parameters are those of :func:`analyze_plant` (payload kg, q_ref rad, controller label
+    -> PID gains, ts s, the plant's label for the title). One column a joint; returns the
+    matplotlib figure, also saved to ``path`` (PNG) when given.
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..scenarios import get_scenario
-
-    sc = get_scenario(scenario)
-    params = ArmParameters(payload=sc.payload)
+    params = ArmParameters(payload=float(payload))
     omega = np.logspace(-1, math.log10(0.999 * math.pi / ts), 600)
     fig, axes = plt.subplots(2, 4, figsize=(15, 6.5), sharex=True, constrained_layout=True)
-    _, plant_d = arm_channels(params, np.array(sc.q_ref), ts)
+    _, plant_d = arm_channels(params, np.asarray(q_ref, float), ts)
+    pid_sets = {}
+    for controller, value in gains.items():
+        k = _per_joint_gains(value, controller)
+        pid_sets[controller] = [discrete_pid(k[j, 0], k[j, 1], k[j, 2], ts) for j in range(4)]
     for joint in range(1, 5):
-        for controller in controllers:
-            kp, ki, kd = _gains(controller)
-            pids = [discrete_pid(kp[j], ki[j], kd[j], ts) for j in range(4)]
+        for controller, pids in pid_sets.items():
             loop = loop_at_a_time(plant_d, pids, joint, ts)
             response = loop(np.exp(1j * omega * ts))
             axes[0, joint - 1].semilogx(omega, 20 * np.log10(np.abs(response)), label=controller)
@@ -334,7 +377,8 @@ def bode_figure(
     axes[0, 0].set_ylabel("|L| (dB)")
     axes[1, 0].set_ylabel("phase of L (deg)")
     axes[0, 0].legend()
-    fig.suptitle(f"Loop gain C(z)G(z) at q_ref, scenario '{scenario}' (Ts = {ts * 1e3:g} ms)")
+    where = f"'{label}'" if label else f"payload {payload:g} kg"
+    fig.suptitle(f"Loop gain C(z)G(z) at q_ref, {where} (Ts = {ts * 1e3:g} ms)")
     if path is not None:
         fig.savefig(path, dpi=110)
     return fig

@@ -6,7 +6,13 @@ import control
 import numpy as np
 import pytest
 
-from nnpid_cosim.analysis.classical import analyze_loops, discrete_pid, loop_margins
+from nnpid_cosim.analysis.classical import (
+    analyze_plant,
+    discrete_pid,
+    gain_margin_text,
+    loop_margins,
+)
+from nnpid_cosim.commands.analyze import analyze_loops, distinct_plants, pid_gains
 from nnpid_cosim.plants import ArmParameters
 from nnpid_cosim.plants.linear import joint_state_space
 
@@ -71,19 +77,62 @@ def test_analysis_of_the_benchmark_loops():
     assert max(p.real for p in poles["max-load"]) > 0
     # the base joint feels no gravity: one pole at the origin
     assert min(abs(p) for p in poles["no-load"]) < 1e-9
-    tuned = [r for r in results if r.controller == "pid-tuned" and r.scenario == "no-load"]
+    tuned = [r for r in results if r.controller == "pid-tuned" and r.plant == "no-load"]
     assert all(r.phase_margin_deg > 60 for r in tuned)
+    paper = [r for r in results if r.controller == "pid"]
+    assert all(r.gains == (25.0, 1.5, -1.0) for r in paper)  # the registry's pid gains
+
+
+def test_analysis_takes_numbers_and_labels_what_it_was_given():
+    gains = np.array([[30.0, 2.0, 0.1]] * 4)
+    results, poles = analyze_plant(0.0, np.radians([45, -30, 60, 30]), {"mine": gains},
+                                   label="here")  # fmt: skip
+    assert {(r.plant, r.controller) for r in results} == {("here", "mine")}
+    assert [r.gains for r in results] == [(30.0, 2.0, 0.1)] * 4
+    with pytest.raises(ValueError, match="gains of 'bad' must be finite"):
+        analyze_plant(0.0, np.zeros(4), {"bad": [1.0, 2.0]})
+
+
+def test_a_learning_controller_is_refused_not_analysed_as_the_paper_pid():
+    for name in ("nnpid-ac", "nnpid", "ckf-nnpid", "nnpid-ac-stroud"):
+        with pytest.raises(ValueError, match=f"{name} is not a fixed-gain PID.*accepted: pid, "
+                           "pid-tuned"):  # fmt: skip
+            analyze_loops(["no-load"], controllers=(name,))
+    assert pid_gains("pid-tuned").shape == (4, 3)
+    assert not np.allclose(pid_gains("pid-tuned"), pid_gains("pid"))
+
+
+def test_scenarios_that_share_a_plant_are_analysed_once():
+    from nnpid_cosim.scenarios import SCENARIOS
+
+    plants = distinct_plants(list(SCENARIOS))
+    assert sorted(plants.values()) == [["max-load"], ["no-load", "disturbance", "sensor-noise"]]
+    results, poles = analyze_loops(controllers=("pid",))
+    assert list(poles) == ["no-load, disturbance, sensor-noise", "max-load"]
+    assert len(results) == 2 * 4
+
+
+def test_a_negative_gain_margin_is_marked():
+    assert gain_margin_text(float("inf")) == "inf"
+    assert gain_margin_text(4.21) == "4.2"
+    assert gain_margin_text(-43.8) == "-43.8 (reduction)"
 
 
 def test_analyze_command_writes_the_table_and_the_bode_plots(tmp_path, capsys):
     from nnpid_cosim.cli import main
-    from nnpid_cosim.scenarios import SCENARIOS
 
     assert main(["analyze", "--out", str(tmp_path)]) == 0
+    captured = capsys.readouterr()
     text = (tmp_path / "analysis.md").read_text()
-    assert text == capsys.readouterr().out.split("written:")[0].rstrip("\n") + "\n"
+    assert text == captured.out.split("written:")[0].rstrip("\n") + "\n"
     rows = [line for line in text.splitlines() if line.startswith("| ") and "| pid" in line]
-    assert len(rows) == len(SCENARIOS) * 4 * 2  # scenario x joint x (pid, pid-tuned)
+    assert len(rows) == 2 * 4 * 2  # distinct plant x joint x (pid, pid-tuned)
     assert "UNSTABLE" not in text
-    for name in SCENARIOS:
+    # max-load joint 2 with pid-tuned: |L| > 1 at the phase crossover, marked as such
+    (row,) = [r for r in rows if r.startswith("| max-load | 2 | pid-tuned")]
+    assert "(reduction)" in row
+    assert "analyze: [16/16]" in captured.err  # progress, on stderr
+    for name in ("no-load", "max-load"):
         assert (tmp_path / f"bode_{name}.png").read_bytes()[:4] == b"\x89PNG"
+    assert main(["analyze", "--out", str(tmp_path), "--controllers", "nnpid-ac"]) == 2
+    assert "nnpid-ac is not a fixed-gain PID" in capsys.readouterr().err
