@@ -2,7 +2,8 @@
 
 Each subcommand lives in its own module ``nnpid_cosim.commands.<name>`` with two
 functions, ``add_arguments(parser)`` and ``run(args) -> int``; this module only routes.
-Exit status: 0 on success, 2 on a usage error (bad arguments, a bad diagram file or bad
+Exit status: 0 on success (also when stdout is a pipe closed early, as by ``| head``: the
+command ends quietly), 2 on a usage error (bad arguments, a bad diagram file or bad
 settings: nothing was run), 1 when a run fails, 130 on Ctrl-C. Errors go to stderr as one or
 two plain lines: ``nnpid-cosim COMMAND: error: ...`` for usage errors, ``nnpid-cosim COMMAND:
 ErrorType: ...`` then what was kept (the exception's notes) and the ``--debug`` hint for run
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -79,7 +81,12 @@ def main(argv: Sequence[str] | None = None) -> int:
               "(see nnpid-cosim --help)", file=sys.stderr)  # fmt: skip
         return 2
     try:
-        return int(args._module.run(args) or 0)
+        status = int(args._module.run(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+        return status
+    except BrokenPipeError:  # `nnpid-cosim ... | head`: the reader has had enough
+        _silence_stdout()
+        return 0
     except UsageError as exc:
         if args.debug:
             raise
@@ -95,6 +102,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         notes = [str(n) for n in getattr(exc, "__notes__", ())]
         print("; ".join([*notes, "run with --debug for the traceback"]), file=sys.stderr)
         return 1
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that Python's final flush does not fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # stdout without a file descriptor
+        pass
 
 
 def _describe(exc: BaseException) -> str:

@@ -241,6 +241,21 @@ def test_simulate_a_diverging_scenario_exits_1_with_the_time(capsys, tmp_path, m
     assert len(np.loadtxt(out, delimiter=",", skiprows=1)) == record["samples"]
 
 
+def test_simulate_into_a_closed_pipe_ends_quietly(tmp_path):
+    """``nnpid-cosim simulate ... | head``: the reader is gone before the summary is printed."""
+    diagram = tmp_path / "ok.toml"
+    diagram.write_text(NAN_DIAGRAM.replace("1.0e200", "0.5"))
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # every write to the pipe now fails with EPIPE
+    try:
+        done = subprocess.run([*CLI, "simulate", str(diagram)], stdout=write_end,
+                              stderr=subprocess.PIPE, text=True, timeout=60)  # fmt: skip
+    finally:
+        os.close(write_end)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == ""  # no BrokenPipeError, no "Exception ignored"
+
+
 # --------------------------------------------------------------------------- analyze, build-fmu
 
 

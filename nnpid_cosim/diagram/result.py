@@ -120,6 +120,37 @@ class SimulationResult:
                 writer.writerow([repr(float(v)) for v in row])
         return path
 
+    def to_pandas(self, signals: Sequence[str] | None = None) -> Any:
+        """The signals as a ``pandas.DataFrame`` indexed by time (s), one column per element.
+
+        Columns are named as in the CSV (``block.port``, ``block.port[i]``), values in the
+        signals' own (SI) units; ``frame.attrs["units"]`` maps every column to its unit and
+        ``frame.attrs["step"]`` is h (s). pandas is optional: without it this raises an
+        ImportError that says how to install it.
+        """
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError(
+                "SimulationResult.to_pandas() needs pandas, which nnpid-cosim does not "
+                "install: pip install pandas (or use to_csv(), or result[name] arrays)"
+            ) from None
+        chosen = self.signals if signals is None else list(signals)
+        blocks, units = [], {}
+        for s in chosen:
+            lo, hi = self._lookup(s)
+            blocks.append(self._data[:, lo:hi])
+            for column in self.column_names([s]):
+                units[column] = self.units.get(s, "1")
+        data = np.hstack(blocks) if blocks else np.empty((len(self.time), 0))
+        frame = pd.DataFrame(
+            data, index=pd.Index(np.asarray(self.time), name="time"),
+            columns=self.column_names(chosen),
+        )  # fmt: skip
+        frame.attrs["units"] = units
+        frame.attrs["step"] = self.step
+        return frame
+
     def plot(self, signals: Sequence[str] | None = None, *, title: str | None = None) -> Any:
         """Plot the signals against time, one panel per signal; return the figure.
 
