@@ -8,6 +8,13 @@ weights) exits with status 1; with --out the samples computed before the failure
 written to the CSV, and the error to ``<CSV stem>.error.json`` beside it (what failed, the
 block, the port, the time, the number of samples), which a later successful run removes.
 A bad diagram file or bad settings exit with status 2 and nothing is run.
+
+One CSV convention in both modes (SimulationResult.to_csv): a column ``time`` (s), then one
+column per recorded signal element, ``block.port`` for a scalar and ``block.port[i]``
+(1-based) for a vector, in the signal's SI unit (rad, V, N m; the final values printed on
+stdout carry the units). Scenario mode records the closed loop's ``reference.y``,
+``plant.q``, ``controller.u``, ``disturbance.y`` (and ``sensor.y``, ... when present).
+``--plot PNG`` draws every recorded signal, in both modes.
 """
 
 from __future__ import annotations
@@ -101,28 +108,38 @@ def _run_diagram(args: argparse.Namespace) -> int:
         f"{title}: {len(result.time) - 1} steps of {d.step:g} s, t = {d.t0:g} .. {t_end:g} s, "
         f"{len(d.blocks)} blocks, wall time {result.wall_time:.3g} s"
     )
-    print("final values:")
-    for name in result.signals:
-        print(f"  {name} = [{_format_value(result[name][-1])}] {result.units[name]}")
+    _final_values(result)
     if args.out is not None:
         result.to_csv(args.out)
         _clear_error_record(args.out)
         print(f"wrote {args.out} ({len(result.signals)} signals, {len(result.time)} samples)")
-    if args.plot is not None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        fig = result.plot(title=title)
-        fig.savefig(args.plot, dpi=120)
-        print(f"wrote {args.plot}")
+    _plot(result, args.plot, title)
     return 0
+
+
+def _final_values(result: Any) -> None:
+    print("final values:")
+    for name in result.signals:
+        print(f"  {name} = [{_format_value(result[name][-1])}] {result.units[name]}")
+
+
+def _plot(result: Any, path: Path | None, title: str) -> None:
+    if path is None:
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = result.plot(title=title)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    print(f"wrote {path}")
 
 
 def _run_scenario(args: argparse.Namespace) -> int:
     if args.controller is None:
         raise UsageError("--scenario needs --controller (pid, pid-tuned, nnpid, ...)")
-    if args.plot is not None:
-        raise UsageError("--plot is for diagram files; use `nnpid-cosim reproduce` for figures")
     from nnpid_cosim.scenarios import run_scenario
 
     options: dict[str, Any] = {}
@@ -134,9 +151,10 @@ def _run_scenario(args: argparse.Namespace) -> int:
     except (KeyError, ValueError) as exc:  # unknown scenario, controller or plant; bad t_end
         raise UsageError(str(exc.args[0] if exc.args else exc)) from None
     stopped = bool(getattr(outcome, "diverged", False) or getattr(outcome, "failed", False))
+    signals = getattr(outcome, "signals", None)  # the diagram's recorded signals
     record = None
-    if args.out is not None and hasattr(outcome, "to_csv"):
-        outcome.to_csv(args.out)
+    if args.out is not None:
+        (signals if signals is not None else outcome).to_csv(args.out)
         if stopped:
             record = _write_error_record(
                 args.out, getattr(outcome, "error_record", None) or {"message": outcome.error},
@@ -150,8 +168,12 @@ def _run_scenario(args: argparse.Namespace) -> int:
         if hasattr(outcome, key)
     )
     print(f"{summary}: wall time {getattr(outcome, 'wall_time', float('nan')):.3g} s")
+    if signals is not None:
+        _final_values(signals)
     if args.out is not None:
         print(f"wrote {args.out}")
+    if signals is not None:
+        _plot(signals, args.plot, f"{args.scenario} with {args.controller}")
     if stopped:
         what = "diverged" if getattr(outcome, "diverged", False) else "failed"
         print(f"nnpid-cosim simulate: the run {what}: {outcome.error}", file=sys.stderr)

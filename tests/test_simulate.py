@@ -1,0 +1,54 @@
+"""``nnpid-cosim simulate``: one CSV convention (time, block.port[i], SI units) and --plot in
+diagram mode and in scenario mode."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from nnpid_cosim.cli import main
+from nnpid_cosim.scenarios import run_scenario
+
+EXAMPLES = Path(__file__).parents[1] / "examples"
+
+
+def _read(path: Path) -> tuple[list[str], np.ndarray]:
+    with path.open(newline="") as handle:
+        header = next(csv.reader(handle))
+    return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+
+
+def _joints(name: str) -> list[str]:
+    return [f"{name}[{j}]" for j in range(1, 5)]
+
+
+def test_scenario_mode_writes_the_diagram_convention_in_si_units_and_plots(tmp_path, capsys):
+    out, png = tmp_path / "run.csv", tmp_path / "run.png"
+    argv = ["simulate", "--scenario", "max-load", "--controller", "pid", "--t-end", "0.05",
+            "--out", str(out), "--plot", str(png)]  # fmt: skip
+    assert main(argv) == 0
+    header, table = _read(out)
+    assert header == ["time", *_joints("reference.y"), *_joints("plant.q"),
+                      *_joints("controller.u"), *_joints("disturbance.y")]  # fmt: skip
+    run = run_scenario("max-load", "pid", t_end=0.05)
+    np.testing.assert_array_equal(table[:, 0], run.time)
+    np.testing.assert_array_equal(table[:, 5:9], run.q)  # radians, every digit
+    assert table[0, 6] == -math.pi / 2  # joint 2 hangs at -90 deg, written in rad
+    np.testing.assert_array_equal(table[:, 9:13], run.u)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    printed = capsys.readouterr().out
+    assert "plant.q = [" in printed and "] rad" in printed  # the units beside the values
+
+
+def test_diagram_mode_uses_the_same_convention(tmp_path):
+    out, png = tmp_path / "arm.csv", tmp_path / "arm.png"
+    assert main(["simulate", str(EXAMPLES / "arm_pid.toml"), "--t-end", "0.05", "--out",
+                 str(out), "--plot", str(png)]) == 0  # fmt: skip
+    header, table = _read(out)
+    assert header[0] == "time" and set(_joints("arm.q")) <= set(header)
+    q2 = table[0, header.index("arm.q[2]")]
+    assert q2 == -math.pi / 2  # rad, as in scenario mode
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
