@@ -44,6 +44,7 @@ from typing import Any
 
 from .blocks.base import Block
 from .diagram import Diagram, SimulationResult
+from .tomlfile import TomlLocator, keyword_parameters
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -239,55 +240,16 @@ class DiagramFile:
         return self.diagram.run(self.t_end if t_end is None else t_end, record=self.record)
 
 
-class _Locator:
-    """Finds the line of a table header or a string in the TOML text (for messages)."""
-
-    def __init__(self, text: str, source: str) -> None:
-        self.lines = text.splitlines()
-        self.source = source
-
-    def line_of(self, *patterns: str) -> int | None:
-        for pattern in patterns:
-            rx = re.compile(pattern)
-            for i, line in enumerate(self.lines, start=1):
-                if rx.search(line):
-                    return i
-        return None
-
-    def block_line(self, name: str, key: str | None = None) -> int | None:
-        """Line of ``[blocks.name]``, or of ``key = ...`` inside that table."""
-        header = self.line_of(rf"^\s*\[\s*blocks\.{re.escape(name)}\s*\]")
-        if header is None or key is None:
-            return header
-        for i in range(header, len(self.lines)):  # 0-based index of the line after it
-            if re.match(r"^\s*\[", self.lines[i]):
-                break
-            if re.match(rf"^\s*{re.escape(key)}\s*=", self.lines[i]):
-                return i + 1
-        return header
+class _Locator(TomlLocator):
+    """The shared TOML locator (:mod:`nnpid_cosim.tomlfile`); errors are DiagramFileErrors."""
 
     def error(self, message: str, line: int | None = None) -> DiagramFileError:
-        where = f"{self.source}:{line}" if line else self.source
-        return DiagramFileError(f"{where}: {message}")
+        return DiagramFileError(f"{self.where(line)}: {message}")
 
 
 def _accepted_parameters(factory: Callable[..., Any]) -> tuple[list[str], list[str], bool]:
     """Return (accepted names, required names, accepts **kwargs) of a factory."""
-    try:
-        sig = inspect.signature(factory)
-    except (TypeError, ValueError):
-        return [], [], True
-    accepted, required, var_kw = [], [], False
-    for p in sig.parameters.values():
-        if p.kind is p.VAR_KEYWORD:
-            var_kw = True
-        elif p.kind is p.VAR_POSITIONAL:
-            continue
-        else:
-            accepted.append(p.name)
-            if p.default is p.empty:
-                required.append(p.name)
-    return accepted, required, var_kw
+    return keyword_parameters(factory)
 
 
 #: TOML value kinds accepted by the head of each annotation member (``float | None`` ...)

@@ -167,7 +167,13 @@ SPEC_ERRORS = [
     (BASE + "\n[grid]\npayload = [1.0]\nmass = [1.0]\n", 7,
      ["unknown variable 'mass' in [grid]", "payload, disturbance_amplitude", "noise_sigma_deg"]),
     (BASE + "\n[grid]\npayload = 1.0\n", 6, ["non-empty list", "[fixed]"]),
-    (BASE + "\n[grid]\npayload = [1.0, -1.0]\n", 6, ["payload must be >= 0 kg"]),
+    (BASE + "\n[grid]\npayload = [1.0, -1.0]\n", 6,
+     ["payload = -1 kg is outside the plant's accepted range [0, 50] kg"]),
+    (BASE + "\n[fixed]\npayload = 60\n", 6,
+     ["payload = 60 kg is outside the plant's accepted range [0, 50] kg", "point mass"]),
+    (BASE + "\n[random]\nsamples = 2\npayload = { uniform = [1, 60] }\n", 7,
+     ["payload = 60 kg is outside the plant's accepted range [0, 50] kg"]),
+    (BASE + "\n[grid]\nnoise_sigma_deg = [-0.1]\n", 6, ["noise_sigma_deg must be >= 0 deg"]),
     (BASE + "\n[grid]\npayload = [1.0, 1]\n", 6, ["lists a value twice"]),
     (BASE + "\n[grid]\nnnpid-ac.qq = [1.0]\n", 6,
      ["unknown setting 'qq' of controller 'nnpid-ac'", "kappa", "rule"]),
@@ -627,6 +633,12 @@ def test_cli_spec_error_is_a_usage_error(sweep_command, tmp_path, capsys):
     assert sweep_command(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert f"{spec}:5: unknown variable 'mass'" in err and "accepted: payload" in err
+    # a payload the plant refuses is refused when the spec is read, before any run
+    spec.write_text(BASE + "[fixed]\npayload = 60\n")
+    assert sweep_command(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert f"{spec}:5: payload = 60 kg is outside the plant's accepted range [0, 50] kg" in err
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize(

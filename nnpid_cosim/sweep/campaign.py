@@ -39,9 +39,9 @@ from .engines import dask_results, engine_name, pool_results, serial_results
 from .expand import RunConfig, expand
 from .interrupt import InterruptGuard
 from .progress import Progress
-from .spec import SweepError, SweepSpec
 from .store import ResultStore, _store_for
 from .summary import write_summary
+from .variables import SweepError, SweepSpec
 from .worker import RunResult, code_version
 
 __all__ = ["TRACE_NAMES", "SweepResult", "run_campaign", "run_sweep", "trace_path"]

@@ -15,7 +15,7 @@ from typing import Any
 
 from .expand import RunConfig
 from .interrupt import InterruptGuard, ignore_sigint
-from .spec import SweepError
+from .variables import SweepError
 from .worker import RunResult, run_config
 
 __all__ = ["serial_results", "pool_results", "dask_results", "engine_name"]

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..constants import DURATION, STEP
-from .spec import VARIABLES, SweepSpec, _freeze, _jsonable, _owner
+from .variables import VARIABLES, SweepSpec, _freeze, _jsonable, _owner
 
 __all__ = [
     "RunConfig",

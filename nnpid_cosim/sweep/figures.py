@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from ..analysis.tables import CONTROLLER_LABELS
-from .spec import METRIC_LABELS, SweepSpec, _owner
 from .stats import percentile
+from .variables import METRIC_LABELS, SweepSpec, _owner
 
 __all__ = [
     "sweep_figures",

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from .spec import _METRICS, _is_number
+from .variables import _METRICS, _is_number
 
 __all__ = [
     "percentile",

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from .expand import RunConfig
-from .spec import _METRICS, VARIABLES, SweepError, SweepSpec, _jsonable, _owner
+from .variables import _METRICS, VARIABLES, SweepError, SweepSpec, _jsonable, _owner
 from .worker import RunResult
 
 __all__ = [

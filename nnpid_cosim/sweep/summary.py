@@ -14,9 +14,9 @@ from typing import Any
 from ..analysis.tables import CONTROLLER_LABELS, METRIC_COLUMNS
 from .expand import RunConfig, expand
 from .figures import sweep_figures
-from .spec import _METRICS, METRIC_LABELS, SweepSpec
 from .stats import summarize_sweep
 from .store import _store_for
+from .variables import _METRICS, METRIC_LABELS, SweepSpec
 
 __all__ = [
     "summary_markdown",

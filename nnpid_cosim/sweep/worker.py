@@ -23,7 +23,7 @@ from ..analysis.registry import run_rows
 from ..constants import STEP
 from ..traces import trace_array
 from .expand import RunConfig
-from .spec import _jsonable
+from .variables import _jsonable
 
 __all__ = [
     "RunResult",
