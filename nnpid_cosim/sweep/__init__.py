@@ -68,16 +68,21 @@ Output folder ``DIR`` (:func:`run_sweep`)::
     DIR/summary.csv, summary_overall.csv, summary.md, figures/*.png, sweep.json
 
 ``resume=True`` runs exactly the runs of the spec whose ``run_id`` is not in ``results/``
-(a run that failed before is tried again); nothing is duplicated or lost, also when the
+(a run that failed before is tried again; with traces, also a run whose trace file is
+missing, whose new rows then replace the stored ones); nothing is duplicated or lost, also when the
 master was killed (runs not flushed yet are simply run again) or workers died (the local
 pool is restarted; Dask reschedules). A run in flight when a worker process died three
 times is recorded as failed.
 
 The pipeline is shared with ``nnpid-cosim reproduce``: :func:`run_campaign` runs any list
 of :class:`RunConfig` (:func:`make_config` builds one from a scenario and a controller
-name), and :func:`run_sweep` is its sweep preset.
+name) with the same worker, engines, progress meter, trace writer
+(:mod:`nnpid_cosim.traces`), store and resume; :func:`run_sweep` is its sweep preset, and
+``reproduce`` another (traces named ``<scenario>_<controller>_seed<k>.csv``, plus
+``metrics.csv`` and ``failures.json`` written from the same results).
 
-Engines: ``jobs=1`` runs in this process; ``jobs > 1`` a pool of spawned processes;
+Engines: ``jobs=1`` runs in this process; ``jobs > 1`` a pool of processes forked from a
+fork server (at most ``jobs`` runs in flight, so after Ctrl-C no new run starts);
 ``scheduler="tcp://host:8786"`` an existing Dask distributed cluster (start its workers with
 ``--nthreads 1``: runs in one worker process are serialised anyway). The results are the
 same bit for bit, whichever engine ran them.
