@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 
 from nnpid_cosim import cli
+from nnpid_cosim.analysis.registry import METRICS
 from nnpid_cosim.sweep import (
     ResultStore,
     SpecError,
@@ -37,6 +38,7 @@ from nnpid_cosim.sweep import (
 )
 
 pq = pytest.importorskip("pyarrow.parquet")
+_METRIC_NAMES = tuple(METRICS)
 
 #: 12 runs: pid 2 payloads x 2 seeds, nnpid-ac 2 payloads x 2 q x 2 seeds.
 SMALL = """\
@@ -484,6 +486,28 @@ def test_a_write_that_fails_part_way_leaves_no_part_file_and_resume_reruns_the_l
     assert second.skipped == 2 and second.complete
     assert [r.config.run_id for r in second.results] == [c.run_id for c in configs[2:]]
     _assert_bit_identical(_table(tmp_path), expected)
+
+
+def test_a_run_stored_twice_reads_back_once_with_its_latest_rows(tmp_path):
+    from nnpid_cosim.sweep import RunResult
+
+    config = expand(_spec())[0]
+
+    def result(iae: float) -> RunResult:
+        rows = [{"joint": j, **dict.fromkeys(_METRIC_NAMES, iae), "diverged": False}
+                for j in range(1, 5)]  # fmt: skip
+        return RunResult(config, "ok", rows)
+
+    store = ResultStore(tmp_path)
+    store.add(result(1.0))
+    store.flush()
+    store.add(result(2.0))  # run again (its trace was missing): a second part file
+    store.flush()
+    table = store.read_results()
+    assert table.num_rows == 4 and set(table["iae_deg_s"].to_pylist()) == {2.0}
+    assert [r["joint"] for r in store.rows_of([config.run_id])] == [1, 2, 3, 4]
+    store.clear()
+    assert store.read_results() is None and not store.has_data()
 
 
 def test_failures_are_recorded_and_retried_on_resume(monkeypatch, tmp_path):

@@ -85,6 +85,7 @@ def pool_results(
                     config = queue.popleft()
                     inflight[pool.submit(run_config, config, with_trace)] = config
                 finished, _ = wait(inflight, timeout=0.5, return_when=FIRST_COMPLETED)
+                ready = []
                 for future in finished:
                     exc = future.exception()
                     if isinstance(exc, BrokenProcessPool):
@@ -92,9 +93,14 @@ def pool_results(
                         continue
                     config = inflight.pop(future)
                     if exc is None:
-                        yield future.result()
+                        ready.append(future.result())
                     else:  # e.g. the result could not be pickled
-                        yield failed_result(config, f"{type(exc).__name__}: {exc}")
+                        ready.append(failed_result(config, f"{type(exc).__name__}: {exc}"))
+                # keep the workers busy while the caller writes these results
+                while not broken and queue and len(inflight) < window and not stop.requested:
+                    config = queue.popleft()
+                    inflight[pool.submit(run_config, config, with_trace)] = config
+                yield from ready
             if broken:
                 requeue = []
                 for future, config in inflight.items():
