@@ -36,27 +36,33 @@ TRACE_SCHEMA: dict[str, tuple[str, str]] = {
 TRACE_COLUMNS: tuple[str, ...] = tuple(TRACE_SCHEMA)
 
 
+#: Columns of a trace array that are angles (rad inside, degrees in the file).
+_ANGLES = slice(1, 9)
+
+
 def trace_array(run: Any) -> np.ndarray:
-    """The ``(N, 13)`` trace of a run (``time`` s, ``r``, ``q`` rad, ``u`` V) in file units.
+    """The ``(N, 13)`` trace of a run in SI units: t (s), r1..r4, q1..q4 (rad), u1..u4 (V).
 
     Parameters
     ----------
     run : ScenarioRun
         Anything with ``time`` (N,), ``r``, ``q``, ``u`` (N, 4) in SI units.
     """
-    return np.column_stack([run.time, np.degrees(run.r), np.degrees(run.q), run.u])
+    return np.column_stack([run.time, run.r, run.q, run.u]).astype(float)
 
 
 def write_trace(path: str | os.PathLike, trace: np.ndarray) -> Path:
-    """Write a ``(N, 13)`` trace (file units, from :func:`trace_array`) to ``path``, atomically.
+    """Write a ``(N, 13)`` SI trace (from :func:`trace_array`) to ``path``, atomically.
 
-    Values carry 10 significant digits. Returns the path.
+    The angles are converted to degrees here, at the edge; values carry 10 significant
+    digits. Returns the path.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    trace = np.asarray(trace, dtype=float).reshape(-1, len(TRACE_COLUMNS))
-    np.savetxt(tmp, trace, fmt="%.10g", delimiter=",", header=",".join(TRACE_COLUMNS), comments="")
+    data = np.array(trace, dtype=float).reshape(-1, len(TRACE_COLUMNS))
+    data[:, _ANGLES] = np.degrees(data[:, _ANGLES])
+    np.savetxt(tmp, data, fmt="%.10g", delimiter=",", header=",".join(TRACE_COLUMNS), comments="")
     os.replace(tmp, path)
     return path
 

@@ -58,8 +58,9 @@ class RunResult:
     code_version : str
         :func:`code_version` of the process that ran it.
     trace : ndarray or None
-        ``(N, 13)`` in the trace schema (:data:`nnpid_cosim.traces.TRACE_COLUMNS`), when
-        asked for; the campaign writes it and drops it.
+        ``(N, 13)`` in SI units (t s, r and q rad, u V; the columns of
+        :data:`nnpid_cosim.traces.TRACE_COLUMNS`), when asked for; the campaign writes it
+        (in degrees, :func:`nnpid_cosim.traces.write_trace`) and drops it.
     """
 
     config: RunConfig
