@@ -352,14 +352,13 @@ def test_the_block_runs_twice_and_frees_after_each_run(lag2_fmu):
     assert live_instances(block) == 0
 
 
-def test_not_a_cosimulation_fmu_is_refused(tmp_path, lag2_fmu):
-    xml = model_description().replace(
-        '<CoSimulation modelIdentifier="Lag2" canHandleVariableCommunicationStepSize="true"/>',
-        '<ModelExchange modelIdentifier="Lag2"/>',
-    )
-    (tmp_path / "modelDescription.xml").write_text(xml)
-    with pytest.raises(FMUError, match="no Co-Simulation interface"):
-        FMUBlock(tmp_path)
+def test_an_interface_the_fmu_lacks_is_refused_naming_what_it_has(tmp_path, lag2_fmu):
+    with pytest.raises(FMUError, match="Lag2.fmu has no model-exchange interface; it has: "
+                       "co-simulation"):  # fmt: skip
+        FMUBlock(lag2_fmu, interface="model-exchange")
+    with pytest.raises(ValueError, match="interface 'me'; accepted: None, co-simulation, "
+                       "model-exchange"):  # fmt: skip
+        FMUBlock(lag2_fmu, interface="me")
 
 
 def test_a_diagram_file_finds_the_fmu_relative_to_itself(tmp_path, lag2_fmu):

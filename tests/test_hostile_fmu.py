@@ -59,8 +59,25 @@ def _xml(fmu: Path) -> str:
 
 
 def test_a_path_that_does_not_exist(tmp_path):
-    with pytest.raises(FileNotFoundError, match="FMUBlock: no FMU at '.*nowhere.fmu'"):
+    with pytest.raises(FileNotFoundError, match="FMUBlock: no FMU at '.*nowhere.fmu'$"):
         FMUBlock(tmp_path / "nowhere.fmu")
+
+
+def test_a_missing_robot_arm_fmu_names_the_command_that_builds_it(tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"no FMU at '.*RobotArm4.fmu'; the project's "
+                       r"RobotArm4.fmu is built by `nnpid-cosim build-fmu`"):  # fmt: skip
+        FMUBlock(tmp_path / "RobotArm4.fmu")
+
+
+def test_a_missing_default_fmu_is_built(tmp_path, robot_arm_fmu, monkeypatch):
+    import nnpid_cosim.fmus as fmus
+
+    default = tmp_path / "cache" / "RobotArm4.fmu"
+    built = []
+    monkeypatch.setattr(fmus, "default_fmu_path", lambda: default)
+    monkeypatch.setattr(fmus, "ensure_fmu", lambda: built.append(1) or robot_arm_fmu)
+    block = FMUBlock(default)
+    assert built == [1] and block.path == robot_arm_fmu
 
 
 def test_a_file_that_is_not_a_zip(tmp_path):
@@ -102,22 +119,32 @@ def test_a_model_description_that_is_not_fmi(tmp_path, robot_arm_fmu):
         FMUBlock(bad)
 
 
-@pytest.mark.parametrize("version", ["1.0", "3.0"])
-def test_fmi_1_and_3_are_refused_by_version(tmp_path, robot_arm_fmu, version):
+@pytest.mark.parametrize("version", ["1.0", "4.0"])
+def test_fmi_versions_other_than_2_and_3_are_refused_by_version(tmp_path, robot_arm_fmu, version):
     xml = _xml(robot_arm_fmu).replace('fmiVersion="2.0"', f'fmiVersion="{version}"', 1)
     bad = _repack(robot_arm_fmu, tmp_path / f"fmi{version}.fmu", xml=xml)
     with pytest.raises(FMUError, match=rf"is an FMI {version} FMU; FMUBlock supports FMI 2.0 "
-                       r"Co-Simulation only"):  # fmt: skip
+                       r"and 3.0 \(Co-Simulation and Model Exchange\)"):  # fmt: skip
         FMUBlock(bad)
 
 
-def test_model_exchange_only_is_refused(tmp_path, robot_arm_fmu):
+def test_model_exchange_only_is_used_as_such_and_co_simulation_is_refused(tmp_path, robot_arm_fmu):
     xml = re.sub(r"<CoSimulation[^>]*?/>|<CoSimulation.*?</CoSimulation>", "",
                  _xml(robot_arm_fmu), count=1, flags=re.S)  # fmt: skip
     assert "<CoSimulation" not in xml and "<ModelExchange" in xml
     bad = _repack(robot_arm_fmu, tmp_path / "me.fmu", xml=xml)
-    with pytest.raises(FMUError, match="has no Co-Simulation interface .*needs an FMI 2.0 "
-                       "Co-Simulation FMU"):  # fmt: skip
+    assert FMUBlock(bad).interface == "model-exchange"  # the default falls back to ME
+    with pytest.raises(FMUError, match="me.fmu has no co-simulation interface; it has: "
+                       "model-exchange"):  # fmt: skip
+        FMUBlock(bad, interface="co-simulation")
+
+
+def test_neither_interface_is_refused(tmp_path, robot_arm_fmu):
+    xml = re.sub(r"<(CoSimulation|ModelExchange)[^>]*?/>|<(CoSimulation|ModelExchange).*?</\2>",
+                 "", _xml(robot_arm_fmu), flags=re.S)  # fmt: skip
+    bad = _repack(robot_arm_fmu, tmp_path / "none.fmu", xml=xml)
+    with pytest.raises(FMUError, match="none.fmu has neither a Co-Simulation nor a Model "
+                       "Exchange interface"):  # fmt: skip
         FMUBlock(bad)
 
 
@@ -127,6 +154,7 @@ def test_no_binary_for_this_platform(tmp_path, robot_arm_fmu):
         FMUBlock(bad)
     msg = str(info.value)
     assert f"sources_only.fmu has no binary for this platform ({fmpy.platform})" in msg
+    assert "binaries/linux64/RobotArm4.so is missing" in msg
     assert "c-code" in msg and "fmpy compile" in msg  # it ships C sources: says how to go on
 
 

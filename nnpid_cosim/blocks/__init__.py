@@ -11,7 +11,8 @@ The contract is :mod:`~nnpid_cosim.blocks.base`. The library:
 - faults (:mod:`.faults`): :class:`SensorDropout`, :class:`StuckActuator`,
   :class:`PayloadChange`;
 - plants: :class:`LinearPlant` (:mod:`.linear`, python-control, exact ZOH),
-  :class:`FMUBlock` (:mod:`.fmu`, any FMI 2.0 co-simulation FMU through fmpy) and
+  :class:`FMUBlock` (:mod:`.fmu`, any FMI 2.0 or 3.0 FMU, co-simulation or model
+  exchange, through fmpy) and
   ``ArmPlantBlock`` (:mod:`.arm`, the nonlinear CasADi arm; imported on first use because
   it loads CasADi).
 """

@@ -45,7 +45,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Port", "Block", "BlockError"]
+__all__ = ["PORT_KINDS", "Port", "Block", "BlockError"]
+
+#: What a port's float values stand for (:attr:`Port.kind`).
+PORT_KINDS = ("real", "integer", "boolean")
 
 
 @dataclass(frozen=True)
@@ -60,15 +63,22 @@ class Port:
         SI unit of every element ("rad", "V", "N m", "1" for dimensionless).
     description : str
         What the signal is.
+    kind : {"real", "integer", "boolean"}
+        What the float values stand for: real numbers (the default), whole numbers
+        (exact up to 2**53 in magnitude) or truth values (0.0 false, 1.0 true). Set by
+        blocks whose other side is typed, such as an FMU's Integer and Boolean variables.
     """
 
     width: int = 1
     unit: str = "1"
     description: str = ""
+    kind: str = "real"
 
     def __post_init__(self) -> None:
         if not isinstance(self.width, (int, np.integer)) or self.width < 1:
             raise ValueError(f"Port width must be an integer >= 1, got {self.width!r}")
+        if self.kind not in PORT_KINDS:
+            raise ValueError(f"Port kind must be one of {', '.join(PORT_KINDS)}, got {self.kind!r}")
 
 
 class BlockError(RuntimeError):
