@@ -1,0 +1,16 @@
+"""Small FMUs the tests build themselves (C against fmpy's FMI headers, gcc).
+
+- :data:`BALL2`: FMI 2.0 Model Exchange, a bouncing ball (state event), a tick counter
+  (time event), a step event, Integer / Boolean inputs and outputs and a String output;
+- :data:`TANK3`: FMI 3.0 Model Exchange and Co-Simulation, three first-order lags as one
+  Float64 array state, array input and output, a threshold crossing (state event), a tick
+  counter (time event), Int32 / Int64 / Boolean / Float32 variables and a String output.
+
+:func:`build_fmu` compiles a model into an ``.fmu``: the C file holds the model's real
+functions, and every other FMI function of the version's header is generated as a stub
+that returns ``fmi2Error`` / ``fmi3Error``.
+"""
+
+from .build import BALL2, TANK3, TestModel, build_fmu
+
+__all__ = ["BALL2", "TANK3", "TestModel", "build_fmu"]

@@ -1,0 +1,287 @@
+"""FMUBlock on FMI 2.0 and 3.0 FMUs, Co-Simulation and Model Exchange, with events and types.
+
+The FMUs are built here (``tests/fmu_models``: C against fmpy's headers, gcc): ``Ball2``
+(FMI 2.0 ME: a bouncing ball, a tick timer, a step event, Integer/Boolean/String variables)
+and ``Tank3`` (FMI 3.0 ME + CS: an array state, array input and output, Int32/Int64/
+Float32/Boolean/String variables, a time and a state event), plus the project's
+``RobotArm4.fmu`` through its Model Exchange interface. Every result is checked against
+fmpy's own ``simulate_fmu`` on the same FMU, and against closed forms where there are some.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+
+from fmu_models import BALL2, TANK3, build_fmu  # noqa: E402
+
+from nnpid_cosim.blocks import Constant, Step  # noqa: E402
+from nnpid_cosim.blocks.fmu import FMUBlock, FMUError  # noqa: E402
+from nnpid_cosim.diagram import Diagram  # noqa: E402
+
+H = 1e-3  # communication step of these tests (s)
+
+
+def _needs_gcc() -> None:
+    if not sys.platform.startswith("linux") or shutil.which("gcc") is None:
+        pytest.skip("the test FMUs are built with gcc on Linux")
+
+
+@pytest.fixture(scope="session")
+def ball2(tmp_path_factory):
+    _needs_gcc()
+    return build_fmu(BALL2, tmp_path_factory.mktemp("ball2"))
+
+
+@pytest.fixture(scope="session")
+def tank3(tmp_path_factory):
+    _needs_gcc()
+    return build_fmu(TANK3, tmp_path_factory.mktemp("tank3"))
+
+
+def quiet(*args, **kwargs) -> FMUBlock:
+    """FMUBlock without the warning about the test models' String output."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return FMUBlock(*args, **kwargs)
+
+
+def test_the_test_fmus_are_valid_for_fmpy(ball2, tank3):
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(ball2)) == []
+    assert validate_fmu(str(tank3)) == []
+
+
+# --------------------------------------------------------------------------- Tank3 (FMI 3.0)
+
+
+def _tank_run(fmu, u, n_in, t_end=1.0, **kwargs):
+    block = quiet(fmu, **kwargs)
+    d = Diagram(step=H)
+    d.add("u", Constant(u, unit="m"))
+    d.add("n", Constant([n_in]))
+    d.add("tank", block)
+    d.connect("u.y", "tank.u")
+    d.connect("n.y", "tank.n_in")
+    return d.run(t_end), block
+
+
+def _tank_reference(fmu, fmi_type, u, n_in, t_end=1.0, **kwargs):
+    signal = np.array(
+        [(0.0, tuple(u), n_in), (t_end, tuple(u), n_in)],
+        dtype=[("time", float), ("u", float, (3,)), ("n_in", np.int32)],
+    )
+    return fmpy.simulate_fmu(
+        str(fmu), fmi_type=fmi_type, stop_time=t_end, output_interval=H, input=signal,
+        output=["x", "ticks", "flag", "n_out", "y32", "crossings"], record_events=False,
+        **kwargs,
+    )  # fmt: skip
+
+
+def test_fmi3_ports_arrays_types_and_the_unmapped_string(tank3):
+    with pytest.warns(UserWarning, match=r"Tank3.fmu: these variables have no port .*label "
+                      r"\(String output\)"):  # fmt: skip
+        block = FMUBlock(tank3)
+    assert block.interface == "co-simulation"  # the default where the FMU has both
+    ins = {n: (p.width, p.unit, p.kind) for n, p in block.input_ports.items()}
+    outs = {n: (p.width, p.unit, p.kind) for n, p in block.output_ports.items()}
+    assert ins == {"u": (3, "m", "real"), "n_in": (1, "1", "integer")}
+    assert outs == {
+        "x": (3, "m", "real"),
+        "ticks": (1, "1", "integer"),
+        "flag": (1, "1", "boolean"),
+        "n_out": (1, "1", "integer"),
+        "y32": (1, "m", "real"),
+        "crossings": (1, "1", "integer"),
+    }
+    assert block.port_map["x"].type == "Float64" and block.port_map["n_out"].type == "Int64"
+    assert block.unmapped == [("label", "String", "output")]
+    assert "no port: label (String)" in repr(block)
+    assert "FMI 3.0 co-simulation" in repr(block) and "n_in[1]:integer" in repr(block)
+    assert block.direct_feedthrough is True  # n_out depends on n_in
+
+
+def test_fmi3_co_simulation_equals_simulate_fmu_and_the_closed_form(tank3):
+    u, n_in = [1.0, 2.0, -1.0], 2
+    r, _ = _tank_run(tank3, u, n_in)
+    ref = _tank_reference(tank3, "CoSimulation", u, n_in)
+    assert len(ref) == len(r.time)
+    np.testing.assert_allclose(r["tank.x"], ref["x"], rtol=0, atol=1e-13)
+    for name in ("ticks", "flag", "n_out", "y32", "crossings"):
+        np.testing.assert_array_equal(r[f"tank.{name}"], ref[name].astype(float))
+    exact = np.outer(1 - np.exp(-r.time / 0.1), u)
+    np.testing.assert_allclose(r["tank.x"], exact, rtol=0, atol=1e-12)
+    assert r["tank.n_out"][-1] == 6 and r["tank.ticks"][-1] == 4
+
+
+@pytest.mark.parametrize("solver", ["cvode", "radau"])
+def test_fmi3_model_exchange_events_agree_with_simulate_fmu(tank3, solver):
+    u, n_in = [1.0, 2.0, -1.0], -7
+    r, block = _tank_run(tank3, u, n_in, interface="model-exchange", solver=solver,
+                         tolerance=1e-9)  # fmt: skip
+    ref = _tank_reference(tank3, "ModelExchange", u, n_in, relative_tolerance=1e-9)
+    assert len(ref) == len(r.time)
+    exact = np.outer(1 - np.exp(-r.time / 0.1), u)
+    np.testing.assert_allclose(r["tank.x"], exact, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(r["tank.x"], ref["x"], rtol=0, atol=1e-6)
+    for name in ("ticks", "flag", "n_out", "crossings"):
+        np.testing.assert_array_equal(r[f"tank.{name}"], ref[name].astype(float))
+    # four time events (0.25 .. 1 s), one state event: x[2] = 0.5 at t = tau ln(4/3)
+    assert block.event_counts["time"] == 4 and block.event_counts["state"] == 1
+    t_cross = 0.1 * math.log(4 / 3)
+    first = np.flatnonzero(r["tank.crossings"] == 1)[0]
+    assert r.time[first - 1] < t_cross <= r.time[first]
+    assert r["tank.n_out"][-1] == -21
+
+
+def test_a_clocked_fmu_is_refused_and_output_clocks_are_listed(tank3, tmp_path):
+    xml = TANK3.model_description()
+    clock = '    <Clock name="tick" valueReference="16" causality="{}" {}/>\n  </ModelVariables>'
+    inputs = xml.replace(
+        "  </ModelVariables>", clock.format("input", 'intervalVariability="triggered"')
+    )
+    with pytest.raises(FMUError, match=r"Tank3.fmu has input clocks \(tick\) that the importer "
+                       "must activate; clocks are not supported"):  # fmt: skip
+        FMUBlock(build_fmu(TANK3, tmp_path / "in", xml=inputs))
+    outputs = xml.replace(
+        "  </ModelVariables>", clock.format("output", 'intervalVariability="triggered"')
+    )
+    with pytest.warns(UserWarning, match=r"label \(String output\), tick \(Clock output\)"):
+        block = FMUBlock(build_fmu(TANK3, tmp_path / "out", xml=outputs))
+    assert ("tick", "Clock", "output") in block.unmapped and "tick (Clock)" in repr(block)
+
+
+def test_fmi3_array_parameters_and_integer_inputs_are_checked(tank3):
+    with pytest.raises(FMUError, match=r"'u' is an array of 3 elements, got \[1.0, 2.0\]"):
+        quiet(tank3, parameters={"u": [1.0, 2.0]})
+    with pytest.raises(FMUError, match=r"'x' cannot be set \(causality output.*Settable "
+                       "parameters: k, period, tau, threshold"):  # fmt: skip
+        quiet(tank3, parameters={"x": [1.0, 2.0, 3.0]})
+    block = quiet(tank3, parameters={"u": [0.5, 0.25, 0.0], "tau": 0.2})
+    block.initialize(0.0)
+    try:
+        assert block.outputs(0.0, {"u": np.zeros(3), "n_in": np.array([4.0])})["n_out"] == 12
+        with pytest.raises(FMUError, match=r"input 'n_in' is an Int32 port and got \[2.5\]; it "
+                           r"takes whole numbers in \[-2147483648, 2147483647\]"):  # fmt: skip
+            block.step(0.0, H, {"u": np.zeros(3), "n_in": np.array([2.5])})
+        with pytest.raises(FMUError, match=r"got \[2147483648.0\]"):
+            block.step(0.0, H, {"u": np.zeros(3), "n_in": np.array([2.0**31])})
+    finally:
+        block.terminate()
+
+
+# --------------------------------------------------------------------------- Ball2 (FMI 2.0)
+
+
+def _ball_run(fmu, t_end=2.0, **kwargs):
+    block = quiet(fmu, **kwargs)
+    d = Diagram(step=H)
+    d.add("n", Step(time=0.3, initial=0.0, final=1_000_000_007.0))
+    d.add("b", Step(time=0.6, initial=0.0, final=1.0))
+    d.add("ball", block)
+    d.connect("n.y", "ball.n_in")
+    d.connect("b.y", "ball.b_in")
+    return d.run(t_end), block
+
+
+def _bounce_times(t_end: float, h0=1.0, g=9.81, e=0.7) -> list[float]:
+    """Closed form: fall time sqrt(2 h0 / g), then flights 2 v_k / g with v_k = e^k v_1."""
+    t = math.sqrt(2 * h0 / g)
+    v = g * t
+    times = []
+    while t <= t_end:
+        times.append(t)
+        v *= e
+        t += 2 * v / g
+    return times
+
+
+@pytest.mark.parametrize("solver", ["cvode", "bdf"])
+def test_fmi2_model_exchange_state_time_and_step_events(ball2, solver):
+    r, block = _ball_run(ball2, solver=solver, tolerance=1e-10, parameters={"step_time": 0.5005})
+    assert block.interface == "model-exchange"  # the FMU has no Co-Simulation
+    # state events: one bounce per closed-form bounce time, counted at the right step
+    times = _bounce_times(2.0)
+    assert block.event_counts["state"] == len(times) == 4
+    for k, t_k in enumerate(times, start=1):
+        first = np.flatnonzero(r["ball.bounces"] >= k)[0]
+        assert r.time[first - 1] < t_k <= r.time[first] + 1e-9
+    # the height between bounces against the closed-form parabola
+    t1 = times[0]
+    before = r.time < t1
+    np.testing.assert_allclose(r["ball.h"][before], 1 - 9.81 * r.time[before] ** 2 / 2,
+                               rtol=0, atol=1e-6)  # fmt: skip
+    # time events every 0.25 s: ticks and the Boolean lit
+    np.testing.assert_array_equal(r["ball.ticks"], np.floor(r.time / 0.25 + 1e-9))
+    np.testing.assert_array_equal(r["ball.lit"], np.floor(r.time / 0.25 + 1e-9) % 2)
+    # one step event, at the first communication point after step_time
+    np.testing.assert_array_equal(r["ball.step_events"], (r.time > 0.5005) * 1.0)
+    # Integer and Boolean inputs cross exactly; they are input events of the ME FMU
+    expected = 2 * 1_000_000_007 * (r.time >= 0.3) + 1 * (r.time >= 0.6)
+    np.testing.assert_array_equal(r["ball.n_out"], expected)
+    assert block.event_counts["input"] == 3  # the first inputs, then two changes
+
+
+def test_fmi2_model_exchange_agrees_with_simulate_fmu(ball2):
+    r, _ = _ball_run(ball2, tolerance=1e-10)
+    t_in = np.array([0.0, 0.3, 0.3, 0.6, 0.6, 2.0])
+    signal = np.array(
+        list(zip(t_in, [0, 0] + [1_000_000_007] * 4, [0, 0, 0, 0, 1, 1], strict=True)),
+        dtype=[("time", float), ("n_in", np.int32), ("b_in", np.bool_)],
+    )
+    ref = fmpy.simulate_fmu(
+        str(ball2), stop_time=2.0, output_interval=H, input=signal, relative_tolerance=1e-10,
+        output=["h", "v", "bounces", "ticks", "lit", "step_events", "n_out"],
+        record_events=False,
+    )  # fmt: skip
+    assert len(ref) == len(r.time)
+    np.testing.assert_allclose(r["ball.h"], ref["h"], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(r["ball.v"], ref["v"], rtol=0, atol=1e-5)
+    for name in ("bounces", "ticks", "lit", "step_events", "n_out"):
+        np.testing.assert_array_equal(r[f"ball.{name}"], ref[name].astype(float))
+
+
+def test_boolean_inputs_take_zero_or_one(ball2):
+    block = quiet(ball2)
+    block.initialize(0.0)
+    try:
+        with pytest.raises(FMUError, match=r"input 'b_in' is a Boolean port and got \[2.0\]; it "
+                           r"takes 0 \(false\) or 1 \(true\)"):  # fmt: skip
+            block.step(0.0, H, {"n_in": np.array([0.0]), "b_in": np.array([2.0])})
+    finally:
+        block.terminate()
+
+
+# --------------------------------------------------------------------------- RobotArm4.fmu ME
+
+
+def _arm(fmu, **kwargs):
+    u = np.array([1.0, 2.0, -1.0, 0.5])
+    d = Diagram(step=H)
+    d.add("u", Step(time=0.02, initial=0.0, final=u, unit="V"))
+    d.add("tau", Constant(np.zeros(4), unit="N m"))
+    d.add("arm", FMUBlock(fmu, parameters={"payload": 2.0}, **kwargs))
+    d.connect("u.y", "arm.u")
+    d.connect("tau.y", "arm.tau_d")
+    return d.run(0.1)
+
+
+def test_robot_arm_model_exchange_agrees_with_its_co_simulation(robot_arm_fmu):
+    cs = _arm(robot_arm_fmu)
+    cvode = _arm(robot_arm_fmu, interface="model-exchange", tolerance=1e-8)
+    radau = _arm(robot_arm_fmu, interface="model-exchange", solver="radau", tolerance=1e-8)
+    assert np.ptp(cs["arm.q"][:, 1]) > 1e-3  # it moved
+    # two independent stiff solvers on the ME interface agree with each other
+    np.testing.assert_allclose(cvode["arm.q"], radau["arm.q"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(cvode["arm.i"], radau["arm.i"], rtol=0, atol=1e-5)
+    # and with the FMU's own Co-Simulation scheme (its error bound: about 1e-7 rad here)
+    np.testing.assert_allclose(cvode["arm.q"], cs["arm.q"], rtol=0, atol=1e-7)
+    np.testing.assert_allclose(cvode["arm.qd"], cs["arm.qd"], rtol=0, atol=1e-4)
