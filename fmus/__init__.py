@@ -1,10 +1,15 @@
-"""FMU generator: the CasADi plant as ``RobotArm4.fmu`` (FMI 2.0, Co-Simulation + Model Exchange).
+"""FMU generator: CasADi models as FMUs (FMI 2.0 or 3.0; Co-Simulation, Model Exchange).
 
-- :mod:`~nnpid_cosim.fmus.variables`: the one variable table (XML, C header, test
-  expectations);
+One FMU = one variable table + CasADi functions + a small model file over shared glue:
+
+- :mod:`~nnpid_cosim.fmus.table`: the generic variable table; :mod:`~nnpid_cosim.fmus.xml2`,
+  :mod:`~nnpid_cosim.fmus.xml3` and :mod:`~nnpid_cosim.fmus.cheader` write the XML and the C
+  header from it;
+- :mod:`~nnpid_cosim.fmus.variables`: the table of the plant ``RobotArm4``;
 - :mod:`~nnpid_cosim.fmus.generate`: CasADi code generation and the sources folder;
 - :mod:`~nnpid_cosim.fmus.build`: gcc, zip, :func:`ensure_fmu`;
-- ``c/``: the hand-written FMI 2.0 glue in C.
+- ``c/``: the hand-written C: the shared glue (``glue_core.c``, ``fmi2_glue.c``,
+  ``fmi3_glue.c``, ``casadi_unit.c``) and the model files.
 
 Examples
 --------
@@ -12,16 +17,20 @@ Examples
 >>> path = ensure_fmu()          # doctest: +SKIP
 """
 
-from .build import BuildError, build_fmu, default_fmu_path, ensure_fmu, is_stale
-from .variables import MODEL_IDENTIFIER, SCHEME_CODES, VARIABLES, FmuVariable
+from .build import BuildError, build_fmu, default_fmu_dir, default_fmu_path, ensure_fmu, is_stale
+from .table import FmuVariable, ModelTable
+from .variables import MODEL_CODES, MODEL_IDENTIFIER, SCHEME_CODES, VARIABLES
 
 __all__ = [
     "BuildError",
     "FmuVariable",
+    "MODEL_CODES",
     "MODEL_IDENTIFIER",
+    "ModelTable",
     "SCHEME_CODES",
     "VARIABLES",
     "build_fmu",
+    "default_fmu_dir",
     "default_fmu_path",
     "ensure_fmu",
     "is_stale",

@@ -1,18 +1,20 @@
-"""Compile and pack ``RobotArm4.fmu``: generated sources, gcc, a deterministic zip.
+"""Compile and pack an FMU (``RobotArm4.fmu`` by default): generated sources, gcc, a zip.
 
 The FMU holds
 
-- ``modelDescription.xml`` (FMI 2.0, Model Exchange and Co-Simulation, modelIdentifier
-  ``RobotArm4``);
-- ``binaries/linux64/RobotArm4.so``, compiled with :data:`CFLAGS` against the FMI 2.0
-  headers that fmpy ships (``fmpy/c-code``), linked against libm only; any compiler
-  warning fails the build;
+- ``modelDescription.xml`` (FMI 2.0 or 3.0; Co-Simulation, and Model Exchange where the
+  model has it);
+- the binary ``binaries/linux64/<id>.so`` (FMI 2.0) or ``binaries/x86_64-linux/<id>.so``
+  (FMI 3.0), compiled with :data:`CFLAGS` against the FMI headers that fmpy ships
+  (``fmpy/c-code``), linked against libm only; any compiler warning fails the build;
 - ``sources/``: every C file needed to rebuild the binary on another platform, listed in
-  the XML's ``<SourceFiles>`` (``fmpy compile RobotArm4.fmu`` rebuilds it).
+  the XML's ``<SourceFiles>`` (FMI 2.0) or ``sources/buildDescription.xml`` (FMI 3.0).
 
-:func:`ensure_fmu` builds when the FMU is missing or older than any file it is generated
-from (this package, the plant package and the package version); nothing prebuilt is kept
-in the repository.
+Default location (:func:`default_fmu_path`): ``fmus/build/`` in a source checkout (an
+editable install), else the user cache folder ``$NNPID_COSIM_CACHE/fmus`` or
+``~/.cache/nnpid-cosim/fmus`` (never inside site-packages). FMI 3.0 FMUs go to a subfolder
+``fmi3/`` with the same file name. :func:`ensure_fmu` builds when the FMU is missing or
+older than any file it is generated from; nothing prebuilt is kept in the repository.
 """
 
 from __future__ import annotations
@@ -23,20 +25,24 @@ import subprocess
 import sys
 import tempfile
 import zipfile
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import nnpid_cosim
 import nnpid_cosim.plants
+from nnpid_cosim.plants.compiled import cache_dir
 
 from . import variables
-from .generate import GLUE_DIR, GLUE_FILES, SOURCE_FILES, generate_sources
+from .generate import GLUE_DIR, FmuRecipe, generate_sources, robotarm4_recipe, source_files
 
 __all__ = [
     "BuildError",
     "CFLAGS",
     "LDFLAGS",
     "BINARY_DIR",
+    "BINARY_DIRS",
+    "default_fmu_dir",
     "build_fmu",
     "compile_binary",
     "default_fmu_path",
@@ -58,8 +64,12 @@ CFLAGS = (
 )
 #: Link flags: a shared library that may not leave symbols undefined, with libm.
 LDFLAGS = ("-shared", "-fPIC", "-Wl,-z,defs")
+#: Binary folder of this platform per FMI version.
+BINARY_DIRS = {2: "binaries/linux64", 3: "binaries/x86_64-linux"}
 #: FMI 2.0 binary folder of this platform.
-BINARY_DIR = "binaries/linux64"
+BINARY_DIR = BINARY_DIRS[2]
+#: A progress callback: receives one line of text per stage.
+Progress = Callable[[str], None]
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
@@ -67,18 +77,35 @@ class BuildError(RuntimeError):
     """The FMU could not be built (no compiler, a compiler error or warning)."""
 
 
-def default_fmu_path() -> Path:
-    """``fmus/build/RobotArm4.fmu`` beside the :mod:`nnpid_cosim.fmus` package (git-ignored)."""
-    return Path(__file__).resolve().parent / "build" / f"{variables.MODEL_IDENTIFIER}.fmu"
+def default_fmu_dir() -> Path:
+    """Where FMUs are built by default.
+
+    ``fmus/build`` beside the package in a source checkout (the repository's
+    ``pyproject.toml`` is next to ``fmus/``; git-ignored), else ``<cache>/fmus`` with the
+    cache folder of the compiled code (``$NNPID_COSIM_CACHE``, default
+    ``~/.cache/nnpid-cosim``): a non-editable install never writes into site-packages.
+    """
+    here = Path(__file__).resolve().parent
+    if (here.parent / "pyproject.toml").is_file() and here.name == "fmus":
+        return here / "build"
+    return cache_dir() / "fmus"
+
+
+def default_fmu_path(model_identifier: str | None = None, fmi_version: int = 2) -> Path:
+    """Default path of an FMU: ``<default_fmu_dir>/[fmi3/]<model_identifier>.fmu``."""
+    name = f"{model_identifier or variables.MODEL_IDENTIFIER}.fmu"
+    folder = default_fmu_dir()
+    return folder / name if fmi_version == 2 else folder / f"fmi{fmi_version}" / name
 
 
 def fmi_headers_dir() -> Path:
-    """The folder with ``fmi2Functions.h`` (fmpy's ``c-code``)."""
+    """The folder with ``fmi2Functions.h`` and ``fmi3Functions.h`` (fmpy's ``c-code``)."""
     import fmpy
 
     path = Path(fmpy.__file__).resolve().parent / "c-code"
-    if not (path / "fmi2Functions.h").is_file():
-        raise BuildError(f"the FMI 2.0 headers are missing from fmpy ({path})")
+    for header in ("fmi2Functions.h", "fmi3Functions.h"):
+        if not (path / header).is_file():
+            raise BuildError(f"the FMI header {header} is missing from fmpy ({path})")
     return path
 
 
@@ -99,7 +126,13 @@ def _run(command: list[str]) -> None:
         )
 
 
-def compile_binary(sources: str | Path, output: str | Path, *, cc: str | None = None) -> Path:
+def compile_binary(
+    sources: str | Path,
+    output: str | Path,
+    *,
+    units: Sequence[str],
+    cc: str | None = None,
+) -> Path:
     """Compile the FMU's ``sources/`` folder into a shared library.
 
     Parameters
@@ -108,6 +141,8 @@ def compile_binary(sources: str | Path, output: str | Path, *, cc: str | None = 
         Folder with the files written by :func:`~nnpid_cosim.fmus.generate.generate_sources`.
     output : path-like
         The ``.so`` to write.
+    units : sequence of str
+        The translation units to compile (:func:`~nnpid_cosim.fmus.generate.source_files`).
     cc : str, optional
         C compiler (default ``$CC``, else gcc, else cc).
 
@@ -121,12 +156,12 @@ def compile_binary(sources: str | Path, output: str | Path, *, cc: str | None = 
     includes = [f"-I{fmi_headers_dir()}", f"-I{sources}"]
     output.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
-        objects = [Path(tmp, Path(name).with_suffix(".o").name) for name in SOURCE_FILES]
+        objects = [Path(tmp, Path(name).with_suffix(".o").name) for name in units]
         commands = [
             [compiler, *CFLAGS, *includes, "-c", str(sources / name), "-o", str(obj)]
-            for name, obj in zip(SOURCE_FILES, objects, strict=True)
+            for name, obj in zip(units, objects, strict=True)
         ]
-        with ThreadPoolExecutor(max_workers=len(commands)) as pool:
+        with ThreadPoolExecutor(max_workers=min(2, len(commands))) as pool:
             for future in [pool.submit(_run, command) for command in commands]:
                 future.result()
         _run([compiler, *LDFLAGS, *map(str, objects), "-o", str(output), "-lm"])
@@ -140,8 +175,15 @@ def _zip_entry(archive: zipfile.ZipFile, name: str, data: bytes, mode: int = 0o6
     archive.writestr(info, data)
 
 
-def build_fmu(out: str | Path | None = None, *, cc: str | None = None) -> Path:
-    """Generate, compile and pack ``RobotArm4.fmu``.
+def build_fmu(
+    out: str | Path | None = None,
+    *,
+    cc: str | None = None,
+    fmi_version: int = 2,
+    recipe: FmuRecipe | None = None,
+    progress: Progress | None = None,
+) -> Path:
+    """Generate, compile and pack an FMU (default ``RobotArm4.fmu``, FMI 2.0).
 
     Parameters
     ----------
@@ -150,6 +192,13 @@ def build_fmu(out: str | Path | None = None, *, cc: str | None = None) -> Path:
         atomically, so a concurrent reader never sees half an FMU.
     cc : str, optional
         C compiler (default ``$CC``, else gcc, else cc).
+    fmi_version : {2, 3}
+        FMI version of the FMU (3: arrays, ``binaries/x86_64-linux``).
+    recipe : FmuRecipe, optional
+        The model (default :func:`~nnpid_cosim.fmus.generate.robotarm4_recipe`; controller
+        FMUs: :func:`~nnpid_cosim.fmus.controller.controller_recipe`).
+    progress : callable, optional
+        Called with one line of text at each stage (generate, compile, pack).
 
     Returns
     -------
@@ -163,21 +212,34 @@ def build_fmu(out: str | Path | None = None, *, cc: str | None = None) -> Path:
     """
     if sys.platform != "linux":
         raise BuildError(
-            f"build_fmu compiles the linux64 binary only (this is {sys.platform}); "
+            f"build_fmu compiles the Linux x86-64 binary only (this is {sys.platform}); "
             "other platforms: rebuild from the FMU's sources/ (fmpy compile)"
         )
-    out = Path(out) if out is not None else default_fmu_path()
+    if fmi_version not in BINARY_DIRS:
+        raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+    say = progress or (lambda text: None)
+    if recipe is None:
+        say("generating C from the CasADi plant")
+        recipe = robotarm4_recipe()
+    ident = recipe.table.model_identifier
+    out = Path(out) if out is not None else default_fmu_path(ident, fmi_version)
     out.parent.mkdir(parents=True, exist_ok=True)
-    ident = variables.MODEL_IDENTIFIER
+    binary_dir = BINARY_DIRS[fmi_version]
     with tempfile.TemporaryDirectory() as tmp:
         sources_dir = Path(tmp, "sources")
-        generated = generate_sources(sources_dir)
-        binary = compile_binary(sources_dir, Path(tmp, BINARY_DIR, f"{ident}.so"), cc=cc)
+        say(f"writing the sources of {ident} (FMI {fmi_version}.0; CasADi code generation)")
+        generated = generate_sources(sources_dir, recipe, fmi_version)
+        units = source_files(recipe, fmi_version)
+        say(f"compiling {len(units)} C files with {_compiler(cc)}")
+        binary = compile_binary(
+            sources_dir, Path(tmp, binary_dir, f"{ident}.so"), units=units, cc=cc
+        )
+        say(f"packing {out.name}")
         partial = out.with_name(f".{out.name}.{os.getpid()}.partial")
         try:
             with zipfile.ZipFile(partial, "w") as archive:
                 _zip_entry(archive, "modelDescription.xml", generated.model_description.encode())
-                _zip_entry(archive, f"{BINARY_DIR}/{ident}.so", binary.read_bytes(), 0o755)
+                _zip_entry(archive, f"{binary_dir}/{ident}.so", binary.read_bytes(), 0o755)
                 for name in generated.files:
                     _zip_entry(archive, f"sources/{name}", (sources_dir / name).read_bytes())
             os.replace(partial, out)
@@ -190,7 +252,8 @@ def model_sources() -> list[Path]:
     """Every file the FMU is generated from: this package, its C glue, the plant package."""
     fmus_dir = Path(__file__).resolve().parent
     plants_dir = Path(nnpid_cosim.plants.__file__).resolve().parent
-    files = [*fmus_dir.glob("*.py"), *(GLUE_DIR / n for n in GLUE_FILES), *plants_dir.glob("*.py")]
+    glue = [*GLUE_DIR.glob("*.c"), *GLUE_DIR.glob("*.h")]
+    files = [*fmus_dir.glob("*.py"), *glue, *plants_dir.glob("*.py")]
     files.append(Path(nnpid_cosim.__file__).resolve())  # the version in generationTool
     return sorted(files)
 
@@ -204,20 +267,26 @@ def is_stale(path: str | Path) -> bool:
     return any(source.stat().st_mtime > built for source in model_sources())
 
 
-def ensure_fmu(path: str | Path | None = None) -> Path:
+def ensure_fmu(
+    path: str | Path | None = None, *, fmi_version: int = 2, progress: Progress | None = None
+) -> Path:
     """The path of an up-to-date ``RobotArm4.fmu``, building it if missing or stale.
 
     Parameters
     ----------
     path : path-like, optional
-        FMU location (default :func:`default_fmu_path`, ``fmus/build/RobotArm4.fmu``).
+        FMU location (default :func:`default_fmu_path`).
+    fmi_version : {2, 3}
+        FMI version to build when it must be built.
+    progress : callable, optional
+        Progress callback of :func:`build_fmu`.
 
     Returns
     -------
     Path
         ``path``, now holding an FMU at least as new as its sources.
     """
-    path = Path(path) if path is not None else default_fmu_path()
+    path = Path(path) if path is not None else default_fmu_path(fmi_version=fmi_version)
     if is_stale(path):
-        build_fmu(path)
+        build_fmu(path, fmi_version=fmi_version, progress=progress)
     return path

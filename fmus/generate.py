@@ -1,24 +1,28 @@
-"""Generate the FMU's C sources and ``modelDescription.xml`` from the CasADi plant.
+"""Generate an FMU's C sources and ``modelDescription.xml``: a table, CasADi functions, glue.
 
-The maths is not written twice: CasADi's ``CodeGenerator`` emits plain C for the very
-functions the analytical plant uses (:mod:`nnpid_cosim.plants`):
+An FMU of this package is an :class:`FmuRecipe`: a variable table
+(:class:`~nnpid_cosim.fmus.table.ModelTable`), the CasADi functions its model file calls,
+and the model file itself (``c/<model>_model.c``). The maths is not written twice:
+CasADi's ``CodeGenerator`` emits plain C for the very functions the Python side uses. For
+``RobotArm4`` (:func:`robotarm4_recipe`) they are
 
-- ``arm_radau_substep(x, u, tau_d, p, h) -> (x_next, residual)``: one Radau IIA substep
-  of the full model (scheme 1, the default), with :data:`NEWTON_ITERATIONS` Newton
-  iterations, from :func:`~nnpid_cosim.plants.stepping.substep_function`;
-- ``arm_rk4_qs_substep(x, u, tau_d, p, h) -> (x_next, residual)``: one RK4 substep of the
-  quasi-static reduced model (scheme 2);
-- ``arm_rhs(x, u, tau_d, p) -> xdot``: the full model for Model Exchange, from
-  :attr:`~nnpid_cosim.plants.arm.ArmModel.rhs`.
+- ``arm_radau_substep(x, u, tau_d, p, h) -> (x_next, residual)``: one Radau IIA substep of
+  the full model (Co-Simulation scheme 1, the default), from
+  :func:`~nnpid_cosim.plants.stepping.substep_function`;
+- ``arm_rk4_qs_substep``: one RK4 substep of the quasi-static reduced model (scheme 2);
+- ``arm_rhs(x, u, tau_d, p) -> xdot``: the full model (Model Exchange, ``model = full``);
+- ``arm_rhs_quasi_static`` and ``arm_quasi_static_current``: the reduced model and its
+  algebraic current (Model Exchange, ``model = quasi-static``).
 
-The hand-written FMI 2.0 glue (``c/fmi2_glue.c``, ``c/casadi_unit.c``) is copied beside
-them, and the variable table (:mod:`nnpid_cosim.fmus.variables`) writes the header
-``RobotArm4_variables.h`` and ``modelDescription.xml``. The GUID is a hash of all of it, so
-a changed model, table or glue gives a new GUID and an old XML cannot drive a new binary.
+The shared hand-written glue (``c/glue_core.c`` with ``c/fmi2_glue.c`` or ``c/fmi3_glue.c``,
+and ``c/casadi_unit.c``) is copied beside them; the table writes ``model_variables.h`` and
+the XML. The GUID (FMI 3.0: the instantiation token) is a hash of all of it, so a changed
+model, table or glue gives a new GUID and an old XML cannot drive a new binary.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import tempfile
 from dataclasses import dataclass
@@ -27,37 +31,73 @@ from pathlib import Path
 import casadi as ca
 
 import nnpid_cosim
-from nnpid_cosim.plants.arm import shared_model
-from nnpid_cosim.plants.stepping import substep_function
 
-from . import variables
-from .variables import NEWTON_ITERATIONS
+from . import cheader, xml2, xml3
+from .table import ModelTable
 
 __all__ = [
-    "CASADI_BASENAME",
+    "FMI_VERSIONS",
     "GLUE_DIR",
-    "GLUE_FILES",
-    "HEADER_NAME",
-    "NEWTON_ITERATIONS",
-    "SOURCE_FILES",
+    "FmuRecipe",
     "GeneratedSources",
-    "casadi_functions",
     "generate_sources",
+    "generation_tool",
     "guid_of",
+    "robotarm4_recipe",
+    "source_files",
 ]
 
-#: Base name of the CasADi-generated C file and header.
-CASADI_BASENAME = "arm_casadi"
-#: Name of the generated variable header.
-HEADER_NAME = f"{variables.MODEL_IDENTIFIER}_variables.h"
-#: Folder of the hand-written C glue.
+#: Folder of the hand-written C glue and model files.
 GLUE_DIR = Path(__file__).resolve().parent / "c"
-#: Hand-written C files copied into ``sources/``.
-GLUE_FILES = ("fmi2_glue.c", "casadi_unit.c")
-#: Translation units to compile (``arm_casadi.c`` is included by ``casadi_unit.c``).
-SOURCE_FILES = ("fmi2_glue.c", "casadi_unit.c")
-#: Function names the glue calls, in the order of :func:`casadi_functions`.
-FUNCTION_NAMES = ("arm_radau_substep", "arm_rk4_qs_substep", "arm_rhs")
+#: FMI versions the generator writes.
+FMI_VERSIONS = (2, 3)
+_SHARED = ("glue_core.h", "glue_core.c", "casadi_unit.c")
+
+
+@dataclass(frozen=True)
+class FmuRecipe:
+    """What makes one FMU.
+
+    Attributes
+    ----------
+    table : ModelTable
+        The variable table (XML, header, tests).
+    functions : tuple of casadi.Function
+        The functions the model file calls, by name.
+    model_file : str
+        The model's C file in :data:`GLUE_DIR`.
+    """
+
+    table: ModelTable
+    functions: tuple[ca.Function, ...]
+    model_file: str
+
+    def with_workspace(self) -> FmuRecipe:
+        """The recipe with the table's CasADi scratch sizes set from the functions."""
+        sizes = tuple(
+            max(getattr(f, attr)() for f in self.functions)
+            for attr in ("sz_arg", "sz_res", "sz_iw", "sz_w")
+        )
+        table = dataclasses.replace(self.table, workspace=sizes)  # type: ignore[arg-type]
+        return dataclasses.replace(self, table=table)
+
+
+def robotarm4_recipe() -> FmuRecipe:
+    """The plant FMU ``RobotArm4``: its table, the plant's CasADi functions, its model file."""
+    from nnpid_cosim.plants.arm import shared_model
+    from nnpid_cosim.plants.stepping import substep_function
+
+    from .variables import NEWTON_ITERATIONS, table
+
+    model = shared_model()
+    functions = (
+        substep_function("radau5", NEWTON_ITERATIONS),
+        substep_function("quasi-static", NEWTON_ITERATIONS),
+        model.rhs,
+        model.rhs_quasi_static,
+        model.quasi_static_current,
+    )
+    return FmuRecipe(table(), functions, "robotarm4_model.c")
 
 
 @dataclass(frozen=True)
@@ -71,7 +111,7 @@ class GeneratedSources:
     files : tuple of str
         Every file written there (names relative to ``directory``).
     guid : str
-        The FMU's GUID.
+        The FMU's GUID (FMI 3.0 instantiation token).
     model_description : str
         The text of ``modelDescription.xml``.
     """
@@ -82,30 +122,20 @@ class GeneratedSources:
     model_description: str
 
 
-def casadi_functions() -> tuple[ca.Function, ...]:
-    """The plant's CasADi functions the FMU is generated from (see the module docstring)."""
-    functions = (
-        substep_function("radau5", NEWTON_ITERATIONS),
-        substep_function("quasi-static", NEWTON_ITERATIONS),
-        shared_model().rhs,
-    )
-    names = tuple(f.name() for f in functions)
-    if names != FUNCTION_NAMES:  # the glue calls these names
-        raise RuntimeError(f"the plant's functions are {names}, the glue expects {FUNCTION_NAMES}")
-    return functions
+def source_files(recipe: FmuRecipe, fmi_version: int) -> tuple[str, ...]:
+    """The translation units to compile, in order (the API layer first)."""
+    return (f"fmi{fmi_version}_glue.c", "glue_core.c", recipe.model_file, "casadi_unit.c")
 
 
-def _casadi_code() -> dict[str, str]:
-    """CasADi-generated ``arm_casadi.c`` and ``arm_casadi.h`` as text."""
-    generator = ca.CodeGenerator(f"{CASADI_BASENAME}.c", {"with_header": True, "casadi_int": "int"})
-    for function in casadi_functions():
+def _casadi_code(recipe: FmuRecipe) -> dict[str, str]:
+    """CasADi-generated ``<basename>.c`` and ``.h`` as text."""
+    base = recipe.table.casadi_basename
+    generator = ca.CodeGenerator(f"{base}.c", {"with_header": True, "casadi_int": "int"})
+    for function in recipe.functions:
         generator.add(function)
     with tempfile.TemporaryDirectory() as tmp:
         generator.generate(tmp + "/")
-        return {
-            f"{CASADI_BASENAME}.c": Path(tmp, f"{CASADI_BASENAME}.c").read_text(),
-            f"{CASADI_BASENAME}.h": Path(tmp, f"{CASADI_BASENAME}.h").read_text(),
-        }
+        return {f"{base}.{ext}": Path(tmp, f"{base}.{ext}").read_text() for ext in ("c", "h")}
 
 
 def guid_of(texts: dict[str, str]) -> str:
@@ -122,35 +152,51 @@ def generation_tool() -> str:
     return f"nnpid-cosim {nnpid_cosim.__version__} (CasADi {ca.__version__} CodeGenerator)"
 
 
-def generate_sources(directory: str | Path) -> GeneratedSources:
-    """Write every C source of the FMU into ``directory`` and return the XML text.
+def _xml(table: ModelTable, guid: str, files: tuple[str, ...], fmi_version: int) -> str:
+    if fmi_version == 2:
+        return xml2.model_description_xml(table, guid, files, generation_tool())
+    return xml3.model_description_xml(table, guid, generation_tool())
+
+
+def generate_sources(
+    directory: str | Path, recipe: FmuRecipe | None = None, fmi_version: int = 2
+) -> GeneratedSources:
+    """Write every C source of an FMU into ``directory`` and return the XML text.
 
     Parameters
     ----------
     directory : path-like
         Target folder (created if needed), normally the FMU's ``sources/``.
+    recipe : FmuRecipe, optional
+        The FMU (default :func:`robotarm4_recipe`).
+    fmi_version : {2, 3}
+        FMI version of the glue and the XML.
 
     Returns
     -------
     GeneratedSources
         Files written, GUID and the ``modelDescription.xml`` text.
     """
+    if fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"fmi_version must be one of {FMI_VERSIONS}, got {fmi_version!r}")
+    recipe = (recipe or robotarm4_recipe()).with_workspace()
+    table = recipe.table
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    texts = _casadi_code()
-    for name in GLUE_FILES:
+    files = source_files(recipe, fmi_version)
+    texts = _casadi_code(recipe)
+    for name in (*_SHARED, f"fmi{fmi_version}_glue.c", recipe.model_file):
         texts[name] = (GLUE_DIR / name).read_text()
+    if fmi_version == 3:
+        texts["buildDescription.xml"] = xml3.build_description_xml(table, files)
     # the GUID covers the maths, the glue and the variable table (header and XML without it)
     placeholder = "{GUID}"
-    tool = generation_tool()
     texts_for_guid = dict(texts)
-    texts_for_guid[HEADER_NAME] = variables.c_header(placeholder)
-    texts_for_guid["modelDescription.xml"] = variables.model_description_xml(
-        placeholder, SOURCE_FILES, tool
-    )
+    texts_for_guid[cheader.HEADER_NAME] = cheader.c_header(table, placeholder)
+    texts_for_guid["modelDescription.xml"] = _xml(table, placeholder, files, fmi_version)
     guid = guid_of(texts_for_guid)
-    texts[HEADER_NAME] = variables.c_header(guid)
+    texts[cheader.HEADER_NAME] = cheader.c_header(table, guid)
     for name, text in texts.items():
         (directory / name).write_text(text)
-    xml = variables.model_description_xml(guid, SOURCE_FILES, tool)
+    xml = _xml(table, guid, files, fmi_version)
     return GeneratedSources(directory, tuple(sorted(texts)), guid, xml)

@@ -70,7 +70,7 @@ TAU_PULSE = np.array([0.5, -3.0, 2.0, 0.4])
 #: step indices where an input changes (and the end)
 BREAKS = (0, 500, 800, 900, 1000, 1500, 2000)
 INPUTS = V.INPUT_NAMES  # u[1..4], tau_d[1..4]
-STATES = V.STATE_NAMES  # q, qd, i
+STATES = V.MEASURED_NAMES  # q, qd and the current output i (the state i_state in CS)
 TOL_CS = np.repeat([1e-9, 1e-8, 1e-7], 4)  # rad, rad/s, A
 TOL_ME = np.repeat([1e-7, 1e-5, 1e-4], 4)
 
@@ -173,6 +173,21 @@ def initialized_slave(unzipped: Path, capture: Capture, payload: float = PAYLOAD
     return fmu
 
 
+def compile_c_host(folder: Path) -> Path:
+    """``fmus/c/c_host.c`` compiled into ``folder`` (skips without gcc)."""
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        pytest.skip("gcc is needed for the C host")
+    host = folder / "c_host"
+    include = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run(
+        [gcc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{include}",
+         str(Path(V.__file__).parent / "c" / "c_host.c"), "-o", str(host), "-ldl"],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    return host
+
+
 VR_IN = V.value_references(INPUTS)
 VR_X = V.value_references(STATES)
 
@@ -187,25 +202,29 @@ def test_fmpy_validate_reports_no_problems(robot_arm_fmu: Path):
 def test_archive_layout_and_guid(robot_arm_fmu: Path):
     with zipfile.ZipFile(robot_arm_fmu) as z:
         names = set(z.namelist())
-        header = z.read("sources/RobotArm4_variables.h").decode()
-        glue = z.read("sources/fmi2_glue.c").decode()
+        header = z.read("sources/model_variables.h").decode()
+        model = z.read("sources/robotarm4_model.c").decode()
     assert {
         "modelDescription.xml",
         "binaries/linux64/RobotArm4.so",
         "sources/fmi2_glue.c",
+        "sources/glue_core.c",
+        "sources/glue_core.h",
+        "sources/robotarm4_model.c",
         "sources/casadi_unit.c",
         "sources/arm_casadi.c",
         "sources/arm_casadi.h",
-        "sources/RobotArm4_variables.h",
+        "sources/model_variables.h",
     } <= names
     md = fmpy.read_model_description(str(robot_arm_fmu))
-    assert f'#define RA4_GUID "{md.guid}"' in header
-    assert "arm_radau_substep(" in glue and "arm_rhs(" in glue  # calls the generated maths
+    assert f'#define M_GUID "{md.guid}"' in header
+    for function in ("arm_radau_substep(", "arm_rhs(", "arm_rhs_quasi_static("):
+        assert function in model  # the model file calls the generated maths
     assert md.fmiVersion == "2.0"
     assert md.coSimulation.modelIdentifier == md.modelExchange.modelIdentifier == "RobotArm4"
     assert md.numberOfContinuousStates == 12 and md.numberOfEventIndicators == 0
     src = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
-    assert src == ["fmi2_glue.c", "casadi_unit.c"]
+    assert src == ["fmi2_glue.c", "glue_core.c", "robotarm4_model.c", "casadi_unit.c"]
 
 
 def test_model_description_carries_the_parameter_table(robot_arm_fmu: Path):
@@ -235,7 +254,9 @@ def test_model_description_carries_the_parameter_table(robot_arm_fmu: Path):
     # every variable of the table, with its value reference; states have derivatives
     assert [v.name for v in md.modelVariables] == [v.name for v in V.VARIABLES]
     assert [v.valueReference for v in md.modelVariables] == [v.value_reference for v in V.VARIABLES]
-    assert [d.variable.derivative.name for d in md.derivatives] == list(STATES)
+    assert [d.variable.derivative.name for d in md.derivatives] == list(V.STATE_NAMES)
+    nominal = {v.name: v.nominal for v in md.modelVariables}
+    assert all(nominal[name] is not None and float(nominal[name]) > 0 for name in V.STATE_NAMES)
     assert all(v.unit is None or v.unit in units for v in md.modelVariables)
 
 
@@ -309,14 +330,13 @@ def test_model_exchange_derivatives_are_the_casadi_rhs(unzipped: Path):
 
 
 def test_libcosim_agrees_with_fmpy(robot_arm_fmu: Path):
-    libcosim = pytest.importorskip("libcosimpy")
+    pytest.importorskip("libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
-    assert libcosim is not None
     # libcosim returns NULL silently on a failed load: check the FMU first
     assert validate_fmu(str(robot_arm_fmu)) == []
     log_output_level(CosimLogLevel.WARNING)
@@ -347,21 +367,11 @@ def test_libcosim_agrees_with_fmpy(robot_arm_fmu: Path):
 def test_c_host_runs_1000_steps_without_python(
     robot_arm_fmu: Path, unzipped: Path, reference: np.ndarray, tmp_path: Path
 ):
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        pytest.skip("gcc is needed for the C host")
-    host_c = Path(V.__file__).parent / "c" / "c_host.c"
-    host = tmp_path / "c_host"
-    include = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run(
-        [gcc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{include}",
-         f"-I{unzipped / 'sources'}", str(host_c), "-o", str(host), "-ldl"],
-        check=True, capture_output=True, text=True,
-    )  # fmt: skip
+    host = compile_c_host(tmp_path)
     n = 1000
     stdin = "\n".join(" ".join(repr(float(v)) for v in inputs(k)) for k in range(n))
     run = subprocess.run(
-        [str(host), str(unzipped / "binaries" / "linux64" / "RobotArm4.so"), "2.0", "0.001"],
+        [str(host), "plant", str(unzipped), "2.0", "0.001"],
         input=stdin, capture_output=True, text=True, env={"PATH": os.environ.get("PATH", "")},
     )  # fmt: skip
     assert run.returncode == 0, run.stderr
