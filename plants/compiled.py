@@ -22,11 +22,21 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-__all__ = ["CompiledFunction", "CompilerNotFoundError", "cache_dir"]
+__all__ = [
+    "CompiledFunction",
+    "VirtualMachineFunction",
+    "CompilerNotFoundError",
+    "cache_dir",
+    "compile_function",
+]
 
 
 class CompilerNotFoundError(RuntimeError):
     """No C compiler (``$CC``, gcc or cc) is on the PATH."""
+
+
+#: accepted optimisation flags of :class:`CompiledFunction`
+_OPTIMIZATIONS = ("-O0", "-O1", "-O2", "-O3")
 
 
 def cache_dir() -> Path:
@@ -52,11 +62,18 @@ class CompiledFunction:
     Parameters
     ----------
     function : casadi.Function
-        Any function with dense inputs and outputs (MX functions are expanded to SX).
-        It is compiled with ``-O1``: for the arm's 30k-instruction step that halves the
-        compile time of ``-O2`` (6 s against 10 s) at the same speed within a few percent.
+        Any function with dense inputs and outputs.
     directory : path-like, optional
         Cache folder; default :func:`cache_dir`.
+    expand : bool
+        Expand an MX function to SX before generating code (default True, the plant's
+        choice). A controller law keeps its MX wrapper around a per-joint SX function
+        (``expand=False``): the C is about 3x smaller, compiles 5x faster and runs as fast.
+    optimization : str
+        The compiler's optimisation flag. Default ``"-O1"``: for the arm's 30k-instruction
+        step that halves the compile time of ``-O2`` (6 s against 10 s) at the same speed
+        within a few percent; the controllers use ``"-O2"`` (13-15 % faster for them).
+        No ``-march=native``: fused multiply-adds would make results machine-dependent.
 
     Notes
     -----
@@ -66,8 +83,19 @@ class CompiledFunction:
     library.
     """
 
-    def __init__(self, function: ca.Function, directory: str | os.PathLike | None = None):
-        if function.is_a("MXFunction"):
+    def __init__(
+        self,
+        function: ca.Function,
+        directory: str | os.PathLike | None = None,
+        *,
+        expand: bool = True,
+        optimization: str = "-O1",
+    ):
+        if optimization not in _OPTIMIZATIONS:
+            raise ValueError(
+                f"optimization must be one of {', '.join(_OPTIMIZATIONS)}, got {optimization!r}"
+            )
+        if expand and function.is_a("MXFunction"):
             function = function.expand()
         self.name = function.name()
         self.n_in, self.n_out = function.n_in(), function.n_out()
@@ -79,11 +107,14 @@ class CompiledFunction:
                 if not sparsity(k).is_dense():
                     raise ValueError(f"{self.name}: {kind} {k} is sparse; only dense supported")
         source = self._generate(function)
-        digest = hashlib.sha256(source.encode()).hexdigest()[:16]
+        self.source = source
+        # the key is the source (and the flag, unless it is the plant's historical -O1)
+        key = source if optimization == "-O1" else f"{optimization}\n{source}"
+        digest = hashlib.sha256(key.encode()).hexdigest()[:16]
         folder = Path(directory) if directory is not None else cache_dir()
         library = folder / f"{self.name}_{digest}.so"
         if not library.exists():
-            self._compile(source, library)
+            self._compile(source, library, optimization)
         self.library_path = library
         self._lib = ctypes.CDLL(str(library))
         self._function = function
@@ -99,6 +130,7 @@ class CompiledFunction:
         twin = object.__new__(CompiledFunction)
         twin.name, twin.n_in, twin.n_out = self.name, self.n_in, self.n_out
         twin.library_path, twin._lib, twin._function = self.library_path, self._lib, self._function
+        twin.source = self.source
         twin._bind(self._function)
         return twin
 
@@ -111,14 +143,14 @@ class CompiledFunction:
             return Path(tmp, "f.c").read_text()
 
     @staticmethod
-    def _compile(source: str, library: Path) -> None:
+    def _compile(source: str, library: Path, optimization: str = "-O1") -> None:
         compiler = _compiler()
         library.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
             c_file = Path(tmp, "f.c")
             c_file.write_text(source)
             so_file = Path(tmp, library.name)
-            command = [compiler, "-O1", "-fPIC", "-shared", str(c_file), "-o", str(so_file)]
+            command = [compiler, optimization, "-fPIC", "-shared", str(c_file), "-o", str(so_file)]
             result = subprocess.run(command, capture_output=True, text=True)
             if result.returncode != 0:
                 raise RuntimeError(f"compiling {library.name} failed:\n{result.stderr[-2000:]}")
@@ -165,3 +197,83 @@ class CompiledFunction:
         if status != 0:
             raise RuntimeError(f"{self.name} returned status {status}")
         return self._outputs
+
+
+class VirtualMachineFunction:
+    """The interface of :class:`CompiledFunction`, run by CasADi's virtual machine.
+
+    The fallback when no C compiler is found: the same function and the same buffers,
+    evaluated by ``casadi.Function.call`` (10-100x slower than compiled C, bit-for-bit the
+    same arithmetic up to the compiler's reassociation, i.e. to round-off).
+
+    Parameters
+    ----------
+    function : casadi.Function
+        Any function with dense inputs and outputs.
+    """
+
+    library_path = None
+    source = None
+
+    def __init__(self, function: ca.Function) -> None:
+        self.name = function.name()
+        self.n_in, self.n_out = function.n_in(), function.n_out()
+        self._function = function
+        self._bind()
+
+    def _bind(self) -> None:
+        function = self._function
+        sizes_in = [function.nnz_in(k) for k in range(self.n_in)]
+        self.input_block = np.zeros(max(sum(sizes_in), 1))
+        offsets = np.cumsum([0, *sizes_in])
+        self._inputs = [self.input_block[offsets[k] : offsets[k + 1]] for k in range(self.n_in)]
+        self._outputs = [np.zeros(function.nnz_out(k)) for k in range(self.n_out)]
+
+    def clone(self) -> VirtualMachineFunction:
+        """The same function with buffers of its own."""
+        return VirtualMachineFunction(self._function)
+
+    @property
+    def inputs(self) -> list[np.ndarray]:
+        """The input buffers (write into them, then :meth:`evaluate`)."""
+        return self._inputs
+
+    def evaluate(self) -> list[np.ndarray]:
+        """Run the function on the current input buffers; returns the output buffers."""
+        results = self._function.call([ca.DM(a) for a in self._inputs])
+        for buffer, value in zip(self._outputs, results, strict=True):
+            buffer[:] = np.asarray(value, dtype=float).reshape(-1, order="F")
+        return self._outputs
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        if len(args) != self.n_in:
+            raise TypeError(f"{self.name} takes {self.n_in} inputs, got {len(args)}")
+        for buffer, value in zip(self._inputs, args, strict=True):
+            buffer[:] = np.asarray(value, dtype=float).reshape(-1)
+        return self.evaluate()
+
+
+def compile_function(
+    function: ca.Function,
+    directory: str | os.PathLike | None = None,
+    *,
+    expand: bool = True,
+    optimization: str = "-O1",
+    fallback: bool = True,
+) -> CompiledFunction | VirtualMachineFunction:
+    """:class:`CompiledFunction`, or with no C compiler the :class:`VirtualMachineFunction`.
+
+    Parameters
+    ----------
+    function, directory, expand, optimization
+        As for :class:`CompiledFunction`.
+    fallback : bool
+        With no compiler, return the virtual-machine runner (True, default) or raise
+        :class:`CompilerNotFoundError` (False).
+    """
+    try:
+        return CompiledFunction(function, directory, expand=expand, optimization=optimization)
+    except CompilerNotFoundError:
+        if not fallback:
+            raise
+        return VirtualMachineFunction(function)

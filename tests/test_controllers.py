@@ -272,12 +272,12 @@ def test_as_iosys_in_interconnect_matches_the_block_in_the_master(name):
     disc = control.c2d(cont, TS, "zoh")
     plant_sys = control.ss(
         disc.A, disc.B, disc.C, disc.D, dt=TS, name="plant",
-        inputs=[f"u[{j}]" for j in range(4)], outputs=[f"y[{j}]" for j in range(4)],
+        inputs=[f"u[{j}]" for j in range(1, 5)], outputs=[f"y[{j}]" for j in range(1, 5)],
     )  # fmt: skip
     loop = control.interconnect(
         [ctl, plant_sys],
-        inplist=[f"r[{j}]" for j in range(4)],
-        outlist=[f"y[{j}]" for j in range(4)] + [f"u[{j}]" for j in range(4)],
+        inplist=[f"r[{j}]" for j in range(1, 5)],
+        outlist=[f"y[{j}]" for j in range(1, 5)] + [f"u[{j}]" for j in range(1, 5)],
         dt=TS,
     )
     t = np.arange(steps) * TS

@@ -16,7 +16,6 @@ from nnpid_cosim.estimation import (
     cubature_points,
     cubature_rule,
     sr_measurement_update,
-    sr_measurement_update_scalar,
     sr_time_update,
     sr_update_scalar_structured,
     tria,
@@ -107,7 +106,7 @@ def test_without_guard_an_indefinite_update_keeps_the_prior_and_is_counted():
 
 
 @pytest.mark.parametrize("rule", RULES)
-def test_rank1_tria_and_fast_paths_agree(rule):
+def test_rank1_tria_and_structured_updates_agree(rule):
     rng = np.random.default_rng(5)
     batch, n = 4, 6
     xi, w = cubature_rule(rule, n)
@@ -120,13 +119,12 @@ def test_rank1_tria_and_fast_paths_agree(rule):
         r = rng.uniform(1e-3, 1.0, batch)
         a = sr_measurement_update(x, s, pts, u, w, r, innovation=nu[:, None], method="rank1")
         b = sr_measurement_update(x, s, pts, u, w, r, innovation=nu[:, None], method="tria")
-        c = sr_measurement_update_scalar(x, s, pts, u, w, r, nu)
         d = sr_update_scalar_structured(x, s, xi, w, u, r, nu)
-        for other in (b.s, c[1], d[1]):
+        for other in (b.s, d[1]):
             assert np.allclose(a.s, other, rtol=0, atol=1e-12)
-        for other in (b.x, c[0], d[0]):
+        for other in (b.x, d[0]):
             assert np.allclose(a.x, other, rtol=0, atol=1e-12)
-        assert np.array_equal(a.guard_fired, c[4]) and np.array_equal(a.guard_fired, d[4])
+        assert np.array_equal(a.guard_fired, d[4])
 
 
 def test_tria_and_rank_one_modifications():

@@ -14,6 +14,10 @@ maps the names used by the scenarios and the command line to configured instance
 ``nnpid-ac-stroud``       :class:`NNPIDAC` with the positive Stroud 5-3 rule (ablation)
 ========================  =================================================================
 
+Every controller's sample step is also one CasADi function (:func:`controller_law`, the
+package :mod:`~nnpid_cosim.controllers.laws`), which the blocks run compiled to C by default;
+``backend="numpy"`` selects the numpy reference (``_compute``).
+
 The learning controllers use the hyperparameters stored in
 :mod:`~nnpid_cosim.controllers.settings` (chosen by ``scripts/tune_learning_controllers.py``
 on ``no-load`` with seeds 0-4).
@@ -24,8 +28,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from .actor import PIDActor
-from .base import JointController
+from .base import BACKENDS, JointController
 from .ckf_nnpid import HybridCKFNNPID
+from .laws import ControlLaw, LawParameter, LawState, controller_law, law_of
 from .nnpid import GradientNNPID
 from .nnpid_ac import NNPIDAC, PAPER_LITERAL
 from .pid import PAPER_GAINS, PID, simc_pid_gains
@@ -35,6 +40,12 @@ __all__ = [
     "CONTROLLERS",
     "make_controller",
     "controller_settings",
+    "controller_law",
+    "law_of",
+    "ControlLaw",
+    "LawParameter",
+    "LawState",
+    "BACKENDS",
     "JointController",
     "PID",
     "PAPER_GAINS",
@@ -83,7 +94,8 @@ def make_controller(name: str, seed: int | None = None, **overrides) -> JointCon
     seed : int or None
         Seed of the controller's random initial weights.
     **overrides
-        Keyword arguments replacing stored settings (e.g. ``ts=2e-3``, ``kd_projection=True``).
+        Keyword arguments replacing stored settings (e.g. ``ts=2e-3``, ``kd_projection=True``),
+        and ``backend`` ("compiled", the default; "casadi"; "numpy": the reference).
 
     Raises
     ------

@@ -28,8 +28,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from nnpid_cosim.estimation.algebra import cubature_points
 from nnpid_cosim.estimation.cubature import cubature_rule
-from nnpid_cosim.estimation.srckf import StructuredScalarUpdate, resolve_guard_eps, tria
+from nnpid_cosim.estimation.guard import resolve_guard_eps
+from nnpid_cosim.estimation.updates import sr_update_scalar_structured
 
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
@@ -97,17 +99,11 @@ class HybridCKFNNPID(FilteredLearningController):
             raise ValueError(f"inner_iterations must be >= 1, got {inner_iterations!r}")
         self.rule = rule
         self.xi, self.rule_weights = cubature_rule(rule, N_WEIGHTS)
-        self._xi_aug = np.vstack([self.xi.T, np.ones(len(self.rule_weights))])
         self.guard_eps = resolve_guard_eps(guard_eps, self.rule_weights)
-        self._update = StructuredScalarUpdate(self.xi, self.rule_weights, self.guard_eps)
         self.p0, self.q, self.time_update = float(p0), float(q), time_update
         self.r, self.kappa = float(r), float(kappa)
         self.inner_iterations, self.eta_bp = inner_iterations, float(eta_bp)
-        self._sqrt_q_eye = np.broadcast_to(np.sqrt(self.q) * np.eye(N_WEIGHTS), (N_JOINTS, 6, 6))
-        self._q_eye = self.q * np.eye(N_WEIGHTS)
-        self._r_vec = np.full(N_JOINTS, self.r)
         super().__init__(**kwargs)
-        self._sign_g = float(np.sign(self.sensitivity_settings.g0))
 
     def _initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
         state = self._filter_initial_state(rng)
@@ -118,40 +114,27 @@ class HybridCKFNNPID(FilteredLearningController):
         self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         w = state["w"]
-        rho, new = self._regressors(state, r, y)
-        x, _ = self._actor_inputs_fast(rho, state, False)
-        g = self._sensitivity(y, state)
-        sgn = self._sign_g  # the estimator keeps the actuator polarity
-        e = rho[0]
-        if self.eta_bp > 0.0:
+        rho, x, _, g, new = self._inputs(state, r, y)
+        sgn = np.sign(self.sensitivity_settings.g0)  # the estimator keeps the polarity
+        e = rho[:, 0]
+        if self.eta_bp > 0.0:  # gradient fusion
             w = w + (self.eta_bp * sgn * e)[:, None] * state["slg"]
-        s = state["S"]
-        if self.q > 0.0:
-            if self.time_update == "tria":
-                s = tria(np.concatenate([s, self._sqrt_q_eye], axis=-1))
-            else:
-                s = np.linalg.cholesky(s @ s.transpose(0, 2, 1) + self._q_eye)
+        s = self._time_update(state["S"])
         nu = (self.kappa / self.inner_iterations) * sgn * e
-        fired_total = failed_total = None
-        a = None
-        s_prior = s
+        r_vec = np.full(N_JOINTS, self.r)
+        fired_total, failed_total, s_prior, a = 0.0, 0.0, s, None
         for _ in range(self.inner_iterations):
             s_prior = s
-            u_pts = self._points_command(w, s, x, None)
-            _, spread, a = self._update.statistics(u_pts)
-            w, s, _, fired, failed = self._update.update(
-                w, s, a, spread + self._r_vec, self._r_vec, nu
+            u_pts = self._command(cubature_points(w, s, self.xi), x[:, None, :], None)[0]
+            w, s, _, _, fired, failed, a = sr_update_scalar_structured(
+                w, s, self.xi, self.rule_weights, u_pts, r_vec, nu, self.guard_eps
             )
-            if fired_total is None:
-                fired_total, failed_total = fired, failed
-            else:
-                fired_total, failed_total = fired_total + fired, failed_total + failed
+            fired_total, failed_total = fired_total + fired, failed_total + failed
         w = self._project(w)
-        u, v, _ = self._mean_command(w, x, None)
+        u, v, _ = self._command(w, x, None)
         new["v_prev"] = v
         self._store_history(new, state, y, u, g)
-        new["w"] = w
-        new["S"] = s
+        new.update(w=w, S=s)
         if self.eta_bp > 0.0:  # P^{-1} P_wu = S^{-T} a
             new["slg"] = np.linalg.solve(np.swapaxes(s_prior, -1, -2), a[..., None])[..., 0]
         else:

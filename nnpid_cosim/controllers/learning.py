@@ -18,11 +18,13 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from nnpid_cosim.estimation.algebra import tria
+
 from .actor import DEFAULT_SCALES, N_WEIGHTS, PIDActor
 from .base import DEFAULT_TS, DEFAULT_U_MAX, N_JOINTS, JointController
 from .pid import PAPER_GAINS
-from .regressors import _ONE, RegressorSettings, initial_memory
-from .sensitivity import SensitivitySettings, initial_sensitivity_memory
+from .regressors import RegressorSettings, initial_memory, pid_regressors
+from .sensitivity import SensitivitySettings, initial_sensitivity_memory, update_sensitivity
 
 __all__ = ["LearningController", "FilteredLearningController", "INITS"]
 
@@ -59,7 +61,7 @@ class LearningController(JointController):
         After every weight update set :math:`w^1_3 = 0` where :math:`w^1_3 w^2_3 < 0`, i.e.
         keep the effective derivative gain >= 0 (``algorithms.md`` 4.5, remedy 6: the learning
         loop otherwise drives Kd towards -1/c, cancelling the motor's back-EMF damping).
-    ts, u_max, seed
+    ts, u_max, seed, backend
         As in :class:`~nnpid_cosim.controllers.base.JointController`.
     """
 
@@ -80,6 +82,7 @@ class LearningController(JointController):
         ts: float = DEFAULT_TS,
         u_max: float = DEFAULT_U_MAX,
         seed: int | None = None,
+        backend: str = "compiled",
     ) -> None:
         if init not in INITS:
             raise ValueError(f"unknown init {init!r}; accepted: " + ", ".join(map(repr, INITS)))
@@ -99,95 +102,40 @@ class LearningController(JointController):
         )
         self.sensitivity_settings = SensitivitySettings() if sensitivity is None else sensitivity
         self.kd_projection = bool(kd_projection)
-        super().__init__(ts=ts, u_max=u_max, seed=seed)
-        self._inv_scales = 1.0 / np.asarray(self.actor.scales, dtype=float)
-        self._u_max3 = np.full(3, self.u_max)
-        self._setup_constants()
+        super().__init__(ts=ts, u_max=u_max, seed=seed, backend=backend)
 
-    def _setup_constants(self) -> None:
-        """Constants of the hot path, precomputed once (read-only arrays).
+    # -- shared steps of the reference laws ------------------------------------------------
+    def _inputs(self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray,
+                recurrence: bool = False):  # fmt: skip
+        """Regressors, actor inputs, I memory and plant sensitivity of one sample.
 
-        Per-joint constants are (J,) arrays and the others 0-d arrays: numpy's ufuncs take
-        either faster than a Python float, which has to be converted at every call.
+        Returns ``rho`` (J, 3) = [e, z, d] (:func:`pid_regressors`, anti-windup with the sign
+        of the I gain :math:`w^1_2 w^2_2`), the actor inputs ``x = rho / c`` (J, 3) -- with
+        ``recurrence`` the I input is the increment :math:`(z_k - z_{k-1})/c_I` and ``a2``
+        the I memory, else ``a2`` is None --, the sensitivity estimate ``g``
+        (:func:`update_sensitivity`) and the new regressor memories.
         """
-        rs, ss = self.regressor_settings, self.sensitivity_settings
+        w = state["w"]
+        rho, new = pid_regressors(r, y, state, w[:, 1] * w[:, 4], self.regressor_settings)
+        x = rho / np.asarray(self.actor.scales)
+        a2 = None
+        if recurrence:
+            x[:, 1] = (rho[:, 1] - state["z"]) / self.actor.scales[1]
+            a2 = state["a2"]
+        g = update_sensitivity(y, state, self.sensitivity_settings, self.u_max)
+        return rho, x, a2, g, new
 
-        def full(value):
-            arr = np.full(N_JOINTS, float(value))
-            arr.setflags(write=False)
-            return arr
+    def _command(self, w: np.ndarray, x: np.ndarray, a2: np.ndarray | None):
+        """Saturated and raw command and the pre-activations for weights ``w`` (..., 6).
 
-        self._k_ts = full(rs.ts)
-        self._k_inv_ts = full(1.0 / rs.ts)
-        self._k_zmax, self._k_mzmax = full(rs.z_max), full(-rs.z_max)
-        self._k_umax, self._k_mumax = full(self.u_max), full(-self.u_max)
-        self._k_umax0, self._k_mumax0 = np.array(self.u_max), np.array(-self.u_max)
-        self._k_two, self._k_mu, self._k_lam = full(2.0), full(ss.mu), full(ss.lam)
-        #: rho -> actor inputs x, and -> x/2 (the argument of tanh for "bipolar")
-        self._half_inv_scales = 0.5 * self._inv_scales
-        self._bipolar = self.actor.activation == "bipolar"
-        self._polarity = 1.0 if ss.g0 > 0 else -1.0
-
-    # -- fast shared steps (same arithmetic as pid_regressors / update_sensitivity) ---------
-    def _regressors(self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray):
-        """:func:`~nnpid_cosim.controllers.regressors.pid_regressors` for the learners.
-
-        Returns ``rho`` as a (3, J) array (rows e, z, d) and the new memories; the
-        anti-windup sign is that of the integral gain :math:`w^1_2 w^2_2`. Same operations
-        in the same order, with fewer numpy calls (scalar tests in Python).
+        ``x`` broadcasts against ``w[..., :3]``; ``a2`` (or None) is added to the I
+        pre-activation.
         """
-        rs = self.regressor_settings
-        e = r - y
-        z_prev = state["z"]
-        z_new = np.minimum(np.maximum(z_prev + self._k_ts * e, self._k_mzmax), self._k_zmax)
-        if rs.anti_windup:
-            v_prev = state["v_prev"]
-            u_max = self.u_max
-            if any(abs(v) > u_max for v in v_prev.tolist()):
-                w = state["w"]
-                hold = (np.abs(v_prev) > u_max) & ((w[:, 1] * w[:, 4]) * e * v_prev > 0.0)
-                z_new = np.where(hold, z_prev, z_new)
-        if state["started"][0] > 0.0:
-            raw = (e - state["e_prev"]) if rs.derivative == "error" else (state["y_prev"] - y)
-            tf = rs.derivative_filter
-            if tf == 0.0:
-                d_new = raw * self._k_inv_ts
-            else:
-                d_new = (tf * state["d"] + raw) * (1.0 / (tf + rs.ts))
-        else:  # bumpless start: e_{-1} := e_0, y_{-1} := y_0
-            d_new = np.zeros(N_JOINTS)
-        rho = np.array((e, z_new, d_new))
-        new = {
-            "e_prev": e,
-            "y_prev": y.copy(),
-            "z": z_new,
-            "d": d_new,
-            "v_prev": state["v_prev"],
-            "started": _ONE,
-        }
-        return rho, new
-
-    def _sensitivity(self, y: np.ndarray, state: Mapping[str, np.ndarray]) -> np.ndarray:
-        """:func:`~nnpid_cosim.controllers.sensitivity.update_sensitivity`, fewer numpy calls."""
-        ss = self.sensitivity_settings
-        g = state["g"]
-        if ss.mode == "fixed" or state["n_samples"][0] < 2:
-            return g
-        u1, u2 = state["u1"], state["u2"]
-        du = u1 - u2
-        d2y = y - self._k_two * state["y1"] + state["y2"]
-        g_new = g + (self._k_mu * du) * (d2y - g * du) / (self._k_lam + du * du)
-        u_max = self.u_max
-        if any(abs(v) >= u_max for v in u1.tolist() + u2.tolist()):  # hold while saturated
-            held = (np.abs(u1) >= u_max) | (np.abs(u2) >= u_max)
-            g_new = np.where(held, g, g_new)
-        g_min = ss.g_min
-        signed = (g_new * self._polarity).tolist()
-        # reset on a sign flip or a small magnitude (skipped, as there, if a value is NaN)
-        if any(v < g_min or v <= 0.0 for v in signed) and not any(v != v for v in signed):
-            sg = g_new * self._polarity
-            g_new = np.where((sg < g_min) | (sg <= 0.0), ss.g0, g_new)
-        return g_new
+        pre = w[..., :3] * x
+        if a2 is not None:
+            pre[..., 1] += a2
+        v = self.u_max * np.einsum("...j,...j->...", w[..., 3:], self.actor.phi(pre))
+        return np.clip(v, -self.u_max, self.u_max), v, pre
 
     def initial_weights(self, rng: np.random.Generator) -> np.ndarray:
         """Initial weights (4, 6) per ``init``."""
@@ -212,66 +160,15 @@ class LearningController(JointController):
         new["n_samples"] = state["n_samples"] + 1.0
 
     def _project(self, w: np.ndarray) -> np.ndarray:
-        """Apply the Kd >= 0 projection if enabled (``w`` is a fresh array, changed in place)."""
+        """The Kd >= 0 projection if enabled: :math:`w^1_3 = 0` where :math:`w^1_3 w^2_3 < 0`."""
         if self.kd_projection:
-            prod = w[:, 2] * w[:, 5]
-            if any(v < 0.0 for v in prod.tolist()):
-                w[prod < 0.0, 2] = 0.0
+            w = w.copy()
+            w[w[:, 2] * w[:, 5] < 0.0, 2] = 0.0
         return w
 
-    # -- vectorised actor evaluation (hot path) --------------------------------------------
-    def _actor_inputs_fast(self, rho: np.ndarray, state: Mapping[str, np.ndarray], recurrence):
-        """Actor inputs (J, 3) from ``rho`` (3, J) and the I memory (recurrence) or None.
-
-        For the bipolar activation without the recurrence the inputs are returned halved,
-        :math:`x/2`, the argument scale of :math:`\\tanh` (:meth:`_points_command` and
-        :meth:`_mean_command` then skip the factor 1/2: the same numbers, as halving is
-        exact).
-        """
-        if recurrence:
-            x = rho.T * self._inv_scales
-            x[:, 1] = (rho[1] - state["z"]) * self._inv_scales[1]
-            return x, state["a2"]
-        if self._bipolar:
-            return rho.T * self._half_inv_scales, None
-        return rho.T * self._inv_scales, None
-
-    def _points_command(self, w: np.ndarray, s: np.ndarray, x: np.ndarray, a2) -> np.ndarray:
-        """Saturated actor command (J, m) at the cubature points :math:`w + S\\xi_i`.
-
-        The points are formed in the layout (J, 6, m) by one product
-        :math:`[S,\\ w]\\,[\\xi^T; 1]` (``self._xi_aug``, (7, m)); weights along the middle
-        axis and points along the last keep every later operation on contiguous blocks.
-        ``x`` and ``a2`` as returned by :meth:`_actor_inputs_fast`.
-        """
-        j, n = w.shape
-        aug = np.concatenate((s, w[:, :, None]), axis=2).reshape(j * n, n + 1)
-        pts = (aug @ self._xi_aug).reshape(j, n, -1)
-        if a2 is None and self._bipolar:  # x is already halved: tanh(pre / 2)
-            hidden = np.tanh(pts[:, :3, :] * x[:, :, None])
-        else:
-            pre = pts[:, :3, :] * x[:, :, None]
-            if a2 is not None:
-                pre[:, 1, :] += a2[:, None]
-            hidden = self.actor.phi(pre)
-        v = self._u_max3 @ (pts[:, 3:, :] * hidden)
-        return np.minimum(np.maximum(v, self._k_mumax0), self._k_umax0)
-
-    def _mean_command(self, w: np.ndarray, x: np.ndarray, a2):
-        """Saturated and raw command (J,) and pre-activations (J, 3) at weights (J, 6).
-
-        ``x`` and ``a2`` as returned by :meth:`_actor_inputs_fast` (the pre-activations are
-        returned only with ``a2``, else None).
-        """
-        if a2 is None and self._bipolar:
-            v = (w[:, 3:] * np.tanh(w[:, :3] * x)) @ self._u_max3
-            pre = None
-        else:
-            pre = w[:, :3] * x
-            if a2 is not None:
-                pre[:, 1] += a2
-            v = (w[:, 3:] * self.actor.phi(pre)) @ self._u_max3
-        return np.minimum(np.maximum(v, self._k_mumax), self._k_umax), v, pre
+    def _diagnostic_arrays(self, state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        gains = self.actor.effective_gains(state["w"])
+        return {"kp": gains[:, 0], "ki": gains[:, 1], "kd": gains[:, 2]}
 
     # -- inspection ------------------------------------------------------------------------
     @property
@@ -313,6 +210,21 @@ class FilteredLearningController(LearningController):
         """Weight covariances :math:`S S^T` per joint, (4, 6, 6)."""
         s = self.state["S"]
         return s @ np.swapaxes(s, -1, -2)
+
+    def _diagnostic_arrays(self, state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        out = super()._diagnostic_arrays(state)
+        out["guard_events"] = state["guard_events"]
+        out["downdate_failures"] = state["downdate_failures"]
+        return out
+
+    def _time_update(self, s: np.ndarray) -> np.ndarray:
+        """:math:`\\mathrm{chol}(S S^T + qI)` (q > 0), or ``S`` (q = 0); ``"tria"``: QR."""
+        if self.q == 0.0:
+            return s
+        if self.time_update == "tria":
+            sq = np.broadcast_to(np.sqrt(self.q) * np.eye(N_WEIGHTS), s.shape)
+            return tria(np.concatenate([s, sq], axis=-1))
+        return np.linalg.cholesky(s @ np.swapaxes(s, -1, -2) + self.q * np.eye(N_WEIGHTS))
 
     @property
     def guard_events(self) -> np.ndarray:

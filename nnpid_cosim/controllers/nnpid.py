@@ -105,30 +105,21 @@ class GradientNNPID(LearningController):
         self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         w = state["w"]
-        rho, new = self._regressors(state, r, y)
-        x = rho.T * self._inv_scales
+        _, x, _, _, new = self._inputs(state, r, y)
+        jsign = state["jsign"]
         if self.jacobian == "estimated" and state["n_samples"][0] >= 2:
-            dy = y - state["y1"]
-            dv = state["v_prev"] - state["v2"]
-            valid = (
-                (np.abs(dy) > self.jacobian_eps)
-                & (np.abs(dv) > self.jacobian_eps)
-                & (np.abs(state["u1"]) < self.u_max)
-            )
-            jsign = np.where(valid, np.sign(dy * dv), state["jsign"])
-        else:
-            jsign = state["jsign"]
-        e_n = x[:, 0]
-        w_new = self._project(w + self._eta * (e_n * jsign)[:, None] * state["grad"])
-        u, v, _ = self._mean_command(w_new, x * 0.5 if self._bipolar else x, None)
+            dy, dv = y - state["y1"], state["v_prev"] - state["v2"]
+            eps = self.jacobian_eps
+            valid = (abs(dy) > eps) & (abs(dv) > eps) & (abs(state["u1"]) < self.u_max)
+            jsign = np.where(valid, np.sign(dy * dv), jsign)
+        w_new = self._project(w + self._eta * (x[:, 0] * jsign)[:, None] * state["grad"])
+        u, v, _ = self._command(w_new, x, None)
         active = (np.abs(v) < self.u_max).astype(float)
-        grad = self.actor.gradient(w_new, x) * (active / self.u_max)[:, None]
+        new["grad"] = self.actor.gradient(w_new, x) * (active / self.u_max)[:, None]
         new["v2"] = state["v_prev"]
         new["v_prev"] = v
         self._store_history(new, state, y, u, state["g"])
-        new["w"] = w_new
-        new["grad"] = grad
-        new["jsign"] = jsign
+        new.update(w=w_new, jsign=jsign)
         return u, new
 
     def _common_initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:

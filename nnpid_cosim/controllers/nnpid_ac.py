@@ -47,8 +47,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from nnpid_cosim.estimation.algebra import cubature_points
 from nnpid_cosim.estimation.cubature import cubature_rule
-from nnpid_cosim.estimation.srckf import StructuredScalarUpdate, resolve_guard_eps, tria
+from nnpid_cosim.estimation.guard import resolve_guard_eps
+from nnpid_cosim.estimation.updates import sr_update_scalar_structured
 
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
@@ -174,16 +176,7 @@ class NNPIDAC(FilteredLearningController):
         self.r0, self.r_min, self.r_fading = float(r0), float(r_min), r_fading
         self.kappa, self.gamma, self.horizon = float(kappa), float(gamma), float(horizon)
         self.innovation, self.integral = innovation, integral
-        self._sqrt_q_eye = np.broadcast_to(np.sqrt(self.q) * np.eye(N_WEIGHTS), (N_JOINTS, 6, 6))
-        self._q_eye = self.q * np.eye(N_WEIGHTS)
-        self._xi_aug = np.vstack([self.xi.T, np.ones(len(self.rule_weights))])
-        self._update = StructuredScalarUpdate(self.xi, self.rule_weights, self.guard_eps)
         super().__init__(**kwargs)
-        self._sign_g = float(np.sign(self.sensitivity_settings.g0))
-        self._kappa_s = self.kappa * self._sign_g
-        self._k_horizon, self._k_half = np.full(N_JOINTS, self.horizon), np.full(N_JOINTS, 0.5)
-        self._k_half_gamma = np.full(N_JOINTS, 0.5 * self.gamma)
-        self._k_kappa_s, self._k_r_min = np.full(N_JOINTS, self._kappa_s), np.array(self.r_min)
 
     # -- state -----------------------------------------------------------------------------
     def _initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -200,64 +193,60 @@ class NNPIDAC(FilteredLearningController):
         """Adaptive measurement-noise variance R per joint (V^2)."""
         return self.state["R"].copy()
 
-    # -- the law ---------------------------------------------------------------------------
+    def _diagnostic_arrays(self, state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        out = super()._diagnostic_arrays(state)
+        return {"kp": out["kp"], "ki": out["ki"], "kd": out["kd"], "R": state["R"],
+                "guard_events": out["guard_events"],
+                "downdate_failures": out["downdate_failures"]}  # fmt: skip
+
+    # -- the law (the numpy reference of the CasADi law) -----------------------------------
     def _compute(
         self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         w = state["w"]
-        # 1. regressors (anti-windup uses the sign of the I gain w1_2 w2_2)
-        rho, new = self._regressors(state, r, y)
-        recurrence = self.integral == "recurrence"
-        x, a2 = self._actor_inputs_fast(rho, state, recurrence)
-        # 2. plant sensitivity
-        g = self._sensitivity(y, state)
+        # 1.-2. regressors (anti-windup with the sign of w1_2 w2_2) and plant sensitivity
+        rho, x, a2, g, new = self._inputs(state, r, y, self.integral == "recurrence")
         # 3. time update
-        s = state["S"]
-        if self.q > 0.0:
-            if self.time_update == "tria":
-                s = tria(np.concatenate([s, self._sqrt_q_eye], axis=-1))
-            else:
-                s = np.linalg.cholesky(s @ s.transpose(0, 2, 1) + self._q_eye)
-        # 4. cubature points X_i = w + S xi_i, 5. the actor at every point
-        u_pts = self._points_command(w, s, x, a2)
-        # 6. critic; e_hat_i is affine in U_i, so its weighted mean and mean square are
-        #    closed forms in u_hat and the weighted spread of U
-        u_hat, spread, a = self._update.statistics(u_pts)
-        e = rho[0]
+        s = self._time_update(state["S"])
+        # 4.-5. cubature points X_i = w + S xi_i and the actor at every point (J, m)
+        pts = cubature_points(w, s, self.xi)
+        u_pts = self._command(pts, x[:, None, :], None if a2 is None else a2[:, None])[0]
+        # 6. critic: successor error per point and the action-state value
+        wts = self.rule_weights
+        e = rho[:, 0]
         if self.regressor_settings.derivative == "error":
-            de = rho[2] * self._k_ts
+            de = rho[:, 2] * self.ts
         else:
             de = e - state["e_prev"] if state["started"][0] > 0.0 else 0.0 * e
-        hg = self._k_horizon * g
-        e_bar = e + self._k_horizon * de - hg * (u_hat - state["u1"])
-        value = self._k_half * e * e + self._k_half_gamma * (e_bar * e_bar + hg * hg * spread)
-        # 7. signed cost (s_k = sgn g_k is the actuator polarity: the estimator keeps it)
+        e_hat = e[:, None] + self.horizon * (
+            de[:, None] - g[:, None] * (u_pts - state["u1"][:, None])
+        )
+        e_bar = e_hat @ wts
+        value = 0.5 * e**2 + self.gamma * ((0.5 * e_hat**2) @ wts)
+        # 7. signed cost (s_k = sgn g0, the actuator polarity: the estimator keeps it)
+        sign = np.sign(self.sensitivity_settings.g0)
         if self.innovation == "signed":
-            nu = self._k_kappa_s * e_bar
+            nu = self.kappa * sign * e_bar
         elif self.innovation == "value":
             nu = self.kappa * value
         else:
-            nu = self.kappa * np.sign(self._sign_g * e_bar) * np.sqrt(2.0 * value)
+            nu = self.kappa * np.sign(sign * e_bar) * np.sqrt(2.0 * value)
         # 8. adaptive R (Eq. 15 with a floor and optional fading)
         k = state["k"][0] + 1.0
         d_k = 1.0 / k if self.r_fading is None else max(1.0 / k, 1.0 - self.r_fading)
-        r_prev = state["R"]
-        r_new = np.maximum(r_prev + d_k * (nu * nu - r_prev), self._k_r_min)
+        r_new = np.maximum(state["R"] + d_k * (nu**2 - state["R"]), self.r_min)
         # 9.-11. SRCKF measurement update with the guard and the rank-one downdate
-        w_new, s_new, _, fired, failed = self._update.update(w, s, a, spread + r_new, r_new, nu)
+        w_new, s_new, _, _, fired, failed, _ = sr_update_scalar_structured(
+            w, s, self.xi, wts, u_pts, r_new, nu, self.guard_eps
+        )
         # 12. optional projection to an effective Kd >= 0
         w_new = self._project(w_new)
         # 13. command with the posterior weights
-        u, v, pre = self._mean_command(w_new, x, a2)
+        u, v, pre = self._command(w_new, x, a2)
         new["v_prev"] = v
         self._store_history(new, state, y, u, g)
-        new["w"] = w_new
-        new["S"] = s_new
-        new["R"] = r_new
-        new["k"] = np.array((k,))
-        new["a2"] = pre[:, 1] if recurrence else state["a2"]
-        new["value"] = value
-        new["nu"] = nu
+        new.update(w=w_new, S=s_new, R=r_new, k=np.array([k]), value=value, nu=nu)
+        new["a2"] = pre[:, 1] if a2 is not None else state["a2"]
         new["guard_events"] = state["guard_events"] + fired
         new["downdate_failures"] = state["downdate_failures"] + failed
         return u, new

@@ -112,6 +112,9 @@ class PID(JointController):
         Derivative filter time constant (s); 0 (default) = none.
     seed : int or None
         Unused (the PID is deterministic); accepted for a uniform interface.
+    backend : {"compiled", "casadi", "numpy"}
+        Compiled CasADi law (default), the same in CasADi's virtual machine, or the numpy
+        reference (:class:`~nnpid_cosim.controllers.base.JointController`).
 
     Attributes
     ----------
@@ -134,6 +137,7 @@ class PID(JointController):
         derivative: str = "error",
         derivative_filter: float = 0.0,
         seed: int | None = None,
+        backend: str = "compiled",
     ) -> None:
         self.gains = np.stack(
             [_per_joint(kp, "kp"), _per_joint(ki, "ki"), _per_joint(kd, "kd")], axis=-1
@@ -146,7 +150,7 @@ class PID(JointController):
             derivative=derivative,
             derivative_filter=derivative_filter,
         )
-        super().__init__(ts=ts, u_max=u_max, seed=seed)
+        super().__init__(ts=ts, u_max=u_max, seed=seed, backend=backend)
 
     @property
     def effective_gains(self) -> np.ndarray:
@@ -163,3 +167,6 @@ class PID(JointController):
         v = np.einsum("jk,jk->j", self.gains, rho)
         mem["v_prev"] = v
         return np.clip(v, -self.u_max, self.u_max), mem
+
+    def _diagnostic_arrays(self, state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {"kp": self.gains[:, 0], "ki": self.gains[:, 1], "kd": self.gains[:, 2]}

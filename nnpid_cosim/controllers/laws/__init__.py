@@ -1,0 +1,138 @@
+"""Every controller's sample step as one CasADi function, and its compiled form.
+
+:func:`controller_law` gives the :class:`ControlLaw` of a registered controller (the
+function, its state layout, its numeric settings and its diagnostics);
+:func:`law_of` the same for any controller instance; :func:`compiled_law` the function
+compiled to C (cached per process by its structural options and on disk by its source hash)
+with fresh buffers for the caller. The controller blocks use :func:`compiled_law` by default
+(``backend="compiled"``); their numpy ``_compute`` is the readable reference the tests
+compare against.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import casadi as ca
+
+from nnpid_cosim.plants.compiled import (
+    CompiledFunction,
+    VirtualMachineFunction,
+    compile_function,
+)
+
+from .base import (
+    ControlLaw,
+    JointLawSpec,
+    LawParameter,
+    LawState,
+    build_function,
+    diagnostic_names,
+    parameter_entries,
+)
+from .common import STATE_INFO
+
+__all__ = [
+    "ControlLaw",
+    "LawParameter",
+    "LawState",
+    "controller_law",
+    "law_of",
+    "law_spec",
+    "compiled_law",
+]
+
+
+def law_spec(ctrl) -> JointLawSpec:
+    """The per-joint law specification of a controller instance."""
+    from ..ckf_nnpid import HybridCKFNNPID
+    from ..nnpid import GradientNNPID
+    from ..nnpid_ac import NNPIDAC
+    from ..pid import PID
+    from .learning_laws import ckf_nnpid_spec, gradient_nnpid_spec, nnpid_ac_spec
+    from .pid_law import pid_spec
+
+    for cls, maker in (
+        (PID, pid_spec),
+        (NNPIDAC, nnpid_ac_spec),
+        (HybridCKFNNPID, ckf_nnpid_spec),
+        (GradientNNPID, gradient_nnpid_spec),
+    ):
+        if isinstance(ctrl, cls):
+            return maker(ctrl)
+    raise TypeError(f"no CasADi law for {type(ctrl).__name__}")
+
+
+_FUNCTIONS: dict[tuple, ca.Function] = {}
+_COMPILED: dict[tuple, CompiledFunction | VirtualMachineFunction] = {}
+_LOCK = threading.Lock()
+
+
+def _function(spec: JointLawSpec) -> ca.Function:
+    key = spec.cache_key
+    with _LOCK:
+        fn = _FUNCTIONS.get(key) if key else None
+    if fn is None:
+        fn = build_function(spec)
+        if key:
+            with _LOCK:
+                _FUNCTIONS[key] = fn
+    return fn
+
+
+def law_of(ctrl, name: str | None = None) -> ControlLaw:
+    """The :class:`ControlLaw` of a controller instance (its settings and initial state)."""
+    spec = law_spec(ctrl)
+    layout = ctrl._layout()
+    states = tuple(LawState(k, tuple(int(n) for n in s), *STATE_INFO[k]) for k, s in layout)
+    return ControlLaw(
+        name=name or type(ctrl).__name__,
+        function=_function(spec),
+        initial_state=ctrl.pack_state(ctrl.initial_state()),
+        parameters=parameter_entries(spec),
+        states=states,
+        diagnostics=diagnostic_names(spec),
+        sample_period=ctrl.ts,
+    )
+
+
+def controller_law(name: str, seed: int | None = None, **overrides) -> ControlLaw:
+    """The :class:`ControlLaw` of a registered controller.
+
+    Parameters
+    ----------
+    name : str
+        A name of :data:`~nnpid_cosim.controllers.CONTROLLERS`.
+    seed : int or None
+        Seed of the initial weights: ``initial_state`` holds the same weights as
+        ``make_controller(name, seed=seed)``.
+    **overrides
+        Settings replacing the stored ones, as for
+        :func:`~nnpid_cosim.controllers.make_controller`.
+    """
+    from .. import make_controller
+
+    return law_of(make_controller(name, seed=seed, backend="numpy", **overrides), name)
+
+
+def compiled_law(
+    ctrl, backend: str = "compiled"
+) -> tuple[ControlLaw, CompiledFunction | VirtualMachineFunction]:
+    """The law of ``ctrl`` and a runner of its function with buffers of its own.
+
+    ``backend="compiled"`` compiles the function with gcc (``-O2``; falls back to CasADi's
+    virtual machine when no compiler is found), ``"casadi"`` uses the virtual machine.
+    Compiled libraries are shared by all instances with the same structural options.
+    """
+    law = law_of(ctrl)
+    key = (law_spec(ctrl).cache_key, backend)
+    with _LOCK:
+        runner = _COMPILED.get(key)
+    if runner is None:
+        if backend == "casadi":
+            runner = VirtualMachineFunction(law.function)
+        else:
+            runner = compile_function(law.function, expand=False, optimization="-O2")
+        with _LOCK:
+            _COMPILED[key] = runner
+    return law, runner.clone()

@@ -1,0 +1,103 @@
+"""The CasADi control laws against the numpy reference controllers, option by option.
+
+Every option that selects a different law (rule, activation, innovation, integral form,
+derivative, projection, guard, sensitivity mode, Jacobian mode, inner iterations, gradient
+fusion) is stepped along the same measurement path by the compiled law and by the numpy
+reference ``_compute``, both from the reference's state at every sample: commands and
+states must agree to round-off. No timing here (see ``benchmarks/bench_controllers.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from nnpid_cosim.controllers import (
+    NNPIDAC,
+    PAPER_LITERAL,
+    PID,
+    GradientNNPID,
+    HybridCKFNNPID,
+    controller_law,
+)
+from nnpid_cosim.controllers.sensitivity import SensitivitySettings
+from nnpid_cosim.plants import Q0_HANGING, Q_REF
+
+STEPS = 400
+
+
+def _path(steps: int = STEPS) -> np.ndarray:
+    rng = np.random.default_rng(1)
+    path = Q0_HANGING + np.linspace(0, 1, steps)[:, None] ** 0.5 * (Q_REF - Q0_HANGING)
+    return path + 5e-5 * np.cumsum(rng.standard_normal(path.shape), axis=0)
+
+
+CASES = [
+    (PID, {}),
+    (PID, {"anti_windup": False, "derivative": "measurement", "derivative_filter": 0.01}),
+    (PID, {"kp": [30.0, 20.0, 10.0, 5.0], "ki": 100.0, "kd": 0.2, "z_max": 0.01}),
+    (NNPIDAC, {}),
+    (NNPIDAC, {"kappa": 5.0, "kd_projection": True, "q": 1e-4}),
+    (NNPIDAC, {"rule": "stroud53", "kd_projection": True, "q": 1e-4}),
+    (NNPIDAC, {"rule": "ckf3"}),
+    (NNPIDAC, {**PAPER_LITERAL, "kappa": 1.0}),
+    (NNPIDAC, {"innovation": "signed-sqrt", "activation": "satlin"}),
+    (NNPIDAC, {"integral": "recurrence", "derivative": "measurement", "derivative_filter": 0.01}),
+    (NNPIDAC, {"q": 0.0, "r_fading": None, "r_min": 0.0, "guard_eps": None}),
+    (NNPIDAC, {"init": "pid", "sensitivity": SensitivitySettings(mode="fixed")}),
+    (NNPIDAC, {"guard_eps": 0.2, "kappa": 200.0, "r0": 1e-6, "r_min": 1e-8}),
+    (HybridCKFNNPID, {}),
+    (HybridCKFNNPID, {"kappa": 100.0, "kd_projection": True, "r": 100.0}),
+    (HybridCKFNNPID, {"rule": "stroud53", "q": 0.0, "activation": "logistic"}),
+    (HybridCKFNNPID, {"inner_iterations": 3, "eta_bp": 0.5}),
+    (HybridCKFNNPID, {"rule": "jia5", "anti_windup": False}),
+    (GradientNNPID, {}),
+    (GradientNNPID, {"eta_out": 10.0, "eta_hidden": 0.0}),
+    (GradientNNPID, {"jacobian": "estimated", "kd_projection": True}),
+    (GradientNNPID, {"activation": "bipolar", "init": "random"}),
+]
+
+
+@pytest.mark.parametrize(("cls", "options"), CASES)
+def test_compiled_law_equals_the_numpy_reference(cls, options):
+    compiled = cls(seed=3, **options)
+    reference = cls(seed=3, backend="numpy", **options)
+    assert compiled.backend == "compiled" and compiled.law.function.n_in() == 4
+    assert np.array_equal(compiled.pack_state(), reference.pack_state())
+    for k, y in enumerate(_path()):
+        r = Q_REF if k < STEPS // 2 else Q_REF + 0.3
+        compiled.state = reference.state  # one step from the same state
+        u = compiled.step_control(r, y)
+        u_ref = reference.step_control(r, y)
+        np.testing.assert_allclose(u, u_ref, rtol=0, atol=1e-9, err_msg=f"u at step {k}")
+        for key, val in reference.state.items():
+            np.testing.assert_allclose(
+                compiled.state[key], val, rtol=1e-8, atol=1e-10, err_msg=f"{key} at step {k}"
+            )
+        diag, diag_ref = compiled.diagnostics, reference.diagnostics
+        assert list(diag) == list(diag_ref)
+        np.testing.assert_allclose(
+            list(diag.values()), list(diag_ref.values()), rtol=1e-8, atol=1e-9
+        )
+
+
+@pytest.mark.parametrize("name", ["pid", "nnpid-ac"])
+def test_controller_law_contract(name):
+    law = controller_law(name, seed=100)
+    f = law.function
+    assert [f.name_in(i) for i in range(4)] == ["x", "r", "y", "p"]
+    assert [f.name_out(i) for i in range(3)] == ["x_next", "u", "diag"]
+    assert f.size1_in(0) == law.initial_state.size == sum(s.size for s in law.states)
+    assert f.size1_in(3) == len(law.parameters) and f.size1_out(2) == len(law.diagnostics)
+    assert law.sample_period == 1e-3
+    # x0 holds the weights of make_controller(name, seed)
+    from nnpid_cosim.controllers import make_controller
+
+    ctrl = make_controller(name, seed=100, backend="numpy")
+    assert np.array_equal(law.initial_state, ctrl.pack_state())
+    # one step of the bare function equals the reference block
+    x1, u, diag = f(law.initial_state, Q_REF, Q0_HANGING, law.parameter_values)
+    u_ref = ctrl.step_control(Q_REF, Q0_HANGING)
+    np.testing.assert_allclose(u.full().ravel(), u_ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(x1.full().ravel(), ctrl.pack_state(), rtol=0, atol=1e-12)
+    assert law.diagnostics[:4] == ("kp[1]", "kp[2]", "kp[3]", "kp[4]")
