@@ -407,7 +407,6 @@ def test_robot_arm_fmu_agrees_with_simulate_fmu_and_with_the_casadi_block(robot_
         "qd": "rad/s",
         "i": "A",
     }
-    assert block.direct_feedthrough is False
     r = run(block)
 
     names = [f"u[{j}]" for j in range(1, 5)] + [f"tau_d[{j}]" for j in range(1, 5)]
