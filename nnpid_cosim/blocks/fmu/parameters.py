@@ -4,8 +4,8 @@
 before anything is loaded, refusing unknown names (listing the settable parameters),
 variables that cannot be set (naming causality and variability), values of the wrong type
 and numbers outside the model description's ``min``/``max`` (naming the accepted range).
-A vector may be given whole: ``{"p": [..]}`` for the FMI 2.0 elements ``p[1]..p[n]`` or
-for an FMI 3.0 array variable ``p``.
+An Enumeration takes an item's name or its value. A vector may be given whole:
+``{"p": [..]}`` for the FMI 2.0 elements ``p[1]..p[n]`` or for an FMI 3.0 array ``p``.
 """
 
 from __future__ import annotations
@@ -30,6 +30,21 @@ def settable_variables(model_description: Any) -> dict[str, Any]:
         for v in model_description.modelVariables
         if v.causality in _SETTABLE_CAUSALITIES and v.variability != "constant"
     }
+
+
+def _enumeration_value(fmu: str, variable: Any, value: Any) -> Any:
+    """An Enumeration parameter given by an item's name becomes the item's value."""
+    if variable.type != "Enumeration" or not isinstance(value, str):
+        return value
+    items = getattr(variable.declaredType, "items", None) or []
+    for item in items:
+        if item.name == value:
+            return int(item.value)
+    accepted = ", ".join(f"{i.name!r} ({i.value})" for i in items) or "integers"
+    raise FMUError(
+        f"FMUBlock {fmu}: parameter {variable.name!r} = {value!r} is not an item of its "
+        f"enumeration; accepted: {accepted}"
+    )
 
 
 def _check_type(fmu: str, variable: Any, value: Any) -> None:
@@ -126,6 +141,7 @@ def resolve_parameters(
             + "; ".join(problems)
             + f". Settable parameters: {', '.join(names) or 'none'}"
         )
+    resolved = [(v, _enumeration_value(fmu, v, value)) for v, value in resolved]
     for v, value in resolved:
         _check_type(fmu, v, value)
         check_range(fmu, v, value)
