@@ -347,3 +347,46 @@ def test_robot_arm_fmi3_quasi_static_model_exchange(robot_arm_fmu3):
     # differs from the full one by about eps |q''| with eps = L/R = 0.42 us
     err = np.abs(quasi["arm.q"] - full["arm.q"]).max()
     assert 0 < err < 1e-5
+
+
+# --------------------------------------------------------------------------- failures
+
+
+def test_a_model_exchange_fmu_failing_inside_the_solver_reports_and_keeps_the_result(ball2):
+    from nnpid_cosim.diagram import SimulationError
+
+    for solver in ("cvode", "radau"):
+        block = quiet(ball2, parameters={"fail_time": 0.3}, solver=solver)
+        d = Diagram(step=H)
+        d.add("n", Constant([0.0]))
+        d.add("ball", block)
+        d.connect("n.y", "ball.n_in", "ball.b_in")
+        with pytest.raises(SimulationError) as info:
+            d.run(1.0)
+        err = info.value
+        msg = str(err)
+        # the step from 0.299 s fails where the solver reaches t = 0.3 s
+        assert "block 'ball' (FMUBlock) failed in step() at t = 0.299 s" in msg
+        assert "fmi2GetDerivatives failed with status 3 (error) at t = 0.3 s" in msg
+        assert "deliberate failure of fmi2GetDerivatives at t = 0.3 s" in msg
+        assert isinstance(err.__cause__, FMUError) and err.__cause__.status == 3
+        assert err.result is not None and len(err.result.time) == 300  # 0 .. 0.299 s kept
+        assert not block.instantiated
+
+
+def test_array_dimensions_follow_a_structural_parameter(tank3, tmp_path):
+    xml = TANK3.model_description().replace(
+        '    <Float64 name="k"',
+        '    <UInt64 name="n" valueReference="20" causality="structuralParameter" '
+        'variability="fixed" start="3"/>\n    <Float64 name="k"',
+    )
+    xml = xml.replace(
+        'name="u" valueReference="3" causality="input" variability="continuous" unit="m" '
+        'start="0 0 0">\n      <Dimension start="3"/>',
+        'name="u" valueReference="3" causality="input" variability="continuous" unit="m" '
+        'start="0">\n      <Dimension valueReference="20"/>',
+    )
+    assert 'Dimension valueReference="20"' in xml
+    fmu = build_fmu(TANK3, tmp_path, xml=xml)
+    assert quiet(fmu).input_ports["u"].width == 3
+    assert quiet(fmu, parameters={"n": 5}).input_ports["u"].width == 5

@@ -2,12 +2,15 @@
  * h' = v, v' = -g; state event when h crosses 0 falling: v <- -e v, bounces += 1;
  * time event every `period` s: ticks += 1, lit = !lit;
  * step event at the first completed integrator step at or after `step_time`: step_events += 1;
- * n_out = 2 n_in + b_in (Integer and Boolean inputs, direct feedthrough); label = "ball". */
+ * n_out = 2 n_in + b_in (Integer and Boolean inputs, direct feedthrough); label = "ball";
+ * fmi2GetDerivatives fails (logged, fmi2Error) from `fail_time` on. */
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
 
 typedef struct {
+    fmi2CallbackFunctions cb;
+    double fail_time;
     double time, h, v, g, e, period, step_time, next_tick;
     int bounces, ticks, n_in, step_events, lit, b_in, step_done, step_pending;
 } Ball;
@@ -20,6 +23,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     if (type != fmi2ModelExchange || strcmp(guid, "{b5a1c7e0-0000-4000-8000-000000000002}") != 0) return NULL;
     Ball *b = (Ball*)calloc(1, sizeof(Ball));
     if (!b) return NULL;
+    b->cb = *cb; b->fail_time = 1e300;
     b->h = 1.0; b->g = 9.81; b->e = 0.7; b->period = 0.25; b->step_time = 0.5;
     return b;
 }
@@ -41,6 +45,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
         case 2: v[i] = b->v; break;  case 3: v[i] = -b->g; break;
         case 4: v[i] = b->g; break;  case 5: v[i] = b->e; break;
         case 6: v[i] = b->period; break;  case 7: v[i] = b->step_time; break;
+        case 16: v[i] = b->fail_time; break;
         default: return fmi2Error;
     }
     return fmi2OK;
@@ -51,6 +56,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
         case 0: b->h = v[i]; break;  case 2: b->v = v[i]; break;
         case 4: b->g = v[i]; break;  case 5: b->e = v[i]; break;
         case 6: b->period = v[i]; break;  case 7: b->step_time = v[i]; break;
+        case 16: b->fail_time = v[i]; break;
         default: return fmi2Error;
     }
     return fmi2OK;
@@ -122,7 +128,13 @@ fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t n) {
     Ball *b = (Ball*)c; if (n != 2) return fmi2Error; x[0] = b->h; x[1] = b->v; return fmi2OK;
 }
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t n) {
-    Ball *b = (Ball*)c; if (n != 2) return fmi2Error; dx[0] = b->v; dx[1] = -b->g; return fmi2OK;
+    Ball *b = (Ball*)c; if (n != 2) return fmi2Error;
+    if (b->time >= b->fail_time) {
+        b->cb.logger(b->cb.componentEnvironment, "Ball2", fmi2Error, "logError",
+                     "deliberate failure of fmi2GetDerivatives at t = %g s", b->time);
+        return fmi2Error;
+    }
+    dx[0] = b->v; dx[1] = -b->g; return fmi2OK;
 }
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t n) {
     Ball *b = (Ball*)c; if (n != 1) return fmi2Error; z[0] = b->h; return fmi2OK;

@@ -26,6 +26,8 @@
       <Real start="0.25" unit="s" min="1e-6"/></ScalarVariable>
     <ScalarVariable name="step_time" valueReference="7" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.5" unit="s"/></ScalarVariable>
+    <ScalarVariable name="fail_time" valueReference="16" causality="parameter" variability="fixed" initial="exact">
+      <Real start="1e300" unit="s"/></ScalarVariable>
     <ScalarVariable name="bounces" valueReference="8" causality="output" variability="discrete" initial="exact">
       <Integer start="0"/></ScalarVariable>
     <ScalarVariable name="ticks" valueReference="9" causality="output" variability="discrete" initial="exact">
@@ -47,12 +49,12 @@
     <Outputs>
       <Unknown index="1" dependencies="1"/>
       <Unknown index="3" dependencies="3"/>
-      <Unknown index="9" dependencies=""/>
       <Unknown index="10" dependencies=""/>
-      <Unknown index="12" dependencies="11 15"/>
-      <Unknown index="13" dependencies=""/>
+      <Unknown index="11" dependencies=""/>
+      <Unknown index="13" dependencies="12 16"/>
       <Unknown index="14" dependencies=""/>
-      <Unknown index="16" dependencies=""/>
+      <Unknown index="15" dependencies=""/>
+      <Unknown index="17" dependencies=""/>
     </Outputs>
     <Derivatives>
       <Unknown index="2" dependencies="3"/>
@@ -61,7 +63,7 @@
     <InitialUnknowns>
       <Unknown index="2"/>
       <Unknown index="4"/>
-      <Unknown index="12"/>
+      <Unknown index="13"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -73,6 +73,14 @@ class CVodeIntegrator:
         self._check(sd.CVodeSetLinearSolver(self.mem, self.LS, self.A), "CVodeSetLinearSolver")
         self._check(sd.CVodeSetMaxNumSteps(self.mem, 100_000), "CVodeSetMaxNumSteps")
         self._check(sd.CVodeSetNoInactiveRootWarn(self.mem), "CVodeSetNoInactiveRootWarn")
+        try:  # SUNDIALS' default handler prints to stderr: the message goes into FMUError
+            from fmpy.sundials.libraries import sundials_core
+
+            clear = sundials_core.SUNContext_ClearErrHandlers
+            clear.argtypes, clear.restype = [sd.SUNContext], ctypes.c_int
+            clear(self.sunctx)
+        except AttributeError:  # pragma: no cover - an older SUNDIALS
+            pass
         self._check(sd.SUNContext_PushErrHandler(self.sunctx, self._eh, None), "errors")
         self._set_stop = sundials_cvode.CVodeSetStopTime
         self._set_stop.argtypes = [ctypes.c_void_p, sd.sunrealtype]
