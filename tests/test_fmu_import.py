@@ -204,7 +204,7 @@ def _bounce_times(t_end: float, h0=1.0, g=9.81, e=0.7) -> list[float]:
     return times
 
 
-@pytest.mark.parametrize("solver", ["cvode", "bdf"])
+@pytest.mark.parametrize("solver", ["cvode", "bdf", "radau"])
 def test_fmi2_model_exchange_state_time_and_step_events(ball2, solver):
     r, block = _ball_run(ball2, solver=solver, tolerance=1e-10, parameters={"step_time": 0.5005})
     assert block.interface == "model-exchange"  # the FMU has no Co-Simulation

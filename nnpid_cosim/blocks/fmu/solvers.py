@@ -204,27 +204,52 @@ class ScipyIntegrator:
         self.fmu.get_derivatives(self._dx, self.nx, t)
         return self.np_dx.copy()
 
+    def _indicator(self, i: int, t: float, x: np.ndarray) -> float:
+        self._set(t, x)
+        self.fmu.get_event_indicators(self._z, self.nz, t)
+        return float(self.np_z[i])
+
     def _event(self, i: int):
         def indicator(t: float, x: np.ndarray) -> float:
-            self._set(t, x)
-            self.fmu.get_event_indicators(self._z, self.nz, t)
-            return float(self.np_z[i])
+            return self._indicator(i, t, x)
 
         indicator.terminal = True
+        indicator.index = i
         return indicator
+
+    def _past_root(self, sol: Any, i: int, sign: float, t: float, x: np.ndarray, t_stop: float):
+        """The point just after the root where indicator ``i`` has left the sign ``sign``.
+
+        The root finder may land on either side of the crossing; the FMU's event update
+        must see the indicator changed (as CVODE returns it), so step forward on the dense
+        output by 1e-12 s, doubling, up to ``t_stop``.
+        """
+        if np.sign(self._indicator(i, t, x)) != sign:
+            return t, x
+        delta = 1e-12 * max(1.0, abs(t))
+        while t + delta < t_stop:
+            x_after = sol.sol(t + delta)
+            if np.sign(self._indicator(i, t + delta, x_after)) != sign:
+                return t + delta, x_after
+            delta *= 2
+        return t_stop, sol.sol(t_stop)
 
     def advance(self, t_stop: float) -> tuple[float, bool]:
         from scipy.integrate import solve_ivp
 
         x0 = self.np_x[: self.nx].copy() if self.nx else np.zeros(1)
-        watched = []
+        watched, signs = [], {}
         if self.nz:  # an indicator that starts at zero (just after its event) is not watched
             self._set(self.t, x0)
             self.fmu.get_event_indicators(self._z, self.nz, self.t)
-            watched = [self._event(i) for i in range(self.nz) if self.np_z[i] != 0.0]
+            for i in range(self.nz):
+                if self.np_z[i] != 0.0:
+                    watched.append(self._event(i))
+                    signs[i] = float(np.sign(self.np_z[i]))
         sol = solve_ivp(
             self._rhs, (self.t, t_stop), x0, method=self.method, rtol=self.rtol,
             atol=self.atol if self.nx else self.rtol, events=watched or None,
+            dense_output=bool(watched),
         )  # fmt: skip
         if sol.status == -1:
             raise FMUError(
@@ -235,9 +260,11 @@ class ScipyIntegrator:
                 time=self.t,
             )
         if sol.status == 1:  # an event indicator changed sign: the earliest root
-            hits = [(te[0], ye[0]) for te, ye in zip(sol.t_events, sol.y_events, strict=True)
+            hits = [(te[0], ye[0], ev.index)
+                    for te, ye, ev in zip(sol.t_events, sol.y_events, watched, strict=True)
                     if len(te)]  # fmt: skip
-            t, x = min(hits, key=lambda hit: hit[0])
+            t, x, i = min(hits, key=lambda hit: hit[0])
+            t, x = self._past_root(sol, i, signs[i], float(t), x, t_stop)
         else:
             t, x = t_stop, sol.y[:, -1]
         self._set(float(t), x)
