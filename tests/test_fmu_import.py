@@ -11,6 +11,7 @@ fmpy's own ``simulate_fmu`` on the same FMU, and against closed forms where ther
 from __future__ import annotations
 
 import math
+import re
 import shutil
 import sys
 import warnings
@@ -20,7 +21,7 @@ import pytest
 
 fmpy = pytest.importorskip("fmpy")
 
-from fmu_models import BALL2, TANK3, build_fmu  # noqa: E402
+from fmu_models import BALL2, STAIR3, TANK3, build_fmu  # noqa: E402
 
 from nnpid_cosim.blocks import Constant, Step  # noqa: E402
 from nnpid_cosim.blocks.fmu import FMUBlock, FMUError  # noqa: E402
@@ -53,11 +54,37 @@ def quiet(*args, **kwargs) -> FMUBlock:
         return FMUBlock(*args, **kwargs)
 
 
-def test_the_test_fmus_are_valid_for_fmpy(ball2, tank3):
+@pytest.fixture(scope="session")
+def stair3(tmp_path_factory):
+    _needs_gcc()
+    return build_fmu(STAIR3, tmp_path_factory.mktemp("stair3"))
+
+
+def test_the_test_fmus_are_valid_for_fmpy(ball2, tank3, stair3):
     from fmpy.validation import validate_fmu
 
-    assert validate_fmu(str(ball2)) == []
-    assert validate_fmu(str(tank3)) == []
+    for fmu in (ball2, tank3, stair3):
+        assert validate_fmu(str(fmu)) == [], fmu.name
+
+
+@pytest.mark.parametrize("interface", ["co-simulation", "model-exchange"])
+def test_an_integer_output_alone_is_a_port_and_counts_time_events(stair3, interface):
+    # a Stair-like FMU: no inputs, no continuous states, one Int32 output
+    block = FMUBlock(stair3, interface=interface)
+    assert {n: (p.width, p.kind) for n, p in block.output_ports.items()} == {
+        "counter": (1, "integer")
+    }
+    d = Diagram(step=0.2)
+    d.add("stair", block)
+    r = d.run(10.0)
+    ref = fmpy.simulate_fmu(
+        str(stair3), fmi_type="CoSimulation" if interface == "co-simulation" else "ModelExchange",
+        stop_time=10.0, output_interval=0.2, output=["counter"], record_events=False,
+    )  # fmt: skip
+    np.testing.assert_array_equal(r["stair.counter"], ref["counter"].astype(float))
+    np.testing.assert_array_equal(r["stair.counter"], 1 + np.floor(r.time + 1e-9))
+    if interface == "model-exchange":
+        assert block.event_counts["time"] == 10
 
 
 # --------------------------------------------------------------------------- Tank3 (FMI 3.0)
@@ -157,6 +184,12 @@ def test_a_clocked_fmu_is_refused_and_output_clocks_are_listed(tank3, tmp_path):
     with pytest.warns(UserWarning, match=r"label \(String output\), tick \(Clock output\)"):
         block = FMUBlock(build_fmu(TANK3, tmp_path / "out", xml=outputs))
     assert ("tick", "Clock", "output") in block.unmapped and "tick (Clock)" in repr(block)
+    se = '<ScheduledExecution modelIdentifier="Tank3"/>'
+    scheduled = re.sub(r"<ModelExchange.*?/>\s*<CoSimulation.*?/>", se, xml, flags=re.S)
+    with pytest.raises(FMUError, match=r"Tank3.fmu has neither a Co-Simulation nor a Model "
+                       r"Exchange interface \(it has Scheduled Execution only, which is driven by "
+                       r"clocks; clocks are not supported\)"):  # fmt: skip
+        FMUBlock(build_fmu(TANK3, tmp_path / "se", xml=scheduled))
 
 
 def test_fmi3_array_parameters_and_integer_inputs_are_checked(tank3):
