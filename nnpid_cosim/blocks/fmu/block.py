@@ -39,18 +39,22 @@ INTERFACES = ("co-simulation", "model-exchange")
 
 def _missing_fmu(path: Path) -> Path:
     """Build the project's default RobotArm4.fmu when that is what is missing; else raise."""
-    try:
-        from ...fmus import default_fmu_path, ensure_fmu
-        from ...fmus.variables import MODEL_IDENTIFIER
-    except ImportError:  # pragma: no cover - the generator is part of the distribution
-        default_fmu_path = ensure_fmu = None
-        MODEL_IDENTIFIER = "RobotArm4"
-    if default_fmu_path is not None and path.resolve() == Path(default_fmu_path()).resolve():
-        return Path(ensure_fmu())
+    from ... import fmus
+
+    target = path.resolve()
+    for version in (2, 3):
+        default = fmus.default_fmu_path() if version == 2 else None
+        if version == 3:
+            try:
+                default = fmus.default_fmu_path(fmi_version=3)
+            except TypeError:  # a generator without FMI 3.0
+                continue
+        if target == Path(default).resolve():
+            return Path(fmus.ensure_fmu() if version == 2 else fmus.ensure_fmu(fmi_version=3))
     hint = ""
-    if path.name == f"{MODEL_IDENTIFIER}.fmu":
+    if path.name == f"{fmus.MODEL_IDENTIFIER}.fmu":
         hint = (
-            f"; the project's {MODEL_IDENTIFIER}.fmu is built by `nnpid-cosim build-fmu` "
+            f"; the project's {fmus.MODEL_IDENTIFIER}.fmu is built by `nnpid-cosim build-fmu` "
             "(or nnpid_cosim.fmus.build_fmu(path))"
         )
     raise FileNotFoundError(f"FMUBlock: no FMU at {str(path)!r}{hint}")

@@ -22,7 +22,6 @@ variables and FMI 3.0 clocks have no port: :func:`unmapped_variables` lists them
 from __future__ import annotations
 
 import collections
-import math
 import re
 from dataclasses import dataclass
 from typing import Any
@@ -209,19 +208,3 @@ def has_feedthrough(model_description: Any, outputs: set[str]) -> bool:
         if any(dep.causality == "input" for dep in unknown.dependencies):
             return True
     return False
-
-
-def exact_float(value: int) -> float:
-    """``float(value)``, refusing integers that a float64 cannot hold exactly."""
-    x = float(value)
-    if abs(value) > 2**53 and int(x) != value:
-        raise OverflowError(value)
-    return x
-
-
-def finite_number(value: Any) -> bool:
-    """Whether ``value`` is a real number that is not NaN or infinite."""
-    try:
-        return math.isfinite(float(value))
-    except (TypeError, ValueError):
-        return False
