@@ -320,6 +320,15 @@ def test_robot_arm_model_exchange_agrees_with_its_co_simulation(robot_arm_fmu):
     np.testing.assert_allclose(cvode["arm.qd"], cs["arm.qd"], rtol=0, atol=1e-4)
 
 
+def test_robot_arm_quasi_static_model_exchange_by_its_enumeration_name(robot_arm_fmu):
+    full = _arm(robot_arm_fmu, interface="model-exchange", tolerance=1e-8)
+    quasi = _arm(robot_arm_fmu, interface="model-exchange", tolerance=1e-8,
+                 parameters={"payload": 2.0, "model": "quasi-static"})  # fmt: skip
+    # 8 states instead of 12; the joint angles differ by about eps |q''|, eps = L/R = 0.42 us
+    err = np.abs(quasi["arm.q"] - full["arm.q"]).max()
+    assert 0 < err < 1e-6
+
+
 # --------------------------------------------------------------------------- RobotArm4, FMI 3.0
 
 
