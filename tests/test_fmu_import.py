@@ -432,3 +432,29 @@ def test_array_dimensions_follow_a_structural_parameter(tank3, tmp_path):
     fmu = build_fmu(TANK3, tmp_path, xml=xml)
     assert quiet(fmu).input_ports["u"].width == 3
     assert quiet(fmu, parameters={"n": 5}).input_ports["u"].width == 5
+
+
+def test_a_diagram_file_chooses_the_interface_and_solver(ball2, tmp_path):
+    from nnpid_cosim.diagram_file import DiagramFileError, loads_diagram
+
+    text = f"""connections = ["n.y -> ball.n_in", "n.y -> ball.b_in"]
+[run]
+step = 1e-3
+t_end = 0.6
+[blocks.n]
+type = "Constant"
+value = 0.0
+[blocks.ball]
+type = "FMUBlock"
+path = "{ball2}"
+interface = "model-exchange"
+solver = "radau"
+tolerance = 1e-8
+"""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = loads_diagram(text, source="d.toml").run()
+        assert r["ball.bounces"][-1] == 1 and r["ball.ticks"][-1] == 2
+        with pytest.raises(DiagramFileError, match=r"d.toml:8: block 'ball' \(FMUBlock\): "
+                           r"ValueError: FMUBlock: solver 'rk4'; accepted: cvode, bdf, radau"):  # fmt: skip
+            loads_diagram(text.replace('"radau"', '"rk4"'), source="d.toml")
