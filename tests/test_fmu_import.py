@@ -455,6 +455,6 @@ tolerance = 1e-8
         warnings.simplefilter("ignore")
         r = loads_diagram(text, source="d.toml").run()
         assert r["ball.bounces"][-1] == 1 and r["ball.ticks"][-1] == 2
-        with pytest.raises(DiagramFileError, match=r"d.toml:8: block 'ball' \(FMUBlock\): "
-                           r"ValueError: FMUBlock: solver 'rk4'; accepted: cvode, bdf, radau"):  # fmt: skip
+        expected = r"d.toml:8: block 'ball' \(FMUBlock\): ValueError: FMUBlock: solver 'rk4'; "
+        with pytest.raises(DiagramFileError, match=expected + "accepted: cvode, bdf, radau"):
             loads_diagram(text.replace('"radau"', '"rk4"'), source="d.toml")
