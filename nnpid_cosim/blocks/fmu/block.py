@@ -78,9 +78,11 @@ class FMUBlock(Block):
     instance_name : str, optional
         FMI instance name (default: the model identifier).
     direct_feedthrough : bool, optional
-        Override the feedthrough flag read from ``<ModelStructure>`` (an output that lists
-        an input in ``dependencies``, or that has no ``dependencies`` attribute, means
-        feedthrough).
+        Override the feedthrough flag. By default it is read from ``<ModelStructure>`` (an
+        output that lists an input in ``dependencies``, or that has no ``dependencies``
+        attribute, means feedthrough), except for FMI 2.0 Co-Simulation, whose calling
+        sequence allows no ``fmi2Get*`` after ``fmi2Set*`` without an ``fmi2DoStep`` in
+        between: there it is False.
     sample_period : float, optional
         Communication step T (s) of this FMU when it is slower than the master's step.
     tolerance : float, optional
@@ -184,7 +186,11 @@ class FMUBlock(Block):
         self.input_ports = {p.name: self._port(p) for p in self._in_map}
         self.output_ports = {p.name: self._port(p) for p in self._out_map}
         if direct_feedthrough is None:
-            direct_feedthrough = has_feedthrough(md, {v.name for v in outs})
+            # FMI 2.0 Co-Simulation forbids fmi2Get* after fmi2Set* without an fmi2DoStep in
+            # between (the slave's state machine), so its outputs never feed through
+            direct_feedthrough = (major, self.interface) != (2, "co-simulation") and (
+                has_feedthrough(md, {v.name for v in outs})
+            )
         self.direct_feedthrough = bool(direct_feedthrough)
         self._parameters = resolve_parameters(name, md, given, widths)
 
