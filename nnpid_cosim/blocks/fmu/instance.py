@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from fmpy.fmi1 import FMICallException
 
 from .description import FMUPort
 from .errors import STATUS_LABELS, FMUError
@@ -100,6 +101,9 @@ class ValueGroup:
 
     def to_signals(self, model: str) -> dict[str, np.ndarray]:
         """The buffer as float arrays by port; refuses integers a float64 cannot hold."""
+        if self.ctype is ctypes.c_double:  # the common case, as fast as possible
+            view = self.view
+            return {p.name: view[lo:hi].copy() for p, lo, hi in self.slices}
         out = {}
         for p, lo, hi in self.slices:
             raw = self.view[lo:hi]
@@ -111,8 +115,19 @@ class ValueGroup:
             out[p.name] = raw.astype(float)
         return out
 
-    def from_signals(self, inputs: Mapping[str, np.ndarray], model: str) -> bool:
-        """Write the inputs into the buffer (checked); return whether any value changed."""
+    def from_signals(
+        self, inputs: Mapping[str, np.ndarray], model: str, track: bool = False
+    ) -> bool:
+        """Write the inputs into the buffer (checked).
+
+        With ``track``, return whether any value changed (Model Exchange needs to know);
+        otherwise return True.
+        """
+        if self.kind == "real" and not track:  # the common case, as fast as possible
+            view = self.view
+            for p, lo, hi in self.slices:
+                view[lo:hi] = inputs[p.name]
+            return True
         changed = False
         for p, lo, hi in self.slices:
             value = np.asarray(inputs[p.name], dtype=float)
@@ -208,8 +223,6 @@ class FMUInstance:
     @contextlib.contextmanager
     def guard(self, function: str, t: float) -> Iterator[None]:
         """Turn a failed FMI call inside the block into an FMUError (instance unhealthy)."""
-        from fmpy.fmi1 import FMICallException
-
         try:
             yield
         except FMICallException as exc:
@@ -218,8 +231,11 @@ class FMUInstance:
 
     def call(self, function: str, t: float, *args: Any) -> Any:
         """Call the FMI function ``function`` with the instance and ``args``."""
-        with self.guard(function, t):
+        try:
             return getattr(self.fmu, function)(self.fmu.component, *args)
+        except FMICallException as exc:
+            self.healthy = False
+            raise self.error(exc, function, t) from exc
 
     # -- loading --------------------------------------------------------------------------
 
@@ -317,7 +333,7 @@ class FMUInstance:
         """Check and convert the inputs into the buffers; return whether any value changed."""
         changed = False
         for g in groups:
-            changed |= g.from_signals(inputs, self.model_identifier)
+            changed |= g.from_signals(inputs, self.model_identifier, track=True)
         return changed
 
     def flush(self, groups: list[ValueGroup], t: float) -> None:
@@ -327,8 +343,9 @@ class FMUInstance:
 
     def write(self, groups: list[ValueGroup], inputs: Mapping[str, np.ndarray], t: float) -> None:
         """Check the inputs, convert them and set them, one call per FMI type."""
-        self.stage(groups, inputs)
-        self.flush(groups, t)
+        for g in groups:
+            g.from_signals(inputs, self.model_identifier)
+            self.call(g.set_function, t, *g.args())
 
     def set_value(self, variable: Any, value: Any, t: float) -> None:
         """Set one variable (a parameter or start value; an array takes a sequence)."""
