@@ -237,9 +237,13 @@ def _bounce_times(t_end: float, h0=1.0, g=9.81, e=0.7) -> list[float]:
     return times
 
 
-@pytest.mark.parametrize("solver", ["cvode", "bdf", "radau"])
-def test_fmi2_model_exchange_state_time_and_step_events(ball2, solver):
-    r, block = _ball_run(ball2, solver=solver, tolerance=1e-10, parameters={"step_time": 0.5005})
+@pytest.mark.parametrize(
+    ("solver", "tolerance", "atol"),
+    [("cvode", 1e-10, 1e-7), ("bdf", 1e-9, 5e-6), ("radau", 1e-9, 1e-6)],
+)  # scipy's solvers restart at every communication step: less accurate for a tolerance
+def test_fmi2_model_exchange_state_time_and_step_events(ball2, solver, tolerance, atol):
+    r, block = _ball_run(ball2, solver=solver, tolerance=tolerance,
+                         parameters={"step_time": 0.5005})  # fmt: skip
     assert block.interface == "model-exchange"  # the FMU has no Co-Simulation
     # state events: one bounce per closed-form bounce time, counted at the right step
     times = _bounce_times(2.0)
@@ -251,7 +255,7 @@ def test_fmi2_model_exchange_state_time_and_step_events(ball2, solver):
     t1 = times[0]
     before = r.time < t1
     np.testing.assert_allclose(r["ball.h"][before], 1 - 9.81 * r.time[before] ** 2 / 2,
-                               rtol=0, atol=1e-6)  # fmt: skip
+                               rtol=0, atol=atol)  # fmt: skip
     # time events every 0.25 s: ticks and the Boolean lit
     np.testing.assert_array_equal(r["ball.ticks"], np.floor(r.time / 0.25 + 1e-9))
     np.testing.assert_array_equal(r["ball.lit"], np.floor(r.time / 0.25 + 1e-9) % 2)
