@@ -3,10 +3,11 @@
 The test FMU ``Lag2`` (C, compiled with gcc against fmpy's FMI headers) is two first-order
 lags ``tau x' = k u - x`` stepped exactly over each ``fmi2DoStep`` (zero-order hold of u):
 ``x <- a x + (1 - a) k u`` with ``a = exp(-h / tau)``; outputs ``y[1..2] = x`` (no direct
-feedthrough) and ``n_steps``, the number of ``fmi2DoStep`` calls. ``fail_time`` makes
-``fmi2DoStep`` fail (with a logged message) from that time on; ``tau <= 0`` makes
-``fmi2ExitInitializationMode`` fail. The binary also exports ``lag2_live_instances()`` so the
-tests can see that every instance is freed.
+feedthrough) and ``n_steps``, the number of ``fmi2DoStep`` calls, also as the Integer output
+``count = n_steps + offset`` (``offset`` an Integer parameter) and the Boolean output
+``odd``. ``fail_time`` makes ``fmi2DoStep`` fail (with a logged message) from that time on;
+``tau <= 0`` makes ``fmi2ExitInitializationMode`` fail. The binary also exports
+``lag2_live_instances()`` so the tests can see that every instance is freed.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ typedef struct {
     fmi2CallbackFunctions cb;
     char name[64];
     double u[2], x[2], k, tau, fail_time, n_steps;
-    int failed;
+    int failed, offset;
 } Comp;
 
 static int live = 0;
@@ -96,10 +97,25 @@ fmi2Status fmi2SetReal(fmi2Component cc, const fmi2ValueReference vr[], size_t n
     for (size_t i = 0; i < n; i++) { double *p = ref(c, vr[i]); if (!p || vr[i] == 2 || vr[i] == 3 || vr[i] == 7) return fmi2Error; *p = v[i]; }
     return fmi2OK;
 }
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) { return n ? fmi2Error : fmi2OK; }
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) { return n ? fmi2Error : fmi2OK; }
+fmi2Status fmi2GetInteger(fmi2Component cc, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
+    Comp *c = (Comp*)cc;
+    for (size_t i = 0; i < n; i++) switch (vr[i]) {
+        case 0: v[i] = c->offset; break;  case 1: v[i] = (int)c->n_steps + c->offset; break;
+        default: return fmi2Error;
+    }
+    return fmi2OK;
+}
+fmi2Status fmi2GetBoolean(fmi2Component cc, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
+    Comp *c = (Comp*)cc;
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 0) return fmi2Error; v[i] = ((int)c->n_steps) % 2; }
+    return fmi2OK;
+}
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) { return n ? fmi2Error : fmi2OK; }
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) { return n ? fmi2Error : fmi2OK; }
+fmi2Status fmi2SetInteger(fmi2Component cc, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
+    Comp *c = (Comp*)cc;
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 0) return fmi2Error; c->offset = v[i]; }
+    return fmi2OK;
+}
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) { return n ? fmi2Error : fmi2OK; }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) { return n ? fmi2Error : fmi2OK; }
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) { return fmi2Error; }
@@ -159,12 +175,20 @@ def model_description(y_dependencies: str = "") -> str:
         variability="fixed" initial="exact"><Real start="1e300" unit="s"/></ScalarVariable>
     <ScalarVariable name="n_steps" valueReference="7" causality="output" variability="discrete"
         initial="exact"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="offset" valueReference="0" causality="parameter" variability="fixed"
+        initial="exact"><Integer start="0" min="-1000000000"/></ScalarVariable>
+    <ScalarVariable name="count" valueReference="1" causality="output" variability="discrete"
+        initial="exact"><Integer start="0"/></ScalarVariable>
+    <ScalarVariable name="odd" valueReference="0" causality="output" variability="discrete"
+        initial="exact"><Boolean start="false"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
       <Unknown index="3"{dep}/>
       <Unknown index="4"{dep}/>
       <Unknown index="8" dependencies=""/>
+      <Unknown index="10" dependencies=""/>
+      <Unknown index="11" dependencies=""/>
     </Outputs>
   </ModelStructure>
 </fmiModelDescription>
@@ -228,7 +252,11 @@ def test_ports_units_and_feedthrough_come_from_the_model_description(lag2_fmu):
     assert {n: (p.width, p.unit) for n, p in block.output_ports.items()} == {
         "y": (2, "rad"),
         "n_steps": (1, "1"),
+        "count": (1, "1"),
+        "odd": (1, "1"),
     }
+    assert block.output_ports["count"].kind == "integer"
+    assert block.output_ports["odd"].kind == "boolean"
     assert block.port_map["u"].variables == ("u[1]", "u[2]")
     assert block.port_map["y"].value_references == (2, 3)
     assert block.direct_feedthrough is False
@@ -261,7 +289,7 @@ def test_fmu_in_a_diagram_agrees_with_fmpy_simulate_fmu(lag2_fmu):
     d.add("mux", Gain([[1.0], [0.0]], input_unit="V"))
     d.add("mux2", Gain([[0.0], [1.0]], input_unit="V"))
     d.add("sum", Sum("++", width=2, unit="V"))
-    d.add("lag", FMUBlock(lag2_fmu, parameters={"k": 1.5, "tau": 0.05}))
+    d.add("lag", FMUBlock(lag2_fmu, parameters={"k": 1.5, "tau": 0.05, "offset": -123_456_789}))
     d.connect("u1.y", "mux.u")
     d.connect("u2.y", "mux2.u")
     d.connect("mux.y", "sum.u1")
@@ -277,15 +305,19 @@ def test_fmu_in_a_diagram_agrees_with_fmpy_simulate_fmu(lag2_fmu):
     )
     ref = fmpy.simulate_fmu(
         str(lag2_fmu), fmi_type="CoSimulation", start_time=0.0, stop_time=t_end,
-        output_interval=h, input=signal, start_values={"k": 1.5, "tau": 0.05},
-        output=["y[1]", "y[2]", "n_steps"],
+        output_interval=h, input=signal,
+        start_values={"k": 1.5, "tau": 0.05, "offset": -123_456_789},
+        output=["y[1]", "y[2]", "n_steps", "count"],
     )  # fmt: skip
     assert len(ref) == len(r.time)
     np.testing.assert_allclose(ref["time"], r.time, rtol=0, atol=1e-12)
     np.testing.assert_allclose(r["lag.y"][:, 0], ref["y[1]"], rtol=0, atol=1e-14)
     np.testing.assert_allclose(r["lag.y"][:, 1], ref["y[2]"], rtol=0, atol=1e-14)
-    # one fmi2DoStep per communication step
+    # one fmi2DoStep per communication step, also as Integer and Boolean outputs
     np.testing.assert_array_equal(r["lag.n_steps"], np.arange(len(r.time)))
+    np.testing.assert_array_equal(r["lag.count"], ref["count"].astype(float))
+    np.testing.assert_array_equal(r["lag.count"], np.arange(len(r.time)) - 123_456_789)
+    np.testing.assert_array_equal(r["lag.odd"], np.arange(len(r.time)) % 2)
     # and both equal the closed-form discrete solution
     np.testing.assert_allclose(
         r["lag.y"][:, 0], lag_closed_form(r["sum.y"][:, 0], h, 1.5, 0.05), rtol=0, atol=1e-14
@@ -308,7 +340,7 @@ def test_fmu_with_a_sample_period_is_stepped_on_its_ticks_only(lag2_fmu):
 
 def test_unknown_parameter_is_an_error_listing_the_settable_ones(lag2_fmu):
     with pytest.raises(FMUError, match=r"unknown variable 'gain'.*Settable parameters: "
-                       r"fail_time, k, tau"):  # fmt: skip
+                       r"fail_time, k, offset, tau"):  # fmt: skip
         FMUBlock(lag2_fmu, parameters={"gain": 2.0})
     with pytest.raises(FMUError, match=r"'y\[1\]' cannot be set \(causality output"):
         FMUBlock(lag2_fmu, parameters={"y[1]": 2.0})
