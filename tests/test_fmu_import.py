@@ -462,3 +462,13 @@ tolerance = 1e-8
         expected = r"d.toml:8: block 'ball' \(FMUBlock\): ValueError: FMUBlock: solver 'rk4'; "
         with pytest.raises(DiagramFileError, match=expected + "accepted: cvode, bdf, radau"):
             loads_diagram(text.replace('"radau"', '"rk4"'), source="d.toml")
+
+
+def test_a_port_kind_outside_the_three_is_refused():
+    from nnpid_cosim.blocks import Port
+
+    assert Port(2, "1", kind="integer").kind == "integer" and Port().kind == "real"
+    with pytest.raises(
+        ValueError, match="Port kind must be one of real, integer, boolean, got 'text'"
+    ):
+        Port(1, kind="text")
