@@ -215,10 +215,15 @@ def test_nnpid_ac_state_is_inspectable_and_sane(plant):
     ctrl = make_controller("nnpid-ac", seed=100)
     closed_loop(ctrl, plant, 500)
     p = ctrl.covariance
-    assert p.shape == (4, 6, 6) and np.allclose(p, np.swapaxes(p, 1, 2))
+    s = np.array(ctrl.state["S"])
+    assert p.shape == (4, 6, 6) and np.array_equal(s, np.tril(s))  # a lower square root
+    assert np.all(np.diagonal(s, axis1=1, axis2=2) > 0)  # so P = S S^T is positive definite
     assert np.all(np.linalg.eigvalsh(p) > 0)
     assert ctrl.weights.shape == (4, 6) and ctrl.effective_gains.shape == (4, 3)
-    assert ctrl.guard_events.dtype.kind == "i" and ctrl.downdate_failures.dtype.kind == "i"
+    # the counters count samples of 500: integers in [0, 500], as stored in the state
+    for counts, key in ((ctrl.guard_events, "guard_events"),
+                        (ctrl.downdate_failures, "downdate_failures")):  # fmt: skip
+        assert np.array_equal(counts, ctrl.state[key]) and np.all((counts >= 0) & (counts <= 500))
     assert np.all(ctrl.r_noise >= ctrl.r_min)
     assert np.all(ctrl.sensitivity > 0)  # actuator polarity kept
 

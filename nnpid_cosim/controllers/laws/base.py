@@ -11,8 +11,9 @@ with the state ``x`` in the layout of
 :meth:`~nnpid_cosim.controllers.base.JointController.pack_state`, references and measurements
 ``r``, ``y`` (rad, 4 each), the numeric settings ``p`` (:attr:`ControlLaw.parameters`), the
 saturated commands ``u`` (V) and the diagnostics ``d`` (:attr:`ControlLaw.diagnostics`). The
-law is written once for one joint (an SX function, see :mod:`.symbolic`) and applied to the 4
-joints by an MX wrapper that is not expanded: 4 calls of one generated C function.
+law is written once for one joint (an SX function, see :mod:`.symbolic`, with common
+subexpressions merged: the cubature points share most of their hidden activations) and applied
+to the 4 joints by an MX wrapper that is not expanded: 4 calls of one generated C function.
 
 Structural options (the cubature rule, the activation, the innovation form, the Kd
 projection, ...) select the function; numeric settings are entries of ``p``, so a sweep over
@@ -233,7 +234,7 @@ def build_function(spec: JointLawSpec) -> ca.Function:
     d = ca.vertcat(*[ca.SX(diag[name]) for name in spec.diagnostics])
     joint = ca.Function(
         f"{spec.name}_joint", [xj, rj, yj, pj], [x_next, ca.SX(u), d],
-        ["x", "r", "y", "p"], ["x_next", "u", "diag"],
+        ["x", "r", "y", "p"], ["x_next", "u", "diag"], {"cse": True},
     )  # fmt: skip
     # -- the 4-joint MX wrapper (not expanded) --------------------------------------------
     offsets, off = {}, 0

@@ -141,11 +141,13 @@ def scales(p: dict) -> tuple:
     return p["c_P"], p["c_I"], p["c_D"]
 
 
-def actor_command(name: str, w: list, x: list, u_max, a2=None):
+def actor_command(name: str, w: list, x: list, u_max, a2=None, nan_safe: bool = True):
     """:meth:`~nnpid_cosim.controllers.actor.PIDActor.command` for one joint.
 
     Returns the saturated command, the raw command and the pre-activations; ``a2`` is added
-    to the I pre-activation (``integral="recurrence"``).
+    to the I pre-activation (``integral="recurrence"``). ``nan_safe=False`` saturates with
+    plain ``fmin``/``fmax`` (cheaper; for the cubature points, whose NaN reaches the command
+    through the innovation anyway).
     """
     pre = [w[j] * x[j] for j in range(3)]
     if a2 is not None:
@@ -155,7 +157,8 @@ def actor_command(name: str, w: list, x: list, u_max, a2=None):
     total = total + w[4] * hidden[1]
     total = total + w[5] * hidden[2]
     v = u_max * total
-    return clip(v, -u_max, u_max), v, pre
+    u = clip(v, -u_max, u_max) if nan_safe else ca.fmin(ca.fmax(v, -u_max), u_max)
+    return u, v, pre
 
 
 def effective_gains(actor: PIDActor, w: list, p: dict) -> dict:

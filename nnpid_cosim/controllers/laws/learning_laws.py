@@ -37,6 +37,7 @@ from .symbolic import (
     clip,
     lower_solve_transposed,
     matmul,
+    scalar_statistics,
     structured_scalar_update,
 )
 
@@ -135,19 +136,22 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
         u_max = p["u_max"]
         (e, _, d), x, a2, g, new = _inputs(state, r, y, p, ctrl, recurrence)
         s = _time_update(state["S"], p["q"])
-        u_pts = [actor_command(activation, pt, x, u_max, a2)[0] for pt in _points(w, s, xi)]
+        u_pts = [
+            actor_command(activation, pt, x, u_max, a2, nan_safe=False)[0]
+            for pt in _points(w, s, xi)
+        ]
         if rs.derivative == "error":
             de = d * p["ts"]
         else:
             de = ca.if_else(state["started"] > 0.0, e - state["e_prev"], 0.0)
+        # the successor errors e_hat_i = e + H (de - g (U_i - u_{k-1})) are affine in U_i:
+        # their weighted mean is e_bar = e + H (de - g (u_hat - u_{k-1})) and their weighted
+        # mean square e_bar^2 + (H g)^2 sum W_i (U_i - u_hat)^2 (the weights sum to 1)
         horizon = p["horizon"]
-        e_hat = [e + horizon * (de - g * (u - state["u1"])) for u in u_pts]
-        e_bar = ca.SX(0.0)
-        mean_sq = ca.SX(0.0)
-        for i, eh in enumerate(e_hat):
-            e_bar = e_bar + eh * float(wts[i])
-            mean_sq = mean_sq + (0.5 * eh * eh) * float(wts[i])
-        value = 0.5 * e * e + p["gamma"] * mean_sq
+        stats = scalar_statistics(u_pts, wts)
+        e_bar = e + horizon * (de - g * (stats["u_hat"] - state["u1"]))
+        hg = horizon * g
+        value = 0.5 * e * e + p["gamma"] * (0.5 * (e_bar * e_bar + hg * hg * stats["spread"]))
         polarity = ca.sign(p["g0"])
         if ctrl.innovation == "signed":
             nu = p["kappa"] * polarity * e_bar
@@ -220,7 +224,10 @@ def ckf_nnpid_spec(ctrl) -> JointLawSpec:
         s_prior, a = s, None
         for _ in range(iterations):
             s_prior = s
-            u_pts = [actor_command(activation, pt, x, u_max)[0] for pt in _points(w, s, xi)]
+            u_pts = [
+                actor_command(activation, pt, x, u_max, nan_safe=False)[0]
+                for pt in _points(w, s, xi)
+            ]
             upd = structured_scalar_update(
                 w, s, xi, wts, u_pts, p["r"], nu, p["guard_eps"] if guarded else None
             )

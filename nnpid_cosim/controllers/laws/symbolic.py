@@ -25,6 +25,7 @@ __all__ = [
     "lower_solve_transposed",
     "guard_scalar",
     "downdate_factor",
+    "scalar_statistics",
     "structured_scalar_update",
     "activation",
 ]
@@ -147,6 +148,15 @@ def downdate_factor(aw: list) -> tuple[list[list], ca.SX]:
     return low, ok
 
 
+def scalar_statistics(u_points: list, weights: np.ndarray) -> dict:
+    """:math:`\\hat u = \\sum W_i U_i` and the spread :math:`\\sum W_i (U_i - \\hat u)^2`."""
+    m = len(u_points)
+    u_hat = _sum([float(weights[i]) * u_points[i] for i in range(m)])
+    udev = [u_points[i] - u_hat for i in range(m)]
+    spread = _sum([(udev[i] * udev[i]) * float(weights[i]) for i in range(m)])
+    return {"u_hat": u_hat, "udev": udev, "spread": spread}
+
+
 def structured_scalar_update(
     w: list, s: list[list], xi: np.ndarray, weights: np.ndarray, u_points: list, r, nu, eps
 ) -> dict:
@@ -164,10 +174,9 @@ def structured_scalar_update(
     """
     n = len(w)
     m = len(u_points)
-    u_hat = _sum([float(weights[i]) * u_points[i] for i in range(m)])
-    udev = [u_points[i] - u_hat for i in range(m)]
+    stats = scalar_statistics(u_points, weights)
+    u_hat, udev, spread = stats["u_hat"], stats["udev"], stats["spread"]
     wu = [float(weights[i]) * udev[i] for i in range(m)]
-    spread = _sum([(udev[i] * udev[i]) * float(weights[i]) for i in range(m)])
     a = [_sum([wu[i] * float(xi[i, k]) for i in range(m) if xi[i, k] != 0.0]) for k in range(n)]
     b = _sum([a[k] * a[k] for k in range(n)])
     pzz = spread + r

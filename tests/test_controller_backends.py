@@ -1,0 +1,294 @@
+"""The compiled control laws in closed loop and at their branches, the guard at its boundary,
+NaN handling, and behavioural checks of NNPID-AC and CKF-NNPID that do not use the code.
+
+* closed loops: for every registered controller the compiled and numpy blocks, each against
+  the nonlinear arm, agree to 1e-9 rad in q over 5 s on ``no-load`` and ``max-load``, seeds
+  100 and 101 (plain loops of ``plant.step`` and ``step_control``: the master adds nothing
+  to compare and costs time);
+* one step at each branch from constructed states: the guard firing, failed downdates, the
+  first samples, saturation and anti-windup;
+* NaN in, NaN out (the generated ``fmin``/``fmax`` would swallow it);
+* the guard at its boundary (numpy and compiled alike);
+* the effective Kd stays >= 0 under the projection, and the critic's successor-error
+  prediction recomputed by hand in the test equals the controller's.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from nnpid_cosim.constants import STEP
+from nnpid_cosim.controllers import CONTROLLERS, NNPIDAC, PID, make_controller
+from nnpid_cosim.controllers.laws.symbolic import guard_scalar as guard_scalar_sx
+from nnpid_cosim.estimation import cubature_rule
+from nnpid_cosim.estimation.guard import (
+    DEFAULT_GUARD_EPS,
+    guard_pzz,
+    guard_scalar,
+    resolve_guard_eps,
+)
+from nnpid_cosim.plants import Q_REF, ArmParameters, ArmPlant
+from nnpid_cosim.plants.compiled import CompiledFunction
+from nnpid_cosim.scenarios import get_scenario
+
+NAMES = list(CONTROLLERS)
+STEPS = round(5.0 / STEP)
+
+
+@pytest.fixture(scope="module")
+def plants():
+    return {
+        name: ArmPlant(ArmParameters(payload=get_scenario(name).payload), h=STEP)
+        for name in ("no-load", "max-load")
+    }
+
+
+def closed_loop(ctrl, plant, q0, steps=STEPS, record=None):
+    """q (steps+1, 4) of ``ctrl`` against the arm; ``record(ctrl)`` is called every sample."""
+    x = plant.initial_state(q0)
+    q = np.empty((steps + 1, 4))
+    q[0] = x[:4]
+    zero = np.zeros(4)
+    for k in range(steps):
+        u = ctrl.step_control(Q_REF, x[:4])
+        if record is not None:
+            record(ctrl)
+        x = plant.step(x, u, zero)
+        q[k + 1] = x[:4]
+    return q
+
+
+# ---------------------------------------------------------------------------------------
+# compiled against numpy in closed loop
+# ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("scenario", ["no-load", "max-load"])
+@pytest.mark.parametrize("name", NAMES)
+def test_compiled_and_numpy_closed_loops_agree(name, scenario, plants):
+    q0 = np.array(get_scenario(scenario).q0)
+    for seed in (100, 101):
+        compiled = make_controller(name, seed=seed)
+        assert compiled.backend == "compiled"
+        q_c = closed_loop(compiled, plants[scenario], q0)
+        q_n = closed_loop(make_controller(name, seed=seed, backend="numpy"), plants[scenario], q0)
+        assert np.abs(q_c - q_n).max() <= 1e-9, f"{name} {scenario} seed {seed}"
+        assert np.ptp(q_c, axis=0).min() > 0.05  # every joint moved (rad)
+
+
+# ---------------------------------------------------------------------------------------
+# one step at each branch
+# ---------------------------------------------------------------------------------------
+
+
+def _one_step(ctrl_c, ctrl_n, state, r, y):
+    ctrl_c.state = state
+    ctrl_n.state = state
+    return ctrl_c.step_control(r, y), ctrl_n.step_control(r, y)
+
+
+def _random_filter_state(ctrl, rng, s_scale, r_value):
+    state = {k: np.array(v) for k, v in ctrl.initial_state().items()}
+    state["w"] = rng.standard_normal((4, 6)) * 2.0
+    low = np.tril(rng.standard_normal((4, 6, 6))) * s_scale
+    idx = np.arange(6)
+    low[:, idx, idx] = np.abs(low[:, idx, idx]) + 0.1 * s_scale
+    state["S"] = low
+    state["R"] = np.full(4, r_value)
+    state["started"] = np.ones(1)
+    state["n_samples"] = np.full(1, 10.0)
+    state["k"] = np.full(1, 1e9)  # R_k = 0.99 R_{k-1} + 0.01 nu^2 stays tiny
+    state["e_prev"] = rng.uniform(-0.5, 0.5, 4)
+    state["u1"] = rng.uniform(-5, 5, 4)
+    return state
+
+
+@pytest.mark.parametrize(("options", "counter"), [
+    ({"r_min": 0.0, "kappa": 1e-3}, "guard_events"),
+    ({"r_min": 0.0, "kappa": 1e-3, "guard_eps": None}, "downdate_failures"),
+])  # fmt: skip
+def test_guard_and_failed_downdate_branches_agree(options, counter):
+    """Random states with a tiny R (and a tiny innovation, so that R stays tiny): the jia5
+    rule's signed weights make C = P_uu - B small or negative, so the guard fires (or,
+    without it, downdates fail)."""
+    rng = np.random.default_rng(11)
+    ctrl_c = NNPIDAC(seed=0, q=0.0, **options)
+    ctrl_n = NNPIDAC(seed=0, q=0.0, backend="numpy", **options)
+    events = 0
+    for _ in range(150):
+        state = _random_filter_state(ctrl_n, rng, 10.0 ** rng.uniform(-1, 1), 1e-9)
+        y = Q_REF + rng.uniform(-1.0, 1.0, 4)
+        u_c, u_n = _one_step(ctrl_c, ctrl_n, state, Q_REF, y)
+        np.testing.assert_allclose(u_c, u_n, rtol=0, atol=1e-9)
+        fired = ctrl_n.state[counter] - state[counter]
+        assert np.array_equal(ctrl_c.state[counter] - state[counter], fired)
+        for key in ("w", "S"):
+            scale = 1.0 + np.abs(ctrl_n.state[key]).max()
+            np.testing.assert_allclose(ctrl_c.state[key], ctrl_n.state[key], atol=1e-9 * scale)
+        assert np.all(np.isfinite(ctrl_c.state["S"]))  # a failed downdate leaks no NaN
+        events += int(fired.sum())
+        if counter == "downdate_failures":
+            failed = fired > 0
+            assert np.array_equal(ctrl_c.state["S"][failed], state["S"][failed])  # prior kept
+            assert np.array_equal(ctrl_c.state["w"][failed], state["w"][failed])
+    assert events >= 10, f"only {events} {counter} in 600 joint-steps: the branch was not hit"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_first_sample_has_no_derivative_kick_and_matches(name):
+    ctrl_c = make_controller(name, seed=100)
+    ctrl_n = make_controller(name, seed=100, backend="numpy")
+    y0 = Q_REF - np.array([0.3, -0.2, 0.1, 0.05])
+    for k in range(3):  # the first samples: started = 0, then the sensitivity's n < 2
+        y = y0 + 1e-3 * k
+        np.testing.assert_allclose(
+            ctrl_c.step_control(Q_REF, y), ctrl_n.step_control(Q_REF, y), rtol=0, atol=1e-12
+        )
+        if k == 0:
+            assert np.array_equal(ctrl_c.state["d"], np.zeros(4))  # bumpless start
+    pid = PID(kp=2.0, ki=3.0, kd=7.0)
+    e = Q_REF - y0
+    np.testing.assert_allclose(pid.step_control(Q_REF, y0), 2.0 * e + 3.0 * STEP * e, atol=1e-15)
+
+
+def test_saturation_and_anti_windup_branches():
+    ctrl_c, ctrl_n = PID(), PID(backend="numpy")
+    y = Q_REF - np.array([1.0, -1.0, 0.5, -0.5])  # 25 V/rad x 0.5 rad: saturated
+    for _ in range(50):
+        u_c, u_n = ctrl_c.step_control(Q_REF, y), ctrl_n.step_control(Q_REF, y)
+        assert np.array_equal(u_c, np.array([5.0, -5.0, 5.0, -5.0]))
+        assert np.array_equal(u_c, u_n)
+    # conditional integration: only the first sample integrated
+    np.testing.assert_allclose(ctrl_c.state["z"], STEP * (Q_REF - y), rtol=0, atol=1e-15)
+    free = PID(anti_windup=False)
+    for _ in range(50):
+        free.step_control(Q_REF, y)
+    np.testing.assert_allclose(free.state["z"], 50 * STEP * (Q_REF - y), rtol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------
+# NaN in, NaN out
+# ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+@pytest.mark.parametrize("name", NAMES)
+def test_nan_measurement_gives_nan_command(name, backend):
+    ctrl = make_controller(name, seed=100, backend=backend)
+    for _ in range(5):
+        ctrl.step_control(Q_REF, Q_REF - 0.1)
+    y = Q_REF - 0.1
+    y[1] = np.nan
+    u = ctrl.outputs(0.0, {"r": Q_REF, "y": y})["u"]
+    assert np.isnan(u[1]), f"{name}/{backend}: a NaN measurement gave u = {u[1]} V"
+    if name.startswith("pid"):
+        assert np.all(np.isfinite(u[[0, 2, 3]]))  # the other joints are independent
+
+
+# ---------------------------------------------------------------------------------------
+# the guard at its boundary (issue #16 item 1)
+# ---------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def compiled_guard():
+    pzz, b, r, eps = (ca.SX.sym(n) for n in ("pzz", "b", "r", "eps"))
+    out, fired = guard_scalar_sx(pzz, b, r, eps)
+    return CompiledFunction(ca.Function("guard_scalar", [pzz, b, r, eps], [out, fired]))
+
+
+def test_guard_boundary_numpy_and_compiled(compiled_guard):
+    eps = DEFAULT_GUARD_EPS
+    # C / Pzz = 0.07 > eps: no firing, P_zz unchanged
+    for b, fires in ((0.93, False), (0.97, True)):
+        new, fired = guard_scalar(np.array([1.0]), np.array([b]), np.array([0.1]), eps)
+        new_c, fired_c = compiled_guard(1.0, b, 0.1, eps)
+        new3, fired3 = guard_pzz(np.ones((1, 1, 1)), np.full((1, 1, 1), b), np.ones((1, 1, 1)), eps)
+        assert bool(fired[0]) is fires and bool(fired_c[0]) is fires and bool(fired3[0]) is fires
+        expected = b / (1.0 - 0.05) if fires else 1.0
+        assert new[0] == expected and new_c[0] == expected and new3[0, 0, 0] == expected
+    assert 0.97 / 0.95 == pytest.approx(1.0210526315789474, abs=0)
+
+
+def test_guard_auto_resolves_to_005_for_signed_weights():
+    _, w_jia = cubature_rule("jia5", 6)
+    assert w_jia.min() < 0
+    assert resolve_guard_eps("auto", w_jia) == 0.05
+    assert resolve_guard_eps("auto", cubature_rule("ckf3", 6)[1]) is None
+    assert resolve_guard_eps("auto", cubature_rule("stroud53", 6)[1]) is None
+    law = make_controller("nnpid-ac").law
+    assert {p.name: p.value for p in law.parameters}["guard_eps"] == 0.05
+
+
+# ---------------------------------------------------------------------------------------
+# behaviour, independent of the implementation (issue #16 item 4)
+# ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["nnpid-ac", "ckf-nnpid"])
+def test_projection_keeps_the_effective_kd_nonnegative_under_max_load(name, plants):
+    ctrl = make_controller(name, seed=100)
+    assert ctrl.kd_projection
+    kd_min = []
+
+    def record(c):
+        w = c.state["w"]
+        # effective Kd = u_max w2_D phi'(0) w1_D / c_D, from the weights themselves
+        kd = c.u_max * w[:, 5] * w[:, 2] * c.actor.slope0 / c.actor.scales[2]
+        kd_min.append(kd.min())
+        assert kd.min() == pytest.approx(min(c.diagnostics[f"kd[{j}]"] for j in range(1, 5)))
+
+    closed_loop(ctrl, plants["max-load"], np.array(get_scenario("max-load").q0), record=record)
+    assert min(kd_min) >= 0.0
+    # without the projection the learning does drive Kd negative (the test can fail)
+    free = make_controller(name, seed=100, kd_projection=False)
+    neg = []
+    closed_loop(
+        free, plants["max-load"], np.array(get_scenario("max-load").q0), steps=1000,
+        record=lambda c: neg.append((c.state["w"][:, 5] * c.state["w"][:, 2]).min()),
+    )  # fmt: skip
+    assert min(neg) < 0.0
+
+
+def _by_hand_critic(ctrl, state, r, y, g):
+    """NNPID-AC's critic, written out from the paper's equations with plain loops."""
+    e = r - y
+    e_prev = state["e_prev"]
+    s = np.linalg.cholesky(state["S"] @ np.swapaxes(state["S"], 1, 2) + ctrl.q * np.eye(6))
+    xi, wts = cubature_rule(ctrl.rule, 6)
+    z = np.clip(state["z"] + STEP * e, -1.0, 1.0)
+    w, v_prev = state["w"], state["v_prev"]  # conditional integration while saturated
+    hold = (np.abs(v_prev) > ctrl.u_max) & (w[:, 1] * w[:, 4] * e * v_prev > 0)
+    z = np.where(hold, state["z"], z)
+    d = (e - e_prev) / STEP
+    c_p, c_i, c_d = ctrl.actor.scales
+    horizon = ctrl.horizon
+    e_bar, value = np.zeros(4), 0.5 * e**2
+    for j in range(4):
+        for i in range(len(wts)):
+            point = state["w"][j] + s[j] @ xi[i]
+            v = 0.0
+            for inp, k in ((e[j] / c_p, 0), (z[j] / c_i, 1), (d[j] / c_d, 2)):
+                v += point[3 + k] * np.tanh(0.5 * point[k] * inp)
+            u_i = min(max(ctrl.u_max * v, -ctrl.u_max), ctrl.u_max)
+            # one-step successor error, H samples ahead
+            e_hat = e[j] + horizon * ((e[j] - e_prev[j]) - g[j] * (u_i - state["u1"][j]))
+            e_bar[j] += wts[i] * e_hat
+            value[j] += ctrl.gamma * wts[i] * 0.5 * e_hat**2
+    return e_bar, value
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_critic_successor_error_prediction_by_hand(backend, plants):
+    ctrl = make_controller("nnpid-ac", seed=100, backend=backend)
+    assert ctrl.horizon == 10.0 and ctrl.innovation == "signed"
+    closed_loop(ctrl, plants["no-load"], np.array(get_scenario("no-load").q0), steps=300)
+    state = {k: np.array(v) for k, v in ctrl.state.items()}
+    y = Q_REF - np.array([0.02, -0.03, 0.01, 0.04])
+    ctrl.step_control(Q_REF, y)
+    g = ctrl.state["g"]  # the sensitivity estimate of this sample (tested elsewhere)
+    e_bar, value = _by_hand_critic(ctrl, state, Q_REF, y, g)
+    np.testing.assert_allclose(ctrl.state["nu"], ctrl.kappa * e_bar, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ctrl.state["value"], value, rtol=1e-9, atol=1e-15)
