@@ -46,6 +46,8 @@ DEFAULT_TS = STEP
 DEFAULT_U_MAX = 5.0
 
 
+_SHAPE = (N_JOINTS,)
+
 #: accepted values of ``backend``
 BACKENDS = ("compiled", "casadi", "numpy")
 
@@ -209,11 +211,16 @@ class JointController(Block):
             raise ValueError(f"{type(self).__name__} has direct feedthrough and needs inputs")
         r, y = inputs["r"], inputs["y"]
         if self._runner is not None:
-            self._check_inputs(r, y)
-            self._r_in[:] = r
-            self._y_in[:] = y
+            try:
+                self._r_in[:] = r
+                self._y_in[:] = y
+            except (ValueError, TypeError):
+                self._check_inputs(r, y)
+                raise
+            if r.shape != _SHAPE or y.shape != _SHAPE:  # a scalar would broadcast
+                self._check_inputs(r, y)
             self._evaluate()
-            self._pending = (t, inputs, r, y, self._r_in.copy(), self._y_in.copy())
+            self._pending = (t, inputs, r, y)
             return {"u": self._u_out.copy()}
         r = _vec(r, "input r")
         y = _vec(y, "input y")
@@ -227,14 +234,11 @@ class JointController(Block):
         pend = self._pending
         if self._runner is not None:
             r, y = inputs["r"], inputs["y"]
-            fresh = (
-                pend is not None
-                and pend[0] == t
-                and (
-                    (pend[1] is inputs and pend[2] is r and pend[3] is y and not r.flags.writeable
-                     and not y.flags.writeable)
-                    or (np.array_equal(pend[4], r) and np.array_equal(pend[5], y))
-                )
+            # the master hands the same dict of read-only views to outputs() and step()
+            fresh = pend is not None and pend[0] == t and (
+                (pend[1] is inputs and pend[2] is r and pend[3] is y
+                 and not (r.flags.writeable or y.flags.writeable))
+                or (np.array_equal(self._r_in, r) and np.array_equal(self._y_in, y))
             )  # fmt: skip
             if not fresh:
                 self._check_inputs(r, y)
