@@ -184,17 +184,17 @@ def arm_python_control() -> Callable[[], np.ndarray]:
 
     arm = control.nlsys(
         upd, out, states=12, dt=H, name="arm",
-        inputs=[f"u[{j}]" for j in range(4)] + [f"tau_d[{j}]" for j in range(4)],
-        outputs=[f"q[{j}]" for j in range(4)],
+        inputs=[f"u[{j}]" for j in range(1, 5)] + [f"tau_d[{j}]" for j in range(1, 5)],
+        outputs=[f"q[{j}]" for j in range(1, 5)],
     )  # fmt: skip
     loop = control.interconnect(
         [ctl_sys, arm],
         connections=[
-            *[[f"ctl.y[{j}]", f"arm.q[{j}]"] for j in range(4)],
-            *[[f"arm.u[{j}]", f"ctl.u[{j}]"] for j in range(4)],
+            *[[f"ctl.y[{j}]", f"arm.q[{j}]"] for j in range(1, 5)],
+            *[[f"arm.u[{j}]", f"ctl.u[{j}]"] for j in range(1, 5)],
         ],
-        inplist=[f"ctl.r[{j}]" for j in range(4)] + [f"arm.tau_d[{j}]" for j in range(4)],
-        outlist=[f"arm.q[{j}]" for j in range(4)],
+        inplist=[f"ctl.r[{j}]" for j in range(1, 5)] + [f"arm.tau_d[{j}]" for j in range(1, 5)],
+        outlist=[f"arm.q[{j}]" for j in range(1, 5)],
     )
     n = round(T_END / H) + 1
     T = np.arange(n) * H

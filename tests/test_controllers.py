@@ -293,3 +293,47 @@ def test_as_iosys_in_interconnect_matches_the_block_in_the_master(name):
     assert np.abs(u_io - res["ctl.u"][:steps]).max() < 1e-9
     assert np.abs(y_io - res["plant.y"][:steps]).max() < 1e-12
     assert np.ptp(y_io, axis=0).min() > 0.05  # every joint moved (rad)
+
+
+@pytest.mark.parametrize("name", ["pid-tuned", "nnpid-ac"])
+def test_interconnect_auto_connects_the_linearised_plant_by_name(name):
+    """The docs/controllers.md example, as written: 1-based names, c2d with a name."""
+    import warnings
+
+    from nnpid_cosim.constants import STEP
+    from nnpid_cosim.plants.linear import linearize
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a shifted or unconnected signal only warns
+        # deviations from the hanging pose, where the holding command is 0 V
+        plant = linearize(ArmParameters(), Q0_HANGING, model="quasi-static")
+        arm = control.c2d(plant[:4, :], STEP, "zoh", name="arm",
+                          outputs=[f"y[{j}]" for j in range(1, 5)])  # fmt: skip
+        ctl = make_controller(name, seed=100).as_iosys(name="ctl")
+        loop = control.interconnect(
+            [ctl, arm],
+            inplist=[f"r[{j}]" for j in range(1, 5)] + [f"tau_d[{j}]" for j in range(1, 5)],
+            outlist=[f"y[{j}]" for j in range(1, 5)] + [f"u[{j}]" for j in range(1, 5)],
+        )
+    assert ctl.input_labels[:4] == ["r[1]", "r[2]", "r[3]", "r[4]"]
+    assert ctl.output_labels == ["u[1]", "u[2]", "u[3]", "u[4]"]
+    steps = 300
+    r_dev = Q_REF - Q0_HANGING  # the controllers see only e = r - y: offsets cancel
+    inputs = np.zeros((8, steps))
+    inputs[:4] = r_dev[:, None]
+    resp = control.input_output_response(
+        loop, np.arange(steps) * STEP, inputs, X0=np.concatenate([ctl.x0, np.zeros(arm.nstates)])
+    )
+    # the same loop by hand: x+ = A x + B u, y = C x (joint j of the plant to joint j)
+    block = make_controller(name, seed=100)
+    x = np.zeros(arm.nstates)
+    y_hand, u_hand = [], []
+    for _ in range(steps):
+        y = arm.C @ x
+        u = block.step_control(r_dev, y)
+        y_hand.append(y)
+        u_hand.append(u)
+        x = arm.A @ x + arm.B[:, :4] @ u
+    assert np.abs(resp.outputs[:4].T - np.array(y_hand)).max() < 1e-12
+    assert np.abs(resp.outputs[4:].T - np.array(u_hand)).max() < 1e-9
+    assert np.ptp(np.array(y_hand), axis=0).min() > 0.05  # every joint moved (rad)
