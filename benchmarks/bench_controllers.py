@@ -1,23 +1,22 @@
-"""Cost of one control step (all 4 joints) per controller and cubature rule.
+"""Cost of one control step (all 4 joints) per controller, compiled against numpy, and the
+wall time of one 5 s closed loop (plant + controller + master).
 
-For each registered controller (and, for the CKF-based ones, each cubature rule) the script
-warms the controller up on a moving measurement, then times ``step_control(r, y)`` -- the
-whole per-sample law for the 4 joints: regressors, sensitivity estimate, time update,
-cubature points, actor at every point, critic, SRCKF update, posterior command -- and
-reports the median over repeats in microseconds per step, with the machine it ran on.
+For each registered controller (and a few rule variants) the script builds the block with
+``backend="compiled"`` (the CasADi law compiled to C, the default) and ``backend="numpy"``
+(the reference), warms it up on a moving measurement and times
 
-It also relates NNPID-AC's time to the arithmetic it needs. Per joint and step with
-m points and n = 6 weights: points :math:`w + S\\xi_i` (about m n (n+1) flops with S lower
-triangular), the actor at every point (about 15 m plus 3 m tanh), the statistics and the
-cross covariance (about 2 m n + 6 m) and the rank-one downdate (about n^3 + 10 n): about
-6,000 flops for Jia's m = 73 with a tanh counted as one operation, about 10,000 with a
-tanh at ~20 (the issue's rough figure is 3,000). The report prints the achieved rate
-``4 joints x flops / time`` for both counts, and every step time also in units of one
-elementary numpy call on a 4-element array, the per-call overhead that dominates the cost.
+* ``law``: one evaluation of the compiled function alone (ctypes call, no Python work);
+* ``block``: ``outputs(t, inputs)`` + ``step(t, h, inputs)`` as the master calls them, with
+  the master's read-only input views;
+* ``5 s loop``: ``build_diagram("no-load", name).run(5.0)``: the master, the arm
+  (``ArmPlantBlock``, compiled Radau step), the controller and the sources, 5,001 samples.
+
+Every figure is the best of ``--repeats`` chunks (the machine is shared: the minimum is the
+figure least disturbed by other load). The machine line includes the load average.
 
 Usage::
 
-    python benchmarks/bench_controllers.py [--steps 2000] [--repeats 7] [--json out.json]
+    python benchmarks/bench_controllers.py [--steps 500] [--repeats 15] [--json out.json]
 """
 
 from __future__ import annotations
@@ -25,126 +24,112 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
-import statistics
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
+from nnpid_cosim.constants import DURATION, STEP
 from nnpid_cosim.controllers import make_controller
 from nnpid_cosim.plants import Q0_HANGING, Q_REF
+from nnpid_cosim.scenarios import build_diagram
+
+sys.path.insert(0, str(Path(__file__).parent))
+from machine import machine_description  # noqa: E402
 
 #: (label, registry name, overrides)
 CASES = [
     ("pid", "pid", {}),
     ("pid-tuned", "pid-tuned", {}),
     ("nnpid", "nnpid", {}),
-    ("ckf-nnpid ckf3 (12 pts)", "ckf-nnpid", {}),
+    ("ckf-nnpid (ckf3, 12 pts)", "ckf-nnpid", {}),
     ("ckf-nnpid jia5 (73 pts)", "ckf-nnpid", {"rule": "jia5"}),
-    ("ckf-nnpid stroud53 (76 pts)", "ckf-nnpid", {"rule": "stroud53"}),
-    ("nnpid-ac jia5 (73 pts)", "nnpid-ac", {}),
-    ("nnpid-ac stroud53 (76 pts)", "nnpid-ac-stroud", {}),
+    ("nnpid-ac (jia5, 73 pts)", "nnpid-ac", {}),
+    ("nnpid-ac-stroud (76 pts)", "nnpid-ac-stroud", {}),
     ("nnpid-ac ckf3 (12 pts)", "nnpid-ac", {"rule": "ckf3"}),
-    ("nnpid-ac jia5, q=1e-4 cholesky", "nnpid-ac", {"q": 1e-4, "time_update": "cholesky"}),
-    ("nnpid-ac jia5, q=1e-4 tria (QR)", "nnpid-ac", {"q": 1e-4, "time_update": "tria"}),
 ]
 
 
-def flops_nnpid_ac(m: int, n: int = 6, tanh_cost: int = 1) -> int:
-    """Rough flop count of one NNPID-AC step for one joint (see the module docstring)."""
-    points = m * n * (n + 1)
-    actor = m * (15 + 3 * tanh_cost)
-    stats = 2 * m * n + 6 * m
-    downdate = n**3 + 10 * n
-    return points + actor + stats + downdate
-
-
-def machine() -> dict:
-    cpu = platform.processor() or "unknown"
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
-    return {
-        "platform": platform.platform(),
-        "cpu": cpu,
-        "logical_cpus": os.cpu_count(),
-        "python": sys.version.split()[0],
-        "numpy": np.__version__,
-        "load_average_1_5_15": [round(x, 2) for x in load],
-    }
-
-
-def numpy_call_cost() -> float:
-    """Median time (us) of one elementary numpy call on 4-element arrays (``a + b``).
-
-    The controllers' steps are dominated by this per-call overhead, so the step times are
-    also reported in units of it (machine- and load-independent to first order).
-    """
-    a, b = np.ones(4), np.ones(4)
-    reps = []
-    for _ in range(7):
-        t0 = time.perf_counter()
-        for _ in range(20000):
-            a + b  # noqa: B018
-        reps.append((time.perf_counter() - t0) / 20000 * 1e6)
-    return statistics.median(reps)
-
-
-def time_controller(name: str, overrides: dict, steps: int, repeats: int) -> list[float]:
-    """Microseconds per 4-joint step, one value per repeat."""
-    ctrl = make_controller(name, seed=0, **overrides)
-    rng = np.random.default_rng(0)
-    # a plausible measurement: moving from the hanging pose towards the target
-    path = Q0_HANGING + np.linspace(0.0, 1.0, steps)[:, None] * (Q_REF - Q0_HANGING)
-    path = path + 1e-4 * rng.standard_normal(path.shape)
-    for y in path[:200]:  # warm-up (also leaves the first-sample branches)
-        ctrl.step_control(Q_REF, y)
-    out = []
+def best_of(fn, n: int, repeats: int) -> float:
+    """Smallest mean time (us) of ``n`` calls of ``fn`` over ``repeats`` chunks."""
+    best = float("inf")
     for _ in range(repeats):
-        ctrl.initialize(0.0)
-        ctrl.step_control(Q_REF, path[0])
         t0 = time.perf_counter()
-        for y in path:
-            ctrl.step_control(Q_REF, y)
-        out.append((time.perf_counter() - t0) / steps * 1e6)
-    return out
+        for _ in range(n):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best * 1e6
+
+
+def warmed(name: str, overrides: dict, backend: str):
+    ctrl = make_controller(name, seed=100, backend=backend, **overrides)
+    path = Q0_HANGING + np.linspace(0.0, 1.0, 200)[:, None] * (Q_REF - Q0_HANGING)
+    for y in path:  # leaves the first-sample branches
+        ctrl.step_control(Q_REF, y)
+    return ctrl
+
+
+def block_time(ctrl, n: int, repeats: int) -> float:
+    """us per outputs() + step() with the master's read-only input views."""
+    inputs = {"r": np.array(Q_REF, dtype=float), "y": np.array(Q0_HANGING, dtype=float) + 0.1}
+    for v in inputs.values():
+        v.flags.writeable = False
+    clock = [0.0]
+
+    def one():
+        t = clock[0]
+        ctrl.outputs(t, inputs)
+        ctrl.step(t, STEP, inputs)
+        clock[0] = t + STEP
+
+    return best_of(one, n, repeats)
+
+
+def loop_time(name: str, overrides: dict, backend: str, repeats: int) -> float:
+    """Wall time (s) of one 5 s no-load closed loop in the master."""
+    options = {**overrides, "backend": backend}
+    diagram = build_diagram("no-load", name, seed=100, controller_options=options)
+    diagram.run(0.01)  # builds the plant's compiled step
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        diagram.run(DURATION)
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=2000, help="steps per repeat")
-    parser.add_argument("--repeats", type=int, default=7, help="repeats (median reported)")
+    parser.add_argument("--steps", type=int, default=500, help="steps per timed chunk")
+    parser.add_argument("--repeats", type=int, default=15, help="chunks (best reported)")
+    parser.add_argument("--loop-repeats", type=int, default=3, help="5 s runs (best reported)")
     parser.add_argument("--json", help="also write the results to this JSON file")
     args = parser.parse_args(argv)
-    info = machine()
-    info["numpy_call_us"] = round(numpy_call_cost(), 3)
-    print("machine: " + ", ".join(f"{k} {v}" for k, v in info.items()))
+    load = [round(v, 2) for v in os.getloadavg()]
+    print(f"{machine_description()}; load average {load[0]} {load[1]} {load[2]}")
+    print(f"{'controller':26s} {'law C':>8s} {'block C':>8s} {'block np':>9s} {'speed-up':>8s}"
+          f" {'5 s loop C':>10s} {'5 s loop np':>11s}   (us per 4-joint step; s)")  # fmt: skip
     rows = []
     for label, name, overrides in CASES:
-        times = time_controller(name, overrides, args.steps, args.repeats)
-        med = statistics.median(times)
-        calls = med / info["numpy_call_us"]
-        rows.append(
-            {"case": label, "median_us_per_step": med, "min_us": min(times), "calls": calls}
-        )
-        print(f"{label:34s} median {med:8.1f} us/step   min {min(times):8.1f}   "
-              f"({1e3 / med:6.1f}x real time at 1 kHz; = {calls:5.0f} numpy calls)")  # fmt: skip
-    ac = next(r for r in rows if r["case"].startswith("nnpid-ac jia5 (73"))
-    for tanh_cost in (1, 20):
-        flops = 4 * flops_nnpid_ac(73, tanh_cost=tanh_cost)
-        rate = flops / (ac["median_us_per_step"] * 1e-6)
-        print(f"nnpid-ac jia5: {flops // 4} flops/joint/step (tanh = {tanh_cost} flop): "
-              f"achieved {rate / 1e6:.1f} Mflop/s")  # fmt: skip
+        compiled = warmed(name, overrides, "compiled")
+        reference = warmed(name, overrides, "numpy")
+        law_us = best_of(compiled._evaluate, args.steps, args.repeats)
+        block_c = block_time(compiled, args.steps, args.repeats)
+        block_n = block_time(reference, max(args.steps // 10, 20), max(args.repeats // 3, 3))
+        loop_c = loop_time(name, overrides, "compiled", args.loop_repeats)
+        loop_n = loop_time(name, overrides, "numpy", 1)
+        rows.append({"case": label, "law_us": law_us, "block_compiled_us": block_c,
+                     "block_numpy_us": block_n, "loop_compiled_s": loop_c,
+                     "loop_numpy_s": loop_n})  # fmt: skip
+        print(f"{label:26s} {law_us:8.2f} {block_c:8.2f} {block_n:9.1f} {block_n / block_c:7.0f}x"
+              f" {loop_c:10.3f} {loop_n:11.3f}")  # fmt: skip
+    load_after = [round(v, 2) for v in os.getloadavg()]
+    print(f"load average after: {load_after[0]} {load_after[1]} {load_after[2]}")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"machine": info, "steps": args.steps, "results": rows}, fh, indent=2)
+            json.dump({"machine": machine_description(), "load": [load, load_after],
+                       "results": rows}, fh, indent=2)  # fmt: skip
     return 0
 
 

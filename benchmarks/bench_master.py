@@ -8,7 +8,10 @@
    a. the linear plant (one arm joint, python-control, exact ZOH) with a Python PID;
    b. the nonlinear CasADi arm (``ArmPlantBlock`` / ``ArmPlant.step``) with the project's
       PID controller (``nnpid_cosim.controllers.PID``, paper gains; its ``as_iosys`` bridge
-      on the python-control side).
+      on the python-control side), with the compiled law (the default) and with the numpy
+      reference (``backend="numpy"``).
+
+Per-controller step costs and 5 s closed loops are in ``bench_controllers.py``.
 
 Run:  python benchmarks/bench_master.py [--repeat 3] [--quick]
 """
@@ -16,6 +19,7 @@ Run:  python benchmarks/bench_master.py [--repeat 3] [--quick]
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -151,14 +155,14 @@ def linear_python_control() -> Callable[[], np.ndarray]:
 # --------------------------------------------------------------------------- arm loop
 
 
-def arm_master() -> Callable[[], np.ndarray]:
+def arm_master(backend: str = "compiled") -> Callable[[], np.ndarray]:
     from nnpid_cosim.blocks.arm import ArmPlantBlock
     from nnpid_cosim.controllers import PID as ArmPID
     from nnpid_cosim.plants import Q_REF
 
     d = Diagram(step=H)
     d.add("ref", Constant(Q_REF, unit="rad"))
-    d.add("ctl", ArmPID())
+    d.add("ctl", ArmPID(backend=backend))
     d.add("arm", ArmPlantBlock(h=H))
     d.add("tau", Constant(np.zeros(4), unit="N m"))
     d.connect("ref.y", "ctl.r")
@@ -168,12 +172,12 @@ def arm_master() -> Callable[[], np.ndarray]:
     return lambda: d.run(T_END)["arm.q"]
 
 
-def arm_python_control() -> Callable[[], np.ndarray]:
+def arm_python_control(backend: str = "compiled") -> Callable[[], np.ndarray]:
     from nnpid_cosim.controllers import PID as ArmPID
     from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmPlant
 
     plant = ArmPlant(h=H)
-    ctl = ArmPID()
+    ctl = ArmPID(backend=backend)
     ctl_sys = ctl.as_iosys(name="ctl")
 
     def upd(t, x, u, params):
@@ -283,7 +287,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="best of N runs (default 3)")
     parser.add_argument("--quick", action="store_true", help="overhead and linear loop only")
     args = parser.parse_args()
-    print(f"{machine_description()}, control {control.__version__}")
+    load = " ".join(f"{v:.2f}" for v in os.getloadavg())
+    print(f"{machine_description()}, control {control.__version__}; load average {load}")
     print()
     print("master overhead per block per step (us), chain of pass-through blocks, 5000 steps")
     for n in (1, 10, 50):
@@ -297,6 +302,8 @@ def main() -> None:
     if not args.quick:
         compare("nonlinear arm (CasADi ArmPlant, paper PID)", arm_master, arm_python_control,
                 args.repeat)  # fmt: skip
+        compare("  the same with the numpy PID (reference)", lambda: arm_master("numpy"),
+                lambda: arm_python_control("numpy"), args.repeat)  # fmt: skip
         t_plant, t_ctl = arm_block_costs(args.repeat)
         steps = T_END / H
         t_stub = arm_master_stubs(args.repeat)
