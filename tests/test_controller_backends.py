@@ -292,3 +292,56 @@ def test_critic_successor_error_prediction_by_hand(backend, plants):
     e_bar, value = _by_hand_critic(ctrl, state, Q_REF, y, g)
     np.testing.assert_allclose(ctrl.state["nu"], ctrl.kappa * e_bar, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(ctrl.state["value"], value, rtol=1e-9, atol=1e-15)
+
+
+# ---------------------------------------------------------------------------------------
+# backends: the virtual-machine fallback, per-instance buffers
+# ---------------------------------------------------------------------------------------
+
+
+def test_without_a_compiler_the_law_runs_in_casadis_virtual_machine(monkeypatch):
+    import nnpid_cosim.controllers.laws as laws
+    from nnpid_cosim.plants import compiled as compiled_module
+
+    def no_compiler():
+        raise compiled_module.CompilerNotFoundError("no C compiler found (test)")
+
+    monkeypatch.setattr(compiled_module, "_compiler", no_compiler)
+    monkeypatch.setattr(laws, "_COMPILED", {})
+    monkeypatch.setenv("NNPID_COSIM_CACHE", str(Path_tmp()))  # nothing cached there
+    with pytest.warns(RuntimeWarning, match="no C compiler found"):
+        vm = PID(kp=3.0)
+    assert vm._runner.library_path is None
+    ref = PID(kp=3.0, backend="numpy")
+    for k in range(20):
+        y = Q_REF - 0.1 * np.cos(0.1 * k)
+        np.testing.assert_allclose(vm.step_control(Q_REF, y), ref.step_control(Q_REF, y),
+                                   rtol=0, atol=1e-12)  # fmt: skip
+
+
+def Path_tmp():  # noqa: N802 - a fresh, empty folder
+    import tempfile
+
+    return tempfile.mkdtemp(prefix="nnpid-cosim-empty-cache-")
+
+
+def test_instances_have_their_own_buffers():
+    """Two compiled instances stepped alternately equal each run alone (no shared state)."""
+    a, b = make_controller("nnpid-ac", seed=100), make_controller("nnpid-ac", seed=101)
+    alone = make_controller("nnpid-ac", seed=100)
+    for k in range(50):
+        y = Q_REF - 0.2 + 1e-3 * k
+        ua = a.step_control(Q_REF, y)
+        b.step_control(Q_REF, y + 0.05)
+        assert np.array_equal(ua, alone.step_control(Q_REF, y))
+    assert not np.array_equal(a.state["w"], b.state["w"])
+
+
+def test_bad_inputs_are_refused_with_the_port_named():
+    ctrl = make_controller("nnpid-ac", seed=0)
+    with pytest.raises(ValueError, match="input y must have 4 entries"):
+        ctrl.outputs(0.0, {"r": Q_REF, "y": np.zeros(3)})
+    with pytest.raises(ValueError, match="input r must have 4 entries"):
+        ctrl.outputs(0.0, {"r": 0.5, "y": Q_REF})
+    with pytest.raises(ValueError, match="unknown backend 'fortran'; accepted: 'compiled'"):
+        make_controller("pid", backend="fortran")

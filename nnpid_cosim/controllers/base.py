@@ -217,7 +217,7 @@ class JointController(Block):
             except (ValueError, TypeError):
                 self._check_inputs(r, y)
                 raise
-            if r.shape != _SHAPE or y.shape != _SHAPE:  # a scalar would broadcast
+            if np.shape(r) != _SHAPE or np.shape(y) != _SHAPE:  # a scalar would broadcast
                 self._check_inputs(r, y)
             self._evaluate()
             self._pending = (t, inputs, r, y)
@@ -237,6 +237,7 @@ class JointController(Block):
             # the master hands the same dict of read-only views to outputs() and step()
             fresh = pend is not None and pend[0] == t and (
                 (pend[1] is inputs and pend[2] is r and pend[3] is y
+                 and isinstance(r, np.ndarray) and isinstance(y, np.ndarray)
                  and not (r.flags.writeable or y.flags.writeable))
                 or (np.array_equal(self._r_in, r) and np.array_equal(self._y_in, y))
             )  # fmt: skip
