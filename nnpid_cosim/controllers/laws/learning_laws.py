@@ -185,7 +185,7 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
                ctrl.kd_projection, rs.anti_windup, rs.derivative,
                ctrl.sensitivity_settings.mode)  # fmt: skip
     return JointLawSpec(
-        name="nnpid_ac_" + _tag(options),
+        name=f"nnpid_ac_{ctrl.rule}_" + _tag(options),
         layout=ctrl._layout(),
         shared={"started", "n_samples", "k"},
         params=params,
@@ -248,7 +248,7 @@ def ckf_nnpid_spec(ctrl) -> JointLawSpec:
     options = (ctrl.rule, guarded, iterations, activation, ctrl.kd_projection,
                rs.anti_windup, rs.derivative, ctrl.sensitivity_settings.mode)  # fmt: skip
     return JointLawSpec(
-        name="ckf_nnpid_" + _tag(options),
+        name=f"ckf_nnpid_{ctrl.rule}_" + _tag(options),
         layout=ctrl._layout(),
         shared={"started", "n_samples"},
         params=params,
