@@ -95,7 +95,8 @@ class NNPIDAC(FilteredLearningController):
     time_update : {"tria", "cholesky"}
         Square root of :math:`S S^T + qI` by QR of ``[S, sqrt(q) I]`` or by a Cholesky
         factorisation (the same unique factor to round-off; "cholesky", the default, is
-        faster).
+        faster). The numpy reference follows this choice; the CasADi law always uses
+        Cholesky.
     r0 : float
         Initial R (V^2).
     r_min : float
