@@ -142,9 +142,29 @@ class PIDActor:
         u, v : numpy.ndarray, shape ``w.shape[:-1]``
             Command (V) saturated to +-u_max, and before saturation.
         """
-        hidden = _phi(self.activation, w[..., :3] * x)
-        v = self.u_max * np.einsum("...j,...j->...", w[..., 3:], hidden)
-        return np.clip(v, -self.u_max, self.u_max), v
+        u, v, _ = self.evaluate(w, x)
+        return u, v
+
+    def evaluate(
+        self, w: np.ndarray, x: np.ndarray, a2: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`command` with the pre-activations, and an optional I memory ``a2``.
+
+        ``a2`` (broadcastable to ``w[..., 1]``) is added to the I pre-activation (the
+        literal recurrence of NNPID-AC's ``integral="recurrence"``).
+
+        Returns
+        -------
+        u, v : numpy.ndarray
+            Saturated and raw command (V).
+        pre : numpy.ndarray, shape of ``w[..., :3] * x``
+            Pre-activations :math:`w^1_j x_j` (+ ``a2`` for the I neuron).
+        """
+        pre = w[..., :3] * x
+        if a2 is not None:
+            pre[..., 1] += a2
+        v = self.u_max * np.einsum("...j,...j->...", w[..., 3:], _phi(self.activation, pre))
+        return np.clip(v, -self.u_max, self.u_max), v, pre
 
     def gradient(self, w: np.ndarray, x: np.ndarray) -> np.ndarray:
         """:math:`\\partial v/\\partial w` (V per unit weight), shape (..., 6)."""

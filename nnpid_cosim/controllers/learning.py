@@ -126,16 +126,8 @@ class LearningController(JointController):
         return rho, x, a2, g, new
 
     def _command(self, w: np.ndarray, x: np.ndarray, a2: np.ndarray | None):
-        """Saturated and raw command and the pre-activations for weights ``w`` (..., 6).
-
-        ``x`` broadcasts against ``w[..., :3]``; ``a2`` (or None) is added to the I
-        pre-activation.
-        """
-        pre = w[..., :3] * x
-        if a2 is not None:
-            pre[..., 1] += a2
-        v = self.u_max * np.einsum("...j,...j->...", w[..., 3:], self.actor.phi(pre))
-        return np.clip(v, -self.u_max, self.u_max), v, pre
+        """:meth:`PIDActor.evaluate`: saturated and raw command and the pre-activations."""
+        return self.actor.evaluate(w, x, a2)
 
     def initial_weights(self, rng: np.random.Generator) -> np.ndarray:
         """Initial weights (4, 6) per ``init``."""
