@@ -345,3 +345,40 @@ def test_bad_inputs_are_refused_with_the_port_named():
         ctrl.outputs(0.0, {"r": 0.5, "y": Q_REF})
     with pytest.raises(ValueError, match="unknown backend 'fortran'; accepted: 'compiled'"):
         make_controller("pid", backend="fortran")
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_ckf_nnpid_weight_update_by_hand(backend, plants):
+    """CKF-NNPID's update from the covariance definitions (no square-root algebra):
+    w+ = w + P_wu / P_uu * kappa s e_k, then the Kd projection."""
+    ctrl = make_controller("ckf-nnpid", seed=100, backend=backend)
+    assert ctrl.rule == "ckf3" and ctrl.inner_iterations == 1 and ctrl.eta_bp == 0.0
+    closed_loop(ctrl, plants["no-load"], np.array(get_scenario("no-load").q0), steps=300)
+    state = {k: np.array(v) for k, v in ctrl.state.items()}
+    y = Q_REF - np.array([0.02, -0.03, 0.01, 0.04])
+    ctrl.step_control(Q_REF, y)
+    e = Q_REF - y
+    z = np.clip(state["z"] + STEP * e, -1.0, 1.0)
+    w, v_prev = state["w"], state["v_prev"]
+    hold = (np.abs(v_prev) > ctrl.u_max) & (w[:, 1] * w[:, 4] * e * v_prev > 0)
+    z = np.where(hold, state["z"], z)
+    inputs = np.stack([e / 1.0, z / 1.0, (e - state["e_prev"]) / STEP / 5.0], axis=1)
+    xi, wts = cubature_rule("ckf3", 6)
+    expected = np.empty((4, 6))
+    for j in range(4):
+        cov = state["S"][j] @ state["S"][j].T + ctrl.q * np.eye(6)  # P^- = P + q I
+        root = np.linalg.cholesky(cov)
+        points = [w[j] + root @ p for p in xi]
+        u_pts = np.array([
+            np.clip(ctrl.u_max * sum(x[3 + k] * np.tanh(0.5 * x[k] * inputs[j, k]) for k in range(3)),
+                    -ctrl.u_max, ctrl.u_max)
+            for x in points
+        ])  # fmt: skip
+        u_hat = wts @ u_pts
+        p_uu = wts @ (u_pts - u_hat) ** 2 + ctrl.r
+        p_wu = sum(wts[i] * (points[i] - w[j]) * (u_pts[i] - u_hat) for i in range(len(wts)))
+        expected[j] = w[j] + p_wu / p_uu * (ctrl.kappa * 1.0 * e[j])
+        if expected[j, 2] * expected[j, 5] < 0:  # the Kd >= 0 projection
+            expected[j, 2] = 0.0
+    np.testing.assert_allclose(ctrl.state["w"], expected, rtol=1e-9, atol=1e-12)
+    assert not np.allclose(expected, w)  # the update did something
