@@ -369,11 +369,8 @@ def test_ckf_nnpid_weight_update_by_hand(backend, plants):
         cov = state["S"][j] @ state["S"][j].T + ctrl.q * np.eye(6)  # P^- = P + q I
         root = np.linalg.cholesky(cov)
         points = [w[j] + root @ p for p in xi]
-        u_pts = np.array([
-            np.clip(ctrl.u_max * sum(x[3 + k] * np.tanh(0.5 * x[k] * inputs[j, k]) for k in range(3)),
-                    -ctrl.u_max, ctrl.u_max)
-            for x in points
-        ])  # fmt: skip
+        raw = [sum(x[3 + k] * np.tanh(0.5 * x[k] * inputs[j, k]) for k in range(3)) for x in points]
+        u_pts = np.clip(ctrl.u_max * np.array(raw), -ctrl.u_max, ctrl.u_max)
         u_hat = wts @ u_pts
         p_uu = wts @ (u_pts - u_hat) ** 2 + ctrl.r
         p_wu = sum(wts[i] * (points[i] - w[j]) * (u_pts[i] - u_hat) for i in range(len(wts)))
