@@ -254,7 +254,9 @@ def arm_block_costs(repeat: int) -> tuple[float, float]:
         for _ in range(n):
             x = plant.step(x, u, tau)
 
-    r = {"r": np.asarray(Q_REF, dtype=float), "y": np.asarray(Q0_HANGING, dtype=float)}
+    r = {"r": np.array(Q_REF, dtype=float), "y": np.array(Q0_HANGING, dtype=float)}
+    for v in r.values():  # the master hands read-only views
+        v.flags.writeable = False
 
     def controller_only():
         ctl.initialize(0.0)

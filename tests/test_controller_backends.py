@@ -379,3 +379,20 @@ def test_ckf_nnpid_weight_update_by_hand(backend, plants):
             expected[j, 2] = 0.0
     np.testing.assert_allclose(ctrl.state["w"], expected, rtol=1e-9, atol=1e-12)
     assert not np.allclose(expected, w)  # the update did something
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_a_copy_continues_where_the_original_is(backend):
+    import copy
+    import pickle
+
+    ctrl = make_controller("nnpid-ac", seed=100, backend=backend)
+    for k in range(20):
+        ctrl.step_control(Q_REF, Q_REF - 0.3 + 1e-3 * k)
+    twins = [copy.deepcopy(ctrl), pickle.loads(pickle.dumps(ctrl))]
+    y = Q_REF - 0.25
+    u = ctrl.step_control(Q_REF, y)
+    for twin in twins:
+        assert twin.backend == backend
+        assert np.array_equal(twin.step_control(Q_REF, y), u)
+        assert np.array_equal(twin.pack_state(), ctrl.pack_state())

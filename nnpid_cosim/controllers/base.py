@@ -160,6 +160,29 @@ class JointController(Block):
         self._views = MappingProxyType(views)
         self._evaluate = runner.evaluate
 
+    _RUNNER_FIELDS = ("_runner", "_x_in", "_r_in", "_y_in", "_x_out", "_u_out", "_d_out",
+                      "_views", "_evaluate", "law")  # fmt: skip
+
+    def __getstate__(self) -> dict:
+        """Pickling and ``copy.deepcopy``: the compiled runner is rebuilt, the state kept."""
+        d = self.__dict__.copy()
+        if d.get("_runner") is not None:
+            d["_packed"] = self.pack_state()
+            d["_diag"] = self._d_out.copy()
+            for key in self._RUNNER_FIELDS:
+                d.pop(key, None)
+            d["_runner"] = None
+            d["_pending"] = None
+        return d
+
+    def __setstate__(self, d: dict) -> None:
+        packed, diag = d.pop("_packed", None), d.pop("_diag", None)
+        self.__dict__.update(d)
+        if packed is not None:
+            self._setup_runner()
+            self._x_in[:] = packed
+            self._d_out[:] = diag
+
     # -- state -----------------------------------------------------------------------------
     @property
     def state(self) -> Mapping[str, np.ndarray]:
