@@ -75,7 +75,8 @@ def test_compiled_law_equals_the_numpy_reference(cls, options):
                 compiled.state[key], val, rtol=1e-8, atol=1e-10, err_msg=f"{key} at step {k}"
             )
         diag, diag_ref = compiled.diagnostics, reference.diagnostics
-        assert list(diag) == list(diag_ref)
+        assert list(diag) == list(diag_ref) == list(compiled.law.diagnostics)
+        assert np.array_equal(compiled.diagnostics_array, list(diag.values()))
         np.testing.assert_allclose(
             list(diag.values()), list(diag_ref.values()), rtol=1e-8, atol=1e-9
         )

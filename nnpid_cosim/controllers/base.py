@@ -325,6 +325,13 @@ class JointController(Block):
         values = np.concatenate([np.asarray(v, dtype=float) for v in arrays.values()])
         return dict(zip(names, values.tolist(), strict=True))
 
+    @property
+    def diagnostics_array(self) -> np.ndarray:
+        """:attr:`diagnostics` as one vector in the order of :attr:`diagnostic_names` (a copy)."""
+        if self._runner is not None:
+            return self._d_out.copy()
+        return np.array(list(self.diagnostics.values()))
+
     # -- python-control bridge -------------------------------------------------------------
     def _layout(self) -> list[tuple[str, tuple[int, ...]]]:
         if self._layout_cache is None:
