@@ -230,9 +230,13 @@ def test_nnpid_ac_state_is_inspectable_and_sane(plant):
 
 @pytest.mark.parametrize("rule", ["jia5", "stroud53"])
 def test_nnpid_ac_square_root_time_updates_agree(rule, plant):
-    a = closed_loop(NNPIDAC(rule=rule, q=1e-4, time_update="tria", seed=1), plant, 200)[1]
-    b = closed_loop(NNPIDAC(rule=rule, q=1e-4, time_update="cholesky", seed=1), plant, 200)[1]
-    assert np.allclose(a, b, rtol=0, atol=1e-9)
+    # the numpy reference forms the factor either way; the CasADi law always by Cholesky
+    opts = {"rule": rule, "q": 1e-4, "seed": 1}
+    a = closed_loop(NNPIDAC(**opts, time_update="tria", backend="numpy"), plant, 200)[1]
+    b = closed_loop(NNPIDAC(**opts, time_update="cholesky", backend="numpy"), plant, 200)[1]
+    c = closed_loop(NNPIDAC(**opts, time_update="tria"), plant, 200)[1]
+    assert np.allclose(a, b, rtol=0, atol=1e-9) and np.allclose(a, c, rtol=0, atol=1e-9)
+    assert np.ptp(a) > 1.0  # the commands moved (V)
 
 
 def test_paper_literal_setting_is_selectable_and_runs(plant):
