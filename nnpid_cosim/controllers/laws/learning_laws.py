@@ -14,6 +14,8 @@ law always forms it by Cholesky.
 
 from __future__ import annotations
 
+import hashlib
+
 import casadi as ca
 import numpy as np
 
@@ -31,6 +33,7 @@ from .common import (
     sensitivity,
     sensitivity_params,
 )
+from .symbolic import activation as phi
 from .symbolic import (
     activation_derivative,
     cholesky,
@@ -292,7 +295,7 @@ def gradient_nnpid_spec(ctrl) -> JointLawSpec:
         u, v, pre = actor_command(activation, w_new, x, u_max)
         active = ca.if_else(ca.fabs(v) < u_max, 1.0, 0.0)
         scale = active / u_max
-        hidden = [actor_hidden(activation, pre[j]) for j in range(3)]
+        hidden = [phi(activation, pre[j]) for j in range(3)]
         dh = [activation_derivative(activation, pre[j]) for j in range(3)]
         grad = [u_max * w_new[3 + j] * dh[j] * x[j] for j in range(3)]
         grad += [u_max * hidden[j] for j in range(3)]
@@ -316,15 +319,6 @@ def gradient_nnpid_spec(ctrl) -> JointLawSpec:
     )
 
 
-def actor_hidden(name: str, pre):
-    """:math:`\\phi` of one pre-activation (alias kept next to its derivative)."""
-    from .symbolic import activation as phi
-
-    return phi(name, pre)
-
-
 def _tag(options: tuple) -> str:
     """A short C-identifier tag of structural options (the full key is in ``cache_key``)."""
-    import hashlib
-
     return hashlib.sha1(repr(options).encode()).hexdigest()[:8]

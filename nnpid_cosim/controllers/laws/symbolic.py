@@ -17,9 +17,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from nnpid_cosim.estimation.algebra import BETA_MIN
+
 __all__ = [
     "clip",
-    "sign",
     "matmul",
     "cholesky",
     "lower_solve_transposed",
@@ -28,17 +29,14 @@ __all__ = [
     "scalar_statistics",
     "structured_scalar_update",
     "activation",
+    "activation_derivative",
+    "BETA_MIN",
 ]
 
 
 def clip(v: ca.SX, lo, hi) -> ca.SX:
     """:math:`\\min(\\max(v, lo), hi)`, NaN passed through (NaN in, NaN out)."""
     return ca.if_else(ca.fabs(v) <= np.inf, ca.fmin(ca.fmax(v, lo), hi), v)
-
-
-def sign(v) -> ca.SX:
-    """Sign of ``v`` (-1, 0 or +1), as ``numpy.sign``."""
-    return ca.sign(v)
 
 
 def matmul(a: list[list], b: list[list]) -> list[list]:
@@ -112,10 +110,6 @@ def guard_scalar(pzz, b, r, eps) -> tuple[ca.SX, ca.SX]:
     fired = pzz - b <= eps * pzz
     inflated = b / (1.0 - eps) + ca.if_else(pzz > 0.0, 0.0, r)
     return ca.if_else(fired, inflated, pzz), fired
-
-
-#: smallest admissible beta_n of a downdate (as the numpy reference)
-BETA_MIN = 1e-12
 
 
 def downdate_factor(aw: list) -> tuple[list[list], ca.SX]:
