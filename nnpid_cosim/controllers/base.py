@@ -306,8 +306,12 @@ class JointController(Block):
     @property
     def diagnostic_names(self) -> tuple[str, ...]:
         """Names of :attr:`diagnostics` (``"kp[1]"`` .. ``"kd[4]"``, ``"R[1]"``, ...)."""
-        arrays = self._diagnostic_arrays(self.initial_state())
-        return tuple(f"{k}[{j + 1}]" for k in arrays for j in range(N_JOINTS))
+        names = self.__dict__.get("_diag_names")
+        if names is None:
+            arrays = self._diagnostic_arrays(self.initial_state())
+            names = tuple(f"{k}[{j + 1}]" for k in arrays for j in range(N_JOINTS))
+            self._diag_names = names
+        return names
 
     @property
     def diagnostics(self) -> dict[str, float]:
