@@ -15,6 +15,11 @@ NaN handling, and behavioural checks of NNPID-AC and CKF-NNPID that do not use t
 
 from __future__ import annotations
 
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -396,3 +401,54 @@ def test_a_copy_continues_where_the_original_is(backend):
         assert twin.backend == backend
         assert np.array_equal(twin.step_control(Q_REF, y), u)
         assert np.array_equal(twin.pack_state(), ctrl.pack_state())
+
+
+_FP_TRAP_SCRIPT = r"""
+import ctypes, ctypes.util, sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from test_controller_backends import _random_filter_state
+from nnpid_cosim.controllers import CONTROLLERS, NNPIDAC, make_controller
+from nnpid_cosim.plants import Q0_HANGING, Q_REF
+
+libm = ctypes.CDLL(ctypes.util.find_library("m"))
+TRAPS = 0x01 | 0x04 | 0x08  # FE_INVALID | FE_DIVBYZERO | FE_OVERFLOW (x86 glibc)
+
+def trapped(ctrl, r, y):
+    ctrl._r_in[:] = r
+    ctrl._y_in[:] = y
+    libm.feenableexcept(TRAPS)
+    ctrl._evaluate()
+    libm.fedisableexcept(TRAPS)
+    ctrl._x_in[:] = ctrl._x_out
+
+path = Q0_HANGING + np.linspace(0, 1, 300)[:, None] * (Q_REF - Q0_HANGING)
+for name in CONTROLLERS:
+    ctrl = make_controller(name, seed=100)
+    for y in path:
+        trapped(ctrl, Q_REF, y)
+rng = np.random.default_rng(11)
+for options in ({"r_min": 0.0, "kappa": 1e-3}, {"r_min": 0.0, "kappa": 1e-3, "guard_eps": None}):
+    ctrl = NNPIDAC(seed=0, q=0.0, **options)
+    reference = NNPIDAC(seed=0, q=0.0, backend="numpy", **options)
+    for _ in range(100):
+        ctrl.state = _random_filter_state(reference, rng, 10.0 ** rng.uniform(-1, 1), 1e-9)
+        trapped(ctrl, Q_REF, Q_REF + rng.uniform(-1.0, 1.0, 4))
+print("no floating-point exception")
+"""
+
+
+@pytest.mark.skipif(
+    not sys.platform.startswith("linux") or platform.machine() not in ("x86_64", "AMD64"),
+    reason="feenableexcept with x86 flag values (glibc)",
+)
+def test_compiled_laws_raise_no_floating_point_exception():
+    """Both branches of an if_else are evaluated: no sqrt of a negative number, no division
+    by zero, no overflow, even where a downdate fails or the guard fires (traps on, so a
+    violation kills the subprocess with SIGFPE)."""
+    here = str(Path(__file__).parent)
+    done = subprocess.run(
+        [sys.executable, "-c", _FP_TRAP_SCRIPT, here], capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, f"exit {done.returncode}: {done.stderr[-2000:]}"
+    assert "no floating-point exception" in done.stdout
