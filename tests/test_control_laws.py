@@ -102,3 +102,27 @@ def test_controller_law_contract(name):
     np.testing.assert_allclose(u.full().ravel(), u_ref, rtol=0, atol=1e-12)
     np.testing.assert_allclose(x1.full().ravel(), ctrl.pack_state(), rtol=0, atol=1e-12)
     assert law.diagnostics[:4] == ("kp[1]", "kp[2]", "kp[3]", "kp[4]")
+
+
+@pytest.mark.parametrize("name", ["pid", "pid-tuned", "nnpid", "ckf-nnpid", "nnpid-ac",
+                                  "nnpid-ac-stroud"])  # fmt: skip
+def test_law_parameters_have_units_ranges_and_checked_changes(name):
+    law = controller_law(name, seed=100)
+    names = [q.name for q in law.parameters]
+    assert len(set(names)) == len(names)
+    for q in law.parameters:
+        assert q.unit and q.description and q.accepts(q.value), q
+    assert ("guard_eps" in names) == (name == "nnpid-ac")  # jia5 has signed weights
+    with pytest.raises(ValueError, match="has no parameter 'kapa'; accepted: "):
+        law.parameter_vector(kapa=1.0)
+    with pytest.raises(ValueError, match=r"u_max = 0.0 is outside \(0, inf\) V"):
+        law.parameter_vector(u_max=0.0)
+    if name == "pid":  # a changed entry of p acts as the same setting of the block
+        from nnpid_cosim.controllers import make_controller
+
+        p = law.parameter_vector(**{"kp[2]": 3.0})
+        ctrl = make_controller(name, backend="numpy", kp=[25.0, 3.0, 25.0, 25.0])
+        u = law.function(law.initial_state, Q_REF, Q0_HANGING, p)[1].full().ravel()
+        np.testing.assert_allclose(u, ctrl.step_control(Q_REF, Q0_HANGING), atol=1e-12)
+        assert u[1] != law.function(law.initial_state, Q_REF, Q0_HANGING,
+                                    law.parameter_values)[1].full().ravel()[1]  # fmt: skip

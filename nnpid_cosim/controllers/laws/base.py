@@ -47,9 +47,12 @@ class LawParameter:
     unit : str
         Unit of the value ("1" for dimensionless).
     lower, upper : float
-        Accepted range (inclusive bounds; ``inf`` when open).
+        Accepted range (``inf`` when unbounded); inclusive unless ``lower_open`` or
+        ``upper_open``.
     description : str
         What it is.
+    lower_open, upper_open : bool
+        Whether the bound itself is excluded (``ts > 0``, ``0 < guard_eps < 1``).
     """
 
     name: str
@@ -58,6 +61,20 @@ class LawParameter:
     lower: float
     upper: float
     description: str
+    lower_open: bool = False
+    upper_open: bool = False
+
+    def accepts(self, value: float) -> bool:
+        """Whether ``value`` is inside the accepted range."""
+        above = value > self.lower if self.lower_open else value >= self.lower
+        below = value < self.upper if self.upper_open else value <= self.upper
+        return bool(above and below)
+
+    def range_text(self) -> str:
+        """The range as text, e.g. ``(0, inf)`` or ``[0, 2)``."""
+        left = "(" if self.lower_open or self.lower == -np.inf else "["
+        right = ")" if self.upper_open or self.upper == np.inf else "]"
+        return f"{left}{self.lower:g}, {self.upper:g}{right}"
 
 
 @dataclass(frozen=True)
@@ -141,9 +158,9 @@ class ControlLaw:
                     f"{self.name} has no parameter {key!r}; accepted: " + ", ".join(index)
                 )
             q = self.parameters[index[key]]
-            if not q.lower <= value <= q.upper:
+            if not q.accepts(value):
                 raise ValueError(
-                    f"{self.name}: {key} = {value!r} is outside [{q.lower}, {q.upper}] {q.unit}"
+                    f"{self.name}: {key} = {value!r} is outside {q.range_text()} {q.unit}"
                 )
             p[index[key]] = float(value)
         return p
@@ -158,6 +175,8 @@ class _Param:
     upper: float
     description: str
     per_joint: bool = False
+    lower_open: bool = False
+    upper_open: bool = False
 
 
 @dataclass
@@ -288,13 +307,14 @@ def parameter_entries(spec: JointLawSpec) -> tuple[LawParameter, ...]:
             values = np.broadcast_to(np.asarray(q.value, dtype=float), (N_JOINTS,))
             out += [
                 LawParameter(f"{q.name}[{j + 1}]", float(values[j]), q.unit, q.lower, q.upper,
-                             f"{q.description} (joint {j + 1})")
+                             f"{q.description} (joint {j + 1})", q.lower_open, q.upper_open)
                 for j in range(N_JOINTS)
             ]  # fmt: skip
         else:
             out.append(
-                LawParameter(q.name, float(q.value), q.unit, q.lower, q.upper, q.description)
-            )
+                LawParameter(q.name, float(q.value), q.unit, q.lower, q.upper, q.description,
+                             q.lower_open, q.upper_open)
+            )  # fmt: skip
     return tuple(out)
 
 

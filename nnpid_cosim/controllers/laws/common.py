@@ -63,8 +63,9 @@ STATE_INFO: dict[str, tuple[str, str]] = {
 def regressor_params(rs: RegressorSettings) -> list[_Param]:
     """Numeric settings of the regressors: ts, z_max, derivative_filter."""
     return [
-        _Param("ts", rs.ts, "s", 0.0, INF, "control period Ts"),
-        _Param("z_max", rs.z_max, "rad s", 0.0, INF, "clip of the integral regressor"),
+        _Param("ts", rs.ts, "s", 0.0, INF, "control period Ts", lower_open=True),
+        _Param("z_max", rs.z_max, "rad s", 0.0, INF, "clip of the integral regressor",
+               lower_open=True),
         _Param("derivative_filter", rs.derivative_filter, "s", 0.0, INF,
                "derivative filter time constant T_f (0: none)"),
     ]  # fmt: skip
@@ -101,9 +102,33 @@ def regressors(state: dict, r, y, p: dict, rs: RegressorSettings, ki_sign, u_max
 def sensitivity_params(ss: SensitivitySettings) -> list[_Param]:
     """Numeric settings of the sensitivity estimator: g0, mu, lam, g_min."""
     return [
-        _Param("g0", ss.g0, "rad/V", -INF, INF, "initial/reset sensitivity (sign: polarity)"),
-        _Param("mu", ss.mu, "1", 0.0, 2.0, "projection step of the sensitivity estimator"),
-        _Param("lam", ss.lam, "V^2", 0.0, INF, "regularisation of the sensitivity estimator"),
+        _Param(
+            "g0",
+            ss.g0,
+            "rad/V",
+            -INF,
+            INF,
+            "initial/reset sensitivity (sign: the actuator polarity; nonzero)",
+        ),
+        _Param(
+            "mu",
+            ss.mu,
+            "1",
+            0.0,
+            2.0,
+            "projection step of the sensitivity estimator",
+            lower_open=True,
+            upper_open=True,
+        ),
+        _Param(
+            "lam",
+            ss.lam,
+            "V^2",
+            0.0,
+            INF,
+            "regularisation of the sensitivity estimator",
+            lower_open=True,
+        ),
         _Param("g_min", ss.g_min, "rad/V", 0.0, INF, "reset threshold of the sensitivity"),
     ]
 
@@ -129,10 +154,18 @@ def actor_params(actor: PIDActor) -> list[_Param]:
     """Numeric settings of the actor: u_max and the regressor scales c_P, c_I, c_D."""
     c_p, c_i, c_d = actor.scales
     return [
-        _Param("u_max", actor.u_max, "V", 0.0, INF, "command saturation and output scale"),
-        _Param("c_P", c_p, "rad", 0.0, INF, "regressor scale of the P input"),
-        _Param("c_I", c_i, "rad s", 0.0, INF, "regressor scale of the I input"),
-        _Param("c_D", c_d, "rad/s", 0.0, INF, "regressor scale of the D input"),
+        _Param(
+            "u_max",
+            actor.u_max,
+            "V",
+            0.0,
+            INF,
+            "command saturation and output scale",
+            lower_open=True,
+        ),
+        _Param("c_P", c_p, "rad", 0.0, INF, "regressor scale of the P input", lower_open=True),
+        _Param("c_I", c_i, "rad s", 0.0, INF, "regressor scale of the I input", lower_open=True),
+        _Param("c_D", c_d, "rad/s", 0.0, INF, "regressor scale of the D input", lower_open=True),
     ]
 
 

@@ -99,12 +99,11 @@ def _points(w: list, s: list[list], xi: np.ndarray) -> list[list]:
 
 
 def _filter_params(ctrl) -> list[_Param]:
-    eps = ctrl.guard_eps
-    return [
-        _Param("q", ctrl.q, "1", 0.0, INF, "random-walk variance of the weights per sample"),
-        _Param("guard_eps", 0.0 if eps is None else eps, "1", 0.0, 1.0,
-               "guard margin epsilon (unused when the guard is off)"),
-    ]  # fmt: skip
+    params = [_Param("q", ctrl.q, "1", 0.0, INF, "random-walk variance of the weights per sample")]
+    if ctrl.guard_eps is not None:  # the guard is on (a structural option)
+        params.append(_Param("guard_eps", ctrl.guard_eps, "1", 0.0, 1.0, "guard margin epsilon",
+                             lower_open=True, upper_open=True))  # fmt: skip
+    return params
 
 
 def _diag(ctrl, w, p, s_update, r_value) -> dict:
@@ -130,7 +129,7 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
         _Param("r_fading", b, "1", 0.0, 1.0, "fading b of d_k = max(1/k, 1 - b); 1: 1/k"),
         _Param("kappa", ctrl.kappa, "V/rad", -INF, INF, "innovation gain kappa"),
         _Param("gamma", ctrl.gamma, "1", 0.0, INF, "critic discount gamma"),
-        _Param("horizon", ctrl.horizon, "samples", 0.0, INF, "critic lookahead H"),
+        _Param("horizon", ctrl.horizon, "samples", 0.0, INF, "critic lookahead H", lower_open=True),
     ]
     activation = ctrl.actor.activation
 
@@ -207,7 +206,7 @@ def ckf_nnpid_spec(ctrl) -> JointLawSpec:
     params = [
         *_common_params(ctrl),
         *_filter_params(ctrl),
-        _Param("r", ctrl.r, "V^2", 0.0, INF, "fixed measurement-noise variance R"),
+        _Param("r", ctrl.r, "V^2", 0.0, INF, "fixed measurement-noise variance R", lower_open=True),
         _Param("kappa", ctrl.kappa, "V/rad", -INF, INF, "innovation gain kappa"),
         _Param("eta_bp", ctrl.eta_bp, "1/rad", 0.0, INF, "gradient-fusion step (0: off)"),
     ]

@@ -24,7 +24,7 @@ def pid_spec(ctrl) -> JointLawSpec:
         _Param("kp", ctrl.gains[:, 0], "V/rad", -INF, INF, "proportional gain Kp", True),
         _Param("ki", ctrl.gains[:, 1], "V/(rad s)", -INF, INF, "integral gain Ki", True),
         _Param("kd", ctrl.gains[:, 2], "V s/rad", -INF, INF, "derivative gain Kd", True),
-        _Param("u_max", ctrl.u_max, "V", 0.0, INF, "command saturation"),
+        _Param("u_max", ctrl.u_max, "V", 0.0, INF, "command saturation", lower_open=True),
         *regressor_params(rs),
     ]
 
