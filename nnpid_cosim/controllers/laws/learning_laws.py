@@ -14,6 +14,8 @@ law always forms it by Cholesky.
 
 from __future__ import annotations
 
+import hashlib
+
 import casadi as ca
 import numpy as np
 
@@ -31,12 +33,14 @@ from .common import (
     sensitivity,
     sensitivity_params,
 )
+from .symbolic import activation as phi
 from .symbolic import (
     activation_derivative,
     cholesky,
     clip,
     lower_solve_transposed,
     matmul,
+    scalar_statistics,
     structured_scalar_update,
 )
 
@@ -95,12 +99,11 @@ def _points(w: list, s: list[list], xi: np.ndarray) -> list[list]:
 
 
 def _filter_params(ctrl) -> list[_Param]:
-    eps = ctrl.guard_eps
-    return [
-        _Param("q", ctrl.q, "1", 0.0, INF, "random-walk variance of the weights per sample"),
-        _Param("guard_eps", 0.0 if eps is None else eps, "1", 0.0, 1.0,
-               "guard margin epsilon (unused when the guard is off)"),
-    ]  # fmt: skip
+    params = [_Param("q", ctrl.q, "1", 0.0, INF, "random-walk variance of the weights per sample")]
+    if ctrl.guard_eps is not None:  # the guard is on (a structural option)
+        params.append(_Param("guard_eps", ctrl.guard_eps, "1", 0.0, 1.0, "guard margin epsilon",
+                             lower_open=True, upper_open=True))  # fmt: skip
+    return params
 
 
 def _diag(ctrl, w, p, s_update, r_value) -> dict:
@@ -126,7 +129,7 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
         _Param("r_fading", b, "1", 0.0, 1.0, "fading b of d_k = max(1/k, 1 - b); 1: 1/k"),
         _Param("kappa", ctrl.kappa, "V/rad", -INF, INF, "innovation gain kappa"),
         _Param("gamma", ctrl.gamma, "1", 0.0, INF, "critic discount gamma"),
-        _Param("horizon", ctrl.horizon, "samples", 0.0, INF, "critic lookahead H"),
+        _Param("horizon", ctrl.horizon, "samples", 0.0, INF, "critic lookahead H", lower_open=True),
     ]
     activation = ctrl.actor.activation
 
@@ -135,19 +138,22 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
         u_max = p["u_max"]
         (e, _, d), x, a2, g, new = _inputs(state, r, y, p, ctrl, recurrence)
         s = _time_update(state["S"], p["q"])
-        u_pts = [actor_command(activation, pt, x, u_max, a2)[0] for pt in _points(w, s, xi)]
+        u_pts = [
+            actor_command(activation, pt, x, u_max, a2, nan_safe=False)[0]
+            for pt in _points(w, s, xi)
+        ]
         if rs.derivative == "error":
             de = d * p["ts"]
         else:
             de = ca.if_else(state["started"] > 0.0, e - state["e_prev"], 0.0)
+        # the successor errors e_hat_i = e + H (de - g (U_i - u_{k-1})) are affine in U_i:
+        # their weighted mean is e_bar = e + H (de - g (u_hat - u_{k-1})) and their weighted
+        # mean square e_bar^2 + (H g)^2 sum W_i (U_i - u_hat)^2 (the weights sum to 1)
         horizon = p["horizon"]
-        e_hat = [e + horizon * (de - g * (u - state["u1"])) for u in u_pts]
-        e_bar = ca.SX(0.0)
-        mean_sq = ca.SX(0.0)
-        for i, eh in enumerate(e_hat):
-            e_bar = e_bar + eh * float(wts[i])
-            mean_sq = mean_sq + (0.5 * eh * eh) * float(wts[i])
-        value = 0.5 * e * e + p["gamma"] * mean_sq
+        stats = scalar_statistics(u_pts, wts)
+        e_bar = e + horizon * (de - g * (stats["u_hat"] - state["u1"]))
+        hg = horizon * g
+        value = 0.5 * e * e + p["gamma"] * (0.5 * (e_bar * e_bar + hg * hg * stats["spread"]))
         polarity = ca.sign(p["g0"])
         if ctrl.innovation == "signed":
             nu = p["kappa"] * polarity * e_bar
@@ -181,7 +187,7 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
                ctrl.kd_projection, rs.anti_windup, rs.derivative,
                ctrl.sensitivity_settings.mode)  # fmt: skip
     return JointLawSpec(
-        name="nnpid_ac_" + _tag(options),
+        name=f"nnpid_ac_{ctrl.rule}_" + _tag(options),
         layout=ctrl._layout(),
         shared={"started", "n_samples", "k"},
         params=params,
@@ -200,7 +206,7 @@ def ckf_nnpid_spec(ctrl) -> JointLawSpec:
     params = [
         *_common_params(ctrl),
         *_filter_params(ctrl),
-        _Param("r", ctrl.r, "V^2", 0.0, INF, "fixed measurement-noise variance R"),
+        _Param("r", ctrl.r, "V^2", 0.0, INF, "fixed measurement-noise variance R", lower_open=True),
         _Param("kappa", ctrl.kappa, "V/rad", -INF, INF, "innovation gain kappa"),
         _Param("eta_bp", ctrl.eta_bp, "1/rad", 0.0, INF, "gradient-fusion step (0: off)"),
     ]
@@ -220,7 +226,10 @@ def ckf_nnpid_spec(ctrl) -> JointLawSpec:
         s_prior, a = s, None
         for _ in range(iterations):
             s_prior = s
-            u_pts = [actor_command(activation, pt, x, u_max)[0] for pt in _points(w, s, xi)]
+            u_pts = [
+                actor_command(activation, pt, x, u_max, nan_safe=False)[0]
+                for pt in _points(w, s, xi)
+            ]
             upd = structured_scalar_update(
                 w, s, xi, wts, u_pts, p["r"], nu, p["guard_eps"] if guarded else None
             )
@@ -241,7 +250,7 @@ def ckf_nnpid_spec(ctrl) -> JointLawSpec:
     options = (ctrl.rule, guarded, iterations, activation, ctrl.kd_projection,
                rs.anti_windup, rs.derivative, ctrl.sensitivity_settings.mode)  # fmt: skip
     return JointLawSpec(
-        name="ckf_nnpid_" + _tag(options),
+        name=f"ckf_nnpid_{ctrl.rule}_" + _tag(options),
         layout=ctrl._layout(),
         shared={"started", "n_samples"},
         params=params,
@@ -285,7 +294,7 @@ def gradient_nnpid_spec(ctrl) -> JointLawSpec:
         u, v, pre = actor_command(activation, w_new, x, u_max)
         active = ca.if_else(ca.fabs(v) < u_max, 1.0, 0.0)
         scale = active / u_max
-        hidden = [actor_hidden(activation, pre[j]) for j in range(3)]
+        hidden = [phi(activation, pre[j]) for j in range(3)]
         dh = [activation_derivative(activation, pre[j]) for j in range(3)]
         grad = [u_max * w_new[3 + j] * dh[j] * x[j] for j in range(3)]
         grad += [u_max * hidden[j] for j in range(3)]
@@ -309,15 +318,6 @@ def gradient_nnpid_spec(ctrl) -> JointLawSpec:
     )
 
 
-def actor_hidden(name: str, pre):
-    """:math:`\\phi` of one pre-activation (alias kept next to its derivative)."""
-    from .symbolic import activation as phi
-
-    return phi(name, pre)
-
-
 def _tag(options: tuple) -> str:
     """A short C-identifier tag of structural options (the full key is in ``cache_key``)."""
-    import hashlib
-
     return hashlib.sha1(repr(options).encode()).hexdigest()[:8]
