@@ -115,10 +115,10 @@ class PID(Block):
 def linear_master() -> Callable[[], np.ndarray]:
     """Build the loop; return the run (timed) as a callable."""
     d = Diagram(step=H)
-    d.add("ref", Step(time=0.0, final=0.5))
+    d.add("ref", Step(time=0.0, final=0.5, unit="rad"))
     d.add("err", Sum("+-"))
     d.add("pid", PID())
-    d.add("joint", LinearPlant(JOINT))
+    d.add("joint", LinearPlant(JOINT, input_unit="V", output_unit="rad"))
     d.connect("ref.y", "err.u1")
     d.connect("joint.y", "err.u2")
     d.connect("err.y", "pid.e")

@@ -75,6 +75,9 @@ class DiagramFileError(ValueError):
 class _Registration:
     target: Callable[..., Block] | str  # a factory or "module:attribute", imported lazily
     path_parameters: tuple[str, ...] = ()
+    # the accepted keys when they depend on the values (Controller: on its name), as a
+    # "module:attribute" taking the given parameters and returning an inspect.Signature
+    signature: str | None = None
 
 
 class BlockRegistry:
@@ -87,6 +90,7 @@ class BlockRegistry:
 
     def __init__(self) -> None:
         self._entries: dict[str, _Registration] = {}
+        self._hints: dict[str, str] = {}
         self._providers: list[str] = []
         self._provider_errors: dict[str, str] = {}
 
@@ -97,6 +101,7 @@ class BlockRegistry:
         *,
         path_parameters: Sequence[str] = (),
         replace: bool = False,
+        signature: str | None = None,
     ) -> None:
         """Register ``factory`` under the type name ``name``.
 
@@ -110,6 +115,10 @@ class BlockRegistry:
             Parameters holding file paths, resolved relative to the diagram file.
         replace : bool
             Allow replacing an existing registration (otherwise an error).
+        signature : str, optional
+            ``"module:attribute"`` of a function ``(params) -> inspect.Signature`` giving the
+            accepted keys when they depend on the given values (``Controller``'s on its
+            ``name``); default: the factory's own signature.
         """
         if not isinstance(name, str) or not name:
             raise ValueError(f"block type name must be a non-empty string, got {name!r}")
@@ -123,7 +132,11 @@ class BlockRegistry:
             if existing is factory or existing == factory:
                 return
             raise ValueError(f"block type {name!r} is already registered (to {existing!r})")
-        self._entries[name] = _Registration(factory, tuple(path_parameters))
+        self._entries[name] = _Registration(factory, tuple(path_parameters), signature)
+
+    def hint(self, name: str, text: str) -> None:
+        """Say ``text`` when a file uses the unregistered type ``name`` (a likely mix-up)."""
+        self._hints[name] = text
 
     def add_provider(self, module: str) -> None:
         """Import ``module`` (which calls :meth:`register`) when an unknown type is looked up."""
@@ -155,6 +168,9 @@ class BlockRegistry:
             hint = "".join(
                 f" (provider {m} failed to import: {e})" for m, e in self._provider_errors.items()
             )
+            if name in self._hints:
+                hint = self._hints[name]
+                raise KeyError(f"block type {name!r} is not a diagram-file type: {hint}")
             raise KeyError(
                 f"unknown block type {name!r}; accepted types: {', '.join(self.names())}{hint}"
             )
@@ -163,8 +179,26 @@ class BlockRegistry:
         if isinstance(target, str):
             module, attr = target.split(":", 1)
             target = getattr(importlib.import_module(module), attr)
-            self._entries[name] = _Registration(target, entry.path_parameters)
+            self._entries[name] = entry = _Registration(
+                target, entry.path_parameters, entry.signature
+            )
         return target, entry.path_parameters
+
+    def signature_for(self, name: str, params: Mapping[str, Any]) -> Callable[..., Any] | None:
+        """A stand-in whose signature lists the keys ``name`` accepts given ``params``, or
+        None when the factory's own signature says it. Raises ValueError for bad values
+        that decide the keys (an unknown controller name)."""
+        entry = self._entries.get(name)
+        if entry is None or entry.signature is None:
+            return None
+        module, attr = entry.signature.split(":", 1)
+        signature = getattr(importlib.import_module(module), attr)(params)
+
+        def stand_in(*args: Any, **kwargs: Any) -> None:  # pragma: no cover - never called
+            return None
+
+        stand_in.__signature__ = signature  # type: ignore[attr-defined]
+        return stand_in
 
 
 def _builtin_registry() -> BlockRegistry:
@@ -191,13 +225,37 @@ def _builtin_registry() -> BlockRegistry:
     registry.register("LinearPlant", blocks.LinearPlant.from_data)
     registry.register("FMUBlock", "nnpid_cosim.blocks.fmu:FMUBlock", path_parameters=("path",))
     registry.register("ArmPlantBlock", "nnpid_cosim.blocks.arm:ArmPlantBlock")
-    # the controllers (nnpid_cosim.controllers), imported on first use: by class, or
-    # "Controller" with name = "pid" | "nnpid-ac" | ... for the stored configurations
-    for cls_name in ("PID", "GradientNNPID", "HybridCKFNNPID", "NNPIDAC"):
-        registry.register(cls_name, f"nnpid_cosim.controllers:{cls_name}")
-    registry.register("Controller", "nnpid_cosim.controllers:make_controller")
+    # the controllers (nnpid_cosim.controllers), imported on first use, one way only:
+    # type = "Controller", name = "pid" | "nnpid-ac" | ..., seed, and single settings by key
+    registry.register(
+        "Controller",
+        "nnpid_cosim.blocks.controller:Controller",
+        signature="nnpid_cosim.diagram_file:_controller_signature",
+    )
+    for cls_name, names in (
+        ("PID", '"pid" or "pid-tuned"'),
+        ("GradientNNPID", '"nnpid"'),
+        ("HybridCKFNNPID", '"ckf-nnpid"'),
+        ("NNPIDAC", '"nnpid-ac" or "nnpid-ac-stroud"'),
+    ):
+        registry.hint(
+            cls_name,
+            f'write type = "Controller" with name = {names} (the registered settings; the '
+            "class alone would silently take its defaults), and override single settings by "
+            "key (kappa = 10.0)",
+        )
     registry.add_provider("nnpid_cosim.controllers")
     return registry
+
+
+def _controller_signature(params: Mapping[str, Any]) -> inspect.Signature:
+    """The keys ``type = "Controller"`` accepts: name, seed and the settings of ``name``."""
+    from .blocks.controller import controller_settings_signature
+
+    name = params.get("name")
+    if name is None:
+        raise ValueError('needs name = "..." (one of the registered controllers)')
+    return controller_settings_signature(name)
 
 
 #: The registry :func:`load_diagram` uses unless given another one.
@@ -477,14 +535,21 @@ def loads_diagram(
                 f"{type(exc).__name__}: {exc}",
                 loc.block_line(name, "type"),
             ) from exc
-        accepted, required, var_kw = _accepted_parameters(factory)
+        try:
+            signed = registry.signature_for(type_name, params)
+        except ValueError as exc:
+            raise loc.error(
+                f"block {name!r} ({type_name}): {exc}", loc.block_line(name, "name")
+            ) from None
+        signed = signed or factory
+        accepted, required, var_kw = _accepted_parameters(signed)
         if not var_kw:
             message = _unknown_keys(params, accepted, f"block {name!r} ({type_name})")
             if message:
                 key = next(k for k in params if k not in accepted)
                 raise loc.error(message, loc.block_line(name, key))
         for key, value in params.items():
-            problem = _type_problem(factory, key, value)
+            problem = _type_problem(signed, key, value)
             if problem:
                 raise loc.error(
                     f"block {name!r} ({type_name}): {problem}", loc.block_line(name, key)

@@ -160,7 +160,7 @@ def test_drive_maps_command_to_six_fifths_of_the_saturated_command(mode, u, va):
 def test_recorder_records_every_tick_including_the_last_sample():
     rec = Recorder({"x": 2}, units={"x": "rad"}, sample_period=0.2)
     d = Diagram(step=0.1)
-    d.add("c", Pulse(amplitude=[1.0, 2.0], start=0.3, duration=10.0))
+    d.add("c", Pulse(amplitude=[1.0, 2.0], start=0.3, duration=10.0, unit="rad"))
     d.add("rec", rec)
     d.connect("c.y", "rec.x")
     d.run(1.0)
@@ -237,9 +237,11 @@ def test_arm_block_steps_exactly_like_the_plant(arm_modules):
 def test_arm_block_hangs_still_without_command(arm_modules):
     _, ArmPlantBlock = arm_modules
     d = Diagram(step=1e-3)
-    d.add("zero", Constant(np.zeros(4)))
+    d.add("zero", Constant(np.zeros(4), unit="V"))
+    d.add("no_torque", Constant(np.zeros(4), unit="N m"))
     d.add("arm", ArmPlantBlock())
-    d.connect("zero.y", "arm.u", "arm.tau_d")
+    d.connect("zero.y", "arm.u")
+    d.connect("no_torque.y", "arm.tau_d")
     r = d.run(0.05)
     np.testing.assert_allclose(r["arm.q"], np.tile(r["arm.q"][0], (51, 1)), atol=1e-12)
     np.testing.assert_allclose(r["arm.i"], 0.0, atol=1e-9)
@@ -248,9 +250,11 @@ def test_arm_block_hangs_still_without_command(arm_modules):
 def test_arm_block_refuses_a_step_other_than_its_h(arm_modules):
     _, ArmPlantBlock = arm_modules
     d = Diagram(step=1e-3)
-    d.add("zero", Constant(np.zeros(4)))
+    d.add("zero", Constant(np.zeros(4), unit="V"))
+    d.add("no_torque", Constant(np.zeros(4), unit="N m"))
     d.add("arm", ArmPlantBlock(h=2e-3))
-    d.connect("zero.y", "arm.u", "arm.tau_d")
+    d.connect("zero.y", "arm.u")
+    d.connect("no_torque.y", "arm.tau_d")
     with pytest.raises(Exception, match="built for h = 0.002 s but is stepped with h = 0.001 s"):
         d.run(0.01)
     with pytest.raises(ValueError, match="unknown plant parameters \\['gear'\\]"):

@@ -261,7 +261,7 @@ def test_as_iosys_in_interconnect_matches_the_block_in_the_master(name):
     d = Diagram(step=TS)
     d.add("ref", Constant(Q_REF, unit="rad"))
     d.add("ctl", make_controller(name, seed=5))
-    d.add("plant", LinearPlant(cont, x0=x0))
+    d.add("plant", LinearPlant(cont, x0=x0, input_unit="V", output_unit="rad"))
     d.connect("ref.y", "ctl.r")
     d.connect("plant.y", "ctl.y")
     d.connect("ctl.u", "plant.u")

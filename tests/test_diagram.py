@@ -213,10 +213,10 @@ def test_discrete_statespace_loop_equals_the_matrix_closed_form():
 
 def _pid_loop_master(h, Ts, kp, ki, kd, plant, t_step, t_end):
     d = Diagram(step=h)
-    d.add("ref", Step(time=t_step, final=1.0))
+    d.add("ref", Step(time=t_step, final=1.0, unit="rad"))
     d.add("err", Sum("+-"))
     d.add("pid", PID(kp, ki, kd, Ts))
-    d.add("plant", LinearPlant(plant))
+    d.add("plant", LinearPlant(plant, input_unit="V", output_unit="rad"))
     d.connect("ref.y", "err.u1")
     d.connect("plant.y", "err.u2")
     d.connect("err.y", "pid.e")
@@ -380,7 +380,7 @@ def test_refuses_an_input_driven_twice():
 def test_refuses_mismatched_widths():
     d = Diagram()
     d.add("c", Constant([1.0, 2.0]))
-    d.add("g", Gain(2.0))
+    d.add("g", Gain(2.0, width=1))
     d.connect("c.y", "g.u")
     assert _problem(d) == (
         "connection 'c.y -> g.u': width mismatch, output 'c.y' has width 2 but input 'g.u' "

@@ -256,3 +256,62 @@ def test_the_arm_examples_load_and_the_fmu_one_equals_the_analytical_one():
     fmu = load_diagram(EXAMPLES / "arm_pid_fmu.toml").run(0.2)
     np.testing.assert_allclose(fmu["arm.q"], r["arm.q"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(fmu["ctl.u"], r["ctl.u"], rtol=0, atol=1e-9)
+
+
+CONTROLLER = """\
+connections = ["ref.y -> ctl.r", "q.y -> ctl.y"]
+[run]
+t_end = 0.002
+[blocks.ref]
+type = "Constant"
+value = [0.1, 0.2, 0.3, 0.4]
+unit = "rad"
+[blocks.q]
+type = "Constant"
+value = [0.0, 0.0, 0.0, 0.0]
+unit = "rad"
+[blocks.ctl]
+type = "Controller"
+name = "nnpid-ac"
+seed = 3
+"""
+
+
+def test_a_controller_is_named_one_way_with_its_registered_settings_and_checked_overrides():
+    from nnpid_cosim.controllers import LEARNING_SETTINGS, NNPIDAC
+
+    stored = LEARNING_SETTINGS["nnpid-ac"]
+    ctl = loads_diagram(CONTROLLER).diagram.blocks["ctl"]
+    assert type(ctl) is NNPIDAC and ctl.seed == 3
+    assert ctl.kappa == stored["kappa"] != NNPIDAC().kappa  # the registered, not the default
+    tuned = loads_diagram(CONTROLLER + "kappa = 7.5\n").diagram.blocks["ctl"]
+    assert tuned.kappa == 7.5 and tuned.q == stored["q"]
+    # a misspelt setting: the file's line, and every accepted key
+    msg = error_of(CONTROLLER + "kapa = 7.5\n")
+    assert msg.startswith(
+        "d.toml:16: unknown key 'kapa' in block 'ctl' (Controller); accepted: name, seed, rule, "
+        "guard_eps, p0, q, time_update, r0, r_min, r_fading, kappa, gamma, horizon, "
+    )
+    assert "kd_projection" in msg and "ts" in msg and "u_max" in msg
+    msg = error_of(CONTROLLER.replace('"nnpid-ac"', '"nnpid-acc"'))
+    assert msg == (
+        "d.toml:14: block 'ctl' (Controller): unknown controller 'nnpid-acc'; accepted: 'pid', "
+        "'pid-tuned', 'nnpid', 'ckf-nnpid', 'nnpid-ac', 'nnpid-ac-stroud'"
+    )
+    # the class name alone would silently take the class defaults: refused, saying how
+    msg = error_of(CONTROLLER.replace('type = "Controller"\nname = "nnpid-ac"', 'type = "NNPIDAC"'))
+    assert msg == (
+        "d.toml:13: block 'ctl': block type 'NNPIDAC' is not a diagram-file type: write type = "
+        '"Controller" with name = "nnpid-ac" or "nnpid-ac-stroud" (the registered settings; the '
+        "class alone would silently take its defaults), and override single settings by key "
+        "(kappa = 10.0)"
+    )
+
+
+def test_the_controller_block_refuses_an_unknown_setting_in_python_too():
+    from nnpid_cosim.blocks.controller import Controller
+
+    with pytest.raises(ValueError, match=r"Controller 'pid' \(PID\): unknown setting 'kpp'; "
+                       r"accepted: name, seed, kp, ki, kd, "):  # fmt: skip
+        Controller("pid", kpp=3.0)
+    assert Controller("pid", kp=3.0).effective_gains[:, 0].tolist() == [3.0] * 4

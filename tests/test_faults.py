@@ -31,11 +31,11 @@ H = 1e-3
 
 
 class Ramp(Block):
-    """y = slope * t (a measurement that keeps changing)."""
+    """y = slope * t (a signal that keeps changing; in V, so that it may feed an actuator)."""
 
     def __init__(self, slope=(1.0, 2.0, 3.0, 4.0)) -> None:
         self.slope = np.asarray(slope, dtype=float)
-        self.output_ports = {"y": Port(self.slope.size)}
+        self.output_ports = {"y": Port(self.slope.size, "V")}
 
     def outputs(self, t, inputs):
         return {"y": self.slope * t}

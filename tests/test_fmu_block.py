@@ -330,7 +330,7 @@ def test_a_failing_do_step_reports_log_block_and_time_and_frees_the_instance(lag
 def test_a_failing_initialization_frees_the_instance(lag2_fmu):
     block = FMUBlock(lag2_fmu, parameters={"tau": -1.0})
     d = Diagram(step=1e-3)
-    d.add("u", Constant([0.0, 0.0]))
+    d.add("u", Constant([0.0, 0.0], unit="V"))
     d.add("plant", block)
     d.connect("u.y", "plant.u")
     with pytest.raises(SimulationError, match=r"fmi2ExitInitializationMode failed.*tau = -1 s"):
@@ -342,7 +342,7 @@ def test_a_failing_initialization_frees_the_instance(lag2_fmu):
 def test_the_block_runs_twice_and_frees_after_each_run(lag2_fmu):
     block = FMUBlock(lag2_fmu)
     d = Diagram(step=1e-3)
-    d.add("u", Constant([1.0, -1.0]))
+    d.add("u", Constant([1.0, -1.0], unit="V"))
     d.add("plant", block)
     d.connect("u.y", "plant.u")
     first = d.run(0.05)["plant.y"]
@@ -370,7 +370,7 @@ def test_a_diagram_file_finds_the_fmu_relative_to_itself(tmp_path, lag2_fmu):
     f = tmp_path / "lag.toml"
     f.write_text(
         'connections = ["u.y -> lag.u"]\n[run]\nstep = 1e-3\nt_end = 0.01\n'
-        '[blocks.u]\ntype = "Constant"\nvalue = [1.0, 2.0]\n'
+        '[blocks.u]\ntype = "Constant"\nvalue = [1.0, 2.0]\nunit = "V"\n'
         '[blocks.lag]\ntype = "FMUBlock"\npath = "models/Lag2.fmu"\n'
         "parameters = { k = 2.0, tau = 0.01 }\n"
     )

@@ -3,9 +3,12 @@ and what is wrong (and accepted); ``nnpid-cosim simulate`` turns them into exit 
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pytest
 
-from nnpid_cosim.blocks import Constant, Gain
+from nnpid_cosim.blocks import Constant, Gain, Saturation, Step, Sum
 from nnpid_cosim.cli import main
 from nnpid_cosim.diagram import Diagram, DiagramError
 from nnpid_cosim.diagram_file import DiagramFileError, loads_diagram
@@ -161,14 +164,98 @@ def test_connections_with_mismatched_units_are_refused():
         "connection 'ref.y -> g.u': unit mismatch, output 'ref.y' is in rad but input 'g.u' "
         "expects V (convert with a Gain whose input_unit and output_unit say so)"
     )
-    # dimensionless "1" connects to anything; spellings of one unit agree
-    load(BASE.replace('unit = "rad"\n\n[blocks.g]', 'unit = "1"\n\n[blocks.g]'))
-    for a, b in (("N m", "N.m"), ("m/s2", "m/s^2"), ("kg.m2", "kg m2")):
+    # spellings of one unit agree ("Nm" and "N.m" are read as N*m)
+    spellings = (
+        ("N m", "N.m"),
+        ("Nm", "N*m"),
+        ("N.m", "Nm"),
+        ("m/s2", "m/s^2"),
+        ("kg.m2", "kg m2"),
+    )
+    for a, b in spellings:
         d = Diagram()
         d.add("src", Constant(1.0, unit=a))
         d.add("g", Gain(1.0, input_unit=b))
         d.connect("src.y", "g.u")
         d.check()
+
+
+def test_an_undeclared_unit_into_a_physical_input_is_refused_with_how_to_declare_it():
+    # the trap: a reference in degrees, written without a unit, into a controller's r
+    msg = diagram_error(BASE.replace('unit = "rad"\n\n[blocks.g]', "\n[blocks.g]"))
+    assert msg == (
+        "connection 'ref.y -> g.u': output 'ref.y' has no declared unit (\"1\") but input 'g.u' "
+        'expects rad; declare the unit where the signal is made (unit="rad" on the source '
+        'block, unit = "rad" in a diagram file), or convert it with a Gain if it is in another '
+        "unit"
+    )
+    # the same through blocks that pass their input's unit on: the message names the source
+    d = Diagram()
+    d.add("ref", Step(0.1, final=45.0))
+    d.add("err", Sum("+-"))
+    d.add("sat", Saturation(-1.0, 1.0))
+    d.add("q", Constant(0.0, unit="rad"))
+    d.add("dst", Gain(1.0, input_unit="rad"))
+    d.connect("ref.y", "err.u1")
+    d.connect("q.y", "err.u2")
+    d.connect("err.y", "sat.u")
+    d.connect("sat.y", "dst.u")
+    with pytest.raises(DiagramError) as info:
+        d.check()
+    assert info.value.problems == [
+        "block 'err': its inputs carry different units (u1 in 1, u2 in rad); it passes one unit "
+        'through, so declare the unit of an undeclared ("1") source, convert the odd one with a '
+        "Gain, or declare the block's unit"
+    ]
+    chain = Diagram()
+    chain.add("ref", Step(0.1, final=45.0))
+    chain.add("sat", Saturation(-1.0, 1.0))
+    chain.add("dst", Gain(1.0, input_unit="rad"))
+    chain.connect("ref.y", "sat.u")
+    chain.connect("sat.y", "dst.u")
+    with pytest.raises(DiagramError, match="output 'sat.y' has no declared unit \\(\"1\", "
+                       "passed on from 'ref.y'\\) but input 'dst.u' expects rad"):  # fmt: skip
+        chain.check()
+    # a dimensionless input still takes anything, and inherited units reach the result
+    ok = Diagram()
+    ok.add("ref", Step(0.0, final=1.0, unit="rad"))
+    ok.add("sat", Saturation(-1.0, 1.0))
+    ok.add("any", Gain(2.0, input_unit="1"))
+    ok.connect("ref.y", "sat.u")
+    ok.connect("sat.y", "any.u")
+    assert ok.run(0.002).units["sat.y"] == "rad"
+
+
+def test_a_deg_to_rad_connection_names_the_gain_that_converts_it():
+    msg = diagram_error(BASE.replace('unit = "rad"\n\n[blocks.g]', 'unit = "deg"\n\n[blocks.g]'))
+    k = math.pi / 180
+    assert msg == (
+        "connection 'ref.y -> g.u': unit mismatch, output 'ref.y' is in deg but input 'g.u' "
+        f"expects rad (convert with Gain({k!r}, input_unit='deg', output_unit='rad'); in a "
+        f'diagram file: type = "Gain", k = {k!r}, input_unit = "deg", output_unit = "rad")'
+    )
+    # and that Gain does it
+    d = Diagram()
+    d.add("ref", Constant([90.0, -45.0], unit="deg"))
+    d.add("conv", Gain(k, input_unit="deg", output_unit="rad"))
+    d.add("dst", Gain(1.0, input_unit="rad"))
+    d.connect("ref.y", "conv.u")
+    d.connect("conv.y", "dst.u")
+    r = d.run(0.001)
+    np.testing.assert_allclose(r["dst.y"][0], [math.pi / 2, -math.pi / 4], rtol=1e-15)
+    assert r.units["dst.y"] == "rad"
+
+
+def test_a_scalar_gain_infers_its_width_from_its_input():
+    d = Diagram()
+    d.add("g2", Gain(3.0))  # added before its driver: inference runs to a fixed point
+    d.add("g1", Gain(2.0))
+    d.add("c", Constant([1.0, 2.0, 3.0], unit="V"))
+    d.connect("c.y", "g1.u")
+    d.connect("g1.y", "g2.u")
+    r = d.run(0.001)
+    np.testing.assert_array_equal(r["g2.y"][0], [6.0, 12.0, 18.0])
+    assert d.blocks["g2"].output_ports["y"].width == 3 and r.units["g2.y"] == "V"
 
 
 def test_an_algebraic_loop_names_the_blocks_on_it():

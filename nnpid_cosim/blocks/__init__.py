@@ -13,7 +13,9 @@ The contract is :mod:`~nnpid_cosim.blocks.base`. The library:
 - plants: :class:`LinearPlant` (:mod:`.linear`, python-control, exact ZOH),
   :class:`FMUBlock` (:mod:`.fmu`, any FMI 2.0 co-simulation FMU through fmpy) and
   ``ArmPlantBlock`` (:mod:`.arm`, the nonlinear CasADi arm; imported on first use because
-  it loads CasADi).
+  it loads CasADi);
+- :func:`Controller` (:mod:`.controller`): a registered controller of
+  :mod:`nnpid_cosim.controllers` by name, with checked overrides of its settings.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ __all__ = [
     "Block",
     "BlockError",
     "Constant",
+    "Controller",
     "DRIVE_MODES",
     "Drive",
     "FMUBlock",
@@ -56,6 +59,7 @@ __all__ = [
 
 _LAZY = {
     "ArmPlantBlock": ".arm",
+    "Controller": ".controller",
     "FMUBlock": ".fmu",
     "FMUError": ".fmu",
 }

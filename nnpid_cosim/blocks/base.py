@@ -45,7 +45,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Port", "Block", "BlockError"]
+__all__ = ["INHERITED", "Port", "Block", "BlockError"]
+
+#: The unit of a port that takes its unit from the wire (a Sum, a Gain without units): an
+#: inherited input has the unit of the output driving it, an inherited output the unit of
+#: the block's inherited inputs (see :mod:`nnpid_cosim.diagram.units`).
+INHERITED = ""
 
 
 @dataclass(frozen=True)
@@ -57,7 +62,9 @@ class Port:
     width : int
         Number of scalar signals carried (>= 1).
     unit : str
-        SI unit of every element ("rad", "V", "N m", "1" for dimensionless).
+        SI unit of every element ("rad", "V", "N m"); "1" for dimensionless or undeclared
+        (a "1" output may not drive an input with a physical unit; a "1" input takes any
+        signal); :data:`INHERITED` (``""``) for a port that takes its unit from the wire.
     description : str
         What the signal is.
     """

@@ -101,7 +101,7 @@ class SensorDropout(_WindowFault):
     channels : sequence of int, optional
         The elements that drop out, 1-based (default all): ``[2]`` freezes joint 2 only.
     unit : str
-        Unit of the measurement (default ``"1"``).
+        Unit of the measurement; default ``""``: inherited from the wire.
 
     Ports
     -----
@@ -120,7 +120,7 @@ class SensorDropout(_WindowFault):
         *,
         width: int = 1,
         channels: Sequence[int] | None = None,
-        unit: str = "1",
+        unit: str = "",
     ) -> None:
         super().__init__(start, duration, width, channels, unit, "measurement")
         self._held: np.ndarray | None = None

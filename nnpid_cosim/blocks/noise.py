@@ -38,7 +38,7 @@ class MeasurementNoise(Block):
         Draw a new sample every T seconds (a multiple of the master's step) instead of every
         step; between draws the output is held.
     unit : str
-        Unit of the signal.
+        Unit of the signal; default ``""``: inherited from the wire.
 
     Ports
     -----
@@ -59,7 +59,7 @@ class MeasurementNoise(Block):
         width: int | None = None,
         mean: ArrayLike = 0.0,
         sample_period: float | None = None,
-        unit: str = "1",
+        unit: str = "",
     ) -> None:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"MeasurementNoise seed must be an integer >= 0, got {seed!r}")

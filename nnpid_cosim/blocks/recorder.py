@@ -27,7 +27,7 @@ class Recorder(Block):
     ports : mapping of name to width, or sequence of names
         The input ports (``{"q": 4, "u": 4}``, or ``["y"]`` for width 1 each).
     units : mapping of name to unit, optional
-        Units of the ports (default "1").
+        Units of the ports; default ``""``: inherited from the wire (any signal).
     sample_period : float, optional
         Record every T seconds (a multiple of the master's step) instead of every step.
 
@@ -61,7 +61,7 @@ class Recorder(Block):
         if unknown:
             raise ValueError(f"Recorder units given for unknown ports {sorted(unknown)}")
         self.input_ports = {
-            name: Port(check_width(w, f"Recorder width of {name!r}"), units.get(name, "1"))
+            name: Port(check_width(w, f"Recorder width of {name!r}"), units.get(name, ""))
             for name, w in widths.items()
         }
         self.output_ports: dict[str, Port] = {}

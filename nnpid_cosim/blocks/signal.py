@@ -27,9 +27,13 @@ class Gain(Block):
         Scalar gain (width from ``width``), elementwise gains (width = ``len(k)``), or a
         matrix ``K`` of shape (p, m): input width m, output width p.
     width : int, optional
-        Port width for a scalar gain (default 1).
+        Port width for a scalar gain; default: the width of the signal connected to ``u``
+        (inferred when the diagram is checked; 1 when nothing is connected).
     input_unit, output_unit : str
-        Units of ``u`` and ``y`` (``output_unit`` defaults to ``input_unit``).
+        Units of ``u`` and ``y`` (``output_unit`` defaults to ``input_unit``). Default
+        ``""``: inherited from the wire, so a gain without units passes its input's unit
+        through; give both to convert (``Gain(pi / 180, input_unit="deg",
+        output_unit="rad")``).
 
     Ports
     -----
@@ -46,7 +50,7 @@ class Gain(Block):
         k: ArrayLike | Sequence[Sequence[float]] = 1.0,
         *,
         width: int | None = None,
-        input_unit: str = "1",
+        input_unit: str = "",
         output_unit: str | None = None,
     ) -> None:
         K = np.array(k, dtype=float)
@@ -64,10 +68,24 @@ class Gain(Block):
             self._matrix = False
         else:
             raise ValueError(f"Gain k must be a scalar, a vector or a matrix, got shape {K.shape}")
+        self._inferred_width = K.ndim == 0 and width is None
         self.k = K
-        out_unit = input_unit if output_unit is None else output_unit
-        self.input_ports = {"u": Port(m, input_unit, "input")}
-        self.output_ports = {"y": Port(p, out_unit, "gain times input")}
+        self.input_unit = input_unit
+        self.output_unit = input_unit if output_unit is None else output_unit
+        self._set_width(m, p)
+
+    def _set_width(self, m: int, p: int) -> None:
+        self.input_ports = {"u": Port(m, self.input_unit, "input")}
+        self.output_ports = {"y": Port(p, self.output_unit, "gain times input")}
+
+    def infer_widths(self, widths: Mapping[str, int]) -> bool:
+        """Take the width of the signal driving ``u`` (a scalar gain given no width);
+        return whether the ports changed. Called by the diagram check."""
+        w = widths.get("u")
+        if not self._inferred_width or w is None or w == self.input_ports["u"].width:
+            return False
+        self._set_width(w, w)
+        return True
 
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         u = inputs["u"]
@@ -84,7 +102,7 @@ class Sum(Block):
     width : int
         Width of every input and of the output.
     unit : str
-        Unit of the signals.
+        Unit of the signals; default ``""``: inherited from the wire.
 
     Ports
     -----
@@ -95,7 +113,7 @@ class Sum(Block):
 
     direct_feedthrough = True
 
-    def __init__(self, signs: str | Sequence[int] = "++", *, width: int = 1, unit: str = "1"):
+    def __init__(self, signs: str | Sequence[int] = "++", *, width: int = 1, unit: str = ""):
         if isinstance(signs, str):
             if not signs or set(signs) - {"+", "-"}:
                 raise ValueError(f"Sum signs must be a string of '+' and '-', got {signs!r}")
@@ -127,7 +145,7 @@ class Saturation(Block):
     width : int, optional
         Port width when both limits are scalars (default 1).
     unit : str
-        Unit of the signals.
+        Unit of the signals; default ``""``: inherited from the wire.
 
     Ports
     -----
@@ -145,7 +163,7 @@ class Saturation(Block):
         upper: ArrayLike = 1.0,
         *,
         width: int | None = None,
-        unit: str = "1",
+        unit: str = "",
     ) -> None:
         w = common_width("Saturation", lower=lower, upper=upper)
         if width is not None:
@@ -177,7 +195,7 @@ class UnitDelay(Block):
     sample_period : float, optional
         Delay length T (s), a multiple of the master's step; default: one step.
     unit : str
-        Unit of the signals.
+        Unit of the signals; default ``""``: inherited from the wire.
 
     Ports
     -----
@@ -195,7 +213,7 @@ class UnitDelay(Block):
         *,
         width: int | None = None,
         sample_period: float | None = None,
-        unit: str = "1",
+        unit: str = "",
     ) -> None:
         w = None if np.ndim(initial) else check_width(width or 1, "UnitDelay width")
         self.initial = as_vector(initial, w, "UnitDelay initial")

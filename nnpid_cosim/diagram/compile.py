@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import numbers
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -20,6 +19,7 @@ import numpy as np
 
 from ..blocks.base import Block, Port
 from .errors import DiagramError, WatchCheck
+from .units import infer_units, unit_problem
 
 __all__ = ["Connection", "compile_plan"]
 
@@ -61,23 +61,6 @@ def _split_endpoint(text: str, role: str) -> tuple[str, str]:
 
 def _is_number(x: object) -> bool:
     return isinstance(x, numbers.Real) and not isinstance(x, bool)
-
-
-#: Units that say nothing (dimensionless, or a generic block that takes any unit).
-_ANY_UNIT = ("", "1")
-
-
-def _unit_key(unit: str) -> str:
-    """A unit's spelling normalised for comparison: ``N m``, ``N.m``, ``N*m`` are one unit,
-    as are ``m/s2`` and ``m/s^2``."""
-    return re.sub(r"[\s.*\u00b7]+", ".", str(unit).strip()).replace("^", "")
-
-
-def _units_clash(a: str, b: str) -> bool:
-    """Whether two port units are both specific and different."""
-    if a in _ANY_UNIT or b in _ANY_UNIT:
-        return False
-    return _unit_key(a) != _unit_key(b)
 
 
 @dataclass(eq=False)
@@ -171,8 +154,11 @@ class _Compiler:
             else:
                 every[name] = m
 
+        self._infer_widths()
+
         # connections
         driver: dict[tuple[str, str], Connection] = {}
+        wired: list[Connection] = []  # connections between existing ports
         names = ", ".join(self._blocks)
         for c in self._connections:
             ok = True
@@ -211,14 +197,18 @@ class _Compiler:
                     f"connection '{c}': width mismatch, output '{c.source}' has width {w_src} "
                     f"but input '{c.destination}' has width {w_dst}"
                 )
-            u_src = self._ports(self._blocks[c.src_block], "output_ports")[c.src_port].unit
+            wired.append(c)
+
+        self._units = self._infer_units(wired, problems)
+        for c in wired:
             u_dst = self._ports(self._blocks[c.dst_block], "input_ports")[c.dst_port].unit
-            if _units_clash(u_src, u_dst):
-                problems.append(
-                    f"connection '{c}': unit mismatch, output '{c.source}' is in {u_src} but "
-                    f"input '{c.destination}' expects {u_dst} (convert with a Gain whose "
-                    "input_unit and output_unit say so)"
-                )
+            u_src = self._units[(c.src_block, c.src_port)]
+            first = self._unit_origin.get((c.src_block, c.src_port))
+            message = unit_problem(
+                str(c), c.source, u_src, c.destination, u_dst, first and ".".join(first)
+            )
+            if message:
+                problems.append(message)
 
         for name in self._watches:
             if name not in self._blocks:
@@ -237,6 +227,51 @@ class _Compiler:
 
         order = self._topological_order(driver)
         return self._layout(order, driver, every)
+
+    def _infer_widths(self) -> None:
+        """Let blocks that infer their width (a scalar Gain) take it from their drivers.
+
+        A block offers ``infer_widths({input port: width of its driver}) -> bool`` (True when
+        it changed its ports); repeated until nothing changes, so a chain of such blocks
+        resolves in any insertion order.
+        """
+        hooks = {n: b.infer_widths for n, b in self._blocks.items() if hasattr(b, "infer_widths")}
+        if not hooks:
+            return
+        for _ in range(len(self._blocks) + 1):
+            changed = False
+            for name, hook in hooks.items():
+                widths = {}
+                for c in self._connections:
+                    if c.dst_block != name or c.src_block not in self._blocks:
+                        continue
+                    port = self._ports(self._blocks[c.src_block], "output_ports").get(c.src_port)
+                    if port is not None:
+                        widths[c.dst_port] = port.width
+                changed |= bool(hook(widths))
+            if not changed:
+                return
+
+    def _infer_units(
+        self, wired: Sequence[Connection], problems: list[str]
+    ) -> dict[tuple[str, str], str]:
+        """Effective unit of every output port (see :mod:`.units`)."""
+        declared_out, declared_in = {}, {}
+        for name, block in self._blocks.items():
+            for p, port in self._ports(block, "output_ports").items():
+                declared_out[(name, p)] = port.unit
+            for p, port in self._ports(block, "input_ports").items():
+                declared_in[(name, p)] = port.unit
+        drivers = {(c.dst_block, c.dst_port): (c.src_block, c.src_port) for c in wired}
+        self._unit_origin: dict[tuple[str, str], tuple[str, str]] = {}
+        return infer_units(
+            list(self._blocks),
+            declared_out,
+            declared_in,
+            drivers,
+            problems.append,
+            self._unit_origin,
+        )
 
     @staticmethod
     def _port_hint(block: Block, role: str, port: str) -> str:
@@ -324,7 +359,7 @@ class _Compiler:
             start = pos
             for pname, port in self._ports(self._blocks[name], "output_ports").items():
                 columns[f"{name}.{pname}"] = (pos, pos + port.width)
-                units[f"{name}.{pname}"] = port.unit
+                units[f"{name}.{pname}"] = self._units.get((name, pname), port.unit or "1")
                 pos += port.width
             spans[name] = (start, pos)
         consumed: set[int] = set()
