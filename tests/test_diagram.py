@@ -467,7 +467,9 @@ def test_refuses_nonsense_when_building():
         Diagram(step=0.0)
     with pytest.raises(DiagramError, match="no blocks"):
         Diagram().run(1.0)
-    with pytest.raises(DiagramError, match="record: no output port 'a.z'; output ports: a.y"):
+    with pytest.raises(
+        DiagramError, match="record: no output port or logged signal 'a.z'; output ports: a.y"
+    ):
         d.run(0.01, record=["a.z"])
 
 

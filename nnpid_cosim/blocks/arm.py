@@ -17,6 +17,7 @@ from dataclasses import fields
 import numpy as np
 
 from nnpid_cosim.plants import N_JOINTS, N_STATES, Q0_HANGING, ArmParameters, ArmPlant
+from nnpid_cosim.plants.arm import shared_model
 from nnpid_cosim.plants.parameters import PARAMETER_TABLE
 
 from .base import Block, BlockError, Port
@@ -65,6 +66,9 @@ class ArmPlantBlock(Block):
     (kg): the payload at the tip.
     out ``q`` [4] (rad): joint angles; ``qd`` [4] (rad/s): joint rates;
     ``i`` [4] (A): motor currents.
+    logged (recorded when asked, ``record=["arm.tau_m"]``): ``tau_m`` [4] (N m): the motor
+    torques at the joints, ``N k_t i`` (gear ratio N, torque constant k_t, current i; the
+    viscous friction of the motor is not included).
 
     States: ``x`` = [q, qd, i] (12). Maths: ``x_(k+1) = Phi_h(x_k, u_k, tau_d,k; p_k)``, one
     step of the plant's scheme over ``[t_k, t_k + h]`` with the parameter vector ``p_k`` (the
@@ -82,6 +86,7 @@ class ArmPlantBlock(Block):
         "qd": Port(N_JOINTS, "rad/s", "joint rates"),
         "i": Port(N_JOINTS, "A", "motor currents"),
     }
+    log_ports = {"tau_m": Port(N_JOINTS, "N m", "motor torques at the joints, N k_t i")}
     direct_feedthrough = False
 
     def __init__(
@@ -136,6 +141,7 @@ class ArmPlantBlock(Block):
         if self.h is not None:
             self._plants[(self.h, self._payload)] = self._build(self.h)  # fail early
         self._x = self._initial_state()
+        self._torque_factor: float | None = None  # N k_t (N m/A), on first log
 
     def _build(self, h: float) -> ArmPlant:
         params = self.params
@@ -187,6 +193,13 @@ class ArmPlantBlock(Block):
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         x = self._x
         return {"q": x[:N_JOINTS], "qd": x[N_JOINTS : 2 * N_JOINTS], "i": x[2 * N_JOINTS :]}
+
+    def log(self, t: float) -> dict[str, np.ndarray]:
+        """The motor torques at the joints ``N k_t i`` (N m) at ``t`` (s)."""
+        if self._torque_factor is None:
+            k = float(shared_model().motor_constants(self.params.to_vector())[0])
+            self._torque_factor = self.params.gear_ratio * k
+        return {"tau_m": self._torque_factor * self._x[2 * N_JOINTS :]}
 
     def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
         if self.payload_input:

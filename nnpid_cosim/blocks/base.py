@@ -32,6 +32,13 @@ Purity
     controller computing its posterior weights) caches the pending state and commits it in
     ``step``.
 
+Logged signals
+    A block may declare internal signals as extra, optional output ports in
+    :attr:`~Block.log_ports` and return their values at ``t`` from :meth:`~Block.log`
+    (called after ``outputs``, on the block's ticks). They cannot be wired; the master asks
+    for them only when a run records them (``Diagram.run(record=["arm.tau_m"])``), so a
+    block pays nothing for them otherwise, and asking changes no other signal.
+
 Ports are :class:`Port` records with a width and a unit; values are 1-D float arrays of
 that width (scalars are arrays of width 1). The master hands ``inputs`` as read-only views
 of its record (they never change afterwards, so a block may keep them; copy before
@@ -100,10 +107,13 @@ class Block:
         Whether ``outputs(t, ...)`` reads the inputs at ``t``.
     sample_period : float or None
         Sample period (s) of a discrete block, or None to run every communication step.
+    log_ports : Mapping[str, Port]
+        Internal signals the block can log (see :meth:`log`); empty by default.
     """
 
     input_ports: Mapping[str, Port] = {}
     output_ports: Mapping[str, Port] = {}
+    log_ports: Mapping[str, Port] = {}
     direct_feedthrough: bool = False
     sample_period: float | None = None
 
@@ -116,6 +126,14 @@ class Block:
 
     def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
         """Advance the state from ``t`` to ``t + h`` (s) with ``inputs`` held constant."""
+
+    def log(self, t: float) -> Mapping[str, np.ndarray]:
+        """Return ``{name: value}`` for every entry of :attr:`log_ports` at time ``t`` (s).
+
+        Called after :meth:`outputs` at ``t`` and only when a run records one of them; must
+        not change the block's state.
+        """
+        raise NotImplementedError(f"{type(self).__name__} declares log_ports but no log()")
 
     def terminate(self) -> None:
         """Release external resources; called once after a run, also after a failure."""

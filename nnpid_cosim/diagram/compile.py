@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -90,6 +90,8 @@ class _Plan:
     columns: dict[str, tuple[int, int]]
     units: dict[str, str]
     consumed: np.ndarray  # column indices feeding some input
+    # "block.signal" -> (entry, signal, Port) of every logged signal a run may record
+    log_ports: dict[str, tuple[_Entry, str, Port]] = field(default_factory=dict)
 
 
 class _Compiler:
@@ -175,6 +177,11 @@ class _Compiler:
                 if pname not in ports:
                     listed = ", ".join(ports) or "none"
                     hint = self._port_hint(block, role, pname)
+                    if role == "output" and pname in self._ports(block, "log_ports"):
+                        hint += (
+                            f"; {pname!r} is a logged signal: record it with "
+                            f"record=['{bname}.{pname}'], it cannot be wired"
+                        )
                     problems.append(
                         f"connection '{c}': block {bname!r} ({type(block).__name__}) has no "
                         f"{role} port {pname!r} ({role} ports: {listed})" + hint
@@ -393,7 +400,14 @@ class _Compiler:
                     watches=tuple(self._watches.get(name, ())),
                 )
             )
-        return _Plan(entries, pos, columns, units, np.array(sorted(consumed), dtype=int))
+        log_ports = {}
+        for e in entries:
+            ports = self._ports(e.block, "log_ports")
+            for s, port in ports.items():
+                if isinstance(port, Port) and f"{e.name}.{s}" not in columns:
+                    log_ports[f"{e.name}.{s}"] = (e, s, port)
+        consumed_columns = np.array(sorted(consumed), dtype=int)
+        return _Plan(entries, pos, columns, units, consumed_columns, log_ports)
 
 
 def compile_plan(

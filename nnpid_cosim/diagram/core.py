@@ -134,7 +134,9 @@ class Diagram:
         t_end : float
             End time (s); ``t_end - t0`` must be a whole number of steps.
         record : sequence of str, optional
-            ``"block.port"`` names to keep in the result (default: every output port).
+            ``"block.port"`` names to keep in the result (default: every output port), and
+            logged signals ``"block.signal"`` of a block's ``log_ports`` (the arm's currents
+            and motor torques, a learning controller's gains; recorded only when named here).
             All signals are held in memory during the run (8 bytes per element per sample).
 
         Returns
@@ -150,11 +152,14 @@ class Diagram:
         """
         plan = self._compile(t_end)
         if record is not None:
-            unknown = [r for r in record if r not in plan.columns]
+            unknown = [r for r in record if r not in plan.columns and r not in plan.log_ports]
+            logged = f"; logged signals: {', '.join(plan.log_ports)}" if plan.log_ports else ""
             if unknown:
                 raise DiagramError(
                     [
-                        f"record: no output port {r!r}; output ports: " + ", ".join(plan.columns)
+                        f"record: no output port or logged signal {r!r}; output ports: "
+                        + ", ".join(plan.columns)
+                        + logged
                         for r in unknown
                     ]
                 )

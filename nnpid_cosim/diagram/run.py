@@ -33,6 +33,18 @@ class _Run:
         self.record = record
         self.data = np.full((n + 1, plan.n_signals), np.nan)
         self.rows_done = 0  # rows 0..rows_done-1 are complete
+        # logged signals asked for by ``record``: [(entry, [(signal, lo, hi)])] into logdata
+        chosen = [s for s in (record or ()) if s in plan.log_ports]
+        self.log_columns: dict[str, tuple[int, int]] = {}
+        by_entry: dict[str, tuple[_Entry, list[tuple[str, int, int]]]] = {}
+        pos = 0
+        for s in chosen:
+            e, signal, port = plan.log_ports[s]
+            self.log_columns[s] = (pos, pos + port.width)
+            by_entry.setdefault(e.name, (e, []))[1].append((signal, pos, pos + port.width))
+            pos += port.width
+        self.logging = list(by_entry.values())
+        self.logdata = np.full((n + 1, pos), np.nan)
 
     def result(self, complete: bool, wall: float) -> SimulationResult:
         k = self.rows_done
@@ -43,13 +55,20 @@ class _Run:
             data, columns = self.data[:k], dict(plan.columns)
         else:
             idx, columns, pos = [], {}, 0
+            both = np.hstack([self.data[:k], self.logdata[:k]]) if self.logging else self.data
             for s in names:
-                lo, hi = plan.columns[s]
+                if s in self.log_columns:
+                    lo, hi = (plan.n_signals + c for c in self.log_columns[s])
+                else:
+                    lo, hi = plan.columns[s]
                 idx += range(lo, hi)
                 columns[s] = (pos, pos + hi - lo)
                 pos += hi - lo
-            data = self.data[:k, idx]
-        units = {s: plan.units[s] for s in columns}
+            data = both[:k, idx]
+        units = {
+            s: plan.units[s] if s in plan.units else plan.log_ports[s][2].unit or "1"
+            for s in columns
+        }
         return SimulationResult(
             time, data, columns, units, step=self.h, complete=complete, wall_time=wall
         )
@@ -174,6 +193,21 @@ class _Run:
                     check=str(message),
                 )
 
+    def _log(self, k: int, t: float) -> None:
+        """Store the logged signals asked for at sample ``k`` (held between ticks)."""
+        row = self.logdata[k]
+        for e, slots in self.logging:
+            if e.every != 1 and k % e.every:
+                for _, lo, hi in slots:
+                    row[lo:hi] = self.logdata[k - 1, lo:hi]
+                continue
+            try:
+                values = e.block.log(t)
+                for s, lo, hi in slots:
+                    row[lo:hi] = values[s]
+            except Exception as exc:
+                raise self._wrap(exc, e, "log", t) from exc
+
     def _loop(self) -> None:  # noqa: C901 - the hot loop is kept in one place on purpose
         plan, data, t0, h, n = self.plan, self.data, self.t0, self.h, self.n
         ro = data.view()
@@ -183,6 +217,7 @@ class _Run:
         consumed = plan.consumed
         ones = np.ones(plan.n_signals if check_all else len(consumed))
         isfinite = math.isfinite
+        logging = bool(self.logging)
         e = entries[0]
         phase = "outputs"
         t = t0
@@ -206,6 +241,8 @@ class _Run:
                         row[lo:hi] = out[p]
                     if e.steps:
                         stepping.append((e, ins))
+                if logging:
+                    self._log(k, t)
                 probe = rorow if check_all else rorow[consumed]
                 if not isfinite(probe.dot(ones)):  # a BLAS sum: NaN and Inf propagate
                     self._find_non_finite(k)
