@@ -32,7 +32,6 @@ relative to the diagram file.
 
 from __future__ import annotations
 
-import importlib
 import inspect
 import math
 import re
@@ -42,8 +41,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .blocks.base import Block
-from .diagram import Diagram, SimulationResult
+from .block_registry import BlockRegistry, default_registry, register_block
+from .diagram import Diagram, SimulationResult, Subsystem
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -69,211 +68,6 @@ _ARROW = re.compile(r"^\s*(\S+)\s*->\s*(\S+)\s*$")
 
 class DiagramFileError(ValueError):
     """A diagram file is malformed; the message starts with ``file:line:`` where known."""
-
-
-@dataclass(frozen=True)
-class _Registration:
-    target: Callable[..., Block] | str  # a factory or "module:attribute", imported lazily
-    path_parameters: tuple[str, ...] = ()
-    # the accepted keys when they depend on the values (Controller: on its name), as a
-    # "module:attribute" taking the given parameters and returning an inspect.Signature
-    signature: str | None = None
-
-
-class BlockRegistry:
-    """Block type names (as written in diagram files) mapped to factories.
-
-    A factory is a block class or any callable returning a :class:`~nnpid_cosim.blocks.Block`;
-    its keyword parameters are the keys a diagram file may give. A factory may be registered
-    as a string ``"package.module:attribute"``, imported only when a diagram uses it.
-    """
-
-    def __init__(self) -> None:
-        self._entries: dict[str, _Registration] = {}
-        self._hints: dict[str, str] = {}
-        self._providers: list[str] = []
-        self._provider_errors: dict[str, str] = {}
-
-    def register(
-        self,
-        name: str,
-        factory: Callable[..., Block] | str,
-        *,
-        path_parameters: Sequence[str] = (),
-        replace: bool = False,
-        signature: str | None = None,
-    ) -> None:
-        """Register ``factory`` under the type name ``name``.
-
-        Parameters
-        ----------
-        name : str
-            Type name used in diagram files (``type = "PID"``).
-        factory : callable or str
-            A block class, a function returning a block, or ``"module:attribute"``.
-        path_parameters : sequence of str
-            Parameters holding file paths, resolved relative to the diagram file.
-        replace : bool
-            Allow replacing an existing registration (otherwise an error).
-        signature : str, optional
-            ``"module:attribute"`` of a function ``(params) -> inspect.Signature`` giving the
-            accepted keys when they depend on the given values (``Controller``'s on its
-            ``name``); default: the factory's own signature.
-        """
-        if not isinstance(name, str) or not name:
-            raise ValueError(f"block type name must be a non-empty string, got {name!r}")
-        if isinstance(factory, str):
-            if ":" not in factory:
-                raise ValueError(f"lazy factory must be 'module:attribute', got {factory!r}")
-        elif not callable(factory):
-            raise TypeError(f"factory for {name!r} must be callable, got {factory!r}")
-        if name in self._entries and not replace:
-            existing = self._entries[name].target
-            if existing is factory or existing == factory:
-                return
-            raise ValueError(f"block type {name!r} is already registered (to {existing!r})")
-        self._entries[name] = _Registration(factory, tuple(path_parameters), signature)
-
-    def hint(self, name: str, text: str) -> None:
-        """Say ``text`` when a file uses the unregistered type ``name`` (a likely mix-up)."""
-        self._hints[name] = text
-
-    def add_provider(self, module: str) -> None:
-        """Import ``module`` (which calls :meth:`register`) when an unknown type is looked up."""
-        if module not in self._providers:
-            self._providers.append(module)
-
-    def _load_providers(self) -> None:
-        for module in self._providers:
-            if module in self._provider_errors or module in sys.modules:
-                continue
-            try:
-                importlib.import_module(module)
-            except Exception as exc:  # noqa: BLE001 - reported with the unknown type
-                self._provider_errors[module] = f"{type(exc).__name__}: {exc}"
-
-    def names(self) -> list[str]:
-        """Every registered type name, sorted (providers are imported first)."""
-        self._load_providers()
-        return sorted(self._entries)
-
-    def __contains__(self, name: object) -> bool:
-        if name not in self._entries:
-            self._load_providers()
-        return name in self._entries
-
-    def get(self, name: str) -> tuple[Callable[..., Block], tuple[str, ...]]:
-        """Return ``(factory, path_parameters)`` for ``name``; KeyError listing the names."""
-        if name not in self:
-            hint = "".join(
-                f" (provider {m} failed to import: {e})" for m, e in self._provider_errors.items()
-            )
-            if name in self._hints:
-                hint = self._hints[name]
-                raise KeyError(f"block type {name!r} is not a diagram-file type: {hint}")
-            raise KeyError(
-                f"unknown block type {name!r}; accepted types: {', '.join(self.names())}{hint}"
-            )
-        entry = self._entries[name]
-        target = entry.target
-        if isinstance(target, str):
-            module, attr = target.split(":", 1)
-            target = getattr(importlib.import_module(module), attr)
-            self._entries[name] = entry = _Registration(
-                target, entry.path_parameters, entry.signature
-            )
-        return target, entry.path_parameters
-
-    def signature_for(self, name: str, params: Mapping[str, Any]) -> Callable[..., Any] | None:
-        """A stand-in whose signature lists the keys ``name`` accepts given ``params``, or
-        None when the factory's own signature says it. Raises ValueError for bad values
-        that decide the keys (an unknown controller name)."""
-        entry = self._entries.get(name)
-        if entry is None or entry.signature is None:
-            return None
-        module, attr = entry.signature.split(":", 1)
-        signature = getattr(importlib.import_module(module), attr)(params)
-
-        def stand_in(*args: Any, **kwargs: Any) -> None:  # pragma: no cover - never called
-            return None
-
-        stand_in.__signature__ = signature  # type: ignore[attr-defined]
-        return stand_in
-
-
-def _builtin_registry() -> BlockRegistry:
-    from . import blocks
-
-    registry = BlockRegistry()
-    for cls in (
-        blocks.Constant,
-        blocks.Step,
-        blocks.Pulse,
-        blocks.TorquePulse,
-        blocks.Gain,
-        blocks.Sum,
-        blocks.Saturation,
-        blocks.UnitDelay,
-        blocks.MeasurementNoise,
-        blocks.Drive,
-        blocks.Recorder,
-        blocks.SensorDropout,
-        blocks.StuckActuator,
-        blocks.PayloadChange,
-    ):
-        registry.register(cls.__name__, cls)
-    registry.register("LinearPlant", blocks.LinearPlant.from_data)
-    registry.register("FMUBlock", "nnpid_cosim.blocks.fmu:FMUBlock", path_parameters=("path",))
-    registry.register("ArmPlantBlock", "nnpid_cosim.blocks.arm:ArmPlantBlock")
-    # the controllers (nnpid_cosim.controllers), imported on first use, one way only:
-    # type = "Controller", name = "pid" | "nnpid-ac" | ..., seed, and single settings by key
-    registry.register(
-        "Controller",
-        "nnpid_cosim.blocks.controller:Controller",
-        signature="nnpid_cosim.diagram_file:_controller_signature",
-    )
-    for cls_name, names in (
-        ("PID", '"pid" or "pid-tuned"'),
-        ("GradientNNPID", '"nnpid"'),
-        ("HybridCKFNNPID", '"ckf-nnpid"'),
-        ("NNPIDAC", '"nnpid-ac" or "nnpid-ac-stroud"'),
-    ):
-        registry.hint(
-            cls_name,
-            f'write type = "Controller" with name = {names} (the registered settings; the '
-            "class alone would silently take its defaults), and override single settings by "
-            "key (kappa = 10.0)",
-        )
-    registry.add_provider("nnpid_cosim.controllers")
-    return registry
-
-
-def _controller_signature(params: Mapping[str, Any]) -> inspect.Signature:
-    """The keys ``type = "Controller"`` accepts: name, seed and the settings of ``name``."""
-    from .blocks.controller import controller_settings_signature
-
-    name = params.get("name")
-    if name is None:
-        raise ValueError('needs name = "..." (one of the registered controllers)')
-    return controller_settings_signature(name)
-
-
-#: The registry :func:`load_diagram` uses unless given another one.
-default_registry: BlockRegistry = _builtin_registry()
-
-
-def register_block(
-    name: str,
-    factory: Callable[..., Block] | str,
-    *,
-    path_parameters: Sequence[str] = (),
-    replace: bool = False,
-) -> None:
-    """Register a block type in :data:`default_registry` (see :meth:`BlockRegistry.register`).
-
-    Example: ``register_block("PID", PIDBlock)`` lets a diagram file say ``type = "PID"``.
-    """
-    default_registry.register(name, factory, path_parameters=path_parameters, replace=replace)
 
 
 # ---------------------------------------------------------------------------------------
@@ -459,6 +253,199 @@ def _number(value: Any, name: str, loc: _Locator, line: int | None) -> float:
     return float(value)
 
 
+def _parse(text: str, loc: _Locator) -> dict[str, Any]:
+    """The TOML document, its top-level keys checked."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        line = getattr(exc, "lineno", None)  # Python >= 3.14 has it; older: in the message
+        m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
+        if line is None and m:
+            line = int(m.group(1))
+        raise loc.error(f"TOML syntax error: {exc}", line) from None
+    message = _unknown_keys(doc, TOP_LEVEL_KEYS, "the top level")
+    if message:
+        key = next(k for k in doc if k not in TOP_LEVEL_KEYS)
+        raise loc.error(message, loc.line_of(rf"^\s*\[?\s*{re.escape(key)}\b"))
+    return doc
+
+
+def _build_into(
+    diagram: Diagram,
+    blocks: Any,
+    connections: Any,
+    loc: _Locator,
+    registry: BlockRegistry,
+    base_dir: str | Path,
+    prefix: str = "",
+) -> dict[str, str]:
+    """Add the blocks of a ``blocks`` table and the ``connections`` to ``diagram``; return
+    ``{name: type}`` (nested subsystem blocks as ``"sub.g"``). ``prefix`` is the dotted name
+    of the enclosing subsystem (``"ctl."``), for messages and for the table headers."""
+    table = prefix.replace(".", ".blocks.")  # "ctl." -> "ctl.blocks." ([blocks.ctl.blocks.g])
+    if not isinstance(blocks, Mapping) or not blocks:
+        where = f"subsystem {prefix[:-1]!r}" if prefix else "the file"
+        raise loc.error(f"{where} has no blocks: add tables [blocks.{table}NAME] with a type")
+    types: dict[str, str] = {}
+    for local, spec in blocks.items():
+        name = prefix + local
+        line = loc.block_line(table + local)
+        if not isinstance(spec, Mapping):
+            raise loc.error(f"blocks.{table}{local} must be a table [blocks.{table}{local}]", line)
+        params = dict(spec)
+        type_name = params.pop("type", None)
+        if not isinstance(type_name, str):
+            raise loc.error(
+                f'block {name!r} needs type = "..."; accepted types: '
+                + ", ".join(registry.names()),
+                line,
+            )
+        if type_name == "Subsystem":
+            block, inner_types = _subsystem(name, params, loc, registry, base_dir, table + local)
+            _add(diagram, local, block, loc, line)
+            types[name] = type_name
+            types.update(inner_types)
+            continue
+        try:
+            factory, path_params = registry.get(type_name)
+        except KeyError as exc:
+            raise loc.error(
+                f"block {name!r}: {exc.args[0]}", loc.block_line(table + local, "type")
+            ) from None
+        except (ImportError, AttributeError) as exc:
+            raise loc.error(
+                f"block {name!r}: block type {type_name!r} is registered but cannot be imported: "
+                f"{type(exc).__name__}: {exc}",
+                loc.block_line(table + local, "type"),
+            ) from exc
+        try:
+            signed = registry.signature_for(type_name, params)
+        except ValueError as exc:
+            raise loc.error(
+                f"block {name!r} ({type_name}): {exc}", loc.block_line(table + local, "name")
+            ) from None
+        signed = signed or factory
+        accepted, required, var_kw = _accepted_parameters(signed)
+        if not var_kw:
+            message = _unknown_keys(params, accepted, f"block {name!r} ({type_name})")
+            if message:
+                key = next(k for k in params if k not in accepted)
+                raise loc.error(message, loc.block_line(table + local, key))
+        for key, value in params.items():
+            problem = _type_problem(signed, key, value)
+            if problem:
+                raise loc.error(
+                    f"block {name!r} ({type_name}): {problem}", loc.block_line(table + local, key)
+                )
+        missing = [r for r in required if r not in params]
+        if missing:
+            raise loc.error(
+                f"block {name!r} ({type_name}) needs {', '.join(missing)}; accepted: "
+                + ", ".join(accepted),
+                line,
+            )
+        for p in path_params:
+            if isinstance(params.get(p), str):
+                params[p] = str((Path(base_dir) / params[p]).expanduser())
+        try:
+            block = factory(**params)
+        except Exception as exc:  # noqa: BLE001 - any construction failure becomes a file error
+            raise loc.error(
+                f"block {name!r} ({type_name}): {type(exc).__name__}: {exc}", line
+            ) from exc
+        _add(diagram, local, block, loc, line)
+        types[name] = type_name
+
+    if not isinstance(connections, list):
+        raise loc.error(
+            'connections must be a list of "a.y -> b.u" strings', loc.line_of(r"^\s*connections")
+        )
+    for i, text_c in enumerate(connections):
+        line = loc.line_of(re.escape(str(text_c))) if isinstance(text_c, str) else None
+        m = _ARROW.match(text_c) if isinstance(text_c, str) else None
+        if m is None:
+            raise loc.error(
+                f'connection {i + 1} is {text_c!r}; write it as "block.port -> block.port"',
+                line or loc.line_of(r"^\s*connections"),
+            )
+        try:
+            diagram.connect(m.group(1), m.group(2))
+        except ValueError as exc:
+            raise loc.error(f"connection {text_c!r}: {exc}", line) from None
+    return types
+
+
+def _add(diagram: Diagram, name: str, block: Any, loc: _Locator, line: int | None) -> None:
+    try:
+        diagram.add(name, block)
+    except (TypeError, ValueError) as exc:
+        raise loc.error(str(exc), line) from None
+
+
+#: keys of a ``type = "Subsystem"`` table
+SUBSYSTEM_KEYS = ("type", "inputs", "outputs", "blocks", "connections", "file", "description")
+
+
+def _subsystem(
+    name: str,
+    params: dict[str, Any],
+    loc: _Locator,
+    registry: BlockRegistry,
+    base_dir: str | Path,
+    table: str,
+) -> tuple[Subsystem, dict[str, str]]:
+    """A ``type = "Subsystem"`` block: inline ``blocks`` and ``connections``, or ``file``."""
+    line = loc.block_line(table)
+    message = _unknown_keys(params, SUBSYSTEM_KEYS[1:], f"block {name!r} (Subsystem)")
+    if message:
+        key = next(k for k in params if k not in SUBSYSTEM_KEYS)
+        raise loc.error(message, loc.block_line(table, key))
+    for key in ("inputs", "outputs"):
+        value = params.get(key, {})
+        if not isinstance(value, Mapping):
+            raise loc.error(
+                f'block {name!r} (Subsystem): {key} must be a table {{ port = "block.port" }}',
+                loc.block_line(table, key),
+            )
+    if "file" in params:
+        if "blocks" in params or "connections" in params:
+            raise loc.error(
+                f'block {name!r} (Subsystem): give either file = "inner.toml" or inline blocks, '
+                "not both",
+                line,
+            )
+        if not isinstance(params["file"], str):
+            raise loc.error(f"block {name!r} (Subsystem): file must be a string", line)
+        path = (Path(base_dir) / params["file"]).expanduser()
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise loc.error(
+                f"block {name!r} (Subsystem): {path}: cannot read the diagram file: {exc.strerror}",
+                loc.block_line(table, "file"),
+            ) from None
+        inner_loc = _Locator(text, str(path))
+        doc = _parse(text, inner_loc)
+        inner = Diagram()
+        inner_types = _build_into(
+            inner, doc.get("blocks", {}), doc.get("connections", []), inner_loc, registry,
+            path.parent,
+        )  # fmt: skip
+        inner_types = {f"{name}.{k}": v for k, v in inner_types.items()}
+    else:
+        inner = Diagram()
+        inner_types = _build_into(
+            inner, params.get("blocks", {}), params.get("connections", []), loc, registry,
+            base_dir, prefix=f"{name}.",
+        )  # fmt: skip
+    try:
+        block = Subsystem(inner, params.get("inputs", {}), params.get("outputs", {}))
+    except ValueError as exc:
+        text = str(exc).removeprefix("Subsystem: ")
+        raise loc.error(f"block {name!r}: subsystem {text}", line) from None
+    return block, inner_types
+
+
 def loads_diagram(
     text: str,
     *,
@@ -469,20 +456,7 @@ def loads_diagram(
     """Build a diagram from TOML ``text``; relative paths are taken from ``base_dir``."""
     registry = default_registry if registry is None else registry
     loc = _Locator(text, source)
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        line = getattr(exc, "lineno", None)  # Python >= 3.14 has it; older: in the message
-        m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
-        if line is None and m:
-            line = int(m.group(1))
-        raise loc.error(f"TOML syntax error: {exc}", line) from None
-
-    message = _unknown_keys(doc, TOP_LEVEL_KEYS, "the top level")
-    if message:
-        key = next(k for k in doc if k not in TOP_LEVEL_KEYS)
-        raise loc.error(message, loc.line_of(rf"^\s*\[?\s*{re.escape(key)}\b"))
-
+    doc = _parse(text, loc)
     run = doc.get("run", {})
     if not isinstance(run, Mapping):
         raise loc.error("'run' must be a table [run]", loc.line_of(r"^\s*run\s*="))
@@ -507,92 +481,9 @@ def loads_diagram(
     except ValueError as exc:
         raise loc.error(f"[run] {exc}", loc.line_of(r"^\s*\[\s*run")) from None
 
-    blocks = doc.get("blocks", {})
-    if not isinstance(blocks, Mapping) or not blocks:
-        raise loc.error("the file has no blocks: add tables [blocks.NAME] with a type")
-    types: dict[str, str] = {}
-    for name, spec in blocks.items():
-        line = loc.block_line(name)
-        if not isinstance(spec, Mapping):
-            raise loc.error(f"blocks.{name} must be a table [blocks.{name}]", line)
-        params = dict(spec)
-        type_name = params.pop("type", None)
-        if not isinstance(type_name, str):
-            raise loc.error(
-                f'block {name!r} needs type = "..."; accepted types: '
-                + ", ".join(registry.names()),
-                line,
-            )
-        try:
-            factory, path_params = registry.get(type_name)
-        except KeyError as exc:
-            raise loc.error(
-                f"block {name!r}: {exc.args[0]}", loc.block_line(name, "type")
-            ) from None
-        except (ImportError, AttributeError) as exc:
-            raise loc.error(
-                f"block {name!r}: block type {type_name!r} is registered but cannot be imported: "
-                f"{type(exc).__name__}: {exc}",
-                loc.block_line(name, "type"),
-            ) from exc
-        try:
-            signed = registry.signature_for(type_name, params)
-        except ValueError as exc:
-            raise loc.error(
-                f"block {name!r} ({type_name}): {exc}", loc.block_line(name, "name")
-            ) from None
-        signed = signed or factory
-        accepted, required, var_kw = _accepted_parameters(signed)
-        if not var_kw:
-            message = _unknown_keys(params, accepted, f"block {name!r} ({type_name})")
-            if message:
-                key = next(k for k in params if k not in accepted)
-                raise loc.error(message, loc.block_line(name, key))
-        for key, value in params.items():
-            problem = _type_problem(signed, key, value)
-            if problem:
-                raise loc.error(
-                    f"block {name!r} ({type_name}): {problem}", loc.block_line(name, key)
-                )
-        missing = [r for r in required if r not in params]
-        if missing:
-            raise loc.error(
-                f"block {name!r} ({type_name}) needs {', '.join(missing)}; accepted: "
-                + ", ".join(accepted),
-                line,
-            )
-        for p in path_params:
-            if isinstance(params.get(p), str):
-                params[p] = str((Path(base_dir) / params[p]).expanduser())
-        try:
-            block = factory(**params)
-        except Exception as exc:  # noqa: BLE001 - any construction failure becomes a file error
-            raise loc.error(
-                f"block {name!r} ({type_name}): {type(exc).__name__}: {exc}", line
-            ) from exc
-        try:
-            diagram.add(name, block)
-        except (TypeError, ValueError) as exc:
-            raise loc.error(str(exc), line) from None
-        types[name] = type_name
-
-    connections = doc.get("connections", [])
-    if not isinstance(connections, list):
-        raise loc.error(
-            'connections must be a list of "a.y -> b.u" strings', loc.line_of(r"^\s*connections")
-        )
-    for i, text_c in enumerate(connections):
-        line = loc.line_of(re.escape(str(text_c))) if isinstance(text_c, str) else None
-        m = _ARROW.match(text_c) if isinstance(text_c, str) else None
-        if m is None:
-            raise loc.error(
-                f'connection {i + 1} is {text_c!r}; write it as "block.port -> block.port"',
-                line or loc.line_of(r"^\s*connections"),
-            )
-        try:
-            diagram.connect(m.group(1), m.group(2))
-        except ValueError as exc:
-            raise loc.error(f"connection {text_c!r}: {exc}", line) from None
+    types = _build_into(
+        diagram, doc.get("blocks", {}), doc.get("connections", []), loc, registry, base_dir
+    )
 
     description = doc.get("description", "")
     return DiagramFile(

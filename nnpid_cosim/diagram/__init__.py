@@ -57,6 +57,7 @@ from .errors import (
     WatchCheck,
 )
 from .result import SimulationResult
+from .subsystem import Subsystem
 
 __all__ = [
     "Connection",
@@ -66,5 +67,6 @@ __all__ = [
     "NonFiniteSignalError",
     "SimulationError",
     "SimulationResult",
+    "Subsystem",
     "WatchCheck",
 ]

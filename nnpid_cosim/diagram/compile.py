@@ -116,8 +116,8 @@ class _Compiler:
         ports = getattr(block, kind, None)
         return ports if isinstance(ports, Mapping) else {}
 
-    def compile(self, t_end: float | None) -> _Plan:
-        problems: list[str] = []
+    def compile(self, t_end: float | None, problems: Sequence[str] = ()) -> _Plan:
+        problems = list(problems)
         h = self.step
         if not self._blocks:
             raise DiagramError(["the diagram has no blocks; add some with Diagram.add()"])
@@ -417,7 +417,9 @@ def compile_plan(
     step: float,
     t0: float,
     t_end: float | None,
+    problems: Sequence[str] = (),
 ) -> _Plan:
     """Check a diagram and return its schedule; raise :class:`DiagramError` listing every
-    problem. With ``t_end`` also check that ``t_end - t0`` is a whole number of steps."""
-    return _Compiler(blocks, connections, watches, step, t0).compile(t_end)
+    problem (``problems`` found before, by the flattening of subsystems, come first). With
+    ``t_end`` also check that ``t_end - t0`` is a whole number of steps."""
+    return _Compiler(blocks, connections, watches, step, t0).compile(t_end, problems)

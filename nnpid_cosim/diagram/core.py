@@ -11,6 +11,7 @@ from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_pla
 from .errors import DiagramError, WatchCheck
 from .result import SimulationResult
 from .run import _Run
+from .subsystem import flatten
 
 __all__ = ["Diagram"]
 
@@ -113,10 +114,17 @@ class Diagram:
         """Block names in execution order (topological on direct-feedthrough edges)."""
         return [e.name for e in self._compile(None).entries]
 
+    def flat(self) -> tuple[dict[str, Block], list[Connection], dict[str, list[WatchCheck]]]:
+        """The blocks, connections and watches with every Subsystem replaced by its inner
+        blocks (named ``"sub.g"``): what the master checks and runs."""
+        blocks, connections, watches, _ = flatten(self._blocks, self._connections, self._watches)
+        return blocks, connections, watches
+
     def _compile(self, t_end: float | None) -> _Plan:
-        return compile_plan(
-            self._blocks, self._connections, self._watches, self.step, self.t0, t_end
+        blocks, connections, watches, problems = flatten(
+            self._blocks, self._connections, self._watches
         )
+        return compile_plan(blocks, connections, watches, self.step, self.t0, t_end, problems)
 
     def __repr__(self) -> str:
         return (
