@@ -194,8 +194,8 @@ def test_a_file_with_inline_and_file_subsystems_equals_the_flat_loop(tmp_path):
 
 
 def test_subsystem_file_errors_name_the_nested_block_and_line(tmp_path):
-    bad = FILE.replace('[blocks.ctl.blocks.stage.blocks.kp]\ntype = "Gain"\nk = 20.0',
-                       '[blocks.ctl.blocks.stage.blocks.kp]\ntype = "Gain"\ngain = 20.0')  # fmt: skip
+    kp = '[blocks.ctl.blocks.stage.blocks.kp]\ntype = "Gain"\n'
+    bad = FILE.replace(kp + "k = 20.0", kp + "gain = 20.0")
     with pytest.raises(DiagramFileError) as info:
         loads_diagram(bad, source="d.toml")
     line = bad.splitlines().index("gain = 20.0") + 1
