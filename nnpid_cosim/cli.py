@@ -38,6 +38,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "poles, margins and Bode plots of the PID loops at each scenario's target",
     ),
     "build-fmu": ("nnpid_cosim.commands.build_fmu", "build RobotArm4.fmu (FMI 2.0 CS + ME)"),
+    "draw": ("nnpid_cosim.commands.draw", "draw a diagram file as SVG, PNG or PDF (Graphviz)"),
 }
 
 

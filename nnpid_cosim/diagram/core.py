@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 
 from ..blocks.base import Block
 from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan
@@ -125,6 +126,21 @@ class Diagram:
             self._blocks, self._connections, self._watches
         )
         return compile_plan(blocks, connections, watches, self.step, self.t0, t_end, problems)
+
+    # -- pictures ------------------------------------------------------------------------
+
+    def draw(self, path: str | Path, *, title: str | None = None) -> Path:
+        """Write a picture of the diagram (``.svg``, ``.png``, ``.pdf`` laid out by Graphviz's
+        ``dot``, or the ``.dot`` text); see :func:`nnpid_cosim.diagram.draw.draw`."""
+        from .draw import draw
+
+        return draw(self, path, title)
+
+    def to_dot(self, *, title: str | None = None) -> str:
+        """The Graphviz DOT text of the picture (no Graphviz program needed)."""
+        from .draw import to_dot
+
+        return to_dot(self, title)
 
     def __repr__(self) -> str:
         return (
