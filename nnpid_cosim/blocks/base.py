@@ -47,8 +47,10 @@ modifying) and copies every returned output, so a block may return an internal a
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -116,6 +118,28 @@ class Block:
     log_ports: Mapping[str, Port] = {}
     direct_feedthrough: bool = False
     sample_period: float | None = None
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Record how each instance was made (its class and constructor arguments), so that
+        ``Diagram.to_toml`` can write it back; nothing else reads it."""
+        super().__init_subclass__(**kwargs)
+        init = cls.__dict__.get("__init__")
+        if init is None or getattr(init, "_records_call", False):
+            return
+
+        @functools.wraps(init)
+        def __init__(self: Block, *args: Any, **kw: Any) -> None:  # noqa: N807
+            if "_construction" not in self.__dict__:  # the outermost constructor only
+                self.__dict__["_construction"] = (type(self), args, dict(kw))
+            init(self, *args, **kw)
+
+        __init__._records_call = True  # type: ignore[attr-defined]
+        cls.__init__ = __init__  # type: ignore[method-assign]
+
+    @property
+    def construction(self) -> tuple[type, tuple, dict] | None:
+        """``(class, args, kwargs)`` of the constructor call that made this block, or None."""
+        return self.__dict__.get("_construction")
 
     def initialize(self, t0: float) -> None:
         """Reset the block's state for a run that starts at ``t0`` (s)."""

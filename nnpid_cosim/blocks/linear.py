@@ -117,6 +117,23 @@ class LinearPlant(Block):
             sys, x0=x0, input_unit=input_unit, output_unit=output_unit, state_unit=state_unit
         )
 
+    def diagram_spec(self) -> tuple[str, dict]:
+        """``("LinearPlant", parameters of from_data)``: the matrices, exactly (for
+        ``Diagram.to_toml``)."""
+        ports = (self.input_ports["u"], self.output_ports["y"], self.output_ports["x"])
+        dt = self.sys.dt
+        return "LinearPlant", {
+            "A": self._A.tolist(),
+            "B": self._B.tolist(),
+            "C": self._C.tolist(),
+            "D": self._D.tolist(),
+            "dt": 0.0 if self.continuous else float(dt) if dt is not True else dt,
+            "x0": self.x0.tolist(),
+            "input_unit": ports[0].unit,
+            "output_unit": ports[1].unit,
+            "state_unit": ports[2].unit,
+        }
+
     def discretized(self, h: float) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(Ad, Bd)`` for the step ``h`` (s): ``control.c2d(sys, h, "zoh")``."""
         if not self.continuous:

@@ -8,6 +8,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from ..blocks.base import Block
+from ..constants import DURATION, STEP
 from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan
 from .errors import DiagramError, WatchCheck
 from .result import SimulationResult
@@ -25,14 +26,14 @@ class Diagram:
     Parameters
     ----------
     step : float
-        Communication step h (s), > 0. Default 1 ms.
+        Communication step h (s), > 0. Default :data:`nnpid_cosim.constants.STEP` (1 ms).
     t0 : float
         Start time (s). Sample k is at ``t0 + k*step``.
 
     See the module docstring for the semantics.
     """
 
-    def __init__(self, step: float = 1e-3, t0: float = 0.0) -> None:
+    def __init__(self, step: float = STEP, t0: float = 0.0) -> None:
         if not _is_number(step) or not math.isfinite(step) or step <= 0:
             raise ValueError(f"step must be a finite number > 0 (s), got {step!r}")
         if not _is_number(t0) or not math.isfinite(t0):
@@ -126,6 +127,45 @@ class Diagram:
             self._blocks, self._connections, self._watches
         )
         return compile_plan(blocks, connections, watches, self.step, self.t0, t_end, problems)
+
+    # -- saving --------------------------------------------------------------------------
+
+    def to_toml(
+        self,
+        path: str | Path,
+        *,
+        t_end: float = DURATION,
+        record: Sequence[str] | None = None,
+        description: str = "",
+    ) -> Path:
+        """Write the diagram as a diagram file (TOML) that loads back to the same diagram.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write.
+        t_end : float
+            ``[run] t_end`` of the file (s); default :data:`nnpid_cosim.constants.DURATION`.
+        record : sequence of str, optional
+            ``[run] record`` of the file.
+        description : str
+            The file's description.
+
+        Raises
+        ------
+        nnpid_cosim.diagram_toml.DiagramSaveError
+            Naming each block that cannot be written (an unregistered class of your own:
+            register it with ``nnpid_cosim.diagram_file.register_block``).
+        """
+        from ..diagram_toml import diagram_to_toml
+
+        text = diagram_to_toml(
+            self, t_end=t_end, record=None if record is None else list(record),
+            description=description,
+        )  # fmt: skip
+        path = Path(path)
+        path.write_text(text, encoding="utf-8")
+        return path
 
     # -- pictures ------------------------------------------------------------------------
 
