@@ -194,6 +194,43 @@ class ArmPlantBlock(Block):
         x = self._x
         return {"q": x[:N_JOINTS], "qd": x[N_JOINTS : 2 * N_JOINTS], "i": x[2 * N_JOINTS :]}
 
+    def get_state(self) -> np.ndarray:
+        """The state [q (rad), qd (rad/s), i (A)] (a copy)."""
+        return self._x.copy()
+
+    def set_state(self, x: np.ndarray) -> None:
+        """Set the state [q (rad), qd (rad/s), i (A)]."""
+        self._x = np.array(x, dtype=float).reshape(N_STATES)
+
+    def state_names(self) -> list[str]:
+        """``q[1]`` .. ``i[4]``, the names of the state's entries."""
+        from nnpid_cosim.plants.arm import STATE_NAMES
+
+        return list(STATE_NAMES)
+
+    def jacobians(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> tuple:
+        """``(A, B, C, D, "CasADi Jacobian")`` of one step ``h`` (s) at the current state:
+        the exact derivatives of the plant's step map (its scheme, substeps and Newton
+        iterations) with respect to x and the inputs ``u``, ``tau_d`` (and ``payload``)."""
+        import casadi as ca
+
+        from nnpid_cosim.plants.parameters import PARAMETER_NAMES
+        from nnpid_cosim.plants.stepping import step_function
+
+        f = step_function(self.scheme, self.h or h, self.substeps, self.newton_iterations)
+        x, u, tau = ca.MX.sym("x", N_STATES), ca.MX.sym("u", N_JOINTS), ca.MX.sym("t", N_JOINTS)
+        p = ca.MX.sym("p", len(PARAMETER_NAMES))
+        x_next = f(x, u, tau, p)[0]
+        jac = ca.Function("arm_step_jacobians", [x, u, tau, p], [
+            ca.jacobian(x_next, x), ca.jacobian(x_next, u), ca.jacobian(x_next, tau),
+            ca.jacobian(x_next, p)[:, PARAMETER_NAMES.index("payload")]])  # fmt: skip
+        params = self.params.replace(payload=self._payload)
+        A, Bu, Bt, Bp = (np.asarray(M, dtype=float) for M in jac(
+            self._x, inputs["u"], inputs["tau_d"], params.to_vector()))  # fmt: skip
+        B = np.hstack([Bu, Bt, Bp] if self.payload_input else [Bu, Bt])
+        C = np.eye(N_STATES)  # q, qd, i are the state
+        return A, B, C, np.zeros((N_STATES, B.shape[1])), "CasADi Jacobian"
+
     def log(self, t: float) -> dict[str, np.ndarray]:
         """The motor torques at the joints ``N k_t i`` (N m) at ``t`` (s)."""
         if self._torque_factor is None:

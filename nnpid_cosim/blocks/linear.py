@@ -134,6 +134,25 @@ class LinearPlant(Block):
             "state_unit": ports[2].unit,
         }
 
+    def get_state(self) -> np.ndarray:
+        """The state x (a copy)."""
+        return self._x.copy()
+
+    def set_state(self, x: np.ndarray) -> None:
+        """Set the state x."""
+        self._x = np.array(x, dtype=float).reshape(self.x0.shape)
+
+    def jacobians(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> tuple:
+        """``(Ad, Bd, C, D, "exact")`` of one step ``h`` (s): the ZOH matrices themselves."""
+        Ad, Bd = self.discretized(h)
+        return (
+            Ad,
+            Bd,
+            np.vstack([self._C, np.eye(self._A.shape[0])]),
+            np.vstack([self._D, np.zeros((self._A.shape[0], self._B.shape[1]))]),
+            "exact",
+        )
+
     def discretized(self, h: float) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(Ad, Bd)`` for the step ``h`` (s): ``control.c2d(sys, h, "zoh")``."""
         if not self.continuous:

@@ -91,6 +91,12 @@ class Gain(Block):
         u = inputs["u"]
         return {"y": self.k @ u if self._matrix else self.k * u}
 
+    def jacobians(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> tuple:
+        """``(A, B, C, D, "exact")`` with ``D = K`` (no state)."""
+        m = self.input_ports["u"].width
+        D = self.k if self._matrix else np.diag(np.broadcast_to(self.k, (m,)))
+        return np.zeros((0, 0)), np.zeros((0, m)), np.zeros((D.shape[0], 0)), D, "exact"
+
 
 class Sum(Block):
     """Add and subtract inputs (Simulink's Sum block).
@@ -133,6 +139,12 @@ class Sum(Block):
         for name, s in zip(self._names, self.signs, strict=True):
             y = y + inputs[name] if s > 0 else y - inputs[name]
         return {"y": y}
+
+    def jacobians(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> tuple:
+        """``(A, B, C, D, "exact")`` with ``D = [s_1 I, ..., s_n I]`` (no state)."""
+        w = self.output_ports["y"].width
+        D = np.hstack([s * np.eye(w) for s in self.signs])
+        return np.zeros((0, 0)), np.zeros((0, D.shape[1])), np.zeros((w, 0)), D, "exact"
 
 
 class Saturation(Block):
@@ -235,3 +247,16 @@ class UnitDelay(Block):
 
     def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
         self._x = np.array(inputs["u"], dtype=float)
+
+    def get_state(self) -> np.ndarray:
+        """The held input x (a copy)."""
+        return self._x.copy()
+
+    def set_state(self, x: np.ndarray) -> None:
+        """Set the held input x."""
+        self._x = np.array(x, dtype=float).reshape(self.initial.shape)
+
+    def jacobians(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> tuple:
+        """``(0, I, I, 0, "exact")``: x+ = u, y = x."""
+        n = self.initial.size
+        return np.zeros((n, n)), np.eye(n), np.eye(n), np.zeros((n, n)), "exact"

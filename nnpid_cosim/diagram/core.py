@@ -128,6 +128,24 @@ class Diagram:
         )
         return compile_plan(blocks, connections, watches, self.step, self.t0, t_end, problems)
 
+    # -- linearising ---------------------------------------------------------------------
+
+    def linearize(
+        self,
+        inputs: Sequence[str],
+        outputs: Sequence[str],
+        at: float | Mapping[str, Sequence[float]] | None = None,
+    ):  # -> control.StateSpace
+        """The diagram linearised at an operating point: a discrete ``control.StateSpace``
+        (dt = the step) from perturbations at the input ports ``inputs`` to the output
+        signals ``outputs``, around the states of ``at`` (a time t of a run, a mapping
+        ``{block: state}``, or None for the initial state). Exact and CasADi Jacobians where
+        a block has them, finite differences otherwise; ``sys.jacobians`` says which. See
+        :func:`nnpid_cosim.diagram.linearize.linearize`."""
+        from .linearize import linearize
+
+        return linearize(self, inputs, outputs, at)
+
     # -- saving --------------------------------------------------------------------------
 
     def to_toml(
