@@ -96,3 +96,26 @@ def test_the_arm_logs_its_motor_torques_which_hold_it_against_gravity():
     gravity = np.asarray(plants.ArmModel().gravity_torque(q0, params.to_vector())).ravel()
     np.testing.assert_allclose(logged["arm.tau_m"][-1], gravity, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(logged["arm.q"][-1], q0, atol=1e-6)
+
+
+def test_a_learning_controller_logs_its_gains_r_and_counters_without_changing_the_run():
+    from nnpid_cosim.blocks import Controller
+
+    d = Diagram(step=1e-3)
+    d.add("ref", Constant([0.1, 0.2, 0.3, 0.4], unit="rad"))
+    d.add("q", Constant(np.zeros(4), unit="rad"))
+    d.add("ctl", Controller("nnpid-ac", seed=1))
+    d.connect("ref.y", "ctl.r")
+    d.connect("q.y", "ctl.y")
+    plain = d.run(0.02)
+    names = ["ctl.kp", "ctl.ki", "ctl.kd", "ctl.R", "ctl.guard_events", "ctl.downdate_failures"]
+    logged = d.run(0.02, record=["ctl.u", *names])
+    np.testing.assert_array_equal(logged["ctl.u"], plain["ctl.u"])
+    assert [logged.units[n] for n in names] == ["V/rad", "V/(rad s)", "V s/rad", "V^2", "1", "1"]
+    assert all(logged.width(n) == 4 for n in names)
+    # the gains logged at the last stepped sample are those of the weights the run ended with
+    ctl = d.blocks["ctl"]
+    for j, n in enumerate(names[:3]):
+        np.testing.assert_allclose(logged[n][-2], ctl.effective_gains[:, j], rtol=1e-12)
+    np.testing.assert_array_equal(logged["ctl.guard_events"][-2], ctl.guard_events)
+    assert np.all(np.isfinite(logged["ctl.R"])) and np.ptp(logged["ctl.kp"][:, 0]) > 0

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,6 +19,7 @@ import numpy as np
 
 from ..blocks.base import Block, Port
 from .errors import DiagramError, WatchCheck
+from .logging import log_interface
 from .units import infer_units, unit_problem
 
 __all__ = ["Connection", "compile_plan"]
@@ -92,6 +93,8 @@ class _Plan:
     consumed: np.ndarray  # column indices feeding some input
     # "block.signal" -> (entry, signal, Port) of every logged signal a run may record
     log_ports: dict[str, tuple[_Entry, str, Port]] = field(default_factory=dict)
+    # block name -> its log function t -> {signal: value}
+    log_fns: dict[str, Callable[[float], Mapping[str, Any]]] = field(default_factory=dict)
 
 
 class _Compiler:
@@ -177,7 +180,8 @@ class _Compiler:
                 if pname not in ports:
                     listed = ", ".join(ports) or "none"
                     hint = self._port_hint(block, role, pname)
-                    if role == "output" and pname in self._ports(block, "log_ports"):
+                    logged = log_interface(block)
+                    if role == "output" and logged and pname in logged[0]:
                         hint += (
                             f"; {pname!r} is a logged signal: record it with "
                             f"record=['{bname}.{pname}'], it cannot be wired"
@@ -400,14 +404,17 @@ class _Compiler:
                     watches=tuple(self._watches.get(name, ())),
                 )
             )
-        log_ports = {}
+        log_ports, log_fns = {}, {}
         for e in entries:
-            ports = self._ports(e.block, "log_ports")
+            interface = log_interface(e.block)
+            if interface is None:
+                continue
+            ports, log_fns[e.name] = interface
             for s, port in ports.items():
                 if isinstance(port, Port) and f"{e.name}.{s}" not in columns:
                     log_ports[f"{e.name}.{s}"] = (e, s, port)
         consumed_columns = np.array(sorted(consumed), dtype=int)
-        return _Plan(entries, pos, columns, units, consumed_columns, log_ports)
+        return _Plan(entries, pos, columns, units, consumed_columns, log_ports, log_fns)
 
 
 def compile_plan(

@@ -36,12 +36,13 @@ class _Run:
         # logged signals asked for by ``record``: [(entry, [(signal, lo, hi)])] into logdata
         chosen = [s for s in (record or ()) if s in plan.log_ports]
         self.log_columns: dict[str, tuple[int, int]] = {}
-        by_entry: dict[str, tuple[_Entry, list[tuple[str, int, int]]]] = {}
+        by_entry: dict[str, tuple[_Entry, Any, list[tuple[str, int, int]]]] = {}
         pos = 0
         for s in chosen:
             e, signal, port = plan.log_ports[s]
             self.log_columns[s] = (pos, pos + port.width)
-            by_entry.setdefault(e.name, (e, []))[1].append((signal, pos, pos + port.width))
+            slot = (signal, pos, pos + port.width)
+            by_entry.setdefault(e.name, (e, plan.log_fns[e.name], []))[2].append(slot)
             pos += port.width
         self.logging = list(by_entry.values())
         self.logdata = np.full((n + 1, pos), np.nan)
@@ -196,13 +197,13 @@ class _Run:
     def _log(self, k: int, t: float) -> None:
         """Store the logged signals asked for at sample ``k`` (held between ticks)."""
         row = self.logdata[k]
-        for e, slots in self.logging:
+        for e, log, slots in self.logging:
             if e.every != 1 and k % e.every:
                 for _, lo, hi in slots:
                     row[lo:hi] = self.logdata[k - 1, lo:hi]
                 continue
             try:
-                values = e.block.log(t)
+                values = log(t)
                 for s, lo, hi in slots:
                     row[lo:hi] = values[s]
             except Exception as exc:
