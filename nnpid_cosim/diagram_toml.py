@@ -105,13 +105,23 @@ def _controller_spec(block: Block, cls: type, args: tuple, kwargs: dict) -> tupl
     if seed is not None:
         params["seed"] = seed
     params.update(given)
-    for k in controller_settings(name):
-        if k not in params:
-            default = keywords[k].default
-            if default is None:
-                raise _Unwritable(f"its setting {k!r} is None, which a file cannot say")
-            params[k] = default
+    for k, value in controller_settings(name).items():
+        if k in given:
+            if _same(given[k], value):
+                del params[k]  # the stored setting itself: no need to repeat it
+            continue
+        default = keywords[k].default  # not given: the class default was used
+        if default is None:
+            raise _Unwritable(f"its setting {k!r} is None, which a file cannot say")
+        params[k] = default
     return "Controller", params
+
+
+def _same(a: Any, b: Any) -> bool:
+    try:
+        return bool(np.array_equal(np.asarray(a), np.asarray(b))) and type(a) is type(b)
+    except Exception:  # noqa: BLE001 - incomparable values are different
+        return False
 
 
 def block_spec(block: Block, registry: BlockRegistry | None = None) -> tuple[str, dict]:

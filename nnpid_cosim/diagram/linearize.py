@@ -243,7 +243,7 @@ def linearize(
     for e in plan.entries:
         own = callable(getattr(e.block, "jacobians", None))
         steps = type(e.block).step is not Block.step
-        if e.every != 1 and (access[e.name] is not None or steps or e.ins):
+        if e.every != 1 and (access[e.name] is not None or e.outs and (steps or e.ins)):
             problems.append(
                 f"linearize: block {e.name!r} ({type(e.block).__name__}) runs every "
                 f"{e.every} steps; the diagram is then not one linear system at the step "
@@ -279,9 +279,10 @@ def linearize(
         if callable(own):
             ins = {p: row[lo:hi].copy() for p, lo, hi in e.ins}
             A, B, C, D, method = own(t, h, ins)
-        elif not e.ins and access[e.name] is None:
-            A = B = np.zeros((0, 0))
-            C, D, method = np.zeros((e.hi - e.lo, 0)), np.zeros((e.hi - e.lo, 0)), "constant"
+        elif access[e.name] is None and not (e.ins and e.outs):
+            A, B = np.zeros((0, 0)), np.zeros((0, u0.size))
+            C, D = np.zeros((e.hi - e.lo, 0)), np.zeros((e.hi - e.lo, u0.size))
+            method = "constant" if e.outs else "sink"
         else:
             A, B, C, D = _finite_differences(e, t, h, u0, access[e.name])
             method = "finite differences"
