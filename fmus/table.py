@@ -55,6 +55,9 @@ UNITS: dict[str, dict[str, int]] = {
     "V/rad": {"kg": 1, "m": 2, "s": -3, "A": -1, "rad": -1},
     "V.s/rad": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},
     "V/(rad.s)": {"kg": 1, "m": 2, "s": -4, "A": -1, "rad": -1},
+    "V2": {"kg": 2, "m": 4, "s": -6, "A": -2},
+    "rad/V": {"kg": -1, "m": -2, "s": 3, "A": 1, "rad": 1},
+    "rad.s": {"rad": 1, "s": 1},
 }
 #: Display units offered to tools (unit -> (display name, factor)).
 DISPLAY_UNITS = {"rad": ("deg", 180.0 / math.pi), "rad/s": ("rpm", 30.0 / math.pi)}

@@ -181,6 +181,9 @@ Status core_do_step(Instance *s, const char *function, double t, double h) {
 
 /* ------------------------------------------------------------------ variables */
 
+/* slot >= n, written as a call so that n = 0 (no variables of a type) does not warn */
+static int beyond(size_t slot, size_t n) { return slot >= n; }
+
 static int real_accepts(size_t slot, double value) {
     if (!isfinite(value)) return 0;
     if (value < M_REAL_MIN[slot] || value > M_REAL_MAX[slot]) return 0;
@@ -201,7 +204,7 @@ static const char *range_text(size_t slot, char *buf, size_t n) {
 
 Status core_check_real(Instance *s, const char *function, size_t slot, double value) {
     char buf[64];
-    if (slot >= (size_t)M_N_REAL) {
+    if (beyond(slot, (size_t)M_N_REAL)) {
         return fail(s, "%s: unknown value reference %lu (%d Real variables)", function,
                     (unsigned long)slot, M_N_REAL);
     }
@@ -236,7 +239,7 @@ Status core_check_real(Instance *s, const char *function, size_t slot, double va
 void core_store_real(Instance *s, size_t slot, double value) { s->d.real[slot] = value; }
 
 Status core_check_integer(Instance *s, const char *function, size_t slot, long value) {
-    if (slot >= (size_t)M_N_INTEGER) {
+    if (beyond(slot, (size_t)M_N_INTEGER)) {
         return fail(s, "%s: unknown value reference %lu (%d Integer variables)", function,
                     (unsigned long)slot, M_N_INTEGER);
     }
@@ -265,7 +268,7 @@ void core_after_set(Instance *s) {
 }
 
 Status core_get_real(Instance *s, const char *function, size_t slot, double *value) {
-    if (slot >= (size_t)M_N_REAL) {
+    if (beyond(slot, (size_t)M_N_REAL)) {
         return fail(s, "%s: unknown value reference %lu (%d Real variables)", function,
                     (unsigned long)slot, M_N_REAL);
     }
@@ -282,7 +285,7 @@ Status core_get_real(Instance *s, const char *function, size_t slot, double *val
 }
 
 Status core_get_integer(Instance *s, const char *function, size_t slot, int *value) {
-    if (slot >= (size_t)M_N_INTEGER) {
+    if (beyond(slot, (size_t)M_N_INTEGER)) {
         return fail(s, "%s: unknown value reference %lu (%d Integer variables)", function,
                     (unsigned long)slot, M_N_INTEGER);
     }

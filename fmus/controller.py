@@ -1,0 +1,268 @@
+"""Controller FMUs: a controller's CasADi control law as a sampled Co-Simulation FMU.
+
+:func:`controller_recipe` turns the :class:`~nnpid_cosim.controllers.ControlLaw` of a
+registered controller (``controller_law(name, seed)``) into an
+:class:`~nnpid_cosim.fmus.generate.FmuRecipe`: a variable table, the law's function under a
+fixed C name (``controller_step``) and the model file ``c/controller_model.c``, over the
+glue shared with ``RobotArm4``. The variables:
+
+- inputs ``r[1..4]`` (reference, rad) and ``y[1..4]`` (measured joint angles, rad);
+- outputs ``u[1..4]`` (drive commands, V) and every diagnostic of the law (``kp[1..4]``,
+  ``ki[1..4]``, ``kd[1..4]``, and for the learning laws ``R``, ``guard_events``,
+  ``downdate_failures``);
+- parameters: every numeric setting of the law with its unit and range (a setting named like
+  an output gets the suffix ``_gain``: the PID's ``kp_gain[1]``); for the learning
+  laws the initial weights ``w0[1..n]`` (those of ``--seed``, joint-major: ``w0[6 (j-1) +
+  i]`` is weight i of joint j) and ``weight_limit`` (|w| above it, or a non-finite weight,
+  stops the run with an error, as :func:`~nnpid_cosim.scenarios.weight_check` does).
+
+Semantics are those of the Python block: one sample every ``ts`` (the parameter, default the
+law's sample period, also the DefaultExperiment step); direct feedthrough (after r and y are
+set at t_k, u read at t_k is sample k's output); a DoStep of n whole periods commits n
+samples (inputs held); any other step is an error.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import casadi as ca
+import numpy as np
+
+from .generate import FmuRecipe
+from .table import FmuVariable, ModelTable, assign_slots, real
+
+__all__ = [
+    "UNIT_NAMES",
+    "controller_identifier",
+    "controller_recipe",
+    "controller_table",
+    "fmu_unit",
+    "parameter_name",
+]
+
+#: Law unit text -> FMU unit name (a key of :data:`~nnpid_cosim.fmus.table.UNITS`).
+UNIT_NAMES = {
+    "V/rad": "V/rad",
+    "V/(rad s)": "V/(rad.s)",
+    "V s/rad": "V.s/rad",
+    "rad s": "rad.s",
+    "V^2": "V2",
+    "rad/V": "rad/V",
+    "samples": "1",
+}
+#: Units of the diagnostics by base name.
+_DIAGNOSTIC_UNITS = {"kp": "V/rad", "ki": "V/(rad.s)", "kd": "V.s/rad", "R": "V2"}
+_DIAGNOSTIC_TEXT = {
+    "kp": "effective proportional gain",
+    "ki": "effective integral gain",
+    "kd": "effective derivative gain",
+    "R": "measurement-noise variance of the weight filter",
+    "guard_events": "number of guard events of the weight filter (so far)",
+    "downdate_failures": "number of failed Cholesky downdates (so far)",
+}
+_NAME = re.compile(r"^(?P<base>[A-Za-z_]+)\[(?P<joint>\d+)\]$")
+
+
+def controller_identifier(name: str) -> str:
+    """The FMU's modelIdentifier of a controller: ``nnpid-ac`` -> ``NNPIDAC``."""
+    return "".join(ch for ch in name.upper() if ch.isalnum())
+
+
+def fmu_unit(unit: str) -> str:
+    """The FMU unit name of a law's unit text (``"V s/rad"`` -> ``"V.s/rad"``)."""
+    return UNIT_NAMES.get(unit, unit)
+
+
+def _rows(law, weight_limit: float) -> list[FmuVariable]:
+    rows: list[FmuVariable] = []
+    for base, text in (("r", "reference angle"), ("y", "measured angle")):
+        for j in range(4):
+            rows.append(
+                real(
+                    f"{base}[{j + 1}]",
+                    "input",
+                    "rad",
+                    base,
+                    "INPUT",
+                    f"{text} of joint {j + 1}",
+                    start=0.0,
+                )  # fmt: skip
+            )
+    for j in range(4):
+        rows.append(
+            real(
+                f"u[{j + 1}]",
+                "output",
+                "V",
+                "u",
+                "OUTPUT",
+                f"drive command of joint {j + 1} (sample k's output after r, y at t_k: "
+                "direct feedthrough)",
+                variability="discrete",
+            )  # fmt: skip
+        )
+    for name in law.diagnostics:
+        match = _NAME.match(name)
+        base, joint = (match["base"], match["joint"]) if match else (name, "")
+        text = _DIAGNOSTIC_TEXT.get(base, base)
+        rows.append(
+            real(
+                name,
+                "output",
+                _DIAGNOSTIC_UNITS.get(base, "1"),
+                "diag",
+                "OUTPUT",
+                f"{text} of joint {joint}",
+                variability="discrete",
+            )  # fmt: skip
+        )
+    outputs = set(law.diagnostics)
+    for q in law.parameters:
+        rows.append(
+            real(
+                parameter_name(q.name, outputs),
+                "parameter",
+                fmu_unit(q.unit),
+                "p",
+                "PARAMETER",
+                f"{q.description} (accepted [{q.lower:g}, {q.upper:g}] {q.unit})",
+                start=float(q.value),
+                lower=None if math.isinf(q.lower) else float(q.lower),
+                upper=None if math.isinf(q.upper) else float(q.upper),
+                lower_open=q.name == "ts",
+            )  # fmt: skip
+        )
+    w_offset, w_size = _weights(law)
+    if w_size:
+        w0 = np.asarray(law.initial_state, dtype=float)[w_offset : w_offset + w_size]
+        per_joint = w_size // 4
+        for k in range(w_size):
+            rows.append(
+                real(
+                    f"w0[{k + 1}]",
+                    "parameter",
+                    "1",
+                    "w0",
+                    "PARAMETER",
+                    f"initial weight {k % per_joint + 1} of joint {k // per_joint + 1} "
+                    "(default: those of the seed the FMU was built with)",
+                    start=float(w0[k]),
+                )  # fmt: skip
+            )
+        rows.append(
+            real(
+                "weight_limit",
+                "parameter",
+                "1",
+                "weight_limit",
+                "PARAMETER",
+                "largest accepted |weight|: a sample whose weights exceed it (or are not "
+                "finite) is an error and is not committed",
+                start=float(weight_limit),
+                lower=0.0,
+                lower_open=True,
+            )  # fmt: skip
+        )
+    return rows
+
+
+def parameter_name(name: str, outputs: set[str]) -> str:
+    """The FMU name of a law parameter: ``kp[1]`` -> ``kp_gain[1]`` where an output is
+    called ``kp[1]`` (the PID's gain settings beside its effective-gain outputs)."""
+    if name not in outputs:
+        return name
+    match = _NAME.match(name)
+    return f"{match['base']}_gain[{match['joint']}]" if match else f"{name}_gain"
+
+
+def _weights(law) -> tuple[int, int]:
+    """Offset and size of the weights ``w`` in the law's state vector (0, 0 without)."""
+    offset = 0
+    for state in law.states:
+        if state.name == "w":
+            return offset, state.size
+        offset += state.size
+    return 0, 0
+
+
+def controller_table(law, model_identifier: str, weight_limit: float) -> ModelTable:
+    """The :class:`ModelTable` of a controller FMU made from ``law``."""
+    variables = assign_slots(_rows(law, weight_limit))
+    by_name = {v.name: v for v in variables}
+    f = law.function
+    outputs: dict[str, list[str] | None] = {}
+    out_names = [f"u[{j + 1}]" for j in range(4)]
+    for index, names in ((1, out_names), (2, list(law.diagnostics))):
+        deps: dict[str, set[str]] = {name: set() for name in names}
+        for iind, base in ((1, "r"), (2, "y")):
+            sparsity = f.jac_sparsity(index, iind)
+            for row, col in zip(*sparsity.get_triplet(), strict=True):
+                deps[names[row]].add(f"{base}[{col + 1}]")
+        for name in names:
+            outputs[name] = sorted(deps[name], key=lambda n: by_name[n].slot)
+    w_offset, w_size = _weights(law)
+    p_names = [q.name for q in law.parameters]
+    ts = law.sample_period
+    return ModelTable(
+        model_identifier=model_identifier,
+        description=f"nnpid-cosim controller {law.name!r} for the 4-joint arm: one sample "
+        f"every ts = {ts:g} s, direct feedthrough from r and y to u",
+        variables=variables,
+        model_exchange=False,
+        output_dependencies=outputs,
+        derivative_dependencies={},
+        initial_unknowns=tuple((name, None) for name in outputs),
+        default_experiment=(0.0, 5.0, ts),
+        blocks_in_header=("r", "y", "u", "diag", "p", *(("w0", "weight_limit") if w_size else ())),
+        c_constants={
+            "N_X": len(law.initial_state),
+            "W_OFFSET": w_offset,
+            "W_SIZE": w_size,
+            "P_TS": p_names.index("ts") if "ts" in p_names else -1,
+        },
+        c_tables={"INITIAL_STATE": tuple(float(v) for v in law.initial_state)},
+        casadi_basename="ctl_casadi",
+        n_internal=len(law.initial_state),
+        array_descriptions={
+            "r": "reference angles of joints 1-4",
+            "y": "measured joint angles of joints 1-4",
+            "u": "drive commands of joints 1-4 (direct feedthrough)",
+            "w0": "initial weights, joint-major (default: those of the build seed)",
+        },
+    )
+
+
+def controller_recipe(
+    name: str, seed: int | None = None, *, weight_limit: float | None = None, **overrides
+) -> FmuRecipe:
+    """The recipe of the controller FMU of a registered controller.
+
+    Parameters
+    ----------
+    name : str
+        A name of :data:`~nnpid_cosim.controllers.CONTROLLERS`.
+    seed : int or None
+        Seed of the initial weights (the same as the Python block with that seed).
+    weight_limit : float, optional
+        Default of the ``weight_limit`` parameter (default
+        :data:`~nnpid_cosim.scenarios.WEIGHT_LIMIT`).
+    **overrides
+        Settings replacing the registered ones, as for ``make_controller``.
+    """
+    from nnpid_cosim.controllers import CONTROLLERS, controller_law
+    from nnpid_cosim.scenarios import WEIGHT_LIMIT
+
+    if name not in CONTROLLERS:
+        raise ValueError(f"unknown controller {name!r}; accepted: {', '.join(CONTROLLERS)}")
+    law = controller_law(name, seed=seed, **overrides)
+    table = controller_table(
+        law, controller_identifier(name), WEIGHT_LIMIT if weight_limit is None else weight_limit
+    )
+    x, r, y, p = (ca.MX.sym(n, law.function.size1_in(i)) for i, n in enumerate("xryp"))
+    step = ca.Function(
+        "controller_step", [x, r, y, p], law.function(x, r, y, p),
+        ["x", "r", "y", "p"], ["x_next", "u", "diag"],
+    )  # fmt: skip
+    return FmuRecipe(table, (step,), "controller_model.c")
