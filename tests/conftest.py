@@ -25,3 +25,32 @@ def robot_arm_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from nnpid_cosim.fmus import build_fmu
 
     return build_fmu(tmp_path_factory.mktemp("robot_arm_fmu") / "RobotArm4.fmu")
+
+
+@pytest.fixture(scope="session")
+def robot_arm_fmu3(robot_arm_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Path of a freshly built FMI 3.0 ``RobotArm4.fmu`` (CS + ME, x86_64-linux)."""
+    from nnpid_cosim.fmus import build_fmu
+
+    return build_fmu(tmp_path_factory.mktemp("fmi3") / "RobotArm4.fmu", fmi_version=3)
+
+
+@pytest.fixture(scope="session")
+def controller_fmu(robot_arm_fmu: Path, tmp_path_factory: pytest.TempPathFactory):
+    """``controller_fmu(name, fmi_version=2)``: a controller FMU (seed 100), built once per
+    session and version."""
+    from nnpid_cosim.fmus import build_fmu
+    from nnpid_cosim.fmus.controller import controller_identifier, controller_recipe
+
+    built: dict[tuple[str, int], Path] = {}
+    folder = tmp_path_factory.mktemp("controller_fmus")
+
+    def get(name: str, fmi_version: int = 2) -> Path:
+        key = (name, fmi_version)
+        if key not in built:
+            out = folder / f"fmi{fmi_version}" / f"{controller_identifier(name)}.fmu"
+            recipe = controller_recipe(name, seed=100)
+            built[key] = build_fmu(out, fmi_version=fmi_version, recipe=recipe)
+        return built[key]
+
+    return get

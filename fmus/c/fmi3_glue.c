@@ -4,9 +4,9 @@
  * Hand-written and model-independent: a thin layer over glue_core.c, like fmi2_glue.c.
  * Value reference 0 is the independent variable time; every other value reference is a
  * scalar or an array of consecutive slots (the generated M3_TYPE, M3_FIRST, M3_COUNT
- * tables); values of arrays are passed flattened. Enumerations are accessed as Int32.
- * Only Float64 and Int32 variables exist: the other typed accessors succeed on empty
- * requests and refuse anything else with a message.
+ * tables); values of arrays are passed flattened. Enumerations are accessed with the Int64
+ * functions (as FMI 3.0 says). Only Float64, Int32 and Enumeration variables exist: the
+ * other typed accessors succeed on empty requests and refuse anything else with a message.
  */
 
 #include <math.h>
@@ -287,51 +287,80 @@ FMI3_Export fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueRefe
     return fmi3OK;
 }
 
-FMI3_Export fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[],
-                                    size_t nvr, fmi3Int32 values[], size_t nValues) {
-    Instance *s = S;
+/* Int32 variables and Enumerations (accessed as Int64) are both integer slots */
+static Status get_integers(Instance *s, const char *function, int type,
+                           const fmi3ValueReference vr[], size_t nvr, void *values,
+                           size_t nValues, int wide) {
     size_t k, i, n, total;
     int v;
-    if (!allowed(s, "fmi3GetInt32", MODES_ANY)) return fmi3Error;
-    if (expand(s, "fmi3GetInt32", M3_TYPE_INT32, vr, nvr, nValues, &total) != ST_OK) {
-        return fmi3Error;
-    }
-    if (total > 0 && values == NULL) return (fmi3Status)fail(s, "fmi3GetInt32: NULL array");
+    if (!allowed(s, function, MODES_ANY)) return ST_ERROR;
+    if (expand(s, function, type, vr, nvr, nValues, &total) != ST_OK) return ST_ERROR;
+    if (total > 0 && values == NULL) return fail(s, "%s: NULL array", function);
     for (k = 0, n = 0; k < nvr; k++) {
         for (i = 0; i < (size_t)M3_COUNT[vr[k]]; i++, n++) {
-            if (core_get_integer(s, "fmi3GetInt32", (size_t)M3_FIRST[vr[k]] + i, &v) != ST_OK) {
-                return fmi3Error;
+            if (core_get_integer(s, function, (size_t)M3_FIRST[vr[k]] + i, &v) != ST_OK) {
+                return ST_ERROR;
             }
-            values[n] = (fmi3Int32)v;
+            if (wide) ((fmi3Int64 *)values)[n] = v;
+            else ((fmi3Int32 *)values)[n] = (fmi3Int32)v;
         }
     }
-    return fmi3OK;
+    return ST_OK;
+}
+
+static Status set_integers(Instance *s, const char *function, int type,
+                           const fmi3ValueReference vr[], size_t nvr, const void *values,
+                           size_t nValues, int wide) {
+    size_t k, i, n, total;
+    if (!allowed(s, function, MODES_SETUP | MODES_RUNNING)) return ST_ERROR;
+    if (expand(s, function, type, vr, nvr, nValues, &total) != ST_OK) return ST_ERROR;
+    if (total > 0 && values == NULL) return fail(s, "%s: NULL array", function);
+    for (k = 0, n = 0; k < nvr; k++) { /* check every value first: a refusal stores nothing */
+        for (i = 0; i < (size_t)M3_COUNT[vr[k]]; i++, n++) {
+            long v = wide ? (long)((const fmi3Int64 *)values)[n] : ((const fmi3Int32 *)values)[n];
+            if (wide && (((const fmi3Int64 *)values)[n] > 2147483647LL
+                         || ((const fmi3Int64 *)values)[n] < -2147483647LL)) {
+                return fail(s, "%s: value %lld of %s is out of range", function,
+                            (long long)((const fmi3Int64 *)values)[n], M3_NAME[vr[k]]);
+            }
+            if (core_check_integer(s, function, (size_t)M3_FIRST[vr[k]] + i, v) != ST_OK) {
+                return ST_ERROR;
+            }
+        }
+    }
+    for (k = 0, n = 0; k < nvr; k++) {
+        for (i = 0; i < (size_t)M3_COUNT[vr[k]]; i++, n++) {
+            long v = wide ? (long)((const fmi3Int64 *)values)[n] : ((const fmi3Int32 *)values)[n];
+            core_store_integer(s, (size_t)M3_FIRST[vr[k]] + i, v);
+        }
+    }
+    if (total > 0) core_after_set(s);
+    return ST_OK;
+}
+
+FMI3_Export fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[],
+                                    size_t nvr, fmi3Int32 values[], size_t nValues) {
+    return (fmi3Status)get_integers(S, "fmi3GetInt32", M3_TYPE_INT32, vr, nvr, values, nValues,
+                                    0);
 }
 
 FMI3_Export fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[],
                                     size_t nvr, const fmi3Int32 values[], size_t nValues) {
-    Instance *s = S;
-    size_t k, i, n, total;
-    if (!allowed(s, "fmi3SetInt32", MODES_SETUP | MODES_RUNNING)) return fmi3Error;
-    if (expand(s, "fmi3SetInt32", M3_TYPE_INT32, vr, nvr, nValues, &total) != ST_OK) {
-        return fmi3Error;
-    }
-    if (total > 0 && values == NULL) return (fmi3Status)fail(s, "fmi3SetInt32: NULL array");
-    for (k = 0, n = 0; k < nvr; k++) {
-        for (i = 0; i < (size_t)M3_COUNT[vr[k]]; i++, n++) {
-            if (core_check_integer(s, "fmi3SetInt32", (size_t)M3_FIRST[vr[k]] + i, values[n])
-                != ST_OK) {
-                return fmi3Error;
-            }
-        }
-    }
-    for (k = 0, n = 0; k < nvr; k++) {
-        for (i = 0; i < (size_t)M3_COUNT[vr[k]]; i++, n++) {
-            core_store_integer(s, (size_t)M3_FIRST[vr[k]] + i, values[n]);
-        }
-    }
-    if (total > 0) core_after_set(s);
-    return fmi3OK;
+    return (fmi3Status)set_integers(S, "fmi3SetInt32", M3_TYPE_INT32, vr, nvr, values, nValues,
+                                    0);
+}
+
+/* Enumerations are read and written with the Int64 functions (FMI 3.0) */
+FMI3_Export fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference vr[],
+                                    size_t nvr, fmi3Int64 values[], size_t nValues) {
+    return (fmi3Status)get_integers(S, "fmi3GetInt64", M3_TYPE_ENUMERATION, vr, nvr, values,
+                                    nValues, 1);
+}
+
+FMI3_Export fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference vr[],
+                                    size_t nvr, const fmi3Int64 values[], size_t nValues) {
+    return (fmi3Status)set_integers(S, "fmi3SetInt64", M3_TYPE_ENUMERATION, vr, nvr, values,
+                                    nValues, 1);
 }
 
 /* ------------------------------------------------------------------ the other types */
@@ -345,8 +374,8 @@ FMI3_Export fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueRefere
         (void)nValues;                                                                       \
         if (!allowed(s, #function, MODES_ANY)) return fmi3Error;                             \
         if (nvr == 0) return fmi3OK;                                                         \
-        return (fmi3Status)fail(s, "%s: %s has no variables of this type (it has Float64 "   \
-                                "and Int32/Enumeration variables only)", #function,          \
+        return (fmi3Status)fail(s, "%s: %s has no variables of this type (it has Float64, "   \
+                                "Int32 and Enumeration variables only)", #function,          \
                                 M_MODEL_IDENTIFIER);                                         \
     }
 NO_VARIABLES(fmi3GetFloat32, fmi3Float32)
@@ -355,7 +384,6 @@ NO_VARIABLES(fmi3GetUInt8, fmi3UInt8)
 NO_VARIABLES(fmi3GetInt16, fmi3Int16)
 NO_VARIABLES(fmi3GetUInt16, fmi3UInt16)
 NO_VARIABLES(fmi3GetUInt32, fmi3UInt32)
-NO_VARIABLES(fmi3GetInt64, fmi3Int64)
 NO_VARIABLES(fmi3GetUInt64, fmi3UInt64)
 NO_VARIABLES(fmi3GetBoolean, fmi3Boolean)
 NO_VARIABLES(fmi3GetString, fmi3String)
@@ -365,7 +393,6 @@ NO_VARIABLES(fmi3SetUInt8, const fmi3UInt8)
 NO_VARIABLES(fmi3SetInt16, const fmi3Int16)
 NO_VARIABLES(fmi3SetUInt16, const fmi3UInt16)
 NO_VARIABLES(fmi3SetUInt32, const fmi3UInt32)
-NO_VARIABLES(fmi3SetInt64, const fmi3Int64)
 NO_VARIABLES(fmi3SetUInt64, const fmi3UInt64)
 NO_VARIABLES(fmi3SetBoolean, const fmi3Boolean)
 NO_VARIABLES(fmi3SetString, const fmi3String)

@@ -1,15 +1,19 @@
-"""Build the plant FMU RobotArm4.fmu (FMI 2.0 Co-Simulation + Model Exchange); print its path.
+"""Build an FMU: the plant RobotArm4.fmu, or a controller FMU with ``--controller``; print its path.
 
-The FMU is generated from the CasADi plant (C by CasADi's CodeGenerator plus a hand-written
-FMI 2.0 glue), compiled with gcc and zipped with its C sources. Default output:
-``fmus/build/RobotArm4.fmu`` beside the ``nnpid_cosim.fmus`` package. With
-``--if-stale`` nothing is rebuilt when the FMU is newer than every file it is generated
-from.
+The FMU is generated from CasADi (C by CasADi's CodeGenerator under the project's shared
+FMI glue), compiled with gcc and zipped with its C sources. ``--fmi-version 3`` writes
+FMI 3.0 (arrays, ``binaries/x86_64-linux``) instead of the default FMI 2.0. Default output:
+``fmus/build/`` in a source checkout, else the user cache folder (``$NNPID_COSIM_CACHE/fmus``,
+default ``~/.cache/nnpid-cosim/fmus``); FMI 3.0 FMUs in its subfolder ``fmi3/``. Progress
+goes to stderr, the path to stdout. With ``--if-stale`` nothing is rebuilt when the FMU is
+newer than every file it is generated from.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
+import time
 from pathlib import Path
 
 __all__ = ["add_arguments", "run"]
@@ -22,7 +26,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=Path,
         default=None,
         metavar="PATH",
-        help="where to write the FMU (default: fmus/build/RobotArm4.fmu)",
+        help="where to write the FMU (default: fmus/build/ in a checkout, else "
+        "~/.cache/nnpid-cosim/fmus; FMI 3 in a subfolder fmi3/)",
+    )
+    parser.add_argument(
+        "--fmi-version",
+        type=int,
+        choices=(2, 3),
+        default=2,
+        help="FMI version of the FMU (default 2)",
+    )
+    parser.add_argument(
+        "--controller",
+        default=None,
+        metavar="NAME",
+        help="build the controller FMU of a registered controller (pid, pid-tuned, nnpid, "
+        "ckf-nnpid, nnpid-ac, nnpid-ac-stroud) instead of RobotArm4",
+    )
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        metavar="N",
+        help="seed of a controller's initial weights (its w0 parameters; with --controller)",
     )
     parser.add_argument(
         "--if-stale",
@@ -31,10 +57,43 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _progress(start: float):
+    def say(text: str) -> None:
+        print(f"build-fmu [{time.perf_counter() - start:5.1f} s] {text}", file=sys.stderr)
+
+    return say
+
+
 def run(args: argparse.Namespace) -> int:
     """Build the FMU, print its path, return 0 (a failed build raises ``BuildError``)."""
-    from nnpid_cosim.fmus import build_fmu, ensure_fmu
+    from nnpid_cosim.cli import UsageError
+    from nnpid_cosim.fmus import build_fmu, default_fmu_path, is_stale
 
-    path = ensure_fmu(args.out) if args.if_stale else build_fmu(args.out)
-    print(Path(path).resolve())
+    say = _progress(time.perf_counter())
+    recipe = None
+    if args.controller is None:
+        if args.seed is not None:
+            raise UsageError(
+                "--seed selects a controller's initial weights: use it with --controller NAME"
+            )
+        out = args.out or default_fmu_path(fmi_version=args.fmi_version)
+    else:
+        from nnpid_cosim.controllers import CONTROLLERS
+        from nnpid_cosim.fmus.controller import controller_identifier, controller_recipe
+
+        if args.controller not in CONTROLLERS:
+            raise UsageError(
+                f"unknown controller {args.controller!r}; accepted: {', '.join(CONTROLLERS)}"
+            )
+        ident = controller_identifier(args.controller)
+        out = args.out or default_fmu_path(ident, args.fmi_version)
+        if not (args.if_stale and not is_stale(out)):
+            say(f"making the control law of {args.controller} (seed {args.seed})")
+            recipe = controller_recipe(args.controller, seed=args.seed)
+    if args.if_stale and not is_stale(out):
+        say(f"{Path(out).name} is up to date")
+    else:
+        build_fmu(out, fmi_version=args.fmi_version, recipe=recipe, progress=say)
+        say("done")
+    print(Path(out).resolve())
     return 0
