@@ -176,6 +176,7 @@ def _builtin_registry() -> BlockRegistry:
     registry.register("LinearPlant", blocks.LinearPlant.from_data)
     # built by the loader from inline blocks or a file (nnpid_cosim.diagram_file)
     registry.register("Subsystem", "nnpid_cosim.diagram:Subsystem")
+    registry.register("SSP", "nnpid_cosim.diagram.ssp:from_ssp")
     registry.register("FMUBlock", "nnpid_cosim.blocks.fmu:FMUBlock", path_parameters=("path",))
     registry.register("ArmPlantBlock", "nnpid_cosim.blocks.arm:ArmPlantBlock")
     # the controllers (nnpid_cosim.controllers), imported on first use, one way only:

@@ -300,6 +300,11 @@ def _build_into(
                 + ", ".join(registry.names()),
                 line,
             )
+        if type_name == "SSP":
+            block = _ssp(name, params, loc, base_dir, table + local)
+            _add(diagram, local, block, loc, line)
+            types[name] = type_name
+            continue
         if type_name == "Subsystem":
             block, inner_types = _subsystem(name, params, loc, registry, base_dir, table + local)
             _add(diagram, local, block, loc, line)
@@ -380,6 +385,24 @@ def _add(diagram: Diagram, name: str, block: Any, loc: _Locator, line: int | Non
         diagram.add(name, block)
     except (TypeError, ValueError) as exc:
         raise loc.error(str(exc), line) from None
+
+
+def _ssp(name: str, params: dict, loc: _Locator, base_dir: str | Path, table: str) -> Subsystem:
+    """A ``type = "SSP"`` block: the system of an SSP 1.0 archive as a subsystem."""
+    from .diagram.ssp import SSPError, from_ssp
+
+    message = _unknown_keys(params, ("file", "inputs", "outputs"), f"block {name!r} (SSP)")
+    if message:
+        key = next(k for k in params if k not in ("file", "inputs", "outputs"))
+        raise loc.error(message, loc.block_line(table, key))
+    if not isinstance(params.get("file"), str):
+        raise loc.error(f'block {name!r} (SSP) needs file = "system.ssp"', loc.block_line(table))
+    path = (Path(base_dir) / params["file"]).expanduser()
+    try:
+        inner = from_ssp(path)
+        return Subsystem(inner, params.get("inputs", {}), params.get("outputs", {}))
+    except (SSPError, ValueError, OSError) as exc:
+        raise loc.error(f"block {name!r} (SSP): {exc}", loc.block_line(table, "file")) from None
 
 
 #: keys of a ``type = "Subsystem"`` table

@@ -185,6 +185,21 @@ class Diagram:
         path.write_text(text, encoding="utf-8")
         return path
 
+    def to_ssp(self, path: str | Path, *, t_end: float | None = None) -> Path:
+        """Write the diagram (FMUBlocks and Constants) as an SSP 1.0 archive, validated
+        against the SSP 1.0 schema; see :func:`nnpid_cosim.diagram.ssp.to_ssp`."""
+        from .ssp import to_ssp
+
+        return to_ssp(self, path, t_end=t_end)
+
+    @classmethod
+    def from_ssp(cls, path: str | Path, *, step: float | None = None) -> Diagram:
+        """A diagram of the FMUs and constants of an SSP 1.0 archive; see
+        :func:`nnpid_cosim.diagram.ssp.from_ssp`."""
+        from .ssp import from_ssp
+
+        return from_ssp(path, step=step)
+
     # -- pictures ------------------------------------------------------------------------
 
     def draw(self, path: str | Path, *, title: str | None = None) -> Path:
