@@ -15,6 +15,11 @@ NaN handling, and behavioural checks of NNPID-AC and CKF-NNPID that do not use t
 
 from __future__ import annotations
 
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -369,11 +374,8 @@ def test_ckf_nnpid_weight_update_by_hand(backend, plants):
         cov = state["S"][j] @ state["S"][j].T + ctrl.q * np.eye(6)  # P^- = P + q I
         root = np.linalg.cholesky(cov)
         points = [w[j] + root @ p for p in xi]
-        u_pts = np.array([
-            np.clip(ctrl.u_max * sum(x[3 + k] * np.tanh(0.5 * x[k] * inputs[j, k]) for k in range(3)),
-                    -ctrl.u_max, ctrl.u_max)
-            for x in points
-        ])  # fmt: skip
+        raw = [sum(x[3 + k] * np.tanh(0.5 * x[k] * inputs[j, k]) for k in range(3)) for x in points]
+        u_pts = np.clip(ctrl.u_max * np.array(raw), -ctrl.u_max, ctrl.u_max)
         u_hat = wts @ u_pts
         p_uu = wts @ (u_pts - u_hat) ** 2 + ctrl.r
         p_wu = sum(wts[i] * (points[i] - w[j]) * (u_pts[i] - u_hat) for i in range(len(wts)))
@@ -382,3 +384,71 @@ def test_ckf_nnpid_weight_update_by_hand(backend, plants):
             expected[j, 2] = 0.0
     np.testing.assert_allclose(ctrl.state["w"], expected, rtol=1e-9, atol=1e-12)
     assert not np.allclose(expected, w)  # the update did something
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_a_copy_continues_where_the_original_is(backend):
+    import copy
+    import pickle
+
+    ctrl = make_controller("nnpid-ac", seed=100, backend=backend)
+    for k in range(20):
+        ctrl.step_control(Q_REF, Q_REF - 0.3 + 1e-3 * k)
+    twins = [copy.deepcopy(ctrl), pickle.loads(pickle.dumps(ctrl))]
+    y = Q_REF - 0.25
+    u = ctrl.step_control(Q_REF, y)
+    for twin in twins:
+        assert twin.backend == backend
+        assert np.array_equal(twin.step_control(Q_REF, y), u)
+        assert np.array_equal(twin.pack_state(), ctrl.pack_state())
+
+
+_FP_TRAP_SCRIPT = r"""
+import ctypes, ctypes.util, sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from test_controller_backends import _random_filter_state
+from nnpid_cosim.controllers import CONTROLLERS, NNPIDAC, make_controller
+from nnpid_cosim.plants import Q0_HANGING, Q_REF
+
+libm = ctypes.CDLL(ctypes.util.find_library("m"))
+TRAPS = 0x01 | 0x04 | 0x08  # FE_INVALID | FE_DIVBYZERO | FE_OVERFLOW (x86 glibc)
+
+def trapped(ctrl, r, y):
+    ctrl._r_in[:] = r
+    ctrl._y_in[:] = y
+    libm.feenableexcept(TRAPS)
+    ctrl._evaluate()
+    libm.fedisableexcept(TRAPS)
+    ctrl._x_in[:] = ctrl._x_out
+
+path = Q0_HANGING + np.linspace(0, 1, 300)[:, None] * (Q_REF - Q0_HANGING)
+for name in CONTROLLERS:
+    ctrl = make_controller(name, seed=100)
+    for y in path:
+        trapped(ctrl, Q_REF, y)
+rng = np.random.default_rng(11)
+for options in ({"r_min": 0.0, "kappa": 1e-3}, {"r_min": 0.0, "kappa": 1e-3, "guard_eps": None}):
+    ctrl = NNPIDAC(seed=0, q=0.0, **options)
+    reference = NNPIDAC(seed=0, q=0.0, backend="numpy", **options)
+    for _ in range(100):
+        ctrl.state = _random_filter_state(reference, rng, 10.0 ** rng.uniform(-1, 1), 1e-9)
+        trapped(ctrl, Q_REF, Q_REF + rng.uniform(-1.0, 1.0, 4))
+print("no floating-point exception")
+"""
+
+
+@pytest.mark.skipif(
+    not sys.platform.startswith("linux") or platform.machine() not in ("x86_64", "AMD64"),
+    reason="feenableexcept with x86 flag values (glibc)",
+)
+def test_compiled_laws_raise_no_floating_point_exception():
+    """Both branches of an if_else are evaluated: no sqrt of a negative number, no division
+    by zero, no overflow, even where a downdate fails or the guard fires (traps on, so a
+    violation kills the subprocess with SIGFPE)."""
+    here = str(Path(__file__).parent)
+    done = subprocess.run(
+        [sys.executable, "-c", _FP_TRAP_SCRIPT, here], capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, f"exit {done.returncode}: {done.stderr[-2000:]}"
+    assert "no floating-point exception" in done.stdout

@@ -160,6 +160,29 @@ class JointController(Block):
         self._views = MappingProxyType(views)
         self._evaluate = runner.evaluate
 
+    _RUNNER_FIELDS = ("_runner", "_x_in", "_r_in", "_y_in", "_x_out", "_u_out", "_d_out",
+                      "_views", "_evaluate", "law")  # fmt: skip
+
+    def __getstate__(self) -> dict:
+        """Pickling and ``copy.deepcopy``: the compiled runner is rebuilt, the state kept."""
+        d = self.__dict__.copy()
+        if d.get("_runner") is not None:
+            d["_packed"] = self.pack_state()
+            d["_diag"] = self._d_out.copy()
+            for key in self._RUNNER_FIELDS:
+                d.pop(key, None)
+            d["_runner"] = None
+            d["_pending"] = None
+        return d
+
+    def __setstate__(self, d: dict) -> None:
+        packed, diag = d.pop("_packed", None), d.pop("_diag", None)
+        self.__dict__.update(d)
+        if packed is not None:
+            self._setup_runner()
+            self._x_in[:] = packed
+            self._d_out[:] = diag
+
     # -- state -----------------------------------------------------------------------------
     @property
     def state(self) -> Mapping[str, np.ndarray]:
@@ -283,8 +306,12 @@ class JointController(Block):
     @property
     def diagnostic_names(self) -> tuple[str, ...]:
         """Names of :attr:`diagnostics` (``"kp[1]"`` .. ``"kd[4]"``, ``"R[1]"``, ...)."""
-        arrays = self._diagnostic_arrays(self.initial_state())
-        return tuple(f"{k}[{j + 1}]" for k in arrays for j in range(N_JOINTS))
+        names = self.__dict__.get("_diag_names")
+        if names is None:
+            arrays = self._diagnostic_arrays(self.initial_state())
+            names = tuple(f"{k}[{j + 1}]" for k in arrays for j in range(N_JOINTS))
+            self._diag_names = names
+        return names
 
     @property
     def diagnostics(self) -> dict[str, float]:
@@ -301,6 +328,13 @@ class JointController(Block):
         arrays = self._diagnostic_arrays(self._last)
         values = np.concatenate([np.asarray(v, dtype=float) for v in arrays.values()])
         return dict(zip(names, values.tolist(), strict=True))
+
+    @property
+    def diagnostics_array(self) -> np.ndarray:
+        """:attr:`diagnostics` as one vector in the order of :attr:`diagnostic_names` (a copy)."""
+        if self._runner is not None:
+            return self._d_out.copy()
+        return np.array(list(self.diagnostics.values()))
 
     # -- python-control bridge -------------------------------------------------------------
     def _layout(self) -> list[tuple[str, tuple[int, ...]]]:

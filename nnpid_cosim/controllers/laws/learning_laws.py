@@ -14,6 +14,8 @@ law always forms it by Cholesky.
 
 from __future__ import annotations
 
+import hashlib
+
 import casadi as ca
 import numpy as np
 
@@ -31,6 +33,7 @@ from .common import (
     sensitivity,
     sensitivity_params,
 )
+from .symbolic import activation as phi
 from .symbolic import (
     activation_derivative,
     cholesky,
@@ -96,12 +99,11 @@ def _points(w: list, s: list[list], xi: np.ndarray) -> list[list]:
 
 
 def _filter_params(ctrl) -> list[_Param]:
-    eps = ctrl.guard_eps
-    return [
-        _Param("q", ctrl.q, "1", 0.0, INF, "random-walk variance of the weights per sample"),
-        _Param("guard_eps", 0.0 if eps is None else eps, "1", 0.0, 1.0,
-               "guard margin epsilon (unused when the guard is off)"),
-    ]  # fmt: skip
+    params = [_Param("q", ctrl.q, "1", 0.0, INF, "random-walk variance of the weights per sample")]
+    if ctrl.guard_eps is not None:  # the guard is on (a structural option)
+        params.append(_Param("guard_eps", ctrl.guard_eps, "1", 0.0, 1.0, "guard margin epsilon",
+                             lower_open=True, upper_open=True))  # fmt: skip
+    return params
 
 
 def _diag(ctrl, w, p, s_update, r_value) -> dict:
@@ -127,7 +129,7 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
         _Param("r_fading", b, "1", 0.0, 1.0, "fading b of d_k = max(1/k, 1 - b); 1: 1/k"),
         _Param("kappa", ctrl.kappa, "V/rad", -INF, INF, "innovation gain kappa"),
         _Param("gamma", ctrl.gamma, "1", 0.0, INF, "critic discount gamma"),
-        _Param("horizon", ctrl.horizon, "samples", 0.0, INF, "critic lookahead H"),
+        _Param("horizon", ctrl.horizon, "samples", 0.0, INF, "critic lookahead H", lower_open=True),
     ]
     activation = ctrl.actor.activation
 
@@ -204,7 +206,7 @@ def ckf_nnpid_spec(ctrl) -> JointLawSpec:
     params = [
         *_common_params(ctrl),
         *_filter_params(ctrl),
-        _Param("r", ctrl.r, "V^2", 0.0, INF, "fixed measurement-noise variance R"),
+        _Param("r", ctrl.r, "V^2", 0.0, INF, "fixed measurement-noise variance R", lower_open=True),
         _Param("kappa", ctrl.kappa, "V/rad", -INF, INF, "innovation gain kappa"),
         _Param("eta_bp", ctrl.eta_bp, "1/rad", 0.0, INF, "gradient-fusion step (0: off)"),
     ]
@@ -292,7 +294,7 @@ def gradient_nnpid_spec(ctrl) -> JointLawSpec:
         u, v, pre = actor_command(activation, w_new, x, u_max)
         active = ca.if_else(ca.fabs(v) < u_max, 1.0, 0.0)
         scale = active / u_max
-        hidden = [actor_hidden(activation, pre[j]) for j in range(3)]
+        hidden = [phi(activation, pre[j]) for j in range(3)]
         dh = [activation_derivative(activation, pre[j]) for j in range(3)]
         grad = [u_max * w_new[3 + j] * dh[j] * x[j] for j in range(3)]
         grad += [u_max * hidden[j] for j in range(3)]
@@ -316,15 +318,6 @@ def gradient_nnpid_spec(ctrl) -> JointLawSpec:
     )
 
 
-def actor_hidden(name: str, pre):
-    """:math:`\\phi` of one pre-activation (alias kept next to its derivative)."""
-    from .symbolic import activation as phi
-
-    return phi(name, pre)
-
-
 def _tag(options: tuple) -> str:
     """A short C-identifier tag of structural options (the full key is in ``cache_key``)."""
-    import hashlib
-
     return hashlib.sha1(repr(options).encode()).hexdigest()[:8]
