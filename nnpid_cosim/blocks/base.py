@@ -32,6 +32,13 @@ Purity
     controller computing its posterior weights) caches the pending state and commits it in
     ``step``.
 
+Logged signals
+    A block may declare internal signals as extra, optional output ports in
+    :attr:`~Block.log_ports` and return their values at ``t`` from :meth:`~Block.log`
+    (called after ``outputs``, on the block's ticks). They cannot be wired; the master asks
+    for them only when a run records them (``Diagram.run(record=["arm.tau_m"])``), so a
+    block pays nothing for them otherwise, and asking changes no other signal.
+
 Ports are :class:`Port` records with a width and a unit; values are 1-D float arrays of
 that width (scalars are arrays of width 1). The master hands ``inputs`` as read-only views
 of its record (they never change afterwards, so a block may keep them; copy before
@@ -40,15 +47,22 @@ modifying) and copies every returned output, so a block may return an internal a
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-__all__ = ["PORT_KINDS", "Port", "Block", "BlockError"]
+__all__ = ["INHERITED", "PORT_KINDS", "Port", "Block", "BlockError"]
 
 #: What a port's float values stand for (:attr:`Port.kind`).
 PORT_KINDS = ("real", "integer", "boolean")
+
+#: The unit of a port that takes its unit from the wire (a Sum, a Gain without units): an
+#: inherited input has the unit of the output driving it, an inherited output the unit of
+#: the block's inherited inputs (see :mod:`nnpid_cosim.diagram.units`).
+INHERITED = ""
 
 
 @dataclass(frozen=True)
@@ -60,7 +74,9 @@ class Port:
     width : int
         Number of scalar signals carried (>= 1).
     unit : str
-        SI unit of every element ("rad", "V", "N m", "1" for dimensionless).
+        SI unit of every element ("rad", "V", "N m"); "1" for dimensionless or undeclared
+        (a "1" output may not drive an input with a physical unit; a "1" input takes any
+        signal); :data:`INHERITED` (``""``) for a port that takes its unit from the wire.
     description : str
         What the signal is.
     kind : {"real", "integer", "boolean"}
@@ -103,12 +119,37 @@ class Block:
         Whether ``outputs(t, ...)`` reads the inputs at ``t``.
     sample_period : float or None
         Sample period (s) of a discrete block, or None to run every communication step.
+    log_ports : Mapping[str, Port]
+        Internal signals the block can log (see :meth:`log`); empty by default.
     """
 
     input_ports: Mapping[str, Port] = {}
     output_ports: Mapping[str, Port] = {}
+    log_ports: Mapping[str, Port] = {}
     direct_feedthrough: bool = False
     sample_period: float | None = None
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Record how each instance was made (its class and constructor arguments), so that
+        ``Diagram.to_toml`` can write it back; nothing else reads it."""
+        super().__init_subclass__(**kwargs)
+        init = cls.__dict__.get("__init__")
+        if init is None or getattr(init, "_records_call", False):
+            return
+
+        @functools.wraps(init)
+        def __init__(self: Block, *args: Any, **kw: Any) -> None:  # noqa: N807
+            if "_construction" not in self.__dict__:  # the outermost constructor only
+                self.__dict__["_construction"] = (type(self), args, dict(kw))
+            init(self, *args, **kw)
+
+        __init__._records_call = True  # type: ignore[attr-defined]
+        cls.__init__ = __init__  # type: ignore[method-assign]
+
+    @property
+    def construction(self) -> tuple[type, tuple, dict] | None:
+        """``(class, args, kwargs)`` of the constructor call that made this block, or None."""
+        return self.__dict__.get("_construction")
 
     def initialize(self, t0: float) -> None:
         """Reset the block's state for a run that starts at ``t0`` (s)."""
@@ -119,6 +160,14 @@ class Block:
 
     def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
         """Advance the state from ``t`` to ``t + h`` (s) with ``inputs`` held constant."""
+
+    def log(self, t: float) -> Mapping[str, np.ndarray]:
+        """Return ``{name: value}`` for every entry of :attr:`log_ports` at time ``t`` (s).
+
+        Called after :meth:`outputs` at ``t`` and only when a run records one of them; must
+        not change the block's state.
+        """
+        raise NotImplementedError(f"{type(self).__name__} declares log_ports but no log()")
 
     def terminate(self) -> None:
         """Release external resources; called once after a run, also after a failure."""

@@ -5,12 +5,15 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 
 from ..blocks.base import Block
+from ..constants import DURATION, STEP
 from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan
 from .errors import DiagramError, WatchCheck
 from .result import SimulationResult
 from .run import _Run
+from .subsystem import flatten
 
 __all__ = ["Diagram"]
 
@@ -23,14 +26,14 @@ class Diagram:
     Parameters
     ----------
     step : float
-        Communication step h (s), > 0. Default 1 ms.
+        Communication step h (s), > 0. Default :data:`nnpid_cosim.constants.STEP` (1 ms).
     t0 : float
         Start time (s). Sample k is at ``t0 + k*step``.
 
     See the module docstring for the semantics.
     """
 
-    def __init__(self, step: float = 1e-3, t0: float = 0.0) -> None:
+    def __init__(self, step: float = STEP, t0: float = 0.0) -> None:
         if not _is_number(step) or not math.isfinite(step) or step <= 0:
             raise ValueError(f"step must be a finite number > 0 (s), got {step!r}")
         if not _is_number(t0) or not math.isfinite(t0):
@@ -113,10 +116,104 @@ class Diagram:
         """Block names in execution order (topological on direct-feedthrough edges)."""
         return [e.name for e in self._compile(None).entries]
 
+    def flat(self) -> tuple[dict[str, Block], list[Connection], dict[str, list[WatchCheck]]]:
+        """The blocks, connections and watches with every Subsystem replaced by its inner
+        blocks (named ``"sub.g"``): what the master checks and runs."""
+        blocks, connections, watches, _ = flatten(self._blocks, self._connections, self._watches)
+        return blocks, connections, watches
+
     def _compile(self, t_end: float | None) -> _Plan:
-        return compile_plan(
-            self._blocks, self._connections, self._watches, self.step, self.t0, t_end
+        blocks, connections, watches, problems = flatten(
+            self._blocks, self._connections, self._watches
         )
+        return compile_plan(blocks, connections, watches, self.step, self.t0, t_end, problems)
+
+    # -- linearising ---------------------------------------------------------------------
+
+    def linearize(
+        self,
+        inputs: Sequence[str],
+        outputs: Sequence[str],
+        at: float | Mapping[str, Sequence[float]] | None = None,
+    ):  # -> control.StateSpace
+        """The diagram linearised at an operating point: a discrete ``control.StateSpace``
+        (dt = the step) from perturbations at the input ports ``inputs`` to the output
+        signals ``outputs``, around the states of ``at`` (a time t of a run, a mapping
+        ``{block: state}``, or None for the initial state). Exact and CasADi Jacobians where
+        a block has them, finite differences otherwise; ``sys.jacobians`` says which. See
+        :func:`nnpid_cosim.diagram.linearize.linearize`."""
+        from .linearize import linearize
+
+        return linearize(self, inputs, outputs, at)
+
+    # -- saving --------------------------------------------------------------------------
+
+    def to_toml(
+        self,
+        path: str | Path,
+        *,
+        t_end: float = DURATION,
+        record: Sequence[str] | None = None,
+        description: str = "",
+    ) -> Path:
+        """Write the diagram as a diagram file (TOML) that loads back to the same diagram.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write.
+        t_end : float
+            ``[run] t_end`` of the file (s); default :data:`nnpid_cosim.constants.DURATION`.
+        record : sequence of str, optional
+            ``[run] record`` of the file.
+        description : str
+            The file's description.
+
+        Raises
+        ------
+        nnpid_cosim.diagram_toml.DiagramSaveError
+            Naming each block that cannot be written (an unregistered class of your own:
+            register it with ``nnpid_cosim.diagram_file.register_block``).
+        """
+        from ..diagram_toml import diagram_to_toml
+
+        text = diagram_to_toml(
+            self, t_end=t_end, record=None if record is None else list(record),
+            description=description,
+        )  # fmt: skip
+        path = Path(path)
+        path.write_text(text, encoding="utf-8")
+        return path
+
+    def to_ssp(self, path: str | Path, *, t_end: float | None = None) -> Path:
+        """Write the diagram (FMUBlocks and Constants) as an SSP 1.0 archive, validated
+        against the SSP 1.0 schema; see :func:`nnpid_cosim.diagram.ssp.to_ssp`."""
+        from .ssp import to_ssp
+
+        return to_ssp(self, path, t_end=t_end)
+
+    @classmethod
+    def from_ssp(cls, path: str | Path, *, step: float | None = None) -> Diagram:
+        """A diagram of the FMUs and constants of an SSP 1.0 archive; see
+        :func:`nnpid_cosim.diagram.ssp.from_ssp`."""
+        from .ssp import from_ssp
+
+        return from_ssp(path, step=step)
+
+    # -- pictures ------------------------------------------------------------------------
+
+    def draw(self, path: str | Path, *, title: str | None = None) -> Path:
+        """Write a picture of the diagram (``.svg``, ``.png``, ``.pdf`` laid out by Graphviz's
+        ``dot``, or the ``.dot`` text); see :func:`nnpid_cosim.diagram.draw.draw`."""
+        from .draw import draw
+
+        return draw(self, path, title)
+
+    def to_dot(self, *, title: str | None = None) -> str:
+        """The Graphviz DOT text of the picture (no Graphviz program needed)."""
+        from .draw import to_dot
+
+        return to_dot(self, title)
 
     def __repr__(self) -> str:
         return (
@@ -134,7 +231,9 @@ class Diagram:
         t_end : float
             End time (s); ``t_end - t0`` must be a whole number of steps.
         record : sequence of str, optional
-            ``"block.port"`` names to keep in the result (default: every output port).
+            ``"block.port"`` names to keep in the result (default: every output port), and
+            logged signals ``"block.signal"`` of a block's ``log_ports`` (the arm's currents
+            and motor torques, a learning controller's gains; recorded only when named here).
             All signals are held in memory during the run (8 bytes per element per sample).
 
         Returns
@@ -150,11 +249,14 @@ class Diagram:
         """
         plan = self._compile(t_end)
         if record is not None:
-            unknown = [r for r in record if r not in plan.columns]
+            unknown = [r for r in record if r not in plan.columns and r not in plan.log_ports]
+            logged = f"; logged signals: {', '.join(plan.log_ports)}" if plan.log_ports else ""
             if unknown:
                 raise DiagramError(
                     [
-                        f"record: no output port {r!r}; output ports: " + ", ".join(plan.columns)
+                        f"record: no output port or logged signal {r!r}; output ports: "
+                        + ", ".join(plan.columns)
+                        + logged
                         for r in unknown
                     ]
                 )
