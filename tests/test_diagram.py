@@ -582,3 +582,63 @@ def test_result_access_csv_record_subset_and_plot(tmp_path):
     fig = r.plot(["plant.y", "kp.y"])
     assert len(fig.axes) == 2
     assert fig.axes[0].get_ylabel() == "plant.y\n[1]"
+
+
+class _StateAndPassThrough(Block):
+    """y = x (a unit-delay state), z = u (direct feedthrough): only z depends on u."""
+
+    direct_feedthrough = True
+    feedthrough_outputs = frozenset({"z"})
+
+    def __init__(self) -> None:
+        self.input_ports = {"u": Port()}
+        self.output_ports = {"y": Port(), "z": Port()}
+        self.x = 0.0
+
+    def initialize(self, t0: float) -> None:
+        self.x = 0.0
+
+    def outputs(self, t, inputs):
+        z = np.nan if inputs is None else float(inputs["u"][0])
+        return {"y": np.array([self.x]), "z": np.array([z])}
+
+    def step(self, t, h, inputs) -> None:
+        self.x = float(inputs["u"][0])
+
+
+def test_feedthrough_counts_only_the_wired_feedthrough_outputs():
+    # a loop closed through y (not feedthrough) runs: y is the previous sample's u
+    d = Diagram()
+    d.add("ref", Constant(1.0))
+    d.add("err", Sum("+-"))
+    d.add("blk", _StateAndPassThrough())
+    d.connect("ref.y", "err.u1")
+    d.connect("blk.y", "err.u2")
+    d.connect("err.y", "blk.u")
+    assert d.order().index("blk") < d.order().index("err")
+    r = d.run(0.004)
+    # e_k = 1 - e_{k-1}: 1, 0, 1, 0, 1
+    np.testing.assert_array_equal(r["err.y"], [1.0, 0.0, 1.0, 0.0, 1.0])
+    # the same loop closed through z (feedthrough) is an algebraic loop
+    d2 = Diagram()
+    d2.add("ref", Constant(1.0))
+    d2.add("err", Sum("+-"))
+    d2.add("blk", _StateAndPassThrough())
+    d2.connect("ref.y", "err.u1")
+    d2.connect("blk.z", "err.u2")
+    d2.connect("err.y", "blk.u")
+    assert _problem(d2).startswith("algebraic loop through blocks 'err' -> 'blk' -> 'err'")
+    # without a loop the declared feedthrough holds: a recorded z is the same sample's u
+    d4 = Diagram()
+    d4.add("ref", Constant(3.0))
+    d4.add("blk", _StateAndPassThrough())
+    d4.connect("ref.y", "blk.u")
+    np.testing.assert_array_equal(d4.run(0.002)["blk.z"], [3.0, 3.0, 3.0])
+    # wired downstream only, z sees the input of the same sample
+    d3 = Diagram()
+    d3.add("ref", Constant(2.0))
+    d3.add("blk", _StateAndPassThrough())
+    d3.add("g", Gain(1.0))
+    d3.connect("ref.y", "blk.u")
+    d3.connect("blk.z", "g.u")
+    np.testing.assert_array_equal(d3.run(0.002)["g.y"], [2.0, 2.0, 2.0])

@@ -272,13 +272,15 @@ def test_feedthrough_follows_the_output_dependencies(tmp_path, deps, expected):
     assert _has_feedthrough(md, {"y[1]", "y[2]"}) is expected
 
 
-def test_fmi2_co_simulation_has_no_feedthrough_unless_asked(tmp_path, lag2_fmu):
-    # FMI 2.0 CS allows no fmi2GetReal after fmi2SetReal without fmi2DoStep in between
+def test_co_simulation_feedthrough_follows_the_xml_unless_overridden(tmp_path, lag2_fmu):
     with zipfile.ZipFile(lag2_fmu) as z:
         z.extractall(tmp_path)
     (tmp_path / "modelDescription.xml").write_text(model_description(None))
-    assert FMUBlock(tmp_path).direct_feedthrough is False
-    assert FMUBlock(tmp_path, direct_feedthrough=True).direct_feedthrough is True
+    block = FMUBlock(tmp_path)  # no dependencies attribute: depends on everything
+    assert block.direct_feedthrough is True and block.feedthrough_outputs == {"y"}
+    assert FMUBlock(tmp_path, direct_feedthrough=False).direct_feedthrough is False
+    (tmp_path / "modelDescription.xml").write_text(model_description(""))
+    assert FMUBlock(tmp_path).direct_feedthrough is False  # depends on nothing
 
 
 def test_fmu_in_a_diagram_agrees_with_fmpy_simulate_fmu(lag2_fmu):

@@ -134,6 +134,7 @@ def test_fmi3_ports_arrays_types_and_the_unmapped_string(tank3):
     assert "no port: label (String)" in repr(block)
     assert "FMI 3.0 co-simulation" in repr(block) and "n_in[1]:integer" in repr(block)
     assert block.direct_feedthrough is True  # n_out depends on n_in
+    assert block.feedthrough_outputs == frozenset({"n_out"})  # and nothing else does
 
 
 def test_fmi3_co_simulation_equals_simulate_fmu_and_the_closed_form(tank3):
@@ -380,11 +381,6 @@ def test_robot_arm_fmi3_model_exchange_agrees_with_its_co_simulation(robot_arm_f
         FMUBlock(robot_arm_fmu3, parameters={"model": "linear"})
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="RobotArm4's FMI 3 glue serves its Enumeration 'model' through fmi3SetInt32; "
-    "FMI 3.0 (and fmpy) access Enumeration variables with fmi3SetInt64",
-)
 def test_robot_arm_fmi3_quasi_static_model_exchange(robot_arm_fmu3):
     full = _arm(robot_arm_fmu3, interface="model-exchange", tolerance=1e-8)
     quasi = _arm(robot_arm_fmu3, interface="model-exchange", tolerance=1e-8,

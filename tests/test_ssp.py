@@ -23,7 +23,7 @@ def closed_loop(arm_fmu, ctl_fmu) -> Diagram:
     d.add("ctl", FMUBlock(ctl_fmu))
     # the FMU declares its current outputs i[j] dependent on u[j] (so they are under its
     # quasi-static scheme); under the default Radau scheme every output is a state
-    d.add("arm", FMUBlock(arm_fmu, parameters={"payload": 2.0}, direct_feedthrough=False))
+    d.add("arm", FMUBlock(arm_fmu, parameters={"payload": 2.0}))
     d.add("tau", Constant(np.zeros(4), unit="N m"))
     d.connect("reference.y", "ctl.r")
     d.connect("arm.q", "ctl.y")

@@ -117,6 +117,12 @@ class Block:
         Named outputs.
     direct_feedthrough : bool
         Whether ``outputs(t, ...)`` reads the inputs at ``t``.
+    feedthrough_outputs : frozenset of str or None
+        With direct feedthrough, the output ports that depend on the inputs; None (the
+        default) means all of them. When a loop closes only through the block's other
+        outputs and none of these ports is wired, the master runs the block as one without
+        feedthrough (``outputs(t, None)``, before its inputs are known) instead of refusing
+        an algebraic loop.
     sample_period : float or None
         Sample period (s) of a discrete block, or None to run every communication step.
     log_ports : Mapping[str, Port]
@@ -127,6 +133,7 @@ class Block:
     output_ports: Mapping[str, Port] = {}
     log_ports: Mapping[str, Port] = {}
     direct_feedthrough: bool = False
+    feedthrough_outputs: frozenset[str] | None = None
     sample_period: float | None = None
 
     def __init_subclass__(cls, **kwargs: Any) -> None:

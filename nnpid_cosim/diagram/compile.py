@@ -236,7 +236,18 @@ class _Compiler:
         if problems:
             raise DiagramError(problems)
 
-        order = self._topological_order(driver)
+        declared, demotable = self._feedthrough_sets(driver)
+        self._feedthrough = declared
+        try:
+            order = self._topological_order(driver)
+        except DiagramError:
+            if not demotable:
+                raise
+            # a loop closed only through outputs that do not depend on the inputs: run the
+            # blocks that close it as without feedthrough (their feedthrough outputs are
+            # not wired, so nothing reads them within the sample)
+            self._feedthrough = {n: v and n not in demotable for n, v in declared.items()}
+            order = self._topological_order(driver)
         return self._layout(order, driver, every)
 
     def _infer_widths(self) -> None:
@@ -314,11 +325,35 @@ class _Compiler:
             ]
         return []
 
+    def _feedthrough_sets(
+        self, driver: Mapping[tuple[str, str], Connection]
+    ) -> tuple[dict[str, bool], set[str]]:
+        """Each block's declared feedthrough, and the blocks that may run without it.
+
+        A block that names its feedthrough outputs (``feedthrough_outputs``, e.g. an FMU
+        whose ModelStructure says which outputs depend on inputs) and wires none of them to
+        an input may run as a block without feedthrough: that is done only when its
+        declared feedthrough would otherwise close an algebraic loop. Its unwired
+        feedthrough outputs (recorded only) are then read before the block's inputs of the
+        same sample are set.
+        """
+        wired: dict[str, set[str]] = {}
+        for c in driver.values():
+            wired.setdefault(c.src_block, set()).add(c.src_port)
+        declared: dict[str, bool] = {}
+        demotable: set[str] = set()
+        for name, block in self._blocks.items():
+            declared[name] = bool(block.direct_feedthrough)
+            ports = getattr(block, "feedthrough_outputs", None)
+            if declared[name] and ports is not None and not wired.get(name, set()) & set(ports):
+                demotable.add(name)
+        return declared, demotable
+
     def _topological_order(self, driver: Mapping[tuple[str, str], Connection]) -> list[str]:
         """Kahn's algorithm on feedthrough edges (src -> dst where dst has feedthrough)."""
         preds: dict[str, set[str]] = {name: set() for name in self._blocks}
         for (dst, _), c in driver.items():
-            if self._blocks[dst].direct_feedthrough:
+            if self._feedthrough[dst]:
                 preds[dst].add(c.src_block)
         order: list[str] = []
         placed: set[str] = set()
@@ -390,7 +425,7 @@ class _Compiler:
                 _Entry(
                     name=name,
                     block=block,
-                    feedthrough=bool(block.direct_feedthrough),
+                    feedthrough=self._feedthrough[name],
                     every=m,
                     period=self.step if block.sample_period is None else float(block.sample_period),
                     lo=spans[name][0],

@@ -21,6 +21,7 @@ from .description import (
     KIND_OF_TYPE,
     FMUPort,
     array_width,
+    feedthrough_outputs,
     group_ports,
     has_feedthrough,
     unmapped_variables,
@@ -80,9 +81,10 @@ class FMUBlock(Block):
     direct_feedthrough : bool, optional
         Override the feedthrough flag. By default it is read from ``<ModelStructure>`` (an
         output that lists an input in ``dependencies``, or that has no ``dependencies``
-        attribute, means feedthrough), except for FMI 2.0 Co-Simulation, whose calling
-        sequence allows no ``fmi2Get*`` after ``fmi2Set*`` without an ``fmi2DoStep`` in
-        between: there it is False.
+        attribute, means feedthrough), for both interfaces, as fmpy does: the block then
+        sets the inputs of ``t_k`` before it reads the outputs of ``t_k``. Only the outputs
+        that depend on inputs (:attr:`feedthrough_outputs`) count: a loop closed through
+        the others is not an algebraic loop (see :class:`~nnpid_cosim.blocks.Block`).
     sample_period : float, optional
         Communication step T (s) of this FMU when it is slower than the master's step.
     tolerance : float, optional
@@ -185,12 +187,11 @@ class FMUBlock(Block):
         self.port_map: dict[str, FMUPort] = {p.name: p for p in self._in_map + self._out_map}
         self.input_ports = {p.name: self._port(p) for p in self._in_map}
         self.output_ports = {p.name: self._port(p) for p in self._out_map}
+        #: output ports that depend directly on inputs (ModelStructure); the master counts
+        #: the block as feedthrough only when one of them is wired
+        self.feedthrough_outputs = feedthrough_outputs(md, self._out_map)
         if direct_feedthrough is None:
-            # FMI 2.0 Co-Simulation forbids fmi2Get* after fmi2Set* without an fmi2DoStep in
-            # between (the slave's state machine), so its outputs never feed through
-            direct_feedthrough = (major, self.interface) != (2, "co-simulation") and (
-                has_feedthrough(md, {v.name for v in outs})
-            )
+            direct_feedthrough = has_feedthrough(md, {v.name for v in outs})
         self.direct_feedthrough = bool(direct_feedthrough)
         self._parameters = resolve_parameters(name, md, given, widths)
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import collections
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,6 +33,7 @@ __all__ = [
     "UNMAPPED_TYPES",
     "array_width",
     "group_ports",
+    "feedthrough_outputs",
     "has_feedthrough",
     "unit_of",
     "unmapped_variables",
@@ -208,3 +210,11 @@ def has_feedthrough(model_description: Any, outputs: set[str]) -> bool:
         if any(dep.causality == "input" for dep in unknown.dependencies):
             return True
     return False
+
+
+def feedthrough_outputs(model_description: Any, ports: Iterable[FMUPort]) -> frozenset[str]:
+    """The port names among ``ports`` one of whose variables depends directly on an input.
+
+    Read from ``<ModelStructure>`` as :func:`has_feedthrough` reads it, port by port.
+    """
+    return frozenset(p.name for p in ports if has_feedthrough(model_description, set(p.variables)))
