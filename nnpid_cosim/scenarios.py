@@ -30,6 +30,14 @@ q_ref = [45, -30, 60, 30] deg, control period and communication step 1 ms, 5 s:
 - ``max-load``: payload 2.0 kg;
 - ``sensor-noise`` (beyond the paper): no load, white noise of sigma 0.05 deg on every
   measured angle, seeded from the run's seed.
+
+Tasks that are not actuator-bound (beyond the paper; no load unless said, 5 s):
+
+- ``small-step``: from rest at the hanging pose a 5 deg step on every joint;
+- ``point-to-point``: a quintic move (:class:`~nnpid_cosim.blocks.references.QuinticMove`)
+  from the hanging pose to q_ref in 1 s;
+- ``sine-tracking``: from rest at q_ref, q_ref + 10 deg sin(2 pi 0.5 Hz t) on every joint;
+- ``payload-change``: from rest at q_ref, holding q_ref; the payload jumps 0 -> 2 kg at 2.5 s.
 """
 
 from __future__ import annotations
@@ -53,6 +61,7 @@ from .blocks import (
 )
 from .blocks.base import Block
 from .blocks.faults import fault_window
+from .blocks.references import QuinticMove, SineWave
 from .diagram import (
     Diagram,
     DivergenceError,
@@ -218,6 +227,8 @@ class Scenario:
         Actuator stuck at its limit for a period (default none).
     payload_change : PayloadChangeFault or None
         Payload changing during the run (default none; analytical plant only).
+    reference : QuinticMove or SineWave or None
+        A reference trajectory built from q0 and q_ref (default none: the step to q_ref).
     """
 
     name: str
@@ -231,6 +242,7 @@ class Scenario:
     sensor_dropout: SensorDropoutFault | None = None
     stuck_actuator: StuckActuatorFault | None = None
     payload_change: PayloadChangeFault | None = None
+    reference: QuinticMove | SineWave | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.payload) and self.payload >= 0):
@@ -247,12 +259,15 @@ class Scenario:
             ("sensor_dropout", SensorDropoutFault),
             ("stuck_actuator", StuckActuatorFault),
             ("payload_change", PayloadChangeFault),
+            ("reference", (QuinticMove, SineWave)),
         ):
             value = getattr(self, label)
             if value is not None and not isinstance(value, kind):
+                kinds = " or ".join(
+                    k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,))
+                )
                 raise ValueError(
-                    f"scenario {self.name!r}: {label} must be a {kind.__name__} or None, "
-                    f"got {value!r}"
+                    f"scenario {self.name!r}: {label} must be a {kinds} or None, got {value!r}"
                 )
 
 
@@ -267,8 +282,16 @@ SCENARIOS: dict[str, Scenario] = {
         ),
         Scenario("max-load", "maximum load, 2 kg payload", payload=2.0),
         Scenario("sensor-noise", "no load, 0.05 deg white measurement noise", noise_sigma_deg=0.05),
+        Scenario("small-step", "no load, 5 deg step on every joint from rest, hanging",
+                 q_ref=tuple((Q0_HANGING + np.radians(5.0)).tolist())),
+        Scenario("point-to-point", "no load, quintic move from hanging to q_ref in 1 s",
+                 reference=QuinticMove(duration=1.0)),
+        Scenario("sine-tracking", "no load, 10 deg 0.5 Hz sine about q_ref from rest there",
+                 q0=tuple(Q_REF.tolist()), reference=SineWave(10.0, 0.5)),
+        Scenario("payload-change", "holding q_ref from rest there, payload 0 -> 2 kg at 2.5 s",
+                 q0=tuple(Q_REF.tolist()), payload_change=PayloadChangeFault(2.5, 2.0)),
     )
-}
+}  # fmt: skip
 
 
 def get_scenario(name: str | Scenario) -> Scenario:
@@ -379,7 +402,10 @@ def build_diagram(
     else:
         controller_block = controller
     d = Diagram(step=step)
-    d.add("reference", Constant(np.array(scenario.q_ref), unit="rad"))
+    if scenario.reference is None:
+        d.add("reference", Constant(np.array(scenario.q_ref), unit="rad"))
+    else:
+        d.add("reference", scenario.reference.block(scenario.q0, scenario.q_ref))
     d.add("controller", controller_block)
     d.add("plant", _plant_block(plant, scenario, fmu_path))
     dist = scenario.disturbance

@@ -1,0 +1,57 @@
+"""The tasks beyond the paper's scenarios: their references, and no actuator saturation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from nnpid_cosim.blocks.references import quintic_profile
+from nnpid_cosim.plants import Q0_HANGING, Q_REF
+from nnpid_cosim.scenarios import SCENARIOS, Scenario, run_scenario
+
+
+@pytest.mark.parametrize("controller", ["pid", "pid-tuned"])
+def test_small_step_stays_inside_the_drive_range(controller):
+    run = run_scenario("small-step", controller, seed=0)
+    assert not run.diverged
+    np.testing.assert_allclose(run.r[0], Q0_HANGING + math.radians(5.0))
+    assert np.max(np.abs(run.u)) < 4.9  # never at the 5 V limit
+    assert np.max(np.abs(np.degrees(run.r[-1] - run.q[-1]))) < 0.1
+
+
+def test_point_to_point_reference_is_the_quintic_from_q0_to_q_ref():
+    run = run_scenario("point-to-point", "pid-tuned", seed=0, t_end=1.5)
+    for k in (0, 250, 500, 900, 1000, 1400):
+        s = quintic_profile(run.time[k] / 1.0)[0]
+        np.testing.assert_allclose(run.r[k], Q0_HANGING + (Q_REF - Q0_HANGING) * s, atol=1e-12)
+    np.testing.assert_allclose(run.q[0], Q0_HANGING, atol=1e-12)
+    assert np.max(np.abs(run.u)) < 4.9
+
+
+def test_sine_tracking_reference_and_start():
+    run = run_scenario("sine-tracking", "pid-tuned", seed=0, t_end=2.0)
+    expected = Q_REF + math.radians(10.0) * np.sin(2 * np.pi * 0.5 * run.time)[:, None]
+    np.testing.assert_allclose(run.r, expected, atol=1e-12)
+    np.testing.assert_allclose(run.q[0], Q_REF, atol=1e-12)
+
+
+def test_payload_change_holds_q_ref_and_deviates_only_after_the_change():
+    run = run_scenario("payload-change", "pid-tuned", seed=0, t_end=3.5)
+    np.testing.assert_array_equal(run.r, np.broadcast_to(Q_REF, run.r.shape))
+    err = np.degrees(np.abs(run.r - run.q))
+    before = (run.time > 1.5) & (run.time < 2.5)
+    after = (run.time > 2.5) & (run.time < 3.0)
+    assert err[before].max() < 0.05  # settled on the gravity load before the change
+    assert err[after, 1].max() > 5 * err[before, 1].max()  # joint 2 feels the 2 kg
+
+
+def test_scenario_rejects_a_reference_of_the_wrong_kind():
+    with pytest.raises(ValueError, match="reference must be a QuinticMove or SineWave"):
+        Scenario("bad", "bad", reference="quintic")
+
+
+def test_existing_scenarios_keep_the_constant_step():
+    for name in ("no-load", "disturbance", "max-load", "sensor-noise"):
+        assert SCENARIOS[name].reference is None
