@@ -31,7 +31,8 @@ q_ref = [45, -30, 60, 30] deg, control period and communication step 1 ms, 5 s:
 - ``sensor-noise`` (beyond the paper): no load, white noise of sigma 0.05 deg on every
   measured angle, seeded from the run's seed.
 
-Tasks that are not actuator-bound (beyond the paper; no load unless said, 5 s):
+Tasks that are not actuator-bound (beyond the paper; :data:`nnpid_cosim.tasks.TASKS`,
+looked up by :func:`get_scenario` like the four; no load unless said, 5 s):
 
 - ``small-step``: from rest at the hanging pose a 5 deg step on every joint;
 - ``point-to-point``: a quintic move (:class:`~nnpid_cosim.blocks.references.QuinticMove`)
@@ -282,26 +283,24 @@ SCENARIOS: dict[str, Scenario] = {
         ),
         Scenario("max-load", "maximum load, 2 kg payload", payload=2.0),
         Scenario("sensor-noise", "no load, 0.05 deg white measurement noise", noise_sigma_deg=0.05),
-        Scenario("small-step", "no load, 5 deg step on every joint from rest, hanging",
-                 q_ref=tuple((Q0_HANGING + np.radians(5.0)).tolist())),
-        Scenario("point-to-point", "no load, quintic move from hanging to q_ref in 1 s",
-                 reference=QuinticMove(duration=1.0)),
-        Scenario("sine-tracking", "no load, 10 deg 0.5 Hz sine about q_ref from rest there",
-                 q0=tuple(Q_REF.tolist()), reference=SineWave(10.0, 0.5)),
-        Scenario("payload-change", "holding q_ref from rest there, payload 0 -> 2 kg at 2.5 s",
-                 q0=tuple(Q_REF.tolist()), payload_change=PayloadChangeFault(2.5, 2.0)),
     )
-}  # fmt: skip
-
+}
 
 def get_scenario(name: str | Scenario) -> Scenario:
     """Look a scenario up by name (a :class:`Scenario` is returned as it is)."""
     if isinstance(name, Scenario):
         return name
+    from .tasks import TASKS
+
+    if isinstance(name, str) and name in TASKS:
+        return TASKS[name]
     try:
         return SCENARIOS[name]
     except (KeyError, TypeError):
-        raise ValueError(f"unknown scenario {name!r}; accepted: {', '.join(SCENARIOS)}") from None
+        raise ValueError(
+            f"unknown scenario {name!r}; accepted: {', '.join(SCENARIOS)}; "
+            f"tasks: {', '.join(TASKS)}"
+        ) from None
 
 
 def noise_seed(seed: int) -> int:

@@ -55,3 +55,19 @@ def test_scenario_rejects_a_reference_of_the_wrong_kind():
 def test_existing_scenarios_keep_the_constant_step():
     for name in ("no-load", "disturbance", "max-load", "sensor-noise"):
         assert SCENARIOS[name].reference is None
+
+
+def test_tasks_are_found_by_name_and_the_tuning_variants_differ_from_them():
+    from nnpid_cosim.scenarios import get_scenario
+    from nnpid_cosim.tasks import TASKS, TUNING_TASKS
+
+    assert set(TASKS) == {"small-step", "point-to-point", "sine-tracking", "payload-change"}
+    assert not set(TASKS) & set(SCENARIOS)
+    for name, task in TASKS.items():
+        assert get_scenario(name) is task
+        variant = TUNING_TASKS[f"{name}-tune"]
+        assert (variant.q_ref, variant.reference, variant.payload_change) != (
+            task.q_ref, task.reference, task.payload_change,
+        )  # fmt: skip
+    with pytest.raises(ValueError, match="tasks: small-step, point-to-point"):
+        get_scenario("moon")

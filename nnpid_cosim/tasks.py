@@ -1,0 +1,114 @@
+"""Tasks beyond the paper's scenarios, their tuning variants and the metrics that suit them.
+
+The paper's step from the hanging pose to q_ref spends about 0.4 s of every controller's
+response at the 5 V limit, so its step metrics say little about the control laws. These
+tasks stay inside the drive's range (checked in the tests for the fixed-gain PIDs):
+
+=================  ==================================================================  =====
+task               what happens                                                        load
+=================  ==================================================================  =====
+``small-step``     from rest at the hanging pose q0, a 5 deg step on every joint       0 kg
+``point-to-point`` a quintic rest-to-rest move q0 -> q_ref in 1 s                      0 kg
+``sine-tracking``  from rest at q_ref, r = q_ref + 10 deg sin(2 pi 0.5 Hz t)           0 kg
+``payload-change`` from rest at q_ref, holding q_ref; the payload jumps at 2.5 s       0->2
+=================  ==================================================================  =====
+
+:data:`TASKS` holds them (5 s each); :func:`nnpid_cosim.scenarios.get_scenario` finds them
+by name like the paper's four. :data:`TUNING_TASKS` are the variants that settings are
+tuned on (different targets, frequency, payload and timing, 3 s each, so that no evaluated
+task is the one tuned on), with the paper's no-load step. :data:`TASK_METRICS` says which of
+the tracking metrics apply to which scenario or task (NaN elsewhere).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .blocks.references import QuinticMove, SineWave
+from .plants import Q0_HANGING, Q_REF
+from .scenarios import PayloadChangeFault, Scenario, TorqueDisturbance
+
+__all__ = [
+    "TASKS",
+    "TUNING_TASKS",
+    "TUNING_DURATION",
+    "TASK_METRICS",
+    "TRACKING_METRICS",
+    "EVENT_TIMES",
+]
+
+
+def _pose(values_deg: tuple[float, ...]) -> tuple[float, ...]:
+    return tuple(np.radians(values_deg).tolist())
+
+
+_HANGING = tuple(Q0_HANGING.tolist())
+_TARGET = tuple(Q_REF.tolist())
+
+#: The tasks beyond the paper, evaluated like the scenarios (5 s, seeds 100-119).
+TASKS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario("small-step", "no load, 5 deg step on every joint from rest, hanging",
+                 q_ref=tuple((Q0_HANGING + np.radians(5.0)).tolist())),
+        Scenario("point-to-point", "no load, quintic move from hanging to q_ref in 1 s",
+                 reference=QuinticMove(duration=1.0)),
+        Scenario("sine-tracking", "no load, 10 deg 0.5 Hz sine about q_ref from rest there",
+                 q0=_TARGET, reference=SineWave(10.0, 0.5)),
+        Scenario("payload-change", "holding q_ref from rest there, payload 0 -> 2 kg at 2.5 s",
+                 q0=_TARGET, payload_change=PayloadChangeFault(2.5, 2.0)),
+    )
+}  # fmt: skip
+
+#: Length of every tuning run (s): each task's transient is over well before.
+TUNING_DURATION: float = 3.0
+
+#: The tuning set: the paper's no-load step and a held-out variant of each task.
+TUNING_TASKS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario("no-load", "no load (the paper's step, tuned on 3 s)", t_end=TUNING_DURATION),
+        Scenario("small-step-tune", "no load, -5 deg step on every joint from rest, hanging",
+                 q_ref=tuple((Q0_HANGING - np.radians(5.0)).tolist()), t_end=TUNING_DURATION),
+        Scenario("point-to-point-tune", "no load, quintic hanging -> [-30,-45,45,-30] deg in 1 s",
+                 q_ref=_pose((-30.0, -45.0, 45.0, -30.0)), reference=QuinticMove(duration=1.0),
+                 t_end=TUNING_DURATION),
+        Scenario("sine-tracking-tune", "no load, 10 deg 0.7 Hz sine about q_ref from rest there",
+                 q0=_TARGET, reference=SineWave(10.0, 0.7), t_end=TUNING_DURATION),
+        Scenario("payload-change-tune", "holding q_ref, payload 0 -> 1.5 kg at 1.5 s",
+                 q0=_TARGET, payload_change=PayloadChangeFault(1.5, 1.5), t_end=TUNING_DURATION),
+    )
+}  # fmt: skip
+
+#: The tracking metrics (names and units) that the tasks add to the step metrics.
+TRACKING_METRICS: tuple[str, ...] = (
+    "rms_error_deg",
+    "max_abs_error_deg",
+    "peak_deviation_deg",
+    "recovery_time_s",
+    "tv_u_V",
+    "rms_du_V",
+)
+
+_EFFORT = ("tv_u_V", "rms_du_V")
+_TRACKING = ("rms_error_deg", "max_abs_error_deg", *_EFFORT)
+_REJECTION = ("peak_deviation_deg", "recovery_time_s", *_EFFORT)
+
+#: scenario or task -> the tracking metrics that apply (the others are NaN there); a
+#: rejection metric is measured from the event (the torque pulse, the payload change) on.
+TASK_METRICS: dict[str, tuple[str, ...]] = {
+    "no-load": _EFFORT,
+    "max-load": _EFFORT,
+    "sensor-noise": _EFFORT,
+    "disturbance": _REJECTION,
+    "small-step": _TRACKING,
+    "point-to-point": _TRACKING,
+    "sine-tracking": _TRACKING,
+    "payload-change": _REJECTION,
+}
+
+#: the instant each rejection metric is measured from (s)
+EVENT_TIMES: dict[str, float] = {
+    "disturbance": TorqueDisturbance().start,
+    "payload-change": TASKS["payload-change"].payload_change.time,
+}
