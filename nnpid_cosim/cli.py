@@ -38,6 +38,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "poles, margins and Bode plots of the PID loops at each scenario's target",
     ),
     "build-fmu": ("nnpid_cosim.commands.build_fmu", "build RobotArm4.fmu (FMI 2.0 CS + ME)"),
+    "tune": ("nnpid_cosim.commands.tune", "tune a controller's settings (Optuna, equal budget)"),
 }
 
 

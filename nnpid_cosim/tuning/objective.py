@@ -1,0 +1,155 @@
+"""The tuning objective: one number per setting, the same for every controller.
+
+Cost of one run of task T (seed s), per joint j, with e = r - q in degrees:
+
+.. math::
+
+    J_T(s) = \\sum_j \\Big[\\underbrace{\\int_0^{t_{end}} |e_j|\\,dt}_{IAE_j\\ (deg\\,s)}
+        + 10 \\max_{t \\ge t_{end} - 0.5} |e_j|\\ (deg)
+        + 5\\,\\mathrm{rms}_{t \\ge t_{end} - 0.5}(u_j(t_k) - u_j(t_{k-1}))\\ (V)\\Big]
+
+(IAE by the rectangle rule on the 1 ms grid; the tail is the last 0.5 s, or the last half of
+a shorter run). A diverged or failed run, or one with a non-finite sample, costs
+:data:`INFEASIBLE` instead of its normalised cost. The objective of a setting is
+
+.. math::
+
+    F = \\Big(\\prod_{T \\in \\mathcal T}
+        \\min\\Big(\\frac{\\max_{s} J_T(s)}{J_T^{\\mathrm{ref}}},\\ \\mathrm{INFEASIBLE}\\Big)
+        \\Big)^{1/|\\mathcal T|},
+
+the worst seed of each task, divided by the cost :math:`J_T^{ref}` of the fixed SIMC PID
+(``pid-tuned``, deterministic) on the same task, and the geometric mean of these ratios over
+the tasks: F = 1 is "as good as SIMC", halving the cost of any one task lowers F by the same
+factor, and no task dominates because of its size (a 90 deg step has a hundred times the IAE
+of a 5 deg step) or because SIMC happens to be very good on it. Smaller is better.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor
+from typing import Any
+
+import numpy as np
+
+from ..constants import STEP
+from ..scenarios import Scenario, run_scenario
+from .spaces import SearchSpace
+
+__all__ = [
+    "INFEASIBLE",
+    "TAIL_WEIGHT",
+    "CHATTER_WEIGHT",
+    "REFERENCE_CONTROLLER",
+    "run_cost",
+    "task_costs",
+    "reference_costs",
+    "objective_value",
+]
+
+#: Normalised cost of a task whose run diverged, failed or left finite numbers (1).
+INFEASIBLE: float = 100.0
+#: Weight of the tail error (1/s: 0.1 deg of residual error costs 1 deg s of IAE).
+TAIL_WEIGHT: float = 10.0
+#: Weight of the tail command chatter (deg s / V: 0.2 V rms of du costs 1 deg s).
+CHATTER_WEIGHT: float = 5.0
+#: The controller whose cost normalises each task.
+REFERENCE_CONTROLLER: str = "pid-tuned"
+
+
+def run_cost(time: np.ndarray, r: np.ndarray, q: np.ndarray, u: np.ndarray) -> float:
+    """:math:`J_T(s)` of one run (module docstring) from its traces.
+
+    Parameters
+    ----------
+    time : ndarray (N,)
+        Sample times (s).
+    r, q : ndarray (N, 4)
+        Reference and joint angles (rad).
+    u : ndarray (N, 4)
+        Commands (V).
+
+    Returns
+    -------
+    float
+        The cost (deg s), ``inf`` if any sample is non-finite.
+    """
+    e = np.degrees(np.asarray(r) - np.asarray(q))
+    u = np.asarray(u)
+    if e.size == 0 or not (np.all(np.isfinite(e)) and np.all(np.isfinite(u))):
+        return math.inf
+    t_end = float(time[-1])
+    tail = np.asarray(time) >= t_end - min(0.5, t_end / 2)
+    iae = np.abs(e[1:]).sum(axis=0) * STEP
+    tail_error = np.abs(e[tail]).max(axis=0)
+    du = np.diff(u[tail], axis=0)
+    chatter = np.sqrt(np.mean(du**2, axis=0)) if len(du) else np.zeros(u.shape[1])
+    return float(np.sum(iae + TAIL_WEIGHT * tail_error + CHATTER_WEIGHT * chatter))
+
+
+def _one_run(job: tuple[str, dict, Scenario, int, float | None]) -> float:
+    """Cost of one (controller, settings, task, seed) run; module-level for process pools."""
+    base, kwargs, task, seed, t_end = job
+    from ..controllers import CONTROLLERS
+
+    controller = CONTROLLERS[base][0](seed=seed, **kwargs)
+    run = run_scenario(task, controller, seed=seed, t_end=t_end)
+    if run.diverged or run.failed:
+        return math.inf
+    return run_cost(run.time, run.r, run.q, run.u)
+
+
+def task_costs(
+    base: str,
+    kwargs: Mapping[str, Any],
+    tasks: Sequence[Scenario],
+    seeds: Sequence[int],
+    *,
+    t_end: float | None = None,
+    executor: Executor | None = None,
+) -> dict[str, list[float]]:
+    """The costs :math:`J_T(s)` of one setting: ``{task name: [cost per seed]}``.
+
+    ``base`` is the registry name whose class is built with ``kwargs`` (plus ``seed``);
+    ``t_end`` (s) overrides every task's duration; ``executor`` runs the runs in parallel
+    (the result does not depend on it).
+    """
+    jobs = [(base, dict(kwargs), task, int(seed), t_end) for task in tasks for seed in seeds]
+    costs = list(executor.map(_one_run, jobs)) if executor else [_one_run(j) for j in jobs]
+    out: dict[str, list[float]] = {}
+    for (_, _, task, _, _), cost in zip(jobs, costs, strict=True):
+        out.setdefault(task.name, []).append(cost)
+    return out
+
+
+def reference_costs(
+    tasks: Sequence[Scenario], *, t_end: float | None = None, executor: Executor | None = None
+) -> dict[str, float]:
+    """:math:`J_T^{ref}` per task: the cost of ``pid-tuned`` (deterministic: one seed)."""
+    from ..controllers import controller_settings
+
+    costs = task_costs("pid-tuned", controller_settings(REFERENCE_CONTROLLER), tasks, [0],
+                       t_end=t_end, executor=executor)  # fmt: skip
+    for name, (cost,) in costs.items():
+        if not (math.isfinite(cost) and cost > 0):
+            raise RuntimeError(f"the reference {REFERENCE_CONTROLLER} has cost {cost} on {name}")
+    return {name: c[0] for name, c in costs.items()}
+
+
+def objective_value(
+    costs: Mapping[str, Sequence[float]], reference: Mapping[str, float]
+) -> tuple[float, dict[str, float]]:
+    """F (module docstring) and the normalised cost of each task."""
+    normalised = {}
+    for name, per_seed in costs.items():
+        worst = max(per_seed)
+        value = worst / reference[name] if math.isfinite(worst) else INFEASIBLE
+        normalised[name] = min(value, INFEASIBLE)
+    return float(np.exp(np.mean(np.log(list(normalised.values()))))), normalised
+
+
+def space_kwargs(space: SearchSpace, params: Mapping[str, Any]) -> dict[str, Any]:
+    """The class keyword arguments of a trial: the fixed settings and the sampled ones."""
+    return {**space.fixed, **params}

@@ -1,0 +1,194 @@
+"""The search space of every tuned controller, in one table with units.
+
+Every controller gets three searched settings and the same treatment:
+
+======================  ==========  ===================  =========  ===========================
+controller (class)      setting     initial bounds       scale      unit / meaning
+======================  ==========  ===================  =========  ===========================
+``pid-search`` (PID)    ``kp``      [2, 200]             log        V/rad, every joint
+                        ``ki``      [0.1, 1000]          log        V/(rad s), every joint
+                        ``kd``      [0.005, 2]           log        V s/rad, every joint
+``nnpid``               ``eta_out`` [0.01, 1000]         log        1, output-layer rate
+(GradientNNPID)         ``eta_hidden`` [1e-6, 1]         log        1, hidden-layer rate
+                        ``jacobian`` fixed / estimated   choice     plant-Jacobian sign
+``ckf-nnpid``           ``kappa``   [1, 1000]            log        V/rad, innovation gain
+(HybridCKFNNPID)        ``r``       [1, 1e4]             log        V^2, measurement variance
+                        ``q``       [1e-9, 1e-2]         log        1, random-walk variance
+``nnpid-ac`` (NNPIDAC)  ``kappa``   [0.5, 500]           log        V/rad, innovation gain
+                        ``horizon`` [1, 200]             log        samples, critic lookahead
+                        ``q``       [1e-9, 1e-2]         log        1, random-walk variance
+======================  ==========  ===================  =========  ===========================
+
+Fixed for all three learners (the same remedy for each): ``kd_projection=True``, the
+effective derivative gain kept >= 0 after every weight update
+(:meth:`~nnpid_cosim.controllers.learning.LearningController._project`, which the gradient
+NNPID, the CKF-NNPID and NNPID-AC all apply). Everything else stays at the class defaults
+(random initial weights for CKF-NNPID and NNPID-AC, the PID warm start for NNPID, Jia's
+rule with the guard for NNPID-AC).
+
+Bounds are not final: when the best trial so far sits on a bound (in the outer
+:data:`EDGE_FRACTION` of the range, in log units for a log scale) the tuner widens that
+bound by :data:`WIDEN_FACTOR` (log scale) and goes on, never past the setting's hard limit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = [
+    "EDGE_FRACTION",
+    "WIDEN_FACTOR",
+    "Choice",
+    "Parameter",
+    "SEARCH_SPACES",
+    "SearchSpace",
+    "get_space",
+]
+
+#: Fraction of a range (log units on a log scale) at each end that counts as "on the bound".
+EDGE_FRACTION: float = 0.05
+
+#: Factor by which a log-scale bound is widened (a linear bound moves by half the range).
+WIDEN_FACTOR: float = 10.0
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One searched real setting.
+
+    Parameters
+    ----------
+    name : str
+        Keyword argument of the controller class.
+    low, high : float
+        Initial bounds (``unit``), 0 < low < high for a log scale.
+    unit : str
+        Unit of the setting.
+    meaning : str
+        One line.
+    log : bool
+        Sample on a log scale.
+    hard_low, hard_high : float
+        Limits that widening never passes (the setting's valid range).
+    """
+
+    name: str
+    low: float
+    high: float
+    unit: str
+    meaning: str
+    log: bool = True
+    hard_low: float = 0.0
+    hard_high: float = math.inf
+
+    def __post_init__(self) -> None:
+        if not (self.hard_low <= self.low < self.high <= self.hard_high):
+            raise ValueError(f"{self.name}: need hard_low <= low < high <= hard_high")
+        if self.log and self.low <= 0:
+            raise ValueError(f"{self.name}: a log-scale range needs low > 0, got {self.low}")
+
+
+@dataclass(frozen=True)
+class Choice:
+    """One searched categorical setting (``choices`` are keyword values of the class)."""
+
+    name: str
+    choices: tuple[Any, ...]
+    meaning: str
+    unit: str = "-"
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    """What is searched for one controller.
+
+    Parameters
+    ----------
+    controller : str
+        Name of the tuned controller (``pid-search`` or a learner's registry name).
+    base : str
+        Registry name whose class is built (``pid`` for ``pid-search``).
+    parameters : tuple of Parameter or Choice
+        The searched settings.
+    fixed : mapping
+        Settings passed unchanged to every trial.
+    seeded : bool
+        Whether the run depends on the seed (random initial weights). A controller that does
+        not is evaluated once per task (its five seeds would give the same run).
+    """
+
+    controller: str
+    base: str
+    parameters: tuple[Parameter | Choice, ...]
+    fixed: Mapping[str, Any] = field(default_factory=dict)
+    seeded: bool = True
+
+    def bounds(self) -> dict[str, list[float]]:
+        """The initial bounds of the real settings: ``{name: [low, high]}``."""
+        return {p.name: [p.low, p.high] for p in self.parameters if isinstance(p, Parameter)}
+
+
+_PROJECTION = {"kd_projection": True}
+_Q = Parameter("q", 1e-9, 1e-2, "1", "random-walk variance of the weights per sample")
+
+#: controller -> its search space (the table of the module docstring)
+SEARCH_SPACES: dict[str, SearchSpace] = {
+    s.controller: s
+    for s in (
+        SearchSpace(
+            "pid-search",
+            "pid",
+            (
+                Parameter("kp", 2.0, 200.0, "V/rad", "proportional gain, every joint"),
+                Parameter("ki", 0.1, 1000.0, "V/(rad s)", "integral gain, every joint"),
+                Parameter("kd", 0.005, 2.0, "V s/rad", "derivative gain, every joint"),
+            ),
+            seeded=False,
+        ),
+        SearchSpace(
+            "nnpid",
+            "nnpid",
+            (
+                Parameter("eta_out", 1e-2, 1e3, "1", "learning rate of the output weights"),
+                Parameter("eta_hidden", 1e-6, 1.0, "1", "learning rate of the hidden weights"),
+                Choice("jacobian", ("fixed", "estimated"), "plant-Jacobian sign"),
+            ),
+            fixed=_PROJECTION,
+            seeded=False,
+        ),
+        SearchSpace(
+            "ckf-nnpid",
+            "ckf-nnpid",
+            (
+                Parameter("kappa", 1.0, 1e3, "V/rad", "innovation gain"),
+                Parameter("r", 1.0, 1e4, "V^2", "measurement-noise variance R"),
+                _Q,
+            ),
+            fixed=_PROJECTION,
+        ),
+        SearchSpace(
+            "nnpid-ac",
+            "nnpid-ac",
+            (
+                Parameter("kappa", 0.5, 500.0, "V/rad", "innovation gain"),
+                Parameter("horizon", 1.0, 200.0, "samples", "critic lookahead H",
+                          hard_low=1.0),
+                _Q,
+            ),
+            fixed=_PROJECTION,
+        ),
+    )
+}  # fmt: skip
+
+
+def get_space(controller: str) -> SearchSpace:
+    """The search space of ``controller``; a ``ValueError`` lists the tunable names."""
+    try:
+        return SEARCH_SPACES[controller]
+    except (KeyError, TypeError):
+        raise ValueError(
+            f"controller {controller!r} has no search space; accepted: " + ", ".join(SEARCH_SPACES)
+        ) from None
