@@ -1,0 +1,161 @@
+"""The tuner: deterministic, resumable, widening its bounds, never on evaluation seeds."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from nnpid_cosim.cli import main
+from nnpid_cosim.controllers import CONTROLLERS
+from nnpid_cosim.tasks import TUNING_TASKS
+from nnpid_cosim.tuning import (
+    INFEASIBLE,
+    N_STARTUP_TRIALS,
+    SEARCH_SPACES,
+    Parameter,
+    objective_value,
+    run_cost,
+    task_costs,
+    tune,
+)
+
+TINY = [TUNING_TASKS["small-step-tune"], TUNING_TASKS["payload-change-tune"]]
+
+
+def _params(record):
+    return [(t["params"], t["value"]) for t in record["trials"]]
+
+
+def test_run_cost_against_a_hand_computed_value():
+    time = np.arange(0, 1001) * 1e-3  # 1 s at 1 ms
+    r = np.zeros((1001, 4))
+    q = np.full((1001, 4), -math.radians(2.0))  # e = 2 deg everywhere
+    u = np.zeros((1001, 4))
+    u[::2] = 0.1  # du = +-0.1 V every sample: rms 0.1 V
+    # per joint: IAE 2 deg * 1 s, tail 10 * 2 deg, chatter 5 * 0.1 V
+    assert run_cost(time, r, q, u) == pytest.approx(4 * (2.0 + 20.0 + 0.5))
+    q[500, 1] = np.nan
+    assert run_cost(time, r, q, u) == math.inf
+
+
+def test_objective_is_the_geometric_mean_of_the_normalised_worst_seeds():
+    value, per_task = objective_value(
+        {"a": [1.0, 4.0], "b": [2.0, 1.0], "c": [math.inf, 1.0]}, {"a": 2.0, "b": 8.0, "c": 1.0}
+    )
+    assert per_task == {"a": 2.0, "b": 0.25, "c": INFEASIBLE}
+    assert value == pytest.approx((2.0 * 0.25 * INFEASIBLE) ** (1 / 3))
+
+
+def test_every_learner_gets_the_kd_projection_and_supports_it():
+    for name, space in SEARCH_SPACES.items():
+        if name == "pid-search":
+            assert space.fixed == {}
+            continue
+        assert space.fixed == {"kd_projection": True}
+        assert CONTROLLERS[space.base][0](seed=0, **space.fixed).kd_projection is True
+    assert {len(s.parameters) for s in SEARCH_SPACES.values()} == {3}
+
+
+@pytest.mark.parametrize("name", ["pid-search", "nnpid"])
+def test_unseeded_controllers_do_not_depend_on_the_seed(name):
+    space = SEARCH_SPACES[name]
+    assert not space.seeded
+    kwargs = {p.name: (p.low * p.high) ** 0.5 if isinstance(p, Parameter) else p.choices[0]
+              for p in space.parameters}  # fmt: skip
+    costs = task_costs(space.base, {**space.fixed, **kwargs}, TINY[:1], [0, 3], t_end=0.3)
+    a, b = costs["small-step-tune"]
+    assert a == b and math.isfinite(a)
+
+
+def test_tuning_is_deterministic_for_a_seed(tmp_path):
+    kw = {"seed": 7, "tasks": TINY, "t_end": 0.2, "seeds": [0, 1]}
+    first = tune("nnpid-ac", 2, tmp_path / "a", **kw)
+    second = tune("nnpid-ac", 2, tmp_path / "b", **kw)
+    assert _params(first) == _params(second)
+    assert first["n_trials"] == 2 and math.isfinite(first["best_value"])
+    other = tune("nnpid-ac", 2, tmp_path / "c", **{**kw, "seed": 8})
+    assert _params(other) != _params(first)
+    rows = (tmp_path / "a" / "nnpid-ac" / "trials.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[0].startswith("trial,optuna_trial,value,kappa,horizon,q,")
+
+
+class _Counting:
+    """A synthetic objective: smaller for larger kp (its optimum beyond the upper bound)."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, params):
+        self.calls += 1
+        return 1.0 / params["kp"] + 1e-3 * abs(math.log(params["ki"])), {"synthetic": 0.0}
+
+
+def test_resume_runs_only_the_missing_trials_and_matches_an_uninterrupted_run(tmp_path):
+    whole = tune("pid-search", 5, tmp_path / "whole", evaluate=_Counting())
+    part = _Counting()
+    tune("pid-search", 3, tmp_path / "part", evaluate=part)
+    resumed = _Counting()
+    record = tune("pid-search", 5, tmp_path / "part", resume=True, evaluate=resumed)
+    assert (part.calls, resumed.calls) == (3, 2)
+    assert _params(record) == _params(whole)
+    again = _Counting()
+    tune("pid-search", 5, tmp_path / "part", resume=True, evaluate=again)
+    assert again.calls == 0
+    with pytest.raises(FileExistsError, match="pass --resume"):
+        tune("pid-search", 6, tmp_path / "part", evaluate=_Counting())
+    with pytest.raises(ValueError, match="made with other settings"):
+        tune("pid-search", 6, tmp_path / "part", resume=True, seed=3, evaluate=_Counting())
+
+
+def test_an_optimum_on_a_bound_widens_it_and_the_search_goes_on(tmp_path):
+    budget = N_STARTUP_TRIALS + 15
+    record = tune("pid-search", budget, tmp_path, evaluate=_Counting())
+    hits = [h for h in record["bounds_hit"] if h["param"] == "kp" and h["side"] == "high"]
+    assert hits and hits[0]["old"] == 200.0 and hits[0]["new"] == 2000.0
+    assert hits[0]["after_trial"] >= N_STARTUP_TRIALS - 1
+    assert record["bounds_final"]["kp"][1] >= 2000.0
+    assert max(t["params"]["kp"] for t in record["trials"]) > 200.0  # searched beyond
+    assert record["bounds_initial"]["kp"] == [2.0, 200.0]
+    stored = json.loads((tmp_path / "pid-search" / "record.json").read_text())
+    assert stored["bounds_hit"] == record["bounds_hit"]
+
+
+def test_an_evaluation_seed_is_refused(tmp_path):
+    with pytest.raises(ValueError, match=r"seed\(s\) 100 are evaluation seeds \(100-119\)"):
+        tune("pid-search", 1, tmp_path, seeds=[0, 100])
+    assert not (tmp_path / "pid-search").exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--controller", "lqr", "--budget", "2"],
+         "unknown controller 'lqr'; accepted: pid-search, nnpid, ckf-nnpid, nnpid-ac, all"),
+        (["--controller", "nnpid", "--budget", "0"], "--budget must be >= 1, got 0"),
+        (["--controller", "nnpid", "--budget", "2", "--jobs", "0"], "--jobs must be >= 1, got 0"),
+        (["--controller", "nnpid", "--budget", "2", "--seeds", "0,105"],
+         "seed(s) 105 are evaluation seeds (100-119)"),
+        (["--controller", "nnpid", "--budget", "2", "--seeds", "0,x"],
+         "--seeds must be comma-separated integers, got '0,x'"),
+        (["--controller", "nnpid", "--budget", "2", "--resume"], "nothing to resume: "),
+        (["--controller", "nnpid"], "the following arguments are required: --budget"),
+    ],
+)  # fmt: skip
+def test_bad_arguments_are_usage_errors(capsys, tmp_path, argv, message):
+    try:
+        status = main(["tune", *argv, "--out", str(tmp_path)])
+    except SystemExit as exc:  # argparse's own errors
+        status = exc.code
+    assert status == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and message in err
+
+
+def test_an_existing_study_needs_resume(capsys, tmp_path):
+    (tmp_path / "nnpid").mkdir()
+    (tmp_path / "nnpid" / "study.sqlite3").write_bytes(b"")
+    assert main(["tune", "--controller", "nnpid", "--budget", "2", "--out", str(tmp_path)]) == 2
+    assert "study.sqlite3 exists: pass --resume to continue it" in capsys.readouterr().err
