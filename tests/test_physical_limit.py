@@ -72,6 +72,30 @@ def test_the_mean_resampling_keeps_the_voltage_integral(solved) -> None:
     np.testing.assert_allclose(u_seq.sum(axis=0) * H, exact, atol=1e-12)
 
 
+def test_the_optimum_is_bang_bang_at_the_voltage_limit(solved) -> None:
+    # a minimum-time optimum uses the whole command range: some joint sits at the limit
+    # (5 V, independent of the module) to within the solver's tolerance, not just inside it
+    assert np.max(np.abs(solved.u)) == pytest.approx(5.0, abs=1e-6)
+    # and for most of the move: the time-critical joints 2 and 3 (60 deg each) are at the
+    # limit on more than half of the mesh intervals' total width
+    widths = np.diff(solved.t_mesh)
+    at_limit = np.abs(solved.u[:, 1:3]) > 5.0 - 1e-4
+    assert np.all(widths @ at_limit > 0.5 * solved.t_min)
+
+
+def test_t_min_agrees_with_a_solve_on_a_finer_mesh(solutions) -> None:
+    # default mesh (0.002, 1.5, 0.04): 36 intervals; this one halves the end intervals and
+    # narrows the middle ones (46 intervals, every end interval and the middle finer)
+    fine_mesh = (0.001, 1.5, 0.03)
+    fine = minimum_time(Q0_HANGING, Q_REF, payload=0.0, mesh=fine_mesh)
+    coarse = solutions[0.0]
+    assert fine.t_mesh.size > coarse.t_mesh.size
+    assert np.max(np.diff(fine.t_mesh)) < np.max(np.diff(coarse.t_mesh))
+    assert np.min(np.diff(fine.t_mesh)) < np.min(np.diff(coarse.t_mesh))
+    assert fine.t_min == pytest.approx(coarse.t_min, rel=5e-3)
+    assert np.max(np.abs(fine.u)) == pytest.approx(5.0, abs=1e-6)
+
+
 def test_more_load_takes_longer(solutions) -> None:
     assert solutions[2.0].t_min > solutions[0.0].t_min
 
