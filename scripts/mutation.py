@@ -1,0 +1,327 @@
+"""Mutation testing of nnpid-cosim: plant small, plausible bugs one at a time, run the tests.
+
+Each mutant is a textual edit ``(file, exact old text, new text, tests)``. For every mutant
+the script copies the repository's tracked files (``git ls-files``) to a temporary folder,
+replaces the one occurrence of the old text by the new text there (never in the working
+tree), and runs ``python -m pytest -x -q -p no:cacheprovider`` on the mutant's test files
+with the temporary folder first on ``sys.path`` (``PYTHONPATH``; the ``nnpid_cosim.plants``,
+``.analysis`` and ``.fmus`` subpackages are mapped to the copies of ``plants/``,
+``analysis/`` and ``fmus/`` by a small ``sitecustomize`` written beside it, as
+``pyproject.toml``'s package-dir does for an install).
+
+A mutant is
+
+- **killed** when the tests fail (pytest exit status 1, a test failed) or error out (2-4);
+- **survived** when they pass (status 0): the tests missed the bug;
+- **stale** when its old text is not found exactly once in its file (the code moved on):
+  neither killed nor counted, listed so that the set can be maintained;
+- **timeout** when the tests run longer than ``--timeout`` seconds (counted as killed, as
+  a hanging test is a detected change, and listed separately).
+
+The score is killed / (killed + survived). Not part of CI: it runs the named test files once
+per mutant (about 20 minutes for the whole set on a 2-core machine).
+
+Usage::
+
+    python scripts/mutation.py                 # every mutant
+    python scripts/mutation.py --list          # the set, and which are stale, no tests run
+    python scripts/mutation.py guard-eps kd-projection   # some mutants by name
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class Mutant:
+    """One planted bug: replace ``old`` (exactly once in ``file``) by ``new``."""
+
+    name: str
+    file: str
+    old: str
+    new: str
+    tests: tuple[str, ...]
+    what: str
+
+
+_SRCKF = "nnpid_cosim/estimation/srckf.py"
+_CTRL_TESTS = ("tests/test_controllers.py", "tests/test_controller_speed_equivalence.py")
+
+MUTANTS: tuple[Mutant, ...] = (
+    # --- analysis -------------------------------------------------------------------------
+    Mutant("band-5pct", "analysis/metrics.py", "band: float = 0.02,", "band: float = 0.05,",
+           ("tests/test_metrics.py",), "settling band 2 % -> 5 %"),
+    Mutant("rise-limits", "analysis/metrics.py", "rise_limits: tuple[float, float] = (0.1, 0.9)",
+           "rise_limits: tuple[float, float] = (0.05, 0.9)",
+           ("tests/test_metrics.py",), "rise time from 5 % instead of 10 %"),
+    Mutant("ss-window", "analysis/metrics.py", "ss_window: float = 0.5,",
+           "ss_window: float = 0.25,", ("tests/test_metrics.py",),
+           "steady-state window 0.5 s -> 0.25 s"),
+    Mutant("table-median", "analysis/tables.py",
+           "median = math.inf if math.isinf(b) else float(0.5 * (a + b))",
+           "median = math.inf if math.isinf(b) else float(b)",
+           ("tests/test_tables_figures.py",), "even-count median takes the upper middle value"),
+    Mutant("nlp-voltage-bound", "analysis/physical_limit.py",
+           "opti.set_value(problem.u_max, u_max)", "opti.set_value(problem.u_max, 0.98 * u_max)",
+           ("tests/test_physical_limit.py",), "minimum-time NLP's voltage bound 5 V -> 4.9 V"),
+    Mutant("nlp-collocation", "analysis/physical_limit.py",
+           'nodes = np.append(0.0, ca.collocation_points(degree, "radau"))',
+           'nodes = np.append(0.0, ca.collocation_points(degree, "legendre"))',
+           ("tests/test_physical_limit.py",), "Legendre nodes in the Radau transcription"),
+    Mutant("resample-floor", "analysis/physical_limit.py",
+           "n_steps = max(1, math.ceil(duration / h - 1e-9))",
+           "n_steps = max(1, math.floor(duration / h))",
+           ("tests/test_physical_limit.py",), "resampled command one step short"),
+    Mutant("discrete-pid", "analysis/classical.py",
+           "return kp + ki * ts * z / (z - 1) + kd * (z - 1) / (ts * z)",
+           "return kp + ki * ts / (z - 1) + kd * (z - 1) / (ts * z)",
+           ("tests/test_classical.py",), "integrator of the classical PID delayed one sample"),
+    # --- estimation -----------------------------------------------------------------------
+    Mutant("cubature-weight-sign", "nnpid_cosim/estimation/cubature.py",
+           "w1 = (4.0 - n) / (2.0 * (n + 2.0) ** 2)", "w1 = (n - 4.0) / (2.0 * (n + 2.0) ** 2)",
+           ("tests/test_cubature.py", "tests/test_srckf.py"), "jia5 axis weight's sign"),
+    Mutant("cubature-pair-weight", "nnpid_cosim/estimation/cubature.py",
+           "w2 = 1.0 / (n + 2.0) ** 2", "w2 = 1.0 / (n + 2.0) ** 2 / 2.0",
+           ("tests/test_cubature.py", "tests/test_srckf.py"), "jia5 pair weight halved"),
+    Mutant("downdate-sign", _SRCKF, "return _rank1_modify(s, v, -1.0)",
+           "return _rank1_modify(s, v, 1.0)", ("tests/test_srckf.py",),
+           "chol_downdate performs an update"),
+    Mutant("scalar-downdate-sign", _SRCKF, "s_new, ok = rank1_apply(s, aa, -1.0)",
+           "s_new, ok = rank1_apply(s, aa, 1.0)", ("tests/test_srckf.py", *_CTRL_TESTS),
+           "scalar measurement update's downdate becomes an update"),
+    Mutant("tria-sign", _SRCKF,
+           "sign = np.where(np.diagonal(s, axis1=-2, axis2=-1) < 0.0, -1.0, 1.0)",
+           "sign = np.ones(s.shape[:-1])", ("tests/test_srckf.py",),
+           "tria no longer makes the diagonal positive"),
+    Mutant("beta-min", _SRCKF, "_BETA_MIN = 1e-12", "_BETA_MIN = -1.0",
+           ("tests/test_srckf.py",), "a downdate that loses definiteness is accepted"),
+    Mutant("guard-eps", _SRCKF, "DEFAULT_GUARD_EPS = 0.05", "DEFAULT_GUARD_EPS = 0.1",
+           ("tests/test_srckf.py", *_CTRL_TESTS), "guard margin 0.05 -> 0.1"),
+    Mutant("guard-inflation", _SRCKF, "inflated = b / (1.0 - eps) + ",
+           "inflated = b / (1.0 - 0.5 * eps) + ", ("tests/test_srckf.py", *_CTRL_TESTS),
+           "the controllers' guard inflates Pzz to B / (1 - eps/2)"),
+    Mutant("guard-inflation-generic", _SRCKF, "inflated = b[:, 0, 0] / (1.0 - eps)",
+           "inflated = b[:, 0, 0] / (1.0 - 0.5 * eps)", ("tests/test_srckf.py",),
+           "guard_pzz inflates a scalar Pzz to B / (1 - eps/2)"),
+    Mutant("guard-threshold", _SRCKF, "fired = pzz - b <= self._eps * pzz",
+           "fired = pzz - b <= 0.5 * self._eps * pzz", ("tests/test_srckf.py", *_CTRL_TESTS),
+           "the controllers' guard fires at half its margin"),
+    # --- controllers ----------------------------------------------------------------------
+    Mutant("kd-projection", "nnpid_cosim/controllers/learning.py",
+           "w[prod < 0.0, 2] = 0.0", "w[prod > 0.0, 2] = 0.0", _CTRL_TESTS,
+           "Kd projection zeroes the wrong weights"),
+    Mutant("critic-horizon", "nnpid_cosim/controllers/nnpid_ac.py",
+           "hg = self._k_horizon * g", "hg = (self._k_horizon - 1.0) * g", _CTRL_TESTS,
+           "critic uses horizon H - 1 for the command term"),
+    Mutant("adaptive-r-gain", "nnpid_cosim/controllers/nnpid_ac.py",
+           "d_k = 1.0 / k if self.r_fading is None",
+           "d_k = 1.0 / (k + 1.0) if self.r_fading is None",
+           _CTRL_TESTS, "adaptive R's averaging weight 1/(k+1)"),
+    Mutant("activation", "nnpid_cosim/controllers/actor.py",
+           'if name == "bipolar":\n        return np.tanh(0.5 * x)',
+           'if name == "bipolar":\n        return np.tanh(x)', _CTRL_TESTS,
+           "bipolar sigmoid without the factor 1/2"),
+    Mutant("integrator-clamp", "nnpid_cosim/controllers/regressors.py",
+           "z_new = np.minimum(np.maximum(z_prev + ts * e, -settings.z_max), settings.z_max)",
+           "z_new = np.minimum(np.maximum(z_prev + ts * e, -settings.z_max), 2 * settings.z_max)",
+           _CTRL_TESTS, "integral memory clamped at 2 z_max above"),
+    Mutant("anti-windup", "nnpid_cosim/controllers/regressors.py",
+           "hold = (np.abs(v_prev) > settings.u_max) & (ki_sign * e * v_prev > 0.0)",
+           "hold = (np.abs(v_prev) > settings.u_max) & (ki_sign * e * v_prev < 0.0)",
+           _CTRL_TESTS, "conditional integration freezes the wrong direction"),
+    # --- plant ----------------------------------------------------------------------------
+    Mutant("rotor-inertia", "plants/parameters.py", "rotor_inertia: float = 1.0e-6",
+           "rotor_inertia: float = 2.0e-6", ("tests/test_plant.py",),
+           "rotor inertia doubled"),
+    Mutant("gravity", "plants/parameters.py", '"gravity",\n        9.81,',
+           '"gravity",\n        9.80,', ("tests/test_plant.py",), "g = 9.80 m/s^2"),
+    Mutant("radau-coefficient", "plants/stepping.py",
+           "[(16 - _S6) / 36, (16 + _S6) / 36, 1 / 9],",
+           "[(16 - _S6) / 36, (16 + _S6) / 36, 1 / 8],", ("tests/test_plant.py",),
+           "Radau IIA Butcher matrix entry a33"),
+    Mutant("radau-node", "plants/stepping.py", "RADAU_C = np.array([(4 - _S6) / 10,",
+           "RADAU_C = np.array([(4 - _S6) / 9,", ("tests/test_plant.py",),
+           "Radau IIA first node"),
+    # --- blocks, scenarios, FMU import -----------------------------------------------------
+    Mutant("event-time", "nnpid_cosim/blocks/_util.py",
+           "return t >= t_event - TIME_TOLERANCE * max(1.0, abs(t_event))",
+           "return t > t_event + TIME_TOLERANCE * max(1.0, abs(t_event))",
+           ("tests/test_blocks.py",), "an event placed on a sample fires one sample late"),
+    Mutant("disturbance-duration", "nnpid_cosim/scenarios.py", "duration: float = 0.05",
+           "duration: float = 0.04", ("tests/test_reproduce.py", "tests/test_diagram_file.py"),
+           "disturbance pulse 50 ms -> 40 ms"),
+    Mutant("zip-slip", "nnpid_cosim/blocks/fmu.py", 'if ".." in name.split("/"):',
+           'if ".." in name.split("\\\\"):', ("tests/test_hostile_fmu.py",),
+           "'..' members of an FMU archive accepted"),
+    Mutant("zip-symlink", "nnpid_cosim/blocks/fmu.py",
+           "if stat.S_ISLNK(info.external_attr >> 16):",
+           "if stat.S_ISLNK(info.external_attr >> 17):", ("tests/test_hostile_fmu.py",),
+           "symbolic links in an FMU archive accepted"),
+    # --- sweep ------------------------------------------------------------------------------
+    Mutant("resume", "nnpid_cosim/sweep/engines.py",
+           "todo = [c for c in configs if c.run_id not in done]", "todo = list(configs)",
+           ("tests/test_sweep.py",), "resume reruns every run"),
+    Mutant("atomic-write", "nnpid_cosim/sweep/store.py", 'tmp = folder / (name + ".tmp")',
+           "tmp = folder / name", ("tests/test_sweep.py",),
+           "part file written under its final name (no temporary name and rename)"),
+)  # fmt: skip
+
+
+def _tracked_files(repo: Path) -> list[str]:
+    out = subprocess.run(
+        ["git", "ls-files", "-z"], cwd=repo, check=True, capture_output=True, text=True
+    ).stdout
+    return [p for p in out.split("\0") if p]
+
+
+_SITECUSTOMIZE = """\
+# written by scripts/mutation.py: map the package-dir subpackages to this copy's folders
+import importlib.machinery, importlib.util, os, sys
+_root = os.path.dirname(os.path.abspath(__file__))
+_MAP = {"nnpid_cosim.plants": "plants", "nnpid_cosim.analysis": "analysis",
+        "nnpid_cosim.fmus": "fmus"}
+
+class _Finder:
+    @staticmethod
+    def find_spec(name, path=None, target=None):
+        for pkg, folder in _MAP.items():
+            if name == pkg or name.startswith(pkg + "."):
+                rest = name[len(pkg):].lstrip(".").split(".") if name != pkg else []
+                base = os.path.join(_root, folder, *rest)
+                if os.path.isdir(base):
+                    return importlib.util.spec_from_file_location(
+                        name, os.path.join(base, "__init__.py"),
+                        submodule_search_locations=[base])
+                if os.path.isfile(base + ".py"):
+                    return importlib.util.spec_from_file_location(name, base + ".py")
+        return None
+
+sys.meta_path.insert(0, _Finder())
+"""
+
+
+def _copy_tree(repo: Path, dest: Path, files: list[str]) -> None:
+    for rel in files:
+        src = repo / rel
+        if not src.is_file():  # deleted in the working tree but still tracked
+            continue
+        target = dest / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, target)
+    (dest / "sitecustomize.py").write_text(_SITECUSTOMIZE, encoding="utf-8")
+
+
+def _is_stale(mutant: Mutant, root: Path) -> str | None:
+    path = root / mutant.file
+    if not path.is_file():
+        return f"{mutant.file} does not exist"
+    count = path.read_text(encoding="utf-8").count(mutant.old)
+    if count != 1:
+        return f"old text found {count} times in {mutant.file} (need exactly 1)"
+    missing = [t for t in mutant.tests if not (root / t).is_file()]
+    if missing:
+        return f"test file(s) missing: {', '.join(missing)}"
+    return None
+
+
+def run_mutant(mutant: Mutant, pristine: Path, timeout: float) -> tuple[str, float, str]:
+    """Apply one mutant to a fresh copy of ``pristine`` and run its tests."""
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix=f"mutant-{mutant.name}-") as tmp:
+        work = Path(tmp) / "repo"
+        shutil.copytree(pristine, work)
+        path = work / mutant.file
+        text = path.read_text(encoding="utf-8")
+        path.write_text(text.replace(mutant.old, mutant.new, 1), encoding="utf-8")
+        env = dict(os.environ, PYTHONPATH=str(work), PYTHONDONTWRITEBYTECODE="1")
+        cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-o",
+               "addopts=", *mutant.tests]  # fmt: skip
+        try:
+            proc = subprocess.run(
+                cmd, cwd=work, env=env, capture_output=True, text=True, timeout=timeout
+            )
+        except subprocess.TimeoutExpired:
+            return "timeout", time.perf_counter() - started, ""
+        tail = (proc.stdout.strip().splitlines() or [""])[-1]
+        status = "survived" if proc.returncode == 0 else "killed"
+        if proc.returncode == 5:  # no tests collected: the mutant's test list is wrong
+            status = "stale"
+        return status, time.perf_counter() - started, tail
+
+
+def _check_imports_from_copy(pristine: Path) -> None:
+    """Refuse to run if the copy's tests would import the installed package, not the copy."""
+    probe = (
+        "import nnpid_cosim, nnpid_cosim.analysis.metrics as m, nnpid_cosim.plants as p;"
+        "print(nnpid_cosim.__file__); print(m.__file__); print(p.__file__)"
+    )
+    env = dict(os.environ, PYTHONPATH=str(pristine))
+    out = subprocess.run(
+        [sys.executable, "-c", probe], cwd=pristine, env=env, capture_output=True, text=True
+    )
+    paths = out.stdout.split()
+    if out.returncode != 0 or not paths or not all(p.startswith(str(pristine)) for p in paths):
+        raise SystemExit(
+            f"the tests would not import the temporary copy ({out.stdout or out.stderr}); "
+            "run with the project's virtual environment"
+        )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("names", nargs="*", help="mutants to run (default all)")
+    parser.add_argument("--list", action="store_true", help="list the mutants, run nothing")
+    parser.add_argument("--timeout", type=float, default=900.0, help="per mutant (s)")
+    args = parser.parse_args(argv)
+
+    known = {m.name: m for m in MUTANTS}
+    unknown = [n for n in args.names if n not in known]
+    if unknown:
+        parser.error(f"unknown mutant(s) {', '.join(unknown)}; known: {', '.join(known)}")
+    selected = [known[n] for n in args.names] if args.names else list(MUTANTS)
+
+    if args.list:
+        for m in selected:
+            stale = _is_stale(m, REPO)
+            print(f"{m.name:24s} {'STALE ' + stale if stale else 'ok':10s}  {m.file}: {m.what}")
+        return 0
+
+    results: dict[str, list[str]] = {"killed": [], "survived": [], "stale": [], "timeout": []}
+    with tempfile.TemporaryDirectory(prefix="mutation-pristine-") as tmp:
+        pristine = Path(tmp) / "repo"
+        _copy_tree(REPO, pristine, _tracked_files(REPO))
+        _check_imports_from_copy(pristine)
+        for i, m in enumerate(selected, 1):
+            stale = _is_stale(m, pristine)
+            if stale:
+                status, seconds, tail = "stale", 0.0, stale
+            else:
+                status, seconds, tail = run_mutant(m, pristine, args.timeout)
+            results[status].append(m.name)
+            print(f"[{i:2d}/{len(selected)}] {status:8s} {m.name:24s} {seconds:6.1f} s  {tail}",
+                  flush=True)  # fmt: skip
+
+    killed = len(results["killed"]) + len(results["timeout"])
+    total = killed + len(results["survived"])
+    print()
+    print(f"mutation score: {killed} / {total} killed"
+          + (f" ({100.0 * killed / total:.0f} %)" if total else ""))  # fmt: skip
+    print(f"survived: {', '.join(results['survived']) or 'none'}")
+    print(f"timeout (counted as killed): {', '.join(results['timeout']) or 'none'}")
+    print(f"stale (old text not found; not counted): {', '.join(results['stale']) or 'none'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
