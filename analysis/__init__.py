@@ -7,9 +7,15 @@
 - :mod:`~nnpid_cosim.analysis.figures`: ``<scenario>_angles.png`` and ``<scenario>_errors.png``
   (matplotlib, Agg backend);
 - :mod:`~nnpid_cosim.analysis.physical_limit`: the minimum move time T_min with |u| <= 5 V,
-  an optimal control problem in CasADi/IPOPT.
+  an optimal control problem in CasADi/IPOPT;
+- :mod:`~nnpid_cosim.analysis.tracking`: tracking, disturbance-recovery and control-effort
+  metrics of sampled signals (RMS and largest error, peak deviation, recovery time, the
+  total variation of u and the RMS of its change);
+- :mod:`~nnpid_cosim.analysis.statistics`: bootstrap confidence intervals of medians, paired
+  Wilcoxon signed-rank comparisons over seeds with the Holm correction, ``comparisons.csv``
+  rows.
 
-Only the metrics are imported here; the other modules load matplotlib or CasADi and are
+Only the metrics and the tracking metrics are imported here; the other modules load matplotlib or CasADi and are
 imported on first use (``from nnpid_cosim.analysis.tables import build_table1``).
 """
 
@@ -21,6 +27,16 @@ from .metrics import (
     step_metrics_deg,
     trace_metrics_deg,
 )
+from .tracking import (
+    TRACKING_CSV_COLUMNS,
+    max_abs_error,
+    peak_deviation,
+    recovery_time,
+    rms_du,
+    rms_error,
+    total_variation,
+    tracking_row_deg,
+)
 
 __all__ = [
     "METRICS_CSV_COLUMNS",
@@ -29,4 +45,12 @@ __all__ = [
     "step_metrics",
     "step_metrics_deg",
     "trace_metrics_deg",
+    "TRACKING_CSV_COLUMNS",
+    "max_abs_error",
+    "peak_deviation",
+    "recovery_time",
+    "rms_du",
+    "rms_error",
+    "total_variation",
+    "tracking_row_deg",
 ]
