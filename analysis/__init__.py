@@ -15,8 +15,9 @@
   Wilcoxon signed-rank comparisons over seeds with the Holm correction, ``comparisons.csv``
   rows.
 
-Only the metrics and the tracking metrics are imported here; the other modules load matplotlib or CasADi and are
-imported on first use (``from nnpid_cosim.analysis.tables import build_table1``).
+Only the metrics and the tracking metrics are imported here; the other modules load
+matplotlib, CasADi or scipy.stats and are imported on first use
+(``from nnpid_cosim.analysis.tables import build_table1``).
 """
 
 from .metrics import (
