@@ -1,0 +1,227 @@
+"""Tests of nnpid_cosim.analysis.statistics with known answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from nnpid_cosim.analysis.statistics import (
+    COMPARISON_COLUMNS,
+    LOWER_IS_BETTER,
+    bootstrap_median_ci,
+    compare,
+    comparison_rows,
+    holm,
+    signed_rank_p,
+    verdict,
+)
+from nnpid_cosim.analysis.tables import METRIC_COLUMNS
+from nnpid_cosim.constants import EVALUATION_SEEDS
+
+# --- Holm -------------------------------------------------------------------------------------
+
+
+def test_holm_on_a_hand_computed_example() -> None:
+    # sorted: 0.005 x 4 = 0.02, 0.01 x 3 = 0.03, 0.03 x 2 = 0.06, 0.04 x 1 = 0.04 -> max 0.06
+    p = [0.01, 0.04, 0.03, 0.005]
+    np.testing.assert_allclose(holm(p), [0.03, 0.06, 0.06, 0.02], rtol=1e-12)
+    # capped at 1, and the step-down keeps the order: 0.3 x 3 = 0.9, 0.5 x 2 = 1.0, 0.9 -> 1
+    np.testing.assert_allclose(holm([0.5, 0.3, 0.9]), [1.0, 0.9, 1.0], rtol=1e-12)
+    assert holm([0.02]).tolist() == [0.02]  # one test: no correction
+    assert holm([]).size == 0
+
+
+def test_holm_lies_between_benjamini_hochberg_and_bonferroni() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        m = int(rng.integers(1, 30))
+        p = rng.uniform(0.0, 0.2, m) ** 2
+        adjusted = holm(p)
+        # FWER control (Holm) is stricter than FDR control (BH), looser than Bonferroni
+        assert np.all(adjusted >= stats.false_discovery_control(p, method="bh") - 1e-15)
+        assert np.all(adjusted <= np.minimum(1.0, m * p) + 1e-15)
+        assert np.all(adjusted >= p)
+        # monotone in the unadjusted p-values
+        order = np.argsort(p)
+        assert np.all(np.diff(adjusted[order]) >= 0.0)
+
+
+def test_holm_refuses_what_is_not_a_p_value() -> None:
+    with pytest.raises(ValueError, match=r"in \[0, 1\]"):
+        holm([0.1, 1.2])
+    with pytest.raises(ValueError, match=r"in \[0, 1\]"):
+        holm([0.1, math.nan])
+    with pytest.raises(ValueError, match="1-D"):
+        holm([[0.1]])
+
+
+# --- bootstrap ------------------------------------------------------------------------------------
+
+
+def test_bootstrap_interval_covers_the_true_median_about_95_percent_of_the_time() -> None:
+    # exponential samples of size 20: the true median is ln 2; 400 repetitions, fixed seeds
+    rng = np.random.default_rng(2024)
+    n_reps, covered = 400, 0
+    for i in range(n_reps):
+        x = rng.exponential(1.0, 20)
+        ci = bootstrap_median_ci(x, n_resamples=2000, seed=i)
+        covered += ci.low <= math.log(2.0) <= ci.high
+    # binomial(400, 0.95) has sd 1.1 %; the percentile interval of a median from 20 values is
+    # slightly conservative in theory, so accept 91-99 %
+    assert 0.91 <= covered / n_reps <= 0.99
+
+
+def test_bootstrap_interval_is_seeded_and_brackets_the_median() -> None:
+    x = np.arange(20.0) ** 1.5
+    a = bootstrap_median_ci(x, seed=3)
+    assert a == bootstrap_median_ci(x, seed=3)
+    assert a.median == pytest.approx(np.median(x), rel=1e-15)
+    assert a.low <= a.median <= a.high
+    assert a.n == 20 and a.n_resamples == 10_000 and a.confidence == 0.95
+    # an interval of a bootstrap median is made of values the median can take: midpoints of
+    # two order statistics of the sample
+    mids = {0.5 * (u + v) for u in x for v in x} | set(x.tolist())
+    assert min(abs(a.low - m) for m in mids) < 1e-9
+    assert bootstrap_median_ci(np.full(7, 2.5)).low == 2.5  # a constant sample
+    # +inf (a missing value) is allowed and sorts above every number
+    with_inf = bootstrap_median_ci([1.0, 2.0, math.inf, math.inf, math.inf], seed=0)
+    assert with_inf.median == math.inf and with_inf.low <= 2.0
+
+
+def test_bootstrap_refuses_nan_and_bad_settings() -> None:
+    with pytest.raises(ValueError, match="NaN at index 1"):
+        bootstrap_median_ci([1.0, math.nan])
+    with pytest.raises(ValueError, match="n_resamples"):
+        bootstrap_median_ci([1.0, 2.0], n_resamples=10)
+    with pytest.raises(ValueError, match="confidence"):
+        bootstrap_median_ci([1.0, 2.0], confidence=95)
+    with pytest.raises(ValueError, match="non-empty 1-D"):
+        bootstrap_median_ci([])
+
+
+# --- signed-rank comparisons ------------------------------------------------------------------
+
+
+def test_signed_rank_p_matches_the_exact_distribution() -> None:
+    # all 5 differences positive: the exact two-sided p is 2 / 2^5
+    assert signed_rank_p([1.0, 2.0, 3.0, 4.0, 5.0]) == pytest.approx(2.0 / 32.0, rel=1e-12)
+    # ranks 1..5 with rank 2 negative: W- = 2; P(W <= 2) = 3/32 (sets {}, {1}, {2}), x 2
+    assert signed_rank_p([1.0, -2.0, 3.0, 4.0, 5.0]) == pytest.approx(6.0 / 32.0, rel=1e-12)
+    assert signed_rank_p(np.zeros(20)) == 1.0
+    # an infinite difference ranks as the largest
+    assert signed_rank_p([1.0, -2.0, 3.0, 4.0, math.inf]) == pytest.approx(6 / 32, rel=1e-12)
+
+
+def test_identical_samples_are_indistinguishable() -> None:
+    x = np.linspace(1.0, 3.0, 20)
+    result = compare(x, x.copy())
+    assert result.median_diff == 0.0 and result.ci_low == 0.0 and result.ci_high == 0.0
+    assert result.p_value == 1.0
+    assert verdict(result.direction, result.p_value, lower_is_better=True) == "indistinguishable"
+
+
+def test_a_clear_shift_is_better_or_worse_by_the_metric_direction() -> None:
+    rng = np.random.default_rng(11)
+    base = rng.normal(10.0, 1.0, 20)
+    lower = base - 0.5 + rng.normal(0.0, 0.05, 20)  # paired: 0.5 lower on every seed
+    result = compare(lower, base, seed=1)
+    assert result.p_value == pytest.approx(2.0 / 2**20, rel=1e-9)  # all 20 signs agree
+    assert result.ci_low <= result.median_diff <= result.ci_high < 0.0
+    assert result.median_diff == pytest.approx(-0.5, abs=0.05)
+    assert verdict(result.direction, result.p_value, lower_is_better=True) == "better"
+    assert verdict(result.direction, result.p_value, lower_is_better=False) == "worse"
+    assert verdict(result.direction, 0.05, lower_is_better=True) == "indistinguishable"
+
+
+def test_a_deterministic_baseline_is_compared_by_its_single_value() -> None:
+    x = np.array([1.0, 2.0, 3.0, 4.0, 6.0, 7.0, 8.0])
+    one = compare(x, 5.0)
+    assert one.deterministic_baseline
+    # the one-sample signed-rank test of x - 5 about 0, and the median of x - 5
+    expected = stats.wilcoxon(x - 5.0).pvalue
+    assert one.p_value == pytest.approx(expected, rel=1e-12)
+    assert one.median_diff == -1.0
+    # the same as a paired comparison with the value repeated on every seed
+    paired = compare(x, np.full(7, 5.0))
+    assert (paired.p_value, paired.median_diff) == (one.p_value, one.median_diff)
+    with pytest.raises(ValueError, match="one value per seed"):
+        compare(x, [1.0, 2.0])
+
+
+# --- comparisons.csv rows ------------------------------------------------------------------------
+
+
+def _records(
+    shift: float, *, pid_seeds=EVALUATION_SEEDS, noise: float = 0.001
+) -> list[dict[str, object]]:
+    rng = np.random.default_rng(5)
+    rows: list[dict[str, object]] = []
+    for s in EVALUATION_SEEDS:
+        for joint in (1, 2):
+            base = 1.0 + 0.1 * rng.normal()
+            rows.append(dict(scenario="max-load", controller="ckf-nnpid", joint=joint, seed=s,
+                             e_ss_deg=base, recovery_time_s=math.nan))  # fmt: skip
+            rows.append(dict(scenario="max-load", controller="nnpid-ac", joint=joint, seed=s,
+                             e_ss_deg=base + shift * joint + noise * rng.normal(),
+                             recovery_time_s=math.nan))  # fmt: skip
+    for s in pid_seeds:
+        for joint in (1, 2):
+            rows.append(dict(scenario="max-load", controller="pid", joint=joint, seed=s,
+                             e_ss_deg=0.9, recovery_time_s=math.nan))  # fmt: skip
+    return rows
+
+
+def test_comparison_rows_give_a_verdict_per_joint_and_baseline() -> None:
+    rows = comparison_rows(_records(-0.3, pid_seeds=(0,)))
+    assert all(tuple(r) == COMPARISON_COLUMNS for r in rows)
+    # recovery_time_s is NaN everywhere: it does not apply and gets no row
+    assert {r["metric"] for r in rows} == {"e_ss_deg"}
+    by = {(r["joint"], r["baseline"]): r for r in rows}
+    assert set(by) == {(1, "ckf-nnpid"), (2, "ckf-nnpid"), (1, "pid"), (2, "pid")}
+    # 0.3 and 0.6 lower than CKF-NNPID on every seed: better, Holm over the family of 4
+    for joint in (1, 2):
+        r = by[(joint, "ckf-nnpid")]
+        assert r["verdict"] == "better"
+        assert r["median_diff"] == pytest.approx(-0.3 * joint, abs=0.01)
+        assert r["p_value"] == pytest.approx(2.0 / 2**20, rel=1e-9)
+    # the deterministic PID (one seed) at 0.9: joint 2 (about 0.4) is better, joint 1
+    # (about 0.7) too; the Holm values are the family's
+    p = [r["p_value"] for r in rows]
+    np.testing.assert_allclose([r["p_holm"] for r in rows], holm(p), rtol=1e-12)
+    assert by[(2, "pid")]["verdict"] == "better"
+
+
+def test_comparison_rows_mark_a_worse_controller_and_equal_ones() -> None:
+    worse = comparison_rows(_records(+0.3), baselines=["ckf-nnpid"])
+    assert [r["verdict"] for r in worse] == ["worse", "worse"]
+    same = comparison_rows(_records(0.0, noise=0.0), baselines=["ckf-nnpid"])
+    assert [r["verdict"] for r in same] == ["indistinguishable", "indistinguishable"]
+
+
+def test_missing_values_count_as_worse_than_any_number() -> None:
+    records = _records(0.0, noise=0.0)
+    for r in records:  # NNPID-AC never settles on joint 1
+        if r["controller"] == "nnpid-ac" and r["joint"] == 1:
+            r["e_ss_deg"] = math.nan
+    rows = comparison_rows(records, baselines=["ckf-nnpid"])
+    j1 = next(r for r in rows if r["joint"] == 1)
+    assert j1["median_diff"] == math.inf and j1["verdict"] == "worse"
+
+
+def test_comparison_rows_refuse_unpaired_seeds_and_unknown_names() -> None:
+    with pytest.raises(ValueError, match="no run for seed"):
+        comparison_rows(_records(0.0, pid_seeds=EVALUATION_SEEDS[:5]))
+    with pytest.raises(ValueError, match="no rows for controller"):
+        comparison_rows(_records(0.0), controller="lqr")
+    with pytest.raises(ValueError, match="unknown metric"):
+        comparison_rows(_records(0.0), metrics=["happiness"])
+    duplicated = _records(0.0) + _records(0.0)[:1]
+    with pytest.raises(ValueError, match="two rows"):
+        comparison_rows(duplicated)
+
+
+def test_every_metrics_csv_column_has_a_direction() -> None:
+    assert set(METRIC_COLUMNS) <= set(LOWER_IS_BETTER)
