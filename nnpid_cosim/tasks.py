@@ -22,6 +22,9 @@ the tracking metrics apply to which scenario or task (NaN elsewhere).
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 import numpy as np
 
 from .blocks.references import QuinticMove, SineWave
@@ -35,6 +38,8 @@ __all__ = [
     "TASK_METRICS",
     "TRACKING_METRICS",
     "EVENT_TIMES",
+    "RECOVERY_AMPLITUDE",
+    "tracking_metric_rows",
 ]
 
 
@@ -112,3 +117,44 @@ EVENT_TIMES: dict[str, float] = {
     "disturbance": TorqueDisturbance().start,
     "payload-change": TASKS["payload-change"].payload_change.time,
 }
+
+#: Reference amplitude of the 2 % recovery band per joint (rad): the benchmark's step
+#: |q_ref - q0| (q0 hanging), the same band as the step's settling time, also for the
+#: payload change, which starts at q_ref and has no step of its own.
+RECOVERY_AMPLITUDE: tuple[float, ...] = tuple(np.abs(Q_REF - Q0_HANGING).tolist())
+
+
+def tracking_metric_rows(scenario: str, time: Any, r: Any, q: Any, u: Any) -> list[dict]:
+    """The :data:`TRACKING_METRICS` of one run, one dict per joint, NaN where they do not apply.
+
+    Parameters
+    ----------
+    scenario : str
+        A scenario or task name (a key of :data:`TASK_METRICS`; others get all NaN).
+    time : array_like (N,)
+        Sample times (s).
+    r, q : array_like (N, 4)
+        Reference and joint angles (rad).
+    u : array_like (N, 4)
+        Commands (V).
+
+    Errors are measured over the whole run; ``peak_deviation_deg`` and ``recovery_time_s``
+    from the event of :data:`EVENT_TIMES` on, in the band 2 % of :data:`RECOVERY_AMPLITUDE`.
+    """
+    from .analysis.tracking import tracking_row_deg
+
+    applies = TASK_METRICS.get(scenario, ())
+    t_event = EVENT_TIMES.get(scenario)
+    time, r, q, u = (np.asarray(a, dtype=float) for a in (time, r, q, u))
+    rows = []
+    for j in range(q.shape[1]):
+        row = tracking_row_deg(
+            time,
+            q[:, j],
+            r[:, j],
+            u[:, j],
+            t_event=t_event,
+            amplitude=RECOVERY_AMPLITUDE[j] if t_event is not None else None,
+        )
+        rows.append({k: (float(v) if k in applies else math.nan) for k, v in row.items()})
+    return rows  # fmt: skip

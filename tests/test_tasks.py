@@ -71,3 +71,23 @@ def test_tasks_are_found_by_name_and_the_tuning_variants_differ_from_them():
         )  # fmt: skip
     with pytest.raises(ValueError, match="tasks: small-step, point-to-point"):
         get_scenario("moon")
+
+
+def test_tracking_metrics_apply_where_they_suit_and_are_nan_elsewhere():
+    from nnpid_cosim.tasks import TRACKING_METRICS, tracking_metric_rows
+
+    run = run_scenario("payload-change", "pid-tuned", seed=0, t_end=4.0)
+    rows = tracking_metric_rows("payload-change", run.time, run.r, run.q, run.u)
+    assert [list(r) for r in rows] == [list(TRACKING_METRICS)] * 4
+    err = np.degrees(np.abs(run.q - run.r))
+    after = run.time >= 2.5
+    for j, row in enumerate(rows):
+        assert math.isnan(row["rms_error_deg"]) and math.isnan(row["max_abs_error_deg"])
+        assert row["peak_deviation_deg"] == pytest.approx(err[after, j].max())
+        assert row["tv_u_V"] == pytest.approx(np.abs(np.diff(run.u[:, j])).sum())
+    assert 0 < rows[1]["recovery_time_s"] < 1.5  # joint 2 leaves the 1.2 deg band, comes back
+    sine = run_scenario("sine-tracking", "pid-tuned", seed=0, t_end=1.0)
+    rows = tracking_metric_rows("sine-tracking", sine.time, sine.r, sine.q, sine.u)
+    e = np.degrees(sine.q - sine.r)
+    assert rows[2]["rms_error_deg"] == pytest.approx(np.sqrt(np.mean(e[:, 2] ** 2)))
+    assert math.isnan(rows[2]["peak_deviation_deg"]) and math.isnan(rows[2]["recovery_time_s"])
