@@ -51,8 +51,10 @@ class Metric:
         What it is, in one sentence.
     fmt : str
         Number format of the tables (``"{:.3f}"``).
-    value : callable
-        ``value(m)``: the metric of one joint's :class:`StepMetrics` in degrees.
+    value : callable or None
+        ``value(m)``: the metric of one joint's :class:`StepMetrics` in degrees; None for a
+        tracking metric, measured from the traces by
+        :func:`nnpid_cosim.tasks.tracking_metric_rows` (NaN where it does not apply).
     """
 
     name: str
@@ -61,7 +63,7 @@ class Metric:
     label: str
     meaning: str
     fmt: str
-    value: Callable[[StepMetrics], float]
+    value: Callable[[StepMetrics], float] | None
 
 
 _BUILTIN = (
@@ -83,6 +85,19 @@ _BUILTIN = (
     Metric("saturated_frac", "1", "saturated", "time at the 5 V limit (fraction of the run)",
            "fraction of the run with |u| at the drive limit", "{:.3f}",
            lambda m: m.saturated_frac),
+    # tracking metrics (nnpid_cosim.tasks.TASK_METRICS says where each applies)
+    Metric("rms_error_deg", "deg", "RMS e (deg)", "RMS tracking error (deg)",
+           "root mean square of r - y over the run", "{:.3f}", None),
+    Metric("max_abs_error_deg", "deg", "max abs e (deg)", "largest tracking error (deg)",
+           "largest |r - y| over the run", "{:.3f}", None),
+    Metric("peak_deviation_deg", "deg", "peak dev (deg)", "peak deviation after the event (deg)",
+           "largest |r - y| from the disturbance or payload change on", "{:.3f}", None),
+    Metric("recovery_time_s", "s", "Trec (s)", "recovery time (s)",
+           "from the event to the last exit from the 2 % band", "{:.3f}", None),
+    Metric("tv_u_V", "V", "TV(u) (V)", "total variation of u (V)",
+           "sum of |u[k+1] - u[k]| over the run", "{:.2f}", None),
+    Metric("rms_du_V", "V", "RMS du (V)", "RMS of the command change per sample (V)",
+           "root mean square of u[k+1] - u[k]", "{:.4f}", None),
 )  # fmt: skip
 
 #: Every metric, by column name, in column order.
@@ -104,9 +119,13 @@ def csv_row(metrics: StepMetrics) -> dict[str, float]:
     """The metric columns of one joint's metrics, in the order of :data:`METRICS`.
 
     ``metrics`` must already be in degrees (from :func:`step_metrics_deg` or
-    :func:`trace_metrics_deg`); each value in the unit of its :class:`Metric`.
+    :func:`trace_metrics_deg`); each value in the unit of its :class:`Metric`. The tracking
+    metrics (``value`` None) are NaN here: :func:`run_rows` measures them from the traces.
     """
-    return {name: float(metric.value(metrics)) for name, metric in METRICS.items()}
+    nan = float("nan")
+    return {
+        name: nan if m.value is None else float(m.value(metrics)) for name, m in METRICS.items()
+    }
 
 
 def trace_metrics_deg(
@@ -175,19 +194,27 @@ def run_rows(run: Any) -> list[dict[str, Any]]:
     ``u`` V, ``diverged``). Metrics follow :func:`step_metrics_deg` (degrees, seconds,
     percent, volts), the target of joint j being ``r[-1, j]`` and the start ``q[0, j]``. A
     diverged run's metrics are NaN: a partial trace has no steady state. So is a metric that
-    does not apply to the run (non-finite).
+    does not apply to the run (non-finite), and the columns that do not suit the scenario
+    (:data:`nnpid_cosim.tasks.TASK_METRICS`, :data:`nnpid_cosim.tasks.NOT_APPLICABLE`).
     """
+    from ..tasks import NOT_APPLICABLE, tracking_metric_rows
+
     nan = dict.fromkeys(METRICS, float("nan"))
     rows = []
     n_joints = np.shape(run.q)[1] if np.ndim(run.q) == 2 else 4
+    scenario = getattr(run, "scenario", None)
+    measured = not run.diverged and len(run.time) >= 2
+    tracking = tracking_metric_rows(scenario, run.time, run.r, run.q, run.u) if measured else []
     for j in range(n_joints):
         values = dict(nan)
-        if not run.diverged and len(run.time) >= 2:
+        if measured:
             m = step_metrics_deg(
                 run.time, run.q[:, j], float(run.r[-1, j]), y0_rad=float(run.q[0, j]),
                 u=run.u[:, j],
             )  # fmt: skip
             values.update(csv_row(m))
+            values.update(tracking[j])
+            values.update(dict.fromkeys(NOT_APPLICABLE.get(scenario, ()), float("nan")))
         rows.append(
             {
                 "joint": j + 1,

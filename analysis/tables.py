@@ -138,7 +138,9 @@ def _parse_bool(value: object) -> bool:
 
 
 def _normalise_row(row: Mapping[str, object], index: int) -> dict[str, object]:
-    missing = [c for c in COLUMNS if c not in row]
+    # the tracking columns came later: a table without them reads as NaN there
+    optional = {name for name, m in METRICS.items() if m.value is None}
+    missing = [c for c in COLUMNS if c not in row and c not in optional]
     if missing:
         raise ValueError(f"metrics row {index} lacks the column(s) {', '.join(missing)}")
     out: dict[str, object] = {}
@@ -150,7 +152,7 @@ def _normalise_row(row: Mapping[str, object], index: int) -> dict[str, object]:
         except (TypeError, ValueError) as exc:
             raise ValueError(f"metrics row {index}: {name} must be an integer") from exc
     for name in METRIC_COLUMNS:
-        raw = row[name]
+        raw = row.get(name)
         try:
             out[name] = float("nan") if raw in ("", None) else float(raw)  # type: ignore[arg-type]
         except (TypeError, ValueError) as exc:

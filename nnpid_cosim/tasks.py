@@ -40,6 +40,8 @@ __all__ = [
     "EVENT_TIMES",
     "RECOVERY_AMPLITUDE",
     "tracking_metric_rows",
+    "STEP_ONLY_METRICS",
+    "NOT_APPLICABLE",
 ]
 
 
@@ -158,3 +160,20 @@ def tracking_metric_rows(scenario: str, time: Any, r: Any, q: Any, u: Any) -> li
         )
         rows.append({k: (float(v) if k in applies else math.nan) for k, v in row.items()})
     return rows  # fmt: skip
+
+
+#: The step columns that only mean something for a step (NaN for a sine or a hold task).
+STEP_ONLY_METRICS: tuple[str, ...] = (
+    "e_ss_deg",
+    "peak_time_s",
+    "settling_time_s",
+    "overshoot_pct",
+    "rise_time_s",
+)
+
+#: Step columns that do not apply to a task (NaN there): the step-only ones for a task that
+#: is not a step, and the IAE to the final target for the sine (its target moves).
+NOT_APPLICABLE: dict[str, tuple[str, ...]] = {
+    "sine-tracking": (*STEP_ONLY_METRICS, "iae_deg_s"),
+    "payload-change": STEP_ONLY_METRICS,
+}

@@ -91,3 +91,17 @@ def test_tracking_metrics_apply_where_they_suit_and_are_nan_elsewhere():
     e = np.degrees(sine.q - sine.r)
     assert rows[2]["rms_error_deg"] == pytest.approx(np.sqrt(np.mean(e[:, 2] ** 2)))
     assert math.isnan(rows[2]["peak_deviation_deg"]) and math.isnan(rows[2]["recovery_time_s"])
+
+
+def test_metrics_rows_carry_the_tracking_columns_and_nan_where_they_do_not_apply():
+    from nnpid_cosim.analysis.registry import METRICS_CSV_COLUMNS, run_rows
+
+    hold = run_rows(run_scenario("payload-change", "pid-tuned", seed=0, t_end=3.0))
+    assert all(tuple(k for k in row if k in METRICS_CSV_COLUMNS) == METRICS_CSV_COLUMNS
+               for row in hold)  # fmt: skip
+    for col in ("e_ss_deg", "settling_time_s", "overshoot_pct", "rms_error_deg"):
+        assert math.isnan(hold[1][col])
+    assert hold[1]["peak_deviation_deg"] > 0.5 and hold[1]["iae_deg_s"] > 0
+    step = run_rows(run_scenario("no-load", "pid-tuned", seed=0, t_end=1.0))
+    assert math.isnan(step[0]["rms_error_deg"]) and math.isnan(step[0]["recovery_time_s"])
+    assert step[0]["tv_u_V"] > 0 and step[0]["settling_time_s"] > 0
