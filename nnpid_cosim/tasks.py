@@ -16,7 +16,8 @@ task               what happens                                                 
 :data:`TASKS` holds them (5 s each); :func:`nnpid_cosim.scenarios.get_scenario` finds them
 by name like the paper's four. :data:`TUNING_TASKS` are the variants that settings are
 tuned on (different targets, frequency, payload and timing, 3 s each, so that no evaluated
-task is the one tuned on), with the paper's no-load step. :data:`TASK_METRICS` says which of
+task is the one tuned on), with the paper's no-load step, all with 0.05 deg measurement
+noise. :data:`TASK_METRICS` says which of
 the tracking metrics apply to which scenario or task (NaN elsewhere).
 """
 
@@ -35,6 +36,7 @@ __all__ = [
     "TASKS",
     "TUNING_TASKS",
     "TUNING_DURATION",
+    "TUNING_NOISE_DEG",
     "TASK_METRICS",
     "TRACKING_METRICS",
     "EVENT_TIMES",
@@ -70,20 +72,31 @@ TASKS: dict[str, Scenario] = {
 #: Length of every tuning run (s): each task's transient is over well before.
 TUNING_DURATION: float = 3.0
 
-#: The tuning set: the paper's no-load step and a held-out variant of each task.
+#: Measurement noise of every tuning run (deg, white, seeded from the run's seed): the
+#: sensor-noise scenario's level. Without it a noise-free 1 ms loop rewards any gain, however
+#: high (a noise-free search ended at Kp 738 V/rad, Ki 3.7e4 V/(rad s) for the PID).
+TUNING_NOISE_DEG: float = 0.05
+
+#: The tuning set: the paper's no-load step and a held-out variant of each task, all with
+#: the measurement noise :data:`TUNING_NOISE_DEG`.
 TUNING_TASKS: dict[str, Scenario] = {
     s.name: s
     for s in (
-        Scenario("no-load", "no load (the paper's step, tuned on 3 s)", t_end=TUNING_DURATION),
+        Scenario("no-load-tune", "no load, the paper's step (3 s)", t_end=TUNING_DURATION,
+                 noise_sigma_deg=TUNING_NOISE_DEG),
         Scenario("small-step-tune", "no load, -5 deg step on every joint from rest, hanging",
-                 q_ref=tuple((Q0_HANGING - np.radians(5.0)).tolist()), t_end=TUNING_DURATION),
+                 q_ref=tuple((Q0_HANGING - np.radians(5.0)).tolist()), t_end=TUNING_DURATION,
+                 noise_sigma_deg=TUNING_NOISE_DEG),
         Scenario("point-to-point-tune", "no load, quintic hanging -> [-30,-45,45,-30] deg in 1 s",
                  q_ref=_pose((-30.0, -45.0, 45.0, -30.0)), reference=QuinticMove(duration=1.0),
-                 t_end=TUNING_DURATION),
+                 t_end=TUNING_DURATION,
+                 noise_sigma_deg=TUNING_NOISE_DEG),
         Scenario("sine-tracking-tune", "no load, 10 deg 0.7 Hz sine about q_ref from rest there",
-                 q0=_TARGET, reference=SineWave(10.0, 0.7), t_end=TUNING_DURATION),
+                 q0=_TARGET, reference=SineWave(10.0, 0.7), t_end=TUNING_DURATION,
+                 noise_sigma_deg=TUNING_NOISE_DEG),
         Scenario("payload-change-tune", "holding q_ref, payload 0 -> 1.5 kg at 1.5 s",
-                 q0=_TARGET, payload_change=PayloadChangeFault(1.5, 1.5), t_end=TUNING_DURATION),
+                 q0=_TARGET, payload_change=PayloadChangeFault(1.5, 1.5), t_end=TUNING_DURATION,
+                 noise_sigma_deg=TUNING_NOISE_DEG),
     )
 }  # fmt: skip
 

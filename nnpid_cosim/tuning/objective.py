@@ -18,8 +18,8 @@ a shorter run). A diverged or failed run, or one with a non-finite sample, costs
         \\min\\Big(\\frac{\\max_{s} J_T(s)}{J_T^{\\mathrm{ref}}},\\ \\mathrm{INFEASIBLE}\\Big)
         \\Big)^{1/|\\mathcal T|},
 
-the worst seed of each task, divided by the cost :math:`J_T^{ref}` of the fixed SIMC PID
-(``pid-tuned``, deterministic) on the same task, and the geometric mean of these ratios over
+the worst seed of each task, divided by the worst cost :math:`J_T^{ref}` of the fixed SIMC
+PID (``pid-tuned``) on the same task and seeds, and the geometric mean of these ratios over
 the tasks: F = 1 is "as good as SIMC", halving the cost of any one task lowers F by the same
 factor, and no task dominates because of its size (a 90 deg step has a hundred times the IAE
 of a 5 deg step) or because SIMC happens to be very good on it. Smaller is better.
@@ -125,17 +125,25 @@ def task_costs(
 
 
 def reference_costs(
-    tasks: Sequence[Scenario], *, t_end: float | None = None, executor: Executor | None = None
+    tasks: Sequence[Scenario],
+    seeds: Sequence[int],
+    *,
+    t_end: float | None = None,
+    executor: Executor | None = None,
 ) -> dict[str, float]:
-    """:math:`J_T^{ref}` per task: the cost of ``pid-tuned`` (deterministic: one seed)."""
+    """:math:`J_T^{ref}` per task: the worst cost of ``pid-tuned`` over ``seeds`` (one seed
+    when no task has measurement noise: the controller is deterministic)."""
     from ..controllers import controller_settings
 
-    costs = task_costs("pid-tuned", controller_settings(REFERENCE_CONTROLLER), tasks, [0],
+    seeds = seeds if any(t.noise_sigma_deg > 0 for t in tasks) else seeds[:1]
+    costs = task_costs("pid-tuned", controller_settings(REFERENCE_CONTROLLER), tasks, seeds,
                        t_end=t_end, executor=executor)  # fmt: skip
-    for name, (cost,) in costs.items():
-        if not (math.isfinite(cost) and cost > 0):
-            raise RuntimeError(f"the reference {REFERENCE_CONTROLLER} has cost {cost} on {name}")
-    return {name: c[0] for name, c in costs.items()}
+    for name, per_seed in costs.items():
+        if not all(math.isfinite(c) and c > 0 for c in per_seed):
+            raise RuntimeError(
+                f"the reference {REFERENCE_CONTROLLER} has costs {per_seed} on {name}"
+            )
+    return {name: max(c) for name, c in costs.items()}
 
 
 def objective_value(

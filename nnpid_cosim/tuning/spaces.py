@@ -116,8 +116,9 @@ class SearchSpace:
     fixed : mapping
         Settings passed unchanged to every trial.
     seeded : bool
-        Whether the run depends on the seed (random initial weights). A controller that does
-        not is evaluated once per task (its five seeds would give the same run).
+        Whether the controller depends on the seed (random initial weights). One that does
+        not is evaluated once per task when no tuning task has measurement noise (its five
+        seeds would give the same run).
     """
 
     controller: str

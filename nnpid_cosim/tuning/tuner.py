@@ -108,7 +108,8 @@ def _simulation_evaluator(
     t_end: float | None,
     executor,
 ) -> Evaluator:
-    run_seeds = seeds if space.seeded else seeds[:1]
+    noisy = any(t.noise_sigma_deg > 0 for t in tasks)  # the noise is drawn from the seed
+    run_seeds = seeds if space.seeded or noisy else seeds[:1]
 
     def evaluate(params: dict[str, Any]) -> tuple[float, dict[str, float]]:
         costs = obj.task_costs(space.base, obj.space_kwargs(space, params), tasks, run_seeds,
@@ -214,7 +215,7 @@ def tune(
             study.set_user_attr("config", config)
             study.set_user_attr("bounds", space.bounds())
             study.set_user_attr("widenings", [])
-            reference = {} if evaluate else obj.reference_costs(tasks, t_end=t_end,
+            reference = {} if evaluate else obj.reference_costs(tasks, seeds, t_end=t_end,
                                                                 executor=executor)  # fmt: skip
             study.set_user_attr("reference_costs", reference)
         study = _study(db, controller)
