@@ -287,6 +287,7 @@ SCENARIOS: dict[str, Scenario] = {
     )
 }
 
+
 def get_scenario(name: str | Scenario) -> Scenario:
     """Look a scenario up by name (a :class:`Scenario` is returned as it is)."""
     if isinstance(name, Scenario):

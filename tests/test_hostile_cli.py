@@ -90,7 +90,7 @@ def test_unknown_options_of_every_command_are_usage_errors(capsys):
         (["--seeds", "0"], "nnpid-cosim reproduce: error: --seeds must be >= 1, got 0"),
         (["--jobs", "0"], "nnpid-cosim reproduce: error: --jobs must be >= 1, got 0"),
         (["--controllers", "pid,lqr"], "nnpid-cosim reproduce: error: unknown controller(s) lqr; "
-         "accepted: pid, pid-tuned, nnpid, ckf-nnpid, nnpid-ac, nnpid-ac-stroud"),
+         "accepted: pid, pid-tuned, nnpid, ckf-nnpid, nnpid-ac, nnpid-ac-stroud, pid-search"),
         (["--scenarios", "moon"], "nnpid-cosim reproduce: error: unknown scenario(s) moon; "
          "accepted: no-load, disturbance, max-load, sensor-noise"),
         (["--plant", "lego"], "nnpid-cosim reproduce: error: argument --plant: invalid choice: "

@@ -10,6 +10,7 @@ import pytest
 
 from nnpid_cosim.cli import main
 from nnpid_cosim.controllers import CONTROLLERS
+from nnpid_cosim.scenarios import with_overrides
 from nnpid_cosim.tasks import TUNING_TASKS
 from nnpid_cosim.tuning import (
     INFEASIBLE,
@@ -65,9 +66,14 @@ def test_unseeded_controllers_do_not_depend_on_the_seed(name):
     assert not space.seeded
     kwargs = {p.name: (p.low * p.high) ** 0.5 if isinstance(p, Parameter) else p.choices[0]
               for p in space.parameters}  # fmt: skip
-    costs = task_costs(space.base, {**space.fixed, **kwargs}, TINY[:1], [0, 3], t_end=0.3)
-    a, b = costs["small-step-tune"]
+    quiet = with_overrides(TINY[0], noise_sigma_deg=0.0)
+    a, b = task_costs(space.base, {**space.fixed, **kwargs}, [quiet], [0, 3], t_end=0.3)[
+        "small-step-tune"
+    ]
     assert a == b and math.isfinite(a)
+    # with the tuning noise the seed draws the noise: the runs differ
+    noisy = task_costs(space.base, {**space.fixed, **kwargs}, TINY[:1], [0, 3], t_end=0.3)
+    assert TINY[0].noise_sigma_deg > 0 and len(set(noisy["small-step-tune"])) == 2
 
 
 def test_tuning_is_deterministic_for_a_seed(tmp_path):
@@ -159,3 +165,27 @@ def test_an_existing_study_needs_resume(capsys, tmp_path):
     (tmp_path / "nnpid" / "study.sqlite3").write_bytes(b"")
     assert main(["tune", "--controller", "nnpid", "--budget", "2", "--out", str(tmp_path)]) == 2
     assert "study.sqlite3 exists: pass --resume to continue it" in capsys.readouterr().err
+
+
+def test_the_registered_settings_are_the_best_trials_of_one_tuning_run():
+    from nnpid_cosim.controllers import controller_settings, settings
+    from nnpid_cosim.tuning import TUNING_JSON, registered
+
+    assert TUNING_JSON == settings.TUNING_JSON
+    records = registered()
+    assert set(records) == set(SEARCH_SPACES)
+    budgets = {r["budget"] for r in records.values()}
+    configs = {json.dumps({k: v for k, v in r["config"].items() if k != "controller"})
+               for r in records.values()}  # fmt: skip
+    assert len(budgets) == 1 and len(configs) == 1  # one budget, one protocol for the four
+    for name, r in records.items():
+        assert r["n_trials"] == r["budget"] == len(r["trials"])
+        assert r["config"]["seeds"] == [0, 1, 2, 3, 4]
+        best = min(r["trials"], key=lambda t: t["value"])
+        assert (best["number"], best["value"]) == (r["best_trial"], r["best_value"])
+        assert r["settings"] == {**SEARCH_SPACES[name].fixed, **best["params"]}
+        stored = controller_settings(name)
+        if name == "pid-search":
+            assert stored == {k: best["params"][k] for k in ("kp", "ki", "kd")}
+        else:
+            assert stored == r["settings"] and stored["kd_projection"] is True

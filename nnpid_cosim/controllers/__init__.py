@@ -12,15 +12,16 @@ maps the names used by the scenarios and the command line to configured instance
 ``ckf-nnpid``             :class:`HybridCKFNNPID` (third-degree CKF, innovation from e)
 ``nnpid-ac``              :class:`NNPIDAC`, Jia's fifth-degree rule with the guard
 ``nnpid-ac-stroud``       :class:`NNPIDAC` with the positive Stroud 5-3 rule (ablation)
+``pid-search``            :class:`PID` with the tuner's gains (``settings.PID_SEARCH_GAINS``)
 ========================  =================================================================
 
 Every controller's sample step is also one CasADi function (:func:`controller_law`, the
 package :mod:`~nnpid_cosim.controllers.laws`), which the blocks run compiled to C by default;
 ``backend="numpy"`` selects the numpy reference (``_compute``).
 
-The learning controllers use the hyperparameters stored in
-:mod:`~nnpid_cosim.controllers.settings` (chosen by ``scripts/tune_learning_controllers.py``
-on ``no-load`` with seeds 0-4).
+``pid-search`` and the learning controllers use the settings stored in
+:mod:`~nnpid_cosim.controllers.settings` (chosen by ``nnpid-cosim tune``, the same budget and
+objective for the four, on the tuning tasks with seeds 0-4).
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from .laws import ControlLaw, LawParameter, LawState, controller_law, law_of
 from .nnpid import GradientNNPID
 from .nnpid_ac import NNPIDAC, PAPER_LITERAL
 from .pid import PAPER_GAINS, PID, simc_pid_gains
-from .settings import LEARNING_SETTINGS, PID_TUNED_GAINS
+from .settings import LEARNING_SETTINGS, PID_SEARCH_GAINS, PID_TUNED_GAINS
 
 __all__ = [
     "CONTROLLERS",
@@ -65,6 +66,7 @@ CONTROLLERS: dict[str, tuple[Callable[..., JointController], str]] = {
     "ckf-nnpid": (HybridCKFNNPID, "PID-like network, third-degree CKF weight estimation"),
     "nnpid-ac": (NNPIDAC, "NNPID-AC, fifth-degree SRCKF (Jia rule, guarded) actor-critic"),
     "nnpid-ac-stroud": (NNPIDAC, "NNPID-AC with the positive Stroud 5-3 rule (ablation)"),
+    "pid-search": (PID, "discrete PID, gains found by the tuner (nnpid-cosim tune)"),
 }
 
 
@@ -78,6 +80,8 @@ def controller_settings(name: str) -> dict:
         return {}
     if name == "pid-tuned":
         return {k: tuple(v) for k, v in PID_TUNED_GAINS.items()}
+    if name == "pid-search":
+        return dict(PID_SEARCH_GAINS)
     if name == "nnpid-ac-stroud":
         return {**LEARNING_SETTINGS["nnpid-ac"], "rule": "stroud53"}
     return dict(LEARNING_SETTINGS[name])

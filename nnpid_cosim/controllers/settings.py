@@ -1,6 +1,4 @@
-"""The stored settings of the registered controllers (``pid-tuned`` and the learners).
-
-Written by ``scripts/tune_learning_controllers.py``; do not edit by hand -- rerun the script.
+"""The stored settings of the registered controllers (``pid-tuned``, ``pid-search``, learners).
 
 ``PID_TUNED_GAINS``
     SIMC gains (:func:`~nnpid_cosim.controllers.pid.simc_pid_gains`) for the per-joint
@@ -8,15 +6,30 @@ Written by ``scripts/tune_learning_controllers.py``; do not edit by hand -- reru
     (``joint_transfer_function(ArmParameters(), j, include_inductance=False)``, load inertia
     at the reference pose), with :math:`\\tau_c` = ``PID_TUNED_TAU_C`` and
     :math:`\\theta = T_s/2`.
-``LEARNING_SETTINGS``
-    One set of hyperparameters per learning controller, fixed for all joints and scenarios,
-    chosen on the ``no-load`` benchmark with seeds 0-4 only (see the script's docstring for
-    the grid and the objective).
+``PID_SEARCH_GAINS``, ``LEARNING_SETTINGS``
+    The gains of ``pid-search`` and one set of hyperparameters per learning controller,
+    fixed for all joints and scenarios, read from ``nnpid_cosim/data/tuning.json``: the
+    record of one run of ``nnpid-cosim tune --controller all --register`` (the same budget,
+    objective, tuning tasks and seeds 0-4 for the four; :mod:`nnpid_cosim.tuning`). Do not
+    edit it by hand: rerun the command.
+``TUNING_RECORD``
+    Per tuned controller: the budget, the best objective value and the bounds the search
+    widened, from the same file.
 """
 
 from __future__ import annotations
 
-__all__ = ["PID_TUNED_TAU_C", "PID_TUNED_GAINS", "LEARNING_SETTINGS", "TUNING_RECORD"]
+import json
+from pathlib import Path
+
+__all__ = [
+    "PID_TUNED_TAU_C",
+    "PID_TUNED_GAINS",
+    "PID_SEARCH_GAINS",
+    "LEARNING_SETTINGS",
+    "TUNING_JSON",
+    "TUNING_RECORD",
+]
 
 #: SIMC closed-loop time constant of ``pid-tuned`` (s)
 PID_TUNED_TAU_C = 0.05
@@ -28,37 +41,29 @@ PID_TUNED_GAINS = {
     "kp": (32.1986739701872, 32.23398210422212, 31.63704602521449, 31.45823876373904),
 }
 
-#: hyperparameters per learning controller (keyword arguments of its class)
-LEARNING_SETTINGS: dict[str, dict] = {
-    "ckf-nnpid": {"kappa": 100.0, "kd_projection": True, "q": 1e-06, "r": 100.0},
-    "nnpid": {"eta_hidden": 0.0, "eta_out": 10.0, "jacobian": "fixed"},
-    "nnpid-ac": {"horizon": 10.0, "kappa": 5.0, "kd_projection": True, "q": 0.0001},
+#: the registered tuning record (written by ``nnpid-cosim tune --register``)
+TUNING_JSON: Path = Path(__file__).resolve().parents[1] / "data" / "tuning.json"
+
+_TUNED: dict[str, dict] = json.loads(TUNING_JSON.read_text())["controllers"]
+
+#: gains of ``pid-search``, the same on every joint: Kp (V/rad), Ki (V/(rad s)), Kd (V s/rad)
+PID_SEARCH_GAINS: dict[str, float] = {
+    k: float(_TUNED["pid-search"]["settings"][k]) for k in ("kp", "ki", "kd")
 }
 
-#: what the tuning script saw for the chosen settings (no-load, seeds 0-4)
-TUNING_RECORD: dict[str, dict] = {
-    "ckf-nnpid": {
-        "max_total_iae_deg_s": 30.227,
-        "score": 31.8793,
-        "worst_chatter_V": 0.0,
-        "worst_final_error_deg": 0.1374,
-    },
-    "nnpid": {
-        "max_total_iae_deg_s": 31.0815,
-        "score": 32.6615,
-        "worst_chatter_V": 0.0001,
-        "worst_final_error_deg": 0.0699,
-    },
-    "nnpid-ac": {
-        "max_total_iae_deg_s": 31.5422,
-        "score": 31.6983,
-        "worst_chatter_V": 0.0,
-        "worst_final_error_deg": 0.0289,
-    },
-    "nnpid-ac-stroud": {
-        "max_total_iae_deg_s": 31.3933,
-        "score": 31.8874,
-        "worst_chatter_V": 0.0,
-        "worst_final_error_deg": 0.0325,
-    },
+#: hyperparameters per learning controller (keyword arguments of its class)
+LEARNING_SETTINGS: dict[str, dict] = {
+    name: dict(_TUNED[name]["settings"]) for name in ("nnpid", "ckf-nnpid", "nnpid-ac")
 }
+
+#: per tuned controller: budget (trials), best objective value, trial, bounds widened
+TUNING_RECORD: dict[str, dict] = {
+    name: {
+        "budget": r["budget"],
+        "best_value": r["best_value"],
+        "best_trial": r["best_trial"],
+        "bounds_hit": [f"{h['param']} {h['side']} {h['old']:g} -> {h['new']:g}"
+                       for h in r["bounds_hit"]],
+    }
+    for name, r in _TUNED.items()
+}  # fmt: skip
