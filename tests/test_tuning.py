@@ -160,6 +160,14 @@ def test_bad_arguments_are_usage_errors(capsys, tmp_path, argv, message):
     assert "Traceback" not in err and message in err
 
 
+def test_resuming_with_other_seeds_is_a_usage_error(capsys, tmp_path):
+    tune("pid-search", 1, tmp_path, evaluate=_Counting())
+    argv = ["tune", "--controller", "pid-search", "--budget", "2", "--out", str(tmp_path)]
+    assert main([*argv, "--resume", "--seeds", "0,1"]) == 2
+    err = capsys.readouterr().err
+    assert "was made with other settings" in err and "same --seed and --seeds" in err
+
+
 def test_an_existing_study_needs_resume(capsys, tmp_path):
     (tmp_path / "nnpid").mkdir()
     (tmp_path / "nnpid" / "study.sqlite3").write_bytes(b"")

@@ -58,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
     """Entry point of ``nnpid-cosim tune``."""
     from ..cli import UsageError
     from ..tuning import SEARCH_SPACES, check_seeds, register, tune
+    from ..tuning.tuner import StudyMismatchError
 
     if args.controller == "all":
         controllers = list(SEARCH_SPACES)
@@ -83,10 +84,13 @@ def run(args: argparse.Namespace) -> int:
     for name in controllers:
         if args.resume and not (out / name / "study.sqlite3").exists():
             raise UsageError(f"nothing to resume: {out / name / 'study.sqlite3'} does not exist")
-        records[name] = tune(
-            name, args.budget, out, resume=args.resume, jobs=args.jobs, seed=args.seed,
-            seeds=seeds, progress=lambda line: print(line, file=sys.stderr, flush=True),
-        )  # fmt: skip
+        try:
+            records[name] = tune(
+                name, args.budget, out, resume=args.resume, jobs=args.jobs, seed=args.seed,
+                seeds=seeds, progress=lambda line: print(line, file=sys.stderr, flush=True),
+            )  # fmt: skip
+        except StudyMismatchError as exc:
+            raise UsageError(f"{exc} (resume with the same --seed and --seeds)") from None
         r = records[name]
         hits = ", ".join(f"{h['param']} {h['side']} {h['old']:g} -> {h['new']:g}"
                          for h in r["bounds_hit"]) or "none"  # fmt: skip

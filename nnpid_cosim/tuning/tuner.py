@@ -33,10 +33,15 @@ from ..scenarios import Scenario
 from . import objective as obj
 from .spaces import EDGE_FRACTION, WIDEN_FACTOR, Choice, Parameter, SearchSpace, get_space
 
-__all__ = ["N_STARTUP_TRIALS", "check_seeds", "tune", "widen_bounds"]
+__all__ = ["N_STARTUP_TRIALS", "StudyMismatchError", "check_seeds", "tune", "widen_bounds"]
 
 #: Random (startup) trials before TPE models the history, the same for every controller.
 N_STARTUP_TRIALS: int = 10
+
+
+class StudyMismatchError(ValueError):
+    """A study to resume was made with other settings (sampler seed, seeds, tasks)."""
+
 
 Evaluator = Callable[[dict[str, Any]], tuple[float, dict[str, float]]]
 
@@ -215,13 +220,16 @@ def tune(
             study.set_user_attr("config", config)
             study.set_user_attr("bounds", space.bounds())
             study.set_user_attr("widenings", [])
+        study = _study(db, controller)
+        if study.user_attrs.get("config") != config:
+            made = study.user_attrs.get("config")
+            raise StudyMismatchError(
+                f"{db} was made with other settings: {made}; asked for {config}"
+            )
+        if "reference_costs" not in study.user_attrs:  # also after an interrupted start
             reference = {} if evaluate else obj.reference_costs(tasks, seeds, t_end=t_end,
                                                                 executor=executor)  # fmt: skip
             study.set_user_attr("reference_costs", reference)
-        study = _study(db, controller)
-        if study.user_attrs.get("config") != config:
-            raise ValueError(f"{db} was made with other settings: {study.user_attrs.get('config')}"
-                             f"; asked for {config}")  # fmt: skip
         for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
             study.tell(t.number, state=optuna.trial.TrialState.FAIL)  # interrupted: sample anew
         if evaluate is None:
