@@ -18,8 +18,10 @@ A mutant is
 - **timeout** when the tests run longer than ``--timeout`` seconds (counted as killed, as
   a hanging test is a detected change, and listed separately).
 
-The score is killed / (killed + survived). Not part of CI: it runs the named test files once
-per mutant (about 20 minutes for the whole set on a 2-core machine).
+The score is killed / (killed + survived). Before the mutants, the union of their test files
+is run once on the unmutated copy, and the script stops if that fails (every mutant would
+look killed); ``--skip-pristine`` skips this. Not part of CI: it runs the named test files
+once per mutant (see ``docs/mutation.md`` for the time it takes).
 
 Usage::
 
@@ -150,9 +152,9 @@ MUTANTS: tuple[Mutant, ...] = (
            "[(16 - _S6) / 36, (16 + _S6) / 36, 1 / 9],",
            "[(16 - _S6) / 36, (16 + _S6) / 36, 1 / 8],", ("tests/test_plant.py",),
            "Radau IIA Butcher matrix entry a33"),
-    Mutant("radau-node", "plants/stepping.py", "RADAU_C = np.array([(4 - _S6) / 10,",
-           "RADAU_C = np.array([(4 - _S6) / 9,", ("tests/test_plant.py",),
-           "Radau IIA first node"),
+    Mutant("radau-a12", "plants/stepping.py", "(296 - 169 * _S6) / 1800,",
+           "(296 - 168 * _S6) / 1800,", ("tests/test_plant.py",),
+           "Radau IIA Butcher matrix entry a12 off by 0.0014"),
     # --- blocks, scenarios, FMU import -----------------------------------------------------
     Mutant("event-time", "nnpid_cosim/blocks/_util.py",
            "return t >= t_event - TIME_TOLERANCE * max(1.0, abs(t_event))",
@@ -168,6 +170,24 @@ MUTANTS: tuple[Mutant, ...] = (
            "if stat.S_ISLNK(info.external_attr >> 16):",
            "if stat.S_ISLNK(info.external_attr >> 17):", ("tests/test_hostile_fmu.py",),
            "symbolic links in an FMU archive accepted"),
+    # --- evaluation statistics -------------------------------------------------------------
+    Mutant("recovery-band", "analysis/tracking.py", "RECOVERY_BAND: float = 0.02",
+           "RECOVERY_BAND: float = 0.05", ("tests/test_tracking.py",),
+           "recovery band 2 % -> 5 % of the amplitude"),
+    Mutant("holm-step-down", "analysis/statistics.py",
+           "stepped = np.maximum.accumulate((m - np.arange(m)) * p[order])",
+           "stepped = (m - np.arange(m)) * p[order]", ("tests/test_statistics.py",),
+           "Holm without the running maximum"),
+    Mutant("bootstrap-level", "analysis/statistics.py",
+           "lo_k = max(1, math.ceil(n_resamples * alpha / 2.0 - 1e-9))",
+           "lo_k = max(1, math.ceil(n_resamples * alpha - 1e-9))", ("tests/test_statistics.py",),
+           "lower bootstrap bound at the 5 % point"),
+    Mutant("one-sided-test", "analysis/statistics.py", 'alternative="two-sided"',
+           'alternative="less"', ("tests/test_statistics.py",), "one-sided signed-rank test"),
+    Mutant("verdict-direction", "analysis/statistics.py",
+           'return "better" if lower == lower_is_better else "worse"',
+           'return "worse" if lower == lower_is_better else "better"',
+           ("tests/test_statistics.py",), "better and worse swapped"),
     # --- sweep ------------------------------------------------------------------------------
     Mutant("resume", "nnpid_cosim/sweep/engines.py",
            "todo = [c for c in configs if c.run_id not in done]", "todo = list(configs)",
@@ -278,11 +298,32 @@ def _check_imports_from_copy(pristine: Path) -> None:
         )
 
 
+def _check_pristine_passes(pristine: Path, selected: list[Mutant], timeout: float) -> None:
+    """Refuse to score if the tests fail without a mutant (every mutant would look killed)."""
+    files = sorted({t for m in selected for t in m.tests if (pristine / t).is_file()})
+    env = dict(os.environ, PYTHONPATH=str(pristine), PYTHONDONTWRITEBYTECODE="1")
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-o",
+           "addopts=", *files]  # fmt: skip
+    started = time.perf_counter()
+    proc = subprocess.run(
+        cmd, cwd=pristine, env=env, capture_output=True, text=True, timeout=len(files) * timeout
+    )
+    tail = (proc.stdout.strip().splitlines() or [""])[-1]
+    if proc.returncode != 0:
+        raise SystemExit(f"the unmutated tests fail, so no mutant can be scored: {tail}")
+    print(f"unmutated: {len(files)} test files pass ({time.perf_counter() - started:.0f} s)")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", help="mutants to run (default all)")
     parser.add_argument("--list", action="store_true", help="list the mutants, run nothing")
     parser.add_argument("--timeout", type=float, default=900.0, help="per mutant (s)")
+    parser.add_argument(
+        "--skip-pristine",
+        action="store_true",
+        help="do not first run the selected mutants' test files on the unmutated copy",
+    )
     args = parser.parse_args(argv)
 
     known = {m.name: m for m in MUTANTS}
@@ -302,6 +343,8 @@ def main(argv: list[str] | None = None) -> int:
         pristine = Path(tmp) / "repo"
         _copy_tree(REPO, pristine, _tracked_files(REPO))
         _check_imports_from_copy(pristine)
+        if not args.skip_pristine:
+            _check_pristine_passes(pristine, selected, args.timeout)
         for i, m in enumerate(selected, 1):
             stale = _is_stale(m, pristine)
             if stale:
