@@ -74,6 +74,21 @@ def test_bootstrap_interval_covers_the_true_median_about_95_percent_of_the_time(
     assert 0.91 <= covered / n_reps <= 0.99
 
 
+def test_bootstrap_interval_matches_the_exact_bootstrap_distribution() -> None:
+    # for n odd the bootstrap median is an order statistic x_(j) of the sample, with
+    # P(median* <= x_(j)) = P(Binomial(n, j / n) >= (n + 1) / 2). For n = 17 that is 0.0082
+    # at j = 4 and 0.0356 at j = 5, 0.9644 at j = 12 and 0.9918 at j = 13: the 2.5 % and
+    # 97.5 % points are x_(5) and x_(13), 0.0106 (7 Monte Carlo sd at B = 10,000) from a jump
+    n = 17
+    cdf = [stats.binom.sf((n + 1) // 2 - 1, n, j / n) for j in (4, 5, 12, 13)]
+    np.testing.assert_allclose(cdf, [0.0082, 0.0356, 0.9644, 0.9918], atol=1e-4)
+    x = np.exp(np.linspace(0.0, 2.0, n))[::-1]  # distinct values, given unsorted
+    ordered = np.sort(x)
+    for seed in (0, 1, 2):
+        ci = bootstrap_median_ci(x, seed=seed)
+        assert (ci.low, ci.median, ci.high) == (ordered[4], ordered[8], ordered[12])
+
+
 def test_bootstrap_interval_is_seeded_and_brackets_the_median() -> None:
     x = np.arange(20.0) ** 1.5
     a = bootstrap_median_ci(x, seed=3)
