@@ -76,11 +76,11 @@ def test_the_optimum_is_bang_bang_at_the_voltage_limit(solved) -> None:
     # a minimum-time optimum uses the whole command range: some joint sits at the limit
     # (5 V, independent of the module) to within the solver's tolerance, not just inside it
     assert np.max(np.abs(solved.u)) == pytest.approx(5.0, abs=1e-6)
-    # and for most of the move: the time-critical joints 2 and 3 (60 deg each) are at the
-    # limit on more than half of the mesh intervals' total width
+    # and for almost all of the move: the time-critical joints 2 and 3 (60 deg each) are at
+    # the limit for more than 90 % of T_min (97-99.5 % with the default mesh)
     widths = np.diff(solved.t_mesh)
     at_limit = np.abs(solved.u[:, 1:3]) > 5.0 - 1e-4
-    assert np.all(widths @ at_limit > 0.5 * solved.t_min)
+    assert np.all(widths @ at_limit > 0.9 * solved.t_min)
 
 
 def test_t_min_agrees_with_a_solve_on_a_finer_mesh(solutions) -> None:
