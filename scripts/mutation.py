@@ -255,6 +255,13 @@ def _is_stale(mutant: Mutant, root: Path) -> str | None:
     return None
 
 
+def _summary(stdout: str) -> str:
+    """pytest's last line, and the first failed test's name if any."""
+    lines = stdout.strip().splitlines() or [""]
+    failed = next((ln.split(" - ")[0] for ln in lines if ln.startswith(("FAILED", "ERROR"))), "")
+    return f"{lines[-1]}  {failed}".rstrip()
+
+
 def run_mutant(mutant: Mutant, pristine: Path, timeout: float) -> tuple[str, float, str]:
     """Apply one mutant to a fresh copy of ``pristine`` and run its tests."""
     started = time.perf_counter()
@@ -273,7 +280,7 @@ def run_mutant(mutant: Mutant, pristine: Path, timeout: float) -> tuple[str, flo
             )
         except subprocess.TimeoutExpired:
             return "timeout", time.perf_counter() - started, ""
-        tail = (proc.stdout.strip().splitlines() or [""])[-1]
+        tail = _summary(proc.stdout)
         status = "survived" if proc.returncode == 0 else "killed"
         if proc.returncode == 5:  # no tests collected: the mutant's test list is wrong
             status = "stale"
@@ -308,7 +315,7 @@ def _check_pristine_passes(pristine: Path, selected: list[Mutant], timeout: floa
     proc = subprocess.run(
         cmd, cwd=pristine, env=env, capture_output=True, text=True, timeout=len(files) * timeout
     )
-    tail = (proc.stdout.strip().splitlines() or [""])[-1]
+    tail = _summary(proc.stdout)
     if proc.returncode != 0:
         raise SystemExit(f"the unmutated tests fail, so no mutant can be scored: {tail}")
     print(f"unmutated: {len(files)} test files pass ({time.perf_counter() - started:.0f} s)")
