@@ -219,7 +219,9 @@ class _Finder:
             if name == pkg or name.startswith(pkg + "."):
                 rest = name[len(pkg):].lstrip(".").split(".") if name != pkg else []
                 base = os.path.join(_root, folder, *rest)
-                if os.path.isdir(base):
+                # as Python's own order: a package, then a module (fmus/build.py beside the
+                # fmus/build/ output folder is the module)
+                if os.path.isfile(os.path.join(base, "__init__.py")):
                     return importlib.util.spec_from_file_location(
                         name, os.path.join(base, "__init__.py"),
                         submodule_search_locations=[base])
