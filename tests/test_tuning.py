@@ -197,3 +197,14 @@ def test_the_registered_settings_are_the_best_trials_of_one_tuning_run():
             assert stored == {k: best["params"][k] for k in ("kp", "ki", "kd")}
         else:
             assert stored == r["settings"] and stored["kd_projection"] is True
+
+
+@pytest.mark.parametrize("name", ["pid-search", "nnpid-ac"])
+def test_the_registered_best_value_is_reproduced_by_the_objective(name):
+    from nnpid_cosim.tuning import registered
+
+    record = registered()[name]
+    space = SEARCH_SPACES[name]
+    costs = task_costs(space.base, record["settings"], list(TUNING_TASKS.values()), [0, 1, 2, 3, 4])
+    value, _ = objective_value(costs, record["reference_costs"])
+    assert value == pytest.approx(record["best_value"], rel=1e-9)
