@@ -204,7 +204,11 @@ def run_rows(run: Any) -> list[dict[str, Any]]:
     n_joints = np.shape(run.q)[1] if np.ndim(run.q) == 2 else 4
     scenario = getattr(run, "scenario", None)
     measured = not run.diverged and len(run.time) >= 2
-    tracking = tracking_metric_rows(scenario, run.time, run.r, run.q, run.u) if measured else []
+    tracking = (
+        tracking_metric_rows(scenario, run.time, run.r, run.q, run.u,
+                             tau_d=getattr(run, "tau_d", None))
+        if measured else []
+    )  # fmt: skip
     for j in range(n_joints):
         values = dict(nan)
         if measured:

@@ -139,7 +139,9 @@ EVENT_TIMES: dict[str, float] = {
 RECOVERY_AMPLITUDE: tuple[float, ...] = tuple(np.abs(Q_REF - Q0_HANGING).tolist())
 
 
-def tracking_metric_rows(scenario: str, time: Any, r: Any, q: Any, u: Any) -> list[dict]:
+def tracking_metric_rows(
+    scenario: str, time: Any, r: Any, q: Any, u: Any, *, tau_d: Any = None
+) -> list[dict]:
     """The :data:`TRACKING_METRICS` of one run, one dict per joint, NaN where they do not apply.
 
     Parameters
@@ -152,15 +154,24 @@ def tracking_metric_rows(scenario: str, time: Any, r: Any, q: Any, u: Any) -> li
         Reference and joint angles (rad).
     u : array_like (N, 4)
         Commands (V).
+    tau_d : array_like (N, 4), optional
+        External torques (N m); the first nonzero sample is the disturbance's instant (a
+        sweep may move the pulse), else :data:`EVENT_TIMES` holds it.
 
     Errors are measured over the whole run; ``peak_deviation_deg`` and ``recovery_time_s``
-    from the event of :data:`EVENT_TIMES` on, in the band 2 % of :data:`RECOVERY_AMPLITUDE`.
+    from the event on, in the band 2 % of :data:`RECOVERY_AMPLITUDE` (NaN when the run ends
+    before the event).
     """
     from .analysis.tracking import tracking_row_deg
 
     applies = TASK_METRICS.get(scenario, ())
     t_event = EVENT_TIMES.get(scenario)
     time, r, q, u = (np.asarray(a, dtype=float) for a in (time, r, q, u))
+    if t_event is not None and tau_d is not None:
+        pushed = np.flatnonzero(np.any(np.asarray(tau_d) != 0, axis=1))
+        t_event = float(time[pushed[0]]) if pushed.size else t_event
+    if t_event is not None and (len(time) == 0 or t_event > time[-1]):
+        t_event = None  # the run ends before the event: the rejection metrics are NaN
     rows = []
     for j in range(q.shape[1]):
         row = tracking_row_deg(

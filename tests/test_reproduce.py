@@ -17,7 +17,8 @@ from nnpid_cosim.sweep import make_config, run_campaign
 
 EXPECTED_COLUMNS = (
     "scenario,controller,plant,joint,seed,e_ss_deg,peak_time_s,settling_time_s,overshoot_pct,"
-    "rise_time_s,iae_deg_s,max_abs_u_V,saturated_frac,diverged"
+    "rise_time_s,iae_deg_s,max_abs_u_V,saturated_frac,rms_error_deg,max_abs_error_deg,"
+    "peak_deviation_deg,recovery_time_s,tv_u_V,rms_du_V,diverged"
 ).split(",")
 TRACE_COLUMNS = ["t"] + [f"{s}{j}" for s in "rqu" for j in range(1, 5)]  # written out: a test
 

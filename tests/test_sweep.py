@@ -573,7 +573,7 @@ def test_summary_statistics_match_numpy_on_the_stored_rows(reference, tmp_path):
         summary = list(csv.DictReader(handle))
     by = ["controller", "scenario", "payload", "nnpid-ac.q", "joint"]
     assert list(summary[0])[: len(by) + 1] == [*by, "metric"]
-    assert len(summary) == (2 + 4) * 4 * 8  # conditions x joints x metrics
+    assert len(summary) == (2 + 4) * 4 * len(METRICS)  # conditions x joints x metrics
     checked = 0
     for s in summary:
         sel = [

@@ -105,3 +105,21 @@ def test_metrics_rows_carry_the_tracking_columns_and_nan_where_they_do_not_apply
     step = run_rows(run_scenario("no-load", "pid-tuned", seed=0, t_end=1.0))
     assert math.isnan(step[0]["rms_error_deg"]) and math.isnan(step[0]["recovery_time_s"])
     assert step[0]["tv_u_V"] > 0 and step[0]["settling_time_s"] > 0
+
+
+def test_the_disturbance_instant_comes_from_the_run_and_a_short_run_has_no_event():
+    from nnpid_cosim.scenarios import TorqueDisturbance as Pulse
+    from nnpid_cosim.scenarios import with_overrides
+    from nnpid_cosim.tasks import tracking_metric_rows
+
+    moved = with_overrides("disturbance", disturbance=Pulse(-10.0, 0.6, 0.05))
+    run = run_scenario(moved, "pid-tuned", seed=0, t_end=1.5)
+    rows = tracking_metric_rows("disturbance", run.time, run.r, run.q, run.u, tau_d=run.tau_d)
+    after = run.time >= 0.6
+    err = np.degrees(np.abs(run.q - run.r))
+    assert rows[1]["peak_deviation_deg"] == pytest.approx(err[after, 1].max())
+    short = run_scenario("disturbance", "pid-tuned", seed=0, t_end=0.2)
+    rows = tracking_metric_rows("disturbance", short.time, short.r, short.q, short.u,
+                                tau_d=short.tau_d)  # fmt: skip
+    assert all(math.isnan(r["peak_deviation_deg"]) for r in rows)
+    assert all(math.isnan(r["recovery_time_s"]) for r in rows)
