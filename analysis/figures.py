@@ -1,16 +1,21 @@
-"""The angle and error figures per scenario (like the paper's Figs. 4-7).
+"""The figures of a run: angles, errors and drive commands per scenario, the learned gains.
 
-Each figure has four panels, one per joint, with every controller overlaid, in degrees
-against time in seconds:
+Each scenario figure has four panels, one per joint, with every controller overlaid, against
+time in seconds:
 
-- ``<scenario>_angles.png``: the joint angles q_j(t) and the reference r_j(t) (black, dashed);
-- ``<scenario>_errors.png``: the tracking errors e_j(t) = r_j(t) - q_j(t) and the zero line,
-  with an inset showing the last 60 % of the run on its own scale.
+- ``<scenario>_angles``: the joint angles q_j(t) and the reference r_j(t) (black, dashed), deg;
+- ``<scenario>_errors``: the tracking errors e_j(t) = r_j(t) - q_j(t) and the zero line, deg,
+  with an inset showing the last 60 % of the run on its own scale;
+- ``<scenario>_u``: the drive commands u_j(t) (V) and the +-5 V limit.
 
-When a disturbance instant is given it is marked by a vertical line in every panel. The
-input is a mapping ``controller -> trace`` where a trace is a mapping with ``"t"`` (N,) in s
-and ``"r"`` and ``"q"`` (N, 4) in rad (other keys, e.g. ``"u"``, are ignored). Matplotlib
-runs with the non-interactive Agg backend; nothing is shown on screen.
+``gains``: the effective gains Kp (V/rad), Ki (V/(rad s)) and Kd (V s/rad) of the learning
+controllers over time, one row per gain and one column per joint (:func:`gains_figure`).
+
+Every figure is written as PNG and as vector PDF. When an event instant (the disturbance,
+the payload change) is given it is marked by a vertical line in every panel. The input of
+the scenario figures is a mapping ``controller -> trace`` where a trace is a mapping with
+``"t"`` (N,) in s, ``"r"`` and ``"q"`` (N, 4) in rad and, for ``u``, ``"u"`` (N, 4) in V.
+Matplotlib runs with the non-interactive Agg backend; nothing is shown on screen.
 """
 
 from __future__ import annotations
@@ -32,9 +37,16 @@ from .tables import CONTROLLER_LABELS  # noqa: E402
 __all__ = [
     "angles_figure",
     "errors_figure",
+    "u_figure",
+    "gains_figure",
+    "save_figure",
     "save_scenario_figures",
     "CONTROLLER_STYLES",
+    "FIGURE_FORMATS",
 ]
+
+#: The formats every figure is written in: a raster for reading, a vector for printing.
+FIGURE_FORMATS: tuple[str, ...] = ("png", "pdf")
 
 #: Line colour and width per registered controller (the same in every figure).
 CONTROLLER_STYLES: dict[str, dict[str, object]] = {
@@ -44,6 +56,7 @@ CONTROLLER_STYLES: dict[str, dict[str, object]] = {
     "pid": {"color": "tab:orange", "linewidth": 1.3},
     "pid-tuned": {"color": "tab:purple", "linewidth": 1.3},
     "nnpid-ac-stroud": {"color": "tab:brown", "linewidth": 1.3, "linestyle": "-."},
+    "pid-search": {"color": "tab:gray", "linewidth": 1.3, "linestyle": "--"},
 }
 _EXTRA_COLORS = ("tab:pink", "tab:olive", "tab:cyan", "tab:gray")
 
@@ -224,6 +237,143 @@ def errors_figure(
     return _figure(traces, "errors", scenario, disturbance_time, title)
 
 
+def u_figure(
+    traces: Mapping[str, Trace],
+    *,
+    scenario: str,
+    disturbance_time: float | None = None,
+    u_max: float = 5.0,
+    title: str | None = None,
+) -> Figure:
+    """Drive commands u (V) of every controller, one panel per joint, with the +-u_max limit.
+
+    Parameters
+    ----------
+    traces : mapping of str to trace
+        controller -> trace with ``"t"`` (N,) in s and ``"u"`` (N, J) in V.
+    scenario : str
+        Scenario name (title).
+    disturbance_time : float, optional
+        Time (s) of the event to mark.
+    u_max : float
+        The drive's limit (V), drawn as two dashed lines.
+    title : str, optional
+        Figure title.
+    """
+    series = {}
+    for name, trace in traces.items():
+        if "t" not in trace or "u" not in trace:
+            raise ValueError(f"trace of {name!r} needs 't' and 'u'")
+        series[name] = (np.asarray(trace["t"], float), np.asarray(trace["u"], float))
+    fig = _panel_figure(
+        {"u": series}, {"u": "u (V)"}, title or f"Drive commands, scenario '{scenario}'",
+        disturbance_time, limits={"u": u_max},
+    )  # fmt: skip
+    return fig
+
+
+#: The gains of :func:`gains_figure`: logged signal -> axis label.
+_GAIN_LABELS = {"kp": "Kp (V/rad)", "ki": "Ki (V/(rad s))", "kd": "Kd (V s/rad)"}
+
+
+def gains_figure(
+    gains: Mapping[str, Mapping[str, np.ndarray]],
+    *,
+    scenario: str,
+    disturbance_time: float | None = None,
+    title: str | None = None,
+) -> Figure:
+    """The learned gains over time: rows Kp, Ki, Kd; one column per joint; learners overlaid.
+
+    Parameters
+    ----------
+    gains : mapping
+        controller -> ``{"t": (N,) s, "kp": (N, J) V/rad, "ki": (N, J) V/(rad s),
+        "kd": (N, J) V s/rad}`` (the controllers' logged ``kp``, ``ki``, ``kd``).
+    scenario : str
+        Scenario name (title).
+    disturbance_time : float, optional
+        Time (s) of the event to mark.
+    title : str, optional
+        Figure title.
+    """
+    if not gains:
+        raise ValueError("no gains given")
+    rows: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {k: {} for k in _GAIN_LABELS}
+    for name, g in gains.items():
+        missing = [k for k in ("t", *_GAIN_LABELS) if k not in g]
+        if missing:
+            raise ValueError(f"gains of {name!r} lack {missing}")
+        for k in _GAIN_LABELS:
+            rows[k][name] = (np.asarray(g["t"], float), np.asarray(g[k], float))
+    return _panel_figure(rows, _GAIN_LABELS, title or f"Learned gains, scenario '{scenario}'",
+                         disturbance_time, by_row=True)  # fmt: skip
+
+
+def _panel_figure(
+    rows: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray]]],
+    ylabels: Mapping[str, str],
+    title: str,
+    disturbance_time: float | None,
+    *,
+    limits: Mapping[str, float] | None = None,
+    by_row: bool = False,
+) -> Figure:
+    """Panels of signals per joint: ``by_row`` one row per quantity and a column per joint,
+    else a 2 x 2 grid of joints for the one quantity."""
+    first = next(iter(next(iter(rows.values())).values()))
+    n_joints = first[1].shape[1] if first[1].ndim == 2 else 1
+    if by_row:
+        n_rows, n_cols = len(rows), n_joints
+        size = (3.0 * n_cols + 1.0, 2.4 * n_rows + 1.2)
+    else:
+        n_cols = 2 if n_joints > 1 else 1
+        n_rows = int(np.ceil(n_joints / n_cols))
+        size = (11.0, 3.1 * n_rows + 1.2)
+    fig, axes = plt.subplots(n_rows, n_cols, figsize=size, sharex=True, squeeze=False)
+    for r, (key, series) in enumerate(rows.items()):
+        names = _order(list(series))
+        for j in range(n_joints):
+            ax = axes[r, j] if by_row else axes.flat[j]
+            for i, name in enumerate(names):
+                t, y = series[name]
+                y = y.reshape(len(t), -1)
+                ax.plot(t, y[:, j], label=CONTROLLER_LABELS.get(name, name), **_style(name, i))
+            if limits and key in limits:
+                for sign in (1.0, -1.0):
+                    ax.axhline(sign * limits[key], color="black", linestyle="--",
+                               linewidth=0.8)  # fmt: skip
+            if disturbance_time is not None:
+                ax.axvline(disturbance_time, color="0.35", linestyle=":", linewidth=1.2)
+            ax.set_title(f"joint {j + 1}", fontsize=9)
+            if j == 0 or not by_row:
+                ax.set_ylabel(ylabels[key])
+            ax.grid(True, alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    if not by_row:
+        for k in range(n_joints, n_rows * n_cols):
+            axes.flat[k].set_visible(False)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), frameon=False)
+    fig.suptitle(title, fontsize=13)
+    fig.tight_layout(rect=(0.0, 0.035 * int(np.ceil(len(labels) / 4)) + 0.02, 1.0, 1.0))
+    return fig
+
+
+def save_figure(fig: Figure, stem: str | os.PathLike[str], *, dpi: int = 130) -> list[Path]:
+    """Write ``fig`` as ``stem.png`` and ``stem.pdf`` (:data:`FIGURE_FORMATS`) and close it."""
+    paths = []
+    try:
+        for fmt in FIGURE_FORMATS:
+            path = Path(f"{stem}.{fmt}")
+            fig.savefig(path, dpi=dpi if fmt == "png" else None)
+            paths.append(path)
+    finally:
+        plt.close(fig)
+    return paths
+
+
 def save_scenario_figures(
     traces: Mapping[str, Trace],
     out_dir: str | os.PathLike[str],
@@ -232,7 +382,8 @@ def save_scenario_figures(
     disturbance_time: float | None = None,
     dpi: int = 130,
 ) -> list[Path]:
-    """Write ``<scenario>_angles.png`` and ``<scenario>_errors.png`` into ``out_dir``.
+    """Write ``<scenario>_angles``, ``<scenario>_errors`` and, when the traces have ``u``,
+    ``<scenario>_u`` into ``out_dir``, each as PNG and PDF.
 
     Parameters
     ----------
@@ -250,17 +401,15 @@ def save_scenario_figures(
     Returns
     -------
     list of Path
-        The two files written.
+        The files written.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for kind, make in (("angles", angles_figure), ("errors", errors_figure)):
+    makers = [("angles", angles_figure), ("errors", errors_figure)]
+    if all("u" in tr for tr in traces.values()):
+        makers.append(("u", u_figure))
+    for kind, make in makers:
         fig = make(traces, scenario=scenario, disturbance_time=disturbance_time)
-        path = out / f"{scenario}_{kind}.png"
-        try:
-            fig.savefig(path, dpi=dpi)
-        finally:
-            plt.close(fig)
-        paths.append(path)
+        paths += save_figure(fig, out / f"{scenario}_{kind}", dpi=dpi)
     return paths

@@ -7,11 +7,15 @@ fraction of the run's duration. Joints are numbered 1 to 4 as in the paper (join
 shoulder, which carries the largest gravity load).
 
 Statistics over seeds
-    For every cell the table shows the median over seeds and the worst case (the maximum:
-    larger is worse for every metric here). A metric that is NaN (a response that never
-    settles, or never reaches the band) or that comes from a diverged run counts as +inf,
-    i.e. as worse than any number: a median that is +inf prints as ``n.s.`` (not settled) and
-    the number of such seeds is given beside it.
+    For every cell the table shows the median over seeds and its bootstrap 95 % confidence
+    interval in brackets (percentile method, 10,000 resamples, seeded by the cell:
+    :func:`nnpid_cosim.analysis.statistics.bootstrap_median_ci`); a controller run on one
+    seed only (a fixed-gain PID without noise, the same on every seed) shows its single value.
+    :class:`Summary` also keeps the worst case (the maximum: larger is worse for every metric
+    here). A metric that is NaN (a response that never settles, or never reaches the band) or
+    that comes from a diverged run counts as +inf, i.e. as worse than any number: a median or
+    bound that is +inf prints as ``n.s.`` (not settled) and the number of such seeds is given
+    beside it.
 
 Examples
 --------
@@ -20,8 +24,8 @@ Examples
 ...              rise_time_s=0.5, iae_deg_s=3.0, max_abs_u_V=5.0, saturated_frac=0.2,
 ...              diverged=False) for s in (1, 2, 3)]
 >>> s = summarize(rows, "e_ss_deg", scenario="max-load", controller="pid", joint=2)
->>> round(s.median, 3), round(s.worst, 3), s.n
-(0.2, 0.3, 3)
+>>> round(s.median, 3), round(s.worst, 3), s.n, round(s.ci_low, 3), round(s.ci_high, 3)
+(0.2, 0.3, 3, 0.1, 0.3)
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+import zlib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from .registry import METRICS, METRICS_CSV_COLUMNS
+from .statistics import bootstrap_median_ci
 
 __all__ = [
     "COLUMNS",
@@ -83,6 +89,7 @@ CONTROLLER_LABELS: dict[str, str] = {
     "nnpid": "NNPID",
     "pid": "PID",
     "pid-tuned": "PID (tuned)",
+    "pid-search": "PID (searched)",
     "nnpid-ac-stroud": "NNPID-AC (Stroud 5th-degree ablation)",
 }
 
@@ -110,6 +117,9 @@ class Summary:
         Number of seeds whose value was NaN (not settled, threshold never reached).
     n_diverged : int
         Number of seeds whose run diverged.
+    ci_low, ci_high : float
+        Bootstrap 95 % confidence interval of the median (metric units; both equal to the
+        value for one seed, NaN without rows).
     """
 
     median: float
@@ -117,6 +127,8 @@ class Summary:
     n: int
     n_missing: int = 0
     n_diverged: int = 0
+    ci_low: float = float("nan")
+    ci_high: float = float("nan")
 
 
 # --------------------------------------------------------------------------------------------
@@ -226,7 +238,9 @@ def summarize(
     Returns
     -------
     Summary
-        NaN median and worst (``n = 0``) when no row matches.
+        NaN median and worst (``n = 0``) when no row matches. The interval's resampling is
+        seeded by the selection (scenario, controller, joint, column), so a cell's interval
+        does not depend on the other cells.
     """
     if column not in METRIC_COLUMNS:
         raise ValueError(
@@ -247,7 +261,10 @@ def summarize(
     else:
         a, b = ordered[mid - 1], ordered[mid]
         median = math.inf if math.isinf(b) else float(0.5 * (a + b))
-    return Summary(median, float(ordered[-1]), n, int(np.sum(missing)), int(np.sum(diverged)))
+    seed = zlib.crc32(f"{scenario}|{controller}|{joint}|{column}".encode())
+    ci = bootstrap_median_ci(values, seed=seed)
+    return Summary(median, float(ordered[-1]), n, int(np.sum(missing)), int(np.sum(diverged)),
+                   ci.low, ci.high)  # fmt: skip
 
 
 def _fmt(value: float, spec: str) -> str:
@@ -258,12 +275,12 @@ def _fmt(value: float, spec: str) -> str:
     return spec.format(value)
 
 
-def _cell(summary: Summary, spec: str, *, worst: bool = True) -> str:
+def _cell(summary: Summary, spec: str) -> str:
     if summary.n == 0:
         return "-"
     text = _fmt(summary.median, spec)
-    if worst and summary.n > 1:
-        text += f" ({_fmt(summary.worst, spec)})"
+    if summary.n > 1:
+        text += f" [{_fmt(summary.ci_low, spec)}, {_fmt(summary.ci_high, spec)}]"
     if summary.n_missing:
         text += f" [{summary.n_missing}/{summary.n} n.s.]"
     if summary.n_diverged:
@@ -286,7 +303,7 @@ def _seeds_text(rows: Sequence[Mapping[str, object]]) -> str:
     if not seeds:
         return "no seeds"
     if seeds == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 2:
-        return f"seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} runs per cell)"
+        return f"seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} seeds)"
     return f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}"
 
 
@@ -312,8 +329,9 @@ def table1_markdown(
     """The paper's Table 1 (maximum load, joint 2) beside ours, as Markdown.
 
     One row per controller: the paper's e_ss (deg), Tp (s), Ts (s) and %OS next to our
-    median over seeds and, in parentheses, our worst case. With ``t_min`` (s, per scenario,
-    from :mod:`nnpid_cosim.analysis.physical_limit`) a column gives our median Ts / T_min.
+    median over seeds and, in brackets, its bootstrap 95 % confidence interval. With
+    ``t_min`` (s, per scenario, from :mod:`nnpid_cosim.analysis.physical_limit`) a column
+    gives our median Ts / T_min.
 
     Parameters
     ----------
@@ -335,8 +353,9 @@ def table1_markdown(
         lines.append(f"### Table 1: {scenario}, joint {joint} ({plant_name} plant)")
         lines.append("")
         lines.append(
-            f"Paper = the paper's Table 1; ours = median over {_seeds_text(sel)}, worst case in "
-            "parentheses; n.s. = not settled within the run."
+            f"Paper = the paper's Table 1; ours = median over {_seeds_text(sel)} [bootstrap 95 % "
+            "confidence interval of the median; none for a controller run once because it does "
+            "not depend on the seed]; n.s. = not settled within the run."
         )
         lines.append("")
         head = ["controller"]
@@ -377,7 +396,7 @@ def scenario_tables_markdown(
     plant: str | None = None,
     t_min: Mapping[str, float] | None = None,
 ) -> str:
-    """Every scenario and joint: all metrics, median over seeds (worst case), as Markdown.
+    """Every scenario and joint: all metrics, median over seeds [95 % CI], as Markdown.
 
     Parameters
     ----------
@@ -390,7 +409,8 @@ def scenario_tables_markdown(
     """
     rows = load_metrics(source)
     lines: list[str] = []
-    scenario_order = ("no-load", "disturbance", "max-load", "sensor-noise")
+    scenario_order = ("no-load", "disturbance", "max-load", "sensor-noise", "small-step",
+                      "point-to-point", "sine-tracking", "payload-change")  # fmt: skip
     for plant_name in _plants(rows, plant):
         prows = _select(rows, plant=plant_name)
         present = {str(r["scenario"]) for r in prows}
@@ -406,7 +426,7 @@ def scenario_tables_markdown(
             lines += [
                 title,
                 "",
-                f"Median over {_seeds_text(srows)}, worst case in parentheses.",
+                f"Median over {_seeds_text(srows)} [bootstrap 95 % confidence interval].",
                 "",
             ]
             for joint in sorted({int(r["joint"]) for r in srows}):  # type: ignore[call-overload]

@@ -1,16 +1,23 @@
-"""Run the paper's experiments and write metrics, Table 1, figures, traces and run.json.
+"""Run the paper's experiments and write metrics, Table 1, comparisons, claims, figures, report.
 
 A preset of the campaign pipeline that ``sweep`` runs on (nnpid_cosim.sweep.run_campaign):
 the same runs, store (DIR/results/*.parquet), progress, traces and resume.
 
-Every scenario (no-load, disturbance, max-load, sensor-noise) with every registered
-controller (pid, pid-tuned, nnpid, ckf-nnpid, nnpid-ac, nnpid-ac-stroud), seeds 100-104
-by default (``--seeds 20`` for the full protocol, 100-119), on the analytical plant or the
-FMU. Finished runs are written as they finish; ``--resume`` skips them after an
+By default every scenario of the paper (no-load, disturbance, max-load, sensor-noise) and
+every task (small-step, point-to-point, sine-tracking, payload-change) with every registered
+controller on the 20 evaluation seeds 100-119 (:data:`~nnpid_cosim.constants.EVALUATION_SEEDS`),
+on the analytical plant or the FMU. A fixed-gain PID on a scenario without measurement noise
+does not depend on the seed: it runs once (seed 100) and is compared by that single value.
+Beside them the claim variants of :mod:`nnpid_cosim.ablations` (NNPID-AC with the
+third-degree rule, for the rule claim) run into DIR/ablations/; ``--ablations`` adds every
+variant there. Finished runs are written as they finish; ``--resume`` skips them after an
 interruption (Ctrl-C lets the runs in progress finish; a second Ctrl-C abandons them). A
 diverged run is kept, marked ``diverged`` in metrics.csv and reported with its time; a failed
 run is listed in failures.json. Exit status 1 if any run failed or the campaign was
 interrupted (the other runs are still written).
+
+Outputs (:mod:`nnpid_cosim.analysis.report`): metrics.csv, table1.md (medians with bootstrap
+95 % intervals), comparisons.csv, claims.md, figures (PNG and PDF), report.md, run.json.
 """
 
 from __future__ import annotations
@@ -30,13 +37,22 @@ import numpy as np
 from ..constants import DURATION, EVALUATION_SEEDS, STEP
 from . import UsageError
 
-__all__ = ["add_arguments", "run", "reproduce"]
+__all__ = [
+    "add_arguments",
+    "run",
+    "reproduce",
+    "plan_runs",
+    "plan_variant_runs",
+    "seed_independent",
+]
 
-DEFAULT_SEEDS = 5
+#: Seeds of a default run: all evaluation seeds (100-119).
+DEFAULT_SEEDS = len(EVALUATION_SEEDS)
 FIRST_SEED = EVALUATION_SEEDS[0]
 
-#: Duration of a run with --quick (s).
-QUICK_DURATION = 2.0
+#: Duration of a run with --quick (s): long enough that the disturbance pulse (2 s) and the
+#: payload change (2.5 s) happen inside it, with time to recover.
+QUICK_DURATION = 3.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,13 +64,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument(
         "--seeds", type=int, default=None,
-        help=f"number of seeds, from {FIRST_SEED} (default {DEFAULT_SEEDS}; 20 = full protocol)",
+        help=f"number of seeds, from {FIRST_SEED} (default {DEFAULT_SEEDS}, the full protocol)",
     )  # fmt: skip
     parser.add_argument(
         "--jobs", type=int, default=None, help="worker processes (default: all cores)"
     )
-    parser.add_argument("--quick", action="store_true", help="smoke test: one seed, 2 s per run")
-    parser.add_argument("--scenarios", default=None, help="comma-separated subset of the scenarios")
+    parser.add_argument(
+        "--quick", action="store_true",
+        help=f"smoke test: one seed, {QUICK_DURATION:g} s per run (the pulse and the payload "
+        "change inside)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--scenarios", default=None, help="comma-separated subset of the scenarios and tasks"
+    )
+    parser.add_argument(
+        "--ablations", action="store_true",
+        help="also run every registered NNPID-AC variant (rule, lookahead, Kd projection, "
+        "paper-literal) into OUT/ablations/",
+    )  # fmt: skip
     parser.add_argument(
         "--controllers", default=None, help="comma-separated subset of the controllers"
     )
@@ -88,6 +115,52 @@ def _versions() -> dict[str, str]:
     return versions
 
 
+def seed_independent(controller: str, scenario: str) -> bool:
+    """Whether a run of ``controller`` on ``scenario`` is the same on every seed.
+
+    True for a fixed-gain PID (no random initial weights) on a scenario or task without
+    measurement noise: the seed then enters nowhere.
+    """
+    from ..controllers import CONTROLLERS, PID
+    from ..scenarios import get_scenario
+
+    return CONTROLLERS[controller][0] is PID and get_scenario(scenario).noise_sigma_deg == 0.0
+
+
+def plan_runs(
+    scenarios: list[str], controllers: list[str], seeds: list[int], **config: Any
+) -> list[Any]:
+    """The runs of the campaign: each scenario x controller x seed, a seed-independent
+    controller (:func:`seed_independent`) on the first seed only."""
+    from ..sweep import make_config
+
+    return [
+        make_config(s, c, seed, **config)
+        for s in scenarios
+        for c in controllers
+        for seed in (seeds[:1] if seed_independent(c, s) else seeds)
+    ]
+
+
+def plan_variant_runs(
+    variants: list[str], scenarios: list[str], seeds: list[int], **config: Any
+) -> tuple[list[Any], dict[str, str]]:
+    """The runs of the variants (:mod:`nnpid_cosim.ablations`) and run id -> variant name."""
+    from ..ablations import VARIANTS
+    from ..sweep import make_config
+
+    configs, names = [], {}
+    for name in variants:
+        variant = VARIANTS[name]
+        for s in scenarios:
+            for seed in seeds:
+                c = make_config(s, variant.controller, seed,
+                                controller_options=variant.options, **config)  # fmt: skip
+                configs.append(c)
+                names[c.run_id] = name
+    return configs, names
+
+
 def reproduce(
     out: Path,
     *,
@@ -99,17 +172,24 @@ def reproduce(
     controllers: list[str],
     resume: bool = False,
     physical_limit: bool = True,
+    quick: bool = False,
+    ablations: bool = False,
+    progress: bool = True,
 ) -> tuple[dict[str, Any], int]:
     """Run the campaign and write every output; returns (run.json content, exit status).
 
     Without ``resume`` the results of an earlier campaign in ``out`` are replaced.
     """
-    from ..analysis.figures import save_scenario_figures
-    from ..analysis.tables import build_table1
+    from ..ablations import (
+        ABLATION_SCENARIOS,
+        ABLATION_VARIANTS,
+        CLAIM_SCENARIOS,
+        CLAIM_VARIANTS,
+    )
+    from ..analysis.report import write_outputs
     from ..plants import ArmParameters, ArmPlant
-    from ..scenarios import SCENARIOS
-    from ..sweep import make_config, run_campaign, trace_path
-    from ..traces import read_trace
+    from ..scenarios import get_scenario
+    from ..sweep import run_campaign
 
     started = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
@@ -121,18 +201,32 @@ def reproduce(
     else:
         ArmPlant()  # compile (or load) the plant's C once, before the workers start
 
-    configs = [
-        make_config(s, c, seed, plant=plant, t_end=t_end, fmu_path=fmu_path)
-        for s in scenarios for c in controllers for seed in seeds
-    ]  # fmt: skip
-    campaign = run_campaign(configs, out, jobs=jobs, resume=resume, replace=True)
+    common: dict[str, Any] = {"plant": plant, "t_end": t_end, "fmu_path": fmu_path}
+    configs = plan_runs(scenarios, controllers, seeds, **common)
+    campaign = run_campaign(configs, out, jobs=jobs, resume=resume, replace=True,
+                            progress=progress)  # fmt: skip
+
+    variant_names = list(ABLATION_VARIANTS if ablations else CLAIM_VARIANTS)
+    variant_scenarios = [s for s in (ABLATION_SCENARIOS if ablations else CLAIM_SCENARIOS)
+                         if s in scenarios]  # fmt: skip
+    variant_configs, variant_of = [], {}
+    variants = None
+    if "nnpid-ac" in controllers and variant_scenarios and not campaign.interrupted:
+        variant_configs, variant_of = plan_variant_runs(
+            variant_names, variant_scenarios, seeds, **common
+        )
+        variants = run_campaign(variant_configs, out / "ablations", jobs=jobs, resume=resume,
+                                replace=True, traces="run_id", csv_views=False,
+                                progress=progress)  # fmt: skip
 
     t_min: dict[str, float] = {}
     if physical_limit and not campaign.interrupted:
         from ..analysis.physical_limit import minimum_time
 
         for name in scenarios:
-            scenario = SCENARIOS[name]
+            scenario = get_scenario(name)
+            if scenario.reference is not None or scenario.payload_change is not None:
+                continue  # not a step from rest to rest: no minimum move time
             try:
                 t_min[name] = float(
                     minimum_time(np.array(scenario.q0), np.array(scenario.q_ref),
@@ -142,34 +236,38 @@ def reproduce(
                 print(f"physical limit of {name} failed: {exc}", file=sys.stderr)
                 t_min[name] = float("nan")
 
-    metrics_csv = out / "metrics.csv"
-    build_table1(metrics_csv, out / "table1.md", t_min=t_min or None)
-    figure_seed = seeds[0]
-    for name in scenarios:
-        traces = {}
-        for config in configs:
-            if (config.scenario, config.seed) != (name, figure_seed):
-                continue
-            path = trace_path(out, config)
-            if path.exists():
-                trace = read_trace(path)
-                traces[config.controller] = {k: trace[k] for k in ("t", "r", "q")}
-        if traces:
-            dist = SCENARIOS[name].disturbance
-            save_scenario_figures(
-                traces, out, scenario=name, disturbance_time=None if dist is None else dist.start
-            )
-
+    files = write_outputs(
+        out, configs=configs, variant_configs=variant_configs, variant_of=variant_of,
+        seeds=seeds, scenarios=scenarios, t_min=t_min or None,
+        event_times=_event_times(scenarios), plant=plant,
+        fmu_path=fmu_path, t_end=t_end,
+    )  # fmt: skip
+    results = list(campaign.results) + (list(variants.results) if variants else [])
+    interrupted = campaign.interrupted or bool(variants and variants.interrupted)
+    failures = campaign.failures + (variants.failures if variants else [])
     run_info = {
         "command": "nnpid-cosim reproduce",
         "versions": _versions(),
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        "machine": {
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "load_average_1_5_15_min": _load_average(),
+        },  # fmt: skip
         "plant": plant,
         "fmu": fmu_path,
-        "scenarios": {n: _scenario_info(SCENARIOS[n]) for n in scenarios},
+        "scenarios": {n: _scenario_info(get_scenario(n)) for n in scenarios},
         "controllers": controllers,
         "controller_settings": _controller_settings(controllers),
+        "variants": _variant_settings(variant_names if variant_configs else []),
         "seeds": seeds,
+        "seed_independent_runs": sorted(
+            {
+                f"{c.scenario}/{c.controller}"
+                for c in configs
+                if seed_independent(c.controller, c.scenario)
+            }
+        ),
+        "quick": quick,
         "t_end_s": t_end,
         "step_s": STEP,
         "jobs": jobs,
@@ -177,7 +275,7 @@ def reproduce(
         "runs": [
             {
                 "scenario": r.config.scenario,
-                "controller": r.config.controller,
+                "controller": variant_of.get(r.config.run_id, r.config.controller),
                 "seed": r.config.seed,
                 "run_id": r.config.run_id,
                 "wall_time_s": round(r.wall_time_s, 3),
@@ -185,15 +283,44 @@ def reproduce(
                 "failed": r.failed,
                 "error": r.error,
             }
-            for r in campaign.results
+            for r in results
         ],  # fmt: skip
-        "skipped_on_resume": campaign.skipped,
-        "interrupted": campaign.interrupted,
+        "skipped_on_resume": campaign.skipped + (variants.skipped if variants else 0),
+        "interrupted": interrupted,
+        "files": {k: str(v) for k, v in files.items()},
         "total_wall_time_s": round(time.perf_counter() - started, 2),
     }
     (out / "run.json").write_text(json.dumps(run_info, indent=2, default=_json_default))
-    status = 1 if campaign.failures or campaign.interrupted else 0
+    status = 1 if failures or interrupted else 0
     return run_info, status
+
+
+def _event_times(scenarios: list[str]) -> dict[str, float]:
+    """scenario -> the instant of its disturbance pulse or payload change (s)."""
+    from ..scenarios import get_scenario
+
+    times = {}
+    for name in scenarios:
+        s = get_scenario(name)
+        if s.disturbance is not None:
+            times[name] = s.disturbance.start
+        elif s.payload_change is not None:
+            times[name] = s.payload_change.time
+    return times
+
+
+def _load_average() -> list[float] | None:
+    try:
+        return [round(v, 2) for v in os.getloadavg()]
+    except OSError:  # pragma: no cover - not available
+        return None
+
+
+def _variant_settings(names: list[str]) -> dict[str, Any]:
+    from ..ablations import VARIANTS
+
+    return {n: {"controller": VARIANTS[n].controller, "options": VARIANTS[n].options,
+                "description": VARIANTS[n].description} for n in names}  # fmt: skip
 
 
 def _json_default(value: Any) -> Any:
@@ -225,6 +352,7 @@ def run(args: argparse.Namespace) -> int:
     """Entry point of ``nnpid-cosim reproduce``."""
     from ..controllers import CONTROLLERS
     from ..scenarios import SCENARIOS
+    from ..tasks import TASKS
     from . import UsageError
 
     if args.seeds is not None:
@@ -236,13 +364,14 @@ def run(args: argparse.Namespace) -> int:
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
     if jobs < 1:
         raise UsageError(f"--jobs must be >= 1, got {jobs}")
-    scenarios = _subset(args.scenarios, list(SCENARIOS), "scenario(s)")
+    scenarios = _subset(args.scenarios, list(SCENARIOS) + list(TASKS), "scenario(s)")
     controllers = _subset(args.controllers, list(CONTROLLERS), "controller(s)")
     out = Path(args.out)
     info, status = reproduce(
         out, plant=args.plant, seeds=list(range(FIRST_SEED, FIRST_SEED + n_seeds)),
         t_end=QUICK_DURATION if args.quick else DURATION, jobs=jobs, scenarios=scenarios,
         controllers=controllers, resume=args.resume, physical_limit=not args.no_limit,
+        quick=args.quick, ablations=args.ablations,
     )  # fmt: skip
     runs = info["runs"]
     failed = [r for r in runs if r["failed"]]
@@ -260,6 +389,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"failed runs: {out}/failures.json (errors, partial traces)", file=sys.stderr)
     if info["interrupted"]:
         print("interrupted: finished runs are kept; rerun with --resume", file=sys.stderr)
-    print(f"results in {out}/ (metrics.csv, table1.md, *_angles.png, *_errors.png, traces/, "
-          "run.json; the store in results/)")  # fmt: skip
+    table1 = out / "table1.md"
+    if table1.exists():
+        from ..analysis.tables import table1_markdown
+
+        print()
+        print(table1_markdown(out / "metrics.csv", t_min=info["t_min_s"] or None))
+    print(f"results in {out}/: report.md (start there), table1.md, comparisons.csv, claims.md, "
+          "figures/, metrics.csv, traces/, run.json; the store in results/")  # fmt: skip
     return status

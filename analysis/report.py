@@ -1,0 +1,415 @@
+"""Everything ``nnpid-cosim reproduce`` writes from a finished campaign, and ``report.md``.
+
+From ``DIR/metrics.csv`` (and the variants' store in ``DIR/ablations/``):
+
+- ``table1.md``: the paper's Table 1 beside ours and every scenario and joint, medians with
+  bootstrap 95 % intervals (:mod:`nnpid_cosim.analysis.tables`);
+- ``comparisons.csv``: NNPID-AC paired against each baseline
+  (:func:`nnpid_cosim.analysis.statistics.comparison_rows`);
+- ``ablations/metrics.csv`` and ``ablations/comparisons.csv``: the NNPID-AC variants of
+  :mod:`nnpid_cosim.ablations`, named in the ``controller`` column, and NNPID-AC against each;
+- ``claims.md``, ``claims.json``: a verdict per claim (:mod:`nnpid_cosim.analysis.claims`);
+- ``ablations.md`` (with ``--ablations``): each variant against NNPID-AC and the divergence of
+  any variant (when and how, from its traces);
+- ``figures/``: per scenario the angles, errors and drive commands, and the learned gains
+  at maximum load, PNG and PDF (:mod:`nnpid_cosim.analysis.figures`);
+- ``report.md``: what was run and links to all of the above.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .claims import evaluate_claims, write_claims
+from .statistics import COMPARISON_COLUMNS, comparison_rows
+from .tables import COLUMNS, CONTROLLER_LABELS, METRIC_COLUMNS, build_table1, load_metrics
+
+__all__ = [
+    "DIVERGENCE_THRESHOLD_DEG",
+    "GAINS_SCENARIO",
+    "write_outputs",
+    "write_comparisons",
+    "variant_metrics",
+    "divergence_report",
+]
+
+#: A run whose error |r - q| exceeds this on any joint (deg) counts as diverged from the
+#: task in the ablation report (the arm has left its working range).
+DIVERGENCE_THRESHOLD_DEG: float = 90.0
+
+#: The scenario of the learned-gains figure (the paper's Table 1).
+GAINS_SCENARIO: str = "max-load"
+
+_LEARNERS = ("nnpid", "ckf-nnpid", "nnpid-ac", "nnpid-ac-stroud")
+
+
+def _fmt(value: object) -> object:
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else f"{value:.6g}"
+    return value
+
+
+def write_comparisons(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[str]) -> Path:
+    """Write comparison rows with exactly the columns :data:`COMPARISON_COLUMNS`."""
+    path = Path(path)
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(COMPARISON_COLUMNS))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: _fmt(row[k]) for k in COMPARISON_COLUMNS})
+    return path
+
+
+def variant_metrics(
+    root: Path, configs: Sequence[Any], names: Mapping[str, str]
+) -> list[dict[str, object]]:
+    """The stored rows of the variants' runs (in the store at ``root``), with the variant's
+    name as ``controller``; also written to ``root/metrics.csv`` (the columns of
+    ``metrics.csv``)."""
+    from nnpid_cosim.sweep.store import ResultStore
+
+    stored = ResultStore(root).rows_of([c.run_id for c in configs])
+    rows = []
+    for row in stored:
+        if row.get("status") == "failed":
+            continue
+        out = {k: row.get(k, float("nan")) for k in COLUMNS}
+        out["controller"] = names[row["run_id"]]
+        out["diverged"] = bool(row.get("diverged", row.get("status") == "diverged"))
+        rows.append(out)
+    with (root / "metrics.csv").open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(COLUMNS))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: _fmt(v) for k, v in row.items()})
+    return load_metrics(rows)
+
+
+def divergence_report(
+    traces: Mapping[int, Mapping[str, np.ndarray]],
+    *,
+    threshold_deg: float = DIVERGENCE_THRESHOLD_DEG,
+) -> dict[str, Any]:
+    """When and how the runs of one variant in one scenario leave the task.
+
+    Parameters
+    ----------
+    traces : mapping
+        seed -> trace (``t`` s, ``r``, ``q`` rad, ``u`` V; :func:`nnpid_cosim.traces.read_trace`).
+    threshold_deg : float
+        |r - q| (deg) on any joint beyond which a run counts as diverged.
+
+    Returns
+    -------
+    dict
+        ``n``, ``n_diverged``; over the diverged runs the earliest, median and latest first
+        crossing (s), the joint that crossed first most often, and the median final |r - q|
+        (deg, worst joint); ``final_error_deg`` of all runs (median, max).
+    """
+    first, joints, finals = [], [], []
+    for trace in traces.values():
+        err = np.degrees(np.abs(np.asarray(trace["r"]) - np.asarray(trace["q"])))
+        worst = np.where(np.isfinite(err), err, np.inf)
+        finals.append(float(np.max(worst[-1])))
+        over = np.flatnonzero(np.max(worst, axis=1) > threshold_deg)
+        if over.size:
+            k = int(over[0])
+            first.append(float(trace["t"][k]))
+            joints.append(int(np.argmax(worst[k])) + 1)
+    report: dict[str, Any] = {
+        "n": len(traces),
+        "n_diverged": len(first),
+        "threshold_deg": threshold_deg,
+        "final_error_deg_median": float(np.median(finals)) if finals else math.nan,
+        "final_error_deg_max": float(np.max(finals)) if finals else math.nan,
+    }
+    if first:
+        report.update(
+            first_crossing_s_min=float(np.min(first)),
+            first_crossing_s_median=float(np.median(first)),
+            first_crossing_s_max=float(np.max(first)),
+            first_joint=int(np.bincount(joints).argmax()),
+        )
+    return report
+
+
+def _ablations_markdown(
+    variant_rows: Sequence[Mapping[str, Any]],
+    variant_comparisons: Sequence[Mapping[str, Any]],
+    divergence: Mapping[tuple[str, str], Mapping[str, Any]],
+    pool: Sequence[Mapping[str, Any]],
+) -> str:
+    from nnpid_cosim.ablations import VARIANTS
+
+    from .claims import _median_text  # the same cell format as claims.md
+
+    lines = [
+        "# Ablations: NNPID-AC with one thing changed",
+        "",
+        "Each variant is the registered NNPID-AC with the settings below replaced, on the same "
+        "seeds; diff = NNPID-AC - variant, Wilcoxon signed-rank test, Holm-corrected within "
+        "each scenario and metric. `better` = the registered NNPID-AC is significantly better "
+        "than the variant.",
+        "",
+    ]
+    names = [n for n in VARIANTS if any(r["controller"] == n for r in variant_rows)]
+    scenarios = sorted({str(r["scenario"]) for r in variant_rows})
+    for name in names:
+        v = VARIANTS[name]
+        lines += [f"## {name}", "", f"{v.description}. Settings replaced: `{v.options}`.", ""]
+        rows = [r for r in variant_comparisons if r["baseline"] == name]
+        lines += ["| scenario | NNPID-AC better | variant better | indistinguishable |",
+                  "|---|---:|---:|---:|"]  # fmt: skip
+        for s in scenarios:
+            sel = [r for r in rows if r["scenario"] == s]
+            if not sel:
+                continue
+            c = {k: sum(r["verdict"] == k for r in sel) for k in ("better", "worse",
+                                                                  "indistinguishable")}  # fmt: skip
+            lines.append(f"| {s} | {c['better']} | {c['worse']} | {c['indistinguishable']} |")
+        lines += [
+            "",
+            "Joint 2, medians [95 % CI]:",
+            "",
+            "| scenario | metric | NNPID-AC | variant | verdict |",
+            "|---|---|---:|---:|---|",
+        ]
+        for s in scenarios:
+            for m in ("e_ss_deg", "settling_time_s", "overshoot_pct", "iae_deg_s"):
+                sel = [r for r in rows if r["scenario"] == s and int(r["joint"]) == 2
+                       and r["metric"] == m]  # fmt: skip
+                if not sel:
+                    continue
+                lines.append(
+                    f"| {s} | {METRIC_COLUMNS[m][0]} | {_median_text(pool, 'nnpid-ac', s, 2, m)} "
+                    f"| {_median_text(pool, name, s, 2, m)} | {sel[0]['verdict']} |"
+                )
+        lines.append("")
+        for s in scenarios:
+            d = divergence.get((name, s))
+            if not d:
+                continue
+            n_div = sum(
+                bool(r["diverged"]) for r in variant_rows
+                if r["controller"] == name and r["scenario"] == s and int(r["joint"]) == 1
+            )  # fmt: skip
+            text = (f"- {s}: {d['n_diverged']}/{d['n']} runs leave the task (|r - q| > "
+                    f"{d['threshold_deg']:g} deg on some joint); {n_div} stopped by the weight "
+                    f"check; final worst-joint error median {d['final_error_deg_median']:.1f} "
+                    f"deg, max {d['final_error_deg_max']:.1f} deg")  # fmt: skip
+            if d["n_diverged"]:
+                text += (f"; first crossing at {d['first_crossing_s_min']:.3f}-"
+                         f"{d['first_crossing_s_max']:.3f} s (median "
+                         f"{d['first_crossing_s_median']:.3f} s), most often joint "
+                         f"{d['first_joint']}")  # fmt: skip
+            lines.append(text + ".")
+        lines.append("")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _gains(scenario: str, controllers: Sequence[str], seed: int, plant: str,
+           fmu_path: str | None, t_end: float) -> dict[str, dict[str, np.ndarray]]:  # fmt: skip
+    """Run the learners once more with their gains logged (``record=["controller.kp", ...]``)."""
+    from nnpid_cosim.constants import STEP
+    from nnpid_cosim.diagram import SimulationError
+    from nnpid_cosim.scenarios import build_diagram
+
+    out = {}
+    for name in controllers:
+        d = build_diagram(scenario, name, plant=plant, seed=seed, step=STEP, fmu_path=fmu_path)
+        if "kp" not in getattr(d.blocks["controller"], "log_ports", {}):
+            continue
+        record = [f"controller.{k}" for k in ("kp", "ki", "kd")]
+        try:
+            result = d.run(t_end, record=record)
+        except SimulationError as exc:  # a diverged learner: plot up to where it stopped
+            if exc.result is None:
+                continue
+            result = exc.result
+        out[name] = {"t": np.asarray(result.time)}
+        out[name].update({k: np.asarray(result[f"controller.{k}"]) for k in ("kp", "ki", "kd")})
+    return out
+
+
+def write_outputs(
+    out: str | os.PathLike[str],
+    *,
+    configs: Sequence[Any],
+    variant_configs: Sequence[Any] = (),
+    variant_of: Mapping[str, str] | None = None,
+    seeds: Sequence[int],
+    scenarios: Sequence[str],
+    t_min: Mapping[str, float] | None = None,
+    event_times: Mapping[str, float] | None = None,
+    plant: str = "analytical",
+    fmu_path: str | None = None,
+    t_end: float = 5.0,
+) -> dict[str, Path]:
+    """Write the tables, comparisons, claims, figures and report of a campaign in ``out``.
+
+    Parameters
+    ----------
+    out : path
+        The campaign folder (with ``metrics.csv`` and ``traces/``).
+    configs, variant_configs : sequences of RunConfig
+        The runs of the campaign and of the variants (``out/ablations``).
+    variant_of : mapping
+        Variant run id -> variant name.
+    seeds : sequence of int
+        The seeds; the figures show the first.
+    scenarios : sequence of str
+        The scenarios and tasks run.
+    t_min : mapping, optional
+        Minimum move time (s) per scenario.
+    event_times : mapping, optional
+        scenario -> instant of its disturbance or payload change (s), marked in the figures.
+    plant, fmu_path, t_end
+        Of the gains figure's extra runs (the same as the campaign's; t_end in s).
+
+    Returns
+    -------
+    dict
+        name -> path of every file written.
+    """
+    from nnpid_cosim.sweep import trace_path
+    from nnpid_cosim.traces import read_trace
+
+    from .figures import gains_figure, save_figure, save_scenario_figures
+
+    root = Path(out)
+    event_times = dict(event_times or {})
+    files: dict[str, Path] = {}
+    rows = load_metrics(root / "metrics.csv")
+    files["table1"] = root / "table1.md"
+    build_table1(rows, files["table1"], t_min=t_min)
+    controllers = sorted({str(r["controller"]) for r in rows})
+    seeds_text = f"seeds {seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else f"seed {seeds[0]}"
+
+    comparisons: list[dict[str, object]] = []
+    if "nnpid-ac" in controllers and len(controllers) > 1:
+        comparisons = comparison_rows(rows, plant=plant)
+        files["comparisons"] = write_comparisons(comparisons, root / "comparisons.csv")
+
+    variant_rows: list[dict[str, object]] = []
+    variant_comparisons: list[dict[str, object]] = []
+    if variant_configs:
+        vroot = root / "ablations"
+        variant_rows = variant_metrics(vroot, variant_configs, variant_of or {})
+        files["ablation_metrics"] = vroot / "metrics.csv"
+        if variant_rows:
+            vscen = {str(r["scenario"]) for r in variant_rows}
+            own = [r for r in rows if r["controller"] == "nnpid-ac" and r["scenario"] in vscen]
+            names = sorted({str(r["controller"]) for r in variant_rows})
+            variant_comparisons = comparison_rows(own + variant_rows, baselines=names,
+                                                  plant=plant)  # fmt: skip
+            files["ablation_comparisons"] = write_comparisons(
+                variant_comparisons, vroot / "comparisons.csv"
+            )
+    if comparisons:
+        claims = evaluate_claims(comparisons, rows, variant_comparisons=variant_comparisons)
+        files["claims"], files["claims_json"] = write_claims(
+            claims, rows, root, variant_metrics=variant_rows, seeds_text=seeds_text
+        )
+
+    from nnpid_cosim.ablations import CLAIM_VARIANTS
+
+    if any(n not in CLAIM_VARIANTS for n in (variant_of or {}).values()):
+        divergence = {}
+        by_cell: dict[tuple[str, str], dict[int, Any]] = {}
+        for c in variant_configs:
+            path = trace_path(root / "ablations", c, "run_id")
+            if path.exists():
+                key = ((variant_of or {})[c.run_id], c.scenario)
+                by_cell.setdefault(key, {})[c.seed] = read_trace(path)
+        for key, traces in by_cell.items():
+            divergence[key] = divergence_report(traces)
+        files["ablations"] = root / "ablations.md"
+        files["ablations"].write_text(
+            _ablations_markdown(variant_rows, variant_comparisons, divergence,
+                                list(rows) + list(variant_rows)),
+            encoding="utf-8",
+        )  # fmt: skip
+
+    figures = root / "figures"
+    figures.mkdir(exist_ok=True)
+    figure_files: list[Path] = []
+    for name in scenarios:
+        traces = {}
+        for config in configs:
+            if config.scenario != name or config.seed not in (seeds[0],):
+                continue
+            path = trace_path(root, config)
+            if path.exists():
+                traces[config.controller] = read_trace(path)
+        if traces:
+            figure_files += save_scenario_figures(
+                traces, figures, scenario=name, disturbance_time=event_times.get(name)
+            )
+    learners = [c for c in controllers if c in _LEARNERS]
+    if GAINS_SCENARIO in scenarios and learners:
+        gains = _gains(GAINS_SCENARIO, learners, seeds[0], plant, fmu_path, t_end)
+        if gains:
+            fig = gains_figure(gains, scenario=GAINS_SCENARIO)
+            figure_files += save_figure(fig, figures / "gains")
+    files["report"] = root / "report.md"
+    files["report"].write_text(
+        _report_markdown(root, rows, files, figure_files, seeds_text, scenarios),
+        encoding="utf-8",
+    )
+    return files
+
+
+def _report_markdown(root: Path, rows: Sequence[Mapping[str, Any]], files: Mapping[str, Path],
+                     figures: Sequence[Path], seeds_text: str,
+                     scenarios: Sequence[str]) -> str:  # fmt: skip
+    def rel(p: Path) -> str:
+        return os.path.relpath(p, root)
+
+    controllers = [c for c in CONTROLLER_LABELS if any(r["controller"] == c for r in rows)]
+    n_runs = len({(r["scenario"], r["controller"], r["seed"]) for r in rows})
+    lines = [
+        "# Reproduction report",
+        "",
+        f"{n_runs} runs: scenarios and tasks {', '.join(scenarios)}; controllers "
+        f"{', '.join(CONTROLLER_LABELS.get(c, c) for c in controllers)}; {seeds_text} (a "
+        "fixed-gain PID without measurement noise runs once: it does not depend on the seed). "
+        "Settings, versions and the machine: [run.json](run.json).",
+        "",
+        f"- [Table 1 and every scenario]({rel(files['table1'])}): medians with bootstrap 95 % "
+        "confidence intervals",
+    ]
+    if "claims" in files:
+        lines.append(f"- [The paper's claims, decided]({rel(files['claims'])}) "
+                     f"(machine-readable: [claims.json]({rel(files['claims_json'])}))")  # fmt: skip
+    if "comparisons" in files:
+        lines.append(
+            f"- [comparisons.csv]({rel(files['comparisons'])}): NNPID-AC paired against "
+            "each baseline per scenario, joint and metric (Wilcoxon signed-rank, Holm)"
+        )
+    if "ablations" in files:
+        lines.append(f"- [Ablations]({rel(files['ablations'])})")
+    if "ablation_comparisons" in files:
+        lines.append(f"- [ablations/comparisons.csv]({rel(files['ablation_comparisons'])}): "
+                     "NNPID-AC against its variants")  # fmt: skip
+    lines.append("- [metrics.csv](metrics.csv): every run, joint and metric")
+    if "claims" in files:
+        import json
+
+        claims = json.loads(Path(files["claims_json"]).read_text())
+        lines += ["", "## Verdicts", "", "| claim | verdict |", "|---|---|"]
+        lines += [f"| {c['spec']['statement']} | {c['verdict']} |" for c in claims]
+    lines += ["", "## Figures", "", "Seed of the traces shown: the first seed; PNG shown, PDF "
+              "beside each.", ""]  # fmt: skip
+    for path in figures:
+        if path.suffix == ".png":
+            pdf = path.with_suffix(".pdf")
+            lines += [f"![{path.stem}]({rel(path)})", "",
+                      f"[{path.stem}.pdf]({rel(pdf)})", ""]  # fmt: skip
+    return "\n".join(lines).rstrip() + "\n"

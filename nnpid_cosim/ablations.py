@@ -1,0 +1,97 @@
+"""The registered variants of NNPID-AC that ``reproduce`` runs beside the controllers.
+
+Each variant is the registered ``nnpid-ac`` with some settings replaced (the keyword
+arguments of :class:`~nnpid_cosim.controllers.NNPIDAC`); everything else, including the
+seeds, is the same, so a variant is compared with ``nnpid-ac`` paired by seed.
+
+==========================  ==============================================================
+variant                     what changes
+==========================  ==============================================================
+``nnpid-ac-ckf3``           the third-degree spherical-radial rule (2n points) instead of
+                            Jia's fifth-degree rule: the claim that the fifth-degree rule is
+                            more accurate (run by every ``reproduce``)
+``nnpid-ac-stroud53``       the positive Stroud 5-3 fifth-degree rule
+``nnpid-ac-h1``             critic lookahead H = 1 exactly (the registered H is the tuner's)
+``nnpid-ac-h10``            critic lookahead H = 10 (the class default)
+``nnpid-ac-no-projection``  without the projection to an effective Kd >= 0
+``nnpid-ac-paper-literal``  the paper read literally (``PAPER_LITERAL`` of the controllers)
+==========================  ==============================================================
+
+:data:`CLAIM_VARIANTS` run with every ``reproduce``; :data:`ABLATION_VARIANTS` with
+``reproduce --ablations``, on :data:`ABLATION_SCENARIOS`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = [
+    "Variant",
+    "VARIANTS",
+    "CLAIM_VARIANTS",
+    "ABLATION_VARIANTS",
+    "ABLATION_SCENARIOS",
+    "CLAIM_SCENARIOS",
+]
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A registered controller with some settings replaced.
+
+    Attributes
+    ----------
+    name : str
+        The variant's name (the ``controller`` column of ``ablations/metrics.csv``).
+    controller : str
+        The registered controller it changes.
+    options : dict
+        The replaced settings (keyword arguments of the controller's class).
+    description : str
+        What it changes and why it is run.
+    """
+
+    name: str
+    controller: str
+    options: dict[str, Any] = field(default_factory=dict)
+    description: str = ""
+
+
+def _paper_literal() -> dict[str, Any]:
+    from .controllers import PAPER_LITERAL
+
+    return dict(PAPER_LITERAL)
+
+
+#: every variant, by name
+VARIANTS: dict[str, Variant] = {
+    v.name: v
+    for v in (
+        Variant("nnpid-ac-ckf3", "nnpid-ac", {"rule": "ckf3"},
+                "third-degree spherical-radial rule instead of Jia's fifth-degree rule"),
+        Variant("nnpid-ac-stroud53", "nnpid-ac", {"rule": "stroud53"},
+                "positive Stroud 5-3 fifth-degree rule instead of Jia's"),
+        Variant("nnpid-ac-h1", "nnpid-ac", {"horizon": 1.0},
+                "critic lookahead H = 1 (one step) instead of the registered H"),
+        Variant("nnpid-ac-h10", "nnpid-ac", {"horizon": 10.0},
+                "critic lookahead H = 10 (the class default) instead of the registered H"),
+        Variant("nnpid-ac-no-projection", "nnpid-ac", {"kd_projection": False},
+                "without the projection to an effective Kd >= 0"),
+        Variant("nnpid-ac-paper-literal", "nnpid-ac", _paper_literal(),
+                "the paper read literally: no process noise, no R floor or fading, value "
+                "innovation, logistic hidden layer, random weights, no Kd projection"),
+    )
+}  # fmt: skip
+
+#: variants every ``reproduce`` runs (the rule claim needs the third-degree rule)
+CLAIM_VARIANTS: tuple[str, ...] = ("nnpid-ac-ckf3",)
+
+#: variants ``reproduce --ablations`` adds
+ABLATION_VARIANTS: tuple[str, ...] = tuple(VARIANTS)
+
+#: scenarios of the claim variants (those of the paper's Table 1 and its no-load claim)
+CLAIM_SCENARIOS: tuple[str, ...] = ("no-load", "max-load")
+
+#: scenarios of the ablations
+ABLATION_SCENARIOS: tuple[str, ...] = ("no-load", "max-load", "small-step", "sine-tracking")
