@@ -8,12 +8,23 @@ import math
 
 import numpy as np
 import pytest
+from scipy import stats
 
+from nnpid_cosim.analysis.claims import evaluate_claims
 from nnpid_cosim.analysis.metrics import step_metrics_deg
+from nnpid_cosim.analysis.statistics import ALPHA, COMPARISON_COLUMNS
+from nnpid_cosim.analysis.tables import load_metrics
 from nnpid_cosim.cli import main
+from nnpid_cosim.commands.reproduce import seed_independent
 from nnpid_cosim.controllers import CONTROLLERS
 from nnpid_cosim.scenarios import SCENARIOS
 from nnpid_cosim.sweep import make_config, run_campaign
+from nnpid_cosim.sweep.worker import run_config
+from nnpid_cosim.tasks import TASKS
+
+ALL_SCENARIOS = {**SCENARIOS, **TASKS}
+#: seed-independent runs (a fixed-gain PID without noise) run once per scenario
+N_RUNS_QUICK = len(ALL_SCENARIOS) * len(CONTROLLERS)
 
 EXPECTED_COLUMNS = (
     "scenario,controller,plant,joint,seed,e_ss_deg,peak_time_s,settling_time_s,overshoot_pct,"
@@ -41,14 +52,15 @@ def test_quick_reproduce_writes_every_output(quick_analytical):
     assert status == 0
     columns, rows = _rows(out / "metrics.csv")
     assert columns == EXPECTED_COLUMNS
-    assert len(rows) == len(SCENARIOS) * len(CONTROLLERS) * 4
-    assert {r["scenario"] for r in rows} == set(SCENARIOS)
+    assert len(rows) == N_RUNS_QUICK * 4
+    assert {r["scenario"] for r in rows} == set(ALL_SCENARIOS)
     assert {r["controller"] for r in rows} == set(CONTROLLERS)
     assert {r["plant"] for r in rows} == {"analytical"}
-    for scenario in SCENARIOS:
-        for kind in ("angles", "errors"):
-            png = out / f"{scenario}_{kind}.png"
+    for scenario in ALL_SCENARIOS:
+        for kind in ("angles", "errors", "u"):
+            png = out / "figures" / f"{scenario}_{kind}.png"
             assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+            assert png.with_suffix(".pdf").read_bytes()[:5] == b"%PDF-"
         for controller in CONTROLLERS:
             trace = out / "traces" / f"{scenario}_{controller}_seed100.csv"
             with trace.open() as handle:
@@ -56,11 +68,120 @@ def test_quick_reproduce_writes_every_output(quick_analytical):
     table = (out / "table1.md").read_text()
     assert "max-load, joint 2" in table
     assert "15.50" in table and "34.45" in table  # the paper's own numbers stand beside ours
+    assert (out / "figures" / "gains.pdf").read_bytes()[:5] == b"%PDF-"
+    report = (out / "report.md").read_text()
+    for link in ("table1.md", "claims.md", "comparisons.csv", "figures/gains.png",
+                 "figures/max-load_u.png"):  # fmt: skip
+        assert f"]({link})" in report
     info = json.loads((out / "run.json").read_text())
     assert info["seeds"] == [100]
-    assert len(info["runs"]) == len(SCENARIOS) * len(CONTROLLERS)
-    assert set(info["t_min_s"]) == set(SCENARIOS)
+    # every scenario x controller, and the rule claim's variant on no-load and max-load
+    assert len(info["runs"]) == N_RUNS_QUICK + 2
+    assert {r["controller"] for r in info["runs"]} == set(CONTROLLERS) | {"nnpid-ac-ckf3"}
+    assert set(info["t_min_s"]) == set(SCENARIOS) | {"small-step"}  # the steps from rest
     assert all(r["wall_time_s"] > 0 for r in info["runs"])
+
+
+def test_quick_disturbance_is_inside_the_run(quick_analytical):
+    """The pulse at 2 s happens in a quick run: the traces equal no-load's before it and
+    differ after it (the quick run used to end as the pulse started)."""
+    out, _ = quick_analytical
+    for controller in ("pid", "nnpid-ac"):
+        a = np.genfromtxt(out / "traces" / f"no-load_{controller}_seed100.csv", delimiter=",",
+                          names=True)  # fmt: skip
+        b = np.genfromtxt(out / "traces" / f"disturbance_{controller}_seed100.csv",
+                          delimiter=",", names=True)  # fmt: skip
+        assert a["t"][-1] == pytest.approx(3.0) and b["t"][-1] == pytest.approx(3.0)
+        before, after = a["t"] < 2.0, a["t"] > 2.05
+        q = [f"q{j}" for j in range(1, 5)]
+        for name in q:
+            np.testing.assert_array_equal(a[name][before], b[name][before])
+        gap = max(np.max(np.abs(a[name][after] - b[name][after])) for name in q)
+        assert gap > 0.05, controller  # deg: the pulse moves the arm visibly
+    _, rows = _rows(out / "metrics.csv")
+    peak = {r["controller"]: float(r["peak_deviation_deg"]) for r in rows
+            if r["scenario"] == "disturbance" and r["joint"] == "2"}  # fmt: skip
+    assert all(v > 0.05 for v in peak.values()), peak
+
+
+def test_seed_independent_runs_do_not_depend_on_the_seed():
+    assert seed_independent("pid", "no-load") and seed_independent("pid-tuned", "small-step")
+    assert not seed_independent("pid", "sensor-noise")  # the noise is seeded
+    assert not seed_independent("nnpid-ac", "no-load")  # random initial weights
+    runs = {(c, s): run_config(make_config("no-load", c, s, t_end=0.3))
+            for c in ("pid", "nnpid-ac") for s in (100, 101)}  # fmt: skip
+    same = json.dumps(runs[("pid", 100)].rows), json.dumps(runs[("pid", 101)].rows)
+    assert same[0] == same[1]  # bit for bit (json: NaN == NaN)
+    other = json.dumps(runs[("nnpid-ac", 100)].rows), json.dumps(runs[("nnpid-ac", 101)].rows)
+    assert other[0] != other[1]
+
+
+@pytest.fixture(scope="module")
+def six_seeds(tmp_path_factory):
+    """Six seeds (the fewest at which a signed-rank p can fall below 5 %), one scenario."""
+    out = tmp_path_factory.mktemp("six_seeds")
+    status = main(["reproduce", "--quick", "--seeds", "6", "--out", str(out), "--jobs", "2",
+                   "--scenarios", "max-load", "--controllers", "pid,nnpid,nnpid-ac",
+                   "--no-limit"])  # fmt: skip
+    return out, status
+
+
+def test_comparisons_csv_columns_and_verdicts_follow_from_the_metrics(six_seeds):
+    out, status = six_seeds
+    assert status == 0
+    columns, rows = _rows(out / "comparisons.csv")
+    assert columns == ("scenario,joint,metric,controller,baseline,median_diff,ci_low,ci_high,"
+                       "p_value,p_holm,verdict").split(",")  # fmt: skip
+    assert tuple(columns) == COMPARISON_COLUMNS
+    metrics = load_metrics(out / "metrics.csv")
+
+    def values(ctrl, joint, metric):
+        sel = sorted((r for r in metrics if r["controller"] == ctrl and r["joint"] == joint),
+                     key=lambda r: r["seed"])  # fmt: skip
+        return np.array([math.inf if (r["diverged"] or math.isnan(r[metric])) else r[metric]
+                         for r in sel])  # fmt: skip
+
+    assert {r["baseline"] for r in rows} == {"pid", "nnpid"}
+    assert {r["controller"] for r in rows} == {"nnpid-ac"}
+    checked = 0
+    for r in rows:
+        x = values("nnpid-ac", int(r["joint"]), r["metric"])
+        y = values(r["baseline"], int(r["joint"]), r["metric"])
+        assert len(x) == 6 and len(y) == (1 if r["baseline"] == "pid" else 6)
+        d = x - y  # a seed-independent PID: its one value against every seed
+        if np.all(np.isfinite(d)) and np.any(d != 0):
+            p = stats.wilcoxon(d, zero_method="wilcox").pvalue
+            assert float(r["p_value"]) == pytest.approx(p, rel=1e-4)
+            assert float(r["median_diff"]) == pytest.approx(np.median(d), rel=1e-4, abs=1e-9)
+            checked += 1
+        # Holm: never below the raw p, never above m * p; the verdict from p_holm and sign
+        assert float(r["p_holm"]) >= float(r["p_value"]) - 1e-12
+        if float(r["p_holm"]) < ALPHA:
+            assert r["verdict"] == ("better" if float(r["median_diff"]) < 0 else "worse")
+        else:
+            assert r["verdict"] == "indistinguishable"
+    assert checked > 20
+
+
+def test_claims_are_generated_from_the_runs_data(six_seeds):
+    out, _ = six_seeds
+    text = (out / "claims.md").read_text()
+    claims = json.loads((out / "claims.json").read_text())
+    _, comparisons = _rows(out / "comparisons.csv")
+    for r in comparisons:
+        for k in ("median_diff", "ci_low", "ci_high", "p_value", "p_holm"):
+            r[k] = float(r[k])
+    _, variant = _rows(out / "ablations" / "comparisons.csv")
+    assert {r["baseline"] for r in variant} == {"nnpid-ac-ckf3"}
+    again = evaluate_claims(comparisons, load_metrics(out / "metrics.csv"),
+                            variant_comparisons=variant)  # fmt: skip
+    assert [c["verdict"] for c in claims] == [c.verdict for c in again]
+    for c in claims:
+        assert f"| {c['spec']['statement']} | **{c['verdict']}** |" in text
+    # with six seeds and a Holm family of 4 joints x 2 baselines nothing is significant
+    by_key = {c["spec"]["key"]: c["verdict"] for c in claims}
+    assert by_key["max-load-e_ss_deg"] in ("not distinguishable", "not supported")
+    assert by_key["no-load"] == "not tested"  # not run here
 
 
 def test_metrics_recomputed_from_the_traces_agree(quick_analytical):
@@ -90,14 +211,15 @@ def test_resume_reruns_only_the_missing_run(quick_analytical, tmp_path):
     copy = tmp_path / "copy"
     shutil.copytree(out, copy)
     (copy / "traces" / "no-load_pid_seed100.csv").unlink()
+    n_total = json.loads((out / "run.json").read_text())["runs"]
     status = main(["reproduce", "--quick", "--out", str(copy), "--resume", "--no-limit",
                    "--jobs", "1"])  # fmt: skip
     assert status == 0
     info = json.loads((copy / "run.json").read_text())
     assert [(r["scenario"], r["controller"]) for r in info["runs"]] == [("no-load", "pid")]
-    assert info["skipped_on_resume"] == len(SCENARIOS) * len(CONTROLLERS) - 1
+    assert info["skipped_on_resume"] == len(n_total) - 1
     _, rows = _rows(copy / "metrics.csv")
-    assert len(rows) == len(SCENARIOS) * len(CONTROLLERS) * 4
+    assert len(rows) == N_RUNS_QUICK * 4
     _, original = _rows(out / "metrics.csv")
     key = lambda r: (r["scenario"], r["controller"], r["joint"])  # noqa: E731
     assert sorted(rows, key=key) == sorted(original, key=key)  # deterministic, bit for bit
