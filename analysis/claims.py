@@ -380,10 +380,12 @@ def _stability_lines(r: ClaimResult) -> list[str]:
         "| baseline | stable runs | p | p_holm | NNPID-AC stable more often |",
         "|---|---:|---:|---:|---|",
     ]
+    said = {"better": "yes", "worse": "no: the baseline as often or more",
+            "indistinguishable": "not significantly"}  # fmt: skip
     for row in r.rows[1:]:
         lines.append(
             f"| {_label(row['baseline'])} | {row['stable']}/{row['runs']} | "
-            f"{_num(row['p_value'])} | {_num(row['p_holm'])} | {row['verdict']} |"
+            f"{_num(row['p_value'])} | {_num(row['p_holm'])} | {said[row['verdict']]} |"
         )
     return lines
 

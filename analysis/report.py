@@ -379,7 +379,8 @@ def _report_markdown(root: Path, rows: Sequence[Mapping[str, Any]], files: Mappi
         "",
         f"{n_runs} runs: scenarios and tasks {', '.join(scenarios)}; controllers "
         f"{', '.join(CONTROLLER_LABELS.get(c, c) for c in controllers)}; {seeds_text} (a "
-        "fixed-gain PID without measurement noise runs once: it does not depend on the seed). "
+        "controller whose initial state does not depend on the seed runs once on a scenario "
+        "without measurement noise: its run is the same on every seed). "
         "Settings, versions and the machine: [run.json](run.json).",
         "",
         f"- [Table 1 and every scenario]({rel(files['table1'])}): medians with bootstrap 95 % "

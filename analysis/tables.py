@@ -279,7 +279,7 @@ def _cell(summary: Summary, spec: str) -> str:
     if summary.n == 0:
         return "-"
     text = _fmt(summary.median, spec)
-    if summary.n > 1:
+    if summary.n > 1 and not math.isinf(summary.ci_low):  # [n.s., n.s.] says nothing more
         text += f" [{_fmt(summary.ci_low, spec)}, {_fmt(summary.ci_high, spec)}]"
     if summary.n_missing:
         text += f" [{summary.n_missing}/{summary.n} n.s.]"

@@ -107,11 +107,13 @@ def test_quick_disturbance_is_inside_the_run(quick_analytical):
 def test_seed_independent_runs_do_not_depend_on_the_seed():
     assert seed_independent("pid", "no-load") and seed_independent("pid-tuned", "small-step")
     assert not seed_independent("pid", "sensor-noise")  # the noise is seeded
+    assert seed_independent("nnpid", "no-load")  # the PID warm start: nothing random
     assert not seed_independent("nnpid-ac", "no-load")  # random initial weights
     runs = {(c, s): run_config(make_config("no-load", c, s, t_end=0.3))
-            for c in ("pid", "nnpid-ac") for s in (100, 101)}  # fmt: skip
-    same = json.dumps(runs[("pid", 100)].rows), json.dumps(runs[("pid", 101)].rows)
-    assert same[0] == same[1]  # bit for bit (json: NaN == NaN)
+            for c in ("pid", "nnpid", "nnpid-ac") for s in (100, 101)}  # fmt: skip
+    for c in ("pid", "nnpid"):
+        same = json.dumps(runs[(c, 100)].rows), json.dumps(runs[(c, 101)].rows)
+        assert same[0] == same[1]  # bit for bit (json: NaN == NaN)
     other = json.dumps(runs[("nnpid-ac", 100)].rows), json.dumps(runs[("nnpid-ac", 101)].rows)
     assert other[0] != other[1]
 
@@ -121,7 +123,7 @@ def six_seeds(tmp_path_factory):
     """Six seeds (the fewest at which a signed-rank p can fall below 5 %), one scenario."""
     out = tmp_path_factory.mktemp("six_seeds")
     status = main(["reproduce", "--quick", "--seeds", "6", "--out", str(out), "--jobs", "2",
-                   "--scenarios", "max-load", "--controllers", "pid,nnpid,nnpid-ac",
+                   "--scenarios", "max-load", "--controllers", "pid,ckf-nnpid,nnpid-ac",
                    "--no-limit"])  # fmt: skip
     return out, status
 
@@ -141,7 +143,7 @@ def test_comparisons_csv_columns_and_verdicts_follow_from_the_metrics(six_seeds)
         return np.array([math.inf if (r["diverged"] or math.isnan(r[metric])) else r[metric]
                          for r in sel])  # fmt: skip
 
-    assert {r["baseline"] for r in rows} == {"pid", "nnpid"}
+    assert {r["baseline"] for r in rows} == {"pid", "ckf-nnpid"}
     assert {r["controller"] for r in rows} == {"nnpid-ac"}
     checked = 0
     for r in rows:

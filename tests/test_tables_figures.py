@@ -10,7 +10,13 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from nnpid_cosim.analysis.figures import angles_figure, errors_figure, save_scenario_figures
+from nnpid_cosim.analysis.figures import (
+    angles_figure,
+    errors_figure,
+    gains_figure,
+    save_scenario_figures,
+    u_figure,
+)
 from nnpid_cosim.analysis.tables import (
     COLUMNS,
     PAPER_TABLE1,
@@ -84,7 +90,12 @@ def test_table1_has_the_papers_numbers_and_our_medians() -> None:
                 and r["controller"] == keys[label]
             ]
             assert len(values) == 5
-            want = f"{fmt.format(statistics.median(values))} ({fmt.format(max(values))})"
+            s = summarize(rows, col, scenario="max-load", controller=keys[label], joint=2)
+            # the median's bootstrap interval lies within the sample and brackets the median
+            assert min(values) <= s.ci_low <= statistics.median(values) <= s.ci_high
+            assert s.ci_high <= max(values)
+            want = (f"{fmt.format(statistics.median(values))} "
+                    f"[{fmt.format(s.ci_low)}, {fmt.format(s.ci_high)}]")  # fmt: skip
             assert cells[2 + 2 * k] == want, (label, col)
     assert PAPER_TABLE1["nnpid-ac"]["overshoot_pct"] == 15.5
     # a controller the paper does not have gets dashes in the paper's columns
@@ -104,7 +115,8 @@ def test_not_settled_and_diverged_count_as_worst(tmp_path) -> None:
     assert math.isinf(s.worst) and s.n == 5 and s.n_missing == 1 and s.n_diverged == 1
     text = table1_markdown(rows, t_min={"max-load": 0.5})
     cells = _table1_line(text, "PID")
-    assert "(n.s.) [1/5 n.s.] [1/5 diverged]" in cells[6]
+    # the upper bound of the interval is a bad seed: not settled
+    assert cells[6].endswith(", n.s.] [1/5 n.s.] [1/5 diverged]"), cells[6]
     assert cells[-1] == f"{finite[-1] / 0.5:.2f}"  # Ts / T_min
 
 
@@ -130,7 +142,9 @@ def test_build_table1_from_csv(tmp_path) -> None:
         for r in rows
         if r["scenario"] == "no-load" and r["joint"] == 4 and r["controller"] == "nnpid"
     ]
-    assert f"{statistics.median(vals):.3f} ({max(vals):.3f})" in text
+    s = summarize(rows, "iae_deg_s", scenario="no-load", controller="nnpid", joint=4)
+    assert s.median == pytest.approx(statistics.median(vals))
+    assert f"{statistics.median(vals):.3f} [{s.ci_low:.3f}, {s.ci_high:.3f}]" in text
 
 
 def test_load_metrics_rejects_bad_rows() -> None:
@@ -158,10 +172,15 @@ def _traces() -> dict[str, dict[str, np.ndarray]]:
 def test_figures_are_written_and_labelled(tmp_path) -> None:
     traces = _traces()
     paths = save_scenario_figures(traces, tmp_path, scenario="disturbance", disturbance_time=1.0)
-    assert [p.name for p in paths] == ["disturbance_angles.png", "disturbance_errors.png"]
+    assert [p.name for p in paths] == [f"disturbance_{k}.{f}" for k in ("angles", "errors")
+                                       for f in ("png", "pdf")]  # fmt: skip
     for p in paths:
-        img = mpimg.imread(p)
-        assert img.shape[0] > 500 and img.shape[1] > 1000
+        if p.suffix == ".png":
+            img = mpimg.imread(p)
+            assert img.shape[0] > 500 and img.shape[1] > 1000
+        else:  # a vector figure: the lines are paths, not an embedded raster
+            data = p.read_bytes()
+            assert data[:5] == b"%PDF-" and b"/Subtype /Image" not in data
     fig = angles_figure(traces, scenario="max-load", disturbance_time=1.0)
     try:
         axes = [ax for ax in fig.axes if ax.get_visible()]
@@ -210,3 +229,35 @@ def test_figures_reject_bad_traces() -> None:
         angles_figure(traces, scenario="x")
     with pytest.raises(ValueError, match="no traces"):
         angles_figure({}, scenario="x")
+
+
+def test_u_and_gains_figures(tmp_path) -> None:
+    import matplotlib.pyplot as plt
+
+    traces = _traces()
+    for k, tr in enumerate(traces.values()):
+        tr["u"] = np.full(tr["q"].shape, 1.0 + k)
+    paths = save_scenario_figures(traces, tmp_path, scenario="no-load")
+    assert [p.name for p in paths][-2:] == ["no-load_u.png", "no-load_u.pdf"]
+    fig = u_figure(traces, scenario="no-load")
+    try:
+        axes = [ax for ax in fig.axes if ax.get_visible()]
+        assert len(axes) == 4 and axes[0].get_ylabel() == "u (V)"
+        ys = sorted({float(line.get_ydata()[0]) for line in axes[0].get_lines()})
+        assert ys == [-5.0, 1.0, 2.0, 3.0, 5.0]  # the three commands and the +-5 V limit
+    finally:
+        plt.close(fig)
+    t = np.linspace(0.0, 1.0, 11)
+    gains = {"nnpid-ac": {"t": t, "kp": np.outer(t, [1, 2, 3, 4]), "ki": np.ones((11, 4)),
+                          "kd": np.zeros((11, 4))}}  # fmt: skip
+    fig = gains_figure(gains, scenario="max-load")
+    try:
+        axes = fig.axes
+        assert len(axes) == 12  # Kp, Ki, Kd x 4 joints
+        assert [axes[i].get_ylabel() for i in (0, 4, 8)] == [
+            "Kp (V/rad)", "Ki (V/(rad s))", "Kd (V s/rad)"]  # fmt: skip
+        np.testing.assert_allclose(axes[3].get_lines()[0].get_ydata(), 4 * t)  # Kp of joint 4
+    finally:
+        plt.close(fig)
+    with pytest.raises(ValueError, match="lack"):
+        gains_figure({"x": {"t": t, "kp": t}}, scenario="max-load")

@@ -6,8 +6,10 @@ the same runs, store (DIR/results/*.parquet), progress, traces and resume.
 By default every scenario of the paper (no-load, disturbance, max-load, sensor-noise) and
 every task (small-step, point-to-point, sine-tracking, payload-change) with every registered
 controller on the 20 evaluation seeds 100-119 (:data:`~nnpid_cosim.constants.EVALUATION_SEEDS`),
-on the analytical plant or the FMU. A fixed-gain PID on a scenario without measurement noise
-does not depend on the seed: it runs once (seed 100) and is compared by that single value.
+on the analytical plant or the FMU. A controller whose initial state does not depend on the
+seed (the fixed-gain PIDs; NNPID, which starts from the PID's gains) on a scenario without
+measurement noise gives the same run on every seed: it runs once (seed 100) and is compared
+by that single value (:func:`seed_independent`).
 Beside them the claim variants of :mod:`nnpid_cosim.ablations` (NNPID-AC with the
 third-degree rule, for the rule claim) run into DIR/ablations/; ``--ablations`` adds every
 variant there. Finished runs are written as they finish; ``--resume`` skips them after an
@@ -23,6 +25,7 @@ Outputs (:mod:`nnpid_cosim.analysis.report`): metrics.csv, table1.md (medians wi
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import platform
@@ -118,13 +121,27 @@ def _versions() -> dict[str, str]:
 def seed_independent(controller: str, scenario: str) -> bool:
     """Whether a run of ``controller`` on ``scenario`` is the same on every seed.
 
-    True for a fixed-gain PID (no random initial weights) on a scenario or task without
-    measurement noise: the seed then enters nowhere.
+    A controller's seed draws only its initial state (``JointController``: a run is a pure
+    function of its seed), and a scenario's seed only its measurement noise. So a run does
+    not depend on the seed when the scenario has no noise and the controller's initial state
+    is the same for different seeds: the fixed-gain PIDs, and NNPID with its PID warm start.
     """
-    from ..controllers import CONTROLLERS, PID
     from ..scenarios import get_scenario
 
-    return CONTROLLERS[controller][0] is PID and get_scenario(scenario).noise_sigma_deg == 0.0
+    return get_scenario(scenario).noise_sigma_deg == 0.0 and _same_initial_state(controller)
+
+
+@functools.cache
+def _same_initial_state(controller: str) -> bool:
+    from ..controllers import make_controller
+
+    states = [make_controller(controller, seed=s).state for s in EVALUATION_SEEDS[:3]]
+    first = states[0]
+    return all(
+        set(other) == set(first)
+        and all(np.array_equal(np.asarray(first[k]), np.asarray(other[k])) for k in first)
+        for other in states[1:]
+    )
 
 
 def plan_runs(
