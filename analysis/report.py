@@ -219,12 +219,14 @@ def _gains(scenario: str, controllers: Sequence[str], seed: int, plant: str,
     """Run the learners once more with their gains logged (``record=["controller.kp", ...]``)."""
     from nnpid_cosim.constants import STEP
     from nnpid_cosim.diagram import SimulationError
+    from nnpid_cosim.diagram.logging import log_interface
     from nnpid_cosim.scenarios import build_diagram
 
     out = {}
     for name in controllers:
         d = build_diagram(scenario, name, plant=plant, seed=seed, step=STEP, fmu_path=fmu_path)
-        if "kp" not in getattr(d.blocks["controller"], "log_ports", {}):
+        logged = log_interface(d.blocks["controller"])
+        if logged is None or not all(k in logged[0] for k in ("kp", "ki", "kd")):
             continue
         record = [f"controller.{k}" for k in ("kp", "ki", "kd")]
         try:

@@ -190,7 +190,8 @@ def test_metrics_recomputed_from_the_traces_agree(quick_analytical):
     out, _ = quick_analytical
     _, rows = _rows(out / "metrics.csv")
     for row in rows:
-        if row["controller"] not in ("pid", "nnpid-ac") or row["diverged"] == "True":
+        if (row["controller"] not in ("pid", "nnpid-ac") or row["diverged"] == "True"
+                or row["scenario"] not in SCENARIOS):  # the tasks' steps are not steps  # fmt: skip
             continue
         trace = np.genfromtxt(
             out / "traces" / f"{row['scenario']}_{row['controller']}_seed{row['seed']}.csv",
