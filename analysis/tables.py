@@ -486,7 +486,7 @@ def build_table1(
         "entry into the 2 % band when there is no overshoot); Ts: 2 % settling time (s); %OS: "
         "percent overshoot; Tr: 10-90 % rise time (s); IAE: integral of the absolute error "
         "(deg s); max abs u: peak drive command (V); saturated: fraction of the run at the "
-        "5 V limit. Definitions: architecture.md section 6.",
+        "5 V limit. Definitions: docs/evaluation.md.",
         "",
         *([_T_MIN_NOTE, ""] if t_min else []),
         "## The paper's Table 1 beside ours",
