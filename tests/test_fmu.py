@@ -49,6 +49,7 @@ from fmpy.fmi2 import (  # noqa: E402
     fmi2Real,
 )
 from fmpy.validation import validate_fmu  # noqa: E402
+from fmu_helpers import compile_c_host  # noqa: E402
 
 from nnpid_cosim.commands import build_fmu as build_fmu_command  # noqa: E402
 from nnpid_cosim.fmus import is_stale  # noqa: E402
@@ -171,21 +172,6 @@ def initialized_slave(unzipped: Path, capture: Capture, payload: float = PAYLOAD
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
     return fmu
-
-
-def compile_c_host(folder: Path) -> Path:
-    """``fmus/c/c_host.c`` compiled into ``folder`` (skips without gcc)."""
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        pytest.skip("gcc is needed for the C host")
-    host = folder / "c_host"
-    include = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run(
-        [gcc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{include}",
-         str(Path(V.__file__).parent / "c" / "c_host.c"), "-o", str(host), "-ldl"],
-        check=True, capture_output=True, text=True,
-    )  # fmt: skip
-    return host
 
 
 VR_IN = V.value_references(INPUTS)
