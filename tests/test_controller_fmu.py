@@ -160,6 +160,7 @@ def test_samples_equal_the_numpy_block_with_direct_feedthrough(controller_fmu, n
                          for j in range(4)]  # fmt: skip
             np.testing.assert_allclose(gains, reference, rtol=1e-9, atol=1e-9)
         slave.fmu.doStep(k * STEP, STEP)
+        assert np.array_equal(slave.u(), u)  # after the step u holds sample k's value
     assert np.ptp(u) > 0 and np.all(np.abs(u) <= 5.0)
     slave.fmu.freeInstance()
 

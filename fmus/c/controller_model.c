@@ -8,10 +8,12 @@
  * state, initialised from the generated M_INITIAL_STATE with the weights w0 (parameters).
  *
  * Semantics (those of the Python controller block):
- *   - direct feedthrough: reading u (or a diagnostic) evaluates sample k from the current
- *     r, y and x, once; x_next waits in d.pending, so reading twice changes nothing;
+ *   - direct feedthrough: reading u (or a diagnostic) after r, y were set evaluates sample
+ *     k from the current r, y and x, once; x_next waits in d.pending, so reading twice
+ *     changes nothing;
  *   - DoStep(t, h) with h a whole number n of periods ts commits n samples (inputs held);
- *     any other h is an error and changes nothing;
+ *     any other h is an error and changes nothing. After it, u holds the last committed
+ *     sample's value (a zero-order hold) until new inputs are set;
  *   - a sample whose x_next is not finite, or whose weights exceed weight_limit, is an
  *     error with a message, and is not committed.
  */
@@ -39,6 +41,7 @@ void model_initial_state(Instance *s) {
 #endif
     s->d.samples = 0;
     s->d.outputs_valid = 0;
+    s->d.pending_valid = 0;
 }
 
 Status model_check_parameters(Instance *s) {
@@ -63,6 +66,7 @@ Status model_outputs(Instance *s) {
     if (controller_step(s->arg, s->res, s->iw, s->w, 0) != 0) {
         return fail(s, "the generated control law failed");
     }
+    s->d.pending_valid = 1;
     return ST_OK;
 }
 
@@ -97,17 +101,24 @@ Status model_do_step(Instance *s, double t, double h) {
         return fail(s, "DoStep: communicationStepSize = %.17g s is not a whole number of "
                     "sample periods (ts = %.17g s): use a multiple of ts", h, ts);
     }
+    double outputs[M_ARRAY_LEN(M_N_U + M_N_DIAG)];
+    int valid = s->d.outputs_valid;
     memcpy(internal, s->d.internal, sizeof internal);
+    memcpy(outputs, &s->d.real[M_VR_U], (M_N_U + M_N_DIAG) * sizeof(double));
     for (i = 0; i < n; i++) {
-        if (!(i == 0 && s->d.outputs_valid) && model_outputs(s) != ST_OK) goto undo;
+        if (!s->d.pending_valid && model_outputs(s) != ST_OK) goto undo;
         if (check_next(s, t + (double)i * ts) != ST_OK) goto undo;
         memcpy(s->d.internal, s->d.pending, M_N_X * sizeof(double));
+        s->d.pending_valid = 0;
         s->d.samples++;
     }
+    s->d.outputs_valid = 1; /* u holds the last committed sample's output */
     return ST_OK;
 undo: /* a refused step changes nothing */
     memcpy(s->d.internal, internal, sizeof internal);
+    memcpy(&s->d.real[M_VR_U], outputs, (M_N_U + M_N_DIAG) * sizeof(double));
     s->d.samples = samples;
-    s->d.outputs_valid = 0;
+    s->d.outputs_valid = valid;
+    s->d.pending_valid = 0;
     return ST_ERROR;
 }

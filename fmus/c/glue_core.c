@@ -175,7 +175,6 @@ Status core_do_step(Instance *s, const char *function, double t, double h) {
     if (model_do_step(s, t, h) != ST_OK) return ST_ERROR;
     s->d.time = t + h; /* as given by the master: never accumulated inside the FMU */
     s->d.derivatives_valid = 0;
-    s->d.outputs_valid = 0;
     return ST_OK;
 }
 
@@ -265,6 +264,7 @@ void core_after_set(Instance *s) {
     if (s->d.mode & MODES_SETUP) model_initial_state(s); /* initial values may have changed */
     s->d.derivatives_valid = 0;
     s->d.outputs_valid = 0;
+    s->d.pending_valid = 0;
 }
 
 Status core_get_real(Instance *s, const char *function, size_t slot, double *value) {

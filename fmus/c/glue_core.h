@@ -55,7 +55,8 @@ typedef struct {
     int mode;
     int derivatives_valid;
     int outputs_valid;
-    long samples; /* committed samples (sampled models) */
+    int pending_valid; /* d.pending belongs to the current internal state and inputs */
+    long samples;      /* committed samples (sampled models) */
 } ModelData;
 
 typedef struct Instance Instance;
@@ -141,7 +142,8 @@ Status model_check_parameters(Instance *s);
 Status model_derivatives(Instance *s);
 /* the calculated outputs (called before a calculated slot is read, if !outputs_valid) */
 Status model_outputs(Instance *s);
-/* advance from t by h; on failure nothing may change */
+/* advance from t by h; on failure nothing may change; it says whether the outputs
+ * (d.outputs_valid) still hold after the step */
 Status model_do_step(Instance *s, double t, double h);
 
 #endif /* GLUE_CORE_H */

@@ -117,5 +117,6 @@ Status model_do_step(Instance *s, double t, double h) {
     }
     memcpy(state(s), x, sizeof x);
     s->d.real[M_VR_NEWTON_RESIDUAL] = worst;
+    s->d.outputs_valid = 0; /* the current output follows the new state */
     return ST_OK;
 }
