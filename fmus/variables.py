@@ -266,8 +266,13 @@ def table() -> ModelTable:
     outputs: dict[str, list[str] | None] = {}
     for base in ("q", "qd"):
         outputs.update({name: [name] for name in _joint_names(base)})
+    # The structure of the default model (full, and Co-Simulation): the current output is
+    # the state i_state, so no output depends on an input (the plant has no direct
+    # feedthrough, and a controller with feedthrough closes the loop through it). With
+    # model = quasi-static (Model Exchange) i also depends on u; FMI has one
+    # <ModelStructure> for every value of the structural parameter.
     for j, name in enumerate(_joint_names("i")):
-        outputs[name] = [f"i_state[{j + 1}]", f"qd[{j + 1}]", f"u[{j + 1}]"]
+        outputs[name] = [f"i_state[{j + 1}]"]
     initial: list[tuple[str, list[str] | None]] = []
     initial += [(name, [f"q0[{j + 1}]"]) for j, name in enumerate(_joint_names("q"))]
     initial += [(name, []) for name in (*_joint_names("qd"), *_joint_names("i_state"))]

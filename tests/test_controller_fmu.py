@@ -242,3 +242,13 @@ def test_cli_if_stale_keeps_an_up_to_date_controller_fmu(controller_fmu, capsys)
     assert build_fmu_command.run(args) == 0
     assert capsys.readouterr().out.strip() == str(path.resolve())
     assert path.stat().st_mtime_ns == mtime
+
+
+def test_cli_progress_lines_name_each_stage():
+    import io
+
+    stream = io.StringIO()
+    say = build_fmu_command._progress(0.0, stream)
+    say("compiling 4 C files with gcc")
+    line = stream.getvalue().strip()
+    assert line.startswith("build-fmu [") and line.endswith("] compiling 4 C files with gcc")

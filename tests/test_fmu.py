@@ -545,3 +545,34 @@ def test_staleness_and_cli_if_stale(robot_arm_fmu: Path, tmp_path: Path, capsys)
     assert build_fmu_command.run(args) == 0
     assert capsys.readouterr().out.strip() == str(robot_arm_fmu.resolve())
     assert robot_arm_fmu.stat().st_mtime_ns == mtime  # up to date: not rebuilt
+
+
+def test_default_location_is_the_checkout_or_the_user_cache(tmp_path: Path, monkeypatch):
+    import nnpid_cosim.fmus.build as build
+
+    checkout = Path(build.__file__).resolve().parent
+    if (checkout.parent / "pyproject.toml").is_file():  # this test runs from a checkout
+        assert build.default_fmu_dir() == checkout / "build"
+    # a non-editable install: the package inside site-packages, no pyproject.toml beside it
+    installed = tmp_path / "lib" / "site-packages" / "nnpid_cosim" / "fmus" / "build.py"
+    monkeypatch.setattr(build, "__file__", str(installed))
+    monkeypatch.setenv("NNPID_COSIM_CACHE", str(tmp_path / "cache"))
+    assert build.default_fmu_dir() == tmp_path / "cache" / "fmus"
+    assert build.default_fmu_path() == tmp_path / "cache" / "fmus" / "RobotArm4.fmu"
+    assert (
+        build.default_fmu_path("NNPIDAC", 3) == tmp_path / "cache" / "fmus" / "fmi3" / "NNPIDAC.fmu"
+    )
+    assert "site-packages" not in str(build.default_fmu_path())
+    monkeypatch.delenv("NNPID_COSIM_CACHE")
+    assert build.default_fmu_dir() == Path.home() / ".cache" / "nnpid-cosim" / "fmus"
+
+
+def test_build_fmu_reports_progress(tmp_path: Path, capsys, monkeypatch):
+    import nnpid_cosim.fmus.build as build
+
+    stages: list[str] = []
+    monkeypatch.setattr(build.shutil, "which", lambda *a, **k: None)  # fails at compiling
+    with pytest.raises(build.BuildError):
+        build.build_fmu(tmp_path / "A.fmu", progress=stages.append)
+    assert stages[0].startswith("generating C") and "writing the sources" in stages[1]
+    assert not (tmp_path / "A.fmu").exists()

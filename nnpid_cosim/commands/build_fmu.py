@@ -5,8 +5,8 @@ FMI glue), compiled with gcc and zipped with its C sources. ``--fmi-version 3`` 
 FMI 3.0 (arrays, ``binaries/x86_64-linux``) instead of the default FMI 2.0. Default output:
 ``fmus/build/`` in a source checkout, else the user cache folder (``$NNPID_COSIM_CACHE/fmus``,
 default ``~/.cache/nnpid-cosim/fmus``); FMI 3.0 FMUs in its subfolder ``fmi3/``. Progress
-goes to stderr, the path to stdout. With ``--if-stale`` nothing is rebuilt when the FMU is
-newer than every file it is generated from.
+goes to stderr when it is a terminal, the path to stdout. With ``--if-stale`` nothing is
+rebuilt when the FMU is newer than every file it is generated from.
 """
 
 from __future__ import annotations
@@ -57,9 +57,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _progress(start: float):
+def _progress(start: float, stream=None):
+    """A progress callback printing ``build-fmu [  2.4 s] <stage>`` lines to ``stream``
+    (default: stderr when it is a terminal, else nothing: logs and pipes stay clean)."""
+    stream = stream if stream is not None else (sys.stderr if sys.stderr.isatty() else None)
+
     def say(text: str) -> None:
-        print(f"build-fmu [{time.perf_counter() - start:5.1f} s] {text}", file=sys.stderr)
+        if stream is not None:
+            print(f"build-fmu [{time.perf_counter() - start:5.1f} s] {text}", file=stream)
 
     return say
 
