@@ -46,6 +46,8 @@ DEFAULT_TS = STEP
 DEFAULT_U_MAX = 5.0
 
 
+_SHAPE = (N_JOINTS,)
+
 #: accepted values of ``backend``
 BACKENDS = ("compiled", "casadi", "numpy")
 
@@ -158,6 +160,29 @@ class JointController(Block):
         self._views = MappingProxyType(views)
         self._evaluate = runner.evaluate
 
+    _RUNNER_FIELDS = ("_runner", "_x_in", "_r_in", "_y_in", "_x_out", "_u_out", "_d_out",
+                      "_views", "_evaluate", "law")  # fmt: skip
+
+    def __getstate__(self) -> dict:
+        """Pickling and ``copy.deepcopy``: the compiled runner is rebuilt, the state kept."""
+        d = self.__dict__.copy()
+        if d.get("_runner") is not None:
+            d["_packed"] = self.pack_state()
+            d["_diag"] = self._d_out.copy()
+            for key in self._RUNNER_FIELDS:
+                d.pop(key, None)
+            d["_runner"] = None
+            d["_pending"] = None
+        return d
+
+    def __setstate__(self, d: dict) -> None:
+        packed, diag = d.pop("_packed", None), d.pop("_diag", None)
+        self.__dict__.update(d)
+        if packed is not None:
+            self._setup_runner()
+            self._x_in[:] = packed
+            self._d_out[:] = diag
+
     # -- state -----------------------------------------------------------------------------
     @property
     def state(self) -> Mapping[str, np.ndarray]:
@@ -209,11 +234,16 @@ class JointController(Block):
             raise ValueError(f"{type(self).__name__} has direct feedthrough and needs inputs")
         r, y = inputs["r"], inputs["y"]
         if self._runner is not None:
-            self._check_inputs(r, y)
-            self._r_in[:] = r
-            self._y_in[:] = y
+            try:
+                self._r_in[:] = r
+                self._y_in[:] = y
+            except (ValueError, TypeError):
+                self._check_inputs(r, y)
+                raise
+            if np.shape(r) != _SHAPE or np.shape(y) != _SHAPE:  # a scalar would broadcast
+                self._check_inputs(r, y)
             self._evaluate()
-            self._pending = (t, inputs, r, y, self._r_in.copy(), self._y_in.copy())
+            self._pending = (t, inputs, r, y)
             return {"u": self._u_out.copy()}
         r = _vec(r, "input r")
         y = _vec(y, "input y")
@@ -227,14 +257,12 @@ class JointController(Block):
         pend = self._pending
         if self._runner is not None:
             r, y = inputs["r"], inputs["y"]
-            fresh = (
-                pend is not None
-                and pend[0] == t
-                and (
-                    (pend[1] is inputs and pend[2] is r and pend[3] is y and not r.flags.writeable
-                     and not y.flags.writeable)
-                    or (np.array_equal(pend[4], r) and np.array_equal(pend[5], y))
-                )
+            # the master hands the same dict of read-only views to outputs() and step()
+            fresh = pend is not None and pend[0] == t and (
+                (pend[1] is inputs and pend[2] is r and pend[3] is y
+                 and isinstance(r, np.ndarray) and isinstance(y, np.ndarray)
+                 and not (r.flags.writeable or y.flags.writeable))
+                or (np.array_equal(self._r_in, r) and np.array_equal(self._y_in, y))
             )  # fmt: skip
             if not fresh:
                 self._check_inputs(r, y)
@@ -278,8 +306,12 @@ class JointController(Block):
     @property
     def diagnostic_names(self) -> tuple[str, ...]:
         """Names of :attr:`diagnostics` (``"kp[1]"`` .. ``"kd[4]"``, ``"R[1]"``, ...)."""
-        arrays = self._diagnostic_arrays(self.initial_state())
-        return tuple(f"{k}[{j + 1}]" for k in arrays for j in range(N_JOINTS))
+        names = self.__dict__.get("_diag_names")
+        if names is None:
+            arrays = self._diagnostic_arrays(self.initial_state())
+            names = tuple(f"{k}[{j + 1}]" for k in arrays for j in range(N_JOINTS))
+            self._diag_names = names
+        return names
 
     @property
     def diagnostics(self) -> dict[str, float]:
@@ -296,6 +328,13 @@ class JointController(Block):
         arrays = self._diagnostic_arrays(self._last)
         values = np.concatenate([np.asarray(v, dtype=float) for v in arrays.values()])
         return dict(zip(names, values.tolist(), strict=True))
+
+    @property
+    def diagnostics_array(self) -> np.ndarray:
+        """:attr:`diagnostics` as one vector in the order of :attr:`diagnostic_names` (a copy)."""
+        if self._runner is not None:
+            return self._d_out.copy()
+        return np.array(list(self.diagnostics.values()))
 
     # -- python-control bridge -------------------------------------------------------------
     def _layout(self) -> list[tuple[str, tuple[int, ...]]]:
