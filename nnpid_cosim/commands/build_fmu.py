@@ -71,7 +71,7 @@ def _progress(start: float, stream=None):
 
 def run(args: argparse.Namespace) -> int:
     """Build the FMU, print its path, return 0 (a failed build raises ``BuildError``)."""
-    from nnpid_cosim.cli import UsageError
+    from nnpid_cosim.commands import UsageError
     from nnpid_cosim.fmus import build_fmu, default_fmu_path, is_stale
 
     say = _progress(time.perf_counter())
