@@ -4,7 +4,8 @@ Scenario ``no-load``, seed 100, 5 s, for ``pid`` and ``nnpid-ac``. The reference
 :func:`~nnpid_cosim.scenarios.run_scenario` with the analytical plant and the controller
 block (compiled law): no FMU in it. The FMUs are built once per session (conftest.py).
 
-- (a) this project's Diagram with two FMUBlocks;
+- (a) this project's Diagram with two FMUBlocks (the controller FMU as FMI 2.0, with
+  ``direct_feedthrough=True``, and as FMI 3.0);
 - (b) a plain loop of two ``fmpy.fmi2.FMU2Slave``;
 - (c) libcosimpy with the two slaves connected. libcosim's fixed-step algorithm steps every
   slave and then transfers the outputs (a Jacobi scheme), so the command reaches the plant
@@ -98,11 +99,19 @@ class Pair:
         return np.array(rows)
 
 
-def test_a_diagram_with_two_fmu_blocks(case):
+@pytest.mark.parametrize("controller_version", [2, 3])
+def test_a_diagram_with_two_fmu_blocks(case, controller_fmu, controller_version):
     name, ctl_path, arm_path, reference = case
     d = Diagram(step=STEP)
     d.add("reference", Constant(Q_REF, unit="rad"))
-    d.add("controller", FMUBlock(ctl_path))
+    if controller_version == 2:
+        # FMUBlock does not take direct feedthrough from an FMI 2.0 Co-Simulation FMU's
+        # <ModelStructure> by default: the controller FMU's must be asked for
+        controller = FMUBlock(ctl_path, direct_feedthrough=True)
+    else:  # FMI 3.0: read from <ModelStructure>
+        controller = FMUBlock(controller_fmu(name, 3))
+    assert controller.direct_feedthrough
+    d.add("controller", controller)
     d.add("plant", FMUBlock(arm_path))
     d.add("disturbance", Constant(np.zeros(4), unit="N m"))
     d.connect("reference.y", "controller.r")

@@ -380,11 +380,6 @@ def test_robot_arm_fmi3_model_exchange_agrees_with_its_co_simulation(robot_arm_f
         FMUBlock(robot_arm_fmu3, parameters={"model": "linear"})
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="RobotArm4's FMI 3 glue serves its Enumeration 'model' through fmi3SetInt32; "
-    "FMI 3.0 (and fmpy) access Enumeration variables with fmi3SetInt64",
-)
 def test_robot_arm_fmi3_quasi_static_model_exchange(robot_arm_fmu3):
     full = _arm(robot_arm_fmu3, interface="model-exchange", tolerance=1e-8)
     quasi = _arm(robot_arm_fmu3, interface="model-exchange", tolerance=1e-8,
