@@ -108,6 +108,7 @@ def c_header(table: ModelTable, guid: str) -> str:
     array("double", "M_REAL_MIN", [lower(v) for v in reals])
     array("double", "M_REAL_MAX", [upper(v) for v in reals])
     array("int", "M_REAL_MIN_OPEN", [str(int(v.lower_open)) for v in reals])
+    array("int", "M_REAL_MAX_OPEN", [str(int(v.upper_open)) for v in reals])
     array("double", "M_REAL_NOMINAL", [_c_double(v.nominal or 1.0) for v in reals])
     array("char *const", "M_INTEGER_NAME", [f'"{v.name}"' for v in ints])
     array("int", "M_INTEGER_KIND", [f"M_KIND_{v.kind}" for v in ints])

@@ -11,7 +11,8 @@ glue shared with ``RobotArm4``. The variables:
   ``ki[1..4]``, ``kd[1..4]``, and for the learning laws ``R``, ``guard_events``,
   ``downdate_failures``);
 - parameters: every numeric setting of the law with its unit and range (a setting named like
-  an output gets the suffix ``_gain``: the PID's ``kp_gain[1]``); for the learning
+  an input or output is renamed: the PID's ``kp_gain[1]``, CKF-NNPID's ``r_setting``); for
+  the learning
   laws the initial weights ``w0[1..n]`` (those of ``--seed``, joint-major: ``w0[6 (j-1) +
   i]`` is weight i of joint j) and ``weight_limit`` (|w| above it, or a non-finite weight,
   stops the run with an error, as :func:`~nnpid_cosim.scenarios.weight_check` does).
@@ -31,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from .generate import FmuRecipe
-from .table import FmuVariable, ModelTable, assign_slots, real
+from .table import UNITS, FmuVariable, ModelTable, assign_slots, real
 
 __all__ = [
     "UNIT_NAMES",
@@ -118,20 +119,23 @@ def _rows(law, weight_limit: float) -> list[FmuVariable]:
                 variability="discrete",
             )  # fmt: skip
         )
-    outputs = set(law.diagnostics)
+    taken = {v.name for v in rows} | {"r", "y", "u"}
+    taken |= {_NAME.match(n)["base"] for n in law.diagnostics if _NAME.match(n)}
     for q in law.parameters:
+        unit = fmu_unit(q.unit)
         rows.append(
             real(
-                parameter_name(q.name, outputs),
+                parameter_name(q.name, taken),
                 "parameter",
-                fmu_unit(q.unit),
+                unit if unit in UNITS else None,  # e.g. "rad or V": said in the description
                 "p",
                 "PARAMETER",
-                f"{q.description} (accepted [{q.lower:g}, {q.upper:g}] {q.unit})",
+                f"{q.description} (accepted {q.range_text()} {q.unit})",
                 start=float(q.value),
                 lower=None if math.isinf(q.lower) else float(q.lower),
                 upper=None if math.isinf(q.upper) else float(q.upper),
-                lower_open=q.name == "ts",
+                lower_open=bool(q.lower_open),
+                upper_open=bool(q.upper_open),
             )  # fmt: skip
         )
     w_offset, w_size = _weights(law)
@@ -168,13 +172,19 @@ def _rows(law, weight_limit: float) -> list[FmuVariable]:
     return rows
 
 
-def parameter_name(name: str, outputs: set[str]) -> str:
-    """The FMU name of a law parameter: ``kp[1]`` -> ``kp_gain[1]`` where an output is
-    called ``kp[1]`` (the PID's gain settings beside its effective-gain outputs)."""
-    if name not in outputs:
-        return name
+def parameter_name(name: str, taken: set[str]) -> str:
+    """The FMU name of a law parameter that would clash with an input or output.
+
+    ``taken`` holds the inputs' and outputs' names and array names. ``kp[1]`` ->
+    ``kp_gain[1]`` (the PID's gain settings beside its effective-gain outputs), a scalar
+    ``r`` -> ``r_setting`` (CKF-NNPID's measurement noise beside the input array ``r``);
+    other names are kept.
+    """
     match = _NAME.match(name)
-    return f"{match['base']}_gain[{match['joint']}]" if match else f"{name}_gain"
+    base = match["base"] if match else name
+    if name not in taken and base not in taken:
+        return name
+    return f"{base}_gain[{match['joint']}]" if match else f"{name}_setting"
 
 
 def _weights(law) -> tuple[int, int]:

@@ -97,8 +97,8 @@ class FmuVariable:
         C kind, one of :data:`C_KINDS`.
     lower, upper : float or None
         Accepted range (checked by the FMU; written as ``min``/``max``).
-    lower_open : bool
-        Whether ``lower`` itself is refused (a length must be > 0).
+    lower_open, upper_open : bool
+        Whether ``lower`` (``upper``) itself is refused (a length must be > 0).
     state : str or None
         For a derivative: the name of its state.
     nominal : float or None
@@ -126,6 +126,7 @@ class FmuVariable:
     lower: float | None = None
     upper: float | None = None
     lower_open: bool = False
+    upper_open: bool = False
     state: str | None = None
     nominal: float | None = None
     declared_type: str | None = None
@@ -155,7 +156,9 @@ class FmuVariable:
         if self.lower is not None:
             if value < self.lower or (self.lower_open and value == self.lower):
                 return False
-        return self.upper is None or value <= self.upper
+        if self.upper is None:
+            return True
+        return value < self.upper if self.upper_open else value <= self.upper
 
 
 def real(

@@ -106,9 +106,9 @@ def test_model_description_comes_from_the_law(controller_fmu, name):
         for j in range(4):
             v = by_name[f"{base}[{j + 1}]"]
             assert (v.causality, v.unit) == (causality, unit)
-    outputs = set(law.diagnostics)
+    taken = {"r", "y", "u", "kp", "ki", "kd", *law.diagnostics}
     for q in law.parameters:  # every setting, with its range
-        v = by_name[parameter_name(q.name, outputs)]
+        v = by_name[parameter_name(q.name, taken)]
         assert v.causality == "parameter" and float(v.start) == q.value
         assert (v.min is None) == math.isinf(q.lower) and (v.max is None) == math.isinf(q.upper)
     # direct feedthrough, declared: u[j] depends on r[j] and y[j]
@@ -252,3 +252,16 @@ def test_cli_progress_lines_name_each_stage():
     say("compiling 4 C files with gcc")
     line = stream.getvalue().strip()
     assert line.startswith("build-fmu [") and line.endswith("] compiling 4 C files with gcc")
+
+
+@pytest.mark.parametrize("other", ["pid-tuned", "nnpid", "ckf-nnpid", "nnpid-ac-stroud"])
+def test_every_other_registered_controller_exports(controller_fmu, other, tmp_path):
+    path = controller_fmu(other)
+    assert validate_fmu(str(path)) == []
+    slave = Slave(path, tmp_path).start()
+    block = make_controller(other, seed=100, backend="numpy")
+    for k in range(100):
+        slave.set_inputs(R, plant_like(k))
+        np.testing.assert_allclose(slave.u(), block.step_control(R, plant_like(k)), atol=1e-9)
+        slave.fmu.doStep(k * STEP, STEP)
+    slave.fmu.freeInstance()

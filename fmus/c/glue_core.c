@@ -187,16 +187,20 @@ static int real_accepts(size_t slot, double value) {
     if (!isfinite(value)) return 0;
     if (value < M_REAL_MIN[slot] || value > M_REAL_MAX[slot]) return 0;
     if (M_REAL_MIN_OPEN[slot] && value == M_REAL_MIN[slot]) return 0;
+    if (M_REAL_MAX_OPEN[slot] && value == M_REAL_MAX[slot]) return 0;
     return 1;
 }
 
 static const char *range_text(size_t slot, char *buf, size_t n) {
     const char *left = M_REAL_MIN_OPEN[slot] ? "(" : "[";
+    const char *right = M_REAL_MAX_OPEN[slot] ? ")" : "]";
     if (isinf(M_REAL_MAX[slot])) {
         if (isinf(M_REAL_MIN[slot])) snprintf(buf, n, "any finite value");
         else snprintf(buf, n, "%s%g, inf)", left, M_REAL_MIN[slot]);
+    } else if (isinf(M_REAL_MIN[slot])) {
+        snprintf(buf, n, "(-inf, %g%s", M_REAL_MAX[slot], right);
     } else {
-        snprintf(buf, n, "%s%g, %g]", left, M_REAL_MIN[slot], M_REAL_MAX[slot]);
+        snprintf(buf, n, "%s%g, %g%s", left, M_REAL_MIN[slot], M_REAL_MAX[slot], right);
     }
     return buf;
 }
