@@ -124,7 +124,8 @@ class GeneratedSources:
 
 def source_files(recipe: FmuRecipe, fmi_version: int) -> tuple[str, ...]:
     """The translation units to compile, in order (the API layer first)."""
-    return (f"fmi{fmi_version}_glue.c", "glue_core.c", recipe.model_file, "casadi_unit.c")
+    api = ("fmi2_glue.c",) if fmi_version == 2 else ("fmi3_glue.c", "fmi3_stubs.c")
+    return (*api, "glue_core.c", recipe.model_file, "casadi_unit.c")
 
 
 def _casadi_code(recipe: FmuRecipe) -> dict[str, str]:
@@ -185,7 +186,7 @@ def generate_sources(
     directory.mkdir(parents=True, exist_ok=True)
     files = source_files(recipe, fmi_version)
     texts = _casadi_code(recipe)
-    for name in (*_SHARED, f"fmi{fmi_version}_glue.c", recipe.model_file):
+    for name in {*_SHARED, *files[: files.index("glue_core.c")], recipe.model_file}:
         texts[name] = (GLUE_DIR / name).read_text()
     if fmi_version == 3:
         texts["buildDescription.xml"] = xml3.build_description_xml(table, files)

@@ -99,7 +99,13 @@ def test_archive_and_model_description_come_from_the_table(robot_arm_fmu3: Path)
     assert {"binaries/x86_64-linux/RobotArm4.so", "sources/fmi3_glue.c",
             "sources/robotarm4_model.c", "sources/arm_casadi.c"} <= names  # fmt: skip
     assert not any(n.startswith("binaries/linux64") for n in names)
-    for unit in ("fmi3_glue.c", "glue_core.c", "robotarm4_model.c", "casadi_unit.c"):
+    for unit in (
+        "fmi3_glue.c",
+        "fmi3_stubs.c",
+        "glue_core.c",
+        "robotarm4_model.c",
+        "casadi_unit.c",
+    ):
         assert f'<SourceFile name="{unit}"/>' in build
     md = fmpy.read_model_description(str(robot_arm_fmu3))
     assert md.fmiVersion == "3.0" and f'#define M_GUID "{md.guid}"' in header
