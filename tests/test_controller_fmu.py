@@ -19,7 +19,13 @@ import pytest
 fmpy = pytest.importorskip("fmpy")
 
 from fmpy.fmi1 import FMICallException  # noqa: E402
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from fmpy.fmi2 import (  # noqa: E402
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
 from fmpy.validation import validate_fmu  # noqa: E402
 
 from nnpid_cosim.cli import main  # noqa: E402
@@ -35,8 +41,10 @@ NAMES = ("pid", "nnpid-ac")
 
 
 class Slave:
-    """A controller FMU through fmpy's FMU2Slave (fmpy's logger prints the FMU's messages:
-    the tests read them with capsys)."""
+    """A controller FMU through fmpy's FMU2Slave, with callbacks of its own whose logger
+    prints the FMU's messages (the tests read them with capsys). Not fmpy's default
+    callbacks: their native logger proxy forwards to whichever Python logger was given to
+    ``fmpy.logging.addLoggerProxy`` last, which may be gone by then."""
 
     def __init__(self, path: Path, tmp: Path) -> None:
         unzipped = fmpy.extract(str(path), str(tmp))
@@ -46,7 +54,15 @@ class Slave:
             guid=self.md.guid, unzipDirectory=unzipped,
             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="ctl",
         )  # fmt: skip
-        self.fmu.instantiate()
+
+        def log(env, name, status, category, message):  # noqa: ANN001 - ctypes callback
+            print(message.decode())  # the glue passes the formatted text ('%' doubled)
+
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        self.fmu.instantiate(callbacks=self.callbacks)
 
     def start(self, **parameters: float) -> Slave:
         for name, value in parameters.items():
