@@ -30,6 +30,15 @@ q_ref = [45, -30, 60, 30] deg, control period and communication step 1 ms, 5 s:
 - ``max-load``: payload 2.0 kg;
 - ``sensor-noise`` (beyond the paper): no load, white noise of sigma 0.05 deg on every
   measured angle, seeded from the run's seed.
+
+Tasks that are not actuator-bound (beyond the paper; :data:`nnpid_cosim.tasks.TASKS`,
+looked up by :func:`get_scenario` like the four; no load unless said, 5 s):
+
+- ``small-step``: from rest at the hanging pose a 5 deg step on every joint;
+- ``point-to-point``: a quintic move (:class:`~nnpid_cosim.blocks.references.QuinticMove`)
+  from the hanging pose to q_ref in 1 s;
+- ``sine-tracking``: from rest at q_ref, q_ref + 10 deg sin(2 pi 0.5 Hz t) on every joint;
+- ``payload-change``: from rest at q_ref, holding q_ref; the payload jumps 0 -> 2 kg at 2.5 s.
 """
 
 from __future__ import annotations
@@ -52,6 +61,7 @@ from .blocks import (
 )
 from .blocks.base import Block
 from .blocks.faults import fault_window
+from .blocks.references import QuinticMove, SineWave
 from .constants import DURATION, STEP
 from .diagram import (
     Diagram,
@@ -219,6 +229,8 @@ class Scenario:
         Actuator stuck at its limit for a period (default none).
     payload_change : PayloadChangeFault or None
         Payload changing during the run (default none; analytical plant only).
+    reference : QuinticMove or SineWave or None
+        A reference trajectory built from q0 and q_ref (default none: the step to q_ref).
     """
 
     name: str
@@ -232,6 +244,7 @@ class Scenario:
     sensor_dropout: SensorDropoutFault | None = None
     stuck_actuator: StuckActuatorFault | None = None
     payload_change: PayloadChangeFault | None = None
+    reference: QuinticMove | SineWave | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.payload) and self.payload >= 0):
@@ -248,12 +261,15 @@ class Scenario:
             ("sensor_dropout", SensorDropoutFault),
             ("stuck_actuator", StuckActuatorFault),
             ("payload_change", PayloadChangeFault),
+            ("reference", (QuinticMove, SineWave)),
         ):
             value = getattr(self, label)
             if value is not None and not isinstance(value, kind):
+                kinds = " or ".join(
+                    k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,))
+                )
                 raise ValueError(
-                    f"scenario {self.name!r}: {label} must be a {kind.__name__} or None, "
-                    f"got {value!r}"
+                    f"scenario {self.name!r}: {label} must be a {kinds} or None, got {value!r}"
                 )
 
 
@@ -276,10 +292,17 @@ def get_scenario(name: str | Scenario) -> Scenario:
     """Look a scenario up by name (a :class:`Scenario` is returned as it is)."""
     if isinstance(name, Scenario):
         return name
+    from .tasks import TASKS
+
+    if isinstance(name, str) and name in TASKS:
+        return TASKS[name]
     try:
         return SCENARIOS[name]
     except (KeyError, TypeError):
-        raise ValueError(f"unknown scenario {name!r}; accepted: {', '.join(SCENARIOS)}") from None
+        raise ValueError(
+            f"unknown scenario {name!r}; accepted: {', '.join(SCENARIOS)}; "
+            f"tasks: {', '.join(TASKS)}"
+        ) from None
 
 
 def noise_seed(seed: int) -> int:
@@ -380,7 +403,10 @@ def build_diagram(
     else:
         controller_block = controller
     d = Diagram(step=step)
-    d.add("reference", Constant(np.array(scenario.q_ref), unit="rad"))
+    if scenario.reference is None:
+        d.add("reference", Constant(np.array(scenario.q_ref), unit="rad"))
+    else:
+        d.add("reference", scenario.reference.block(scenario.q0, scenario.q_ref))
     d.add("controller", controller_block)
     d.add("plant", _plant_block(plant, scenario, fmu_path))
     dist = scenario.disturbance

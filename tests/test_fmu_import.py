@@ -134,6 +134,7 @@ def test_fmi3_ports_arrays_types_and_the_unmapped_string(tank3):
     assert "no port: label (String)" in repr(block)
     assert "FMI 3.0 co-simulation" in repr(block) and "n_in[1]:integer" in repr(block)
     assert block.direct_feedthrough is True  # n_out depends on n_in
+    assert block.feedthrough_outputs == frozenset({"n_out"})  # and nothing else does
 
 
 def test_fmi3_co_simulation_equals_simulate_fmu_and_the_closed_form(tank3):
