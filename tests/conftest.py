@@ -54,32 +54,3 @@ def controller_fmu(robot_arm_fmu: Path, tmp_path_factory: pytest.TempPathFactory
         return built[key]
 
     return get
-
-
-_FMPY_LOGGER: list = []  # fmpy's default FMI 2.0 logger as a ctypes callback, kept alive
-
-
-@pytest.fixture(autouse=True)
-def _fmpy_logger_proxy_alive():
-    """Point fmpy's native logger proxy back to fmpy's default logger before each test.
-
-    fmpy formats FMI 2.0 log messages in a native proxy (``fmpy.logging.addLoggerProxy``)
-    that forwards to one process-wide Python logger: the last one registered. An FMUBlock
-    registers its own, which is freed with the block; a later FMU instantiated with fmpy's
-    default callbacks (``simulate_fmu``, ``FMU2Slave.instantiate()``) that logs anything
-    would then call freed memory and crash the test process.
-    """
-    try:
-        import ctypes
-
-        from fmpy import fmi2
-        from fmpy.logging import addLoggerProxy
-    except Exception:  # noqa: BLE001 - fmpy or its native logging library missing
-        yield
-        return
-    if not _FMPY_LOGGER:
-        _FMPY_LOGGER.append(fmi2.fmi2CallbackLoggerTYPE(fmi2.printLogMessage))
-    callbacks = fmi2.fmi2CallbackFunctions()
-    callbacks.logger = _FMPY_LOGGER[0]
-    addLoggerProxy(ctypes.byref(callbacks))
-    yield

@@ -354,3 +354,33 @@ def test_nan_at_the_fmu_input_is_stopped_by_the_master_and_refused_by_the_fmu(ro
             block.step(0.0, 1e-3, {"u": np.array([0.0, np.nan, 0, 0]), "tau_d": np.zeros(4)})
     finally:
         block.terminate()
+
+
+def test_fmpy_default_logging_survives_a_freed_block(robot_arm_fmu, capsys):
+    """fmpy's native logger proxy forwards every FMI 2.0 message to the last Python logger
+    registered; a block's logger must not be one that dies with the block (a later FMU with
+    fmpy's default callbacks that logs would then call freed memory and crash)."""
+    import gc
+
+    import fmpy
+    from fmpy.fmi2 import FMU2Slave
+
+    block = FMUBlock(robot_arm_fmu)
+    block.initialize(0.0)
+    block.terminate()
+    del block
+    gc.collect()
+    md = fmpy.read_model_description(str(robot_arm_fmu))
+    unzipped = fmpy.extract(str(robot_arm_fmu))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
+                      modelIdentifier=md.coSimulation.modelIdentifier)  # fmt: skip
+    slave.instantiate()  # fmpy's default callbacks
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    vr = next(v.valueReference for v in md.modelVariables if v.name == "u[2]")
+    with pytest.raises(fmpy.fmi1.FMICallException):
+        slave.setReal([vr], [float("nan")])  # the FMU logs the refusal through the proxy
+    slave.terminate()
+    slave.freeInstance()
+    assert "u[2] = nan refused" in capsys.readouterr().out

@@ -18,6 +18,8 @@ from __future__ import annotations
 import collections
 import contextlib
 import ctypes
+import itertools
+import weakref
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -67,6 +69,49 @@ def _integer_range(ctype: Any) -> tuple[int, int]:
     if ctype in (ctypes.c_uint8, ctypes.c_uint16, ctypes.c_uint32, ctypes.c_uint64):
         return 0, 2**bits - 1
     return -(2 ** (bits - 1)), 2 ** (bits - 1) - 1
+
+
+class _LogTargets:
+    """Routes FMI 2.0 log messages to the instance that logged them.
+
+    fmpy formats the FMU's printf-style messages in a native proxy
+    (``fmpy.logging.addLoggerProxy``) that forwards every message, of every FMU in the
+    process, to one Python logger: the last one registered. That logger is therefore one
+    module-level function that lives as long as the process (a per-block logger freed with
+    its block would be called by later FMUs and crash the process), and it finds the block
+    through the ``componentEnvironment`` token each instance registers. Messages of FMUs
+    that are not this module's (fmpy's own default callbacks) go to fmpy's printer.
+    """
+
+    def __init__(self) -> None:
+        self._targets: weakref.WeakValueDictionary[int, Any] = weakref.WeakValueDictionary()
+        self._tokens = itertools.count(1)
+
+    def register(self, target: Any) -> int:
+        token = next(self._tokens)
+        self._targets[token] = target
+        return token
+
+    def __call__(self, env: Any, instance: bytes, status: int, category: bytes, message: bytes):
+        target = self._targets.get(env) if env else None
+        if target is not None:
+            target._append(status, category, message)
+            return
+        from fmpy.fmi2 import printLogMessage
+
+        printLogMessage(env, instance, status, category, message)
+
+
+_LOG_TARGETS = _LogTargets()
+_FMI2_LOGGER: list[Any] = []  # the one ctypes callback object, created on first use
+
+
+def _fmi2_logger() -> Any:
+    if not _FMI2_LOGGER:
+        from fmpy.fmi2 import fmi2CallbackLoggerTYPE
+
+        _FMI2_LOGGER.append(fmi2CallbackLoggerTYPE(_LOG_TARGETS))
+    return _FMI2_LOGGER[0]
 
 
 class ValueGroup:
@@ -239,9 +284,6 @@ class FMUInstance:
 
     # -- loading --------------------------------------------------------------------------
 
-    def _logger2(self, env: Any, instance: bytes, status: int, category: bytes, message: bytes):
-        self._append(status, category, message)
-
     def _logger3(self, env: Any, status: int, category: bytes, message: bytes) -> None:
         self._append(status, category, message)
 
@@ -254,10 +296,11 @@ class FMUInstance:
     def _fmi2_callbacks(self) -> Any:
         import fmpy
         from fmpy.fmi1 import fmi1CallbackAllocateMemoryTYPE, fmi1CallbackFreeMemoryTYPE
-        from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+        from fmpy.fmi2 import fmi2CallbackFunctions
 
         callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(self._logger2)
+        callbacks.logger = _fmi2_logger()
+        callbacks.componentEnvironment = _LOG_TARGETS.register(self)
         callbacks.allocateMemory = fmi1CallbackAllocateMemoryTYPE(fmpy.calloc)
         callbacks.freeMemory = fmi1CallbackFreeMemoryTYPE(fmpy.free)
         try:  # format the FMU's printf-style messages natively (fmpy's proxy)
