@@ -215,19 +215,28 @@ def test_nnpid_ac_state_is_inspectable_and_sane(plant):
     ctrl = make_controller("nnpid-ac", seed=100)
     closed_loop(ctrl, plant, 500)
     p = ctrl.covariance
-    assert p.shape == (4, 6, 6) and np.allclose(p, np.swapaxes(p, 1, 2))
+    s = np.array(ctrl.state["S"])
+    assert p.shape == (4, 6, 6) and np.array_equal(s, np.tril(s))  # a lower square root
+    assert np.all(np.diagonal(s, axis1=1, axis2=2) > 0)  # so P = S S^T is positive definite
     assert np.all(np.linalg.eigvalsh(p) > 0)
     assert ctrl.weights.shape == (4, 6) and ctrl.effective_gains.shape == (4, 3)
-    assert ctrl.guard_events.dtype.kind == "i" and ctrl.downdate_failures.dtype.kind == "i"
+    # the counters count samples of 500: integers in [0, 500], as stored in the state
+    for counts, key in ((ctrl.guard_events, "guard_events"),
+                        (ctrl.downdate_failures, "downdate_failures")):  # fmt: skip
+        assert np.array_equal(counts, ctrl.state[key]) and np.all((counts >= 0) & (counts <= 500))
     assert np.all(ctrl.r_noise >= ctrl.r_min)
     assert np.all(ctrl.sensitivity > 0)  # actuator polarity kept
 
 
 @pytest.mark.parametrize("rule", ["jia5", "stroud53"])
 def test_nnpid_ac_square_root_time_updates_agree(rule, plant):
-    a = closed_loop(NNPIDAC(rule=rule, q=1e-4, time_update="tria", seed=1), plant, 200)[1]
-    b = closed_loop(NNPIDAC(rule=rule, q=1e-4, time_update="cholesky", seed=1), plant, 200)[1]
-    assert np.allclose(a, b, rtol=0, atol=1e-9)
+    # the numpy reference forms the factor either way; the CasADi law always by Cholesky
+    opts = {"rule": rule, "q": 1e-4, "seed": 1}
+    a = closed_loop(NNPIDAC(**opts, time_update="tria", backend="numpy"), plant, 200)[1]
+    b = closed_loop(NNPIDAC(**opts, time_update="cholesky", backend="numpy"), plant, 200)[1]
+    c = closed_loop(NNPIDAC(**opts, time_update="tria"), plant, 200)[1]
+    assert np.allclose(a, b, rtol=0, atol=1e-9) and np.allclose(a, c, rtol=0, atol=1e-9)
+    assert np.ptp(a) > 1.0  # the commands moved (V)
 
 
 def test_paper_literal_setting_is_selectable_and_runs(plant):
@@ -272,12 +281,12 @@ def test_as_iosys_in_interconnect_matches_the_block_in_the_master(name):
     disc = control.c2d(cont, TS, "zoh")
     plant_sys = control.ss(
         disc.A, disc.B, disc.C, disc.D, dt=TS, name="plant",
-        inputs=[f"u[{j}]" for j in range(4)], outputs=[f"y[{j}]" for j in range(4)],
+        inputs=[f"u[{j}]" for j in range(1, 5)], outputs=[f"y[{j}]" for j in range(1, 5)],
     )  # fmt: skip
     loop = control.interconnect(
         [ctl, plant_sys],
-        inplist=[f"r[{j}]" for j in range(4)],
-        outlist=[f"y[{j}]" for j in range(4)] + [f"u[{j}]" for j in range(4)],
+        inplist=[f"r[{j}]" for j in range(1, 5)],
+        outlist=[f"y[{j}]" for j in range(1, 5)] + [f"u[{j}]" for j in range(1, 5)],
         dt=TS,
     )
     t = np.arange(steps) * TS
@@ -288,3 +297,47 @@ def test_as_iosys_in_interconnect_matches_the_block_in_the_master(name):
     assert np.abs(u_io - res["ctl.u"][:steps]).max() < 1e-9
     assert np.abs(y_io - res["plant.y"][:steps]).max() < 1e-12
     assert np.ptp(y_io, axis=0).min() > 0.05  # every joint moved (rad)
+
+
+@pytest.mark.parametrize("name", ["pid-tuned", "nnpid-ac"])
+def test_interconnect_auto_connects_the_linearised_plant_by_name(name):
+    """The docs/controllers.md example, as written: 1-based names, c2d with a name."""
+    import warnings
+
+    from nnpid_cosim.constants import STEP
+    from nnpid_cosim.plants.linear import linearize
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a shifted or unconnected signal only warns
+        # deviations from the hanging pose, where the holding command is 0 V
+        plant = linearize(ArmParameters(), Q0_HANGING, model="quasi-static")
+        arm = control.c2d(plant[:4, :], STEP, "zoh", name="arm",
+                          outputs=[f"y[{j}]" for j in range(1, 5)])  # fmt: skip
+        ctl = make_controller(name, seed=100).as_iosys(name="ctl")
+        loop = control.interconnect(
+            [ctl, arm],
+            inplist=[f"r[{j}]" for j in range(1, 5)] + [f"tau_d[{j}]" for j in range(1, 5)],
+            outlist=[f"y[{j}]" for j in range(1, 5)] + [f"u[{j}]" for j in range(1, 5)],
+        )
+    assert ctl.input_labels[:4] == ["r[1]", "r[2]", "r[3]", "r[4]"]
+    assert ctl.output_labels == ["u[1]", "u[2]", "u[3]", "u[4]"]
+    steps = 300
+    r_dev = Q_REF - Q0_HANGING  # the controllers see only e = r - y: offsets cancel
+    inputs = np.zeros((8, steps))
+    inputs[:4] = r_dev[:, None]
+    resp = control.input_output_response(
+        loop, np.arange(steps) * STEP, inputs, X0=np.concatenate([ctl.x0, np.zeros(arm.nstates)])
+    )
+    # the same loop by hand: x+ = A x + B u, y = C x (joint j of the plant to joint j)
+    block = make_controller(name, seed=100)
+    x = np.zeros(arm.nstates)
+    y_hand, u_hand = [], []
+    for _ in range(steps):
+        y = arm.C @ x
+        u = block.step_control(r_dev, y)
+        y_hand.append(y)
+        u_hand.append(u)
+        x = arm.A @ x + arm.B[:, :4] @ u
+    assert np.abs(resp.outputs[:4].T - np.array(y_hand)).max() < 1e-12
+    assert np.abs(resp.outputs[4:].T - np.array(u_hand)).max() < 1e-9
+    assert np.ptp(np.array(y_hand), axis=0).min() > 0.05  # every joint moved (rad)
