@@ -22,15 +22,8 @@ matplotlib, CasADi or scipy.stats and are imported on first use
 (``from nnpid_cosim.analysis.tables import build_table1``).
 """
 
-<<<<<<< HEAD
-from .metrics import (
-    METRICS_CSV_COLUMNS,
-    StepMetrics,
-    csv_row,
-    step_metrics,
-    step_metrics_deg,
-    trace_metrics_deg,
-)
+from .metrics import StepMetrics, step_metrics, step_metrics_deg
+from .registry import METRICS, METRICS_CSV_COLUMNS, Metric, csv_row, run_rows, trace_metrics_deg
 from .tracking import (
     TRACKING_CSV_COLUMNS,
     max_abs_error,
@@ -41,10 +34,6 @@ from .tracking import (
     total_variation,
     tracking_row_deg,
 )
-=======
-from .metrics import StepMetrics, step_metrics, step_metrics_deg
-from .registry import METRICS, METRICS_CSV_COLUMNS, Metric, csv_row, run_rows, trace_metrics_deg
->>>>>>> main
 
 __all__ = [
     "METRICS",

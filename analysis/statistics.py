@@ -56,7 +56,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import stats
 
-from .metrics import METRICS_CSV_COLUMNS
+from .registry import METRICS_CSV_COLUMNS
 from .tracking import TRACKING_CSV_COLUMNS
 
 __all__ = [
