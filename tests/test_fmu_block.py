@@ -272,13 +272,15 @@ def test_feedthrough_follows_the_output_dependencies(tmp_path, deps, expected):
     assert _has_feedthrough(md, {"y[1]", "y[2]"}) is expected
 
 
-def test_fmi2_co_simulation_has_no_feedthrough_unless_asked(tmp_path, lag2_fmu):
-    # FMI 2.0 CS allows no fmi2GetReal after fmi2SetReal without fmi2DoStep in between
+def test_co_simulation_feedthrough_follows_the_xml_unless_overridden(tmp_path, lag2_fmu):
     with zipfile.ZipFile(lag2_fmu) as z:
         z.extractall(tmp_path)
     (tmp_path / "modelDescription.xml").write_text(model_description(None))
-    assert FMUBlock(tmp_path).direct_feedthrough is False
-    assert FMUBlock(tmp_path, direct_feedthrough=True).direct_feedthrough is True
+    block = FMUBlock(tmp_path)  # no dependencies attribute: depends on everything
+    assert block.direct_feedthrough is True and block.feedthrough_outputs == {"y"}
+    assert FMUBlock(tmp_path, direct_feedthrough=False).direct_feedthrough is False
+    (tmp_path / "modelDescription.xml").write_text(model_description(""))
+    assert FMUBlock(tmp_path).direct_feedthrough is False  # depends on nothing
 
 
 def test_fmu_in_a_diagram_agrees_with_fmpy_simulate_fmu(lag2_fmu):
@@ -371,7 +373,7 @@ def test_a_failing_do_step_reports_log_block_and_time_and_frees_the_instance(lag
 def test_a_failing_initialization_frees_the_instance(lag2_fmu):
     block = FMUBlock(lag2_fmu, parameters={"tau": -1.0})
     d = Diagram(step=1e-3)
-    d.add("u", Constant([0.0, 0.0]))
+    d.add("u", Constant([0.0, 0.0], unit="V"))
     d.add("plant", block)
     d.connect("u.y", "plant.u")
     with pytest.raises(SimulationError, match=r"fmi2ExitInitializationMode failed.*tau = -1 s"):
@@ -383,7 +385,7 @@ def test_a_failing_initialization_frees_the_instance(lag2_fmu):
 def test_the_block_runs_twice_and_frees_after_each_run(lag2_fmu):
     block = FMUBlock(lag2_fmu)
     d = Diagram(step=1e-3)
-    d.add("u", Constant([1.0, -1.0]))
+    d.add("u", Constant([1.0, -1.0], unit="V"))
     d.add("plant", block)
     d.connect("u.y", "plant.u")
     first = d.run(0.05)["plant.y"]
@@ -410,7 +412,7 @@ def test_a_diagram_file_finds_the_fmu_relative_to_itself(tmp_path, lag2_fmu):
     f = tmp_path / "lag.toml"
     f.write_text(
         'connections = ["u.y -> lag.u"]\n[run]\nstep = 1e-3\nt_end = 0.01\n'
-        '[blocks.u]\ntype = "Constant"\nvalue = [1.0, 2.0]\n'
+        '[blocks.u]\ntype = "Constant"\nvalue = [1.0, 2.0]\nunit = "V"\n'
         '[blocks.lag]\ntype = "FMUBlock"\npath = "models/Lag2.fmu"\n'
         "parameters = { k = 2.0, tau = 0.01 }\n"
     )
