@@ -482,7 +482,8 @@ def comparison_rows(
     Returns
     -------
     list of dict
-        One row per scenario, joint, metric and baseline, sorted in that order.
+        One row per scenario, joint, metric and baseline: scenarios and joints sorted,
+        metrics and baselines in the order given.
     """
     rows_in = list(records)
     unknown_family = [k for k in family if k not in COMPARISON_COLUMNS[:5]]
