@@ -115,6 +115,24 @@ def test_every_cited_section_exists():
     assert not missing, "cited sections that do not exist:\n" + "\n".join(missing)
 
 
+def test_every_cited_pitfall_is_in_the_table():
+    """ "pitfall 9" and "remedy 6" in docstrings name rows of algorithms.md section 4.5."""
+    text = (DOCS / "algorithms.md").read_text()
+    section = text.split("### 4.5 ", 1)[1].split("\n## ", 1)[0]
+    rows = set(re.findall(r"^\| (\d+) \|", section, re.M))
+    assert rows == {str(i) for i in range(1, 11)}
+    missing = [
+        f"{path.relative_to(ROOT)}:{lineno}: {m.group(0)}"
+        for path in _sources()
+        for lineno, line in enumerate(path.read_text().splitlines(), 1)
+        for m in re.finditer(r"\b(?:pitfall|remedy) (\d+)", line)
+        if m.group(1) not in rows
+    ]
+    assert not missing, "pitfalls and remedies that algorithms.md 4.5 does not list:\n" + "\n".join(
+        missing
+    )
+
+
 def test_every_relative_link_resolves():
     broken = []
     for path in [README, *DOCS.glob("*.md")]:
