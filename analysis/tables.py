@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import METRICS_CSV_COLUMNS
+from .registry import METRICS, METRICS_CSV_COLUMNS
 
 __all__ = [
     "COLUMNS",
@@ -51,22 +51,14 @@ __all__ = [
 ]
 
 #: The columns of ``metrics.csv`` (architecture.md section 7), in order: the run's keys, the
-#: metrics of :data:`~nnpid_cosim.analysis.metrics.METRICS_CSV_COLUMNS`, the divergence flag.
+#: metrics of :data:`~nnpid_cosim.analysis.registry.METRICS_CSV_COLUMNS`, the divergence flag.
 COLUMNS: tuple[str, ...] = (
     ("scenario", "controller", "plant", "joint", "seed") + METRICS_CSV_COLUMNS + ("diverged",)
 )
 
-#: The numeric metric columns, with a short heading and a number format each.
-METRIC_COLUMNS: dict[str, tuple[str, str]] = {
-    "e_ss_deg": ("e_ss (deg)", "{:.3f}"),
-    "peak_time_s": ("Tp (s)", "{:.3f}"),
-    "settling_time_s": ("Ts (s)", "{:.3f}"),
-    "overshoot_pct": ("%OS", "{:.2f}"),
-    "rise_time_s": ("Tr (s)", "{:.3f}"),
-    "iae_deg_s": ("IAE (deg s)", "{:.3f}"),
-    "max_abs_u_V": ("max abs u (V)", "{:.2f}"),
-    "saturated_frac": ("saturated", "{:.3f}"),
-}
+#: The numeric metric columns, with a short heading and a number format each (from the
+#: metric registry, :data:`~nnpid_cosim.analysis.registry.METRICS`).
+METRIC_COLUMNS: dict[str, tuple[str, str]] = {m.name: (m.heading, m.fmt) for m in METRICS.values()}
 
 #: The paper's Table 1 (maximum load, joint 2) as printed: e_ss (deg), Tp (s), Ts (s), %OS.
 _PAPER_TABLE1_TEXT: dict[str, tuple[str, str, str, str]] = {
@@ -146,7 +138,9 @@ def _parse_bool(value: object) -> bool:
 
 
 def _normalise_row(row: Mapping[str, object], index: int) -> dict[str, object]:
-    missing = [c for c in COLUMNS if c not in row]
+    # the tracking columns came later: a table without them reads as NaN there
+    optional = {name for name, m in METRICS.items() if m.value is None}
+    missing = [c for c in COLUMNS if c not in row and c not in optional]
     if missing:
         raise ValueError(f"metrics row {index} lacks the column(s) {', '.join(missing)}")
     out: dict[str, object] = {}
@@ -158,7 +152,7 @@ def _normalise_row(row: Mapping[str, object], index: int) -> dict[str, object]:
         except (TypeError, ValueError) as exc:
             raise ValueError(f"metrics row {index}: {name} must be an integer") from exc
     for name in METRIC_COLUMNS:
-        raw = row[name]
+        raw = row.get(name)
         try:
             out[name] = float("nan") if raw in ("", None) else float(raw)  # type: ignore[arg-type]
         except (TypeError, ValueError) as exc:

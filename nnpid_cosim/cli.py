@@ -2,7 +2,8 @@
 
 Each subcommand lives in its own module ``nnpid_cosim.commands.<name>`` with two
 functions, ``add_arguments(parser)`` and ``run(args) -> int``; this module only routes.
-Exit status: 0 on success, 2 on a usage error (bad arguments, a bad diagram file or bad
+Exit status: 0 on success (also when stdout is a pipe closed early, as by ``| head``: the
+command ends quietly), 2 on a usage error (bad arguments, a bad diagram file or bad
 settings: nothing was run), 1 when a run fails, 130 on Ctrl-C. Errors go to stderr as one or
 two plain lines: ``nnpid-cosim COMMAND: error: ...`` for usage errors, ``nnpid-cosim COMMAND:
 ErrorType: ...`` then what was kept (the exception's notes) and the ``--debug`` hint for run
@@ -14,10 +15,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
-__all__ = ["main", "COMMANDS"]
+from .commands import UsageError
+
+__all__ = ["main", "COMMANDS", "UsageError"]
 
 #: subcommand name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -38,11 +42,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "poles, margins and Bode plots of the PID loops at each scenario's target",
     ),
     "build-fmu": ("nnpid_cosim.commands.build_fmu", "build RobotArm4.fmu (FMI 2.0 CS + ME)"),
+    "draw": ("nnpid_cosim.commands.draw", "draw a diagram file as SVG, PNG or PDF (Graphviz)"),
+    "tune": ("nnpid_cosim.commands.tune", "tune a controller's settings (Optuna, equal budget)"),
 }
-
-
-class UsageError(Exception):
-    """Bad command-line input (exit status 2)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -81,7 +83,12 @@ def main(argv: Sequence[str] | None = None) -> int:
               "(see nnpid-cosim --help)", file=sys.stderr)  # fmt: skip
         return 2
     try:
-        return int(args._module.run(args) or 0)
+        status = int(args._module.run(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+        return status
+    except BrokenPipeError:  # `nnpid-cosim ... | head`: the reader has had enough
+        _silence_stdout()
+        return 0
     except UsageError as exc:
         if args.debug:
             raise
@@ -99,6 +106,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
 
 
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that Python's final flush does not fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # stdout without a file descriptor
+        pass
+
+
 def _describe(exc: BaseException) -> str:
     """``ErrorType: message``; for an OSError ``ErrorType: what: path`` without the errno."""
     if isinstance(exc, OSError) and exc.strerror and exc.filename is not None:
@@ -107,8 +123,7 @@ def _describe(exc: BaseException) -> str:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    # run the package's module, not this __main__ copy: the commands raise
-    # nnpid_cosim.cli.UsageError, which must be the class main() catches
+    # run the package's module, not this __main__ copy
     from nnpid_cosim.cli import main as _main
 
     sys.exit(_main())

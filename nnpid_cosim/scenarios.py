@@ -30,11 +30,19 @@ q_ref = [45, -30, 60, 30] deg, control period and communication step 1 ms, 5 s:
 - ``max-load``: payload 2.0 kg;
 - ``sensor-noise`` (beyond the paper): no load, white noise of sigma 0.05 deg on every
   measured angle, seeded from the run's seed.
+
+Tasks that are not actuator-bound (beyond the paper; :data:`nnpid_cosim.tasks.TASKS`,
+looked up by :func:`get_scenario` like the four; no load unless said, 5 s):
+
+- ``small-step``: from rest at the hanging pose a 5 deg step on every joint;
+- ``point-to-point``: a quintic move (:class:`~nnpid_cosim.blocks.references.QuinticMove`)
+  from the hanging pose to q_ref in 1 s;
+- ``sine-tracking``: from rest at q_ref, q_ref + 10 deg sin(2 pi 0.5 Hz t) on every joint;
+- ``payload-change``: from rest at q_ref, holding q_ref; the payload jumps 0 -> 2 kg at 2.5 s.
 """
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -53,6 +61,8 @@ from .blocks import (
 )
 from .blocks.base import Block
 from .blocks.faults import fault_window
+from .blocks.references import QuinticMove, SineWave
+from .constants import DURATION, STEP
 from .diagram import (
     Diagram,
     DivergenceError,
@@ -61,6 +71,7 @@ from .diagram import (
     SimulationResult,
 )
 from .plants import Q0_HANGING, Q_REF
+from .traces import TRACE_COLUMNS, trace_array, write_trace
 
 __all__ = [
     "PLANTS",
@@ -218,6 +229,8 @@ class Scenario:
         Actuator stuck at its limit for a period (default none).
     payload_change : PayloadChangeFault or None
         Payload changing during the run (default none; analytical plant only).
+    reference : QuinticMove or SineWave or None
+        A reference trajectory built from q0 and q_ref (default none: the step to q_ref).
     """
 
     name: str
@@ -227,10 +240,11 @@ class Scenario:
     noise_sigma_deg: float = 0.0
     q0: tuple[float, ...] = field(default=tuple(Q0_HANGING.tolist()))
     q_ref: tuple[float, ...] = field(default=tuple(Q_REF.tolist()))
-    t_end: float = 5.0
+    t_end: float = DURATION
     sensor_dropout: SensorDropoutFault | None = None
     stuck_actuator: StuckActuatorFault | None = None
     payload_change: PayloadChangeFault | None = None
+    reference: QuinticMove | SineWave | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.payload) and self.payload >= 0):
@@ -247,12 +261,15 @@ class Scenario:
             ("sensor_dropout", SensorDropoutFault),
             ("stuck_actuator", StuckActuatorFault),
             ("payload_change", PayloadChangeFault),
+            ("reference", (QuinticMove, SineWave)),
         ):
             value = getattr(self, label)
             if value is not None and not isinstance(value, kind):
+                kinds = " or ".join(
+                    k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,))
+                )
                 raise ValueError(
-                    f"scenario {self.name!r}: {label} must be a {kind.__name__} or None, "
-                    f"got {value!r}"
+                    f"scenario {self.name!r}: {label} must be a {kinds} or None, got {value!r}"
                 )
 
 
@@ -275,10 +292,17 @@ def get_scenario(name: str | Scenario) -> Scenario:
     """Look a scenario up by name (a :class:`Scenario` is returned as it is)."""
     if isinstance(name, Scenario):
         return name
+    from .tasks import TASKS
+
+    if isinstance(name, str) and name in TASKS:
+        return TASKS[name]
     try:
         return SCENARIOS[name]
     except (KeyError, TypeError):
-        raise ValueError(f"unknown scenario {name!r}; accepted: {', '.join(SCENARIOS)}") from None
+        raise ValueError(
+            f"unknown scenario {name!r}; accepted: {', '.join(SCENARIOS)}; "
+            f"tasks: {', '.join(TASKS)}"
+        ) from None
 
 
 def noise_seed(seed: int) -> int:
@@ -341,7 +365,7 @@ def build_diagram(
     *,
     plant: str = "analytical",
     seed: int = 100,
-    step: float = 1e-3,
+    step: float = STEP,
     fmu_path: str | Path | None = None,
     controller_options: Mapping[str, Any] | None = None,
 ) -> Diagram:
@@ -379,7 +403,10 @@ def build_diagram(
     else:
         controller_block = controller
     d = Diagram(step=step)
-    d.add("reference", Constant(np.array(scenario.q_ref), unit="rad"))
+    if scenario.reference is None:
+        d.add("reference", Constant(np.array(scenario.q_ref), unit="rad"))
+    else:
+        d.add("reference", scenario.reference.block(scenario.q0, scenario.q_ref))
     d.add("controller", controller_block)
     d.add("plant", _plant_block(plant, scenario, fmu_path))
     dist = scenario.disturbance
@@ -463,6 +490,10 @@ class ScenarioRun:
         The controller after the run (its weights and gains can be inspected).
     u_applied : ndarray (N, 4) or None
         Commands the plant received when they differ from ``u`` (a stuck actuator).
+    signals : SimulationResult or None
+        Every recorded signal of the diagram (``reference.y``, ``plant.q``, ...; SI units),
+        the view behind the arrays above: ``simulate --scenario`` writes and plots it like
+        a diagram file's result.
     """
 
     scenario: str
@@ -482,23 +513,14 @@ class ScenarioRun:
     failed: bool = False
     error_record: dict[str, Any] | None = None
     u_applied: np.ndarray | None = None
+    signals: SimulationResult | None = None
 
-    TRACE_COLUMNS = (
-        ["t"] + [f"r{j}" for j in range(1, 5)] + [f"q{j}" for j in range(1, 5)]
-        + [f"u{j}" for j in range(1, 5)]
-    )  # fmt: skip
+    TRACE_COLUMNS = TRACE_COLUMNS
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write ``t,r1..r4,q1..q4`` (s, degrees) and ``u1..u4`` (V) to ``path``."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        data = np.column_stack([self.time, np.degrees(self.r), np.degrees(self.q), self.u])
-        with path.open("w", newline="") as handle:
-            writer = csv.writer(handle)
-            writer.writerow(self.TRACE_COLUMNS)
-            for row in data:
-                writer.writerow([f"{v:.10g}" for v in row])
-        return path
+        """Write the run's trace file (:mod:`nnpid_cosim.traces`: ``t`` s, ``r1..r4``,
+        ``q1..q4`` deg, ``u1..u4`` V) to ``path``, atomically."""
+        return write_trace(path, trace_array(self))
 
 
 def _traces(result: SimulationResult) -> dict[str, Any]:
@@ -524,7 +546,7 @@ def run_scenario(
     plant: str = "analytical",
     seed: int = 100,
     t_end: float | None = None,
-    step: float = 1e-3,
+    step: float = STEP,
     fmu_path: str | Path | None = None,
     controller_options: Mapping[str, Any] | None = None,
 ) -> ScenarioRun:
@@ -563,7 +585,7 @@ def run_scenario(
         scenario=scenario.name, controller=name, plant=plant, seed=int(seed), diverged=diverged,
         failed=failed, error=error, error_record=error_record,
         wall_time=float(getattr(result, "wall_time", 0.0)),
-        controller_block=diagram.blocks["controller"], **traces,
+        controller_block=diagram.blocks["controller"], signals=result, **traces,
     )  # fmt: skip
 
 

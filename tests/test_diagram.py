@@ -213,10 +213,10 @@ def test_discrete_statespace_loop_equals_the_matrix_closed_form():
 
 def _pid_loop_master(h, Ts, kp, ki, kd, plant, t_step, t_end):
     d = Diagram(step=h)
-    d.add("ref", Step(time=t_step, final=1.0))
+    d.add("ref", Step(time=t_step, final=1.0, unit="rad"))
     d.add("err", Sum("+-"))
     d.add("pid", PID(kp, ki, kd, Ts))
-    d.add("plant", LinearPlant(plant))
+    d.add("plant", LinearPlant(plant, input_unit="V", output_unit="rad"))
     d.connect("ref.y", "err.u1")
     d.connect("plant.y", "err.u2")
     d.connect("err.y", "pid.e")
@@ -380,7 +380,7 @@ def test_refuses_an_input_driven_twice():
 def test_refuses_mismatched_widths():
     d = Diagram()
     d.add("c", Constant([1.0, 2.0]))
-    d.add("g", Gain(2.0))
+    d.add("g", Gain(2.0, width=1))
     d.connect("c.y", "g.u")
     assert _problem(d) == (
         "connection 'c.y -> g.u': width mismatch, output 'c.y' has width 2 but input 'g.u' "
@@ -467,7 +467,9 @@ def test_refuses_nonsense_when_building():
         Diagram(step=0.0)
     with pytest.raises(DiagramError, match="no blocks"):
         Diagram().run(1.0)
-    with pytest.raises(DiagramError, match="record: no output port 'a.z'; output ports: a.y"):
+    with pytest.raises(
+        DiagramError, match="record: no output port or logged signal 'a.z'; output ports: a.y"
+    ):
         d.run(0.01, record=["a.z"])
 
 
@@ -580,3 +582,63 @@ def test_result_access_csv_record_subset_and_plot(tmp_path):
     fig = r.plot(["plant.y", "kp.y"])
     assert len(fig.axes) == 2
     assert fig.axes[0].get_ylabel() == "plant.y\n[1]"
+
+
+class _StateAndPassThrough(Block):
+    """y = x (a unit-delay state), z = u (direct feedthrough): only z depends on u."""
+
+    direct_feedthrough = True
+    feedthrough_outputs = frozenset({"z"})
+
+    def __init__(self) -> None:
+        self.input_ports = {"u": Port()}
+        self.output_ports = {"y": Port(), "z": Port()}
+        self.x = 0.0
+
+    def initialize(self, t0: float) -> None:
+        self.x = 0.0
+
+    def outputs(self, t, inputs):
+        z = np.nan if inputs is None else float(inputs["u"][0])
+        return {"y": np.array([self.x]), "z": np.array([z])}
+
+    def step(self, t, h, inputs) -> None:
+        self.x = float(inputs["u"][0])
+
+
+def test_feedthrough_counts_only_the_wired_feedthrough_outputs():
+    # a loop closed through y (not feedthrough) runs: y is the previous sample's u
+    d = Diagram()
+    d.add("ref", Constant(1.0))
+    d.add("err", Sum("+-"))
+    d.add("blk", _StateAndPassThrough())
+    d.connect("ref.y", "err.u1")
+    d.connect("blk.y", "err.u2")
+    d.connect("err.y", "blk.u")
+    assert d.order().index("blk") < d.order().index("err")
+    r = d.run(0.004)
+    # e_k = 1 - e_{k-1}: 1, 0, 1, 0, 1
+    np.testing.assert_array_equal(r["err.y"], [1.0, 0.0, 1.0, 0.0, 1.0])
+    # the same loop closed through z (feedthrough) is an algebraic loop
+    d2 = Diagram()
+    d2.add("ref", Constant(1.0))
+    d2.add("err", Sum("+-"))
+    d2.add("blk", _StateAndPassThrough())
+    d2.connect("ref.y", "err.u1")
+    d2.connect("blk.z", "err.u2")
+    d2.connect("err.y", "blk.u")
+    assert _problem(d2).startswith("algebraic loop through blocks 'err' -> 'blk' -> 'err'")
+    # without a loop the declared feedthrough holds: a recorded z is the same sample's u
+    d4 = Diagram()
+    d4.add("ref", Constant(3.0))
+    d4.add("blk", _StateAndPassThrough())
+    d4.connect("ref.y", "blk.u")
+    np.testing.assert_array_equal(d4.run(0.002)["blk.z"], [3.0, 3.0, 3.0])
+    # wired downstream only, z sees the input of the same sample
+    d3 = Diagram()
+    d3.add("ref", Constant(2.0))
+    d3.add("blk", _StateAndPassThrough())
+    d3.add("g", Gain(1.0))
+    d3.connect("ref.y", "blk.u")
+    d3.connect("blk.z", "g.u")
+    np.testing.assert_array_equal(d3.run(0.002)["g.y"], [2.0, 2.0, 2.0])

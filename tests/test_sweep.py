@@ -7,11 +7,13 @@ Runs are short (0.2 s of simulated time, ~0.05 s of wall time each). The Dask te
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
 import multiprocessing
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -23,6 +25,7 @@ import numpy as np
 import pytest
 
 from nnpid_cosim import cli
+from nnpid_cosim.analysis.registry import METRICS
 from nnpid_cosim.sweep import (
     ResultStore,
     SpecError,
@@ -35,6 +38,7 @@ from nnpid_cosim.sweep import (
 )
 
 pq = pytest.importorskip("pyarrow.parquet")
+_METRIC_NAMES = tuple(METRICS)
 
 #: 12 runs: pid 2 payloads x 2 seeds, nnpid-ac 2 payloads x 2 q x 2 seeds.
 SMALL = """\
@@ -165,7 +169,13 @@ SPEC_ERRORS = [
     (BASE + "\n[grid]\npayload = [1.0]\nmass = [1.0]\n", 7,
      ["unknown variable 'mass' in [grid]", "payload, disturbance_amplitude", "noise_sigma_deg"]),
     (BASE + "\n[grid]\npayload = 1.0\n", 6, ["non-empty list", "[fixed]"]),
-    (BASE + "\n[grid]\npayload = [1.0, -1.0]\n", 6, ["payload must be >= 0 kg"]),
+    (BASE + "\n[grid]\npayload = [1.0, -1.0]\n", 6,
+     ["payload = -1 kg is outside the plant's accepted range [0, 50] kg"]),
+    (BASE + "\n[fixed]\npayload = 60\n", 6,
+     ["payload = 60 kg is outside the plant's accepted range [0, 50] kg", "point mass"]),
+    (BASE + "\n[random]\nsamples = 2\npayload = { uniform = [1, 60] }\n", 7,
+     ["payload = 60 kg is outside the plant's accepted range [0, 50] kg"]),
+    (BASE + "\n[grid]\nnoise_sigma_deg = [-0.1]\n", 6, ["noise_sigma_deg must be >= 0 deg"]),
     (BASE + "\n[grid]\npayload = [1.0, 1]\n", 6, ["lists a value twice"]),
     (BASE + "\n[grid]\nnnpid-ac.qq = [1.0]\n", 6,
      ["unknown setting 'qq' of controller 'nnpid-ac'", "kappa", "rule"]),
@@ -266,7 +276,10 @@ def test_run_id_is_the_configuration():
     spec = _spec(SMALL)
     configs = expand(spec)
     first = configs[0]
-    assert len(first.run_id) == 16 and int(first.run_id, 16) >= 0
+    # 16 hex digits of the SHA-256 of the canonical configuration, as documented
+    assert re.fullmatch(r"[0-9a-f]{16}", first.run_id)
+    assert first.run_id == hashlib.sha256(first.config_json().encode()).hexdigest()[:16]
+    assert len({c.run_id for c in configs}) == len(configs)  # each differing run its own id
     # changing the spec's irrelevant parts does not change the ids of the same runs
     renamed = expand(_spec(SMALL.replace('name = "small"', 'name = "other"')))
     assert [c.run_id for c in renamed] == [c.run_id for c in configs]
@@ -438,6 +451,65 @@ def test_partial_and_unreadable_part_files(reference, tmp_path, capsys):
     assert capsys.readouterr().err == ""
 
 
+def test_a_write_that_fails_part_way_leaves_no_part_file_and_resume_reruns_the_lost_runs(
+    reference, monkeypatch, tmp_path
+):
+    """The store's atomic write: a Parquet writer that writes a few bytes, then raises."""
+    _, expected = reference
+    real_write = pq.write_table
+    calls = []
+
+    def write_then_fail(table, where, *args, **kwargs):
+        calls.append(table.column("run_id")[0].as_py())
+        if len(calls) <= 2:
+            return real_write(table, where, *args, **kwargs)
+        where.write(b"PAR1\x15\x04")  # the first bytes of a Parquet file, then the disk fails
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(pq, "write_table", write_then_fail)
+    configs = expand(_spec())
+    with pytest.raises(OSError, match="No space left on device"):
+        run_sweep(_spec(), tmp_path, jobs=1, progress=False, summary=False, flush_seconds=0)
+    results = tmp_path / "results"
+    stored = calls[:2]  # one run per flush: runs 1 and 2 were written, run 3's write failed
+    assert stored == [c.run_id for c in configs[:2]] and calls[2] == configs[2].run_id
+    parts = sorted(results.glob("part-*.parquet"))
+    assert len(parts) == 2  # no part file under its final name for the failed write
+    assert {pq.read_table(p)["run_id"][0].as_py() for p in parts} == set(stored)
+    leftovers = list(results.glob("*.tmp"))
+    assert leftovers and all(p.read_bytes() == b"PAR1\x15\x04" for p in leftovers)
+    assert ResultStore(tmp_path).done_ids() == set(stored)
+
+    monkeypatch.setattr(pq, "write_table", real_write)
+    second = run_sweep(_spec(), tmp_path, jobs=1, resume=True, progress=False, summary=False)
+    assert not list(results.glob("*.tmp"))  # recovery removed the half-written file
+    assert second.skipped == 2 and second.complete
+    assert [r.config.run_id for r in second.results] == [c.run_id for c in configs[2:]]
+    _assert_bit_identical(_table(tmp_path), expected)
+
+
+def test_a_run_stored_twice_reads_back_once_with_its_latest_rows(tmp_path):
+    from nnpid_cosim.sweep import RunResult
+
+    config = expand(_spec())[0]
+
+    def result(iae: float) -> RunResult:
+        rows = [{"joint": j, **dict.fromkeys(_METRIC_NAMES, iae), "diverged": False}
+                for j in range(1, 5)]  # fmt: skip
+        return RunResult(config, "ok", rows)
+
+    store = ResultStore(tmp_path)
+    store.add(result(1.0))
+    store.flush()
+    store.add(result(2.0))  # run again (its trace was missing): a second part file
+    store.flush()
+    table = store.read_results()
+    assert table.num_rows == 4 and set(table["iae_deg_s"].to_pylist()) == {2.0}
+    assert [r["joint"] for r in store.rows_of([config.run_id])] == [1, 2, 3, 4]
+    store.clear()
+    assert store.read_results() is None and not store.has_data()
+
+
 def test_failures_are_recorded_and_retried_on_resume(monkeypatch, tmp_path):
     import nnpid_cosim.scenarios as scenarios
 
@@ -468,7 +540,7 @@ def test_failures_are_recorded_and_retried_on_resume(monkeypatch, tmp_path):
 
 
 def test_one_session_per_folder(tmp_path):
-    from nnpid_cosim.sweep.engines import _folder_lock
+    from nnpid_cosim.sweep.campaign import _folder_lock
 
     with _folder_lock(tmp_path), pytest.raises(SweepError, match="in use"):
         run_sweep(_spec(), tmp_path, jobs=1, progress=False)
@@ -501,7 +573,7 @@ def test_summary_statistics_match_numpy_on_the_stored_rows(reference, tmp_path):
         summary = list(csv.DictReader(handle))
     by = ["controller", "scenario", "payload", "nnpid-ac.q", "joint"]
     assert list(summary[0])[: len(by) + 1] == [*by, "metric"]
-    assert len(summary) == (2 + 4) * 4 * 8  # conditions x joints x metrics
+    assert len(summary) == (2 + 4) * 4 * len(METRICS)  # conditions x joints x metrics
     checked = 0
     for s in summary:
         sel = [
@@ -585,6 +657,12 @@ def test_cli_spec_error_is_a_usage_error(sweep_command, tmp_path, capsys):
     assert sweep_command(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert f"{spec}:5: unknown variable 'mass'" in err and "accepted: payload" in err
+    # a payload the plant refuses is refused when the spec is read, before any run
+    spec.write_text(BASE + "[fixed]\npayload = 60\n")
+    assert sweep_command(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert f"{spec}:5: payload = 60 kg is outside the plant's accepted range [0, 50] kg" in err
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize(
@@ -602,14 +680,14 @@ def test_example_specs_parse(path):
 
 def test_progress_bar_on_a_terminal():
     from nnpid_cosim.sweep import RunResult
-    from nnpid_cosim.sweep.engines import _Progress
+    from nnpid_cosim.sweep.progress import Progress
 
     class Terminal(io.StringIO):
         def isatty(self) -> bool:
             return True
 
     stream = Terminal()
-    meter = _Progress(4, stream)
+    meter = Progress(4, stream)
     config = expand(_spec())[0]
     for status in ("ok", "diverged", "failed", "ok"):
         meter.update(RunResult(config, status))

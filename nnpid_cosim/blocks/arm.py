@@ -17,6 +17,7 @@ from dataclasses import fields
 import numpy as np
 
 from nnpid_cosim.plants import N_JOINTS, N_STATES, Q0_HANGING, ArmParameters, ArmPlant
+from nnpid_cosim.plants.arm import shared_model
 from nnpid_cosim.plants.parameters import PARAMETER_TABLE
 
 from .base import Block, BlockError, Port
@@ -65,6 +66,9 @@ class ArmPlantBlock(Block):
     (kg): the payload at the tip.
     out ``q`` [4] (rad): joint angles; ``qd`` [4] (rad/s): joint rates;
     ``i`` [4] (A): motor currents.
+    logged (recorded when asked, ``record=["arm.tau_m"]``): ``tau_m`` [4] (N m): the motor
+    torques at the joints, ``N k_t i`` (gear ratio N, torque constant k_t, current i; the
+    viscous friction of the motor is not included).
 
     States: ``x`` = [q, qd, i] (12). Maths: ``x_(k+1) = Phi_h(x_k, u_k, tau_d,k; p_k)``, one
     step of the plant's scheme over ``[t_k, t_k + h]`` with the parameter vector ``p_k`` (the
@@ -82,6 +86,7 @@ class ArmPlantBlock(Block):
         "qd": Port(N_JOINTS, "rad/s", "joint rates"),
         "i": Port(N_JOINTS, "A", "motor currents"),
     }
+    log_ports = {"tau_m": Port(N_JOINTS, "N m", "motor torques at the joints, N k_t i")}
     direct_feedthrough = False
 
     def __init__(
@@ -136,6 +141,7 @@ class ArmPlantBlock(Block):
         if self.h is not None:
             self._plants[(self.h, self._payload)] = self._build(self.h)  # fail early
         self._x = self._initial_state()
+        self._torque_factor: float | None = None  # N k_t (N m/A), on first log
 
     def _build(self, h: float) -> ArmPlant:
         params = self.params
@@ -187,6 +193,50 @@ class ArmPlantBlock(Block):
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         x = self._x
         return {"q": x[:N_JOINTS], "qd": x[N_JOINTS : 2 * N_JOINTS], "i": x[2 * N_JOINTS :]}
+
+    def get_state(self) -> np.ndarray:
+        """The state [q (rad), qd (rad/s), i (A)] (a copy)."""
+        return self._x.copy()
+
+    def set_state(self, x: np.ndarray) -> None:
+        """Set the state [q (rad), qd (rad/s), i (A)]."""
+        self._x = np.array(x, dtype=float).reshape(N_STATES)
+
+    def state_names(self) -> list[str]:
+        """``q[1]`` .. ``i[4]``, the names of the state's entries."""
+        from nnpid_cosim.plants.arm import STATE_NAMES
+
+        return list(STATE_NAMES)
+
+    def jacobians(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> tuple:
+        """``(A, B, C, D, "CasADi Jacobian")`` of one step ``h`` (s) at the current state:
+        the exact derivatives of the plant's step map (its scheme, substeps and Newton
+        iterations) with respect to x and the inputs ``u``, ``tau_d`` (and ``payload``)."""
+        import casadi as ca
+
+        from nnpid_cosim.plants.parameters import PARAMETER_NAMES
+        from nnpid_cosim.plants.stepping import step_function
+
+        f = step_function(self.scheme, self.h or h, self.substeps, self.newton_iterations)
+        x, u, tau = ca.MX.sym("x", N_STATES), ca.MX.sym("u", N_JOINTS), ca.MX.sym("t", N_JOINTS)
+        p = ca.MX.sym("p", len(PARAMETER_NAMES))
+        x_next = f(x, u, tau, p)[0]
+        jac = ca.Function("arm_step_jacobians", [x, u, tau, p], [
+            ca.jacobian(x_next, x), ca.jacobian(x_next, u), ca.jacobian(x_next, tau),
+            ca.jacobian(x_next, p)[:, PARAMETER_NAMES.index("payload")]])  # fmt: skip
+        params = self.params.replace(payload=self._payload)
+        A, Bu, Bt, Bp = (np.asarray(M, dtype=float) for M in jac(
+            self._x, inputs["u"], inputs["tau_d"], params.to_vector()))  # fmt: skip
+        B = np.hstack([Bu, Bt, Bp] if self.payload_input else [Bu, Bt])
+        C = np.eye(N_STATES)  # q, qd, i are the state
+        return A, B, C, np.zeros((N_STATES, B.shape[1])), "CasADi Jacobian"
+
+    def log(self, t: float) -> dict[str, np.ndarray]:
+        """The motor torques at the joints ``N k_t i`` (N m) at ``t`` (s)."""
+        if self._torque_factor is None:
+            k = float(shared_model().motor_constants(self.params.to_vector())[0])
+            self._torque_factor = self.params.gear_ratio * k
+        return {"tau_m": self._torque_factor * self._x[2 * N_JOINTS :]}
 
     def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
         if self.payload_input:

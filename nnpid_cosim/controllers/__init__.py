@@ -12,11 +12,16 @@ maps the names used by the scenarios and the command line to configured instance
 ``ckf-nnpid``             :class:`HybridCKFNNPID` (third-degree CKF, innovation from e)
 ``nnpid-ac``              :class:`NNPIDAC`, Jia's fifth-degree rule with the guard
 ``nnpid-ac-stroud``       :class:`NNPIDAC` with the positive Stroud 5-3 rule (ablation)
+``pid-search``            :class:`PID` with the tuner's gains (``settings.PID_SEARCH_GAINS``)
 ========================  =================================================================
 
-The learning controllers use the hyperparameters stored in
-:mod:`~nnpid_cosim.controllers.settings` (chosen by ``scripts/tune_learning_controllers.py``
-on ``no-load`` with seeds 0-4).
+Every controller's sample step is also one CasADi function (:func:`controller_law`, the
+package :mod:`~nnpid_cosim.controllers.laws`), which the blocks run compiled to C by default;
+``backend="numpy"`` selects the numpy reference (``_compute``).
+
+``pid-search`` and the learning controllers use the settings stored in
+:mod:`~nnpid_cosim.controllers.settings` (chosen by ``nnpid-cosim tune``, the same budget and
+objective for the four, on the tuning tasks with seeds 0-4).
 """
 
 from __future__ import annotations
@@ -24,17 +29,24 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from .actor import PIDActor
-from .base import JointController
+from .base import BACKENDS, JointController
 from .ckf_nnpid import HybridCKFNNPID
+from .laws import ControlLaw, LawParameter, LawState, controller_law, law_of
 from .nnpid import GradientNNPID
 from .nnpid_ac import NNPIDAC, PAPER_LITERAL
 from .pid import PAPER_GAINS, PID, simc_pid_gains
-from .settings import LEARNING_SETTINGS, PID_TUNED_GAINS
+from .settings import LEARNING_SETTINGS, PID_SEARCH_GAINS, PID_TUNED_GAINS
 
 __all__ = [
     "CONTROLLERS",
     "make_controller",
     "controller_settings",
+    "controller_law",
+    "law_of",
+    "ControlLaw",
+    "LawParameter",
+    "LawState",
+    "BACKENDS",
     "JointController",
     "PID",
     "PAPER_GAINS",
@@ -54,6 +66,7 @@ CONTROLLERS: dict[str, tuple[Callable[..., JointController], str]] = {
     "ckf-nnpid": (HybridCKFNNPID, "PID-like network, third-degree CKF weight estimation"),
     "nnpid-ac": (NNPIDAC, "NNPID-AC, fifth-degree SRCKF (Jia rule, guarded) actor-critic"),
     "nnpid-ac-stroud": (NNPIDAC, "NNPID-AC with the positive Stroud 5-3 rule (ablation)"),
+    "pid-search": (PID, "discrete PID, gains found by the tuner (nnpid-cosim tune)"),
 }
 
 
@@ -67,6 +80,8 @@ def controller_settings(name: str) -> dict:
         return {}
     if name == "pid-tuned":
         return {k: tuple(v) for k, v in PID_TUNED_GAINS.items()}
+    if name == "pid-search":
+        return dict(PID_SEARCH_GAINS)
     if name == "nnpid-ac-stroud":
         return {**LEARNING_SETTINGS["nnpid-ac"], "rule": "stroud53"}
     return dict(LEARNING_SETTINGS[name])
@@ -83,7 +98,8 @@ def make_controller(name: str, seed: int | None = None, **overrides) -> JointCon
     seed : int or None
         Seed of the controller's random initial weights.
     **overrides
-        Keyword arguments replacing stored settings (e.g. ``ts=2e-3``, ``kd_projection=True``).
+        Keyword arguments replacing stored settings (e.g. ``ts=2e-3``, ``kd_projection=True``),
+        and ``backend`` ("compiled", the default; "casadi"; "numpy": the reference).
 
     Raises
     ------

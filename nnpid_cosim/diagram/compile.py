@@ -11,15 +11,16 @@ from __future__ import annotations
 
 import math
 import numbers
-import re
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..blocks.base import Block, Port
 from .errors import DiagramError, WatchCheck
+from .logging import log_interface
+from .units import infer_units, unit_problem
 
 __all__ = ["Connection", "compile_plan"]
 
@@ -63,23 +64,6 @@ def _is_number(x: object) -> bool:
     return isinstance(x, numbers.Real) and not isinstance(x, bool)
 
 
-#: Units that say nothing (dimensionless, or a generic block that takes any unit).
-_ANY_UNIT = ("", "1")
-
-
-def _unit_key(unit: str) -> str:
-    """A unit's spelling normalised for comparison: ``N m``, ``N.m``, ``N*m`` are one unit,
-    as are ``m/s2`` and ``m/s^2``."""
-    return re.sub(r"[\s.*\u00b7]+", ".", str(unit).strip()).replace("^", "")
-
-
-def _units_clash(a: str, b: str) -> bool:
-    """Whether two port units are both specific and different."""
-    if a in _ANY_UNIT or b in _ANY_UNIT:
-        return False
-    return _unit_key(a) != _unit_key(b)
-
-
 @dataclass(eq=False)
 class _Entry:
     """One block as the run loop sees it (precomputed slices into the signal row)."""
@@ -107,6 +91,10 @@ class _Plan:
     columns: dict[str, tuple[int, int]]
     units: dict[str, str]
     consumed: np.ndarray  # column indices feeding some input
+    # "block.signal" -> (entry, signal, Port) of every logged signal a run may record
+    log_ports: dict[str, tuple[_Entry, str, Port]] = field(default_factory=dict)
+    # block name -> its log function t -> {signal: value}
+    log_fns: dict[str, Callable[[float], Mapping[str, Any]]] = field(default_factory=dict)
 
 
 class _Compiler:
@@ -131,8 +119,8 @@ class _Compiler:
         ports = getattr(block, kind, None)
         return ports if isinstance(ports, Mapping) else {}
 
-    def compile(self, t_end: float | None) -> _Plan:
-        problems: list[str] = []
+    def compile(self, t_end: float | None, problems: Sequence[str] = ()) -> _Plan:
+        problems = list(problems)
         h = self.step
         if not self._blocks:
             raise DiagramError(["the diagram has no blocks; add some with Diagram.add()"])
@@ -171,8 +159,11 @@ class _Compiler:
             else:
                 every[name] = m
 
+        self._infer_widths()
+
         # connections
         driver: dict[tuple[str, str], Connection] = {}
+        wired: list[Connection] = []  # connections between existing ports
         names = ", ".join(self._blocks)
         for c in self._connections:
             ok = True
@@ -189,6 +180,12 @@ class _Compiler:
                 if pname not in ports:
                     listed = ", ".join(ports) or "none"
                     hint = self._port_hint(block, role, pname)
+                    logged = log_interface(block)
+                    if role == "output" and logged and pname in logged[0]:
+                        hint += (
+                            f"; {pname!r} is a logged signal: record it with "
+                            f"record=['{bname}.{pname}'], it cannot be wired"
+                        )
                     problems.append(
                         f"connection '{c}': block {bname!r} ({type(block).__name__}) has no "
                         f"{role} port {pname!r} ({role} ports: {listed})" + hint
@@ -211,14 +208,18 @@ class _Compiler:
                     f"connection '{c}': width mismatch, output '{c.source}' has width {w_src} "
                     f"but input '{c.destination}' has width {w_dst}"
                 )
-            u_src = self._ports(self._blocks[c.src_block], "output_ports")[c.src_port].unit
+            wired.append(c)
+
+        self._units = self._infer_units(wired, problems)
+        for c in wired:
             u_dst = self._ports(self._blocks[c.dst_block], "input_ports")[c.dst_port].unit
-            if _units_clash(u_src, u_dst):
-                problems.append(
-                    f"connection '{c}': unit mismatch, output '{c.source}' is in {u_src} but "
-                    f"input '{c.destination}' expects {u_dst} (convert with a Gain whose "
-                    "input_unit and output_unit say so)"
-                )
+            u_src = self._units[(c.src_block, c.src_port)]
+            first = self._unit_origin.get((c.src_block, c.src_port))
+            message = unit_problem(
+                str(c), c.source, u_src, c.destination, u_dst, first and ".".join(first)
+            )
+            if message:
+                problems.append(message)
 
         for name in self._watches:
             if name not in self._blocks:
@@ -235,8 +236,64 @@ class _Compiler:
         if problems:
             raise DiagramError(problems)
 
-        order = self._topological_order(driver)
+        declared, demotable = self._feedthrough_sets(driver)
+        self._feedthrough = declared
+        try:
+            order = self._topological_order(driver)
+        except DiagramError:
+            if not demotable:
+                raise
+            # a loop closed only through outputs that do not depend on the inputs: run the
+            # blocks that close it as without feedthrough (their feedthrough outputs are
+            # not wired, so nothing reads them within the sample)
+            self._feedthrough = {n: v and n not in demotable for n, v in declared.items()}
+            order = self._topological_order(driver)
         return self._layout(order, driver, every)
+
+    def _infer_widths(self) -> None:
+        """Let blocks that infer their width (a scalar Gain) take it from their drivers.
+
+        A block offers ``infer_widths({input port: width of its driver}) -> bool`` (True when
+        it changed its ports); repeated until nothing changes, so a chain of such blocks
+        resolves in any insertion order.
+        """
+        hooks = {n: b.infer_widths for n, b in self._blocks.items() if hasattr(b, "infer_widths")}
+        if not hooks:
+            return
+        for _ in range(len(self._blocks) + 1):
+            changed = False
+            for name, hook in hooks.items():
+                widths = {}
+                for c in self._connections:
+                    if c.dst_block != name or c.src_block not in self._blocks:
+                        continue
+                    port = self._ports(self._blocks[c.src_block], "output_ports").get(c.src_port)
+                    if port is not None:
+                        widths[c.dst_port] = port.width
+                changed |= bool(hook(widths))
+            if not changed:
+                return
+
+    def _infer_units(
+        self, wired: Sequence[Connection], problems: list[str]
+    ) -> dict[tuple[str, str], str]:
+        """Effective unit of every output port (see :mod:`.units`)."""
+        declared_out, declared_in = {}, {}
+        for name, block in self._blocks.items():
+            for p, port in self._ports(block, "output_ports").items():
+                declared_out[(name, p)] = port.unit
+            for p, port in self._ports(block, "input_ports").items():
+                declared_in[(name, p)] = port.unit
+        drivers = {(c.dst_block, c.dst_port): (c.src_block, c.src_port) for c in wired}
+        self._unit_origin: dict[tuple[str, str], tuple[str, str]] = {}
+        return infer_units(
+            list(self._blocks),
+            declared_out,
+            declared_in,
+            drivers,
+            problems.append,
+            self._unit_origin,
+        )
 
     @staticmethod
     def _port_hint(block: Block, role: str, port: str) -> str:
@@ -268,11 +325,35 @@ class _Compiler:
             ]
         return []
 
+    def _feedthrough_sets(
+        self, driver: Mapping[tuple[str, str], Connection]
+    ) -> tuple[dict[str, bool], set[str]]:
+        """Each block's declared feedthrough, and the blocks that may run without it.
+
+        A block that names its feedthrough outputs (``feedthrough_outputs``, e.g. an FMU
+        whose ModelStructure says which outputs depend on inputs) and wires none of them to
+        an input may run as a block without feedthrough: that is done only when its
+        declared feedthrough would otherwise close an algebraic loop. Its unwired
+        feedthrough outputs (recorded only) are then read before the block's inputs of the
+        same sample are set.
+        """
+        wired: dict[str, set[str]] = {}
+        for c in driver.values():
+            wired.setdefault(c.src_block, set()).add(c.src_port)
+        declared: dict[str, bool] = {}
+        demotable: set[str] = set()
+        for name, block in self._blocks.items():
+            declared[name] = bool(block.direct_feedthrough)
+            ports = getattr(block, "feedthrough_outputs", None)
+            if declared[name] and ports is not None and not wired.get(name, set()) & set(ports):
+                demotable.add(name)
+        return declared, demotable
+
     def _topological_order(self, driver: Mapping[tuple[str, str], Connection]) -> list[str]:
         """Kahn's algorithm on feedthrough edges (src -> dst where dst has feedthrough)."""
         preds: dict[str, set[str]] = {name: set() for name in self._blocks}
         for (dst, _), c in driver.items():
-            if self._blocks[dst].direct_feedthrough:
+            if self._feedthrough[dst]:
                 preds[dst].add(c.src_block)
         order: list[str] = []
         placed: set[str] = set()
@@ -324,7 +405,7 @@ class _Compiler:
             start = pos
             for pname, port in self._ports(self._blocks[name], "output_ports").items():
                 columns[f"{name}.{pname}"] = (pos, pos + port.width)
-                units[f"{name}.{pname}"] = port.unit
+                units[f"{name}.{pname}"] = self._units.get((name, pname), port.unit or "1")
                 pos += port.width
             spans[name] = (start, pos)
         consumed: set[int] = set()
@@ -344,7 +425,7 @@ class _Compiler:
                 _Entry(
                     name=name,
                     block=block,
-                    feedthrough=bool(block.direct_feedthrough),
+                    feedthrough=self._feedthrough[name],
                     every=m,
                     period=self.step if block.sample_period is None else float(block.sample_period),
                     lo=spans[name][0],
@@ -358,7 +439,17 @@ class _Compiler:
                     watches=tuple(self._watches.get(name, ())),
                 )
             )
-        return _Plan(entries, pos, columns, units, np.array(sorted(consumed), dtype=int))
+        log_ports, log_fns = {}, {}
+        for e in entries:
+            interface = log_interface(e.block)
+            if interface is None:
+                continue
+            ports, log_fns[e.name] = interface
+            for s, port in ports.items():
+                if isinstance(port, Port) and f"{e.name}.{s}" not in columns:
+                    log_ports[f"{e.name}.{s}"] = (e, s, port)
+        consumed_columns = np.array(sorted(consumed), dtype=int)
+        return _Plan(entries, pos, columns, units, consumed_columns, log_ports, log_fns)
 
 
 def compile_plan(
@@ -368,7 +459,9 @@ def compile_plan(
     step: float,
     t0: float,
     t_end: float | None,
+    problems: Sequence[str] = (),
 ) -> _Plan:
     """Check a diagram and return its schedule; raise :class:`DiagramError` listing every
-    problem. With ``t_end`` also check that ``t_end - t0`` is a whole number of steps."""
-    return _Compiler(blocks, connections, watches, step, t0).compile(t_end)
+    problem (``problems`` found before, by the flattening of subsystems, come first). With
+    ``t_end`` also check that ``t_end - t0`` is a whole number of steps."""
+    return _Compiler(blocks, connections, watches, step, t0).compile(t_end, problems)
