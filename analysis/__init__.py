@@ -1,7 +1,7 @@
 """Step-response metrics, tables, figures and the physical-limit bound.
 
-- :mod:`~nnpid_cosim.analysis.metrics`: step metrics of one signal (architecture.md section 6),
-  a python-control-compatible mode;
+- :mod:`~nnpid_cosim.analysis.metrics`: step metrics of one signal
+  (docs/architecture.md section 6), a python-control-compatible mode;
 - :mod:`~nnpid_cosim.analysis.registry`: the metric registry (name, unit, label, meaning)
   behind ``metrics.csv``, the tables, the sweep and its figures;
 - :mod:`~nnpid_cosim.analysis.tables`: ``table1.md`` (the paper's Table 1 beside ours, and

@@ -1,4 +1,4 @@
-"""Step-response metrics of one sampled signal (architecture.md section 6).
+"""Step-response metrics of one sampled signal (docs/architecture.md section 6).
 
 The default mode, ``mode="stepinfo"``, follows MATLAB's ``stepinfo(y, t, yfinal, yinit)``
 conventions with ``yfinal = r`` (the target) and ``yinit = y0`` (the initial value): every

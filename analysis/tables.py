@@ -1,6 +1,6 @@
 """Markdown tables from a metrics table: the paper's Table 1 beside ours, and per scenario.
 
-The input is the metrics table of architecture.md section 7 (``metrics.csv``): one row per
+The input is the metrics table of docs/architecture.md section 7 (``metrics.csv``): one row per
 scenario x controller x plant x joint x seed with the columns :data:`COLUMNS`. Angles are in
 degrees, times in s, the overshoot in %, ``max_abs_u_V`` in V and ``saturated_frac`` is a
 fraction of the run's duration. Joints are numbered 1 to 4 as in the paper (joint 2 is the
@@ -50,7 +50,7 @@ __all__ = [
     "build_table1",
 ]
 
-#: The columns of ``metrics.csv`` (architecture.md section 7), in order: the run's keys, the
+#: The columns of ``metrics.csv`` (docs/architecture.md section 7), in order: the run's keys, the
 #: metrics of :data:`~nnpid_cosim.analysis.registry.METRICS_CSV_COLUMNS`, the divergence flag.
 COLUMNS: tuple[str, ...] = (
     ("scenario", "controller", "plant", "joint", "seed") + METRICS_CSV_COLUMNS + ("diverged",)
@@ -466,7 +466,7 @@ def build_table1(
         "entry into the 2 % band when there is no overshoot); Ts: 2 % settling time (s); %OS: "
         "percent overshoot; Tr: 10-90 % rise time (s); IAE: integral of the absolute error "
         "(deg s); max abs u: peak drive command (V); saturated: fraction of the run at the "
-        "5 V limit. Definitions: architecture.md section 6.",
+        "5 V limit. Definitions: docs/architecture.md section 6.",
         "",
         *([_T_MIN_NOTE, ""] if t_min else []),
         "## The paper's Table 1 beside ours",

@@ -20,7 +20,7 @@ FMU's payload is a fixed parameter). A learning controller's weights are watched
 that become non-finite or exceed :data:`WEIGHT_LIMIT` stop the run, which is then returned
 as diverged with the time, like a NaN reaching the plant.
 
-Scenarios (architecture.md section 5): every run starts at rest at
+Scenarios (docs/architecture.md section 5): every run starts at rest at
 q0 = [0, -90, 0, 0] deg (hanging) with a reference step at t = 0 to
 q_ref = [45, -30, 60, 30] deg, control period and communication step 1 ms, 5 s:
 

@@ -4,7 +4,8 @@ One table, :data:`PARAMETER_TABLE`, is the single source of truth for every plan
 parameter: its name, default, SI unit, description, where the value comes from (the paper
 or this project's assumption) and the accepted range. :class:`ArmParameters` is built from
 it, the CasADi model takes the parameters as a vector in the table's order, and the FMU's
-variable table and the README's parameter table are generated from it.
+variable table is generated from it; the table of docs/architecture.md section 4.5 is
+checked against it by ``tests/test_readme.py``.
 
 The motor is described, as in the paper, by five figures (supply voltage, no-load speed,
 stall torque, no-load current, armature inductance) plus an assumed rotor inertia; the

@@ -91,7 +91,7 @@ def test_guard_is_applied_identically_in_both_forms(rule):
         xi, w = cubature_rule("jia5", n)
         zdev = xi[:, 0] ** 3 - w @ xi[:, 0] ** 3
         c = w @ zdev**2 - (w @ (xi[:, 0] * zdev)) ** 2
-        assert np.isclose(c, -5.0)  # the negative Schur complement of algorithms.md 2.3
+        assert np.isclose(c, -5.0)  # the negative Schur complement of docs/algorithms.md 2.3
         assert sr.guard_events[0] == 1
 
 

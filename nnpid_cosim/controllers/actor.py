@@ -1,7 +1,7 @@
 """The PID-like neural network (the actor), shared by the three learning controllers.
 
 Per joint, six weights :math:`w = [w^1_1, w^1_2, w^1_3, w^2_1, w^2_2, w^2_3]`
-(``algorithms.md`` 3 and 4.1, the paper's Eq. 4 with the corrected memory index):
+(``docs/algorithms.md`` 3 and 4.1, the paper's Eq. 4 with the corrected memory index):
 
 .. math::
 
@@ -13,7 +13,7 @@ with the regressors :math:`\\rho = [e_k, z_k, d_k]` of
 :math:`c = (c_P, c_I, c_D)` (same units) that make the network inputs O(1) and the output
 scale :math:`u_n = u_{max}` (V), so all weights are dimensionless. The P neuron sees the error,
 the I neuron the accumulated error (:math:`w^1_2 z_k`, the weight outside the sum:
-``algorithms.md`` 4.1 / pitfall 8), the D neuron the error difference. For constant weights
+``docs/algorithms.md`` 4.1 / pitfall 8), the D neuron the error difference. For constant weights
 this is Eq. 4 with :math:`b_k = [0, q_{2,k-1}, -q_{3,k-1}]`.
 
 Hidden activations :math:`\\phi`:

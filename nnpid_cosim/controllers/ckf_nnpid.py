@@ -1,7 +1,7 @@
 """HybridCKFNNPID: the PID-like network with third-degree CKF weight estimation.
 
 The hybrid CKF-NNPID of Sento & Kitjaidure (2017), reference [19] of the paper, in the
-concrete reading of ``algorithms.md`` 4.2 (its text was not available; the NNPID-AC paper
+concrete reading of ``docs/algorithms.md`` 4.2 (its text was not available; the NNPID-AC paper
 says it "uses the prediction algorithm of the next updated weights according to only the
 error of the system" and starts from random weights). Per joint and sample k:
 

@@ -59,7 +59,7 @@ class LearningController(JointController):
         Plant-sensitivity estimator settings (default :class:`SensitivitySettings()`).
     kd_projection : bool
         After every weight update set :math:`w^1_3 = 0` where :math:`w^1_3 w^2_3 < 0`, i.e.
-        keep the effective derivative gain >= 0 (``algorithms.md`` 4.5, remedy 6: the learning
+        keep the effective derivative gain >= 0 (``docs/algorithms.md`` 4.5, remedy 6: the learning
         loop otherwise drives Kd towards -1/c, cancelling the motor's back-EMF damping).
     ts, u_max, seed, backend
         As in :class:`~nnpid_cosim.controllers.base.JointController`.

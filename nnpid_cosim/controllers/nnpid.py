@@ -1,10 +1,10 @@
 """GradientNNPID: the PID-like network trained online by sign-Jacobian gradient descent.
 
 The NNPID baseline of the paper ([15]; Cong & Liang 2009, IEEE TIE 56(10)), in the form of
-Shu's PIDNN (``algorithms.md`` 3): per joint the PID-like network of
+Shu's PIDNN (``docs/algorithms.md`` 3): per joint the PID-like network of
 :mod:`~nnpid_cosim.controllers.actor` with saturating-linear neurons ("satlin"), the input
 weights tied to the error (:math:`w_{1j} = -w_{2j}`, so the network sees :math:`e = r - y`;
-``algorithms.md`` 3.4 recommends the tie because learning the two input rows separately
+``docs/algorithms.md`` 3.4 recommends the tie because learning the two input rows separately
 creates a steady-state offset), initialised from the PID gains (the paper: "the initial
 weights are taken from the tuning method similar to the classical PID controller").
 
@@ -27,7 +27,7 @@ derivative (1 inside the linear range, 0 when saturated) instead of Shu's sign r
 Jacobian sign, ``jacobian``:
 
 ``"fixed"``
-    :math:`s = +1` from the actuator polarity (+V gives +angle; ``algorithms.md`` 3.2).
+    :math:`s = +1` from the actuator polarity (+V gives +angle; ``docs/algorithms.md`` 3.2).
 ``"estimated"``
     Cong & Liang: :math:`s_k = \\mathrm{sgn}\\big((y_k - y_{k-1})/(v_{k-1} - v_{k-2})\\big)`,
     holding the last sign when either difference is below ``jacobian_eps`` or the output was

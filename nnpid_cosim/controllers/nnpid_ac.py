@@ -1,6 +1,6 @@
 """NNPID-AC: the paper's actor-critic PID-like network trained by a fifth-degree SRCKF.
 
-One controller per joint, all four vectorised; ``algorithms.md`` 4.3 step by step. Per joint
+One controller per joint, all four vectorised; ``docs/algorithms.md`` 4.3 step by step. Per joint
 and sample k, with weights :math:`\\hat w \\in R^6`, lower square root ``S`` of their covariance,
 rule points :math:`\\xi_i` and weights :math:`W_i`:
 
@@ -23,7 +23,7 @@ rule points :math:`\\xi_i` and weights :math:`W_i`:
    with :math:`d_k = 1/k` (the paper) or :math:`\\max(1/k, 1 - b)` (fading, remedy 2);
 9. :math:`P_{uu} = \\sum W_i (U_i - \\hat u)^2 + R_k`,
    :math:`P_{wu} = \\sum W_i (X_i - \\hat w^-)(U_i - \\hat u)`, and for signed weights the guard
-   of ``algorithms.md`` 2.4 (counted in :attr:`NNPIDAC.guard_events`);
+   of ``docs/algorithms.md`` 2.4 (counted in :attr:`NNPIDAC.guard_events`);
 10. :math:`K = P_{wu}/P_{uu}` (Eq. 8); 11. :math:`\\hat w = \\hat w^- + K\\nu_k` (Eq. 7),
     :math:`S = \\mathrm{chol}_-(S^-, K\\sqrt{P_{uu}})` (corrected Eq. 9; a failed downdate keeps
     the prior and is counted in :attr:`NNPIDAC.downdate_failures`);
@@ -31,7 +31,7 @@ rule points :math:`\\xi_i` and weights :math:`W_i`:
     :math:`K_d \\ge 0`, remedy 6);
 13. :math:`u_k = h(\\hat w; \\rho_k)` with the posterior weights, saturated to +-5 V.
 
-Options for each pitfall of ``algorithms.md`` 4.5 (paper-literal value in brackets; see
+Options for each pitfall of ``docs/algorithms.md`` 4.5 (paper-literal value in brackets; see
 :data:`PAPER_LITERAL`): ``q`` (remedy 1, [0]); ``r_fading`` and ``r_min`` (remedy 2,
 [None, 0]); ``innovation`` (remedy 3, ["value"]: the nonnegative cost :math:`\\kappa V_k`);
 ``activation`` (remedy 4, ["logistic"]); ``p0`` and ``init`` (remedy 5, [1, "random"]);
@@ -125,7 +125,7 @@ class NNPIDAC(FilteredLearningController):
 
     Notes
     -----
-    The class defaults are the reading of ``algorithms.md`` 4.3/4.4: Jia's rule with the
+    The class defaults are the reading of ``docs/algorithms.md`` 4.3/4.4: Jia's rule with the
     guard, random N(0, 1) weights, p0 = 1, q = 1e-6, R0 = 1 V^2, R_min = 1e-2 V^2,
     b = 0.99, kappa = 25 V/rad, gamma = 1, H = 10 samples, bipolar activation, regressor
     scales (1 rad, 1 rad s, 5 rad/s). The registered ``nnpid-ac`` uses the set stored in

@@ -17,7 +17,7 @@ For each joint, with :math:`e_k = r_k - y_k` (rad) and control period :math:`T_s
 * **derivative on the measurement** (:math:`d_k = -(y_k - y_{k-1})/T_s`, no kick from reference
   steps) and a first-order **derivative filter** with time constant :math:`T_f` (s):
   :math:`d_k = (T_f d_{k-1} + \\Delta_k)/(T_f + T_s)` with :math:`\\Delta_k` the raw difference
-  (``algorithms.md`` 4.5, pitfall 9);
+  (``docs/algorithms.md`` 4.5, pitfall 9);
 * **bumpless start**: at the first sample :math:`e_{k-1} := e_k` (and :math:`y_{k-1} := y_k`), so
   :math:`d_0 = 0` (no derivative kick from the initial error).
 """

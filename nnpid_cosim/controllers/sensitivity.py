@@ -1,6 +1,6 @@
 """Model-free estimate of the plant sensitivity used by the learning controllers.
 
-``algorithms.md`` 4.1: a local estimate :math:`\\hat g_k \\approx \\partial^2 y/\\partial u`
+``docs/algorithms.md`` 4.1: a local estimate :math:`\\hat g_k \\approx \\partial^2 y/\\partial u`
 (rad/V: the change of the per-sample output increment per unit change of the command),
 updated by the projection algorithm of model-free adaptive control,
 

@@ -3,7 +3,7 @@
 * :func:`cubature_rule` -- unit points and weights of the "ckf3", "jia5" and "stroud53" rules;
 * :class:`SquareRootCKF` -- a batch of square-root CKFs for random-walk weight vectors
   (QR triangularisation, Cholesky downdates for negative weights, the guard of
-  ``algorithms.md`` 2.4), with the pure functions it is built from;
+  ``docs/algorithms.md`` 2.4), with the pure functions it is built from;
 * :class:`CovarianceCKF` -- the covariance-form reference.
 """
 

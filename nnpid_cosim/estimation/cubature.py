@@ -4,7 +4,7 @@ Each rule approximates :math:`E_{x\\sim N(0, I_n)}[f(x)] \\approx \\sum_i W_i f(
 points :math:`\\xi_i` (rows of an ``(m, n)`` array) and weights :math:`W_i` that sum to 1. For
 :math:`x\\sim N(m, P)` with :math:`P = S S^T`, evaluate :math:`f` at :math:`m + S\\xi_i`.
 
-Rules (see ``algorithms.md`` section 1 for the derivations and the paper's errata):
+Rules (see ``docs/algorithms.md`` section 1 for the derivations and the paper's errata):
 
 ``"ckf3"``
     Third-degree spherical-radial rule of Arasaratnam & Haykin (2009): the :math:`2n` points

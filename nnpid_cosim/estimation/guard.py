@@ -1,6 +1,6 @@
 """The guard of the square-root CKF for cubature rules with negative weights.
 
-``algorithms.md`` 2.4. The posterior is positive definite iff
+``docs/algorithms.md`` 2.4. The posterior is positive definite iff
 :math:`C = P_{zz} - P_{xz}^T P^{-1} P_{xz} \\succ 0`; with negative cubature weights this can
 fail. For a scalar measurement the guard fires when :math:`C \\le \\varepsilon P_{zz}` and
 then sets :math:`P_{zz} \\leftarrow B/(1 - \\varepsilon)` with
@@ -19,7 +19,7 @@ import numpy as np
 
 __all__ = ["DEFAULT_GUARD_EPS", "guard_scalar", "guard_pzz", "resolve_guard_eps"]
 
-#: default guard margin epsilon of algorithms.md 2.4
+#: default guard margin epsilon of docs/algorithms.md 2.4
 DEFAULT_GUARD_EPS = 0.05
 
 
@@ -60,7 +60,7 @@ def guard_scalar(
 def guard_pzz(
     pzz: np.ndarray, b: np.ndarray, r: np.ndarray, eps: float | None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Apply the guard of ``algorithms.md`` 2.4 to the innovation covariance.
+    """Apply the guard of ``docs/algorithms.md`` 2.4 to the innovation covariance.
 
     Parameters
     ----------

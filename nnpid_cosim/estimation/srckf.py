@@ -12,7 +12,7 @@ arm), vectorised over the filters and over the cubature points with numpy. The s
 mean ``x`` (B, n) and a lower-triangular square root ``S`` (B, n, n) of the covariance,
 :math:`P = S S^T`.
 
-Time update (``algorithms.md`` 2.1)
+Time update (``docs/algorithms.md`` 2.1)
     For :math:`f(w) = w` the cubature step is exact: :math:`\\hat w_{k|k-1} = \\hat w_{k-1}` and
     :math:`S_{k|k-1} = \\mathrm{tria}([S_{k-1},\\ S_Q])` (QR triangularisation), or
     :math:`S_{k|k-1} = S_{k-1}` when ``Q`` is None or 0 (the paper).

@@ -1,6 +1,6 @@
 """Square-root CKF measurement updates and the stateful filter :class:`SquareRootCKF`.
 
-Measurement update (``algorithms.md`` 2.2, 2.3): points :math:`X_i = \\hat x + S\\xi_i`,
+Measurement update (``docs/algorithms.md`` 2.2, 2.3): points :math:`X_i = \\hat x + S\\xi_i`,
 :math:`Z_i = h(X_i)`, :math:`\\hat z = \\sum W_i Z_i`,
 :math:`P_{zz} = \\sum W_i (Z_i - \\hat z)(Z_i - \\hat z)^T + R`,
 :math:`P_{xz} = \\sum W_i (X_i - \\hat x)(Z_i - \\hat z)^T`, :math:`K = P_{xz} P_{zz}^{-1}`,
@@ -322,7 +322,7 @@ class SquareRootCKF:
         Square root of the random-walk covariance ``Q`` per step (see
         :func:`sr_time_update`); None means ``Q = 0``.
     guard_eps : float, "auto" or None
-        Guard margin of ``algorithms.md`` 2.4; "auto" (default) means 0.05 when the rule has
+        Guard margin of ``docs/algorithms.md`` 2.4; "auto" (default) means 0.05 when the rule has
         negative weights and no guard otherwise (with positive weights the posterior is
         positive definite by construction); None disables it.
     method : {"rank1", "tria"}

@@ -2,7 +2,7 @@
 
 A sweep spec (TOML) names the controllers and scenarios and what to vary; every
 combination is one run, measured with the metrics of ``nnpid-cosim reproduce`` (per joint,
-architecture.md section 6)::
+docs/architecture.md section 6)::
 
     name = "payload"                      # optional: titles of tables and figures
     description = "overshoot against payload"

@@ -105,7 +105,7 @@ def summary_markdown(
         "interpolation, numpy's default) and worst case (the maximum; larger is worse for "
         "every metric). A value that is undefined (never settled, threshold never reached) "
         "or comes from a diverged run counts as worse than any number and prints as n.s.; "
-        "the last columns count them. Metric definitions: architecture.md section 6.",
+        "the last columns count them. Metric definitions: docs/architecture.md section 6.",
         "",
     ]
     cond_cols = [c for c in by if c not in ("controller", "scenario", "joint")]

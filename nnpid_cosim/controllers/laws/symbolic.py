@@ -100,7 +100,7 @@ def lower_solve_transposed(low: list[list], b: list) -> list:
 
 
 def guard_scalar(pzz, b, r, eps) -> tuple[ca.SX, ca.SX]:
-    """The guard of a scalar measurement update (``algorithms.md`` 2.4).
+    """The guard of a scalar measurement update (``docs/algorithms.md`` 2.4).
 
     Fires when :math:`C = P_{zz} - B \\le \\varepsilon P_{zz}` with
     :math:`B = P_{xz}^T P^{-1} P_{xz}`, and then sets
