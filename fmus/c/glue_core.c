@@ -175,7 +175,6 @@ Status core_do_step(Instance *s, const char *function, double t, double h) {
     if (model_do_step(s, t, h) != ST_OK) return ST_ERROR;
     s->d.time = t + h; /* as given by the master: never accumulated inside the FMU */
     s->d.derivatives_valid = 0;
-    s->d.outputs_valid = 0;
     return ST_OK;
 }
 
@@ -188,16 +187,20 @@ static int real_accepts(size_t slot, double value) {
     if (!isfinite(value)) return 0;
     if (value < M_REAL_MIN[slot] || value > M_REAL_MAX[slot]) return 0;
     if (M_REAL_MIN_OPEN[slot] && value == M_REAL_MIN[slot]) return 0;
+    if (M_REAL_MAX_OPEN[slot] && value == M_REAL_MAX[slot]) return 0;
     return 1;
 }
 
 static const char *range_text(size_t slot, char *buf, size_t n) {
     const char *left = M_REAL_MIN_OPEN[slot] ? "(" : "[";
+    const char *right = M_REAL_MAX_OPEN[slot] ? ")" : "]";
     if (isinf(M_REAL_MAX[slot])) {
         if (isinf(M_REAL_MIN[slot])) snprintf(buf, n, "any finite value");
         else snprintf(buf, n, "%s%g, inf)", left, M_REAL_MIN[slot]);
+    } else if (isinf(M_REAL_MIN[slot])) {
+        snprintf(buf, n, "(-inf, %g%s", M_REAL_MAX[slot], right);
     } else {
-        snprintf(buf, n, "%s%g, %g]", left, M_REAL_MIN[slot], M_REAL_MAX[slot]);
+        snprintf(buf, n, "%s%g, %g%s", left, M_REAL_MIN[slot], M_REAL_MAX[slot], right);
     }
     return buf;
 }
@@ -265,6 +268,7 @@ void core_after_set(Instance *s) {
     if (s->d.mode & MODES_SETUP) model_initial_state(s); /* initial values may have changed */
     s->d.derivatives_valid = 0;
     s->d.outputs_valid = 0;
+    s->d.pending_valid = 0;
 }
 
 Status core_get_real(Instance *s, const char *function, size_t slot, double *value) {
