@@ -156,7 +156,9 @@ def _ablations_markdown(
         "Each variant is the registered NNPID-AC with the settings below replaced, on the same "
         "seeds; diff = NNPID-AC - variant, Wilcoxon signed-rank test, Holm-corrected within "
         "each scenario and metric. `better` = the registered NNPID-AC is significantly better "
-        "than the variant.",
+        "than the variant. A verdict says that a difference is consistent over the seeds, not "
+        "that it is large: read it with the medians (H = 1 against the registered H = 1.001, "
+        "for example, differs by amounts far below the printed digits).",
         "",
     ]
     names = [n for n in VARIANTS if any(r["controller"] == n for r in variant_rows)]

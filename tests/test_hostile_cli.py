@@ -92,7 +92,8 @@ def test_unknown_options_of_every_command_are_usage_errors(capsys):
         (["--controllers", "pid,lqr"], "nnpid-cosim reproduce: error: unknown controller(s) lqr; "
          "accepted: pid, pid-tuned, nnpid, ckf-nnpid, nnpid-ac, nnpid-ac-stroud, pid-search"),
         (["--scenarios", "moon"], "nnpid-cosim reproduce: error: unknown scenario(s) moon; "
-         "accepted: no-load, disturbance, max-load, sensor-noise"),
+         "accepted: no-load, disturbance, max-load, sensor-noise, small-step, point-to-point, "
+         "sine-tracking, payload-change"),
         (["--plant", "lego"], "nnpid-cosim reproduce: error: argument --plant: invalid choice: "
          "'lego' (choose from analytical, fmu) (see nnpid-cosim reproduce --help)"),
     ],
@@ -335,14 +336,14 @@ def test_an_interrupted_reproduce_keeps_finished_runs_and_resume_skips_them(tmp_
     assert "Traceback" not in stderr
     runs = _metrics_runs(out)
     traces = sorted(p.name for p in (out / "traces").iterdir())
-    assert 2 <= len(runs) < 6
+    assert 2 <= len(runs) < 4  # the pid runs once (seed-independent), nnpid-ac on 3 seeds
     # every finished run is complete: four metrics rows and a whole trace, nothing else
     assert traces == sorted(f"no-load_{c}_seed{s}.csv" for c, s in runs)
     for (controller, seed), rows in runs.items():
         assert len(rows) == 4
         trace = np.loadtxt(out / "traces" / f"no-load_{controller}_seed{seed}.csv",
                            delimiter=",", skiprows=1)  # fmt: skip
-        assert trace.shape == (2001, 13) and trace[-1, 0] == pytest.approx(2.0)
+        assert trace.shape == (3001, 13) and trace[-1, 0] == pytest.approx(3.0)
     info = json.loads((out / "run.json").read_text())
     assert info["interrupted"] is True and len(info["runs"]) == len(runs)
     before = _metrics_runs(out)
@@ -354,8 +355,8 @@ def test_an_interrupted_reproduce_keeps_finished_runs_and_resume_skips_them(tmp_
     info = json.loads((out / "run.json").read_text())
     assert info["skipped_on_resume"] == len(before) and not info["interrupted"]
     redone = {(r["controller"], str(r["seed"])) for r in info["runs"]}
-    assert redone.isdisjoint(before) and len(redone) + len(before) == 6
+    assert redone.isdisjoint(before) and len(redone) + len(before) == 4
     after = _metrics_runs(out)
-    assert len(after) == 6
+    assert len(after) == 4
     for key, rows in before.items():
         assert after[key] == rows  # the finished runs were kept as they were

@@ -76,8 +76,10 @@ def test_quick_reproduce_writes_every_output(quick_analytical):
     info = json.loads((out / "run.json").read_text())
     assert info["seeds"] == [100]
     # every scenario x controller, and the rule claim's variant on no-load and max-load
-    assert len(info["runs"]) == N_RUNS_QUICK + 2
-    assert {r["controller"] for r in info["runs"]} == set(CONTROLLERS) | {"nnpid-ac-ckf3"}
+    assert len(info["runs"]) == N_RUNS_QUICK
+    assert {r["controller"] for r in info["runs"]} == set(CONTROLLERS)
+    assert [(r["scenario"], r["controller"]) for r in info["variant_runs"]] == [
+        ("no-load", "nnpid-ac-ckf3"), ("max-load", "nnpid-ac-ckf3")]  # fmt: skip
     assert set(info["t_min_s"]) == set(SCENARIOS) | {"small-step"}  # the steps from rest
     assert all(r["wall_time_s"] > 0 for r in info["runs"])
 
@@ -214,7 +216,8 @@ def test_resume_reruns_only_the_missing_run(quick_analytical, tmp_path):
     copy = tmp_path / "copy"
     shutil.copytree(out, copy)
     (copy / "traces" / "no-load_pid_seed100.csv").unlink()
-    n_total = json.loads((out / "run.json").read_text())["runs"]
+    before = json.loads((out / "run.json").read_text())
+    n_total = before["runs"] + before["variant_runs"]
     status = main(["reproduce", "--quick", "--out", str(copy), "--resume", "--no-limit",
                    "--jobs", "1"])  # fmt: skip
     assert status == 0

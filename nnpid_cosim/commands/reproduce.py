@@ -259,7 +259,6 @@ def reproduce(
         event_times=_event_times(scenarios), plant=plant,
         fmu_path=fmu_path, t_end=t_end,
     )  # fmt: skip
-    results = list(campaign.results) + (list(variants.results) if variants else [])
     interrupted = campaign.interrupted or bool(variants and variants.interrupted)
     failures = campaign.failures + (variants.failures if variants else [])
     run_info = {
@@ -289,18 +288,9 @@ def reproduce(
         "step_s": STEP,
         "jobs": jobs,
         "t_min_s": t_min,
-        "runs": [
-            {
-                "scenario": r.config.scenario,
-                "controller": variant_of.get(r.config.run_id, r.config.controller),
-                "seed": r.config.seed,
-                "run_id": r.config.run_id,
-                "wall_time_s": round(r.wall_time_s, 3),
-                "diverged": r.diverged,
-                "failed": r.failed,
-                "error": r.error,
-            }
-            for r in results
+        "runs": [_run_record(r) for r in campaign.results],
+        "variant_runs": [
+            _run_record(r, variant_of) for r in (variants.results if variants else [])
         ],  # fmt: skip
         "skipped_on_resume": campaign.skipped + (variants.skipped if variants else 0),
         "interrupted": interrupted,
@@ -310,6 +300,19 @@ def reproduce(
     (out / "run.json").write_text(json.dumps(run_info, indent=2, default=_json_default))
     status = 1 if failures or interrupted else 0
     return run_info, status
+
+
+def _run_record(result: Any, variant_of: dict[str, str] | None = None) -> dict[str, Any]:
+    return {
+        "scenario": result.config.scenario,
+        "controller": (variant_of or {}).get(result.config.run_id, result.config.controller),
+        "seed": result.config.seed,
+        "run_id": result.config.run_id,
+        "wall_time_s": round(result.wall_time_s, 3),
+        "diverged": result.diverged,
+        "failed": result.failed,
+        "error": result.error,
+    }
 
 
 def _event_times(scenarios: list[str]) -> dict[str, float]:
@@ -390,7 +393,7 @@ def run(args: argparse.Namespace) -> int:
         controllers=controllers, resume=args.resume, physical_limit=not args.no_limit,
         quick=args.quick, ablations=args.ablations,
     )  # fmt: skip
-    runs = info["runs"]
+    runs = info["runs"] + info["variant_runs"]
     failed = [r for r in runs if r["failed"]]
     diverged = [r for r in runs if r["diverged"]]
     print(f"{len(runs)} runs in {info['total_wall_time_s']:.0f} s "
