@@ -315,7 +315,7 @@ def test_an_interrupted_reproduce_keeps_finished_runs_and_resume_skips_them(tmp_
     exe = shutil.which("nnpid-cosim", path=os.path.dirname(sys.executable))
     base = [exe] if exe else CLI
     argv = [*base, "reproduce", "--scenarios", "no-load", "--controllers", "pid,nnpid-ac",
-            "--quick", "--seeds", "3", "--no-limit", "--out", str(out)]  # fmt: skip
+            "--quick", "--seeds", "5", "--no-limit", "--out", str(out)]  # fmt: skip
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     metrics = out / "metrics.csv"
@@ -336,7 +336,7 @@ def test_an_interrupted_reproduce_keeps_finished_runs_and_resume_skips_them(tmp_
     assert "Traceback" not in stderr
     runs = _metrics_runs(out)
     traces = sorted(p.name for p in (out / "traces").iterdir())
-    assert 2 <= len(runs) < 4  # the pid runs once (seed-independent), nnpid-ac on 3 seeds
+    assert 2 <= len(runs) < 6  # the pid runs once (seed-independent), nnpid-ac on 5 seeds
     # every finished run is complete: four metrics rows and a whole trace, nothing else
     assert traces == sorted(f"no-load_{c}_seed{s}.csv" for c, s in runs)
     for (controller, seed), rows in runs.items():
@@ -349,14 +349,14 @@ def test_an_interrupted_reproduce_keeps_finished_runs_and_resume_skips_them(tmp_
     before = _metrics_runs(out)
 
     status = main(["reproduce", "--scenarios", "no-load", "--controllers", "pid,nnpid-ac",
-                   "--quick", "--seeds", "3", "--no-limit", "--out", str(out), "--resume",
+                   "--quick", "--seeds", "5", "--no-limit", "--out", str(out), "--resume",
                    "--jobs", "1"])  # fmt: skip
     assert status == 0
     info = json.loads((out / "run.json").read_text())
     assert info["skipped_on_resume"] == len(before) and not info["interrupted"]
     redone = {(r["controller"], str(r["seed"])) for r in info["runs"]}
-    assert redone.isdisjoint(before) and len(redone) + len(before) == 4
+    assert redone.isdisjoint(before) and len(redone) + len(before) == 6
     after = _metrics_runs(out)
-    assert len(after) == 4
+    assert len(after) == 6
     for key, rows in before.items():
         assert after[key] == rows  # the finished runs were kept as they were
