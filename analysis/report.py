@@ -317,7 +317,24 @@ def write_outputs(
                 variant_comparisons, vroot / "comparisons.csv"
             )
     if comparisons:
-        claims = evaluate_claims(comparisons, rows, variant_comparisons=variant_comparisons)
+        # the rule claim's own Holm family: NNPID-AC against the claim variants on the claim
+        # scenarios only, the same with or without --ablations
+        from nnpid_cosim.ablations import CLAIM_SCENARIOS, CLAIM_VARIANTS
+
+        claim_rows = [
+            r
+            for r in variant_rows
+            if r["controller"] in CLAIM_VARIANTS and r["scenario"] in CLAIM_SCENARIOS
+        ]
+        rule_comparisons = []
+        if claim_rows:
+            own = [r for r in rows if r["controller"] == "nnpid-ac"
+                   and r["scenario"] in CLAIM_SCENARIOS]  # fmt: skip
+            rule_comparisons = comparison_rows(
+                own + claim_rows, baselines=sorted({str(r["controller"]) for r in claim_rows}),
+                plant=plant,
+            )  # fmt: skip
+        claims = evaluate_claims(comparisons, rows, variant_comparisons=rule_comparisons)
         files["claims"], files["claims_json"] = write_claims(
             claims, rows, root, variant_metrics=variant_rows, seeds_text=seeds_text
         )
