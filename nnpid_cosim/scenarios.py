@@ -318,8 +318,14 @@ def weight_check(limit: float = WEIGHT_LIMIT) -> Any:
     message naming the worst weight (joint and index) and its value.
     """
 
+    # sum(w^2) <= limit^2 bounds every |w| by the limit (one BLAS call, False for NaN and
+    # Inf); only when it fails is the largest |w| looked at
+    squared = limit * limit if 0.0 <= limit <= 1e150 else -1.0
+
     def check(block: Block) -> str | None:
         w = block.state["w"]
+        if np.vdot(w, w) <= squared:
+            return None
         worst = float(np.max(np.abs(w)))
         if worst <= limit:  # False for NaN too
             return None

@@ -38,6 +38,12 @@ class CompilerNotFoundError(RuntimeError):
 #: accepted optimisation flags of :class:`CompiledFunction`
 _OPTIMIZATIONS = ("-O0", "-O1", "-O2", "-O3")
 
+#: flags added to every optimisation level: CasADi's helpers (``casadi_sq``, ``casadi_fmax``,
+#: the per-joint subfunctions of a law) are global symbols, which in a shared library the
+#: compiler may neither inline nor call directly unless told that they cannot be interposed;
+#: the arithmetic is the same (no fast-math, no FMA on x86-64), the NNPID-AC law 30 % faster
+_COMMON_FLAGS = ("-fno-semantic-interposition",)
+
 
 def cache_dir() -> Path:
     """The folder compiled functions are cached in (created on demand)."""
@@ -74,6 +80,7 @@ class CompiledFunction:
         step that halves the compile time of ``-O2`` (6 s against 10 s) at the same speed
         within a few percent; the controllers use ``"-O2"`` (13-15 % faster for them).
         No ``-march=native``: fused multiply-adds would make results machine-dependent.
+        ``-fno-semantic-interposition`` is always added (see ``_COMMON_FLAGS``).
 
     Notes
     -----
@@ -108,8 +115,8 @@ class CompiledFunction:
                     raise ValueError(f"{self.name}: {kind} {k} is sparse; only dense supported")
         source = self._generate(function)
         self.source = source
-        # the key is the source (and the flag, unless it is the plant's historical -O1)
-        key = source if optimization == "-O1" else f"{optimization}\n{source}"
+        # the key is the compiler flags and the source
+        key = f"{' '.join((optimization, *_COMMON_FLAGS))}\n{source}"
         digest = hashlib.sha256(key.encode()).hexdigest()[:16]
         folder = Path(directory) if directory is not None else cache_dir()
         library = folder / f"{self.name}_{digest}.so"
@@ -150,8 +157,13 @@ class CompiledFunction:
             c_file = Path(tmp, "f.c")
             c_file.write_text(source)
             so_file = Path(tmp, library.name)
-            command = [compiler, optimization, "-fPIC", "-shared", str(c_file), "-o", str(so_file)]
+            command = [compiler, optimization, *_COMMON_FLAGS, "-fPIC", "-shared", str(c_file)]
+            command += ["-o", str(so_file)]
             result = subprocess.run(command, capture_output=True, text=True)
+            if result.returncode != 0 and "semantic-interposition" in result.stderr:
+                # a compiler without the flag: the same code, only slower
+                command = [c for c in command if c not in _COMMON_FLAGS]
+                result = subprocess.run(command, capture_output=True, text=True)
             if result.returncode != 0:
                 raise RuntimeError(f"compiling {library.name} failed:\n{result.stderr[-2000:]}")
             os.replace(so_file, library)  # atomic: concurrent builders cannot see half a file

@@ -118,6 +118,17 @@ class ArmPlant:
                     stacklevel=2,
                 )
         self._p = self.params.to_vector()
+        if self.backend == "compiled":
+            # set once: the parameters and the substep length never change, and only this
+            # plant writes its buffers (``_step_generic`` rewrites them with the same values)
+            buffers = self._step.inputs
+            buffers[3][:] = self._p
+            buffers[4][0] = self._h_sub
+            self._buffers = buffers[:3]
+            # x, u, tau_d are the first 20 entries of one block: one dot product with ones
+            # detects any NaN or Inf among them (they propagate), and only then look closer
+            self._finite_probe = self._step.input_block[: N_STATES + 2 * N_JOINTS]
+            self._ones = np.ones(N_STATES + 2 * N_JOINTS)
         self.last_residual = 0.0
         if not (np.isfinite(newton_tolerance) and newton_tolerance > 0):
             raise ValueError(f"newton_tolerance must be > 0 rad/s, got {newton_tolerance!r}")
@@ -132,8 +143,32 @@ class ArmPlant:
         x[:N_JOINTS] = q0
         return x
 
-    def step(self, x: np.ndarray, u: np.ndarray, tau_d: np.ndarray | None = None) -> np.ndarray:
+    def step(
+        self,
+        x: np.ndarray,
+        u: np.ndarray,
+        tau_d: np.ndarray | None = None,
+        *,
+        out: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Advance the state by one communication step h with u and tau_d held.
+
+        Parameters
+        ----------
+        x : ndarray (12,)
+            State [q (rad), qd (rad/s), i (A)] at the start of the step.
+        u : ndarray (4,)
+            Drive commands (V), held over the step.
+        tau_d : ndarray (4,), optional
+            External joint torques (N m), held over the step; default zero.
+        out : ndarray (12,), optional
+            Where to write the new state (it may be ``x`` itself: an in-place step); by
+            default a new array. On an error it is left as it was.
+
+        Returns
+        -------
+        ndarray (12,)
+            The state at the end of the step (``out`` when given).
 
         Raises
         ------
@@ -151,14 +186,18 @@ class ArmPlant:
                 f"{self.newton_tolerance:g}); use more substeps or a shorter step than "
                 f"h = {self.h:g} s"
             )
-        return x_next
+        if out is None:
+            return x_next.copy()
+        out[:] = x_next
+        return out
 
     def _step_compiled(
         self, x: np.ndarray, u: np.ndarray, tau_d: np.ndarray | None
     ) -> tuple[np.ndarray, float]:
-        """The hot path: inputs copied straight into the C function's buffers."""
-        fn = self._step
-        buf_x, buf_u, buf_tau, buf_p, buf_h = fn.inputs
+        """The hot path: inputs copied straight into the C function's buffers (the parameters
+        and the substep length are in them already); returns the C output buffer (the next
+        call overwrites it) and the largest Newton residual (rad/s)."""
+        buf_x, buf_u, buf_tau = self._buffers
         try:
             buf_x[:] = x
             buf_u[:] = u
@@ -168,18 +207,16 @@ class ArmPlant:
                 buf_tau[:] = tau_d
         except (ValueError, TypeError):
             return self._step_generic(x, u, tau_d)  # reports the bad shape
-        # x, u, tau_d are the first 20 entries of one block: one sum detects any NaN or Inf
-        # (they propagate); only then look closer
-        if not math.isfinite(fn.input_block[: 3 * N_JOINTS + 2 * N_JOINTS].sum()):
+        if not math.isfinite(self._finite_probe.dot(self._ones)):
             return self._step_generic(x, u, tau_d)
-        buf_p[:] = self._p
-        buf_h[0] = self._h_sub
-        worst = 0.0
-        for _ in range(self.substeps):
-            x_out, residual = fn.evaluate()
-            worst = max(worst, residual[0])
+        evaluate = self._step.evaluate
+        x_out, residual = evaluate()
+        worst = max(0.0, residual[0])  # as the loop below: a NaN residual is not the worst
+        for _ in range(self.substeps - 1):
             buf_x[:] = x_out
-        return buf_x.copy(), float(worst)
+            x_out, residual = evaluate()
+            worst = max(worst, residual[0])
+        return x_out, float(worst)
 
     def _step_generic(
         self, x: np.ndarray, u: np.ndarray, tau_d: np.ndarray | None

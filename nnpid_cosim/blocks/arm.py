@@ -138,9 +138,12 @@ class ArmPlantBlock(Block):
             }
         self._payload = self.params.payload  # the payload of the next step (kg)
         self._plants: dict[tuple[float, float], ArmPlant] = {}
+        self._stepper: tuple[float, ArmPlant] | None = None  # (h, plant) of the last step
         if self.h is not None:
             self._plants[(self.h, self._payload)] = self._build(self.h)  # fail early
+        # the state lives in one array, stepped in place; the outputs are views of it
         self._x = self._initial_state()
+        self._views()
         self._torque_factor: float | None = None  # N k_t (N m/A), on first log
 
     def _build(self, h: float) -> ArmPlant:
@@ -161,6 +164,22 @@ class ArmPlantBlock(Block):
         x[:N_JOINTS] = self.q0
         return x
 
+    def _views(self) -> None:
+        """The outputs as views of the state (the master copies them into its record)."""
+        x = self._x
+        self._out = {"q": x[:N_JOINTS], "qd": x[N_JOINTS : 2 * N_JOINTS], "i": x[2 * N_JOINTS :]}
+
+    def __getstate__(self) -> dict:
+        """Pickling and ``copy.deepcopy``: the output views are rebuilt on the copy's state."""
+        d = self.__dict__.copy()
+        d.pop("_out", None)
+        d["_stepper"] = None
+        return d
+
+    def __setstate__(self, d: dict) -> None:
+        self.__dict__.update(d)
+        self._views()
+
     def plant(self, h: float) -> ArmPlant:
         """The :class:`ArmPlant` that steps this block with step ``h`` (s)."""
         if self.h is not None and not math.isclose(h, self.h, rel_tol=1e-12):
@@ -170,11 +189,11 @@ class ArmPlantBlock(Block):
             )
         step = self.h if self.h is not None else h
         key = (step, self._payload)
-        try:
-            return self._plants[key]
-        except KeyError:
+        plant = self._plants.get(key)
+        if plant is None:
             self._plants[key] = plant = self._build(step)
-            return plant
+        self._stepper = (h, plant)
+        return plant
 
     @property
     def payload(self) -> float:
@@ -187,12 +206,12 @@ class ArmPlantBlock(Block):
         return self._x.copy()
 
     def initialize(self, t0: float) -> None:
-        self._x = self._initial_state()
+        self._x[:] = self._initial_state()
         self._payload = self.params.payload
+        self._stepper = None
 
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
-        x = self._x
-        return {"q": x[:N_JOINTS], "qd": x[N_JOINTS : 2 * N_JOINTS], "i": x[2 * N_JOINTS :]}
+        return self._out
 
     def get_state(self) -> np.ndarray:
         """The state [q (rad), qd (rad/s), i (A)] (a copy)."""
@@ -200,7 +219,7 @@ class ArmPlantBlock(Block):
 
     def set_state(self, x: np.ndarray) -> None:
         """Set the state [q (rad), qd (rad/s), i (A)]."""
-        self._x = np.array(x, dtype=float).reshape(N_STATES)
+        self._x[:] = np.array(x, dtype=float).reshape(N_STATES)
 
     def state_names(self) -> list[str]:
         """``q[1]`` .. ``i[4]``, the names of the state's entries."""
@@ -241,7 +260,9 @@ class ArmPlantBlock(Block):
     def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
         if self.payload_input:
             self._set_payload(float(inputs["payload"][0]), t)
-        self._x = self.plant(h).step(self._x, inputs["u"], inputs["tau_d"])
+        stepper = self._stepper  # the plant of the last step, while h and the payload stay
+        plant = stepper[1] if stepper is not None and stepper[0] == h else self.plant(h)
+        plant.step(self._x, inputs["u"], inputs["tau_d"], out=self._x)
 
     def _set_payload(self, value: float, t: float) -> None:
         if value == self._payload:
@@ -253,3 +274,4 @@ class ArmPlantBlock(Block):
                 f"accepted: {spec.range_text()} kg"
             )
         self._payload = value
+        self._stepper = None

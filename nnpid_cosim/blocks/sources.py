@@ -36,6 +36,9 @@ class Constant(Block):
     out ``y`` [width] (unit): ``value`` at every sample.
 
     States: none. Maths: ``y(t) = value``.
+
+    The master reads the output once per run, at ``t0``, and holds it for every sample
+    (:attr:`constant_outputs`); change ``value`` between runs, not during one.
     """
 
     def __init__(self, value: ArrayLike = 0.0, *, unit: str = "1") -> None:
@@ -43,6 +46,12 @@ class Constant(Block):
         self.input_ports: dict[str, Port] = {}
         self.output_ports = {"y": Port(self.value.size, unit, "constant value")}
         self._out = {"y": self.value}
+
+    @property
+    def constant_outputs(self) -> bool:
+        """True: the outputs are the same at every sample, so the master calls
+        :meth:`outputs` at ``t0`` only (False for a subclass that overrides it)."""
+        return type(self).outputs is Constant.outputs
 
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         return self._out

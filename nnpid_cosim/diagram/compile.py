@@ -82,6 +82,8 @@ class _Entry:
     step: Any  # bound block.step
     steps: bool  # False when the block keeps Block's no-op step (not called)
     watches: tuple[WatchCheck, ...] = ()  # divergence checks after each step
+    # outputs the same at every sample (a Constant): read at t0 only, held in the record
+    held: bool = False
 
 
 @dataclass
@@ -421,6 +423,7 @@ class _Compiler:
                 sources[p] = c.source
                 consumed.update(range(lo, hi))
             m = every[name]
+            steps = type(block).step is not Block.step or bool(self._watches.get(name))
             entries.append(
                 _Entry(
                     name=name,
@@ -435,8 +438,11 @@ class _Compiler:
                     sources=sources,
                     outputs=block.outputs,
                     step=block.step,
-                    steps=type(block).step is not Block.step or bool(self._watches.get(name)),
+                    steps=steps,
                     watches=tuple(self._watches.get(name, ())),
+                    held=getattr(block, "constant_outputs", False) is True
+                    and not ins
+                    and not steps,
                 )
             )
         log_ports, log_fns = {}, {}

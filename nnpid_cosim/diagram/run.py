@@ -214,6 +214,10 @@ class _Run:
         ro = data.view()
         ro.flags.writeable = False  # inputs are read-only views into the record
         entries = plan.entries
+        # after t0 the blocks with held outputs (constants) are not called: their columns
+        # are filled for every sample from the first one
+        held = [e for e in entries if e.held]
+        later = [e for e in entries if not e.held]
         check_all = len(plan.consumed) == plan.n_signals
         consumed = plan.consumed
         ones = np.ones(plan.n_signals if check_all else len(consumed))
@@ -229,7 +233,7 @@ class _Run:
             stepping = []
             phase = "outputs"
             try:
-                for e in entries:
+                for e in later if k else entries:
                     every = e.every
                     if every != 1 and k % every:
                         row[e.lo : e.hi] = data[k - 1, e.lo : e.hi]  # zero-order hold
@@ -242,6 +246,9 @@ class _Run:
                         row[lo:hi] = out[p]
                     if e.steps:
                         stepping.append((e, ins))
+                if k == 0:
+                    for source in held:
+                        data[1:, source.lo : source.hi] = row[source.lo : source.hi]
                 if logging:
                     self._log(k, t)
                 probe = rorow if check_all else rorow[consumed]
