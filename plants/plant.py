@@ -211,11 +211,12 @@ class ArmPlant:
             return self._step_generic(x, u, tau_d)
         evaluate = self._step.evaluate
         x_out, residual = evaluate()
-        worst = max(0.0, residual[0])  # as the loop below: a NaN residual is not the worst
-        for _ in range(self.substeps - 1):
-            buf_x[:] = x_out
-            x_out, residual = evaluate()
-            worst = max(worst, residual[0])
+        worst = max(0.0, residual[0])  # as below: a NaN residual does not count as the worst
+        if self.substeps > 1:
+            for _ in range(self.substeps - 1):
+                buf_x[:] = x_out
+                x_out, residual = evaluate()
+                worst = max(worst, residual[0])
         return x_out, float(worst)
 
     def _step_generic(

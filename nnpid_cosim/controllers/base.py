@@ -240,7 +240,8 @@ class JointController(Block):
             except (ValueError, TypeError):
                 self._check_inputs(r, y)
                 raise
-            if np.shape(r) != _SHAPE or np.shape(y) != _SHAPE:  # a scalar would broadcast
+            # a scalar would broadcast (the master's inputs are arrays: no np.shape call)
+            if getattr(r, "shape", None) != _SHAPE or getattr(y, "shape", None) != _SHAPE:
                 self._check_inputs(r, y)
             self._evaluate()
             self._pending = (t, inputs, r, y)

@@ -180,19 +180,17 @@ class _Run:
                         value=value.copy(),
                     )
 
-    def _run_watches(self, e: _Entry, t: float) -> None:
-        """Raise :class:`DivergenceError` if a check of ``e`` reports a problem at ``t``."""
-        for check in e.watches:
-            message = check(e.block)
-            if message:
-                raise DivergenceError(
-                    f"block {e.name!r} ({type(e.block).__name__}) diverged at {_time_str(t)}: "
-                    f"{message}; the run was stopped (partial result in .result)",
-                    block=e.name,
-                    time=t,
-                    phase="step",
-                    check=str(message),
-                )
+    @staticmethod
+    def _divergence(e: _Entry, t: float, message: Any) -> DivergenceError:
+        """The error for a check of ``e`` that reported ``message`` at ``t``."""
+        return DivergenceError(
+            f"block {e.name!r} ({type(e.block).__name__}) diverged at {_time_str(t)}: "
+            f"{message}; the run was stopped (partial result in .result)",
+            block=e.name,
+            time=t,
+            phase="step",
+            check=str(message),
+        )
 
     def _log(self, k: int, t: float) -> None:
         """Store the logged signals asked for at sample ``k`` (held between ticks)."""
@@ -262,8 +260,10 @@ class _Run:
                     if ins is None:
                         ins = {p: rorow[lo:hi] for p, lo, hi in e.ins}
                     e.step(t, e.period, ins)
-                    if e.watches:
-                        self._run_watches(e, t + e.period)
+                    for check in e.watches:
+                        message = check(e.block)
+                        if message:
+                            raise self._divergence(e, t + e.period, message)
             except SimulationError:
                 raise
             except Exception as exc:
