@@ -9,10 +9,13 @@ For each registered controller (and a few rule variants) the script builds the b
 * ``block``: ``outputs(t, inputs)`` + ``step(t, h, inputs)`` as the master calls them, with
   the master's read-only input views;
 * ``5 s loop``: ``build_diagram("no-load", name).run(5.0)``: the master, the arm
-  (``ArmPlantBlock``, compiled Radau step), the controller and the sources, 5,001 samples.
+  (``ArmPlantBlock``, compiled Radau step), the controller and the sources, 5,001 samples;
+  wall-clock and CPU time (``time.process_time``, the process's own CPU time: what the run
+  costs on an idle machine; on a shared one the wall time also counts the waits for a core).
 
 Every figure is the best of ``--repeats`` chunks (the machine is shared: the minimum is the
-figure least disturbed by other load). The machine line includes the load average.
+figure least disturbed by other load); the per-step figures are CPU time. The machine line
+includes the load average.
 
 Usage::
 
@@ -52,13 +55,13 @@ CASES = [
 
 
 def best_of(fn, n: int, repeats: int) -> float:
-    """Smallest mean time (us) of ``n`` calls of ``fn`` over ``repeats`` chunks."""
+    """Smallest mean CPU time (us) of ``n`` calls of ``fn`` over ``repeats`` chunks."""
     best = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(n):
             fn()
-        best = min(best, (time.perf_counter() - t0) / n)
+        best = min(best, (time.process_time() - t0) / n)
     return best * 1e6
 
 
@@ -86,30 +89,33 @@ def block_time(ctrl, n: int, repeats: int) -> float:
     return best_of(one, n, repeats)
 
 
-def loop_time(name: str, overrides: dict, backend: str, repeats: int) -> float:
-    """Wall time (s) of one 5 s no-load closed loop in the master."""
+def loop_time(name: str, overrides: dict, backend: str, repeats: int) -> tuple[float, float]:
+    """Wall and CPU time (s, each the best of ``repeats``) of one 5 s no-load closed loop."""
     options = {**overrides, "backend": backend}
     diagram = build_diagram("no-load", name, seed=100, controller_options=options)
     diagram.run(0.01)  # builds the plant's compiled step
-    best = float("inf")
+    wall = cpu = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         diagram.run(DURATION)
-        best = min(best, time.perf_counter() - t0)
-    return best
+        wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    return wall, cpu
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=500, help="steps per timed chunk")
     parser.add_argument("--repeats", type=int, default=15, help="chunks (best reported)")
-    parser.add_argument("--loop-repeats", type=int, default=3, help="5 s runs (best reported)")
+    parser.add_argument("--loop-repeats", type=int, default=5, help="5 s runs (best reported)")
     parser.add_argument("--json", help="also write the results to this JSON file")
     args = parser.parse_args(argv)
     load = [round(v, 2) for v in os.getloadavg()]
     print(f"{machine_description()}; load average {load[0]} {load[1]} {load[2]}")
-    print(f"{'controller':26s} {'law C':>8s} {'block C':>8s} {'block np':>9s} {'speed-up':>8s}"
-          f" {'5 s loop C':>10s} {'5 s loop np':>11s}   (us per 4-joint step; s)")  # fmt: skip
+    print(f"{'':26s} {'law C':>8s} {'block C':>8s} {'block np':>9s} {'speed-up':>8s}"
+          f" {'5 s loop C':>19s} {'5 s loop np':>12s}")  # fmt: skip
+    print(f"{'controller':26s} {'(us per 4-joint step, CPU)':>36s}"
+          f" {'wall (s)':>10s} {'CPU (s)':>8s} {'wall (s)':>12s}")  # fmt: skip
     rows = []
     for label, name, overrides in CASES:
         compiled = warmed(name, overrides, "compiled")
@@ -117,13 +123,13 @@ def main(argv=None) -> int:
         law_us = best_of(compiled._evaluate, args.steps, args.repeats)
         block_c = block_time(compiled, args.steps, args.repeats)
         block_n = block_time(reference, max(args.steps // 10, 20), max(args.repeats // 3, 3))
-        loop_c = loop_time(name, overrides, "compiled", args.loop_repeats)
-        loop_n = loop_time(name, overrides, "numpy", 1)
+        loop_c, loop_c_cpu = loop_time(name, overrides, "compiled", args.loop_repeats)
+        loop_n = loop_time(name, overrides, "numpy", 1)[0]
         rows.append({"case": label, "law_us": law_us, "block_compiled_us": block_c,
                      "block_numpy_us": block_n, "loop_compiled_s": loop_c,
-                     "loop_numpy_s": loop_n})  # fmt: skip
+                     "loop_compiled_cpu_s": loop_c_cpu, "loop_numpy_s": loop_n})  # fmt: skip
         print(f"{label:26s} {law_us:8.2f} {block_c:8.2f} {block_n:9.1f} {block_n / block_c:7.0f}x"
-              f" {loop_c:10.3f} {loop_n:11.3f}")  # fmt: skip
+              f" {loop_c:10.3f} {loop_c_cpu:8.3f} {loop_n:12.3f}")  # fmt: skip
     load_after = [round(v, 2) for v in os.getloadavg()]
     print(f"load average after: {load_after[0]} {load_after[1]} {load_after[2]}")
     if args.json:

@@ -13,6 +13,10 @@
 
 Per-controller step costs and 5 s closed loops are in ``bench_controllers.py``.
 
+Times are wall-clock and CPU (``time.process_time``: the process's own CPU time, what the
+run costs when the machine is idle; on a shared machine the wall time also counts the waits
+for a core); both are the best of ``--repeat`` runs, and the ratios are given for both.
+
 Run:  python benchmarks/bench_master.py [--repeat 3] [--quick]
 """
 
@@ -40,12 +44,20 @@ T_END = 5.0
 
 def best_of(repeat: int, fn: Callable[[], object]) -> tuple[float, object]:
     """Smallest wall time (s) of ``repeat`` calls, and the last result."""
-    best, out = float("inf"), None
+    wall, _, out = best_wall_cpu(repeat, fn)
+    return wall, out
+
+
+def best_wall_cpu(repeat: int, fn: Callable[[], object]) -> tuple[float, float, object]:
+    """Smallest wall and smallest CPU time (s) of ``repeat`` calls, and the last result."""
+    wall = cpu = float("inf")
+    out = None
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
+        wall = min(wall, time.perf_counter() - t)
+        cpu = min(cpu, time.process_time() - c)
+    return wall, cpu, out
 
 
 # --------------------------------------------------------------------------- overhead
@@ -81,8 +93,8 @@ def overhead(n_blocks: int, cls: type, steps: int, repeat: int) -> float:
         d.add(f"b{i}", cls())
         d.connect(prev, f"b{i}.u")
         prev = f"b{i}.y"
-    wall, _ = best_of(repeat, lambda: d.run(steps * H))
-    return wall / steps / (n_blocks + 1) * 1e6
+    _, cpu, _ = best_wall_cpu(repeat, lambda: d.run(steps * H))
+    return cpu / steps / (n_blocks + 1) * 1e6
 
 
 # --------------------------------------------------------------------------- linear loop
@@ -236,11 +248,12 @@ def arm_master_stubs(repeat: int) -> float:
     d.connect("arm.q", "ctl.y")
     d.connect("ctl.u", "arm.u")
     d.connect("tau.y", "arm.tau_d")
-    return best_of(repeat, lambda: d.run(T_END))[0]
+    return best_wall_cpu(repeat, lambda: d.run(T_END))[1]
 
 
-def arm_block_costs(repeat: int) -> tuple[float, float]:
-    """Time (s) of 5000 bare ``ArmPlant.step`` calls and of 5000 controller updates."""
+def arm_block_costs(repeat: int) -> tuple[float, float, float]:
+    """CPU time (s) of 5000 bare ``ArmPlant.step`` calls, of 5000 calls of its compiled C
+    function alone and of 5000 controller updates."""
     from nnpid_cosim.controllers import PID as ArmPID
     from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmPlant
 
@@ -264,7 +277,13 @@ def arm_block_costs(repeat: int) -> tuple[float, float]:
             ctl.outputs(k * H, r)
             ctl.step(k * H, H, r)
 
-    return best_of(repeat, plant_only)[0], best_of(repeat, controller_only)[0]
+    c_function = plant._step.evaluate
+
+    def c_only():
+        for _ in range(n):
+            c_function()
+
+    return tuple(best_wall_cpu(repeat, f)[1] for f in (plant_only, c_only, controller_only))
 
 
 def compare(label: str, master: Callable, reference: Callable, repeat: int) -> None:
@@ -274,14 +293,20 @@ def compare(label: str, master: Callable, reference: Callable, repeat: int) -> N
     run_reference = reference()
     setup = time.perf_counter() - setup
     run_master()  # warm-up (first-step plant build, caches)
-    t_m, y_m = best_of(repeat, run_master)
-    t_r, y_r = best_of(max(1, repeat // 2), run_reference)
+    t_m, c_m, y_m = best_wall_cpu(repeat, run_master)
+    t_r, c_r, y_r = best_wall_cpu(max(1, repeat // 2), run_reference)
     err = float(np.max(np.abs(np.asarray(y_m) - np.asarray(y_r))))
+    steps = T_END / H
+    print(f"{label}  (max|diff| {err:.1e}; setup {setup:.2f} s, untimed)")
     print(
-        f"{label:44s} master {t_m:6.3f} s ({t_m / (T_END / H) * 1e6:5.1f} us/step)  "
-        f"input_output_response {t_r:6.3f} s  ratio {t_r / t_m:5.1f}x  max|diff| {err:.1e}"
-        f"  (setup {setup:.2f} s, untimed)"
+        f"    master                 wall {t_m:6.3f} s ({t_m / steps * 1e6:5.1f} us/step)  "
+        f"CPU {c_m:6.3f} s ({c_m / steps * 1e6:5.1f} us/step)"
     )
+    print(
+        f"    input_output_response  wall {t_r:6.3f} s ({t_r / steps * 1e6:5.1f} us/step)  "
+        f"CPU {c_r:6.3f} s ({c_r / steps * 1e6:5.1f} us/step)"
+    )
+    print(f"    ratio                  wall {t_r / t_m:5.1f}x{'':18s}CPU {c_r / c_m:5.1f}x")
 
 
 def main() -> None:
@@ -292,7 +317,7 @@ def main() -> None:
     load = " ".join(f"{v:.2f}" for v in os.getloadavg())
     print(f"{machine_description()}, control {control.__version__}; load average {load}")
     print()
-    print("master overhead per block per step (us), chain of pass-through blocks, 5000 steps")
+    print("master overhead per block per step (us CPU), chain of pass-through blocks, 5000 steps")
     for n in (1, 10, 50):
         a = overhead(n, Pass, 5000, args.repeat)
         b = overhead(n, PassWithStep, 5000, args.repeat)
@@ -306,15 +331,18 @@ def main() -> None:
                 args.repeat)  # fmt: skip
         compare("  the same with the numpy PID (reference)", lambda: arm_master("numpy"),
                 lambda: arm_python_control("numpy"), args.repeat)  # fmt: skip
-        t_plant, t_ctl = arm_block_costs(args.repeat)
+        t_plant, t_c, t_ctl = arm_block_costs(args.repeat)
         steps = T_END / H
         t_stub = arm_master_stubs(args.repeat)
         print(
-            f"  breakdown per step: ArmPlant.step {t_plant / steps * 1e6:.1f} us and PID "
-            f"outputs+step {t_ctl / steps * 1e6:.1f} us (called bare; both loops pay them, "
-            f"python-control evaluates the PID law twice per step); the master on the same "
-            f"diagram with costless blocks {t_stub / steps * 1e6:.1f} us"
+            f"  breakdown per step (CPU): ArmPlant.step {t_plant / steps * 1e6:.1f} us (its C "
+            f"function {t_c / steps * 1e6:.1f} us) and PID outputs+step "
+            f"{t_ctl / steps * 1e6:.1f} us, called bare (both loops pay them, python-control "
+            f"evaluates the PID law twice per step); the master on the same diagram with "
+            f"costless blocks {t_stub / steps * 1e6:.1f} us"
         )
+    load = " ".join(f"{v:.2f}" for v in os.getloadavg())
+    print(f"load average after: {load}")
 
 
 if __name__ == "__main__":
