@@ -114,3 +114,10 @@ def test_the_weight_watch_with_an_unusual_limit_keeps_the_plain_comparison():
     assert weight_check(-1.0)(_Weights([[0.0]])) is not None  # no weight is <= -1
     assert weight_check(1e300)(_Weights([[1e299, 1e299]])) is None
     assert weight_check(1e300)(_Weights([[np.inf]])) is not None
+
+
+def test_an_arm_block_whose_attributes_were_deep_copied_outputs_its_state():
+    block = ArmPlantBlock()
+    block.__dict__.update(copy.deepcopy(vars(block)))  # as the linearisation's snapshots do
+    block.set_state(np.arange(12, dtype=float))
+    assert np.array_equal(block.outputs(0.0, None)["i"], np.arange(8, 12, dtype=float))

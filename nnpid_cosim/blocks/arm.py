@@ -164,21 +164,11 @@ class ArmPlantBlock(Block):
         x[:N_JOINTS] = self.q0
         return x
 
-    def _views(self) -> None:
+    def _views(self) -> dict[str, np.ndarray]:
         """The outputs as views of the state (the master copies them into its record)."""
         x = self._x
         self._out = {"q": x[:N_JOINTS], "qd": x[N_JOINTS : 2 * N_JOINTS], "i": x[2 * N_JOINTS :]}
-
-    def __getstate__(self) -> dict:
-        """Pickling and ``copy.deepcopy``: the output views are rebuilt on the copy's state."""
-        d = self.__dict__.copy()
-        d.pop("_out", None)
-        d["_stepper"] = None
-        return d
-
-    def __setstate__(self, d: dict) -> None:
-        self.__dict__.update(d)
-        self._views()
+        return self._out
 
     def plant(self, h: float) -> ArmPlant:
         """The :class:`ArmPlant` that steps this block with step ``h`` (s)."""
@@ -211,7 +201,10 @@ class ArmPlantBlock(Block):
         self._stepper = None
 
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
-        return self._out
+        out = self._out
+        if out["q"].base is not self._x:  # a copy of the block (deepcopy, pickle) or of _x
+            out = self._views()
+        return out
 
     def get_state(self) -> np.ndarray:
         """The state [q (rad), qd (rad/s), i (A)] (a copy)."""
