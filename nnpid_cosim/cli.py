@@ -41,7 +41,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "nnpid_cosim.commands.analyze",
         "poles, margins and Bode plots of the PID loops at each scenario's target",
     ),
-    "build-fmu": ("nnpid_cosim.commands.build_fmu", "build RobotArm4.fmu (FMI 2.0 CS + ME)"),
+    "build-fmu": (
+        "nnpid_cosim.commands.build_fmu",
+        "build RobotArm4.fmu or a controller FMU (FMI 2.0 or 3.0)",
+    ),
     "draw": ("nnpid_cosim.commands.draw", "draw a diagram file as SVG, PNG or PDF (Graphviz)"),
     "tune": ("nnpid_cosim.commands.tune", "tune a controller's settings (Optuna, equal budget)"),
 }

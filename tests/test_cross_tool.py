@@ -4,8 +4,8 @@ Scenario ``no-load``, seed 100, 5 s, for ``pid`` and ``nnpid-ac``. The reference
 :func:`~nnpid_cosim.scenarios.run_scenario` with the analytical plant and the controller
 block (compiled law): no FMU in it. The FMUs are built once per session (conftest.py).
 
-- (a) this project's Diagram with two FMUBlocks (the controller FMU as FMI 2.0, with
-  ``direct_feedthrough=True``, and as FMI 3.0);
+- (a) this project's Diagram with two FMUBlocks (the controller FMU as FMI 2.0 and as
+  FMI 3.0; its feedthrough read from ``<ModelStructure>``);
 - (b) a plain loop of two ``fmpy.fmi2.FMU2Slave``;
 - (c) libcosimpy with the two slaves connected. libcosim's fixed-step algorithm steps every
   slave and then transfers the outputs (a Jacobi scheme), so the command reaches the plant
@@ -104,13 +104,9 @@ def test_a_diagram_with_two_fmu_blocks(case, controller_fmu, controller_version)
     name, ctl_path, arm_path, reference = case
     d = Diagram(step=STEP)
     d.add("reference", Constant(Q_REF, unit="rad"))
-    if controller_version == 2:
-        # FMUBlock does not take direct feedthrough from an FMI 2.0 Co-Simulation FMU's
-        # <ModelStructure> by default: the controller FMU's must be asked for
-        controller = FMUBlock(ctl_path, direct_feedthrough=True)
-    else:  # FMI 3.0: read from <ModelStructure>
-        controller = FMUBlock(controller_fmu(name, 3))
-    assert controller.direct_feedthrough
+    # the controller's feedthrough (u from r, y) is read from <ModelStructure>
+    controller = FMUBlock(ctl_path if controller_version == 2 else controller_fmu(name, 3))
+    assert controller.direct_feedthrough and controller.feedthrough_outputs == {"u"}
     d.add("controller", controller)
     d.add("plant", FMUBlock(arm_path))
     d.add("disturbance", Constant(np.zeros(4), unit="N m"))
