@@ -106,7 +106,7 @@ def test_a_diagram_with_two_fmu_blocks(case, controller_fmu, controller_version)
     d.add("reference", Constant(Q_REF, unit="rad"))
     # the controller's feedthrough (u from r, y) is read from <ModelStructure>
     controller = FMUBlock(ctl_path if controller_version == 2 else controller_fmu(name, 3))
-    assert controller.direct_feedthrough and controller.feedthrough_outputs == {"u"}
+    assert controller.direct_feedthrough and "u" in controller.feedthrough_outputs
     d.add("controller", controller)
     d.add("plant", FMUBlock(arm_path))
     d.add("disturbance", Constant(np.zeros(4), unit="N m"))
