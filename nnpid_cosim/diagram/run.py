@@ -180,19 +180,17 @@ class _Run:
                         value=value.copy(),
                     )
 
-    def _run_watches(self, e: _Entry, t: float) -> None:
-        """Raise :class:`DivergenceError` if a check of ``e`` reports a problem at ``t``."""
-        for check in e.watches:
-            message = check(e.block)
-            if message:
-                raise DivergenceError(
-                    f"block {e.name!r} ({type(e.block).__name__}) diverged at {_time_str(t)}: "
-                    f"{message}; the run was stopped (partial result in .result)",
-                    block=e.name,
-                    time=t,
-                    phase="step",
-                    check=str(message),
-                )
+    @staticmethod
+    def _divergence(e: _Entry, t: float, message: Any) -> DivergenceError:
+        """The error for a check of ``e`` that reported ``message`` at ``t``."""
+        return DivergenceError(
+            f"block {e.name!r} ({type(e.block).__name__}) diverged at {_time_str(t)}: "
+            f"{message}; the run was stopped (partial result in .result)",
+            block=e.name,
+            time=t,
+            phase="step",
+            check=str(message),
+        )
 
     def _log(self, k: int, t: float) -> None:
         """Store the logged signals asked for at sample ``k`` (held between ticks)."""
@@ -214,6 +212,10 @@ class _Run:
         ro = data.view()
         ro.flags.writeable = False  # inputs are read-only views into the record
         entries = plan.entries
+        # after t0 the blocks with held outputs (constants) are not called: their columns
+        # are filled for every sample from the first one
+        held = [e for e in entries if e.held]
+        later = [e for e in entries if not e.held]
         check_all = len(plan.consumed) == plan.n_signals
         consumed = plan.consumed
         ones = np.ones(plan.n_signals if check_all else len(consumed))
@@ -229,7 +231,7 @@ class _Run:
             stepping = []
             phase = "outputs"
             try:
-                for e in entries:
+                for e in later if k else entries:
                     every = e.every
                     if every != 1 and k % every:
                         row[e.lo : e.hi] = data[k - 1, e.lo : e.hi]  # zero-order hold
@@ -242,6 +244,9 @@ class _Run:
                         row[lo:hi] = out[p]
                     if e.steps:
                         stepping.append((e, ins))
+                if k == 0:
+                    for source in held:
+                        data[1:, source.lo : source.hi] = row[source.lo : source.hi]
                 if logging:
                     self._log(k, t)
                 probe = rorow if check_all else rorow[consumed]
@@ -255,8 +260,10 @@ class _Run:
                     if ins is None:
                         ins = {p: rorow[lo:hi] for p, lo, hi in e.ins}
                     e.step(t, e.period, ins)
-                    if e.watches:
-                        self._run_watches(e, t + e.period)
+                    for check in e.watches:
+                        message = check(e.block)
+                        if message:
+                            raise self._divergence(e, t + e.period, message)
             except SimulationError:
                 raise
             except Exception as exc:
