@@ -261,3 +261,12 @@ def test_u_and_gains_figures(tmp_path) -> None:
         plt.close(fig)
     with pytest.raises(ValueError, match="lack"):
         gains_figure({"x": {"t": t, "kp": t}}, scenario="max-load")
+
+
+def test_even_count_median_is_the_mean_of_the_middle_two() -> None:
+    rows = [dict(scenario="no-load", controller="pid", plant="analytical", joint=1, seed=s,
+                 diverged=False, settling_time_s=v) for s, v in zip(range(4), (1.0, 2.0, 3.0, 10.0),
+                                                                     strict=True)]  # fmt: skip
+    s = summarize(rows, "settling_time_s", scenario="no-load", controller="pid", joint=1)
+    assert s.median == 2.5 and s.worst == 10.0
+    assert 1.0 <= s.ci_low <= 2.5 <= s.ci_high <= 10.0
