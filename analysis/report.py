@@ -341,6 +341,7 @@ def write_outputs(
 
     from nnpid_cosim.ablations import CLAIM_VARIANTS
 
+    (root / "ablations.md").unlink(missing_ok=True)  # an earlier --ablations run's
     if any(n not in CLAIM_VARIANTS for n in (variant_of or {}).values()):
         divergence = {}
         by_cell: dict[tuple[str, str], dict[int, Any]] = {}
