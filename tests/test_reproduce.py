@@ -281,3 +281,29 @@ def test_reproduce_rejects_unknown_subsets(capsys, tmp_path):
     assert status == 2
     err = capsys.readouterr().err
     assert "unknown controller(s) lqr" in err and "nnpid-ac" in err
+
+
+def test_ablations_run_every_variant_and_report_the_divergence(tmp_path):
+    from nnpid_cosim.ablations import VARIANTS
+    from nnpid_cosim.traces import read_trace
+
+    argv = ["reproduce", "--quick", "--ablations", "--out", str(tmp_path), "--jobs", "2",
+            "--scenarios", "no-load", "--controllers", "nnpid-ac", "--no-limit"]  # fmt: skip
+    status = main(argv)
+    assert status == 0
+    _, rows = _rows(tmp_path / "ablations" / "metrics.csv")
+    assert {r["controller"] for r in rows} == set(VARIANTS)
+    text = (tmp_path / "ablations.md").read_text()
+    for name in VARIANTS:
+        assert f"## {name}" in text
+    # the paper-literal setting leaves the task; when, from its own trace
+    info = json.loads((tmp_path / "run.json").read_text())
+    (literal,) = [r for r in info["variant_runs"] if r["controller"] == "nnpid-ac-paper-literal"]
+    trace = read_trace(tmp_path / "ablations" / "traces" / f"{literal['run_id']}.csv")
+    err = np.degrees(np.abs(trace["r"] - trace["q"])).max(axis=1)
+    first = float(trace["t"][np.flatnonzero(err > 90.0)[0]])
+    section = text.split("## nnpid-ac-paper-literal")[1]
+    assert "1/1 runs leave the task" in section
+    assert f"first crossing at {first:.3f}-{first:.3f} s" in section
+    registered = text.split("## nnpid-ac-ckf3")[1].split("## ")[0]
+    assert "0/1 runs leave the task" in registered
