@@ -78,8 +78,9 @@ def test_quick_reproduce_writes_every_output(quick_analytical):
     # every scenario x controller, and the rule claim's variant on no-load and max-load
     assert len(info["runs"]) == N_RUNS_QUICK
     assert {r["controller"] for r in info["runs"]} == set(CONTROLLERS)
-    assert [(r["scenario"], r["controller"]) for r in info["variant_runs"]] == [
-        ("no-load", "nnpid-ac-ckf3"), ("max-load", "nnpid-ac-ckf3")]  # fmt: skip
+    # (in the order they finished)
+    assert sorted((r["scenario"], r["controller"]) for r in info["variant_runs"]) == [
+        ("max-load", "nnpid-ac-ckf3"), ("no-load", "nnpid-ac-ckf3")]  # fmt: skip
     assert set(info["t_min_s"]) == set(SCENARIOS) | {"small-step"}  # the steps from rest
     assert all(r["wall_time_s"] > 0 for r in info["runs"])
 
