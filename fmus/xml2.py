@@ -13,7 +13,7 @@ from xml.sax.saxutils import quoteattr
 
 from .table import DISPLAY_UNITS, UNITS, FmuVariable, ModelTable
 
-__all__ = ["model_description_xml", "unit_definitions", "fmt"]
+__all__ = ["model_description_xml", "type_attributes", "unit_definitions", "fmt"]
 
 
 def fmt(value: float | int) -> str:
@@ -21,6 +21,26 @@ def fmt(value: float | int) -> str:
     if isinstance(value, int):
         return str(value)
     return repr(float(value))
+
+
+def type_attributes(v: FmuVariable, derivative: int | None) -> list[str]:
+    """The attributes FMI 2.0's type element and FMI 3.0's variable element share:
+    declaredType, unit (Real), derivative (the state's index or value reference, given by
+    the caller), nominal, min and max, in that order."""
+    attrs = []
+    if v.declared_type is not None:
+        attrs.append(f"declaredType={quoteattr(v.declared_type)}")
+    if v.type == "Real" and v.unit is not None:
+        attrs.append(f"unit={quoteattr(v.unit)}")
+    if derivative is not None:
+        attrs.append(f'derivative="{derivative}"')
+    if v.nominal is not None:
+        attrs.append(f'nominal="{fmt(v.nominal)}"')
+    if v.lower is not None:
+        attrs.append(f'min="{fmt(v.lower)}"')
+    if v.upper is not None:
+        attrs.append(f'max="{fmt(v.upper)}"')
+    return attrs
 
 
 def unit_definitions(table: ModelTable, extra: tuple[str, ...] = ()) -> list[str]:
@@ -51,19 +71,8 @@ def _scalar_variable(table: ModelTable, v: FmuVariable) -> list[str]:
     ]
     if v.initial is not None:
         attrs.append(f'initial="{v.initial}"')
-    type_attrs = []
-    if v.declared_type is not None:
-        type_attrs.append(f"declaredType={quoteattr(v.declared_type)}")
-    if v.type == "Real" and v.unit is not None:
-        type_attrs.append(f"unit={quoteattr(v.unit)}")
-    if v.kind == "DERIVATIVE":
-        type_attrs.append(f'derivative="{table.index(v.state)}"')
-    if v.nominal is not None:
-        type_attrs.append(f'nominal="{fmt(v.nominal)}"')
-    if v.lower is not None:
-        type_attrs.append(f'min="{fmt(v.lower)}"')
-    if v.upper is not None:
-        type_attrs.append(f'max="{fmt(v.upper)}"')
+    derivative = table.index(v.state) if v.kind == "DERIVATIVE" else None
+    type_attrs = type_attributes(v, derivative)
     if v.start is not None:
         type_attrs.append(f'start="{fmt(v.start)}"')
     return [

@@ -14,7 +14,7 @@ from collections.abc import Iterable
 from xml.sax.saxutils import quoteattr
 
 from .table import Fmi3Variable, ModelTable
-from .xml2 import fmt, unit_definitions
+from .xml2 import fmt, type_attributes, unit_definitions
 
 __all__ = ["build_description_xml", "model_description_xml"]
 
@@ -32,18 +32,8 @@ def _variable(table: ModelTable, var: Fmi3Variable, description: str) -> list[st
     ]
     if v.initial is not None:
         attrs.append(f'initial="{v.initial}"')
-    if v.declared_type is not None:
-        attrs.append(f"declaredType={quoteattr(v.declared_type)}")
-    if v.type == "Real" and v.unit is not None:
-        attrs.append(f"unit={quoteattr(v.unit)}")
-    if v.kind == "DERIVATIVE":
-        attrs.append(f'derivative="{table.fmi3_of(v.state).value_reference}"')
-    if v.nominal is not None:
-        attrs.append(f'nominal="{fmt(v.nominal)}"')
-    if v.lower is not None:
-        attrs.append(f'min="{fmt(v.lower)}"')
-    if v.upper is not None:
-        attrs.append(f'max="{fmt(v.upper)}"')
+    derivative = table.fmi3_of(v.state).value_reference if v.kind == "DERIVATIVE" else None
+    attrs += type_attributes(v, derivative)
     if v.start is not None:
         attrs.append(f'start="{" ".join(fmt(m.start) for m in var.members)}"')  # type: ignore[arg-type]
     element = _ELEMENT[v.type]
