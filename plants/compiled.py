@@ -28,6 +28,8 @@ __all__ = [
     "CompilerNotFoundError",
     "cache_dir",
     "compile_function",
+    "compile_source",
+    "generate_source",
 ]
 
 
@@ -263,6 +265,38 @@ class VirtualMachineFunction:
         for buffer, value in zip(self._inputs, args, strict=True):
             buffer[:] = np.asarray(value, dtype=float).reshape(-1)
         return self.evaluate()
+
+
+def generate_source(function: ca.Function) -> str:
+    """The C source CasADi generates for ``function`` (and the functions it calls)."""
+    return CompiledFunction._generate(function)
+
+
+def compile_source(
+    source: str,
+    name: str,
+    directory: str | os.PathLike | None = None,
+    *,
+    optimization: str = "-O1",
+) -> Path:
+    """Compile C ``source`` into a shared library cached by the hash of the source and flags.
+
+    The library is ``<directory>/<name>_<hash>.so`` (default :func:`cache_dir`), built with
+    the flags of :class:`CompiledFunction` on a miss and reused otherwise; load it with
+    :mod:`ctypes`. Raises :class:`CompilerNotFoundError` without a C compiler and
+    RuntimeError with the compiler's message when compiling fails.
+    """
+    if optimization not in _OPTIMIZATIONS:
+        raise ValueError(
+            f"optimization must be one of {', '.join(_OPTIMIZATIONS)}, got {optimization!r}"
+        )
+    key = f"{' '.join((optimization, *_COMMON_FLAGS))}\n{source}"
+    digest = hashlib.sha256(key.encode()).hexdigest()[:16]
+    folder = Path(directory) if directory is not None else cache_dir()
+    library = folder / f"{name}_{digest}.so"
+    if not library.exists():
+        CompiledFunction._compile(source, library, optimization)
+    return library
 
 
 def compile_function(

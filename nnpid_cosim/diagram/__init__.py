@@ -37,6 +37,10 @@ Semantics (the FMI 2.0 co-simulation contract, see :mod:`nnpid_cosim.blocks.base
   themselves as a plain dict with :meth:`SimulationError.to_dict` (for error records);
 - ``terminate()`` is called on every initialised block, also when the run fails.
 
+``Diagram.run(t_end, mode="accelerated")`` runs the same semantics as one compiled C loop
+when every block has a symbolic (CasADi) form (:mod:`nnpid_cosim.diagram.accelerate`); a
+diagram with a block that has none is refused with :class:`AccelerationError`.
+
 Before running, :meth:`Diagram.check` refuses an inconsistent diagram with a
 :class:`DiagramError` listing every problem (unknown block or port, unconnected input, input
 driven twice, mismatched widths or units, sample period not a multiple of the step, t_end not
@@ -50,6 +54,7 @@ from __future__ import annotations
 from .compile import Connection
 from .core import Diagram
 from .errors import (
+    AccelerationError,
     DiagramError,
     DivergenceError,
     NonFiniteSignalError,
@@ -60,6 +65,7 @@ from .result import SimulationResult
 from .subsystem import Subsystem
 
 __all__ = [
+    "AccelerationError",
     "Connection",
     "Diagram",
     "DiagramError",

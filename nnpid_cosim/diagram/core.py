@@ -223,7 +223,9 @@ class Diagram:
 
     # -- running -------------------------------------------------------------------------
 
-    def run(self, t_end: float, *, record: Sequence[str] | None = None) -> SimulationResult:
+    def run(
+        self, t_end: float, *, record: Sequence[str] | None = None, mode: str = "normal"
+    ) -> SimulationResult:
         """Check the diagram, then simulate from ``t0`` to ``t_end`` (s).
 
         Parameters
@@ -235,6 +237,12 @@ class Diagram:
             logged signals ``"block.signal"`` of a block's ``log_ports`` (the arm's currents
             and motor torques, a learning controller's gains; recorded only when named here).
             All signals are held in memory during the run (8 bytes per element per sample).
+        mode : {"normal", "accelerated"}
+            ``"normal"`` (default): the Python master calls every block at every sample.
+            ``"accelerated"``: the whole diagram's master step is fused into one CasADi
+            function and the horizon runs as one compiled C loop (the same semantics, checks
+            and result; every block needs a symbolic form, else :class:`AccelerationError`
+            refuses the run); see :mod:`nnpid_cosim.diagram.accelerate`.
 
         Returns
         -------
@@ -243,10 +251,13 @@ class Diagram:
         Raises
         ------
         DiagramError
-            The diagram is inconsistent (nothing was run).
+            The diagram is inconsistent, or (:class:`AccelerationError`) cannot run in
+            accelerated mode (nothing was run).
         NonFiniteSignalError, SimulationError
             A block failed or received NaN/Inf; ``.result`` holds the partial result.
         """
+        if mode not in ("normal", "accelerated"):
+            raise ValueError(f"unknown run mode {mode!r}; accepted: 'normal', 'accelerated'")
         plan = self._compile(t_end)
         if record is not None:
             unknown = [r for r in record if r not in plan.columns and r not in plan.log_ports]
@@ -261,4 +272,8 @@ class Diagram:
                     ]
                 )
         n = round((float(t_end) - self.t0) / self.step)
+        if mode == "accelerated":
+            from .accelerate import run_accelerated
+
+            return run_accelerated(plan, self.t0, self.step, n, record)
         return _Run(plan, self.t0, self.step, n, record).execute()

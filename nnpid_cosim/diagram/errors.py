@@ -18,6 +18,7 @@ if TYPE_CHECKING:
     from .result import SimulationResult
 
 __all__ = [
+    "AccelerationError",
     "DiagramError",
     "DivergenceError",
     "NonFiniteSignalError",
@@ -37,6 +38,11 @@ class DiagramError(ValueError):
             lines = "\n".join(f"  - {p}" for p in self.problems)
             message = f"the diagram has {len(self.problems)} problems:\n{lines}"
         super().__init__(message)
+
+
+class AccelerationError(DiagramError):
+    """The diagram cannot run with ``mode="accelerated"``: a block has no symbolic (CasADi)
+    form, or a logged signal asked for has none. Nothing was run."""
 
 
 class SimulationError(BlockError):

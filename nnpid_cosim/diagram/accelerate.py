@@ -1,0 +1,448 @@
+"""The accelerated run mode: one compiled C loop for the whole horizon (Simulink's Accelerator).
+
+``Diagram.run(t_end, mode="accelerated")`` builds one CasADi function for one master step of
+the whole diagram from the blocks' symbolic forms (:mod:`.symbolic`), with the semantics of
+the Python master (:mod:`.run`): the execution order and feedthrough rules of
+:mod:`.compile`, every block's outputs at sample k in that order, sampled blocks called only
+on their ticks with their outputs held in between (zero-order hold), then the steps of the
+blocks that tick, with the inputs of sample k. The function is written to C by CasADi, a C
+loop over the samples is appended, and the source is compiled once with gcc
+(:func:`nnpid_cosim.plants.compiled.compile_source`, cached on disk by the source's hash and
+in the process by the diagram's structure: gains, constants and the plant's parameters are a
+runtime input, so changing them between runs recompiles nothing). The whole horizon is then
+one call, with no Python per step.
+
+What the Python master checks is checked after the loop, from the recorded samples, and
+raises the same error with the same message and the same partial result: the first input
+that consumes a NaN or Inf (:class:`~.errors.NonFiniteSignalError`), a block's step error
+reproduced by its form (the arm's Newton residual above its tolerance, its non-finite
+state, a payload out of range), and the watches of :meth:`Diagram.watch`, replayed in
+Python on the state after each of the block's steps (:class:`~.errors.DivergenceError`).
+Whichever happened first (in sample, phase and execution order) is the one reported, as
+the Python master would have stopped there.
+
+A diagram with a block that has no symbolic form is refused before anything runs
+(:class:`AccelerationError`, naming the blocks and what is accepted): the mode never falls
+back silently.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import time as _time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .compile import _Entry, _Plan
+from .errors import AccelerationError, NonFiniteSignalError, SimulationError
+from .result import SimulationResult
+from .run import _Run
+from .symbolic import ACCELERATED_BLOCKS, SymbolicStep, has_symbolic_form, symbolic_form
+
+__all__ = ["AccelerationError", "MODES", "last_build", "run_accelerated", "unsupported_blocks"]
+
+#: accepted values of ``Diagram.run(mode=...)``
+MODES = ("normal", "accelerated")
+
+_STEP_NAME = "nnpid_accel_step"
+_LOOP_NAME = "nnpid_accel_loop"
+
+
+def unsupported_blocks(plan: _Plan) -> list[_Entry]:
+    """The entries of ``plan`` whose blocks have no symbolic form."""
+    return [e for e in plan.entries if not has_symbolic_form(e.block)]
+
+
+def _refuse(plan: _Plan) -> None:
+    problems = []
+    missing = unsupported_blocks(plan)
+    if missing:
+        listed = ", ".join(f"{e.name!r} ({type(e.block).__name__})" for e in missing)
+        problems.append(
+            f"mode='accelerated' needs a symbolic (CasADi) form of every block; "
+            f"{'these blocks have' if len(missing) > 1 else 'this block has'} none: {listed}. "
+            "Accepted: " + "; ".join(ACCELERATED_BLOCKS) + ". Run with mode='normal' instead"
+        )
+    raise AccelerationError(problems)
+
+
+# -- building the fused step ---------------------------------------------------------------
+
+
+@dataclass
+class _Slot:
+    """Where one entry's pieces live in the fused function's vectors."""
+
+    x: tuple[int, int]  # its state in x
+    hold: tuple[int, int]  # its held outputs (and logs) in x, sampled blocks only
+    p: tuple[int, int]
+    tab: tuple[int, int]
+    monitor: tuple[int, int]  # its monitor values in mon
+    trace: tuple[int, int]  # its state after the step in mon (watched blocks only)
+
+
+@dataclass
+class _Loop:
+    """A compiled loop for one diagram structure."""
+
+    library: Any
+    function: Any  # the ctypes entry of the loop
+    n_x: int
+    n_p: int
+    n_tab: int
+    n_row: int
+    n_mon: int
+    slots: list[_Slot]
+    path: str
+    seconds: dict[str, float]
+
+
+_LOOPS: dict[tuple, _Loop] = {}
+_LAST: dict[str, Any] = {}
+
+
+def last_build() -> dict[str, Any]:
+    """What the last accelerated run spent on its loop: ``{"cached": bool, "library": path,
+    "build": s, "generate": s, "compile": s}`` (``build``: the CasADi graph, ``generate``: the
+    C source, ``compile``: gcc or loading a cached library; all 0 for a loop reused in the
+    process)."""
+    return dict(_LAST)
+
+
+def _column(value: Any, width: int, what: str):
+    import casadi as ca
+
+    v = ca.MX(value) if not isinstance(value, ca.MX) else value
+    if v.numel() == 1 and width > 1:
+        v = ca.repmat(v, width, 1)
+    if v.shape != (width, 1):
+        if v.numel() == width:
+            v = ca.reshape(v, width, 1)
+        else:
+            raise ValueError(f"{what}: the symbolic form gives shape {v.shape}, expected {width}")
+    return v
+
+
+def _split(symbol, sizes: list[int]) -> list:
+    import casadi as ca
+
+    offsets = [0]
+    for s in sizes:
+        offsets.append(offsets[-1] + s)
+    if offsets[-1] == 0:
+        return [ca.MX(0, 1) for _ in sizes]
+    parts = ca.vertsplit(symbol, offsets)
+    return [parts[i] if sizes[i] else ca.MX(0, 1) for i in range(len(sizes))]
+
+
+def _structure(
+    plan: _Plan, forms: list[SymbolicStep], logs: list[tuple[int, str, int]], watched: set[int]
+) -> tuple:
+    parts = []
+    for i, (e, f) in enumerate(zip(plan.entries, forms, strict=True)):
+        parts.append((
+            f.key, e.every, e.feedthrough, tuple(e.outs), tuple(e.ins), f.x0.size, f.p.size,
+            f.table_width, f.update is not None, i in watched,
+        ))  # fmt: skip
+    return (plan.n_signals, tuple(parts), tuple(logs))
+
+
+def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
+    """The fused step ``(x, p, t, k, tab) -> (x_next, row, mon)`` and the slots."""
+    import casadi as ca
+
+    entries = plan.entries
+    hold_sizes = []
+    for i, e in enumerate(entries):
+        width = e.hi - e.lo + sum(w for j, _, w in logs if j == i)
+        hold_sizes.append(width if e.every != 1 else 0)
+    x_sizes = []
+    for f, hs in zip(forms, hold_sizes, strict=True):
+        x_sizes += [f.x0.size, hs]
+    n_x, n_p = sum(x_sizes), sum(f.p.size for f in forms)
+    n_tab = sum(f.table_width for f in forms)
+    x, p, tab = ca.MX.sym("x", n_x), ca.MX.sym("p", n_p), ca.MX.sym("tab", n_tab)
+    t, k = ca.MX.sym("t"), ca.MX.sym("k")
+    xs = _split(x, x_sizes)
+    ps = _split(p, [f.p.size for f in forms])
+    tabs = _split(tab, [f.table_width for f in forms])
+    column: dict[tuple[int, int], Any] = {}
+    log_values: dict[tuple[int, str], Any] = {}
+    used_ins: dict[int, Any] = {}
+    ticks: dict[int, Any] = {}
+    hold_next: list[Any] = []
+    for i, (e, f) in enumerate(zip(entries, forms, strict=True)):
+        xe, held = xs[2 * i], xs[2 * i + 1]
+        ins = {name: column[(lo, hi)] for name, lo, hi in e.ins} if e.feedthrough else None
+        used_ins[i] = ins
+        out = f.outputs(t, xe, ps[i], ins, tabs[i])
+        values = [_column(out[name], hi - lo, f"'{e.name}.{name}'") for name, lo, hi in e.outs]
+        mine = [(s, w) for j, s, w in logs if j == i]
+        if mine:
+            logged = f.log(t, xe, ps[i], ins, tabs[i])
+            values += [_column(logged[s], w, f"logged '{e.name}.{s}'") for s, w in mine]
+        if e.every != 1:
+            tick = ca.fmod(k, float(e.every)) == 0
+            ticks[i] = tick
+            now = ca.vertcat(*values)
+            now = _select(tick, now, held)
+            hold_next.append(now)
+            values = _split(now, [v.numel() for v in values]) if len(values) > 1 else [now]
+        else:
+            hold_next.append(ca.MX(0, 1))
+        for (name, lo, hi), v in zip(e.outs, values, strict=False):
+            column[(lo, hi)] = v
+        for (s, _), v in zip(mine, values[len(e.outs) :], strict=True):
+            log_values[(i, s)] = v
+    x_next, monitors, slots = [], [], []
+    xo = po = to = mo = 0
+    for i, (e, f) in enumerate(zip(entries, forms, strict=True)):
+        xe = xs[2 * i]
+        nx, hs = f.x0.size, hold_sizes[i]
+        monitor_slot = trace_slot = (mo, mo)
+        if f.update is not None:
+            ins = used_ins[i] if e.feedthrough else None
+            if ins is None:
+                ins = {name: column[(lo, hi)] for name, lo, hi in e.ins}
+            new, monitor = f.update(t, xe, ps[i], ins, tabs[i])
+            new = _column(new, nx, f"the next state of '{e.name}'") if nx else ca.MX(0, 1)
+            if monitor is not None and monitor.numel():
+                monitor = ca.reshape(monitor, monitor.numel(), 1)
+                monitors.append(monitor)
+                monitor_slot = (mo, mo + monitor.numel())
+                mo += monitor.numel()
+            trace_slot = (mo, mo)
+            if i in watched and nx:
+                monitors.append(new)
+                trace_slot = (mo, mo + nx)
+                mo += nx
+            if e.every != 1 and nx:
+                new = _select(ticks[i], new, xe)
+            x_next.append(new)
+        else:
+            x_next.append(xe)
+        x_next.append(hold_next[i])
+        slots.append(_Slot((xo, xo + nx), (xo + nx, xo + nx + hs), (po, po + f.p.size),
+                           (to, to + f.table_width), monitor_slot, trace_slot))  # fmt: skip
+        xo += nx + hs
+        po += f.p.size
+        to += f.table_width
+    row = [column[(lo, hi)] for e in entries for _, lo, hi in e.outs]
+    row += [log_values[(i, s)] for i, s, _ in logs]
+    function = ca.Function(
+        _STEP_NAME, [x, p, t, k, tab],
+        [ca.vertcat(*x_next) if n_x else ca.MX(0, 1), ca.vertcat(*row),
+         ca.vertcat(*monitors) if monitors else ca.MX(0, 1)],
+        ["x", "p", "t", "k", "tab"], ["x_next", "row", "mon"],
+    )  # fmt: skip
+    return function, slots, (n_x, n_p, n_tab, mo)
+
+
+def _select(cond, a, b):
+    import casadi as ca
+
+    return ca.if_else(cond, a, b, True)
+
+
+_DRIVER = """
+#include <stdlib.h>
+#include <string.h>
+
+/* the whole horizon: the fused step at samples 0..n; rows and monitors row-major */
+int {loop}(long long n, const casadi_real* x0, const casadi_real* p, const casadi_real* t,
+           const casadi_real* tab, casadi_real* rows, casadi_real* mon, casadi_real* x_end) {{
+  casadi_int sz_arg, sz_res, sz_iw, sz_w;
+  long long k;
+  int status = 0;
+  {step}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg > 5 ? sz_arg : 5));
+  casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res > 3 ? sz_res : 3));
+  casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw > 1 ? sz_iw : 1));
+  casadi_real* w = malloc(sizeof(casadi_real) * (sz_w > 1 ? sz_w : 1));
+  casadi_real* xa = malloc(sizeof(casadi_real) * {nx1});
+  casadi_real* xb = malloc(sizeof(casadi_real) * {nx1});
+  casadi_real kd;
+  if (!arg || !res || !iw || !w || !xa || !xb) status = -1;
+  if (status == 0) memcpy(xa, x0, sizeof(casadi_real) * {nx});
+  for (k = 0; status == 0 && k <= n; ++k) {{
+    casadi_real* swap;
+    kd = (casadi_real)k;
+    arg[0] = xa; arg[1] = p; arg[2] = t + k; arg[3] = &kd; arg[4] = tab + k * {ntab};
+    res[0] = xb; res[1] = rows + k * {nrow}; res[2] = mon + k * {nmon};
+    if (k == n) memcpy(x_end, xa, sizeof(casadi_real) * {nx});
+    if ({step}(arg, res, iw, w, 0)) status = (int)(k + 1);
+    swap = xa; xa = xb; xb = swap;
+  }}
+  free(arg); free(res); free(iw); free(w); free(xa); free(xb);
+  return status;
+}}
+"""
+
+
+def _compile(plan, forms, logs, watched) -> _Loop:
+    from nnpid_cosim.plants.compiled import compile_source, generate_source
+
+    start = _time.perf_counter()
+    function, slots, (n_x, n_p, n_tab, n_mon) = _build(plan, forms, logs, watched)
+    built = _time.perf_counter()
+    n_row = plan.n_signals + sum(w for _, _, w in logs)
+    source = generate_source(function) + _DRIVER.format(
+        loop=_LOOP_NAME, step=_STEP_NAME, nx=n_x, nx1=max(n_x, 1), ntab=n_tab, nrow=n_row,
+        nmon=n_mon,
+    )  # fmt: skip
+    generated = _time.perf_counter()
+    # -O2 as the controllers' laws (the arm's step is as fast at -O1, compiled 40 % faster)
+    path = compile_source(source, "nnpid_accel", optimization="-O2")
+    library = ctypes.CDLL(str(path))
+    entry = getattr(library, _LOOP_NAME)
+    dp = ctypes.POINTER(ctypes.c_double)
+    entry.argtypes = [ctypes.c_longlong, dp, dp, dp, dp, dp, dp, dp]
+    entry.restype = ctypes.c_int
+    done = _time.perf_counter()
+    seconds = {"build": built - start, "generate": generated - built, "compile": done - generated}
+    return _Loop(library, entry, n_x, n_p, n_tab, n_row, n_mon, slots, str(path), seconds)
+
+
+# -- the run -------------------------------------------------------------------------------
+
+
+def _pointer(a: np.ndarray):
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+class _AcceleratedRun(_Run):
+    """:class:`~.run._Run` with the loop replaced by one call of the compiled horizon."""
+
+    def _loop(self) -> None:
+        plan, n, h, t0 = self.plan, self.n, self.h, self.t0
+        entries = plan.entries
+        forms = [symbolic_form(e.block, e.period) for e in entries]
+        logs = []
+        for s, (e, signal, port) in plan.log_ports.items():
+            if s not in self.log_columns:
+                continue
+            i = entries.index(e)
+            if forms[i].log is None:
+                raise AccelerationError([
+                    f"record: the logged signal {s!r} has no symbolic form in "
+                    f"{type(e.block).__name__}; run with mode='normal' to record it"
+                ])  # fmt: skip
+            logs.append((i, signal, port.width))
+        logs.sort(key=lambda item: self.log_columns[f"{entries[item[0]].name}.{item[1]}"][0])
+        watched = {i for i, e in enumerate(entries) if e.watches}
+        key = _structure(plan, forms, logs, watched)
+        loop = _LOOPS.get(key)
+        if loop is None:
+            loop = _LOOPS[key] = _compile(plan, forms, logs, watched)
+            _LAST.update(cached=False, library=loop.path, **loop.seconds)
+        else:
+            _LAST.update(cached=True, library=loop.path, build=0.0, generate=0.0, compile=0.0)
+        times = t0 + np.arange(n + 1) * h
+        x0 = np.zeros(max(loop.n_x, 1))
+        p = np.zeros(max(loop.n_p, 1))
+        tab = np.zeros((n + 1, max(loop.n_tab, 1)))
+        for e, f, s in zip(entries, forms, loop.slots, strict=True):
+            x0[s.x[0] : s.x[1]] = f.x0
+            p[s.p[0] : s.p[1]] = f.p
+            if f.table is not None:
+                values = np.asarray(f.table(times[:: e.every]), dtype=float)
+                tab[:, s.tab[0] : s.tab[1]] = np.repeat(values, e.every, axis=0)[: n + 1]
+        if loop.n_tab == 0:
+            tab = np.zeros((n + 1, 1))
+        rows = np.empty((n + 1, loop.n_row))
+        mon = np.empty((n + 1, max(loop.n_mon, 1)))
+        x_end = np.empty(max(loop.n_x, 1))
+        status = loop.function(n, _pointer(x0), _pointer(p), _pointer(times), _pointer(tab),
+                               _pointer(rows), _pointer(mon), _pointer(x_end))  # fmt: skip
+        if status:
+            raise SimulationError(
+                f"the accelerated loop failed at sample {status - 1} (status {status})",
+                block=entries[0].name, time=t0 + max(status - 1, 0) * h, phase="step",
+            )  # fmt: skip
+        ns = plan.n_signals
+        self.data[:] = rows[:, :ns]
+        if self.logdata.shape[1]:
+            self.logdata[:] = rows[:, ns:]
+        failure = self._first_failure(forms, loop, mon, times)
+        if failure is not None:
+            k, exc = failure
+            self.rows_done = k + 1
+            raise exc
+        self.rows_done = n + 1
+        for f, s in zip(forms, loop.slots, strict=True):
+            if f.set_state is not None and s.x[1] > s.x[0]:
+                f.set_state(x_end[s.x[0] : s.x[1]].copy())
+
+    def _first_failure(self, forms, loop: _Loop, mon: np.ndarray, times: np.ndarray):
+        """The first error the Python master would have raised: (sample, exception)."""
+        plan, n, data = self.plan, self.n, self.data
+        best: tuple | None = None  # (k, phase, entry, kind, exception)
+        consumed = plan.consumed
+        if consumed.size:
+            bad = np.flatnonzero(~np.isfinite(data[:, consumed]).all(axis=1))
+            for k in bad.tolist():
+                try:
+                    self._find_non_finite(k)
+                except NonFiniteSignalError as exc:
+                    best = (k, 0, 0, 0, exc)
+                    break
+        for i, (e, f, s) in enumerate(zip(plan.entries, forms, loop.slots, strict=True)):
+            if f.check is None or f.update is None:
+                continue
+            ticks = np.arange(0, n, e.every)
+            if best is not None:
+                ticks = ticks[ticks <= best[0]]
+            if not ticks.size:
+                continue
+            inputs = {name: data[ticks, lo:hi] for name, lo, hi in e.ins}
+            inputs["t"] = times[ticks]
+            if f.extra.get("state_from_outputs"):
+                inputs["x"] = data[ticks, e.lo : e.hi]
+            found = f.check(mon[ticks, s.monitor[0] : s.monitor[1]], inputs, ticks)
+            if found is not None:
+                j, error = found
+                k = int(ticks[j])
+                wrapped = self._wrap(error, e, "step", float(times[k]))
+                wrapped.__cause__ = error
+                candidate = (k, 1, i, 0, wrapped)
+                if best is None or candidate[:4] < best[:4]:
+                    best = candidate
+        for i, (e, f, s) in enumerate(zip(plan.entries, forms, loop.slots, strict=True)):
+            if not e.watches:
+                continue
+            limit = n - 1 if best is None else best[0]
+            setter = f.extra.get("fast_set_state") or f.set_state
+            if setter is None:
+                continue
+            lo, hi = s.trace
+            for k in range(0, limit + 1, e.every):
+                if best is not None and (k, 1, i, 1) > best[:4]:
+                    break
+                setter(mon[k, lo:hi])
+                message = next((m for m in (c(e.block) for c in e.watches) if m), None)
+                if message:
+                    best = (k, 1, i, 1, self._divergence(e, float(times[k]) + e.period, message))
+                    break
+        return None if best is None else (best[0], best[4])
+
+
+def run_accelerated(
+    plan: _Plan, t0: float, h: float, n: int, record: Sequence[str] | None
+) -> SimulationResult:
+    """Run ``plan`` over ``n`` steps in accelerated mode (see the module docstring).
+
+    Raises
+    ------
+    AccelerationError
+        A block has no symbolic form (nothing was run).
+    NonFiniteSignalError, DivergenceError, SimulationError
+        As the Python master, with the same partial result in ``.result``.
+    nnpid_cosim.plants.compiled.CompilerNotFoundError
+        No C compiler: the mode needs one.
+    """
+    if unsupported_blocks(plan):
+        _refuse(plan)
+    return _AcceleratedRun(plan, t0, h, n, record).execute()
