@@ -49,6 +49,8 @@ MODES = ("normal", "accelerated")
 
 _STEP_NAME = "nnpid_accel_step"
 _LOOP_NAME = "nnpid_accel_loop"
+import os as _os
+_OPTIMIZATION = _os.environ.get("S4OPT", "-O2")
 
 
 def unsupported_blocks(plan: _Plan) -> list[_Entry]:
@@ -295,7 +297,7 @@ def _compile(plan, forms, logs, watched) -> _Loop:
     )  # fmt: skip
     generated = _time.perf_counter()
     # -O2 as the controllers' laws (the arm's step is as fast at -O1, compiled 40 % faster)
-    path = compile_source(source, "nnpid_accel", optimization="-O2")
+    path = compile_source(source, "nnpid_accel", optimization=_OPTIMIZATION)
     library = ctypes.CDLL(str(path))
     entry = getattr(library, _LOOP_NAME)
     dp = ctypes.POINTER(ctypes.c_double)

@@ -1,0 +1,307 @@
+"""The accelerated run mode (``Diagram.run(..., mode="accelerated")``) against the Python master.
+
+Every comparison runs the same diagram in both modes and asks for agreement to 1e-9 in the
+joint angles (rad) over 5 s; the fused loop calls the same generated C of the arm's step and
+of the controllers' laws, so the runs below agree to the last bit where the loop is the same
+arithmetic, and the tolerance only covers BLAS summation order (the LTI plant's matrix
+products). No timing here: see benchmarks/bench_master.py.
+"""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+
+from nnpid_cosim.blocks import (
+    Block,
+    Constant,
+    Gain,
+    LinearPlant,
+    MeasurementNoise,
+    Port,
+    Pulse,
+    Saturation,
+    Step,
+    Sum,
+    TorquePulse,
+    UnitDelay,
+)
+from nnpid_cosim.blocks.arm import ArmPlantBlock
+from nnpid_cosim.blocks.controller import Controller
+from nnpid_cosim.blocks.references import QuinticReference
+from nnpid_cosim.controllers import PID
+from nnpid_cosim.diagram import (
+    AccelerationError,
+    Diagram,
+    DivergenceError,
+    NonFiniteSignalError,
+    SimulationError,
+    Subsystem,
+)
+from nnpid_cosim.plants import Q0_HANGING, Q_REF
+from nnpid_cosim.scenarios import weight_check
+
+H = 1e-3
+TOL = 1e-9  # rad
+
+
+def _arm_loop(controller: Block, *, disturbance: Block | None = None) -> Diagram:
+    d = Diagram(step=H)
+    d.add("ref", Constant(Q_REF, unit="rad"))
+    d.add("ctl", controller)
+    d.add("arm", ArmPlantBlock())
+    d.add("tau", disturbance if disturbance is not None else Constant(np.zeros(4), unit="N m"))
+    d.connect("ref.y", "ctl.r")
+    d.connect("arm.q", "ctl.y")
+    d.connect("ctl.u", "arm.u")
+    d.connect("tau.y", "arm.tau_d")
+    return d
+
+
+def _same(a, b, tol: float = TOL) -> None:
+    """Same signals, columns, units and times; values within ``tol``."""
+    assert a.signals == b.signals
+    assert a.units == b.units
+    np.testing.assert_array_equal(a.time, b.time)
+    assert a.complete and b.complete
+    for s in a.signals:
+        assert a[s].shape == b[s].shape, s
+        assert np.max(np.abs(a[s] - b[s]), initial=0.0) <= tol, s
+
+
+def test_pid_and_arm_agree_with_the_python_master_over_5_s():
+    d = _arm_loop(PID(), disturbance=TorquePulse())
+    normal = d.run(5.0)
+    fast = d.run(5.0, mode="accelerated")
+    _same(normal, fast)
+    # the loop did move the arm: the comparison is not between two resting arms
+    assert np.max(np.abs(normal["arm.q"][-1] - Q0_HANGING)) > 0.5
+
+
+def _nnpid_ac_loop(check=None) -> Diagram:
+    """NNPID-AC (registered settings, seed 100) around the arm, watched by ``check``."""
+    d = _arm_loop(Controller("nnpid-ac", seed=100))
+    d.watch("ctl", check or weight_check())
+    return d
+
+
+def test_nnpid_ac_and_arm_agree_with_logged_gains_and_leave_the_same_weights():
+    d = _nnpid_ac_loop()
+    ctl = d.blocks["ctl"]
+    record = ["arm.q", "arm.qd", "ctl.u", "ctl.kp", "ctl.ki", "ctl.kd"]
+    normal = d.run(5.0, record=record)
+    w_normal = np.array(ctl.state["w"])
+    fast = d.run(5.0, record=record, mode="accelerated")
+    _same(normal, fast)
+    # the weights learned (they moved from the seed's) and the block holds the final ones
+    assert np.max(np.abs(w_normal - ctl.initial_state()["w"])) > 1e-3
+    np.testing.assert_allclose(np.array(ctl.state["w"]), w_normal, rtol=0, atol=1e-9)
+    assert np.ptp(fast["ctl.kp"][:, 0]) > 0  # the logged gains do change
+
+
+def _linear_loop(pid_period: float | None = None, ref: Block | None = None) -> Diagram:
+    """A joint as an LTI plant under a delayed P control with a pulse train added and the
+    command saturated (the delay sampled every ``pid_period`` s)."""
+    joint = control.tf([0.5269], [0.001573, 1.0, 0.0])
+    d = Diagram(step=H)
+    d.add("ref", ref if ref is not None else Step(time=0.25, final=0.5, unit="rad"))
+    d.add("err", Sum("+-"))
+    d.add("kp", Gain(20.0, input_unit="rad", output_unit="V"))
+    d.add("sat", Saturation(-5.0, 5.0))
+    d.add("joint", LinearPlant(joint, input_unit="V", output_unit="rad"))
+    d.add("delay", UnitDelay(0.0, sample_period=pid_period))
+    d.add("pulse", Pulse(0.3, start=1.0, duration=0.2, period=1.5, unit="V"))
+    d.add("mix", Sum("++"))
+    d.connect("ref.y", "err.u1")
+    d.connect("joint.y", "err.u2")
+    d.connect("err.y", "kp.u")
+    d.connect("kp.y", "delay.u")
+    d.connect("delay.y", "mix.u1")
+    d.connect("pulse.y", "mix.u2")
+    d.connect("mix.y", "sat.u")
+    d.connect("sat.y", "joint.u")
+    return d
+
+
+def test_a_linear_loop_agrees_with_the_python_master():
+    d = _linear_loop()
+    _same(d.run(5.0), d.run(5.0, mode="accelerated"))
+
+
+def test_a_block_sampled_at_5_steps_is_held_between_its_ticks_as_in_the_python_master():
+    d = _linear_loop(pid_period=5 * H)
+    normal, fast = d.run(5.0), d.run(5.0, mode="accelerated")
+    _same(normal, fast)
+    y = fast["delay.y"].reshape(-1)
+    # held over each period of 5 samples, and it does change from one tick to the next
+    periods = y[:-1].reshape(-1, 5)
+    assert np.all(periods == periods[:, :1])
+    assert np.count_nonzero(np.diff(periods[:, 0])) > 100
+
+
+def test_a_controller_with_a_10_ms_period_agrees():
+    d = _arm_loop(PID(ts=0.01, kp=12.0, ki=0.5, kd=-0.2))
+    _same(d.run(5.0), d.run(5.0, mode="accelerated"))
+
+
+def test_subsystems_noise_and_a_tabulated_reference_agree():
+    inner = Diagram()
+    inner.add("noise", MeasurementNoise(np.radians(0.05), seed=7, width=4, unit="rad"))
+    inner.add("g", Gain(1.0))
+    inner.connect("noise.y", "g.u")
+    sensor = Subsystem(inner, inputs={"u": "noise.u"}, outputs={"y": "g.y"})
+    d = Diagram(step=H)
+    d.add("ref", QuinticReference(Q0_HANGING, Q_REF, start=0.1, duration=1.0, unit="rad"))
+    d.add("ctl", PID())
+    d.add("arm", ArmPlantBlock())
+    d.add("tau", Constant(np.zeros(4), unit="N m"))
+    d.add("sensor", sensor)
+    d.connect("ref.y", "ctl.r")
+    d.connect("arm.q", "sensor.u")
+    d.connect("sensor.y", "ctl.y")
+    d.connect("ctl.u", "arm.u")
+    d.connect("tau.y", "arm.tau_d")
+    normal = d.run(2.0, record=["arm.q", "sensor.g.y", "ctl.u", "arm.tau_m"])
+    fast = d.run(2.0, record=["arm.q", "sensor.g.y", "ctl.u", "arm.tau_m"], mode="accelerated")
+    _same(normal, fast)
+    assert np.std(fast["sensor.g.y"] - fast["arm.q"]) > 1e-4  # the noise is there
+
+
+class _Opaque(Block):
+    """A pass-through without a symbolic form."""
+
+    direct_feedthrough = True
+
+    def __init__(self) -> None:
+        self.input_ports = {"u": Port(4, "V")}
+        self.output_ports = {"y": Port(4, "V")}
+
+    def outputs(self, t, inputs):
+        return {"y": inputs["u"]}
+
+
+def test_a_block_without_a_symbolic_form_is_refused_naming_it_and_nothing_runs():
+    d = Diagram(step=H)
+    d.add("ref", Constant(Q_REF, unit="rad"))
+    d.add("ctl", PID())
+    d.add("opaque", _Opaque())
+    arm = d.add("arm", ArmPlantBlock())
+    d.add("tau", Constant(np.zeros(4), unit="N m"))
+    d.connect("ref.y", "ctl.r")
+    d.connect("arm.q", "ctl.y")
+    d.connect("ctl.u", "opaque.u")
+    d.connect("opaque.y", "arm.u")
+    d.connect("tau.y", "arm.tau_d")
+    arm.set_state(np.full(12, 0.25))
+    with pytest.raises(AccelerationError) as info:
+        d.run(1.0, mode="accelerated")
+    message = str(info.value)
+    assert "'opaque' (_Opaque)" in message
+    assert "Accepted: Constant" in message and "ArmPlantBlock" in message
+    assert "mode='normal'" in message
+    np.testing.assert_array_equal(arm.state, np.full(12, 0.25))  # not even initialised
+    d.run(0.01)  # the normal mode runs it
+
+
+def test_an_unknown_mode_is_refused():
+    with pytest.raises(ValueError, match="unknown run mode 'fast'; accepted: 'normal'"):
+        _linear_loop().run(1.0, mode="fast")
+
+
+class _Bomb(Block):
+    """A reference that is NaN from ``at`` (s) on: a source without a step (tabulated)."""
+
+    def __init__(self, at: float) -> None:
+        self.at = at
+        self.output_ports = {"y": Port(1, "rad")}
+
+    def outputs(self, t, inputs):
+        return {"y": np.array([np.nan if t >= self.at - 1e-12 else 0.5])}
+
+
+def _nan_loop() -> Diagram:
+    return _linear_loop(ref=_Bomb(0.5))
+
+
+@pytest.mark.parametrize("mode", ["normal", "accelerated"])
+def test_a_nan_stops_the_run_at_the_sample_it_is_consumed(mode):
+    with pytest.raises(NonFiniteSignalError) as info:
+        _nan_loop().run(1.0, mode=mode)
+    err = info.value
+    assert (err.block, err.port, err.source) == ("err", "u1", "ref.y")
+    assert err.time == pytest.approx(0.5)
+    assert "non-finite value [nan] at input 'err.u1' (Sum) at t = 0.5" in str(err)
+    assert err.result is not None and not err.result.complete
+    assert len(err.result) == 501  # samples 0..500, the last one with the NaN
+    assert np.all(np.isfinite(err.result["joint.y"]))
+
+
+def test_a_nan_gives_the_same_message_and_partial_result_in_both_modes():
+    errors = {}
+    for mode in ("normal", "accelerated"):
+        with pytest.raises(NonFiniteSignalError) as info:
+            _nan_loop().run(1.0, mode=mode)
+        errors[mode] = info.value
+    assert str(errors["normal"]) == str(errors["accelerated"])
+    _same_partial(errors["normal"].result, errors["accelerated"].result)
+
+
+def _same_partial(a, b):
+    assert len(a) == len(b) and a.signals == b.signals
+    for s in a.signals:
+        np.testing.assert_array_equal(np.isnan(a[s]), np.isnan(b[s]))
+        np.testing.assert_allclose(a[s], b[s], rtol=0, atol=TOL)
+
+
+def test_the_newton_check_of_the_arm_is_kept():
+    # an arm stepped with 50 ms steps and one Newton iteration does not converge
+    def loop():
+        d = Diagram(step=0.05)
+        d.add("ref", Constant(Q_REF, unit="rad"))
+        d.add("ctl", PID(ts=0.05))
+        d.add("arm", ArmPlantBlock(newton_iterations=1))
+        d.add("tau", Constant(np.zeros(4), unit="N m"))
+        d.connect("ref.y", "ctl.r")
+        d.connect("arm.q", "ctl.y")
+        d.connect("ctl.u", "arm.u")
+        d.connect("tau.y", "arm.tau_d")
+        return d
+
+    errors = {}
+    for mode in ("normal", "accelerated"):
+        with pytest.raises(SimulationError) as info:
+            loop().run(1.0, mode=mode)
+        errors[mode] = info.value
+    assert "NewtonConvergenceError" in str(errors["normal"])
+    assert str(errors["normal"]) == str(errors["accelerated"])
+    assert len(errors["normal"].result) == len(errors["accelerated"].result)
+
+
+def test_a_watch_stops_the_accelerated_run_at_the_same_step_with_the_same_message():
+    w0 = Controller("nnpid-ac", seed=100).initial_state()["w"]
+    moved: list[float] = []
+
+    def record(block):
+        moved.append(float(np.max(np.abs(np.asarray(block.state["w"]) - w0))))
+
+    d = _arm_loop(Controller("nnpid-ac", seed=100))
+    d.watch("ctl", record)
+    d.run(1.0)
+    # a limit between the farthest move of the first 20 steps and the next farther one
+    farthest = max(moved[:20])
+    first = next(j for j, m in enumerate(moved) if m > farthest)
+    limit = (farthest + moved[first]) / 2
+
+    def check(block):
+        change = float(np.max(np.abs(np.asarray(block.state["w"]) - w0)))
+        return f"the weights moved by {change:.9g}" if change > limit else None
+
+    errors = {}
+    for mode in ("normal", "accelerated"):
+        with pytest.raises(DivergenceError) as info:
+            _nnpid_ac_loop(check).run(5.0, mode=mode)
+        errors[mode] = info.value
+    assert str(errors["normal"]) == str(errors["accelerated"])
+    assert errors["accelerated"].time == pytest.approx((first + 1) * H)
+    _same_partial(errors["normal"].result, errors["accelerated"].result)
