@@ -9,7 +9,14 @@
    b. the nonlinear CasADi arm (``ArmPlantBlock`` / ``ArmPlant.step``) with the project's
       PID controller (``nnpid_cosim.controllers.PID``, paper gains; its ``as_iosys`` bridge
       on the python-control side), with the compiled law (the default) and with the numpy
-      reference (``backend="numpy"``).
+      reference (``backend="numpy"``);
+   c. the loop of b. run by the master in accelerated mode (``Diagram.run(...,
+      mode="accelerated")``: the whole diagram's step fused into one CasADi function, the
+      5 s one compiled C loop). Its build and gcc compile (in a fresh cache folder, so the
+      compiler really runs) is timed once and reported apart; the per-run figures exclude it
+      (the compiled loop is reused, as by every later run of the same diagram).
+3. NNPID-AC (registered, seed 100) around the arm for 5 s, normal against accelerated mode
+   (the same trajectory; its compile time reported apart).
 
 Per-controller step costs and 5 s closed loops are in ``bench_controllers.py``.
 
@@ -25,6 +32,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -167,21 +175,83 @@ def linear_python_control() -> Callable[[], np.ndarray]:
 # --------------------------------------------------------------------------- arm loop
 
 
-def arm_master(backend: str = "compiled") -> Callable[[], np.ndarray]:
+def arm_diagram(controller: Block | None = None) -> Diagram:
+    """The arm loop: a constant reference, the controller (default the paper's PID)."""
     from nnpid_cosim.blocks.arm import ArmPlantBlock
     from nnpid_cosim.controllers import PID as ArmPID
     from nnpid_cosim.plants import Q_REF
 
     d = Diagram(step=H)
     d.add("ref", Constant(Q_REF, unit="rad"))
-    d.add("ctl", ArmPID(backend=backend))
+    d.add("ctl", controller if controller is not None else ArmPID())
     d.add("arm", ArmPlantBlock(h=H))
     d.add("tau", Constant(np.zeros(4), unit="N m"))
     d.connect("ref.y", "ctl.r")
     d.connect("arm.q", "ctl.y")
     d.connect("ctl.u", "arm.u")
     d.connect("tau.y", "arm.tau_d")
+    return d
+
+
+def arm_master(backend: str = "compiled") -> Callable[[], np.ndarray]:
+    from nnpid_cosim.controllers import PID as ArmPID
+
+    d = arm_diagram(ArmPID(backend=backend))
     return lambda: d.run(T_END)["arm.q"]
+
+
+#: build figures of the accelerated loops: label -> (first run s, last_build())
+BUILDS: dict[str, tuple[float, dict]] = {}
+
+
+def accelerated(d: Diagram, label: str) -> Callable[[], np.ndarray]:
+    """Build and compile the accelerated loop of ``d`` once, in a fresh cache folder (gcc
+    really runs), recording the time in :data:`BUILDS`; return the (timed) run."""
+    from nnpid_cosim.diagram.accelerate import last_build
+
+    old = os.environ.get("NNPID_COSIM_CACHE")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["NNPID_COSIM_CACHE"] = tmp
+        try:
+            start = time.perf_counter()
+            d.run(T_END, mode="accelerated")
+            BUILDS[label] = (time.perf_counter() - start, last_build())
+        finally:
+            if old is None:
+                del os.environ["NNPID_COSIM_CACHE"]
+            else:
+                os.environ["NNPID_COSIM_CACHE"] = old
+    return lambda: d.run(T_END, mode="accelerated")["arm.q"]
+
+
+def print_build(label: str) -> None:
+    first, info = BUILDS[label]
+    print(
+        f"    (not in the figures above: the first run {first:.2f} s wall, of which building "
+        f"the CasADi step {info['build']:.3f} s, generating its C {info['generate']:.2f} s, "
+        f"gcc {info['compile']:.2f} s; cached on disk and in the process after that)"
+    )
+
+
+def nnpid_ac_modes(repeat: int) -> None:
+    """NNPID-AC around the arm, 5 s: normal against accelerated mode (CPU and wall)."""
+    from nnpid_cosim.blocks.controller import Controller
+
+    d = arm_diagram(Controller("nnpid-ac", seed=100))
+    d.run(T_END)  # warm-up
+    run_fast = accelerated(d, "nnpid-ac")
+    t_n, c_n, y_n = best_wall_cpu(repeat, lambda: d.run(T_END)["arm.q"])
+    t_a, c_a, y_a = best_wall_cpu(repeat, run_fast)
+    err = float(np.max(np.abs(y_n - y_a)))
+    steps = T_END / H
+    print(f"NNPID-AC (seed 100) around the arm, {T_END:g} s  (max|diff| {err:.1e})")
+    for name, t, c in (("normal mode", t_n, c_n), ("accelerated mode", t_a, c_a)):
+        print(
+            f"    {name:22s} wall {t:6.3f} s ({t / steps * 1e6:5.1f} us/step)  "
+            f"CPU {c:6.3f} s ({c / steps * 1e6:5.1f} us/step)"
+        )
+    print(f"    ratio                  wall {t_n / t_a:5.1f}x{'':18s}CPU {c_n / c_a:5.1f}x")
+    print_build("nnpid-ac")
 
 
 def arm_python_control(backend: str = "compiled") -> Callable[[], np.ndarray]:
@@ -286,8 +356,11 @@ def arm_block_costs(repeat: int) -> tuple[float, float, float]:
     return tuple(best_wall_cpu(repeat, f)[1] for f in (plant_only, c_only, controller_only))
 
 
-def compare(label: str, master: Callable, reference: Callable, repeat: int) -> None:
-    """Build both loops (untimed), then time the runs and check that they agree."""
+def compare(
+    label: str, master: Callable, reference: Callable, repeat: int, name: str = "master"
+) -> tuple[float, float]:
+    """Build both loops (untimed), then time the runs and check that they agree; return
+    the CPU and wall ratios (reference / master)."""
     setup = time.perf_counter()
     run_master = master()
     run_reference = reference()
@@ -299,7 +372,7 @@ def compare(label: str, master: Callable, reference: Callable, repeat: int) -> N
     steps = T_END / H
     print(f"{label}  (max|diff| {err:.1e}; setup {setup:.2f} s, untimed)")
     print(
-        f"    master                 wall {t_m:6.3f} s ({t_m / steps * 1e6:5.1f} us/step)  "
+        f"    {name:22s} wall {t_m:6.3f} s ({t_m / steps * 1e6:5.1f} us/step)  "
         f"CPU {c_m:6.3f} s ({c_m / steps * 1e6:5.1f} us/step)"
     )
     print(
@@ -307,6 +380,7 @@ def compare(label: str, master: Callable, reference: Callable, repeat: int) -> N
         f"CPU {c_r:6.3f} s ({c_r / steps * 1e6:5.1f} us/step)"
     )
     print(f"    ratio                  wall {t_r / t_m:5.1f}x{'':18s}CPU {c_r / c_m:5.1f}x")
+    return c_r / c_m, t_r / t_m
 
 
 def main() -> None:
@@ -341,6 +415,18 @@ def main() -> None:
             f"evaluates the PID law twice per step); the master on the same diagram with "
             f"costless blocks {t_stub / steps * 1e6:.1f} us"
         )
+        cpu, wall = compare(
+            "  the same in accelerated mode (one compiled C loop)",
+            lambda: accelerated(arm_diagram(), "pid"), arm_python_control, args.repeat,
+            name="accelerated master",
+        )  # fmt: skip
+        print_build("pid")
+        verdict = "met" if cpu >= 10 else "not met"
+        print(
+            f"    10x against input_output_response: {verdict} (CPU {cpu:.1f}x, wall {wall:.1f}x)"
+        )
+        print()
+        nnpid_ac_modes(args.repeat)
     load = " ".join(f"{v:.2f}" for v in os.getloadavg())
     print(f"load average after: {load}")
 

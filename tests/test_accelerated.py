@@ -204,6 +204,58 @@ def test_a_block_without_a_symbolic_form_is_refused_naming_it_and_nothing_runs()
     d.run(0.01)  # the normal mode runs it
 
 
+class _Integrator(Block):
+    """x_(k+1) = x_k + h u_k, y = x: a block of one's own with a symbolic form."""
+
+    log_ports = {"twice": Port(1, "rad")}
+
+    def __init__(self) -> None:
+        self.input_ports = {"u": Port(1, "rad")}
+        self.output_ports = {"y": Port(1, "rad")}
+        self.x = np.zeros(1)
+
+    def initialize(self, t0):
+        self.x = np.zeros(1)
+
+    def outputs(self, t, inputs):
+        return {"y": self.x}
+
+    def step(self, t, h, inputs):
+        self.x = self.x + h * inputs["u"]
+
+    def log(self, t):
+        return {"twice": 2.0 * self.x}
+
+    def symbolic_step(self, h):
+        from nnpid_cosim.diagram.symbolic import SymbolicStep
+
+        def set_state(x):
+            self.x = np.array(x)
+
+        return SymbolicStep(
+            ("Integrator",), self.x.copy(), np.array([h]),
+            outputs=lambda t, x, p, ins, tab: {"y": x},
+            update=lambda t, x, p, ins, tab: (x + p[0] * ins["u"], None),
+            set_state=set_state,
+        )  # fmt: skip
+
+
+def test_a_block_of_ones_own_runs_through_its_symbolic_step_and_keeps_its_final_state():
+    d = Diagram(step=H)
+    d.add("src", Step(time=0.1, final=2.0, unit="rad"))
+    block = d.add("int", _Integrator())
+    d.connect("src.y", "int.u")
+    normal = d.run(1.0)
+    x_normal = block.x.copy()
+    fast = d.run(1.0, mode="accelerated")
+    _same(normal, fast, tol=1e-12)
+    np.testing.assert_allclose(block.x, x_normal, rtol=0, atol=1e-12)
+    assert fast["int.y"][-1] == pytest.approx(2.0 * 0.9, abs=1e-9)
+    # its logged signal has no symbolic form: asking for it is refused, nothing runs
+    with pytest.raises(AccelerationError, match="logged signal 'int.twice' of _Integrator has no"):
+        d.run(1.0, record=["int.y", "int.twice"], mode="accelerated")
+
+
 def test_an_unknown_mode_is_refused():
     with pytest.raises(ValueError, match="unknown run mode 'fast'; accepted: 'normal'"):
         _linear_loop().run(1.0, mode="fast")

@@ -49,8 +49,9 @@ MODES = ("normal", "accelerated")
 
 _STEP_NAME = "nnpid_accel_step"
 _LOOP_NAME = "nnpid_accel_loop"
-import os as _os
-_OPTIMIZATION = _os.environ.get("S4OPT", "-O2")
+#: the compiler's optimisation level: -O2 as the controllers' laws (the NNPID-AC loop runs
+#: 20 % faster than at -O1; the arm's step alone is as fast at -O1, which compiles faster)
+_OPTIMIZATION = "-O2"
 
 
 def unsupported_blocks(plan: _Plan) -> list[_Entry]:
@@ -195,7 +196,7 @@ def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
             values = _split(now, [v.numel() for v in values]) if len(values) > 1 else [now]
         else:
             hold_next.append(ca.MX(0, 1))
-        for (name, lo, hi), v in zip(e.outs, values, strict=False):
+        for (_, lo, hi), v in zip(e.outs, values, strict=False):
             column[(lo, hi)] = v
         for (s, _), v in zip(mine, values[len(e.outs) :], strict=True):
             log_values[(i, s)] = v
@@ -296,7 +297,6 @@ def _compile(plan, forms, logs, watched) -> _Loop:
         nmon=n_mon,
     )  # fmt: skip
     generated = _time.perf_counter()
-    # -O2 as the controllers' laws (the arm's step is as fast at -O1, compiled 40 % faster)
     path = compile_source(source, "nnpid_accel", optimization=_OPTIMIZATION)
     library = ctypes.CDLL(str(path))
     entry = getattr(library, _LOOP_NAME)
@@ -321,18 +321,16 @@ class _AcceleratedRun(_Run):
     def _loop(self) -> None:
         plan, n, h, t0 = self.plan, self.n, self.h, self.t0
         entries = plan.entries
-        forms = [symbolic_form(e.block, e.period) for e in entries]
+        forms = []
+        for e in entries:
+            try:
+                forms.append(symbolic_form(e.block, e.period))
+            except Exception as exc:
+                raise self._wrap(exc, e, "step", t0) from exc
         logs = []
         for s, (e, signal, port) in plan.log_ports.items():
-            if s not in self.log_columns:
-                continue
-            i = entries.index(e)
-            if forms[i].log is None:
-                raise AccelerationError([
-                    f"record: the logged signal {s!r} has no symbolic form in "
-                    f"{type(e.block).__name__}; run with mode='normal' to record it"
-                ])  # fmt: skip
-            logs.append((i, signal, port.width))
+            if s in self.log_columns:
+                logs.append((entries.index(e), signal, port.width))
         logs.sort(key=lambda item: self.log_columns[f"{entries[item[0]].name}.{item[1]}"][0])
         watched = {i for i, e in enumerate(entries) if e.watches}
         key = _structure(plan, forms, logs, watched)
@@ -447,4 +445,20 @@ def run_accelerated(
     """
     if unsupported_blocks(plan):
         _refuse(plan)
+    unlogged = []
+    for s in record or ():
+        if s in plan.log_ports:
+            e = plan.log_ports[s][0]
+            try:
+                has_log = symbolic_form(e.block, e.period).log is not None
+            except Exception:  # noqa: BLE001 - reported, wrapped, when the run builds it
+                continue
+            if not has_log:
+                unlogged.append(
+                    f"record: the logged signal {s!r} of {type(e.block).__name__} has no "
+                    "symbolic form, so mode='accelerated' cannot record it; record it with "
+                    "mode='normal' or leave it out"
+                )
+    if unlogged:
+        raise AccelerationError(unlogged)
     return _AcceleratedRun(plan, t0, h, n, record).execute()

@@ -427,8 +427,17 @@ def _library() -> list[tuple[type, Callable[[Any, float], SymbolicStep], tuple[s
     from nnpid_cosim.blocks.arm import ArmPlantBlock
     from nnpid_cosim.controllers.base import JointController
 
-    from ..blocks import (Constant, Gain, LinearPlant, MeasurementNoise, Pulse, Saturation,
-                          Step, Sum, UnitDelay)  # fmt: skip
+    from ..blocks import (
+        Constant,
+        Gain,
+        LinearPlant,
+        MeasurementNoise,
+        Pulse,
+        Saturation,
+        Step,
+        Sum,
+        UnitDelay,
+    )
 
     life = ("initialize", "outputs", "step")
     return [
