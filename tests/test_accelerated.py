@@ -330,25 +330,28 @@ def test_the_newton_check_of_the_arm_is_kept():
     assert len(errors["normal"].result) == len(errors["accelerated"].result)
 
 
-def test_a_watch_stops_the_accelerated_run_at_the_same_step_with_the_same_message():
+@pytest.mark.parametrize("kind", ["weight_check", "a check of ones own"])
+def test_a_watch_stops_the_accelerated_run_at_the_same_step_with_the_same_message(kind):
     w0 = Controller("nnpid-ac", seed=100).initial_state()["w"]
-    moved: list[float] = []
-
-    def record(block):
-        moved.append(float(np.max(np.abs(np.asarray(block.state["w"]) - w0))))
+    measure = {
+        "weight_check": lambda w: float(np.max(np.abs(w))),
+        "a check of ones own": lambda w: float(np.max(np.abs(w - w0))),
+    }[kind]
+    seen: list[float] = []
 
     d = _arm_loop(Controller("nnpid-ac", seed=100))
-    d.watch("ctl", record)
+    d.watch("ctl", lambda block: seen.append(measure(np.asarray(block.state["w"]))))
     d.run(1.0)
-    # a limit between the farthest move of the first 20 steps and the next farther one
-    farthest = max(moved[:20])
-    first = next(j for j, m in enumerate(moved) if m > farthest)
-    limit = (farthest + moved[first]) / 2
+    # a limit between the largest value of the first 20 steps and the next larger one
+    largest = max(seen[:20])
+    first = next(j for j, m in enumerate(seen) if m > largest)
+    limit = (largest + seen[first]) / 2
 
-    def check(block):
-        change = float(np.max(np.abs(np.asarray(block.state["w"]) - w0)))
-        return f"the weights moved by {change:.9g}" if change > limit else None
+    def own(block):
+        value = measure(np.asarray(block.state["w"]))
+        return f"the weights moved by {value:.9g}" if value > limit else None
 
+    check = weight_check(limit) if kind == "weight_check" else own
     errors = {}
     for mode in ("normal", "accelerated"):
         with pytest.raises(DivergenceError) as info:

@@ -315,6 +315,17 @@ def _pointer(a: np.ndarray):
     return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
 
+def _weight_limit(check: Any) -> float | None:
+    """The limit of a :func:`nnpid_cosim.scenarios.weight_check` check, None for any other."""
+    from nnpid_cosim.scenarios import weight_check
+
+    code = getattr(check, "__code__", None)
+    if code is None or code is not weight_check().__code__ or check.__closure__ is None:
+        return None
+    cells = dict(zip(code.co_freevars, check.__closure__, strict=True))
+    return float(cells["limit"].cell_contents) if "limit" in cells else None
+
+
 class _AcceleratedRun(_Run):
     """:class:`~.run._Run` with the loop replaced by one call of the compiled horizon."""
 
@@ -414,19 +425,71 @@ class _AcceleratedRun(_Run):
             if not e.watches:
                 continue
             limit = n - 1 if best is None else best[0]
-            setter = f.extra.get("fast_set_state") or f.set_state
-            if setter is None:
-                continue
-            lo, hi = s.trace
-            for k in range(0, limit + 1, e.every):
-                if best is not None and (k, 1, i, 1) > best[:4]:
-                    break
-                setter(mon[k, lo:hi])
-                message = next((m for m in (c(e.block) for c in e.watches) if m), None)
-                if message:
-                    best = (k, 1, i, 1, self._divergence(e, float(times[k]) + e.period, message))
-                    break
+            if best is not None and best[:4] < (limit, 1, i, 1):
+                limit -= 1  # something stopped the run before this block's watch there
+            found = self._first_watch(e, f, mon[:, s.trace[0] : s.trace[1]], limit)
+            if found is not None:
+                k, message = found
+                best = (k, 1, i, 1, self._divergence(e, float(times[k]) + e.period, message))
         return None if best is None else (best[0], best[4])
+
+    def _first_watch(self, e: _Entry, f: SymbolicStep, trace: np.ndarray, limit: int):
+        """The first (sample, message) at which a watch of ``e`` reports, up to sample ``limit``.
+
+        A watch is a Python callable on the block, so the block's state after each of its
+        steps is set back into it and the watches are called as the master calls them. A
+        :func:`~nnpid_cosim.scenarios.weight_check` is first looked at for all ticks at once: it
+        passes wherever no weight exceeds its limit in magnitude (``abs`` and ``max`` do not
+        round; NaN counts as exceeding), so it is called only from the first tick where one
+        does (and tick by tick from there, should it still pass).
+        """
+        ticks = np.arange(0, limit + 1, e.every)
+        if not ticks.size:
+            return None
+        setter = f.extra.get("fast_set_state") or f.set_state
+        if trace.shape[1] and setter is None:
+            raise AccelerationError(
+                [f"block {e.name!r} ({type(e.block).__name__}) is watched, but its symbolic form "
+                 "cannot set its state for the watch; run it with mode='normal'"]
+            )  # fmt: skip
+        arrays = f.extra.get("state_arrays", {})
+        first = ticks.size  # index into ticks of the first tick any vectorised check fails
+        slow = []
+        for check in e.watches:
+            bound = _weight_limit(check)
+            if bound is None or "w" not in arrays:
+                slow.append(check)
+                continue
+            lo, hi = arrays["w"]
+            with np.errstate(invalid="ignore"):
+                fine = np.max(np.abs(trace[ticks, lo:hi]), axis=1) <= bound
+            bad = np.flatnonzero(~fine)
+            if bad.size:
+                first = min(first, int(bad[0]))
+
+        def call_all(k: int) -> str | None:
+            if trace.shape[1]:
+                setter(trace[k])
+            return next((m for m in (c(e.block) for c in e.watches) if m), None)
+
+        for j in range(first if slow else 0):
+            k = int(ticks[j])
+            if trace.shape[1]:
+                setter(trace[k])
+            message = next((m for m in (c(e.block) for c in slow) if m), None)
+            if message:
+                return k, call_all(k) or message
+        if first < ticks.size:
+            k = int(ticks[first])
+            message = call_all(k)
+            if message:
+                return k, message
+            # not expected (the vectorised test is exact); continue tick by tick from there
+            for j in range(first + 1, ticks.size):
+                message = call_all(int(ticks[j]))
+                if message:
+                    return int(ticks[j]), message
+        return None
 
 
 def run_accelerated(

@@ -353,7 +353,12 @@ def _controller(block, h: float) -> SymbolicStep:
     def set_state(x):
         block.state = block.unpack_state(np.asarray(x, dtype=float))
 
-    extra = {"function": function}
+    arrays, offset = {}, 0
+    for name, shape in block._layout():
+        size = int(np.prod(shape))
+        arrays[name] = (offset, offset + size)
+        offset += size
+    extra = {"function": function, "state_arrays": arrays}
     if getattr(block, "_runner", None) is not None:  # the compiled state vector itself
         x_in = block._x_in
 
