@@ -22,7 +22,9 @@ from nnpid_cosim.blocks import (
     Port,
     Pulse,
     Saturation,
+    SensorDropout,
     Step,
+    StuckActuator,
     Sum,
     TorquePulse,
     UnitDelay,
@@ -40,7 +42,7 @@ from nnpid_cosim.diagram import (
     Subsystem,
 )
 from nnpid_cosim.plants import Q0_HANGING, Q_REF
-from nnpid_cosim.scenarios import weight_check
+from nnpid_cosim.scenarios import build_diagram, weight_check
 
 H = 1e-3
 TOL = 1e-9  # rad
@@ -100,9 +102,12 @@ def test_nnpid_ac_and_arm_agree_with_logged_gains_and_leave_the_same_weights():
     assert np.ptp(fast["ctl.kp"][:, 0]) > 0  # the logged gains do change
 
 
-def _linear_loop(pid_period: float | None = None, ref: Block | None = None) -> Diagram:
+def _linear_loop(
+    pid_period: float | None = None, ref: Block | None = None, faults: bool = False
+) -> Diagram:
     """A joint as an LTI plant under a delayed P control with a pulse train added and the
-    command saturated (the delay sampled every ``pid_period`` s)."""
+    command saturated (the delay sampled every ``pid_period`` s); with ``faults`` the
+    command sticks at -1 V from 2 to 2.5 s and the measurement drops out from 1 to 1.3 s."""
     joint = control.tf([0.5269], [0.001573, 1.0, 0.0])
     d = Diagram(step=H)
     d.add("ref", ref if ref is not None else Step(time=0.25, final=0.5, unit="rad"))
@@ -114,13 +119,21 @@ def _linear_loop(pid_period: float | None = None, ref: Block | None = None) -> D
     d.add("pulse", Pulse(0.3, start=1.0, duration=0.2, period=1.5, unit="V"))
     d.add("mix", Sum("++"))
     d.connect("ref.y", "err.u1")
-    d.connect("joint.y", "err.u2")
     d.connect("err.y", "kp.u")
     d.connect("kp.y", "delay.u")
     d.connect("delay.y", "mix.u1")
     d.connect("pulse.y", "mix.u2")
     d.connect("mix.y", "sat.u")
-    d.connect("sat.y", "joint.u")
+    if faults:
+        d.add("stuck", StuckActuator(2.0, 0.5, value=-1.0, unit="V"))
+        d.add("dropout", SensorDropout(1.0, 0.3, unit="rad"))
+        d.connect("sat.y", "stuck.u")
+        d.connect("stuck.y", "joint.u")
+        d.connect("joint.y", "dropout.u")
+        d.connect("dropout.y", "err.u2")
+    else:
+        d.connect("sat.y", "joint.u")
+        d.connect("joint.y", "err.u2")
     return d
 
 
@@ -166,6 +179,25 @@ def test_subsystems_noise_and_a_tabulated_reference_agree():
     fast = d.run(2.0, record=["arm.q", "sensor.g.y", "ctl.u", "arm.tau_m"], mode="accelerated")
     _same(normal, fast)
     assert np.std(fast["sensor.g.y"] - fast["arm.q"]) > 1e-4  # the noise is there
+
+
+def test_faults_agree_a_stuck_actuator_and_a_sensor_dropout():
+    d = _linear_loop(faults=True)
+    normal, fast = d.run(5.0), d.run(5.0, mode="accelerated")
+    _same(normal, fast)
+    t = fast.time
+    held = (t >= 1.0 - 1e-9) & (t < 1.3 - 1e-9)
+    assert np.ptp(fast["dropout.y"][held]) == 0 and np.ptp(fast["joint.y"][held]) > 0
+    stuck = (t >= 2.0 - 1e-9) & (t < 2.5 - 1e-9)
+    assert np.all(fast["stuck.y"][stuck] == -1.0)
+
+
+def test_the_payload_change_task_runs_accelerated_as_built_by_the_scenarios():
+    d = build_diagram("payload-change", "pid")
+    normal = d.run(5.0)
+    fast = d.run(5.0, mode="accelerated")
+    _same(normal, fast)
+    assert fast["payload.y"][-1] == 2.0 and fast["payload.y"][0] == 0.0
 
 
 class _Opaque(Block):

@@ -401,6 +401,51 @@ def _noise(block, h: float) -> SymbolicStep:
     )  # fmt: skip
 
 
+def _window(block) -> np.ndarray:
+    """``[start, end]`` thresholds of a fault window (``active(t)`` of the block)."""
+    return np.array([_time_threshold(block.start), _time_threshold(block.end)])
+
+
+def _active(t, p):
+    return ca.logic_and(t >= p[0], ca.logic_not(t >= p[1]))
+
+
+def _stuck_actuator(block, h: float) -> SymbolicStep:
+    mask = tuple(bool(m) for m in block.mask)
+
+    def outputs(t, x, p, ins, tab):
+        active, u = _active(t, p), ins["u"]
+        y = [_select(active, p[2 + i], u[i]) if m else u[i] for i, m in enumerate(mask)]
+        return {"y": ca.vertcat(*y)}
+
+    return SymbolicStep(("StuckActuator", mask), np.zeros(0),
+                        np.concatenate([_window(block), block.value]), outputs)  # fmt: skip
+
+
+def _sensor_dropout(block, h: float) -> SymbolicStep:
+    """State ``[holding (0 or 1), held value]``: the block's ``_held`` (None or an array)."""
+    mask = tuple(bool(m) for m in block.mask)
+    w = len(mask)
+    held = block._held
+    x0 = np.zeros(1 + w) if held is None else np.concatenate([[1.0], held])
+
+    def outputs(t, x, p, ins, tab):
+        hold, u = ca.logic_and(x[0] == 1, _active(t, p)), ins["u"]
+        y = [_select(hold, x[1 + i], u[i]) if m else u[i] for i, m in enumerate(mask)]
+        return {"y": ca.vertcat(*y)}
+
+    def update(t, x, p, ins, tab):
+        start = ca.vertcat(1.0, ins["u"])
+        new = _select(x[0] == 1, x, start)
+        return _select(_active(t, p), new, ca.MX.zeros(1 + w)), None
+
+    def set_state(x):
+        block._held = None if x[0] == 0 else np.array(x[1:], dtype=float)
+
+    return SymbolicStep(("SensorDropout", mask), x0, _window(block), outputs, update,
+                        set_state=set_state)  # fmt: skip
+
+
 def _tabulated(block, h: float) -> SymbolicStep:
     """A source (no inputs, no step): its samples, computed by its own ``outputs``."""
     ports = [(name, port.width) for name, port in block.output_ports.items()]
@@ -439,7 +484,9 @@ def _library() -> list[tuple[type, Callable[[Any, float], SymbolicStep], tuple[s
         MeasurementNoise,
         Pulse,
         Saturation,
+        SensorDropout,
         Step,
+        StuckActuator,
         Sum,
         UnitDelay,
     )
@@ -455,6 +502,8 @@ def _library() -> list[tuple[type, Callable[[Any, float], SymbolicStep], tuple[s
         (UnitDelay, _unit_delay, life),
         (LinearPlant, _linear_plant, (*life, "discretized")),
         (MeasurementNoise, _noise, (*life, "_draw")),
+        (StuckActuator, _stuck_actuator, (*life, "active")),
+        (SensorDropout, _sensor_dropout, (*life, "active")),
         (ArmPlantBlock, _arm, (*life, "plant")),
         (JointController, _controller, life),
     ]
@@ -463,9 +512,10 @@ def _library() -> list[tuple[type, Callable[[Any, float], SymbolicStep], tuple[s
 #: the classes with a built-in symbolic form (and the sources tabulated before the loop)
 ACCELERATED_BLOCKS = (
     "Constant", "Step", "Pulse", "TorquePulse", "Gain", "Sum", "Saturation", "UnitDelay",
-    "LinearPlant", "MeasurementNoise", "ArmPlantBlock", "the controllers (PID, NNPID, "
-    "CKF-NNPID, NNPID-AC: their ControlLaw)", "any source without inputs and without step "
-    "(QuinticReference, SineReference, PayloadChange, ...: tabulated before the loop)",
+    "LinearPlant", "MeasurementNoise", "StuckActuator", "SensorDropout", "ArmPlantBlock",
+    "the controllers (PID, NNPID, CKF-NNPID, NNPID-AC: their ControlLaw)",
+    "any source without inputs and without step (QuinticReference, SineReference, "
+    "PayloadChange, ...: tabulated before the loop)",
     "Subsystems of these", "any block with a symbolic_step(h) method",
 )  # fmt: skip
 
