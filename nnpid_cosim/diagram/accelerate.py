@@ -17,7 +17,10 @@ raises the same error with the same message and the same partial result: the fir
 that consumes a NaN or Inf (:class:`~.errors.NonFiniteSignalError`), a block's step error
 reproduced by its form (the arm's Newton residual above its tolerance, its non-finite
 state, a payload out of range), and the watches of :meth:`Diagram.watch`, replayed in
-Python on the state after each of the block's steps (:class:`~.errors.DivergenceError`).
+Python on the state after each of the block's steps (:class:`~.errors.DivergenceError`;
+a :func:`~nnpid_cosim.scenarios.weight_check` is first evaluated on all ticks at once with
+numpy). For that replay the loop keeps the state of every watched block after each of its
+steps (8 bytes per state entry per sample).
 Whichever happened first (in sample, phase and execution order) is the one reported, as
 the Python master would have stopped there.
 
@@ -42,10 +45,7 @@ from .result import SimulationResult
 from .run import _Run
 from .symbolic import ACCELERATED_BLOCKS, SymbolicStep, has_symbolic_form, symbolic_form
 
-__all__ = ["AccelerationError", "MODES", "last_build", "run_accelerated", "unsupported_blocks"]
-
-#: accepted values of ``Diagram.run(mode=...)``
-MODES = ("normal", "accelerated")
+__all__ = ["AccelerationError", "last_build", "run_accelerated", "unsupported_blocks"]
 
 _STEP_NAME = "nnpid_accel_step"
 _LOOP_NAME = "nnpid_accel_loop"

@@ -19,6 +19,9 @@ __all__ = ["Diagram"]
 
 _BLOCK_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
 
+#: accepted values of ``Diagram.run(mode=...)``
+RUN_MODES = ("normal", "accelerated")
+
 
 class Diagram:
     """A block diagram run by a fixed-step co-simulation master.
@@ -256,8 +259,10 @@ class Diagram:
         NonFiniteSignalError, SimulationError
             A block failed or received NaN/Inf; ``.result`` holds the partial result.
         """
-        if mode not in ("normal", "accelerated"):
-            raise ValueError(f"unknown run mode {mode!r}; accepted: 'normal', 'accelerated'")
+        if mode not in RUN_MODES:
+            raise ValueError(
+                f"unknown run mode {mode!r}; accepted: " + ", ".join(repr(m) for m in RUN_MODES)
+            )
         plan = self._compile(t_end)
         if record is not None:
             unknown = [r for r in record if r not in plan.columns and r not in plan.log_ports]
