@@ -15,6 +15,12 @@ variant                     what changes
 ``nnpid-ac-h10``            critic lookahead H = 10 (the class default)
 ``nnpid-ac-no-projection``  without the projection to an effective Kd >= 0
 ``nnpid-ac-paper-literal``  the paper read literally (``PAPER_LITERAL`` of the controllers)
+``nnpid-ac-td``             a critic that learns: a quadratic action-state value in (e, d, u)
+                            updated by TD(0) instead of the one-step model critic (the
+                            alternative reading of ``docs/algorithms.md`` 4.6, after the
+                            paper's references 22-24), with the settings that
+                            ``nnpid-cosim tune --controller nnpid-ac-td`` registered (the
+                            same budget, objective and seeds as ``nnpid-ac``)
 ==========================  ==============================================================
 
 :data:`CLAIM_VARIANTS` run with every ``reproduce``; :data:`ABLATION_VARIANTS` with
@@ -64,6 +70,14 @@ def _paper_literal() -> dict[str, Any]:
     return dict(PAPER_LITERAL)
 
 
+def _learned_critic() -> dict[str, Any]:
+    """The registered settings of the TD(0) critic (they replace all the critic's settings of
+    ``nnpid-ac``; ``kappa`` and ``horizon`` are unused with ``critic="td"``)."""
+    from .controllers.settings import LEARNING_SETTINGS
+
+    return dict(LEARNING_SETTINGS["nnpid-ac-td"])
+
+
 #: every variant, by name
 VARIANTS: dict[str, Variant] = {
     v.name: v
@@ -81,6 +95,9 @@ VARIANTS: dict[str, Variant] = {
         Variant("nnpid-ac-paper-literal", "nnpid-ac", _paper_literal(),
                 "the paper read literally: no process noise, no R floor or fading, value "
                 "innovation, logistic hidden layer, random weights, no Kd projection"),
+        Variant("nnpid-ac-td", "nnpid-ac", _learned_critic(),
+                "a learned critic: a quadratic action-state value in (e, d, u) updated by "
+                "TD(0), whose minimising command the actor is pulled to (tuned, same budget)"),
     )
 }  # fmt: skip
 

@@ -1,8 +1,8 @@
 """The CasADi control laws against the numpy reference controllers, option by option.
 
 Every option that selects a different law (rule, activation, innovation, integral form,
-derivative, projection, guard, sensitivity mode, Jacobian mode, inner iterations, gradient
-fusion) is stepped along the same measurement path by the compiled law and by the numpy
+derivative, projection, guard, sensitivity mode, critic, Jacobian mode, inner iterations,
+gradient fusion) is stepped along the same measurement path by the compiled law and by the numpy
 reference ``_compute``, both from the reference's state at every sample: commands and
 states must agree to round-off. No timing here (see ``benchmarks/bench_controllers.py``).
 """
@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from nnpid_cosim.ablations import VARIANTS
 from nnpid_cosim.controllers import (
     NNPIDAC,
     PAPER_LITERAL,
@@ -46,6 +47,12 @@ CASES = [
     (NNPIDAC, {"q": 0.0, "r_fading": None, "r_min": 0.0, "guard_eps": None}),
     (NNPIDAC, {"init": "pid", "sensitivity": SensitivitySettings(mode="fixed")}),
     (NNPIDAC, {"guard_eps": 0.2, "kappa": 200.0, "r0": 1e-6, "r_min": 1e-8}),
+    (NNPIDAC, {"critic": "td", "gamma": 0.99}),
+    (NNPIDAC, VARIANTS["nnpid-ac-td"].options),  # the registered learned critic (q ~ 1)
+    (NNPIDAC, {"critic": "td", "gamma": 0.9, "critic_warmup": 0, "critic_control_weight": 0.1,
+               "init": "pid", "kd_projection": True, "rule": "ckf3"}),
+    (NNPIDAC, {"critic": "td", "gamma": 0.5, "critic_rate": 1.5, "integral": "recurrence",
+               "derivative": "measurement", "derivative_filter": 0.01}),
     (HybridCKFNNPID, {}),
     (HybridCKFNNPID, {"kappa": 100.0, "kd_projection": True, "r": 100.0}),
     (HybridCKFNNPID, {"rule": "stroud53", "q": 0.0, "activation": "logistic"}),

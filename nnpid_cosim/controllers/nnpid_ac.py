@@ -39,6 +39,13 @@ Options for each pitfall of ``docs/algorithms.md`` 4.5 (paper-literal value in b
 ``integral`` (remedy 8, ["recurrence"]: the I pre-activation
 :math:`a_{2,k} = a_{2,k-1} + w^1_2\\Delta z_k/c_I` with the memory frozen at the points);
 ``derivative`` / ``derivative_filter`` (remedy 9, ["error", 0]); ``sensitivity`` (remedy 10).
+
+``critic="td"`` replaces steps 6-7 by the alternative reading of ``docs/algorithms.md`` 4.6
+(:mod:`~nnpid_cosim.controllers.td_critic`): a quadratic action-state value
+:math:`Q_\\theta(e, d, u)` learned by TD(0) from the stage cost, whose minimising command
+:math:`u^*` gives the innovation :math:`\\nu_k = u^*_k - \\hat u` (V); the value
+:math:`V_k` is then the TD target :math:`c_k + \\gamma\\sum_i W_i Q_\\theta(\\cdot, U_i)`
+(normalised units: rad^2 / c_P^2).
 """
 
 from __future__ import annotations
@@ -55,13 +62,16 @@ from nnpid_cosim.estimation.updates import sr_update_scalar_structured
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
 from .learning import FilteredLearningController
+from .td_critic import N_FEATURES, greedy_command, quadratic_features, td_update
 
-__all__ = ["NNPIDAC", "PAPER_LITERAL", "INNOVATIONS", "INTEGRALS"]
+__all__ = ["NNPIDAC", "PAPER_LITERAL", "INNOVATIONS", "INTEGRALS", "CRITICS"]
 
 #: accepted innovation modes
 INNOVATIONS = ("signed", "value", "signed-sqrt")
 #: accepted I-branch forms
 INTEGRALS = ("state", "recurrence")
+#: accepted critics: the one-step successor-error model, or the TD(0)-learned quadratic
+CRITICS = ("model", "td")
 #: the paper-literal setting (pass as ``NNPIDAC(**PAPER_LITERAL)``)
 PAPER_LITERAL = {
     "rule": "jia5",
@@ -114,6 +124,17 @@ class NNPIDAC(FilteredLearningController):
         :math:`\\kappa\\,\\mathrm{sgn}(s\\bar e)\\sqrt{2V_k}`.
     integral : {"state", "recurrence"}
         I branch as :math:`w^1_2 z_k` or the literal recurrence.
+    critic : {"model", "td"}
+        The one-step successor-error critic (default, steps 6-7) or the quadratic
+        action-state value learned by TD(0) (:mod:`~nnpid_cosim.controllers.td_critic`;
+        needs ``gamma < 1`` and ``innovation="signed"``; ``kappa`` and ``horizon`` unused).
+    critic_rate : float
+        Normalised TD(0) step :math:`\\alpha` in (0, 2) (dimensionless; ``critic="td"``).
+    critic_control_weight : float
+        Weight :math:`\\lambda \\ge 0` of :math:`\\bar u^2` in the stage cost
+        (dimensionless; ``critic="td"``).
+    critic_warmup : float
+        Samples the TD critic learns before it moves the actor (``critic="td"``), >= 0.
     **kwargs
         Actor, regressor, sensitivity, initialisation, ``kd_projection``, ``ts``, ``u_max``
         and ``seed`` options of :class:`~nnpid_cosim.controllers.learning.LearningController`.
@@ -149,6 +170,10 @@ class NNPIDAC(FilteredLearningController):
         horizon: float = 10.0,
         innovation: str = "signed",
         integral: str = "state",
+        critic: str = "model",
+        critic_rate: float = 0.1,
+        critic_control_weight: float = 0.0,
+        critic_warmup: float = 100.0,
         **kwargs,
     ) -> None:
         if innovation not in INNOVATIONS:
@@ -159,6 +184,13 @@ class NNPIDAC(FilteredLearningController):
             raise ValueError(
                 f"unknown integral {integral!r}; accepted: " + ", ".join(map(repr, INTEGRALS))
             )
+        if critic not in CRITICS:
+            raise ValueError(
+                f"unknown critic {critic!r}; accepted: " + ", ".join(map(repr, CRITICS))
+            )
+        if critic == "td":
+            _check_td_settings(gamma, innovation, critic_rate, critic_control_weight,
+                               critic_warmup)  # fmt: skip
         if time_update not in ("tria", "cholesky"):
             raise ValueError(f"time_update must be 'tria' or 'cholesky', got {time_update!r}")
         if not p0 > 0 or not q >= 0 or not r0 > 0 or not r_min >= 0:
@@ -177,6 +209,9 @@ class NNPIDAC(FilteredLearningController):
         self.r0, self.r_min, self.r_fading = float(r0), float(r_min), r_fading
         self.kappa, self.gamma, self.horizon = float(kappa), float(gamma), float(horizon)
         self.innovation, self.integral = innovation, integral
+        self.critic, self.critic_rate = critic, float(critic_rate)
+        self.critic_control_weight = float(critic_control_weight)
+        self.critic_warmup = float(critic_warmup)
         super().__init__(**kwargs)
 
     # -- state -----------------------------------------------------------------------------
@@ -187,6 +222,10 @@ class NNPIDAC(FilteredLearningController):
         state["a2"] = np.zeros(N_JOINTS)
         state["value"] = np.zeros(N_JOINTS)
         state["nu"] = np.zeros(N_JOINTS)
+        if self.critic == "td":
+            state["theta"] = np.zeros((N_JOINTS, N_FEATURES))
+            state["phi"] = np.zeros((N_JOINTS, N_FEATURES))
+            state["td_error"] = np.zeros(N_JOINTS)
         return state
 
     @property
@@ -196,9 +235,12 @@ class NNPIDAC(FilteredLearningController):
 
     def _diagnostic_arrays(self, state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         out = super()._diagnostic_arrays(state)
-        return {"kp": out["kp"], "ki": out["ki"], "kd": out["kd"], "R": state["R"],
-                "guard_events": out["guard_events"],
-                "downdate_failures": out["downdate_failures"]}  # fmt: skip
+        out = {"kp": out["kp"], "ki": out["ki"], "kd": out["kd"], "R": state["R"],
+               "guard_events": out["guard_events"],
+               "downdate_failures": out["downdate_failures"]}  # fmt: skip
+        if self.critic == "td":
+            out["td_error"] = state["td_error"]
+        return out
 
     # -- the law (the numpy reference of the CasADi law) -----------------------------------
     def _compute(
@@ -212,33 +254,19 @@ class NNPIDAC(FilteredLearningController):
         # 4.-5. cubature points X_i = w + S xi_i and the actor at every point (J, m)
         pts = cubature_points(w, s, self.xi)
         u_pts = self._command(pts, x[:, None, :], None if a2 is None else a2[:, None])[0]
-        # 6. critic: successor error per point and the action-state value
-        wts = self.rule_weights
-        e = rho[:, 0]
-        if self.regressor_settings.derivative == "error":
-            de = rho[:, 2] * self.ts
+        # 6.-7. critic and innovation
+        if self.critic == "td":
+            nu, value, td_state = self._td_critic(state, x, u_pts)
         else:
-            de = e - state["e_prev"] if state["started"][0] > 0.0 else 0.0 * e
-        e_hat = e[:, None] + self.horizon * (
-            de[:, None] - g[:, None] * (u_pts - state["u1"][:, None])
-        )
-        e_bar = e_hat @ wts
-        value = 0.5 * e**2 + self.gamma * ((0.5 * e_hat**2) @ wts)
-        # 7. signed cost (s_k = sgn g0, the actuator polarity: the estimator keeps it)
-        sign = np.sign(self.sensitivity_settings.g0)
-        if self.innovation == "signed":
-            nu = self.kappa * sign * e_bar
-        elif self.innovation == "value":
-            nu = self.kappa * value
-        else:
-            nu = self.kappa * np.sign(sign * e_bar) * np.sqrt(2.0 * value)
+            nu, value = self._model_critic(state, rho, g, u_pts)
+            td_state = {}
         # 8. adaptive R (Eq. 15 with a floor and optional fading)
         k = state["k"][0] + 1.0
         d_k = 1.0 / k if self.r_fading is None else max(1.0 / k, 1.0 - self.r_fading)
         r_new = np.maximum(state["R"] + d_k * (nu**2 - state["R"]), self.r_min)
         # 9.-11. SRCKF measurement update with the guard and the rank-one downdate
         w_new, s_new, _, _, fired, failed, _ = sr_update_scalar_structured(
-            w, s, self.xi, wts, u_pts, r_new, nu, self.guard_eps
+            w, s, self.xi, self.rule_weights, u_pts, r_new, nu, self.guard_eps
         )
         # 12. optional projection to an effective Kd >= 0
         w_new = self._project(w_new)
@@ -250,4 +278,67 @@ class NNPIDAC(FilteredLearningController):
         new["a2"] = pre[:, 1] if a2 is not None else state["a2"]
         new["guard_events"] = state["guard_events"] + fired
         new["downdate_failures"] = state["downdate_failures"] + failed
+        if td_state:
+            td_state["phi"] = quadratic_features(x[:, 0], x[:, 2], u / self.u_max)
+            new.update(td_state)
         return u, new
+
+    def _model_critic(self, state, rho, g, u_pts):
+        """Steps 6-7: successor errors per point, the value V_k (rad^2) and nu_k (V)."""
+        wts = self.rule_weights
+        e = rho[:, 0]
+        if self.regressor_settings.derivative == "error":
+            de = rho[:, 2] * self.ts
+        else:
+            de = e - state["e_prev"] if state["started"][0] > 0.0 else 0.0 * e
+        e_hat = e[:, None] + self.horizon * (
+            de[:, None] - g[:, None] * (u_pts - state["u1"][:, None])
+        )
+        e_bar = e_hat @ wts
+        value = 0.5 * e**2 + self.gamma * ((0.5 * e_hat**2) @ wts)
+        # s_k = sgn g0, the actuator polarity: the estimator keeps it
+        sign = np.sign(self.sensitivity_settings.g0)
+        if self.innovation == "signed":
+            nu = self.kappa * sign * e_bar
+        elif self.innovation == "value":
+            nu = self.kappa * value
+        else:
+            nu = self.kappa * np.sign(sign * e_bar) * np.sqrt(2.0 * value)
+        return nu, value
+
+    def _td_critic(self, state, x, u_pts):
+        """The TD(0) critic (:mod:`~nnpid_cosim.controllers.td_critic`): nu_k (V), V_k and
+        the critic's new state (theta, td_error; phi is stored after the command)."""
+        e_n, d_n, u_max = x[:, 0], x[:, 2], self.u_max
+        theta = state["theta"]
+        # expected successor value over the cubature points (evaluated point by point)
+        q_pts = np.einsum(
+            "jmf,jf->jm", quadratic_features(e_n[:, None], d_n[:, None], u_pts / u_max), theta
+        )
+        cost = 0.5 * (e_n**2 + self.critic_control_weight * (state["u1"] / u_max) ** 2)
+        target = cost + self.gamma * (q_pts @ self.rule_weights)
+        n_samples = state["n_samples"][0]
+        if n_samples >= 1.0:
+            theta, delta = td_update(theta, state["phi"], target, self.critic_rate)
+        else:
+            delta = np.zeros(N_JOINTS)
+        u_star, valid = greedy_command(theta, e_n, d_n)
+        active = valid & (n_samples >= self.critic_warmup)
+        nu = np.where(active, u_max * u_star - u_pts @ self.rule_weights, 0.0)
+        return nu, target, {"theta": theta, "td_error": delta}
+
+
+def _check_td_settings(gamma, innovation, rate, control_weight, warmup) -> None:
+    if not gamma < 1:
+        raise ValueError(f"critic='td' needs a discount gamma < 1, got {gamma!r}")
+    if innovation != "signed":
+        raise ValueError(
+            f"innovation={innovation!r} applies to critic='model'; with critic='td' the "
+            "innovation is the critic's minimising command minus the actor's (leave the default)"
+        )
+    if not 0 < rate < 2:
+        raise ValueError(f"critic_rate must be in (0, 2), got {rate!r}")
+    if not control_weight >= 0:
+        raise ValueError(f"critic_control_weight must be >= 0, got {control_weight!r}")
+    if not warmup >= 0:
+        raise ValueError(f"critic_warmup must be >= 0 samples, got {warmup!r}")

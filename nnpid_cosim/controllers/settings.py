@@ -7,7 +7,8 @@
     at the reference pose), with :math:`\\tau_c` = ``PID_TUNED_TAU_C`` and
     :math:`\\theta = T_s/2`.
 ``PID_SEARCH_GAINS``, ``LEARNING_SETTINGS``
-    The gains of ``pid-search`` and one set of hyperparameters per learning controller,
+    The gains of ``pid-search`` and one set of hyperparameters per learning controller
+    (and per tuned ablation, ``nnpid-ac-td``),
     fixed for all joints and scenarios, read from ``nnpid_cosim/data/tuning.json``: the
     record of one run of ``nnpid-cosim tune --controller all --register`` (the same budget,
     objective, tuning tasks and seeds 0-4 for the four; :mod:`nnpid_cosim.tuning`). Do not
@@ -51,9 +52,12 @@ PID_SEARCH_GAINS: dict[str, float] = {
     k: float(_TUNED["pid-search"]["settings"][k]) for k in ("kp", "ki", "kd")
 }
 
-#: hyperparameters per learning controller (keyword arguments of its class)
+#: hyperparameters per learning controller (keyword arguments of its class), and of the
+#: learned-critic ablation ``nnpid-ac-td`` once it is registered
 LEARNING_SETTINGS: dict[str, dict] = {
-    name: dict(_TUNED[name]["settings"]) for name in ("nnpid", "ckf-nnpid", "nnpid-ac")
+    name: dict(_TUNED[name]["settings"])
+    for name in ("nnpid", "ckf-nnpid", "nnpid-ac", "nnpid-ac-td")
+    if name in _TUNED
 }
 
 #: per tuned controller: budget (trials), best objective value, trial, bounds widened

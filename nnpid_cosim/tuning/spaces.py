@@ -17,7 +17,15 @@ controller (class)      setting     initial bounds       scale      unit / meani
 ``nnpid-ac`` (NNPIDAC)  ``kappa``   [0.5, 500]           log        V/rad, innovation gain
                         ``horizon`` [1, 200]             log        samples, critic lookahead
                         ``q``       [1e-9, 1e-2]         log        1, random-walk variance
+``nnpid-ac-td``         ``critic_rate`` [1e-3, 1.9]      log        1, normalised TD(0) step
+(NNPIDAC,               ``gamma``   [0.5, 0.999]         linear     1, critic discount
+``critic="td"``)        ``q``       [1e-9, 1e-2]         log        1, random-walk variance
 ======================  ==========  ===================  =========  ===========================
+
+``nnpid-ac-td`` is the ablation of the learned critic (``docs/algorithms.md`` 4.6): NNPID-AC
+with the quadratic action-state value learned by TD(0) in place of the one-step model
+critic, given the same budget as the four so that its verdict is not one of tuning; its
+warm-up (100 samples) and control weight (0) stay at the class defaults.
 
 Fixed for all three learners (the same remedy for each): ``kd_projection=True``, the
 effective derivative gain kept >= 0 after every weight update
@@ -180,6 +188,18 @@ SEARCH_SPACES: dict[str, SearchSpace] = {
                 _Q,
             ),
             fixed=_PROJECTION,
+        ),
+        SearchSpace(
+            "nnpid-ac-td",
+            "nnpid-ac",
+            (
+                Parameter("critic_rate", 1e-3, 1.9, "1", "normalised TD(0) step alpha",
+                          hard_high=1.99),
+                Parameter("gamma", 0.5, 0.999, "1", "critic discount gamma", log=False,
+                          hard_high=0.9999),
+                _Q,
+            ),
+            fixed={**_PROJECTION, "critic": "td"},
         ),
     )
 }  # fmt: skip

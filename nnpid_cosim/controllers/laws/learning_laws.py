@@ -19,6 +19,7 @@ import hashlib
 import casadi as ca
 import numpy as np
 
+from ..td_critic import CURVATURE_MIN
 from .base import JointLawSpec, _Param
 from .common import (
     INF,
@@ -122,15 +123,31 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
     xi, wts = np.asarray(ctrl.xi), np.asarray(ctrl.rule_weights)
     guarded = ctrl.guard_eps is not None
     b = 1.0 if ctrl.r_fading is None else ctrl.r_fading
+    td = ctrl.critic == "td"
     params = [
         *_common_params(ctrl),
         *_filter_params(ctrl),
         _Param("r_min", ctrl.r_min, "V^2", 0.0, INF, "floor of R"),
         _Param("r_fading", b, "1", 0.0, 1.0, "fading b of d_k = max(1/k, 1 - b); 1: 1/k"),
-        _Param("kappa", ctrl.kappa, "V/rad", -INF, INF, "innovation gain kappa"),
-        _Param("gamma", ctrl.gamma, "1", 0.0, INF, "critic discount gamma"),
-        _Param("horizon", ctrl.horizon, "samples", 0.0, INF, "critic lookahead H", lower_open=True),
     ]
+    if td:
+        params += [
+            _Param("gamma", ctrl.gamma, "1", 0.0, 1.0, "critic discount gamma",
+                   upper_open=True),
+            _Param("critic_rate", ctrl.critic_rate, "1", 0.0, 2.0,
+                   "normalised TD(0) step alpha", lower_open=True, upper_open=True),
+            _Param("critic_control_weight", ctrl.critic_control_weight, "1", 0.0, INF,
+                   "weight lambda of (u/u_max)^2 in the stage cost"),
+            _Param("critic_warmup", ctrl.critic_warmup, "samples", 0.0, INF,
+                   "samples the critic learns before it moves the actor"),
+        ]  # fmt: skip
+    else:
+        params += [
+            _Param("kappa", ctrl.kappa, "V/rad", -INF, INF, "innovation gain kappa"),
+            _Param("gamma", ctrl.gamma, "1", 0.0, INF, "critic discount gamma"),
+            _Param("horizon", ctrl.horizon, "samples", 0.0, INF, "critic lookahead H",
+                   lower_open=True),
+        ]  # fmt: skip
     activation = ctrl.actor.activation
 
     def step(state, r, y, p):
@@ -142,25 +159,11 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
             actor_command(activation, pt, x, u_max, a2, nan_safe=False)[0]
             for pt in _points(w, s, xi)
         ]
-        if rs.derivative == "error":
-            de = d * p["ts"]
-        else:
-            de = ca.if_else(state["started"] > 0.0, e - state["e_prev"], 0.0)
-        # the successor errors e_hat_i = e + H (de - g (U_i - u_{k-1})) are affine in U_i:
-        # their weighted mean is e_bar = e + H (de - g (u_hat - u_{k-1})) and their weighted
-        # mean square e_bar^2 + (H g)^2 sum W_i (U_i - u_hat)^2 (the weights sum to 1)
-        horizon = p["horizon"]
         stats = scalar_statistics(u_pts, wts)
-        e_bar = e + horizon * (de - g * (stats["u_hat"] - state["u1"]))
-        hg = horizon * g
-        value = 0.5 * e * e + p["gamma"] * (0.5 * (e_bar * e_bar + hg * hg * stats["spread"]))
-        polarity = ca.sign(p["g0"])
-        if ctrl.innovation == "signed":
-            nu = p["kappa"] * polarity * e_bar
-        elif ctrl.innovation == "value":
-            nu = p["kappa"] * value
+        if td:
+            nu, value, td_new = _td_critic(state, x, stats, p)
         else:
-            nu = p["kappa"] * ca.sign(polarity * e_bar) * ca.sqrt(2.0 * value)
+            nu, value = _model_critic(ctrl, state, e, d, g, stats, p)
         k = state["k"] + 1.0
         d_k = ca.fmax(1.0 / k, 1.0 - p["r_fading"])
         r_prev = state["R"]
@@ -181,20 +184,93 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
         new["nu"] = nu
         new["guard_events"] = state["guard_events"] + upd["fired"]
         new["downdate_failures"] = state["downdate_failures"] + upd["failed"]
-        return new, u, _diag(ctrl, w_new, p, new, r_new)
+        diag = _diag(ctrl, w_new, p, new, r_new)
+        if td:
+            new["theta"] = td_new["theta"]
+            new["td_error"] = td_new["td_error"]
+            new["phi"] = td_features(x[0], x[2], u / u_max)
+            diag["td_error"] = td_new["td_error"]
+        return new, u, diag
 
     options = (ctrl.rule, guarded, ctrl.innovation, ctrl.integral, activation,
                ctrl.kd_projection, rs.anti_windup, rs.derivative,
-               ctrl.sensitivity_settings.mode)  # fmt: skip
+               ctrl.sensitivity_settings.mode, ctrl.critic)  # fmt: skip
+    diagnostics = ["kp", "ki", "kd", "R", "guard_events", "downdate_failures"]
     return JointLawSpec(
         name=f"nnpid_ac_{ctrl.rule}_" + _tag(options),
         layout=ctrl._layout(),
         shared={"started", "n_samples", "k"},
         params=params,
-        diagnostics=["kp", "ki", "kd", "R", "guard_events", "downdate_failures"],
+        diagnostics=diagnostics + (["td_error"] if td else []),
         step=step,
         cache_key=("nnpid-ac", *options),
     )
+
+
+def _model_critic(ctrl, state, e, d, g, stats, p):
+    """Steps 6-7 of NNPIDAC (the one-step successor-error critic): nu_k (V) and V_k."""
+    if ctrl.regressor_settings.derivative == "error":
+        de = d * p["ts"]
+    else:
+        de = ca.if_else(state["started"] > 0.0, e - state["e_prev"], 0.0)
+    # the successor errors e_hat_i = e + H (de - g (U_i - u_{k-1})) are affine in U_i:
+    # their weighted mean is e_bar = e + H (de - g (u_hat - u_{k-1})) and their weighted
+    # mean square e_bar^2 + (H g)^2 sum W_i (U_i - u_hat)^2 (the weights sum to 1)
+    horizon = p["horizon"]
+    e_bar = e + horizon * (de - g * (stats["u_hat"] - state["u1"]))
+    hg = horizon * g
+    value = 0.5 * e * e + p["gamma"] * (0.5 * (e_bar * e_bar + hg * hg * stats["spread"]))
+    polarity = ca.sign(p["g0"])
+    if ctrl.innovation == "signed":
+        nu = p["kappa"] * polarity * e_bar
+    elif ctrl.innovation == "value":
+        nu = p["kappa"] * value
+    else:
+        nu = p["kappa"] * ca.sign(polarity * e_bar) * ca.sqrt(2.0 * value)
+    return nu, value
+
+
+def td_features(e, d, u) -> list:
+    """:func:`~nnpid_cosim.controllers.td_critic.quadratic_features` of one joint."""
+    return [e * e, d * d, u * u, e * d, e * u, d * u, e, d, u, ca.SX(1.0)]
+
+
+def _td_critic(state, x, stats, p):
+    """The TD(0) critic of NNPIDAC (:mod:`~nnpid_cosim.controllers.td_critic`) for one joint.
+
+    The expected successor value :math:`\\sum_i W_i Q(\\bar e, \\bar d, U_i/u_{max})` is
+    formed in closed form: Q is quadratic in u, so it is :math:`Q` at the mean command plus
+    :math:`\\theta_{u^2}` times the normalised spread (the weights sum to 1).
+    """
+    u_max = p["u_max"]
+    e_n, d_n = x[0], x[2]
+    theta = state["theta"]
+    nf = len(theta)
+    u_bar = stats["u_hat"] / u_max
+    phi_mean = td_features(e_n, d_n, u_bar)
+    expected = _sum_products(theta, phi_mean) + theta[2] * stats["spread"] / (u_max * u_max)
+    u1 = state["u1"] / u_max
+    target = 0.5 * (e_n * e_n + p["critic_control_weight"] * u1 * u1) + p["gamma"] * expected
+    phi = state["phi"]
+    learn = state["n_samples"] >= 1.0
+    delta = ca.if_else(learn, target - _sum_products(theta, phi), 0.0)
+    norm = 1.0 + _sum_products(phi, phi)
+    step = p["critic_rate"] * delta / norm
+    theta = [theta[i] + step * phi[i] for i in range(nf)]
+    a = theta[2]
+    b = theta[4] * e_n + theta[5] * d_n + theta[8]
+    valid = a > CURVATURE_MIN
+    u_star = clip(-b / (2.0 * ca.if_else(valid, a, 1.0)), -1.0, 1.0)
+    active = ca.logic_and(valid, state["n_samples"] >= p["critic_warmup"])
+    nu = ca.if_else(active, u_max * u_star - stats["u_hat"], 0.0)
+    return nu, target, {"theta": theta, "td_error": delta}
+
+
+def _sum_products(a: list, b: list):
+    acc = a[0] * b[0]
+    for ai, bi in zip(a[1:], b[1:], strict=True):
+        acc = acc + ai * bi
+    return acc
 
 
 def ckf_nnpid_spec(ctrl) -> JointLawSpec:
