@@ -49,10 +49,29 @@ CASES = [
     (NNPIDAC, {"guard_eps": 0.2, "kappa": 200.0, "r0": 1e-6, "r_min": 1e-8}),
     (NNPIDAC, {"critic": "td", "gamma": 0.99}),
     (NNPIDAC, VARIANTS["nnpid-ac-td"].options),  # the registered learned critic (q ~ 1)
-    (NNPIDAC, {"critic": "td", "gamma": 0.9, "critic_warmup": 0, "critic_control_weight": 0.1,
-               "init": "pid", "kd_projection": True, "rule": "ckf3"}),
-    (NNPIDAC, {"critic": "td", "gamma": 0.5, "critic_rate": 1.5, "integral": "recurrence",
-               "derivative": "measurement", "derivative_filter": 0.01}),
+    (
+        NNPIDAC,
+        {
+            "critic": "td",
+            "gamma": 0.9,
+            "critic_warmup": 0,
+            "critic_control_weight": 0.1,
+            "init": "pid",
+            "kd_projection": True,
+            "rule": "ckf3",
+        },
+    ),
+    (
+        NNPIDAC,
+        {
+            "critic": "td",
+            "gamma": 0.5,
+            "critic_rate": 1.5,
+            "integral": "recurrence",
+            "derivative": "measurement",
+            "derivative_filter": 0.01,
+        },
+    ),
     (HybridCKFNNPID, {}),
     (HybridCKFNNPID, {"kappa": 100.0, "kd_projection": True, "r": 100.0}),
     (HybridCKFNNPID, {"rule": "stroud53", "q": 0.0, "activation": "logistic"}),

@@ -124,8 +124,9 @@ def test_one_td_step_by_hand(backend):
     np.testing.assert_allclose(ctrl.state["nu"], nu, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(ctrl.state["value"], value, rtol=1e-9, atol=1e-14)
     np.testing.assert_allclose(ctrl.state["theta"], theta, rtol=1e-9, atol=1e-14)
-    np.testing.assert_allclose(ctrl.diagnostics["td_error[1]"],
-                               value[0] - state["theta"][0] @ state["phi"][0], rtol=1e-9)
+    np.testing.assert_allclose(
+        ctrl.diagnostics["td_error[1]"], value[0] - state["theta"][0] @ state["phi"][0], rtol=1e-9
+    )
 
 
 @pytest.mark.parametrize("backend", ["compiled", "numpy"])

@@ -102,7 +102,9 @@ def td_update(
     return theta + (rate * delta / norm)[:, None] * phi_prev, delta
 
 
-def greedy_command(theta: np.ndarray, e: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def greedy_command(
+    theta: np.ndarray, e: np.ndarray, d: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """The normalised command minimising :math:`Q_\\theta(\\bar e, \\bar d, \\cdot)` on [-1, 1].
 
     Returns ``(u_star, valid)``: ``u_star`` is 0 where ``valid`` is False (curvature
