@@ -36,7 +36,13 @@ import numpy as np
 
 from ..blocks.base import Block
 
-__all__ = ["ACCELERATED_BLOCKS", "SymbolicStep", "StepFailure", "symbolic_form"]
+__all__ = [
+    "ACCELERATED_BLOCKS",
+    "StepFailure",
+    "SymbolicStep",
+    "has_symbolic_form",
+    "symbolic_form",
+]
 
 #: (index into the block's ticks, the exception the block would have raised in step())
 StepFailure = tuple[int, Exception]
@@ -75,7 +81,13 @@ class SymbolicStep:
         ``ticks[j]``), ``inputs`` the input values at those samples; the first failing
         step and the exception ``step()`` would have raised there.
     set_state : callable or None
-        ``set_state(x)`` writes the final state back into the block after a complete run.
+        ``set_state(x)`` writes the final state back into the block after a complete run
+        (and the state after each step while the watches of the block are replayed).
+    extra : dict
+        Optional hints for the master: ``"state_from_outputs"`` (the outputs are the state,
+        handed to ``check`` as ``inputs["x"]``), ``"fast_set_state"`` (a cheaper
+        ``set_state`` for the watch replay), ``"state_arrays"`` (``{name: (lo, hi)}`` of
+        the state's named parts, e.g. a controller's weights ``"w"``).
     """
 
     key: tuple
