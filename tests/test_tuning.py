@@ -55,8 +55,12 @@ def test_every_learner_gets_the_kd_projection_and_supports_it():
         if name == "pid-search":
             assert space.fixed == {}
             continue
-        assert space.fixed == {"kd_projection": True}
-        assert CONTROLLERS[space.base][0](seed=0, **space.fixed).kd_projection is True
+        # the learned-critic ablation fixes its critic as well: the same remedy otherwise
+        critic = {"critic": "td"} if name == "nnpid-ac-td" else {}
+        assert space.fixed == {"kd_projection": True, **critic}
+        assert space.base in CONTROLLERS
+        trial = {"gamma": 0.9} if critic else {}  # a TD critic needs a discount < 1
+        assert CONTROLLERS[space.base][0](seed=0, **space.fixed, **trial).kd_projection is True
     assert {len(s.parameters) for s in SEARCH_SPACES.values()} == {3}
 
 
@@ -139,7 +143,8 @@ def test_an_evaluation_seed_is_refused(tmp_path):
     ("argv", "message"),
     [
         (["--controller", "lqr", "--budget", "2"],
-         "unknown controller 'lqr'; accepted: pid-search, nnpid, ckf-nnpid, nnpid-ac, all"),
+         "unknown controller 'lqr'; accepted: pid-search, nnpid, ckf-nnpid, nnpid-ac, nnpid-ac-td, "
+         "all"),
         (["--controller", "nnpid", "--budget", "0"], "--budget must be >= 1, got 0"),
         (["--controller", "nnpid", "--budget", "2", "--jobs", "0"], "--jobs must be >= 1, got 0"),
         (["--controller", "nnpid", "--budget", "2", "--seeds", "0,105"],
@@ -176,6 +181,7 @@ def test_an_existing_study_needs_resume(capsys, tmp_path):
 
 
 def test_the_registered_settings_are_the_best_trials_of_one_tuning_run():
+    from nnpid_cosim.ablations import VARIANTS
     from nnpid_cosim.controllers import controller_settings, settings
     from nnpid_cosim.tuning import TUNING_JSON, registered
 
@@ -192,6 +198,9 @@ def test_the_registered_settings_are_the_best_trials_of_one_tuning_run():
         best = min(r["trials"], key=lambda t: t["value"])
         assert (best["number"], best["value"]) == (r["best_trial"], r["best_value"])
         assert r["settings"] == {**SEARCH_SPACES[name].fixed, **best["params"]}
+        if name == "nnpid-ac-td":  # an ablation: a variant of nnpid-ac, not a registry name
+            assert VARIANTS[name].options == r["settings"] == settings.LEARNING_SETTINGS[name]
+            continue
         stored = controller_settings(name)
         if name == "pid-search":
             assert stored == {k: best["params"][k] for k in ("kp", "ki", "kd")}
