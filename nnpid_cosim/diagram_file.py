@@ -15,6 +15,7 @@ A diagram file::
     t_end = 2.0              # end time (s)
     t0 = 0.0                 # optional start time (s)
     record = ["motor.y"]     # optional: signals to keep (default: every output port)
+    mode = "normal"          # optional: "normal" (default) or "accelerated" (one C loop)
 
     [blocks.ref]
     type = "Step"            # a registered block type (the block's class name)
@@ -43,6 +44,7 @@ from typing import Any
 
 from .block_registry import BlockRegistry, default_registry, register_block
 from .diagram import Diagram, SimulationResult, Subsystem
+from .diagram.core import RUN_MODES as _RUN_MODES
 from .tomlfile import TomlLocator, keyword_parameters
 
 if sys.version_info >= (3, 11):
@@ -54,6 +56,7 @@ __all__ = [
     "BlockRegistry",
     "DiagramFile",
     "DiagramFileError",
+    "RUN_MODES",
     "default_registry",
     "load_diagram",
     "loads_diagram",
@@ -62,7 +65,9 @@ __all__ = [
 
 #: accepted top-level keys and keys of [run]
 TOP_LEVEL_KEYS = ("description", "connections", "run", "blocks")
-RUN_KEYS = ("step", "t_end", "t0", "record")
+RUN_KEYS = ("step", "t_end", "t0", "record", "mode")
+#: accepted values of ``[run] mode`` (:meth:`Diagram.run`'s modes)
+RUN_MODES = _RUN_MODES
 
 _ARROW = re.compile(r"^\s*(\S+)\s*->\s*(\S+)\s*$")
 
@@ -78,7 +83,7 @@ class DiagramFileError(ValueError):
 
 @dataclass
 class DiagramFile:
-    """A loaded diagram file: the diagram and its run settings."""
+    """A loaded diagram file: the diagram and its run settings (``mode``: ``[run] mode``)."""
 
     diagram: Diagram
     t_end: float
@@ -86,10 +91,16 @@ class DiagramFile:
     description: str = ""
     source: str = "<string>"
     block_types: dict[str, str] = field(default_factory=dict)
+    mode: str = "normal"
 
-    def run(self, t_end: float | None = None) -> SimulationResult:
-        """Run the diagram to ``t_end`` (default: the file's ``[run] t_end``)."""
-        return self.diagram.run(self.t_end if t_end is None else t_end, record=self.record)
+    def run(self, t_end: float | None = None, mode: str | None = None) -> SimulationResult:
+        """Run the diagram to ``t_end`` (s; default: the file's ``[run] t_end``) in ``mode``
+        (default: the file's ``[run] mode``, else ``"normal"``; see :meth:`Diagram.run`)."""
+        return self.diagram.run(
+            self.t_end if t_end is None else t_end,
+            record=self.record,
+            mode=self.mode if mode is None else mode,
+        )
 
 
 class _Locator(TomlLocator):
@@ -461,6 +472,12 @@ def loads_diagram(
         raise loc.error(
             "[run] record must be a list of 'block.port' strings", loc.line_of(r"^\s*record")
         )
+    mode = run.get("mode", "normal")
+    if mode not in RUN_MODES:
+        raise loc.error(
+            f"[run] mode must be one of {', '.join(repr(m) for m in RUN_MODES)}, got {mode!r}",
+            loc.line(("run",), ("mode",)),
+        )
     try:
         diagram = Diagram(step=step, t0=t0)
     except ValueError as exc:
@@ -478,6 +495,7 @@ def loads_diagram(
         description=str(description),
         source=source,
         block_types=types,
+        mode=mode,
     )
 
 

@@ -194,6 +194,7 @@ def diagram_to_toml(
     record: list[str] | None = None,
     description: str = "",
     registry: BlockRegistry | None = None,
+    mode: str | None = None,
 ) -> str:
     """The diagram file text of ``diagram`` (see the module docstring).
 
@@ -209,6 +210,8 @@ def diagram_to_toml(
         The file's description.
     registry : BlockRegistry, optional
         Where block types are looked up (default :data:`default_registry`).
+    mode : {"normal", "accelerated"}, optional
+        ``[run] mode``; default: not written (the file runs in normal mode).
 
     Raises
     ------
@@ -227,6 +230,14 @@ def diagram_to_toml(
             f"t_end = {_value(float(t_end))}"]  # fmt: skip
     if record is not None:
         out.append(f"record = {_value(list(record))}")
+    if mode is not None:
+        from .diagram.core import RUN_MODES
+
+        if mode not in RUN_MODES:
+            raise ValueError(
+                f"mode must be one of {', '.join(repr(m) for m in RUN_MODES)}, got {mode!r}"
+            )
+        out.append(f"mode = {_value(mode)}")
     problems: list[str] = []
     for name, block in diagram.blocks.items():
         _block_lines(name, name, block, registry, out, problems)

@@ -64,17 +64,20 @@ from .blocks.faults import fault_window
 from .blocks.references import QuinticMove, SineWave
 from .constants import DURATION, STEP
 from .diagram import (
+    AccelerationError,
     Diagram,
     DivergenceError,
     NonFiniteSignalError,
     SimulationError,
     SimulationResult,
 )
+from .diagram.core import RUN_MODES as _DIAGRAM_RUN_MODES
 from .plants import Q0_HANGING, Q_REF
 from .traces import TRACE_COLUMNS, trace_array, write_trace
 
 __all__ = [
     "PLANTS",
+    "RUN_MODES",
     "SCENARIOS",
     "WEIGHT_LIMIT",
     "PayloadChangeFault",
@@ -83,7 +86,9 @@ __all__ = [
     "SensorDropoutFault",
     "StuckActuatorFault",
     "TorqueDisturbance",
+    "WeightCheck",
     "build_diagram",
+    "check_mode",
     "get_scenario",
     "noise_seed",
     "run_scenario",
@@ -93,6 +98,10 @@ __all__ = [
 
 #: Plants a scenario can run on.
 PLANTS = ("analytical", "fmu")
+
+#: How a scenario's diagram can be run (:meth:`Diagram.run`'s ``mode``): the Python master
+#: (``"normal"``, the default) or one compiled C loop (``"accelerated"``, analytical plant).
+RUN_MODES = _DIAGRAM_RUN_MODES
 
 #: Largest magnitude a learning controller's weight may reach before the run counts as
 #: diverged (dimensionless; the tuned controllers stay below 20 on every scenario).
@@ -311,21 +320,42 @@ def noise_seed(seed: int) -> int:
     return int(np.random.SeedSequence([int(seed), 1]).generate_state(1)[0])
 
 
-def weight_check(limit: float = WEIGHT_LIMIT) -> Any:
+class WeightCheck:
     """A :meth:`Diagram.watch` check of a learning controller's weights ``state["w"]``.
 
-    Returns None while every weight is finite with magnitude <= ``limit``; otherwise a
-    message naming the worst weight (joint and index) and its value.
+    Made by :func:`weight_check`. Calling it with a block returns None while every weight
+    is finite with magnitude <= :attr:`limit`, otherwise a message naming the worst weight
+    (joint and index) and its value. The accelerated run mode
+    (:mod:`nnpid_cosim.diagram.accelerate`) recognises it by its type and evaluates it on
+    all ticks at once from :attr:`limit`; any other check is called tick by tick.
+
+    Parameters
+    ----------
+    limit : float
+        Largest accepted weight magnitude (dimensionless: the weights are gains of the
+        normalised network, not angles).
     """
 
-    # sum(w^2) <= limit^2 bounds every |w| by the limit (one BLAS call, False for NaN and
-    # Inf); only when it fails is the largest |w| looked at
-    squared = limit * limit if 0.0 <= limit <= 1e150 else -1.0
+    __slots__ = ("_limit", "_squared")
 
-    def check(block: Block) -> str | None:
+    def __init__(self, limit: float = WEIGHT_LIMIT) -> None:
+        if isinstance(limit, bool) or not isinstance(limit, (int, float, np.floating)):
+            raise TypeError(f"weight_check: limit must be a number, got {limit!r}")
+        self._limit = float(limit)
+        # sum(w^2) <= limit^2 bounds every |w| by the limit (one BLAS call, False for NaN
+        # and Inf); only when it fails is the largest |w| looked at
+        self._squared = self._limit**2 if 0.0 <= self._limit <= 1e150 else -1.0
+
+    @property
+    def limit(self) -> float:
+        """The largest accepted weight magnitude (dimensionless; read-only)."""
+        return self._limit
+
+    def __call__(self, block: Block) -> str | None:
         w = block.state["w"]
-        if np.vdot(w, w) <= squared:
+        if np.vdot(w, w) <= self._squared:
             return None
+        limit = self._limit
         worst = float(np.max(np.abs(w)))
         if worst <= limit:  # False for NaN too
             return None
@@ -337,7 +367,18 @@ def weight_check(limit: float = WEIGHT_LIMIT) -> Any:
             f"= {value:.6g} (limit |w| <= {limit:g})"
         )
 
-    return check
+    def __repr__(self) -> str:
+        return f"weight_check(limit={self._limit:g})"
+
+
+def weight_check(limit: float = WEIGHT_LIMIT) -> WeightCheck:
+    """A :meth:`Diagram.watch` check of a learning controller's weights ``state["w"]``.
+
+    Returns a :class:`WeightCheck`: None while every weight is finite with magnitude <=
+    ``limit`` (dimensionless), otherwise a message naming the worst weight (joint and
+    index) and its value. The limit is the check's public, read-only ``limit`` attribute.
+    """
+    return WeightCheck(limit)
 
 
 def _plant_block(plant: str, scenario: Scenario, fmu_path: str | Path | None) -> Block:
@@ -555,19 +596,25 @@ def run_scenario(
     step: float = STEP,
     fmu_path: str | Path | None = None,
     controller_options: Mapping[str, Any] | None = None,
+    mode: str = "normal",
 ) -> ScenarioRun:
     """Run one scenario with one controller and return the traces.
 
     Parameters are those of :func:`build_diagram`, plus ``t_end`` (s; default the
-    scenario's, 5 s). A run that stops on a non-finite signal or on diverging controller
-    weights is returned with ``diverged=True``; one stopped by another block failure with
-    ``failed=True``; both with ``error``, ``error_record`` and the traces up to the
-    failure. A diagram that cannot run at all (bad settings, a step that does not divide
-    the end time or a sample period) raises.
+    scenario's, 5 s) and ``mode``, how the diagram is run (:data:`RUN_MODES`):
+    ``"normal"`` (default) the Python master, ``"accelerated"`` the whole closed loop as one
+    compiled C loop (:mod:`nnpid_cosim.diagram.accelerate`; the same traces, analytical
+    plant only: the FMU has no symbolic form). A run that stops on a non-finite signal or
+    on diverging controller weights is returned with ``diverged=True``; one stopped by
+    another block failure with ``failed=True``; both with ``error``, ``error_record`` and
+    the traces up to the failure. A diagram that cannot run at all (bad settings, a step that does not divide
+    the end time or a sample period) raises; in accelerated mode so does one with a block
+    that has no symbolic form (:class:`~nnpid_cosim.diagram.AccelerationError`, naming it).
     """
     scenario = get_scenario(scenario)
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
+    check_mode(mode, plant)
     t_end = scenario.t_end if t_end is None else float(t_end)
     name = controller if isinstance(controller, str) else type(controller).__name__
     diagram = build_diagram(
@@ -579,7 +626,7 @@ def run_scenario(
     diverged = failed = False
     error, error_record = None, None
     try:
-        result = diagram.run(t_end, record=record)
+        result = diagram.run(t_end, record=record, mode=mode)
     except SimulationError as exc:
         if exc.result is None:
             raise
@@ -593,6 +640,31 @@ def run_scenario(
         wall_time=float(getattr(result, "wall_time", 0.0)),
         controller_block=diagram.blocks["controller"], signals=result, **traces,
     )  # fmt: skip
+
+
+def check_mode(mode: str, plant: str = "analytical") -> str:
+    """``mode`` if a scenario on ``plant`` can run in it, else an error saying what is accepted.
+
+    Raises
+    ------
+    ValueError
+        ``mode`` is not one of :data:`RUN_MODES`.
+    AccelerationError
+        ``mode="accelerated"`` on the FMU plant (an FMU has no symbolic form).
+    """
+    if not isinstance(mode, str) or mode not in RUN_MODES:
+        raise ValueError(
+            f"unknown run mode {mode!r}; accepted: " + ", ".join(repr(m) for m in RUN_MODES)
+        )
+    if mode == "accelerated" and plant == "fmu":
+        raise AccelerationError(
+            [
+                "mode='accelerated' needs a symbolic (CasADi) form of every block; the block "
+                "'plant' (FMUBlock, the RobotArm4 FMU) has none: run plant='fmu' with "
+                "mode='normal', or the analytical plant in accelerated mode"
+            ]
+        )
+    return mode
 
 
 def with_overrides(scenario: str | Scenario, **changes: Any) -> Scenario:

@@ -15,6 +15,12 @@ column per recorded signal element, ``block.port`` for a scalar and ``block.port
 stdout carry the units). Scenario mode records the closed loop's ``reference.y``,
 ``plant.q``, ``controller.u``, ``disturbance.y`` (and ``sensor.y``, ... when present).
 ``--plot PNG`` draws every recorded signal, in both modes.
+
+``--mode accelerated`` (both modes; default: a diagram file's ``[run] mode``, else
+``normal``) runs the whole diagram as one compiled C loop (nnpid_cosim.diagram.accelerate:
+the same results; gcc compiles the loop on the first run of a diagram structure, 10-20 s
+with the arm, cached on disk after that). A diagram with a block that has no symbolic form
+(an FMU, a Python block) is refused in that mode with the block named, exit status 2.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..diagram.core import RUN_MODES
 from . import UsageError
 
 __all__ = ["add_arguments", "run"]
@@ -41,6 +48,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--t-end", type=float, metavar="T", help="end time in s (default: the file's t_end)"
     )
     parser.add_argument("--plot", type=Path, metavar="PNG", help="save a plot of the signals")
+    parser.add_argument(
+        "--mode", choices=RUN_MODES, default=None,
+        help="normal: the Python master; accelerated: the whole diagram as one compiled C "
+        "loop (same results; the first run of a structure compiles it). Default: the "
+        "file's [run] mode, else normal",
+    )  # fmt: skip
     scenario = parser.add_argument_group("scenario mode (instead of DIAGRAM.toml)")
     scenario.add_argument("--scenario", metavar="S", help="no-load, disturbance, max-load, ...")
     scenario.add_argument("--controller", metavar="C", help="pid, pid-tuned, nnpid, ...")
@@ -84,8 +97,9 @@ def _run_diagram(args: argparse.Namespace) -> int:
     except DiagramFileError as exc:
         raise UsageError(str(exc)) from None
     t_end = loaded.t_end if args.t_end is None else args.t_end
+    mode = loaded.mode if args.mode is None else args.mode
     try:
-        result = loaded.run(t_end)
+        result = loaded.run(t_end, mode=mode)
     except DiagramError as exc:
         raise UsageError(f"{args.diagram}: {exc}") from None
     except SimulationError as exc:
@@ -106,7 +120,7 @@ def _run_diagram(args: argparse.Namespace) -> int:
     title = loaded.description or str(args.diagram)
     print(
         f"{title}: {len(result.time) - 1} steps of {d.step:g} s, t = {d.t0:g} .. {t_end:g} s, "
-        f"{len(d.blocks)} blocks, wall time {result.wall_time:.3g} s"
+        f"{len(d.blocks)} blocks, wall time {result.wall_time:.3g} s{_mode_note(mode)}"
     )
     _final_values(result)
     if args.out is not None:
@@ -115,6 +129,19 @@ def _run_diagram(args: argparse.Namespace) -> int:
         print(f"wrote {args.out} ({len(result.signals)} signals, {len(result.time)} samples)")
     _plot(result, args.plot, title)
     return 0
+
+
+def _mode_note(mode: str) -> str:
+    """``""`` in normal mode; in accelerated mode what the run spent on its compiled loop."""
+    if mode != "accelerated":
+        return ""
+    from nnpid_cosim.diagram.accelerate import last_build
+
+    build = last_build()
+    if build.get("cached", True):
+        return ", accelerated mode (compiled loop reused)"
+    spent = build.get("build", 0.0) + build.get("generate", 0.0) + build.get("compile", 0.0)
+    return f", accelerated mode ({spent:.3g} s of it building the compiled loop)"
 
 
 def _final_values(result: Any) -> None:
@@ -143,7 +170,7 @@ def _run_scenario(args: argparse.Namespace) -> int:
     from nnpid_cosim.scenarios import run_scenario
 
     options: dict[str, Any] = {}
-    for key in ("plant", "seed", "t_end"):
+    for key in ("plant", "seed", "t_end", "mode"):
         if getattr(args, key) is not None:
             options[key] = getattr(args, key)
     try:
@@ -167,7 +194,8 @@ def _run_scenario(args: argparse.Namespace) -> int:
         for key in ("scenario", "controller", "plant", "seed")
         if hasattr(outcome, key)
     )
-    print(f"{summary}: wall time {getattr(outcome, 'wall_time', float('nan')):.3g} s")
+    wall = getattr(outcome, "wall_time", float("nan"))
+    print(f"{summary}: wall time {wall:.3g} s{_mode_note(options.get('mode', 'normal'))}")
     if signals is not None:
         _final_values(signals)
     if args.out is not None:

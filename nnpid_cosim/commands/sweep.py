@@ -6,7 +6,9 @@ combination is one run with the metrics of reproduce (per joint). Finished runs 
 a Parquet store in --out as they finish; after an interruption, rerun with --resume to do
 only the missing runs. At the end: summary.md and summary.csv (median, 5th and 95th
 percentile and worst case of each metric per controller and condition) and figures/.
-Runs go to a local process pool (--jobs) or to a Dask cluster (--scheduler). Exit status
+Runs go to a local process pool (--jobs) or to a Dask cluster (--scheduler). --mode
+accelerated (or ``[run] mode`` in the spec) runs each closed loop as one compiled C loop:
+the same results, compiled once per loop structure (10-20 s of gcc, cached on disk). Exit status
 1 when a run failed or runs are missing, 130 when interrupted (finished runs are kept).
 """
 
@@ -16,6 +18,8 @@ import argparse
 import os
 import sys
 from pathlib import Path
+
+from ..diagram.core import RUN_MODES
 
 __all__ = ["add_arguments", "run"]
 
@@ -48,6 +52,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--flush-seconds", type=float, default=5.0, metavar="S",
         help="write finished runs to the store at least every S seconds (default 5)",
     )  # fmt: skip
+    parser.add_argument(
+        "--mode", choices=RUN_MODES, default=None,
+        help="run every closed loop in this mode, overriding the spec's [run] mode: normal "
+        "(the Python master) or accelerated (one compiled C loop per run, the same results; "
+        "compiled once per structure)",
+    )  # fmt: skip
     parser.add_argument("--no-progress", action="store_true", help="no progress on stderr")
 
 
@@ -64,7 +74,8 @@ def _plan(spec, configs) -> str:  # noqa: ANN001 - SweepSpec, list of RunConfig
         + (f" x {spec.samples} random draws" if spec.random else "")
         + "".join(f"; {k.split('.')[0]} also x {len(v)} {k}" for k, v in spec.grid.items()
                   if "." in k),
-        f"  {spec.plant} plant, {spec.t_end:g} s per run; scenarios: {', '.join(spec.scenarios)}",
+        f"  {spec.plant} plant, {spec.t_end:g} s per run, {spec.mode} mode; scenarios: "
+        + ", ".join(spec.scenarios),
     ]  # fmt: skip
     for var, values in spec.grid.items():
         lines.append(f"  grid   {spec.variable_label(var)}: {list(values)}")
@@ -88,6 +99,15 @@ def run(args: argparse.Namespace) -> int:
         spec = load_spec(args.spec)
     except SpecError as exc:
         raise UsageError(str(exc)) from None
+    if args.mode is not None and args.mode != spec.mode:
+        from dataclasses import replace
+
+        from ..sweep.spec import mode_problem
+
+        problem = mode_problem(args.mode, spec.plant)
+        if problem:
+            raise UsageError(f"--mode {args.mode}: {problem}")
+        spec = replace(spec, mode=args.mode)
     if args.dry_run:
         print(_plan(spec, expand(spec)))
         return 0

@@ -316,14 +316,14 @@ def _pointer(a: np.ndarray):
 
 
 def _weight_limit(check: Any) -> float | None:
-    """The limit of a :func:`nnpid_cosim.scenarios.weight_check` check, None for any other."""
-    from nnpid_cosim.scenarios import weight_check
+    """The limit of a :class:`~nnpid_cosim.scenarios.WeightCheck` (its public ``limit``),
+    None for any other check (a subclass that redefines the call included): those are
+    called tick by tick."""
+    from nnpid_cosim.scenarios import WeightCheck
 
-    code = getattr(check, "__code__", None)
-    if code is None or code is not weight_check().__code__ or check.__closure__ is None:
+    if not isinstance(check, WeightCheck) or type(check).__call__ is not WeightCheck.__call__:
         return None
-    cells = dict(zip(code.co_freevars, check.__closure__, strict=True))
-    return float(cells["limit"].cell_contents) if "limit" in cells else None
+    return float(check.limit)
 
 
 class _AcceleratedRun(_Run):

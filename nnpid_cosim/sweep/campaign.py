@@ -292,6 +292,16 @@ def run_campaign(
                 "match them bit for bit",
                 file=notices,
             )
+        stored_modes = store.modes() if done else set()
+        mixed = stored_modes - {c.mode for c in configs}
+        if mixed:
+            print(
+                f"sweep: note: {root} holds runs computed in {' and '.join(sorted(mixed))} "
+                f"mode; this session runs {' and '.join(sorted({c.mode for c in configs}))} "
+                "mode. They are not run again: the modes give the same results bit for bit "
+                "on the arm's loops (each run's mode is in the store's `mode` column)",
+                file=notices,
+            )
         todo = [c for c in configs if c.run_id not in done]
         skipped = len(configs) - len(todo)
         views = None
@@ -404,6 +414,7 @@ def _write_session(root: Path, spec: SweepSpec, outcome: SweepResult, jobs: int)
         "spec": spec.source,
         "engine": outcome.engine,
         "jobs": jobs,
+        "mode": spec.mode,
         "machine": {
             "host": socket.gethostname(),
             "platform": platform.platform(),

@@ -65,6 +65,14 @@ class RunConfig:
         Fault fields of the :class:`~nnpid_cosim.scenarios.Scenario` to set
         (``sensor_dropout``, ``stuck_actuator``, ``payload_change``), sorted by name; in the
         identity when given.
+    mode : str
+        How the run is run (``"normal"`` or ``"accelerated"``, see
+        :func:`~nnpid_cosim.scenarios.run_scenario`). Not in the identity: both modes give
+        the same result bit for bit on the analytical arm's loops (the same generated C of
+        the arm's step and the controllers' laws, at the same sample times;
+        ``tests/test_sweep_modes.py``), so a run done in one mode is not run again in the
+        other. It is stored with the run (the store's ``mode`` column), and resuming runs of
+        one mode in the other says so.
     """
 
     controller: str
@@ -85,6 +93,7 @@ class RunConfig:
     fmu_sha256: str | None = None
     sample: int = -1
     faults: tuple[tuple[str, Any], ...] = ()
+    mode: str = "normal"
 
     def identity(self) -> dict[str, Any]:
         """The configuration that determines the result (JSON-able)."""
@@ -189,6 +198,7 @@ def make_config(
     conditions: dict[str, float] | None = None,
     faults: dict[str, Any] | None = None,
     sample: int = -1,
+    mode: str = "normal",
 ) -> RunConfig:
     """One run of a registered scenario with a registered controller.
 
@@ -219,19 +229,23 @@ def make_config(
         ``payload_change``).
     sample : int
         Index of the random draw (-1: none).
+    mode : {"normal", "accelerated"}
+        How the run is run (:attr:`RunConfig.mode`; not in its identity).
 
     Raises
     ------
     ValueError
-        An unknown scenario, controller, plant or variable.
+        An unknown scenario, controller, plant, variable or mode, or the accelerated mode
+        on the FMU plant.
     """
     from ..controllers import controller_settings
-    from ..scenarios import PLANTS, TorqueDisturbance, get_scenario
+    from ..scenarios import PLANTS, TorqueDisturbance, check_mode, get_scenario
 
     base = get_scenario(scenario)
     stored = controller_settings(controller)
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
+    check_mode(mode, plant)
     values = dict(conditions or {})
     unknown = [k for k in values if k not in VARIABLES]
     if unknown:
@@ -278,6 +292,7 @@ def make_config(
         fmu_sha256=None if plant != "fmu" else fmu_sha256,
         sample=sample,
         faults=tuple(sorted((faults or {}).items())),
+        mode=mode,
     )
 
 
@@ -317,6 +332,7 @@ def expand(spec: SweepSpec) -> list[RunConfig]:
                             scen_name, ctrl, int(seed), plant=spec.plant, t_end=spec.t_end,
                             fmu_path=fmu_path, fmu_sha256=fmu_sha, controller_options=options,
                             conditions=conditions, sample=index if sampled else -1,
+                            mode=spec.mode,
                         )  # fmt: skip
                         run_id = config.run_id
                         if run_id not in seen:

@@ -54,6 +54,7 @@ __all__ = [
     "SweepSpec",
     "load_spec",
     "loads_spec",
+    "mode_problem",
 ]
 
 _TOP_KEYS = (
@@ -68,7 +69,7 @@ _TOP_KEYS = (
     "random",
     "summary",
 )
-_RUN_KEYS = ("t_end", "plant", "fmu", "traces")
+_RUN_KEYS = ("t_end", "plant", "fmu", "traces", "mode")
 _SUMMARY_KEYS = ("metrics", "joints")
 #: the tables of variables, in the order a variable's values are looked up
 _VARIABLE_TABLES = ("fixed", "grid", "random")
@@ -178,8 +179,8 @@ def _unknown_keys(table: Mapping[str, Any], accepted: Sequence[str], where: str,
 
 def _parse_run(
     run: Mapping[str, Any], loc: _Locator, base_dir: str | os.PathLike | None
-) -> tuple[float, str, str | None, bool]:
-    """``(t_end, plant, fmu_path, traces)`` of ``[run]``."""
+) -> tuple[float, str, str | None, bool, str]:
+    """``(t_end, plant, fmu_path, traces, mode)`` of ``[run]``."""
     from ..scenarios import PLANTS
 
     _unknown_keys(run, _RUN_KEYS, "run", loc)
@@ -206,7 +207,24 @@ def _parse_run(
     traces = run.get("traces", False)
     if not isinstance(traces, bool):
         raise loc.error("traces must be true or false", ("run",), ("traces",))
-    return float(t_end), plant, fmu_path, traces
+    mode = run.get("mode", "normal")
+    problem = mode_problem(mode, plant)
+    if problem:
+        raise loc.error(problem, ("run",), ("mode",))
+    return float(t_end), plant, fmu_path, traces, mode
+
+
+def mode_problem(mode: Any, plant: str) -> str | None:
+    """Why the runs of a sweep on ``plant`` cannot run in ``mode`` (None: they can)."""
+    from ..scenarios import RUN_MODES, check_mode
+
+    if not isinstance(mode, str) or mode not in RUN_MODES:
+        return f"unknown run mode {mode!r}; accepted: {_accepted(RUN_MODES)}"
+    try:
+        check_mode(mode, plant)
+    except ValueError as exc:
+        return f'mode = "{mode}" cannot run plant = "{plant}": {exc}'
+    return None
 
 
 # ---- [fixed], [grid], [random] --------------------------------------------------------------
@@ -474,7 +492,7 @@ def loads_spec(
         if key in doc and not isinstance(doc[key], str):
             raise loc.error(f"`{key}` must be a string", (), (key,))
     name = doc.get("name") or (Path(source).stem if source != "<string>" else "sweep")
-    t_end, plant, fmu_path, traces = _parse_run(_table(doc, "run", loc), loc, base_dir)
+    t_end, plant, fmu_path, traces, mode = _parse_run(_table(doc, "run", loc), loc, base_dir)
     raw = {key: _table(doc, key, loc) for key in _VARIABLE_TABLES}
     fixed = _parse_fixed(raw["fixed"], loc, controllers)
     grid = _parse_grid(raw["grid"], loc, controllers)
@@ -491,6 +509,7 @@ def loads_spec(
         plant=plant,
         fmu_path=fmu_path,
         traces=traces,
+        mode=mode,
         fixed=fixed,
         grid=grid,
         random=random,

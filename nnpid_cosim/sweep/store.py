@@ -140,6 +140,19 @@ class ResultStore:
                 )
         return versions
 
+    def modes(self) -> set[str]:
+        """The run modes (``"normal"``, ``"accelerated"``) of the stored results; results
+        written before the store had a ``mode`` column count as ``"normal"``."""
+        modes: set[str] = set()
+        for part in self._parts(self.results_dir):
+            _, pq = _pyarrow()
+            if "mode" in pq.read_schema(part).names:
+                column = pq.read_table(part, columns=["mode"])["mode"]
+                modes.update(m or "normal" for m in column.unique().to_pylist())
+            else:
+                modes.add("normal")
+        return modes
+
     def read_results(self) -> Any:
         """Every stored result row as one ``pyarrow.Table`` (None when there is none).
 
@@ -198,6 +211,7 @@ class ResultStore:
             "disturbance_start": config.disturbance_start,
             "disturbance_duration": config.disturbance_duration,
             "noise_sigma_deg": config.noise_sigma_deg,
+            "mode": config.mode,
             "controller_options": json.dumps(_jsonable(options), sort_keys=True),
             "faults": json.dumps(_jsonable(dict(config.faults)), sort_keys=True)
             if config.faults
@@ -255,6 +269,7 @@ class ResultStore:
             ("sample", pa.int64()),
         ]
         fields += [(v, pa.float64()) for v in VARIABLES]
+        fields += [("mode", pa.string())]
         fields += [("controller_options", pa.string()), ("faults", pa.string())]
         fields += [
             (c, pa.float64() if self.numeric.get(c) else pa.string()) for c in self.setting_columns

@@ -133,6 +133,10 @@ class SweepSpec:
         The FMU (absolute) for ``plant="fmu"``; None: the project's RobotArm4.fmu.
     traces : bool
         Write every run's trace.
+    mode : str
+        How every run is run: ``"normal"`` (the Python master) or ``"accelerated"`` (one
+        compiled C loop per run, the same results; :func:`nnpid_cosim.scenarios.run_scenario`).
+        Not part of a run's identity (see :class:`~nnpid_cosim.sweep.RunConfig`).
     fixed : dict
         Variable -> value for every run; controller settings as ``"<controller>.<name>"``.
     grid : dict
@@ -162,6 +166,7 @@ class SweepSpec:
     plant: str = "analytical"
     fmu_path: str | None = None
     traces: bool = False
+    mode: str = "normal"
     fixed: dict[str, Any] = field(default_factory=dict)
     grid: dict[str, tuple[Any, ...]] = field(default_factory=dict)
     random: dict[str, tuple[str, tuple[Any, ...]]] = field(default_factory=dict)

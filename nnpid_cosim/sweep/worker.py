@@ -168,6 +168,7 @@ def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
                 step=STEP,
                 fmu_path=config.fmu_path,
                 controller_options=dict(config.controller_options),
+                mode=config.mode,
             )
             trace = trace_array(run) if with_trace else None
             if getattr(run, "failed", False):  # a block failed part-way: no metrics
