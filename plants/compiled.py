@@ -6,11 +6,16 @@ code-generated once, compiled with the system C compiler into a cache folder (ke
 hash of the generated source, so a changed model recompiles), loaded with :mod:`ctypes`,
 and called with pointers into preallocated numpy buffers.
 
-Cache folder: ``$NNPID_COSIM_CACHE`` if set, else ``~/.cache/nnpid-cosim``.
+Cache folder: ``$NNPID_COSIM_CACHE`` if set, else ``~/.cache/nnpid-cosim``. Several
+processes may share it (the workers of a sweep): a library is compiled in a temporary
+folder beside its final name and renamed into place (atomic, so no process ever loads half
+a file), and an exclusive lock on ``<library>.lock`` makes a process that needs a library
+another one is compiling wait for it instead of compiling it a second time.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import os
@@ -122,8 +127,7 @@ class CompiledFunction:
         digest = hashlib.sha256(key.encode()).hexdigest()[:16]
         folder = Path(directory) if directory is not None else cache_dir()
         library = folder / f"{self.name}_{digest}.so"
-        if not library.exists():
-            self._compile(source, library, optimization)
+        _build_once(source, library, optimization)
         self.library_path = library
         self._lib = ctypes.CDLL(str(library))
         self._function = function
@@ -267,6 +271,43 @@ class VirtualMachineFunction:
         return self.evaluate()
 
 
+@contextlib.contextmanager
+def _exclusive(path: Path):
+    """An exclusive ``flock`` on ``path`` (created) while the block runs; no lock where
+    there is no ``fcntl`` (not POSIX) or the file system refuses one."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    with open(path, "a+b") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX)
+        except OSError:  # pragma: no cover - a file system without locks: rename still atomic
+            yield
+            return
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _build_once(source: str, library: Path, optimization: str) -> None:
+    """Compile ``source`` into ``library`` unless it is there, once across processes.
+
+    The check is repeated under the lock ``<library>.lock``: of two processes missing the
+    same library, one compiles it and the other, blocked on the lock meanwhile, finds it.
+    The write itself is atomic (:meth:`CompiledFunction._compile`: a temporary file renamed),
+    so a process that does not take the lock never sees half a library either.
+    """
+    if library.exists():
+        return
+    library.parent.mkdir(parents=True, exist_ok=True)
+    with _exclusive(library.with_name(library.name + ".lock")):
+        if not library.exists():
+            CompiledFunction._compile(source, library, optimization)
+
+
 def generate_source(function: ca.Function) -> str:
     """The C source CasADi generates for ``function`` (and the functions it calls)."""
     return CompiledFunction._generate(function)
@@ -294,8 +335,7 @@ def compile_source(
     digest = hashlib.sha256(key.encode()).hexdigest()[:16]
     folder = Path(directory) if directory is not None else cache_dir()
     library = folder / f"{name}_{digest}.so"
-    if not library.exists():
-        CompiledFunction._compile(source, library, optimization)
+    _build_once(source, library, optimization)
     return library
 
 
