@@ -96,7 +96,7 @@ def test_unknown_top_level_and_run_keys_list_the_accepted_keys():
         "run, blocks"
     )
     msg = error_of(MINIMAL.replace("step = 0.01", "dt = 0.01"))
-    assert msg == "d.toml:4: unknown key 'dt' in [run]; accepted: step, t_end, t0, record"
+    assert msg == "d.toml:4: unknown key 'dt' in [run]; accepted: step, t_end, t0, record, mode"
 
 
 def test_missing_things_are_named():

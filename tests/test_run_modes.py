@@ -195,7 +195,7 @@ _C_SOURCE = "double twice(double x) { return 2.0 * x; }\n"
 
 
 def test_a_library_is_written_under_a_temporary_name_and_renamed(tmp_path, monkeypatch):
-    import plants.compiled as compiled
+    import nnpid_cosim.plants.compiled as compiled
 
     real_run = subprocess.run
     seen = {}
@@ -222,7 +222,7 @@ def test_a_library_is_written_under_a_temporary_name_and_renamed(tmp_path, monke
 
 
 def test_a_failed_compile_leaves_no_library(tmp_path, monkeypatch):
-    import plants.compiled as compiled
+    import nnpid_cosim.plants.compiled as compiled
 
     def half_a_library(command, **kwargs):
         Path(command[command.index("-o") + 1]).write_bytes(b"\x7fELF half")  # then it fails
@@ -236,7 +236,7 @@ def test_a_failed_compile_leaves_no_library(tmp_path, monkeypatch):
 
 
 def test_two_builders_of_one_library_compile_it_once(tmp_path, monkeypatch):
-    import plants.compiled as compiled
+    import nnpid_cosim.plants.compiled as compiled
 
     real_run = subprocess.run
     calls = []
