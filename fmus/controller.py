@@ -13,9 +13,14 @@ glue shared with ``RobotArm4``. The variables:
 - parameters: every numeric setting of the law with its unit and range (a setting named like
   an input or output is renamed: the PID's ``kp_gain[1]``, CKF-NNPID's ``r_setting``); for
   the learning
-  laws the initial weights ``w0[1..n]`` (those of ``--seed``, joint-major: ``w0[6 (j-1) +
-  i]`` is weight i of joint j) and ``weight_limit`` (|w| above it, or a non-finite weight,
+  laws the initial weights ``w0[1..n]`` (those of the build seed, joint-major: ``w0[6 (j-1)
+  + i]`` is weight i of joint j) and ``weight_limit`` (|w| above it, or a non-finite weight,
   stops the run with an error, as :func:`~nnpid_cosim.scenarios.weight_check` does).
+
+The build seed is :data:`DEFAULT_SEED` unless another is given, so the same command builds
+the same FMU; a learning law's FMU records its seed in the model description ("initial
+weights w0 from seed N", read back by :func:`recorded_seed`). Fresh random weights are an
+explicit choice: :func:`random_seed` draws a seed, which is then recorded like any other.
 
 Semantics are those of the Python block: one sample every ``ts`` (the parameter, default the
 law's sample period, also the DefaultExperiment step); direct feedthrough (after r and y are
@@ -27,6 +32,10 @@ from __future__ import annotations
 
 import math
 import re
+import secrets
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree
 
 import casadi as ca
 import numpy as np
@@ -35,13 +44,25 @@ from .generate import FmuRecipe
 from .table import UNITS, FmuVariable, ModelTable, assign_slots, real
 
 __all__ = [
+    "DEFAULT_SEED",
     "UNIT_NAMES",
     "controller_identifier",
     "controller_recipe",
     "controller_table",
     "fmu_unit",
     "parameter_name",
+    "random_seed",
+    "recorded_seed",
 ]
+
+#: Seed of a controller FMU's initial weights when none is given (``build-fmu --controller``
+#: without ``--seed``, :func:`controller_recipe` without ``seed``). Deliberately neither an
+#: evaluation seed (100-119) nor a tuning seed (0-4): an FMU handed around is not one of the
+#: runs the results were computed or tuned on.
+DEFAULT_SEED: int = 1000
+#: The text that records the seed in a learning law's model description.
+_SEED_TEXT = "initial weights w0 from seed {seed}"
+_SEED_RE = re.compile(r"initial weights w0 from seed (\d+)\b")
 
 #: Law unit text -> FMU unit name (a key of :data:`~nnpid_cosim.fmus.table.UNITS`).
 UNIT_NAMES = {
@@ -76,7 +97,7 @@ def fmu_unit(unit: str) -> str:
     return UNIT_NAMES.get(unit, unit)
 
 
-def _rows(law, weight_limit: float) -> list[FmuVariable]:
+def _rows(law, weight_limit: float, seed: int | None) -> list[FmuVariable]:
     rows: list[FmuVariable] = []
     for base, text in (("r", "reference angle"), ("y", "measured angle")):
         for j in range(4):
@@ -151,7 +172,7 @@ def _rows(law, weight_limit: float) -> list[FmuVariable]:
                     "w0",
                     "PARAMETER",
                     f"initial weight {k % per_joint + 1} of joint {k // per_joint + 1} "
-                    "(default: those of the seed the FMU was built with)",
+                    f"(default: {_seed_phrase(seed)})",
                     start=float(w0[k]),
                 )  # fmt: skip
             )
@@ -197,9 +218,19 @@ def _weights(law) -> tuple[int, int]:
     return 0, 0
 
 
-def controller_table(law, model_identifier: str, weight_limit: float) -> ModelTable:
-    """The :class:`ModelTable` of a controller FMU made from ``law``."""
-    variables = assign_slots(_rows(law, weight_limit))
+def _seed_phrase(seed: int | None) -> str:
+    return "those of the build seed" if seed is None else f"from seed {seed}"
+
+
+def controller_table(
+    law, model_identifier: str, weight_limit: float, seed: int | None = None
+) -> ModelTable:
+    """The :class:`ModelTable` of a controller FMU made from ``law``.
+
+    ``seed`` is the seed ``law``'s initial weights were drawn with; a law with weights
+    records it in the model description (``"initial weights w0 from seed N"``).
+    """
+    variables = assign_slots(_rows(law, weight_limit, seed))
     by_name = {v.name: v for v in variables}
     f = law.function
     outputs: dict[str, list[str] | None] = {}
@@ -215,10 +246,15 @@ def controller_table(law, model_identifier: str, weight_limit: float) -> ModelTa
     w_offset, w_size = _weights(law)
     p_names = [q.name for q in law.parameters]
     ts = law.sample_period
+    description = (
+        f"nnpid-cosim controller {law.name!r} for the 4-joint arm: one sample every "
+        f"ts = {ts:g} s, direct feedthrough from r and y to u"
+    )
+    if w_size and seed is not None:
+        description += "; " + _SEED_TEXT.format(seed=seed)
     return ModelTable(
         model_identifier=model_identifier,
-        description=f"nnpid-cosim controller {law.name!r} for the 4-joint arm: one sample "
-        f"every ts = {ts:g} s, direct feedthrough from r and y to u",
+        description=description,
         variables=variables,
         model_exchange=False,
         output_dependencies=outputs,
@@ -239,13 +275,13 @@ def controller_table(law, model_identifier: str, weight_limit: float) -> ModelTa
             "r": "reference angles of joints 1-4",
             "y": "measured joint angles of joints 1-4",
             "u": "drive commands of joints 1-4 (direct feedthrough)",
-            "w0": "initial weights, joint-major (default: those of the build seed)",
+            "w0": f"initial weights, joint-major (default: {_seed_phrase(seed)})",
         },
     )
 
 
 def controller_recipe(
-    name: str, seed: int | None = None, *, weight_limit: float | None = None, **overrides
+    name: str, seed: int = DEFAULT_SEED, *, weight_limit: float | None = None, **overrides
 ) -> FmuRecipe:
     """The recipe of the controller FMU of a registered controller.
 
@@ -253,22 +289,40 @@ def controller_recipe(
     ----------
     name : str
         A name of :data:`~nnpid_cosim.controllers.CONTROLLERS`.
-    seed : int or None
-        Seed of the initial weights (the same as the Python block with that seed).
+    seed : int
+        Seed of the initial weights, >= 0 (the same as the Python block with that seed;
+        default :data:`DEFAULT_SEED`, so the same call gives the same FMU). A law with
+        weights records it in the model description. Fresh random weights:
+        ``seed=random_seed()``.
     weight_limit : float, optional
         Default of the ``weight_limit`` parameter (default
         :data:`~nnpid_cosim.scenarios.WEIGHT_LIMIT`).
     **overrides
         Settings replacing the registered ones, as for ``make_controller``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown controller, or a seed that is not an int >= 0 (``None`` included:
+        the FMU must say which weights it holds).
     """
     from nnpid_cosim.controllers import CONTROLLERS, controller_law
     from nnpid_cosim.scenarios import WEIGHT_LIMIT
 
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; accepted: {', '.join(CONTROLLERS)}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(
+            f"seed must be an int >= 0, got {seed!r} (default {DEFAULT_SEED}; fresh random "
+            "weights: seed=random_seed())"
+        )
+    seed = int(seed)
     law = controller_law(name, seed=seed, **overrides)
     table = controller_table(
-        law, controller_identifier(name), WEIGHT_LIMIT if weight_limit is None else weight_limit
+        law,
+        controller_identifier(name),
+        WEIGHT_LIMIT if weight_limit is None else weight_limit,
+        seed=seed,
     )
     x, r, y, p = (ca.MX.sym(n, law.function.size1_in(i)) for i, n in enumerate("xryp"))
     step = ca.Function(
@@ -276,3 +330,31 @@ def controller_recipe(
         ["x", "r", "y", "p"], ["x_next", "u", "diag"],
     )  # fmt: skip
     return FmuRecipe(table, (step,), "controller_model.c")
+
+
+def random_seed() -> int:
+    """A fresh seed in [0, 2**32) from the operating system's entropy (``secrets``), for
+    fresh random initial weights that are still recorded, hence rebuildable."""
+    return secrets.randbelow(2**32)
+
+
+def recorded_seed(path: str | Path) -> int | None:
+    """The seed recorded in the model description of the controller FMU at ``path``.
+
+    Returns ``None`` when the FMU records none (a law without weights, or an FMU not built
+    by :func:`controller_recipe`).
+
+    Raises
+    ------
+    ValueError
+        If ``path`` is not an FMU (a zip file with ``modelDescription.xml``).
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            root = ElementTree.fromstring(archive.read("modelDescription.xml"))
+    except (zipfile.BadZipFile, KeyError, ElementTree.ParseError) as exc:
+        raise ValueError(
+            f"{str(path)!r} is not an FMU (no readable modelDescription.xml): {exc}"
+        ) from exc
+    match = _SEED_RE.search(root.get("description", ""))
+    return int(match[1]) if match else None

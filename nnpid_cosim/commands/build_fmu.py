@@ -6,7 +6,13 @@ FMI 3.0 (arrays, ``binaries/x86_64-linux``) instead of the default FMI 2.0. Defa
 ``fmus/build/`` in a source checkout, else the user cache folder (``$NNPID_COSIM_CACHE/fmus``,
 default ``~/.cache/nnpid-cosim/fmus``); FMI 3.0 FMUs in its subfolder ``fmi3/``. Progress
 goes to stderr when it is a terminal, the path to stdout. With ``--if-stale`` nothing is
-rebuilt when the FMU is newer than every file it is generated from.
+rebuilt when the FMU is newer than every file it is generated from (and, for a controller,
+was built with the same seed).
+
+A controller FMU's initial weights come from ``--seed N``, by default
+:data:`~nnpid_cosim.fmus.controller.DEFAULT_SEED` (1000), so the same command builds the
+same FMU; ``--seed random`` draws a fresh seed. The seed is recorded in the FMU's model
+description and printed on stderr.
 """
 
 from __future__ import annotations
@@ -45,16 +51,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--seed",
-        type=int,
+        type=_seed,
         default=None,
         metavar="N",
-        help="seed of a controller's initial weights (its w0 parameters; with --controller)",
+        help="seed of a controller's initial weights (its w0 parameters; with --controller): "
+        "an int >= 0 (default 1000, so the same command builds the same FMU) or 'random' "
+        "(a fresh seed, recorded in the FMU like any other)",
     )
     parser.add_argument(
         "--if-stale",
         action="store_true",
         help="build only when the FMU is missing or older than its sources",
     )
+
+
+def _seed(text: str) -> int | str:
+    """``--seed``: an int >= 0, or ``"random"``."""
+    if text == "random":
+        return text
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an int >= 0 or 'random', got {text!r}")
+    return value
 
 
 def _progress(start: float, stream=None):
@@ -84,21 +105,57 @@ def run(args: argparse.Namespace) -> int:
         out = args.out or default_fmu_path(fmi_version=args.fmi_version)
     else:
         from nnpid_cosim.controllers import CONTROLLERS
-        from nnpid_cosim.fmus.controller import controller_identifier, controller_recipe
+        from nnpid_cosim.fmus.controller import (
+            DEFAULT_SEED,
+            controller_identifier,
+            controller_recipe,
+            random_seed,
+        )
 
         if args.controller not in CONTROLLERS:
             raise UsageError(
                 f"unknown controller {args.controller!r}; accepted: {', '.join(CONTROLLERS)}"
             )
+        if args.seed == "random" and args.if_stale:
+            raise UsageError(
+                "--seed random draws new weights on every build: it cannot be combined with "
+                "--if-stale (give --seed N to keep an FMU built with seed N)"
+            )
+        if args.seed is None:
+            seed, origin = DEFAULT_SEED, "the default; --seed N for others"
+        elif args.seed == "random":
+            seed, origin = random_seed(), "drawn by --seed random"
+        else:
+            seed, origin = args.seed, "--seed"
         ident = controller_identifier(args.controller)
-        out = args.out or default_fmu_path(ident, args.fmi_version)
-        if not (args.if_stale and not is_stale(out)):
-            say(f"making the control law of {args.controller} (seed {args.seed})")
-            recipe = controller_recipe(args.controller, seed=args.seed)
-    if args.if_stale and not is_stale(out):
+        out = Path(args.out or default_fmu_path(ident, args.fmi_version))
+        kept = args.if_stale and not is_stale(out) and _recorded_seed(out) in (None, seed)
+        if kept:
+            weights = _recorded_seed(out) is not None
+        else:
+            say(f"making the control law of {args.controller} (seed {seed})")
+            recipe = controller_recipe(args.controller, seed=seed)
+            weights = any(v.name == "w0[1]" for v in recipe.table.variables)
+        if weights:
+            print(f"{out.name}: initial weights w0 from seed {seed} ({origin})", file=sys.stderr)
+        elif args.seed is not None:
+            print(f"{out.name}: {args.controller} has no random initial state: the seed "
+                  "changes nothing", file=sys.stderr)  # fmt: skip
+    if recipe is None and args.if_stale and not is_stale(out):
         say(f"{Path(out).name} is up to date")
     else:
         build_fmu(out, fmi_version=args.fmi_version, recipe=recipe, progress=say)
         say("done")
     print(Path(out).resolve())
     return 0
+
+
+def _recorded_seed(path: Path) -> int | str | None:
+    """The seed recorded in the controller FMU at ``path``, ``None`` if it records none,
+    ``"unreadable"`` if it is not an FMU (it is then rebuilt)."""
+    from nnpid_cosim.fmus.controller import recorded_seed
+
+    try:
+        return recorded_seed(path)
+    except ValueError:
+        return "unreadable"
