@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from .atomic import atomic_write_text
 from .statistics import ALPHA, holm
 from .tables import CONTROLLER_LABELS, METRIC_COLUMNS, summarize
 
@@ -452,13 +453,14 @@ def write_claims(
     variant_metrics: Sequence[Mapping[str, Any]] = (),
     seeds_text: str = "",
 ) -> tuple[Path, Path]:
-    """Write ``claims.md`` and ``claims.json`` (the verdicts and rows) into ``out_dir``."""
+    """Write ``claims.md`` and ``claims.json`` (the verdicts and rows) into ``out_dir``, each
+    atomically."""
     out = Path(out_dir)
     md = out / "claims.md"
-    md.write_text(
+    atomic_write_text(
+        md,
         claims_markdown(results, metrics, variant_metrics=variant_metrics, seeds_text=seeds_text),
-        encoding="utf-8",
     )
     js = out / "claims.json"
-    js.write_text(json.dumps(_jsonable([asdict(r) for r in results]), indent=1))
+    atomic_write_text(js, json.dumps(_jsonable([asdict(r) for r in results]), indent=1))
     return md, js

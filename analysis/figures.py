@@ -32,6 +32,7 @@ import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from .atomic import atomic_path  # noqa: E402
 from .tables import CONTROLLER_LABELS  # noqa: E402
 
 __all__ = [
@@ -362,12 +363,14 @@ def _panel_figure(
 
 
 def save_figure(fig: Figure, stem: str | os.PathLike[str], *, dpi: int = 130) -> list[Path]:
-    """Write ``fig`` as ``stem.png`` and ``stem.pdf`` (:data:`FIGURE_FORMATS`) and close it."""
+    """Write ``fig`` as ``stem.png`` and ``stem.pdf`` (:data:`FIGURE_FORMATS`), each
+    atomically (a file is complete or absent), and close it."""
     paths = []
     try:
         for fmt in FIGURE_FORMATS:
             path = Path(f"{stem}.{fmt}")
-            fig.savefig(path, dpi=dpi if fmt == "png" else None)
+            with atomic_path(path) as tmp:
+                fig.savefig(tmp, format=fmt, dpi=dpi if fmt == "png" else None)
             paths.append(path)
     finally:
         plt.close(fig)

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from .atomic import atomic_path, atomic_write_text
 from .claims import evaluate_claims, write_claims
 from .statistics import COMPARISON_COLUMNS, comparison_rows
 from .tables import COLUMNS, CONTROLLER_LABELS, METRIC_COLUMNS, build_table1, load_metrics
@@ -59,7 +60,7 @@ def _fmt(value: object) -> object:
 def write_comparisons(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[str]) -> Path:
     """Write comparison rows with exactly the columns :data:`COMPARISON_COLUMNS`."""
     path = Path(path)
-    with path.open("w", newline="", encoding="utf-8") as fh:
+    with atomic_path(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(COMPARISON_COLUMNS))
         writer.writeheader()
         for row in rows:
@@ -84,7 +85,10 @@ def variant_metrics(
         out["controller"] = names[row["run_id"]]
         out["diverged"] = bool(row.get("diverged", row.get("status") == "diverged"))
         rows.append(out)
-    with (root / "metrics.csv").open("w", newline="", encoding="utf-8") as fh:
+    with (
+        atomic_path(root / "metrics.csv") as tmp,
+        tmp.open("w", newline="", encoding="utf-8") as fh,
+    ):
         writer = csv.DictWriter(fh, fieldnames=list(COLUMNS))
         writer.writeheader()
         for row in rows:
@@ -258,6 +262,10 @@ def write_outputs(
 ) -> dict[str, Path]:
     """Write the tables, comparisons, claims, figures and report of a campaign in ``out``.
 
+    Each file is written atomically (:mod:`~nnpid_cosim.analysis.atomic`): complete or not
+    at all. ``report.md``, the index of the others, is removed first and written last, so
+    it exists only when every output of this call was written.
+
     Parameters
     ----------
     out : path
@@ -288,6 +296,7 @@ def write_outputs(
     from .figures import gains_figure, save_figure, save_scenario_figures
 
     root = Path(out)
+    (root / "report.md").unlink(missing_ok=True)  # written last: complete outputs only
     event_times = dict(event_times or {})
     files: dict[str, Path] = {}
     rows = load_metrics(root / "metrics.csv")
@@ -353,10 +362,10 @@ def write_outputs(
         for key, traces in by_cell.items():
             divergence[key] = divergence_report(traces)
         files["ablations"] = root / "ablations.md"
-        files["ablations"].write_text(
+        atomic_write_text(
+            files["ablations"],
             _ablations_markdown(variant_rows, variant_comparisons, divergence,
                                 list(rows) + list(variant_rows)),
-            encoding="utf-8",
         )  # fmt: skip
 
     figures = root / "figures"
@@ -381,9 +390,8 @@ def write_outputs(
             fig = gains_figure(gains, scenario=GAINS_SCENARIO)
             figure_files += save_figure(fig, figures / "gains")
     files["report"] = root / "report.md"
-    files["report"].write_text(
-        _report_markdown(root, rows, files, figure_files, seeds_text, scenarios),
-        encoding="utf-8",
+    atomic_write_text(
+        files["report"], _report_markdown(root, rows, files, figure_files, seeds_text, scenarios)
     )
     return files
 

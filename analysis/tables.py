@@ -36,10 +36,10 @@ import os
 import zlib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_write_text
 from .registry import METRICS, METRICS_CSV_COLUMNS
 from .statistics import bootstrap_median_ci
 
@@ -469,7 +469,7 @@ def build_table1(
     source : path or iterable of mappings
         The metrics table (see :func:`load_metrics`).
     path : path, optional
-        Where to write the Markdown (UTF-8); default: only return it.
+        Where to write the Markdown (UTF-8, atomically); default: only return it.
     t_min : mapping of str to float, optional
         Minimum move time T_min (s) per scenario.
 
@@ -498,5 +498,5 @@ def build_table1(
     ]
     text = "\n".join(parts).rstrip() + "\n"
     if path is not None:
-        Path(path).write_text(text, encoding="utf-8")
+        atomic_write_text(path, text)
     return text

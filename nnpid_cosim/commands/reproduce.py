@@ -18,6 +18,13 @@ diverged run is kept, marked ``diverged`` in metrics.csv and reported with its t
 run is listed in failures.json. Exit status 1 if any run failed or the campaign was
 interrupted (the other runs are still written).
 
+After the runs, Ctrl-C (while the physical-limit problems are solved or the outputs are
+written) stops at once with one line naming what was being done and what was already
+written, exit status 130 (:class:`OutputsInterrupted`). Every output file is written
+atomically, complete or not at all; report.md and run.json, the last ones, are removed when
+this phase starts, so an interrupted folder has neither. The runs are all in the store:
+``--resume`` writes the outputs without running them again.
+
 Outputs (:mod:`nnpid_cosim.analysis.report`): metrics.csv, table1.md (medians with bootstrap
 95 % intervals), comparisons.csv, claims.md, figures (PNG and PDF), report.md, run.json.
 """
@@ -29,7 +36,9 @@ import functools
 import json
 import os
 import platform
+import signal
 import sys
+import threading
 import time
 from importlib import metadata
 from pathlib import Path
@@ -41,6 +50,7 @@ from ..constants import DURATION, EVALUATION_SEEDS, STEP
 from . import UsageError
 
 __all__ = [
+    "OutputsInterrupted",
     "add_arguments",
     "run",
     "reproduce",
@@ -56,6 +66,82 @@ FIRST_SEED = EVALUATION_SEEDS[0]
 #: Duration of a run with --quick (s): long enough that the disturbance pulse (2 s) and the
 #: payload change (2.5 s) happen inside it, with time to recover.
 QUICK_DURATION = 3.0
+
+
+class OutputsInterrupted(KeyboardInterrupt):
+    """Ctrl-C after the runs, while ``reproduce`` solved the physical-limit problems or
+    wrote its outputs.
+
+    A KeyboardInterrupt, so code that stops on Ctrl-C still does. ``message`` is the one
+    line the command prints: what was interrupted, what was written, how to finish.
+    """
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message)
+        self.message = message
+
+
+class _Interrupts:
+    """SIGINT during the outputs: KeyboardInterrupt at once, as Python's default handler,
+    and remembered (``requested``), so that one swallowed on the way (IPOPT turns it into a
+    failed solve) still stops ``reproduce``. Installed only in the main thread and only over
+    Python's default handler."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: Any = None
+
+    def __enter__(self) -> _Interrupts:
+        if (
+            threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        ):
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        self.requested = True
+        raise KeyboardInterrupt
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+
+def _snapshot(out: Path) -> dict[str, tuple[int, int]]:
+    """Output file (name relative to ``out``) -> (inode, mtime in ns): the outputs of
+    ``reproduce`` (top level, figures/, ablations/), not the store, traces or failures."""
+    found = {}
+    for folder in (out, out / "figures", out / "ablations"):
+        if folder.is_dir():
+            for path in folder.iterdir():
+                if path.is_file() and not path.name.startswith("."):
+                    st = path.stat()
+                    found[path.relative_to(out).as_posix()] = (st.st_ino, st.st_mtime_ns)
+    return found
+
+
+def _interrupted_message(
+    out: Path, stage: str, before: dict[str, tuple[int, int]], runs_complete: bool
+) -> str:
+    """The line printed after Ctrl-C during the outputs (see :class:`OutputsInterrupted`):
+    the files written (replaced or new since ``before``) and how to finish."""
+    after = _snapshot(out)
+    written = sorted(n for n, key in after.items() if before.get(n) != key)
+    names = [n for n in written if not n.startswith("figures/")]
+    n_figures = len(written) - len(names)
+    if n_figures:
+        names.append(f"{n_figures} file(s) in figures/")
+    missing = ", ".join(n for n in ("report.md", "run.json") if n not in written)
+    done = f"written: {', '.join(names)} (not {missing})" if names else "nothing written yet"
+    if runs_complete:
+        finish = ("every run is in the store: rerun with --resume to write the outputs "
+                  "without running again")  # fmt: skip
+    else:
+        finish = ("the finished runs are in the store: rerun with --resume to run the "
+                  "others and write the outputs")  # fmt: skip
+    return f"interrupted while {stage}: {done}; {finish}"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -203,8 +289,9 @@ def reproduce(
         CLAIM_SCENARIOS,
         CLAIM_VARIANTS,
     )
+    from ..analysis.atomic import atomic_write_text
     from ..analysis.report import write_outputs
-    from ..plants import ArmParameters, ArmPlant
+    from ..plants import ArmPlant
     from ..scenarios import get_scenario
     from ..sweep import run_campaign
 
@@ -236,70 +323,95 @@ def reproduce(
                                 replace=True, traces="run_id", csv_views=False,
                                 progress=progress)  # fmt: skip
 
-    t_min: dict[str, float] = {}
-    if physical_limit and not campaign.interrupted:
-        from ..analysis.physical_limit import minimum_time
-
-        for name in scenarios:
-            scenario = get_scenario(name)
-            if scenario.reference is not None or scenario.payload_change is not None:
-                continue  # not a step from rest to rest: no minimum move time
-            try:
-                t_min[name] = float(
-                    minimum_time(np.array(scenario.q0), np.array(scenario.q_ref),
-                                 ArmParameters(payload=scenario.payload)).t_min
-                )  # fmt: skip
-            except Exception as exc:  # noqa: BLE001 - report, keep the other outputs
-                print(f"physical limit of {name} failed: {exc}", file=sys.stderr)
-                t_min[name] = float("nan")
-
-    files = write_outputs(
-        out, configs=configs, variant_configs=variant_configs, variant_of=variant_of,
-        seeds=seeds, scenarios=scenarios, t_min=t_min or None,
-        event_times=_event_times(scenarios), plant=plant,
-        fmu_path=fmu_path, t_end=t_end,
-    )  # fmt: skip
     interrupted = campaign.interrupted or bool(variants and variants.interrupted)
     failures = campaign.failures + (variants.failures if variants else [])
-    run_info = {
-        "command": "nnpid-cosim reproduce",
-        "versions": _versions(),
-        "machine": {
-            "platform": platform.platform(),
-            "cpus": os.cpu_count(),
-            "load_average_1_5_15_min": _load_average(),
-        },  # fmt: skip
-        "plant": plant,
-        "fmu": fmu_path,
-        "scenarios": {n: _scenario_info(get_scenario(n)) for n in scenarios},
-        "controllers": controllers,
-        "controller_settings": _controller_settings(controllers),
-        "variants": _variant_settings(variant_names if variant_configs else []),
-        "seeds": seeds,
-        "seed_independent_runs": sorted(
-            {
-                f"{c.scenario}/{c.controller}"
-                for c in configs
-                if seed_independent(c.controller, c.scenario)
+    # the outputs: Ctrl-C stops at once; run.json and report.md, written last, go first
+    (out / "run.json").unlink(missing_ok=True)
+    (out / "report.md").unlink(missing_ok=True)
+    before = _snapshot(out)
+    stage = "solving the physical-limit problems"
+    with _Interrupts() as sigint:
+        try:
+            t_min: dict[str, float] = {}
+            if physical_limit and not campaign.interrupted:
+                t_min = _physical_limits(scenarios, sigint)
+            stage = "writing the outputs"
+            files = write_outputs(
+                out, configs=configs, variant_configs=variant_configs, variant_of=variant_of,
+                seeds=seeds, scenarios=scenarios, t_min=t_min or None,
+                event_times=_event_times(scenarios), plant=plant,
+                fmu_path=fmu_path, t_end=t_end,
+            )  # fmt: skip
+            run_info = {
+                "command": "nnpid-cosim reproduce",
+                "versions": _versions(),
+                "machine": {
+                    "platform": platform.platform(),
+                    "cpus": os.cpu_count(),
+                    "load_average_1_5_15_min": _load_average(),
+                },  # fmt: skip
+                "plant": plant,
+                "fmu": fmu_path,
+                "scenarios": {n: _scenario_info(get_scenario(n)) for n in scenarios},
+                "controllers": controllers,
+                "controller_settings": _controller_settings(controllers),
+                "variants": _variant_settings(variant_names if variant_configs else []),
+                "seeds": seeds,
+                "seed_independent_runs": sorted(
+                    {
+                        f"{c.scenario}/{c.controller}"
+                        for c in configs
+                        if seed_independent(c.controller, c.scenario)
+                    }
+                ),
+                "quick": quick,
+                "t_end_s": t_end,
+                "step_s": STEP,
+                "jobs": jobs,
+                "t_min_s": t_min,
+                "runs": [_run_record(r) for r in campaign.results],
+                "variant_runs": [
+                    _run_record(r, variant_of) for r in (variants.results if variants else [])
+                ],  # fmt: skip
+                "skipped_on_resume": campaign.skipped + (variants.skipped if variants else 0),
+                "interrupted": interrupted,
+                "files": {k: str(v) for k, v in files.items()},
+                "total_wall_time_s": round(time.perf_counter() - started, 2),
             }
-        ),
-        "quick": quick,
-        "t_end_s": t_end,
-        "step_s": STEP,
-        "jobs": jobs,
-        "t_min_s": t_min,
-        "runs": [_run_record(r) for r in campaign.results],
-        "variant_runs": [
-            _run_record(r, variant_of) for r in (variants.results if variants else [])
-        ],  # fmt: skip
-        "skipped_on_resume": campaign.skipped + (variants.skipped if variants else 0),
-        "interrupted": interrupted,
-        "files": {k: str(v) for k, v in files.items()},
-        "total_wall_time_s": round(time.perf_counter() - started, 2),
-    }
-    (out / "run.json").write_text(json.dumps(run_info, indent=2, default=_json_default))
+            atomic_write_text(
+                out / "run.json", json.dumps(run_info, indent=2, default=_json_default)
+            )
+            if sigint.requested:  # a Ctrl-C swallowed on the way
+                raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            message = _interrupted_message(out, stage, before, not (interrupted or failures))
+            raise OutputsInterrupted(message) from None
     status = 1 if failures or interrupted else 0
     return run_info, status
+
+
+def _physical_limits(scenarios: list[str], sigint: _Interrupts) -> dict[str, float]:
+    """scenario -> T_min (s) of each step from rest to rest (NaN where IPOPT failed)."""
+    from ..analysis.physical_limit import minimum_time
+    from ..plants import ArmParameters
+    from ..scenarios import get_scenario
+
+    t_min = {}
+    for name in scenarios:
+        scenario = get_scenario(name)
+        if scenario.reference is not None or scenario.payload_change is not None:
+            continue  # not a step from rest to rest: no minimum move time
+        try:
+            t_min[name] = float(
+                minimum_time(np.array(scenario.q0), np.array(scenario.q_ref),
+                             ArmParameters(payload=scenario.payload)).t_min
+            )  # fmt: skip
+        except Exception as exc:  # noqa: BLE001 - report, keep the other outputs
+            if sigint.requested:  # IPOPT caught the Ctrl-C and reported a failed solve
+                raise KeyboardInterrupt from None
+            print(f"physical limit of {name} failed: {exc}", file=sys.stderr)
+            t_min[name] = float("nan")
+    return t_min
 
 
 def _run_record(result: Any, variant_of: dict[str, str] | None = None) -> dict[str, Any]:
@@ -387,12 +499,16 @@ def run(args: argparse.Namespace) -> int:
     scenarios = _subset(args.scenarios, list(SCENARIOS) + list(TASKS), "scenario(s)")
     controllers = _subset(args.controllers, list(CONTROLLERS), "controller(s)")
     out = Path(args.out)
-    info, status = reproduce(
-        out, plant=args.plant, seeds=list(range(FIRST_SEED, FIRST_SEED + n_seeds)),
-        t_end=QUICK_DURATION if args.quick else DURATION, jobs=jobs, scenarios=scenarios,
-        controllers=controllers, resume=args.resume, physical_limit=not args.no_limit,
-        quick=args.quick, ablations=args.ablations,
-    )  # fmt: skip
+    try:
+        info, status = reproduce(
+            out, plant=args.plant, seeds=list(range(FIRST_SEED, FIRST_SEED + n_seeds)),
+            t_end=QUICK_DURATION if args.quick else DURATION, jobs=jobs, scenarios=scenarios,
+            controllers=controllers, resume=args.resume, physical_limit=not args.no_limit,
+            quick=args.quick, ablations=args.ablations,
+        )  # fmt: skip
+    except OutputsInterrupted as exc:
+        print(f"nnpid-cosim reproduce: {exc.message}", file=sys.stderr)
+        return 130
     runs = info["runs"] + info["variant_runs"]
     failed = [r for r in runs if r["failed"]]
     diverged = [r for r in runs if r["diverged"]]
