@@ -3,6 +3,10 @@
 ``robot_arm_fmu``: the plant FMU ``RobotArm4.fmu``, built once per test session into a
 temporary folder (never the repository's ``fmus/build``), so every test sees an FMU made
 from the sources under test. Skipped where it cannot be built (no C compiler, not Linux).
+
+``reference``: the small sweep of ``sweep_helpers.SMALL`` run in process once per session
+(its folder and sorted result table), the reference of the sweep tests; ``sweep_command``:
+``nnpid-cosim``'s entry point with the sweep command.
 """
 
 from __future__ import annotations
@@ -54,3 +58,29 @@ def controller_fmu(robot_arm_fmu: Path, tmp_path_factory: pytest.TempPathFactory
         return built[key]
 
     return get
+
+
+# ------------------------------------------------------------------------------------ sweeps
+
+
+@pytest.fixture(scope="session")
+def reference(tmp_path_factory):
+    """The small sweep run in this process: the reference for every other engine."""
+    pytest.importorskip("pyarrow.parquet")
+    from sweep_helpers import _spec, _table
+
+    from nnpid_cosim.sweep import run_sweep
+
+    out = tmp_path_factory.mktemp("reference")
+    result = run_sweep(_spec(), out, jobs=1, progress=False, summary=False)
+    assert result.complete
+    return out, _table(out)
+
+
+@pytest.fixture
+def sweep_command():
+    """``nnpid-cosim``'s entry point, with the sweep command routed to its module."""
+    from nnpid_cosim import cli
+
+    assert cli.COMMANDS["sweep"][0] == "nnpid_cosim.commands.sweep"
+    return cli.main

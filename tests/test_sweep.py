@@ -1,30 +1,27 @@
-"""Tests of the sweep: spec parsing and errors, expansion, engines, the store, resume, summary.
+"""Tests of the sweep: spec parsing and errors, expansion, the store and resume.
 
-Runs are short (0.2 s of simulated time, ~0.05 s of wall time each). The Dask tests use a
-``LocalCluster`` on the loopback interface with 2 single-threaded worker processes.
+Runs are short (0.2 s of simulated time, ~0.05 s of wall time each). The engines are in
+test_sweep_engines.py, the summary and the command's output in test_sweep_outputs.py. The
+fixtures ``reference`` (the small sweep, run once per session) and ``sweep_command`` are in
+conftest.py, the small sweep's spec and the bit-for-bit comparison in sweep_helpers.py.
 """
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import io
 import json
-import math
-import multiprocessing
 import os
 import re
 import signal
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
+from sweep_helpers import SMALL, _assert_bit_identical, _spec, _table
 
-from nnpid_cosim import cli
 from nnpid_cosim.analysis.registry import METRICS
 from nnpid_cosim.sweep import (
     ResultStore,
@@ -32,67 +29,11 @@ from nnpid_cosim.sweep import (
     SweepError,
     expand,
     loads_spec,
-    percentile,
     run_sweep,
-    summarize_sweep,
 )
 
 pq = pytest.importorskip("pyarrow.parquet")
 _METRIC_NAMES = tuple(METRICS)
-
-#: 12 runs: pid 2 payloads x 2 seeds, nnpid-ac 2 payloads x 2 q x 2 seeds.
-SMALL = """\
-name = "small"
-controllers = ["pid", "nnpid-ac"]
-scenarios = ["no-load"]
-seeds = [1, 2]
-
-[run]
-t_end = 0.2
-
-[grid]
-payload = [0.0, 2.0]
-nnpid-ac.q = [1e-6, 1e-5]
-
-[summary]
-metrics = ["iae_deg_s"]
-joints = [2]
-"""
-
-#: columns that differ between two executions of the same runs (time, process)
-VOLATILE = ("wall_time_s", "worker")
-
-
-def _spec(text: str = SMALL, **kwargs):
-    return loads_spec(textwrap.dedent(text), source="spec.toml", **kwargs)
-
-
-def _table(out: Path):
-    table = ResultStore(out).read_results()
-    return table.sort_by([("run_id", "ascending"), ("joint", "ascending")])
-
-
-def _assert_bit_identical(a, b) -> None:
-    """Every column but the volatile ones equal, floats compared as bit patterns."""
-    assert a.num_rows == b.num_rows
-    for name in a.column_names:
-        if name in VOLATILE:
-            continue
-        x = a.column(name).to_numpy(zero_copy_only=False)
-        y = b.column(name).to_numpy(zero_copy_only=False)
-        if x.dtype == np.float64:
-            assert np.array_equal(x.view(np.int64), y.view(np.int64)), name
-        else:
-            assert list(x) == list(y), name
-
-
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    """The small sweep run in this process: the reference for every other engine."""
-    out = tmp_path_factory.mktemp("reference")
-    result = run_sweep(_spec(), out, jobs=1, progress=False, summary=False)
-    assert result.complete
-    return out, _table(out)
 
 
 # --------------------------------------------------------------------------------------------
@@ -288,57 +229,6 @@ def test_run_id_is_the_configuration():
     # identical configurations are one run: a choice of one value drawn 3 times
     merged = expand(_spec(BASE + "[random]\nsamples = 3\npayload = { choice = [1.0] }\n"))
     assert len(merged) == 2 * 2  # 2 controllers x 2 seeds
-
-
-# --------------------------------------------------------------------------------------------
-# engines
-# --------------------------------------------------------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def dask_cluster():
-    distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None, silence_logs=50,
-    )  # fmt: skip
-    yield cluster
-    cluster.close()
-
-
-def test_dask_gives_the_same_results_bit_for_bit(reference, dask_cluster, tmp_path):
-    _, expected = reference
-    result = run_sweep(
-        _spec(), tmp_path, scheduler=dask_cluster.scheduler_address, progress=False,
-        summary=False,
-    )  # fmt: skip
-    assert result.complete and result.engine.startswith("dask")
-    got = _table(tmp_path)
-    _assert_bit_identical(got, expected)
-    workers = set(got.column("worker").to_pylist())
-    assert all(str(os.getpid()) not in w for w in workers)  # ran in the cluster's processes
-
-
-def test_pool_survives_a_killed_worker_bit_for_bit(reference, tmp_path):
-    _, expected = reference
-    killed: list[int] = []
-
-    def kill_a_worker(result):
-        if not killed:  # a process of the sweep's pool (not of the Dask cluster's nannies)
-            pool = [p for p in multiprocessing.active_children()
-                    if isinstance(p, multiprocessing.context.ForkServerProcess)]  # fmt: skip
-            os.kill(pool[-1].pid, signal.SIGKILL)
-            killed.append(pool[-1].pid)
-
-    result = run_sweep(
-        _spec(), tmp_path, jobs=2, progress=False, summary=False, on_result=kill_a_worker
-    )
-    assert killed and result.complete and not result.failures
-    got = _table(tmp_path)
-    assert got.num_rows == 12 * 4
-    workers = {w.rsplit(":", 1)[1] for w in got.column("worker").to_pylist()}
-    assert len(workers) >= 3  # the 2 first workers and at least one of the restarted pool
-    _assert_bit_identical(got, expected)
 
 
 # --------------------------------------------------------------------------------------------
@@ -547,108 +437,8 @@ def test_one_session_per_folder(tmp_path):
 
 
 # --------------------------------------------------------------------------------------------
-# summary
+# the command line: spec errors, the example specs
 # --------------------------------------------------------------------------------------------
-
-
-def test_percentile_counts_nan_as_worst():
-    values = [3.0, 1.0, 2.0, 5.0]
-    for q in (0, 5, 25, 50, 95, 100):
-        assert percentile(values, q) == np.percentile(values, q)
-    assert percentile([1.0, 2.0, math.nan], 50) == 2.0
-    assert percentile([1.0, 2.0, math.nan], 25) == 1.5
-    assert percentile([1.0, 2.0, math.nan], 75) == math.inf
-    assert percentile([1.0, math.nan], 50) == math.inf
-    assert math.isnan(percentile([], 50))
-
-
-def test_summary_statistics_match_numpy_on_the_stored_rows(reference, tmp_path):
-    out, _ = reference
-    spec = _spec()
-    from nnpid_cosim.sweep import write_summary
-
-    files = write_summary(out, spec)
-    rows = ResultStore(out).read_results().to_pylist()
-    with open(files["summary.csv"], newline="") as handle:
-        summary = list(csv.DictReader(handle))
-    by = ["controller", "scenario", "payload", "nnpid-ac.q", "joint"]
-    assert list(summary[0])[: len(by) + 1] == [*by, "metric"]
-    assert len(summary) == (2 + 4) * 4 * len(METRICS)  # conditions x joints x metrics
-    checked = 0
-    for s in summary:
-        sel = [
-            r for r in rows
-            if r["controller"] == s["controller"] and r["scenario"] == s["scenario"]
-            and r["payload"] == float(s["payload"]) and r["joint"] == int(s["joint"])
-            and (r["nnpid-ac.q"] is None if s["nnpid-ac.q"] == ""
-                 else r["nnpid-ac.q"] == float(s["nnpid-ac.q"]))
-        ]  # fmt: skip
-        values = np.array([r[s["metric"]] for r in sel], dtype=float)
-        assert int(s["n"]) == len(sel) == 2
-        if np.all(np.isfinite(values)):
-            assert float(s["median"]) == np.median(values)
-            assert float(s["p5"]) == np.percentile(values, 5)
-            assert float(s["p95"]) == np.percentile(values, 95)
-            assert float(s["worst"]) == np.max(values)
-            checked += 1
-        else:
-            assert float(s["worst"]) == math.inf
-            assert int(s["n_undefined"]) == int(np.sum(np.isnan(values)))
-    assert checked >= len(summary) // 2
-    # the pooled table: every condition of a controller together
-    overall = summarize_sweep(rows, ["controller", "joint"])
-    iae = {(o["controller"], o["joint"]): o for o in overall if o["metric"] == "iae_deg_s"}
-    ac2 = [r["iae_deg_s"] for r in rows if r["controller"] == "nnpid-ac" and r["joint"] == 2]
-    assert iae[("nnpid-ac", 2)]["n"] == 8
-    assert iae[("nnpid-ac", 2)]["p95"] == np.percentile(ac2, 95)
-    # Markdown and figures
-    text = files["summary.md"].read_text()
-    assert text.startswith("# Sweep small: summary")
-    assert "## IAE (deg s)" in text and "| NNPID-AC | no-load | 2 | 1e-05 |" in text
-    for name in ("distribution_iae_deg_s.png", "iae_deg_s_vs_payload.png",
-                 "iae_deg_s_vs_nnpid-ac_q.png"):  # fmt: skip
-        assert files[name].stat().st_size > 10_000
-
-
-# --------------------------------------------------------------------------------------------
-# the command line
-# --------------------------------------------------------------------------------------------
-
-
-@pytest.fixture
-def sweep_command():
-    """``nnpid-cosim``'s entry point, with the sweep command routed to its module."""
-    assert cli.COMMANDS["sweep"][0] == "nnpid_cosim.commands.sweep"
-    return cli.main
-
-
-def test_cli_sweep_with_traces(sweep_command, tmp_path, capsys):
-    spec = tmp_path / "tiny.toml"
-    spec.write_text(
-        'controllers = ["pid"]\nscenarios = ["disturbance"]\nseeds = [3]\n'
-        "[run]\nt_end = 0.2\ntraces = true\n[grid]\ndisturbance_start = [0.05, 0.1]\n"
-        '[summary]\nmetrics = ["overshoot_pct"]\njoints = [1]\n'
-    )
-    out = tmp_path / "out"
-    assert sweep_command(["sweep", str(spec), "--out", str(out), "--dry-run"]) == 0
-    assert "2 runs (pid: 2)" in capsys.readouterr().out and not out.exists()
-    assert sweep_command(["sweep", str(spec), "--out", str(out), "--jobs", "1"]) == 0
-    captured = capsys.readouterr()
-    assert "2 runs in the spec: 0 already done, 2 run now" in captured.out
-    assert "runs/s" in captured.err
-    ids = ResultStore(out).done_ids()
-    for run_id in ids:
-        with open(out / "traces" / f"{run_id}.csv") as handle:
-            assert handle.readline().strip() == "t,r1,r2,r3,r4,q1,q2,q3,q4,u1,u2,u3,u4"
-            assert len(handle.readlines()) == 201
-    info = json.loads((out / "sweep.json").read_text())
-    assert info["complete"] and info["ran"] == 2 and info["engine"] == "in process"
-    assert (out / "spec.toml").read_text() == spec.read_text()
-    # a second session without --resume is a usage error; with it, nothing to do
-    assert sweep_command(["sweep", str(spec), "--out", str(out), "--jobs", "1"]) == 2
-    assert "--resume" in capsys.readouterr().err
-    assert sweep_command(["sweep", str(spec), "--out", str(out), "--resume"]) == 0
-    assert "2 already done, 0 run now" in capsys.readouterr().out
 
 
 def test_cli_spec_error_is_a_usage_error(sweep_command, tmp_path, capsys):
@@ -676,22 +466,3 @@ def test_example_specs_parse(path):
     spec = load_spec(path)
     configs = expand(spec)
     assert configs and len({c.run_id for c in configs}) == len(configs)
-
-
-def test_progress_bar_on_a_terminal():
-    from nnpid_cosim.sweep import RunResult
-    from nnpid_cosim.sweep.progress import Progress
-
-    class Terminal(io.StringIO):
-        def isatty(self) -> bool:
-            return True
-
-    stream = Terminal()
-    meter = Progress(4, stream)
-    config = expand(_spec())[0]
-    for status in ("ok", "diverged", "failed", "ok"):
-        meter.update(RunResult(config, status))
-    text = stream.getvalue()
-    assert text.count("\r[") == 4 and text.endswith("\n")
-    assert "[##############################] 4/4 runs 100.0%" in text
-    assert "runs/s" in text and "left" in text and "(1 diverged, 1 failed)" in text

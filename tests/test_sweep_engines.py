@@ -1,0 +1,72 @@
+"""The sweep's engines: a Dask cluster and the local pool (also when a worker is killed)
+give the reference results bit for bit.
+
+The Dask tests use a ``LocalCluster`` on the loopback interface with 2 single-threaded
+worker processes.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+
+import pytest
+from sweep_helpers import _assert_bit_identical, _spec, _table
+
+from nnpid_cosim.sweep import (
+    run_sweep,
+)
+
+pq = pytest.importorskip("pyarrow.parquet")
+
+
+# --------------------------------------------------------------------------------------------
+# engines
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address=None, silence_logs=50,
+    )  # fmt: skip
+    yield cluster
+    cluster.close()
+
+
+def test_dask_gives_the_same_results_bit_for_bit(reference, dask_cluster, tmp_path):
+    _, expected = reference
+    result = run_sweep(
+        _spec(), tmp_path, scheduler=dask_cluster.scheduler_address, progress=False,
+        summary=False,
+    )  # fmt: skip
+    assert result.complete and result.engine.startswith("dask")
+    got = _table(tmp_path)
+    _assert_bit_identical(got, expected)
+    workers = set(got.column("worker").to_pylist())
+    assert all(str(os.getpid()) not in w for w in workers)  # ran in the cluster's processes
+
+
+def test_pool_survives_a_killed_worker_bit_for_bit(reference, tmp_path):
+    _, expected = reference
+    killed: list[int] = []
+
+    def kill_a_worker(result):
+        if not killed:  # a process of the sweep's pool (not of the Dask cluster's nannies)
+            pool = [p for p in multiprocessing.active_children()
+                    if isinstance(p, multiprocessing.context.ForkServerProcess)]  # fmt: skip
+            os.kill(pool[-1].pid, signal.SIGKILL)
+            killed.append(pool[-1].pid)
+
+    result = run_sweep(
+        _spec(), tmp_path, jobs=2, progress=False, summary=False, on_result=kill_a_worker
+    )
+    assert killed and result.complete and not result.failures
+    got = _table(tmp_path)
+    assert got.num_rows == 12 * 4
+    workers = {w.rsplit(":", 1)[1] for w in got.column("worker").to_pylist()}
+    assert len(workers) >= 3  # the 2 first workers and at least one of the restarted pool
+    _assert_bit_identical(got, expected)
