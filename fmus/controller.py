@@ -18,9 +18,10 @@ glue shared with ``RobotArm4``. The variables:
   stops the run with an error, as :func:`~nnpid_cosim.scenarios.weight_check` does).
 
 The build seed is :data:`DEFAULT_SEED` unless another is given, so the same command builds
-the same FMU; a learning law's FMU records its seed in the model description ("initial
-weights w0 from seed N", read back by :func:`recorded_seed`). Fresh random weights are an
-explicit choice: :func:`random_seed` draws a seed, which is then recorded like any other.
+the same FMU; the FMU of a law whose initial weights depend on the seed records it in the
+model description ("initial weights w0 from seed N", read back by :func:`recorded_seed`).
+Fresh random weights are an explicit choice: :func:`random_seed` draws a seed, which is then
+recorded like any other.
 
 Semantics are those of the Python block: one sample every ``ts`` (the parameter, default the
 law's sample period, also the DefaultExperiment step); direct feedthrough (after r and y are
@@ -49,6 +50,7 @@ __all__ = [
     "controller_identifier",
     "controller_recipe",
     "controller_table",
+    "description_seed",
     "fmu_unit",
     "parameter_name",
     "random_seed",
@@ -219,7 +221,7 @@ def _weights(law) -> tuple[int, int]:
 
 
 def _seed_phrase(seed: int | None) -> str:
-    return "those of the build seed" if seed is None else f"from seed {seed}"
+    return "the law's, the same for every seed" if seed is None else f"from seed {seed}"
 
 
 def controller_table(
@@ -227,8 +229,9 @@ def controller_table(
 ) -> ModelTable:
     """The :class:`ModelTable` of a controller FMU made from ``law``.
 
-    ``seed`` is the seed ``law``'s initial weights were drawn with; a law with weights
-    records it in the model description (``"initial weights w0 from seed N"``).
+    ``seed`` is the seed ``law``'s initial weights were drawn with, recorded in the model
+    description (``"initial weights w0 from seed N"``) of a law with weights; ``None`` for
+    weights that do not depend on the seed (NNPID's warm start from the PID gains).
     """
     variables = assign_slots(_rows(law, weight_limit, seed))
     by_name = {v.name: v for v in variables}
@@ -291,8 +294,9 @@ def controller_recipe(
         A name of :data:`~nnpid_cosim.controllers.CONTROLLERS`.
     seed : int
         Seed of the initial weights, >= 0 (the same as the Python block with that seed;
-        default :data:`DEFAULT_SEED`, so the same call gives the same FMU). A law with
-        weights records it in the model description. Fresh random weights:
+        default :data:`DEFAULT_SEED`, so the same call gives the same FMU). A law whose
+        initial state depends on the seed records it in the model description; the others
+        (the PIDs, NNPID) are the same FMU for every seed. Fresh random weights:
         ``seed=random_seed()``.
     weight_limit : float, optional
         Default of the ``weight_limit`` parameter (default
@@ -318,11 +322,13 @@ def controller_recipe(
         )
     seed = int(seed)
     law = controller_law(name, seed=seed, **overrides)
+    other = controller_law(name, seed=seed + 1, **overrides).initial_state
+    drawn = not np.array_equal(np.asarray(law.initial_state), np.asarray(other))
     table = controller_table(
         law,
         controller_identifier(name),
         WEIGHT_LIMIT if weight_limit is None else weight_limit,
-        seed=seed,
+        seed=seed if drawn else None,
     )
     x, r, y, p = (ca.MX.sym(n, law.function.size1_in(i)) for i, n in enumerate("xryp"))
     step = ca.Function(
@@ -356,5 +362,10 @@ def recorded_seed(path: str | Path) -> int | None:
         raise ValueError(
             f"{str(path)!r} is not an FMU (no readable modelDescription.xml): {exc}"
         ) from exc
-    match = _SEED_RE.search(root.get("description", ""))
+    return description_seed(root.get("description", ""))
+
+
+def description_seed(description: str) -> int | None:
+    """The seed recorded in a controller FMU's model description text, ``None`` if none."""
+    match = _SEED_RE.search(description)
     return int(match[1]) if match else None

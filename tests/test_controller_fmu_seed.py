@@ -138,10 +138,14 @@ def test_recipe_refuses_a_seed_that_is_not_an_int():
             controller_recipe(NAME, seed=bad)
 
 
-def test_a_law_without_weights_records_no_seed():
-    pid_a = controller_recipe("pid", seed=3).table
-    pid_b = controller_recipe("pid").table
-    assert pid_a.description == pid_b.description and "seed" not in pid_a.description
+def test_a_law_whose_initial_state_does_not_depend_on_the_seed_records_no_seed():
+    for name in ("pid", "nnpid"):  # no weights; NNPID's warm start from the PID gains
+        a, b = controller_recipe(name, seed=3).table, controller_recipe(name).table
+        assert a.description == b.description and "seed" not in a.description
+        assert [v.start for v in a.variables] == [v.start for v in b.variables]
+    assert (
+        "the same for every seed" in controller_recipe("nnpid").table.variable("w0[1]").description
+    )
     learning = controller_recipe(NAME, seed=3).table
     assert learning.description.endswith("; initial weights w0 from seed 3")
     assert "from seed 3" in learning.variable("w0[1]").description

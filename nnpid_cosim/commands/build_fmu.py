@@ -109,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
             DEFAULT_SEED,
             controller_identifier,
             controller_recipe,
+            description_seed,
             random_seed,
         )
 
@@ -135,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             say(f"making the control law of {args.controller} (seed {seed})")
             recipe = controller_recipe(args.controller, seed=seed)
-            weights = any(v.name == "w0[1]" for v in recipe.table.variables)
+            weights = description_seed(recipe.table.description) is not None
         if weights:
             print(f"{out.name}: initial weights w0 from seed {seed} ({origin})", file=sys.stderr)
         elif args.seed is not None:
