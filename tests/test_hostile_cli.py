@@ -330,7 +330,7 @@ def test_an_interrupted_reproduce_keeps_finished_runs_and_resume_skips_them(tmp_
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 1, stderr
+    assert proc.returncode == 130, stderr
     assert "interrupted: finishing the run(s) in progress" in stderr
     assert "interrupted: finished runs are kept; rerun with --resume" in stderr
     assert "Traceback" not in stderr

@@ -167,3 +167,21 @@ def test_an_interrupted_figure_keeps_the_complete_old_one(tmp_path, monkeypatch)
         save_figure(fig, tmp_path / "f")
     assert {p.name: p.read_bytes() for p in first} == old
     assert _partials(tmp_path) == []
+
+
+def test_a_campaign_interrupted_during_the_runs_exits_130_like_sweep(tmp_path, monkeypatch,
+                                                                      capsys):  # fmt: skip
+    import dataclasses
+
+    from nnpid_cosim import sweep
+
+    real = sweep.run_campaign
+
+    def interrupted_campaign(*args, **kwargs):  # the runs stop as after one Ctrl-C
+        return dataclasses.replace(real(*args, **kwargs), interrupted=True)
+
+    monkeypatch.setattr(sweep, "run_campaign", interrupted_campaign)
+    assert main([*ARGS, "--no-limit", "--out", str(tmp_path)]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted: finished runs are kept; rerun with --resume" in err
+    assert json.loads((tmp_path / "run.json").read_text())["interrupted"] is True

@@ -15,8 +15,8 @@ third-degree rule, for the rule claim) run into DIR/ablations/; ``--ablations`` 
 variant there. Finished runs are written as they finish; ``--resume`` skips them after an
 interruption (Ctrl-C lets the runs in progress finish; a second Ctrl-C abandons them). A
 diverged run is kept, marked ``diverged`` in metrics.csv and reported with its time; a failed
-run is listed in failures.json. Exit status 1 if any run failed or the campaign was
-interrupted (the other runs are still written).
+run is listed in failures.json. Exit status 1 if any run failed, 130 if the campaign was
+interrupted (as ``sweep``; the finished runs are still written).
 
 After the runs, Ctrl-C (while the physical-limit problems are solved or the outputs are
 written) stops at once with one line naming what was being done and what was already
@@ -386,7 +386,7 @@ def reproduce(
         except KeyboardInterrupt:
             message = _interrupted_message(out, stage, before, not (interrupted or failures))
             raise OutputsInterrupted(message) from None
-    status = 1 if failures or interrupted else 0
+    status = 130 if interrupted else 1 if failures else 0
     return run_info, status
 
 
