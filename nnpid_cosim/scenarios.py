@@ -607,9 +607,10 @@ def run_scenario(
     plant only: the FMU has no symbolic form). A run that stops on a non-finite signal or
     on diverging controller weights is returned with ``diverged=True``; one stopped by
     another block failure with ``failed=True``; both with ``error``, ``error_record`` and
-    the traces up to the failure. A diagram that cannot run at all (bad settings, a step that does not divide
-    the end time or a sample period) raises; in accelerated mode so does one with a block
-    that has no symbolic form (:class:`~nnpid_cosim.diagram.AccelerationError`, naming it).
+    the traces up to the failure. A diagram that cannot run at all (bad settings, a step
+    that does not divide the end time or a sample period) raises; in accelerated mode so
+    does one with a block that has no symbolic form
+    (:class:`~nnpid_cosim.diagram.AccelerationError`, naming it).
     """
     scenario = get_scenario(scenario)
     if plant not in PLANTS:
