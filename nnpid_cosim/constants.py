@@ -1,11 +1,12 @@
-"""The project's defaults, written once: the communication step, the run length, the seeds.
+"""The project's defaults, written once: the communication step, the run length, the seeds,
+the run modes.
 
 Every module that needs one of these imports it from here; nothing else writes 1 ms.
 """
 
 from __future__ import annotations
 
-__all__ = ["STEP", "DURATION", "TUNING_SEEDS", "EVALUATION_SEEDS"]
+__all__ = ["STEP", "DURATION", "TUNING_SEEDS", "EVALUATION_SEEDS", "RUN_MODES"]
 
 #: Communication step of the master and sample period of every controller (s): 1 ms.
 STEP: float = 1e-3
@@ -18,3 +19,7 @@ TUNING_SEEDS: tuple[int, ...] = tuple(range(0, 5))
 
 #: Seeds on which results are reported (20 seeds, 100-119); never used for tuning.
 EVALUATION_SEEDS: tuple[int, ...] = tuple(range(100, 120))
+
+#: Run modes of a diagram (``Diagram.run(mode=...)``): the Python master calls every block at
+#: every sample, or the whole diagram runs as one compiled C loop (the same results).
+RUN_MODES: tuple[str, ...] = ("normal", "accelerated")

@@ -5,6 +5,7 @@ see benchmarks/bench_sweep.py."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import threading
 import time
@@ -263,3 +264,25 @@ def test_two_builders_of_one_library_compile_it_once(tmp_path, monkeypatch):
     assert errors == []
     assert len(set(paths)) == 1 and paths[0].is_file()
     assert len(calls) == 1  # the others waited on the lock and found the library
+
+
+def test_reproduce_in_accelerated_mode_writes_the_same_metrics(tmp_path):
+    """`reproduce --mode accelerated` on one scenario and controller: the metrics rows equal
+    the normal mode's, and run.json records the mode."""
+    rows = {}
+    for mode in ("normal", "accelerated"):
+        out = tmp_path / mode
+        argv = ["reproduce", "--quick", "--scenarios", "max-load", "--controllers", "pid",
+                "--no-limit", "--jobs", "1", "--mode", mode, "--out", str(out)]  # fmt: skip
+        assert main(argv) == 0
+        assert json.loads((out / "run.json").read_text())["mode"] == mode
+        rows[mode] = (out / "metrics.csv").read_text()
+    assert rows["accelerated"] == rows["normal"]
+
+
+def test_reproduce_refuses_the_accelerated_mode_on_the_fmu_plant(tmp_path, capsys):
+    argv = ["reproduce", "--plant", "fmu", "--mode", "accelerated", "--out", str(tmp_path)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--mode accelerated:" in err and "FMUBlock" in err
+    assert not (tmp_path / "run.json").exists()

@@ -25,6 +25,10 @@ atomically, complete or not at all; report.md and run.json, the last ones, are r
 this phase starts, so an interrupted folder has neither. The runs are all in the store:
 ``--resume`` writes the outputs without running them again.
 
+``--mode accelerated`` runs every closed loop as one compiled C loop (the same results, bit
+for bit; gcc compiles each diagram structure once, 10-15 s, cached after: it pays when the
+campaign is run again, not on a cold cache; analytical plant only).
+
 Outputs (:mod:`nnpid_cosim.analysis.report`): metrics.csv, table1.md (medians with bootstrap
 95 % intervals), comparisons.csv, claims.md, figures (PNG and PDF), report.md, run.json.
 """
@@ -46,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from ..constants import DURATION, EVALUATION_SEEDS, STEP
+from ..constants import DURATION, EVALUATION_SEEDS, RUN_MODES, STEP
 from . import UsageError
 
 __all__ = [
@@ -181,6 +185,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--no-limit", action="store_true",
         help="skip the physical-limit optimal control problems (T_min)",
     )  # fmt: skip
+    parser.add_argument(
+        "--mode", choices=RUN_MODES, default="normal",
+        help="run mode of every run: normal (the Python master, default) or accelerated (each "
+        "diagram compiled to one C loop: the same results; about 10-15 s of gcc per diagram "
+        "structure the first time, cached after; analytical plant only)",
+    )  # fmt: skip
 
 
 def _subset(text: str | None, accepted: list[str], what: str) -> list[str]:
@@ -278,10 +288,12 @@ def reproduce(
     quick: bool = False,
     ablations: bool = False,
     progress: bool = True,
+    mode: str = "normal",
 ) -> tuple[dict[str, Any], int]:
     """Run the campaign and write every output; returns (run.json content, exit status).
 
-    Without ``resume`` the results of an earlier campaign in ``out`` are replaced.
+    Without ``resume`` the results of an earlier campaign in ``out`` are replaced. ``mode``
+    is the run mode of every run (:data:`~nnpid_cosim.diagram.core.RUN_MODES`).
     """
     from ..ablations import (
         ABLATION_SCENARIOS,
@@ -305,7 +317,8 @@ def reproduce(
     else:
         ArmPlant()  # compile (or load) the plant's C once, before the workers start
 
-    common: dict[str, Any] = {"plant": plant, "t_end": t_end, "fmu_path": fmu_path}
+    common: dict[str, Any] = {"plant": plant, "t_end": t_end, "fmu_path": fmu_path,
+                              "mode": mode}  # fmt: skip
     configs = plan_runs(scenarios, controllers, seeds, **common)
     campaign = run_campaign(configs, out, jobs=jobs, resume=resume, replace=True,
                             progress=progress)  # fmt: skip
@@ -351,6 +364,7 @@ def reproduce(
                     "load_average_1_5_15_min": _load_average(),
                 },  # fmt: skip
                 "plant": plant,
+                "mode": mode,
                 "fmu": fmu_path,
                 "scenarios": {n: _scenario_info(get_scenario(n)) for n in scenarios},
                 "controllers": controllers,
@@ -496,6 +510,12 @@ def run(args: argparse.Namespace) -> int:
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
     if jobs < 1:
         raise UsageError(f"--jobs must be >= 1, got {jobs}")
+    if args.mode != "normal":
+        from ..sweep.spec import mode_problem
+
+        problem = mode_problem(args.mode, args.plant)
+        if problem:
+            raise UsageError(f"--mode {args.mode}: {problem}")
     scenarios = _subset(args.scenarios, list(SCENARIOS) + list(TASKS), "scenario(s)")
     controllers = _subset(args.controllers, list(CONTROLLERS), "controller(s)")
     out = Path(args.out)
@@ -504,7 +524,7 @@ def run(args: argparse.Namespace) -> int:
             out, plant=args.plant, seeds=list(range(FIRST_SEED, FIRST_SEED + n_seeds)),
             t_end=QUICK_DURATION if args.quick else DURATION, jobs=jobs, scenarios=scenarios,
             controllers=controllers, resume=args.resume, physical_limit=not args.no_limit,
-            quick=args.quick, ablations=args.ablations,
+            quick=args.quick, ablations=args.ablations, mode=args.mode,
         )  # fmt: skip
     except OutputsInterrupted as exc:
         print(f"nnpid-cosim reproduce: {exc.message}", file=sys.stderr)

@@ -32,7 +32,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..diagram.core import RUN_MODES
+from ..constants import RUN_MODES
 from . import UsageError
 
 __all__ = ["add_arguments", "run"]

@@ -19,7 +19,7 @@ import os
 import sys
 from pathlib import Path
 
-from ..diagram.core import RUN_MODES
+from ..constants import RUN_MODES
 
 __all__ = ["add_arguments", "run"]
 

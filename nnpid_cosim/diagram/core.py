@@ -8,7 +8,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from ..blocks.base import Block
-from ..constants import DURATION, STEP
+from ..constants import DURATION, RUN_MODES, STEP
 from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan
 from .errors import DiagramError, WatchCheck
 from .result import SimulationResult
@@ -18,9 +18,6 @@ from .subsystem import flatten
 __all__ = ["Diagram"]
 
 _BLOCK_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
-
-#: accepted values of ``Diagram.run(mode=...)``
-RUN_MODES = ("normal", "accelerated")
 
 
 class Diagram:

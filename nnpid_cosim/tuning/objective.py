@@ -30,13 +30,15 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..constants import STEP
-from ..scenarios import Scenario, run_scenario
 from .spaces import SearchSpace
+
+if TYPE_CHECKING:  # the scenarios (and python-control) load only when a run is made
+    from ..scenarios import Scenario
 
 __all__ = [
     "INFEASIBLE",
@@ -93,6 +95,7 @@ def _one_run(job: tuple[str, dict, Scenario, int, float | None]) -> float:
     """Cost of one (controller, settings, task, seed) run; module-level for process pools."""
     base, kwargs, task, seed, t_end = job
     from ..controllers import CONTROLLERS
+    from ..scenarios import run_scenario
 
     controller = CONTROLLERS[base][0](seed=seed, **kwargs)
     run = run_scenario(task, controller, seed=seed, t_end=t_end)

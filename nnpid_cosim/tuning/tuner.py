@@ -24,14 +24,16 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..constants import EVALUATION_SEEDS, TUNING_SEEDS
-from ..scenarios import Scenario
 from . import objective as obj
 from .spaces import EDGE_FRACTION, WIDEN_FACTOR, Choice, Parameter, SearchSpace, get_space
+
+if TYPE_CHECKING:
+    from ..scenarios import Scenario
 
 __all__ = ["N_STARTUP_TRIALS", "StudyMismatchError", "check_seeds", "tune", "widen_bounds"]
 

@@ -1,0 +1,31 @@
+"""The command line starts without loading the numerical stack.
+
+``nnpid-cosim --help`` and every usage error are answered by the parser, which imports each
+command module to build its subcommand: none of them may import CasADi, python-control,
+fmpy, Optuna or the diagram master at module level (they cost seconds; each command imports
+what it needs when it runs).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+HEAVY = ("casadi", "control", "fmpy", "optuna", "scipy", "nnpid_cosim.diagram",
+         "nnpid_cosim.scenarios")  # fmt: skip
+
+
+def test_building_the_parser_loads_none_of_the_numerical_stack():
+    code = (
+        "import sys; from nnpid_cosim.cli import build_parser; build_parser(); "
+        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_the_run_modes_of_the_command_line_are_the_masters():
+    from nnpid_cosim.constants import RUN_MODES
+    from nnpid_cosim.diagram import core
+
+    assert core.RUN_MODES is RUN_MODES == ("normal", "accelerated")
