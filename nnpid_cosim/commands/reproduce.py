@@ -40,18 +40,19 @@ import functools
 import json
 import os
 import platform
-import signal
 import sys
-import threading
 import time
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..constants import DURATION, EVALUATION_SEEDS, RUN_MODES, STEP
 from . import UsageError
+
+if TYPE_CHECKING:
+    from ..sweep.interrupt import OutputsInterruptGuard
 
 __all__ = [
     "OutputsInterrupted",
@@ -83,34 +84,6 @@ class OutputsInterrupted(KeyboardInterrupt):
     def __init__(self, message: str) -> None:
         super().__init__(message)
         self.message = message
-
-
-class _Interrupts:
-    """SIGINT during the outputs: KeyboardInterrupt at once, as Python's default handler,
-    and remembered (``requested``), so that one swallowed on the way (IPOPT turns it into a
-    failed solve) still stops ``reproduce``. Installed only in the main thread and only over
-    Python's default handler."""
-
-    def __init__(self) -> None:
-        self.requested = False
-        self._previous: Any = None
-
-    def __enter__(self) -> _Interrupts:
-        if (
-            threading.current_thread() is threading.main_thread()
-            and signal.getsignal(signal.SIGINT) is signal.default_int_handler
-        ):
-            self._previous = signal.signal(signal.SIGINT, self._handle)
-        return self
-
-    def _handle(self, signum: int, frame: Any) -> None:
-        self.requested = True
-        raise KeyboardInterrupt
-
-    def __exit__(self, *exc: Any) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
 
 
 def _snapshot(out: Path) -> dict[str, tuple[int, int]]:
@@ -306,6 +279,7 @@ def reproduce(
     from ..plants import ArmPlant
     from ..scenarios import get_scenario
     from ..sweep import run_campaign
+    from ..sweep.interrupt import OutputsInterruptGuard
 
     started = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
@@ -343,7 +317,7 @@ def reproduce(
     (out / "report.md").unlink(missing_ok=True)
     before = _snapshot(out)
     stage = "solving the physical-limit problems"
-    with _Interrupts() as sigint:
+    with OutputsInterruptGuard() as sigint:
         try:
             t_min: dict[str, float] = {}
             if physical_limit and not campaign.interrupted:
@@ -404,7 +378,7 @@ def reproduce(
     return run_info, status
 
 
-def _physical_limits(scenarios: list[str], sigint: _Interrupts) -> dict[str, float]:
+def _physical_limits(scenarios: list[str], sigint: OutputsInterruptGuard) -> dict[str, float]:
     """scenario -> T_min (s) of each step from rest to rest (NaN where IPOPT failed)."""
     from ..analysis.physical_limit import minimum_time
     from ..plants import ArmParameters
