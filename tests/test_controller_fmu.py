@@ -48,11 +48,11 @@ class Slave:
 
     def __init__(self, path: Path, tmp: Path) -> None:
         unzipped = fmpy.extract(str(path), str(tmp))
-        self.md = fmpy.read_model_description(unzipped)
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.model_description = fmpy.read_model_description(unzipped)
+        self.vr = {v.name: v.valueReference for v in self.model_description.modelVariables}
         self.fmu = FMU2Slave(
-            guid=self.md.guid, unzipDirectory=unzipped,
-            modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="ctl",
+            guid=self.model_description.guid, unzipDirectory=unzipped,
+            modelIdentifier=self.model_description.coSimulation.modelIdentifier, instanceName="ctl",
         )  # fmt: skip
 
         def log(env, name, status, category, message):  # noqa: ANN001 - ctypes callback

@@ -47,7 +47,8 @@ def _entries(path: Path) -> dict[str, bytes]:
 def _binary_start_weights(path: Path, tmp: Path) -> np.ndarray:
     """The w0 values the compiled FMU holds after instantiation (its start values)."""
     slave = Slave(path, tmp)
-    refs = [v.valueReference for v in slave.md.modelVariables if v.name.startswith("w0[")]
+    variables = slave.model_description.modelVariables
+    refs = [v.valueReference for v in variables if v.name.startswith("w0[")]
     values = np.array(slave.fmu.getReal(refs))
     slave.fmu.freeInstance()
     return values

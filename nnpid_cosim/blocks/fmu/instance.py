@@ -232,7 +232,7 @@ class FMUInstance:
     ) -> None:
         self.fmi_major = fmi_major
         self.interface = interface
-        self.md = model_description
+        self.model_description = model_description
         self.unzip_directory = unzip_directory
         self.model_identifier = model_identifier
         self.instance_name = instance_name
@@ -322,7 +322,8 @@ class FMUInstance:
             (3, "model-exchange"): fmi3.FMU3Model,
         }
         cls = classes[(self.fmi_major, self.interface)]
-        token = self.md.guid if self.fmi_major == 2 else self.md.instantiationToken
+        md = self.model_description
+        token = md.guid if self.fmi_major == 2 else md.instantiationToken
         try:
             self.fmu = cls(
                 guid=token,
@@ -496,7 +497,8 @@ class FMUInstance:
         """``(continuous states, event indicators)``: FMI 3.0 asks the instance (arrays
         and structural parameters), FMI 2.0 reads the model description."""
         if self.fmi_major == 2:
-            return self.md.numberOfContinuousStates, self.md.numberOfEventIndicators
+            md = self.model_description
+            return md.numberOfContinuousStates, md.numberOfEventIndicators
         with self.guard("fmi3GetNumberOfContinuousStates", t):
             nx = self.fmu.getNumberOfContinuousStates()
         with self.guard("fmi3GetNumberOfEventIndicators", t):

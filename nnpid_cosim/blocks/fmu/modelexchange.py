@@ -79,7 +79,7 @@ class ModelExchangeRun:
         self.solver = solver
         self.rtol = rtol
         self.needs_completed_step = bool(
-            getattr(fmu.md.modelExchange, "needsCompletedIntegratorStep", True)
+            getattr(fmu.model_description.modelExchange, "needsCompletedIntegratorStep", True)
         )
         self.values: dict[str, np.ndarray] = {}
         self.event_counts: collections.Counter = collections.Counter()
