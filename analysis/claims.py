@@ -23,7 +23,8 @@ Stability claim ("only NNPID-AC keeps joint 3 stable at maximum load")
     distinguishable** otherwise.
 Rule claim ("the fifth-degree rule is more accurate than the third-degree rule")
     NNPID-AC (Jia's fifth-degree rule) paired by seed with the variant ``nnpid-ac-ckf3``
-    (the same controller with the third-degree rule, :mod:`nnpid_cosim.ablations`): the same
+    (the same controller with the third-degree rule, :mod:`nnpid_cosim.experiments.ablations`): the
+    same
     signed-rank test and Holm correction, decided by the comparison rule above.
 """
 

@@ -3,7 +3,8 @@
 Each :class:`Metric` has its column name (with the unit in it, as in ``metrics.csv``), its
 unit, a short table heading, an axis label, what it means and a number format. The tables
 (:mod:`~nnpid_cosim.analysis.tables`), the sweep's store, summary and figures
-(:mod:`nnpid_cosim.sweep`) and :func:`run_rows` all read :data:`METRICS`; a new metric is
+(:mod:`nnpid_cosim.experiments.sweep`) and :func:`run_rows` all read :data:`METRICS`; a new metric
+is
 one more entry below, and a run where it does not apply stores NaN.
 
 :func:`trace_metrics_deg` measures a multi-joint trace given in radians; :func:`run_rows`
@@ -54,7 +55,7 @@ class Metric:
     value : callable or None
         ``value(m)``: the metric of one joint's :class:`StepMetrics` in degrees; None for a
         tracking metric, measured from the traces by
-        :func:`nnpid_cosim.tasks.tracking_metric_rows` (NaN where it does not apply).
+        :func:`nnpid_cosim.experiments.tasks.tracking_metric_rows` (NaN where it does not apply).
     """
 
     name: str
@@ -85,7 +86,7 @@ _BUILTIN = (
     Metric("saturated_frac", "1", "saturated", "time at the 5 V limit (fraction of the run)",
            "fraction of the run with |u| at the drive limit", "{:.3f}",
            lambda m: m.saturated_frac),
-    # tracking metrics (nnpid_cosim.tasks.TASK_METRICS says where each applies)
+    # tracking metrics (nnpid_cosim.experiments.tasks.TASK_METRICS says where each applies)
     Metric("rms_error_deg", "deg", "RMS e (deg)", "RMS tracking error (deg)",
            "root mean square of r - y over the run", "{:.3f}", None),
     Metric("max_abs_error_deg", "deg", "max abs e (deg)", "largest tracking error (deg)",
@@ -190,14 +191,16 @@ def trace_metrics_deg(
 def run_rows(run: Any) -> list[dict[str, Any]]:
     """The four per-joint rows of one closed-loop run: ``joint``, the metrics, ``diverged``.
 
-    ``run`` is a :class:`~nnpid_cosim.scenarios.ScenarioRun` (``time`` s, ``r``, ``q`` rad,
+    ``run`` is a :class:`~nnpid_cosim.experiments.scenarios.ScenarioRun` (``time`` s, ``r``, ``q``
+    rad,
     ``u`` V, ``diverged``). Metrics follow :func:`step_metrics_deg` (degrees, seconds,
     percent, volts), the target of joint j being ``r[-1, j]`` and the start ``q[0, j]``. A
     diverged run's metrics are NaN: a partial trace has no steady state. So is a metric that
     does not apply to the run (non-finite), and the columns that do not suit the scenario
-    (:data:`nnpid_cosim.tasks.TASK_METRICS`, :data:`nnpid_cosim.tasks.NOT_APPLICABLE`).
+    (:data:`nnpid_cosim.experiments.tasks.TASK_METRICS`,
+    :data:`nnpid_cosim.experiments.tasks.NOT_APPLICABLE`).
     """
-    from ..tasks import NOT_APPLICABLE, tracking_metric_rows
+    from nnpid_cosim.experiments.tasks import NOT_APPLICABLE, tracking_metric_rows
 
     nan = dict.fromkeys(METRICS, float("nan"))
     rows = []

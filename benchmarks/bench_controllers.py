@@ -35,8 +35,8 @@ import numpy as np
 
 from nnpid_cosim.constants import DURATION, STEP
 from nnpid_cosim.controllers import make_controller
+from nnpid_cosim.experiments.scenarios import build_diagram
 from nnpid_cosim.plants import Q0_HANGING, Q_REF
-from nnpid_cosim.scenarios import build_diagram
 
 sys.path.insert(0, str(Path(__file__).parent))
 from machine import machine_description  # noqa: E402

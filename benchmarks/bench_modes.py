@@ -51,7 +51,7 @@ def _spec_text(controller: str, n_runs: int, t_end: float, mode: str) -> str:
 
 def _session(controller: str, n_runs: int, t_end: float, mode: str, jobs: int) -> None:
     """One sweep in this process; prints one JSON line."""
-    from nnpid_cosim.sweep import loads_spec, run_sweep
+    from nnpid_cosim.experiments.sweep import loads_spec, run_sweep
 
     spec = loads_spec(_spec_text(controller, n_runs, t_end, mode))
     stamps: list[float] = []

@@ -37,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from machine import machine_description  # noqa: E402
 
-from nnpid_cosim.sweep import loads_spec, run_sweep, write_summary  # noqa: E402
+from nnpid_cosim.experiments.sweep import loads_spec, run_sweep, write_summary  # noqa: E402
 
 
 def _spec(n_runs: int, t_end: float):

@@ -15,7 +15,7 @@ glue shared with ``RobotArm4``. The variables:
   the learning
   laws the initial weights ``w0[1..n]`` (those of the build seed, joint-major: ``w0[6 (j-1)
   + i]`` is weight i of joint j) and ``weight_limit`` (|w| above it, or a non-finite weight,
-  stops the run with an error, as :func:`~nnpid_cosim.scenarios.weight_check` does).
+  stops the run with an error, as :func:`~nnpid_cosim.experiments.scenarios.weight_check` does).
 
 The build seed is :data:`DEFAULT_SEED` unless another is given, so the same command builds
 the same FMU; the FMU of a law whose initial weights depend on the seed records it in the
@@ -300,7 +300,7 @@ def controller_recipe(
         ``seed=random_seed()``.
     weight_limit : float, optional
         Default of the ``weight_limit`` parameter (default
-        :data:`~nnpid_cosim.scenarios.WEIGHT_LIMIT`).
+        :data:`~nnpid_cosim.experiments.scenarios.WEIGHT_LIMIT`).
     **overrides
         Settings replacing the registered ones, as for ``make_controller``.
 
@@ -311,7 +311,7 @@ def controller_recipe(
         the FMU must say which weights it holds).
     """
     from nnpid_cosim.controllers import CONTROLLERS, controller_law
-    from nnpid_cosim.scenarios import WEIGHT_LIMIT
+    from nnpid_cosim.experiments.scenarios import WEIGHT_LIMIT
 
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; accepted: {', '.join(CONTROLLERS)}")

@@ -194,7 +194,7 @@ MUTANTS: tuple[Mutant, ...] = (
            "return t >= t_event - TIME_TOLERANCE * max(1.0, abs(t_event))",
            "return t > t_event + TIME_TOLERANCE * max(1.0, abs(t_event))",
            ("tests/test_blocks.py",), "an event placed on a sample fires one sample late"),
-    Mutant("disturbance-duration", "nnpid_cosim/scenarios.py", "duration: float = 0.05",
+    Mutant("disturbance-duration", "nnpid_cosim/experiments/scenarios.py", "duration: float = 0.05",
            "duration: float = 0.04",
            ("tests/test_reproduce.py", "tests/test_diagram_file.py", "tests/test_sweep.py"),
            "disturbance pulse 50 ms -> 40 ms"),
@@ -224,10 +224,11 @@ MUTANTS: tuple[Mutant, ...] = (
            'return "worse" if lower == lower_is_better else "better"',
            ("tests/test_statistics.py",), "better and worse swapped"),
     # --- sweep ------------------------------------------------------------------------------
-    Mutant("resume", "nnpid_cosim/sweep/campaign.py",
+    Mutant("resume", "nnpid_cosim/experiments/sweep/campaign.py",
            "todo = [c for c in configs if c.run_id not in done]", "todo = list(configs)",
            ("tests/test_sweep.py",), "resume reruns every run"),
-    Mutant("atomic-write", "nnpid_cosim/sweep/store.py", 'tmp = folder / (name + ".tmp")',
+    Mutant("atomic-write", "nnpid_cosim/experiments/sweep/store.py",
+           'tmp = folder / (name + ".tmp")',
            "tmp = folder / name", ("tests/test_sweep.py",),
            "part file written under its final name (no temporary name and rename)"),
 )  # fmt: skip

@@ -69,7 +69,7 @@ def reference(tmp_path_factory):
     pytest.importorskip("pyarrow.parquet")
     from sweep_helpers import _spec, _table
 
-    from nnpid_cosim.sweep import run_sweep
+    from nnpid_cosim.experiments.sweep import run_sweep
 
     out = tmp_path_factory.mktemp("reference")
     result = run_sweep(_spec(), out, jobs=1, progress=False, summary=False)

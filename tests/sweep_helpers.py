@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from nnpid_cosim.sweep import ResultStore, loads_spec
+from nnpid_cosim.experiments.sweep import ResultStore, loads_spec
 
 __all__ = ["SMALL", "VOLATILE", "_assert_bit_identical", "_spec", "_table"]
 

@@ -41,8 +41,8 @@ from nnpid_cosim.diagram import (
     SimulationError,
     Subsystem,
 )
+from nnpid_cosim.experiments.scenarios import build_diagram, weight_check
 from nnpid_cosim.plants import Q0_HANGING, Q_REF
-from nnpid_cosim.scenarios import build_diagram, weight_check
 
 H = 1e-3
 TOL = 1e-9  # rad

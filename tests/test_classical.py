@@ -103,7 +103,7 @@ def test_a_learning_controller_is_refused_not_analysed_as_the_paper_pid():
 
 
 def test_scenarios_that_share_a_plant_are_analysed_once():
-    from nnpid_cosim.scenarios import SCENARIOS
+    from nnpid_cosim.experiments.scenarios import SCENARIOS
 
     plants = distinct_plants(list(SCENARIOS))
     assert sorted(plants.values()) == [["max-load"], ["no-load", "disturbance", "sensor-noise"]]

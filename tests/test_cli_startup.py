@@ -12,7 +12,7 @@ import subprocess
 import sys
 
 HEAVY = ("casadi", "control", "fmpy", "optuna", "scipy", "nnpid_cosim.diagram",
-         "nnpid_cosim.scenarios")  # fmt: skip
+         "nnpid_cosim.experiments.scenarios")  # fmt: skip
 
 
 def test_building_the_parser_loads_none_of_the_numerical_stack():

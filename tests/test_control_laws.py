@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nnpid_cosim.ablations import VARIANTS
 from nnpid_cosim.controllers import (
     NNPIDAC,
     PAPER_LITERAL,
@@ -22,6 +21,7 @@ from nnpid_cosim.controllers import (
     controller_law,
 )
 from nnpid_cosim.controllers.sensitivity import SensitivitySettings
+from nnpid_cosim.experiments.ablations import VARIANTS
 from nnpid_cosim.plants import Q0_HANGING, Q_REF
 
 STEPS = 400

@@ -34,9 +34,9 @@ from nnpid_cosim.estimation.guard import (
     guard_scalar,
     resolve_guard_eps,
 )
+from nnpid_cosim.experiments.scenarios import get_scenario
 from nnpid_cosim.plants import Q_REF, ArmParameters, ArmPlant
 from nnpid_cosim.plants.compiled import CompiledFunction
-from nnpid_cosim.scenarios import get_scenario
 
 NAMES = list(CONTROLLERS)
 STEPS = round(5.0 / STEP)

@@ -22,9 +22,9 @@ from nnpid_cosim.controllers import (
 )
 from nnpid_cosim.controllers.settings import PID_TUNED_GAINS, PID_TUNED_TAU_C
 from nnpid_cosim.diagram import Diagram
+from nnpid_cosim.experiments.scenarios import run_scenario
 from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmParameters, ArmPlant
 from nnpid_cosim.plants.linear import joint_state_space, joint_transfer_function
-from nnpid_cosim.scenarios import run_scenario
 
 TS = 1e-3
 NAMES = list(CONTROLLERS)

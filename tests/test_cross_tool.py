@@ -1,7 +1,7 @@
 """Proof across tools: a controller FMU and RobotArm4.fmu in closed loop = the Python loop.
 
 Scenario ``no-load``, seed 100, 5 s, for ``pid`` and ``nnpid-ac``. The reference is
-:func:`~nnpid_cosim.scenarios.run_scenario` with the analytical plant and the controller
+:func:`~nnpid_cosim.experiments.scenarios.run_scenario` with the analytical plant and the controller
 block (compiled law): no FMU in it. The FMUs are built once per session (conftest.py).
 
 - (a) this project's Diagram with two FMUBlocks (the controller FMU as FMI 2.0 and as
@@ -35,7 +35,7 @@ from nnpid_cosim.blocks import Constant  # noqa: E402
 from nnpid_cosim.blocks.fmu import FMUBlock  # noqa: E402
 from nnpid_cosim.constants import DURATION, STEP  # noqa: E402
 from nnpid_cosim.diagram import Diagram  # noqa: E402
-from nnpid_cosim.scenarios import get_scenario, run_scenario  # noqa: E402
+from nnpid_cosim.experiments.scenarios import get_scenario, run_scenario  # noqa: E402
 
 SCENARIO = "no-load"
 SEED = 100

@@ -13,7 +13,7 @@ from nnpid_cosim.blocks import Constant, Gain
 from nnpid_cosim.cli import UsageError
 from nnpid_cosim.commands import simulate
 from nnpid_cosim.diagram import DiagramError, SimulationError
-from nnpid_cosim.diagram_file import (
+from nnpid_cosim.files.diagram_file import (
     BlockRegistry,
     DiagramFileError,
     default_registry,
@@ -216,7 +216,7 @@ def test_simulate_writes_the_partial_result_when_a_run_fails(tmp_path):
 
 
 def test_simulate_scenario_mode_calls_run_scenario(monkeypatch, tmp_path, capsys):
-    import nnpid_cosim.scenarios as scenarios
+    import nnpid_cosim.experiments.scenarios as scenarios
 
     calls = []
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nnpid_cosim.block_registry import BlockRegistry
 from nnpid_cosim.blocks import (
     Block,
     Constant,
@@ -24,8 +23,9 @@ from nnpid_cosim.blocks import (
     UnitDelay,
 )
 from nnpid_cosim.diagram import Diagram, Subsystem
-from nnpid_cosim.diagram_file import load_diagram
-from nnpid_cosim.diagram_toml import DiagramSaveError, diagram_to_toml
+from nnpid_cosim.files.block_registry import BlockRegistry
+from nnpid_cosim.files.diagram_file import load_diagram
+from nnpid_cosim.files.diagram_toml import DiagramSaveError, diagram_to_toml
 
 
 def python_diagram() -> Diagram:
@@ -117,7 +117,7 @@ def test_a_block_that_cannot_be_written_is_named_and_registering_it_fixes_it(tmp
         d.to_toml(tmp_path / "d.toml")
     assert str(info.value) == (
         "block 'twice' (Doubler) cannot be written: its class Doubler is not registered; "
-        'register it with nnpid_cosim.diagram_file.register_block("Doubler", Doubler) (its '
+        'register it with nnpid_cosim.files.diagram_file.register_block("Doubler", Doubler) (its '
         "keyword parameters become the file's keys)"
     )
     registry = BlockRegistry()

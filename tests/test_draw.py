@@ -10,7 +10,7 @@ import pytest
 
 from nnpid_cosim.cli import main
 from nnpid_cosim.diagram.draw import DrawError
-from nnpid_cosim.diagram_file import load_diagram
+from nnpid_cosim.files.diagram_file import load_diagram
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 needs_dot = pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz's dot not installed")

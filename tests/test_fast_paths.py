@@ -15,8 +15,8 @@ import pytest
 from nnpid_cosim.blocks import Constant
 from nnpid_cosim.blocks.arm import ArmPlantBlock
 from nnpid_cosim.diagram import Diagram
+from nnpid_cosim.experiments.scenarios import weight_check
 from nnpid_cosim.plants import Q0_HANGING, ArmPlant, NonFiniteInputError
-from nnpid_cosim.scenarios import weight_check
 
 H = 1e-3
 

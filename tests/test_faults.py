@@ -16,7 +16,7 @@ from nnpid_cosim.blocks import Block, Constant, PayloadChange, Port, SensorDropo
 from nnpid_cosim.blocks.arm import ArmPlantBlock
 from nnpid_cosim.controllers import CONTROLLERS
 from nnpid_cosim.diagram import Diagram
-from nnpid_cosim.scenarios import (
+from nnpid_cosim.experiments.scenarios import (
     SCENARIOS,
     PayloadChangeFault,
     Scenario,
@@ -26,7 +26,7 @@ from nnpid_cosim.scenarios import (
     run_scenario,
     with_overrides,
 )
-from nnpid_cosim.sweep import make_config, run_campaign
+from nnpid_cosim.experiments.sweep import make_config, run_campaign
 
 H = 1e-3
 

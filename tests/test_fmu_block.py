@@ -405,7 +405,7 @@ def test_an_interface_the_fmu_lacks_is_refused_naming_what_it_has(tmp_path, lag2
 
 
 def test_a_diagram_file_finds_the_fmu_relative_to_itself(tmp_path, lag2_fmu):
-    from nnpid_cosim.diagram_file import load_diagram
+    from nnpid_cosim.files.diagram_file import load_diagram
 
     (tmp_path / "models").mkdir()
     shutil.copy(lag2_fmu, tmp_path / "models" / "Lag2.fmu")

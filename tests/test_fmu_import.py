@@ -435,7 +435,7 @@ def test_array_dimensions_follow_a_structural_parameter(tank3, tmp_path):
 
 
 def test_a_diagram_file_chooses_the_interface_and_solver(ball2, tmp_path):
-    from nnpid_cosim.diagram_file import DiagramFileError, loads_diagram
+    from nnpid_cosim.files.diagram_file import DiagramFileError, loads_diagram
 
     text = f"""connections = ["n.y -> ball.n_in", "n.y -> ball.b_in"]
 [run]

@@ -105,7 +105,7 @@ def test_reproduce_usage_errors(capsys, tmp_path, argv, message):
 
 
 def test_reproduce_reports_failed_runs_and_exits_1(capsys, tmp_path, monkeypatch):
-    import nnpid_cosim.scenarios as scenarios
+    import nnpid_cosim.experiments.scenarios as scenarios
     from nnpid_cosim.blocks.arm import ArmPlantBlock
 
     class BreaksAt(ArmPlantBlock):  # a plant that fails part-way through the run

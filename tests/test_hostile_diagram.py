@@ -11,7 +11,7 @@ import pytest
 from nnpid_cosim.blocks import Constant, Gain, Saturation, Step, Sum
 from nnpid_cosim.cli import main
 from nnpid_cosim.diagram import Diagram, DiagramError
-from nnpid_cosim.diagram_file import DiagramFileError, loads_diagram
+from nnpid_cosim.files.diagram_file import DiagramFileError, loads_diagram
 
 BASE = """description = "a step through a gain"
 connections = ["ref.y -> g.u", "g.y -> out.u"]

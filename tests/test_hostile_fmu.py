@@ -20,8 +20,8 @@ import pytest
 from nnpid_cosim.blocks import Constant, Gain, Step
 from nnpid_cosim.blocks.fmu import FMUBlock, FMUError
 from nnpid_cosim.diagram import Diagram, DiagramError, NonFiniteSignalError, SimulationError
-from nnpid_cosim.diagram_file import DiagramFileError, loads_diagram
-from nnpid_cosim.scenarios import run_scenario
+from nnpid_cosim.experiments.scenarios import run_scenario
+from nnpid_cosim.files.diagram_file import DiagramFileError, loads_diagram
 
 
 def _members(fmu: Path) -> dict[str, tuple[zipfile.ZipInfo, bytes]]:

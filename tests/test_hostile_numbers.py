@@ -33,14 +33,14 @@ from nnpid_cosim.diagram import (
     NonFiniteSignalError,
     SimulationError,
 )
-from nnpid_cosim.scenarios import (
+from nnpid_cosim.experiments.scenarios import (
     PayloadChangeFault,
     Scenario,
     build_diagram,
     run_scenario,
     with_overrides,
 )
-from nnpid_cosim.sweep import make_config, run_campaign
+from nnpid_cosim.experiments.sweep import make_config, run_campaign
 
 H = 1e-3
 T_BAD = 0.007  # the bad value appears at sample k = 7

@@ -17,10 +17,10 @@ from nnpid_cosim.analysis.tables import load_metrics
 from nnpid_cosim.cli import main
 from nnpid_cosim.commands.reproduce import seed_independent
 from nnpid_cosim.controllers import CONTROLLERS
-from nnpid_cosim.scenarios import SCENARIOS
-from nnpid_cosim.sweep import make_config, run_campaign
-from nnpid_cosim.sweep.worker import run_config
-from nnpid_cosim.tasks import TASKS
+from nnpid_cosim.experiments.scenarios import SCENARIOS
+from nnpid_cosim.experiments.sweep import make_config, run_campaign
+from nnpid_cosim.experiments.sweep.worker import run_config
+from nnpid_cosim.experiments.tasks import TASKS
 
 ALL_SCENARIOS = {**SCENARIOS, **TASKS}
 #: seed-independent runs (a fixed-gain PID without noise) run once per scenario
@@ -285,7 +285,7 @@ def test_reproduce_rejects_unknown_subsets(capsys, tmp_path):
 
 
 def test_ablations_run_every_variant_and_report_the_divergence(tmp_path):
-    from nnpid_cosim.ablations import VARIANTS
+    from nnpid_cosim.experiments.ablations import VARIANTS
     from nnpid_cosim.traces import read_trace
 
     argv = ["reproduce", "--quick", "--ablations", "--out", str(tmp_path), "--jobs", "2",

@@ -17,9 +17,9 @@ import pytest
 from nnpid_cosim.cli import main
 from nnpid_cosim.diagram import AccelerationError, accelerate
 from nnpid_cosim.diagram.accelerate import _weight_limit, last_build
-from nnpid_cosim.diagram_file import DiagramFileError, loads_diagram
-from nnpid_cosim.diagram_toml import diagram_to_toml
-from nnpid_cosim.scenarios import WeightCheck, run_scenario, weight_check
+from nnpid_cosim.experiments.scenarios import WeightCheck, run_scenario, weight_check
+from nnpid_cosim.files.diagram_file import DiagramFileError, loads_diagram
+from nnpid_cosim.files.diagram_toml import diagram_to_toml
 
 EXAMPLES = Path(__file__).parents[1] / "examples"
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from nnpid_cosim.cli import main
-from nnpid_cosim.scenarios import run_scenario
+from nnpid_cosim.experiments.scenarios import run_scenario
 
 EXAMPLES = Path(__file__).parents[1] / "examples"
 

@@ -11,7 +11,7 @@ import pytest
 from nnpid_cosim.blocks import Constant, FMUBlock, Gain
 from nnpid_cosim.diagram import Diagram
 from nnpid_cosim.diagram.ssp import SSPError, fmpy_inputs, validate_ssd
-from nnpid_cosim.diagram_file import loads_diagram
+from nnpid_cosim.files.diagram_file import loads_diagram
 
 Q_REF = [0.7853981633974483, -0.5235987755982988, 1.0471975511965976, 0.5235987755982988]
 T_END = 0.5

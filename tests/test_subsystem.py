@@ -7,7 +7,7 @@ import pytest
 
 from nnpid_cosim.blocks import Constant, Gain, LinearPlant, Saturation, Step, Sum, UnitDelay
 from nnpid_cosim.diagram import Diagram, DiagramError, Subsystem
-from nnpid_cosim.diagram_file import DiagramFileError, load_diagram, loads_diagram
+from nnpid_cosim.files.diagram_file import DiagramFileError, load_diagram, loads_diagram
 
 H = 1e-3
 

@@ -23,7 +23,7 @@ import pytest
 from sweep_helpers import SMALL, _assert_bit_identical, _spec, _table
 
 from nnpid_cosim.analysis.registry import METRICS
-from nnpid_cosim.sweep import (
+from nnpid_cosim.experiments.sweep import (
     ResultStore,
     SpecError,
     SweepError,
@@ -379,7 +379,7 @@ def test_a_write_that_fails_part_way_leaves_no_part_file_and_resume_reruns_the_l
 
 
 def test_a_run_stored_twice_reads_back_once_with_its_latest_rows(tmp_path):
-    from nnpid_cosim.sweep import RunResult
+    from nnpid_cosim.experiments.sweep import RunResult
 
     config = expand(_spec())[0]
 
@@ -401,7 +401,7 @@ def test_a_run_stored_twice_reads_back_once_with_its_latest_rows(tmp_path):
 
 
 def test_failures_are_recorded_and_retried_on_resume(monkeypatch, tmp_path):
-    import nnpid_cosim.scenarios as scenarios
+    import nnpid_cosim.experiments.scenarios as scenarios
 
     original = scenarios.run_scenario
 
@@ -430,7 +430,7 @@ def test_failures_are_recorded_and_retried_on_resume(monkeypatch, tmp_path):
 
 
 def test_one_session_per_folder(tmp_path):
-    from nnpid_cosim.sweep.campaign import _folder_lock
+    from nnpid_cosim.experiments.sweep.campaign import _folder_lock
 
     with _folder_lock(tmp_path), pytest.raises(SweepError, match="in use"):
         run_sweep(_spec(), tmp_path, jobs=1, progress=False)
@@ -461,7 +461,7 @@ def test_cli_spec_error_is_a_usage_error(sweep_command, tmp_path, capsys):
     ids=lambda p: p.name,
 )
 def test_example_specs_parse(path):
-    from nnpid_cosim.sweep import load_spec
+    from nnpid_cosim.experiments.sweep import load_spec
 
     spec = load_spec(path)
     configs = expand(spec)

@@ -14,7 +14,7 @@ import signal
 import pytest
 from sweep_helpers import _assert_bit_identical, _spec, _table
 
-from nnpid_cosim.sweep import (
+from nnpid_cosim.experiments.sweep import (
     run_sweep,
 )
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from nnpid_cosim import cli
-from nnpid_cosim.sweep import ResultStore, SpecError, expand, loads_spec, run_sweep
+from nnpid_cosim.experiments.sweep import ResultStore, SpecError, expand, loads_spec, run_sweep
 
 pq = pytest.importorskip("pyarrow.parquet")
 

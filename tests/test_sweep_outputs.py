@@ -13,7 +13,7 @@ import pytest
 from sweep_helpers import _spec
 
 from nnpid_cosim.analysis.registry import METRICS
-from nnpid_cosim.sweep import (
+from nnpid_cosim.experiments.sweep import (
     ResultStore,
     expand,
     percentile,
@@ -42,7 +42,7 @@ def test_percentile_counts_nan_as_worst():
 def test_summary_statistics_match_numpy_on_the_stored_rows(reference, tmp_path):
     out, _ = reference
     spec = _spec()
-    from nnpid_cosim.sweep import write_summary
+    from nnpid_cosim.experiments.sweep import write_summary
 
     files = write_summary(out, spec)
     rows = ResultStore(out).read_results().to_pylist()
@@ -122,8 +122,8 @@ def test_cli_sweep_with_traces(sweep_command, tmp_path, capsys):
 
 
 def test_progress_bar_on_a_terminal():
-    from nnpid_cosim.sweep import RunResult
-    from nnpid_cosim.sweep.progress import Progress
+    from nnpid_cosim.experiments.sweep import RunResult
+    from nnpid_cosim.experiments.sweep.progress import Progress
 
     class Terminal(io.StringIO):
         def isatty(self) -> bool:

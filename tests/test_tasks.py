@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from nnpid_cosim.blocks.references import quintic_profile
+from nnpid_cosim.experiments.scenarios import SCENARIOS, Scenario, run_scenario
 from nnpid_cosim.plants import Q0_HANGING, Q_REF
-from nnpid_cosim.scenarios import SCENARIOS, Scenario, run_scenario
 
 
 @pytest.mark.parametrize("controller", ["pid", "pid-tuned"])
@@ -58,8 +58,8 @@ def test_existing_scenarios_keep_the_constant_step():
 
 
 def test_tasks_are_found_by_name_and_the_tuning_variants_differ_from_them():
-    from nnpid_cosim.scenarios import get_scenario
-    from nnpid_cosim.tasks import TASKS, TUNING_TASKS
+    from nnpid_cosim.experiments.scenarios import get_scenario
+    from nnpid_cosim.experiments.tasks import TASKS, TUNING_TASKS
 
     assert set(TASKS) == {"small-step", "point-to-point", "sine-tracking", "payload-change"}
     assert not set(TASKS) & set(SCENARIOS)
@@ -74,7 +74,7 @@ def test_tasks_are_found_by_name_and_the_tuning_variants_differ_from_them():
 
 
 def test_tracking_metrics_apply_where_they_suit_and_are_nan_elsewhere():
-    from nnpid_cosim.tasks import TRACKING_METRICS, tracking_metric_rows
+    from nnpid_cosim.experiments.tasks import TRACKING_METRICS, tracking_metric_rows
 
     run = run_scenario("payload-change", "pid-tuned", seed=0, t_end=4.0)
     rows = tracking_metric_rows("payload-change", run.time, run.r, run.q, run.u)
@@ -108,9 +108,9 @@ def test_metrics_rows_carry_the_tracking_columns_and_nan_where_they_do_not_apply
 
 
 def test_the_disturbance_instant_comes_from_the_run_and_a_short_run_has_no_event():
-    from nnpid_cosim.scenarios import TorqueDisturbance as Pulse
-    from nnpid_cosim.scenarios import with_overrides
-    from nnpid_cosim.tasks import tracking_metric_rows
+    from nnpid_cosim.experiments.scenarios import TorqueDisturbance as Pulse
+    from nnpid_cosim.experiments.scenarios import with_overrides
+    from nnpid_cosim.experiments.tasks import tracking_metric_rows
 
     moved = with_overrides("disturbance", disturbance=Pulse(-10.0, 0.6, 0.05))
     run = run_scenario(moved, "pid-tuned", seed=0, t_end=1.5)

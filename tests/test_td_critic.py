@@ -159,7 +159,7 @@ def test_bad_td_settings_are_refused_with_the_setting_named(options, message):
 
 
 def _variant(backend: str, seed: int, **changes):
-    from nnpid_cosim.ablations import VARIANTS
+    from nnpid_cosim.experiments.ablations import VARIANTS
 
     variant = VARIANTS["nnpid-ac-td"]
     options = {**variant.options, **changes}
@@ -168,7 +168,7 @@ def _variant(backend: str, seed: int, **changes):
 
 def test_registered_variant_is_the_tuned_learned_critic():
     from nnpid_cosim.controllers.settings import LEARNING_SETTINGS, TUNING_RECORD
-    from nnpid_cosim.tuning import get_space
+    from nnpid_cosim.experiments.tuning import get_space
 
     ctrl = _variant("compiled", 100)
     assert ctrl.critic == "td" and ctrl.kd_projection and 0 < ctrl.gamma < 1
@@ -192,7 +192,7 @@ def test_learned_critic_closed_loops_agree_in_both_backends(scenario):
     loops part; the registered settings are compared step by step from the same state in
     ``tests/test_control_laws.py`` instead.
     """
-    from nnpid_cosim.scenarios import run_scenario
+    from nnpid_cosim.experiments.scenarios import run_scenario
 
     runs = {b: run_scenario(scenario, _variant(b, 100, q=1e-6), seed=100)
             for b in ("compiled", "numpy")}  # fmt: skip

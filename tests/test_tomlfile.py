@@ -3,7 +3,7 @@ keyword arguments of a factory."""
 
 from __future__ import annotations
 
-from nnpid_cosim.tomlfile import TomlLocator, keyword_parameters
+from nnpid_cosim.files.tomlfile import TomlLocator, keyword_parameters
 
 TEXT = """\
 name = "x"

@@ -10,9 +10,9 @@ import pytest
 
 from nnpid_cosim.cli import main
 from nnpid_cosim.controllers import CONTROLLERS
-from nnpid_cosim.scenarios import with_overrides
-from nnpid_cosim.tasks import TUNING_TASKS
-from nnpid_cosim.tuning import (
+from nnpid_cosim.experiments.scenarios import with_overrides
+from nnpid_cosim.experiments.tasks import TUNING_TASKS
+from nnpid_cosim.experiments.tuning import (
     INFEASIBLE,
     N_STARTUP_TRIALS,
     SEARCH_SPACES,
@@ -181,9 +181,9 @@ def test_an_existing_study_needs_resume(capsys, tmp_path):
 
 
 def test_the_registered_settings_are_the_best_trials_of_one_tuning_run():
-    from nnpid_cosim.ablations import VARIANTS
     from nnpid_cosim.controllers import controller_settings, settings
-    from nnpid_cosim.tuning import TUNING_JSON, registered
+    from nnpid_cosim.experiments.ablations import VARIANTS
+    from nnpid_cosim.experiments.tuning import TUNING_JSON, registered
 
     assert TUNING_JSON == settings.TUNING_JSON
     records = registered()
@@ -210,7 +210,7 @@ def test_the_registered_settings_are_the_best_trials_of_one_tuning_run():
 
 @pytest.mark.parametrize("name", ["pid-search", "nnpid-ac"])
 def test_the_registered_best_value_is_reproduced_by_the_objective(name):
-    from nnpid_cosim.tuning import registered
+    from nnpid_cosim.experiments.tuning import registered
 
     record = registered()[name]
     space = SEARCH_SPACES[name]

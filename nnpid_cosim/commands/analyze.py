@@ -63,7 +63,7 @@ def _is_pid(cls: Any, pid: type) -> bool:
 
 def distinct_plants(scenarios: list[str]) -> dict[tuple[float, tuple[float, ...]], list[str]]:
     """The scenarios grouped by their linearised plant: (payload kg, q_ref rad) -> names."""
-    from ..scenarios import get_scenario
+    from nnpid_cosim.experiments.scenarios import get_scenario
 
     plants: dict[tuple[float, tuple[float, ...]], list[str]] = {}
     for name in scenarios:
@@ -86,8 +86,9 @@ def analyze_loops(
     Returns (results, poles by plant label). ``progress``: a stream for one line per loop.
     Raises ValueError for a controller :func:`pid_gains` refuses.
     """
+    from nnpid_cosim.experiments.scenarios import SCENARIOS
+
     from ..analysis.classical import analyze_plant
-    from ..scenarios import SCENARIOS
 
     gains = {c: pid_gains(c) for c in controllers}
     plants = distinct_plants(list(scenarios or SCENARIOS))
@@ -116,8 +117,9 @@ def run(args: argparse.Namespace) -> int:
     """Entry point of ``nnpid-cosim analyze``."""
     import matplotlib.pyplot as plt
 
+    from nnpid_cosim.experiments.scenarios import SCENARIOS
+
     from ..analysis.classical import analysis_markdown, bode_figure
-    from ..scenarios import SCENARIOS
 
     controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
     if not controllers:

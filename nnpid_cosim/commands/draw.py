@@ -31,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``nnpid-cosim draw``."""
     from nnpid_cosim.diagram.draw import DrawError
-    from nnpid_cosim.diagram_file import DiagramFileError, load_diagram
+    from nnpid_cosim.files.diagram_file import DiagramFileError, load_diagram
 
     try:
         loaded = load_diagram(args.diagram)

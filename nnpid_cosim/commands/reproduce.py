@@ -1,6 +1,7 @@
 """Run the paper's experiments and write metrics, Table 1, comparisons, claims, figures, report.
 
-A preset of the campaign pipeline that ``sweep`` runs on (nnpid_cosim.sweep.run_campaign):
+A preset of the campaign pipeline that ``sweep`` runs on
+(nnpid_cosim.experiments.sweep.run_campaign):
 the same runs, store (DIR/results/*.parquet), progress, traces and resume.
 
 By default every scenario of the paper (no-load, disturbance, max-load, sensor-noise) and
@@ -10,7 +11,7 @@ on the analytical plant or the FMU. A controller whose initial state does not de
 seed (the fixed-gain PIDs; NNPID, which starts from the PID's gains) on a scenario without
 measurement noise gives the same run on every seed: it runs once (seed 100) and is compared
 by that single value (:func:`seed_independent`).
-Beside them the claim variants of :mod:`nnpid_cosim.ablations` (NNPID-AC with the
+Beside them the claim variants of :mod:`nnpid_cosim.experiments.ablations` (NNPID-AC with the
 third-degree rule, for the rule claim) run into DIR/ablations/; ``--ablations`` adds every
 variant there. Finished runs are written as they finish; ``--resume`` skips them after an
 interruption (Ctrl-C lets the runs in progress finish; a second Ctrl-C abandons them). A
@@ -29,7 +30,7 @@ this phase starts, so an interrupted folder has neither. The runs are all in the
 for bit; gcc compiles each diagram structure once, 10-15 s, cached after: it pays when the
 campaign is run again, not on a cold cache; analytical plant only).
 
-Outputs (:mod:`nnpid_cosim.analysis.report`): metrics.csv, table1.md (medians with bootstrap
+Outputs (:mod:`nnpid_cosim.experiments.report`): metrics.csv, table1.md (medians with bootstrap
 95 % intervals), comparisons.csv, claims.md, figures (PNG and PDF), report.md, run.json.
 """
 
@@ -52,7 +53,7 @@ from ..constants import DURATION, EVALUATION_SEEDS, RUN_MODES, STEP
 from . import UsageError
 
 if TYPE_CHECKING:
-    from ..sweep.interrupt import OutputsInterruptGuard
+    from nnpid_cosim.experiments.sweep.interrupt import OutputsInterruptGuard
 
 __all__ = [
     "OutputsInterrupted",
@@ -195,7 +196,7 @@ def seed_independent(controller: str, scenario: str) -> bool:
     not depend on the seed when the scenario has no noise and the controller's initial state
     is the same for different seeds: the fixed-gain PIDs, and NNPID with its PID warm start.
     """
-    from ..scenarios import get_scenario
+    from nnpid_cosim.experiments.scenarios import get_scenario
 
     return get_scenario(scenario).noise_sigma_deg == 0.0 and _same_initial_state(controller)
 
@@ -218,7 +219,7 @@ def plan_runs(
 ) -> list[Any]:
     """The runs of the campaign: each scenario x controller x seed, a seed-independent
     controller (:func:`seed_independent`) on the first seed only."""
-    from ..sweep import make_config
+    from nnpid_cosim.experiments.sweep import make_config
 
     return [
         make_config(s, c, seed, **config)
@@ -231,9 +232,10 @@ def plan_runs(
 def plan_variant_runs(
     variants: list[str], scenarios: list[str], seeds: list[int], **config: Any
 ) -> tuple[list[Any], dict[str, str]]:
-    """The runs of the variants (:mod:`nnpid_cosim.ablations`) and run id -> variant name."""
-    from ..ablations import VARIANTS
-    from ..sweep import make_config
+    """The runs of the variants (:mod:`nnpid_cosim.experiments.ablations`) and run id -> variant
+    name."""
+    from nnpid_cosim.experiments.ablations import VARIANTS
+    from nnpid_cosim.experiments.sweep import make_config
 
     configs, names = [], {}
     for name in variants:
@@ -268,18 +270,19 @@ def reproduce(
     Without ``resume`` the results of an earlier campaign in ``out`` are replaced. ``mode``
     is the run mode of every run (:data:`~nnpid_cosim.diagram.core.RUN_MODES`).
     """
-    from ..ablations import (
+    from nnpid_cosim.experiments.ablations import (
         ABLATION_SCENARIOS,
         ABLATION_VARIANTS,
         CLAIM_SCENARIOS,
         CLAIM_VARIANTS,
     )
+    from nnpid_cosim.experiments.report import write_outputs
+    from nnpid_cosim.experiments.scenarios import get_scenario
+    from nnpid_cosim.experiments.sweep import run_campaign
+    from nnpid_cosim.experiments.sweep.interrupt import OutputsInterruptGuard
+
     from ..analysis.atomic import atomic_write_text
-    from ..analysis.report import write_outputs
     from ..plants import ArmPlant
-    from ..scenarios import get_scenario
-    from ..sweep import run_campaign
-    from ..sweep.interrupt import OutputsInterruptGuard
 
     started = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
@@ -380,9 +383,10 @@ def reproduce(
 
 def _physical_limits(scenarios: list[str], sigint: OutputsInterruptGuard) -> dict[str, float]:
     """scenario -> T_min (s) of each step from rest to rest (NaN where IPOPT failed)."""
+    from nnpid_cosim.experiments.scenarios import get_scenario
+
     from ..analysis.physical_limit import minimum_time
     from ..plants import ArmParameters
-    from ..scenarios import get_scenario
 
     t_min = {}
     for name in scenarios:
@@ -417,7 +421,7 @@ def _run_record(result: Any, variant_of: dict[str, str] | None = None) -> dict[s
 
 def _event_times(scenarios: list[str]) -> dict[str, float]:
     """scenario -> the instant of its disturbance pulse or payload change (s)."""
-    from ..scenarios import get_scenario
+    from nnpid_cosim.experiments.scenarios import get_scenario
 
     times = {}
     for name in scenarios:
@@ -437,7 +441,7 @@ def _load_average() -> list[float] | None:
 
 
 def _variant_settings(names: list[str]) -> dict[str, Any]:
-    from ..ablations import VARIANTS
+    from nnpid_cosim.experiments.ablations import VARIANTS
 
     return {n: {"controller": VARIANTS[n].controller, "options": VARIANTS[n].options,
                 "description": VARIANTS[n].description} for n in names}  # fmt: skip
@@ -470,9 +474,10 @@ def _controller_settings(controllers: list[str]) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``nnpid-cosim reproduce``."""
+    from nnpid_cosim.experiments.scenarios import SCENARIOS
+    from nnpid_cosim.experiments.tasks import TASKS
+
     from ..controllers import CONTROLLERS
-    from ..scenarios import SCENARIOS
-    from ..tasks import TASKS
     from . import UsageError
 
     if args.seeds is not None:
@@ -485,7 +490,7 @@ def run(args: argparse.Namespace) -> int:
     if jobs < 1:
         raise UsageError(f"--jobs must be >= 1, got {jobs}")
     if args.mode != "normal":
-        from ..sweep.spec import mode_problem
+        from nnpid_cosim.experiments.sweep.spec import mode_problem
 
         problem = mode_problem(args.mode, args.plant)
         if problem:

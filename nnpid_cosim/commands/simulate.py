@@ -1,7 +1,7 @@
 """Run a block diagram from a TOML file, or one of the paper's scenarios, and write a CSV.
 
 Diagram mode: ``simulate DIAGRAM.toml [--out run.csv] [--t-end T] [--plot run.png]`` (the
-file format is described in nnpid_cosim.diagram_file; see examples/). Scenario mode:
+file format is described in nnpid_cosim.files.diagram_file; see examples/). Scenario mode:
 ``simulate --scenario no-load --controller pid [--plant fmu] [--seed N] [--t-end T] [--out
 run.csv]``. A run that fails (a block error, a NaN reaching a block, diverging controller
 weights) exits with status 1; with --out the samples computed before the failure are still
@@ -88,7 +88,7 @@ def _format_value(value: Any) -> str:
 
 def _run_diagram(args: argparse.Namespace) -> int:
     from nnpid_cosim.diagram import DiagramError, SimulationError
-    from nnpid_cosim.diagram_file import DiagramFileError, load_diagram
+    from nnpid_cosim.files.diagram_file import DiagramFileError, load_diagram
 
     if args.t_end is not None and not math.isfinite(args.t_end):
         raise UsageError(f"--t-end must be a finite number of seconds, got {args.t_end}")
@@ -167,7 +167,7 @@ def _plot(result: Any, path: Path | None, title: str) -> None:
 def _run_scenario(args: argparse.Namespace) -> int:
     if args.controller is None:
         raise UsageError("--scenario needs --controller (pid, pid-tuned, nnpid, ...)")
-    from nnpid_cosim.scenarios import run_scenario
+    from nnpid_cosim.experiments.scenarios import run_scenario
 
     options: dict[str, Any] = {}
     for key in ("plant", "seed", "t_end", "mode"):

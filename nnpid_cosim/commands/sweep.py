@@ -88,7 +88,8 @@ def _plan(spec, configs) -> str:  # noqa: ANN001 - SweepSpec, list of RunConfig
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``nnpid-cosim sweep``."""
-    from ..sweep import SpecError, SweepError, expand, load_spec, run_sweep
+    from nnpid_cosim.experiments.sweep import SpecError, SweepError, expand, load_spec, run_sweep
+
     from . import UsageError
 
     if args.jobs is not None and args.jobs < 1:
@@ -102,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
     if args.mode is not None and args.mode != spec.mode:
         from dataclasses import replace
 
-        from ..sweep.spec import mode_problem
+        from nnpid_cosim.experiments.sweep.spec import mode_problem
 
         problem = mode_problem(args.mode, spec.plant)
         if problem:

@@ -21,7 +21,7 @@ __all__ = ["add_arguments", "run"]
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``nnpid-cosim tune``."""
-    from ..tuning import SEARCH_SPACES
+    from nnpid_cosim.experiments.tuning import SEARCH_SPACES
 
     names = ", ".join(SEARCH_SPACES)
     parser.add_argument("--controller", required=True, metavar="NAME",
@@ -56,9 +56,10 @@ def _seeds(text: str | None) -> tuple[int, ...]:
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``nnpid-cosim tune``."""
+    from nnpid_cosim.experiments.tuning import SEARCH_SPACES, check_seeds, register, tune
+    from nnpid_cosim.experiments.tuning.tuner import StudyMismatchError
+
     from ..cli import UsageError
-    from ..tuning import SEARCH_SPACES, check_seeds, register, tune
-    from ..tuning.tuner import StudyMismatchError
 
     if args.controller == "all":
         controllers = list(SEARCH_SPACES)

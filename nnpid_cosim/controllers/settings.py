@@ -11,7 +11,8 @@
     (and per tuned ablation, ``nnpid-ac-td``),
     fixed for all joints and scenarios, read from ``nnpid_cosim/data/tuning.json``: the
     record of one run of ``nnpid-cosim tune --controller all --register`` (the same budget,
-    objective, tuning tasks and seeds 0-4 for the four; :mod:`nnpid_cosim.tuning`). Do not
+    objective, tuning tasks and seeds 0-4 for the four; :mod:`nnpid_cosim.experiments.tuning`). Do
+    not
     edit it by hand: rerun the command.
 ``TUNING_RECORD``
     Per tuned controller: the budget, the best objective value and the bounds the search

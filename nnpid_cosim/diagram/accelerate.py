@@ -18,7 +18,8 @@ that consumes a NaN or Inf (:class:`~.errors.NonFiniteSignalError`), a block's s
 reproduced by its form (the arm's Newton residual above its tolerance, its non-finite
 state, a payload out of range), and the watches of :meth:`Diagram.watch`, replayed in
 Python on the state after each of the block's steps (:class:`~.errors.DivergenceError`;
-a :func:`~nnpid_cosim.scenarios.weight_check` is first evaluated on all ticks at once with
+a :func:`~nnpid_cosim.experiments.scenarios.weight_check` is first evaluated on all ticks at once
+with
 numpy). For that replay the loop keeps the state of every watched block after each of its
 steps (8 bytes per state entry per sample).
 Whichever happened first (in sample, phase and execution order) is the one reported, as
@@ -316,10 +317,11 @@ def _pointer(a: np.ndarray):
 
 
 def _weight_limit(check: Any) -> float | None:
-    """The limit of a :class:`~nnpid_cosim.scenarios.WeightCheck` (its public ``limit``),
+    """The limit of a :class:`~nnpid_cosim.experiments.scenarios.WeightCheck` (its public
+    ``limit``),
     None for any other check (a subclass that redefines the call included): those are
     called tick by tick."""
-    from nnpid_cosim.scenarios import WeightCheck
+    from nnpid_cosim.experiments.scenarios import WeightCheck
 
     if not isinstance(check, WeightCheck) or type(check).__call__ is not WeightCheck.__call__:
         return None
@@ -438,7 +440,8 @@ class _AcceleratedRun(_Run):
 
         A watch is a Python callable on the block, so the block's state after each of its
         steps is set back into it and the watches are called as the master calls them. A
-        :func:`~nnpid_cosim.scenarios.weight_check` is first looked at for all ticks at once: it
+        :func:`~nnpid_cosim.experiments.scenarios.weight_check` is first looked at for all ticks at
+        once: it
         passes wherever no weight exceeds its limit in magnitude (``abs`` and ``max`` do not
         round; NaN counts as exceeding), so it is called only from the first tick where one
         does (and tick by tick from there, should it still pass).

@@ -171,11 +171,11 @@ class Diagram:
 
         Raises
         ------
-        nnpid_cosim.diagram_toml.DiagramSaveError
+        nnpid_cosim.files.diagram_toml.DiagramSaveError
             Naming each block that cannot be written (an unregistered class of your own:
-            register it with ``nnpid_cosim.diagram_file.register_block``).
+            register it with ``nnpid_cosim.files.diagram_file.register_block``).
         """
-        from ..diagram_toml import diagram_to_toml
+        from nnpid_cosim.files.diagram_toml import diagram_to_toml
 
         text = diagram_to_toml(
             self, t_end=t_end, record=None if record is None else list(record),

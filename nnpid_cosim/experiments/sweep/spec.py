@@ -4,7 +4,7 @@ per table, and :class:`SpecError`\\ s that name the file and line and list what 
 Every value is checked here, once, where the spec is read: condition variables against
 the plant's parameter table (``payload = 60`` is refused with its line), controller
 settings by building the controller. The vocabulary (variables, distributions,
-:class:`SweepSpec`) is :mod:`nnpid_cosim.sweep.variables`, re-exported here.
+:class:`SweepSpec`) is :mod:`nnpid_cosim.experiments.sweep.variables`, re-exported here.
 """
 
 from __future__ import annotations
@@ -18,9 +18,8 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..constants import DURATION
-from ..tomlfile import TomlLocator
-from .variables import (
+from nnpid_cosim.constants import DURATION
+from nnpid_cosim.experiments.sweep.variables import (
     _METRICS,
     _RESERVED_SETTINGS,
     DEFAULT_FIGURE_METRICS,
@@ -38,6 +37,7 @@ from .variables import (
     _setting_names,
     check_condition,
 )
+from nnpid_cosim.files.tomlfile import TomlLocator
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -181,7 +181,7 @@ def _parse_run(
     run: Mapping[str, Any], loc: _Locator, base_dir: str | os.PathLike | None
 ) -> tuple[float, str, str | None, bool, str]:
     """``(t_end, plant, fmu_path, traces, mode)`` of ``[run]``."""
-    from ..scenarios import PLANTS
+    from nnpid_cosim.experiments.scenarios import PLANTS
 
     _unknown_keys(run, _RUN_KEYS, "run", loc)
     t_end = run.get("t_end", DURATION)
@@ -216,7 +216,7 @@ def _parse_run(
 
 def mode_problem(mode: Any, plant: str) -> str | None:
     """Why the runs of a sweep on ``plant`` cannot run in ``mode`` (None: they can)."""
-    from ..scenarios import RUN_MODES, check_mode
+    from nnpid_cosim.experiments.scenarios import RUN_MODES, check_mode
 
     if not isinstance(mode, str) or mode not in RUN_MODES:
         return f"unknown run mode {mode!r}; accepted: {_accepted(RUN_MODES)}"
@@ -234,7 +234,7 @@ def _flatten(
     table: Mapping[str, Any], where: str, loc: _Locator, controllers: Sequence[str], leaf: Callable
 ) -> dict[str, Any]:
     """``{payload: v, nnpid-ac: {q: v}}`` -> ``{payload: v, "nnpid-ac.q": v}``, checked."""
-    from ..controllers import CONTROLLERS
+    from nnpid_cosim.controllers import CONTROLLERS
 
     out: dict[str, Any] = {}
     for key, value in table.items():
@@ -374,7 +374,7 @@ def _values(table_name: str, value: Any) -> Sequence[Any]:
 def _check_across(tables: Mapping[str, Mapping[str, Any]], t_end: float, loc: _Locator) -> None:
     """What needs more than one table: a variable in one table only, a disturbance inside
     the run, every controller setting accepted by its controller."""
-    from ..controllers import make_controller
+    from nnpid_cosim.controllers import make_controller
 
     names = list(_VARIABLE_TABLES)
     for i, a in enumerate(names):
@@ -458,7 +458,7 @@ def loads_spec(
     Parameters
     ----------
     text : str
-        The TOML text (format: the docstring of :mod:`nnpid_cosim.sweep`).
+        The TOML text (format: the docstring of :mod:`nnpid_cosim.experiments.sweep`).
     source : str
         Name used in error messages.
     base_dir : path-like, optional
@@ -475,8 +475,8 @@ def loads_spec(
         plant's range, a setting its controller refuses, ...); the message names the line
         and lists what is accepted.
     """
-    from ..controllers import CONTROLLERS
-    from ..scenarios import SCENARIOS
+    from nnpid_cosim.controllers import CONTROLLERS
+    from nnpid_cosim.experiments.scenarios import SCENARIOS
 
     loc = _Locator(text, source)
     doc = _parse_toml(text, source)

@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.tables import CONTROLLER_LABELS
-from .stats import percentile
-from .variables import METRIC_LABELS, SweepSpec, _owner
+from nnpid_cosim.analysis.tables import CONTROLLER_LABELS
+from nnpid_cosim.experiments.sweep.stats import percentile
+from nnpid_cosim.experiments.sweep.variables import METRIC_LABELS, SweepSpec, _owner
 
 __all__ = [
     "sweep_figures",
@@ -23,7 +23,7 @@ __all__ = [
 
 
 def _controller_color(name: str, index: int) -> str:
-    from ..analysis.figures import CONTROLLER_STYLES
+    from nnpid_cosim.analysis.figures import CONTROLLER_STYLES
 
     extra = ("tab:pink", "tab:olive", "tab:cyan", "tab:gray")
     return str(CONTROLLER_STYLES.get(name, {}).get("color", extra[index % len(extra)]))

@@ -7,7 +7,7 @@ docs/architecture.md section 6)::
     name = "payload"                      # optional: titles of tables and figures
     description = "overshoot against payload"
     controllers = ["pid", "nnpid-ac"]     # registry names (nnpid_cosim.controllers)
-    scenarios = ["max-load"]              # scenario names (nnpid_cosim.scenarios)
+    scenarios = ["max-load"]              # scenario names (nnpid_cosim.experiments.scenarios)
     seeds = { first = 100, count = 20 }   # or a list: seeds = [100, 101, 102]
 
     [run]
@@ -90,10 +90,10 @@ same bit for bit, whichever engine ran them.
 
 from __future__ import annotations
 
-from .campaign import SweepResult, run_campaign, run_sweep, trace_path
-from .expand import RunConfig, expand, make_config
-from .figures import sweep_figures
-from .spec import (
+from nnpid_cosim.experiments.sweep.campaign import SweepResult, run_campaign, run_sweep, trace_path
+from nnpid_cosim.experiments.sweep.expand import RunConfig, expand, make_config
+from nnpid_cosim.experiments.sweep.figures import sweep_figures
+from nnpid_cosim.experiments.sweep.spec import (
     DEFAULT_FIGURE_METRICS,
     DISTRIBUTIONS,
     METRIC_LABELS,
@@ -104,10 +104,10 @@ from .spec import (
     load_spec,
     loads_spec,
 )
-from .stats import percentile, summarize_sweep
-from .store import ResultStore
-from .summary import summary_markdown, write_summary
-from .worker import RunResult, code_version, run_config
+from nnpid_cosim.experiments.sweep.stats import percentile, summarize_sweep
+from nnpid_cosim.experiments.sweep.store import ResultStore
+from nnpid_cosim.experiments.sweep.summary import summary_markdown, write_summary
+from nnpid_cosim.experiments.sweep.worker import RunResult, code_version, run_config
 
 __all__ = [
     "VARIABLES",

@@ -1,7 +1,8 @@
 """The sweep's vocabulary: the condition variables and random distributions, the parsed
 :class:`SweepSpec`, the errors (:class:`SpecError`, :class:`SweepError`), the check of a
 condition value against the plant's parameter table, and the small value helpers the
-modules of the sweep share. The parser of the TOML file is :mod:`nnpid_cosim.sweep.spec`.
+modules of the sweep share. The parser of the TOML file is
+:mod:`nnpid_cosim.experiments.sweep.spec`.
 """
 
 from __future__ import annotations
@@ -14,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.registry import METRICS
-from ..analysis.tables import CONTROLLER_LABELS
-from ..constants import DURATION
+from nnpid_cosim.analysis.registry import METRICS
+from nnpid_cosim.analysis.tables import CONTROLLER_LABELS
+from nnpid_cosim.constants import DURATION
 
 __all__ = [
     "VARIABLES",
@@ -115,7 +116,7 @@ def _jsonable(value: Any) -> Any:
 
 @dataclass(frozen=True)
 class SweepSpec:
-    """A parsed sweep spec (see :mod:`nnpid_cosim.sweep` for the file format).
+    """A parsed sweep spec (see :mod:`nnpid_cosim.experiments.sweep` for the file format).
 
     Attributes
     ----------
@@ -135,8 +136,9 @@ class SweepSpec:
         Write every run's trace.
     mode : str
         How every run is run: ``"normal"`` (the Python master) or ``"accelerated"`` (one
-        compiled C loop per run, the same results; :func:`nnpid_cosim.scenarios.run_scenario`).
-        Not part of a run's identity (see :class:`~nnpid_cosim.sweep.RunConfig`).
+        compiled C loop per run, the same results;
+        :func:`nnpid_cosim.experiments.scenarios.run_scenario`).
+        Not part of a run's identity (see :class:`~nnpid_cosim.experiments.sweep.RunConfig`).
     fixed : dict
         Variable -> value for every run; controller settings as ``"<controller>.<name>"``.
     grid : dict
@@ -229,8 +231,8 @@ def _owner(variable: str) -> str | None:
 
 def _setting_names(controller: str) -> list[str]:
     """Keyword arguments a registered controller accepts (walking **kwargs up the MRO)."""
-    from ..controllers import CONTROLLERS
-    from ..tomlfile import keyword_parameters
+    from nnpid_cosim.controllers import CONTROLLERS
+    from nnpid_cosim.files.tomlfile import keyword_parameters
 
     names, _, _ = keyword_parameters(CONTROLLERS[controller][0], follow_kwargs=True)
     return [n for n in names if n not in _RESERVED_SETTINGS]
@@ -260,7 +262,7 @@ def check_condition(variable: str, value: Any) -> float:
         raise ValueError(f"{variable} must be a finite number ({unit}), got {value!r}")
     value = float(value)
     if variable in _PLANT_PARAMETER:
-        from ..plants import PARAMETER_TABLE
+        from nnpid_cosim.plants import PARAMETER_TABLE
 
         spec = next(s for s in PARAMETER_TABLE if s.name == _PLANT_PARAMETER[variable])
         if not spec.accepts(value):

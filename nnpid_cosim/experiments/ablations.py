@@ -65,7 +65,7 @@ class Variant:
 
 
 def _paper_literal() -> dict[str, Any]:
-    from .controllers import PAPER_LITERAL
+    from nnpid_cosim.controllers import PAPER_LITERAL
 
     return dict(PAPER_LITERAL)
 
@@ -73,7 +73,7 @@ def _paper_literal() -> dict[str, Any]:
 def _learned_critic() -> dict[str, Any]:
     """The registered settings of the TD(0) critic (they replace all the critic's settings of
     ``nnpid-ac``; ``kappa`` and ``horizon`` are unused with ``critic="td"``)."""
-    from .controllers.settings import LEARNING_SETTINGS
+    from nnpid_cosim.controllers.settings import LEARNING_SETTINGS
 
     return dict(LEARNING_SETTINGS["nnpid-ac-td"])
 

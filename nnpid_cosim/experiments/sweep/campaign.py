@@ -34,15 +34,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..traces import write_trace
-from .engines import dask_results, engine_name, pool_results, serial_results
-from .expand import RunConfig, expand
-from .interrupt import InterruptGuard
-from .progress import Progress
-from .store import ResultStore, _store_for
-from .summary import write_summary
-from .variables import SweepError, SweepSpec
-from .worker import RunResult, code_version
+from nnpid_cosim.experiments.sweep.engines import (
+    dask_results,
+    engine_name,
+    pool_results,
+    serial_results,
+)
+from nnpid_cosim.experiments.sweep.expand import RunConfig, expand
+from nnpid_cosim.experiments.sweep.interrupt import InterruptGuard
+from nnpid_cosim.experiments.sweep.progress import Progress
+from nnpid_cosim.experiments.sweep.store import ResultStore, _store_for
+from nnpid_cosim.experiments.sweep.summary import write_summary
+from nnpid_cosim.experiments.sweep.variables import SweepError, SweepSpec
+from nnpid_cosim.experiments.sweep.worker import RunResult, code_version
+from nnpid_cosim.traces import write_trace
 
 __all__ = ["TRACE_NAMES", "SweepResult", "run_campaign", "run_sweep", "trace_path"]
 
@@ -136,7 +141,7 @@ class _CsvViews:
     KEYS = ("scenario", "controller", "plant", "seed")
 
     def __init__(self, root: Path, kept: Sequence[Mapping[str, Any]]) -> None:
-        from ..analysis.tables import COLUMNS
+        from nnpid_cosim.analysis.tables import COLUMNS
 
         self.columns = list(COLUMNS)
         self.root = root
@@ -204,7 +209,8 @@ def run_campaign(
     Parameters
     ----------
     configs : sequence of RunConfig
-        The runs (:func:`~nnpid_cosim.sweep.make_config`, :func:`~nnpid_cosim.sweep.expand`).
+        The runs (:func:`~nnpid_cosim.experiments.sweep.make_config`,
+        :func:`~nnpid_cosim.experiments.sweep.expand`).
     out_dir : path-like
         The campaign folder (created; see the module docstring).
     jobs : int, optional

@@ -13,7 +13,8 @@ task               what happens                                                 
 ``payload-change`` from rest at q_ref, holding q_ref; the payload jumps at 2.5 s       0->2
 =================  ==================================================================  =====
 
-:data:`TASKS` holds them (5 s each); :func:`nnpid_cosim.scenarios.get_scenario` finds them
+:data:`TASKS` holds them (5 s each); :func:`nnpid_cosim.experiments.scenarios.get_scenario` finds
+them
 by name like the paper's four. :data:`TUNING_TASKS` are the variants that settings are
 tuned on (different targets, frequency, payload and timing, 3 s each, so that no evaluated
 task is the one tuned on), with the paper's no-load step, all with 0.05 deg measurement
@@ -28,9 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from .blocks.references import QuinticMove, SineWave
-from .plants import Q0_HANGING, Q_REF
-from .scenarios import PayloadChangeFault, Scenario, TorqueDisturbance
+from nnpid_cosim.blocks.references import QuinticMove, SineWave
+from nnpid_cosim.experiments.scenarios import PayloadChangeFault, Scenario, TorqueDisturbance
+from nnpid_cosim.plants import Q0_HANGING, Q_REF
 
 __all__ = [
     "TASKS",
@@ -162,7 +163,7 @@ def tracking_metric_rows(
     from the event on, in the band 2 % of :data:`RECOVERY_AMPLITUDE` (NaN when the run ends
     before the event).
     """
-    from .analysis.tracking import tracking_row_deg
+    from nnpid_cosim.analysis.tracking import tracking_row_deg
 
     applies = TASK_METRICS.get(scenario, ())
     t_event = EVENT_TIMES.get(scenario)

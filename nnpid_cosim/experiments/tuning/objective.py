@@ -34,11 +34,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..constants import STEP
-from .spaces import SearchSpace
+from nnpid_cosim.constants import STEP
+from nnpid_cosim.experiments.tuning.spaces import SearchSpace
 
 if TYPE_CHECKING:  # the scenarios (and python-control) load only when a run is made
-    from ..scenarios import Scenario
+    from nnpid_cosim.experiments.scenarios import Scenario
 
 __all__ = [
     "INFEASIBLE",
@@ -94,8 +94,8 @@ def run_cost(time: np.ndarray, r: np.ndarray, q: np.ndarray, u: np.ndarray) -> f
 def _one_run(job: tuple[str, dict, Scenario, int, float | None]) -> float:
     """Cost of one (controller, settings, task, seed) run; module-level for process pools."""
     base, kwargs, task, seed, t_end = job
-    from ..controllers import CONTROLLERS
-    from ..scenarios import run_scenario
+    from nnpid_cosim.controllers import CONTROLLERS
+    from nnpid_cosim.experiments.scenarios import run_scenario
 
     controller = CONTROLLERS[base][0](seed=seed, **kwargs)
     run = run_scenario(task, controller, seed=seed, t_end=t_end)
@@ -136,7 +136,7 @@ def reference_costs(
 ) -> dict[str, float]:
     """:math:`J_T^{ref}` per task: the worst cost of ``pid-tuned`` over ``seeds`` (one seed
     when no task has measurement noise: the controller is deterministic)."""
-    from ..controllers import controller_settings
+    from nnpid_cosim.controllers import controller_settings
 
     seeds = seeds if any(t.noise_sigma_deg > 0 for t in tasks) else seeds[:1]
     costs = task_costs("pid-tuned", controller_settings(REFERENCE_CONTROLLER), tasks, seeds,

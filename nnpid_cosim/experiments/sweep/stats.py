@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from .variables import _METRICS, _is_number
+from nnpid_cosim.experiments.sweep.variables import _METRICS, _is_number
 
 __all__ = [
     "percentile",

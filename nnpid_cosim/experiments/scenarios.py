@@ -31,7 +31,7 @@ q_ref = [45, -30, 60, 30] deg, control period and communication step 1 ms, 5 s:
 - ``sensor-noise`` (beyond the paper): no load, white noise of sigma 0.05 deg on every
   measured angle, seeded from the run's seed.
 
-Tasks that are not actuator-bound (beyond the paper; :data:`nnpid_cosim.tasks.TASKS`,
+Tasks that are not actuator-bound (beyond the paper; :data:`nnpid_cosim.experiments.tasks.TASKS`,
 looked up by :func:`get_scenario` like the four; no load unless said, 5 s):
 
 - ``small-step``: from rest at the hanging pose a 5 deg step on every joint;
@@ -51,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from .blocks import (
+from nnpid_cosim.blocks import (
     Constant,
     MeasurementNoise,
     PayloadChange,
@@ -59,11 +59,11 @@ from .blocks import (
     StuckActuator,
     TorquePulse,
 )
-from .blocks.base import Block
-from .blocks.faults import fault_window
-from .blocks.references import QuinticMove, SineWave
-from .constants import DURATION, STEP
-from .diagram import (
+from nnpid_cosim.blocks.base import Block
+from nnpid_cosim.blocks.faults import fault_window
+from nnpid_cosim.blocks.references import QuinticMove, SineWave
+from nnpid_cosim.constants import DURATION, STEP
+from nnpid_cosim.diagram import (
     AccelerationError,
     Diagram,
     DivergenceError,
@@ -71,9 +71,9 @@ from .diagram import (
     SimulationError,
     SimulationResult,
 )
-from .diagram.core import RUN_MODES as _DIAGRAM_RUN_MODES
-from .plants import Q0_HANGING, Q_REF
-from .traces import TRACE_COLUMNS, trace_array, write_trace
+from nnpid_cosim.diagram.core import RUN_MODES as _DIAGRAM_RUN_MODES
+from nnpid_cosim.plants import Q0_HANGING, Q_REF
+from nnpid_cosim.traces import TRACE_COLUMNS, trace_array, write_trace
 
 __all__ = [
     "PLANTS",
@@ -301,7 +301,7 @@ def get_scenario(name: str | Scenario) -> Scenario:
     """Look a scenario up by name (a :class:`Scenario` is returned as it is)."""
     if isinstance(name, Scenario):
         return name
-    from .tasks import TASKS
+    from nnpid_cosim.experiments.tasks import TASKS
 
     if isinstance(name, str) and name in TASKS:
         return TASKS[name]
@@ -383,7 +383,7 @@ def weight_check(limit: float = WEIGHT_LIMIT) -> WeightCheck:
 
 def _plant_block(plant: str, scenario: Scenario, fmu_path: str | Path | None) -> Block:
     if plant == "analytical":
-        from .blocks.arm import ArmPlantBlock
+        from nnpid_cosim.blocks.arm import ArmPlantBlock
 
         return ArmPlantBlock(
             payload=scenario.payload,
@@ -396,8 +396,8 @@ def _plant_block(plant: str, scenario: Scenario, fmu_path: str | Path | None) ->
             "payload is a fixed parameter (it cannot change during a run)"
         )
     if plant == "fmu":
-        from .blocks.fmu import FMUBlock
-        from .fmus import ensure_fmu
+        from nnpid_cosim.blocks.fmu import FMUBlock
+        from nnpid_cosim.fmus import ensure_fmu
 
         path = ensure_fmu() if fmu_path is None else Path(fmu_path)
         parameters = {"payload": scenario.payload}
@@ -444,7 +444,7 @@ def build_diagram(
     """
     scenario = get_scenario(scenario)
     if isinstance(controller, str):
-        from .controllers import make_controller
+        from nnpid_cosim.controllers import make_controller
 
         controller_block = make_controller(controller, seed=seed, **dict(controller_options or {}))
     else:

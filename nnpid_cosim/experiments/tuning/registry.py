@@ -15,7 +15,7 @@ from typing import Any
 __all__ = ["TUNING_JSON", "register", "registered"]
 
 #: The registered tuning record of the package (its path lives with the settings that read it).
-TUNING_JSON: Path = Path(__file__).resolve().parents[1] / "data" / "tuning.json"
+TUNING_JSON: Path = Path(__file__).resolve().parents[2] / "data" / "tuning.json"
 
 
 def registered(path: str | Path = TUNING_JSON) -> dict[str, Any]:

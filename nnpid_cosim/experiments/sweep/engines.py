@@ -1,6 +1,7 @@
 """The engines of a campaign: in this process, a local pool from a fork server, a Dask
-cluster. Each is a generator of :class:`~nnpid_cosim.sweep.worker.RunResult` that stops
-starting runs once its :class:`~nnpid_cosim.sweep.interrupt.InterruptGuard` is requested.
+cluster. Each is a generator of :class:`~nnpid_cosim.experiments.sweep.worker.RunResult` that stops
+starting runs once its :class:`~nnpid_cosim.experiments.sweep.interrupt.InterruptGuard` is
+requested.
 """
 
 from __future__ import annotations
@@ -13,10 +14,10 @@ from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 from typing import Any
 
-from .expand import RunConfig
-from .interrupt import InterruptGuard, ignore_sigint
-from .variables import SweepError
-from .worker import RunResult, run_config
+from nnpid_cosim.experiments.sweep.expand import RunConfig
+from nnpid_cosim.experiments.sweep.interrupt import InterruptGuard, ignore_sigint
+from nnpid_cosim.experiments.sweep.variables import SweepError
+from nnpid_cosim.experiments.sweep.worker import RunResult, run_config
 
 __all__ = ["serial_results", "pool_results", "dask_results", "engine_name"]
 
@@ -38,7 +39,9 @@ def _mp_context() -> Any:
         return get_context("spawn")
     context = get_context("forkserver")
     with contextlib.suppress(Exception):
-        context.set_forkserver_preload(["nnpid_cosim.sweep", "nnpid_cosim.scenarios"])
+        context.set_forkserver_preload(
+            ["nnpid_cosim.experiments.sweep", "nnpid_cosim.experiments.scenarios"]
+        )
     return context
 
 

@@ -17,7 +17,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from .blocks.base import Block
+from nnpid_cosim.blocks.base import Block
 
 __all__ = ["BlockRegistry", "default_registry", "register_block"]
 
@@ -153,7 +153,7 @@ class BlockRegistry:
 
 
 def _builtin_registry() -> BlockRegistry:
-    from . import blocks
+    from nnpid_cosim import blocks
 
     registry = BlockRegistry()
     for cls in (
@@ -174,7 +174,7 @@ def _builtin_registry() -> BlockRegistry:
     ):
         registry.register(cls.__name__, cls)
     registry.register("LinearPlant", blocks.LinearPlant.from_data)
-    # built by the loader from inline blocks or a file (nnpid_cosim.diagram_file)
+    # built by the loader from inline blocks or a file (nnpid_cosim.files.diagram_file)
     registry.register("Subsystem", "nnpid_cosim.diagram:Subsystem")
     registry.register("SSP", "nnpid_cosim.diagram.ssp:from_ssp")
     registry.register("FMUBlock", "nnpid_cosim.blocks.fmu:FMUBlock", path_parameters=("path",))
@@ -184,7 +184,7 @@ def _builtin_registry() -> BlockRegistry:
     registry.register(
         "Controller",
         "nnpid_cosim.blocks.controller:Controller",
-        signature="nnpid_cosim.block_registry:_controller_signature",
+        signature="nnpid_cosim.files.block_registry:_controller_signature",
     )
     for cls_name, names in (
         ("PID", '"pid" or "pid-tuned"'),
@@ -204,7 +204,7 @@ def _builtin_registry() -> BlockRegistry:
 
 def _controller_signature(params: Mapping[str, Any]) -> inspect.Signature:
     """The keys ``type = "Controller"`` accepts: name, seed and the settings of ``name``."""
-    from .blocks.controller import controller_settings_signature
+    from nnpid_cosim.blocks.controller import controller_settings_signature
 
     name = params.get("name")
     if name is None:

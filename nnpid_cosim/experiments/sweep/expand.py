@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from ..constants import DURATION, STEP
-from .variables import VARIABLES, SweepSpec, _freeze, _jsonable, _owner
+from nnpid_cosim.constants import DURATION, STEP
+from nnpid_cosim.experiments.sweep.variables import VARIABLES, SweepSpec, _freeze, _jsonable, _owner
 
 __all__ = [
     "RunConfig",
@@ -62,12 +62,13 @@ class RunConfig:
     sample : int
         Index of the random draw (-1 without ``[random]``); not in the identity.
     faults : tuple of (name, fault)
-        Fault fields of the :class:`~nnpid_cosim.scenarios.Scenario` to set
+        Fault fields of the :class:`~nnpid_cosim.experiments.scenarios.Scenario` to set
         (``sensor_dropout``, ``stuck_actuator``, ``payload_change``), sorted by name; in the
         identity when given.
     mode : str
         How the run is run (``"normal"`` or ``"accelerated"``, see
-        :func:`~nnpid_cosim.scenarios.run_scenario`). Not in the identity: both modes give
+        :func:`~nnpid_cosim.experiments.scenarios.run_scenario`). Not in the identity: both modes
+        give
         the same result bit for bit on the analytical arm's loops (the same generated C of
         the arm's step and the controllers' laws, at the same sample times;
         ``tests/test_sweep_modes.py``), so a run done in one mode is not run again in the
@@ -134,8 +135,8 @@ class RunConfig:
         return hashlib.sha256(self.config_json().encode()).hexdigest()[:16]
 
     def scenario_object(self) -> Any:
-        """The :class:`~nnpid_cosim.scenarios.Scenario` of this run."""
-        from ..scenarios import TorqueDisturbance, with_overrides
+        """The :class:`~nnpid_cosim.experiments.scenarios.Scenario` of this run."""
+        from nnpid_cosim.experiments.scenarios import TorqueDisturbance, with_overrides
 
         disturbance = None
         if self.disturbance_amplitude is not None:
@@ -205,7 +206,7 @@ def make_config(
     Parameters
     ----------
     scenario, controller : str
-        Registry names (:data:`~nnpid_cosim.scenarios.SCENARIOS`,
+        Registry names (:data:`~nnpid_cosim.experiments.scenarios.SCENARIOS`,
         :data:`~nnpid_cosim.controllers.CONTROLLERS`).
     seed : int
         Seed of the controller's initial weights and of the measurement noise.
@@ -220,7 +221,7 @@ def make_config(
     controller_options : dict, optional
         Settings that replace the registered controller's.
     conditions : dict, optional
-        Values of the condition variables of :data:`~nnpid_cosim.sweep.VARIABLES`
+        Values of the condition variables of :data:`~nnpid_cosim.experiments.sweep.VARIABLES`
         (``payload`` kg, ``disturbance_amplitude`` N m, ``disturbance_start`` s,
         ``disturbance_duration`` s, ``noise_sigma_deg`` deg) replacing the scenario's; a
         disturbance variable on a scenario without one starts from the default pulse.
@@ -238,8 +239,13 @@ def make_config(
         An unknown scenario, controller, plant, variable or mode, or the accelerated mode
         on the FMU plant.
     """
-    from ..controllers import controller_settings
-    from ..scenarios import PLANTS, TorqueDisturbance, check_mode, get_scenario
+    from nnpid_cosim.controllers import controller_settings
+    from nnpid_cosim.experiments.scenarios import (
+        PLANTS,
+        TorqueDisturbance,
+        check_mode,
+        get_scenario,
+    )
 
     base = get_scenario(scenario)
     stored = controller_settings(controller)
@@ -266,7 +272,7 @@ def make_config(
         duration = float(values.get("disturbance_duration", dist.duration))
     if plant == "fmu":
         if fmu_path is None:
-            from ..fmus import ensure_fmu
+            from nnpid_cosim.fmus import ensure_fmu
 
             fmu_path = Path(ensure_fmu()).resolve()
         fmu_path = str(fmu_path)
@@ -305,7 +311,7 @@ def expand(spec: SweepSpec) -> list[RunConfig]:
     fmu_path, fmu_sha = spec.fmu_path, None
     if spec.plant == "fmu":
         if fmu_path is None:
-            from ..fmus import ensure_fmu
+            from nnpid_cosim.fmus import ensure_fmu
 
             fmu_path = str(Path(ensure_fmu()).resolve())
         fmu_sha = _file_sha256(fmu_path)

@@ -11,10 +11,22 @@ Run it with ``nnpid-cosim tune --controller NAME --budget N``.
 
 from __future__ import annotations
 
-from .objective import INFEASIBLE, objective_value, reference_costs, run_cost, task_costs
-from .registry import TUNING_JSON, register, registered
-from .spaces import SEARCH_SPACES, Choice, Parameter, SearchSpace, get_space
-from .tuner import N_STARTUP_TRIALS, check_seeds, tune, widen_bounds
+from nnpid_cosim.experiments.tuning.objective import (
+    INFEASIBLE,
+    objective_value,
+    reference_costs,
+    run_cost,
+    task_costs,
+)
+from nnpid_cosim.experiments.tuning.registry import TUNING_JSON, register, registered
+from nnpid_cosim.experiments.tuning.spaces import (
+    SEARCH_SPACES,
+    Choice,
+    Parameter,
+    SearchSpace,
+    get_space,
+)
+from nnpid_cosim.experiments.tuning.tuner import N_STARTUP_TRIALS, check_seeds, tune, widen_bounds
 
 __all__ = [
     "INFEASIBLE",

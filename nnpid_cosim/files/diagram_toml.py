@@ -4,13 +4,13 @@
 the arguments it was made with (every :class:`~nnpid_cosim.blocks.Block` remembers its
 constructor call, :attr:`~nnpid_cosim.blocks.Block.construction`), every connection as
 ``"a.y -> b.u"``, and subsystems as inline ``type = "Subsystem"`` tables. Loading the file
-back (:func:`~nnpid_cosim.diagram_file.load_diagram`) builds the same blocks from the same
+back (:func:`~nnpid_cosim.files.diagram_file.load_diagram`) builds the same blocks from the same
 numbers: floats are written with ``repr``, which reads back to the identical float, so the
 run is the same bit for bit.
 
 A block that cannot be written is named in the error with the reason: its class is not
 registered (a user's own block: register it with
-:func:`~nnpid_cosim.diagram_file.register_block`), or it was made with a value a file cannot
+:func:`~nnpid_cosim.files.diagram_file.register_block`), or it was made with a value a file cannot
 hold (a Python object, a ``control.StateSpace`` given to a class other than LinearPlant).
 Watches (Python callables) are not written; the file says so in a comment.
 """
@@ -29,11 +29,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .block_registry import BlockRegistry, default_registry
-from .blocks.base import Block
+from nnpid_cosim.blocks.base import Block
+from nnpid_cosim.files.block_registry import BlockRegistry, default_registry
 
 if TYPE_CHECKING:
-    from .diagram import Diagram
+    from nnpid_cosim.diagram import Diagram
 
 __all__ = ["DiagramSaveError", "block_spec", "diagram_to_toml"]
 
@@ -92,8 +92,8 @@ def _controller_spec(block: Block, cls: type, args: tuple, kwargs: dict) -> tupl
     """A controller made from its class (``make_controller``, ``NNPIDAC(...)``) as a
     ``type = "Controller"`` block: the first registered name of its class, the arguments it
     was given, and the class defaults where that name's stored settings differ."""
-    from .blocks.controller import _class_keywords
-    from .controllers import CONTROLLERS, controller_settings
+    from nnpid_cosim.blocks.controller import _class_keywords
+    from nnpid_cosim.controllers import CONTROLLERS, controller_settings
 
     name = next((n for n, (c, _) in CONTROLLERS.items() if c is cls), None)
     if name is None:
@@ -144,7 +144,7 @@ def block_spec(block: Block, registry: BlockRegistry | None = None) -> tuple[str
             return _controller_spec(block, cls, args, kwargs)
         raise _Unwritable(
             f"its class {cls.__qualname__} is not registered; register it with "
-            f'nnpid_cosim.diagram_file.register_block("{cls.__name__}", {cls.__name__}) (its '
+            f'nnpid_cosim.files.diagram_file.register_block("{cls.__name__}", {cls.__name__}) (its '
             "keyword parameters become the file's keys)"
         )
     return name, _arguments(cls, args, kwargs)
@@ -161,7 +161,7 @@ def _arguments(cls: type, args: tuple, kwargs: dict) -> dict[str, Any]:
 
 
 def _block_lines(name: str, table: str, block: Block, registry, out: list, problems: list):
-    from .diagram import Subsystem
+    from nnpid_cosim.diagram import Subsystem
 
     if isinstance(block, Subsystem):
         inputs = {p: [f"{b}.{q}" for b, q in ends] for p, ends in block.input_map.items()}
@@ -231,7 +231,7 @@ def diagram_to_toml(
     if record is not None:
         out.append(f"record = {_value(list(record))}")
     if mode is not None:
-        from .diagram.core import RUN_MODES
+        from nnpid_cosim.diagram.core import RUN_MODES
 
         if mode not in RUN_MODES:
             raise ValueError(

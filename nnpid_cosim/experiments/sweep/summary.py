@@ -11,12 +11,12 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..analysis.tables import CONTROLLER_LABELS, METRIC_COLUMNS
-from .expand import RunConfig, expand
-from .figures import sweep_figures
-from .stats import summarize_sweep
-from .store import _store_for
-from .variables import _METRICS, METRIC_LABELS, SweepSpec
+from nnpid_cosim.analysis.tables import CONTROLLER_LABELS, METRIC_COLUMNS
+from nnpid_cosim.experiments.sweep.expand import RunConfig, expand
+from nnpid_cosim.experiments.sweep.figures import sweep_figures
+from nnpid_cosim.experiments.sweep.stats import summarize_sweep
+from nnpid_cosim.experiments.sweep.store import _store_for
+from nnpid_cosim.experiments.sweep.variables import _METRICS, METRIC_LABELS, SweepSpec
 
 __all__ = [
     "summary_markdown",

@@ -13,9 +13,16 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .expand import RunConfig
-from .variables import _METRICS, VARIABLES, SweepError, SweepSpec, _jsonable, _owner
-from .worker import RunResult
+from nnpid_cosim.experiments.sweep.expand import RunConfig
+from nnpid_cosim.experiments.sweep.variables import (
+    _METRICS,
+    VARIABLES,
+    SweepError,
+    SweepSpec,
+    _jsonable,
+    _owner,
+)
+from nnpid_cosim.experiments.sweep.worker import RunResult
 
 __all__ = [
     "ResultStore",

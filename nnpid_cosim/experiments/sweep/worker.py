@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.registry import run_rows
-from ..constants import STEP
-from ..traces import trace_array
-from .expand import RunConfig
-from .variables import _jsonable
+from nnpid_cosim.analysis.registry import run_rows
+from nnpid_cosim.constants import STEP
+from nnpid_cosim.experiments.sweep.expand import RunConfig
+from nnpid_cosim.experiments.sweep.variables import _jsonable
+from nnpid_cosim.traces import trace_array
 
 __all__ = [
     "RunResult",
@@ -154,7 +154,7 @@ def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
     RunResult
         ``status="failed"`` with the error and traceback when the run raised.
     """
-    from ..scenarios import run_scenario
+    from nnpid_cosim.experiments.scenarios import run_scenario
 
     with _RUN_LOCK:
         start = time.perf_counter()

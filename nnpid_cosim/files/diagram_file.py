@@ -42,10 +42,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .block_registry import BlockRegistry, default_registry, register_block
-from .diagram import Diagram, SimulationResult, Subsystem
-from .diagram.core import RUN_MODES as _RUN_MODES
-from .tomlfile import TomlLocator, keyword_parameters
+from nnpid_cosim.diagram import Diagram, SimulationResult, Subsystem
+from nnpid_cosim.diagram.core import RUN_MODES as _RUN_MODES
+from nnpid_cosim.files.block_registry import BlockRegistry, default_registry, register_block
+from nnpid_cosim.files.tomlfile import TomlLocator, keyword_parameters
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -104,7 +104,7 @@ class DiagramFile:
 
 
 class _Locator(TomlLocator):
-    """The shared TOML locator (:mod:`nnpid_cosim.tomlfile`); errors are DiagramFileErrors."""
+    """The shared TOML locator (:mod:`nnpid_cosim.files.tomlfile`); errors are DiagramFileErrors."""
 
     def error(self, message: str, line: int | None = None) -> DiagramFileError:
         return DiagramFileError(f"{self.where(line)}: {message}")
@@ -362,7 +362,7 @@ def _add(diagram: Diagram, name: str, block: Any, loc: _Locator, line: int | Non
 
 def _ssp(name: str, params: dict, loc: _Locator, base_dir: str | Path, table: str) -> Subsystem:
     """A ``type = "SSP"`` block: the system of an SSP 1.0 archive as a subsystem."""
-    from .diagram.ssp import SSPError, from_ssp
+    from nnpid_cosim.diagram.ssp import SSPError, from_ssp
 
     message = _unknown_keys(params, ("file", "inputs", "outputs"), f"block {name!r} (SSP)")
     if message:

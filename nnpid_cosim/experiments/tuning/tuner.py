@@ -1,8 +1,9 @@
 """The tuner: a seeded Optuna TPE search in a SQLite study that resumes.
 
 One study per controller in ``OUT/<controller>/study.sqlite3``. Each trial samples the
-controller's :mod:`~nnpid_cosim.tuning.spaces` entry with the bounds in force, evaluates the
-:mod:`~nnpid_cosim.tuning.objective` on the tuning tasks and seeds, and is appended to
+controller's :mod:`~nnpid_cosim.experiments.tuning.spaces` entry with the bounds in force,
+evaluates the
+:mod:`~nnpid_cosim.experiments.tuning.objective` on the tuning tasks and seeds, and is appended to
 ``OUT/<controller>/trials.csv``. After each trial from the last startup trial on, a best
 setting on a bound widens that bound for the next trials (the record lists every widening).
 ``OUT/<controller>/record.json`` is the
@@ -28,12 +29,19 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..constants import EVALUATION_SEEDS, TUNING_SEEDS
-from . import objective as obj
-from .spaces import EDGE_FRACTION, WIDEN_FACTOR, Choice, Parameter, SearchSpace, get_space
+from nnpid_cosim.constants import EVALUATION_SEEDS, TUNING_SEEDS
+from nnpid_cosim.experiments.tuning import objective as obj
+from nnpid_cosim.experiments.tuning.spaces import (
+    EDGE_FRACTION,
+    WIDEN_FACTOR,
+    Choice,
+    Parameter,
+    SearchSpace,
+    get_space,
+)
 
 if TYPE_CHECKING:
-    from ..scenarios import Scenario
+    from nnpid_cosim.experiments.scenarios import Scenario
 
 __all__ = ["N_STARTUP_TRIALS", "StudyMismatchError", "check_seeds", "tune", "widen_bounds"]
 
@@ -161,7 +169,7 @@ def tune(
     Parameters
     ----------
     controller : str
-        A name of :data:`~nnpid_cosim.tuning.spaces.SEARCH_SPACES`.
+        A name of :data:`~nnpid_cosim.experiments.tuning.spaces.SEARCH_SPACES`.
     budget : int
         Completed trials (objective evaluations) the study ends with, >= 1.
     out : path-like
@@ -176,7 +184,7 @@ def tune(
     seeds : sequence of int
         Tuning seeds (default 0-4); an evaluation seed (100-119) is refused.
     tasks : sequence of Scenario, optional
-        The tuning tasks (default :data:`~nnpid_cosim.tasks.TUNING_TASKS`).
+        The tuning tasks (default :data:`~nnpid_cosim.experiments.tasks.TUNING_TASKS`).
     t_end : float, optional
         Override of every task's duration (s), for quick checks.
     evaluate : callable, optional
@@ -200,7 +208,7 @@ def tune(
         raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
     seeds = check_seeds(seeds)
     if tasks is None:
-        from ..tasks import TUNING_TASKS
+        from nnpid_cosim.experiments.tasks import TUNING_TASKS
 
         tasks = list(TUNING_TASKS.values())
     folder = Path(out) / controller

@@ -7,7 +7,8 @@ From ``DIR/metrics.csv`` (and the variants' store in ``DIR/ablations/``):
 - ``comparisons.csv``: NNPID-AC paired against each baseline
   (:func:`nnpid_cosim.analysis.statistics.comparison_rows`);
 - ``ablations/metrics.csv`` and ``ablations/comparisons.csv``: the NNPID-AC variants of
-  :mod:`nnpid_cosim.ablations`, named in the ``controller`` column, and NNPID-AC against each;
+  :mod:`nnpid_cosim.experiments.ablations`, named in the ``controller`` column, and NNPID-AC
+  against each;
 - ``claims.md``, ``claims.json``: a verdict per claim (:mod:`nnpid_cosim.analysis.claims`);
 - ``ablations.md`` (with ``--ablations``): each variant against NNPID-AC and the divergence of
   any variant (when and how, from its traces);
@@ -27,10 +28,16 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import atomic_path, atomic_write_text
-from .claims import evaluate_claims, write_claims
-from .statistics import COMPARISON_COLUMNS, comparison_rows
-from .tables import COLUMNS, CONTROLLER_LABELS, METRIC_COLUMNS, build_table1, load_metrics
+from nnpid_cosim.analysis.atomic import atomic_path, atomic_write_text
+from nnpid_cosim.analysis.claims import evaluate_claims, write_claims
+from nnpid_cosim.analysis.statistics import COMPARISON_COLUMNS, comparison_rows
+from nnpid_cosim.analysis.tables import (
+    COLUMNS,
+    CONTROLLER_LABELS,
+    METRIC_COLUMNS,
+    build_table1,
+    load_metrics,
+)
 
 __all__ = [
     "DIVERGENCE_THRESHOLD_DEG",
@@ -74,7 +81,7 @@ def variant_metrics(
     """The stored rows of the variants' runs (in the store at ``root``), with the variant's
     name as ``controller``; also written to ``root/metrics.csv`` (the columns of
     ``metrics.csv``)."""
-    from nnpid_cosim.sweep.store import ResultStore
+    from nnpid_cosim.experiments.sweep.store import ResultStore
 
     stored = ResultStore(root).rows_of([c.run_id for c in configs])
     rows = []
@@ -150,9 +157,8 @@ def _ablations_markdown(
     divergence: Mapping[tuple[str, str], Mapping[str, Any]],
     pool: Sequence[Mapping[str, Any]],
 ) -> str:
-    from nnpid_cosim.ablations import VARIANTS
-
-    from .claims import _median_text  # the same cell format as claims.md
+    from nnpid_cosim.analysis.claims import _median_text  # the same cell format as claims.md
+    from nnpid_cosim.experiments.ablations import VARIANTS
 
     lines = [
         "# Ablations: NNPID-AC with one thing changed",
@@ -226,7 +232,7 @@ def _gains(scenario: str, controllers: Sequence[str], seed: int, plant: str,
     from nnpid_cosim.constants import STEP
     from nnpid_cosim.diagram import SimulationError
     from nnpid_cosim.diagram.logging import log_interface
-    from nnpid_cosim.scenarios import build_diagram
+    from nnpid_cosim.experiments.scenarios import build_diagram
 
     out = {}
     for name in controllers:
@@ -290,10 +296,9 @@ def write_outputs(
     dict
         name -> path of every file written.
     """
-    from nnpid_cosim.sweep import trace_path
+    from nnpid_cosim.analysis.figures import gains_figure, save_figure, save_scenario_figures
+    from nnpid_cosim.experiments.sweep import trace_path
     from nnpid_cosim.traces import read_trace
-
-    from .figures import gains_figure, save_figure, save_scenario_figures
 
     root = Path(out)
     (root / "report.md").unlink(missing_ok=True)  # written last: complete outputs only
@@ -328,7 +333,7 @@ def write_outputs(
     if comparisons:
         # the rule claim's own Holm family: NNPID-AC against the claim variants on the claim
         # scenarios only, the same with or without --ablations
-        from nnpid_cosim.ablations import CLAIM_SCENARIOS, CLAIM_VARIANTS
+        from nnpid_cosim.experiments.ablations import CLAIM_SCENARIOS, CLAIM_VARIANTS
 
         claim_rows = [
             r
@@ -348,7 +353,7 @@ def write_outputs(
             claims, rows, root, variant_metrics=variant_rows, seeds_text=seeds_text
         )
 
-    from nnpid_cosim.ablations import CLAIM_VARIANTS
+    from nnpid_cosim.experiments.ablations import CLAIM_VARIANTS
 
     (root / "ablations.md").unlink(missing_ok=True)  # an earlier --ablations run's
     if any(n not in CLAIM_VARIANTS for n in (variant_of or {}).values()):
