@@ -41,6 +41,8 @@ from xml.etree import ElementTree
 import casadi as ca
 import numpy as np
 
+from nnpid_cosim.constants import DEFAULT_SEED as _DEFAULT_SEED
+
 from .generate import FmuRecipe
 from .table import UNITS, FmuVariable, ModelTable, assign_slots, real
 
@@ -58,10 +60,10 @@ __all__ = [
 ]
 
 #: Seed of a controller FMU's initial weights when none is given (``build-fmu --controller``
-#: without ``--seed``, :func:`controller_recipe` without ``seed``). Deliberately neither an
-#: evaluation seed (100-119) nor a tuning seed (0-4): an FMU handed around is not one of the
-#: runs the results were computed or tuned on.
-DEFAULT_SEED: int = 1000
+#: without ``--seed``, :func:`controller_recipe` without ``seed``): the project's one default
+#: seed, :data:`nnpid_cosim.constants.DEFAULT_SEED` (1000), the same as a block's, so the FMU
+#: built without a seed holds the weights of ``Controller(name)``.
+DEFAULT_SEED: int = _DEFAULT_SEED
 #: The text that records the seed in a learning law's model description.
 _SEED_TEXT = "initial weights w0 from seed {seed}"
 _SEED_RE = re.compile(r"initial weights w0 from seed (\d+)\b")

@@ -6,13 +6,22 @@ Every module that needs one of these imports it from here; nothing else writes 1
 
 from __future__ import annotations
 
-__all__ = ["STEP", "DURATION", "TUNING_SEEDS", "EVALUATION_SEEDS", "RUN_MODES"]
+__all__ = ["STEP", "DURATION", "DEFAULT_SEED", "TUNING_SEEDS", "EVALUATION_SEEDS", "RUN_MODES"]
 
 #: Communication step of the master and sample period of every controller (s): 1 ms.
 STEP: float = 1e-3
 
 #: Length of one experiment run (s).
 DURATION: float = 5.0
+
+#: The one default seed of every random block (the learning controllers' initial weights, the
+#: measurement noise), of ``simulate``, ``run_scenario`` and of a controller FMU built without
+#: ``--seed``: a run that names no seed is the same run every time. Deliberately neither a
+#: tuning seed (0-4) nor an evaluation seed (100-119), so that a default run is never taken
+#: for one the results were tuned or computed on; 1000 is also the seed the controller FMUs
+#: were always built with, so they are unchanged. ``seed="random"`` draws a seed explicitly
+#: (:func:`nnpid_cosim.seeds.resolve_seed`) and records it.
+DEFAULT_SEED: int = 1000
 
 #: Seeds on which settings may be chosen (tuning); never used for reported results.
 TUNING_SEEDS: tuple[int, ...] = tuple(range(0, 5))

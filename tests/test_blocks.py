@@ -130,7 +130,7 @@ def test_measurement_noise_is_seeded_pure_and_has_the_stated_statistics():
     block.initialize(0.0)
     u = {"u": np.zeros(1)}
     assert block.outputs(0.0, u)["y"] == block.outputs(0.0, u)["y"]  # pure
-    with pytest.raises(ValueError, match="seed must be an integer >= 0"):
+    with pytest.raises(ValueError, match="MeasurementNoise seed must be an int >= 0, None"):
         MeasurementNoise(0.1, seed=-1)
 
 

@@ -70,7 +70,10 @@ def controller_settings_signature(name: str) -> inspect.Signature:
     params = [
         inspect.Parameter("name", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation="str"),
         inspect.Parameter(
-            "seed", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=None, annotation="int | None"
+            "seed",
+            inspect.Parameter.POSITIONAL_OR_KEYWORD,
+            default=None,
+            annotation="int | str | None",
         ),
     ]
     for key, p in keywords.items():
@@ -78,7 +81,7 @@ def controller_settings_signature(name: str) -> inspect.Signature:
     return inspect.Signature(params)
 
 
-def Controller(name: str, seed: int | None = None, **settings: Any) -> Block:  # noqa: N802
+def Controller(name: str, seed: int | str | None = None, **settings: Any) -> Block:  # noqa: N802
     """A fresh registered controller ``name`` with its stored settings and ``settings``.
 
     Parameters
@@ -86,8 +89,10 @@ def Controller(name: str, seed: int | None = None, **settings: Any) -> Block:  #
     name : str
         One of :data:`nnpid_cosim.controllers.CONTROLLERS` ("pid", "pid-tuned", "nnpid",
         "ckf-nnpid", "nnpid-ac", "nnpid-ac-stroud").
-    seed : int or None
-        Seed of the controller's random initial weights.
+    seed : int, None or "random"
+        Seed of the controller's random initial weights: None (the default) is
+        :data:`nnpid_cosim.constants.DEFAULT_SEED` (1000), ``"random"`` a drawn seed, kept
+        as the block's ``seed`` (and so in ``result.seeds`` and ``to_toml``).
     **settings
         Keyword arguments of the controller's class replacing single stored settings
         (``ts`` s, ``kappa``, ``q``, ...); see :func:`controller_settings_signature`.

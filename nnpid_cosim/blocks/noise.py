@@ -7,6 +7,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ._util import as_vector, check_width, common_width
+from ..seeds import resolve_seed
 from .base import Block, Port
 
 __all__ = ["MeasurementNoise"]
@@ -27,9 +28,12 @@ class MeasurementNoise(Block):
     sigma : float or sequence of float
         Standard deviation of the noise, per element or one for all (same unit as ``u``),
         >= 0.
-    seed : int
-        Seed of the generator (>= 0). Required: two noise blocks must not share a stream by
-        accident.
+    seed : int, None or "random"
+        Seed of the generator (>= 0). None (the default) is
+        :data:`nnpid_cosim.constants.DEFAULT_SEED` (1000), the one default seed of every
+        random block; ``"random"`` draws a seed, kept as :attr:`seed` (so it is in
+        ``result.seeds`` and written by ``to_toml``). Two noise blocks left at the default
+        draw the same stream: give each its own seed for independent sensors.
     width : int, optional
         Port width when ``sigma`` and ``mean`` are scalars (default 1).
     mean : float or sequence of float
@@ -50,19 +54,19 @@ class MeasurementNoise(Block):
     """
 
     direct_feedthrough = True
+    random_block = True
 
     def __init__(
         self,
         sigma: ArrayLike,
-        seed: int,
+        seed: int | str | None = None,
         *,
         width: int | None = None,
         mean: ArrayLike = 0.0,
         sample_period: float | None = None,
         unit: str = "",
     ) -> None:
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ValueError(f"MeasurementNoise seed must be an integer >= 0, got {seed!r}")
+        seed = resolve_seed(seed, "MeasurementNoise seed")
         w = common_width("MeasurementNoise", sigma=sigma, mean=mean)
         if width is not None:
             if w != 1 and w != width:
@@ -72,7 +76,7 @@ class MeasurementNoise(Block):
         if np.any(self.sigma < 0):
             raise ValueError(f"MeasurementNoise sigma must be >= 0, got {sigma!r}")
         self.mean = as_vector(mean, w, "MeasurementNoise mean")
-        self.seed = int(seed)
+        self.seed = seed
         self.sample_period = sample_period
         self.input_ports = {"u": Port(w, unit, "true signal")}
         self.output_ports = {"y": Port(w, unit, "signal plus noise")}

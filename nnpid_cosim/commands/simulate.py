@@ -32,7 +32,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..constants import RUN_MODES
+from ..constants import DEFAULT_SEED, RUN_MODES
 from . import UsageError
 
 __all__ = ["add_arguments", "run"]
@@ -58,7 +58,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     scenario.add_argument("--scenario", metavar="S", help="no-load, disturbance, max-load, ...")
     scenario.add_argument("--controller", metavar="C", help="pid, pid-tuned, nnpid, ...")
     scenario.add_argument("--plant", metavar="P", help="analytical (default) or fmu")
-    scenario.add_argument("--seed", type=int, metavar="N", help="seed of the run")
+    scenario.add_argument(
+        "--seed", type=_seed, metavar="N",
+        help=f"seed of the run: an int >= 0, or 'random' (drawn and printed); default "
+        f"{DEFAULT_SEED}, the one default seed of every random block",
+    )  # fmt: skip
+
+
+def _seed(text: str) -> int | str:
+    """``--seed``: an int >= 0 or ``"random"``."""
+    if text == "random":
+        return text
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an int >= 0 or 'random', got {text!r}")
+    return value
 
 
 def error_record_path(csv_path: Path) -> Path:
@@ -145,6 +162,9 @@ def _mode_note(mode: str) -> str:
 
 
 def _final_values(result: Any) -> None:
+    seeds = getattr(result, "seeds", {})
+    if seeds:
+        print("seeds: " + ", ".join(f"{name} {seed}" for name, seed in seeds.items()))
     print("final values:")
     for name in result.signals:
         print(f"  {name} = [{_format_value(result[name][-1])}] {result.units[name]}")

@@ -87,7 +87,7 @@ def controller_settings(name: str) -> dict:
     return dict(LEARNING_SETTINGS[name])
 
 
-def make_controller(name: str, seed: int | None = None, **overrides) -> JointController:
+def make_controller(name: str, seed: int | str | None = None, **overrides) -> JointController:
     """A fresh controller of the registry.
 
     Parameters
@@ -95,8 +95,10 @@ def make_controller(name: str, seed: int | None = None, **overrides) -> JointCon
     name : str
         One of :data:`CONTROLLERS` ("pid", "pid-tuned", "nnpid", "ckf-nnpid", "nnpid-ac",
         "nnpid-ac-stroud").
-    seed : int or None
-        Seed of the controller's random initial weights.
+    seed : int, None or "random"
+        Seed of the controller's random initial weights; None (the default) is
+        :data:`nnpid_cosim.constants.DEFAULT_SEED`, ``"random"`` a drawn seed, kept as the
+        controller's ``seed``.
     **overrides
         Keyword arguments replacing stored settings (e.g. ``ts=2e-3``, ``kd_projection=True``),
         and ``backend`` ("compiled", the default; "casadi"; "numpy": the reference).

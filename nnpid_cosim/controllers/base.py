@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike
 
 from nnpid_cosim.blocks.base import Block, Port
 from nnpid_cosim.constants import STEP
+from nnpid_cosim.seeds import resolve_seed
 
 __all__ = ["JointController", "N_JOINTS", "DEFAULT_TS", "DEFAULT_U_MAX", "BACKENDS"]
 
@@ -69,9 +70,11 @@ class JointController(Block):
         :data:`nnpid_cosim.constants.STEP` (1 ms).
     u_max : float
         Saturation of the drive command (V). Default 5.
-    seed : int or None
+    seed : int, None or "random"
         Seed of the ``numpy.random.Generator`` that draws the initial state (random initial
-        weights); unused by deterministic initialisations.
+        weights); unused by deterministic initialisations. None (the default) is
+        :data:`nnpid_cosim.constants.DEFAULT_SEED` (1000); ``"random"`` draws a seed, kept
+        as :attr:`seed` (:func:`nnpid_cosim.seeds.resolve_seed`).
     backend : {"compiled", "casadi", "numpy"}
         Who computes a sample (see the module docstring). Default "compiled".
 
@@ -94,15 +97,14 @@ class JointController(Block):
         self,
         ts: float = DEFAULT_TS,
         u_max: float = DEFAULT_U_MAX,
-        seed: int | None = None,
+        seed: int | str | None = None,
         backend: str = "compiled",
     ) -> None:
         if not np.isfinite(ts) or ts <= 0:
             raise ValueError(f"ts must be a positive sample period in s, got {ts!r}")
         if not np.isfinite(u_max) or u_max <= 0:
             raise ValueError(f"u_max must be a positive voltage in V, got {u_max!r}")
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
-            raise ValueError(f"seed must be an int or None, got {seed!r}")
+        seed = resolve_seed(seed)
         if backend not in BACKENDS:
             raise ValueError(
                 f"unknown backend {backend!r}; accepted: " + ", ".join(repr(b) for b in BACKENDS)

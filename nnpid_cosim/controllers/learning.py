@@ -81,7 +81,7 @@ class LearningController(JointController):
         kd_projection: bool = False,
         ts: float = DEFAULT_TS,
         u_max: float = DEFAULT_U_MAX,
-        seed: int | None = None,
+        seed: int | str | None = None,
         backend: str = "compiled",
     ) -> None:
         if init not in INITS:
@@ -103,6 +103,11 @@ class LearningController(JointController):
         self.sensitivity_settings = SensitivitySettings() if sensitivity is None else sensitivity
         self.kd_projection = bool(kd_projection)
         super().__init__(ts=ts, u_max=u_max, seed=seed, backend=backend)
+
+    @property
+    def random_block(self) -> bool:
+        """Whether the initial weights are drawn from :attr:`seed` (``init="random"``)."""
+        return self.init == "random"
 
     # -- shared steps of the reference laws ------------------------------------------------
     def _inputs(self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray,

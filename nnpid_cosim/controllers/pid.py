@@ -136,7 +136,7 @@ class PID(JointController):
         anti_windup: bool = True,
         derivative: str = "error",
         derivative_filter: float = 0.0,
-        seed: int | None = None,
+        seed: int | str | None = None,
         backend: str = "compiled",
     ) -> None:
         self.gains = np.stack(

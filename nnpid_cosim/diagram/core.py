@@ -158,6 +158,10 @@ class Diagram:
     ) -> Path:
         """Write the diagram as a diagram file (TOML) that loads back to the same diagram.
 
+        File paths (an FMUBlock's FMU) are written relative to the file's folder, which is
+        where the loader resolves them, so the file loads from any working directory and
+        travels with its FMUs.
+
         Parameters
         ----------
         path : str or Path
@@ -177,11 +181,11 @@ class Diagram:
         """
         from nnpid_cosim.files.diagram_toml import diagram_to_toml
 
+        path = Path(path)
         text = diagram_to_toml(
             self, t_end=t_end, record=None if record is None else list(record),
-            description=description,
+            description=description, base=path.parent,
         )  # fmt: skip
-        path = Path(path)
         path.write_text(text, encoding="utf-8")
         return path
 

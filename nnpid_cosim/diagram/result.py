@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -10,7 +11,13 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SimulationResult"]
+__all__ = ["SimulationResult", "sidecar_path"]
+
+
+def sidecar_path(csv_path: str | Path) -> Path:
+    """The JSON sidecar of a result's CSV: ``run.csv`` -> ``run.json`` (units, seeds, step)."""
+    csv_path = Path(csv_path)
+    return csv_path.with_name(csv_path.stem + ".json")
 
 
 class SimulationResult:
@@ -33,6 +40,11 @@ class SimulationResult:
         False for the partial result attached to a :class:`SimulationError`.
     wall_time : float
         Wall-clock duration of the run (s).
+    seeds : dict[str, int]
+        The seed of every random block of the run (learning controllers, measurement noise)
+        by its (flattened) name, ``{"ctl.nnpid": 1000}``: a drawn seed (``seed="random"``)
+        included, so the run can be repeated. Also written by :meth:`to_csv` to the JSON
+        sidecar.
     """
 
     def __init__(
@@ -45,6 +57,7 @@ class SimulationResult:
         step: float,
         complete: bool = True,
         wall_time: float = float("nan"),
+        seeds: Mapping[str, int] | None = None,
     ) -> None:
         self.time = time
         self._data = data
@@ -53,6 +66,7 @@ class SimulationResult:
         self.step = step
         self.complete = complete
         self.wall_time = wall_time
+        self.seeds = dict(seeds or {})
 
     @property
     def signals(self) -> list[str]:
@@ -104,7 +118,9 @@ class SimulationResult:
         """Write ``time`` and the signals (all by default) to a CSV file; return its path.
 
         Values are written with 17 significant digits, so reading the file back gives the
-        same floats.
+        same floats. Beside it, :func:`sidecar_path` (``run.csv`` -> ``run.json``) records
+        what the numbers do not say: every column's unit, the step (s), whether the run was
+        complete, and the seeds of the random blocks (:attr:`seeds`).
         """
         chosen = self.signals if signals is None else list(signals)
         blocks = [self.time[:, None]]
@@ -118,6 +134,14 @@ class SimulationResult:
             writer.writerow(["time", *self.column_names(chosen)])
             for row in table:
                 writer.writerow([repr(float(v)) for v in row])
+        units = {"time": "s"}
+        for s in chosen:
+            units.update({c: self.units.get(s, "1") for c in self.column_names([s])})
+        meta = {
+            "csv": path.name, "step_s": self.step, "samples": len(self.time),
+            "complete": self.complete, "units": units, "seeds": self.seeds,
+        }  # fmt: skip
+        sidecar_path(path).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         return path
 
     def to_pandas(self, signals: Sequence[str] | None = None) -> Any:

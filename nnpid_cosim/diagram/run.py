@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from ..seeds import block_seed
 from .compile import _Entry, _Plan
 from .errors import DivergenceError, NonFiniteSignalError, SimulationError, _time_str
 from .result import SimulationResult
@@ -70,9 +71,11 @@ class _Run:
             s: plan.units[s] if s in plan.units else plan.log_ports[s][2].unit or "1"
             for s in columns
         }
+        seeds = {e.name: seed for e in plan.entries if (seed := block_seed(e.block)) is not None}
         return SimulationResult(
-            time, data, columns, units, step=self.h, complete=complete, wall_time=wall
-        )
+            time, data, columns, units, step=self.h, complete=complete, wall_time=wall,
+            seeds=seeds,
+        )  # fmt: skip
 
     def execute(self) -> SimulationResult:
         start = _time.perf_counter()

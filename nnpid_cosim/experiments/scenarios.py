@@ -62,7 +62,7 @@ from nnpid_cosim.blocks import (
 from nnpid_cosim.blocks.base import Block
 from nnpid_cosim.blocks.faults import fault_window
 from nnpid_cosim.blocks.references import QuinticMove, SineWave
-from nnpid_cosim.constants import DURATION, STEP
+from nnpid_cosim.constants import DEFAULT_SEED, DURATION, STEP
 from nnpid_cosim.diagram import (
     AccelerationError,
     Diagram,
@@ -73,6 +73,7 @@ from nnpid_cosim.diagram import (
 )
 from nnpid_cosim.diagram.core import RUN_MODES as _DIAGRAM_RUN_MODES
 from nnpid_cosim.plants import Q0_HANGING, Q_REF
+from nnpid_cosim.seeds import resolve_seed
 from nnpid_cosim.traces import TRACE_COLUMNS, trace_array, write_trace
 
 __all__ = [
@@ -411,7 +412,7 @@ def build_diagram(
     controller: str | Block,
     *,
     plant: str = "analytical",
-    seed: int = 100,
+    seed: int = DEFAULT_SEED,
     step: float = STEP,
     fmu_path: str | Path | None = None,
     controller_options: Mapping[str, Any] | None = None,
@@ -428,7 +429,10 @@ def build_diagram(
     plant : {"analytical", "fmu"}
         The CasADi arm or the RobotArm4 FMU (built on demand).
     seed : int
-        Seed of the controller's random initial weights and of the measurement noise.
+        Seed of the controller's random initial weights and of the measurement noise
+        (:func:`noise_seed` derives the noise's); default
+        :data:`nnpid_cosim.constants.DEFAULT_SEED` (1000), the one default seed of every
+        random block. The evaluation passes its seeds 100-119 explicitly.
     step : float
         Communication step h (s).
     fmu_path : path-like, optional
@@ -443,6 +447,7 @@ def build_diagram(
     :func:`weight_check`.
     """
     scenario = get_scenario(scenario)
+    seed = resolve_seed(seed)
     if isinstance(controller, str):
         from nnpid_cosim.controllers import make_controller
 
@@ -591,7 +596,7 @@ def run_scenario(
     controller: str | Block,
     *,
     plant: str = "analytical",
-    seed: int = 100,
+    seed: int = DEFAULT_SEED,
     t_end: float | None = None,
     step: float = STEP,
     fmu_path: str | Path | None = None,
@@ -616,6 +621,7 @@ def run_scenario(
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
     check_mode(mode, plant)
+    seed = resolve_seed(seed)
     t_end = scenario.t_end if t_end is None else float(t_end)
     name = controller if isinstance(controller, str) else type(controller).__name__
     diagram = build_diagram(

@@ -324,7 +324,7 @@ def _build_into(
             )
         for p in path_params:
             if isinstance(params.get(p), str):
-                params[p] = str((Path(base_dir) / params[p]).expanduser())
+                params[p] = str(_from_file(base_dir, params[p]))
         try:
             block = factory(**params)
         except Exception as exc:  # noqa: BLE001 - any construction failure becomes a file error
@@ -353,6 +353,13 @@ def _build_into(
     return types
 
 
+def _from_file(base_dir: str | Path, value: str) -> Path:
+    """A path written in a diagram file: absolute, or relative to the file's folder
+    ``base_dir`` (made absolute, so it does not depend on the working directory later)."""
+    path = Path(value).expanduser()
+    return path if path.is_absolute() else Path(base_dir).expanduser().absolute() / path
+
+
 def _add(diagram: Diagram, name: str, block: Any, loc: _Locator, line: int | None) -> None:
     try:
         diagram.add(name, block)
@@ -370,7 +377,7 @@ def _ssp(name: str, params: dict, loc: _Locator, base_dir: str | Path, table: st
         raise loc.error(message, loc.block_line(table, key))
     if not isinstance(params.get("file"), str):
         raise loc.error(f'block {name!r} (SSP) needs file = "system.ssp"', loc.block_line(table))
-    path = (Path(base_dir) / params["file"]).expanduser()
+    path = _from_file(base_dir, params["file"])
     try:
         inner = from_ssp(path)
         return Subsystem(inner, params.get("inputs", {}), params.get("outputs", {}))
@@ -412,7 +419,7 @@ def _subsystem(
             )
         if not isinstance(params["file"], str):
             raise loc.error(f"block {name!r} (Subsystem): file must be a string", line)
-        path = (Path(base_dir) / params["file"]).expanduser()
+        path = _from_file(base_dir, params["file"])
         try:
             text = path.read_text(encoding="utf-8")
         except OSError as exc:

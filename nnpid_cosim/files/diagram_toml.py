@@ -21,6 +21,7 @@ import dataclasses
 import inspect
 import json
 import math
+import os
 import re
 import sys
 from collections.abc import Mapping
@@ -31,6 +32,7 @@ import numpy as np
 
 from nnpid_cosim.blocks.base import Block
 from nnpid_cosim.files.block_registry import BlockRegistry, default_registry
+from nnpid_cosim.seeds import block_seed
 
 if TYPE_CHECKING:
     from nnpid_cosim.diagram import Diagram
@@ -128,12 +130,23 @@ def block_spec(block: Block, registry: BlockRegistry | None = None) -> tuple[str
     """``(type, parameters)`` that rebuild ``block`` from a diagram file.
 
     A block may say it itself with a method ``diagram_spec() -> (type, parameters)``;
-    otherwise its constructor call is looked up in the registry by class.
+    otherwise its constructor call is looked up in the registry by class. A random block's
+    ``seed`` is the seed it used (:func:`nnpid_cosim.seeds.block_seed`): a block made with
+    ``seed="random"`` or without a seed is written with its drawn or default seed, so the
+    file gives the same run.
     """
     registry = default_registry if registry is None else registry
     own = getattr(block, "diagram_spec", None)
     if callable(own):
         return own()
+    name, params = _constructor_spec(block, registry)
+    seed = block_seed(block)
+    if seed is not None:  # the seed the block used (a drawn one too), not "random" or None
+        params["seed"] = seed
+    return name, params
+
+
+def _constructor_spec(block: Block, registry: BlockRegistry) -> tuple[str, dict]:
     call = block.construction
     if call is None:
         raise _Unwritable("it records no constructor call")
@@ -160,7 +173,23 @@ def _arguments(cls: type, args: tuple, kwargs: dict) -> dict[str, Any]:
     return params
 
 
-def _block_lines(name: str, table: str, block: Block, registry, out: list, problems: list):
+def _relative_paths(type_name: str, params: dict, registry: BlockRegistry, base: Path | None):
+    """``params`` with the block type's path parameters (an FMU's ``path``) written relative
+    to ``base``, the folder of the saved file (the loader resolves them from there)."""
+    if base is None or type_name not in registry:
+        return params
+    _, path_params = registry.get(type_name)
+    out = dict(params)
+    for p in path_params:
+        if isinstance(out.get(p), (str, Path)):
+            target = Path(out[p]).expanduser().resolve()
+            out[p] = Path(os.path.relpath(target, base.resolve())).as_posix()
+    return out
+
+
+def _block_lines(
+    name: str, table: str, block: Block, registry, out: list, problems: list, base: Path | None
+):
     from nnpid_cosim.diagram import Subsystem
 
     if isinstance(block, Subsystem):
@@ -173,10 +202,11 @@ def _block_lines(name: str, table: str, block: Block, registry, out: list, probl
         out.append(f"connections = {_value([str(c) for c in block.inner.connections])}")
         for inner_name, inner in block.inner.blocks.items():
             _block_lines(f"{name}.{inner_name}", f"{table}.blocks.{inner_name}", inner, registry,
-                         out, problems)  # fmt: skip
+                         out, problems, base)  # fmt: skip
         return
     try:
         type_name, params = block_spec(block, registry)
+        params = _relative_paths(type_name, params, registry, base)
         lines = [f"{_key(k)} = {_value(v)}" for k, v in params.items() if v is not None]
     except _Unwritable as exc:
         problems.append(f"block {name!r} ({type(block).__name__}) cannot be written: {exc}")
@@ -195,6 +225,7 @@ def diagram_to_toml(
     description: str = "",
     registry: BlockRegistry | None = None,
     mode: str | None = None,
+    base: str | Path | None = None,
 ) -> str:
     """The diagram file text of ``diagram`` (see the module docstring).
 
@@ -212,6 +243,9 @@ def diagram_to_toml(
         Where block types are looked up (default :data:`default_registry`).
     mode : {"normal", "accelerated"}, optional
         ``[run] mode``; default: not written (the file runs in normal mode).
+    base : path-like, optional
+        The folder the file will be saved in: file paths (an FMU's) are written relative to
+        it, as the loader reads them. Default None: written as given.
 
     Raises
     ------
@@ -219,6 +253,7 @@ def diagram_to_toml(
         Naming every block that cannot be written, and why.
     """
     registry = default_registry if registry is None else registry
+    base = None if base is None else Path(base)
     out = [f"description = {_value(description)}"]
     out.append("connections = [")
     out += [f"    {_value(str(c))}," for c in diagram.connections]
@@ -240,7 +275,7 @@ def diagram_to_toml(
         out.append(f"mode = {_value(mode)}")
     problems: list[str] = []
     for name, block in diagram.blocks.items():
-        _block_lines(name, name, block, registry, out, problems)
+        _block_lines(name, name, block, registry, out, problems, base)
     if problems:
         raise DiagramSaveError("; ".join(problems))
     return "\n".join(out) + "\n"
