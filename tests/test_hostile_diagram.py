@@ -98,7 +98,7 @@ def test_an_unknown_parameter_lists_the_accepted_ones():
 
 def test_a_missing_parameter_is_named():
     msg = file_error(BASE.replace('type = "UnitDelay"\n', 'type = "MeasurementNoise"\n'))
-    assert "d.toml:18: block 'out' (MeasurementNoise) needs sigma, seed" in msg
+    assert "d.toml:18: block 'out' (MeasurementNoise) needs sigma; accepted: sigma, seed" in msg
 
 
 @pytest.mark.parametrize(
@@ -231,8 +231,9 @@ def test_a_deg_to_rad_connection_names_the_gain_that_converts_it():
     k = math.pi / 180
     assert msg == (
         "connection 'ref.y -> g.u': unit mismatch, output 'ref.y' is in deg but input 'g.u' "
-        f"expects rad (convert with Gain({k!r}, input_unit='deg', output_unit='rad'); in a "
-        f'diagram file: type = "Gain", k = {k!r}, input_unit = "deg", output_unit = "rad")'
+        f"expects rad (convert with UnitConversion('deg', 'rad') or Gain({k!r}, "
+        "input_unit='deg', output_unit='rad'); in a diagram file: type = \"UnitConversion\", "
+        'from_unit = "deg", to_unit = "rad")'
     )
     # and that Gain does it
     d = Diagram()

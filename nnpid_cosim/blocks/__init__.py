@@ -5,7 +5,8 @@ The contract is :mod:`~nnpid_cosim.blocks.base`. The library:
 - sources (:mod:`.sources`): :class:`Constant`, :class:`Step`, :class:`Pulse`,
   :class:`TorquePulse` (the joint-torque disturbance);
 - signal blocks (:mod:`.signal`): :class:`Gain`, :class:`Sum`, :class:`Saturation`,
-  :class:`UnitDelay`;
+  :class:`UnitDelay`; :class:`UnitConversion` (:mod:`.conversion`, a Gain whose factor
+  the unit checker knows);
 - :class:`MeasurementNoise` (:mod:`.noise`), :class:`Drive` (:mod:`.drive`, the PWM
   H-bridge), :class:`Recorder` (:mod:`.recorder`);
 - faults (:mod:`.faults`): :class:`SensorDropout`, :class:`StuckActuator`,
@@ -24,6 +25,7 @@ from __future__ import annotations
 from typing import Any
 
 from .base import Block, BlockError, Port
+from .conversion import UnitConversion
 from .drive import DRIVE_MODES, Drive
 from .faults import PayloadChange, SensorDropout, StuckActuator
 from .linear import LinearPlant
@@ -55,6 +57,7 @@ __all__ = [
     "StuckActuator",
     "Sum",
     "TorquePulse",
+    "UnitConversion",
     "UnitDelay",
 ]
 

@@ -6,8 +6,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ._util import as_vector, check_width, common_width
 from ..seeds import resolve_seed
+from ._util import as_vector, check_width, common_width
 from .base import Block, Port
 
 __all__ = ["MeasurementNoise"]

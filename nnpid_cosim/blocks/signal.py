@@ -33,7 +33,11 @@ class Gain(Block):
         Units of ``u`` and ``y`` (``output_unit`` defaults to ``input_unit``). Default
         ``""``: inherited from the wire, so a gain without units passes its input's unit
         through; give both to convert (``Gain(pi / 180, input_unit="deg",
-        output_unit="rad")``).
+        output_unit="rad")``). Where the two differ by a factor the unit checker knows
+        (:data:`nnpid_cosim.diagram.units.UNIT_CONVERSIONS`: deg/rad, rpm, ms, mV, ...),
+        every nonzero element of ``k`` must be that factor to 1e-12 relative, or the Gain
+        is refused naming the factor (:class:`~nnpid_cosim.blocks.UnitConversion` needs
+        none).
 
     Ports
     -----
@@ -72,6 +76,7 @@ class Gain(Block):
         self.k = K
         self.input_unit = input_unit
         self.output_unit = input_unit if output_unit is None else output_unit
+        _check_conversion(K, self.input_unit, self.output_unit)
         self._set_width(m, p)
 
     def _set_width(self, m: int, p: int) -> None:
@@ -96,6 +101,37 @@ class Gain(Block):
         m = self.input_ports["u"].width
         D = self.k if self._matrix else np.diag(np.broadcast_to(self.k, (m,)))
         return np.zeros((0, 0)), np.zeros((0, m)), np.zeros((D.shape[0], 0)), D, "exact"
+
+
+#: Relative tolerance of a Gain's factor against the known conversion factor.
+CONVERSION_RTOL = 1e-12
+
+
+def _check_conversion(k: np.ndarray, input_unit: str, output_unit: str) -> None:
+    """Refuse a Gain between two units of a known conversion whose ``k`` is not its factor.
+
+    With ``c`` the factor of :data:`~nnpid_cosim.diagram.units.UNIT_CONVERSIONS` from
+    ``input_unit`` to ``output_unit``, every nonzero element ``k_i`` must satisfy
+    ``|k_i - c| <= 1e-12 |c|`` (a matrix may route elements: its zeros are left alone).
+    """
+    if not input_unit or not output_unit or input_unit == output_unit:
+        return
+    from nnpid_cosim.diagram.units import conversion_factor
+
+    c = conversion_factor(input_unit, output_unit)
+    if c is None:
+        return
+    nonzero = k[k != 0.0]
+    wrong = nonzero[np.abs(nonzero - c) > CONVERSION_RTOL * abs(c)]
+    if nonzero.size and not wrong.size:
+        return
+    got = float(wrong[0]) if wrong.size else 0.0
+    raise ValueError(
+        f"Gain from {input_unit!r} to {output_unit!r} must carry the factor {c!r} "
+        f"(1 {input_unit} = {c:.12g} {output_unit}), got k = {got!r}; write "
+        f"Gain({c!r}, input_unit={input_unit!r}, output_unit={output_unit!r}) or "
+        f"UnitConversion({input_unit!r}, {output_unit!r})"
+    )
 
 
 class Sum(Block):

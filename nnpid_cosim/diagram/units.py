@@ -21,7 +21,14 @@ import math
 import re
 from collections.abc import Callable, Mapping, Sequence
 
-__all__ = ["UNIT_CONVERSIONS", "conversion_hint", "same_unit", "unit_key", "unit_problem"]
+__all__ = [
+    "UNIT_CONVERSIONS",
+    "conversion_factor",
+    "conversion_hint",
+    "same_unit",
+    "unit_key",
+    "unit_problem",
+]
 
 #: Compound spellings without a separator that mean a product (``Nm`` is N*m, not nano-m).
 _COMPOUNDS = {"Nm": "N.m", "Ws": "W.s", "Vs": "V.s", "As": "A.s", "kgm2": "kg.m2"}
@@ -61,14 +68,21 @@ def same_unit(a: str, b: str) -> bool:
     return unit_key(a) == unit_key(b)
 
 
+def conversion_factor(src: str, dst: str) -> float | None:
+    """The factor k of ``value_in_dst = k * value_in_src`` (:data:`UNIT_CONVERSIONS`), or
+    None when the checker knows no conversion between the two spellings."""
+    return UNIT_CONVERSIONS.get((unit_key(src), unit_key(dst)))
+
+
 def conversion_hint(src: str, dst: str) -> str:
     """The Gain that converts ``src`` into ``dst``, or a general hint when none is known."""
-    k = UNIT_CONVERSIONS.get((unit_key(src), unit_key(dst)))
+    k = conversion_factor(src, dst)
     if k is None:
         return "convert with a Gain whose input_unit and output_unit say so"
     return (
-        f"convert with Gain({k!r}, input_unit={src!r}, output_unit={dst!r}); in a diagram "
-        f'file: type = "Gain", k = {k!r}, input_unit = "{src}", output_unit = "{dst}"'
+        f"convert with UnitConversion({src!r}, {dst!r}) or Gain({k!r}, input_unit={src!r}, "
+        f'output_unit={dst!r}); in a diagram file: type = "UnitConversion", from_unit = '
+        f'"{src}", to_unit = "{dst}"'
     )
 
 

@@ -162,6 +162,7 @@ def _builtin_registry() -> BlockRegistry:
         blocks.Pulse,
         blocks.TorquePulse,
         blocks.Gain,
+        blocks.UnitConversion,
         blocks.Sum,
         blocks.Saturation,
         blocks.UnitDelay,
