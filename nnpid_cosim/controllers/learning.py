@@ -104,6 +104,9 @@ class LearningController(JointController):
         self.kd_projection = bool(kd_projection)
         super().__init__(ts=ts, u_max=u_max, seed=seed, backend=backend)
 
+    #: Watched by every diagram for diverging weights (:mod:`nnpid_cosim.diagram.watch`).
+    learning_block = True
+
     @property
     def random_block(self) -> bool:
         """Whether the initial weights are drawn from :attr:`seed` (``init="random"``)."""

@@ -18,10 +18,9 @@ that consumes a NaN or Inf (:class:`~.errors.NonFiniteSignalError`), a block's s
 reproduced by its form (the arm's Newton residual above its tolerance, its non-finite
 state, a payload out of range), and the watches of :meth:`Diagram.watch`, replayed in
 Python on the state after each of the block's steps (:class:`~.errors.DivergenceError`;
-a :func:`~nnpid_cosim.experiments.scenarios.weight_check` is first evaluated on all ticks at once
-with
-numpy). For that replay the loop keeps the state of every watched block after each of its
-steps (8 bytes per state entry per sample).
+a check with a declared vectorised form, :func:`~nnpid_cosim.diagram.watch.weight_check`,
+is first evaluated on all ticks at once with numpy). For that replay the loop keeps the
+state of every watched block after each of its steps (8 bytes per state entry per sample).
 Whichever happened first (in sample, phase and execution order) is the one reported, as
 the Python master would have stopped there.
 
@@ -316,16 +315,13 @@ def _pointer(a: np.ndarray):
     return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
 
-def _weight_limit(check: Any) -> float | None:
-    """The limit of a :class:`~nnpid_cosim.experiments.scenarios.WeightCheck` (its public
-    ``limit``),
-    None for any other check (a subclass that redefines the call included): those are
-    called tick by tick."""
-    from nnpid_cosim.experiments.scenarios import WeightCheck
-
-    if not isinstance(check, WeightCheck) or type(check).__call__ is not WeightCheck.__call__:
-        return None
-    return float(check.limit)
+def _vectorised(check: Any) -> tuple[str, float] | None:
+    """The declared vectorised form ``(state array, bound)`` of a watch
+    (:meth:`~nnpid_cosim.diagram.watch.WeightCheck.vectorised`), None for a check that
+    declares none: those are called tick by tick."""
+    declared = getattr(check, "vectorised", None)
+    form = declared() if callable(declared) else None
+    return None if form is None else (str(form[0]), float(form[1]))
 
 
 class _AcceleratedRun(_Run):
@@ -440,8 +436,8 @@ class _AcceleratedRun(_Run):
 
         A watch is a Python callable on the block, so the block's state after each of its
         steps is set back into it and the watches are called as the master calls them. A
-        :func:`~nnpid_cosim.experiments.scenarios.weight_check` is first looked at for all ticks at
-        once: it
+        check with a declared vectorised form (:func:`~nnpid_cosim.diagram.watch.weight_check`)
+        is first looked at for all ticks at once: it
         passes wherever no weight exceeds its limit in magnitude (``abs`` and ``max`` do not
         round; NaN counts as exceeding), so it is called only from the first tick where one
         does (and tick by tick from there, should it still pass).
@@ -459,11 +455,11 @@ class _AcceleratedRun(_Run):
         first = ticks.size  # index into ticks of the first tick any vectorised check fails
         slow = []
         for check in e.watches:
-            bound = _weight_limit(check)
-            if bound is None or "w" not in arrays:
+            form = _vectorised(check)
+            if form is None or form[0] not in arrays:
                 slow.append(check)
                 continue
-            lo, hi = arrays["w"]
+            bound, (lo, hi) = form[1], arrays[form[0]]
             with np.errstate(invalid="ignore"):
                 fine = np.max(np.abs(trace[ticks, lo:hi]), axis=1) <= bound
             bad = np.flatnonzero(~fine)

@@ -14,6 +14,7 @@ from .errors import DiagramError, WatchCheck
 from .result import SimulationResult
 from .run import _Run
 from .subsystem import flatten
+from .watch import UNWATCHED, with_default_watches
 
 __all__ = ["Diagram"]
 
@@ -56,8 +57,16 @@ class Diagram:
         """The connections, in the order they were made."""
         return tuple(self._connections)
 
-    def add(self, name: str, block: Block) -> Block:
-        """Add ``block`` under ``name`` (letters, digits, ``_``, ``-``; no dots); return it."""
+    def add(self, name: str, block: Block, *, watch: bool = True) -> Block:
+        """Add ``block`` under ``name`` (letters, digits, ``_``, ``-``; no dots); return it.
+
+        A learning controller is watched with
+        :func:`~nnpid_cosim.diagram.watch.weight_check` after each of its steps (a diverging
+        learner stops the run with :class:`DivergenceError`); ``watch=False`` turns that off
+        for this block (:mod:`nnpid_cosim.diagram.watch`).
+        """
+        if not isinstance(watch, bool):
+            raise TypeError(f"add({name!r}, ..., watch=...) must be True or False, got {watch!r}")
         if not isinstance(name, str) or not _BLOCK_NAME.match(name):
             raise ValueError(
                 f"block name {name!r} is not valid: use letters, digits, '_' and '-', "
@@ -77,6 +86,8 @@ class Diagram:
                     f"{other!r}; a block holds state, create a second instance"
                 )
         self._blocks[name] = block
+        if not watch:
+            self._watches.setdefault(name, []).append(UNWATCHED)
         return block
 
     def connect(self, source: str, *destinations: str) -> None:
@@ -120,12 +131,13 @@ class Diagram:
         """The blocks, connections and watches with every Subsystem replaced by its inner
         blocks (named ``"sub.g"``): what the master checks and runs."""
         blocks, connections, watches, _ = flatten(self._blocks, self._connections, self._watches)
-        return blocks, connections, watches
+        return blocks, connections, with_default_watches(blocks, watches)
 
     def _compile(self, t_end: float | None) -> _Plan:
         blocks, connections, watches, problems = flatten(
             self._blocks, self._connections, self._watches
         )
+        watches = with_default_watches(blocks, watches)
         return compile_plan(blocks, connections, watches, self.step, self.t0, t_end, problems)
 
     # -- linearising ---------------------------------------------------------------------

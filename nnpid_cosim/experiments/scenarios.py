@@ -72,6 +72,7 @@ from nnpid_cosim.diagram import (
     SimulationResult,
 )
 from nnpid_cosim.diagram.core import RUN_MODES as _DIAGRAM_RUN_MODES
+from nnpid_cosim.diagram.watch import WEIGHT_LIMIT, WeightCheck, weight_check
 from nnpid_cosim.plants import Q0_HANGING, Q_REF
 from nnpid_cosim.seeds import resolve_seed
 from nnpid_cosim.traces import TRACE_COLUMNS, trace_array, write_trace
@@ -103,10 +104,6 @@ PLANTS = ("analytical", "fmu")
 #: How a scenario's diagram can be run (:meth:`Diagram.run`'s ``mode``): the Python master
 #: (``"normal"``, the default) or one compiled C loop (``"accelerated"``, analytical plant).
 RUN_MODES = _DIAGRAM_RUN_MODES
-
-#: Largest magnitude a learning controller's weight may reach before the run counts as
-#: diverged (dimensionless; the tuned controllers stay below 20 on every scenario).
-WEIGHT_LIMIT = 1e6
 
 
 @dataclass(frozen=True)
@@ -319,67 +316,6 @@ def noise_seed(seed: int) -> int:
     """The measurement-noise seed of a run: derived from the run's seed, independent of the
     controller's random stream (``SeedSequence([seed, 1])``)."""
     return int(np.random.SeedSequence([int(seed), 1]).generate_state(1)[0])
-
-
-class WeightCheck:
-    """A :meth:`Diagram.watch` check of a learning controller's weights ``state["w"]``.
-
-    Made by :func:`weight_check`. Calling it with a block returns None while every weight
-    is finite with magnitude <= :attr:`limit`, otherwise a message naming the worst weight
-    (joint and index) and its value. The accelerated run mode
-    (:mod:`nnpid_cosim.diagram.accelerate`) recognises it by its type and evaluates it on
-    all ticks at once from :attr:`limit`; any other check is called tick by tick.
-
-    Parameters
-    ----------
-    limit : float
-        Largest accepted weight magnitude (dimensionless: the weights are gains of the
-        normalised network, not angles).
-    """
-
-    __slots__ = ("_limit", "_squared")
-
-    def __init__(self, limit: float = WEIGHT_LIMIT) -> None:
-        if isinstance(limit, bool) or not isinstance(limit, (int, float, np.floating)):
-            raise TypeError(f"weight_check: limit must be a number, got {limit!r}")
-        self._limit = float(limit)
-        # sum(w^2) <= limit^2 bounds every |w| by the limit (one BLAS call, False for NaN
-        # and Inf); only when it fails is the largest |w| looked at
-        self._squared = self._limit**2 if 0.0 <= self._limit <= 1e150 else -1.0
-
-    @property
-    def limit(self) -> float:
-        """The largest accepted weight magnitude (dimensionless; read-only)."""
-        return self._limit
-
-    def __call__(self, block: Block) -> str | None:
-        w = block.state["w"]
-        if np.vdot(w, w) <= self._squared:
-            return None
-        limit = self._limit
-        worst = float(np.max(np.abs(w)))
-        if worst <= limit:  # False for NaN too
-            return None
-        magnitude = np.where(np.isnan(w), np.inf, np.abs(w))
-        joint, index = np.unravel_index(int(np.argmax(magnitude)), np.shape(w))
-        value = float(np.asarray(w)[joint, index])
-        return (
-            f"its weights diverged: weight {index + 1} of {np.shape(w)[1]} of joint {joint + 1} "
-            f"= {value:.6g} (limit |w| <= {limit:g})"
-        )
-
-    def __repr__(self) -> str:
-        return f"weight_check(limit={self._limit:g})"
-
-
-def weight_check(limit: float = WEIGHT_LIMIT) -> WeightCheck:
-    """A :meth:`Diagram.watch` check of a learning controller's weights ``state["w"]``.
-
-    Returns a :class:`WeightCheck`: None while every weight is finite with magnitude <=
-    ``limit`` (dimensionless), otherwise a message naming the worst weight (joint and
-    index) and its value. The limit is the check's public, read-only ``limit`` attribute.
-    """
-    return WeightCheck(limit)
 
 
 def _plant_block(plant: str, scenario: Scenario, fmu_path: str | Path | None) -> Block:

@@ -267,6 +267,13 @@ def _build_into(
             raise loc.error(f"blocks.{table}{local} must be a table [blocks.{table}{local}]", line)
         params = dict(spec)
         type_name = params.pop("type", None)
+        watch = params.pop("watch", True)
+        if not isinstance(watch, bool):
+            raise loc.error(
+                f"block {name!r}: watch must be true or false (false: do not stop a diverging "
+                f"learner), got {watch!r}",
+                loc.block_line(table + local, "watch"),
+            )
         if not isinstance(type_name, str):
             raise loc.error(
                 f'block {name!r} needs type = "..."; accepted types: '
@@ -331,7 +338,7 @@ def _build_into(
             raise loc.error(
                 f"block {name!r} ({type_name}): {type(exc).__name__}: {exc}", line
             ) from exc
-        _add(diagram, local, block, loc, line)
+        _add(diagram, local, block, loc, line, watch)
         types[name] = type_name
 
     if not isinstance(connections, list):
@@ -360,9 +367,11 @@ def _from_file(base_dir: str | Path, value: str) -> Path:
     return path if path.is_absolute() else Path(base_dir).expanduser().absolute() / path
 
 
-def _add(diagram: Diagram, name: str, block: Any, loc: _Locator, line: int | None) -> None:
+def _add(
+    diagram: Diagram, name: str, block: Any, loc: _Locator, line: int | None, watch: bool = True
+) -> None:
     try:
-        diagram.add(name, block)
+        diagram.add(name, block, watch=watch)
     except (TypeError, ValueError) as exc:
         raise loc.error(str(exc), line) from None
 

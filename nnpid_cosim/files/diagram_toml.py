@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from nnpid_cosim.blocks.base import Block
+from nnpid_cosim.diagram.watch import UNWATCHED
 from nnpid_cosim.files.block_registry import BlockRegistry, default_registry
 from nnpid_cosim.seeds import block_seed
 
@@ -187,9 +188,15 @@ def _relative_paths(type_name: str, params: dict, registry: BlockRegistry, base:
     return out
 
 
+def _unwatched(diagram: Diagram, name: str) -> bool:
+    """Whether ``name`` was added with ``watch=False``."""
+    return any(c is UNWATCHED for c in diagram._watches.get(name, ()))
+
+
 def _block_lines(
-    name: str, table: str, block: Block, registry, out: list, problems: list, base: Path | None
-):
+    name: str, table: str, block: Block, registry, out: list, problems: list, base: Path | None,
+    unwatched: bool = False,
+):  # fmt: skip
     from nnpid_cosim.diagram import Subsystem
 
     if isinstance(block, Subsystem):
@@ -202,7 +209,7 @@ def _block_lines(
         out.append(f"connections = {_value([str(c) for c in block.inner.connections])}")
         for inner_name, inner in block.inner.blocks.items():
             _block_lines(f"{name}.{inner_name}", f"{table}.blocks.{inner_name}", inner, registry,
-                         out, problems, base)  # fmt: skip
+                         out, problems, base, _unwatched(block.inner, inner_name))  # fmt: skip
         return
     try:
         type_name, params = block_spec(block, registry)
@@ -215,6 +222,8 @@ def _block_lines(
         problems.append(f"block {name!r} ({type(block).__name__}) cannot be written: {exc}")
         return
     out += [f"\n[blocks.{table}]", f"type = {_value(type_name)}", *lines]
+    if unwatched:
+        out.append("watch = false")
 
 
 def diagram_to_toml(
@@ -258,7 +267,9 @@ def diagram_to_toml(
     out.append("connections = [")
     out += [f"    {_value(str(c))}," for c in diagram.connections]
     out.append("]")
-    watched = ", ".join(repr(n) for n in diagram._watches)
+    watched = ", ".join(
+        repr(n) for n, checks in diagram._watches.items() if any(c is not UNWATCHED for c in checks)
+    )
     if watched:
         out.append(f"# not written: the watches on {watched} (Python callables)")
     out += ["", "[run]", f"step = {_value(diagram.step)}", f"t0 = {_value(diagram.t0)}",
@@ -275,7 +286,7 @@ def diagram_to_toml(
         out.append(f"mode = {_value(mode)}")
     problems: list[str] = []
     for name, block in diagram.blocks.items():
-        _block_lines(name, name, block, registry, out, problems, base)
+        _block_lines(name, name, block, registry, out, problems, base, _unwatched(diagram, name))
     if problems:
         raise DiagramSaveError("; ".join(problems))
     return "\n".join(out) + "\n"
