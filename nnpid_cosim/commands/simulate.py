@@ -7,7 +7,9 @@ run.csv]``. A run that fails (a block error, a NaN reaching a block, diverging c
 weights) exits with status 1; with --out the samples computed before the failure are still
 written to the CSV, and the error to ``<CSV stem>.error.json`` beside it (what failed, the
 block, the port, the time, the number of samples), which a later successful run removes.
-A bad diagram file or bad settings exit with status 2 and nothing is run.
+A bad diagram file or bad settings exit with status 2 and nothing is run. A recorded signal
+that holds a NaN or an Inf no block reads is reported on stderr (``warning: non-finite
+values ...``, with the signal and the first time); ``--strict`` makes that exit status 1.
 
 One CSV convention in both modes (SimulationResult.to_csv): a column ``time`` (s), then one
 column per recorded signal element, ``block.port`` for a scalar and ``block.port[i]``
@@ -49,6 +51,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--plot", type=Path, metavar="PNG", help="save a plot of the signals")
     parser.add_argument(
+        "--strict", action="store_true",
+        help="exit with status 1 when a recorded signal holds a NaN or an Inf that no block "
+        "reads (always reported as a warning; the CSV is still written)",
+    )  # fmt: skip
+    parser.add_argument(
         "--mode", choices=RUN_MODES, default=None,
         help="normal: the Python master; accelerated: the whole diagram as one compiled C "
         "loop (same results; the first run of a structure compiles it). Default: the "
@@ -63,6 +70,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"seed of the run: an int >= 0, or 'random' (drawn and printed); default "
         f"{DEFAULT_SEED}, the one default seed of every random block",
     )  # fmt: skip
+
+
+class _NonFiniteReport:
+    """Collects the run's :class:`~nnpid_cosim.diagram.NonFiniteOutputWarning` and prints it
+    on stderr as ``nnpid-cosim simulate: warning: ...``; :meth:`status` is the exit status."""
+
+    def __enter__(self) -> _NonFiniteReport:
+        import warnings
+
+        from nnpid_cosim.diagram import NonFiniteOutputWarning
+
+        self._catch = warnings.catch_warnings(record=True)
+        self._seen = self._catch.__enter__()
+        warnings.simplefilter("always", NonFiniteOutputWarning)
+        self._kind = NonFiniteOutputWarning
+        self.warned = False
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._catch.__exit__(*exc)
+        import warnings
+
+        for w in self._seen:
+            if issubclass(w.category, self._kind):
+                self.warned = True
+                print(f"nnpid-cosim simulate: warning: {w.message}", file=sys.stderr)
+            else:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+
+    def status(self, strict: bool) -> int:
+        """1 with ``--strict`` after a non-finite recorded signal, else 0."""
+        return 1 if strict and self.warned else 0
 
 
 def _seed(text: str) -> int | str:
@@ -116,7 +155,8 @@ def _run_diagram(args: argparse.Namespace) -> int:
     t_end = loaded.t_end if args.t_end is None else args.t_end
     mode = loaded.mode if args.mode is None else args.mode
     try:
-        result = loaded.run(t_end, mode=mode)
+        with _NonFiniteReport() as report:
+            result = loaded.run(t_end, mode=mode)
     except DiagramError as exc:
         raise UsageError(f"{args.diagram}: {exc}") from None
     except SimulationError as exc:
@@ -145,7 +185,7 @@ def _run_diagram(args: argparse.Namespace) -> int:
         _clear_error_record(args.out)
         print(f"wrote {args.out} ({len(result.signals)} signals, {len(result.time)} samples)")
     _plot(result, args.plot, title)
-    return 0
+    return report.status(args.strict)
 
 
 def _mode_note(mode: str) -> str:
@@ -194,7 +234,8 @@ def _run_scenario(args: argparse.Namespace) -> int:
         if getattr(args, key) is not None:
             options[key] = getattr(args, key)
     try:
-        outcome = run_scenario(args.scenario, args.controller, **options)
+        with _NonFiniteReport() as report:
+            outcome = run_scenario(args.scenario, args.controller, **options)
     except (KeyError, ValueError) as exc:  # unknown scenario, controller or plant; bad t_end
         raise UsageError(str(exc.args[0] if exc.args else exc)) from None
     stopped = bool(getattr(outcome, "diverged", False) or getattr(outcome, "failed", False))
@@ -232,7 +273,7 @@ def _run_scenario(args: argparse.Namespace) -> int:
             where = "give --out CSV to keep the samples before it and an error record"
         print(where, file=sys.stderr)
         return 1
-    return 0
+    return report.status(args.strict)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -21,6 +21,7 @@ __all__ = [
     "AccelerationError",
     "DiagramError",
     "DivergenceError",
+    "NonFiniteOutputWarning",
     "NonFiniteSignalError",
     "SimulationError",
     "WatchCheck",
@@ -38,6 +39,25 @@ class DiagramError(ValueError):
             lines = "\n".join(f"  - {p}" for p in self.problems)
             message = f"the diagram has {len(self.problems)} problems:\n{lines}"
         super().__init__(message)
+
+
+class NonFiniteOutputWarning(RuntimeWarning):
+    """A recorded signal holds a NaN or an Inf that no block reads, so the run went on.
+
+    ``signals`` maps each such signal to the first time (s) it is not finite. A NaN that
+    reaches an input a block reads stops the run instead (:class:`NonFiniteSignalError`).
+    ``nnpid-cosim simulate --strict`` turns the warning into exit status 1.
+    """
+
+    def __init__(self, signals: dict[str, float]) -> None:
+        self.signals = dict(signals)
+        listed = ", ".join(f"{s!r} from t = {t:.6g} s" for s, t in self.signals.items())
+        super().__init__(
+            f"non-finite values (NaN or Inf) in the recorded signal"
+            f"{'s' if len(self.signals) > 1 else ''} {listed}; no block reads "
+            f"{'them' if len(self.signals) > 1 else 'it'}, so the run went on "
+            "(result.non_finite() lists them; simulate --strict exits 1)"
+        )
 
 
 class AccelerationError(DiagramError):

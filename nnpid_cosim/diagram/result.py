@@ -106,6 +106,21 @@ class SimulationResult:
         lo, hi = self._lookup(name)
         return self._data[:, lo] if hi - lo == 1 else self._data[:, lo:hi]
 
+    def non_finite(self) -> dict[str, float]:
+        """``{signal: first time (s)}`` of every recorded signal that holds a NaN or an Inf
+        (a signal no block reads does not stop a run, so it is reported here)."""
+        found: dict[str, float] = {}
+        if not len(self.time):
+            return found
+        bad_rows = ~np.isfinite(self._data)
+        if not bad_rows.any():
+            return found
+        for name, (lo, hi) in self._columns.items():
+            rows = np.flatnonzero(bad_rows[:, lo:hi].any(axis=1))
+            if rows.size:
+                found[name] = float(self.time[rows[0]])
+        return found
+
     def column_names(self, signals: Iterable[str] | None = None) -> list[str]:
         """CSV column names: ``block.port`` for width 1, ``block.port[i]`` (1-based) else."""
         names = []

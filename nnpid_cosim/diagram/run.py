@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -15,7 +16,13 @@ import numpy as np
 
 from ..seeds import block_seed
 from .compile import _Entry, _Plan
-from .errors import DivergenceError, NonFiniteSignalError, SimulationError, _time_str
+from .errors import (
+    DivergenceError,
+    NonFiniteOutputWarning,
+    NonFiniteSignalError,
+    SimulationError,
+    _time_str,
+)
 from .result import SimulationResult
 
 __all__: list[str] = []
@@ -94,7 +101,11 @@ class _Run:
             raise
         finally:
             self._terminate(initialized, failure, _time.perf_counter() - start)
-        return self.result(True, _time.perf_counter() - start)
+        result = self.result(True, _time.perf_counter() - start)
+        bad = result.non_finite()
+        if bad:  # on signals no block reads (a read one stops the run): say so
+            warnings.warn(NonFiniteOutputWarning(bad), stacklevel=4)
+        return result
 
     def _terminate(self, entries: list[_Entry], failure: BaseException | None, wall: float):
         if isinstance(failure, SimulationError) and failure.result is None:

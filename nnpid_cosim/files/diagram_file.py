@@ -127,6 +127,7 @@ _KINDS = {
     "list": {"list"},
     "tuple": {"list"},
     "ndarray": {"list"},
+    "ArrayLike": {"number", "list"},
     "Mapping": {"table"},
     "dict": {"table"},
     "None": set(),
@@ -198,16 +199,51 @@ def _type_problem(factory: Callable[..., Any], key: str, value: Any) -> str | No
     except (TypeError, ValueError):
         return None
     kinds = None if parameter is None else _annotation_kinds(parameter.annotation)
-    if kinds is None or _kind_of(value) in kinds:
+    if kinds is None:
         return None
+    if _kind_of(value) in kinds:
+        if "number" not in kinds or not isinstance(value, list):
+            return None
+        bad = _non_number_leaf(value)
+        if bad is None:
+            return None
+        return (
+            f"parameter {key!r} must be a number or a list of numbers, got {value!r} (the "
+            f"element {bad!r} is {_KIND_TEXT.get(_kind_of(bad), type(bad).__name__)}: write "
+            "numbers without quotes; true and false are not numbers)"
+        )
     wanted = " or ".join(_KIND_TEXT[k] for k in sorted(kinds) if k != "integer" or len(kinds) == 1)
     message = f"parameter {key!r} must be {wanted or 'left out'}, got {value!r}"
+    if isinstance(value, str) and "number" in kinds and _is_float_text(value):
+        return message + f" (a number in quotes: write {key} = {value.strip()} without them)"
+    if isinstance(value, bool) and "number" in kinds:
+        return message + " (true and false are not numbers: write 1.0 or 0.0)"
     m = _NUMBER_WITH_UNIT.match(value) if isinstance(value, str) else None
     if m and "number" in kinds:
         factor = _UNIT_FACTORS.get(m.group(2))
         si = f": write {key} = {float(m.group(1)) * factor:.12g}" if factor else ""
         message += f" (diagram files take plain numbers in SI units, without the unit{si})"
     return message
+
+
+def _is_float_text(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _non_number_leaf(value: Any) -> Any:
+    """The first element of a nested list that is not a number (a string, a bool), or None."""
+    for item in value:
+        if isinstance(item, list):
+            bad = _non_number_leaf(item)
+            if bad is not None:
+                return bad
+        elif isinstance(item, bool) or not isinstance(item, (int, float)):
+            return item
+    return None
 
 
 def _unknown_keys(given: Iterable[str], accepted: Sequence[str], what: str) -> str | None:
