@@ -105,11 +105,11 @@ def test_missing_things_are_named():
     )
     msg = error_of(MINIMAL.replace('type = "Gain"\n', ""))
     assert msg.startswith("d.toml:11: block 'g' needs type = \"...\"; accepted types: ")
-    text = MINIMAL + '\n[blocks.n]\ntype = "MeasurementNoise"\nsigma = 0.1\n'
+    text = MINIMAL + '\n[blocks.n]\ntype = "MeasurementNoise"\nseed = 3\n'
     assert error_of(text) == (
-        "d.toml:15: block 'n' (MeasurementNoise) needs seed; accepted: sigma, seed, width, "
+        "d.toml:15: block 'n' (MeasurementNoise) needs sigma; accepted: sigma, seed, width, "
         "mean, sample_period, unit"
-    )
+    )  # the seed may be left out: the default seed (nnpid_cosim.constants.DEFAULT_SEED)
 
 
 def test_bad_values_and_connections_are_reported_with_the_block():

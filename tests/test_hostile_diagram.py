@@ -108,14 +108,15 @@ def test_a_missing_parameter_is_named():
          "block 'ref' (Step): parameter 'time' must be a number, got '5 ms' (diagram files take "
          "plain numbers in SI units, without the unit: write time = 0.005)"),
         ("time = 0.005", "time = true", "time =",
-         "block 'ref' (Step): parameter 'time' must be a number, got True"),
+         "block 'ref' (Step): parameter 'time' must be a number, got True (true and false are "
+         "not numbers: write 1.0 or 0.0)"),
         ("time = 0.005", "time = [0.1, 0.2]", "time =",
          "block 'ref' (Step): parameter 'time' must be a number, got [0.1, 0.2]"),
         ('unit = "rad"\n\n[blocks.g]', "unit = 1\n\n[blocks.g]", "unit = 1",
          "block 'ref' (Step): parameter 'unit' must be a string, got 1"),
         # a value the factory itself refuses: its message, at the block's table
-        ("k = 2.0", 'k = "fast"', "[blocks.g]",
-         "block 'g' (Gain): ValueError: could not convert string to float: 'fast'"),
+        ("k = 2.0", 'k = "fast"', 'k = "fast"',
+         "block 'g' (Gain): parameter 'k' must be a list or a number, got 'fast'"),
     ],
 )  # fmt: skip
 def test_wrong_types_and_units_name_the_parameter(old, new, where, expected):

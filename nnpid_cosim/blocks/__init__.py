@@ -3,7 +3,11 @@
 The contract is :mod:`~nnpid_cosim.blocks.base`. The library:
 
 - sources (:mod:`.sources`): :class:`Constant`, :class:`Step`, :class:`Pulse`,
-  :class:`TorquePulse` (the joint-torque disturbance);
+  :class:`TorquePulse` (the joint-torque disturbance); waveforms (:mod:`.waveforms`):
+  :class:`Sine`, :class:`Ramp`, :class:`Chirp`, :class:`RepeatingSequence`; references
+  (:mod:`.references`): :class:`SineReference`, :class:`QuinticReference`;
+  ``FromFile`` (:mod:`.from_file`, a CSV or Parquet file played back);
+- routing (:mod:`.routing`): :class:`Mux`, :class:`Demux`, :class:`Selector`;
 - signal blocks (:mod:`.signal`): :class:`Gain`, :class:`Sum`, :class:`Saturation`,
   :class:`UnitDelay`; :class:`UnitConversion` (:mod:`.conversion`, a Gain whose factor
   the unit checker knows);
@@ -31,28 +35,41 @@ from .faults import PayloadChange, SensorDropout, StuckActuator
 from .linear import LinearPlant
 from .noise import MeasurementNoise
 from .recorder import Recorder
+from .references import QuinticReference, SineReference
+from .routing import Demux, Mux, Selector
 from .signal import Gain, Saturation, Sum, UnitDelay
 from .sources import Constant, Pulse, Step, TorquePulse
+from .waveforms import Chirp, Ramp, RepeatingSequence, Sine
 
 __all__ = [
     "ArmPlantBlock",
     "Block",
     "BlockError",
+    "Chirp",
     "Constant",
     "Controller",
     "DRIVE_MODES",
+    "Demux",
     "Drive",
     "FMUBlock",
     "FMUError",
+    "FromFile",
     "Gain",
     "LinearPlant",
     "MeasurementNoise",
+    "Mux",
     "PayloadChange",
     "Port",
     "Pulse",
+    "QuinticReference",
+    "Ramp",
     "Recorder",
+    "RepeatingSequence",
     "Saturation",
+    "Selector",
     "SensorDropout",
+    "Sine",
+    "SineReference",
     "Step",
     "StuckActuator",
     "Sum",
@@ -66,6 +83,7 @@ _LAZY = {
     "Controller": ".controller",
     "FMUBlock": ".fmu",
     "FMUError": ".fmu",
+    "FromFile": ".from_file",
 }
 
 

@@ -172,8 +172,20 @@ def _builtin_registry() -> BlockRegistry:
         blocks.SensorDropout,
         blocks.StuckActuator,
         blocks.PayloadChange,
+        blocks.Mux,
+        blocks.Demux,
+        blocks.Selector,
+        blocks.Sine,
+        blocks.Ramp,
+        blocks.Chirp,
+        blocks.RepeatingSequence,
+        blocks.SineReference,
+        blocks.QuinticReference,
     ):
         registry.register(cls.__name__, cls)
+    registry.register(
+        "FromFile", "nnpid_cosim.blocks.from_file:FromFile", path_parameters=("path",)
+    )
     registry.register("LinearPlant", blocks.LinearPlant.from_data)
     # built by the loader from inline blocks or a file (nnpid_cosim.files.diagram_file)
     registry.register("Subsystem", "nnpid_cosim.diagram:Subsystem")
