@@ -175,6 +175,8 @@ class Selector(Block):
         w = widths.get("u")
         if not self._inferred or w is None or w == self.input_ports["u"].width:
             return False
+        if max(self.indices) > w:  # left as it is: the check reports the width mismatch
+            return False
         self._set_width(w)
         return True
 

@@ -153,6 +153,15 @@ def _structure(
     return (plan.n_signals, tuple(parts), tuple(logs))
 
 
+def _wire(column: dict[tuple[int, int], Any], lo: int, hi: int) -> Any:
+    """The expression of record columns ``lo:hi``: an output port, or elements of one (an
+    element wire, ``"arm.q[2] -> x.u"``)."""
+    if (lo, hi) in column:
+        return column[(lo, hi)]
+    a, b = next((a, b) for a, b in column if a <= lo and hi <= b)
+    return column[(a, b)][lo - a : hi - a]
+
+
 def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
     """The fused step ``(x, p, t, k, tab) -> (x_next, row, mon)`` and the slots."""
     import casadi as ca
@@ -179,7 +188,7 @@ def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
     hold_next: list[Any] = []
     for i, (e, f) in enumerate(zip(entries, forms, strict=True)):
         xe, held = xs[2 * i], xs[2 * i + 1]
-        ins = {name: column[(lo, hi)] for name, lo, hi in e.ins} if e.feedthrough else None
+        ins = {name: _wire(column, lo, hi) for name, lo, hi in e.ins} if e.feedthrough else None
         used_ins[i] = ins
         out = f.outputs(t, xe, ps[i], ins, tabs[i])
         values = [_column(out[name], hi - lo, f"'{e.name}.{name}'") for name, lo, hi in e.outs]
@@ -209,7 +218,7 @@ def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
         if f.update is not None:
             ins = used_ins[i] if e.feedthrough else None
             if ins is None:
-                ins = {name: column[(lo, hi)] for name, lo, hi in e.ins}
+                ins = {name: _wire(column, lo, hi) for name, lo, hi in e.ins}
             new, monitor = f.update(t, xe, ps[i], ins, tabs[i])
             new = _column(new, nx, f"the next state of '{e.name}'") if nx else ca.MX(0, 1)
             if monitor is not None and monitor.numel():

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -36,10 +37,19 @@ class Connection:
     src_port: str
     dst_block: str
     dst_port: str
+    #: The 1-based element of the output that drives the input (``"arm.q[2] -> x.u"``), or
+    #: None for the whole port.
+    element: int | None = None
 
     @property
     def source(self) -> str:
-        """``"block.port"`` of the driving output."""
+        """``"block.port"`` of the driving output (``"block.port[i]"`` for one element)."""
+        index = "" if self.element is None else f"[{self.element}]"
+        return f"{self.src_block}.{self.src_port}{index}"
+
+    @property
+    def source_port(self) -> str:
+        """``"block.port"`` of the driving output port (without the element)."""
         return f"{self.src_block}.{self.src_port}"
 
     @property
@@ -49,6 +59,15 @@ class Connection:
 
     def __str__(self) -> str:
         return f"{self.source} -> {self.destination}"
+
+
+_ELEMENT = re.compile(r"^(.+)\[(\d+)\]$")
+
+
+def split_element(port: str) -> tuple[str, int | None]:
+    """``"q[2]"`` -> ``("q", 2)`` (1-based); ``"q"`` -> ``("q", None)``."""
+    m = _ELEMENT.match(port)
+    return (m.group(1), int(m.group(2))) if m else (port, None)
 
 
 def _split_endpoint(text: str, role: str) -> tuple[str, str]:
@@ -204,6 +223,14 @@ class _Compiler:
             if not ok:
                 continue
             w_src = self._ports(self._blocks[c.src_block], "output_ports")[c.src_port].width
+            if c.element is not None:
+                if not 1 <= c.element <= w_src:
+                    problems.append(
+                        f"connection '{c}': output '{c.source_port}' has elements 1..{w_src} "
+                        f"(1-based), not {c.element}"
+                    )
+                    continue
+                w_src = 1
             w_dst = self._ports(self._blocks[c.dst_block], "input_ports")[c.dst_port].width
             if w_src != w_dst:
                 problems.append(
@@ -271,7 +298,7 @@ class _Compiler:
                         continue
                     port = self._ports(self._blocks[c.src_block], "output_ports").get(c.src_port)
                     if port is not None:
-                        widths[c.dst_port] = port.width
+                        widths[c.dst_port] = port.width if c.element is None else 1
                 changed |= bool(hook(widths))
             if not changed:
                 return
@@ -418,7 +445,9 @@ class _Compiler:
             ins, sources = [], {}
             for p in self._ports(block, "input_ports"):
                 c = driver[(name, p)]
-                lo, hi = columns[c.source]
+                lo, hi = columns[c.source_port]
+                if c.element is not None:
+                    lo, hi = lo + c.element - 1, lo + c.element
                 ins.append((p, lo, hi))
                 sources[p] = c.source
                 consumed.update(range(lo, hi))

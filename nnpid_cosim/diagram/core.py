@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..blocks.base import Block
 from ..constants import DURATION, RUN_MODES, STEP
-from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan
+from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan, split_element
 from .errors import DiagramError, WatchCheck
 from .result import SimulationResult
 from .run import _Run
@@ -93,14 +93,20 @@ class Diagram:
     def connect(self, source: str, *destinations: str) -> None:
         """Wire the output ``"block.port"`` ``source`` to one or more inputs ``"block.port"``.
 
-        Names are checked by :meth:`check` (run calls it), so blocks may be added later.
+        ``"block.port[i]"`` wires the element i (1-based, as the result's columns) of a
+        vector output: ``connect("arm.q[2]", "x.u")`` drives a width-1 input with the second
+        joint angle (Simulink's Selector on the line). Names are checked by :meth:`check`
+        (run calls it), so blocks may be added later.
         """
         if not destinations:
             raise ValueError(f"connect({source!r}) needs at least one destination 'block.port'")
         sb, sp = _split_endpoint(source, "the source")
+        sp, element = split_element(sp)
+        if element is not None and element < 1:
+            raise ValueError(f"the source {source!r}: elements are 1-based ({sp}[1] is the first)")
         for dst in destinations:
             db, dp = _split_endpoint(dst, "the destination")
-            self._connections.append(Connection(sb, sp, db, dp))
+            self._connections.append(Connection(sb, sp, db, dp, element))
 
     def watch(self, name: str, check: WatchCheck) -> None:
         """Check block ``name`` after each of its steps with ``check(block) -> str | None``.

@@ -116,7 +116,9 @@ def _dot_source(diagram: Diagram, title: str | None = None):  # -> graphviz.Digr
         if c.src_port not in outs or c.dst_port not in ins:
             continue
         port = src.output_ports[c.src_port]
-        label = _wire_label(port, units.get(c.source, ""))
+        label = _wire_label(port, units.get(c.source_port, ""))
+        if c.element is not None:
+            label = f"element {c.element} of " + label
         via = crossings.get(("out", c.src_block, c.src_port), []) + crossings.get(
             ("in", c.dst_block, c.dst_port), []
         )

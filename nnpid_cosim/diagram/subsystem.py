@@ -157,7 +157,13 @@ def flatten(
             problems += [f"subsystem {name!r}: {p}" for p in ip]
             flat.update({f"{name}.{k}": v for k, v in ib.items()})
             wires += [
-                Connection(f"{name}.{c.src_block}", c.src_port, f"{name}.{c.dst_block}", c.dst_port)
+                Connection(
+                    f"{name}.{c.src_block}",
+                    c.src_port,
+                    f"{name}.{c.dst_block}",
+                    c.dst_port,
+                    c.element,
+                )  # fmt: skip
                 for c in ic
             ]
             checks.update({f"{name}.{k}": list(v) for k, v in iw.items()})
@@ -186,9 +192,9 @@ def flatten(
                 )
                 continue
             for ib, ip in sub.flat_inputs(c.dst_port):
-                wires.append(Connection(src_block, src_port, f"{c.dst_block}.{ib}", ip))
+                wires.append(Connection(src_block, src_port, f"{c.dst_block}.{ib}", ip, c.element))
         else:
-            wires.append(Connection(src_block, src_port, c.dst_block, c.dst_port))
+            wires.append(Connection(src_block, src_port, c.dst_block, c.dst_port, c.element))
     seen: dict[int, str] = {}
     for name, block in flat.items():
         other = seen.setdefault(id(block), name)
