@@ -138,10 +138,8 @@ def test_a_diagram_of_all_of_them_saves_loads_and_runs_accelerated(tmp_path):
     _recorded(tmp_path)
     d = _all_sources(tmp_path)
     normal = d.run(0.05)
-    d.to_toml(
     (tmp_path / "sub").mkdir()
     d.to_toml(tmp_path / "sub" / "all.toml", t_end=0.05)
-    )
     text = (tmp_path / "sub" / "all.toml").read_text()
     assert 'path = "../rec.csv"' in text and '"file.s_y[1] -> mux.u5"' in text
     again = load_diagram(tmp_path / "sub" / "all.toml").run()
