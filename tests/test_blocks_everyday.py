@@ -12,8 +12,18 @@ import pytest
 
 import nnpid_cosim.blocks as blocks
 from nnpid_cosim.blocks import (
-    Chirp, Constant, Demux, FromFile, Gain, Mux, QuinticReference, Ramp, RepeatingSequence,
-    Selector, Sine, SineReference,
+    Chirp,
+    Constant,
+    Demux,
+    FromFile,
+    Gain,
+    Mux,
+    QuinticReference,
+    Ramp,
+    RepeatingSequence,
+    Selector,
+    Sine,
+    SineReference,
 )  # fmt: skip
 from nnpid_cosim.diagram import Diagram, DiagramError
 from nnpid_cosim.diagram.symbolic import symbolic_form
@@ -144,7 +154,7 @@ def test_a_diagram_of_all_of_them_saves_loads_and_runs_accelerated(tmp_path):
     assert 'path = "../rec.csv"' in text and '"file.s_y[1] -> mux.u5"' in text
     again = load_diagram(tmp_path / "sub" / "all.toml").run()
     assert all(np.array_equal(again[s], normal[s]) for s in normal.signals)
-    for name, block in d.flat()[0].items():
+    for block in d.flat()[0].values():
         symbolic_form(block, d.step)  # every one has a form
     if shutil.which("gcc") is None:
         pytest.skip("the accelerated mode needs a C compiler")
