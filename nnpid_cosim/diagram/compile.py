@@ -255,11 +255,13 @@ class _Compiler:
                 problems.append(f"watch: no block named {name!r} (blocks: {names})")
 
         for name, block in self._blocks.items():
+            optional = getattr(block, "optional_inputs", None) or ()
             for pname in self._ports(block, "input_ports"):
-                if (name, pname) not in driver:
+                if (name, pname) not in driver and pname not in optional:
+                    hint = getattr(block, "unconnected_hint", None)
                     problems.append(
                         f"block {name!r} ({type(block).__name__}): input port {pname!r} is not "
-                        "connected"
+                        "connected" + (f"; {hint}" if hint else "")
                     )
 
         if problems:
@@ -444,7 +446,9 @@ class _Compiler:
             outs = [(p, *columns[f"{name}.{p}"]) for p in self._ports(block, "output_ports")]
             ins, sources = [], {}
             for p in self._ports(block, "input_ports"):
-                c = driver[(name, p)]
+                c = driver.get((name, p))
+                if c is None:  # an optional input left unwired: the block feeds it itself
+                    continue
                 lo, hi = columns[c.source_port]
                 if c.element is not None:
                     lo, hi = lo + c.element - 1, lo + c.element

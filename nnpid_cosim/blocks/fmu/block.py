@@ -31,11 +31,15 @@ from .instance import FMUInstance
 from .modelexchange import ModelExchangeRun
 from .parameters import resolve_parameters
 from .solvers import SOLVERS
+from .start import start_values
 
-__all__ = ["FMUBlock", "INTERFACES"]
+__all__ = ["FMUBlock", "INTERFACES", "UNCONNECTED"]
 
 #: Accepted ``interface`` values.
 INTERFACES = ("co-simulation", "model-exchange")
+
+#: Accepted ``unconnected`` values: refuse an unwired input, or hold it at its start value.
+UNCONNECTED = ("error", "start")
 
 
 def _missing_fmu(path: Path) -> Path:
@@ -98,6 +102,12 @@ class FMUBlock(Block):
     logging_on : bool
         ``loggingOn`` of the instantiate call (the FMU's debug logging). Errors are logged
         by well-behaved FMUs either way; messages are kept, not printed (see :attr:`log`).
+    unconnected : {"error", "start"}
+        What an input port left unwired in the diagram means. ``"error"`` (the default): the
+        diagram check refuses it, as for any block, and suggests this option. ``"start"``:
+        the port is held at the FMU's start values of its variables (or the values given in
+        ``parameters``) for the whole run (:attr:`start_inputs`), as a tool that imports
+        the FMU leaves an unset input at its start.
 
     Ports
     -----
@@ -124,8 +134,15 @@ class FMUBlock(Block):
         tolerance: float | None = None,
         solver: str = "cvode",
         logging_on: bool = False,
+        unconnected: str = "error",
     ) -> None:
         import fmpy
+
+        if unconnected not in UNCONNECTED:
+            raise ValueError(
+                f"FMUBlock: unconnected must be one of {', '.join(map(repr, UNCONNECTED))}, "
+                f"got {unconnected!r}"
+            )
 
         self.path = Path(path)
         if not self.path.exists():
@@ -194,6 +211,17 @@ class FMUBlock(Block):
             direct_feedthrough = has_feedthrough(md, {v.name for v in outs})
         self.direct_feedthrough = bool(direct_feedthrough)
         self._parameters = resolve_parameters(name, md, given, widths)
+        self.unconnected = unconnected
+        #: with ``unconnected="start"``: the value every input port is held at when unwired
+        self.start_inputs: dict[str, np.ndarray] = (
+            start_values(name, self._in_map, md, given) if unconnected == "start" else {}
+        )
+        self.optional_inputs = frozenset(self.start_inputs)
+        self.unconnected_hint = (
+            None if unconnected == "start" else
+            "FMUBlock(..., unconnected='start') (unconnected = \"start\" in a diagram file) "
+            "holds every unwired input at the FMU's start value"
+        )  # fmt: skip
 
         # extract once; the folder is removed when the block is garbage-collected
         if self.path.is_dir():
@@ -302,11 +330,15 @@ class FMUBlock(Block):
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         if self._run is None:
             raise FMUError(f"FMU {self.model_identifier!r}: outputs() before initialize()")
+        if inputs is not None and self.start_inputs:
+            inputs = {**self.start_inputs, **inputs}
         return self._run.outputs(t, inputs)
 
     def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
         if self._run is None:
             raise FMUError(f"FMU {self.model_identifier!r}: step() before initialize()")
+        if self.start_inputs:
+            inputs = {**self.start_inputs, **inputs}
         self._run.step(t, h, inputs)
         self._t = t + h
 
