@@ -216,3 +216,24 @@ def test_subsystem_file_errors_name_the_nested_block_and_line(tmp_path):
     )
     with pytest.raises(DiagramFileError, match="cannot read the diagram file"):
         loads_diagram(missing, source="d.toml", base_dir=tmp_path)
+
+
+def test_a_subsystem_outport_is_logged_by_its_outer_name():
+    from nnpid_cosim.blocks import Constant, Gain
+    from nnpid_cosim.diagram import Diagram, DiagramError, Subsystem
+
+    inner = Diagram()
+    inner.add("g", Gain(2.0))
+    deeper = Diagram()
+    deeper.add("stage", Subsystem(inner, inputs={"u": "g.u"}, outputs={"y": "g.y"}))
+    d = Diagram()
+    d.add("c", Constant(1.5, unit="rad"))
+    d.add("ctl", Subsystem(deeper, inputs={"u": "stage.u"}, outputs={"out": "stage.y"}))
+    d.connect("c.y", "ctl.u")
+    r = d.run(0.002, record=["ctl.out", "c.y"])
+    assert r.signals == ["ctl.out", "c.y"]
+    assert r["ctl.out"].tolist() == [3.0, 3.0, 3.0] and r.units["ctl.out"] == "rad"
+    assert d.run(0.002, record=["ctl.stage.y"])["ctl.stage.y"].tolist() == [3.0, 3.0, 3.0]
+    with pytest.raises(DiagramError, match=r"record: 'ctl.out' shows 'ctl.stage.g.y', which is "
+                       r"also named; record it once"):  # fmt: skip
+        d.run(0.002, record=["ctl.out", "ctl.stage.g.y"])

@@ -10,10 +10,10 @@ from pathlib import Path
 from ..blocks.base import Block
 from ..constants import DURATION, RUN_MODES, STEP
 from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan, split_element
-from .errors import DiagramError, WatchCheck
+from .errors import DiagramError, SimulationError, WatchCheck
 from .result import SimulationResult
 from .run import _Run
-from .subsystem import flatten
+from .subsystem import flatten, outport_aliases
 from .watch import UNWATCHED, with_default_watches
 
 __all__ = ["Diagram"]
@@ -257,7 +257,9 @@ class Diagram:
         record : sequence of str, optional
             ``"block.port"`` names to keep in the result (default: every output port), and
             logged signals ``"block.signal"`` of a block's ``log_ports`` (the arm's currents
-            and motor torques, a learning controller's gains; recorded only when named here).
+            and motor torques, a learning controller's gains; recorded only when named here),
+            and a subsystem's output ports by their outer names (``"ctl.u"`` for the inner
+            output it shows; the result's column is called ``"ctl.u"``).
             All signals are held in memory during the run (8 bytes per element per sample).
         mode : {"normal", "accelerated"}
             ``"normal"`` (default): the Python master calls every block at every sample.
@@ -283,7 +285,18 @@ class Diagram:
                 f"unknown run mode {mode!r}; accepted: " + ", ".join(repr(m) for m in RUN_MODES)
             )
         plan = self._compile(t_end)
+        outer: dict[str, str] = {}  # flat inner name -> the subsystem port's outer name
         if record is not None:
+            aliases = outport_aliases(self._blocks)
+            flat = [aliases.get(r, r) for r in record]
+            twice = [
+                f"record: {r!r} shows {f!r}, which is also named; record it once"
+                for r, f in zip(record, flat, strict=True) if r != f and flat.count(f) > 1
+            ]  # fmt: skip
+            if twice:
+                raise DiagramError(twice)
+            outer = {aliases[r]: r for r in record if r in aliases}
+            record = flat
             unknown = [r for r in record if r not in plan.columns and r not in plan.log_ports]
             logged = f"; logged signals: {', '.join(plan.log_ports)}" if plan.log_ports else ""
             if unknown:
@@ -296,8 +309,15 @@ class Diagram:
                     ]
                 )
         n = round((float(t_end) - self.t0) / self.step)
-        if mode == "accelerated":
-            from .accelerate import run_accelerated
+        try:
+            if mode == "accelerated":
+                from .accelerate import run_accelerated
 
-            return run_accelerated(plan, self.t0, self.step, n, record)
-        return _Run(plan, self.t0, self.step, n, record).execute()
+                result = run_accelerated(plan, self.t0, self.step, n, record)
+            else:
+                result = _Run(plan, self.t0, self.step, n, record).execute()
+        except SimulationError as exc:
+            if outer and exc.result is not None:
+                exc.result = exc.result.renamed(outer)
+            raise
+        return result.renamed(outer) if outer else result

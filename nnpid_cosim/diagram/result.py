@@ -68,6 +68,16 @@ class SimulationResult:
         self.wall_time = wall_time
         self.seeds = dict(seeds or {})
 
+    def renamed(self, names: Mapping[str, str]) -> SimulationResult:
+        """The same result with signals renamed ``{old: new}`` (a subsystem's inner output
+        shown under the subsystem port's outer name); the data is shared, not copied."""
+        columns = {names.get(k, k): v for k, v in self._columns.items()}
+        units = {names.get(k, k): v for k, v in self.units.items()}
+        return SimulationResult(
+            self.time, self._data, columns, units, step=self.step, complete=self.complete,
+            wall_time=self.wall_time, seeds=self.seeds,
+        )  # fmt: skip
+
     @property
     def signals(self) -> list[str]:
         """Names ``"block.port"`` of the recorded signals, in diagram order."""

@@ -134,6 +134,19 @@ class Subsystem(Block):
         )
 
 
+def outport_aliases(blocks: Mapping[str, Block], prefix: str = "") -> dict[str, str]:
+    """``{"ctl.u": "ctl.nnpid.u"}``: every subsystem output port (nested too) by its outer
+    name, mapped to the flat inner output it shows."""
+    aliases: dict[str, str] = {}
+    for name, block in blocks.items():
+        if isinstance(block, Subsystem):
+            for port in block.output_map:
+                ib, ip = block.flat_output(port)
+                aliases[f"{prefix}{name}.{port}"] = f"{prefix}{name}.{ib}.{ip}"
+            aliases.update(outport_aliases(block.inner.blocks, f"{prefix}{name}."))
+    return aliases
+
+
 def flatten(
     blocks: Mapping[str, Block],
     connections: Sequence[Connection],
