@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -82,6 +83,22 @@ class Recorder(Block):
         for name, values in self._data.items():
             values.append(np.array(inputs[name], dtype=float))
         return {}
+
+    def symbolic_step(self, h: float) -> Any:
+        """The accelerated form: no outputs, no state; after the loop the master hands the
+        recorded inputs of every tick back (``extra["replay_inputs"]``), so ``rec.time`` and
+        ``rec["q"]`` hold what the normal mode records."""
+        from nnpid_cosim.diagram.symbolic import SymbolicStep
+
+        def replay(times: np.ndarray, inputs: Mapping[str, np.ndarray]) -> None:
+            self._t = [float(t) for t in times]
+            self._data = {name: list(np.array(inputs[name], dtype=float)) for name in self._data}
+
+        widths = tuple((n, p.width) for n, p in self.input_ports.items())
+        return SymbolicStep(
+            ("Recorder", widths), np.zeros(0), np.zeros(0), lambda t, x, p, ins, tab: {},
+            extra={"replay_inputs": replay},
+        )  # fmt: skip
 
     @property
     def time(self) -> np.ndarray:

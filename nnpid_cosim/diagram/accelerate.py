@@ -202,7 +202,7 @@ def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
             now = ca.vertcat(*values)
             now = _select(tick, now, held)
             hold_next.append(now)
-            values = _split(now, [v.numel() for v in values]) if len(values) > 1 else [now]
+            values = _split(now, [v.numel() for v in values]) if len(values) != 1 else [now]
         else:
             hold_next.append(ca.MX(0, 1))
         for (_, lo, hi), v in zip(e.outs, values, strict=False):
@@ -388,11 +388,22 @@ class _AcceleratedRun(_Run):
         if failure is not None:
             k, exc = failure
             self.rows_done = k + 1
+            self._replay_inputs(forms, times)
             raise exc
         self.rows_done = n + 1
+        self._replay_inputs(forms, times)
         for f, s in zip(forms, loop.slots, strict=True):
             if f.set_state is not None and s.x[1] > s.x[0]:
                 f.set_state(x_end[s.x[0] : s.x[1]].copy())
+
+    def _replay_inputs(self, forms: list[SymbolicStep], times: np.ndarray) -> None:
+        """Hand a block whose form asks for it (``extra["replay_inputs"]``, a Recorder) the
+        times and input values of its ticks up to the last completed sample."""
+        for e, f in zip(self.plan.entries, forms, strict=True):
+            replay = f.extra.get("replay_inputs")
+            if replay is not None:
+                ticks = np.arange(0, self.rows_done, e.every)
+                replay(times[ticks], {name: self.data[ticks, lo:hi] for name, lo, hi in e.ins})
 
     def _first_failure(self, forms, loop: _Loop, mon: np.ndarray, times: np.ndarray):
         """The first error the Python master would have raised: (sample, exception)."""

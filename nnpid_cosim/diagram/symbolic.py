@@ -87,7 +87,9 @@ class SymbolicStep:
         Optional hints for the master: ``"state_from_outputs"`` (the outputs are the state,
         handed to ``check`` as ``inputs["x"]``), ``"fast_set_state"`` (a cheaper
         ``set_state`` for the watch replay), ``"state_arrays"`` (``{name: (lo, hi)}`` of
-        the state's named parts, e.g. a controller's weights ``"w"``).
+        the state's named parts, e.g. a controller's weights ``"w"``), ``"replay_inputs"``
+        (``replay(times, inputs)`` called after the loop with the block's tick times and its
+        input values there, up to the last completed sample: how a Recorder keeps them).
     """
 
     key: tuple
