@@ -67,7 +67,7 @@ def test_readme_python_examples_run(tmp_path, monkeypatch, capsys):
     angles = [float(v) for v in out[0].strip(" []").split()]
     assert angles == pytest.approx([45.0, -30.0, 60.0, 30.0], abs=2.0)
     header = (tmp_path / "run.csv").read_text().splitlines()[0].split(",")
-    assert header[0] == "time" and "arm.q[2]" in header and "ctl.u[4]" in header
+    assert header[0] == "time [s]" and "arm.q[2] [rad]" in header and "ctl.u[4] [V]" in header
     # the python-control example: the SIMC PID brings the linearised arm to the 5 deg step
     assert len(blocks) == 2, "the README has the diagram and the python-control examples"
     angles = [float(v) for v in out[2].strip(" []").split()]

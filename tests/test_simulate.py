@@ -10,14 +10,18 @@ from pathlib import Path
 import numpy as np
 
 from nnpid_cosim.cli import main
+from nnpid_cosim.diagram import SimulationResult
 from nnpid_cosim.experiments.scenarios import run_scenario
 
 EXAMPLES = Path(__file__).parents[1] / "examples"
 
 
 def _read(path: Path) -> tuple[list[str], np.ndarray]:
+    """The column names (the headers without their units) and the values."""
+    from nnpid_cosim.files.signal_table import split_header
+
     with path.open(newline="") as handle:
-        header = next(csv.reader(handle))
+        header = [split_header(cell)[0] for cell in next(csv.reader(handle))]
     return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
 
 
@@ -39,6 +43,10 @@ def test_scenario_mode_writes_the_diagram_convention_in_si_units_and_plots(tmp_p
     assert table[0, 6] == -math.pi / 2  # joint 2 hangs at -90 deg, written in rad
     np.testing.assert_array_equal(table[:, 9:13], run.u)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    first = out.read_text().splitlines()[0].split(",")
+    assert first[:2] == ["time [s]", "reference.y[1] [rad]"] and "controller.u[4] [V]" in first
+    again = SimulationResult.from_csv(out)  # the project's own reader takes the units back
+    assert again.units["plant.q"] == "rad" and np.array_equal(again["plant.q"], run.q)
     printed = capsys.readouterr().out
     assert "plant.q = [" in printed and "] rad" in printed  # the units beside the values
 

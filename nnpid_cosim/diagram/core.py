@@ -237,11 +237,27 @@ class Diagram:
 
         return to_dot(self, title)
 
+    def _repr_svg_(self) -> str | None:
+        """The picture in a notebook (Jupyter's rich display): the SVG laid out by
+        Graphviz's ``dot``; None without ``dot``, so the notebook shows the text of
+        :meth:`__repr__` (the blocks and the wires) instead."""
+        from .draw import svg_text
+
+        return svg_text(self)
+
     def __repr__(self) -> str:
-        return (
+        head = (
             f"Diagram(step={self.step:g}, t0={self.t0:g}; {len(self._blocks)} blocks, "
             f"{len(self._connections)} connections)"
         )
+        if not self._blocks:
+            return head
+        lines = [head, "  blocks:"]
+        lines += [f"    {n}: {b!r}" for n, b in self._blocks.items()]
+        if self._connections:
+            lines.append("  connections:")
+            lines += [f"    {c}" for c in self._connections]
+        return "\n".join(lines)
 
     # -- running -------------------------------------------------------------------------
 

@@ -23,12 +23,13 @@ from typing import TYPE_CHECKING
 
 from ..blocks.base import Block, Port
 from .errors import DiagramError
+from .logging import log_interface
 from .subsystem import Subsystem
 
 if TYPE_CHECKING:
     from .core import Diagram
 
-__all__ = ["DrawError", "FORMATS", "draw", "to_dot"]
+__all__ = ["DrawError", "FORMATS", "draw", "svg_text", "to_dot"]
 
 #: file suffixes :func:`draw` writes (".dot" and ".gv" without Graphviz's program)
 FORMATS = (".svg", ".png", ".pdf", ".dot", ".gv")
@@ -43,7 +44,8 @@ def _label(name: str, block: Block, units: dict[str, str]) -> str:
     esc = html.escape
     ins = list(getattr(block, "input_ports", {}).items())
     outs = list(getattr(block, "output_ports", {}).items())
-    logs = list(getattr(block, "log_ports", {}).items())
+    interface = log_interface(block)  # declared log_ports, or a controller's diagnostics
+    logs = [] if interface is None else list(interface[0].items())
     rows = max(len(ins), len(outs), 1)
     short = name.rsplit(".", 1)[-1]
     period = getattr(block, "sample_period", None)
@@ -149,6 +151,14 @@ def _crossings(diagram: Diagram, prefix: str) -> dict[tuple[str, str, str], list
             found.setdefault(key, [])
             found[key] = (names + found[key]) if key[0] == "out" else (found[key] + names)
     return found
+
+
+def svg_text(diagram: Diagram, title: str | None = None) -> str | None:
+    """The picture as SVG text (laid out by ``dot``), or None when ``dot`` is not installed
+    (``Diagram._repr_svg_``: the notebook then shows the text repr)."""
+    if shutil.which("dot") is None:
+        return None
+    return _dot_source(diagram, title).pipe(format="svg").decode("utf-8")
 
 
 def to_dot(diagram: Diagram, title: str | None = None) -> str:

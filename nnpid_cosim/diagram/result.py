@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import html
 import json
 import re
 from collections.abc import Iterable, Mapping, Sequence
@@ -10,6 +11,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from nnpid_cosim.files.signal_table import column_header
 
 __all__ = ["SimulationResult", "sidecar_path"]
 
@@ -143,9 +146,11 @@ class SimulationResult:
         """Write ``time`` and the signals (all by default) to a CSV file; return its path.
 
         Values are written with 17 significant digits, so reading the file back gives the
-        same floats. Beside it, :func:`sidecar_path` (``run.csv`` -> ``run.json``) records
-        what the numbers do not say: every column's unit, the step (s), whether the run was
-        complete, and the seeds of the random blocks (:attr:`seeds`).
+        same floats. Every header carries its unit, ``time [s]``, ``arm.q[1] [rad]``
+        (:meth:`from_csv` and ``FromFile`` read both forms). Beside it,
+        :func:`sidecar_path` (``run.csv`` -> ``run.json``) records what the numbers do not
+        say: every column's unit, the step (s), whether the run was complete, and the seeds
+        of the random blocks (:attr:`seeds`).
         """
         chosen = self.signals if signals is None else list(signals)
         blocks = [self.time[:, None]]
@@ -156,7 +161,12 @@ class SimulationResult:
         path = Path(path)
         with path.open("w", newline="") as f:
             writer = csv.writer(f)
-            writer.writerow(["time", *self.column_names(chosen)])
+            header = ["time [s]"]
+            for sig in chosen:
+                header += [
+                    column_header(c, self.units.get(sig, "1")) for c in self.column_names([sig])
+                ]
+            writer.writerow(header)
             for row in table:
                 writer.writerow([repr(float(v)) for v in row])
         units = {"time": "s"}
@@ -168,6 +178,31 @@ class SimulationResult:
         }  # fmt: skip
         sidecar_path(path).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         return path
+
+    @classmethod
+    def from_csv(cls, path: str | Path) -> SimulationResult:
+        """Read a CSV written by :meth:`to_csv` (headers with or without units) back into a
+        result: the same signals, units, times and values (17 digits: the same floats), and
+        the seeds and step from the JSON sidecar where there is one."""
+        from nnpid_cosim.files.signal_table import read_signal_table
+
+        table = read_signal_table(path)
+        if not table.names or table.names[0] != "time":
+            raise ValueError(f"{path}: the first column must be the time, got {table.names[:1]}")
+        columns: dict[str, tuple[int, int]] = {}
+        units: dict[str, str] = {}
+        for i, name in enumerate(table.names[1:]):
+            m = re.fullmatch(r"(.+)\[(\d+)\]", name)
+            base = m.group(1) if m else name
+            lo, _ = columns.get(base, (i, i))
+            columns[base] = (lo, i + 1)
+            units[base] = table.units[name]
+        sidecar = sidecar_path(path)
+        meta = json.loads(sidecar.read_text(encoding="utf-8")) if sidecar.is_file() else {}
+        time = table.data[:, 0]
+        step = meta.get("step_s", float(time[1] - time[0]) if len(time) > 1 else float("nan"))
+        return cls(time, table.data[:, 1:], columns, units, step=step,
+                   complete=meta.get("complete", True), seeds=meta.get("seeds", {}))  # fmt: skip
 
     def to_pandas(self, signals: Sequence[str] | None = None) -> Any:
         """The signals as a ``pandas.DataFrame`` indexed by time (s), one column per element.
@@ -200,33 +235,81 @@ class SimulationResult:
         frame.attrs["step"] = self.step
         return frame
 
-    def plot(self, signals: Sequence[str] | None = None, *, title: str | None = None) -> Any:
+    def plot(
+        self, signals: Sequence[str] | None = None, *, title: str | None = None,
+        unit: str | None = None,
+    ) -> Any:  # fmt: skip
         """Plot the signals against time, one panel per signal; return the figure.
 
         Vector signals get one line per element, labelled ``[1]``, ``[2]``, ... .
+        ``unit`` (``"deg"``, ``"rpm"``, ``"ms"``, ...) shows the signals in that unit where
+        the unit checker knows the factor from theirs (:func:`converted`: rad to deg,
+        rad/s to deg/s or rpm, ...); a signal in another unit is refused by name.
         """
         import matplotlib.pyplot as plt
 
         chosen = self.signals if signals is None else list(signals)
         if not chosen:
             raise ValueError("nothing to plot: the result has no signals")
+        shown = {name: self.converted(name, unit) for name in chosen}
         fig, axes = plt.subplots(len(chosen), 1, sharex=True, squeeze=False)
         fig.set_size_inches(8.0, 1.0 + 1.8 * len(chosen))
         for ax, name in zip(axes[:, 0], chosen, strict=True):
-            values = self[name]
+            values, shown_unit = shown[name]
             if values.ndim == 1:
                 ax.plot(self.time, values, drawstyle="steps-post")
             else:
                 for i in range(values.shape[1]):
                     ax.plot(self.time, values[:, i], drawstyle="steps-post", label=f"[{i + 1}]")
                 ax.legend(loc="best", fontsize="small", ncol=min(4, values.shape[1]))
-            ax.set_ylabel(f"{name}\n[{self.units.get(name, '1')}]")
+            ax.set_ylabel(f"{name}\n[{shown_unit}]")
             ax.grid(True, alpha=0.3)
         axes[-1, 0].set_xlabel("time [s]")
         if title:
             fig.suptitle(title)
         fig.tight_layout()
         return fig
+
+    def converted(self, name: str, unit: str | None) -> tuple[np.ndarray, str]:
+        """``(values, unit)`` of signal ``name`` in ``unit`` (None: its own unit).
+
+        Raises
+        ------
+        ValueError
+            When no factor from the signal's unit to ``unit`` is known (names both).
+        """
+        values, own = self[name], self.units.get(name, "1")
+        if unit is None:
+            return values, own
+        from .units import conversion_factor, same_unit
+
+        if same_unit(own, unit):
+            return values, unit
+        factor = conversion_factor(own, unit)
+        if factor is None:
+            raise ValueError(
+                f"cannot show {name!r} in {unit!r}: it is in {own!r}, and no factor from "
+                f"{own!r} to {unit!r} is known (nnpid_cosim.diagram.units.UNIT_CONVERSIONS)"
+            )
+        return values * factor, unit
+
+    def _repr_html_(self) -> str:
+        """A table for notebooks: the time span, the step, every signal with its width and
+        unit, and the seeds of the random blocks."""
+        esc = html.escape
+        span = f"t = {self.time[0]:g} .. {self.time[-1]:g} s" if len(self.time) else "no samples"
+        rows = "".join(
+            f"<tr><td>{esc(s)}</td><td>{self.width(s)}</td><td>{esc(self.units.get(s, '1'))}</td>"
+            "</tr>"
+            for s in self.signals
+        )
+        seeds = ", ".join(f"{esc(b)}: {v}" for b, v in self.seeds.items()) or "none"
+        state = "" if self.complete else " (partial: the run failed)"
+        return (
+            f"<p><b>SimulationResult</b>{state}: {len(self.time)} samples, {span}, "
+            f"h = {self.step:g} s; seeds: {seeds}</p><table><thead><tr><th>signal</th>"
+            f"<th>width</th><th>unit</th></tr></thead><tbody>{rows}</tbody></table>"
+        )
 
     def __repr__(self) -> str:
         state = "" if self.complete else ", partial"
