@@ -9,11 +9,14 @@ a sampled block with ``sample_period = sys.dt``.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from .base import Block, Port
+
+if TYPE_CHECKING:  # python-control is imported where a LinearPlant is made (a slow import)
+    import control
 
 __all__ = ["LinearPlant"]
 
@@ -51,6 +54,8 @@ class LinearPlant(Block):
         output_unit: str = "1",
         state_unit: str = "1",
     ) -> None:
+        import control
+
         if not isinstance(sys, (control.StateSpace, control.TransferFunction)):
             raise TypeError(
                 f"LinearPlant needs a control.StateSpace or control.TransferFunction, got "
@@ -94,6 +99,8 @@ class LinearPlant(Block):
         """Build from plain numbers (a diagram file): matrices ``A, B, C[, D]`` or a SISO
         transfer function ``num, den`` (coefficients in descending powers); ``dt`` 0 for
         continuous time."""
+        import control
+
         given_ss = any(M is not None for M in (A, B, C))
         given_tf = num is not None or den is not None
         if given_ss == given_tf:
@@ -160,6 +167,8 @@ class LinearPlant(Block):
         try:
             return self._cache[h]
         except KeyError:
+            import control
+
             sysd = control.c2d(self.sys, h, "zoh")
             pair = (np.asarray(sysd.A, dtype=float), np.asarray(sysd.B, dtype=float))
             self._cache[h] = pair

@@ -28,14 +28,17 @@ from __future__ import annotations
 import warnings
 from collections.abc import Mapping
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 from numpy.typing import ArrayLike
 
 from nnpid_cosim.blocks.base import Block, Port
 from nnpid_cosim.constants import STEP
 from nnpid_cosim.seeds import resolve_seed
+
+if TYPE_CHECKING:  # imported in as_iosys: python-control is a slow import (matplotlib, scipy)
+    import control
 
 __all__ = ["JointController", "N_JOINTS", "DEFAULT_TS", "DEFAULT_U_MAX", "BACKENDS"]
 
@@ -393,6 +396,8 @@ class JointController(Block):
             return self._packed_step(x, uin[:N_JOINTS], uin[N_JOINTS:], runner)[1]
 
         joints = range(1, N_JOINTS + 1)
+        import control
+
         sys = control.NonlinearIOSystem(
             updfcn,
             outfcn,
