@@ -46,8 +46,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--controller",
         default=None,
         metavar="NAME",
-        help="build the controller FMU of a registered controller (pid, pid-tuned, nnpid, "
-        "ckf-nnpid, nnpid-ac, nnpid-ac-stroud) instead of RobotArm4",
+        help="build the controller FMU of a registered controller (pid, pid-tuned, "
+        "pid-search, nnpid, ckf-nnpid, nnpid-ac, nnpid-ac-stroud) instead of RobotArm4",
     )
     parser.add_argument(
         "--seed",
