@@ -46,6 +46,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
+from nnpid_cosim.errors import NnpidCosimError
 from nnpid_cosim.plants import N_JOINTS, Q0_HANGING, Q_REF, ArmParameters
 from nnpid_cosim.plants.arm import shared_model
 
@@ -77,7 +78,7 @@ SCENARIO_CONDITIONS: dict[str, tuple[float, float | None]] = {
 _N_X = 2 * N_JOINTS
 
 
-class MinimumTimeError(RuntimeError):
+class MinimumTimeError(NnpidCosimError, RuntimeError):
     """IPOPT did not solve the minimum-time problem (the message gives its status)."""
 
 

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import nnpid_cosim
 import nnpid_cosim.plants
+from nnpid_cosim.errors import NnpidCosimError
 from nnpid_cosim.plants.compiled import cache_dir
 
 from . import variables
@@ -73,7 +74,7 @@ Progress = Callable[[str], None]
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
-class BuildError(RuntimeError):
+class BuildError(NnpidCosimError, RuntimeError):
     """The FMU could not be built (no compiler, a compiler error or warning)."""
 
 

@@ -300,7 +300,7 @@ def controller_recipe(
         ``seed=random_seed()``.
     weight_limit : float, optional
         Default of the ``weight_limit`` parameter (default
-        :data:`~nnpid_cosim.experiments.scenarios.WEIGHT_LIMIT`).
+        :data:`~nnpid_cosim.constants.WEIGHT_LIMIT`).
     **overrides
         Settings replacing the registered ones, as for ``make_controller``.
 
@@ -310,8 +310,8 @@ def controller_recipe(
         For an unknown controller, or a seed that is not an int >= 0 (``None`` included:
         the FMU must say which weights it holds).
     """
+    from nnpid_cosim.constants import WEIGHT_LIMIT
     from nnpid_cosim.controllers import CONTROLLERS, controller_law
-    from nnpid_cosim.experiments.scenarios import WEIGHT_LIMIT
 
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; accepted: {', '.join(CONTROLLERS)}")

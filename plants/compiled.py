@@ -27,6 +27,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from nnpid_cosim.errors import NnpidCosimError
+
 __all__ = [
     "CompiledFunction",
     "VirtualMachineFunction",
@@ -38,7 +40,7 @@ __all__ = [
 ]
 
 
-class CompilerNotFoundError(RuntimeError):
+class CompilerNotFoundError(NnpidCosimError, RuntimeError):
     """No C compiler (``$CC``, gcc or cc) is on the PATH."""
 
 

@@ -13,6 +13,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from nnpid_cosim.errors import NnpidCosimError
+
 from .arm import N_STATES
 from .compiled import CompiledFunction, CompilerNotFoundError, cache_dir
 from .parameters import N_JOINTS, Q0_HANGING, ArmParameters
@@ -25,11 +27,11 @@ __all__ = ["ArmPlant", "NonFiniteInputError", "NewtonConvergenceError", "BACKEND
 BACKENDS = ("auto", "compiled", "casadi")
 
 
-class NonFiniteInputError(ValueError):
+class NonFiniteInputError(NnpidCosimError, ValueError):
     """An input of the plant step was NaN or infinite."""
 
 
-class NewtonConvergenceError(RuntimeError):
+class NewtonConvergenceError(NnpidCosimError, RuntimeError):
     """The Radau step's Newton iterations did not converge (the step is too long)."""
 
 

@@ -30,9 +30,8 @@ from fmpy.validation import validate_fmu  # noqa: E402
 
 from nnpid_cosim.cli import main  # noqa: E402
 from nnpid_cosim.commands import build_fmu as build_fmu_command  # noqa: E402
-from nnpid_cosim.constants import STEP  # noqa: E402
+from nnpid_cosim.constants import STEP, WEIGHT_LIMIT  # noqa: E402
 from nnpid_cosim.controllers import controller_law, make_controller  # noqa: E402
-from nnpid_cosim.experiments.scenarios import WEIGHT_LIMIT  # noqa: E402
 from nnpid_cosim.fmus.controller import controller_table, parameter_name  # noqa: E402
 
 R = np.array([0.3, -1.0, 0.4, 0.2])

@@ -42,9 +42,6 @@ KNOWN_UPWARD: dict[tuple[str, str], str] = {
     ("nnpid_cosim.diagram.core", "nnpid_cosim.files.diagram_toml"): (
         "Diagram.to_toml is a method of the master"
     ),
-    ("nnpid_cosim.fmus.controller", "nnpid_cosim.experiments.scenarios"): (
-        "WEIGHT_LIMIT is owned by the scenarios"
-    ),
 }
 #: circles (sets of modules) allowed or not removed yet
 ALLOWED_CIRCLES = [{"nnpid_cosim.diagram.core", "nnpid_cosim.diagram.subsystem"}]

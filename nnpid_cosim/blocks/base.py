@@ -54,6 +54,8 @@ from typing import Any
 
 import numpy as np
 
+from nnpid_cosim.errors import NnpidCosimError
+
 __all__ = ["INHERITED", "PORT_KINDS", "Port", "Block", "BlockError"]
 
 #: What a port's float values stand for (:attr:`Port.kind`).
@@ -97,7 +99,7 @@ class Port:
             raise ValueError(f"Port kind must be one of {', '.join(PORT_KINDS)}, got {self.kind!r}")
 
 
-class BlockError(RuntimeError):
+class BlockError(NnpidCosimError, RuntimeError):
     """A block failed during a run; the message names the block, the port and the time."""
 
 

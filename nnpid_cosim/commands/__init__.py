@@ -7,8 +7,10 @@ UsageError into exit status 2. The commands never import the cli module.
 
 from __future__ import annotations
 
+from nnpid_cosim.errors import NnpidCosimError
+
 __all__ = ["UsageError"]
 
 
-class UsageError(Exception):
+class UsageError(NnpidCosimError):
     """Bad command-line input (exit status 2): nothing was run."""

@@ -21,6 +21,8 @@ import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from nnpid_cosim.errors import NnpidCosimError
+
 from ..blocks.base import Block, Port
 from .errors import DiagramError
 from .subsystem import Subsystem
@@ -34,7 +36,7 @@ __all__ = ["DrawError", "FORMATS", "draw", "to_dot"]
 FORMATS = (".svg", ".png", ".pdf", ".dot", ".gv")
 
 
-class DrawError(RuntimeError):
+class DrawError(NnpidCosimError, RuntimeError):
     """A diagram cannot be drawn (no ``dot`` program, an unknown format)."""
 
 

@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from nnpid_cosim.errors import NnpidCosimError
+
 from ..blocks.base import Block, BlockError
 
 if TYPE_CHECKING:
@@ -27,7 +29,7 @@ __all__ = [
 ]
 
 
-class DiagramError(ValueError):
+class DiagramError(NnpidCosimError, ValueError):
     """The diagram is inconsistent; ``problems`` lists one message per problem."""
 
     def __init__(self, problems: Sequence[str]) -> None:

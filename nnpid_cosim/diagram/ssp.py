@@ -32,6 +32,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from xml.sax.saxutils import quoteattr
 
+from nnpid_cosim.errors import NnpidCosimError
+
 from .errors import DiagramError
 
 if TYPE_CHECKING:
@@ -52,7 +54,7 @@ ANNOTATION = "org.nnpid-cosim.fmublock"
 _BLOCK_SETTINGS = ("direct_feedthrough", "sample_period", "instance_name")
 
 
-class SSPError(ValueError):
+class SSPError(NnpidCosimError, ValueError):
     """A diagram cannot be exported as SSP, or an SSP archive cannot be imported."""
 
 

@@ -62,7 +62,7 @@ from nnpid_cosim.blocks import (
 from nnpid_cosim.blocks.base import Block
 from nnpid_cosim.blocks.faults import fault_window
 from nnpid_cosim.blocks.references import QuinticMove, SineWave
-from nnpid_cosim.constants import DURATION, STEP
+from nnpid_cosim.constants import DURATION, STEP, WEIGHT_LIMIT
 from nnpid_cosim.diagram import (
     AccelerationError,
     Diagram,
@@ -102,10 +102,6 @@ PLANTS = ("analytical", "fmu")
 #: How a scenario's diagram can be run (:meth:`Diagram.run`'s ``mode``): the Python master
 #: (``"normal"``, the default) or one compiled C loop (``"accelerated"``, analytical plant).
 RUN_MODES = _DIAGRAM_RUN_MODES
-
-#: Largest magnitude a learning controller's weight may reach before the run counts as
-#: diverged (dimensionless; the tuned controllers stay below 20 on every scenario).
-WEIGHT_LIMIT = 1e6
 
 
 @dataclass(frozen=True)

@@ -44,6 +44,7 @@ from typing import Any
 
 from nnpid_cosim.diagram import Diagram, SimulationResult, Subsystem
 from nnpid_cosim.diagram.core import RUN_MODES as _RUN_MODES
+from nnpid_cosim.errors import NnpidCosimError
 from nnpid_cosim.files.block_registry import BlockRegistry, default_registry, register_block
 from nnpid_cosim.files.tomlfile import TomlLocator, keyword_parameters
 
@@ -72,7 +73,7 @@ RUN_MODES = _RUN_MODES
 _ARROW = re.compile(r"^\s*(\S+)\s*->\s*(\S+)\s*$")
 
 
-class DiagramFileError(ValueError):
+class DiagramFileError(NnpidCosimError, ValueError):
     """A diagram file is malformed; the message starts with ``file:line:`` where known."""
 
 

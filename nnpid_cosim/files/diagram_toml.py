@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from nnpid_cosim.blocks.base import Block
+from nnpid_cosim.errors import NnpidCosimError
 from nnpid_cosim.files.block_registry import BlockRegistry, default_registry
 
 if TYPE_CHECKING:
@@ -40,12 +41,12 @@ __all__ = ["DiagramSaveError", "block_spec", "diagram_to_toml"]
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 
 
-class DiagramSaveError(ValueError):
+class DiagramSaveError(NnpidCosimError, ValueError):
     """A diagram cannot be written as a diagram file; the message names every block."""
 
 
-class _Unwritable(Exception):
-    pass
+class _Unwritable(NnpidCosimError):
+    """A value or block that a diagram file cannot hold (turned into DiagramSaveError)."""
 
 
 def _key(k: str) -> str:

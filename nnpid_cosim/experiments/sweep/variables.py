@@ -18,6 +18,7 @@ import numpy as np
 from nnpid_cosim.analysis.registry import METRICS
 from nnpid_cosim.analysis.tables import CONTROLLER_LABELS
 from nnpid_cosim.constants import DURATION
+from nnpid_cosim.errors import NnpidCosimError
 
 __all__ = [
     "VARIABLES",
@@ -75,11 +76,11 @@ _RESERVED_SETTINGS = {
 _METRICS = tuple(METRICS)
 
 
-class SpecError(ValueError):
+class SpecError(NnpidCosimError, ValueError):
     """A sweep spec that cannot be used (the message names the file and line)."""
 
 
-class SweepError(RuntimeError):
+class SweepError(NnpidCosimError, RuntimeError):
     """A sweep that cannot start (a folder in use, a cluster that cannot be reached)."""
 
 

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from nnpid_cosim.constants import EVALUATION_SEEDS, TUNING_SEEDS
+from nnpid_cosim.errors import NnpidCosimError
 from nnpid_cosim.experiments.tuning import objective as obj
 from nnpid_cosim.experiments.tuning.spaces import (
     EDGE_FRACTION,
@@ -49,7 +50,7 @@ __all__ = ["N_STARTUP_TRIALS", "StudyMismatchError", "check_seeds", "tune", "wid
 N_STARTUP_TRIALS: int = 10
 
 
-class StudyMismatchError(ValueError):
+class StudyMismatchError(NnpidCosimError, ValueError):
     """A study to resume was made with other settings (sampler seed, seeds, tasks)."""
 
 

@@ -1,0 +1,47 @@
+"""One exception root: every error class of the package derives from NnpidCosimError."""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import pkgutil
+
+import pytest
+
+import nnpid_cosim
+from nnpid_cosim.errors import NnpidCosimError
+
+
+def _project_exception_classes() -> list[type[BaseException]]:
+    found = []
+    for info in pkgutil.walk_packages(nnpid_cosim.__path__, "nnpid_cosim."):
+        module = importlib.import_module(info.name)
+        for _, obj in inspect.getmembers(module, inspect.isclass):
+            if issubclass(obj, BaseException) and obj.__module__ == info.name:
+                found.append(obj)
+    return found
+
+
+def test_every_project_error_derives_from_the_root() -> None:
+    classes = _project_exception_classes()
+    # the package defines its errors in many modules (diagram, blocks, FMU, plants, files, ...)
+    assert len(classes) >= 15
+    # an interrupt is not an error: it stays a KeyboardInterrupt only
+    errors = [c for c in classes if not issubclass(c, KeyboardInterrupt)]
+    outside = sorted(
+        f"{c.__module__}.{c.__qualname__}" for c in errors if not issubclass(c, NnpidCosimError)
+    )
+    assert outside == []
+
+
+def test_a_refused_input_is_caught_by_the_root_and_by_its_builtin_kind() -> None:
+    from nnpid_cosim.blocks import Constant, Gain
+    from nnpid_cosim.diagram import Diagram
+
+    d = Diagram(step=1e-3)
+    d.add("c", Constant([1.0]))
+    d.add("g", Gain(2.0))
+    with pytest.raises(NnpidCosimError) as root:
+        d.run(0.01)
+    assert isinstance(root.value, ValueError)
+    assert str(root.value) == "block 'g' (Gain): input port 'u' is not connected"
