@@ -1,0 +1,91 @@
+"""Type-check the whole package with mypy, against a baseline that may only shrink.
+
+The repository keeps ``plants/``, ``analysis/`` and ``fmus/`` at the top level and installs
+them as ``nnpid_cosim.plants``, ``.analysis`` and ``.fmus`` (pyproject's package-dir), which
+mypy cannot follow through the editable install. This script lays the installed package
+out in a temporary folder of symbolic links (``nnpid_cosim/`` with the three folders in it)
+and runs ``mypy -p nnpid_cosim`` there, so every module is checked under its installed name.
+
+Each error is reduced to ``path: [code] message`` (no line number, so unrelated edits do not
+move it) and compared with ``scripts/mypy-baseline.txt``, the errors that were there when the
+check was added. A new error fails (exit 1) with the error printed; an error of the baseline
+that is gone is reported, and ``--update`` rewrites the baseline to the errors found.
+
+Usage: ``python scripts/typecheck.py [--update]`` (in CI: ``.ci/run``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BASELINE = ROOT / "scripts" / "mypy-baseline.txt"
+MAPPED = ("plants", "analysis", "fmus")
+_ERROR = re.compile(r"^(?P<path>[^:]+):\d+: error: (?P<message>.*?)\s+\[(?P<code>[a-z-]+)\]$")
+
+
+def _layout(tmp: Path) -> None:
+    """The installed package as symbolic links under ``tmp/nnpid_cosim``."""
+    package = tmp / "nnpid_cosim"
+    package.mkdir()
+    for entry in (ROOT / "nnpid_cosim").iterdir():
+        if entry.name != "__pycache__":
+            os.symlink(entry, package / entry.name)
+    for name in MAPPED:
+        os.symlink(ROOT / name, package / name)
+
+
+def errors() -> collections.Counter[str]:
+    """The mypy errors of the package, as ``path: [code] message`` with their counts."""
+    with tempfile.TemporaryDirectory(prefix="nnpid-typecheck-") as tmp:
+        _layout(Path(tmp))
+        command = [
+            sys.executable, "-m", "mypy", "-p", "nnpid_cosim",
+            "--ignore-missing-imports", "--exclude", "nnpid_cosim/fmus/build",
+            "--cache-dir", str(ROOT / ".mypy_cache"), "--no-error-summary",
+        ]  # fmt: skip
+        done = subprocess.run(command, cwd=tmp, capture_output=True, text=True)
+    if done.returncode not in (0, 1):
+        sys.exit(f"mypy failed to run (exit {done.returncode}):\n{done.stdout}{done.stderr}")
+    found: collections.Counter[str] = collections.Counter()
+    for line in done.stdout.splitlines():
+        match = _ERROR.match(line)
+        if match:
+            found[f"{match['path']}: [{match['code']}] {match['message']}"] += 1
+        elif ": error:" in line:
+            found[line] += 1
+    return found
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--update", action="store_true", help="rewrite the baseline")
+    args = parser.parse_args(argv)
+    found = errors()
+    if args.update:
+        BASELINE.write_text("".join(f"{e}\n" for e in sorted(found.elements())))
+        print(f"typecheck: baseline written, {sum(found.values())} errors")
+        return 0
+    baseline = collections.Counter(BASELINE.read_text().splitlines())
+    new = found - baseline
+    gone = baseline - found
+    for error in sorted(gone.elements()):
+        print(f"fixed (run --update to drop it from the baseline): {error}")
+    for error in sorted(new.elements()):
+        print(f"new type error: {error}")
+    print(
+        f"typecheck: {sum(found.values())} errors, {sum(baseline.values())} in the baseline, "
+        f"{sum(new.values())} new, {sum(gone.values())} fixed"
+    )
+    return 1 if new else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
