@@ -18,7 +18,7 @@ EXAMPLES = Path(__file__).parents[1] / "examples"
 
 def _read(path: Path) -> tuple[list[str], np.ndarray]:
     """The column names (the headers without their units) and the values."""
-    from nnpid_cosim.files.signal_table import split_header
+    from nnpid_cosim.signal_table import split_header
 
     with path.open(newline="") as handle:
         header = [split_header(cell)[0] for cell in next(csv.reader(handle))]

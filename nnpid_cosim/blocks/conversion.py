@@ -35,7 +35,7 @@ class UnitConversion(Gain):
     """
 
     def __init__(self, from_unit: str, to_unit: str, *, width: int | None = None) -> None:
-        from nnpid_cosim.diagram.units import UNIT_CONVERSIONS, conversion_factor
+        from .unit_table import UNIT_CONVERSIONS, conversion_factor
 
         for what, unit in (("from_unit", from_unit), ("to_unit", to_unit)):
             if not isinstance(unit, str) or not unit.strip():

@@ -79,7 +79,7 @@ class FromFile(Block):
         interpolation: str = "linear",
         unit: str | None = None,
     ) -> None:
-        from nnpid_cosim.files.signal_table import read_signal_table
+        from nnpid_cosim.signal_table import read_signal_table
 
         if interpolation not in INTERPOLATIONS:
             raise ValueError(

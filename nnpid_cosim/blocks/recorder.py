@@ -88,7 +88,7 @@ class Recorder(Block):
         """The accelerated form: no outputs, no state; after the loop the master hands the
         recorded inputs of every tick back (``extra["replay_inputs"]``), so ``rec.time`` and
         ``rec["q"]`` hold what the normal mode records."""
-        from nnpid_cosim.diagram.symbolic import SymbolicStep
+        from .symbolic_step import SymbolicStep
 
         def replay(times: np.ndarray, inputs: Mapping[str, np.ndarray]) -> None:
             self._t = [float(t) for t in times]

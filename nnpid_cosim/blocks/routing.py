@@ -31,7 +31,7 @@ def _widths(widths: int | Sequence[int], name: str) -> list[int]:
 
 
 def _symbolic(key: tuple, outputs: Any) -> Any:
-    from nnpid_cosim.diagram.symbolic import SymbolicStep
+    from .symbolic_step import SymbolicStep
 
     return SymbolicStep(key, np.zeros(0), np.zeros(0), outputs)
 

@@ -116,7 +116,7 @@ def _check_conversion(k: np.ndarray, input_unit: str, output_unit: str) -> None:
     """
     if not input_unit or not output_unit or input_unit == output_unit:
         return
-    from nnpid_cosim.diagram.units import conversion_factor
+    from .unit_table import conversion_factor
 
     c = conversion_factor(input_unit, output_unit)
     if c is None:

@@ -35,7 +35,7 @@ def _finite(value: float, name: str, *, positive: bool = False) -> float:
 
 
 def _form(key: tuple, p: np.ndarray, outputs: Any) -> Any:
-    from nnpid_cosim.diagram.symbolic import SymbolicStep
+    from .symbolic_step import SymbolicStep
 
     return SymbolicStep(key, np.zeros(0), np.asarray(p, dtype=float), outputs)
 
@@ -44,7 +44,7 @@ def tabulated_step(block: Block, key: str) -> Any:
     """The symbolic form of a source whose samples are computed by its own ``outputs`` for
     every sample before the accelerated loop and read from a table (exactly the normal
     mode's numbers)."""
-    from nnpid_cosim.diagram.symbolic import SymbolicStep
+    from .symbolic_step import SymbolicStep
 
     ports = [(name, port.width) for name, port in block.output_ports.items()]
     width = sum(w for _, w in ports)

@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from nnpid_cosim.errors import NnpidCosimError
+
 from ..blocks.base import Block, BlockError
 
 if TYPE_CHECKING:
@@ -28,7 +30,7 @@ __all__ = [
 ]
 
 
-class DiagramError(ValueError):
+class DiagramError(NnpidCosimError, ValueError):
     """The diagram is inconsistent; ``problems`` lists one message per problem."""
 
     def __init__(self, problems: Sequence[str]) -> None:
@@ -41,7 +43,7 @@ class DiagramError(ValueError):
         super().__init__(message)
 
 
-class NonFiniteOutputWarning(RuntimeWarning):
+class NonFiniteOutputWarning(NnpidCosimError, RuntimeWarning):
     """A recorded signal holds a NaN or an Inf that no block reads, so the run went on.
 
     ``signals`` maps each such signal to the first time (s) it is not finite. A NaN that

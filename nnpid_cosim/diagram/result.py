@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from nnpid_cosim.files.signal_table import column_header
+from nnpid_cosim.signal_table import column_header
 
 __all__ = ["SimulationResult", "sidecar_path"]
 
@@ -184,7 +184,7 @@ class SimulationResult:
         """Read a CSV written by :meth:`to_csv` (headers with or without units) back into a
         result: the same signals, units, times and values (17 digits: the same floats), and
         the seeds and step from the JSON sidecar where there is one."""
-        from nnpid_cosim.files.signal_table import read_signal_table
+        from nnpid_cosim.signal_table import read_signal_table
 
         table = read_signal_table(path)
         if not table.names or table.names[0] != "time":

@@ -24,14 +24,11 @@ from typing import Any
 import numpy as np
 
 from ..blocks.base import Block
+from ..constants import WEIGHT_LIMIT
 from .errors import WatchCheck
 
 __all__ = ["UNWATCHED", "WEIGHT_LIMIT", "WeightCheck", "is_learner", "weight_check",
            "with_default_watches"]  # fmt: skip
-
-#: Largest magnitude a learning controller's weight may reach before the run counts as
-#: diverged (dimensionless; the tuned controllers stay below 20 on every scenario).
-WEIGHT_LIMIT = 1e6
 
 
 class WeightCheck:

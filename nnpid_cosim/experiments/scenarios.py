@@ -62,7 +62,7 @@ from nnpid_cosim.blocks import (
 from nnpid_cosim.blocks.base import Block
 from nnpid_cosim.blocks.faults import fault_window
 from nnpid_cosim.blocks.references import QuinticMove, SineWave
-from nnpid_cosim.constants import DEFAULT_SEED, DURATION, STEP
+from nnpid_cosim.constants import DEFAULT_SEED, DURATION, STEP, WEIGHT_LIMIT
 from nnpid_cosim.diagram import (
     AccelerationError,
     Diagram,
@@ -72,7 +72,7 @@ from nnpid_cosim.diagram import (
     SimulationResult,
 )
 from nnpid_cosim.diagram.core import RUN_MODES as _DIAGRAM_RUN_MODES
-from nnpid_cosim.diagram.watch import WEIGHT_LIMIT, WeightCheck, weight_check
+from nnpid_cosim.diagram.watch import WeightCheck, weight_check
 from nnpid_cosim.plants import Q0_HANGING, Q_REF
 from nnpid_cosim.seeds import resolve_seed
 from nnpid_cosim.traces import TRACE_COLUMNS, trace_array, write_trace

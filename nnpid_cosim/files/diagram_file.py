@@ -44,8 +44,10 @@ from typing import Any
 
 from nnpid_cosim.diagram import Diagram, SimulationResult, Subsystem
 from nnpid_cosim.diagram.core import RUN_MODES as _RUN_MODES
+from nnpid_cosim.errors import NnpidCosimError
 from nnpid_cosim.files.block_registry import BlockRegistry, default_registry, register_block
 from nnpid_cosim.files.tomlfile import TomlLocator, keyword_parameters
+from nnpid_cosim.files.value_checks import is_float_text, non_number_leaf, path_from_file
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -72,7 +74,7 @@ RUN_MODES = _RUN_MODES
 _ARROW = re.compile(r"^\s*(\S+)\s*->\s*(\S+)\s*$")
 
 
-class DiagramFileError(ValueError):
+class DiagramFileError(NnpidCosimError, ValueError):
     """A diagram file is malformed; the message starts with ``file:line:`` where known."""
 
 
@@ -204,7 +206,7 @@ def _type_problem(factory: Callable[..., Any], key: str, value: Any) -> str | No
     if _kind_of(value) in kinds:
         if "number" not in kinds or not isinstance(value, list):
             return None
-        bad = _non_number_leaf(value)
+        bad = non_number_leaf(value)
         if bad is None:
             return None
         return (
@@ -214,7 +216,7 @@ def _type_problem(factory: Callable[..., Any], key: str, value: Any) -> str | No
         )
     wanted = " or ".join(_KIND_TEXT[k] for k in sorted(kinds) if k != "integer" or len(kinds) == 1)
     message = f"parameter {key!r} must be {wanted or 'left out'}, got {value!r}"
-    if isinstance(value, str) and "number" in kinds and _is_float_text(value):
+    if isinstance(value, str) and "number" in kinds and is_float_text(value):
         return message + f" (a number in quotes: write {key} = {value.strip()} without them)"
     if isinstance(value, bool) and "number" in kinds:
         return message + " (true and false are not numbers: write 1.0 or 0.0)"
@@ -224,26 +226,6 @@ def _type_problem(factory: Callable[..., Any], key: str, value: Any) -> str | No
         si = f": write {key} = {float(m.group(1)) * factor:.12g}" if factor else ""
         message += f" (diagram files take plain numbers in SI units, without the unit{si})"
     return message
-
-
-def _is_float_text(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
-def _non_number_leaf(value: Any) -> Any:
-    """The first element of a nested list that is not a number (a string, a bool), or None."""
-    for item in value:
-        if isinstance(item, list):
-            bad = _non_number_leaf(item)
-            if bad is not None:
-                return bad
-        elif isinstance(item, bool) or not isinstance(item, (int, float)):
-            return item
-    return None
 
 
 def _unknown_keys(given: Iterable[str], accepted: Sequence[str], what: str) -> str | None:
@@ -367,7 +349,7 @@ def _build_into(
             )
         for p in path_params:
             if isinstance(params.get(p), str):
-                params[p] = str(_from_file(base_dir, params[p]))
+                params[p] = str(path_from_file(base_dir, params[p]))
         try:
             block = factory(**params)
         except Exception as exc:  # noqa: BLE001 - any construction failure becomes a file error
@@ -396,13 +378,6 @@ def _build_into(
     return types
 
 
-def _from_file(base_dir: str | Path, value: str) -> Path:
-    """A path written in a diagram file: absolute, or relative to the file's folder
-    ``base_dir`` (made absolute, so it does not depend on the working directory later)."""
-    path = Path(value).expanduser()
-    return path if path.is_absolute() else Path(base_dir).expanduser().absolute() / path
-
-
 def _add(
     diagram: Diagram, name: str, block: Any, loc: _Locator, line: int | None, watch: bool = True
 ) -> None:
@@ -422,7 +397,7 @@ def _ssp(name: str, params: dict, loc: _Locator, base_dir: str | Path, table: st
         raise loc.error(message, loc.block_line(table, key))
     if not isinstance(params.get("file"), str):
         raise loc.error(f'block {name!r} (SSP) needs file = "system.ssp"', loc.block_line(table))
-    path = _from_file(base_dir, params["file"])
+    path = path_from_file(base_dir, params["file"])
     try:
         inner = from_ssp(path)
         return Subsystem(inner, params.get("inputs", {}), params.get("outputs", {}))
@@ -464,7 +439,7 @@ def _subsystem(
             )
         if not isinstance(params["file"], str):
             raise loc.error(f"block {name!r} (Subsystem): file must be a string", line)
-        path = _from_file(base_dir, params["file"])
+        path = path_from_file(base_dir, params["file"])
         try:
             text = path.read_text(encoding="utf-8")
         except OSError as exc:

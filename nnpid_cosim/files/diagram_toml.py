@@ -32,6 +32,7 @@ import numpy as np
 
 from nnpid_cosim.blocks.base import Block
 from nnpid_cosim.diagram.watch import UNWATCHED
+from nnpid_cosim.errors import NnpidCosimError
 from nnpid_cosim.files.block_registry import BlockRegistry, default_registry
 from nnpid_cosim.seeds import block_seed
 
@@ -43,12 +44,12 @@ __all__ = ["DiagramSaveError", "block_spec", "diagram_to_toml"]
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 
 
-class DiagramSaveError(ValueError):
+class DiagramSaveError(NnpidCosimError, ValueError):
     """A diagram cannot be written as a diagram file; the message names every block."""
 
 
-class _Unwritable(Exception):
-    pass
+class _Unwritable(NnpidCosimError):
+    """A value or block that a diagram file cannot hold (turned into DiagramSaveError)."""
 
 
 def _key(k: str) -> str:
