@@ -8,6 +8,7 @@ a sampled block with ``sample_period = sys.dt``.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
@@ -19,6 +20,29 @@ if TYPE_CHECKING:  # python-control is imported where a LinearPlant is made (a s
     import control
 
 __all__ = ["LinearPlant"]
+
+_LABEL = re.compile(r"^(.*?)\[(\d+)\]$")
+
+
+def _groups(labels: list[str], default: str, width: int) -> list[tuple[str, int]]:
+    """``[(name, width)]`` of python-control's signal names in contiguous named groups
+    (``u[1]..u[4], tau_d[1]..tau_d[4]`` -> ``[("u", 4), ("tau_d", 4)]``); ``[(default,
+    width)]`` for its default names (``u[0]``, ...), unnamed or non-contiguous groups."""
+    if len(labels) != width:
+        return [(default, width)]
+    runs: list[list] = []
+    for label in labels:
+        m = _LABEL.match(label)
+        name = m.group(1) if m else label
+        if runs and runs[-1][0] == name and m:
+            runs[-1][1] += 1
+        else:
+            runs.append([name, 1])
+    names = [r[0] for r in runs]
+    valid = all(re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", n) for n in names)
+    if len(set(names)) != len(names) or not valid or (len(runs) == 1 and names[0] in "uy"):
+        return [(default, width)]
+    return [(n, w) for n, w in runs]
 
 
 class LinearPlant(Block):
@@ -34,11 +58,21 @@ class LinearPlant(Block):
     x0 : sequence of float, optional
         Initial state (in the coordinates of ``control.ss(sys)``); default zeros.
     input_unit, output_unit, state_unit : str
-        Units of ``u``, ``y`` and ``x`` for the documentation and plots.
+        Units of ``u``, ``y`` and ``x`` for the documentation and plots (of every input and
+        output group without its own unit in ``units``).
+    units : mapping of str to str, optional
+        Units of single ports by name: the named groups (``{"u": "V", "tau_d": "N m",
+        "q": "rad"}``).
 
     Ports
     -----
     in ``u`` [m] (input_unit). out ``y`` [p] (output_unit), ``x`` [n] (state_unit).
+
+    Named groups: a system whose inputs (outputs) python-control names in groups
+    (``inputs=["u[1]", ..., "u[4]", "tau_d[1]", ..., "tau_d[4]"]``) gets one input
+    (output) port per group instead, in the system's order (``u`` [4] and ``tau_d`` [4]),
+    each with its unit from ``units``. python-control's default names (``u[0]``, ``y[0]``,
+    ...) and names that are not contiguous groups give the single ports ``u`` and ``y``.
 
     States: ``x`` [n]. Maths: ``y_k = C x_k + D u_k``; ``x_(k+1) = Ad x_k + Bd u_k`` with
     ``Ad = expm(A h)``, ``Bd = int_0^h expm(A s) ds B`` for a continuous system. Direct
@@ -53,6 +87,7 @@ class LinearPlant(Block):
         input_unit: str = "1",
         output_unit: str = "1",
         state_unit: str = "1",
+        units: Mapping[str, str] | None = None,
     ) -> None:
         import control
 
@@ -73,11 +108,29 @@ class LinearPlant(Block):
         self.continuous = dt == 0 or dt is None
         self.sample_period = float(dt) if (not self.continuous and dt is not True) else None
         self.direct_feedthrough = bool(np.any(D != 0))
-        self.input_ports = {"u": Port(m, input_unit, "plant input")}
-        self.output_ports = {
-            "y": Port(p, output_unit, "plant output"),
-            "x": Port(n, state_unit, "plant state"),
-        }
+        self.input_groups = _groups(list(getattr(ss, "input_labels", [])), "u", m)
+        self.output_groups = _groups(list(getattr(ss, "output_labels", [])), "y", p)
+        units = dict(units or {})
+        names = [g for g, _ in self.input_groups + self.output_groups]
+        unknown = sorted(set(units) - set(names) - {"x"})
+        if unknown:
+            raise ValueError(f"LinearPlant units given for unknown ports {unknown}; ports: "
+                             + ", ".join([*names, "x"]))  # fmt: skip
+        if "x" in [g for g, _ in self.output_groups]:
+            raise ValueError("LinearPlant: an output group named 'x' would hide the state port x")
+        grouped = len(self.input_groups) > 1 or len(self.output_groups) > 1
+        what = (
+            (lambda kind, g: f"plant {kind} {g}") if grouped else (lambda kind, g: f"plant {kind}")
+        )
+        self.input_ports = {g: Port(w, units.get(g, input_unit), what("input", g))
+                            for g, w in self.input_groups}  # fmt: skip
+        self.output_ports = {g: Port(w, units.get(g, output_unit), what("output", g))
+                             for g, w in self.output_groups}  # fmt: skip
+        self.output_ports["x"] = Port(n, units.get("x", state_unit), "plant state")
+        self._in_names = [g for g, _ in self.input_groups]
+        edges = np.cumsum([0] + [w for _, w in self.output_groups])
+        pairs = zip(self.output_groups, edges[:-1], edges[1:], strict=True)
+        self._out_slices = [(g, int(a), int(b)) for (g, _), a, b in pairs]
         self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._x = self.x0.copy()
 
@@ -95,10 +148,14 @@ class LinearPlant(Block):
         input_unit: str = "1",
         output_unit: str = "1",
         state_unit: str = "1",
+        inputs: Mapping[str, int] | None = None,
+        outputs: Mapping[str, int] | None = None,
+        units: Mapping[str, str] | None = None,
     ) -> LinearPlant:
         """Build from plain numbers (a diagram file): matrices ``A, B, C[, D]`` or a SISO
         transfer function ``num, den`` (coefficients in descending powers); ``dt`` 0 for
-        continuous time."""
+        continuous time. ``inputs``/``outputs`` (``{name: width}``, in order) name groups of
+        the inputs/outputs (one port each), ``units`` their units."""
         import control
 
         given_ss = any(M is not None for M in (A, B, C))
@@ -115,19 +172,25 @@ class LinearPlant(Block):
             C_ = np.atleast_2d(np.array(C, dtype=float))
             B_ = np.array(B, dtype=float).reshape(A_.shape[0], -1)
             D_ = np.zeros((C_.shape[0], B_.shape[1])) if D is None else D
-            sys = control.ss(A_, B_, C_, D_, dt)
+            labels = {
+                key: [f"{g}[{i}]" for g, w in groups.items() for i in range(1, int(w) + 1)]
+                for key, groups in (("inputs", inputs), ("outputs", outputs)) if groups
+            }  # fmt: skip
+            sys = control.ss(A_, B_, C_, D_, dt, **labels)
         else:
             if num is None or den is None:
                 raise ValueError("LinearPlant: num and den are both needed")
             sys = control.tf(num, den, dt)
         return cls(
-            sys, x0=x0, input_unit=input_unit, output_unit=output_unit, state_unit=state_unit
-        )
+            sys, x0=x0, input_unit=input_unit, output_unit=output_unit, state_unit=state_unit,
+            units=units,
+        )  # fmt: skip
 
     def diagram_spec(self) -> tuple[str, dict]:
         """``("LinearPlant", parameters of from_data)``: the matrices, exactly (for
         ``Diagram.to_toml``)."""
-        ports = (self.input_ports["u"], self.output_ports["y"], self.output_ports["x"])
+        first_in, first_out = self._in_names[0], self._out_slices[0][0]
+        ports = (self.input_ports[first_in], self.output_ports[first_out], self.output_ports["x"])
         dt = self.sys.dt
         return "LinearPlant", {
             "A": self._A.tolist(),
@@ -139,7 +202,22 @@ class LinearPlant(Block):
             "input_unit": ports[0].unit,
             "output_unit": ports[1].unit,
             "state_unit": ports[2].unit,
+            **self._group_spec(),
         }
+
+    def _group_spec(self) -> dict:
+        """``inputs``, ``outputs`` (``{name: width}``) and ``units`` of the named groups for
+        :meth:`from_data`; empty for the single ports ``u`` and ``y``."""
+        spec: dict = {}
+        if self._in_names != ["u"]:
+            spec["inputs"] = dict(self.input_groups)
+        if [g for g, _ in self.output_groups] != ["y"]:
+            spec["outputs"] = dict(self.output_groups)
+        if spec:
+            spec["units"] = {
+                g: p.unit for g, p in {**self.input_ports, **self.output_ports}.items()
+            }
+        return spec
 
     def get_state(self) -> np.ndarray:
         """The state x (a copy)."""
@@ -177,12 +255,18 @@ class LinearPlant(Block):
     def initialize(self, t0: float) -> None:
         self._x = self.x0.copy()
 
+    def _u(self, inputs: Mapping[str, np.ndarray]) -> np.ndarray:
+        names = self._in_names
+        return inputs[names[0]] if len(names) == 1 else np.concatenate([inputs[g] for g in names])
+
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         y = self._C @ self._x
         if self.direct_feedthrough:
-            y = y + self._D @ inputs["u"]
-        return {"y": y, "x": self._x}
+            y = y + self._D @ self._u(inputs)
+        out = {g: y[a:b] for g, a, b in self._out_slices}
+        out["x"] = self._x
+        return out
 
     def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
         Ad, Bd = self.discretized(h)
-        self._x = Ad @ self._x + Bd @ inputs["u"]
+        self._x = Ad @ self._x + Bd @ self._u(inputs)

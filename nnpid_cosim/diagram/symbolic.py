@@ -177,19 +177,33 @@ def _linear_plant(block, h: float) -> SymbolicStep:
             i += r * c
         return out
 
+    # the named input and output groups (LinearPlant.input_groups; one "u" and "y" if none)
+    in_groups = tuple(getattr(block, "input_groups", [("u", m)]))
+    out_groups = tuple(getattr(block, "output_groups", [("y", q)]))
+
+    def u_of(ins):
+        return ins[in_groups[0][0]] if len(in_groups) == 1 else ca.vertcat(
+            *[ins[g] for g, _ in in_groups])  # fmt: skip
+
     def outputs(t, x, p, ins, tab):
         _, _, Cs, Ds = unpack(p)
         y = ca.mtimes(Cs, x)
         if feedthrough:
-            y = y + ca.mtimes(Ds, ins["u"])
-        return {"y": y, "x": x}
+            y = y + ca.mtimes(Ds, u_of(ins))
+        out, i = {}, 0
+        for g, w in out_groups:
+            out[g] = y if len(out_groups) == 1 else y[i : i + w]
+            i += w
+        out["x"] = x
+        return out
 
     def update(t, x, p, ins, tab):
         As, Bs, _, _ = unpack(p)
-        return ca.mtimes(As, x) + ca.mtimes(Bs, ins["u"]), None
+        return ca.mtimes(As, x) + ca.mtimes(Bs, u_of(ins)), None
 
-    return SymbolicStep(("LinearPlant", n, m, q, feedthrough), block.get_state(), p, outputs,
-                        update, set_state=block.set_state)  # fmt: skip
+    key = ("LinearPlant", n, m, q, feedthrough, in_groups, out_groups)
+    return SymbolicStep(key, block.get_state(), p, outputs, update,
+                        set_state=block.set_state)  # fmt: skip
 
 
 def _arm(block, h: float) -> SymbolicStep:
