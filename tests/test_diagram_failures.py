@@ -143,7 +143,7 @@ def test_result_access_csv_record_subset_and_plot(tmp_path):
     np.testing.assert_array_equal(d.blocks["rec"]["y"], r["plant.y"])  # recorder saw t_end too
     path = r.to_csv(tmp_path / "run.csv")
     header = path.read_text().splitlines()[0]
-    assert header == "time,ref.y,plant.y,plant.x,err.y,kp.y"
+    assert header == "time [s],ref.y [1],plant.y [1],plant.x [1],err.y [1],kp.y [1]"
     table = np.loadtxt(path, delimiter=",", skiprows=1)
     np.testing.assert_array_equal(table[:, 0], r.time)
     np.testing.assert_array_equal(table[:, 2], r["plant.y"])  # 17 digits: exact round trip
