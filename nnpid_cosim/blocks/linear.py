@@ -261,7 +261,7 @@ class LinearPlant(Block):
 
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         y = self._C @ self._x
-        if self.direct_feedthrough:
+        if self.direct_feedthrough and inputs is not None:
             y = y + self._D @ self._u(inputs)
         out = {g: y[a:b] for g, a, b in self._out_slices}
         out["x"] = self._x

@@ -62,6 +62,7 @@ class Mux(Block):
         self._names = list(self.input_ports)
 
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+        assert inputs is not None  # direct feedthrough: the master always passes them
         return {"y": np.concatenate([inputs[n] for n in self._names])}
 
     def jacobians(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> tuple:
@@ -107,6 +108,7 @@ class Demux(Block):
                         enumerate(zip(edges[:-1], edges[1:], strict=True), start=1)]  # fmt: skip
 
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+        assert inputs is not None  # direct feedthrough: the master always passes them
         u = inputs["u"]
         return {name: u[lo:hi] for name, lo, hi in self._slices}
 
@@ -181,6 +183,7 @@ class Selector(Block):
         return True
 
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+        assert inputs is not None  # direct feedthrough: the master always passes them
         return {"y": inputs["u"][self._rows]}
 
     def jacobians(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> tuple:

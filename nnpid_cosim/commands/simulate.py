@@ -88,7 +88,7 @@ class _NonFiniteReport:
         self.warned = False
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, *exc: Any) -> None:
         self._catch.__exit__(*exc)
         import warnings
 

@@ -258,10 +258,10 @@ class _Compiler:
             optional = getattr(block, "optional_inputs", None) or ()
             for pname in self._ports(block, "input_ports"):
                 if (name, pname) not in driver and pname not in optional:
-                    hint = getattr(block, "unconnected_hint", None)
+                    unwired = getattr(block, "unconnected_hint", None)
                     problems.append(
                         f"block {name!r} ({type(block).__name__}): input port {pname!r} is not "
-                        "connected" + (f"; {hint}" if hint else "")
+                        "connected" + (f"; {unwired}" if unwired else "")
                     )
 
         if problems:

@@ -69,7 +69,7 @@ class WeightCheck:
         return "w", self._limit
 
     def __call__(self, block: Block) -> str | None:
-        w = block.state["w"]
+        w = block.state["w"]  # type: ignore[attr-defined]  # a learner's weights
         if np.vdot(w, w) <= self._squared:
             return None
         limit = self._limit

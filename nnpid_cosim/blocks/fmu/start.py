@@ -39,11 +39,10 @@ def start_values(
         if port.name in given:
             values = np.ravel(np.asarray(given[port.name], dtype=float))
         else:
-            values = []
+            numbers: list[float] = []
             for var in port.variables:
-                start = given.get(var, by_name[var].start)
-                values += _numbers(start, var, fmu)
-            values = np.asarray(values, dtype=float)
+                numbers += _numbers(given.get(var, by_name[var].start), var, fmu)
+            values = np.asarray(numbers, dtype=float)
         if values.size == 1 and port.width > 1:
             values = np.full(port.width, float(values[0]))
         if values.size != port.width:
