@@ -47,8 +47,8 @@ def test_displays_and_plot_in_degrees():
     assert "c: Constant(in: -; out: y[2])" in text and "c.y -> g.u" in text
     svg = d._repr_svg_()
     assert (svg is None) == (shutil.which("dot") is None)
-    if svg is not None:
-        assert svg.lstrip().startswith("<?xml") and "g.u" not in svg or "<svg" in svg
+    if svg is not None:  # laid out by dot: the blocks' names and types are in the picture
+        assert "<svg" in svg and "Constant" in svg and "Gain" in svg
     r = d.run(0.002)
     html = r._repr_html_()
     assert "<td>g.y</td><td>2</td><td>rad</td>" in html and "seeds: none" in html
@@ -62,3 +62,14 @@ def test_displays_and_plot_in_degrees():
     fig = r.plot(["g.y"], unit="deg")
     assert fig.axes[0].get_ylabel() == "g.y\n[deg]"
     assert np.allclose(fig.axes[0].lines[0].get_ydata()[-1], np.degrees(2.0))
+
+
+def test_the_drawing_lists_a_controllers_logged_signals():
+    from nnpid_cosim.blocks import Controller
+
+    d = Diagram()
+    d.add("r", Constant([0.0] * 4, unit="rad"))
+    d.add("ctl", Controller("nnpid-ac"))
+    d.connect("r.y", "ctl.r")
+    d.connect("r.y", "ctl.y")
+    assert "logged: kp, ki, kd" in d.to_dot()
