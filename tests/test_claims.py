@@ -136,3 +136,38 @@ def test_flipping_one_metric_flips_only_its_claim(metric: str) -> None:
     assert v[f"max-load-{metric}"].verdict == "not supported"
     other = "settling_time_s"
     assert v[f"max-load-{other}"].verdict == "supported"
+
+
+def _joint3_max_load(rows, controller: str):
+    return [r for r in rows if r["controller"] == controller and r["scenario"] == "max-load"
+            and r["joint"] == 3]  # fmt: skip
+
+
+def test_the_stability_test_is_fishers_two_sided_not_one_sided() -> None:
+    level = {"nnpid-ac": 1.0, "nnpid": 1.0, "ckf-nnpid": 1.0, "pid": 1.0}
+    rows = _rows(level, unstable=[("ckf-nnpid", "max-load", 3), ("pid", "max-load", 3)])
+    for r in _joint3_max_load(rows, "nnpid")[:5]:  # NNPID stable on 15 of the 20 seeds
+        r["settling_time_s"] = math.nan
+    result = _verdicts(rows)["joint3-stable"]
+    nnpid = next(r for r in result.rows if r["baseline"] == "nnpid")
+    assert (nnpid["stable"], nnpid["runs"]) == (15, 20)
+    # 20/20 against 15/20: the margins are 35 stable and 5 not, the hypergeometric
+    # P(20 of NNPID-AC's runs stable) = C(20, 20) C(20, 15) / C(40, 35); the only table as
+    # extreme on the other side (15/20 against 20/20) has the same probability, so the
+    # two-sided p is twice the one-sided one
+    one_sided = math.comb(20, 15) / math.comb(40, 35)
+    assert nnpid["p_value"] == pytest.approx(2.0 * one_sided, rel=1e-12)
+    assert nnpid["p_value"] > 0.04 > one_sided
+
+
+def test_a_diverged_run_is_not_stable_even_with_a_finite_settling_time() -> None:
+    level = {"nnpid-ac": 1.0, "nnpid": 1.0, "ckf-nnpid": 1.0, "pid": 1.0}
+    unstable = [(c, "max-load", 3) for c in ("nnpid", "ckf-nnpid", "pid")]
+    rows = _rows(level, unstable=unstable)
+    for r in _joint3_max_load(rows, "nnpid-ac")[:12]:
+        r["diverged"] = True  # the learner diverged; its settling time stays finite
+        assert math.isfinite(float(r["settling_time_s"]))
+    counts = stability_counts(rows, scenario="max-load", joint=3, n_seeds=len(SEEDS))
+    assert counts["nnpid-ac"] == (8, 20)
+    # stable on fewer than half of the seeds: the claim is not supported
+    assert _verdicts(rows)["joint3-stable"].verdict == "not supported"

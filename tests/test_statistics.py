@@ -130,6 +130,22 @@ def test_signed_rank_p_matches_the_exact_distribution() -> None:
     assert signed_rank_p([1.0, -2.0, 3.0, 4.0, math.inf]) == pytest.approx(6 / 32, rel=1e-12)
 
 
+def test_signed_rank_p_drops_tied_pairs_as_wilcox_not_zsplit() -> None:
+    # three pairs tie exactly (difference 0): "wilcox" drops them before ranking, "zsplit"
+    # would rank them and split their ranks between the signs
+    d = np.array([0.0, 0.0, 0.0, 1.5, -0.5, 2.0, 3.0, 4.0, -1.0, 2.5, 5.0, 0.7])
+    p = signed_rank_p(d)
+    assert p == stats.wilcoxon(d, zero_method="wilcox").pvalue
+    assert p != pytest.approx(stats.wilcoxon(d, zero_method="zsplit").pvalue, rel=1e-3)
+    # independently: the exact distribution of W+ over the 9 non-zero differences (ranks
+    # 1..9, no ties; the negative ones, 0.5 and 1, have ranks 1 and 3: W+ = 45 - 4 = 41), all
+    # 2^9 sign patterns equally likely
+    ranks = np.arange(1, 10)
+    w_plus = np.array([ranks[np.array(s, bool)].sum() for s in np.ndindex(*(2,) * 9)])
+    exact = 2.0 * min(np.mean(w_plus <= 41), np.mean(w_plus >= 41))
+    assert p == pytest.approx(exact, rel=1e-12)
+
+
 def test_identical_samples_are_indistinguishable() -> None:
     x = np.linspace(1.0, 3.0, 20)
     result = compare(x, x.copy())
@@ -240,3 +256,32 @@ def test_comparison_rows_refuse_unpaired_seeds_and_unknown_names() -> None:
 
 def test_every_metrics_csv_column_has_a_direction() -> None:
     assert set(METRIC_COLUMNS) <= set(LOWER_IS_BETTER)
+
+
+def _holm_by_hand(p: list[float]) -> list[float]:
+    """Holm's step-down, written out: the i-th smallest times (m - i), running maximum, <= 1."""
+    m = len(p)
+    order = sorted(range(m), key=lambda i: p[i])
+    out = [0.0] * m
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, (m - rank) * p[i])
+        out[i] = min(1.0, running)
+    return out
+
+
+def test_the_holm_family_is_one_scenario_and_metric_not_the_whole_scenario() -> None:
+    records = _records(-0.3, pid_seeds=(0,))
+    rng = np.random.default_rng(11)
+    for r in records:  # a second metric with its own, different p-values
+        r["overshoot_pct"] = float(r["e_ss_deg"]) * 2.0 + rng.normal()
+    rows = comparison_rows(records, metrics=["e_ss_deg", "overshoot_pct"], n_resamples=200)
+    assert {r["metric"] for r in rows} == {"e_ss_deg", "overshoot_pct"}
+    for metric in ("e_ss_deg", "overshoot_pct"):
+        family = [r for r in rows if r["metric"] == metric]
+        assert len(family) == 4  # 2 joints x 2 baselines
+        expected = _holm_by_hand([float(r["p_value"]) for r in family])
+        np.testing.assert_allclose([r["p_holm"] for r in family], expected, rtol=1e-12)
+    # and the table is one where the wider family (the whole scenario, 8 tests) differs
+    wide = _holm_by_hand([float(r["p_value"]) for r in rows])
+    assert not np.allclose([r["p_holm"] for r in rows], wide, rtol=1e-6)
