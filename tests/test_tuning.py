@@ -17,10 +17,12 @@ from nnpid_cosim.tuning import (
     N_STARTUP_TRIALS,
     SEARCH_SPACES,
     Parameter,
+    SearchSpace,
     objective_value,
     run_cost,
     task_costs,
     tune,
+    widen_bounds,
 )
 
 TINY = [TUNING_TASKS["small-step-tune"], TUNING_TASKS["payload-change-tune"]]
@@ -217,3 +219,34 @@ def test_the_registered_best_value_is_reproduced_by_the_objective(name):
     costs = task_costs(space.base, record["settings"], list(TUNING_TASKS.values()), [0, 1, 2, 3, 4])
     value, _ = objective_value(costs, record["reference_costs"])
     assert value == pytest.approx(record["best_value"], rel=1e-9)
+
+
+def test_resuming_a_study_made_with_other_tasks_is_refused_naming_both_task_lists(tmp_path):
+    made = [TUNING_TASKS["small-step-tune"]]
+    asked = [TUNING_TASKS["small-step-tune"], TUNING_TASKS["payload-change-tune"]]
+    tune("pid-search", 1, tmp_path, tasks=made, evaluate=_Counting())
+    resumed = _Counting()
+    with pytest.raises(ValueError, match="made with other settings") as info:
+        tune("pid-search", 2, tmp_path, resume=True, tasks=asked, evaluate=resumed)
+    message = str(info.value)
+    assert f"'tasks': {[t.name for t in made]}" in message
+    assert f"'tasks': {[t.name for t in asked]}" in message
+    assert resumed.calls == 0  # nothing was run on the other tasks
+
+
+def test_a_bound_widened_past_its_hard_limit_is_clipped_at_the_limit(tmp_path):
+    gamma = Parameter("gamma", 0.99, 0.999, "1", "critic discount", log=False, hard_high=0.9999)
+    space = SearchSpace("nnpid-ac", "nnpid-ac", (gamma,))
+    # the largest gamma is best: the optimum sits on the upper bound, whose linear widening
+    # (0.999 + (0.999 - 0.99) / 2 = 1.0035) lies past the hard limit 0.9999
+    [change] = widen_bounds(space, space.bounds(), {"gamma": 0.9989})
+    assert (change["side"], change["old"], change["new"]) == ("high", 0.999, 0.9999)
+
+    def evaluate(params):
+        return 1.0 - params["gamma"], {"synthetic": 0.0}
+
+    record = tune("nnpid-ac", N_STARTUP_TRIALS + 3, tmp_path, space=space, evaluate=evaluate)
+    hits = [h for h in record["bounds_hit"] if h["param"] == "gamma"]
+    assert [(h["side"], h["old"], h["new"]) for h in hits] == [("high", 0.999, 0.9999)]
+    assert record["bounds_final"]["gamma"] == [0.99, 0.9999]
+    assert max(t["params"]["gamma"] for t in record["trials"]) <= 0.9999
