@@ -86,6 +86,21 @@ CASES = [
 
 @pytest.mark.parametrize(("cls", "options"), CASES)
 def test_compiled_law_equals_the_numpy_reference(cls, options):
+    _assert_compiled_equals_reference(cls, options)
+
+
+def test_a_pid_law_is_chosen_by_its_derivative_as_well_as_its_anti_windup():
+    # built in this order in one process: the measurement law must not be the cached error
+    # law of the same anti-windup (the reference step at sample 200 tells them apart: a
+    # derivative on the error kicks, one on the measurement does not)
+    for derivative in ("error", "measurement"):
+        _assert_compiled_equals_reference(PID, {"anti_windup": True, "derivative": derivative})
+    error, measurement = (PID(derivative=d).law.function for d in ("error", "measurement"))
+    assert error.name() != measurement.name()
+
+
+def _assert_compiled_equals_reference(cls, options):
+    """Step the compiled law and the numpy reference from the reference's state each sample."""
     compiled = cls(seed=3, **options)
     reference = cls(seed=3, backend="numpy", **options)
     assert compiled.backend == "compiled" and compiled.law.function.n_in() == 4
