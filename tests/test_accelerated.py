@@ -392,3 +392,39 @@ def test_a_watch_stops_the_accelerated_run_at_the_same_step_with_the_same_messag
     assert str(errors["normal"]) == str(errors["accelerated"])
     assert errors["accelerated"].time == pytest.approx((first + 1) * H)
     _same_partial(errors["normal"].result, errors["accelerated"].result)
+
+
+def test_a_non_symmetric_matrix_gain_gives_the_same_output_in_both_modes_bit_for_bit():
+    k = np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]])
+    # inputs whose products and sums are exact in binary, so that the result does not depend
+    # on the order of summation (numpy's BLAS and the generated C differ in it by an ulp)
+    u = np.array([0.5, -1.25, 2.0])
+    d = Diagram(step=H)
+    d.add("u", Constant(u))
+    d.add("g", Gain(k))
+    d.connect("u.y", "g.u")
+    normal, fast = d.run(0.01), d.run(0.01, mode="accelerated")
+    np.testing.assert_array_equal(fast["g.y"], normal["g.y"])
+    # and both are K u = (4, 7.75): K read row by row into a column-major matrix would give
+    # [[1, 3, 5], [2, 4, 6]] u = (6.75, 8)
+    np.testing.assert_array_equal(fast["g.y"], np.tile([4.0, 7.75], (11, 1)))
+
+
+def test_a_watch_on_a_structure_first_run_unwatched_still_stops_the_accelerated_run():
+    # a record list of this test's own, so that the loop is first compiled here, unwatched
+    record = ["arm.q", "ctl.kd"]
+    _arm_loop(Controller("nnpid-ac", seed=100)).run(0.2, record=record, mode="accelerated")
+    seen: list[float] = []
+    probe = _arm_loop(Controller("nnpid-ac", seed=100))
+    probe.watch("ctl", lambda block: seen.append(float(np.max(np.abs(block.state["w"])))))
+    probe.run(0.2)
+    # a limit that the learner passes after a few samples: the weight check fires there
+    first = next(j for j, m in enumerate(seen) if m > max(seen[:20]))
+    limit = (max(seen[:20]) + seen[first]) / 2
+    errors = {}
+    for mode in ("normal", "accelerated"):
+        with pytest.raises(DivergenceError) as info:
+            _nnpid_ac_loop(weight_check(limit)).run(0.2, record=record, mode=mode)
+        errors[mode] = info.value
+    assert errors["accelerated"].time == errors["normal"].time == pytest.approx((first + 1) * H)
+    assert str(errors["normal"]) == str(errors["accelerated"])
