@@ -10,6 +10,7 @@ from __future__ import annotations
 import ctypes
 import subprocess
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -231,3 +232,27 @@ def test_nominals_of_the_states_are_the_table_s(robot_arm_fmu3: Path, tmp_path: 
     assert list(nominals) == expected and set(expected) == {1.0, 10.0}
     fmu.terminate()
     fmu.freeInstance()
+
+
+# ---------------------------------------------------------------------- ModelStructure
+
+
+def _output_dependencies(md) -> dict[str, set[str]]:
+    return {o.variable.name: {d.name for d in o.dependencies} for o in md.outputs}
+
+
+def test_an_array_outputs_dependencies_are_the_union_over_its_members(controller_fmu, tmp_path):
+    from nnpid_cosim.controllers import controller_law
+    from nnpid_cosim.fmus.controller import controller_table
+    from nnpid_cosim.fmus.xml3 import model_description_xml
+
+    # a controller FMU: u (each u[j] on r[j] and y[j]) depends on every element of r and y
+    md = fmpy.read_model_description(str(controller_fmu("pid", 3)))
+    assert _output_dependencies(md) == {"u": {"r", "y"}, "kp": set(), "ki": set(), "kd": set()}
+    # members that depend on different arrays: the array depends on the union of theirs
+    table = controller_table(controller_law("pid", seed=100), "PID", 1e6)
+    split = {"u[1]": [], "u[2]": ["r[2]"], "u[3]": ["y[3]"], "u[4]": []}
+    table = replace(table, output_dependencies={**table.output_dependencies, **split})
+    xml = tmp_path / "modelDescription.xml"
+    xml.write_text(model_description_xml(table, "{guid}", "test"), encoding="utf-8")
+    assert _output_dependencies(fmpy.read_model_description(str(xml)))["u"] == {"r", "y"}
