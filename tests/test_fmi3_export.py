@@ -256,3 +256,34 @@ def test_an_array_outputs_dependencies_are_the_union_over_its_members(controller
     xml = tmp_path / "modelDescription.xml"
     xml.write_text(model_description_xml(table, "{guid}", "test"), encoding="utf-8")
     assert _output_dependencies(fmpy.read_model_description(str(xml)))["u"] == {"r", "y"}
+
+
+# ---------------------------------------------------------------------- value references
+
+
+@pytest.mark.parametrize("which", ["plant", "controller"])
+def test_a_value_reference_equal_to_the_number_of_variables_is_refused(
+    which, robot_arm_fmu3: Path, controller_fmu, tmp_path: Path
+):
+    path = robot_arm_fmu3 if which == "plant" else controller_fmu("pid", 3)
+    unzipped = fmpy.extract(str(path), str(tmp_path))
+    md = fmpy.read_model_description(unzipped)
+    n = len(md.modelVariables)
+    assert sorted(v.valueReference for v in md.modelVariables) == list(range(n))  # 0..n-1
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipped,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="t")  # fmt: skip
+    messages: list[str] = []
+
+    def logger(env, status, category, message):  # noqa: ANN001 - ctypes callback
+        messages.append(message.decode())
+
+    fmu.instantiate(logMessage=logger)
+    with pytest.raises(FMICallException) as info:
+        fmu.getFloat64([n], nValues=1)
+    assert info.value.status == 3  # fmi3Error
+    assert messages[-1] == f"fmi3GetFloat64: value reference {n} is not a Float64 variable"
+    with pytest.raises(FMICallException) as info:
+        fmu.setFloat64([n], [0.0])
+    assert info.value.status == 3
+    assert messages[-1] == f"fmi3SetFloat64: unknown value reference {n}"
+    fmu.freeInstance()
