@@ -281,3 +281,40 @@ def test_every_other_registered_controller_exports(controller_fmu, other, tmp_pa
         np.testing.assert_allclose(slave.u(), block.step_control(R, plant_like(k)), atol=1e-9)
         slave.fmu.doStep(k * STEP, STEP)
     slave.fmu.freeInstance()
+
+
+def test_a_step_refused_for_diverged_weights_leaves_the_last_accepted_outputs(
+    controller_fmu, tmp_path, capsys
+):
+    # the reference's weights under inputs held at (R, Y0): a limit that sample `refused`
+    # is the first to pass
+    block = make_controller("nnpid-ac", seed=100, backend="numpy")
+    largest = []
+    for _ in range(12):
+        block.step_control(R, Y0)
+        largest.append(float(np.max(np.abs(block.state["w"]))))
+    refused = next(k for k in range(3, 12) if largest[k] > max(largest[:k]))
+    limit = (max(largest[:refused]) + largest[refused]) / 2
+    limited = Slave(controller_fmu("nnpid-ac"), tmp_path / "a").start(weight_limit=limit)
+    free = Slave(controller_fmu("nnpid-ac"), tmp_path / "b").start()
+    md = limited.model_description
+    outputs = [limited.vr[v.name] for v in md.modelVariables if v.causality == "output"]
+    n_u = len(limited.refs("u"))
+    assert outputs[:n_u] == limited.refs("u") and len(outputs) > n_u  # u, then diagnostics
+    for s in (limited, free):
+        s.set_inputs(R, Y0)  # held from here on
+        for k in range(refused):
+            s.fmu.doStep(k * STEP, STEP)
+    accepted = np.array(limited.fmu.getReal(outputs))
+    np.testing.assert_array_equal(accepted, free.fmu.getReal(outputs))
+    with pytest.raises(FMICallException):
+        limited.fmu.doStep(refused * STEP, STEP)
+    assert f"weights diverged at sample {refused} " in capsys.readouterr().out
+    # u and every diagnostic are still those of sample refused - 1 ...
+    np.testing.assert_array_equal(limited.fmu.getReal(outputs), accepted)
+    # ... not those of the refused sample, which the other instance committed
+    free.fmu.doStep(refused * STEP, STEP)
+    rejected = np.array(free.fmu.getReal(outputs))
+    assert np.all(rejected[:n_u] != accepted[:n_u]) and np.any(rejected[n_u:] != accepted[n_u:])
+    for s in (limited, free):
+        s.fmu.freeInstance()
