@@ -21,7 +21,7 @@ import pytest
 
 fmpy = pytest.importorskip("fmpy")
 
-from fmu_models import BALL2, STAIR3, TANK3, build_fmu  # noqa: E402
+from fmu_models import BALL2, STAIR3, SWITCH3, TANK3, build_fmu  # noqa: E402
 
 from nnpid_cosim.blocks import Constant, Step  # noqa: E402
 from nnpid_cosim.blocks.fmu import FMUBlock, FMUError  # noqa: E402
@@ -85,6 +85,33 @@ def test_an_integer_output_alone_is_a_port_and_counts_time_events(stair3, interf
     np.testing.assert_array_equal(r["stair.counter"], 1 + np.floor(r.time + 1e-9))
     if interface == "model-exchange":
         assert block.event_counts["time"] == 10
+
+
+@pytest.mark.parametrize("interface", ["co-simulation", "model-exchange"])
+def test_an_fmi3_fmu_starts_at_the_diagrams_t0(stair3, interface):
+    # the counter goes up every 1 s after the start time given to fmi3EnterInitializationMode
+    d = Diagram(step=0.2, t0=1.0)
+    d.add("stair", FMUBlock(stair3, interface=interface))
+    r = d.run(3.4)
+    np.testing.assert_array_equal(r.time, 1.0 + 0.2 * np.arange(13))
+    # started at 1.0: raised at 2.0 and 3.0 (from 0.0 it would be raised at 1.2 already)
+    np.testing.assert_array_equal(r["stair.counter"], 1 + np.floor(r.time - 1.0 + 1e-9))
+
+
+def test_a_time_event_inside_a_model_exchange_step_is_handled_at_its_time(tmp_path):
+    _needs_gcc()
+    from fmpy.validation import validate_fmu
+
+    fmu = build_fmu(SWITCH3, tmp_path)
+    assert validate_fmu(str(fmu)) == []
+    block = FMUBlock(fmu)
+    assert block.interface == "model-exchange"
+    d = Diagram(step=0.1)  # the event at 0.25 s lies inside the step from 0.2 to 0.3 s
+    d.add("switch", block)
+    r = d.run(0.6)
+    # x integrates 1 up to the event and 0 after it: x = min(t, 0.25), not min(t, 0.3)
+    np.testing.assert_allclose(r["switch.x"], np.minimum(r.time, 0.25), rtol=0, atol=1e-12)
+    assert block.event_counts["time"] == 1
 
 
 # --------------------------------------------------------------------------- Tank3 (FMI 3.0)

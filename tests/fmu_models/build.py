@@ -31,6 +31,7 @@ class TestModel:
 BALL2 = TestModel("Ball2", 2, "ball2.c", "ball2.xml")
 TANK3 = TestModel("Tank3", 3, "tank3.c", "tank3.xml")
 STAIR3 = TestModel("Stair3", 3, "stair3.c", "stair3.xml")
+SWITCH3 = TestModel("Switch3", 3, "switch3.c", "switch3.xml")
 
 
 def _stubs(source: str, major: int) -> str:
