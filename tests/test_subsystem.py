@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from nnpid_cosim.blocks import Constant, Gain, LinearPlant, Saturation, Step, Sum, UnitDelay
-from nnpid_cosim.diagram import Diagram, DiagramError, Subsystem
+from nnpid_cosim.diagram import Diagram, DiagramError, DivergenceError, Subsystem
 from nnpid_cosim.diagram_file import DiagramFileError, load_diagram, loads_diagram
 
 H = 1e-3
@@ -60,6 +60,34 @@ def test_a_nested_loop_equals_the_flat_one_bit_for_bit():
     assert nested.units["ctl.stage.sat.y"] == "V" and nested.units["ctl.err.y"] == "rad"
     assert nested_loop().order() == ["ref", "plant", "ctl.err", "ctl.stage.kp", "ctl.stage.sat"]
     assert flat["plant.y"][-1] == pytest.approx(0.5, abs=0.05)  # and it is a working loop
+
+
+def _watched_loop(limit: float) -> Diagram:
+    """The flat loop, watched: its plant's output may not pass ``limit`` (rad)."""
+
+    def check(block):
+        y = float(block.outputs(0.0, None)["y"][0])
+        return f"y = {y:.9g} rad passed {limit} rad" if y > limit else None
+
+    d = flat_loop()
+    d.watch("plant", check)
+    return d
+
+
+def test_a_watch_inside_a_subsystem_fires_at_the_same_sample_as_in_the_inner_diagram():
+    with pytest.raises(DivergenceError) as alone:
+        _watched_loop(0.25).run(0.3)  # the step response passes 0.25 rad on its way to 0.5
+    outer = Diagram(step=H)
+    outer.add("loop", Subsystem(_watched_loop(0.25), outputs={"y": "plant.y"}))
+    with pytest.raises(DivergenceError) as nested:
+        outer.run(0.3)
+    assert 0.01 < alone.value.time < 0.29
+    assert nested.value.time == alone.value.time
+    assert nested.value.check == alone.value.check
+    assert "'loop.plant'" in str(nested.value)
+    np.testing.assert_array_equal(
+        nested.value.result["loop.plant.y"], alone.value.result["plant.y"]
+    )
 
 
 def test_a_loop_through_a_subsystem_is_found():
