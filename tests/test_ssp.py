@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from nnpid_cosim.blocks import Constant, FMUBlock, Gain
-from nnpid_cosim.diagram import Diagram
+from nnpid_cosim.diagram import Diagram, DiagramError
 from nnpid_cosim.diagram.ssp import SSPError, fmpy_inputs, validate_ssd
 from nnpid_cosim.diagram_file import loads_diagram
 
@@ -136,3 +136,35 @@ def test_only_fmus_and_constants_are_exported_and_the_others_are_named(tmp_path)
     with pytest.raises(SSPError, match=r"block 'g' \(Gain\): SSP export takes FMUBlock and "
                        "Constant blocks only"):  # fmt: skip
         d.to_ssp(tmp_path / "x.ssp")
+
+
+def _closed_through_a_gain(ctl: FMUBlock) -> Diagram:
+    """``ctl.u`` back to ``ctl.y`` through a Gain (direct feedthrough, V -> rad)."""
+    d = Diagram()
+    d.add("reference", Constant(Q_REF, unit="rad"))
+    d.add("ctl", ctl)
+    d.add("g", Gain(0.01, input_unit="V", output_unit="rad"))
+    d.connect("reference.y", "ctl.r")
+    d.connect("ctl.u", "g.u")
+    d.connect("g.y", "ctl.y")
+    return d
+
+
+def test_a_feedthrough_flag_is_kept_and_a_loop_through_it_refused_as_algebraic(
+    controller_fmu, tmp_path
+):
+    d = Diagram()
+    d.add("reference", Constant(Q_REF, unit="rad"))
+    d.add("ctl", FMUBlock(controller_fmu("pid"), direct_feedthrough=True))
+    d.add("y", Constant(np.zeros(4), unit="rad"))
+    d.connect("reference.y", "ctl.r")
+    d.connect("y.y", "ctl.y")
+    path = d.to_ssp(tmp_path / "ctl.ssp")
+    with zipfile.ZipFile(path) as zf:
+        assert 'direct_feedthrough="true"' in zf.read("SystemStructure.ssd").decode()
+    imported = Diagram.from_ssp(path).blocks["ctl"]
+    assert imported.direct_feedthrough is True
+    for ctl in (d.blocks["ctl"], imported):  # the loop, closed before and after the archive
+        with pytest.raises(DiagramError, match="algebraic loop through blocks") as info:
+            _closed_through_a_gain(ctl).check()
+        assert "'ctl'" in str(info.value) and "'g'" in str(info.value)
