@@ -93,6 +93,33 @@ def test_a_python_diagram_saved_and_loaded_is_the_same_diagram_and_run(tmp_path)
     assert np.ptp(a["arm.q"][:, 0]) > 1e-3  # the arm moved
 
 
+def test_a_controller_built_from_its_class_reloads_with_its_own_settings(tmp_path):
+    pytest.importorskip("nnpid_cosim.plants")
+    from nnpid_cosim.blocks.arm import ArmPlantBlock
+    from nnpid_cosim.controllers import NNPIDAC, controller_settings
+
+    d = Diagram()
+    d.add("ref", Constant([0.7, -0.5, 1.0, 0.5], unit="rad"))
+    d.add("ctl", NNPIDAC(seed=3))  # the class defaults, not the registered settings
+    d.add("arm", ArmPlantBlock())
+    d.add("tau", Constant(np.zeros(4), unit="N m"))
+    d.connect("ref.y", "ctl.r")
+    d.connect("arm.q", "ctl.y")
+    d.connect("ctl.u", "arm.u")
+    d.connect("tau.y", "arm.tau_d")
+    loaded = load_diagram(d.to_toml(tmp_path / "d.toml", t_end=0.05))
+    original, reloaded = d.blocks["ctl"], loaded.diagram.blocks["ctl"]
+    registered = controller_settings("nnpid-ac")
+    differ = {k for k, v in registered.items() if getattr(original, k) != v}
+    assert differ == {"kd_projection", "kappa", "horizon", "q"}  # every registered setting
+    for k in registered:
+        assert getattr(reloaded, k) == getattr(original, k), k
+    a, b = d.run(0.05), loaded.run()
+    assert a.signals == b.signals
+    for s in a.signals:
+        np.testing.assert_array_equal(a[s], b[s], err_msg=s)
+
+
 class Doubler(Block):
     """A user's block, not registered."""
 
