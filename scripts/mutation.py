@@ -1,6 +1,8 @@
 """Mutation testing of nnpid-cosim: plant small, plausible bugs one at a time, run the tests.
 
-Each mutant is a textual edit ``(file, exact old text, new text, tests)``. For every mutant
+Each mutant is a textual edit ``(file, exact old text, new text, tests)``; a test entry is a
+test file or a pytest node id (``tests/test_x.py::test_name``, for a mutant whose module's
+test file is slow to run whole, e.g. because it builds FMUs). For every mutant
 the script copies the repository's tracked files (``git ls-files``) to a temporary folder,
 replaces the one occurrence of the old text by the new text there (never in the working
 tree), and runs ``python -m pytest -x -q -p no:cacheprovider`` on the mutant's test files
@@ -62,6 +64,13 @@ _GUARD = "nnpid_cosim/estimation/guard.py"
 _SYMBOLIC = "nnpid_cosim/controllers/laws/symbolic.py"
 _LEARNING_LAWS = "nnpid_cosim/controllers/laws/learning_laws.py"
 _ARCHIVE = "nnpid_cosim/blocks/fmu/archive.py"
+_ACCELERATE = "nnpid_cosim/diagram/accelerate.py"
+_TUNER = "nnpid_cosim/experiments/tuning/tuner.py"
+_LAWS_TESTS = "tests/test_control_laws.py"
+_ACC_TESTS = "tests/test_accelerated.py"
+_FMI3_TESTS = "tests/test_fmi3_export.py"
+_IMPORT_TESTS = "tests/test_fmu_import.py"
+_TUNING_TESTS = "tests/test_tuning.py"
 _CTRL_TESTS = (
     "tests/test_controllers.py",
     "tests/test_controller_backends.py",
@@ -231,6 +240,91 @@ MUTANTS: tuple[Mutant, ...] = (
            'tmp = folder / (name + ".tmp")',
            "tmp = folder / name", ("tests/test_sweep.py",),
            "part file written under its final name (no temporary name and rename)"),
+    # --- issue 27: the code added since the last round (its own module's tests) ------------
+    Mutant("pid-law-cache", "nnpid_cosim/controllers/laws/pid_law.py",
+           'key = ("pid", rs.anti_windup, rs.derivative)', 'key = ("pid", rs.anti_windup)',
+           (f"{_LAWS_TESTS}::test_a_pid_law_is_chosen_by_its_derivative_as_well_as_its_anti_windup",),
+           "PID laws cached without their derivative form"),
+    Mutant("accelerated-watch-cache", _ACCELERATE,
+           "f.table_width, f.update is not None, i in watched,",
+           "f.table_width, f.update is not None,",
+           (f"{_ACC_TESTS}::test_a_watch_on_a_structure_first_run_unwatched_still_stops_the_accelerated_run",),
+           "accelerated loops cached without which blocks are watched"),
+    Mutant("matrix-gain-order", "nnpid_cosim/diagram/symbolic.py",
+           'np.zeros(0), K.ravel(order="F"),', "np.zeros(0), K.ravel(),",
+           (f"{_ACC_TESTS}::test_a_non_symmetric_matrix_gain_gives_the_same_output_in_both_modes_bit_for_bit",),
+           "accelerated matrix Gain reads K row by row into a column-major matrix"),
+    Mutant("fmi3-dependency-union", "fmus/xml3.py",
+           "merged = None if previous is None or deps is None else [*previous, *deps]",
+           "merged = previous",
+           (f"{_FMI3_TESTS}::test_an_array_outputs_dependencies_are_the_union_over_its_members",),
+           "an FMI 3 array unknown keeps its first member's dependencies only"),
+    Mutant("refused-step-diagnostics", "fmus/c/controller_model.c",
+           "memcpy(&s->d.real[M_VR_U], outputs, (M_N_U + M_N_DIAG) * sizeof(double));",
+           "memcpy(&s->d.real[M_VR_U], outputs, M_N_U * sizeof(double));",
+           ("tests/test_controller_fmu.py::"
+            "test_a_step_refused_for_diverged_weights_leaves_the_last_accepted_outputs",),
+           "a refused controller DoStep restores u but not the diagnostics"),
+    Mutant("fmi3-get-vr-bound", "fmus/c/fmi3_glue.c",
+           "if (vr[k] >= (fmi3ValueReference)M3_N_VARIABLES\n            || (M3_TYPE",
+           "if (vr[k] > (fmi3ValueReference)M3_N_VARIABLES\n            || (M3_TYPE",
+           (f"{_FMI3_TESTS}::test_a_value_reference_equal_to_the_number_of_variables_is_refused",),
+           "fmi3GetFloat64 accepts vr = the number of variables (reads past the tables)"),
+    Mutant("fmi3-set-vr-bound", "fmus/c/fmi3_glue.c",
+           "if (vr[k] >= (fmi3ValueReference)M3_N_VARIABLES) {",
+           "if (vr[k] > (fmi3ValueReference)M3_N_VARIABLES) {",
+           (f"{_FMI3_TESTS}::test_a_value_reference_equal_to_the_number_of_variables_is_refused",),
+           "fmi3SetFloat64 (and the other setters) accept vr = the number of variables"),
+    Mutant("me-time-event-in-step", "nnpid_cosim/blocks/fmu/modelexchange.py",
+           "if self.next_time is not None and self.next_time < t_end:\n"
+           "                target = self.next_time",
+           "if self.next_time is not None and self.next_time < t_end:\n"
+           "                target = t_end",
+           (f"{_IMPORT_TESTS}::test_a_time_event_inside_a_model_exchange_step_is_handled_at_its_time",),
+           "Model Exchange integrates past a time event to the end of the step"),
+    Mutant("fmi3-start-time", "nnpid_cosim/blocks/fmu/instance.py",
+           'self.call("fmi3EnterInitializationMode", t0, tol is not None, tol or 0.0, t0, False,',
+           'self.call("fmi3EnterInitializationMode", t0, tol is not None, tol or 0.0, 0.0, False,',
+           (f"{_IMPORT_TESTS}::test_an_fmi3_fmu_starts_at_the_diagrams_t0",),
+           "FMI 3 startTime 0 whatever the diagram's t0"),
+    Mutant("wilcoxon-zsplit", "analysis/statistics.py",
+           'stats.wilcoxon(d, zero_method="wilcox", alternative="two-sided")',
+           'stats.wilcoxon(d, zero_method="zsplit", alternative="two-sided")',
+           ("tests/test_statistics.py",), "tied pairs split between the signs, not dropped"),
+    Mutant("holm-family", "analysis/statistics.py",
+           'family: Sequence[str] = ("scenario", "metric"),',
+           'family: Sequence[str] = ("scenario",),',
+           ("tests/test_statistics.py",), "Holm over the whole scenario, not scenario x metric"),
+    Mutant("fisher-one-sided", "analysis/claims.py",
+           "p = float(stats.fisher_exact([[k, n - k], [kb, nb - kb]]).pvalue)",
+           'p = float(stats.fisher_exact([[k, n - k], [kb, nb - kb]], alternative="greater")'
+           ".pvalue)",
+           ("tests/test_claims.py",), "the stability claim's Fisher test one-sided"),
+    Mutant("diverged-is-stable", "analysis/claims.py",
+           'return not bool(row["diverged"]) and math.isfinite(value)',
+           "return math.isfinite(value)",
+           ("tests/test_claims.py",),
+           "a diverged run with a finite settling time counts as stable"),
+    Mutant("subsystem-watches", "nnpid_cosim/diagram/subsystem.py",
+           'checks.update({f"{name}.{k}": list(v) for k, v in iw.items()})', "checks.update({})",
+           ("tests/test_subsystem.py",), "a subsystem's inner watches are dropped when flattened"),
+    Mutant("ssp-feedthrough", "nnpid_cosim/diagram/ssp.py",
+           'settings.setdefault(comp.get("name"), {})[k] = v == "true"',
+           'settings.setdefault(comp.get("name"), {})[k] = v == "1"',
+           ("tests/test_ssp.py::"
+            "test_a_feedthrough_flag_is_kept_and_a_loop_through_it_refused_as_algebraic",),
+           "from_ssp reads direct_feedthrough=\"true\" as False"),
+    Mutant("to-toml-class-defaults", "nnpid_cosim/files/diagram_toml.py",
+           'which a file cannot say")\n        params[k] = default\n',
+           'which a file cannot say")\n', ("tests/test_diagram_toml.py",),
+           "a controller built from its class is written without its class defaults"),
+    Mutant("tune-resume-tasks", _TUNER, '"tasks": [t.name for t in tasks], "t_end": t_end,',
+           '"t_end": t_end,',
+           (f"{_TUNING_TESTS}::test_resuming_a_study_made_with_other_tasks_is_refused_naming_both_task_lists",),
+           "a study's tasks are not part of the settings a resume must match"),
+    Mutant("widen-past-limit", _TUNER, '"new": min(new, p.hard_high)})', '"new": new})',
+           (f"{_TUNING_TESTS}::test_a_bound_widened_past_its_hard_limit_is_clipped_at_the_limit",),
+           "a bound widened past its hard limit is not clipped"),
 )  # fmt: skip
 
 
@@ -287,10 +381,24 @@ def _is_stale(mutant: Mutant, root: Path) -> str | None:
     count = path.read_text(encoding="utf-8").count(mutant.old)
     if count != 1:
         return f"old text found {count} times in {mutant.file} (need exactly 1)"
-    missing = [t for t in mutant.tests if not (root / t).is_file()]
+    missing = [t for t in mutant.tests if not (root / _test_file(t)).is_file()]
     if missing:
         return f"test file(s) missing: {', '.join(missing)}"
+    absent = [t for t in mutant.tests if "::" in t and not _defines_test(root, t)]
+    if absent:
+        return f"test(s) not defined: {', '.join(absent)}"
     return None
+
+
+def _test_file(test: str) -> str:
+    """The file of a test entry: a path, or a pytest node id ``path::test_name``."""
+    return test.split("::", 1)[0]
+
+
+def _defines_test(root: Path, node: str) -> bool:
+    """Whether the node id's file defines its test function (parameters aside)."""
+    name = node.split("::", 1)[1].split("[", 1)[0]
+    return f"def {name}(" in (root / _test_file(node)).read_text(encoding="utf-8")
 
 
 def _summary(stdout: str) -> str:
@@ -345,7 +453,9 @@ def _check_imports_from_copy(pristine: Path) -> None:
 
 def _check_pristine_passes(pristine: Path, selected: list[Mutant], timeout: float) -> None:
     """Refuse to score if the tests fail without a mutant (every mutant would look killed)."""
-    files = sorted({t for m in selected for t in m.tests if (pristine / t).is_file()})
+    tests = {t for m in selected for t in m.tests if (pristine / _test_file(t)).is_file()}
+    # a node id whose whole file is also selected would run twice
+    files = sorted(t for t in tests if "::" not in t or _test_file(t) not in tests)
     env = dict(os.environ, PYTHONPATH=str(pristine), PYTHONDONTWRITEBYTECODE="1")
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-o",
            "addopts=", *files]  # fmt: skip
