@@ -1,10 +1,11 @@
 """FMUBlock on FMI 2.0 and 3.0 FMUs, Co-Simulation and Model Exchange, with events and types.
 
 The FMUs are built here (``tests/fmu_models``: C against fmpy's headers, gcc): ``Ball2``
-(FMI 2.0 ME: a bouncing ball, a tick timer, a step event, Integer/Boolean/String variables)
-and ``Tank3`` (FMI 3.0 ME + CS: an array state, array input and output, Int32/Int64/
-Float32/Boolean/String variables, a time and a state event), plus the project's
-``RobotArm4.fmu`` through its Model Exchange interface. Every result is checked against
+(FMI 2.0 ME: a bouncing ball, a tick timer, a step event, Integer/Boolean/String variables),
+``Tank3`` (FMI 3.0 ME + CS: an array state, array input and output, Int32/Int64/
+Float32/Boolean/String variables, a time and a state event), ``Stair3`` (FMI 3.0 ME + CS: a
+time-event counter) and ``Switch3`` (FMI 3.0 ME: a state that a time event stops), plus the
+project's ``RobotArm4.fmu`` through its Model Exchange interface. Every result is checked against
 fmpy's own ``simulate_fmu`` on the same FMU, and against closed forms where there are some.
 """
 
