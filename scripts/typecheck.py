@@ -6,10 +6,11 @@ mypy cannot follow through the editable install. This script lays the installed 
 out in a temporary folder of symbolic links (``nnpid_cosim/`` with the three folders in it)
 and runs ``mypy -p nnpid_cosim`` there, so every module is checked under its installed name.
 
-Each error is reduced to ``path: [code] message`` (no line number, so unrelated edits do not
-move it) and compared with ``scripts/mypy-baseline.txt``, the errors that were there when the
-check was added. A new error fails (exit 1) with the error printed; an error of the baseline
-that is gone is reported, and ``--update`` rewrites the baseline to the errors found.
+Each error is reduced to ``path: [code]`` (no line number, so unrelated edits do not move it,
+and no message, whose wording depends on how the third-party stubs resolve) and the counts are
+compared with ``scripts/mypy-baseline.txt``, the errors that were there when the check was
+added. More errors of a code in a file than the baseline holds fail (exit 1), with that
+file's messages printed; fewer are reported, and ``--update`` rewrites the baseline.
 
 Usage: ``python scripts/typecheck.py [--update]`` (in CI: ``.ci/run``).
 """
@@ -42,8 +43,8 @@ def _layout(tmp: Path) -> None:
         os.symlink(ROOT / name, package / name)
 
 
-def errors() -> collections.Counter[str]:
-    """The mypy errors of the package, as ``path: [code] message`` with their counts."""
+def errors() -> tuple[collections.Counter[str], list[str]]:
+    """The mypy errors of the package: ``path: [code]`` counts, and the full lines."""
     with tempfile.TemporaryDirectory(prefix="nnpid-typecheck-") as tmp:
         _layout(Path(tmp))
         command = [
@@ -55,20 +56,18 @@ def errors() -> collections.Counter[str]:
     if done.returncode not in (0, 1):
         sys.exit(f"mypy failed to run (exit {done.returncode}):\n{done.stdout}{done.stderr}")
     found: collections.Counter[str] = collections.Counter()
-    for line in done.stdout.splitlines():
+    lines = [line for line in done.stdout.splitlines() if ": error:" in line]
+    for line in lines:
         match = _ERROR.match(line)
-        if match:
-            found[f"{match['path']}: [{match['code']}] {match['message']}"] += 1
-        elif ": error:" in line:
-            found[line] += 1
-    return found
+        found[f"{match['path']}: [{match['code']}]" if match else line] += 1
+    return found, lines
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--update", action="store_true", help="rewrite the baseline")
     args = parser.parse_args(argv)
-    found = errors()
+    found, lines = errors()
     if args.update:
         BASELINE.write_text("".join(f"{e}\n" for e in sorted(found.elements())))
         print(f"typecheck: baseline written, {sum(found.values())} errors")
@@ -78,8 +77,12 @@ def main(argv: list[str] | None = None) -> int:
     gone = baseline - found
     for error in sorted(gone.elements()):
         print(f"fixed (run --update to drop it from the baseline): {error}")
-    for error in sorted(new.elements()):
-        print(f"new type error: {error}")
+    for key in sorted(new):
+        path = key.split(":", 1)[0]
+        print(f"new type error ({new[key]} more than the baseline): {key}")
+        for line in lines:
+            if line.startswith(path + ":") and f"[{key.rsplit('[', 1)[1]}" in line:
+                print(f"    {line}")
     print(
         f"typecheck: {sum(found.values())} errors, {sum(baseline.values())} in the baseline, "
         f"{sum(new.values())} new, {sum(gone.values())} fixed"
