@@ -47,6 +47,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "draw": ("nnpid_cosim.commands.draw", "draw a diagram file as SVG, PNG or PDF (Graphviz)"),
     "tune": ("nnpid_cosim.commands.tune", "tune a controller's settings (Optuna, equal budget)"),
+    "studio": ("nnpid_cosim.commands.studio", "edit, run and watch a diagram file in the browser"),
 }
 
 

@@ -63,8 +63,9 @@ __all__ = [
     "register_block",
 ]
 
-#: accepted top-level keys and keys of [run]
-TOP_LEVEL_KEYS = ("description", "connections", "run", "blocks")
+#: accepted top-level keys and keys of [run]; ``[layout]`` (the studio's block positions,
+#: ``name = [x, y]``) is accepted and ignored by the runners
+TOP_LEVEL_KEYS = ("description", "connections", "run", "blocks", "layout")
 RUN_KEYS = ("step", "t_end", "t0", "record", "mode")
 #: accepted values of ``[run] mode`` (:meth:`Diagram.run`'s modes)
 RUN_MODES = _RUN_MODES

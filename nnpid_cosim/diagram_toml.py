@@ -23,7 +23,7 @@ import json
 import math
 import re
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -195,6 +195,7 @@ def diagram_to_toml(
     description: str = "",
     registry: BlockRegistry | None = None,
     mode: str | None = None,
+    layout: Mapping[str, Sequence[float]] | None = None,
 ) -> str:
     """The diagram file text of ``diagram`` (see the module docstring).
 
@@ -212,6 +213,9 @@ def diagram_to_toml(
         Where block types are looked up (default :data:`default_registry`).
     mode : {"normal", "accelerated"}, optional
         ``[run] mode``; default: not written (the file runs in normal mode).
+    layout : mapping of str to (x, y), optional
+        ``[layout]``: the position of each block on the studio's canvas (pixels), written
+        last (``"sub.g"`` for a block inside a subsystem); the runners ignore it.
 
     Raises
     ------
@@ -243,4 +247,7 @@ def diagram_to_toml(
         _block_lines(name, name, block, registry, out, problems)
     if problems:
         raise DiagramSaveError("; ".join(problems))
+    if layout:
+        out += ["", "[layout]"]
+        out += [f"{_key(n)} = {_value([float(v) for v in xy])}" for n, xy in layout.items()]
     return "\n".join(out) + "\n"
