@@ -41,7 +41,7 @@
   let canvas = $state(null);
   let viewport = $state({ x: 0, y: 0, zoom: 1 });
   let flow = null; // fitView, toFlow (FlowHooks)
-  const fit = () => setTimeout(() => flow?.fitView({ padding: 0.15 }), 30);
+  const fit = () => setTimeout(() => flow?.fitView({ padding: 0.15, maxZoom: 1 }), 30);
 
   // test hooks and timings, read by tests and benchmarks
   const hooks = { result: null, document: null, layoutMs: null, openMs: null, scopeMs: null, doneAt: null, scopeAt: null };
@@ -137,7 +137,7 @@
     edges = lvl.connections.map(parseWire).filter(Boolean).map((w, i) => {
       const text = lvl.connections[i];
       return {
-        id: text, source: w.source, sourceHandle: w.sourcePort, target: w.target, targetHandle: w.targetPort,
+        id: text, type: 'smoothstep', source: w.source, sourceHandle: w.sourcePort, target: w.target, targetHandle: w.targetPort,
         class: bad.has(text) ? 'bad' : '', label: wireLabel(prefix + w.source, w.sourcePort),
       };
     });
@@ -436,7 +436,7 @@
       </select>
     </header>
     <div class="body">
-      <div class="left">
+      <div class="side-left">
         <Palette {palette} onadd={(t) => addBlock(t)} onhelp={() => {}} />
         {#if files.some((f) => f.kind === 'fmu')}
           <aside class="fmus"><h3>FMUs in the workspace</h3>
@@ -483,7 +483,7 @@
         </footer>
         {#if result}<Scope {result} title={status === 'running' ? 'scope (running)' : 'scope'} onplotted={plotted} />{/if}
       </div>
-      <div class="right">
+      <div class="side-right">
         {#if selected && selectedSpec()}
           {#key selected}
             <Params name={selected} spec={selectedSpec()} info={infoOf(selectedSpec())} problems={problemsOf(selected)}
