@@ -12,7 +12,7 @@
   import FlowHooks from './FlowHooks.svelte';
   import { get, post, run as startRun } from './api.js';
   import { createHistory } from './history.js';
-  import { layoutBlocks, NODE_WIDTH, nodeHeight } from './layout.js';
+  import { layoutBlocks, NODE_WIDTH, nodeHeight, warmUp } from './layout.js';
   import { clone, parseWire, levelOf, prefixOf, allNames, freshName, removeBlock, relativePath, folderOf } from './doc.js';
 
   const nodeTypes = { block: BlockNode };
@@ -50,7 +50,7 @@
   const baseFolder = () => folderOf(path);
 
   async function start() {
-    [session, palette] = await Promise.all([get('/api/session'), get('/api/palette')]);
+    [session, palette] = await Promise.all([get('/api/session'), get('/api/palette'), warmUp()]);
     await refreshFiles();
     if (session.file) await open(session.file);
     else newDocument();

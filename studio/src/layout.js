@@ -20,6 +20,8 @@ export async function layoutBlocks(blocks, wires) {
       'elk.spacing.nodeNode': '40',
       'elk.layered.spacing.nodeNodeBetweenLayers': '70',
       'elk.portConstraints': 'FIXED_ORDER',
+      'elk.edgeRouting': 'POLYLINE', // the canvas draws its own wires: the cheapest routing
+      'elk.layered.thoroughness': '1', // one pass of crossing minimisation: block diagrams are sparse
     },
     children: blocks.map((b) => ({
       id: b.id,
@@ -43,4 +45,14 @@ export async function layoutBlocks(blocks, wires) {
   const positions = {};
   for (const c of laid.children) positions[c.id] = [Math.round(c.x * 10) / 10, Math.round(c.y * 10) / 10];
   return positions;
+}
+
+// ELK is compiled Java (GWT): its first layout pays for the engine's warm-up. The page lays
+// out a three-block chain while it loads, so that opening a diagram does not.
+export function warmUp() {
+  const ports = { inputs: [{ name: 'u' }], outputs: [{ name: 'y' }] };
+  return layoutBlocks(['a', 'b', 'c'].map((id) => ({ id, ports })), [
+    { source: 'a', sourcePort: 'y', target: 'b', targetPort: 'u' },
+    { source: 'b', sourcePort: 'y', target: 'c', targetPort: 'u' },
+  ]);
 }
