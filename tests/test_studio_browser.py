@@ -23,8 +23,8 @@ import pytest
 
 from nnpid_cosim.blocks import Gain
 from nnpid_cosim.diagram import DiagramError
-from nnpid_cosim.diagram_file import load_diagram
-from nnpid_cosim.diagram_toml import diagram_to_toml
+from nnpid_cosim.files.diagram_file import load_diagram
+from nnpid_cosim.files.diagram_toml import diagram_to_toml
 
 if sys.version_info >= (3, 11):
     import tomllib

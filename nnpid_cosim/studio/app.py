@@ -162,7 +162,7 @@ class _Routes:
         return JSONResponse(await asyncio.to_thread(palette))
 
     async def controller(self, request: Request) -> Response:
-        from ..block_registry import default_registry
+        from ..files.block_registry import default_registry
 
         try:
             name = _query(request, "name")

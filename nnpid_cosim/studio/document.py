@@ -29,10 +29,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..block_registry import default_registry
+from ..files.block_registry import default_registry
 from ..diagram import DiagramError
-from ..diagram_file import DiagramFile, DiagramFileError, loads_diagram
-from ..diagram_toml import _value
+from ..files.diagram_file import DiagramFile, DiagramFileError, loads_diagram
+from ..files.diagram_toml import _value
 from .workspace import Workspace, WorkspaceError
 
 if sys.version_info >= (3, 11):

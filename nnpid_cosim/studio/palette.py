@@ -21,8 +21,8 @@ import re
 from collections.abc import Callable
 from typing import Any
 
-from ..block_registry import BlockRegistry, default_registry
-from ..diagram_toml import _Unwritable, _value
+from ..files.block_registry import BlockRegistry, default_registry
+from ..files.diagram_toml import _Unwritable, _value
 
 __all__ = ["block_parameters", "palette"]
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..diagram import DiagramError, SimulationError, SimulationResult
 from ..diagram.run import _Run
-from ..diagram_file import RUN_MODES, DiagramFile
+from ..files.diagram_file import RUN_MODES, DiagramFile
 
 __all__ = ["CANCELLED", "StudioRun", "failure_data", "result_data"]
 

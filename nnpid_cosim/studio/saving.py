@@ -13,7 +13,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from ..diagram_toml import DiagramSaveError, diagram_to_toml
+from ..files.diagram_toml import DiagramSaveError, diagram_to_toml
 from .document import DocumentError, check_document, ordered_layout
 from .workspace import Workspace
 
