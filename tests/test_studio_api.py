@@ -13,9 +13,9 @@ import pytest
 from starlette.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
-from nnpid_cosim.files.block_registry import default_registry
 from nnpid_cosim.blocks import Gain, Step, UnitDelay
 from nnpid_cosim.diagram import Diagram, DiagramError
+from nnpid_cosim.files.block_registry import default_registry
 from nnpid_cosim.files.diagram_file import load_diagram
 from nnpid_cosim.files.diagram_toml import diagram_to_toml
 from nnpid_cosim.studio.app import create_app

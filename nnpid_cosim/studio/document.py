@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..files.block_registry import default_registry
 from ..diagram import DiagramError
+from ..files.block_registry import default_registry
 from ..files.diagram_file import DiagramFile, DiagramFileError, loads_diagram
 from ..files.diagram_toml import _value
 from .workspace import Workspace, WorkspaceError
