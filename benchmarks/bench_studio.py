@@ -56,8 +56,10 @@ def start_server(workspace: Path, initial: str | None = None):
 
     from nnpid_cosim.studio.app import create_app
 
-    config = uvicorn.Config(create_app(workspace, TOKEN, initial), host="127.0.0.1", port=0,
-                            log_level="warning")  # fmt: skip
+    app = create_app(workspace, TOKEN, initial)
+    config = uvicorn.Config(
+        app, host="127.0.0.1", port=0, log_level="warning", ws="websockets-sansio"
+    )
     server = uvicorn.Server(config)
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()

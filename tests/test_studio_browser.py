@@ -69,7 +69,11 @@ def studio(tmp_path):
     shutil.copy(EXAMPLE, workspace / "examples" / "arm_pid.toml")
     port = _free_port()
     app = create_app(workspace, TOKEN, "examples/arm_pid.toml")
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
+    server = uvicorn.Server(
+        uvicorn.Config(
+            app, host="127.0.0.1", port=port, log_level="warning", ws="websockets-sansio"
+        )
+    )
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     deadline = time.monotonic() + 30

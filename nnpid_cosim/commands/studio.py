@@ -5,12 +5,13 @@
 token every start; every request without it is refused) and opens the browser there. The
 studio reads and writes files only inside the workspace (default: the current folder); a
 diagram drawn in it is saved as the diagram file that ``simulate``, ``sweep`` and
-``build-fmu`` read. Ctrl-C stops the server. See docs/studio.md.
+``build-fmu`` read. Ctrl-C stops the server (exit status 0). See docs/studio.md.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from . import UsageError
@@ -58,4 +59,7 @@ def run(args: argparse.Namespace) -> int:
         serve(workspace.root, port=args.port, initial=initial, open_browser=not args.no_browser)
     except OSError as exc:
         raise UsageError(str(exc)) from None
+    except KeyboardInterrupt:  # uvicorn has shut down, then passes Ctrl-C on: the normal end
+        pass
+    print("nnpid-cosim studio: stopped", file=sys.stderr)
     return 0

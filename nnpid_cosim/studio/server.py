@@ -79,7 +79,7 @@ def serve(
     url = studio_url(sock.getsockname()[1], token)
     stream = sys.stdout if out is None else out
     print(url, file=stream, flush=True)
-    config = uvicorn.Config(app, log_level="warning", lifespan="on", ws="websockets")
+    config = uvicorn.Config(app, log_level="warning", lifespan="on", ws="websockets-sansio")
     server = uvicorn.Server(config)
     if open_browser:
         threading.Timer(0.5, webbrowser.open, args=(url,)).start()
