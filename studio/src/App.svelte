@@ -404,7 +404,7 @@
   start().catch((e) => (refusal = e.message));
 </script>
 
-<svelte:window onkeydown={keydown} />
+<svelte:window onkeydown={keydown} onhashchange={() => (page = location.hash.startsWith('#results=') ? decodeURIComponent(location.hash.slice(9)) : '')} />
 
 {#if page}
   <Results folder={page} onclose={() => showResults('')} />
