@@ -379,3 +379,37 @@ def test_the_json_of_a_run_is_exact():
     """Floats go through JSON as their repr: the page reads the very numbers."""
     values = [0.1 + 0.2, 1 / 3, np.pi * 1e-300]
     assert json.loads(json.dumps(values)) == values
+
+
+# -- the results page ----------------------------------------------------------------------
+
+
+def test_the_results_folder_and_a_trace_on_demand(client, workspace):
+    from nnpid_cosim.traces import read_trace, write_trace
+
+    out = workspace / "results"
+    (out / "traces").mkdir(parents=True)
+    (out / "report.md").write_text("# Report\n", encoding="utf-8")
+    (out / "table1.md").write_text("| a |\n|---|\n| 1 |\n", encoding="utf-8")
+    (out / "max-load_angles.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    t = np.arange(4) * 1e-3
+    trace = np.column_stack([t, *(np.full((4, 4), v) for v in (0.1, 0.2)), np.ones((4, 4))])
+    write_trace(out / "traces" / "no-load_pid_seed100.csv", trace)
+    body = client.get("/api/results", params={"path": "results"}).json()
+    assert body == {
+        "path": "results",
+        "texts": {"report.md": "# Report\n", "table1.md": "| a |\n|---|\n| 1 |\n",
+                  "claims.md": None},
+        "figures": ["results/max-load_angles.png"],
+        "traces": ["results/traces/no-load_pid_seed100.csv"],
+    }  # fmt: skip
+    figure = client.get("/api/file", params={"path": body["figures"][0]})
+    assert figure.headers["content-type"] == "image/png"
+    assert figure.content == b"\x89PNG\r\n\x1a\n"
+    data = client.get("/api/trace", params={"path": body["traces"][0]}).json()
+    expected = read_trace(out / "traces" / "no-load_pid_seed100.csv")
+    np.testing.assert_array_equal(data["time"], expected["t"])
+    for signal in data["signals"]:
+        np.testing.assert_array_equal(np.array(signal["values"]).T, expected[signal["name"]])
+    assert [(s["name"], s["unit"]) for s in data["signals"]] == [("r", "rad"), ("q", "rad"),
+                                                                ("u", "V")]  # fmt: skip

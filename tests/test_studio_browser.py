@@ -32,6 +32,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))  # fmu_models: the test FMUs
 EXAMPLE = REPO / "examples" / "arm_pid.toml"
 TOKEN = "browser-test-token-0123456789abcdef"
 
@@ -196,3 +197,90 @@ def test_open_refuse_run_compare_save(studio, page, tmp_path):
     page.get_by_test_id("save").click()
     page.wait_for_function("() => document.querySelector('.message').innerText.startsWith('saved')")
     assert file.read_bytes() == saved
+
+
+SUBSYSTEM = """description = "a step through a subsystem of two gains"
+connections = ["ref.y -> s.u", "s.y -> d.u"]
+[run]
+step = 0.01
+t_end = 1.0
+[blocks.ref]
+type = "Step"
+time = 0.5
+[blocks.s]
+type = "Subsystem"
+inputs = { u = "g.u" }
+outputs = { y = "h.y" }
+connections = ["g.y -> h.u"]
+[blocks.s.blocks.g]
+type = "Gain"
+k = 2.0
+[blocks.s.blocks.h]
+type = "Gain"
+k = 3.0
+[blocks.d]
+type = "UnitDelay"
+"""
+
+
+def _keys(page) -> list[str]:
+    return page.evaluate("() => Object.keys(window.studio.document.blocks)")
+
+
+def test_subsystems_fmus_undo_and_the_results_page(studio, page, tmp_path):
+    from fmu_models import BALL2, build_fmu
+
+    from nnpid_cosim.blocks.fmu import FMUBlock
+    from nnpid_cosim.traces import write_trace
+
+    workspace, url = studio
+    (workspace / "sub.toml").write_text(SUBSYSTEM, encoding="utf-8")
+    fmu = build_fmu(BALL2, workspace / "fmus")
+    out = workspace / "out"
+    (out / "traces").mkdir(parents=True)
+    (out / "table1.md").write_text("| joint | Ts (s) |\n|---|---|\n| 2 | 0.705 |\n")
+    trace = np.column_stack([np.arange(3) * 1e-3, np.zeros((3, 8)), np.ones((3, 4))])
+    write_trace(out / "traces" / "no-load_pid_seed100.csv", trace)
+    page.goto(url)
+    page.get_by_test_id("block-arm").wait_for(timeout=60_000)
+    page.get_by_test_id("open").select_option("sub.toml")
+    page.get_by_test_id("block-s").wait_for()
+    # a subsystem opens onto its inner blocks and closes again
+    page.get_by_test_id("open-s").click()
+    page.get_by_test_id("block-s.g").wait_for()
+    assert page.get_by_test_id("block-s.h").count() == 1
+    assert page.get_by_test_id("block-ref").count() == 0
+    page.get_by_test_id("close-subsystem").click()
+    page.get_by_test_id("block-ref").wait_for()
+    # an FMU of the workspace becomes an FMUBlock with the ports of its model description
+    page.get_by_test_id(f"fmu-{fmu.relative_to(workspace).as_posix()}").click()
+    page.wait_for_function("() => window.studio.document.blocks.fmublock1?.params?.path")
+    ports = {p for p in FMUBlock(fmu).input_ports} | {p for p in FMUBlock(fmu).output_ports}
+    for port in ports:
+        page.get_by_test_id(f"port-fmublock1.{port}").wait_for()
+    # undo and redo
+    page.get_by_test_id("undo").click()
+    page.wait_for_function("() => !window.studio.document.blocks.fmublock1?.params?.path")
+    page.get_by_test_id("undo").click()
+    page.wait_for_function("() => !('fmublock1' in window.studio.document.blocks)")
+    assert _keys(page) == ["ref", "s", "d"]
+    page.get_by_test_id("redo").click()
+    page.wait_for_function("() => 'fmublock1' in window.studio.document.blocks")
+    page.get_by_test_id("undo").click()
+    page.wait_for_function("() => !('fmublock1' in window.studio.document.blocks)")
+    # the run of the subsystem diagram equals the file's
+    page.get_by_test_id("run").click()
+    page.wait_for_function("() => window.studio.result !== null", timeout=120_000)
+    assert page.get_by_test_id("status").inner_text() == "done"
+    d_y = page.evaluate("() => window.studio.result.signals.find(s => s.name === 'd.y').values[0]")
+    np.testing.assert_array_equal(d_y, load_diagram(workspace / "sub.toml").run()["d.y"].ravel())
+    # the results page: Table 1 rendered, a trace plotted on demand
+    page.get_by_test_id("results-open").select_option("out")
+    page.get_by_test_id("results-table1.md").wait_for()
+    assert "0.705" in page.get_by_test_id("results-table1.md").inner_text()
+    page.get_by_role("button", name="plot").click()
+    page.get_by_test_id("scope").wait_for()
+    assert (
+        page.get_by_test_id("scope").inner_text()
+        == "r[1], r[2], r[3], r[4], q[1], q[2], q[3], q[4]"
+    )
