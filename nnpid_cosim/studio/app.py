@@ -48,7 +48,7 @@ from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from .document import check_document, document_from_toml
-from .palette import block_parameters, palette
+from .palette import controller_parameters, palette
 from .results import results_folder, trace_data
 from .runner import StudioRun, failure_data, result_data
 from .saving import EXPORT_FORMATS, export_document, save_document
@@ -166,11 +166,10 @@ class _Routes:
 
         try:
             name = _query(request, "name")
-            factory, _ = default_registry.get("Controller")
-            signed = default_registry.signature_for("Controller", {"name": name})
+            parameters = controller_parameters(default_registry, name)
         except (ValueError, KeyError) as exc:
             return _error(ValueError(str(exc).strip("'\"")))
-        return JSONResponse({"name": name, "parameters": block_parameters(factory, signed)})
+        return JSONResponse({"name": name, "parameters": parameters})
 
     async def files(self, request: Request) -> Response:
         return JSONResponse({"files": await asyncio.to_thread(self.ws.listing)})

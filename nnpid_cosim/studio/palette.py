@@ -24,7 +24,7 @@ from typing import Any
 from ..files.block_registry import BlockRegistry, default_registry
 from ..files.diagram_toml import _Unwritable, _value
 
-__all__ = ["block_parameters", "palette"]
+__all__ = ["block_parameters", "controller_parameters", "palette"]
 
 _UNITS = (
     "s", "ms", "rad", "deg", "rad/s", "rad/s^2", "V", "A", "N m", "kg", "kg m^2", "m", "Hz",
@@ -88,7 +88,9 @@ def _documented_class(factory: Callable[..., Any]) -> Any:
 
 
 def block_parameters(
-    factory: Callable[..., Any], signed: Callable[..., Any] | None = None
+    factory: Callable[..., Any],
+    signed: Callable[..., Any] | None = None,
+    documented: tuple[Any, ...] = (),
 ) -> list[dict[str, Any]]:
     """The parameters of a block factory, for the parameter form.
 
@@ -99,6 +101,8 @@ def block_parameters(
     signed : callable, optional
         A stand-in whose signature lists the accepted keys (``Controller``'s settings);
         default: ``factory``'s own signature.
+    documented : tuple
+        More objects whose numpydoc ``Parameters`` describe them (a controller's class).
 
     Returns
     -------
@@ -111,7 +115,7 @@ def block_parameters(
     except (TypeError, ValueError):
         return []
     texts: dict[str, tuple[str, str]] = {}
-    for source in (factory, _documented_class(factory), *_controller_classes(signed)):
+    for source in (*documented, factory, _documented_class(factory)):
         doc = inspect.getdoc(source) or ""
         for name, text in _parameter_text(_sections(doc).get("Parameters", "")).items():
             texts.setdefault(name, text)
@@ -138,13 +142,20 @@ def block_parameters(
     return params
 
 
-def _controller_classes(signed: Callable[..., Any] | None) -> list[type]:
-    """The controller classes whose docstrings describe a Controller's settings."""
-    if signed is None:
-        return []
+def controller_parameters(registry: BlockRegistry, name: str) -> list[dict[str, Any]]:
+    """The parameters of ``type = "Controller"`` with ``name = name``: ``name``, ``seed`` and
+    the settings of that controller, described by its class's docstring.
+
+    Raises
+    ------
+    ValueError, KeyError
+        ``name`` is not a registered controller (the message lists them).
+    """
     from ..controllers import CONTROLLERS
 
-    return list(dict.fromkeys(cls for cls, _ in CONTROLLERS.values()))
+    factory, _ = registry.get("Controller")
+    signed = registry.signature_for("Controller", {"name": name})
+    return block_parameters(factory, signed, (CONTROLLERS[name][0],))
 
 
 def _help(factory: Callable[..., Any]) -> dict[str, str]:
@@ -200,13 +211,14 @@ def palette(registry: BlockRegistry | None = None) -> dict[str, Any]:
                                               "types": []})["types"].append(name)  # fmt: skip
             continue
         key, label = _group(factory)
-        signed = None
         if name == "Controller":
-            signed = registry.signature_for(name, {"name": "pid"})
+            parameters = controller_parameters(registry, "pid")
+        else:
+            parameters = block_parameters(factory)
         types[name] = {
             "group": key,
             "help": _help(factory),
-            "parameters": block_parameters(factory, signed),
+            "parameters": parameters,
             "error": "",
         }
         groups.setdefault(key, {"key": key, "label": label, "types": []})["types"].append(name)
