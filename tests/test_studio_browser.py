@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from nnpid_cosim.blocks import Gain
-from nnpid_cosim.diagram import DiagramError
+from nnpid_cosim.diagram import DiagramError, SimulationError
 from nnpid_cosim.files.diagram_file import load_diagram
 from nnpid_cosim.files.diagram_toml import diagram_to_toml
 
@@ -223,6 +223,24 @@ type = "UnitDelay"
 """
 
 
+NAN_DIAGRAM = """connections = ["z.y -> c.u", "c.y -> g.u"]
+[run]
+step = 0.1
+t_end = 1.0
+[blocks.z]
+type = "Constant"
+[blocks.c]
+type = "LinearPlant"
+A = [[1.0e200]]
+B = [[0.0]]
+C = [[1.0]]
+dt = 0.1
+x0 = [1.0]
+[blocks.g]
+type = "Gain"
+"""
+
+
 def _keys(page) -> list[str]:
     return page.evaluate("() => Object.keys(window.studio.document.blocks)")
 
@@ -235,6 +253,7 @@ def test_subsystems_fmus_undo_and_the_results_page(studio, page, tmp_path):
 
     workspace, url = studio
     (workspace / "sub.toml").write_text(SUBSYSTEM, encoding="utf-8")
+    (workspace / "nan.toml").write_text(NAN_DIAGRAM, encoding="utf-8")
     fmu = build_fmu(BALL2, workspace / "fmus")
     out = workspace / "out"
     (out / "traces").mkdir(parents=True)
@@ -274,6 +293,18 @@ def test_subsystems_fmus_undo_and_the_results_page(studio, page, tmp_path):
     assert page.get_by_test_id("status").inner_text() == "done"
     d_y = page.evaluate("() => window.studio.result.signals.find(s => s.name === 'd.y').values[0]")
     np.testing.assert_array_equal(d_y, load_diagram(workspace / "sub.toml").run()["d.y"].ravel())
+    # a run that fails part-way: the error on its block, the partial traces in the scope
+    page.get_by_test_id("open").select_option("nan.toml")
+    page.get_by_test_id("block-g").wait_for()
+    page.get_by_test_id("run").click()
+    page.wait_for_function("() => window.studio.result !== null", timeout=120_000)
+    with pytest.raises(SimulationError) as failed:
+        load_diagram(workspace / "nan.toml").run()
+    assert page.get_by_test_id("status").inner_text() == f"failed: {failed.value}"
+    assert page.get_by_test_id(f"failure-{failed.value.block}").inner_text() == str(failed.value)
+    kept = page.evaluate("() => window.studio.result.time.length")
+    assert kept == len(failed.value.result.time) > 0
+    assert "c.y" in page.get_by_test_id("scope").inner_text()
     # the results page: Table 1 rendered, a trace plotted on demand
     page.get_by_test_id("results-open").select_option("out")
     page.get_by_test_id("results-table1.md").wait_for()

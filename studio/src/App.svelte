@@ -338,7 +338,7 @@
 
   async function run() {
     if (running) { running.stop(); return; }
-    status = 'running'; runFailure = null; result = null; rebuild();
+    status = 'running'; runFailure = null; result = null; hooks.result = null; hooks.doneAt = null; hooks.scopeAt = null; rebuild();
     const live = { time: [], signals: {} };
     let lastDraw = 0;
     running = startRun({ document: doc, path: path || null, mode }, (m) => {
@@ -412,7 +412,7 @@
   <div class="studio">
     <header class="toolbar">
       <strong>nnpid-cosim studio</strong>
-      <select aria-label="open" data-testid="open" onchange={(e) => e.target.value && open(e.target.value)}>
+      <select aria-label="open" data-testid="open" onfocus={refreshFiles} onchange={(e) => e.target.value && open(e.target.value)}>
         <option value="">open…</option>
         {#each files.filter((f) => f.kind === 'diagram') as f (f.path)}<option value={f.path} selected={f.path === path}>{f.path}</option>{/each}
       </select>
@@ -430,7 +430,7 @@
       <span class="status" data-testid="status" class:failed={status.startsWith('failed')}>{status}</span>
       <button onclick={() => exportAs('svg')} data-testid="export-svg">SVG</button>
       <button onclick={() => exportAs('ssp')} data-testid="export-ssp">SSP</button>
-      <select aria-label="results" data-testid="results-open" onchange={(e) => e.target.value && showResults(e.target.value)}>
+      <select aria-label="results" data-testid="results-open" onfocus={refreshFiles} onchange={(e) => e.target.value && showResults(e.target.value)}>
         <option value="">results…</option>
         {#each files.filter((f) => f.kind === 'results') as f (f.path)}<option value={f.path}>{f.path}</option>{/each}
       </select>
