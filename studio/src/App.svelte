@@ -10,6 +10,7 @@
   import Scope from './Scope.svelte';
   import Results from './Results.svelte';
   import FlowHooks from './FlowHooks.svelte';
+  import { canvasOf } from './canvas.js';
   import { get, post, run as startRun } from './api.js';
   import { createHistory } from './history.js';
   import { layoutBlocks, NODE_WIDTH, nodeHeight, warmUp } from './layout.js';
@@ -115,36 +116,12 @@
   function rebuild() {
     if (!doc) return;
     hooks.document = doc;
-    const lvl = levelOf(clone(doc), level);
-    const prefix = prefixOf(level);
-    let x = 40;
-    nodes = Object.entries(lvl.blocks).map(([name, spec]) => {
-      const full = prefix + name;
-      const at = doc.layout?.[full] || [(x += NODE_WIDTH + 60), 60];
-      const info = palette?.types?.[spec.type];
-      return {
-        id: name, type: 'block', position: { x: at[0], y: at[1] }, selected: selected === full,
-        data: {
-          name, full, type: spec.type, ports: ports[full], summary: info?.help?.summary,
-          controller: spec.params?.name ? spec.params.name.replaceAll('"', '') : '',
-          problems: problemsOf(full),
-          failed: runFailure?.block === full ? runFailure.message : '',
-          onopen: (n) => { level = [...level, n]; selected = null; ensureLayout().then(() => { rebuild(); fit(); }); },
-        },
-      };
-    });
-    const bad = new Set(problems.map((p) => p.wire).filter(Boolean));
-    edges = lvl.connections.map(parseWire).filter(Boolean).map((w, i) => {
-      const text = lvl.connections[i];
-      return {
-        id: text, type: 'smoothstep', source: w.source, sourceHandle: w.sourcePort, target: w.target, targetHandle: w.targetPort,
-        class: bad.has(text) ? 'bad' : '', label: wireLabel(prefix + w.source, w.sourcePort),
-      };
-    });
+    ({ nodes, edges } = canvasOf({ doc, level, ports, problems, palette, selected, runFailure, onopen: openSubsystem }));
   }
-  function wireLabel(block, port) {
-    const p = ports[block]?.outputs?.find((q) => q.name === port);
-    return p ? `[${p.width}] ${p.unit || '1'}` : '';
+  function openSubsystem(name) {
+    level = [...level, name];
+    selected = null;
+    ensureLayout().then(() => { rebuild(); fit(); });
   }
 
   async function check(next) {
