@@ -93,10 +93,18 @@ def test_unknown_top_level_and_run_keys_list_the_accepted_keys():
     msg = error_of("title = 'x'\n" + MINIMAL)
     assert msg == (
         "d.toml:1: unknown key 'title' in the top level; accepted: description, connections, "
-        "run, blocks"
+        "run, blocks, layout"
     )
     msg = error_of(MINIMAL.replace("step = 0.01", "dt = 0.01"))
     assert msg == "d.toml:4: unknown key 'dt' in [run]; accepted: step, t_end, t0, record, mode"
+
+
+def test_the_layout_table_is_ignored_by_the_loader():
+    """``[layout]`` holds the studio's block positions; loading and running ignore it."""
+    plain = loads_diagram(MINIMAL)
+    laid_out = loads_diagram(MINIMAL + '\n[layout]\ng = [10.0, 20.0]\n"sub.x" = "anything"\n')
+    assert list(laid_out.diagram.blocks) == list(plain.diagram.blocks)
+    np.testing.assert_array_equal(laid_out.run()["g.y"], plain.run()["g.y"])
 
 
 def test_missing_things_are_named():
