@@ -413,3 +413,14 @@ def test_the_results_folder_and_a_trace_on_demand(client, workspace):
         np.testing.assert_array_equal(np.array(signal["values"]).T, expected[signal["name"]])
     assert [(s["name"], s["unit"]) for s in data["signals"]] == [("r", "rad"), ("q", "rad"),
                                                                 ("u", "V")]  # fmt: skip
+
+
+def test_export_svg_is_the_drawing_of_the_file(client, workspace):
+    done = client.post(
+        "/api/export", json={"document": _doc(client), "path": "small.svg", "format": "svg"}
+    ).json()
+    assert done["path"] == "small.svg"
+    loaded = load_diagram(workspace / "small.toml")
+    expected = loaded.diagram.draw(workspace / "expected.svg", title=loaded.description)
+    assert (workspace / "small.svg").read_bytes() == expected.read_bytes()
+    assert b"<svg" in expected.read_bytes()
