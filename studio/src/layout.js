@@ -12,6 +12,10 @@ export function nodeHeight(ports) {
 
 // blocks: [{id, ports: {inputs: [{name}], outputs: [...]}}]; wires: [{source, sourcePort, target, targetPort}]
 export async function layoutBlocks(blocks, wires) {
+  // a large diagram trades straight wires (Brandes-Koepf placement) for a faster placement
+  const large = blocks.length > 30
+    ? { 'elk.layered.nodePlacement.strategy': 'SIMPLE', 'elk.layered.compaction.postCompaction.strategy': 'NONE' }
+    : {};
   const graph = {
     id: 'root',
     layoutOptions: {
@@ -22,6 +26,7 @@ export async function layoutBlocks(blocks, wires) {
       'elk.portConstraints': 'FIXED_ORDER',
       'elk.edgeRouting': 'POLYLINE', // the canvas draws its own wires: the cheapest routing
       'elk.layered.thoroughness': '1', // one pass of crossing minimisation: block diagrams are sparse
+      ...large,
     },
     children: blocks.map((b) => ({
       id: b.id,
