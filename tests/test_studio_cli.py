@@ -54,12 +54,24 @@ def test_the_studio_prints_its_address_serves_it_and_stops_on_ctrl_c(tmp_path):
     finally:
         if process.poll() is None:
             process.kill()
-    second, line2 = _start([], tmp_path)
-    try:
-        assert URL.match(line2).group(2) != token  # a new token every start
-    finally:
-        second.send_signal(signal.SIGINT)
-        second.wait(timeout=30)
+
+
+def test_every_start_has_a_new_token(tmp_path, monkeypatch):
+    """serve() draws the token at each start (the server itself is not run here)."""
+    import io
+
+    import uvicorn
+
+    from nnpid_cosim.studio.server import serve
+
+    monkeypatch.setattr(uvicorn.Server, "run", lambda self, sockets=None: sockets[0].close())
+    lines = []
+    for _ in range(2):
+        out = io.StringIO()
+        serve(tmp_path, open_browser=False, out=out)
+        lines.append(out.getvalue().strip())
+    tokens = [URL.match(line).group(2) for line in lines]
+    assert tokens[0] != tokens[1]
 
 
 def test_a_file_outside_the_workspace_is_a_usage_error(tmp_path, capsys):
@@ -91,3 +103,41 @@ def test_the_server_listens_on_loopback_only():
             _bound_socket(sock.getsockname()[1])
     finally:
         sock.close()
+
+
+LONG_RUN = """connections = ["ref.y -> g.u", "g.y -> d.u"]
+[run]
+step = 0.001
+t_end = 3000.0
+[blocks.ref]
+type = "Step"
+[blocks.g]
+type = "Gain"
+[blocks.d]
+type = "UnitDelay"
+"""
+
+
+def test_ctrl_c_during_a_run_stops_it_cleanly(tmp_path):
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    from nnpid_cosim.studio.document import document_from_toml
+
+    (tmp_path / "long.toml").write_text(LONG_RUN)
+    process, line = _start(["long.toml"], tmp_path)
+    try:
+        port, token = URL.match(line).groups()
+        with connect(f"ws://127.0.0.1:{port}/ws/run?token={token}") as socket:
+            socket.send(json.dumps({"document": document_from_toml(LONG_RUN)}))
+            while not json.loads(socket.recv(timeout=60)).get("rows"):
+                pass  # until the run is under way
+            process.send_signal(signal.SIGINT)
+            with pytest.raises(ConnectionClosed):  # the server closes the socket as it stops
+                while True:
+                    socket.recv(timeout=60)
+        assert process.wait(timeout=60) == 0
+        assert process.stderr.read().strip() == "nnpid-cosim studio: stopped"
+    finally:
+        if process.poll() is None:
+            process.kill()

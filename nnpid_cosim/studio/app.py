@@ -280,6 +280,8 @@ async def run_over_socket(socket: WebSocket, request: Any, ws: Workspace, base) 
         return
     socket.app.state.runs.add(studio_run)
     worker = asyncio.ensure_future(asyncio.to_thread(studio_run.execute))
+    # a run stopped because the page went away ends with its failure unread: mark it read
+    worker.add_done_callback(lambda done: done.cancelled() or done.exception())
     listener = asyncio.ensure_future(socket.receive_text())
     try:
         while not worker.done():
