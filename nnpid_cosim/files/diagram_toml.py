@@ -24,7 +24,7 @@ import math
 import os
 import re
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -236,6 +236,7 @@ def diagram_to_toml(
     registry: BlockRegistry | None = None,
     mode: str | None = None,
     base: str | Path | None = None,
+    layout: Mapping[str, Sequence[float]] | None = None,
 ) -> str:
     """The diagram file text of ``diagram`` (see the module docstring).
 
@@ -256,6 +257,9 @@ def diagram_to_toml(
     base : path-like, optional
         The folder the file will be saved in: file paths (an FMU's) are written relative to
         it, as the loader reads them. Default None: written as given.
+    layout : mapping of str to (x, y), optional
+        ``[layout]``: the position of each block on the studio's canvas (pixels), written
+        last (``"sub.g"`` for a block inside a subsystem); the runners ignore it.
 
     Raises
     ------
@@ -290,4 +294,7 @@ def diagram_to_toml(
         _block_lines(name, name, block, registry, out, problems, base, _unwatched(diagram, name))
     if problems:
         raise DiagramSaveError("; ".join(problems))
+    if layout:
+        out += ["", "[layout]"]
+        out += [f"{_key(n)} = {_value([float(v) for v in xy])}" for n, xy in layout.items()]
     return "\n".join(out) + "\n"
