@@ -210,7 +210,7 @@ def test_export_of_a_diagram_ssp_cannot_hold_says_why(client):
          "block 'g': parameter 'k' = '2.0\\nx = 1' must be one value", {"block": "g",
                                                                           "param": "k"}),
         (lambda d: d["blocks"]["g"]["params"].update(k='"two"'),
-         "block 'g' (Gain): ValueError: could not convert string to float: 'two'",
+         "block 'g' (Gain): parameter 'k' must be a list or a number, got 'two'",
          {"block": "g"}),
         (lambda d: d["blocks"].update({"1x": {"type": "Gain"}}),
          "block name '1x' must start with a letter or _", {"block": "1x"}),

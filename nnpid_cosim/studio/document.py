@@ -29,6 +29,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from nnpid_cosim.errors import NnpidCosimError
+
 from ..diagram import DiagramError
 from ..files.block_registry import default_registry
 from ..files.diagram_file import DiagramFile, DiagramFileError, loads_diagram
@@ -59,7 +61,7 @@ _SOURCE = "<studio>"
 _PREFIX = re.compile(rf"^{re.escape(_SOURCE)}(?::\d+)?: ")
 
 
-class DocumentError(ValueError):
+class DocumentError(NnpidCosimError, ValueError):
     """The document sent by the page is malformed; ``block`` and ``param`` name the place."""
 
     def __init__(self, message: str, *, block: str | None = None, param: str | None = None):

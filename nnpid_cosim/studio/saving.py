@@ -13,6 +13,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from nnpid_cosim.errors import NnpidCosimError
+
 from ..files.diagram_toml import DiagramSaveError, diagram_to_toml
 from .document import DocumentError, check_document, ordered_layout
 from .workspace import Workspace
@@ -23,7 +25,7 @@ __all__ = ["EXPORT_FORMATS", "SaveError", "export_document", "save_document", "s
 EXPORT_FORMATS = {"svg": ".svg", "ssp": ".ssp"}
 
 
-class SaveError(ValueError):
+class SaveError(NnpidCosimError, ValueError):
     """The document cannot be saved or exported; the message says why."""
 
 

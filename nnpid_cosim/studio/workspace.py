@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from nnpid_cosim.errors import NnpidCosimError
+
 __all__ = ["OutsideWorkspaceError", "Workspace", "WorkspaceError"]
 
 #: file suffixes the listing shows, by kind
@@ -19,7 +21,7 @@ _KINDS = {".toml": "diagram", ".fmu": "fmu", ".ssp": "ssp", ".svg": "picture"}
 _SKIPPED = {".git", ".venv", "venv", "node_modules", "__pycache__", ".pytest_cache"}
 
 
-class WorkspaceError(ValueError):
+class WorkspaceError(NnpidCosimError, ValueError):
     """A path the page sent names no usable file of the workspace."""
 
 
