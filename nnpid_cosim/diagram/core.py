@@ -200,6 +200,12 @@ class Diagram:
 
         return from_ssp(path, step=step)
 
+    def close(self) -> None:
+        """Remove the temporary files the diagram owns (the FMUs of an imported SSP, in a
+        temporary folder); idempotent. They are removed at exit or collection otherwise."""
+        for cleanup in getattr(self, "_finalizers", ()):
+            cleanup()
+
     # -- pictures ------------------------------------------------------------------------
 
     def draw(self, path: str | Path, *, title: str | None = None) -> Path:

@@ -23,18 +23,16 @@ element, input connectors of the system fed by constants) back into a
 from __future__ import annotations
 
 import math
+import os
 import re
-import shutil
-import tempfile
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from xml.sax.saxutils import quoteattr
 
-from .errors import DiagramError
-
 if TYPE_CHECKING:
+    from ..blocks.fmu.archive_limits import ExtractionLimits
     from .core import Diagram
 
 __all__ = ["SSPError", "from_ssp", "to_ssp", "validate_ssd"]
@@ -238,17 +236,37 @@ def to_ssp(diagram: Diagram, path: str | Path, *, t_end: float | None = None) ->
     Raises
     ------
     SSPError
-        A block that is neither an FMUBlock nor a Constant (named), a non-finite value, or
-        an SSD the schema refuses.
+        A block that is neither an FMUBlock nor a Constant (named), a non-finite value, an
+        SSD the schema refuses, or ``path`` being an FMU the diagram reads (nothing is
+        overwritten). The archive is written to a temporary name and renamed: complete or
+        absent.
     """
+    from ..analysis.atomic import atomic_path
+
     path = Path(path)
     text, resources = ssd_text(diagram, t_end=t_end, name=path.stem)
     validate_ssd(text)
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+    for name, fmu in resources.items():
+        if _same_file(path, fmu):
+            raise SSPError(
+                f"to_ssp: {path} is the FMU of block {name[len('resources/') : -4]!r}, which "
+                "the diagram reads; refusing to overwrite it (write the .ssp elsewhere)"
+            )
+    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
         zf.writestr("SystemStructure.ssd", text)
         for name, fmu in resources.items():
             zf.write(fmu, name)
     return path
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether ``a`` and ``b`` are one file (resolved paths, or the same inode)."""
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
 
 
 def _group(names: list[str]) -> dict[str, list[str]]:
@@ -260,7 +278,13 @@ def _group(names: list[str]) -> dict[str, list[str]]:
     return groups
 
 
-def from_ssp(path: str | Path, *, step: float | None = None, extract_to: str | Path | None = None):
+def from_ssp(
+    path: str | Path,
+    *,
+    step: float | None = None,
+    extract_to: str | Path | None = None,
+    limits: ExtractionLimits | None = None,
+) -> Diagram:
     """Build a :class:`~nnpid_cosim.diagram.Diagram` from an SSP 1.0 archive.
 
     Parameters
@@ -270,115 +294,34 @@ def from_ssp(path: str | Path, *, step: float | None = None, extract_to: str | P
     step : float, optional
         Communication step (s); default :data:`nnpid_cosim.constants.STEP`.
     extract_to : str or Path, optional
-        Folder for the archive's FMUs (default: a new temporary folder, kept as long as the
-        process runs).
+        Folder for the archive's FMUs (default: a new temporary folder, removed when the
+        diagram is closed with :meth:`~nnpid_cosim.diagram.Diagram.close`, collected, or
+        when the process exits).
+    limits : ExtractionLimits, optional
+        What the archive may unpack to (default
+        :data:`~nnpid_cosim.blocks.fmu.archive_limits.DEFAULT_LIMITS`: 1 GiB in total,
+        ratio 200:1, an SSD of at most 50 MB).
 
     Returns
     -------
     Diagram
         FMUBlocks named as the components (parameters from their ParameterBindings),
         Constants for the system's input connectors (values from the system's
-        ParameterBinding; 0 where none is given), and the connections grouped into ports.
+        ParameterBinding; 0 where none is given), and the connections grouped into ports,
+        through a Gain (and an offset) where a connection has a LinearTransformation.
+
+    Raises
+    ------
+    SSPError
+        Before anything is written, naming the element: see
+        :mod:`nnpid_cosim.diagram.ssp_import` for what is refused.
     """
-    from fmpy.ssp.ssd import read_ssd
+    from ..blocks.fmu.archive_limits import DEFAULT_LIMITS
+    from .ssp_import import import_ssp
 
-    from ..constants import STEP
-    from .core import Diagram
-
-    FMUBlock, Constant = _fmu_blocks()
-    path = Path(path)
-    try:
-        ssd = read_ssd(str(path))
-    except Exception as exc:  # noqa: BLE001 - fmpy raises bare Exceptions
-        raise SSPError(f"{path}: not a valid SSP 1.0 archive: {exc}") from None
-    folder = Path(extract_to) if extract_to is not None else Path(tempfile.mkdtemp(prefix="ssp-"))
-    folder.mkdir(parents=True, exist_ok=True)
-    system = ssd.system
-
-    def values_of(element) -> dict[str, float]:
-        out = {}
-        for binding in getattr(element, "parameterBindings", []):
-            for pset in binding.parameterValues:
-                for p in pset.parameters:
-                    out[p.name] = float(p.value)
-        return out
-
-    d = Diagram(step=STEP if step is None else step)
-    system_inputs = [c.name for c in system.connectors if c.kind == "input"]
-    constants = values_of(system)
-    units, annotations = _system_units(path)
-    for base, members in _group(system_inputs).items():
-        block, _, port = base.rpartition(".")
-        if not block or port != "y":
-            block = base.replace(".", "_")
-        value = [constants.get(m, 0.0) for m in members]
-        d.add(block, Constant(value, unit=units.get(members[0], "1")))
-    with zipfile.ZipFile(path) as zf:
-        for comp in system.elements:
-            if getattr(comp, "type", FMU_TYPE) not in (None, FMU_TYPE) or not comp.source:
-                raise SSPError(f"{path}: element {comp.name!r} is not an FMU component")
-            target = folder / f"{comp.name}.fmu"
-            with zf.open(comp.source) as src, target.open("wb") as dst:
-                shutil.copyfileobj(src, dst)
-            params = values_of(comp)
-            extra = annotations.get(comp.name, {})
-            d.add(comp.name, FMUBlock(target, parameters=params or None, **extra))
-    # element connections grouped into port wires
-    wires: dict[tuple[str, str, str, str], list[tuple[str, str]]] = {}
-    for c in system.connections:
-        if c.startElement:
-            sb, sp = c.startElement, _base(c.startConnector)
-        else:
-            base = _base(c.startConnector)
-            block, _, port = base.rpartition(".")
-            sb, sp = (block, "y") if block and port == "y" else (base.replace(".", "_"), "y")
-        key = (sb, sp, c.endElement, _base(c.endConnector))
-        wires.setdefault(key, []).append((c.startConnector, c.endConnector))
-    for (sb, sp, db, dp), pairs in wires.items():
-        for a, b in pairs:
-            if _index(a) != _index(b):
-                raise SSPError(
-                    f"{path}: connection {a} -> {db}.{b} wires different elements; only "
-                    "element-wise wires of whole ports are imported"
-                )
-        d.connect(f"{sb}.{sp}", f"{db}.{dp}")
-    try:
-        d.check()
-    except DiagramError as exc:
-        raise SSPError(f"{path}: the imported system is not a sound diagram: {exc}") from None
-    return d
-
-
-def _system_units(path: Path) -> tuple[dict[str, str], dict[str, dict[str, Any]]]:
-    """Units of the system's own connectors (``ssc:Real unit=...``) by connector name, and
-    the FMUBlock settings of this project's component annotations by component name."""
-    from lxml import etree
-
-    with zipfile.ZipFile(path) as zf:
-        root = etree.fromstring(zf.read("SystemStructure.ssd"))
-    ns = {
-        "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-        "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-    }
-    out = {}
-    for c in root.findall("ssd:System/ssd:Connectors/ssd:Connector", namespaces=ns):
-        real = c.find("ssc:Real", namespaces=ns)
-        if real is not None and real.get("unit"):
-            out[c.get("name")] = real.get("unit")
-    settings: dict[str, dict[str, Any]] = {}
-    for comp in root.findall("ssd:System/ssd:Elements/ssd:Component", namespaces=ns):
-        for a in comp.findall("ssd:Annotations/ssc:Annotation", namespaces=ns):
-            if a.get("type") != ANNOTATION:
-                continue
-            for child in a:
-                for k, v in child.attrib.items():
-                    if k in ("direct_feedthrough",):
-                        settings.setdefault(comp.get("name"), {})[k] = v == "true"
-                    elif k == "sample_period":
-                        settings.setdefault(comp.get("name"), {})[k] = float(v)
-                    elif k == "instance_name":
-                        settings.setdefault(comp.get("name"), {})[k] = v
-    return out, settings
+    return import_ssp(
+        path, step=step, extract_to=extract_to, limits=DEFAULT_LIMITS if limits is None else limits
+    )
 
 
 def _attribute(value: Any) -> str:

@@ -17,6 +17,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+from .archive_limits import DEFAULT_LIMITS, ExtractionLimits, check_limits
 from .errors import FMUError
 
 __all__ = [
@@ -46,21 +47,31 @@ def _unsafe_member(info: zipfile.ZipInfo) -> str | None:
     return None
 
 
-def check_fmu_archive(path: str | Path) -> None:
+def check_fmu_archive(path: str | Path, limits: ExtractionLimits = DEFAULT_LIMITS) -> None:
     """Refuse an FMU file that is not a safe zip archive with ``modelDescription.xml``.
 
     Reads only the archive's directory (nothing is extracted). Raises :class:`FMUError`
     naming the file and the problem: not a zip archive; a member whose name climbs out of
     the extraction folder (``..``), is absolute, names a drive, has backslashes or is a
-    symbolic link; no ``modelDescription.xml`` at the root. A folder (an extracted FMU)
-    only needs its ``modelDescription.xml``.
+    symbolic link; no ``modelDescription.xml`` at the root; over the extraction ``limits``
+    (:class:`~nnpid_cosim.blocks.fmu.archive_limits.ExtractionLimits`: total size, ratio,
+    size of the model description). A folder (an extracted FMU) only needs its
+    ``modelDescription.xml``, at most ``limits.max_description_bytes`` long.
     """
     path = Path(path)
     if path.is_dir():
-        if not (path / MODEL_DESCRIPTION).is_file():
+        description = path / MODEL_DESCRIPTION
+        if not description.is_file():
             raise FMUError(
                 f"FMUBlock: {path} is a folder without {MODEL_DESCRIPTION}; give an .fmu file "
                 "or the folder of an extracted FMU"
+            )
+        if description.stat().st_size > limits.max_description_bytes:
+            raise FMUError(
+                f"FMUBlock: {path}: its {MODEL_DESCRIPTION} is "
+                f"{description.stat().st_size / 1e6:.3g} MB, over the limit of "
+                f"{limits.max_description_bytes / 1e6:.3g} MB (limits: ExtractionLimits; pass "
+                "limits=ExtractionLimits(...) to raise them)"
             )
         return
     try:
@@ -78,6 +89,10 @@ def check_fmu_archive(path: str | Path) -> None:
                 f"FMUBlock: {path.name} is refused: its member {info.filename!r} would be "
                 f"written outside the extraction folder ({reason}); nothing was extracted"
             )
+    try:
+        check_limits(f"FMUBlock: {path.name}", infos, limits, MODEL_DESCRIPTION)
+    except ValueError as exc:
+        raise FMUError(str(exc)) from None
     names = [i.filename for i in infos]
     if MODEL_DESCRIPTION not in names:
         shown = ", ".join(names[:5]) + (", ..." if len(names) > 5 else "")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import collections
 import math
 import shutil
+import tempfile
 import warnings
 import weakref
 from collections.abc import Mapping
@@ -15,6 +16,7 @@ import numpy as np
 
 from ..base import Block, Port
 from . import archive
+from .archive_limits import DEFAULT_LIMITS, ExtractionLimits, extract_checked
 from .cosim import CoSimulationRun
 from .description import (
     ELEMENT,
@@ -98,6 +100,12 @@ class FMUBlock(Block):
     logging_on : bool
         ``loggingOn`` of the instantiate call (the FMU's debug logging). Errors are logged
         by well-behaved FMUs either way; messages are kept, not printed (see :attr:`log`).
+    limits : ExtractionLimits, optional
+        What the archive may unpack to (total size, ratio, size of the model description;
+        :class:`~nnpid_cosim.blocks.fmu.archive_limits.ExtractionLimits`, default 1 GiB,
+        200:1, 50 MB). The shared library is checked before it is loaded
+        (:mod:`nnpid_cosim.plants.sharedlib`: ELF header, class and machine of this
+        process, truncation).
 
     Ports
     -----
@@ -124,13 +132,14 @@ class FMUBlock(Block):
         tolerance: float | None = None,
         solver: str = "cvode",
         logging_on: bool = False,
+        limits: ExtractionLimits = DEFAULT_LIMITS,
     ) -> None:
         import fmpy
 
         self.path = Path(path)
         if not self.path.exists():
             self.path = _missing_fmu(self.path)
-        archive.check_fmu_archive(self.path)
+        archive.check_fmu_archive(self.path, limits)
         name = self.path.name
         version = archive.read_fmi_version(self.path)
         if version == "2.0":
@@ -199,8 +208,13 @@ class FMUBlock(Block):
         if self.path.is_dir():
             self.unzip_directory = self.path
         else:
-            self.unzip_directory = Path(fmpy.extract(str(self.path)))
+            self.unzip_directory = Path(tempfile.mkdtemp(prefix="fmu-"))
             weakref.finalize(self, shutil.rmtree, str(self.unzip_directory), ignore_errors=True)
+            try:
+                extract_checked(self.path, self.unzip_directory, f"FMUBlock: {name}", limits)
+            except ValueError as exc:
+                raise FMUError(str(exc)) from None
+        self._check_library(major)
 
         #: the FMU's log messages of the current run, oldest first ("[status] category: text")
         self.log: collections.deque[str] = collections.deque(maxlen=200)
@@ -263,6 +277,16 @@ class FMUBlock(Block):
                 f"{wanted} is missing; it supports {', '.join(platforms) or 'none'}"
                 + (" (it ships C sources: try `fmpy compile`)" if "c-code" in platforms else "")
             )
+
+    def _check_library(self, major: int) -> None:
+        """Refuse a shared library that cannot be loaded safely (before any dlopen)."""
+        from nnpid_cosim.plants.sharedlib import SharedLibraryError, check_shared_library
+
+        library = self.unzip_directory / archive.binary_path(major, self.model_identifier)
+        try:
+            check_shared_library(library)
+        except SharedLibraryError as exc:
+            raise FMUError(f"FMUBlock: {self.path.name}: {exc}") from None
 
     @staticmethod
     def _port(p: FMUPort) -> Port:
