@@ -1,4 +1,4 @@
-"""Atomic writes for the outputs of ``reproduce``: a file is complete or absent.
+"""Atomic writes for every output of the command line: a file is complete or absent.
 
 Each writer writes into a hidden temporary file beside the target
 (``.NAME.PID.partial``) and renames it over the target (:func:`os.replace`, atomic on one
@@ -18,19 +18,23 @@ __all__ = ["atomic_path", "atomic_write_text"]
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike[str], *, keep_suffix: bool = False) -> Iterator[Path]:
     """A temporary path to write ``path``'s content into; renamed to ``path`` on success.
 
     Parameters
     ----------
     path : path-like
         The final file. Its folder must exist.
+    keep_suffix : bool
+        Give the temporary file the target's suffix (``.NAME.PID.partial.svg``), for a
+        writer that infers the format from the name (a drawing, a zip writer's checks).
 
     Yields
     ------
     Path
-        ``.NAME.PID.partial`` in the same folder (its suffix is not the target's: a writer
-        that infers the format from the name, such as ``Figure.savefig``, needs it given).
+        ``.NAME.PID.partial`` in the same folder (its suffix is not the target's unless
+        ``keep_suffix``: a writer that infers the format from the name, such as
+        ``Figure.savefig``, needs it given).
 
     Examples
     --------
@@ -39,6 +43,8 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    if keep_suffix:
+        tmp = tmp.with_name(tmp.name + path.suffix)
     try:
         yield tmp
         os.replace(tmp, path)

@@ -193,12 +193,14 @@ class Diagram:
         return to_ssp(self, path, t_end=t_end)
 
     @classmethod
-    def from_ssp(cls, path: str | Path, *, step: float | None = None) -> Diagram:
-        """A diagram of the FMUs and constants of an SSP 1.0 archive; see
-        :func:`nnpid_cosim.diagram.ssp.from_ssp`."""
+    def from_ssp(
+        cls, path: str | Path, *, step: float | None = None, limits: object = None
+    ) -> Diagram:
+        """A diagram of the FMUs and constants of an SSP 1.0 archive (``limits``: its
+        extraction limits); see :func:`nnpid_cosim.diagram.ssp.from_ssp`."""
         from .ssp import from_ssp
 
-        return from_ssp(path, step=step)
+        return from_ssp(path, step=step, limits=limits)
 
     def close(self) -> None:
         """Remove the temporary files the diagram owns (the FMUs of an imported SSP, in a
