@@ -32,8 +32,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..analysis.atomic import atomic_write_text
 from ..constants import RUN_MODES
 from . import UsageError
+from .outputs import diagram_inputs, refuse_inputs_as_outputs, save_figure, write_atomically
 
 __all__ = ["add_arguments", "run"]
 
@@ -69,13 +71,45 @@ def error_record_path(csv_path: Path) -> Path:
 def _write_error_record(csv_path: Path, record: dict[str, Any], **context: Any) -> Path:
     path = error_record_path(csv_path)
     data = {**record, "csv": str(csv_path), **context}
-    path.write_text(json.dumps(data, indent=2, default=str) + "\n")
+    atomic_write_text(path, json.dumps(data, indent=2, default=str) + "\n")
     return path
+
+
+def _keep_failed_run(out: Path, partial: Any, record: dict[str, Any], **context: Any) -> str:
+    """Write a failed run's samples and its error record; return the note to show.
+
+    A write that fails (a full disk, a read-only folder) is named in the note and in the
+    record; the run's own error is kept either way (the caller re-raises it).
+    """
+    samples = 0 if partial is None else len(partial.time)
+    problems = []
+    try:
+        if partial is not None:
+            write_atomically(out, partial.to_csv)
+    except OSError as exc:
+        problems.append(f"the samples could not be written to {out} ({exc})")
+    extra = {"write_errors": problems} if problems else {}
+    try:
+        path = _write_error_record(out, record, **context, **extra)
+    except OSError as exc:
+        problems.append(f"the error record could not be written ({exc})")
+        return "; ".join(problems)
+    if problems:
+        return f"{'; '.join(problems)}; the error is in {path}"
+    return f"the {samples} samples before it are in {out}, the error in {path}"
 
 
 def _clear_error_record(csv_path: Path | None) -> None:
     if csv_path is not None:
         error_record_path(csv_path).unlink(missing_ok=True)
+
+
+def _refuse_overwrites(args: argparse.Namespace, inputs: list[tuple[str, Path]]) -> None:
+    """Usage error when --out, --plot or the error record is an input or one another."""
+    outputs = {"--out": args.out, "--plot": args.plot}
+    if args.out is not None:
+        outputs["the error record of --out"] = error_record_path(args.out)
+    refuse_inputs_as_outputs(outputs, inputs)
 
 
 def _format_value(value: Any) -> str:
@@ -96,6 +130,7 @@ def _run_diagram(args: argparse.Namespace) -> int:
         loaded = load_diagram(args.diagram)
     except DiagramFileError as exc:
         raise UsageError(str(exc)) from None
+    _refuse_overwrites(args, [("the diagram file", args.diagram), *diagram_inputs(loaded.diagram)])
     t_end = loaded.t_end if args.t_end is None else args.t_end
     mode = loaded.mode if args.mode is None else args.mode
     try:
@@ -106,13 +141,10 @@ def _run_diagram(args: argparse.Namespace) -> int:
         if args.out is None:
             note = "give --out CSV to keep the samples before the failure and an error record"
         else:
-            samples = 0 if exc.result is None else len(exc.result.time)
-            if exc.result is not None:
-                exc.result.to_csv(args.out)
-            record = _write_error_record(
-                args.out, exc.to_dict(), diagram=str(args.diagram), t_end_s=t_end, complete=False
-            )
-            note = f"the {samples} samples before it are in {args.out}, the error in {record}"
+            note = _keep_failed_run(
+                args.out, exc.result, exc.to_dict(), diagram=str(args.diagram), t_end_s=t_end,
+                complete=False,
+            )  # fmt: skip
         if hasattr(exc, "add_note"):
             exc.add_note(note)
         raise
@@ -124,7 +156,7 @@ def _run_diagram(args: argparse.Namespace) -> int:
     )
     _final_values(result)
     if args.out is not None:
-        result.to_csv(args.out)
+        write_atomically(args.out, result.to_csv)
         _clear_error_record(args.out)
         print(f"wrote {args.out} ({len(result.signals)} signals, {len(result.time)} samples)")
     _plot(result, args.plot, title)
@@ -159,8 +191,10 @@ def _plot(result: Any, path: Path | None, title: str) -> None:
     import matplotlib.pyplot as plt
 
     fig = result.plot(title=title)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=120)
+    finally:
+        plt.close(fig)
     print(f"wrote {path}")
 
 
@@ -179,15 +213,17 @@ def _run_scenario(args: argparse.Namespace) -> int:
         raise UsageError(str(exc.args[0] if exc.args else exc)) from None
     stopped = bool(getattr(outcome, "diverged", False) or getattr(outcome, "failed", False))
     signals = getattr(outcome, "signals", None)  # the diagram's recorded signals
-    record = None
+    kept = None
     if args.out is not None:
-        (signals if signals is not None else outcome).to_csv(args.out)
+        table = signals if signals is not None else outcome
         if stopped:
-            record = _write_error_record(
-                args.out, getattr(outcome, "error_record", None) or {"message": outcome.error},
-                scenario=args.scenario, controller=args.controller, complete=False,
+            record = getattr(outcome, "error_record", None) or {"message": outcome.error}
+            kept = _keep_failed_run(
+                args.out, table, record, scenario=args.scenario, controller=args.controller,
+                complete=False,
             )  # fmt: skip
         else:
+            write_atomically(args.out, table.to_csv)
             _clear_error_record(args.out)
     summary = ", ".join(
         f"{key} {getattr(outcome, key)}"
@@ -205,11 +241,7 @@ def _run_scenario(args: argparse.Namespace) -> int:
     if stopped:
         what = "diverged" if getattr(outcome, "diverged", False) else "failed"
         print(f"nnpid-cosim simulate: the run {what}: {outcome.error}", file=sys.stderr)
-        samples = len(getattr(outcome, "time", ()))
-        if record is not None:
-            where = f"the {samples} samples before it are in {args.out}, the error in {record}"
-        else:
-            where = "give --out CSV to keep the samples before it and an error record"
+        where = kept or "give --out CSV to keep the samples before it and an error record"
         print(where, file=sys.stderr)
         return 1
     return 0
@@ -217,6 +249,7 @@ def _run_scenario(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run the ``simulate`` command; return the exit status."""
+    _refuse_overwrites(args, [("the diagram file", args.diagram)])
     scenario_mode = args.scenario is not None
     if scenario_mode and args.diagram is not None:
         raise UsageError("give either DIAGRAM.toml or --scenario, not both")
