@@ -18,8 +18,10 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.atomic import atomic_write_text
 from ..constants import STEP
 from . import UsageError
+from .outputs import save_figure
 
 __all__ = ["add_arguments", "run", "analyze_loops", "pid_gains", "distinct_plants"]
 
@@ -132,13 +134,14 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     results, poles = analyze_loops(controllers=controllers, progress=sys.stderr)
     text = analysis_markdown(results, poles)
-    (out / "analysis.md").write_text(text)
+    atomic_write_text(out / "analysis.md", text)
     print(text)
     for (payload, q_ref), names in distinct_plants(list(SCENARIOS)).items():
         print(f"analyze: Bode plots of {', '.join(names)}", file=sys.stderr, flush=True)
-        fig = bode_figure(
-            payload, q_ref, gains, label=", ".join(names), path=out / f"bode_{names[0]}.png"
-        )
-        plt.close(fig)
+        fig = bode_figure(payload, q_ref, gains, label=", ".join(names))
+        try:
+            save_figure(fig, out / f"bode_{names[0]}.png", dpi=110)
+        finally:
+            plt.close(fig)
     print(f"written: {out}/analysis.md and {out}/bode_<scenario>.png (one per plant)")
     return 0

@@ -9,9 +9,12 @@ says how to install it (``--out d.dot`` writes the DOT text without it).
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from nnpid_cosim.cli import UsageError
+
+from .outputs import refuse_inputs_as_outputs, write_atomically
 
 __all__ = ["add_arguments", "run"]
 
@@ -38,10 +41,13 @@ def run(args: argparse.Namespace) -> int:
     except DiagramFileError as exc:
         raise UsageError(str(exc)) from None
     out = args.out if args.out is not None else args.diagram.with_suffix(".svg")
+    refuse_inputs_as_outputs({"--out": out}, [("the diagram file", args.diagram)])
     title = args.title if args.title is not None else (loaded.description or None)
     try:
-        path = loaded.diagram.draw(out, title=title)
+        path = write_atomically(
+            out, lambda tmp: loaded.diagram.draw(tmp, title=title), keep_suffix=True
+        )
     except DrawError as exc:
-        raise UsageError(str(exc)) from None
+        raise UsageError(str(exc).replace(f".{out.name}.{os.getpid()}.partial", "")) from None
     print(f"written: {path}")
     return 0

@@ -249,7 +249,23 @@ def plan_variant_runs(
     return configs, names
 
 
-def reproduce(
+def reproduce(out: Path, **options: Any) -> tuple[dict[str, Any], int]:
+    """Run the campaign and write every output under the folder lock of ``out``; returns
+    (run.json content, exit status).
+
+    The lock (``out/.sweep.lock``, :func:`~nnpid_cosim.experiments.sweep.folder_lock`) is
+    held from the first run to the last output, so a second ``reproduce`` into the same
+    folder is refused (SweepError naming the process) instead of mixing its runs and
+    outputs with this one's. ``options`` are those of :func:`_reproduce_locked`.
+    """
+    from nnpid_cosim.experiments.sweep.campaign import folder_lock
+
+    out.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out):
+        return _reproduce_locked(out, **options)
+
+
+def _reproduce_locked(
     out: Path,
     *,
     plant: str = "analytical",

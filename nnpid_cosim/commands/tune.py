@@ -57,6 +57,7 @@ def _seeds(text: str | None) -> tuple[int, ...]:
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``nnpid-cosim tune``."""
     from nnpid_cosim.experiments.tuning import SEARCH_SPACES, check_seeds, register, tune
+    from nnpid_cosim.experiments.tuning.lock import StudyLockedError, study_lock
     from nnpid_cosim.experiments.tuning.tuner import StudyMismatchError
 
     from ..cli import UsageError
@@ -86,10 +87,17 @@ def run(args: argparse.Namespace) -> int:
         if args.resume and not (out / name / "study.sqlite3").exists():
             raise UsageError(f"nothing to resume: {out / name / 'study.sqlite3'} does not exist")
         try:
-            records[name] = tune(
-                name, args.budget, out, resume=args.resume, jobs=args.jobs, seed=args.seed,
-                seeds=seeds, progress=lambda line: print(line, file=sys.stderr, flush=True),
-            )  # fmt: skip
+            with study_lock(out, name) as lock:
+                if lock.stale:
+                    print(f"tune: took over the lock of the study {name} left by process "
+                          f"{lock.stale.get('pid')}, which is no longer running",
+                          file=sys.stderr)  # fmt: skip
+                records[name] = tune(
+                    name, args.budget, out, resume=args.resume, jobs=args.jobs, seed=args.seed,
+                    seeds=seeds, progress=lambda line: print(line, file=sys.stderr, flush=True),
+                )  # fmt: skip
+        except StudyLockedError as exc:
+            raise UsageError(str(exc)) from None
         except StudyMismatchError as exc:
             raise UsageError(f"{exc} (resume with the same --seed and --seeds)") from None
         r = records[name]

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from nnpid_cosim.analysis.atomic import atomic_write_text
 from nnpid_cosim.experiments.sweep.engines import (
     dask_results,
     engine_name,
@@ -49,7 +50,14 @@ from nnpid_cosim.experiments.sweep.variables import SweepError, SweepSpec
 from nnpid_cosim.experiments.sweep.worker import RunResult, code_version
 from nnpid_cosim.traces import write_trace
 
-__all__ = ["TRACE_NAMES", "SweepResult", "run_campaign", "run_sweep", "trace_path"]
+__all__ = [
+    "TRACE_NAMES",
+    "SweepResult",
+    "folder_lock",
+    "run_campaign",
+    "run_sweep",
+    "trace_path",
+]
 
 #: How trace files are named: ``"named"`` ``<scenario>_<controller>_seed<k>.csv`` (one run
 #: per scenario, controller and seed, as ``reproduce`` has), ``"run_id"`` ``<run_id>.csv``.
@@ -116,22 +124,20 @@ class SweepResult:
 
 
 @contextlib.contextmanager
-def _folder_lock(root: Path) -> Iterator[None]:
-    """One campaign session per folder at a time (an flock on ``DIR/.sweep.lock``)."""
+def folder_lock(root: Path) -> Iterator[None]:
+    """One campaign session per folder at a time (:func:`~nnpid_cosim.experiments.lockfile.
+    held` on ``DIR/.sweep.lock``: re-entrant in one process, so ``reproduce`` holds it from
+    its first run to its last output; SweepError naming the process that holds it)."""
+    from nnpid_cosim.experiments.lockfile import LockHeldError, held
+
     try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX: no lock
-        yield
-        return
-    handle = open(root / ".sweep.lock", "a+")  # noqa: SIM115 - held for the session
-    try:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise SweepError(f"{root} is in use by another sweep session") from None
-        yield
-    finally:
-        handle.close()
+        with held(Path(root) / ".sweep.lock", f"{root} (a campaign folder)"):
+            yield
+    except LockHeldError as exc:
+        raise SweepError(f"{exc} (another sweep or reproduce session)") from None
+
+
+_folder_lock = folder_lock
 
 
 class _CsvViews:
@@ -266,7 +272,7 @@ def run_campaign(
     root.mkdir(parents=True, exist_ok=True)
     configs = list(configs)
     engine = engine_name(jobs, scheduler)
-    with _folder_lock(root):
+    with folder_lock(root):
         store = store or ResultStore(root)
         if store.has_data() and not resume:
             if not replace:
@@ -395,7 +401,7 @@ def run_sweep(
     configs = expand(spec)
 
     def prepare() -> None:
-        (root / "spec.toml").write_text(spec.text, encoding="utf-8")
+        atomic_write_text(root / "spec.toml", spec.text)
 
     def finish(outcome: SweepResult) -> None:
         if summary:
@@ -439,6 +445,4 @@ def _write_session(root: Path, spec: SweepSpec, outcome: SweepResult, jobs: int)
         "run_time_s": round(sum(r.wall_time_s for r in outcome.results), 3),
         "files": {k: str(v) for k, v in outcome.files.items()},
     }
-    tmp = root / "sweep.json.tmp"
-    tmp.write_text(json.dumps(info, indent=2))
-    os.replace(tmp, root / "sweep.json")
+    atomic_write_text(root / "sweep.json", json.dumps(info, indent=2))
