@@ -99,3 +99,46 @@ def test_a_campaign_folder_lock_names_the_process(tmp_path):
                 pass
     finally:
         _release(proc)
+
+
+def _locked_elsewhere(lock_file: Path) -> bool:
+    """Whether an flock on ``lock_file`` through a new open file is refused (held)."""
+    import fcntl
+
+    with open(lock_file, "a+") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+        fcntl.flock(fh, fcntl.LOCK_UN)
+        return False
+
+
+def test_reproduce_holds_its_folder_lock_until_the_last_output(tmp_path, monkeypatch):
+    """The runs (run_campaign) and the outputs (write_outputs, run.json) are replaced by
+    probes of the lock: both happen while it is held, and it is free afterwards."""
+    from types import SimpleNamespace
+
+    import nnpid_cosim.experiments.report as report
+    import nnpid_cosim.experiments.sweep as sweep
+    from nnpid_cosim.commands.reproduce import reproduce
+
+    lock, seen = tmp_path / ".sweep.lock", []
+
+    def campaign(configs, out, **kwargs):
+        seen.append(("runs", _locked_elsewhere(lock)))
+        return SimpleNamespace(interrupted=False, failures=[], results=[], skipped=0)
+
+    def outputs(out, **kwargs):
+        seen.append(("outputs", _locked_elsewhere(lock)))
+        return {}
+
+    monkeypatch.setattr(sweep, "run_campaign", campaign)
+    monkeypatch.setattr(report, "write_outputs", outputs)
+    info, status = reproduce(
+        tmp_path, seeds=[100], t_end=0.05, jobs=1, scenarios=["no-load"], controllers=["pid"],
+        physical_limit=False, progress=False,
+    )  # fmt: skip
+    assert status == 0 and seen == [("runs", True), ("outputs", True)]
+    assert (tmp_path / "run.json").exists() and not _locked_elsewhere(lock)
+    assert lock.read_text() == ""  # no holder recorded after the session
