@@ -10,24 +10,32 @@ Cache folder: ``$NNPID_COSIM_CACHE`` if set, else ``~/.cache/nnpid-cosim``. Seve
 processes may share it (the workers of a sweep): a library is compiled in a temporary
 folder beside its final name and renamed into place (atomic, so no process ever loads half
 a file), and an exclusive lock on ``<library>.lock`` makes a process that needs a library
-another one is compiling wait for it instead of compiling it a second time.
+another one is compiling wait for it instead of compiling it a second time. Each library
+has its size and SHA-256 in ``<library>.sha256``, checked (with the ELF checks of
+:mod:`nnpid_cosim.plants.sharedlib`) before it is loaded: a truncated, garbage or replaced
+entry is rebuilt once, with a :class:`CacheWarning`, never loaded. A cache path that is
+not a writable folder falls back to a temporary cache, with a warning.
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import ctypes
+import functools
 import hashlib
 import os
 import shutil
 import subprocess
 import tempfile
+import warnings
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 __all__ = [
+    "CacheWarning",
     "CompiledFunction",
     "VirtualMachineFunction",
     "CompilerNotFoundError",
@@ -53,11 +61,46 @@ _COMMON_FLAGS = ("-fno-semantic-interposition",)
 
 
 def cache_dir() -> Path:
-    """The folder compiled functions are cached in (created on demand)."""
+    """The folder compiled functions are cached in (created on demand).
+
+    ``$NNPID_COSIM_CACHE`` if set, else ``~/.cache/nnpid-cosim``. A path that is not a
+    folder (a file), or a folder this process cannot write, is replaced by a fresh
+    temporary cache for the life of the process, with a :class:`CacheWarning` naming both.
+    """
     root = os.environ.get("NNPID_COSIM_CACHE") or Path.home() / ".cache" / "nnpid-cosim"
+    return _usable_cache(str(root))
+
+
+class CacheWarning(UserWarning):
+    """The compiled-code cache was replaced by a temporary one, or an entry was rebuilt."""
+
+
+@functools.cache
+def _usable_cache(root: str) -> Path:
+    """``root`` if it is (or can be made) a writable folder, else one temporary folder per
+    process and ``root`` (removed at exit), with a warning."""
     path = Path(root)
-    path.mkdir(parents=True, exist_ok=True)
-    return path
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(dir=path, prefix=".write-test-")  # noqa: SIM115
+        probe.close()
+        return path
+    except OSError as exc:
+        why = (
+            "is not a folder"
+            if path.exists() and not path.is_dir()
+            else f"cannot be written ({exc.strerror or exc})"
+        )
+        fallback = Path(tempfile.mkdtemp(prefix="nnpid-cosim-cache-"))
+        atexit.register(shutil.rmtree, fallback, True)
+        warnings.warn(
+            f"the compiled-code cache {path} {why}; using the temporary cache {fallback} "
+            "for this process (compiled code is rebuilt on each run: set NNPID_COSIM_CACHE "
+            "to a writable folder)",
+            CacheWarning,
+            stacklevel=3,
+        )
+        return fallback
 
 
 def _compiler() -> str:
@@ -292,20 +335,79 @@ def _exclusive(path: Path):
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def _build_once(source: str, library: Path, optimization: str) -> None:
-    """Compile ``source`` into ``library`` unless it is there, once across processes.
+def _record_path(library: Path) -> Path:
+    """The size and SHA-256 record of a cache entry: ``<library>.sha256``."""
+    return library.with_name(library.name + ".sha256")
 
-    The check is repeated under the lock ``<library>.lock``: of two processes missing the
-    same library, one compiles it and the other, blocked on the lock meanwhile, finds it.
-    The write itself is atomic (:meth:`CompiledFunction._compile`: a temporary file renamed),
+
+def _digest(library: Path) -> str:
+    sha = hashlib.sha256()
+    with library.open("rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            sha.update(chunk)
+    return f"{library.stat().st_size} {sha.hexdigest()}"
+
+
+def _entry_problem(library: Path) -> str | None:
+    """Why the cache entry ``library`` must not be loaded, or None when it is sound: it is
+    missing (``"missing"``), has no record, does not match its record (size and SHA-256),
+    or fails the shared-library check (:mod:`nnpid_cosim.plants.sharedlib`)."""
+    from .sharedlib import SharedLibraryError, check_shared_library
+
+    if not library.exists():
+        return "missing"
+    record = _record_path(library)
+    try:
+        expected = record.read_text().strip()
+    except OSError:
+        return f"has no size and SHA-256 record ({record.name})"
+    try:
+        actual = _digest(library)
+        check_shared_library(library)
+    except SharedLibraryError as exc:
+        return str(exc).replace(f"shared library {library} is refused: ", "")
+    except OSError as exc:
+        return f"cannot be read ({exc})"
+    if actual != expected:
+        return f"does not match its record (size and SHA-256: {actual}, recorded {expected})"
+    return None
+
+
+def _build_once(source: str, library: Path, optimization: str) -> None:
+    """Compile ``source`` into ``library`` unless a sound entry is there, once across
+    processes.
+
+    An entry is sound when its size and SHA-256 match its record ``<library>.sha256``
+    (written beside it after each compile) and it passes the shared-library check; one
+    that is not (truncated, garbage, replaced, from an older version without a record) is
+    rebuilt once, with a :class:`CacheWarning` naming the file and the reason (silently for
+    an entry without a record, which older versions wrote). The check
+    is repeated under the lock ``<library>.lock``: of two processes missing the same
+    library, one compiles it and the other, blocked on the lock meanwhile, finds it. The
+    write itself is atomic (:meth:`CompiledFunction._compile`: a temporary file renamed),
     so a process that does not take the lock never sees half a library either.
     """
-    if library.exists():
+    if _entry_problem(library) is None:
         return
     library.parent.mkdir(parents=True, exist_ok=True)
     with _exclusive(library.with_name(library.name + ".lock")):
-        if not library.exists():
-            CompiledFunction._compile(source, library, optimization)
+        problem = _entry_problem(library)
+        if problem is None:
+            return
+        if problem != "missing" and not problem.startswith("has no size"):
+            # an entry of an older version (no record) is rebuilt without a note
+            warnings.warn(
+                f"compiled-code cache: {library} {problem}; rebuilding it", CacheWarning,
+                stacklevel=3,
+            )  # fmt: skip
+        CompiledFunction._compile(source, library, optimization)
+        record = _record_path(library)
+        partial = record.with_name(f".{record.name}.{os.getpid()}.partial")
+        partial.write_text(_digest(library) + "\n")
+        os.replace(partial, record)
+        problem = _entry_problem(library)
+        if problem is not None:  # pragma: no cover - the compiler wrote a bad library
+            raise RuntimeError(f"compiled-code cache: {library} {problem} right after compiling it")
 
 
 def generate_source(function: ca.Function) -> str:

@@ -282,11 +282,15 @@ class FMUBlock(Block):
         """Refuse a shared library that cannot be loaded safely (before any dlopen)."""
         from nnpid_cosim.plants.sharedlib import SharedLibraryError, check_shared_library
 
-        library = self.unzip_directory / archive.binary_path(major, self.model_identifier)
+        member = archive.binary_path(major, self.model_identifier)
+        library = self.unzip_directory / member
         try:
             check_shared_library(library)
         except SharedLibraryError as exc:
-            raise FMUError(f"FMUBlock: {self.path.name}: {exc}") from None
+            reason = str(exc).replace(f"shared library {library} is refused: ", "")
+            raise FMUError(
+                f"FMUBlock: {self.path.name}: its shared library {member} is refused: {reason}"
+            ) from None
 
     @staticmethod
     def _port(p: FMUPort) -> Port:
