@@ -7,17 +7,21 @@ requested.
 from __future__ import annotations
 
 import contextlib
+import shutil
+import signal
+import tempfile
 from collections import Counter, deque
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
+from pathlib import Path
 from typing import Any
 
 from nnpid_cosim.experiments.sweep.expand import RunConfig
 from nnpid_cosim.experiments.sweep.interrupt import InterruptGuard, ignore_sigint
 from nnpid_cosim.experiments.sweep.variables import SweepError
-from nnpid_cosim.experiments.sweep.worker import RunResult, run_config
+from nnpid_cosim.experiments.sweep.worker import RunResult, run_config, run_config_in_pool
 
 __all__ = ["serial_results", "pool_results", "dask_results", "engine_name"]
 
@@ -54,6 +58,48 @@ def serial_results(
         yield run_config(config, with_trace)
 
 
+def _signal_name(exitcode: int | None) -> str:
+    if exitcode is None:
+        return "it ended"
+    if exitcode < 0:
+        with contextlib.suppress(ValueError):
+            return f"it was killed by {signal.Signals(-exitcode).name}"
+        return f"it was killed by signal {-exitcode}"
+    return f"it exited with status {exitcode}"
+
+
+def _worker_error(fault_dir: Path, config: RunConfig, exitcodes: dict[int, int]) -> str | None:
+    """What the worker that ran ``config`` recorded before it died, or None when it did not
+    die in this run (its fault file is empty and its process is not among the dead)."""
+    for path in sorted(fault_dir.glob(f"{config.run_id}.*.fault")):
+        pid = int(path.name.split(".")[-2])
+        text = path.read_text(errors="replace").strip()
+        path.unlink(missing_ok=True)
+        # the pool terminates (SIGTERM) the other workers when one dies: not a death of
+        # their own, and their fault files are empty
+        if not text and exitcodes.get(pid, -signal.SIGTERM) == -signal.SIGTERM:
+            continue
+        lines = [line.strip() for line in text.splitlines() if line.strip()]
+        frames = [line for line in lines if line.startswith("File ")]
+        what = lines[0] if lines else "no Python error recorded"
+        where = f"; innermost Python frame: {frames[0]}" if frames else ""
+        return (
+            f"the worker process {pid} died in this run ({_signal_name(exitcodes.get(pid))}): "
+            f"{what}{where}"
+        )
+    return None
+
+
+def _exitcodes(pool: ProcessPoolExecutor) -> dict[int, int]:
+    """pid -> exit code of the pool's processes that have ended (empty if unknown)."""
+    codes = {}
+    with contextlib.suppress(Exception):  # the executor's process table is not public API
+        for pid, process in dict(getattr(pool, "_processes", None) or {}).items():
+            if process.exitcode is not None:
+                codes[pid] = process.exitcode
+    return codes
+
+
 def pool_results(
     configs: Sequence[RunConfig],
     jobs: int,
@@ -63,14 +109,34 @@ def pool_results(
 ) -> Iterator[RunResult]:
     """Results from a pool of ``jobs`` spawned processes, restarted when a worker dies.
 
-    At most ``jobs`` runs are in flight, each one running. When the pool breaks (a worker
-    process died) the runs in flight get a strike each and go back in the queue; a run with
-    ``max_strikes`` strikes is reported as failed. After ``stop.requested`` the queued runs
-    are dropped and the running ones finish.
+    At most ``jobs`` runs are in flight, each one running. Every worker records a fatal
+    error of its own before it dies (:func:`~nnpid_cosim.experiments.sweep.worker.
+    run_config_in_pool`: faulthandler's report in a fault file per run and process). When
+    the pool breaks, the run whose worker died is reported as failed at once with that
+    error (the signal, the Python frame); the other runs in flight go back in the queue.
+    A death no worker recorded (SIGKILL from outside) gives every run in flight a strike;
+    a run with ``max_strikes`` strikes is reported as failed. After ``stop.requested`` the
+    queued runs are dropped and the running ones finish.
     """
+    fault_dir = Path(tempfile.mkdtemp(prefix="nnpid-workers-"))
+    try:
+        yield from _pool_results(configs, jobs, with_trace, stop, max_strikes, fault_dir)
+    finally:
+        shutil.rmtree(fault_dir, ignore_errors=True)
+
+
+def _pool_results(
+    configs: Sequence[RunConfig],
+    jobs: int,
+    with_trace: bool,
+    stop: InterruptGuard,
+    max_strikes: int,
+    fault_dir: Path,
+) -> Iterator[RunResult]:
     queue = deque(configs)
     strikes: Counter[str] = Counter()
     window = jobs  # every submitted run is running: after Ctrl-C no other starts
+    faults = str(fault_dir)
     while queue and not stop.requested:
         pool = ProcessPoolExecutor(
             max_workers=jobs, mp_context=_mp_context(), initializer=ignore_sigint
@@ -86,7 +152,7 @@ def pool_results(
                         break
                 while queue and len(inflight) < window and not stop.requested:
                     config = queue.popleft()
-                    inflight[pool.submit(run_config, config, with_trace)] = config
+                    inflight[pool.submit(run_config_in_pool, config, with_trace, faults)] = config
                 finished, _ = wait(inflight, timeout=0.5, return_when=FIRST_COMPLETED)
                 ready = []
                 for future in finished:
@@ -102,7 +168,7 @@ def pool_results(
                 # keep the workers busy while the caller writes these results
                 while not broken and queue and len(inflight) < window and not stop.requested:
                     config = queue.popleft()
-                    inflight[pool.submit(run_config, config, with_trace)] = config
+                    inflight[pool.submit(run_config_in_pool, config, with_trace, faults)] = config
                 yield from ready
             if broken:
                 requeue = []
@@ -111,6 +177,16 @@ def pool_results(
                         yield future.result()  # finished before the pool broke
                     else:
                         requeue.append(config)
+                exitcodes = _exitcodes(pool)
+                errors = {c.run_id: _worker_error(fault_dir, c, exitcodes) for c in requeue}
+                if any(errors.values()):  # the worker said which run killed it
+                    for config in requeue:
+                        if errors[config.run_id]:
+                            yield failed_result(config, errors[config.run_id])
+                    for config in reversed([c for c in requeue if not errors[c.run_id]]):
+                        queue.appendleft(config)
+                    inflight.clear()
+                    continue
                 for config in reversed(requeue):
                     strikes[config.run_id] += 1
                     if strikes[config.run_id] >= max_strikes:

@@ -26,6 +26,8 @@ from nnpid_cosim.experiments.sweep.variables import _jsonable
 from nnpid_cosim.traces import trace_array
 
 __all__ = [
+    "fault_file",
+    "run_config_in_pool",
     "RunResult",
     "run_config",
     "code_version",
@@ -201,3 +203,31 @@ def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
                 worker=_worker_name(),
                 code_version=code_version(),
             )
+
+
+def fault_file(fault_dir: str | os.PathLike, run_id: str, pid: int) -> Path:
+    """Where a pool worker ``pid`` running ``run_id`` records a fatal error of its own."""
+    return Path(fault_dir) / f"{run_id}.{pid}.fault"
+
+
+def run_config_in_pool(config: RunConfig, with_trace: bool, fault_dir: str) -> RunResult:
+    """:func:`run_config` in a pool worker that leaves a record if the process dies.
+
+    Before the run the worker opens :func:`fault_file` and points :mod:`faulthandler` at
+    it: a fatal signal (SIGSEGV, SIGBUS, SIGABRT, SIGFPE, SIGILL: a crashing FMU or
+    library) writes its name and the Python stack there before the process ends. The
+    file's name says which process ran which run; the master reads it when the pool
+    breaks (:func:`~nnpid_cosim.experiments.sweep.engines.pool_results`). A run that
+    returns removes it.
+    """
+    import faulthandler
+
+    path = fault_file(fault_dir, config.run_id, os.getpid())
+    with path.open("w") as handle:
+        faulthandler.enable(file=handle, all_threads=False)
+        try:
+            result = run_config(config, with_trace)
+        finally:
+            faulthandler.disable()
+    path.unlink(missing_ok=True)
+    return result
