@@ -219,7 +219,9 @@ def test_a_library_is_written_under_a_temporary_name_and_renamed(tmp_path, monke
     twice = ctypes.CDLL(str(library)).twice
     twice.restype, twice.argtypes = ctypes.c_double, [ctypes.c_double]
     assert twice(21.0) == 42.0
-    assert sorted(p.name for p in tmp_path.iterdir()) == [library.name, library.name + ".lock"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        library.name, library.name + ".lock", library.name + ".sha256"  # its size and SHA-256
+    ]  # fmt: skip
 
 
 def test_a_failed_compile_leaves_no_library(tmp_path, monkeypatch):
