@@ -61,13 +61,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress on stderr")
 
 
-def _plan(spec, configs) -> str:  # noqa: ANN001 - SweepSpec, list of RunConfig
+#: a dry run lists the exact count (expanding the spec) up to this many runs; above it,
+#: the count computed from the spec's sizes (an upper bound), so that it answers at once
+DRY_RUN_EXPAND_LIMIT = 100_000
+
+
+def _dry_run_counts(spec) -> tuple[dict[str, int], bool]:  # noqa: ANN001 - SweepSpec
+    """Runs per controller, and whether they are exact (else: at most)."""
     from collections import Counter
 
-    per = Counter(c.controller for c in configs)
+    from nnpid_cosim.experiments.sweep.expand import check_campaign_size, iter_configs
+
+    if check_campaign_size(spec) > DRY_RUN_EXPAND_LIMIT:
+        from nnpid_cosim.experiments.sweep.expand import campaign_size
+
+        return campaign_size(spec), False
+    return Counter(c.controller for c in iter_configs(spec)), True
+
+
+def _plan(spec, per: dict[str, int], exact: bool = True) -> str:  # noqa: ANN001 - SweepSpec
     shared = [f"{len(v)} {k}" for k, v in spec.grid.items() if "." not in k]
+    total = sum(per.values())
+    count = f"{total} runs" if exact else f"at most {total:,} runs (counted from the spec)"
     lines = [
-        f"sweep {spec.name}: {len(configs)} runs ("
+        f"sweep {spec.name}: {count} ("
         + ", ".join(f"{c}: {per[c]}" for c in spec.controllers) + ")",
         f"  each controller: {len(spec.scenarios)} scenario(s) x {len(spec.seeds)} seed(s)"
         + "".join(f" x {g}" for g in shared)
@@ -88,7 +105,7 @@ def _plan(spec, configs) -> str:  # noqa: ANN001 - SweepSpec, list of RunConfig
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``nnpid-cosim sweep``."""
-    from nnpid_cosim.experiments.sweep import SpecError, SweepError, expand, load_spec, run_sweep
+    from nnpid_cosim.experiments.sweep import SpecError, SweepError, load_spec, run_sweep
 
     from . import UsageError
 
@@ -110,7 +127,10 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--mode {args.mode}: {problem}")
         spec = replace(spec, mode=args.mode)
     if args.dry_run:
-        print(_plan(spec, expand(spec)))
+        try:
+            print(_plan(spec, *_dry_run_counts(spec)))
+        except SweepError as exc:
+            raise UsageError(str(exc)) from None
         return 0
     out = Path(args.out)
     try:

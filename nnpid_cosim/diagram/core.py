@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..blocks.base import Block
 from ..constants import DURATION, RUN_MODES, STEP
+from .bounds import check_run_size
 from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan
 from .errors import DiagramError, WatchCheck
 from .result import SimulationResult
@@ -281,7 +282,8 @@ class Diagram:
                         for r in unknown
                     ]
                 )
-        n = round((float(t_end) - self.t0) / self.step)
+        width = 1 + plan.n_signals + sum(p.width for _, _, p in plan.log_ports.values())
+        n = check_run_size(float(t_end) - self.t0, self.step, width) - 1
         if mode == "accelerated":
             from .accelerate import run_accelerated
 

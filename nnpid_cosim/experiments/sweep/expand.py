@@ -12,6 +12,7 @@ import json
 import math
 import os
 import zlib
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,9 +23,13 @@ from nnpid_cosim.constants import DURATION, STEP
 from nnpid_cosim.experiments.sweep.variables import VARIABLES, SweepSpec, _freeze, _jsonable, _owner
 
 __all__ = [
+    "MAX_RUNS",
     "RunConfig",
-    "make_config",
+    "campaign_size",
+    "check_campaign_size",
     "expand",
+    "iter_configs",
+    "make_config",
 ]
 
 
@@ -302,11 +307,58 @@ def make_config(
     )
 
 
-def expand(spec: SweepSpec) -> list[RunConfig]:
-    """Every run of a spec, in order; identical configurations appear once.
+#: the most runs one campaign may have (``sweep`` refuses a larger spec before expanding it)
+MAX_RUNS = 10**7
+
+
+def campaign_size(spec: SweepSpec) -> dict[str, int]:
+    """Runs per controller of a spec, computed without expanding it (an upper bound:
+    identical configurations, run once, are not subtracted)."""
+    sizes = {}
+    for ctrl in spec.controllers:
+        n = len(spec.scenarios) * spec.samples * len(spec.seeds)
+        for key, values in spec.grid.items():
+            if _owner(key) in (None, ctrl):
+                n *= len(values)
+        sizes[ctrl] = n
+    return sizes
+
+
+def check_campaign_size(spec: SweepSpec, max_runs: int = MAX_RUNS) -> int:
+    """The spec's number of runs (upper bound) after refusing, before anything is
+    expanded, a campaign over ``max_runs`` runs (default :data:`MAX_RUNS`, 10^7) or runs
+    over the sample limit of one run (:data:`nnpid_cosim.diagram.bounds.MAX_SAMPLES`).
+
+    Raises
+    ------
+    SweepError
+        Naming both numbers.
+    """
+    from nnpid_cosim.diagram.bounds import MAX_SAMPLES
+    from nnpid_cosim.experiments.sweep.variables import SweepError
+
+    total = sum(campaign_size(spec).values())
+    if total > max_runs:
+        raise SweepError(
+            f"the spec has {total:,} runs ({len(spec.controllers)} controller(s) x "
+            f"{len(spec.scenarios)} scenario(s) x {len(spec.seeds):,} seed(s) x the grid and "
+            f"random draws), over the limit of {max_runs:,} runs per campaign; split it"
+        )
+    samples = round(spec.t_end / STEP) + 1
+    if samples > MAX_SAMPLES:
+        raise SweepError(
+            f"t_end = {spec.t_end:g} s is {samples:,} samples of {STEP:g} s per run, over "
+            f"the limit of {MAX_SAMPLES:,} samples per run; use a shorter t_end"
+        )
+    return total
+
+
+def iter_configs(spec: SweepSpec) -> Iterator[RunConfig]:
+    """Every run of a spec, in order, one at a time; identical configurations appear once.
 
     Nesting: controllers, scenarios, grid combinations (condition variables, then the
-    controller's settings, each in spec order), random draws, seeds.
+    controller's settings, each in spec order), random draws, seeds. Call
+    :func:`check_campaign_size` first for a spec from outside.
     """
     fmu_path, fmu_sha = spec.fmu_path, None
     if spec.plant == "fmu":
@@ -317,7 +369,6 @@ def expand(spec: SweepSpec) -> list[RunConfig]:
         fmu_sha = _file_sha256(fmu_path)
     draws = _random_draws(spec)
     sampled = bool(spec.random)
-    out: list[RunConfig] = []
     seen: set[str] = set()
     for ctrl in spec.controllers:
         axes = [(k, v) for k, v in spec.grid.items() if _owner(k) in (None, ctrl)]
@@ -343,5 +394,11 @@ def expand(spec: SweepSpec) -> list[RunConfig]:
                         run_id = config.run_id
                         if run_id not in seen:
                             seen.add(run_id)
-                            out.append(config)
-    return out
+                            yield config
+
+
+def expand(spec: SweepSpec) -> list[RunConfig]:
+    """Every run of a spec, in order, as a list (:func:`iter_configs`), after
+    :func:`check_campaign_size` (SweepError for a campaign over the limits)."""
+    check_campaign_size(spec)
+    return list(iter_configs(spec))
