@@ -98,14 +98,16 @@ def test_sources_and_nested_systems_are_refused_naming_the_element(tmp_path, tem
 def test_extraction_limits_are_stated_and_overridable(tmp_path):
     bomb = {"resources/zeros.bin": bytes(3 * 2**20)}  # 3.1 MB of zeros in about 3 KB
     ssp = _archive(tmp_path / "bomb.ssp", _ssd(""), bomb)
-    with pytest.raises(SSPError, match=r"member 'resources/zeros.bin' unpacks .* into 3.15 MB "
+    with pytest.raises(SSPError, match=r"member 'resources/zeros.bin' unpacks .* into 3.146 MB "
                        r"\(ratio \d+:1, over the limit of 200:1\)"):  # fmt: skip
         Diagram.from_ssp(ssp)
     with pytest.raises(SSPError, match="the diagram has no blocks"):  # past the limits
         Diagram.from_ssp(ssp, limits=ExtractionLimits(max_ratio=1e6))
-    with pytest.raises(SSPError, match=r"unpacks to 3.15 MB, over the limit of 1 MB"):
+    with pytest.raises(SSPError, match=r"unpacks to 3.146 MB, over the limit of 1 MB"):
         Diagram.from_ssp(ssp, limits=ExtractionLimits(max_total_bytes=10**6, max_ratio=1e6))
-    with pytest.raises(SSPError, match=r"its SystemStructure.ssd is .* MB, over the limit"):
+    with pytest.raises(
+        SSPError, match=r"its SystemStructure.ssd is 0\.\d+ kB, over the limit of 0.1 kB"
+    ):
         Diagram.from_ssp(ssp, limits=ExtractionLimits(max_description_bytes=100, max_ratio=1e6))
     fmu = tmp_path / "bomb.fmu"
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
@@ -113,8 +115,8 @@ def test_extraction_limits_are_stated_and_overridable(tmp_path):
     with pytest.raises(FMUError, match=r"bomb.fmu is refused: its member 'modelDescription.xml'"
                        r" unpacks .* \(ratio \d+:1, over the limit of 200:1\)"):  # fmt: skip
         check_fmu_archive(fmu)
-    with pytest.raises(FMUError, match=r"its modelDescription.xml is 2.1 MB, over the limit of "
-                       r"0.001 MB"):  # fmt: skip
+    with pytest.raises(FMUError, match=r"its modelDescription.xml is 2.097 MB, over the limit of "
+                       r"1 kB"):  # fmt: skip
         check_fmu_archive(fmu, ExtractionLimits(max_description_bytes=1000, max_ratio=1e9))
     with pytest.raises(ValueError, match="ExtractionLimits.max_ratio must be a number > 0, got 0"):
         ExtractionLimits(max_ratio=0)

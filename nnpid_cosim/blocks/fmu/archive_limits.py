@@ -69,7 +69,8 @@ DEFAULT_LIMITS = ExtractionLimits()
 
 
 def _mb(n: float) -> str:
-    return f"{n / 1e6:.3g} MB"
+    """A size in bytes for a message: ``"3.146 MB"``, ``"0.3 kB"``."""
+    return f"{n / 1e3:.3g} kB" if n < 1e6 else f"{n / 1e6:.4g} MB"
 
 
 def check_limits(
