@@ -430,10 +430,20 @@ def test_failures_are_recorded_and_retried_on_resume(monkeypatch, tmp_path):
 
 
 def test_one_session_per_folder(tmp_path):
-    from nnpid_cosim.experiments.sweep.campaign import _folder_lock
-
-    with _folder_lock(tmp_path), pytest.raises(SweepError, match="in use"):
-        run_sweep(_spec(), tmp_path, jobs=1, progress=False)
+    """Another process holds the folder (the lock is re-entrant within one process)."""
+    holder = (
+        "import sys\nfrom nnpid_cosim.experiments.sweep.campaign import folder_lock\n"
+        "with folder_lock(sys.argv[1]):\n    print('held', flush=True)\n    sys.stdin.read()\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", holder, str(tmp_path)],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert proc.stdout.readline().strip() == "held"
+        with pytest.raises(SweepError, match=f"in use by process {proc.pid} "):
+            run_sweep(_spec(), tmp_path, jobs=1, progress=False)
+    finally:
+        proc.stdin.close()
+        proc.wait(timeout=60)
 
 
 # --------------------------------------------------------------------------------------------
