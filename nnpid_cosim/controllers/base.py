@@ -101,8 +101,10 @@ class JointController(Block):
             raise ValueError(f"ts must be a positive sample period in s, got {ts!r}")
         if not np.isfinite(u_max) or u_max <= 0:
             raise ValueError(f"u_max must be a positive voltage in V, got {u_max!r}")
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
-            raise ValueError(f"seed must be an int or None, got {seed!r}")
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
+        ):
+            raise ValueError(f"seed must be an int >= 0 or None, got {seed!r}")
         if backend not in BACKENDS:
             raise ValueError(
                 f"unknown backend {backend!r}; accepted: " + ", ".join(repr(b) for b in BACKENDS)

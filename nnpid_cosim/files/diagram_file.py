@@ -45,6 +45,12 @@ from typing import Any
 from nnpid_cosim.diagram import Diagram, SimulationResult, Subsystem
 from nnpid_cosim.diagram.core import RUN_MODES as _RUN_MODES
 from nnpid_cosim.files.block_registry import BlockRegistry, default_registry, register_block
+from nnpid_cosim.files.include_guard import (
+    MAX_DEPTH,
+    IncludeError,
+    check_inline_depth,
+    including,
+)
 from nnpid_cosim.files.tomlfile import TomlLocator, keyword_parameters
 
 if sys.version_info >= (3, 11):
@@ -236,6 +242,11 @@ def _parse(text: str, loc: _Locator) -> dict[str, Any]:
         if line is None and m:
             line = int(m.group(1))
         raise loc.error(f"TOML syntax error: {exc}", line) from None
+    except RecursionError:
+        raise loc.error(
+            "the file nests tables or arrays too deeply for the TOML parser; subsystems nest "
+            f"at most {MAX_DEPTH} levels"
+        ) from None
     message = _unknown_keys(doc, TOP_LEVEL_KEYS, "the top level")
     if message:
         key = next(k for k in doc if k not in TOP_LEVEL_KEYS)
@@ -423,12 +434,22 @@ def _subsystem(
         inner_loc = _Locator(text, str(path))
         doc = _parse(text, inner_loc)
         inner = Diagram()
-        inner_types = _build_into(
-            inner, doc.get("blocks", {}), doc.get("connections", []), inner_loc, registry,
-            path.parent,
-        )  # fmt: skip
+        try:
+            with including(loc.source, path):
+                inner_types = _build_into(
+                    inner, doc.get("blocks", {}), doc.get("connections", []), inner_loc,
+                    registry, path.parent,
+                )  # fmt: skip
+        except IncludeError as exc:
+            raise loc.error(
+                f"block {name!r} (Subsystem): {exc}", loc.block_line(table, "file")
+            ) from None
         inner_types = {f"{name}.{k}": v for k, v in inner_types.items()}
     else:
+        try:
+            check_inline_depth(f"{name}.")
+        except IncludeError as exc:
+            raise loc.error(f"block {name!r} (Subsystem): {exc}", line) from None
         inner = Diagram()
         inner_types = _build_into(
             inner, params.get("blocks", {}), params.get("connections", []), loc, registry,
