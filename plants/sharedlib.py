@@ -26,6 +26,8 @@ import struct
 import sys
 from pathlib import Path
 
+from nnpid_cosim.errors import NnpidCosimError
+
 __all__ = ["SharedLibraryError", "check_shared_library", "elf_machine_name"]
 
 _MAGIC = b"\x7fELF"
@@ -47,7 +49,7 @@ _SHT_NOBITS = 8
 _PT_LOAD = 1
 
 
-class SharedLibraryError(OSError):
+class SharedLibraryError(NnpidCosimError, OSError):
     """A shared library that must not be loaded (the message names the file and why)."""
 
 

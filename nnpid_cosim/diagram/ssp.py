@@ -24,14 +24,13 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from xml.sax.saxutils import quoteattr
 
-from nnpid_cosim.errors import NnpidCosimError
+from .ssp_common import ANNOTATION, FMU_TYPE, SSPError, fmu_blocks
 
 if TYPE_CHECKING:
     from ..blocks.fmu.archive_limits import ExtractionLimits
@@ -44,23 +43,8 @@ _NS = (
     'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
     'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"'
 )
-_ELEMENT = re.compile(r"^(.*)\[(\d+)\]$")
-FMU_TYPE = "application/x-fmu-sharedlibrary"
-#: the type of this project's component annotation: FMUBlock settings SSP has no words for
-ANNOTATION = "org.nnpid-cosim.fmublock"
 #: FMUBlock keywords kept in the annotation (a feedthrough override, a sample period)
 _BLOCK_SETTINGS = ("direct_feedthrough", "sample_period", "instance_name")
-
-
-class SSPError(NnpidCosimError, ValueError):
-    """A diagram cannot be exported as SSP, or an SSP archive cannot be imported."""
-
-
-def _fmu_blocks() -> tuple[type, type]:
-    from ..blocks import Constant
-    from ..blocks.fmu import FMUBlock
-
-    return FMUBlock, Constant
 
 
 def _elements(port: str, width: int) -> list[str]:
@@ -107,7 +91,7 @@ def ssd_text(
     diagram: Diagram, *, t_end: float | None = None, name: str = "diagram"
 ) -> tuple[str, dict[str, Path]]:
     """The SSD of ``diagram`` and the FMUs it needs (``resources/NAME.fmu`` -> file)."""
-    FMUBlock, Constant = _fmu_blocks()
+    FMUBlock, Constant = fmu_blocks()
     blocks, connections, _ = diagram.flat()
     problems = [
         f"block {n!r} ({type(b).__name__}): SSP export takes FMUBlock and Constant blocks only"
@@ -271,15 +255,6 @@ def _same_file(a: Path, b: Path) -> bool:
         return False
 
 
-def _group(names: list[str]) -> dict[str, list[str]]:
-    """``["u[1]", "u[2]", "t"]`` -> ``{"u": ["u[1]", "u[2]"], "t": ["t"]}`` (element order)."""
-    groups: dict[str, list[str]] = {}
-    for n in names:
-        m = _ELEMENT.match(n)
-        groups.setdefault(m.group(1) if m else n, []).append(n)
-    return groups
-
-
 def from_ssp(
     path: str | Path,
     *,
@@ -319,11 +294,15 @@ def from_ssp(
         :mod:`nnpid_cosim.diagram.ssp_import` for what is refused.
     """
     from ..blocks.fmu.archive_limits import DEFAULT_LIMITS
+    from ..constants import STEP
+    from .core import _BLOCK_NAME, Diagram
     from .ssp_import import import_ssp
 
     return import_ssp(
-        path, step=step, extract_to=extract_to, limits=DEFAULT_LIMITS if limits is None else limits
-    )
+        path, Diagram(step=STEP if step is None else step),
+        lambda name: bool(_BLOCK_NAME.match(name)), extract_to=extract_to,
+        limits=DEFAULT_LIMITS if limits is None else limits,
+    )  # fmt: skip
 
 
 def _attribute(value: Any) -> str:
@@ -332,19 +311,9 @@ def _attribute(value: Any) -> str:
     return repr(float(value)) if isinstance(value, (int, float)) else str(value)
 
 
-def _base(name: str) -> str:
-    m = _ELEMENT.match(name)
-    return m.group(1) if m else name
-
-
-def _index(name: str) -> int:
-    m = _ELEMENT.match(name)
-    return int(m.group(2)) if m else 1
-
-
 def fmpy_inputs(diagram: Diagram) -> dict[str, Any]:
     """``input=`` for ``fmpy.ssp.simulation.simulate_ssp``: the Constants as functions of t."""
-    _, Constant = _fmu_blocks()
+    _, Constant = fmu_blocks()
     out: dict[str, Any] = {}
     for n, b in diagram.flat()[0].items():
         if isinstance(b, Constant):

@@ -1,7 +1,8 @@
 """SSP 1.0 import: an archive of FMU components back into a diagram, checked before anything
 is written.
 
-:func:`import_ssp` (called by :func:`nnpid_cosim.diagram.ssp.from_ssp`) refuses, with an
+:func:`import_ssp` (called by :func:`nnpid_cosim.diagram.ssp.from_ssp` with an empty
+diagram; this module imports neither it nor the diagram's core) refuses, with an
 :class:`~nnpid_cosim.diagram.ssp.SSPError` that names the element, before a byte is
 written:
 
@@ -32,12 +33,15 @@ import shutil
 import tempfile
 import weakref
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from ..blocks.fmu.archive_limits import DEFAULT_LIMITS, ExtractionLimits, check_limits, path_inside
 from .errors import DiagramError
-from .ssp import ANNOTATION, FMU_TYPE, SSPError, _base, _fmu_blocks, _group, _index
+from .ssp_common import ANNOTATION, FMU_TYPE, SSPError, fmu_blocks, group_elements
+from .ssp_common import element_base as _base
+from .ssp_common import element_index as _index
 
 __all__ = ["SSD", "import_ssp"]
 
@@ -89,10 +93,10 @@ def _open_archive(path: Path, limits: ExtractionLimits) -> tuple[Any, Any]:
     return ssd, root
 
 
-def _check_components(path: Path, system: Any, members: set[str]) -> None:
+def _check_components(
+    path: Path, system: Any, members: set[str], name_ok: Callable[[str], bool]
+) -> None:
     """Refuse every element that cannot be imported, before anything is written."""
-    from .core import _BLOCK_NAME
-
     seen: set[str] = set()
     for comp in system.elements:
         name = comp.name
@@ -102,7 +106,7 @@ def _check_components(path: Path, system: Any, members: set[str]) -> None:
                 "system of FMU components (save the inner system as its own .ssp and use it "
                 'as a block of type = "SSP" in a diagram file)'
             )
-        if not isinstance(name, str) or not _BLOCK_NAME.match(name) or len(name) > 200:
+        if not isinstance(name, str) or not name_ok(name) or len(name) > 200:
             raise SSPError(
                 f"{path}: component name {name!r} is refused: a component becomes a block "
                 "and the file <name>.fmu; use letters, digits, '_' and '-', starting with a "
@@ -159,29 +163,28 @@ def _folder_for(diagram: Any, extract_to: str | Path | None) -> Path:
 
 def import_ssp(
     path: str | Path,
+    diagram: Any,
+    name_ok: Callable[[str], bool],
     *,
-    step: float | None = None,
     extract_to: str | Path | None = None,
     limits: ExtractionLimits = DEFAULT_LIMITS,
 ) -> Any:
-    """Build a :class:`~nnpid_cosim.diagram.Diagram` from an SSP 1.0 archive (see
-    :func:`nnpid_cosim.diagram.ssp.from_ssp` for the parameters and the result)."""
-    from ..constants import STEP
-    from .core import Diagram
-
-    FMUBlock, Constant = _fmu_blocks()
+    """Fill the empty ``diagram`` from an SSP 1.0 archive and return it (see
+    :func:`nnpid_cosim.diagram.ssp.from_ssp` for the parameters and the result);
+    ``name_ok`` says whether a component name is a valid block name."""
+    FMUBlock, Constant = fmu_blocks()
     path = Path(path)
     ssd, root = _open_archive(path, limits)
     system = ssd.system
     with zipfile.ZipFile(path) as zf:
         members = set(zf.namelist())
-    _check_components(path, system, members)
+    _check_components(path, system, members, name_ok)
     transforms = _transformations(path, root)
     units, annotations = _system_units(root)
-    d = Diagram(step=STEP if step is None else step)
+    d = diagram
     system_inputs = [c.name for c in system.connectors if c.kind == "input"]
     constants = _values_of(system)
-    for base, group in _group(system_inputs).items():
+    for base, group in group_elements(system_inputs).items():
         block, _, port = base.rpartition(".")
         if not block or port != "y":
             block = base.replace(".", "_")

@@ -23,10 +23,12 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from nnpid_cosim.errors import NnpidCosimError
+
 __all__ = ["LockHeldError", "LockInfo", "held"]
 
 
-class LockHeldError(RuntimeError):
+class LockHeldError(NnpidCosimError, RuntimeError):
     """The lock is held by another process (named in the message and :attr:`holder`)."""
 
     def __init__(self, message: str, holder: dict) -> None:

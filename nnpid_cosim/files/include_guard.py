@@ -14,6 +14,8 @@ import contextvars
 from collections.abc import Iterator
 from pathlib import Path
 
+from nnpid_cosim.errors import NnpidCosimError
+
 __all__ = ["MAX_DEPTH", "IncludeError", "check_inline_depth", "including"]
 
 #: the deepest subsystem nesting a diagram file may have (files and inline tables)
@@ -24,7 +26,7 @@ _CHAIN: contextvars.ContextVar[tuple[Path, ...]] = contextvars.ContextVar(
 )
 
 
-class IncludeError(ValueError):
+class IncludeError(NnpidCosimError, ValueError):
     """A recursive or over-deep include (the message names the chain)."""
 
 

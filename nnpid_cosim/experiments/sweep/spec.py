@@ -146,12 +146,9 @@ def _parse_seeds(doc: Mapping[str, Any], loc: _Locator) -> tuple[int, ...]:
         from nnpid_cosim.experiments.sweep.expand import MAX_RUNS
 
         if count > MAX_RUNS:  # refused before a tuple of `count` seeds is made
-            raise loc.error(
-                f"seeds count = {count:,} is over the limit of {MAX_RUNS:,} runs per campaign "
-                "(every seed is at least one run); split the campaign",
-                (),
-                ("seeds",),
-            )
+            limit = f"the limit of {MAX_RUNS:,} runs per campaign"
+            message = f"seeds count = {count:,} is over {limit} (every seed is at least one run)"
+            raise loc.error(f"{message}; split the campaign", (), ("seeds",))
         return tuple(range(first, first + count))
     if isinstance(raw, list) and raw:
         if not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in raw):

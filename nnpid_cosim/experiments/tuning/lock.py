@@ -15,12 +15,13 @@ import contextlib
 from collections.abc import Iterator
 from pathlib import Path
 
+from nnpid_cosim.errors import NnpidCosimError
 from nnpid_cosim.experiments.lockfile import LockHeldError, LockInfo, held
 
 __all__ = ["StudyLockedError", "study_lock"]
 
 
-class StudyLockedError(RuntimeError):
+class StudyLockedError(NnpidCosimError, RuntimeError):
     """Another live process is tuning the study (the message names it)."""
 
 
