@@ -61,9 +61,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress on stderr")
 
 
-#: a dry run lists the exact count (expanding the spec) up to this many runs; above it,
-#: the count computed from the spec's sizes (an upper bound), so that it answers at once
-DRY_RUN_EXPAND_LIMIT = 100_000
+#: a dry run lists the exact count (expanding the spec: about 0.3-0.8 ms per run) up to
+#: this many runs; above it, the count computed from the spec's sizes (an upper bound), so
+#: that it answers within about 2 s (benchmarks/bench_dry_run.py)
+DRY_RUN_EXPAND_LIMIT = 2_000
 
 
 def _dry_run_counts(spec) -> tuple[dict[str, int], bool]:  # noqa: ANN001 - SweepSpec

@@ -75,9 +75,9 @@ def _worker_error(fault_dir: Path, config: RunConfig, exitcodes: dict[int, int])
         pid = int(path.name.split(".")[-2])
         text = path.read_text(errors="replace").strip()
         path.unlink(missing_ok=True)
-        # the pool terminates (SIGTERM) the other workers when one dies: not a death of
-        # their own, and their fault files are empty
-        if not text and exitcodes.get(pid, -signal.SIGTERM) == -signal.SIGTERM:
+        # an empty file: the worker recorded nothing (it was killed from outside, SIGKILL,
+        # or terminated by the pool because another worker died): retried, not blamed
+        if not text:
             continue
         lines = [line.strip() for line in text.splitlines() if line.strip()]
         frames = [line for line in lines if line.startswith("File ")]
@@ -114,8 +114,9 @@ def pool_results(
     run_config_in_pool`: faulthandler's report in a fault file per run and process). When
     the pool breaks, the run whose worker died is reported as failed at once with that
     error (the signal, the Python frame); the other runs in flight go back in the queue.
-    A death no worker recorded (SIGKILL from outside) gives every run in flight a strike;
-    a run with ``max_strikes`` strikes is reported as failed. After ``stop.requested`` the
+    A death no worker recorded (SIGKILL from outside, the out-of-memory killer) gives every
+    run in flight a strike; a run with ``max_strikes`` strikes is reported as failed, with
+    the way the workers ended. After ``stop.requested`` the
     queued runs are dropped and the running ones finish.
     """
     fault_dir = Path(tempfile.mkdtemp(prefix="nnpid-workers-"))
@@ -187,13 +188,15 @@ def _pool_results(
                         queue.appendleft(config)
                     inflight.clear()
                     continue
+                deaths = sorted({_signal_name(c) for c in exitcodes.values() if c != 0})
+                how = f" (last time: {', '.join(deaths)})" if deaths else ""
                 for config in reversed(requeue):
                     strikes[config.run_id] += 1
                     if strikes[config.run_id] >= max_strikes:
                         yield failed_result(
                             config,
                             f"a worker process died while this run was in flight, "
-                            f"{max_strikes} times",
+                            f"{max_strikes} times{how}; no worker recorded an error of its own",
                         )
                     else:
                         queue.appendleft(config)
