@@ -187,7 +187,7 @@ class _CsvViews:
             failed.append(record)
         path = self.root / "failures.json"
         if failed:
-            path.write_text(json.dumps(failed, indent=2))
+            atomic_write_text(path, json.dumps(failed, indent=2))
         else:
             path.unlink(missing_ok=True)
 

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from nnpid_cosim.analysis.atomic import atomic_path
 from nnpid_cosim.analysis.tables import CONTROLLER_LABELS
 from nnpid_cosim.experiments.sweep.stats import percentile
 from nnpid_cosim.experiments.sweep.variables import METRIC_LABELS, SweepSpec, _owner
@@ -77,8 +78,11 @@ def sweep_figures(
         return fig, axes
 
     def save(fig: Any, name: str) -> None:
-        fig.savefig(folder / name, dpi=110)
-        plt.close(fig)
+        try:
+            with atomic_path(folder / name) as tmp:
+                fig.savefig(tmp, dpi=110, format=Path(name).suffix[1:] or "png")
+        finally:
+            plt.close(fig)
         files[name] = folder / name
 
     for metric in spec.figure_metrics:

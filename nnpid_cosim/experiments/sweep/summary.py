@@ -11,6 +11,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from nnpid_cosim.analysis.atomic import atomic_write_text
 from nnpid_cosim.analysis.tables import CONTROLLER_LABELS, METRIC_COLUMNS
 from nnpid_cosim.experiments.sweep.expand import RunConfig, expand
 from nnpid_cosim.experiments.sweep.figures import sweep_figures
@@ -220,7 +221,7 @@ def write_summary(
             "folder for results of one version."
         )
     text = summary_markdown(spec, per_condition, overall, by, counts, failures, notes)
-    files["summary.md"].write_text(text, encoding="utf-8")
+    atomic_write_text(files["summary.md"], text)
     if rows:
         files.update(sweep_figures(rows, spec, root / "figures"))
     return files
