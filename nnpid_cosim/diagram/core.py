@@ -6,6 +6,7 @@ import math
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..blocks.base import Block
 from ..constants import DURATION, RUN_MODES, STEP
@@ -15,6 +16,9 @@ from .errors import DiagramError, WatchCheck
 from .result import SimulationResult
 from .run import _Run
 from .subsystem import flatten
+
+if TYPE_CHECKING:
+    from ..blocks.fmu.archive_limits import ExtractionLimits
 
 __all__ = ["Diagram"]
 
@@ -195,7 +199,7 @@ class Diagram:
 
     @classmethod
     def from_ssp(
-        cls, path: str | Path, *, step: float | None = None, limits: object = None
+        cls, path: str | Path, *, step: float | None = None, limits: ExtractionLimits | None = None
     ) -> Diagram:
         """A diagram of the FMUs and constants of an SSP 1.0 archive (``limits``: its
         extraction limits); see :func:`nnpid_cosim.diagram.ssp.from_ssp`."""

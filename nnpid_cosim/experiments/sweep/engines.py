@@ -182,8 +182,9 @@ def _pool_results(
                 errors = {c.run_id: _worker_error(fault_dir, c, exitcodes) for c in requeue}
                 if any(errors.values()):  # the worker said which run killed it
                     for config in requeue:
-                        if errors[config.run_id]:
-                            yield failed_result(config, errors[config.run_id])
+                        error = errors[config.run_id]
+                        if error:
+                            yield failed_result(config, error)
                     for config in reversed([c for c in requeue if not errors[c.run_id]]):
                         queue.appendleft(config)
                     inflight.clear()
