@@ -50,6 +50,9 @@ def test_a_run_over_the_sample_limit_is_refused_before_it_starts():
         _gain(1e-3).run(1e12)
     with pytest.raises(DiagramError, match=r"1e\+300 samples \(t_end - t0 = 1 s in steps of "):
         _gain(1e-300).run(1.0)
+    with pytest.raises(DiagramError, match=r"t_end - t0 = 1e\+10 s is more steps of 4.94066e-324 s "
+                       "than a number can count; use a longer step"):  # fmt: skip
+        _gain(5e-324).run(1e10)
     assert check_run_size(1.0, 1e-3, 5) == 1001  # the samples of a run that fits
     with pytest.raises(DiagramError, match="the run would have 1,001 samples .* over the limit"):
         check_run_size(1.0, 1e-3, 5, max_samples=1000)

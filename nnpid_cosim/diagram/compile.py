@@ -313,6 +313,11 @@ class _Compiler:
         if not _is_number(t_end) or not math.isfinite(t_end):
             return [f"t_end must be a finite number (s), got {t_end!r}"]
         span = (t_end - self.t0) / self.step
+        if not math.isfinite(span):  # a step so small that the count overflows a float
+            return [
+                f"t_end - t0 = {t_end - self.t0:g} s is more steps of {self.step:g} s than a "
+                "number can count; use a longer step"
+            ]
         n = round(span)
         if n < 1:
             return [
