@@ -308,7 +308,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("subsystem-watches", "nnpid_cosim/diagram/subsystem.py",
            'checks.update({f"{name}.{k}": list(v) for k, v in iw.items()})', "checks.update({})",
            ("tests/test_subsystem.py",), "a subsystem's inner watches are dropped when flattened"),
-    Mutant("ssp-feedthrough", "nnpid_cosim/diagram/ssp.py",
+    Mutant("ssp-feedthrough", "nnpid_cosim/diagram/ssp_import.py",
            'settings.setdefault(comp.get("name"), {})[k] = v == "true"',
            'settings.setdefault(comp.get("name"), {})[k] = v == "1"',
            ("tests/test_ssp.py::"
