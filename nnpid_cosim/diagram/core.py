@@ -6,15 +6,20 @@ import math
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..blocks.base import Block
 from ..constants import DURATION, RUN_MODES, STEP
+from .bounds import check_run_size
 from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan, split_element
 from .errors import DiagramError, SimulationError, WatchCheck
 from .result import SimulationResult
 from .run import _Run
 from .subsystem import flatten, outport_aliases
 from .watch import UNWATCHED, with_default_watches
+
+if TYPE_CHECKING:
+    from ..blocks.fmu.archive_limits import ExtractionLimits
 
 __all__ = ["Diagram"]
 
@@ -215,12 +220,20 @@ class Diagram:
         return to_ssp(self, path, t_end=t_end)
 
     @classmethod
-    def from_ssp(cls, path: str | Path, *, step: float | None = None) -> Diagram:
-        """A diagram of the FMUs and constants of an SSP 1.0 archive; see
-        :func:`nnpid_cosim.diagram.ssp.from_ssp`."""
+    def from_ssp(
+        cls, path: str | Path, *, step: float | None = None, limits: ExtractionLimits | None = None
+    ) -> Diagram:
+        """A diagram of the FMUs and constants of an SSP 1.0 archive (``limits``: its
+        extraction limits); see :func:`nnpid_cosim.diagram.ssp.from_ssp`."""
         from .ssp import from_ssp
 
-        return from_ssp(path, step=step)
+        return from_ssp(path, step=step, limits=limits)
+
+    def close(self) -> None:
+        """Remove the temporary files the diagram owns (the FMUs of an imported SSP, in a
+        temporary folder); idempotent. They are removed at exit or collection otherwise."""
+        for cleanup in getattr(self, "_finalizers", ()):
+            cleanup()
 
     # -- pictures ------------------------------------------------------------------------
 
@@ -324,7 +337,8 @@ class Diagram:
                         for r in unknown
                     ]
                 )
-        n = round((float(t_end) - self.t0) / self.step)
+        width = 1 + plan.n_signals + sum(p.width for _, _, p in plan.log_ports.values())
+        n = check_run_size(float(t_end) - self.t0, self.step, width) - 1
         try:
             if mode == "accelerated":
                 from .accelerate import run_accelerated

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from nnpid_cosim.analysis.atomic import atomic_path, atomic_write_text
 from nnpid_cosim.signal_table import column_header
 
 __all__ = ["SimulationResult", "sidecar_path"]
@@ -145,7 +146,9 @@ class SimulationResult:
     def to_csv(self, path: str | Path, signals: Sequence[str] | None = None) -> Path:
         """Write ``time`` and the signals (all by default) to a CSV file; return its path.
 
-        Values are written with 17 significant digits, so reading the file back gives the
+        Both files are written to a temporary name beside them and renamed, so a failed
+        write leaves the previous files as they were. Values are written with 17 significant
+        digits, so reading the file back gives the
         same floats. Every header carries its unit, ``time [s]``, ``arm.q[1] [rad]``
         (:meth:`from_csv` and ``FromFile`` read both forms). Beside it,
         :func:`sidecar_path` (``run.csv`` -> ``run.json``) records what the numbers do not
@@ -159,7 +162,7 @@ class SimulationResult:
             blocks.append(self._data[:, lo:hi])
         table = np.hstack(blocks)
         path = Path(path)
-        with path.open("w", newline="") as f:
+        with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
             writer = csv.writer(f)
             header = ["time [s]"]
             for sig in chosen:
@@ -176,7 +179,7 @@ class SimulationResult:
             "csv": path.name, "step_s": self.step, "samples": len(self.time),
             "complete": self.complete, "units": units, "seeds": self.seeds,
         }  # fmt: skip
-        sidecar_path(path).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+        atomic_write_text(sidecar_path(path), json.dumps(meta, indent=2) + "\n")
         return path
 
     @classmethod
