@@ -21,6 +21,7 @@ from nnpid_cosim.plants.compiled import (
     compile_function,
 )
 
+from .arm_base import ArmLawSpec, build_arm_function
 from .base import (
     ControlLaw,
     JointLawSpec,
@@ -43,8 +44,10 @@ __all__ = [
 ]
 
 
-def law_spec(ctrl) -> JointLawSpec:
-    """The per-joint law specification of a controller instance."""
+def law_spec(ctrl) -> JointLawSpec | ArmLawSpec:
+    """The law specification of a controller instance (per joint, or MIMO for an
+    :class:`~nnpid_cosim.controllers.arm_controller.ArmController`)."""
+    from ..arm_controller import ArmController
     from ..ckf_nnpid import HybridCKFNNPID
     from ..nnpid import GradientNNPID
     from ..nnpid_ac import NNPIDAC
@@ -52,6 +55,8 @@ def law_spec(ctrl) -> JointLawSpec:
     from .learning_laws import ckf_nnpid_spec, gradient_nnpid_spec, nnpid_ac_spec
     from .pid_law import pid_spec
 
+    if isinstance(ctrl, ArmController):
+        return ctrl.law_spec()
     for cls, maker in (
         (PID, pid_spec),
         (NNPIDAC, nnpid_ac_spec),
@@ -68,12 +73,12 @@ _COMPILED: dict[tuple, CompiledFunction | VirtualMachineFunction] = {}
 _LOCK = threading.Lock()
 
 
-def _function(spec: JointLawSpec) -> ca.Function:
+def _function(spec: JointLawSpec | ArmLawSpec) -> ca.Function:
     key = spec.cache_key
     with _LOCK:
         fn = _FUNCTIONS.get(key) if key else None
     if fn is None:
-        fn = build_function(spec)
+        fn = build_arm_function(spec) if isinstance(spec, ArmLawSpec) else build_function(spec)
         if key:
             with _LOCK:
                 _FUNCTIONS[key] = fn

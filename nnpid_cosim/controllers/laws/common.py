@@ -60,6 +60,8 @@ STATE_INFO: dict[str, tuple[str, str]] = {
     "theta": ("1", "parameters of the quadratic TD(0) critic Q(e, d, u) per joint"),
     "phi": ("1", "critic features of the previous sample's (e, d, u) per joint"),
     "td_error": ("1", "TD error delta_k of the critic per joint"),
+    "qd_est": ("rad/s", "filtered-difference joint velocity estimate (MIMO baselines)"),
+    "z_lqr": ("rad s", "integral of q - r of LQR-I (conditional integration)"),
 }
 
 
