@@ -77,7 +77,8 @@ UNIT_NAMES = {
     "samples": "1",
 }
 #: Units of the diagnostics by base name.
-_DIAGNOSTIC_UNITS = {"kp": "V/rad", "ki": "V/(rad.s)", "kd": "V.s/rad", "R": "V2"}
+_DIAGNOSTIC_UNITS = {"kp": "V/rad", "ki": "V/(rad.s)", "kd": "V.s/rad", "R": "V2",
+                     "qd_est": "rad/s", "tau": "N.m", "z": "rad.s"}  # fmt: skip
 _DIAGNOSTIC_TEXT = {
     "kp": "effective proportional gain",
     "ki": "effective integral gain",
@@ -85,6 +86,9 @@ _DIAGNOSTIC_TEXT = {
     "R": "measurement-noise variance of the weight filter",
     "guard_events": "number of guard events of the weight filter (so far)",
     "downdate_failures": "number of failed Cholesky downdates (so far)",
+    "qd_est": "filtered-difference velocity estimate",
+    "tau": "computed joint torque",
+    "z": "integral of q - r",
 }
 _NAME = re.compile(r"^(?P<base>[A-Za-z_]+)\[(?P<joint>\d+)\]$")
 

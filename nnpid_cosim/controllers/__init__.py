@@ -13,7 +13,13 @@ maps the names used by the scenarios and the command line to configured instance
 ``nnpid-ac``              :class:`NNPIDAC`, Jia's fifth-degree rule with the guard
 ``nnpid-ac-stroud``       :class:`NNPIDAC` with the positive Stroud 5-3 rule (ablation)
 ``pid-search``            :class:`PID` with the tuner's gains (``settings.PID_SEARCH_GAINS``)
+``computed-torque``       :class:`ComputedTorque`: nominal-model inverse dynamics plus PD
+``lqr-i``                 :class:`LQRI`: LQR with integral action, linearised at q_ref
 ========================  =================================================================
+
+The two model-based baselines are MIMO (:class:`ArmController`: one law of the whole arm's
+state, the velocity from a filtered difference of ``y``); their settings are
+``settings.BASELINE_SETTINGS``, chosen by the rules stated there.
 
 Every controller's sample step is also one CasADi function (:func:`controller_law`, the
 package :mod:`~nnpid_cosim.controllers.laws`), which the blocks run compiled to C by default;
@@ -29,13 +35,16 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from .actor import PIDActor
+from .arm_controller import ArmController
 from .base import BACKENDS, JointController
 from .ckf_nnpid import HybridCKFNNPID
+from .computed_torque import ComputedTorque
 from .laws import ControlLaw, LawParameter, LawState, controller_law, law_of
+from .lqr_i import LQRI
 from .nnpid import GradientNNPID
 from .nnpid_ac import NNPIDAC, PAPER_LITERAL
 from .pid import PAPER_GAINS, PID, simc_pid_gains
-from .settings import LEARNING_SETTINGS, PID_SEARCH_GAINS, PID_TUNED_GAINS
+from .settings import BASELINE_SETTINGS, LEARNING_SETTINGS, PID_SEARCH_GAINS, PID_TUNED_GAINS
 
 __all__ = [
     "CONTROLLERS",
@@ -56,6 +65,9 @@ __all__ = [
     "HybridCKFNNPID",
     "NNPIDAC",
     "PAPER_LITERAL",
+    "ArmController",
+    "ComputedTorque",
+    "LQRI",
 ]
 
 #: name -> (class, one-line description)
@@ -67,6 +79,8 @@ CONTROLLERS: dict[str, tuple[Callable[..., JointController], str]] = {
     "nnpid-ac": (NNPIDAC, "NNPID-AC, fifth-degree SRCKF (Jia rule, guarded) actor-critic"),
     "nnpid-ac-stroud": (NNPIDAC, "NNPID-AC with the positive Stroud 5-3 rule (ablation)"),
     "pid-search": (PID, "discrete PID, gains found by the tuner (nnpid-cosim tune)"),
+    "computed-torque": (ComputedTorque, "computed torque: nominal-model inverse dynamics + PD"),
+    "lqr-i": (LQRI, "LQR with integral action on the arm linearised at q_ref"),
 }
 
 
@@ -82,6 +96,8 @@ def controller_settings(name: str) -> dict:
         return {k: tuple(v) for k, v in PID_TUNED_GAINS.items()}
     if name == "pid-search":
         return dict(PID_SEARCH_GAINS)
+    if name in BASELINE_SETTINGS:
+        return dict(BASELINE_SETTINGS[name])
     if name == "nnpid-ac-stroud":
         return {**LEARNING_SETTINGS["nnpid-ac"], "rule": "stroud53"}
     return dict(LEARNING_SETTINGS[name])
@@ -94,7 +110,7 @@ def make_controller(name: str, seed: int | None = None, **overrides) -> JointCon
     ----------
     name : str
         One of :data:`CONTROLLERS` ("pid", "pid-tuned", "nnpid", "ckf-nnpid", "nnpid-ac",
-        "nnpid-ac-stroud").
+        "nnpid-ac-stroud", "pid-search", "computed-torque", "lqr-i").
     seed : int or None
         Seed of the controller's random initial weights.
     **overrides

@@ -100,7 +100,7 @@ class ComputedTorque(ArmController):
                          backend=backend)  # fmt: skip
 
     def law_spec(self):
-        """The CasADi law (:func:`~nnpid_cosim.controllers.laws.baseline_laws.computed_torque_spec`)."""
+        """The CasADi law (:func:`.laws.baseline_laws.computed_torque_spec`)."""
         from .laws.baseline_laws import computed_torque_spec
 
         return computed_torque_spec(self)
@@ -126,9 +126,12 @@ def designed_step_command(
     q = Q_REF - dq * (1.0 + omega_n * t) * decay
     qd = dq * omega_n**2 * t * decay
     qdd = dq * omega_n**2 * (1.0 - omega_n * t) * decay
-    mass = np.asarray(arm.mass_matrix.map(n_points)(q.T, p)).T.reshape(n_points, N_JOINTS, N_JOINTS)
-    tau = (np.einsum("tij,tj->ti", mass, qdd) + np.asarray(arm.coriolis.map(n_points)(q.T, qd.T, p)).T
-           + np.asarray(arm.gravity_torque.map(n_points)(q.T, p)).T)  # fmt: skip
+    # M is symmetric: the transposed blocks of the mapped output are the matrices
+    mass = np.asarray(arm.mass_matrix.map(n_points)(q.T, p)).T
+    mass = mass.reshape(n_points, N_JOINTS, N_JOINTS)
+    coriolis = np.asarray(arm.coriolis.map(n_points)(q.T, qd.T, p)).T
+    gravity = np.asarray(arm.gravity_torque.map(n_points)(q.T, p)).T
+    tau = np.einsum("tij,tj->ti", mass, qdd) + coriolis + gravity
     return drive * (resistance / (n * k) * (tau + n * n * b_m * qd) + k * n * qd)
 
 

@@ -14,6 +14,15 @@
     objective, tuning tasks and seeds 0-4 for the four; :mod:`nnpid_cosim.experiments.tuning`). Do
     not
     edit it by hand: rerun the command.
+``BASELINE_SETTINGS``
+    The registered settings of the model-based baselines until they are tuned, each by a
+    stated rule (no run on an evaluation seed): ``computed-torque`` the bandwidth rule of
+    :func:`~nnpid_cosim.controllers.computed_torque.bandwidth_rule` (the largest natural
+    frequency, critically damped, whose designed response to the benchmark step needs at
+    most 5 V on the nominal model: 8.092 rad/s); ``lqr-i`` Bryson's rule with an angle
+    error of 5 deg, the motor's no-load joint speed 316/100 rad/s and 5 deg x 0.1 s of
+    integral error; ``nmpc`` the weights of :mod:`~nnpid_cosim.controllers.nmpc`. All keep
+    the 5 ms velocity filter.
 ``TUNING_RECORD``
     Per tuned controller: the budget, the best objective value and the bounds the search
     widened, from the same file.
@@ -31,6 +40,7 @@ __all__ = [
     "LEARNING_SETTINGS",
     "TUNING_JSON",
     "TUNING_RECORD",
+    "BASELINE_SETTINGS",
 ]
 
 #: SIMC closed-loop time constant of ``pid-tuned`` (s)
@@ -42,6 +52,14 @@ PID_TUNED_GAINS = {
     "ki": (155.11013439982926, 155.11013439982926, 155.11013439982926, 155.11013439982926),
     "kp": (32.1986739701872, 32.23398210422212, 31.63704602521449, 31.45823876373904),
 }
+
+#: registered settings of the baselines (keyword arguments), by the rules of the docstring
+BASELINE_SETTINGS: dict[str, dict] = {
+    "computed-torque": {"omega_n": 8.092, "zeta": 1.0, "velocity_filter": 5e-3},
+    "lqr-i": {"angle_tolerance": 0.0872664626, "velocity_tolerance": 3.16,
+              "integral_tolerance": 0.00872664626, "velocity_filter": 5e-3},
+    "nmpc": {},
+}  # fmt: skip
 
 #: the registered tuning record (written by ``nnpid-cosim tune --register``)
 TUNING_JSON: Path = Path(__file__).resolve().parents[1] / "data" / "tuning.json"
