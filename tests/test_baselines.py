@@ -1,0 +1,174 @@
+"""The model-based baselines ``computed-torque`` and ``lqr-i`` against independent values.
+
+Computed torque with the exact model follows the PD's designed second-order response; its
+command is the inverse dynamics recomputed here from the model's matrices; LQR-I's gains
+solve the discrete Riccati equation (scipy, on matrices built here) and its integrator
+removes the offset of a payload the model does not know; both run in diagram files and as
+controller FMUs with the samples of the Python block; bad settings are refused by name.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from nnpid_cosim.controllers import LQRI, ComputedTorque, controller_law, make_controller
+from nnpid_cosim.controllers.computed_torque import bandwidth_rule, designed_step_command
+from nnpid_cosim.controllers.settings import BASELINE_SETTINGS
+from nnpid_cosim.experiments.scenarios import build_diagram, run_scenario
+from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmParameters, ArmPlant
+from nnpid_cosim.plants.arm import shared_model
+from nnpid_cosim.plants.linear import linearize
+
+TS = 1e-3
+BASELINES = ("computed-torque", "lqr-i")
+
+
+def _step_response(ctrl, r, steps):
+    plant = ArmPlant(ArmParameters(), h=TS)
+    x = plant.initial_state(Q0_HANGING)
+    q = np.empty((steps, 4))
+    for k in range(steps):
+        x = plant.step(x, ctrl.step_control(r, x[:4]), np.zeros(4))
+        q[k] = x[:4]
+    return q
+
+
+def test_computed_torque_with_the_exact_model_follows_the_designed_second_order_response():
+    """A 5 deg step on every joint, no saturation, the unfiltered difference (T_f = 0):
+    q(t) = r - dq (1 + w t) e^{-w t}. Measured: at most 0.012 deg from it (w = 8 rad/s).
+    The tolerance, 0.03 deg (0.6 % of the step), bounds what the 1 ms sampling leaves:
+    the difference quotient is exact only for a constant velocity, an O(w Ts) = 0.8 %
+    relative error of the velocity. Without the lag compensation of the drive terms the
+    deviation was 0.62 deg, so the test separates the law from a plain CT law."""
+    wn, r = 8.0, Q0_HANGING + np.radians(5.0)
+    q = _step_response(ComputedTorque(omega_n=wn, velocity_filter=0.0), r, 2000)
+    t = np.arange(1, 2001)[:, None] * TS
+    designed = r - (r - Q0_HANGING) * (1 + wn * t) * np.exp(-wn * t)
+    assert np.degrees(np.abs(q - designed)).max() < 0.03
+
+
+def test_computed_torque_command_is_the_inverse_dynamics_of_its_model():
+    rng = np.random.default_rng(5)
+    model = ArmParameters(payload=0.7)
+    ctrl = ComputedTorque(omega_n=[5.0, 6.0, 7.0, 8.0], zeta=0.8, model=model,
+                          velocity_filter=0.0, u_max=1e6, backend="numpy")  # fmt: skip
+    arm, p = shared_model(), model.to_vector()
+    k, res, b_m = (float(v) for v in np.ravel(arm.motor_constants(p)))
+    for _ in range(5):
+        y, r = (Q_REF + rng.uniform(-0.5, 0.5, 4) for _ in range(2))
+        y_prev = y + rng.uniform(-2e-3, 2e-3, 4)  # up to 2 rad/s
+        ctrl.state = {"y_prev": y_prev, "qd_est": np.zeros(4), "started": np.ones(1)}
+        u = ctrl.step_control(r, y)
+        qd = (y - y_prev) / TS
+        acc = ctrl.omega_n**2 * (r - y) - 2 * 0.8 * ctrl.omega_n * qd
+        tau = (np.asarray(arm.mass_matrix(y, p)) @ acc + np.ravel(arm.coriolis(y, qd, p))
+               + np.ravel(arm.gravity_torque(y, p)))  # fmt: skip
+        qd_hold = qd + TS * acc
+        expected = 5 / 6 * (res / (100 * k) * (tau + 1e4 * b_m * qd_hold) + 100 * k * qd_hold)
+        np.testing.assert_allclose(u, expected, rtol=1e-10)
+        np.testing.assert_allclose([ctrl.diagnostics[f"tau[{j}]"] for j in (1, 2, 3, 4)], tau)
+
+
+def test_the_registered_bandwidth_is_the_rule_and_needs_the_full_command():
+    wn = bandwidth_rule()
+    assert BASELINE_SETTINGS["computed-torque"]["omega_n"] == pytest.approx(wn, abs=1e-3)
+    assert np.abs(designed_step_command(wn)).max() == pytest.approx(5.0, abs=0.01)
+    assert np.abs(designed_step_command(1.1 * wn)).max() > 5.0
+
+
+def _riccati_gain(model, ts, weights, u_max):
+    """K from scipy's DARE on the ZOH discretisation of the quasi-static linearisation."""
+    lin = linearize(model, Q_REF, model="quasi-static")
+    a, b = np.asarray(lin.A), np.asarray(lin.B)[:, :4]
+    big = scipy.linalg.expm(np.block([[a, b], [np.zeros((4, 12))]]) * ts)
+    a_d, b_d = big[:8, :8], big[:8, 8:]
+    a_a = np.block([[a_d, np.zeros((8, 4))], [ts * np.eye(4), np.zeros((4, 4)), np.eye(4)]])
+    b_a = np.vstack([b_d, np.zeros((4, 4))])
+    q, r = np.diag(np.repeat(weights, 4)), np.eye(4) / u_max**2
+    p = scipy.linalg.solve_discrete_are(a_a, b_a, q, r)
+    return np.linalg.solve(r + b_a.T @ p @ b_a, b_a.T @ p @ a_a), a_a, b_a
+
+
+def test_lqr_i_gains_solve_the_discrete_riccati_equation_and_stabilise_the_model():
+    ctrl = LQRI(angle_tolerance=0.05, velocity_tolerance=2.0, integral_tolerance=0.01)
+    gain, a_a, b_a = _riccati_gain(ArmParameters(), TS, [1 / 0.05**2, 1 / 2.0**2, 1e4], 5.0)
+    np.testing.assert_allclose(ctrl.gain, gain, rtol=1e-6, atol=1e-6)
+    assert np.abs(np.linalg.eigvals(a_a - b_a @ gain)).max() < 1.0
+    law = controller_law("lqr-i", angle_tolerance=0.05, velocity_tolerance=2.0,
+                         integral_tolerance=0.01)  # fmt: skip
+    values = {q.name: q.value for q in law.parameters}
+    for j in range(4):
+        for i in range(4):
+            assert values[f"K_z{i + 1}[{j + 1}]"] == pytest.approx(gain[j, 8 + i], rel=1e-6)
+    np.testing.assert_allclose(
+        [values[f"u_op[{j}]"] for j in (1, 2, 3, 4)],
+        shared_model().holding_command(Q_REF, ArmParameters()),
+    )
+
+
+def test_lqr_i_integrator_removes_the_offset_of_an_unmodelled_payload():
+    """Max load (2 kg) on the nominal model: the integral brings every joint within 0.01 deg
+    by 5 s; without integral action (a huge integral tolerance) joint 2 is held off by more
+    than 0.5 deg."""
+    run = run_scenario("max-load", "lqr-i")
+    assert not run.diverged and np.all(np.abs(run.u) <= 5.0)
+    assert np.degrees(np.abs(run.q[-1] - Q_REF)).max() < 0.01
+    pd_only = run_scenario("max-load", LQRI(integral_tolerance=1e6))
+    assert np.degrees(np.abs(pd_only.q[-1] - Q_REF)).max() > 0.5
+
+
+@pytest.mark.parametrize("name", BASELINES)
+def test_diagram_file_round_trip_runs_the_same_loop(name, tmp_path):
+    from nnpid_cosim.files.diagram_file import load_diagram
+
+    diagram = build_diagram("disturbance", name)
+    path = diagram.to_toml(tmp_path / "loop.toml", t_end=0.3)
+    text = path.read_text()
+    assert 'type = "Controller"' in text and f'name = "{name}"' in text
+    loaded = load_diagram(path).diagram
+    assert type(loaded.blocks["controller"]) is type(diagram.blocks["controller"])
+    a = diagram.run(0.3, record=["plant.q"])
+    b = loaded.run(0.3, record=["plant.q"])
+    np.testing.assert_array_equal(a["plant.q"], b["plant.q"])
+
+
+@pytest.mark.parametrize("name", BASELINES)
+def test_controller_fmu_samples_equal_the_block(name, controller_fmu, tmp_path):
+    from fmpy.validation import validate_fmu
+    from test_controller_fmu import R, Slave, plant_like
+
+    path = controller_fmu(name)
+    assert validate_fmu(str(path)) == []
+    slave = Slave(path, tmp_path).start()
+    assert slave.model_description.modelVariables  # the law's settings are parameters
+    names = {v.name for v in slave.model_description.modelVariables}
+    assert {"qd_est[1]", "velocity_filter", "u_max"} <= names
+    block = make_controller(name, backend="numpy")
+    for k in range(200):
+        y = plant_like(k)
+        slave.set_inputs(R, y)
+        np.testing.assert_allclose(slave.u(), block.step_control(R, y), rtol=0, atol=1e-9)
+        slave.fmu.doStep(k * TS, TS)
+    slave.fmu.freeInstance()
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: ComputedTorque(omega_n=-1.0), "omega_n must be > 0"),
+        (lambda: ComputedTorque(zeta=[1.0, 1.0]), "zeta must be > 0, a scalar or 4"),
+        (lambda: ComputedTorque(model={"payload": 1.0}), "model must be an ArmParameters"),
+        (
+            lambda: ComputedTorque(velocity_filter=-1e-3),
+            "velocity_filter must be a time constant >= 0 s",
+        ),
+        (lambda: LQRI(angle_tolerance=0.0), "angle_tolerance must be > 0 rad"),
+        (lambda: LQRI(integral_tolerance=float("nan")), "integral_tolerance must be > 0"),
+        (lambda: LQRI(q_op=[0.0, 1.0]), "q_op must be 4 finite angles"),
+    ],
+)
+def test_bad_settings_are_refused_by_name(make, message):
+    with pytest.raises(ValueError, match=message):
+        make()
