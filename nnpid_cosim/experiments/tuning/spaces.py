@@ -142,6 +142,8 @@ class SearchSpace:
 
 _PROJECTION = {"kd_projection": True}
 _Q = Parameter("q", 1e-9, 1e-2, "1", "random-walk variance of the weights per sample")
+_VELOCITY_FILTER = Parameter("velocity_filter", 1e-4, 0.02, "s",
+                             "time constant of the filtered-difference velocity")  # fmt: skip
 
 #: controller -> its search space (the table of the module docstring)
 SEARCH_SPACES: dict[str, SearchSpace] = {
@@ -200,6 +202,27 @@ SEARCH_SPACES: dict[str, SearchSpace] = {
                 _Q,
             ),
             fixed={**_PROJECTION, "critic": "td"},
+        ),
+        SearchSpace(
+            "computed-torque",
+            "computed-torque",
+            (
+                Parameter("omega_n", 2.0, 40.0, "rad/s", "natural frequency, every joint"),
+                Parameter("zeta", 0.5, 2.0, "1", "damping ratio, every joint"),
+                _VELOCITY_FILTER,
+            ),
+            seeded=False,
+        ),
+        SearchSpace(
+            "lqr-i",
+            "lqr-i",
+            (
+                Parameter("angle_tolerance", 1e-3, 0.5, "rad", "Bryson angle error e_max"),
+                Parameter("integral_tolerance", 1e-5, 0.1, "rad s",
+                          "Bryson integral error z_max"),
+                _VELOCITY_FILTER,
+            ),
+            seeded=False,
         ),
     )
 }  # fmt: skip
