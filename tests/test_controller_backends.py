@@ -25,7 +25,14 @@ import numpy as np
 import pytest
 
 from nnpid_cosim.constants import STEP
-from nnpid_cosim.controllers import CONTROLLERS, NNPIDAC, PID, make_controller
+from nnpid_cosim.controllers import (
+    CONTROLLERS,
+    NNPIDAC,
+    PID,
+    ArmController,
+    has_control_law,
+    make_controller,
+)
 from nnpid_cosim.controllers.laws.symbolic import guard_scalar as guard_scalar_sx
 from nnpid_cosim.estimation import cubature_rule
 from nnpid_cosim.estimation.guard import (
@@ -38,7 +45,10 @@ from nnpid_cosim.experiments.scenarios import get_scenario
 from nnpid_cosim.plants import Q_REF, ArmParameters, ArmPlant
 from nnpid_cosim.plants.compiled import CompiledFunction
 
-NAMES = list(CONTROLLERS)
+#: the controllers with a CasADi law (not nmpc, an optimisation); the per-joint ones (not the
+#: MIMO baselines) have the regressor state
+NAMES = [n for n in CONTROLLERS if has_control_law(n)]
+JOINT_NAMES = [n for n in NAMES if not issubclass(CONTROLLERS[n][0], ArmController)]
 STEPS = round(5.0 / STEP)
 
 
@@ -148,7 +158,7 @@ def test_guard_and_failed_downdate_branches_agree(options, counter):
     assert events >= 10, f"only {events} {counter} in 600 joint-steps: the branch was not hit"
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", JOINT_NAMES)
 def test_first_sample_has_no_derivative_kick_and_matches(name):
     ctrl_c = make_controller(name, seed=100)
     ctrl_n = make_controller(name, seed=100, backend="numpy")
@@ -415,7 +425,7 @@ import ctypes, ctypes.util, sys
 import numpy as np
 sys.path.insert(0, sys.argv[1])
 from test_controller_backends import _random_filter_state
-from nnpid_cosim.controllers import CONTROLLERS, NNPIDAC, make_controller
+from nnpid_cosim.controllers import CONTROLLERS, NNPIDAC, has_control_law, make_controller
 from nnpid_cosim.plants import Q0_HANGING, Q_REF
 
 libm = ctypes.CDLL(ctypes.util.find_library("m"))
@@ -431,6 +441,8 @@ def trapped(ctrl, r, y):
 
 path = Q0_HANGING + np.linspace(0, 1, 300)[:, None] * (Q_REF - Q0_HANGING)
 for name in CONTROLLERS:
+    if not has_control_law(name):
+        continue
     ctrl = make_controller(name, seed=100)
     for y in path:
         trapped(ctrl, Q_REF, y)

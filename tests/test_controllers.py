@@ -17,6 +17,7 @@ from nnpid_cosim.controllers import (
     HybridCKFNNPID,
     PIDActor,
     controller_settings,
+    has_control_law,
     make_controller,
     simc_pid_gains,
 )
@@ -28,6 +29,7 @@ from nnpid_cosim.plants.linear import joint_state_space, joint_transfer_function
 
 TS = 1e-3
 NAMES = list(CONTROLLERS)
+LAW_NAMES = [n for n in NAMES if has_control_law(n)]  # not nmpc: no CasADi step, no iosys
 RANDOM_INIT = ("ckf-nnpid", "nnpid-ac", "nnpid-ac-stroud")
 
 
@@ -260,7 +262,7 @@ def linear_arm() -> control.StateSpace:
     return control.append(*joints)
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", LAW_NAMES)
 def test_as_iosys_in_interconnect_matches_the_block_in_the_master(name):
     steps = 150
     cont = linear_arm()

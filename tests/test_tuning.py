@@ -144,6 +144,7 @@ def test_an_evaluation_seed_is_refused(tmp_path):
     [
         (["--controller", "lqr", "--budget", "2"],
          "unknown controller 'lqr'; accepted: pid-search, nnpid, ckf-nnpid, nnpid-ac, nnpid-ac-td, "
+         "computed-torque, lqr-i, "
          "all"),
         (["--controller", "nnpid", "--budget", "0"], "--budget must be >= 1, got 0"),
         (["--controller", "nnpid", "--budget", "2", "--jobs", "0"], "--jobs must be >= 1, got 0"),

@@ -47,7 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="NAME",
         help="build the controller FMU of a registered controller (pid, pid-tuned, nnpid, "
-        "ckf-nnpid, nnpid-ac, nnpid-ac-stroud) instead of RobotArm4",
+        "ckf-nnpid, nnpid-ac, nnpid-ac-stroud, pid-search, computed-torque, lqr-i; not nmpc) "
+        "instead of RobotArm4",
     )
     parser.add_argument(
         "--seed",
@@ -116,6 +117,15 @@ def run(args: argparse.Namespace) -> int:
         if args.controller not in CONTROLLERS:
             raise UsageError(
                 f"unknown controller {args.controller!r}; accepted: {', '.join(CONTROLLERS)}"
+            )
+        from nnpid_cosim.controllers import has_control_law
+
+        if not has_control_law(args.controller):
+            exportable = ", ".join(n for n in CONTROLLERS if has_control_law(n))
+            raise UsageError(
+                f"--controller {args.controller}: it has no CasADi step (its command is an "
+                f"optimisation solved at every decision), so it has no FMU; exportable: "
+                f"{exportable}"
             )
         if args.seed == "random" and args.if_stale:
             raise UsageError(

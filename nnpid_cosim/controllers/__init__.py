@@ -15,11 +15,14 @@ maps the names used by the scenarios and the command line to configured instance
 ``pid-search``            :class:`PID` with the tuner's gains (``settings.PID_SEARCH_GAINS``)
 ``computed-torque``       :class:`ComputedTorque`: nominal-model inverse dynamics plus PD
 ``lqr-i``                 :class:`LQRI`: LQR with integral action, linearised at q_ref
+``nmpc``                  :class:`NMPC`: constrained nonlinear MPC (Gauss-Newton SQP, qrqp)
 ========================  =================================================================
 
 The two model-based baselines are MIMO (:class:`ArmController`: one law of the whole arm's
 state, the velocity from a filtered difference of ``y``); their settings are
-``settings.BASELINE_SETTINGS``, chosen by the rules stated there.
+``settings.BASELINE_SETTINGS``, chosen by the rules stated there. ``nmpc`` solves an
+optimisation at every decision: it is a plain block without a CasADi step
+(:func:`has_control_law` is False), so it runs in the Python master only and has no FMU.
 
 Every controller's sample step is also one CasADi function (:func:`controller_law`, the
 package :mod:`~nnpid_cosim.controllers.laws`), which the blocks run compiled to C by default;
@@ -41,6 +44,7 @@ from .ckf_nnpid import HybridCKFNNPID
 from .computed_torque import ComputedTorque
 from .laws import ControlLaw, LawParameter, LawState, controller_law, law_of
 from .lqr_i import LQRI
+from .nmpc import NMPC
 from .nnpid import GradientNNPID
 from .nnpid_ac import NNPIDAC, PAPER_LITERAL
 from .pid import PAPER_GAINS, PID, simc_pid_gains
@@ -68,10 +72,12 @@ __all__ = [
     "ArmController",
     "ComputedTorque",
     "LQRI",
+    "NMPC",
+    "has_control_law",
 ]
 
 #: name -> (class, one-line description)
-CONTROLLERS: dict[str, tuple[Callable[..., JointController], str]] = {
+CONTROLLERS: dict[str, tuple[Callable[..., JointController | NMPC], str]] = {
     "pid": (PID, "discrete PID, the paper's gains (Kp 25 V/rad, Ki 1.5 V/(rad s), Kd -1 V s/rad)"),
     "pid-tuned": (PID, "discrete PID, per-joint SIMC gains on the linear joint models"),
     "nnpid": (GradientNNPID, "PID-like network, sign-Jacobian gradient learning (Cong & Liang)"),
@@ -81,7 +87,18 @@ CONTROLLERS: dict[str, tuple[Callable[..., JointController], str]] = {
     "pid-search": (PID, "discrete PID, gains found by the tuner (nnpid-cosim tune)"),
     "computed-torque": (ComputedTorque, "computed torque: nominal-model inverse dynamics + PD"),
     "lqr-i": (LQRI, "LQR with integral action on the arm linearised at q_ref"),
+    "nmpc": (NMPC, "constrained nonlinear MPC of the nominal arm (20 ms, 0.3 s horizon)"),
 }
+
+
+def has_control_law(name: str) -> bool:
+    """Whether the registered controller ``name`` has a CasADi step (:func:`controller_law`):
+    every one but ``nmpc``, whose command is an optimisation."""
+    if name not in CONTROLLERS:
+        raise ValueError(
+            f"unknown controller {name!r}; accepted: " + ", ".join(repr(k) for k in CONTROLLERS)
+        )
+    return issubclass(CONTROLLERS[name][0], JointController)
 
 
 def controller_settings(name: str) -> dict:
@@ -103,14 +120,14 @@ def controller_settings(name: str) -> dict:
     return dict(LEARNING_SETTINGS[name])
 
 
-def make_controller(name: str, seed: int | None = None, **overrides) -> JointController:
+def make_controller(name: str, seed: int | None = None, **overrides) -> JointController | NMPC:
     """A fresh controller of the registry.
 
     Parameters
     ----------
     name : str
         One of :data:`CONTROLLERS` ("pid", "pid-tuned", "nnpid", "ckf-nnpid", "nnpid-ac",
-        "nnpid-ac-stroud", "pid-search", "computed-torque", "lqr-i").
+        "nnpid-ac-stroud", "pid-search", "computed-torque", "lqr-i", "nmpc").
     seed : int or None
         Seed of the controller's random initial weights.
     **overrides

@@ -6,25 +6,46 @@ Every ``decision_period`` (default 20 ms, 20 samples of Ts = 1 ms) the block sol
 
     \\min_{u_0..u_{N-1}} \\sum_{i=1}^{N} \\Big[\\frac{\\|q_i - r\\|^2}{e_{max}^2}
         + \\frac{\\|\\dot q_i\\|^2}{\\dot q_{max}^2}\\Big]
-        + \\sum_{i=0}^{N-1} \\frac{\\|u_i - u_{hold}(r)\\|^2}{u_{max}^2}
-    \\quad\\text{s.t.}\\quad x_{i+1} = F(x_i, u_i),\\ x_0 = \\hat x,\\ |u_i| \\le u_{max},
+        + \\sum_{i=0}^{N-1} \\frac{\\|u_i - u_{ss}\\|^2}{u_{max}^2}
+    \\quad\\text{s.t.}\\quad x_{i+1} = F(x_i, u_i + \\hat d),\\ x_0 = \\hat x,\\
+    |u_i| \\le u_{max},
 
-over the horizon of N = ``horizon`` decision periods (default 15: 0.3 s), by multiple
-shooting, and applies :math:`u_0`, held until the next decision. :math:`F` integrates the
-nominal quasi-static arm (:meth:`~nnpid_cosim.plants.arm.ArmModel.rhs_quasi_static`, no
-payload) over one decision period with ``substeps`` RK4 steps (default 10 of 2 ms: the
-fastest mechanical mode, :math:`(kN)^2/(R M_{11})` = 1150 1/s, needs
-:math:`h < 2.78/1150` s); :math:`u_{hold}(r)` is the model's holding command at the
-reference. The weights are Bryson's, as ``lqr-i``'s: :math:`e_{max}` = 5 deg,
-:math:`\\dot q_{max}` = 3.16 rad/s (the no-load joint speed), :math:`u_{max}` = 5 V.
+over N = ``horizon`` decision periods (default 15: 0.3 s), and applies :math:`u_0`, held
+until the next decision. The weights are Bryson's, as ``lqr-i``'s: :math:`e_{max}` = 5 deg,
+:math:`\\dot q_{max}` = 3.16 rad/s (the no-load joint speed), :math:`u_{max}` = 5 V;
+:math:`u_{ss} = u_{hold}(r) - \\hat d` is the model's holding command at the reference less
+the disturbance estimate.
 
-The state estimate :math:`\\hat x = (y, \\hat{\\dot q})` is the measured angles and the
-filtered-difference velocity of the other baselines
-(:func:`~nnpid_cosim.controllers.laws.arm_base.velocity_estimate`, T_f = 5 ms), updated every
-sample. The NLP is solved by CasADi's ``sqpmethod`` with the ``qrqp`` QP solver (exact
-Hessian), warm-started from the previous solution shifted by one period; the first decision
-starts from the held state. A decision whose solver does not report success still applies
-its last iterate, clipped to the bounds, and counts in the diagnostic ``failures``.
+Model. :math:`F` steps the nominal quasi-static arm (no payload, the CasADi model of
+:mod:`nnpid_cosim.plants.arm`: :math:`M\\ddot q + c + G = (Nk/R)(V_s/u_{max})u - D\\dot q`,
+:math:`D = (kN)^2/R + N^2 b_m`) over one decision period with ``substeps`` (default 4)
+linearly implicit Euler steps of h = 5 ms,
+
+.. math::
+
+    (M + hD)\\,\\dot q^{+} = M\\dot q + h\big[(Nk/R)(V_s/u_{max})u - c - G\big],\\qquad
+    q^{+} = q + h\\dot q^{+},
+
+implicit in the electrical damping :math:`D` (about 1000 times the link inertia of joints
+1 and 4 per second: an explicit step would need h < 2 ms). ``F`` and its Jacobians are one
+CasADi function compiled to C (cached on disk like the laws).
+
+Solver. Single shooting with input blocking (``blocks``, default (1, 1, 2, 3, 4, 4)
+decision periods per move: 6 moves, 24 unknowns), Gauss-Newton SQP: at most
+``max_iterations`` (default 2) box-constrained QPs :math:`\\min \\|J\\Delta + \\rho\\|^2`,
+:math:`|u + \\Delta| \\le u_{max}`, solved by CasADi's ``qrqp``, each from the plan of the
+previous decision shifted by one period (warm start; the first decision starts from
+:math:`u_{ss}`). A decision whose QP fails applies its last iterate (clipped) and counts in
+the diagnostic ``failures``.
+
+State estimate and offset-free action. :math:`\\hat x = (y, \\hat{\\dot q})`, the measured
+angles and the filtered-difference velocity of the other baselines (T_f = 5 ms,
+:func:`~nnpid_cosim.controllers.laws.arm_base.velocity_estimate`), updated every sample. The
+input disturbance :math:`\\hat d` (V) is updated at every decision from the last prediction:
+:math:`\\hat d \\leftarrow \\hat d + \\gamma B^{+}(\\hat x - F(\\hat x_{prev}, u_{prev} +
+\\hat d))` with :math:`B = \\partial F/\\partial u` and :math:`\\gamma` =
+``disturbance_gain`` (0.3), so a payload the model does not know leaves no steady-state
+error.
 
 The law is an optimisation, not a CasADi step: the block runs in the Python master only
 (``mode="normal"``), and ``build-fmu --controller nmpc`` is refused.
@@ -104,17 +125,16 @@ class NMPC(Block):
         angle_tolerance: float = 0.0872664626,
         velocity_tolerance: float = 3.16,
         *,
-        substeps: int = 10,
-        max_iterations: int = 10,
+        blocks: tuple[int, ...] = (1, 1, 2, 3, 4, 4),
+        substeps: int = 4,
+        disturbance_gain: float = 0.3,
+        max_iterations: int = 2,
         model: ArmParameters | None = None,
         velocity_filter: float = DEFAULT_VELOCITY_FILTER,
         ts: float = DEFAULT_TS,
         u_max: float = DEFAULT_U_MAX,
-        hessian: str = "limited-memory",
         seed: int | None = None,
     ) -> None:
-        if hessian not in ("exact", "limited-memory"):
-            raise ValueError(f"hessian must be 'exact' or 'limited-memory', got {hessian!r}")
         self.ts = _check(ts, "ts", "s")
         self.decision_period = _check(decision_period, "decision_period", "s")
         ratio = self.decision_period / self.ts
@@ -127,87 +147,116 @@ class NMPC(Block):
         self.velocity_tolerance = _check(velocity_tolerance, "velocity_tolerance", "rad/s")
         self.substeps = _check(substeps, "substeps", "RK4 steps", integer=True)
         self.max_iterations = _check(max_iterations, "max_iterations", "", integer=True)
+        self.disturbance_gain = _check(disturbance_gain, "disturbance_gain", "", minimum=-1e-300)
+        blocks = tuple(blocks)
+        whole = all(isinstance(b, (int, np.integer)) and not isinstance(b, bool) and b >= 1
+                    for b in blocks)  # fmt: skip
+        if not blocks or not whole or sum(blocks) != self.horizon:
+            raise ValueError(f"blocks must be whole numbers >= 1 of decision periods that add "
+                             f"up to horizon = {self.horizon}, got {blocks!r}")  # fmt: skip
+        self.blocks = tuple(int(b) for b in blocks)
         self.velocity_filter = _check(velocity_filter, "velocity_filter", "s", minimum=-1e-300)
         self.u_max = _check(u_max, "u_max", "V")
         model = ArmParameters() if model is None else model
         if not isinstance(model, ArmParameters):
             raise ValueError(f"model must be an ArmParameters, got {type(model).__name__}")
         self.model = model
-        self.hessian = hessian
         self.seed = seed
         self.sample_period = self.ts
         self._solver = None
         self.initialize(0.0)
 
-    # -- the NLP ---------------------------------------------------------------------------
+    # -- the prediction model and the Gauss-Newton QP ----------------------------------------
     def _build(self) -> None:
-        arm = shared_model()
-        n, dt = self.horizon, self.decision_period
-        x, u = ca.SX.sym("x", _N_X), ca.SX.sym("u", N_JOINTS)
-        p = self.model.to_vector()
-        f = ca.Function("f", [x, u], [arm.rhs_quasi_static(x, u, ca.SX.zeros(N_JOINTS), p)])
-        h = dt / self.substeps
-        xe = x
-        for _ in range(self.substeps):
-            k1 = f(xe, u)
-            k2 = f(xe + h / 2 * k1, u)
-            k3 = f(xe + h / 2 * k2, u)
-            k4 = f(xe + h * k3, u)
-            xe = xe + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        step = ca.Function("F", [x, u], [xe]).map(n)
-        stride = _N_X + N_JOINTS
-        w = ca.MX.sym("w", n * stride + _N_X)
-        blocks = ca.reshape(w[: n * stride], stride, n)
-        xs, us = ca.horzcat(blocks[:_N_X, :], w[n * stride :]), blocks[_N_X:, :]
-        x0, r = ca.MX.sym("x0", _N_X), ca.MX.sym("r", N_JOINTS)
-        r_sx = ca.SX.sym("r", N_JOINTS)
-        k, resistance, _ = arm.motor_constants(p)
-        drive = self.model.command_limit / self.model.supply_voltage
-        hold = ca.Function("hold", [r_sx], [drive * resistance * arm.gravity_torque(r_sx, p)
-                                            / (self.model.gear_ratio * k)])  # fmt: skip
-        du = us - ca.repmat(hold(r), 1, n)
-        e = xs[:N_JOINTS, 1:] - ca.repmat(r, 1, n)
-        cost = (ca.sumsqr(du) / self.u_max**2 + ca.sumsqr(e) / self.angle_tolerance**2
-                + ca.sumsqr(xs[N_JOINTS:, 1:]) / self.velocity_tolerance**2)  # fmt: skip
-        g = ca.vertcat(xs[:, 0] - x0, ca.vec(xs[:, 1:] - step(xs[:, :-1], us)))
-        nlp = {"x": w, "p": ca.vertcat(x0, r), "f": cost, "g": g}
-        opts = {"qpsol": "qrqp", "print_header": False, "print_iteration": False,
-                "print_time": False, "print_status": False, "max_iter": self.max_iterations,
-                "hessian_approximation": self.hessian,
-                "qpsol_options": {"print_iter": False, "print_header": False,
-                                  "error_on_fail": False},
-                "error_on_fail": False}  # fmt: skip
-        self._solver = ca.nlpsol("nmpc", "sqpmethod", nlp, opts)
-        lbw, ubw = [], []
-        for _ in range(n):
-            lbw += [-np.inf] * _N_X + [-self.u_max] * N_JOINTS
-            ubw += [np.inf] * _N_X + [self.u_max] * N_JOINTS
-        lbw += [-np.inf] * _N_X
-        ubw += [np.inf] * _N_X
-        self._bounds = (np.array(lbw), np.array(ubw))
-        self._n_g = int(nlp["g"].numel())
-        self._stride = _N_X + N_JOINTS
+        """Compile ``F(x, u) -> (x_next, dF/dx, dF/du)`` and make the QP solver."""
+        from nnpid_cosim.plants.compiled import compile_function
 
-    def _solve(self, x0: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, dict, bool]:
+        arm, p = shared_model(), self.model.to_vector()
+        x, u = ca.SX.sym("x", _N_X), ca.SX.sym("u", N_JOINTS)
+        k, resistance, b_m = arm.motor_constants(p)
+        n = self.model.gear_ratio
+        damping = (k * n) ** 2 / resistance + n * n * b_m
+        drive = self.model.supply_voltage / self.model.command_limit
+        h = self.decision_period / self.substeps
+        q, qd = x[:N_JOINTS], x[N_JOINTS:]
+        for _ in range(self.substeps):
+            mass = arm.mass_matrix(q, p)
+            force = (n * k / resistance * drive * u - arm.coriolis(q, qd, p)
+                     - arm.gravity_torque(q, p))  # fmt: skip
+            qd = ca.solve(mass + h * damping * ca.SX.eye(N_JOINTS), mass @ qd + h * force)
+            q = q + h * qd
+        x_next = ca.vertcat(q, qd)
+        step = ca.Function(
+            "nmpc_step", [x, u],
+            [x_next, ca.densify(ca.jacobian(x_next, x)), ca.densify(ca.jacobian(x_next, u))],
+        )  # fmt: skip
+        self._step = compile_function(step, optimization="-O1")
+        r_sym = ca.SX.sym("r", N_JOINTS)
+        self._hold = ca.Function(
+            "hold", [r_sym], [arm.gravity_torque(r_sym, p) * resistance / (n * k * drive)]
+        )
+        # input blocking: move i is held over blocks[i] decision periods
+        starts = np.cumsum([0, *self.blocks[:-1]])
+        owner = np.searchsorted(starts, np.arange(self.horizon), side="right") - 1
+        self._expand = np.kron(np.eye(len(self.blocks))[owner], np.eye(N_JOINTS))
+        self._starts = starts
+        n_u = N_JOINTS * len(self.blocks)
+        self._qp = ca.conic("nmpc_qp", "qrqp", {"h": ca.Sparsity.dense(n_u, n_u),
+                            "a": ca.Sparsity(0, n_u)},
+                            {"print_iter": False, "print_header": False,
+                             "error_on_fail": False})  # fmt: skip
+        self._solver = True
+
+    def _residuals(self, x0, r, u_seq, u_hold, d):
+        """The weighted residuals of the cost and their Jacobian in ``u_seq`` (single shooting:
+        the sensitivities S_i = dx_i/dU by S_{i+1} = A_i S_i + B_i E_i)."""
+        n = self.horizon
+        n_u = N_JOINTS * n
+        scale = np.concatenate([np.full(N_JOINTS, 1 / self.angle_tolerance),
+                                np.full(N_JOINTS, 1 / self.velocity_tolerance)])  # fmt: skip
+        res_x, jac_x = np.empty((n, _N_X)), np.empty((n, _N_X, n_u))
+        sens, x = np.zeros((_N_X, n_u)), x0
+        for i in range(n):
+            x_next, a, b = (np.array(v) for v in self._step(x, u_seq[i] + d))
+            a, b = a.reshape(_N_X, _N_X, order="F"), b.reshape(_N_X, N_JOINTS, order="F")
+            sens = a @ sens
+            sens[:, N_JOINTS * i : N_JOINTS * (i + 1)] += b
+            x = x_next
+            res_x[i] = (x - np.concatenate([r, np.zeros(N_JOINTS)])) * scale
+            jac_x[i] = sens * scale[:, None]
+        res_u = (u_seq - u_hold).reshape(-1) / self.u_max
+        res = np.concatenate([res_x.reshape(-1), res_u])
+        jac = np.vstack([jac_x.reshape(n * _N_X, n_u), np.eye(n_u) / self.u_max])
+        return res, jac
+
+    def _solve(self, x0: np.ndarray, r: np.ndarray, d: np.ndarray):
+        """Gauss-Newton SQP: ``max_iterations`` box-constrained QPs (qrqp) from the warm start;
+        returns the command, the plan and whether every QP succeeded."""
         if self._solver is None:
             self._build()
-        lbw, ubw = self._bounds
-        warm = self._warm
-        if warm is None:
-            w0 = np.tile(np.concatenate([x0, np.zeros(N_JOINTS)]), self.horizon)
-            w0 = np.concatenate([w0, x0])
-            lam_x, lam_g = np.zeros(len(w0)), np.zeros(self._n_g)
-        else:
-            s = self._stride
-            w0 = np.concatenate([warm["x"][s:], warm["x"][-s:]])  # shift by one period
-            w0[:_N_X] = x0
-            lam_x, lam_g = warm["lam_x"], warm["lam_g"]
-        sol = self._solver(x0=w0, p=np.concatenate([x0, r]), lbx=lbw, ubx=ubw, lbg=0.0, ubg=0.0,
-                           lam_x0=lam_x, lam_g0=lam_g)  # fmt: skip
-        ok = bool(self._solver.stats()["success"])
-        new = {k: np.asarray(sol[k], dtype=float).reshape(-1) for k in ("x", "lam_x", "lam_g")}
-        u = np.clip(new["x"][_N_X : _N_X + N_JOINTS], -self.u_max, self.u_max)
-        return u, new, ok
+        u_hold = np.clip(np.ravel(self._hold(r)) - d, -self.u_max, self.u_max)
+        if self._warm is None:
+            moves = np.tile(u_hold, len(self.blocks))
+        else:  # the previous plan shifted by one period, read at the starts of the blocks
+            shifted = np.vstack([self._warm[1:], self._warm[-1:]])
+            moves = shifted[self._starts].reshape(-1)
+        ok = True
+        for _ in range(self.max_iterations):
+            u_seq = (self._expand @ moves).reshape(self.horizon, N_JOINTS)
+            res, jac = self._residuals(x0, r, u_seq, u_hold, d)
+            jac = jac @ self._expand
+            sol = self._qp(h=jac.T @ jac, g=jac.T @ res, lbx=-self.u_max - moves,
+                           ubx=self.u_max - moves, x0=np.zeros(moves.size))  # fmt: skip
+            ok = bool(self._qp.stats()["success"])
+            step = np.asarray(sol["x"], dtype=float).reshape(-1)
+            if not (ok and np.all(np.isfinite(step))):
+                ok = False
+                break
+            moves = np.clip(moves + step, -self.u_max, self.u_max)
+            if np.abs(step).max() < 1e-4:
+                break
+        u_seq = (self._expand @ moves).reshape(self.horizon, N_JOINTS)
+        return u_seq[0].copy(), u_seq, ok
 
     # -- block life cycle ------------------------------------------------------------------
     def initialize(self, t0: float = 0.0) -> None:
@@ -215,6 +264,8 @@ class NMPC(Block):
         self._state = {
             "y_prev": np.zeros(N_JOINTS), "qd_est": np.zeros(N_JOINTS), "started": np.zeros(1),
             "u_held": np.zeros(N_JOINTS), "count": np.zeros(1), "failures": np.zeros(1),
+            "d_est": np.zeros(N_JOINTS), "x_pred": np.zeros(_N_X),
+            "b_pred": np.zeros(_N_X * N_JOINTS),
         }  # fmt: skip
         self._warm = None
         self._pending = None
@@ -233,9 +284,18 @@ class NMPC(Block):
             qd = np.zeros(N_JOINTS)
         new = {"y_prev": y.copy(), "qd_est": qd, "started": np.ones(1),
                "count": s["count"] + 1, "failures": s["failures"].copy()}  # fmt: skip
+        for key in ("d_est", "x_pred", "b_pred"):
+            new[key] = s[key].copy()
         warm = self._warm
         if int(s["count"][0]) % self.samples_per_decision == 0:
-            u, warm, ok = self._solve(np.concatenate([y, qd]), r)
+            x0 = np.concatenate([y, qd])
+            if s["count"][0] > 0:  # the input disturbance that explains the last prediction
+                b_pred = s["b_pred"].reshape(_N_X, N_JOINTS)
+                change = np.linalg.lstsq(b_pred, x0 - s["x_pred"], rcond=None)[0]
+                new["d_est"] = s["d_est"] + self.disturbance_gain * change
+            u, warm, ok = self._solve(x0, r, new["d_est"])
+            x_pred, _, b = (np.array(v) for v in self._step(x0, u + new["d_est"]))
+            new["x_pred"], new["b_pred"] = x_pred, b.reshape(_N_X, N_JOINTS, order="F").ravel()
             if not ok:
                 new["failures"] = new["failures"] + 1
         else:

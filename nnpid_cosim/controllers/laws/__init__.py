@@ -115,9 +115,22 @@ def controller_law(name: str, seed: int | None = None, **overrides) -> ControlLa
         Settings replacing the stored ones, as for
         :func:`~nnpid_cosim.controllers.make_controller`.
     """
-    from .. import make_controller
+    from .. import has_control_law, make_controller
 
+    if not has_control_law(name):
+        raise ValueError(
+            f"controller {name!r} has no CasADi step: its command is an optimisation solved at "
+            "every decision, which a control law (and an FMU) cannot hold; it runs in the "
+            "Python master (mode='normal'). Controllers with a law: "
+            + ", ".join(n for n in _registered() if has_control_law(n))
+        )
     return law_of(make_controller(name, seed=seed, backend="numpy", **overrides), name)
+
+
+def _registered() -> list[str]:
+    from .. import CONTROLLERS
+
+    return list(CONTROLLERS)
 
 
 def compiled_law(
