@@ -13,7 +13,14 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from nnpid_cosim.controllers import LQRI, ComputedTorque, controller_law, make_controller
+from nnpid_cosim.controllers import (
+    LQRI,
+    NMPC,
+    ComputedTorque,
+    controller_law,
+    has_control_law,
+    make_controller,
+)
 from nnpid_cosim.controllers.computed_torque import bandwidth_rule, designed_step_command
 from nnpid_cosim.controllers.settings import BASELINE_SETTINGS
 from nnpid_cosim.experiments.scenarios import build_diagram, run_scenario
@@ -55,7 +62,7 @@ def test_computed_torque_command_is_the_inverse_dynamics_of_its_model():
     ctrl = ComputedTorque(omega_n=[5.0, 6.0, 7.0, 8.0], zeta=0.8, model=model,
                           velocity_filter=0.0, u_max=1e6, backend="numpy")  # fmt: skip
     arm, p = shared_model(), model.to_vector()
-    k, res, b_m = (float(v) for v in np.ravel(arm.motor_constants(p)))
+    k, res, b_m = (float(v) for v in arm.motor_constants(p))
     for _ in range(5):
         y, r = (Q_REF + rng.uniform(-0.5, 0.5, 4) for _ in range(2))
         y_prev = y + rng.uniform(-2e-3, 2e-3, 4)  # up to 2 rad/s
@@ -63,8 +70,9 @@ def test_computed_torque_command_is_the_inverse_dynamics_of_its_model():
         u = ctrl.step_control(r, y)
         qd = (y - y_prev) / TS
         acc = ctrl.omega_n**2 * (r - y) - 2 * 0.8 * ctrl.omega_n * qd
-        tau = (np.asarray(arm.mass_matrix(y, p)) @ acc + np.ravel(arm.coriolis(y, qd, p))
-               + np.ravel(arm.gravity_torque(y, p)))  # fmt: skip
+        tau = (np.asarray(arm.mass_matrix(y, p)) @ acc
+               + np.asarray(arm.coriolis(y, qd, p)).reshape(-1)
+               + np.asarray(arm.gravity_torque(y, p)).reshape(-1))  # fmt: skip
         qd_hold = qd + TS * acc
         expected = 5 / 6 * (res / (100 * k) * (tau + 1e4 * b_m * qd_hold) + 100 * k * qd_hold)
         np.testing.assert_allclose(u, expected, rtol=1e-10)
@@ -119,7 +127,7 @@ def test_lqr_i_integrator_removes_the_offset_of_an_unmodelled_payload():
     assert np.degrees(np.abs(pd_only.q[-1] - Q_REF)).max() > 0.5
 
 
-@pytest.mark.parametrize("name", BASELINES)
+@pytest.mark.parametrize("name", [*BASELINES, "nmpc"])
 def test_diagram_file_round_trip_runs_the_same_loop(name, tmp_path):
     from nnpid_cosim.files.diagram_file import load_diagram
 
@@ -172,3 +180,73 @@ def test_controller_fmu_samples_equal_the_block(name, controller_fmu, tmp_path):
 def test_bad_settings_are_refused_by_name(make, message):
     with pytest.raises(ValueError, match=message):
         make()
+
+
+# ---------------------------------------------------------------------------------------
+# nmpc
+# ---------------------------------------------------------------------------------------
+
+
+def test_nmpc_respects_the_bound_and_reaches_the_target_despite_an_unmodelled_payload():
+    """Max load (2 kg) on the nominal model: the commands stay within +-5 V and reach the
+    bound (the constraint is active), and the input-disturbance estimate leaves every joint
+    within 0.05 deg of q_ref at 4 s. Measured: 0.000 deg, overshoot up to 2.2 deg."""
+    run = run_scenario("max-load", "nmpc", t_end=4.0)
+    assert not run.diverged and not run.failed, run.error
+    assert np.abs(run.u).max() <= 5.0 and np.isclose(np.abs(run.u).max(), 5.0)
+    assert np.degrees(np.abs(run.q[-1] - Q_REF)).max() < 0.05
+    assert run.controller_block.state["failures"][0] == 0
+    # the command is held over each 20 ms decision period
+    assert np.array_equal(run.u[1:20], np.repeat(run.u[1:2], 19, axis=0))
+
+
+def test_nmpc_prediction_model_follows_the_plant():
+    """The implicit-Euler prediction F over 15 periods (0.3 s) of a constant 2 V on every
+    joint against the Radau plant: within 1 deg (the 5 ms first-order steps), and the plant
+    moved by more than 20 deg."""
+    ctrl = NMPC()
+    ctrl._build()
+    plant = ArmPlant(ArmParameters(), h=TS)
+    x = plant.initial_state(Q0_HANGING)
+    pred = np.concatenate([Q0_HANGING, np.zeros(4)])
+    u = np.full(4, 2.0)
+    for _ in range(15):
+        pred = np.array(ctrl._step(pred, u)[0])
+        for _ in range(20):
+            x = plant.step(x, u, np.zeros(4))
+    assert np.degrees(np.abs(pred[:4] - x[:4])).max() < 1.0
+    assert np.degrees(np.abs(x[:4] - Q0_HANGING)).min() > 20.0
+
+
+def test_nmpc_has_no_law_no_fmu_and_no_accelerated_mode(capsys):
+    from nnpid_cosim.cli import main
+    from nnpid_cosim.diagram import AccelerationError
+
+    with pytest.raises(ValueError, match="controller 'nmpc' has no CasADi step: its command is "
+                                         "an optimisation"):  # fmt: skip
+        controller_law("nmpc")
+    assert main(["build-fmu", "--controller", "nmpc"]) == 2
+    err = capsys.readouterr().err
+    assert "--controller nmpc: it has no CasADi step" in err and "exportable: pid," in err
+    assert "Traceback" not in err
+    with pytest.raises(AccelerationError, match="'controller' \\(NMPC\\)"):
+        run_scenario("no-load", "nmpc", t_end=0.1, mode="accelerated")
+    assert not has_control_law("nmpc") and has_control_law("lqr-i")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"decision_period": 0.0025}, "decision_period = 0.0025 s must be a whole multiple"),
+        ({"horizon": 0}, "horizon must be an int > 0"),
+        (
+            {"blocks": (1, 2)},
+            "blocks must be whole numbers >= 1 of decision periods that add up to horizon = 15",
+        ),
+        ({"angle_tolerance": -1.0}, "angle_tolerance must be a number > 0 rad"),
+        ({"model": 2.0}, "model must be an ArmParameters"),
+    ],
+)
+def test_bad_nmpc_settings_are_refused_by_name(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        NMPC(**kwargs)

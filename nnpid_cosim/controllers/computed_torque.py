@@ -118,7 +118,7 @@ def designed_step_command(
     """
     model = ArmParameters() if model is None else model
     arm, p = shared_model(), model.to_vector()
-    k, resistance, b_m = (float(v) for v in np.ravel(arm.motor_constants(p)))
+    k, resistance, b_m = (float(v) for v in arm.motor_constants(p))
     n, drive = model.gear_ratio, model.command_limit / model.supply_voltage
     dq = Q_REF - Q0_HANGING
     t = np.linspace(0.0, 10.0 / omega_n, n_points)[:, None]

@@ -234,7 +234,8 @@ class NMPC(Block):
         returns the command, the plan and whether every QP succeeded."""
         if self._solver is None:
             self._build()
-        u_hold = np.clip(np.ravel(self._hold(r)) - d, -self.u_max, self.u_max)
+        u_hold = np.asarray(self._hold(r), dtype=float).reshape(-1)
+        u_hold = np.clip(u_hold - d, -self.u_max, self.u_max)
         if self._warm is None:
             moves = np.tile(u_hold, len(self.blocks))
         else:  # the previous plan shifted by one period, read at the starts of the blocks
