@@ -250,3 +250,12 @@ def test_nmpc_has_no_law_no_fmu_and_no_accelerated_mode(capsys):
 def test_bad_nmpc_settings_are_refused_by_name(kwargs, message):
     with pytest.raises(ValueError, match=message):
         NMPC(**kwargs)
+
+
+def test_lqr_i_runs_accelerated_with_the_samples_of_the_master():
+    """The MIMO law in the accelerated mode's fused C loop (compiled once per structure,
+    cached on disk) gives the Python master's trajectory exactly."""
+    fast = run_scenario("disturbance", "lqr-i", t_end=3.0, mode="accelerated")
+    slow = run_scenario("disturbance", "lqr-i", t_end=3.0)
+    np.testing.assert_array_equal(fast.q, slow.q)
+    np.testing.assert_array_equal(fast.u, slow.u)

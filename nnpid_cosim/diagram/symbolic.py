@@ -525,7 +525,8 @@ def _library() -> list[tuple[type, Callable[[Any, float], SymbolicStep], tuple[s
 ACCELERATED_BLOCKS = (
     "Constant", "Step", "Pulse", "TorquePulse", "Gain", "Sum", "Saturation", "UnitDelay",
     "LinearPlant", "MeasurementNoise", "StuckActuator", "SensorDropout", "ArmPlantBlock",
-    "the controllers (PID, NNPID, CKF-NNPID, NNPID-AC: their ControlLaw)",
+    "the controllers with a ControlLaw (PID, NNPID, CKF-NNPID, NNPID-AC, computed torque, "
+    "LQR-I; not NMPC)",
     "any source without inputs and without step (QuinticReference, SineReference, "
     "PayloadChange, ...: tabulated before the loop)",
     "Subsystems of these", "any block with a symbolic_step(h) method",
