@@ -180,6 +180,7 @@ KNOWN_CIRCLES: list[tuple[set[str], str]] = [
             "nnpid_cosim.controllers.base",
             "nnpid_cosim.controllers.ckf_nnpid",
             "nnpid_cosim.controllers.laws",
+            "nnpid_cosim.controllers.laws.arm_base",
             "nnpid_cosim.controllers.laws.base",
             "nnpid_cosim.controllers.laws.common",
             "nnpid_cosim.controllers.laws.learning_laws",

@@ -44,7 +44,7 @@ def pid_gains(controller: str) -> np.ndarray:
         For an unknown name, or a controller that is not a fixed-gain PID (a learning
         controller's gains change during a run: there is no one loop to analyse).
     """
-    from ..controllers import CONTROLLERS, PID, make_controller
+    from ..controllers import CONTROLLERS, PID, controller_settings
 
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; accepted: {', '.join(CONTROLLERS)}")
@@ -54,7 +54,7 @@ def pid_gains(controller: str) -> np.ndarray:
             f"{controller} is not a fixed-gain PID: its gains are learned during the run, so "
             f"the classical analysis has no one loop to linearise; accepted: {', '.join(pids)}"
         )
-    return np.asarray(make_controller(controller, seed=0).effective_gains, float)
+    return np.asarray(PID(seed=0, **controller_settings(controller)).effective_gains, float)
 
 
 def _is_pid(cls: Any, pid: type) -> bool:

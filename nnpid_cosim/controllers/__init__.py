@@ -98,7 +98,8 @@ def has_control_law(name: str) -> bool:
         raise ValueError(
             f"unknown controller {name!r}; accepted: " + ", ".join(repr(k) for k in CONTROLLERS)
         )
-    return issubclass(CONTROLLERS[name][0], JointController)
+    cls = CONTROLLERS[name][0]
+    return isinstance(cls, type) and issubclass(cls, JointController)
 
 
 def controller_settings(name: str) -> dict:

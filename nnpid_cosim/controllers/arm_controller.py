@@ -20,6 +20,7 @@ uniform interface.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -68,7 +69,7 @@ class ArmController(JointController):
                 f"velocity_filter must be a time constant >= 0 s, got {velocity_filter!r}"
             )
         self.velocity_filter = float(velocity_filter)
-        self._numpy_function = None
+        self._numpy_function: tuple[Any, np.ndarray] | None = None
         self._numpy_diag: tuple[int, np.ndarray] | None = None
         super().__init__(ts=ts, u_max=u_max, seed=seed, backend=backend)
 

@@ -163,7 +163,9 @@ class NMPC(Block):
         self.model = model
         self.seed = seed
         self.sample_period = self.ts
-        self._solver = None
+        self._built = False
+        self._pending: tuple | None = None
+        self._warm: np.ndarray | None = None
         self.initialize(0.0)
 
     # -- the prediction model and the Gauss-Newton QP ----------------------------------------
@@ -205,7 +207,7 @@ class NMPC(Block):
                             "a": ca.Sparsity(0, n_u)},
                             {"print_iter": False, "print_header": False,
                              "error_on_fail": False})  # fmt: skip
-        self._solver = True
+        self._built = True
 
     def _residuals(self, x0, r, u_seq, u_hold, d):
         """The weighted residuals of the cost and their Jacobian in ``u_seq`` (single shooting:
@@ -232,7 +234,7 @@ class NMPC(Block):
     def _solve(self, x0: np.ndarray, r: np.ndarray, d: np.ndarray):
         """Gauss-Newton SQP: ``max_iterations`` box-constrained QPs (qrqp) from the warm start;
         returns the command, the plan and whether every QP succeeded."""
-        if self._solver is None:
+        if not self._built:
             self._build()
         u_hold = np.asarray(self._hold(r), dtype=float).reshape(-1)
         u_hold = np.clip(u_hold - d, -self.u_max, self.u_max)
@@ -363,5 +365,7 @@ class NMPC(Block):
     def __getstate__(self) -> dict:
         """Pickling: the solver is rebuilt on first use."""
         d = self.__dict__.copy()
-        d["_solver"] = None
+        d["_built"] = False
+        for key in ("_step", "_hold", "_qp"):
+            d.pop(key, None)
         return d

@@ -442,7 +442,9 @@ def build_diagram(
     if isinstance(controller, str):
         from nnpid_cosim.controllers import make_controller
 
-        controller_block = make_controller(controller, seed=seed, **dict(controller_options or {}))
+        controller_block: Block = make_controller(
+            controller, seed=seed, **dict(controller_options or {})
+        )
     else:
         controller_block = controller
     d = Diagram(step=step)

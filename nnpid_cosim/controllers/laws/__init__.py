@@ -47,7 +47,6 @@ __all__ = [
 def law_spec(ctrl) -> JointLawSpec | ArmLawSpec:
     """The law specification of a controller instance (per joint, or MIMO for an
     :class:`~nnpid_cosim.controllers.arm_controller.ArmController`)."""
-    from ..arm_controller import ArmController
     from ..ckf_nnpid import HybridCKFNNPID
     from ..nnpid import GradientNNPID
     from ..nnpid_ac import NNPIDAC
@@ -55,7 +54,8 @@ def law_spec(ctrl) -> JointLawSpec | ArmLawSpec:
     from .learning_laws import ckf_nnpid_spec, gradient_nnpid_spec, nnpid_ac_spec
     from .pid_law import pid_spec
 
-    if isinstance(ctrl, ArmController):
+    own = getattr(type(ctrl), "law_spec", None)
+    if callable(own):  # an ArmController (MIMO) states its own law
         return ctrl.law_spec()
     for cls, maker in (
         (PID, pid_spec),

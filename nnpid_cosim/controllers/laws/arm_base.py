@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ..base import N_JOINTS
+from nnpid_cosim.plants.parameters import N_JOINTS
+
 from .base import _Param
 
 __all__ = ["ArmLawSpec", "build_arm_function", "velocity_estimate", "velocity_params"]

@@ -24,11 +24,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
 from ..base import N_JOINTS
+
+if TYPE_CHECKING:  # the MIMO spec (arm_base imports _Param from here)
+    from .arm_base import ArmLawSpec
 
 __all__ = ["ControlLaw", "LawParameter", "LawState", "JointLawSpec", "build_function"]
 
@@ -299,7 +303,7 @@ def build_function(spec: JointLawSpec) -> ca.Function:
     )  # fmt: skip
 
 
-def parameter_entries(spec: JointLawSpec) -> tuple[LawParameter, ...]:
+def parameter_entries(spec: JointLawSpec | ArmLawSpec) -> tuple[LawParameter, ...]:
     """The :class:`LawParameter` entries of ``p`` (per-joint settings expanded, 1-based)."""
     out = []
     for q in spec.params:
@@ -318,6 +322,6 @@ def parameter_entries(spec: JointLawSpec) -> tuple[LawParameter, ...]:
     return tuple(out)
 
 
-def diagnostic_names(spec: JointLawSpec) -> tuple[str, ...]:
+def diagnostic_names(spec: JointLawSpec | ArmLawSpec) -> tuple[str, ...]:
     """``"kp[1]"`` .. ``"kp[4]"``, then the next diagnostic, ... (1-based joints)."""
     return tuple(f"{d}[{j + 1}]" for d in spec.diagnostics for j in range(N_JOINTS))
