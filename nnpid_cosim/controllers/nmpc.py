@@ -23,7 +23,7 @@ linearly implicit Euler steps of h = 5 ms,
 
 .. math::
 
-    (M + hD)\\,\\dot q^{+} = M\\dot q + h\big[(Nk/R)(V_s/u_{max})u - c - G\big],\\qquad
+    (M + hD)\\,\\dot q^{+} = M\\dot q + h\\big[(Nk/R)(V_s/u_{max})u - c - G\\big],\\qquad
     q^{+} = q + h\\dot q^{+},
 
 implicit in the electrical damping :math:`D` (about 1000 times the link inertia of joints
