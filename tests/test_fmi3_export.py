@@ -10,6 +10,7 @@ from __future__ import annotations
 import ctypes
 import subprocess
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -230,4 +231,59 @@ def test_nominals_of_the_states_are_the_table_s(robot_arm_fmu3: Path, tmp_path: 
     expected = [TABLE.variable(name).nominal for name in V.STATE_NAMES]
     assert list(nominals) == expected and set(expected) == {1.0, 10.0}
     fmu.terminate()
+    fmu.freeInstance()
+
+
+# ---------------------------------------------------------------------- ModelStructure
+
+
+def _output_dependencies(md) -> dict[str, set[str]]:
+    return {o.variable.name: {d.name for d in o.dependencies} for o in md.outputs}
+
+
+def test_an_array_outputs_dependencies_are_the_union_over_its_members(controller_fmu, tmp_path):
+    from nnpid_cosim.controllers import controller_law
+    from nnpid_cosim.fmus.controller import controller_table
+    from nnpid_cosim.fmus.xml3 import model_description_xml
+
+    # a controller FMU: u (each u[j] on r[j] and y[j]) depends on every element of r and y
+    md = fmpy.read_model_description(str(controller_fmu("pid", 3)))
+    assert _output_dependencies(md) == {"u": {"r", "y"}, "kp": set(), "ki": set(), "kd": set()}
+    # members that depend on different arrays: the array depends on the union of theirs
+    table = controller_table(controller_law("pid", seed=100), "PID", 1e6)
+    split = {"u[1]": [], "u[2]": ["r[2]"], "u[3]": ["y[3]"], "u[4]": []}
+    table = replace(table, output_dependencies={**table.output_dependencies, **split})
+    xml = tmp_path / "modelDescription.xml"
+    xml.write_text(model_description_xml(table, "{guid}", "test"), encoding="utf-8")
+    assert _output_dependencies(fmpy.read_model_description(str(xml)))["u"] == {"r", "y"}
+
+
+# ---------------------------------------------------------------------- value references
+
+
+@pytest.mark.parametrize("which", ["plant", "controller"])
+def test_a_value_reference_equal_to_the_number_of_variables_is_refused(
+    which, robot_arm_fmu3: Path, controller_fmu, tmp_path: Path
+):
+    path = robot_arm_fmu3 if which == "plant" else controller_fmu("pid", 3)
+    unzipped = fmpy.extract(str(path), str(tmp_path))
+    md = fmpy.read_model_description(unzipped)
+    n = len(md.modelVariables)
+    assert sorted(v.valueReference for v in md.modelVariables) == list(range(n))  # 0..n-1
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipped,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="t")  # fmt: skip
+    messages: list[str] = []
+
+    def logger(env, status, category, message):  # noqa: ANN001 - ctypes callback
+        messages.append(message.decode())
+
+    fmu.instantiate(logMessage=logger)
+    with pytest.raises(FMICallException) as info:
+        fmu.getFloat64([n], nValues=1)
+    assert info.value.status == 3  # fmi3Error
+    assert messages[-1] == f"fmi3GetFloat64: value reference {n} is not a Float64 variable"
+    with pytest.raises(FMICallException) as info:
+        fmu.setFloat64([n], [0.0])
+    assert info.value.status == 3
+    assert messages[-1] == f"fmi3SetFloat64: unknown value reference {n}"
     fmu.freeInstance()
