@@ -19,6 +19,7 @@ older than any file it is generated from; nothing prebuilt is kept in the reposi
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import subprocess
@@ -91,11 +92,15 @@ def default_fmu_dir() -> Path:
     return cache_dir() / "fmus"
 
 
-def default_fmu_path(model_identifier: str | None = None, fmi_version: int = 2) -> Path:
-    """Default path of an FMU: ``<default_fmu_dir>/[fmi3/]<model_identifier>.fmu``."""
+def default_fmu_path(
+    model_identifier: str | None = None, fmi_version: int = 2, *, scalars: bool = False
+) -> Path:
+    """Default path of an FMU: ``<default_fmu_dir>/[fmi3/ | fmi3-scalars/]<id>.fmu``."""
     name = f"{model_identifier or variables.MODEL_IDENTIFIER}.fmu"
     folder = default_fmu_dir()
-    return folder / name if fmi_version == 2 else folder / f"fmi{fmi_version}" / name
+    if fmi_version == 2:
+        return folder / name
+    return folder / (f"fmi{fmi_version}-scalars" if scalars else f"fmi{fmi_version}") / name
 
 
 def fmi_headers_dir() -> Path:
@@ -182,6 +187,7 @@ def build_fmu(
     fmi_version: int = 2,
     recipe: FmuRecipe | None = None,
     progress: Progress | None = None,
+    scalars: bool = False,
 ) -> Path:
     """Generate, compile and pack an FMU (default ``RobotArm4.fmu``, FMI 2.0).
 
@@ -199,6 +205,10 @@ def build_fmu(
         FMUs: :func:`~nnpid_cosim.fmus.controller.controller_recipe`).
     progress : callable, optional
         Called with one line of text at each stage (generate, compile, pack).
+    scalars : bool
+        FMI 3.0 only: every variable a scalar with its FMI 2.0 name (``u[1]`` .. ``u[4]``)
+        instead of the arrays (``u``), for importers that map only scalars (PathSim,
+        Ecos, fmpy's container FMU). Default output folder ``fmi3-scalars/``.
 
     Returns
     -------
@@ -217,12 +227,20 @@ def build_fmu(
         )
     if fmi_version not in BINARY_DIRS:
         raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+    if scalars and fmi_version != 3:
+        raise ValueError(
+            "scalars=True applies to FMI 3.0 (FMI 2.0 variables are always scalars); "
+            f"got fmi_version={fmi_version!r}"
+        )
     say = progress or (lambda text: None)
     if recipe is None:
         say("generating C from the CasADi plant")
         recipe = robotarm4_recipe()
+    if scalars:
+        scalar_table = dataclasses.replace(recipe.table, fmi3_scalars=True)
+        recipe = dataclasses.replace(recipe, table=scalar_table)
     ident = recipe.table.model_identifier
-    out = Path(out) if out is not None else default_fmu_path(ident, fmi_version)
+    out = Path(out) if out is not None else default_fmu_path(ident, fmi_version, scalars=scalars)
     out.parent.mkdir(parents=True, exist_ok=True)
     binary_dir = BINARY_DIRS[fmi_version]
     with tempfile.TemporaryDirectory() as tmp:

@@ -35,6 +35,13 @@ def _c_macro(text: str) -> str:
     return "".join(ch if ch.isalnum() else "_" for ch in text).upper()
 
 
+def _choices_text(v: FmuVariable) -> str:
+    """``" (1 = full, 2 = quasi-static)"`` for an Integer with choices, else ``""``."""
+    if not v.choices:
+        return ""
+    return " (" + ", ".join(f"{value} = {meaning}" for value, meaning in v.choices) + ")"
+
+
 def c_header(table: ModelTable, guid: str) -> str:
     """The text of ``model_variables.h`` for ``table`` with GUID ``guid``."""
     reals = [v for v in table.variables if v.storage == "Real"]
@@ -115,6 +122,7 @@ def c_header(table: ModelTable, guid: str) -> str:
     array("int", "M_INTEGER_START", [str(int(v.start or 0)) for v in ints])
     array("int", "M_INTEGER_MIN", [str(int(v.lower)) for v in ints])
     array("int", "M_INTEGER_MAX", [str(int(v.upper)) for v in ints])
+    array("char *const", "M_INTEGER_CHOICES", [f'"{_choices_text(v)}"' for v in ints])
     array(
         "int",
         "M_INTEGER_STRUCTURAL",

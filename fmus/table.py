@@ -105,6 +105,10 @@ class FmuVariable:
         Nominal value (written for states).
     declared_type : str or None
         For an Enumeration: the name of its type in :attr:`ModelTable.enumerations`.
+    choices : tuple of (int, str), or None
+        For an Integer parameter that selects a variant: each accepted value and its
+        meaning (``((1, "full"), (2, "quasi-static"))``), named in the FMU's message when a
+        value is refused.
     array : str or None
         FMI 3.0 array name (default: ``base`` of a name ``base[k]``; ``der(q)`` for
         ``der(q[k])``).
@@ -130,6 +134,7 @@ class FmuVariable:
     state: str | None = None
     nominal: float | None = None
     declared_type: str | None = None
+    choices: tuple[tuple[int, str], ...] | None = None
     array: str | None = None
     slot: int = -1
 
@@ -266,7 +271,13 @@ class ModelTable:
     n_internal : int
         Length of the model's internal state (not a variable; saved with the FMU state).
     array_descriptions : mapping
-        FMI 3.0 description of each array (default: its first element's).
+        FMI 3.0 description of each array (default: the elements' text, if they share it,
+        else the first element's with "joint 1" made "joints 1-n"; see
+        :meth:`fmi3_description`).
+    fmi3_scalars : bool
+        Whether the FMI 3.0 view keeps every scalar a variable of its own, with the FMI 2.0
+        name (``u[1]`` .. ``u[4]``) instead of grouping arrays (``build-fmu --scalars``):
+        for importers that handle only scalar FMI 3.0 variables.
     """
 
     model_identifier: str
@@ -291,6 +302,7 @@ class ModelTable:
     workspace: tuple[int, int, int, int] = (1, 1, 1, 1)
     n_internal: int = 0
     array_descriptions: Mapping[str, str] = field(default_factory=dict)
+    fmi3_scalars: bool = False
 
     # ------------------------------------------------------------------ lookups
 
@@ -337,7 +349,8 @@ class ModelTable:
         """The FMI 3.0 variables (arrays grouped), value references from 1 in table order."""
         groups: dict[str, list[FmuVariable]] = {}
         for v in self.variables:
-            groups.setdefault(v.array or v.name, []).append(v)
+            key = v.name if self.fmi3_scalars else (v.array or v.name)
+            groups.setdefault(key, []).append(v)
         out = []
         for vr, (name, members) in enumerate(groups.items(), start=1):
             slots = [m.slot for m in members]
@@ -347,6 +360,24 @@ class ModelTable:
                 raise AssertionError(f"array {name!r} mixes kinds")  # table bug
             out.append(Fmi3Variable(name, vr, tuple(members)))
         return tuple(out)
+
+    def fmi3_description(self, var: Fmi3Variable) -> str:
+        """The FMI 3.0 description of ``var``: a scalar's own text; for an array, the text
+        of :attr:`array_descriptions`, else the text its elements share, else the elements'
+        text with their joint made "joints 1-n" (``"gain of joint 2"`` -> ``"gain of joints
+        1-4"``), which must then be the same for every element."""
+        if not var.is_array:
+            return var.first.description
+        if var.name in self.array_descriptions:
+            return self.array_descriptions[var.name]
+        n = len(var.members)
+        texts = {
+            re.sub(rf"\bjoint {k}\b", f"joints 1-{n}", m.description)
+            for k, m in enumerate(var.members, start=1)
+        }
+        if len(texts) != 1:  # a table bug: say what the array is
+            raise AssertionError(f"array {var.name!r} needs an entry in array_descriptions")
+        return texts.pop()
 
     def fmi3_value_reference(self, name: str) -> int:
         """FMI 3.0 value reference of an array or scalar name (``q``, ``payload``)."""

@@ -64,7 +64,7 @@ DEFAULT_STEP_SIZE = STEP
 #: Values of the Integer parameter ``scheme`` -> the scheme names of
 #: :mod:`nnpid_cosim.plants.stepping`.
 SCHEME_CODES = {1: "radau5", 2: "quasi-static"}
-#: Values of the structural parameter ``model`` (Model Exchange) -> variant names.
+#: Values of the fixed Integer parameter ``model`` (Model Exchange) -> variant names.
 MODEL_CODES = {1: "full", 2: "quasi-static"}
 #: Default number of substeps per communication step (as :class:`ArmPlant`'s default).
 DEFAULT_SUBSTEPS = 1
@@ -173,8 +173,8 @@ def _rows() -> list[FmuVariable]:
             "newton_tolerance",
             "PARAMETER",
             f"largest accepted Newton residual of a Radau substep ({NEWTON_ITERATIONS} "
-            "simplified-Newton iterations); above it fmi2DoStep fails with fmi2Error and "
-            "leaves the state unchanged: use more substeps",
+            "simplified-Newton iterations); above it the step fails with an error and leaves "
+            "the state unchanged: use more substeps",
             start=DEFAULT_NEWTON_TOLERANCE,
             lower=0.0,
             lower_open=True,
@@ -187,7 +187,7 @@ def _rows() -> list[FmuVariable]:
             "rad/s",
             "newton_residual",
             "LOCAL",
-            "largest Newton residual of the last fmi2DoStep (0 for the quasi-static scheme)",
+            "largest Newton residual of the last step (0 for the quasi-static scheme)",
             variability="discrete",
         )  # fmt: skip
     )
@@ -199,6 +199,7 @@ def _rows() -> list[FmuVariable]:
             len(SCHEME_CODES),
             "Co-Simulation stepping scheme: 1 = Radau IIA (order 5, L-stable) on the full "
             "model (default), 2 = quasi-static current + RK4 on the reduced model",
+            choices=tuple(SCHEME_CODES.items()),
         )  # fmt: skip
     )
     rows.append(
@@ -207,7 +208,7 @@ def _rows() -> list[FmuVariable]:
             DEFAULT_SUBSTEPS,
             1,
             MAX_SUBSTEPS,
-            "equal internal substeps per fmi2DoStep (inputs held)",
+            "equal internal substeps per communication step (inputs held)",
         )  # fmt: skip
     )
     rows.append(
@@ -216,13 +217,11 @@ def _rows() -> list[FmuVariable]:
             1,
             1,
             len(MODEL_CODES),
-            "Model Exchange model: full (default; 12 states, the current a state, stiff: "
-            "electrical mode near -2.4e6 1/s) or quasi-static (q and qd evolve, the current "
+            "Model Exchange model: 1 = full (default; 12 states, the current a state, stiff: "
+            "electrical mode near -2.4e6 1/s), 2 = quasi-static (q and qd evolve, the current "
             "algebraic (V_a - k N qd)/R, not stiff; same error bound as the quasi-static "
             "Co-Simulation scheme)",
-            type="Enumeration",
-            causality="structuralParameter",
-            declared_type="ArmModel",
+            choices=tuple(MODEL_CODES.items()),
         )  # fmt: skip
     )
     return rows
@@ -270,7 +269,7 @@ def table() -> ModelTable:
     # the state i_state, so no output depends on an input (the plant has no direct
     # feedthrough, and a controller with feedthrough closes the loop through it). With
     # model = quasi-static (Model Exchange) i also depends on u; FMI has one
-    # <ModelStructure> for every value of the structural parameter.
+    # <ModelStructure> for every value of the parameter.
     for j, name in enumerate(_joint_names("i")):
         outputs[name] = [f"i_state[{j + 1}]"]
     initial: list[tuple[str, list[str] | None]] = []
@@ -301,12 +300,6 @@ def table() -> ModelTable:
         derivative_dependencies=_derivative_dependencies(),
         initial_unknowns=tuple(initial),
         default_experiment=(0.0, 2.0, DEFAULT_STEP_SIZE),
-        enumerations={
-            "ArmModel": (
-                ("full", 1, "12 states, the armature current a state (stiff)"),
-                ("quasi-static", 2, "q and qd evolve; current algebraic (not stiff)"),
-            )
-        },
         blocks_in_header=(
             "u",
             "tau_d",
@@ -322,6 +315,7 @@ def table() -> ModelTable:
         c_constants={
             "N_JOINTS": N_JOINTS,
             **{f"SCHEME_{s.upper().replace('-', '_')}": c for c, s in SCHEME_CODES.items()},
+            **{f"MODEL_{s.upper().replace('-', '_')}": c for c, s in MODEL_CODES.items()},
             **{f"P_{spec.name}": k for k, spec in enumerate(PARAMETER_TABLE)},
         },
         casadi_basename="arm_casadi",

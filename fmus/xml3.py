@@ -85,7 +85,6 @@ def model_description_xml(
     generation_tool : str
         Text of the ``generationTool`` attribute.
     """
-    descriptions = table.array_descriptions
     caps = 'canGetAndSetFMUState="true" canSerializeFMUState="true"'
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
@@ -140,7 +139,7 @@ def model_description_xml(
         'variability="continuous" unit="s" description="simulation time"/>',
     ]
     for var in table.fmi3_variables():
-        lines += _variable(table, var, descriptions.get(var.name, var.first.description))
+        lines += _variable(table, var, table.fmi3_description(var))
     lines += ["  </ModelVariables>", "", "  <ModelStructure>"]
     for var, deps in _grouped(table, table.output_dependencies.items()):
         lines.append(

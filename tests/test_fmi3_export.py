@@ -8,6 +8,7 @@ reference for the numbers is the FMI 2.0 FMU built from the same sources, and Ar
 from __future__ import annotations
 
 import ctypes
+import re
 import subprocess
 import zipfile
 from pathlib import Path
@@ -120,8 +121,9 @@ def test_archive_and_model_description_come_from_the_table(robot_arm_fmu3: Path)
         assert v.valueReference == var.value_reference
         assert v.causality == var.first.causality
     assert [float(x) for x in by_name["q0"].start.split()] == list(Q0_HANGING)
-    assert by_name["model"].causality == "structuralParameter"
-    assert by_name["model"].type == "Enumeration"
+    # model: a fixed Int32 parameter (1 = full, 2 = quasi-static), settable in every tool
+    assert (by_name["model"].type, by_name["model"].causality) == ("Int32", "parameter")
+    assert by_name["model"].variability == "fixed" and by_name["model"].start == "1"
     assert [d.variable.name for d in md.derivatives] == ["der(q)", "der(qd)", "der(i_state)"]
     assert [d.variable.derivative.name for d in md.derivatives] == ["q", "qd", "i_state"]
 
@@ -176,14 +178,20 @@ def test_fmi3_errors_name_what_was_wrong(robot_arm_fmu3: Path, tmp_path: Path):
         fmu.setFloat64([vr["u"]], [1.0, 2.0])  # an array of 4 given 2 values
     assert "hold 4 values" in messages[-1]
     with pytest.raises(FMICallException):
-        fmu.setInt32([vr["model"]], [2])  # an Enumeration: Int64 functions
+        fmu.setInt64([vr["model"]], [2])  # an Int32: the Int32 functions
     assert "not of this type" in messages[-1]
-    fmu.setInt64([vr["model"]], [2])
-    fmu.enterInitializationMode(startTime=0.0)
     with pytest.raises(FMICallException):
-        fmu.setInt64([vr["model"]], [1])
-    assert "structural parameter" in messages[-1]
+        fmu.setInt32([vr["model"]], [3])
+    assert messages[-1] == (
+        "fmi3SetInt32: parameter model = 3 is out of range; accepted: 1..2 "
+        "(1 = full, 2 = quasi-static)"
+    )
+    fmu.enterInitializationMode(startTime=0.0)
+    fmu.setInt32([vr["model"]], [2])  # a fixed parameter: settable until initialized
     fmu.exitInitializationMode()
+    with pytest.raises(FMICallException):
+        fmu.setInt32([vr["model"]], [1])
+    assert "model is a fixed parameter" in messages[-1]
     fmu.setFloat64([vr["u"]], [5.0, 5.0, -5.0, 5.0])
     with pytest.raises(FMICallException):
         fmu.doStep(0.0, 0.02)  # 20 ms from rest at full voltage in one Radau substep
@@ -231,3 +239,32 @@ def test_nominals_of_the_states_are_the_table_s(robot_arm_fmu3: Path, tmp_path: 
     assert list(nominals) == expected and set(expected) == {1.0, 10.0}
     fmu.terminate()
     fmu.freeInstance()
+
+
+# ---------------------------------------------------------------------- descriptions
+
+
+def _fmi3_texts(table) -> list[tuple[str, str]]:
+    """(element name, text) of every description in the FMI 3.0 model description."""
+    from xml.etree import ElementTree
+
+    from nnpid_cosim.fmus import xml3
+
+    root = ElementTree.fromstring(xml3.model_description_xml(table, "{GUID}", "tool"))
+    return [
+        (e.get("name", e.tag), e.get("description")) for e in root.iter() if e.get("description")
+    ]
+
+
+@pytest.mark.parametrize("name", ["RobotArm4", "pid", "nnpid-ac", "ckf-nnpid"])
+def test_fmi3_descriptions_name_no_fmi2_function_and_no_single_joint_of_an_array(name):
+    from nnpid_cosim.fmus.controller import controller_recipe
+
+    table = TABLE if name == "RobotArm4" else controller_recipe(name).table
+    texts = _fmi3_texts(table)
+    arrays = {v.name for v in table.fmi3_variables() if v.is_array}
+    assert len(texts) > 15 and len(arrays) >= 7
+    assert [(n, t) for n, t in texts if "fmi2" in t.lower()] == []
+    assert [(n, t) for n, t in texts if n in arrays and re.search(r"\bjoint \d", t)] == []
+    # the FMI 2.0 scalars keep their joint
+    assert TABLE.variable("u[2]").description.startswith("drive command of joint 2")

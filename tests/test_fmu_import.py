@@ -325,10 +325,10 @@ def test_robot_arm_model_exchange_agrees_with_its_co_simulation(robot_arm_fmu):
     np.testing.assert_allclose(cvode["arm.qd"], cs["arm.qd"], rtol=0, atol=1e-4)
 
 
-def test_robot_arm_quasi_static_model_exchange_by_its_enumeration_name(robot_arm_fmu):
+def test_robot_arm_quasi_static_model_exchange_by_its_integer_parameter(robot_arm_fmu):
     full = _arm(robot_arm_fmu, interface="model-exchange", tolerance=1e-8)
     quasi = _arm(robot_arm_fmu, interface="model-exchange", tolerance=1e-8,
-                 parameters={"payload": 2.0, "model": "quasi-static"})  # fmt: skip
+                 parameters={"payload": 2.0, "model": 2})  # fmt: skip
     # 8 states instead of 12; the joint angles differ by about eps |q''|, eps = L/R = 0.42 us
     err = np.abs(quasi["arm.q"] - full["arm.q"]).max()
     assert 0 < err < 1e-6
@@ -376,16 +376,16 @@ def test_robot_arm_fmi3_model_exchange_agrees_with_its_co_simulation(robot_arm_f
     assert np.ptp(cs["arm.q"][:, 1]) > 1e-3  # it moved
     np.testing.assert_allclose(full["arm.q"], cs["arm.q"], rtol=0, atol=1e-7)
     np.testing.assert_allclose(full["arm.qd"], cs["arm.qd"], rtol=0, atol=1e-4)
-    with pytest.raises(FMUError, match=r"'model' = 'linear' is not an item of its enumeration; "
-                       r"accepted: 'full' \(1\), 'quasi-static' \(2\)"):  # fmt: skip
-        FMUBlock(robot_arm_fmu3, parameters={"model": "linear"})
+    with pytest.raises(FMUError, match=r"parameter 'model' = 3 .*is out of range; accepted: "
+                       r"\[1, 2\]"):  # fmt: skip
+        FMUBlock(robot_arm_fmu3, parameters={"model": 3})
 
 
 def test_robot_arm_fmi3_quasi_static_model_exchange(robot_arm_fmu3):
     full = _arm(robot_arm_fmu3, interface="model-exchange", tolerance=1e-8)
     quasi = _arm(robot_arm_fmu3, interface="model-exchange", tolerance=1e-8,
-                 parameters={"payload": 2.0, "model": "quasi-static"})  # fmt: skip
-    # the quasi-static model (8 states, a structural parameter set in Configuration Mode)
+                 parameters={"payload": 2.0, "model": 2})  # fmt: skip
+    # the quasi-static model (8 states; model = 2, a fixed Integer parameter)
     # differs from the full one by about eps |q''| with eps = L/R = 0.42 us
     err = np.abs(quasi["arm.q"] - full["arm.q"]).max()
     assert 0 < err < 1e-5

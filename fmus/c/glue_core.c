@@ -20,6 +20,8 @@ typedef struct {
     unsigned long size;
 } SerialHeader;
 
+static Status integer_in_range(Instance *s, const char *function, size_t slot, long value);
+
 /* ------------------------------------------------------------------ logging */
 
 static void vemit(Instance *s, Status status, const char *category, const char *fmt,
@@ -148,8 +150,13 @@ Status core_enter_initialization(Instance *s, const char *function) {
 }
 
 Status core_exit_initialization(Instance *s, const char *function) {
+    int k;
     if (!allowed(s, function, MODE_INITIALIZATION)) return ST_ERROR;
     trace(s, "%s", function);
+    /* every Integer parameter once more (a restored FMU state bypasses the setters) */
+    for (k = 0; k < M_N_INTEGER; k++) {
+        if (integer_in_range(s, function, (size_t)k, s->d.integer[k]) != ST_OK) return ST_ERROR;
+    }
     if (model_check_parameters(s) != ST_OK) return ST_ERROR;
     model_initial_state(s);
     s->d.mode = s->type == IF_CO_SIMULATION ? MODE_STEP_COMPLETE : MODE_EVENT;
@@ -241,6 +248,15 @@ Status core_check_real(Instance *s, const char *function, size_t slot, double va
 
 void core_store_real(Instance *s, size_t slot, double value) { s->d.real[slot] = value; }
 
+static Status integer_in_range(Instance *s, const char *function, size_t slot, long value) {
+    if (value < M_INTEGER_MIN[slot] || value > M_INTEGER_MAX[slot]) {
+        return fail(s, "%s: parameter %s = %ld is out of range; accepted: %d..%d%s", function,
+                    M_INTEGER_NAME[slot], value, M_INTEGER_MIN[slot], M_INTEGER_MAX[slot],
+                    M_INTEGER_CHOICES[slot]);
+    }
+    return ST_OK;
+}
+
 Status core_check_integer(Instance *s, const char *function, size_t slot, long value) {
     if (beyond(slot, (size_t)M_N_INTEGER)) {
         return fail(s, "%s: unknown value reference %lu (%d Integer variables)", function,
@@ -255,11 +271,7 @@ Status core_check_integer(Instance *s, const char *function, size_t slot, long v
         return fail(s, "%s: %s is a fixed parameter; set it before the end of initialization",
                     function, M_INTEGER_NAME[slot]);
     }
-    if (value < M_INTEGER_MIN[slot] || value > M_INTEGER_MAX[slot]) {
-        return fail(s, "%s: parameter %s = %ld is out of range; accepted: %d..%d", function,
-                    M_INTEGER_NAME[slot], value, M_INTEGER_MIN[slot], M_INTEGER_MAX[slot]);
-    }
-    return ST_OK;
+    return integer_in_range(s, function, slot, value);
 }
 
 void core_store_integer(Instance *s, size_t slot, long value) { s->d.integer[slot] = (int)value; }

@@ -25,7 +25,7 @@ static double *state(Instance *s) { return &s->d.real[M_VR_X]; }
 
 static int quasi_static_me(Instance *s) {
     return s->type == IF_MODEL_EXCHANGE
-           && s->d.integer[M_VR_MODEL] == M_ENUM_ARMMODEL_QUASI_STATIC;
+           && s->d.integer[M_VR_MODEL] == M_MODEL_QUASI_STATIC;
 }
 
 void model_initial_state(Instance *s) {

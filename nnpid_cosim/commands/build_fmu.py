@@ -2,7 +2,8 @@
 
 The FMU is generated from CasADi (C by CasADi's CodeGenerator under the project's shared
 FMI glue), compiled with gcc and zipped with its C sources. ``--fmi-version 3`` writes
-FMI 3.0 (arrays, ``binaries/x86_64-linux``) instead of the default FMI 2.0. Default output:
+FMI 3.0 (arrays, ``binaries/x86_64-linux``) instead of the default FMI 2.0; with
+``--scalars`` its variables are scalars with the FMI 2.0 names (``u[1]``..). Default output:
 ``fmus/build/`` in a source checkout, else the user cache folder (``$NNPID_COSIM_CACHE/fmus``,
 default ``~/.cache/nnpid-cosim/fmus``); FMI 3.0 FMUs in its subfolder ``fmi3/``. Progress
 goes to stderr when it is a terminal, the path to stdout. With ``--if-stale`` nothing is
@@ -41,6 +42,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=(2, 3),
         default=2,
         help="FMI version of the FMU (default 2)",
+    )
+    parser.add_argument(
+        "--scalars",
+        action="store_true",
+        help="with --fmi-version 3: scalar variables with the FMI 2 names u[1]..u[4] instead "
+        "of arrays (for PathSim, Ecos, fmpy's container FMU; default folder fmi3-scalars/)",
     )
     parser.add_argument(
         "--controller",
@@ -97,12 +104,16 @@ def run(args: argparse.Namespace) -> int:
 
     say = _progress(time.perf_counter())
     recipe = None
+    if args.scalars and args.fmi_version != 3:
+        raise UsageError(
+            "--scalars applies to --fmi-version 3 (FMI 2 variables are always scalars)"
+        )
     if args.controller is None:
         if args.seed is not None:
             raise UsageError(
                 "--seed selects a controller's initial weights: use it with --controller NAME"
             )
-        out = args.out or default_fmu_path(fmi_version=args.fmi_version)
+        out = args.out or default_fmu_path(fmi_version=args.fmi_version, scalars=args.scalars)
     else:
         from nnpid_cosim.controllers import CONTROLLERS
         from nnpid_cosim.fmus.controller import (
@@ -129,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             seed, origin = args.seed, "--seed"
         ident = controller_identifier(args.controller)
-        out = Path(args.out or default_fmu_path(ident, args.fmi_version))
+        out = Path(args.out or default_fmu_path(ident, args.fmi_version, scalars=args.scalars))
         kept = args.if_stale and not is_stale(out) and _recorded_seed(out) in (None, seed)
         if kept:
             weights = _recorded_seed(out) is not None
@@ -145,7 +156,9 @@ def run(args: argparse.Namespace) -> int:
     if recipe is None and args.if_stale and not is_stale(out):
         say(f"{Path(out).name} is up to date")
     else:
-        build_fmu(out, fmi_version=args.fmi_version, recipe=recipe, progress=say)
+        build_fmu(
+            out, fmi_version=args.fmi_version, recipe=recipe, progress=say, scalars=args.scalars
+        )
         say("done")
     print(Path(out).resolve())
     return 0
