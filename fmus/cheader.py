@@ -89,7 +89,7 @@ def c_header(table: ModelTable, guid: str) -> str:
     lines += [f"#define M_{name} {value}" for name, value in table.c_constants.items()]
     lines += ["", "/* kinds of variables */"]
     lines += [f"#define M_KIND_{kind} {k}" for k, kind in enumerate(C_KINDS)]
-    lines += ["#define M3_TYPE_TIME 0", "#define M3_TYPE_FLOAT64 1", "#define M3_TYPE_INT32 2"]
+    lines += ["#define M3_TYPE_TIME 0", "#define M3_TYPE_FLOAT64 1", "#define M3_TYPE_INT64 2"]
     lines += ["#define M3_TYPE_ENUMERATION 3 /* accessed with the Int64 functions */"]
     fmi3 = table.fmi3_variables()
     lines.append(f"#define M3_N_VARIABLES {len(fmi3) + 1} /* value reference 0 is time */")
@@ -130,7 +130,7 @@ def c_header(table: ModelTable, guid: str) -> str:
     )
     type_code = {
         "Real": "M3_TYPE_FLOAT64",
-        "Integer": "M3_TYPE_INT32",
+        "Integer": "M3_TYPE_INT64",
         "Enumeration": "M3_TYPE_ENUMERATION",
     }
     array("int", "M3_TYPE", ["M3_TYPE_TIME"] + [type_code[v.first.type] for v in fmi3])

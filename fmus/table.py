@@ -77,7 +77,7 @@ class FmuVariable:
     name : str
         Structured FMI 2.0 name, e.g. ``u[1]`` or ``der(q[1])``.
     type : {"Real", "Integer", "Enumeration"}
-        FMI 2.0 type (FMI 3.0: Float64, Int32, Enumeration).
+        FMI 2.0 type (FMI 3.0: Float64, Int64, Enumeration).
     causality : str
         ``input``, ``output``, ``parameter``, ``structuralParameter`` or ``local``
         (FMI 2.0 writes a structural parameter as a ``parameter``).

@@ -52,7 +52,7 @@ def run_slave(fmu, vr: dict[str, int], version: int, n: int = N, **ints: int) ->
     else:
         fmu.setFloat64([vr["payload"]], [PAYLOAD])
         if ints:
-            fmu.setInt32([vr[k] for k in ints], list(ints.values()))
+            fmu.setInt64([vr[k] for k in ints], list(ints.values()))
         fmu.enterInitializationMode(startTime=0.0)
     fmu.exitInitializationMode()
 
@@ -121,8 +121,8 @@ def test_archive_and_model_description_come_from_the_table(robot_arm_fmu3: Path)
         assert v.valueReference == var.value_reference
         assert v.causality == var.first.causality
     assert [float(x) for x in by_name["q0"].start.split()] == list(Q0_HANGING)
-    # model: a fixed Int32 parameter (1 = full, 2 = quasi-static), settable in every tool
-    assert (by_name["model"].type, by_name["model"].causality) == ("Int32", "parameter")
+    # model: a fixed Int64 parameter (1 = full, 2 = quasi-static), settable in every tool
+    assert (by_name["model"].type, by_name["model"].causality) == ("Int64", "parameter")
     assert by_name["model"].variability == "fixed" and by_name["model"].start == "1"
     assert [d.variable.name for d in md.derivatives] == ["der(q)", "der(qd)", "der(i_state)"]
     assert [d.variable.derivative.name for d in md.derivatives] == ["q", "qd", "i_state"]
@@ -178,19 +178,19 @@ def test_fmi3_errors_name_what_was_wrong(robot_arm_fmu3: Path, tmp_path: Path):
         fmu.setFloat64([vr["u"]], [1.0, 2.0])  # an array of 4 given 2 values
     assert "hold 4 values" in messages[-1]
     with pytest.raises(FMICallException):
-        fmu.setInt64([vr["model"]], [2])  # an Int32: the Int32 functions
-    assert "not of this type" in messages[-1]
+        fmu.setInt32([vr["model"]], [2])  # an Int64: the Int64 functions
+    assert "has no variables of this type" in messages[-1]
     with pytest.raises(FMICallException):
-        fmu.setInt32([vr["model"]], [3])
+        fmu.setInt64([vr["model"]], [3])
     assert messages[-1] == (
-        "fmi3SetInt32: parameter model = 3 is out of range; accepted: 1..2 "
+        "fmi3SetInt64: parameter model = 3 is out of range; accepted: 1..2 "
         "(1 = full, 2 = quasi-static)"
     )
     fmu.enterInitializationMode(startTime=0.0)
-    fmu.setInt32([vr["model"]], [2])  # a fixed parameter: settable until initialized
+    fmu.setInt64([vr["model"]], [2])  # a fixed parameter: settable until initialized
     fmu.exitInitializationMode()
     with pytest.raises(FMICallException):
-        fmu.setInt32([vr["model"]], [1])
+        fmu.setInt64([vr["model"]], [1])
     assert "model is a fixed parameter" in messages[-1]
     fmu.setFloat64([vr["u"]], [5.0, 5.0, -5.0, 5.0])
     with pytest.raises(FMICallException):

@@ -428,6 +428,38 @@ def test_inconsistent_motor_figures_fail_initialization(unzipped: Path):
     fmu.freeInstance()
 
 
+def test_model_is_a_fixed_integer_checked_when_set_and_at_initialization(unzipped: Path):
+    capture = Capture()
+    fmu = slave(unzipped, capture)
+    vr = V.value_reference("model")
+    assert V.variable("model").type == "Integer" and V.variable("model").causality == "parameter"
+    with pytest.raises(FMICallException):
+        fmu.setInteger([vr], [3])
+    assert capture.last == (
+        "fmi2SetInteger: parameter model = 3 is out of range; accepted: 1..2 "
+        "(1 = full, 2 = quasi-static)"
+    )
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.setInteger([vr], [2])  # a fixed parameter: settable until the end of initialization
+    assert fmu.getInteger([vr]) == [2]
+    # a state whose model is 3, edited into the serialized bytes, is refused at initialization
+    state = fmu.getFMUstate()
+    blob = bytearray(fmu.serializeFMUstate(state))
+    n_real = sum(v.storage == "Real" for v in V.VARIABLES)
+    offset = 80 + 8 * n_real + 4 * V.variable("model").slot
+    assert blob[offset : offset + 4] == (2).to_bytes(4, "little")  # the layout of glue_core.h
+    blob[offset : offset + 4] = (3).to_bytes(4, "little")
+    fmu.setFMUstate(fmu.deSerializeFMUstate(bytes(blob)))
+    with pytest.raises(FMICallException):
+        fmu.exitInitializationMode()
+    assert capture.last == (
+        "fmi2ExitInitializationMode: parameter model = 3 is out of range; accepted: 1..2 "
+        "(1 = full, 2 = quasi-static)"
+    )
+    fmu.freeInstance()
+
+
 def test_wrong_guid_is_refused(unzipped: Path):
     capture = Capture()
     with pytest.raises(Exception, match="Failed to instantiate"):

@@ -111,7 +111,7 @@ typedef struct {
     fmi3ExitInitializationModeTYPE *exit3;
     fmi3SetFloat64TYPE *set_real3;
     fmi3GetFloat64TYPE *get_real3;
-    fmi3SetInt32TYPE *set_int3;
+    fmi3SetInt64TYPE *set_int3;
     fmi3DoStepTYPE *step3;
     fmi3TerminateTYPE *terminate3;
 } Fmu;
@@ -226,7 +226,7 @@ static int load(Fmu *f, const char *dir, const char *instance_name) {
         LOAD(exit3, "fmi3ExitInitializationMode");
         LOAD(set_real3, "fmi3SetFloat64");
         LOAD(get_real3, "fmi3GetFloat64");
-        LOAD(set_int3, "fmi3SetInt32");
+        LOAD(set_int3, "fmi3SetInt64");
         LOAD(step3, "fmi3DoStep");
         LOAD(terminate3, "fmi3Terminate");
         f->instance = f->instantiate3(instance_name, guid, NULL, fmi3False, fmi3False, fmi3False,
@@ -253,8 +253,9 @@ static int set_int(Fmu *f, const char *name, int value) {
     long vr = value_reference(f->xml, name);
     unsigned int r = (unsigned int)vr;
     if (vr < 0) return 0;
+    fmi3Int64 wide = value;
     if (f->version == 2) return f->set_int2(f->instance, &r, 1, &value) == fmi2OK;
-    return f->set_int3(f->instance, &r, 1, &value, 1) == fmi3OK;
+    return f->set_int3(f->instance, &r, 1, &wide, 1) == fmi3OK;
 }
 
 static int initialize(Fmu *f) {

@@ -5,7 +5,7 @@
  * Value reference 0 is the independent variable time; every other value reference is a
  * scalar or an array of consecutive slots (the generated M3_TYPE, M3_FIRST, M3_COUNT
  * tables); values of arrays are passed flattened. Enumerations are accessed with the Int64
- * functions (as FMI 3.0 says). Only Float64, Int32 and Enumeration variables exist: the
+ * functions (as FMI 3.0 says). Only Float64, Int64 and Enumeration variables exist: the
  * other typed accessors succeed on empty requests and refuse anything else with a message.
  */
 
@@ -39,7 +39,8 @@ static Status expand(Instance *s, const char *function, int type, const fmi3Valu
         if (vr[k] >= (fmi3ValueReference)M3_N_VARIABLES) {
             return fail(s, "%s: unknown value reference %u", function, (unsigned)vr[k]);
         }
-        if (M3_TYPE[vr[k]] != type) {
+        if (M3_TYPE[vr[k]] != type
+            && !(type == M3_TYPE_INT64 && M3_TYPE[vr[k]] == M3_TYPE_ENUMERATION)) {
             return fail(s, "%s: variable %s (value reference %u) is not of this type", function,
                         M3_NAME[vr[k]], (unsigned)vr[k]);
         }
@@ -224,7 +225,7 @@ FMI3_Export fmi3Status fmi3Reset(fmi3Instance instance) {
     return fmi3OK;
 }
 
-/* ------------------------------------------------------------------ Float64 and Int32 */
+/* ------------------------------------------------------------------ Float64 and Int64 */
 
 FMI3_Export fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[],
                                       size_t nvr, fmi3Float64 values[], size_t nValues) {
@@ -287,10 +288,10 @@ FMI3_Export fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueRefe
     return fmi3OK;
 }
 
-/* Int32 variables and Enumerations (accessed as Int64) are both integer slots */
+/* Int64 variables and Enumerations (accessed as Int64) are both integer slots */
 static Status get_integers(Instance *s, const char *function, int type,
                            const fmi3ValueReference vr[], size_t nvr, void *values,
-                           size_t nValues, int wide) {
+                           size_t nValues) {
     size_t k, i, n, total;
     int v;
     if (!allowed(s, function, MODES_ANY)) return ST_ERROR;
@@ -301,8 +302,7 @@ static Status get_integers(Instance *s, const char *function, int type,
             if (core_get_integer(s, function, (size_t)M3_FIRST[vr[k]] + i, &v) != ST_OK) {
                 return ST_ERROR;
             }
-            if (wide) ((fmi3Int64 *)values)[n] = v;
-            else ((fmi3Int32 *)values)[n] = (fmi3Int32)v;
+            ((fmi3Int64 *)values)[n] = v;
         }
     }
     return ST_OK;
@@ -310,16 +310,16 @@ static Status get_integers(Instance *s, const char *function, int type,
 
 static Status set_integers(Instance *s, const char *function, int type,
                            const fmi3ValueReference vr[], size_t nvr, const void *values,
-                           size_t nValues, int wide) {
+                           size_t nValues) {
     size_t k, i, n, total;
     if (!allowed(s, function, MODES_SETUP | MODES_RUNNING)) return ST_ERROR;
     if (expand(s, function, type, vr, nvr, nValues, &total) != ST_OK) return ST_ERROR;
     if (total > 0 && values == NULL) return fail(s, "%s: NULL array", function);
     for (k = 0, n = 0; k < nvr; k++) { /* check every value first: a refusal stores nothing */
         for (i = 0; i < (size_t)M3_COUNT[vr[k]]; i++, n++) {
-            long v = wide ? (long)((const fmi3Int64 *)values)[n] : ((const fmi3Int32 *)values)[n];
-            if (wide && (((const fmi3Int64 *)values)[n] > 2147483647LL
-                         || ((const fmi3Int64 *)values)[n] < -2147483647LL)) {
+            long v = (long)((const fmi3Int64 *)values)[n];
+            if (((const fmi3Int64 *)values)[n] > 2147483647LL
+                || ((const fmi3Int64 *)values)[n] < -2147483647LL) {
                 return fail(s, "%s: value %lld of %s is out of range", function,
                             (long long)((const fmi3Int64 *)values)[n], M3_NAME[vr[k]]);
             }
@@ -330,7 +330,7 @@ static Status set_integers(Instance *s, const char *function, int type,
     }
     for (k = 0, n = 0; k < nvr; k++) {
         for (i = 0; i < (size_t)M3_COUNT[vr[k]]; i++, n++) {
-            long v = wide ? (long)((const fmi3Int64 *)values)[n] : ((const fmi3Int32 *)values)[n];
+            long v = (long)((const fmi3Int64 *)values)[n];
             core_store_integer(s, (size_t)M3_FIRST[vr[k]] + i, v);
         }
     }
@@ -338,29 +338,17 @@ static Status set_integers(Instance *s, const char *function, int type,
     return ST_OK;
 }
 
-FMI3_Export fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[],
-                                    size_t nvr, fmi3Int32 values[], size_t nValues) {
-    return (fmi3Status)get_integers(S, "fmi3GetInt32", M3_TYPE_INT32, vr, nvr, values, nValues,
-                                    0);
-}
-
-FMI3_Export fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[],
-                                    size_t nvr, const fmi3Int32 values[], size_t nValues) {
-    return (fmi3Status)set_integers(S, "fmi3SetInt32", M3_TYPE_INT32, vr, nvr, values, nValues,
-                                    0);
-}
-
-/* Enumerations are read and written with the Int64 functions (FMI 3.0) */
+/* Int64 variables and Enumerations are read and written with the Int64 functions */
 FMI3_Export fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference vr[],
                                     size_t nvr, fmi3Int64 values[], size_t nValues) {
-    return (fmi3Status)get_integers(S, "fmi3GetInt64", M3_TYPE_ENUMERATION, vr, nvr, values,
-                                    nValues, 1);
+    return (fmi3Status)get_integers(S, "fmi3GetInt64", M3_TYPE_INT64, vr, nvr, values,
+                                    nValues);
 }
 
 FMI3_Export fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference vr[],
                                     size_t nvr, const fmi3Int64 values[], size_t nValues) {
-    return (fmi3Status)set_integers(S, "fmi3SetInt64", M3_TYPE_ENUMERATION, vr, nvr, values,
-                                    nValues, 1);
+    return (fmi3Status)set_integers(S, "fmi3SetInt64", M3_TYPE_INT64, vr, nvr, values,
+                                    nValues);
 }
 
 /* ------------------------------------------------------------------ configuration, state */

@@ -25,13 +25,14 @@
         if (!allowed(s, #function, MODES_ANY)) return fmi3Error;                             \
         if (nvr == 0) return fmi3OK;                                                         \
         return (fmi3Status)fail(s, "%s: %s has no variables of this type (it has Float64, "   \
-                                "Int32 and Enumeration variables only)", #function,          \
+                                "Int64 and Enumeration variables only)", #function,          \
                                 M_MODEL_IDENTIFIER);                                         \
     }
 NO_VARIABLES(fmi3GetFloat32, fmi3Float32)
 NO_VARIABLES(fmi3GetInt8, fmi3Int8)
 NO_VARIABLES(fmi3GetUInt8, fmi3UInt8)
 NO_VARIABLES(fmi3GetInt16, fmi3Int16)
+NO_VARIABLES(fmi3GetInt32, fmi3Int32)
 NO_VARIABLES(fmi3GetUInt16, fmi3UInt16)
 NO_VARIABLES(fmi3GetUInt32, fmi3UInt32)
 NO_VARIABLES(fmi3GetUInt64, fmi3UInt64)
@@ -41,6 +42,7 @@ NO_VARIABLES(fmi3SetFloat32, const fmi3Float32)
 NO_VARIABLES(fmi3SetInt8, const fmi3Int8)
 NO_VARIABLES(fmi3SetUInt8, const fmi3UInt8)
 NO_VARIABLES(fmi3SetInt16, const fmi3Int16)
+NO_VARIABLES(fmi3SetInt32, const fmi3Int32)
 NO_VARIABLES(fmi3SetUInt16, const fmi3UInt16)
 NO_VARIABLES(fmi3SetUInt32, const fmi3UInt32)
 NO_VARIABLES(fmi3SetUInt64, const fmi3UInt64)
