@@ -40,21 +40,31 @@ def robot_arm_fmu3(robot_arm_fmu: Path, tmp_path_factory: pytest.TempPathFactory
 
 
 @pytest.fixture(scope="session")
+def robot_arm_fmu3_scalars(robot_arm_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Path of a freshly built FMI 3.0 ``RobotArm4.fmu`` with scalar variables (``--scalars``)."""
+    from nnpid_cosim.fmus import build_fmu
+
+    out = tmp_path_factory.mktemp("fmi3_scalars") / "RobotArm4.fmu"
+    return build_fmu(out, fmi_version=3, scalars=True)
+
+
+@pytest.fixture(scope="session")
 def controller_fmu(robot_arm_fmu: Path, tmp_path_factory: pytest.TempPathFactory):
-    """``controller_fmu(name, fmi_version=2)``: a controller FMU (seed 100), built once per
-    session and version."""
+    """``controller_fmu(name, fmi_version=2, scalars=False)``: a controller FMU (seed 100),
+    built once per session, version and variable layout."""
     from nnpid_cosim.fmus import build_fmu
     from nnpid_cosim.fmus.controller import controller_identifier, controller_recipe
 
-    built: dict[tuple[str, int], Path] = {}
+    built: dict[tuple[str, int, bool], Path] = {}
     folder = tmp_path_factory.mktemp("controller_fmus")
 
-    def get(name: str, fmi_version: int = 2) -> Path:
-        key = (name, fmi_version)
+    def get(name: str, fmi_version: int = 2, scalars: bool = False) -> Path:
+        key = (name, fmi_version, scalars)
         if key not in built:
-            out = folder / f"fmi{fmi_version}" / f"{controller_identifier(name)}.fmu"
+            sub = f"fmi{fmi_version}" + ("-scalars" if scalars else "")
+            out = folder / sub / f"{controller_identifier(name)}.fmu"
             recipe = controller_recipe(name, seed=100)
-            built[key] = build_fmu(out, fmi_version=fmi_version, recipe=recipe)
+            built[key] = build_fmu(out, fmi_version=fmi_version, recipe=recipe, scalars=scalars)
         return built[key]
 
     return get
