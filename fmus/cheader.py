@@ -68,6 +68,9 @@ def c_header(table: ModelTable, guid: str) -> str:
         f"#define M_SZ_IW {max(1, sz_iw)}",
         f"#define M_SZ_W {max(1, sz_w)}",
         f"#define M_STEP_SIZE {table.default_experiment[2]!r}",
+        f"#define M_HAS_JACOBIAN {int(table.provides_directional_derivatives)}",
+        f"#define M_JAC_ROWS {len(table.jacobian_unknowns)}",
+        f"#define M_JAC_COLS {len(table.jacobian_knowns)}",
         "",
         "/* first slot and length of each named block */",
     ]
@@ -117,6 +120,10 @@ def c_header(table: ModelTable, guid: str) -> str:
     array("int", "M_REAL_MIN_OPEN", [str(int(v.lower_open)) for v in reals])
     array("int", "M_REAL_MAX_OPEN", [str(int(v.upper_open)) for v in reals])
     array("double", "M_REAL_NOMINAL", [_c_double(v.nominal or 1.0) for v in reals])
+    rows = {name: k for k, name in enumerate(table.jacobian_unknowns)}
+    cols = {name: k for k, name in enumerate(table.jacobian_knowns)}
+    array("int", "M_REAL_JAC_ROW", [str(rows.get(v.name, -1)) for v in reals])
+    array("int", "M_REAL_JAC_COL", [str(cols.get(v.name, -1)) for v in reals])
     array("char *const", "M_INTEGER_NAME", [f'"{v.name}"' for v in ints])
     array("int", "M_INTEGER_KIND", [f"M_KIND_{v.kind}" for v in ints])
     array("int", "M_INTEGER_START", [str(int(v.start or 0)) for v in ints])

@@ -26,7 +26,8 @@ recorded like any other.
 Semantics are those of the Python block: one sample every ``ts`` (the parameter, default the
 law's sample period, also the DefaultExperiment step); direct feedthrough (after r and y are
 set at t_k, u read at t_k is sample k's output); a DoStep of n whole periods commits n
-samples (inputs held); any other step is an error.
+samples (inputs held); any other step is an error. Directional derivatives are d (u, diag)
+/ d (r, y) of that sample (:func:`~nnpid_cosim.fmus.jacobians.controller_jacobian`).
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ import casadi as ca
 import numpy as np
 
 from .generate import FmuRecipe
+from .jacobians import controller_jacobian, dependencies
 from .table import UNITS, FmuVariable, ModelTable, assign_slots, real
 
 __all__ = [
@@ -234,18 +236,12 @@ def controller_table(
     weights that do not depend on the seed (NNPID's warm start from the PID gains).
     """
     variables = assign_slots(_rows(law, weight_limit, seed))
-    by_name = {v.name: v for v in variables}
-    f = law.function
-    outputs: dict[str, list[str] | None] = {}
-    out_names = [f"u[{j + 1}]" for j in range(4)]
-    for index, names in ((1, out_names), (2, list(law.diagnostics))):
-        deps: dict[str, set[str]] = {name: set() for name in names}
-        for iind, base in ((1, "r"), (2, "y")):
-            sparsity = f.jac_sparsity(index, iind)
-            for row, col in zip(*sparsity.get_triplet(), strict=True):
-                deps[names[row]].add(f"{base}[{col + 1}]")
-        for name in names:
-            outputs[name] = sorted(deps[name], key=lambda n: by_name[n].slot)
+    # the outputs' dependencies on the inputs: the sparsity of the Jacobian the FMU's
+    # directional derivatives come from
+    unknowns = (*(f"u[{j + 1}]" for j in range(4)), *law.diagnostics)
+    knowns = (*(f"r[{j + 1}]" for j in range(4)), *(f"y[{j + 1}]" for j in range(4)))
+    deps = dependencies((controller_jacobian(law),), unknowns, knowns)
+    outputs: dict[str, list[str] | None] = {name: deps[name] for name in unknowns}
     w_offset, w_size = _weights(law)
     p_names = [q.name for q in law.parameters]
     ts = law.sample_period
@@ -273,6 +269,8 @@ def controller_table(
         },
         c_tables={"INITIAL_STATE": tuple(float(v) for v in law.initial_state)},
         casadi_basename="ctl_casadi",
+        jacobian_unknowns=unknowns,
+        jacobian_knowns=knowns,
         n_internal=len(law.initial_state),
         array_descriptions={
             "r": "reference angles of joints 1-4",
@@ -335,7 +333,7 @@ def controller_recipe(
         "controller_step", [x, r, y, p], law.function(x, r, y, p),
         ["x", "r", "y", "p"], ["x_next", "u", "diag"],
     )  # fmt: skip
-    return FmuRecipe(table, (step,), "controller_model.c")
+    return FmuRecipe(table, (step, controller_jacobian(law).function), "controller_model.c")
 
 
 def random_seed() -> int:

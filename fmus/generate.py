@@ -12,7 +12,10 @@ CasADi's ``CodeGenerator`` emits plain C for the very functions the Python side 
 - ``arm_rk4_qs_substep``: one RK4 substep of the quasi-static reduced model (scheme 2);
 - ``arm_rhs(x, u, tau_d, p) -> xdot``: the full model (Model Exchange, ``model = full``);
 - ``arm_rhs_quasi_static`` and ``arm_quasi_static_current``: the reduced model and its
-  algebraic current (Model Exchange, ``model = quasi-static``).
+  algebraic current (Model Exchange, ``model = quasi-static``);
+- ``arm_jacobian`` and ``arm_jacobian_quasi_static``: the Jacobians of the derivatives and
+  outputs by the states and inputs (directional derivatives;
+  :mod:`~nnpid_cosim.fmus.jacobians`).
 
 The shared hand-written glue (``c/glue_core.c`` with ``c/fmi2_glue.c`` or ``c/fmi3_glue.c``,
 and ``c/casadi_unit.c``) is copied beside them; the table writes ``model_variables.h`` and
@@ -87,7 +90,7 @@ def robotarm4_recipe() -> FmuRecipe:
     from nnpid_cosim.plants.arm import shared_model
     from nnpid_cosim.plants.stepping import substep_function
 
-    from .variables import NEWTON_ITERATIONS, table
+    from .variables import NEWTON_ITERATIONS, jacobians, table
 
     model = shared_model()
     functions = (
@@ -96,6 +99,7 @@ def robotarm4_recipe() -> FmuRecipe:
         model.rhs,
         model.rhs_quasi_static,
         model.quasi_static_current,
+        *(jacobian.function for jacobian in jacobians()),
     )
     return FmuRecipe(table(), functions, "robotarm4_model.c")
 

@@ -274,6 +274,11 @@ class ModelTable:
         FMI 3.0 description of each array (default: the elements' text, if they share it,
         else the first element's with "joint 1" made "joints 1-n"; see
         :meth:`fmi3_description`).
+    jacobian_unknowns, jacobian_knowns : tuple of str
+        The rows and columns of the model's CasADi Jacobian ``d unknowns / d knowns`` (the
+        model file's ``model_jacobian``, a dense column-major matrix): with them the FMU
+        provides directional derivatives (``providesDirectionalDerivative`` in FMI 2.0,
+        ``providesDirectionalDerivatives`` in FMI 3.0); empty: it does not.
     fmi3_scalars : bool
         Whether the FMI 3.0 view keeps every scalar a variable of its own, with the FMI 2.0
         name (``u[1]`` .. ``u[4]``) instead of grouping arrays (``build-fmu --scalars``):
@@ -302,7 +307,14 @@ class ModelTable:
     workspace: tuple[int, int, int, int] = (1, 1, 1, 1)
     n_internal: int = 0
     array_descriptions: Mapping[str, str] = field(default_factory=dict)
+    jacobian_unknowns: tuple[str, ...] = ()
+    jacobian_knowns: tuple[str, ...] = ()
     fmi3_scalars: bool = False
+
+    @property
+    def provides_directional_derivatives(self) -> bool:
+        """Whether the FMU has a Jacobian (:attr:`jacobian_unknowns`)."""
+        return bool(self.jacobian_unknowns and self.jacobian_knowns)
 
     # ------------------------------------------------------------------ lookups
 

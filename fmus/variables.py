@@ -40,6 +40,8 @@ __all__ = [
     "DEFAULT_STEP_SIZE",
     "DERIVATIVE_NAMES",
     "INPUT_NAMES",
+    "JACOBIAN_KNOWNS",
+    "JACOBIAN_UNKNOWNS",
     "MODEL_CODES",
     "MEASURED_NAMES",
     "MODEL_IDENTIFIER",
@@ -51,6 +53,7 @@ __all__ = [
     "TABLE",
     "VARIABLES",
     "block",
+    "jacobians",
     "start_values",
     "table",
     "value_reference",
@@ -242,36 +245,45 @@ PARAMETER_VARIABLE_NAMES = tuple(
 MEASURED_NAMES = (*_joint_names("q"), *_joint_names("qd"), *_joint_names("i"))
 
 
+#: Rows and columns of the plant's Jacobian (:mod:`~nnpid_cosim.fmus.jacobians`): the
+#: derivatives and the outputs, by the states and the inputs.
+JACOBIAN_UNKNOWNS = (*DERIVATIVE_NAMES, *OUTPUT_NAMES)
+JACOBIAN_KNOWNS = (*STATE_NAMES, *INPUT_NAMES)
+
+
 @lru_cache(maxsize=1)
-def _derivative_dependencies() -> dict[str, list[str]]:
-    """Structural dependencies of each derivative on states and inputs (CasADi sparsity)
-    of the full model, joined with those of the quasi-static one."""
-    model = shared_model()
-    deps: dict[str, set[str]] = {name: set() for name in DERIVATIVE_NAMES}
-    knowns = (STATE_NAMES, _joint_names("u"), _joint_names("tau_d"))
-    for function, n_x in ((model.rhs, 3 * N_JOINTS), (model.rhs_quasi_static, 2 * N_JOINTS)):
-        for iind, names in enumerate(knowns):
-            sparsity = function.jac_sparsity(0, iind)
-            for row, col in zip(*sparsity.get_triplet(), strict=True):
-                if iind == 0 and col >= n_x:
-                    continue
-                deps[DERIVATIVE_NAMES[row]].add(names[col])
-    return {name: sorted(d, key=lambda n: _BY_NAME[n].slot) for name, d in deps.items()}
+def jacobians():
+    """The plant's two Jacobians (full and quasi-static model), built once."""
+    from .jacobians import plant_jacobians
+
+    return plant_jacobians(shared_model(), N_JOINTS)
+
+
+@lru_cache(maxsize=1)
+def _dependencies() -> tuple[dict[str, list[str]], dict[str, list[str]]]:
+    """Structural dependencies (the Jacobians' sparsity): of each derivative, those of the
+    full model joined with the quasi-static one's; of each output, the full model's."""
+    from .jacobians import dependencies
+
+    full, quasi_static = jacobians()
+    both = dependencies((full, quasi_static), JACOBIAN_UNKNOWNS, JACOBIAN_KNOWNS)
+    default = dependencies((full,), JACOBIAN_UNKNOWNS, JACOBIAN_KNOWNS)
+    return (
+        {name: both[name] for name in DERIVATIVE_NAMES},
+        {name: default[name] for name in OUTPUT_NAMES},
+    )
 
 
 @lru_cache(maxsize=1)
 def table() -> ModelTable:
     """The :class:`ModelTable` of ``RobotArm4.fmu`` (built on first use: it needs CasADi)."""
-    outputs: dict[str, list[str] | None] = {}
-    for base in ("q", "qd"):
-        outputs.update({name: [name] for name in _joint_names(base)})
     # The structure of the default model (full, and Co-Simulation): the current output is
     # the state i_state, so no output depends on an input (the plant has no direct
     # feedthrough, and a controller with feedthrough closes the loop through it). With
     # model = quasi-static (Model Exchange) i also depends on u; FMI has one
     # <ModelStructure> for every value of the parameter.
-    for j, name in enumerate(_joint_names("i")):
-        outputs[name] = [f"i_state[{j + 1}]"]
+    derivatives, output_dependencies = _dependencies()
+    outputs: dict[str, list[str] | None] = dict(output_dependencies)
     initial: list[tuple[str, list[str] | None]] = []
     initial += [(name, [f"q0[{j + 1}]"]) for j, name in enumerate(_joint_names("q"))]
     initial += [(name, []) for name in (*_joint_names("qd"), *_joint_names("i_state"))]
@@ -297,7 +309,7 @@ def table() -> ModelTable:
         variables=VARIABLES,
         model_exchange=True,
         output_dependencies=outputs,
-        derivative_dependencies=_derivative_dependencies(),
+        derivative_dependencies=derivatives,
         initial_unknowns=tuple(initial),
         default_experiment=(0.0, 2.0, DEFAULT_STEP_SIZE),
         blocks_in_header=(
@@ -319,6 +331,8 @@ def table() -> ModelTable:
             **{f"P_{spec.name}": k for k, spec in enumerate(PARAMETER_TABLE)},
         },
         casadi_basename="arm_casadi",
+        jacobian_unknowns=JACOBIAN_UNKNOWNS,
+        jacobian_knowns=JACOBIAN_KNOWNS,
         array_descriptions=descriptions,
     )
 

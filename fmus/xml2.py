@@ -123,6 +123,8 @@ def model_description_xml(
     """
     files = [f'        <File name="{name}"/>' for name in source_files]
     caps = 'canGetAndSetFMUstate="true" canSerializeFMUstate="true"'
+    if table.provides_directional_derivatives:
+        caps += ' providesDirectionalDerivative="true"'
     n_indicators = 0
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',

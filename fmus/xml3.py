@@ -88,6 +88,8 @@ def model_description_xml(
         Text of the ``generationTool`` attribute.
     """
     caps = 'canGetAndSetFMUState="true" canSerializeFMUState="true"'
+    if table.provides_directional_derivatives:
+        caps += ' providesDirectionalDerivatives="true"'
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         "<fmiModelDescription",

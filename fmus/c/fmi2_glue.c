@@ -293,15 +293,22 @@ FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component c,
                                                     const fmi2ValueReference vKnown_ref[],
                                                     size_t nKnown, const fmi2Real dvKnown[],
                                                     fmi2Real dvUnknown[]) {
-    (void)vUnknown_ref;
-    (void)nUnknown;
-    (void)vKnown_ref;
-    (void)nKnown;
-    (void)dvKnown;
-    (void)dvUnknown;
-    if (c == NULL) return fmi2Error;
-    return (fmi2Status)fail(S, "fmi2GetDirectionalDerivative: not provided "
-                            "(providesDirectionalDerivative is false)");
+    Instance *s = S;
+    size_t k, *slots;
+    Status status;
+    if (s == NULL) return fmi2Error;
+    if ((nUnknown > 0 && vUnknown_ref == NULL) || (nKnown > 0 && vKnown_ref == NULL)) {
+        return (fmi2Status)fail(s, "fmi2GetDirectionalDerivative: NULL array");
+    }
+    /* value references are slots: widen them for the core */
+    slots = (size_t *)s->alloc(nUnknown + nKnown + 1, sizeof(size_t));
+    if (slots == NULL) return (fmi2Status)fail(s, "fmi2GetDirectionalDerivative: out of memory");
+    for (k = 0; k < nUnknown; k++) slots[k] = vUnknown_ref[k];
+    for (k = 0; k < nKnown; k++) slots[nUnknown + k] = vKnown_ref[k];
+    status = core_directional_derivative(s, "fmi2GetDirectionalDerivative", slots, nUnknown,
+                                         slots + nUnknown, nKnown, dvKnown, dvUnknown);
+    s->release(slots);
+    return (fmi2Status)status;
 }
 
 /* ------------------------------------------------------------------ Model Exchange */

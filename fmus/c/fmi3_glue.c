@@ -351,6 +351,42 @@ FMI3_Export fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueRefere
                                     nValues);
 }
 
+/* ------------------------------------------------------------------ directional derivatives */
+
+/* the slots of Float64 value references (arrays expanded), into slots[0..n) */
+static Status float64_slots(Instance *s, const char *function, const fmi3ValueReference vr[],
+                            size_t nvr, size_t n, size_t slots[]) {
+    size_t k, i, m = 0;
+    if (expand(s, function, M3_TYPE_FLOAT64, vr, nvr, n, &m) != ST_OK) return ST_ERROR;
+    for (k = 0, m = 0; k < nvr; k++) {
+        for (i = 0; i < (size_t)M3_COUNT[vr[k]]; i++) slots[m++] = (size_t)M3_FIRST[vr[k]] + i;
+    }
+    return ST_OK;
+}
+
+FMI3_Export fmi3Status fmi3GetDirectionalDerivative(
+    fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
+    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
+    fmi3Float64 sensitivity[], size_t nSensitivity) {
+    static const char *function = "fmi3GetDirectionalDerivative";
+    Instance *s = S;
+    size_t *slots;
+    Status status;
+    if (!allowed(s, function, MODES_ANY)) return fmi3Error;
+    slots = (size_t *)calloc(nSensitivity + nSeed + 1, sizeof(size_t));
+    if (slots == NULL) return (fmi3Status)fail(s, "%s: out of memory", function);
+    status = float64_slots(s, function, unknowns, nUnknowns, nSensitivity, slots);
+    if (status == ST_OK) {
+        status = float64_slots(s, function, knowns, nKnowns, nSeed, slots + nSensitivity);
+    }
+    if (status == ST_OK) {
+        status = core_directional_derivative(s, function, slots, nSensitivity,
+                                             slots + nSensitivity, nSeed, seed, sensitivity);
+    }
+    free(slots);
+    return (fmi3Status)status;
+}
+
 /* ------------------------------------------------------------------ configuration, state */
 
 FMI3_Export fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {

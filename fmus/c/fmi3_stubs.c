@@ -110,15 +110,6 @@ FMI3_Export fmi3Status fmi3GetVariableDependencies(
                             "are in the modelDescription.xml)");
 }
 
-FMI3_Export fmi3Status fmi3GetDirectionalDerivative(
-    fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
-    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
-    fmi3Float64 sensitivity[], size_t nSensitivity) {
-    if (instance == NULL) return fmi3Error;
-    return (fmi3Status)fail(S, "fmi3GetDirectionalDerivative: not provided "
-                            "(providesDirectionalDerivatives is false)");
-}
-
 FMI3_Export fmi3Status fmi3GetAdjointDerivative(
     fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
     const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,

@@ -389,6 +389,52 @@ Status core_get_nominals(Instance *s, const char *function, double x[], size_t n
     return ST_OK;
 }
 
+/* ------------------------------------------------------------------ directional derivatives */
+
+Status core_directional_derivative(Instance *s, const char *function, const size_t unknown[],
+                                   size_t n_unknown, const size_t known[], size_t n_known,
+                                   const double dv_known[], double dv_unknown[]) {
+    size_t i, j;
+    if (!allowed(s, function, MODE_INITIALIZATION | MODES_RUNNING)) return ST_ERROR;
+    if (!M_HAS_JACOBIAN) {
+        return fail(s, "%s: not provided (%s has no Jacobian)", function, M_MODEL_IDENTIFIER);
+    }
+    if ((n_unknown > 0 && (unknown == NULL || dv_unknown == NULL))
+        || (n_known > 0 && (known == NULL || dv_known == NULL))) {
+        return fail(s, "%s: NULL array", function);
+    }
+    for (i = 0; i < n_unknown; i++) {
+        if (beyond(unknown[i], (size_t)M_N_REAL) || M_REAL_JAC_ROW[unknown[i]] < 0) {
+            return fail(s, "%s: %s is not an unknown of the Jacobian (an output or a state "
+                        "derivative)", function,
+                        beyond(unknown[i], (size_t)M_N_REAL) ? "the value reference"
+                                                              : M_REAL_NAME[unknown[i]]);
+        }
+    }
+    for (j = 0; j < n_known; j++) {
+        if (beyond(known[j], (size_t)M_N_REAL) || M_REAL_JAC_COL[known[j]] < 0) {
+            return fail(s, "%s: %s is not a known of the Jacobian (an input or a continuous "
+                        "state)", function,
+                        beyond(known[j], (size_t)M_N_REAL) ? "the value reference"
+                                                            : M_REAL_NAME[known[j]]);
+        }
+        if (!isfinite(dv_known[j])) {
+            return fail(s, "%s: the seed of %s is not finite", function, M_REAL_NAME[known[j]]);
+        }
+    }
+    if (model_jacobian(s) != ST_OK) return ST_ERROR;
+    for (i = 0; i < n_unknown; i++) {
+        double sum = 0.0;
+        int row = M_REAL_JAC_ROW[unknown[i]];
+        for (j = 0; j < n_known; j++) {
+            sum += s->jac[(size_t)M_REAL_JAC_COL[known[j]] * (size_t)M_ARRAY_LEN(M_JAC_ROWS)
+                          + (size_t)row] * dv_known[j];
+        }
+        dv_unknown[i] = sum;
+    }
+    return ST_OK;
+}
+
 /* ------------------------------------------------------------------ FMU state */
 
 Status core_get_state(Instance *s, const char *function, void **state) {

@@ -78,6 +78,8 @@ struct Instance {
     double *res[M_SZ_RES];
     int iw[M_SZ_IW];
     double w[M_SZ_W];
+    /* the model's Jacobian d unknowns / d knowns (column-major), for directional derivatives */
+    double jac[M_ARRAY_LEN(M_JAC_ROWS * M_JAC_COLS)];
 };
 
 #if defined(__GNUC__)
@@ -122,6 +124,11 @@ Status core_get_states(Instance *s, const char *function, double x[], size_t nx)
 Status core_get_derivatives(Instance *s, const char *function, double dx[], size_t nx);
 Status core_get_nominals(Instance *s, const char *function, double x[], size_t nx);
 
+/* directional derivatives: dv_unknown = J[unknown, known] dv_known (by slots) */
+Status core_directional_derivative(Instance *s, const char *function, const size_t unknown[],
+                                   size_t n_unknown, const size_t known[], size_t n_known,
+                                   const double dv_known[], double dv_unknown[]);
+
 /* FMU state */
 Status core_get_state(Instance *s, const char *function, void **state);
 Status core_set_state(Instance *s, const char *function, const void *state);
@@ -142,6 +149,9 @@ Status model_check_parameters(Instance *s);
 Status model_derivatives(Instance *s);
 /* the calculated outputs (called before a calculated slot is read, if !outputs_valid) */
 Status model_outputs(Instance *s);
+/* the Jacobian d unknowns / d knowns of the current state and inputs into s->jac
+ * (column-major, M_JAC_ROWS x M_JAC_COLS; models without one return ST_ERROR) */
+Status model_jacobian(Instance *s);
 /* advance from t by h; on failure nothing may change; it says whether the outputs
  * (d.outputs_valid) still hold after the step */
 Status model_do_step(Instance *s, double t, double h);

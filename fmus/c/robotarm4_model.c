@@ -8,6 +8,8 @@
  *   arm_quasi_static_current(qd, u, p) -> i                the algebraic current
  *   arm_radau_substep(x, u, tau_d, p, h) -> (x, residual)  Co-Simulation scheme 1 (default)
  *   arm_rk4_qs_substep(x, u, tau_d, p, h) -> (x, residual) Co-Simulation scheme 2
+ *   arm_jacobian(x, u, tau_d, p) -> J                      d (der(x), q, qd, i) / d (x, u, tau_d)
+ *   arm_jacobian_quasi_static(x, u, tau_d, p) -> J         the same of the quasi-static model
  * Slots, start values and ranges come from model_variables.h (the variable table); the FMI
  * API is the shared glue (glue_core.c + fmi2_glue.c or fmi3_glue.c).
  */
@@ -79,6 +81,24 @@ Status model_outputs(Instance *s) {
         }
     } else {
         memcpy(&s->d.real[M_VR_I], &state(s)[2 * NJ], NJ * sizeof(double));
+    }
+    return ST_OK;
+}
+
+/* the full model's Jacobian, or the quasi-static one's (Model Exchange, model = 2); in
+ * Co-Simulation the outputs are the states of the full model */
+Status model_jacobian(Instance *s) {
+    s->arg[0] = state(s);
+    s->arg[1] = &s->d.real[M_VR_U];
+    s->arg[2] = &s->d.real[M_VR_TAU_D];
+    s->arg[3] = &s->d.real[M_VR_P];
+    s->res[0] = s->jac;
+    if (quasi_static_me(s)) {
+        if (arm_jacobian_quasi_static(s->arg, s->res, s->iw, s->w, 0) != 0) {
+            return fail(s, "arm_jacobian_quasi_static failed");
+        }
+    } else if (arm_jacobian(s->arg, s->res, s->iw, s->w, 0) != 0) {
+        return fail(s, "arm_jacobian failed");
     }
     return ST_OK;
 }
