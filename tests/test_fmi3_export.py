@@ -268,3 +268,14 @@ def test_fmi3_descriptions_name_no_fmi2_function_and_no_single_joint_of_an_array
     assert [(n, t) for n, t in texts if n in arrays and re.search(r"\bjoint \d", t)] == []
     # the FMI 2.0 scalars keep their joint
     assert TABLE.variable("u[2]").description.startswith("drive command of joint 2")
+
+
+def test_scalars_fmu_validates_and_has_the_fmi2_names(robot_arm_fmu3_scalars: Path):
+    assert validate_fmu(str(robot_arm_fmu3_scalars)) == []
+    md = fmpy.read_model_description(str(robot_arm_fmu3_scalars))
+    names = [v.name for v in md.modelVariables]
+    assert md.fmiVersion == "3.0" and names == ["time", *(v.name for v in TABLE.variables)]
+    assert all(v.shape in (None, ()) or not v.dimensions for v in md.modelVariables)
+    by_name = {v.name: v for v in md.modelVariables}
+    assert by_name["u[2]"].description == TABLE.variable("u[2]").description
+    assert [d.variable.name for d in md.derivatives][:2] == ["der(q[1])", "der(q[2])"]

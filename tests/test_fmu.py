@@ -608,3 +608,15 @@ def test_build_fmu_reports_progress(tmp_path: Path, capsys, monkeypatch):
         build.build_fmu(tmp_path / "A.fmu", progress=stages.append)
     assert stages[0].startswith("generating C") and "writing the sources" in stages[1]
     assert not (tmp_path / "A.fmu").exists()
+
+
+def test_scalars_needs_fmi_version_3(tmp_path: Path, capsys):
+    from nnpid_cosim import cli
+    from nnpid_cosim.fmus import build_fmu
+
+    assert cli.main(["build-fmu", "--scalars", "--out", str(tmp_path / "x.fmu")]) == 2
+    err = capsys.readouterr().err
+    assert "--scalars applies to --fmi-version 3 (FMI 2 variables are always scalars)" in err
+    with pytest.raises(ValueError, match="scalars=True applies to FMI 3.0"):
+        build_fmu(tmp_path / "x.fmu", scalars=True)
+    assert not (tmp_path / "x.fmu").exists()
