@@ -7,6 +7,8 @@ One FMU = one variable table + CasADi functions + a small model file over shared
   header from it;
 - :mod:`~nnpid_cosim.fmus.variables`: the table of the plant ``RobotArm4``;
 - :mod:`~nnpid_cosim.fmus.controller`: controller FMUs from the controllers' CasADi laws;
+- :mod:`~nnpid_cosim.fmus.jacobians`: the CasADi Jacobians of the directional derivatives
+  and of ``<ModelStructure>``;
 - :mod:`~nnpid_cosim.fmus.generate`: CasADi code generation and the sources folder;
 - :mod:`~nnpid_cosim.fmus.build`: gcc, zip, :func:`ensure_fmu`;
 - ``c/``: the hand-written C: the shared glue (``glue_core.c``, ``fmi2_glue.c``,
