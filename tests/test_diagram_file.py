@@ -93,10 +93,18 @@ def test_unknown_top_level_and_run_keys_list_the_accepted_keys():
     msg = error_of("title = 'x'\n" + MINIMAL)
     assert msg == (
         "d.toml:1: unknown key 'title' in the top level; accepted: description, connections, "
-        "run, blocks"
+        "run, blocks, layout"
     )
     msg = error_of(MINIMAL.replace("step = 0.01", "dt = 0.01"))
     assert msg == "d.toml:4: unknown key 'dt' in [run]; accepted: step, t_end, t0, record, mode"
+
+
+def test_the_layout_table_is_ignored_by_the_loader():
+    """``[layout]`` holds the studio's block positions; loading and running ignore it."""
+    plain = loads_diagram(MINIMAL)
+    laid_out = loads_diagram(MINIMAL + '\n[layout]\ng = [10.0, 20.0]\n"sub.x" = "anything"\n')
+    assert list(laid_out.diagram.blocks) == list(plain.diagram.blocks)
+    np.testing.assert_array_equal(laid_out.run()["g.y"], plain.run()["g.y"])
 
 
 def test_missing_things_are_named():
@@ -105,11 +113,11 @@ def test_missing_things_are_named():
     )
     msg = error_of(MINIMAL.replace('type = "Gain"\n', ""))
     assert msg.startswith("d.toml:11: block 'g' needs type = \"...\"; accepted types: ")
-    text = MINIMAL + '\n[blocks.n]\ntype = "MeasurementNoise"\nsigma = 0.1\n'
+    text = MINIMAL + '\n[blocks.n]\ntype = "MeasurementNoise"\nseed = 3\n'
     assert error_of(text) == (
-        "d.toml:15: block 'n' (MeasurementNoise) needs seed; accepted: sigma, seed, width, "
+        "d.toml:15: block 'n' (MeasurementNoise) needs sigma; accepted: sigma, seed, width, "
         "mean, sample_period, unit"
-    )
+    )  # the seed may be left out: the default seed (nnpid_cosim.constants.DEFAULT_SEED)
 
 
 def test_bad_values_and_connections_are_reported_with_the_block():

@@ -36,9 +36,6 @@ KNOWN_UPWARD: dict[tuple[str, str], str] = {
     ("nnpid_cosim.blocks.fmu.block", "nnpid_cosim.fmus"): (
         "a missing default RobotArm4.fmu is built on demand"
     ),
-    ("nnpid_cosim.diagram.accelerate", "nnpid_cosim.experiments.scenarios"): (
-        "WeightCheck is recognised by its type (to move to diagram/watch.py)"
-    ),
     ("nnpid_cosim.diagram.core", "nnpid_cosim.files.diagram_toml"): (
         "Diagram.to_toml is a method of the master"
     ),

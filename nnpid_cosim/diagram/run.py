@@ -8,13 +8,21 @@ from __future__ import annotations
 
 import math
 import time as _time
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
+from ..seeds import block_seed
 from .compile import _Entry, _Plan
-from .errors import DivergenceError, NonFiniteSignalError, SimulationError, _time_str
+from .errors import (
+    DivergenceError,
+    NonFiniteOutputWarning,
+    NonFiniteSignalError,
+    SimulationError,
+    _time_str,
+)
 from .result import SimulationResult
 
 __all__: list[str] = []
@@ -70,9 +78,11 @@ class _Run:
             s: plan.units[s] if s in plan.units else plan.log_ports[s][2].unit or "1"
             for s in columns
         }
+        seeds = {e.name: seed for e in plan.entries if (seed := block_seed(e.block)) is not None}
         return SimulationResult(
-            time, data, columns, units, step=self.h, complete=complete, wall_time=wall
-        )
+            time, data, columns, units, step=self.h, complete=complete, wall_time=wall,
+            seeds=seeds,
+        )  # fmt: skip
 
     def execute(self) -> SimulationResult:
         start = _time.perf_counter()
@@ -91,7 +101,11 @@ class _Run:
             raise
         finally:
             self._terminate(initialized, failure, _time.perf_counter() - start)
-        return self.result(True, _time.perf_counter() - start)
+        result = self.result(True, _time.perf_counter() - start)
+        bad = result.non_finite()
+        if bad:  # on signals no block reads (a read one stops the run): say so
+            warnings.warn(NonFiniteOutputWarning(bad), stacklevel=4)
+        return result
 
     def _terminate(self, entries: list[_Entry], failure: BaseException | None, wall: float):
         if isinstance(failure, SimulationError) and failure.result is None:

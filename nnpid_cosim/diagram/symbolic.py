@@ -27,14 +27,14 @@ from __future__ import annotations
 
 import inspect
 import math
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from ..blocks.base import Block
+from ..blocks.symbolic_step import StepFailure, SymbolicStep
 
 __all__ = [
     "ACCELERATED_BLOCKS",
@@ -44,63 +44,8 @@ __all__ = [
     "symbolic_form",
 ]
 
-#: (index into the block's ticks, the exception the block would have raised in step())
-StepFailure = tuple[int, Exception]
-
-Outputs = Callable[..., Mapping[str, Any]]
-
-
-@dataclass
-class SymbolicStep:
-    """One block as CasADi expressions over one of its periods (see the module docstring).
-
-    Attributes
-    ----------
-    key : tuple
-        The structure of the expressions (hashable; equal keys give equal expressions).
-    x0 : numpy.ndarray
-        The state after ``initialize(t0)`` (empty for a stateless block).
-    p : numpy.ndarray
-        The numeric parameters (a runtime input of the compiled loop).
-    outputs : callable
-        ``outputs(t, x, p, inputs, table) -> {port: MX}``; ``inputs`` maps the input ports to
-        MX column vectors, or is None when the block has no direct feedthrough.
-    update : callable or None
-        ``update(t, x, p, inputs, table) -> (x_next, monitor)`` (MX, MX column vector or
-        None); None for a block without ``step``.
-    log : callable or None
-        ``log(t, x, p, inputs, table) -> {signal: MX}`` of the block's logged signals.
-    table_width : int
-        Width of the exogenous table (0: none).
-    table : callable or None
-        ``table(times) -> array (len(times), table_width)`` for the block's tick times (s):
-        called once per run, before the loop.
-    check : callable or None
-        ``check(monitor, inputs, ticks) -> (j, exception) | None``: ``monitor`` the monitor
-        values of the block's steps (one row per tick j that was stepped, at sample
-        ``ticks[j]``), ``inputs`` the input values at those samples; the first failing
-        step and the exception ``step()`` would have raised there.
-    set_state : callable or None
-        ``set_state(x)`` writes the final state back into the block after a complete run
-        (and the state after each step while the watches of the block are replayed).
-    extra : dict
-        Optional hints for the master: ``"state_from_outputs"`` (the outputs are the state,
-        handed to ``check`` as ``inputs["x"]``), ``"fast_set_state"`` (a cheaper
-        ``set_state`` for the watch replay), ``"state_arrays"`` (``{name: (lo, hi)}`` of
-        the state's named parts, e.g. a controller's weights ``"w"``).
-    """
-
-    key: tuple
-    x0: np.ndarray
-    p: np.ndarray
-    outputs: Outputs
-    update: Callable[..., tuple[Any, Any]] | None = None
-    log: Outputs | None = None
-    table_width: int = 0
-    table: Callable[[np.ndarray], np.ndarray] | None = None
-    check: Callable[..., StepFailure | None] | None = None
-    set_state: Callable[[np.ndarray], None] | None = None
-    extra: dict = field(default_factory=dict)
+# SymbolicStep (and StepFailure, Outputs) live with the block contract, in
+# nnpid_cosim.blocks.symbolic_step: a block's own symbolic_step() returns one.
 
 
 # -- the library blocks ----------------------------------------------------------------------
@@ -232,19 +177,33 @@ def _linear_plant(block, h: float) -> SymbolicStep:
             i += r * c
         return out
 
+    # the named input and output groups (LinearPlant.input_groups; one "u" and "y" if none)
+    in_groups = tuple(getattr(block, "input_groups", [("u", m)]))
+    out_groups = tuple(getattr(block, "output_groups", [("y", q)]))
+
+    def u_of(ins):
+        return ins[in_groups[0][0]] if len(in_groups) == 1 else ca.vertcat(
+            *[ins[g] for g, _ in in_groups])  # fmt: skip
+
     def outputs(t, x, p, ins, tab):
         _, _, Cs, Ds = unpack(p)
         y = ca.mtimes(Cs, x)
         if feedthrough:
-            y = y + ca.mtimes(Ds, ins["u"])
-        return {"y": y, "x": x}
+            y = y + ca.mtimes(Ds, u_of(ins))
+        out, i = {}, 0
+        for g, w in out_groups:
+            out[g] = y if len(out_groups) == 1 else y[i : i + w]
+            i += w
+        out["x"] = x
+        return out
 
     def update(t, x, p, ins, tab):
         As, Bs, _, _ = unpack(p)
-        return ca.mtimes(As, x) + ca.mtimes(Bs, ins["u"]), None
+        return ca.mtimes(As, x) + ca.mtimes(Bs, u_of(ins)), None
 
-    return SymbolicStep(("LinearPlant", n, m, q, feedthrough), block.get_state(), p, outputs,
-                        update, set_state=block.set_state)  # fmt: skip
+    key = ("LinearPlant", n, m, q, feedthrough, in_groups, out_groups)
+    return SymbolicStep(key, block.get_state(), p, outputs, update,
+                        set_state=block.set_state)  # fmt: skip
 
 
 def _arm(block, h: float) -> SymbolicStep:

@@ -62,7 +62,7 @@ from nnpid_cosim.blocks import (
 from nnpid_cosim.blocks.base import Block
 from nnpid_cosim.blocks.faults import fault_window
 from nnpid_cosim.blocks.references import QuinticMove, SineWave
-from nnpid_cosim.constants import DURATION, STEP, WEIGHT_LIMIT
+from nnpid_cosim.constants import DEFAULT_SEED, DURATION, STEP, WEIGHT_LIMIT
 from nnpid_cosim.diagram import (
     AccelerationError,
     Diagram,
@@ -72,7 +72,9 @@ from nnpid_cosim.diagram import (
     SimulationResult,
 )
 from nnpid_cosim.diagram.core import RUN_MODES as _DIAGRAM_RUN_MODES
+from nnpid_cosim.diagram.watch import WeightCheck, weight_check
 from nnpid_cosim.plants import Q0_HANGING, Q_REF
+from nnpid_cosim.seeds import resolve_seed
 from nnpid_cosim.traces import TRACE_COLUMNS, trace_array, write_trace
 
 __all__ = [
@@ -316,67 +318,6 @@ def noise_seed(seed: int) -> int:
     return int(np.random.SeedSequence([int(seed), 1]).generate_state(1)[0])
 
 
-class WeightCheck:
-    """A :meth:`Diagram.watch` check of a learning controller's weights ``state["w"]``.
-
-    Made by :func:`weight_check`. Calling it with a block returns None while every weight
-    is finite with magnitude <= :attr:`limit`, otherwise a message naming the worst weight
-    (joint and index) and its value. The accelerated run mode
-    (:mod:`nnpid_cosim.diagram.accelerate`) recognises it by its type and evaluates it on
-    all ticks at once from :attr:`limit`; any other check is called tick by tick.
-
-    Parameters
-    ----------
-    limit : float
-        Largest accepted weight magnitude (dimensionless: the weights are gains of the
-        normalised network, not angles).
-    """
-
-    __slots__ = ("_limit", "_squared")
-
-    def __init__(self, limit: float = WEIGHT_LIMIT) -> None:
-        if isinstance(limit, bool) or not isinstance(limit, (int, float, np.floating)):
-            raise TypeError(f"weight_check: limit must be a number, got {limit!r}")
-        self._limit = float(limit)
-        # sum(w^2) <= limit^2 bounds every |w| by the limit (one BLAS call, False for NaN
-        # and Inf); only when it fails is the largest |w| looked at
-        self._squared = self._limit**2 if 0.0 <= self._limit <= 1e150 else -1.0
-
-    @property
-    def limit(self) -> float:
-        """The largest accepted weight magnitude (dimensionless; read-only)."""
-        return self._limit
-
-    def __call__(self, block: Block) -> str | None:
-        w = block.state["w"]
-        if np.vdot(w, w) <= self._squared:
-            return None
-        limit = self._limit
-        worst = float(np.max(np.abs(w)))
-        if worst <= limit:  # False for NaN too
-            return None
-        magnitude = np.where(np.isnan(w), np.inf, np.abs(w))
-        joint, index = np.unravel_index(int(np.argmax(magnitude)), np.shape(w))
-        value = float(np.asarray(w)[joint, index])
-        return (
-            f"its weights diverged: weight {index + 1} of {np.shape(w)[1]} of joint {joint + 1} "
-            f"= {value:.6g} (limit |w| <= {limit:g})"
-        )
-
-    def __repr__(self) -> str:
-        return f"weight_check(limit={self._limit:g})"
-
-
-def weight_check(limit: float = WEIGHT_LIMIT) -> WeightCheck:
-    """A :meth:`Diagram.watch` check of a learning controller's weights ``state["w"]``.
-
-    Returns a :class:`WeightCheck`: None while every weight is finite with magnitude <=
-    ``limit`` (dimensionless), otherwise a message naming the worst weight (joint and
-    index) and its value. The limit is the check's public, read-only ``limit`` attribute.
-    """
-    return WeightCheck(limit)
-
-
 def _plant_block(plant: str, scenario: Scenario, fmu_path: str | Path | None) -> Block:
     if plant == "analytical":
         from nnpid_cosim.blocks.arm import ArmPlantBlock
@@ -407,7 +348,7 @@ def build_diagram(
     controller: str | Block,
     *,
     plant: str = "analytical",
-    seed: int = 100,
+    seed: int = DEFAULT_SEED,
     step: float = STEP,
     fmu_path: str | Path | None = None,
     controller_options: Mapping[str, Any] | None = None,
@@ -424,7 +365,10 @@ def build_diagram(
     plant : {"analytical", "fmu"}
         The CasADi arm or the RobotArm4 FMU (built on demand).
     seed : int
-        Seed of the controller's random initial weights and of the measurement noise.
+        Seed of the controller's random initial weights and of the measurement noise
+        (:func:`noise_seed` derives the noise's); default
+        :data:`nnpid_cosim.constants.DEFAULT_SEED` (1000), the one default seed of every
+        random block. The evaluation passes its seeds 100-119 explicitly.
     step : float
         Communication step h (s).
     fmu_path : path-like, optional
@@ -439,6 +383,7 @@ def build_diagram(
     :func:`weight_check`.
     """
     scenario = get_scenario(scenario)
+    seed = resolve_seed(seed)
     if isinstance(controller, str):
         from nnpid_cosim.controllers import make_controller
 
@@ -587,7 +532,7 @@ def run_scenario(
     controller: str | Block,
     *,
     plant: str = "analytical",
-    seed: int = 100,
+    seed: int = DEFAULT_SEED,
     t_end: float | None = None,
     step: float = STEP,
     fmu_path: str | Path | None = None,
@@ -612,6 +557,7 @@ def run_scenario(
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
     check_mode(mode, plant)
+    seed = resolve_seed(seed)
     t_end = scenario.t_end if t_end is None else float(t_end)
     name = controller if isinstance(controller, str) else type(controller).__name__
     diagram = build_diagram(

@@ -21,17 +21,20 @@ import dataclasses
 import inspect
 import json
 import math
+import os
 import re
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from nnpid_cosim.blocks.base import Block
+from nnpid_cosim.diagram.watch import UNWATCHED
 from nnpid_cosim.errors import NnpidCosimError
 from nnpid_cosim.files.block_registry import BlockRegistry, default_registry
+from nnpid_cosim.seeds import block_seed
 
 if TYPE_CHECKING:
     from nnpid_cosim.diagram import Diagram
@@ -129,12 +132,23 @@ def block_spec(block: Block, registry: BlockRegistry | None = None) -> tuple[str
     """``(type, parameters)`` that rebuild ``block`` from a diagram file.
 
     A block may say it itself with a method ``diagram_spec() -> (type, parameters)``;
-    otherwise its constructor call is looked up in the registry by class.
+    otherwise its constructor call is looked up in the registry by class. A random block's
+    ``seed`` is the seed it used (:func:`nnpid_cosim.seeds.block_seed`): a block made with
+    ``seed="random"`` or without a seed is written with its drawn or default seed, so the
+    file gives the same run.
     """
     registry = default_registry if registry is None else registry
     own = getattr(block, "diagram_spec", None)
     if callable(own):
         return own()
+    name, params = _constructor_spec(block, registry)
+    seed = block_seed(block)
+    if seed is not None:  # the seed the block used (a drawn one too), not "random" or None
+        params["seed"] = seed
+    return name, params
+
+
+def _constructor_spec(block: Block, registry: BlockRegistry) -> tuple[str, dict]:
     call = block.construction
     if call is None:
         raise _Unwritable("it records no constructor call")
@@ -161,7 +175,29 @@ def _arguments(cls: type, args: tuple, kwargs: dict) -> dict[str, Any]:
     return params
 
 
-def _block_lines(name: str, table: str, block: Block, registry, out: list, problems: list):
+def _relative_paths(type_name: str, params: dict, registry: BlockRegistry, base: Path | None):
+    """``params`` with the block type's path parameters (an FMU's ``path``) written relative
+    to ``base``, the folder of the saved file (the loader resolves them from there)."""
+    if base is None or type_name not in registry:
+        return params
+    _, path_params = registry.get(type_name)
+    out = dict(params)
+    for p in path_params:
+        if isinstance(out.get(p), (str, Path)):
+            target = Path(out[p]).expanduser().resolve()
+            out[p] = Path(os.path.relpath(target, base.resolve())).as_posix()
+    return out
+
+
+def _unwatched(diagram: Diagram, name: str) -> bool:
+    """Whether ``name`` was added with ``watch=False``."""
+    return any(c is UNWATCHED for c in diagram._watches.get(name, ()))
+
+
+def _block_lines(
+    name: str, table: str, block: Block, registry, out: list, problems: list, base: Path | None,
+    unwatched: bool = False,
+):  # fmt: skip
     from nnpid_cosim.diagram import Subsystem
 
     if isinstance(block, Subsystem):
@@ -174,10 +210,11 @@ def _block_lines(name: str, table: str, block: Block, registry, out: list, probl
         out.append(f"connections = {_value([str(c) for c in block.inner.connections])}")
         for inner_name, inner in block.inner.blocks.items():
             _block_lines(f"{name}.{inner_name}", f"{table}.blocks.{inner_name}", inner, registry,
-                         out, problems)  # fmt: skip
+                         out, problems, base, _unwatched(block.inner, inner_name))  # fmt: skip
         return
     try:
         type_name, params = block_spec(block, registry)
+        params = _relative_paths(type_name, params, registry, base)
         lines = [f"{_key(k)} = {_value(v)}" for k, v in params.items() if v is not None]
     except _Unwritable as exc:
         problems.append(f"block {name!r} ({type(block).__name__}) cannot be written: {exc}")
@@ -186,6 +223,8 @@ def _block_lines(name: str, table: str, block: Block, registry, out: list, probl
         problems.append(f"block {name!r} ({type(block).__name__}) cannot be written: {exc}")
         return
     out += [f"\n[blocks.{table}]", f"type = {_value(type_name)}", *lines]
+    if unwatched:
+        out.append("watch = false")
 
 
 def diagram_to_toml(
@@ -196,6 +235,8 @@ def diagram_to_toml(
     description: str = "",
     registry: BlockRegistry | None = None,
     mode: str | None = None,
+    base: str | Path | None = None,
+    layout: Mapping[str, Sequence[float]] | None = None,
 ) -> str:
     """The diagram file text of ``diagram`` (see the module docstring).
 
@@ -213,6 +254,12 @@ def diagram_to_toml(
         Where block types are looked up (default :data:`default_registry`).
     mode : {"normal", "accelerated"}, optional
         ``[run] mode``; default: not written (the file runs in normal mode).
+    base : path-like, optional
+        The folder the file will be saved in: file paths (an FMU's) are written relative to
+        it, as the loader reads them. Default None: written as given.
+    layout : mapping of str to (x, y), optional
+        ``[layout]``: the position of each block on the studio's canvas (pixels), written
+        last (``"sub.g"`` for a block inside a subsystem); the runners ignore it.
 
     Raises
     ------
@@ -220,11 +267,14 @@ def diagram_to_toml(
         Naming every block that cannot be written, and why.
     """
     registry = default_registry if registry is None else registry
+    base = None if base is None else Path(base)
     out = [f"description = {_value(description)}"]
     out.append("connections = [")
     out += [f"    {_value(str(c))}," for c in diagram.connections]
     out.append("]")
-    watched = ", ".join(repr(n) for n in diagram._watches)
+    watched = ", ".join(
+        repr(n) for n, checks in diagram._watches.items() if any(c is not UNWATCHED for c in checks)
+    )
     if watched:
         out.append(f"# not written: the watches on {watched} (Python callables)")
     out += ["", "[run]", f"step = {_value(diagram.step)}", f"t0 = {_value(diagram.t0)}",
@@ -241,7 +291,10 @@ def diagram_to_toml(
         out.append(f"mode = {_value(mode)}")
     problems: list[str] = []
     for name, block in diagram.blocks.items():
-        _block_lines(name, name, block, registry, out, problems)
+        _block_lines(name, name, block, registry, out, problems, base, _unwatched(diagram, name))
     if problems:
         raise DiagramSaveError("; ".join(problems))
+    if layout:
+        out += ["", "[layout]"]
+        out += [f"{_key(n)} = {_value([float(v) for v in xy])}" for n, xy in layout.items()]
     return "\n".join(out) + "\n"
