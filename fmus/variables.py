@@ -40,6 +40,8 @@ __all__ = [
     "DEFAULT_STEP_SIZE",
     "DERIVATIVE_NAMES",
     "INPUT_NAMES",
+    "JACOBIAN_KNOWNS",
+    "JACOBIAN_UNKNOWNS",
     "MODEL_CODES",
     "MEASURED_NAMES",
     "MODEL_IDENTIFIER",
@@ -51,6 +53,7 @@ __all__ = [
     "TABLE",
     "VARIABLES",
     "block",
+    "jacobians",
     "start_values",
     "table",
     "value_reference",
@@ -64,7 +67,7 @@ DEFAULT_STEP_SIZE = STEP
 #: Values of the Integer parameter ``scheme`` -> the scheme names of
 #: :mod:`nnpid_cosim.plants.stepping`.
 SCHEME_CODES = {1: "radau5", 2: "quasi-static"}
-#: Values of the structural parameter ``model`` (Model Exchange) -> variant names.
+#: Values of the fixed Integer parameter ``model`` (Model Exchange) -> variant names.
 MODEL_CODES = {1: "full", 2: "quasi-static"}
 #: Default number of substeps per communication step (as :class:`ArmPlant`'s default).
 DEFAULT_SUBSTEPS = 1
@@ -173,8 +176,8 @@ def _rows() -> list[FmuVariable]:
             "newton_tolerance",
             "PARAMETER",
             f"largest accepted Newton residual of a Radau substep ({NEWTON_ITERATIONS} "
-            "simplified-Newton iterations); above it fmi2DoStep fails with fmi2Error and "
-            "leaves the state unchanged: use more substeps",
+            "simplified-Newton iterations); above it the step fails with an error and leaves "
+            "the state unchanged: use more substeps",
             start=DEFAULT_NEWTON_TOLERANCE,
             lower=0.0,
             lower_open=True,
@@ -187,7 +190,7 @@ def _rows() -> list[FmuVariable]:
             "rad/s",
             "newton_residual",
             "LOCAL",
-            "largest Newton residual of the last fmi2DoStep (0 for the quasi-static scheme)",
+            "largest Newton residual of the last step (0 for the quasi-static scheme)",
             variability="discrete",
         )  # fmt: skip
     )
@@ -199,6 +202,7 @@ def _rows() -> list[FmuVariable]:
             len(SCHEME_CODES),
             "Co-Simulation stepping scheme: 1 = Radau IIA (order 5, L-stable) on the full "
             "model (default), 2 = quasi-static current + RK4 on the reduced model",
+            choices=tuple(SCHEME_CODES.items()),
         )  # fmt: skip
     )
     rows.append(
@@ -207,7 +211,7 @@ def _rows() -> list[FmuVariable]:
             DEFAULT_SUBSTEPS,
             1,
             MAX_SUBSTEPS,
-            "equal internal substeps per fmi2DoStep (inputs held)",
+            "equal internal substeps per communication step (inputs held)",
         )  # fmt: skip
     )
     rows.append(
@@ -216,13 +220,11 @@ def _rows() -> list[FmuVariable]:
             1,
             1,
             len(MODEL_CODES),
-            "Model Exchange model: full (default; 12 states, the current a state, stiff: "
-            "electrical mode near -2.4e6 1/s) or quasi-static (q and qd evolve, the current "
+            "Model Exchange model: 1 = full (default; 12 states, the current a state, stiff: "
+            "electrical mode near -2.4e6 1/s), 2 = quasi-static (q and qd evolve, the current "
             "algebraic (V_a - k N qd)/R, not stiff; same error bound as the quasi-static "
             "Co-Simulation scheme)",
-            type="Enumeration",
-            causality="structuralParameter",
-            declared_type="ArmModel",
+            choices=tuple(MODEL_CODES.items()),
         )  # fmt: skip
     )
     return rows
@@ -243,36 +245,45 @@ PARAMETER_VARIABLE_NAMES = tuple(
 MEASURED_NAMES = (*_joint_names("q"), *_joint_names("qd"), *_joint_names("i"))
 
 
+#: Rows and columns of the plant's Jacobian (:mod:`~nnpid_cosim.fmus.jacobians`): the
+#: derivatives and the outputs, by the states and the inputs.
+JACOBIAN_UNKNOWNS = (*DERIVATIVE_NAMES, *OUTPUT_NAMES)
+JACOBIAN_KNOWNS = (*STATE_NAMES, *INPUT_NAMES)
+
+
 @lru_cache(maxsize=1)
-def _derivative_dependencies() -> dict[str, list[str]]:
-    """Structural dependencies of each derivative on states and inputs (CasADi sparsity)
-    of the full model, joined with those of the quasi-static one."""
-    model = shared_model()
-    deps: dict[str, set[str]] = {name: set() for name in DERIVATIVE_NAMES}
-    knowns = (STATE_NAMES, _joint_names("u"), _joint_names("tau_d"))
-    for function, n_x in ((model.rhs, 3 * N_JOINTS), (model.rhs_quasi_static, 2 * N_JOINTS)):
-        for iind, names in enumerate(knowns):
-            sparsity = function.jac_sparsity(0, iind)
-            for row, col in zip(*sparsity.get_triplet(), strict=True):
-                if iind == 0 and col >= n_x:
-                    continue
-                deps[DERIVATIVE_NAMES[row]].add(names[col])
-    return {name: sorted(d, key=lambda n: _BY_NAME[n].slot) for name, d in deps.items()}
+def jacobians():
+    """The plant's two Jacobians (full and quasi-static model), built once."""
+    from .jacobians import plant_jacobians
+
+    return plant_jacobians(shared_model(), N_JOINTS)
+
+
+@lru_cache(maxsize=1)
+def _dependencies() -> tuple[dict[str, list[str]], dict[str, list[str]]]:
+    """Structural dependencies (the Jacobians' sparsity): of each derivative, those of the
+    full model joined with the quasi-static one's; of each output, the full model's."""
+    from .jacobians import dependencies
+
+    full, quasi_static = jacobians()
+    both = dependencies((full, quasi_static), JACOBIAN_UNKNOWNS, JACOBIAN_KNOWNS)
+    default = dependencies((full,), JACOBIAN_UNKNOWNS, JACOBIAN_KNOWNS)
+    return (
+        {name: both[name] for name in DERIVATIVE_NAMES},
+        {name: default[name] for name in OUTPUT_NAMES},
+    )
 
 
 @lru_cache(maxsize=1)
 def table() -> ModelTable:
     """The :class:`ModelTable` of ``RobotArm4.fmu`` (built on first use: it needs CasADi)."""
-    outputs: dict[str, list[str] | None] = {}
-    for base in ("q", "qd"):
-        outputs.update({name: [name] for name in _joint_names(base)})
     # The structure of the default model (full, and Co-Simulation): the current output is
     # the state i_state, so no output depends on an input (the plant has no direct
     # feedthrough, and a controller with feedthrough closes the loop through it). With
     # model = quasi-static (Model Exchange) i also depends on u; FMI has one
-    # <ModelStructure> for every value of the structural parameter.
-    for j, name in enumerate(_joint_names("i")):
-        outputs[name] = [f"i_state[{j + 1}]"]
+    # <ModelStructure> for every value of the parameter.
+    derivatives, output_dependencies = _dependencies()
+    outputs: dict[str, list[str] | None] = dict(output_dependencies)
     initial: list[tuple[str, list[str] | None]] = []
     initial += [(name, [f"q0[{j + 1}]"]) for j, name in enumerate(_joint_names("q"))]
     initial += [(name, []) for name in (*_joint_names("qd"), *_joint_names("i_state"))]
@@ -298,15 +309,9 @@ def table() -> ModelTable:
         variables=VARIABLES,
         model_exchange=True,
         output_dependencies=outputs,
-        derivative_dependencies=_derivative_dependencies(),
+        derivative_dependencies=derivatives,
         initial_unknowns=tuple(initial),
         default_experiment=(0.0, 2.0, DEFAULT_STEP_SIZE),
-        enumerations={
-            "ArmModel": (
-                ("full", 1, "12 states, the armature current a state (stiff)"),
-                ("quasi-static", 2, "q and qd evolve; current algebraic (not stiff)"),
-            )
-        },
         blocks_in_header=(
             "u",
             "tau_d",
@@ -322,9 +327,12 @@ def table() -> ModelTable:
         c_constants={
             "N_JOINTS": N_JOINTS,
             **{f"SCHEME_{s.upper().replace('-', '_')}": c for c, s in SCHEME_CODES.items()},
+            **{f"MODEL_{s.upper().replace('-', '_')}": c for c, s in MODEL_CODES.items()},
             **{f"P_{spec.name}": k for k, spec in enumerate(PARAMETER_TABLE)},
         },
         casadi_basename="arm_casadi",
+        jacobian_unknowns=JACOBIAN_UNKNOWNS,
+        jacobian_knowns=JACOBIAN_KNOWNS,
         array_descriptions=descriptions,
     )
 

@@ -20,6 +20,8 @@ typedef struct {
     unsigned long size;
 } SerialHeader;
 
+static Status integer_in_range(Instance *s, const char *function, size_t slot, long value);
+
 /* ------------------------------------------------------------------ logging */
 
 static void vemit(Instance *s, Status status, const char *category, const char *fmt,
@@ -148,8 +150,13 @@ Status core_enter_initialization(Instance *s, const char *function) {
 }
 
 Status core_exit_initialization(Instance *s, const char *function) {
+    int k;
     if (!allowed(s, function, MODE_INITIALIZATION)) return ST_ERROR;
     trace(s, "%s", function);
+    /* every Integer parameter once more (a restored FMU state bypasses the setters) */
+    for (k = 0; k < M_N_INTEGER; k++) {
+        if (integer_in_range(s, function, (size_t)k, s->d.integer[k]) != ST_OK) return ST_ERROR;
+    }
     if (model_check_parameters(s) != ST_OK) return ST_ERROR;
     model_initial_state(s);
     s->d.mode = s->type == IF_CO_SIMULATION ? MODE_STEP_COMPLETE : MODE_EVENT;
@@ -241,6 +248,15 @@ Status core_check_real(Instance *s, const char *function, size_t slot, double va
 
 void core_store_real(Instance *s, size_t slot, double value) { s->d.real[slot] = value; }
 
+static Status integer_in_range(Instance *s, const char *function, size_t slot, long value) {
+    if (value < M_INTEGER_MIN[slot] || value > M_INTEGER_MAX[slot]) {
+        return fail(s, "%s: parameter %s = %ld is out of range; accepted: %d..%d%s", function,
+                    M_INTEGER_NAME[slot], value, M_INTEGER_MIN[slot], M_INTEGER_MAX[slot],
+                    M_INTEGER_CHOICES[slot]);
+    }
+    return ST_OK;
+}
+
 Status core_check_integer(Instance *s, const char *function, size_t slot, long value) {
     if (beyond(slot, (size_t)M_N_INTEGER)) {
         return fail(s, "%s: unknown value reference %lu (%d Integer variables)", function,
@@ -255,11 +271,7 @@ Status core_check_integer(Instance *s, const char *function, size_t slot, long v
         return fail(s, "%s: %s is a fixed parameter; set it before the end of initialization",
                     function, M_INTEGER_NAME[slot]);
     }
-    if (value < M_INTEGER_MIN[slot] || value > M_INTEGER_MAX[slot]) {
-        return fail(s, "%s: parameter %s = %ld is out of range; accepted: %d..%d", function,
-                    M_INTEGER_NAME[slot], value, M_INTEGER_MIN[slot], M_INTEGER_MAX[slot]);
-    }
-    return ST_OK;
+    return integer_in_range(s, function, slot, value);
 }
 
 void core_store_integer(Instance *s, size_t slot, long value) { s->d.integer[slot] = (int)value; }
@@ -374,6 +386,52 @@ Status core_get_nominals(Instance *s, const char *function, double x[], size_t n
     if (!allowed(s, function, MODES_ANY)) return ST_ERROR;
     if (check_states(s, function, x, nx) != ST_OK) return ST_ERROR;
     for (k = 0; k < nx; k++) x[k] = M_REAL_NOMINAL[k + (size_t)(STATE_PTR(s) - s->d.real)];
+    return ST_OK;
+}
+
+/* ------------------------------------------------------------------ directional derivatives */
+
+Status core_directional_derivative(Instance *s, const char *function, const size_t unknown[],
+                                   size_t n_unknown, const size_t known[], size_t n_known,
+                                   const double dv_known[], double dv_unknown[]) {
+    size_t i, j;
+    if (!allowed(s, function, MODE_INITIALIZATION | MODES_RUNNING)) return ST_ERROR;
+    if (!M_HAS_JACOBIAN) {
+        return fail(s, "%s: not provided (%s has no Jacobian)", function, M_MODEL_IDENTIFIER);
+    }
+    if ((n_unknown > 0 && (unknown == NULL || dv_unknown == NULL))
+        || (n_known > 0 && (known == NULL || dv_known == NULL))) {
+        return fail(s, "%s: NULL array", function);
+    }
+    for (i = 0; i < n_unknown; i++) {
+        if (beyond(unknown[i], (size_t)M_N_REAL) || M_REAL_JAC_ROW[unknown[i]] < 0) {
+            return fail(s, "%s: %s is not an unknown of the Jacobian (an output or a state "
+                        "derivative)", function,
+                        beyond(unknown[i], (size_t)M_N_REAL) ? "the value reference"
+                                                              : M_REAL_NAME[unknown[i]]);
+        }
+    }
+    for (j = 0; j < n_known; j++) {
+        if (beyond(known[j], (size_t)M_N_REAL) || M_REAL_JAC_COL[known[j]] < 0) {
+            return fail(s, "%s: %s is not a known of the Jacobian (an input or a continuous "
+                        "state)", function,
+                        beyond(known[j], (size_t)M_N_REAL) ? "the value reference"
+                                                            : M_REAL_NAME[known[j]]);
+        }
+        if (!isfinite(dv_known[j])) {
+            return fail(s, "%s: the seed of %s is not finite", function, M_REAL_NAME[known[j]]);
+        }
+    }
+    if (model_jacobian(s) != ST_OK) return ST_ERROR;
+    for (i = 0; i < n_unknown; i++) {
+        double sum = 0.0;
+        int row = M_REAL_JAC_ROW[unknown[i]];
+        for (j = 0; j < n_known; j++) {
+            sum += s->jac[(size_t)M_REAL_JAC_COL[known[j]] * (size_t)M_ARRAY_LEN(M_JAC_ROWS)
+                          + (size_t)row] * dv_known[j];
+        }
+        dv_unknown[i] = sum;
+    }
     return ST_OK;
 }
 
