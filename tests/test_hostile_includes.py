@@ -58,10 +58,17 @@ def test_over_deep_includes_and_inline_nesting_are_refused(capsys, tmp_path):
 
 
 def test_a_negative_seed_names_the_seed(capsys):
-    with pytest.raises(ValueError, match=r"^seed must be an int >= 0 or None, got -1$"):
+    with pytest.raises(ValueError) as refused:
         make_controller("nnpid", seed=-1)
+    assert str(refused.value) == (
+        "seed must be an int >= 0, None (the default seed 1000) or 'random' (a fresh seed, "
+        "recorded), got -1"
+    )
     argv = ["simulate", "--scenario", "no-load", "--controller", "nnpid", "--seed", "-1"]
-    assert main(argv) == 2
-    assert capsys.readouterr().err.strip() == (
-        "nnpid-cosim simulate: error: seed must be an int >= 0 or None, got -1"
+    with pytest.raises(SystemExit) as exited:  # argparse's usage error
+        main(argv)
+    assert exited.value.code == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1] == (
+        "nnpid-cosim simulate: error: argument --seed: expected an int >= 0 or 'random', "
+        "got '-1' (see nnpid-cosim simulate --help)"
     )
