@@ -28,6 +28,8 @@ __all__ = [
     "Metric",
     "METRICS",
     "METRICS_CSV_COLUMNS",
+    "DIAGNOSTIC_COLUMNS",
+    "controller_diagnostic_rows",
     "csv_row",
     "run_rows",
     "trace_metrics_deg",
@@ -99,6 +101,17 @@ _BUILTIN = (
            "sum of |u[k+1] - u[k]| over the run", "{:.2f}", None),
     Metric("rms_du_V", "V", "RMS du (V)", "RMS of the command change per sample (V)",
            "root mean square of u[k+1] - u[k]", "{:.4f}", None),
+    # the repeated-steps task: the IAE of each of its five moves (learning curves)
+    *(Metric(f"iae_move{i}_deg_s", "deg s", f"IAE move {i} (deg s)",
+             f"IAE of move {i} (deg s)", f"integral of |r - y| over move {i} of the "
+             "repeated-steps task", "{:.3f}", None) for i in range(1, 6)),
+    # diagnostics of the learners (not compared: they describe how a controller learns)
+    Metric("critic_share", "1", "critic share", "critic's share of the innovation",
+           "RMS of the critic's part of the filter innovation over the RMS of the whole "
+           "innovation (NNPID-AC; NaN for controllers without a critic)", "{:.3f}", None),
+    Metric("negative_kp_time_s", "s", "Kp<0 (s)", "time with an effective Kp < 0 (s)",
+           "time during which the effective proportional gain is negative (positive "
+           "feedback)", "{:.3f}", None),
 )  # fmt: skip
 
 #: Every metric, by column name, in column order.
@@ -106,6 +119,10 @@ METRICS: dict[str, Metric] = {m.name: m for m in _BUILTIN}
 
 #: The per-run metric columns of ``metrics.csv``, in order (the keys of :data:`METRICS`).
 METRICS_CSV_COLUMNS: tuple[str, ...] = tuple(METRICS)
+
+#: The diagnostic columns: measured per run and joint like the metrics, but describing how a
+#: learner learns rather than how well it controls; not compared between controllers.
+DIAGNOSTIC_COLUMNS: tuple[str, ...] = ("critic_share", "negative_kp_time_s")
 
 
 def _finite_or_nan(value: Any) -> float:
@@ -188,6 +205,54 @@ def trace_metrics_deg(
     ]
 
 
+def controller_diagnostic_rows(time: ArrayLike, signals: Any, n_joints: int = 4) -> list[dict]:
+    """The :data:`DIAGNOSTIC_COLUMNS` of one run from its logged controller signals.
+
+    Parameters
+    ----------
+    time : array_like (N,)
+        Sample times (s).
+    signals : mapping or None
+        The run's recorded signals (:class:`~nnpid_cosim.diagram.SimulationResult`):
+        ``controller.kp`` (V/rad), ``controller.nu`` and ``controller.nu_critic`` (V), each
+        (N, J), where the controller logs them.
+    n_joints : int
+        Number of joints J.
+
+    Returns
+    -------
+    list of dict
+        Per joint: ``critic_share`` :math:`= \\sqrt{\\sum_k c_k^2} / \\sqrt{\\sum_k \\nu_k^2}`
+        with :math:`c_k` the critic's part of the innovation :math:`\\nu_k` (NaN without
+        them, or when :math:`\\nu \\equiv 0`); ``negative_kp_time_s`` the time with
+        ``kp < 0``, :math:`h \\cdot \\#\\{k: K_{p,k} < 0\\}` with h the sample spacing (s;
+        NaN for a controller that does not log its gains).
+    """
+    nan = float("nan")
+    rows = [{"critic_share": nan, "negative_kp_time_s": nan} for _ in range(n_joints)]
+    t = np.asarray(time, dtype=float)
+    if signals is None or t.size < 2:
+        return rows
+
+    def logged(name: str) -> np.ndarray | None:
+        try:
+            present = name in signals
+        except TypeError:
+            return None
+        return np.asarray(signals[name], dtype=float).reshape(t.size, -1) if present else None
+
+    h = float(np.median(np.diff(t)))
+    kp, nu, part = (logged(f"controller.{k}") for k in ("kp", "nu", "nu_critic"))
+    for j in range(n_joints):
+        if kp is not None:
+            rows[j]["negative_kp_time_s"] = h * float(np.count_nonzero(kp[:, j] < 0.0))
+        if nu is not None and part is not None:
+            total = float(np.sqrt(np.sum(nu[:, j] ** 2)))
+            critic = float(np.sqrt(np.sum(part[:, j] ** 2)))
+            rows[j]["critic_share"] = critic / total if total > 0.0 else nan
+    return rows
+
+
 def run_rows(run: Any) -> list[dict[str, Any]]:
     """The four per-joint rows of one closed-loop run: ``joint``, the metrics, ``diverged``.
 
@@ -212,6 +277,7 @@ def run_rows(run: Any) -> list[dict[str, Any]]:
                              tau_d=getattr(run, "tau_d", None))
         if measured else []
     )  # fmt: skip
+    learning = controller_diagnostic_rows(run.time, getattr(run, "signals", None), n_joints)
     for j in range(n_joints):
         values = dict(nan)
         if measured:
@@ -222,6 +288,7 @@ def run_rows(run: Any) -> list[dict[str, Any]]:
             values.update(csv_row(m))
             values.update(tracking[j])
             values.update(dict.fromkeys(NOT_APPLICABLE.get(scenario, ()), float("nan")))
+        values.update(learning[j])  # also of a diverged run: how it learned up to the stop
         rows.append(
             {
                 "joint": j + 1,

@@ -30,12 +30,24 @@ Holm correction
     p-values in ascending order :math:`p_{(1)} \\le \\dots \\le p_{(m)}`. Rejecting where
     :math:`\\tilde p < \\alpha` controls the family-wise error rate at :math:`\\alpha`.
 
+Equivalence
+    The two one-sided tests (TOST) of :mod:`~nnpid_cosim.analysis.equivalence` with its
+    stated margins (0.02 s on the times, 1 % on %OS, 0.05 deg on e_ss, 10 % of the baseline's
+    median for IAE and the tracking metrics): ``tost_p`` is the TOST p-value of the paired
+    differences, Holm-corrected within the same family as the difference tests for the
+    verdict. ``effect_size`` is ``median_diff`` over the baseline's median (NaN where that
+    is 0 or not finite).
+
 Verdict
-    ``better`` or ``worse`` when :math:`\\tilde p < 0.05`, by the sign of ``median_diff``
-    (of the signed-rank sum if the median difference is 0) and whether lower is better for
-    the metric (:data:`LOWER_IS_BETTER`: it is, for every metric of ``metrics.csv``);
-    ``indistinguishable`` otherwise. With fewer than 6 seeds no two-sided signed-rank p-value
-    can fall below 0.05, so every verdict is ``indistinguishable``.
+    ``equivalent`` when the Holm-corrected TOST p-value is below 0.05: the median
+    difference lies inside the margin (whether or not it is consistently nonzero: a
+    difference smaller than the margin is one that does not matter). Otherwise ``better`` or
+    ``worse`` when :math:`\\tilde p < 0.05`, by the sign of ``median_diff`` (of the
+    signed-rank sum if the median difference is 0) and whether lower is better for the metric
+    (:data:`LOWER_IS_BETTER`: it is, for every metric of ``metrics.csv``);
+    ``indistinguishable`` otherwise (neither a difference nor an equivalence shown). With
+    fewer than 6 seeds no two-sided signed-rank p-value can fall below 0.05, and with fewer
+    than 5 no one-sided one, so every verdict is ``indistinguishable``.
 
 Missing values
     As in ``analysis.tables``, a metric that is NaN (a response that never settles) or that
@@ -56,7 +68,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import stats
 
-from .registry import METRICS_CSV_COLUMNS
+from .equivalence import effect_size, equivalence_margin, tost_p
+from .registry import DIAGNOSTIC_COLUMNS, METRICS_CSV_COLUMNS
 from .tracking import TRACKING_CSV_COLUMNS
 
 __all__ = [
@@ -84,7 +97,9 @@ ALPHA: float = 0.05
 #: Metric column -> whether a lower value is better. For all of them it is: errors, times,
 #: overshoot, effort and its variation (a shorter rise or peak time is a faster response).
 LOWER_IS_BETTER: dict[str, bool] = {
-    name: True for name in METRICS_CSV_COLUMNS + TRACKING_CSV_COLUMNS
+    name: True
+    for name in METRICS_CSV_COLUMNS + TRACKING_CSV_COLUMNS
+    if name not in DIAGNOSTIC_COLUMNS  # reported per run, not compared
 }
 
 #: Columns of ``comparisons.csv``, in order.
@@ -100,10 +115,14 @@ COMPARISON_COLUMNS: tuple[str, ...] = (
     "p_value",
     "p_holm",
     "verdict",
+    "tost_p",
+    "effect_size",
+    "setting",
+    "replicate",
 )
 
 #: The possible verdicts.
-VERDICTS: tuple[str, ...] = ("better", "worse", "indistinguishable")
+VERDICTS: tuple[str, ...] = ("better", "worse", "equivalent", "indistinguishable")
 
 
 @dataclass(frozen=True)
@@ -379,20 +398,31 @@ def compare(
     )
 
 
-def verdict(direction: int, p_holm: float, *, lower_is_better: bool, alpha: float = ALPHA) -> str:
-    """``better``, ``worse`` or ``indistinguishable`` for a controller against a baseline.
+def verdict(
+    direction: int,
+    p_holm: float,
+    *,
+    lower_is_better: bool,
+    alpha: float = ALPHA,
+    tost_p_holm: float = 1.0,
+) -> str:
+    """``equivalent``, ``better``, ``worse`` or ``indistinguishable`` (module docstring).
 
     Parameters
     ----------
     direction : int
         Sign of the difference controller - baseline (:attr:`Comparison.direction`).
     p_holm : float
-        Holm-adjusted p-value.
+        Holm-adjusted p-value of the difference test.
     lower_is_better : bool
         Whether a lower value of the metric is better.
     alpha : float
-        Significance level (default 0.05); significant when ``p_holm < alpha``.
+        Significance level (default 0.05); significant when a p-value is below it.
+    tost_p_holm : float
+        Holm-adjusted TOST p-value (default 1: no equivalence test).
     """
+    if tost_p_holm < alpha:
+        return "equivalent"
     if not (p_holm < alpha) or direction == 0:
         return "indistinguishable"
     lower = direction < 0
@@ -449,6 +479,8 @@ def comparison_rows(
     alpha: float = ALPHA,
     n_resamples: int = BOOTSTRAP_RESAMPLES,
     seed: int = 0,
+    setting: str = "",
+    replicate: int | str = "",
 ) -> list[dict[str, object]]:
     """The rows of ``comparisons.csv`` (:data:`COMPARISON_COLUMNS`) from a metrics table.
 
@@ -478,6 +510,11 @@ def comparison_rows(
     seed : int
         Seed of the bootstrap; each row's resampling is seeded by ``seed`` and its
         scenario, joint, metric and baseline, so a row does not depend on the others.
+    setting, replicate : str and int
+        Written into the ``setting`` and ``replicate`` columns: the tuned setting
+        (``"paper"`` or ``"projected"``) and tuning replicate the rows come from. Select
+        the records of one setting and replicate before the call: its rows make their own
+        Holm families.
 
     Returns
     -------
@@ -536,6 +573,9 @@ def comparison_rows(
                 key = f"{scenario}|{joint}|{metric}|{base}".encode()
                 result = compare(x, y, n_resamples=n_resamples, seed=[seed, zlib.crc32(key)])
                 comparisons.append(result)
+                base_median = float(_medians(y[None, :])[0])
+                margin = equivalence_margin(metric, base_median)
+                d = _differences(x, np.broadcast_to(y, x.shape))
                 out.append(
                     {
                         "scenario": scenario,
@@ -547,6 +587,10 @@ def comparison_rows(
                         "ci_low": result.ci_low,
                         "ci_high": result.ci_high,
                         "p_value": result.p_value,
+                        "tost_p": tost_p(d, margin),
+                        "effect_size": effect_size(result.median_diff, base_median),
+                        "setting": setting,
+                        "replicate": replicate,
                     }
                 )
     families: dict[tuple[object, ...], list[int]] = {}
@@ -554,14 +598,17 @@ def comparison_rows(
         families.setdefault(tuple(row[k] for k in family), []).append(i)
     for members in families.values():
         adjusted = holm([out[i]["p_value"] for i in members])
-        for i, p_adj in zip(members, adjusted, strict=True):
+        tost_adjusted = holm([out[i]["tost_p"] for i in members])
+        for i, p_adj, t_adj in zip(members, adjusted, tost_adjusted, strict=True):
             out[i]["p_holm"] = float(p_adj)
             out[i]["verdict"] = verdict(
                 comparisons[i].direction,
                 float(p_adj),
                 lower_is_better=LOWER_IS_BETTER[str(out[i]["metric"])],
                 alpha=alpha,
+                tost_p_holm=float(t_adj),
             )
+    out = [{k: row[k] for k in COMPARISON_COLUMNS} for row in out]
     return out
 
 

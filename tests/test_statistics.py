@@ -18,6 +18,7 @@ from nnpid_cosim.analysis.statistics import (
     signed_rank_p,
     verdict,
 )
+from nnpid_cosim.analysis.registry import DIAGNOSTIC_COLUMNS
 from nnpid_cosim.analysis.tables import METRIC_COLUMNS
 from nnpid_cosim.constants import EVALUATION_SEEDS
 
@@ -213,7 +214,9 @@ def test_comparison_rows_mark_a_worse_controller_and_equal_ones() -> None:
     worse = comparison_rows(_records(+0.3), baselines=["ckf-nnpid"])
     assert [r["verdict"] for r in worse] == ["worse", "worse"]
     same = comparison_rows(_records(0.0, noise=0.0), baselines=["ckf-nnpid"])
-    assert [r["verdict"] for r in same] == ["indistinguishable", "indistinguishable"]
+    # equal on every seed: inside the 0.05 deg margin of e_ss, so shown equal (TOST)
+    assert [r["verdict"] for r in same] == ["equivalent", "equivalent"]
+    assert [r["tost_p"] for r in same] == pytest.approx([2.0**-20, 2.0**-20], rel=1e-9)
 
 
 def test_missing_values_count_as_worse_than_any_number() -> None:
@@ -239,4 +242,5 @@ def test_comparison_rows_refuse_unpaired_seeds_and_unknown_names() -> None:
 
 
 def test_every_metrics_csv_column_has_a_direction() -> None:
-    assert set(METRIC_COLUMNS) <= set(LOWER_IS_BETTER)
+    # every metric but the learners' diagnostics, which are reported, not compared
+    assert set(METRIC_COLUMNS) - set(DIAGNOSTIC_COLUMNS) == set(LOWER_IS_BETTER)

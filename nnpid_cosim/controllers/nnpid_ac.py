@@ -237,10 +237,30 @@ class NNPIDAC(FilteredLearningController):
         out = super()._diagnostic_arrays(state)
         out = {"kp": out["kp"], "ki": out["ki"], "kd": out["kd"], "R": state["R"],
                "guard_events": out["guard_events"],
-               "downdate_failures": out["downdate_failures"]}  # fmt: skip
+               "downdate_failures": out["downdate_failures"], "nu": state["nu"],
+               "nu_critic": state["nu"] - self.critic_free_innovation(state["e_prev"])}  # fmt: skip
         if self.critic == "td":
             out["td_error"] = state["td_error"]
         return out
+
+    def critic_free_innovation(self, e: np.ndarray) -> np.ndarray:
+        """The innovation without the critic's lookahead (H = 0) for errors ``e`` (rad), in V.
+
+        ``signed``: :math:`\\kappa s e`; ``value``: :math:`\\kappa (1+\\gamma) e^2/2`;
+        ``signed-sqrt``: :math:`\\kappa s e \\sqrt{1+\\gamma}`; ``critic="td"``: 0 (the
+        whole innovation is the critic's). The diagnostic ``nu_critic`` is
+        :math:`\\nu_k` minus this: the critic's part of the innovation, whose RMS over the
+        RMS of :math:`\\nu_k` is the run's ``critic_share`` (``docs/algorithms.md`` 4.7).
+        """
+        e = np.asarray(e, dtype=float)
+        if self.critic == "td":
+            return np.zeros_like(e)
+        s = np.sign(self.sensitivity_settings.g0)
+        if self.innovation == "signed":
+            return self.kappa * s * e
+        if self.innovation == "value":
+            return self.kappa * (1.0 + self.gamma) * 0.5 * e**2
+        return self.kappa * s * e * np.sqrt(1.0 + self.gamma)
 
     # -- the law (the numpy reference of the CasADi law) -----------------------------------
     def _compute(

@@ -20,7 +20,8 @@ from ..blocks.base import Block, Port
 __all__ = ["DIAGNOSTIC_UNITS", "log_interface"]
 
 #: units of the controllers' diagnostics (the effective gains of the weights, R, counters)
-DIAGNOSTIC_UNITS = {"kp": "V/rad", "ki": "V/(rad s)", "kd": "V s/rad", "R": "V^2"}
+DIAGNOSTIC_UNITS = {"kp": "V/rad", "ki": "V/(rad s)", "kd": "V s/rad", "R": "V^2", "nu": "V",
+                    "nu_critic": "V"}
 
 _DESCRIPTIONS = {
     "kp": "effective proportional gain per joint",
@@ -29,6 +30,8 @@ _DESCRIPTIONS = {
     "R": "measurement-noise variance of the weight filter per joint",
     "guard_events": "number of guard firings per joint",
     "downdate_failures": "number of failed downdates per joint",
+    "nu": "innovation of the weight filter per joint",
+    "nu_critic": "the critic's part of the innovation per joint (nu minus its H = 0 value)",
 }
 
 _ELEMENT = re.compile(r"^(.+)\[(\d+)\]$")

@@ -624,6 +624,7 @@ def run_scenario(
     )  # fmt: skip
     record = ["reference.y", "plant.q", "controller.u", "disturbance.y"]
     record += [f"{b}.y" for b in ("sensor", "dropout", "actuator") if b in diagram.blocks]
+    record += _learning_signals(diagram.blocks["controller"])
     diverged = failed = False
     error, error_record = None, None
     try:
@@ -641,6 +642,18 @@ def run_scenario(
         wall_time=float(getattr(result, "wall_time", 0.0)),
         controller_block=diagram.blocks["controller"], signals=result, **traces,
     )  # fmt: skip
+
+
+def _learning_signals(block: Block) -> list[str]:
+    """The controller's logged gains and innovation parts that the run's diagnostics need
+    (``analysis.registry.controller_diagnostic_rows``): ``controller.kp``, ``.nu``,
+    ``.nu_critic`` where it logs them."""
+    from nnpid_cosim.diagram.logging import log_interface
+
+    interface = log_interface(block)
+    if interface is None:
+        return []
+    return [f"controller.{k}" for k in ("kp", "nu", "nu_critic") if k in interface[0]]
 
 
 def check_mode(mode: str, plant: str = "analytical") -> str:

@@ -185,6 +185,8 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
         new["guard_events"] = state["guard_events"] + upd["fired"]
         new["downdate_failures"] = state["downdate_failures"] + upd["failed"]
         diag = _diag(ctrl, w_new, p, new, r_new)
+        diag["nu"] = nu
+        diag["nu_critic"] = nu - _critic_free_innovation(ctrl, e, p)
         if td:
             new["theta"] = td_new["theta"]
             new["td_error"] = td_new["td_error"]
@@ -195,7 +197,8 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
     options = (ctrl.rule, guarded, ctrl.innovation, ctrl.integral, activation,
                ctrl.kd_projection, rs.anti_windup, rs.derivative,
                ctrl.sensitivity_settings.mode, ctrl.critic)  # fmt: skip
-    diagnostics = ["kp", "ki", "kd", "R", "guard_events", "downdate_failures"]
+    diagnostics = ["kp", "ki", "kd", "R", "guard_events", "downdate_failures", "nu",
+                   "nu_critic"]  # fmt: skip
     return JointLawSpec(
         name=f"nnpid_ac_{ctrl.rule}_" + _tag(options),
         layout=ctrl._layout(),
@@ -205,6 +208,24 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
         step=step,
         cache_key=("nnpid-ac", *options),
     )
+
+
+def _critic_free_innovation(ctrl, e, p):
+    """The innovation without the critic's lookahead, H = 0 (V): the part of nu_k that is
+    the actor's own error. The critic's part is nu_k minus this (``docs/algorithms.md`` 4.7).
+
+    ``signed``: :math:`\\kappa s e`; ``value``: :math:`\\kappa (1+\\gamma) e^2/2`;
+    ``signed-sqrt``: :math:`\\kappa s e \\sqrt{1+\\gamma}`; the TD critic: 0 (its whole
+    innovation is the critic's).
+    """
+    if ctrl.critic == "td":
+        return ca.SX(0.0)
+    polarity = ca.sign(p["g0"])
+    if ctrl.innovation == "signed":
+        return p["kappa"] * polarity * e
+    if ctrl.innovation == "value":
+        return p["kappa"] * (1.0 + p["gamma"]) * 0.5 * e * e
+    return p["kappa"] * polarity * e * ca.sqrt(1.0 + p["gamma"])
 
 
 def _model_critic(ctrl, state, e, d, g, stats, p):
