@@ -216,7 +216,9 @@ def test_comparison_rows_mark_a_worse_controller_and_equal_ones() -> None:
     same = comparison_rows(_records(0.0, noise=0.0), baselines=["ckf-nnpid"])
     # equal on every seed: inside the 0.05 deg margin of e_ss, so shown equal (TOST)
     assert [r["verdict"] for r in same] == ["equivalent", "equivalent"]
-    assert [r["tost_p"] for r in same] == pytest.approx([2.0**-20, 2.0**-20], rel=1e-9)
+    # d = 0 on every seed: both one-sided tests see 20 tied values 0.05 deg off the margin
+    expected = stats.wilcoxon(np.full(20, 0.05), alternative="greater").pvalue
+    assert [r["tost_p"] for r in same] == pytest.approx([expected, expected], rel=1e-12)
 
 
 def test_missing_values_count_as_worse_than_any_number() -> None:
