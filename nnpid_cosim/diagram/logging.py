@@ -20,8 +20,14 @@ from ..blocks.base import Block, Port
 __all__ = ["DIAGNOSTIC_UNITS", "log_interface"]
 
 #: units of the controllers' diagnostics (the effective gains of the weights, R, counters)
-DIAGNOSTIC_UNITS = {"kp": "V/rad", "ki": "V/(rad s)", "kd": "V s/rad", "R": "V^2", "nu": "V",
-                    "nu_critic": "V"}
+DIAGNOSTIC_UNITS = {
+    "kp": "V/rad",
+    "ki": "V/(rad s)",
+    "kd": "V s/rad",
+    "R": "V^2",
+    "nu": "V",
+    "nu_critic": "V",
+}
 
 _DESCRIPTIONS = {
     "kp": "effective proportional gain per joint",
