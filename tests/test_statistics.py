@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from nnpid_cosim.analysis.registry import DIAGNOSTIC_COLUMNS
 from nnpid_cosim.analysis.statistics import (
     COMPARISON_COLUMNS,
     LOWER_IS_BETTER,
@@ -18,7 +19,6 @@ from nnpid_cosim.analysis.statistics import (
     signed_rank_p,
     verdict,
 )
-from nnpid_cosim.analysis.registry import DIAGNOSTIC_COLUMNS
 from nnpid_cosim.analysis.tables import METRIC_COLUMNS
 from nnpid_cosim.constants import EVALUATION_SEEDS
 
