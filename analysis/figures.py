@@ -11,6 +11,10 @@ time in seconds:
 ``gains``: the effective gains Kp (V/rad), Ki (V/(rad s)) and Kd (V s/rad) of the learning
 controllers over time, one row per gain and one column per joint (:func:`gains_figure`).
 
+``repeated-steps_learning``: the learning curves of the repeated-steps task, the IAE of each
+of its five moves (deg s, median over the seeds with the interquartile range as a band) per
+controller, one panel per joint (:func:`learning_curve_figure`).
+
 Every figure is written as PNG and as vector PDF. When an event instant (the disturbance,
 the payload change) is given it is marked by a vertical line in every panel. The input of
 the scenario figures is a mapping ``controller -> trace`` where a trace is a mapping with
@@ -40,6 +44,7 @@ __all__ = [
     "errors_figure",
     "u_figure",
     "gains_figure",
+    "learning_curve_figure",
     "save_figure",
     "save_scenario_figures",
     "CONTROLLER_STYLES",
@@ -309,6 +314,57 @@ def gains_figure(
             rows[k][name] = (np.asarray(g["t"], float), np.asarray(g[k], float))
     return _panel_figure(rows, _GAIN_LABELS, title or f"Learned gains, scenario '{scenario}'",
                          disturbance_time, by_row=True)  # fmt: skip
+
+
+def learning_curve_figure(
+    rows: list[Mapping[str, object]], *, scenario: str = "repeated-steps", n_joints: int = 4
+) -> Figure:
+    """IAE per move (deg s) against the move number, per controller; a panel per joint.
+
+    Parameters
+    ----------
+    rows : list of mappings
+        Rows of ``metrics.csv`` with ``scenario``, ``controller``, ``joint`` and the columns
+        ``iae_move1_deg_s`` .. ``iae_move5_deg_s``; those of ``scenario`` are drawn (the median
+        over the seeds, with the interquartile range as a band where there are several;
+        missing values are left out).
+    scenario : str
+        The task whose rows are drawn.
+    n_joints : int
+        Number of panels.
+    """
+    columns = [f"iae_move{i}_deg_s" for i in range(1, 6)]
+    mine = [r for r in rows if r.get("scenario") == scenario]
+    if not mine:
+        raise ValueError(f"no rows of scenario {scenario!r} to draw learning curves from")
+    controllers = _order(sorted({str(r["controller"]) for r in mine}))
+    fig, axes = plt.subplots(2, 2, figsize=(10.0, 6.5), sharex=True, squeeze=False)
+    moves = np.arange(1, len(columns) + 1)
+    for j in range(n_joints):
+        ax = axes.flat[j]
+        for k, name in enumerate(controllers):
+            sel = [r for r in mine if r["controller"] == name and int(r["joint"]) == j + 1]  # type: ignore[call-overload]
+            values = np.array([[float(r[c]) for c in columns] for r in sel])  # type: ignore[arg-type]
+            if values.size == 0 or np.all(np.isnan(values)):
+                continue
+            style = _style(name, k)
+            med = np.nanmedian(values, axis=0)
+            ax.plot(moves, med, marker="o", label=CONTROLLER_LABELS.get(name, name), **style)
+            if values.shape[0] > 1:
+                lo, hi = np.nanpercentile(values, [25, 75], axis=0)
+                ax.fill_between(moves, lo, hi, color=style["color"], alpha=0.15)
+        ax.set_title(f"joint {j + 1}")
+        ax.set_xticks(moves)
+        ax.set_ylabel("IAE of the move (deg s)")
+        ax.grid(True, alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("move (odd: to q_ref, even: back to q0)")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="upper center", ncol=min(len(labels), 5), fontsize=8)
+    fig.suptitle(f"Learning curves, task '{scenario}'", y=0.995)
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    return fig
 
 
 def _panel_figure(

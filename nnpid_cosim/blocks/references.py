@@ -8,7 +8,9 @@ initial pose ``q0`` and target ``q_ref`` (rad):
   polynomial from ``q_start`` to ``q_end`` over ``duration``, zero velocity and acceleration
   at both ends;
 - :class:`SineReference` / :class:`SineWave`: ``offset + amplitude sin(2 pi f (t - start))``
-  from ``start`` on (``offset`` before).
+  from ``start`` on (``offset`` before);
+- :class:`StepSequence`: steps back and forth, ``q_ref`` and ``q0`` in turn, each held for
+  ``hold`` s (a :class:`~nnpid_cosim.blocks.sources.Pulse` train).
 """
 
 from __future__ import annotations
@@ -22,7 +24,14 @@ import numpy as np
 from ._util import as_vector, common_width
 from .base import Block, Port
 
-__all__ = ["QuinticReference", "SineReference", "QuinticMove", "SineWave", "quintic_profile"]
+__all__ = [
+    "QuinticReference",
+    "SineReference",
+    "QuinticMove",
+    "SineWave",
+    "StepSequence",
+    "quintic_profile",
+]
 
 ArrayLike = float | Sequence[float] | np.ndarray
 
@@ -202,3 +211,35 @@ class SineWave:
         """The reference block: a sine about ``q_ref`` (rad); ``q0`` is not used."""
         amplitude = math.radians(self.amplitude_deg)
         return SineReference(q_ref, amplitude, self.frequency, start=self.start)
+
+
+@dataclass(frozen=True)
+class StepSequence:
+    """Scenario reference: ``moves`` steps back and forth, q0 -> q_ref -> q0 -> ...
+
+    Parameters
+    ----------
+    hold : float
+        Time each target is held (s), > 0: move i (1-based) runs over
+        ``[(i - 1) hold, i hold)``, towards ``q_ref`` for odd i and back to ``q0`` for even i.
+    moves : int
+        Number of moves, >= 1; a run of ``moves * hold`` s sees them all.
+    """
+
+    hold: float = 1.5
+    moves: int = 5
+
+    def __post_init__(self) -> None:
+        _finite(self.hold, "StepSequence hold (s)", positive=True)
+        if isinstance(self.moves, bool) or not isinstance(self.moves, int) or self.moves < 1:
+            raise ValueError(f"StepSequence moves must be an integer >= 1, got {self.moves!r}")
+
+    def block(self, q0: Sequence[float], q_ref: Sequence[float]) -> Block:
+        """The reference block: a pulse train (rad), ``q_ref`` on the odd moves, ``q0`` on
+        the even ones."""
+        from .sources import Pulse
+
+        return Pulse(
+            np.asarray(q_ref, dtype=float), 0.0, self.hold, period=2.0 * self.hold,
+            baseline=np.asarray(q0, dtype=float), unit="rad",
+        )  # fmt: skip

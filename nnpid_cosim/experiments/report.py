@@ -42,6 +42,7 @@ from nnpid_cosim.analysis.tables import (
 __all__ = [
     "DIVERGENCE_THRESHOLD_DEG",
     "GAINS_SCENARIO",
+    "LEARNING_SCENARIO",
     "write_outputs",
     "write_comparisons",
     "variant_metrics",
@@ -54,6 +55,9 @@ DIVERGENCE_THRESHOLD_DEG: float = 90.0
 
 #: The scenario of the learned-gains figure (the paper's Table 1).
 GAINS_SCENARIO: str = "max-load"
+
+#: The task of the learning-curve figure (the IAE per move).
+LEARNING_SCENARIO: str = "repeated-steps"
 
 _LEARNERS = ("nnpid", "ckf-nnpid", "nnpid-ac", "nnpid-ac-stroud")
 
@@ -296,7 +300,12 @@ def write_outputs(
     dict
         name -> path of every file written.
     """
-    from nnpid_cosim.analysis.figures import gains_figure, save_figure, save_scenario_figures
+    from nnpid_cosim.analysis.figures import (
+        gains_figure,
+        learning_curve_figure,
+        save_figure,
+        save_scenario_figures,
+    )
     from nnpid_cosim.experiments.sweep import trace_path
     from nnpid_cosim.traces import read_trace
 
@@ -388,6 +397,9 @@ def write_outputs(
             figure_files += save_scenario_figures(
                 traces, figures, scenario=name, disturbance_time=event_times.get(name)
             )
+    if LEARNING_SCENARIO in scenarios and any(r["scenario"] == LEARNING_SCENARIO for r in rows):
+        fig = learning_curve_figure(list(rows), scenario=LEARNING_SCENARIO)
+        figure_files += save_figure(fig, figures / f"{LEARNING_SCENARIO}_learning")
     learners = [c for c in controllers if c in _LEARNERS]
     if GAINS_SCENARIO in scenarios and learners:
         gains = _gains(GAINS_SCENARIO, learners, seeds[0], plant, fmu_path, t_end)

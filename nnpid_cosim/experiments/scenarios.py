@@ -16,7 +16,9 @@ dropout (:class:`SensorDropoutFault`, the measured angles frozen for a period, b
 sensor and the controller), a stuck actuator (:class:`StuckActuatorFault`, commands stuck at
 the drive's limit for a period, between the controller and the plant) and a payload change
 (:class:`PayloadChangeFault`, the payload jumps during the run; analytical plant only, the
-FMU's payload is a fixed parameter). A learning controller's weights are watched: weights
+FMU's payload is a fixed parameter), a measurement spike (:class:`SensorSpikeFault`, an offset
+added to the measured angles for a moment) and plant parameters other than the benchmark's
+(``plant_parameters``, for the mismatch task). A learning controller's weights are watched: weights
 that become non-finite or exceed :data:`WEIGHT_LIMIT` stop the run, which is then returned
 as diverged with the time, like a NaN reaching the plant.
 
@@ -55,13 +57,15 @@ from nnpid_cosim.blocks import (
     Constant,
     MeasurementNoise,
     PayloadChange,
+    Pulse,
     SensorDropout,
     StuckActuator,
+    Sum,
     TorquePulse,
 )
 from nnpid_cosim.blocks.base import Block
 from nnpid_cosim.blocks.faults import fault_window
-from nnpid_cosim.blocks.references import QuinticMove, SineWave
+from nnpid_cosim.blocks.references import QuinticMove, SineWave, StepSequence
 from nnpid_cosim.constants import DURATION, STEP
 from nnpid_cosim.diagram import (
     AccelerationError,
@@ -84,6 +88,7 @@ __all__ = [
     "Scenario",
     "ScenarioRun",
     "SensorDropoutFault",
+    "SensorSpikeFault",
     "StuckActuatorFault",
     "TorqueDisturbance",
     "WeightCheck",
@@ -211,6 +216,32 @@ class PayloadChangeFault:
 
 
 @dataclass(frozen=True)
+class SensorSpikeFault:
+    """An offset added to every measured angle for a moment (a spike on the sensor).
+
+    Parameters
+    ----------
+    start : float
+        Start of the spike (s).
+    duration : float
+        Its length (s), > 0.
+    amplitude_deg : float
+        The offset (deg), finite.
+    """
+
+    start: float = 2.0
+    duration: float = 0.02
+    amplitude_deg: float = 10.0
+
+    def __post_init__(self) -> None:
+        fault_window(self.start, self.duration, "SensorSpikeFault")
+        if not math.isfinite(self.amplitude_deg):
+            raise ValueError(
+                f"SensorSpikeFault amplitude_deg must be finite (deg), got {self.amplitude_deg!r}"
+            )
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One experiment: the plant's load, its disturbances and the step to follow.
 
@@ -238,8 +269,13 @@ class Scenario:
         Actuator stuck at its limit for a period (default none).
     payload_change : PayloadChangeFault or None
         Payload changing during the run (default none; analytical plant only).
-    reference : QuinticMove or SineWave or None
+    reference : QuinticMove or SineWave or StepSequence or None
         A reference trajectory built from q0 and q_ref (default none: the step to q_ref).
+    sensor_spike : SensorSpikeFault or None
+        An offset on the measured angles for a moment (default none).
+    plant_parameters : tuple of (str, float)
+        Plant parameters replacing the benchmark's (names and SI units of
+        :class:`~nnpid_cosim.plants.ArmParameters`; default none).
     """
 
     name: str
@@ -253,7 +289,9 @@ class Scenario:
     sensor_dropout: SensorDropoutFault | None = None
     stuck_actuator: StuckActuatorFault | None = None
     payload_change: PayloadChangeFault | None = None
-    reference: QuinticMove | SineWave | None = None
+    reference: QuinticMove | SineWave | StepSequence | None = None
+    sensor_spike: SensorSpikeFault | None = None
+    plant_parameters: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.payload) and self.payload >= 0):
@@ -270,7 +308,8 @@ class Scenario:
             ("sensor_dropout", SensorDropoutFault),
             ("stuck_actuator", StuckActuatorFault),
             ("payload_change", PayloadChangeFault),
-            ("reference", (QuinticMove, SineWave)),
+            ("reference", (QuinticMove, SineWave, StepSequence)),
+            ("sensor_spike", SensorSpikeFault),
         ):
             value = getattr(self, label)
             if value is not None and not isinstance(value, kind):
@@ -389,6 +428,7 @@ def _plant_block(plant: str, scenario: Scenario, fmu_path: str | Path | None) ->
             payload=scenario.payload,
             q0=np.array(scenario.q0),
             payload_input=scenario.payload_change is not None,
+            parameters=dict(scenario.plant_parameters),
         )
     if scenario.payload_change is not None:
         raise ValueError(
@@ -400,7 +440,7 @@ def _plant_block(plant: str, scenario: Scenario, fmu_path: str | Path | None) ->
         from nnpid_cosim.fmus import ensure_fmu
 
         path = ensure_fmu() if fmu_path is None else Path(fmu_path)
-        parameters = {"payload": scenario.payload}
+        parameters = {**dict(scenario.plant_parameters), "payload": scenario.payload}
         parameters.update({f"q0[{j + 1}]": float(v) for j, v in enumerate(scenario.q0)})
         return FMUBlock(path, parameters=parameters)
     raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
@@ -492,6 +532,14 @@ def build_diagram(
         )
         d.connect(measured, "dropout.u")
         measured = "dropout.y"
+    spike = scenario.sensor_spike
+    if spike is not None:
+        offset = np.full(4, math.radians(spike.amplitude_deg))
+        d.add("spike_source", Pulse(offset, spike.start, spike.duration, unit="rad"))
+        d.add("spike", Sum("++", width=4, unit="rad"))
+        d.connect(measured, "spike.u1")
+        d.connect("spike_source.y", "spike.u2")
+        measured = "spike.y"
     d.connect(measured, "controller.y")
     change = scenario.payload_change
     if change is not None:
@@ -571,7 +619,7 @@ class ScenarioRun:
 
 
 def _traces(result: SimulationResult) -> dict[str, Any]:
-    y_key = next(k for k in ("dropout.y", "sensor.y", "plant.q") if k in result)
+    y_key = next(k for k in ("spike.y", "dropout.y", "sensor.y", "plant.q") if k in result)
     extra = {}
     if "actuator.y" in result:
         extra["u_applied"] = np.asarray(result["actuator.y"]).reshape(-1, 4)
@@ -623,7 +671,7 @@ def run_scenario(
         controller_options=controller_options,
     )  # fmt: skip
     record = ["reference.y", "plant.q", "controller.u", "disturbance.y"]
-    record += [f"{b}.y" for b in ("sensor", "dropout", "actuator") if b in diagram.blocks]
+    record += [f"{b}.y" for b in ("sensor", "dropout", "spike", "actuator") if b in diagram.blocks]
     record += _learning_signals(diagram.blocks["controller"])
     diverged = failed = False
     error, error_record = None, None

@@ -13,6 +13,26 @@ task               what happens                                                 
 ``payload-change`` from rest at q_ref, holding q_ref; the payload jumps at 2.5 s       0->2
 =================  ==================================================================  =====
 
+Adaptation tasks (:data:`ADAPTATION_TASKS`, in :data:`TASKS`; for evaluation only, never tuned
+on: each lies outside the tuning set's range of load, plant and events):
+
+======================  =============================================================  =====
+task                    what happens                                                   load
+======================  =============================================================  =====
+``payload-3kg``         the paper's step with 3 kg from the start (tuned on <= 2 kg)   3 kg
+``parameter-mismatch``  the paper's step; motor constant -20 %, viscous friction x3    0 kg
+``sensor-spike``        the paper's step; +10 deg on every measured angle for 20 ms    0 kg
+                        at 2 s (the paper's "instantaneous noise at 2 s" read as a
+                        measurement spike)
+``repeated-steps``      five moves q0 -> q_ref -> q0 -> ..., 1.5 s each (7.5 s): the   0 kg
+                        IAE of each move, ``iae_move1..5_deg_s``, is a learning curve
+======================  =============================================================  =====
+
+The mismatch task's gear efficiency of 0.8 is not modelled: the arm's gears are ideal
+(:mod:`nnpid_cosim.plants`) and a lossy gear needs a torque constant different from the
+back-EMF constant, which the five motor figures cannot express. The two changes that are
+modelled are exact (:func:`mismatch_parameters`).
+
 :data:`TASKS` holds them (5 s each); :func:`nnpid_cosim.experiments.scenarios.get_scenario` finds
 them
 by name like the paper's four. :data:`TUNING_TASKS` are the variants that settings are
@@ -29,12 +49,21 @@ from typing import Any
 
 import numpy as np
 
-from nnpid_cosim.blocks.references import QuinticMove, SineWave
-from nnpid_cosim.experiments.scenarios import PayloadChangeFault, Scenario, TorqueDisturbance
-from nnpid_cosim.plants import Q0_HANGING, Q_REF
+from nnpid_cosim.blocks.references import QuinticMove, SineWave, StepSequence
+from nnpid_cosim.experiments.scenarios import (
+    PayloadChangeFault,
+    Scenario,
+    SensorSpikeFault,
+    TorqueDisturbance,
+)
+from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmParameters
+from nnpid_cosim.plants.motor import MotorConstants, motor_constants, motor_figures
 
 __all__ = [
     "TASKS",
+    "ADAPTATION_TASKS",
+    "REPEATED_STEPS",
+    "mismatch_parameters",
     "TUNING_TASKS",
     "TUNING_DURATION",
     "TUNING_NOISE_DEG",
@@ -43,6 +72,8 @@ __all__ = [
     "EVENT_TIMES",
     "RECOVERY_AMPLITUDE",
     "tracking_metric_rows",
+    "move_iae_deg_s",
+    "MOVE_METRICS",
     "STEP_ONLY_METRICS",
     "NOT_APPLICABLE",
 ]
@@ -54,6 +85,58 @@ def _pose(values_deg: tuple[float, ...]) -> tuple[float, ...]:
 
 _HANGING = tuple(Q0_HANGING.tolist())
 _TARGET = tuple(Q_REF.tolist())
+
+
+def mismatch_parameters(
+    motor_constant: float = 0.8, viscous_friction: float = 3.0
+) -> tuple[tuple[str, float], ...]:
+    """Motor figures of a motor whose constant and viscous friction differ from the benchmark's.
+
+    The motor's constants k (N m/A), R (ohm), b_m (N m s/rad) follow from its figures
+    (:mod:`nnpid_cosim.plants.motor`); this inverts that: with :math:`k' = a k`,
+    :math:`R' = R`, :math:`b' = c\\,b_m` the figures are :math:`T_s' = k' V / R`,
+    :math:`\\omega_0' = V / (k' + R b'/k')` and :math:`I_0' = b' \\omega_0' / k'`.
+
+    Parameters
+    ----------
+    motor_constant : float
+        Factor a of the torque and back-EMF constant (dimensionless; 0.8: -20 %).
+    viscous_friction : float
+        Factor c of the motor's viscous friction (dimensionless).
+
+    Returns
+    -------
+    tuple of (name, value)
+        ``no_load_speed`` (rad/s), ``stall_torque`` (N m), ``no_load_current`` (A), for
+        :class:`~nnpid_cosim.experiments.scenarios.Scenario`'s ``plant_parameters``.
+    """
+    p = ArmParameters()
+    c = motor_constants(p.supply_voltage, p.no_load_speed, p.stall_torque, p.no_load_current,
+                        p.armature_inductance, p.rotor_inertia)  # fmt: skip
+    changed = MotorConstants(motor_constant * c.torque_constant, c.resistance,
+                             viscous_friction * c.viscous_friction, c.inductance,
+                             c.rotor_inertia)  # fmt: skip
+    f = motor_figures(changed, p.supply_voltage)
+    return tuple((k, float(f[k])) for k in ("no_load_speed", "stall_torque", "no_load_current"))
+
+
+#: The moves of the repeated-steps task.
+REPEATED_STEPS = StepSequence(hold=1.5, moves=5)
+
+#: The adaptation tasks (module docstring): evaluation only, never tuned on.
+ADAPTATION_TASKS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario("payload-3kg", "the paper's step with a 3 kg payload from the start",
+                 payload=3.0),
+        Scenario("parameter-mismatch", "the paper's step; motor constant -20 %, viscous "
+                 "friction x3", plant_parameters=mismatch_parameters()),
+        Scenario("sensor-spike", "the paper's step; +10 deg on every measured angle for 20 ms "
+                 "at 2 s", sensor_spike=SensorSpikeFault(2.0, 0.02, 10.0)),
+        Scenario("repeated-steps", "five moves hanging -> q_ref -> hanging ..., 1.5 s each",
+                 reference=REPEATED_STEPS, t_end=REPEATED_STEPS.hold * REPEATED_STEPS.moves),
+    )
+}  # fmt: skip
 
 #: The tasks beyond the paper, evaluated like the scenarios (5 s, seeds 100-119).
 TASKS: dict[str, Scenario] = {
@@ -68,7 +151,7 @@ TASKS: dict[str, Scenario] = {
         Scenario("payload-change", "holding q_ref from rest there, payload 0 -> 2 kg at 2.5 s",
                  q0=_TARGET, payload_change=PayloadChangeFault(2.5, 2.0)),
     )
-}  # fmt: skip
+} | ADAPTATION_TASKS  # fmt: skip
 
 #: Length of every tuning run (s): each task's transient is over well before.
 TUNING_DURATION: float = 3.0
@@ -126,12 +209,20 @@ TASK_METRICS: dict[str, tuple[str, ...]] = {
     "point-to-point": _TRACKING,
     "sine-tracking": _TRACKING,
     "payload-change": _REJECTION,
+    "payload-3kg": _EFFORT,
+    "parameter-mismatch": _EFFORT,
+    "sensor-spike": _REJECTION,
+    "repeated-steps": _EFFORT,
 }
+
+#: The repeated-steps task's per-move IAE columns (deg s).
+MOVE_METRICS: tuple[str, ...] = tuple(f"iae_move{i}_deg_s" for i in range(1, 6))
 
 #: the instant each rejection metric is measured from (s)
 EVENT_TIMES: dict[str, float] = {
     "disturbance": TorqueDisturbance().start,
     "payload-change": TASKS["payload-change"].payload_change.time,
+    "sensor-spike": TASKS["sensor-spike"].sensor_spike.start,
 }
 
 #: Reference amplitude of the 2 % recovery band per joint (rad): the benchmark's step
@@ -184,7 +275,49 @@ def tracking_metric_rows(
             amplitude=RECOVERY_AMPLITUDE[j] if t_event is not None else None,
         )
         rows.append({k: (float(v) if k in applies else math.nan) for k, v in row.items()})
-    return rows  # fmt: skip
+    moves = move_iae_deg_s(time, r, q) if scenario == "repeated-steps" else None
+    for j, row in enumerate(rows):
+        row.update({m: (math.nan if moves is None else moves[i][j])
+                    for i, m in enumerate(MOVE_METRICS)})  # fmt: skip
+    return rows
+
+
+def move_iae_deg_s(
+    time: Any, r: Any, q: Any, steps: StepSequence = REPEATED_STEPS
+) -> list[list[float]]:
+    """The IAE of each move of a step sequence, per joint (deg s).
+
+    :math:`\\mathrm{IAE}_i = \\int_{(i-1)T}^{iT} |r - q|\\,dt` (trapezoidal rule over the
+    samples in the move's window, T the hold time), NaN for a move the run does not cover to
+    its end.
+
+    Parameters
+    ----------
+    time : array_like (N,)
+        Sample times (s).
+    r, q : array_like (N, J)
+        Reference and joint angles (rad).
+    steps : StepSequence
+        The moves (default :data:`REPEATED_STEPS`).
+
+    Returns
+    -------
+    list of list of float
+        ``[move][joint]``, ``steps.moves`` x J.
+    """
+    t = np.asarray(time, dtype=float)
+    err = np.degrees(np.abs(np.asarray(r, dtype=float) - np.asarray(q, dtype=float)))
+    tol = 1e-9 * max(1.0, float(t[-1])) if t.size else 0.0
+    out = []
+    for i in range(steps.moves):
+        lo, hi = i * steps.hold, (i + 1) * steps.hold
+        if t.size < 2 or t[-1] < hi - tol - (t[1] - t[0]):
+            out.append([math.nan] * err.shape[1])
+            continue
+        inside = (t >= lo - tol) & (t < hi - tol)
+        tw, ew = t[inside], err[inside]
+        out.append([float(np.trapezoid(ew[:, j], tw)) for j in range(err.shape[1])])
+    return out
 
 
 #: The step columns that only mean something for a step (NaN for a sine or a hold task).
@@ -201,4 +334,5 @@ STEP_ONLY_METRICS: tuple[str, ...] = (
 NOT_APPLICABLE: dict[str, tuple[str, ...]] = {
     "sine-tracking": (*STEP_ONLY_METRICS, "iae_deg_s"),
     "payload-change": STEP_ONLY_METRICS,
+    "repeated-steps": (*STEP_ONLY_METRICS, "iae_deg_s"),
 }
