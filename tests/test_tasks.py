@@ -59,12 +59,15 @@ def test_existing_scenarios_keep_the_constant_step():
 
 def test_tasks_are_found_by_name_and_the_tuning_variants_differ_from_them():
     from nnpid_cosim.experiments.scenarios import get_scenario
-    from nnpid_cosim.experiments.tasks import TASKS, TUNING_TASKS
+    from nnpid_cosim.experiments.tasks import ADAPTATION_TASKS, TASKS, TUNING_TASKS
 
-    assert set(TASKS) == {"small-step", "point-to-point", "sine-tracking", "payload-change"}
+    assert set(TASKS) == {"small-step", "point-to-point", "sine-tracking", "payload-change",
+                          *ADAPTATION_TASKS}  # fmt: skip
     assert not set(TASKS) & set(SCENARIOS)
     for name, task in TASKS.items():
         assert get_scenario(name) is task
+        if name in ADAPTATION_TASKS:
+            continue  # evaluation only: no tuning variant
         variant = TUNING_TASKS[f"{name}-tune"]
         assert (variant.q_ref, variant.reference, variant.payload_change) != (
             task.q_ref, task.reference, task.payload_change,
@@ -74,11 +77,12 @@ def test_tasks_are_found_by_name_and_the_tuning_variants_differ_from_them():
 
 
 def test_tracking_metrics_apply_where_they_suit_and_are_nan_elsewhere():
-    from nnpid_cosim.experiments.tasks import TRACKING_METRICS, tracking_metric_rows
+    from nnpid_cosim.experiments.tasks import MOVE_METRICS, TRACKING_METRICS, tracking_metric_rows
 
     run = run_scenario("payload-change", "pid-tuned", seed=0, t_end=4.0)
     rows = tracking_metric_rows("payload-change", run.time, run.r, run.q, run.u)
-    assert [list(r) for r in rows] == [list(TRACKING_METRICS)] * 4
+    assert [list(r) for r in rows] == [list(TRACKING_METRICS + MOVE_METRICS)] * 4
+    assert all(math.isnan(r[m]) for r in rows for m in MOVE_METRICS)
     err = np.degrees(np.abs(run.q - run.r))
     after = run.time >= 2.5
     for j, row in enumerate(rows):
