@@ -65,6 +65,7 @@ PAPER_BASELINES: tuple[str, ...] = ("pid", "nnpid", "ckf-nnpid")
 CLAIM_VERDICTS: tuple[str, ...] = (
     "supported",
     "not supported",
+    "equivalent",
     "not distinguishable",
     "not tested",
 )
@@ -155,10 +156,12 @@ class ClaimResult:
 
 
 def aggregate_verdict(verdicts: Sequence[str]) -> str:
-    """A claim's verdict from its rows' verdicts (better / worse / indistinguishable).
+    """A claim's verdict from its rows' verdicts (better / worse / equivalent /
+    indistinguishable).
 
     ``supported`` when every row is ``better``, ``not supported`` when any is ``worse``,
-    ``not distinguishable`` otherwise, ``not tested`` without rows.
+    ``equivalent`` when every row is ``equivalent`` (shown equal within the margins: NNPID-AC
+    is not better, nor worse), ``not distinguishable`` otherwise, ``not tested`` without rows.
     """
     verdicts = list(verdicts)
     if not verdicts:
@@ -167,11 +170,13 @@ def aggregate_verdict(verdicts: Sequence[str]) -> str:
         return "not supported"
     if all(v == "better" for v in verdicts):
         return "supported"
+    if all(v == "equivalent" for v in verdicts):
+        return "equivalent"
     return "not distinguishable"
 
 
 def _count(rows: Sequence[Mapping[str, Any]]) -> dict[str, int]:
-    out = {"better": 0, "worse": 0, "indistinguishable": 0}
+    out = {"better": 0, "worse": 0, "equivalent": 0, "indistinguishable": 0}
     for r in rows:
         out[str(r["verdict"])] = out.get(str(r["verdict"]), 0) + 1
     return out
@@ -325,6 +330,8 @@ def claims_markdown(
     *,
     variant_metrics: Sequence[Mapping[str, Any]] = (),
     seeds_text: str = "",
+    run_length_s: Mapping[str, float] | None = None,
+    setting_text: str = "",
 ) -> str:
     """``claims.md``: each claim, its test, its numbers and its verdict.
 
@@ -336,7 +343,14 @@ def claims_markdown(
         Rows of ``metrics.csv`` and of ``ablations/metrics.csv`` (for the medians shown).
     seeds_text : str
         How the seeds are described (e.g. "seeds 100-119").
+    run_length_s : mapping, optional
+        scenario -> run length (s), for the never-excited joints
+        (:func:`~nnpid_cosim.analysis.learning_report.diagnostic_lines`; default 5 s each).
+    setting_text : str
+        The tuned setting and replicate the rows come from (stated in the text).
     """
+    from .learning_report import diagnostic_lines
+
     lines = [
         "# The paper's claims, decided from this run",
         "",
@@ -344,12 +358,16 @@ def claims_markdown(
         "with bootstrap 95 % confidence intervals; diff = NNPID-AC - baseline (median of the "
         "paired differences, lower is better for every metric); p = two-sided Wilcoxon "
         "signed-rank test, p_holm = Holm-corrected within each scenario and metric over every "
-        "joint and baseline; n.s. = not settled (counted as worse than any number).",
+        "joint and baseline; n.s. = not settled (counted as worse than any number). "
+        "`equivalent` = the median difference lies inside the stated margin (TOST, Holm: "
+        "0.02 s on the times, 1 % on %OS, 0.05 deg on e_ss, 10 % of the baseline's median "
+        "otherwise).",
         "",
         "Decision rule of a comparison claim: **supported** when NNPID-AC is significantly "
         "better (p_holm < 0.05) in every row against the paper's baselines (PID, NNPID, "
         "Hybrid CKF-NNPID), **not supported** when a baseline is significantly better in any "
-        "row, **not distinguishable** otherwise. The same rule over every registered baseline "
+        "row, **equivalent** when every row is shown equal within its margin, **not "
+        "distinguishable** otherwise. The same rule over every registered baseline "
         "is given beside it.",
         "",
         "| claim | verdict (paper's baselines) | verdict (every baseline) |",
@@ -365,6 +383,10 @@ def claims_markdown(
         else:
             lines += _comparison_lines(r, metrics, variant_metrics)
         lines.append("")
+    lengths = dict(run_length_s or {})
+    for name in {str(m["scenario"]) for m in metrics} - set(lengths):
+        lengths[name] = 5.0
+    lines += diagnostic_lines(metrics, lengths, setting_text=setting_text)
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -407,13 +429,15 @@ def _comparison_lines(
         "",
         f"Rows against {'the variant' if r.spec.kind == 'rule' else 'the paper baselines'}: "
         f"{c.get('better', 0)} better, {c.get('worse', 0)} worse, "
+        f"{c.get('equivalent', 0)} equivalent, "
         f"{c.get('indistinguishable', 0)} indistinguishable.",
     ]
     if r.counts_all and r.spec.kind != "rule":
         a = r.counts_all
         lines.append(
             f"Against every registered baseline: {a.get('better', 0)} better, "
-            f"{a.get('worse', 0)} worse, {a.get('indistinguishable', 0)} indistinguishable "
+            f"{a.get('worse', 0)} worse, {a.get('equivalent', 0)} equivalent, "
+            f"{a.get('indistinguishable', 0)} indistinguishable "
             f"(verdict: {r.verdict_all})."
         )
     lines += [
@@ -453,6 +477,8 @@ def write_claims(
     *,
     variant_metrics: Sequence[Mapping[str, Any]] = (),
     seeds_text: str = "",
+    run_length_s: Mapping[str, float] | None = None,
+    setting_text: str = "",
 ) -> tuple[Path, Path]:
     """Write ``claims.md`` and ``claims.json`` (the verdicts and rows) into ``out_dir``, each
     atomically."""
@@ -460,7 +486,14 @@ def write_claims(
     md = out / "claims.md"
     atomic_write_text(
         md,
-        claims_markdown(results, metrics, variant_metrics=variant_metrics, seeds_text=seeds_text),
+        claims_markdown(
+            results,
+            metrics,
+            variant_metrics=variant_metrics,
+            seeds_text=seeds_text,
+            run_length_s=run_length_s,
+            setting_text=setting_text,
+        ),
     )
     js = out / "claims.json"
     atomic_write_text(js, json.dumps(_jsonable([asdict(r) for r in results]), indent=1))

@@ -2,18 +2,25 @@
 
 A seeded Optuna TPE search (N trials) over the controller's search space, each trial
 evaluated on the tuning tasks (the paper's no-load step and a held-out variant of each new
-task, 3 s) with the tuning seeds 0-4; never the evaluation seeds 100-119. Every trial goes to
-DIR/<controller>/trials.csv as it finishes, the study to DIR/<controller>/study.sqlite3
-(--resume continues it without repeating trials), the record to DIR/<controller>/record.json.
-A best setting on a bound widens that bound and the search goes on. --controller all tunes
-the four in turn with the same budget; --register stores the records in the package's
-data/tuning.json, from which the registered settings are read.
+task, 3 s, and the tuning-seed variants of the max-load and disturbance scenarios) with the
+tuning seeds 0-4; never the evaluation seeds 100-119. ``--setting`` chooses the setting
+(``paper``: no Kd projection for any learner; ``projected``, the default: the projection for
+all three; ``both``), ``--replicates K`` runs K independent studies with the sampler seeds
+``--seed`` .. ``--seed + K - 1``. Every trial goes to
+DIR/<setting>/replicate-<k>/<controller>/trials.csv as it finishes, the study to
+.../study.sqlite3 (--resume continues it without repeating trials), the record to
+.../record.json. A best setting on a bound widens that bound and the search goes on.
+--controller all tunes every controller in turn with the same budget; --register (with
+--setting both) stores the replicates of both settings, and the wall time of the run, in the
+package's data/tuning.json, from which the registered settings are read
+(:mod:`nnpid_cosim.experiments.tuning.replicates`).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 __all__ = ["add_arguments", "run"]
@@ -38,8 +45,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seed of the sampler (default 0)")  # fmt: skip
     parser.add_argument("--seeds", default=None, metavar="LIST",
                         help="comma-separated tuning seeds (default 0,1,2,3,4)")  # fmt: skip
+    parser.add_argument("--setting", choices=("paper", "projected", "both"), default="projected",
+                        help="paper (no Kd projection), projected (default) or both")  # fmt: skip
+    parser.add_argument("--replicates", type=int, default=1, metavar="K",
+                        help="independent studies per controller and setting, sampler seeds "
+                        "S..S+K-1 (default 1)")  # fmt: skip
     parser.add_argument("--register", action="store_true",
-                        help="store the records in nnpid_cosim/data/tuning.json")  # fmt: skip
+                        help="store the records in nnpid_cosim/data/tuning.json (needs "
+                        "--setting both)")  # fmt: skip
 
 
 def _seeds(text: str | None) -> tuple[int, ...]:
@@ -56,7 +69,9 @@ def _seeds(text: str | None) -> tuple[int, ...]:
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``nnpid-cosim tune``."""
-    from nnpid_cosim.experiments.tuning import SEARCH_SPACES, check_seeds, register, tune
+    from nnpid_cosim.experiments.tuning import SEARCH_SPACES, check_seeds, tune
+    from nnpid_cosim.experiments.tuning.replicates import register_settings
+    from nnpid_cosim.experiments.tuning.spaces import setting_space
     from nnpid_cosim.experiments.tuning.tuner import StudyMismatchError
 
     from ..cli import UsageError
@@ -76,28 +91,44 @@ def run(args: argparse.Namespace) -> int:
         seeds = check_seeds(_seeds(args.seeds))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    if args.replicates < 1:
+        raise UsageError(f"--replicates must be >= 1, got {args.replicates}")
+    if args.register and args.setting != "both":
+        raise UsageError("--register writes the record of both settings: pass --setting both")
+    settings = ["paper", "projected"] if args.setting == "both" else [args.setting]
     out = Path(args.out)
-    for name in controllers:
-        db = out / name / "study.sqlite3"
+    studies = [(s, k, name) for s in settings for k in range(args.replicates)
+               for name in controllers]  # fmt: skip
+    folder = {key: out / key[0] / f"replicate-{key[1]}" for key in studies}
+    for key in studies:
+        db = folder[key] / key[2] / "study.sqlite3"
         if db.exists() and not args.resume:
             raise UsageError(f"{db} exists: pass --resume to continue it, or another --out")
-    records = {}
-    for name in controllers:
-        if args.resume and not (out / name / "study.sqlite3").exists():
-            raise UsageError(f"nothing to resume: {out / name / 'study.sqlite3'} does not exist")
+        if args.resume and not db.exists():
+            raise UsageError(f"nothing to resume: {db} does not exist")
+    started = time.perf_counter()
+    records: dict[str, dict[str, list]] = {s: {} for s in settings}
+    for key in studies:
+        setting, k, name = key
         try:
-            records[name] = tune(
-                name, args.budget, out, resume=args.resume, jobs=args.jobs, seed=args.seed,
-                seeds=seeds, progress=lambda line: print(line, file=sys.stderr, flush=True),
+            r = tune(
+                name, args.budget, folder[key], resume=args.resume, jobs=args.jobs,
+                seed=args.seed + k, seeds=seeds, space=setting_space(name, setting),
+                progress=lambda line: print(line, file=sys.stderr, flush=True),
             )  # fmt: skip
         except StudyMismatchError as exc:
             raise UsageError(f"{exc} (resume with the same --seed and --seeds)") from None
-        r = records[name]
+        records[setting].setdefault(name, []).append(r)
         hits = ", ".join(f"{h['param']} {h['side']} {h['old']:g} -> {h['new']:g}"
                          for h in r["bounds_hit"]) or "none"  # fmt: skip
-        print(f"{name}: best F = {r['best_value']:.4f} (trial {r['best_trial']}) "
-              f"{r['best_params']}; bounds widened: {hits}")  # fmt: skip
+        print(f"{setting} replicate {k} {name}: best F = {r['best_value']:.4f} (trial "
+              f"{r['best_trial']}) {r['best_params']}; bounds widened: {hits}")  # fmt: skip
+    wall = time.perf_counter() - started
+    print(f"tuning wall time {wall:.0f} s")
     if args.register:
-        print(f"registered: {register(records)}")
-    print(f"trials and records in {out}/<controller>/ (trials.csv, record.json, study.sqlite3)")
+        print(f"registered: {register_settings(records, wall_time_s=wall)}")
+    print(
+        f"trials and records in {out}/<setting>/replicate-<k>/<controller>/ (trials.csv, "
+        "record.json, study.sqlite3)"
+    )
     return 0

@@ -50,6 +50,7 @@ Options for each pitfall of ``docs/algorithms.md`` 4.5 (paper-literal value in b
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -118,7 +119,8 @@ class NNPIDAC(FilteredLearningController):
     gamma : float
         Critic discount of the successor value (dimensionless).
     horizon : float
-        Critic lookahead H (samples).
+        Critic lookahead H (samples), >= 0; H = 0 switches the critic's lookahead off (the
+        innovation is then :math:`\\kappa s e`, as in CKF-NNPID).
     innovation : {"signed", "value", "signed-sqrt"}
         :math:`\\kappa s\\bar e` (default), the paper-literal cost :math:`\\kappa V_k`, or
         :math:`\\kappa\\,\\mathrm{sgn}(s\\bar e)\\sqrt{2V_k}`.
@@ -200,8 +202,11 @@ class NNPIDAC(FilteredLearningController):
             )
         if r_fading is not None and not 0 < r_fading < 1:
             raise ValueError(f"r_fading must be in (0, 1) or None, got {r_fading!r}")
-        if not horizon > 0 or not gamma >= 0:
-            raise ValueError(f"need horizon > 0 samples and gamma >= 0; got {horizon!r}, {gamma!r}")
+        if not horizon >= 0 or not gamma >= 0 or math.isinf(horizon):
+            raise ValueError(
+                f"need a finite horizon >= 0 samples (0: no lookahead, the critic off) and "
+                f"gamma >= 0; got {horizon!r}, {gamma!r}"
+            )
         self.rule = rule
         self.xi, self.rule_weights = cubature_rule(rule, N_WEIGHTS)
         self.guard_eps = resolve_guard_eps(guard_eps, self.rule_weights)

@@ -145,8 +145,8 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
         params += [
             _Param("kappa", ctrl.kappa, "V/rad", -INF, INF, "innovation gain kappa"),
             _Param("gamma", ctrl.gamma, "1", 0.0, INF, "critic discount gamma"),
-            _Param("horizon", ctrl.horizon, "samples", 0.0, INF, "critic lookahead H",
-                   lower_open=True),
+            _Param("horizon", ctrl.horizon, "samples", 0.0, INF,
+                   "critic lookahead H (0: no lookahead)"),
         ]  # fmt: skip
     activation = ctrl.actor.activation
 

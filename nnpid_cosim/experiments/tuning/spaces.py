@@ -1,38 +1,55 @@
-"""The search space of every tuned controller, in one table with units.
+"""The search space of every tuned controller, in one table with units, and the two settings.
 
-Every controller gets three searched settings and the same treatment:
+Every setting the paper leaves open is searched (``docs/evaluation.md``, Tuning):
 
-======================  ==========  ===================  =========  ===========================
-controller (class)      setting     initial bounds       scale      unit / meaning
-======================  ==========  ===================  =========  ===========================
-``pid-search`` (PID)    ``kp``      [2, 200]             log        V/rad, every joint
-                        ``ki``      [0.1, 1000]          log        V/(rad s), every joint
-                        ``kd``      [0.005, 2]           log        V s/rad, every joint
-``nnpid``               ``eta_out`` [0.01, 1000]         log        1, output-layer rate
-(GradientNNPID)         ``eta_hidden`` [1e-6, 1]         log        1, hidden-layer rate
-                        ``jacobian`` fixed / estimated   choice     plant-Jacobian sign
-``ckf-nnpid``           ``kappa``   [1, 1000]            log        V/rad, innovation gain
-(HybridCKFNNPID)        ``r``       [1, 1e4]             log        V^2, measurement variance
-                        ``q``       [1e-9, 1e-2]         log        1, random-walk variance
-``nnpid-ac`` (NNPIDAC)  ``kappa``   [0.5, 500]           log        V/rad, innovation gain
-                        ``horizon`` [1, 200]             log        samples, critic lookahead
-                        ``q``       [1e-9, 1e-2]         log        1, random-walk variance
-``nnpid-ac-td``         ``critic_rate`` [1e-3, 1.9]      log        1, normalised TD(0) step
-(NNPIDAC,               ``gamma``   [0.5, 0.999]         linear     1, critic discount
-``critic="td"``)        ``q``       [1e-9, 1e-2]         log        1, random-walk variance
-======================  ==========  ===================  =========  ===========================
+======================  ================  ===================  ======  ========================
+controller (class)      setting           initial bounds       scale   unit / meaning
+======================  ================  ===================  ======  ========================
+``pid-search`` (PID)    ``kp``            [2, 200]             log     V/rad, every joint
+                        ``ki``            [0.1, 1000]          log     V/(rad s), every joint
+                        ``kd``            [0.005, 2]           log     V s/rad, every joint
+``nnpid``               ``eta_out``       [0.01, 1000]         log     1, output-layer rate
+(GradientNNPID)         ``eta_hidden``    [1e-6, 1]            log     1, hidden-layer rate
+                        ``jacobian``      fixed / estimated    choice  plant-Jacobian sign
+``ckf-nnpid``           ``kappa``         [1, 1000]            log     V/rad, innovation gain
+(HybridCKFNNPID)        ``r``             [1, 1e4]             log     V^2, measurement variance
+                        ``q``             [1e-9, 1e-2]         log     1, random-walk variance
+                        ``p0``            [0.01, 100]          log     1, initial variance P0
+                        ``init_std``      [0.1, 3]             log     1, initial weight scale
+``nnpid-ac`` (NNPIDAC)  ``kappa``         [0.5, 500]           log     V/rad, innovation gain
+                        ``horizon``       [0.01, 300]          log     samples, lookahead H
+                        ``gamma``         [0, 1]               linear  1, critic discount
+                        ``q``             [1e-9, 1e-2]         log     1, random-walk variance
+                        ``r_min``         [1e-4, 10]           log     V^2, floor of R
+                        ``r_fading``      [0.5, 0.9999]        linear  1, fading b of R
+                        ``p0``            [0.01, 100]          log     1, initial variance P0
+                        ``init_std``      [0.1, 3]             log     1, initial weight scale
+``nnpid-ac-td``         ``critic_rate``   [1e-3, 1.9]          log     1, normalised TD(0) step
+(NNPIDAC,               ``gamma``         [0.5, 0.999]         linear  1, critic discount
+``critic="td"``)        ``q``             [1e-9, 1e-2]         log     1, random-walk variance
+======================  ================  ===================  ======  ========================
+
+The lookahead H of NNPID-AC starts at 0 in the law (``horizon=0`` switches the lookahead
+off); it is searched on a log scale, which cannot hold 0 itself, from 0.01 samples with a
+hard limit of 1e-4 samples for widening: at H = 0.01 the critic's part of the innovation is
+about 1 % of what it is at H = 1 (it is linear in H), and the closed loop at H = 0.001 is the
+H = 0 one to 0.1-0.2 %, so the lower end is the critic switched off to every practical
+digit. CKF-NNPID's counterparts of NNPID-AC's filter settings are its fixed R (it has no
+adaptive R, hence no floor or fading), P0 and the initial weight scale; NNPID starts from
+the PID's gains (no random weights, no filter), so its counterparts are its two learning
+rates and the Jacobian mode.
 
 ``nnpid-ac-td`` is the ablation of the learned critic (``docs/algorithms.md`` 4.6): NNPID-AC
 with the quadratic action-state value learned by TD(0) in place of the one-step model
 critic, given the same budget as the four so that its verdict is not one of tuning; its
 warm-up (100 samples) and control weight (0) stay at the class defaults.
 
-Fixed for all three learners (the same remedy for each): ``kd_projection=True``, the
-effective derivative gain kept >= 0 after every weight update
-(:meth:`~nnpid_cosim.controllers.learning.LearningController._project`, which the gradient
-NNPID, the CKF-NNPID and NNPID-AC all apply). Everything else stays at the class defaults
-(random initial weights for CKF-NNPID and NNPID-AC, the PID warm start for NNPID, Jia's
-rule with the guard for NNPID-AC).
+Two settings (:data:`SETTINGS`, :func:`setting_space`), each tuned with the same budget:
+``paper``, no Kd projection for any learner (as in the paper), and ``projected``, the
+effective derivative gain kept >= 0 after every weight update for all three learners
+(:meth:`~nnpid_cosim.controllers.learning.LearningController._project`). :data:`SEARCH_SPACES`
+holds the ``projected`` spaces. Everything else stays at the class defaults (Jia's rule
+with the guard for NNPID-AC, the PID warm start for NNPID).
 
 Bounds are not final: when the best trial so far sits on a bound (in the outer
 :data:`EDGE_FRACTION` of the range, in log units for a log scale) the tuner widens that
@@ -43,10 +60,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 __all__ = [
+    "SETTINGS",
+    "setting_space",
     "EDGE_FRACTION",
     "WIDEN_FACTOR",
     "Choice",
@@ -142,6 +161,15 @@ class SearchSpace:
 
 _PROJECTION = {"kd_projection": True}
 _Q = Parameter("q", 1e-9, 1e-2, "1", "random-walk variance of the weights per sample")
+_P0 = Parameter("p0", 1e-2, 1e2, "1", "initial weight variance P0 (S0 = sqrt(P0) I)")
+_INIT_STD = Parameter("init_std", 0.1, 3.0, "1", "standard deviation of the initial weights")
+
+#: setting -> the settings it fixes for every learner (``paper``: no projection, as in the
+#: paper; ``projected``: the Kd >= 0 projection for all three)
+SETTINGS: dict[str, dict[str, Any]] = {
+    "paper": {"kd_projection": False},
+    "projected": {"kd_projection": True},
+}
 
 #: controller -> its search space (the table of the module docstring)
 SEARCH_SPACES: dict[str, SearchSpace] = {
@@ -175,6 +203,8 @@ SEARCH_SPACES: dict[str, SearchSpace] = {
                 Parameter("kappa", 1.0, 1e3, "V/rad", "innovation gain"),
                 Parameter("r", 1.0, 1e4, "V^2", "measurement-noise variance R"),
                 _Q,
+                _P0,
+                _INIT_STD,
             ),
             fixed=_PROJECTION,
         ),
@@ -183,9 +213,16 @@ SEARCH_SPACES: dict[str, SearchSpace] = {
             "nnpid-ac",
             (
                 Parameter("kappa", 0.5, 500.0, "V/rad", "innovation gain"),
-                Parameter("horizon", 1.0, 200.0, "samples", "critic lookahead H",
-                          hard_low=1.0),
+                Parameter("horizon", 0.01, 300.0, "samples", "critic lookahead H",
+                          hard_low=1e-4),
+                Parameter("gamma", 0.0, 1.0, "1", "critic discount gamma", log=False,
+                          hard_high=1.0),
                 _Q,
+                Parameter("r_min", 1e-4, 10.0, "V^2", "floor of the adaptive R"),
+                Parameter("r_fading", 0.5, 0.9999, "1", "fading b of R, d_k = max(1/k, 1 - b)",
+                          log=False, hard_high=0.99999),
+                _P0,
+                _INIT_STD,
             ),
             fixed=_PROJECTION,
         ),
@@ -203,6 +240,20 @@ SEARCH_SPACES: dict[str, SearchSpace] = {
         ),
     )
 }  # fmt: skip
+
+
+def setting_space(controller: str, setting: str) -> SearchSpace:
+    """The search space of ``controller`` in ``setting`` (a key of :data:`SETTINGS`).
+
+    A learner's fixed ``kd_projection`` is the setting's; a controller without a projection
+    (``pid-search``) has the same space in both.
+    """
+    if setting not in SETTINGS:
+        raise ValueError(f"unknown setting {setting!r}; accepted: " + ", ".join(SETTINGS))
+    space = get_space(controller)
+    if "kd_projection" not in space.fixed:
+        return space
+    return replace(space, fixed={**space.fixed, **SETTINGS[setting]})
 
 
 def get_space(controller: str) -> SearchSpace:
