@@ -12,6 +12,7 @@ from nnpid_cosim.cli import main
 from nnpid_cosim.controllers import CONTROLLERS
 from nnpid_cosim.experiments.scenarios import with_overrides
 from nnpid_cosim.experiments.tasks import TUNING_TASKS
+from nnpid_cosim.experiments.tuning.spaces import setting_space
 from nnpid_cosim.experiments.tuning import (
     INFEASIBLE,
     N_STARTUP_TRIALS,
@@ -61,7 +62,13 @@ def test_every_learner_gets_the_kd_projection_and_supports_it():
         assert space.base in CONTROLLERS
         trial = {"gamma": 0.9} if critic else {}  # a TD critic needs a discount < 1
         assert CONTROLLERS[space.base][0](seed=0, **space.fixed, **trial).kd_projection is True
-    assert {len(s.parameters) for s in SEARCH_SPACES.values()} == {3}
+        # the paper's setting: the same space without the projection
+        paper = setting_space(name, "paper")
+        assert paper.parameters == space.parameters
+        assert paper.fixed == {"kd_projection": False, **critic}
+    assert setting_space("pid-search", "paper") is SEARCH_SPACES["pid-search"]
+    with pytest.raises(ValueError, match="unknown setting 'moon'; accepted: paper, projected"):
+        setting_space("nnpid-ac", "moon")
 
 
 @pytest.mark.parametrize("name", ["pid-search", "nnpid"])
@@ -89,7 +96,9 @@ def test_tuning_is_deterministic_for_a_seed(tmp_path):
     other = tune("nnpid-ac", 2, tmp_path / "c", **{**kw, "seed": 8})
     assert _params(other) != _params(first)
     rows = (tmp_path / "a" / "nnpid-ac" / "trials.csv").read_text().splitlines()
-    assert len(rows) == 3 and rows[0].startswith("trial,optuna_trial,value,kappa,horizon,q,")
+    assert len(rows) == 3 and rows[0].startswith(
+        "trial,optuna_trial,value,kappa,horizon,gamma,q,r_min,r_fading,p0,init_std,"
+    )
 
 
 class _Counting:
@@ -153,6 +162,10 @@ def test_an_evaluation_seed_is_refused(tmp_path):
          "--seeds must be comma-separated integers, got '0,x'"),
         (["--controller", "nnpid", "--budget", "2", "--resume"], "nothing to resume: "),
         (["--controller", "nnpid"], "the following arguments are required: --budget"),
+        (["--controller", "nnpid", "--budget", "2", "--replicates", "0"],
+         "--replicates must be >= 1, got 0"),
+        (["--controller", "all", "--budget", "2", "--register"],
+         "--register writes the record of both settings: pass --setting both"),
     ],
 )  # fmt: skip
 def test_bad_arguments_are_usage_errors(capsys, tmp_path, argv, message):
@@ -166,7 +179,7 @@ def test_bad_arguments_are_usage_errors(capsys, tmp_path, argv, message):
 
 
 def test_resuming_with_other_seeds_is_a_usage_error(capsys, tmp_path):
-    tune("pid-search", 1, tmp_path, evaluate=_Counting())
+    tune("pid-search", 1, tmp_path / "projected" / "replicate-0", evaluate=_Counting())
     argv = ["tune", "--controller", "pid-search", "--budget", "2", "--out", str(tmp_path)]
     assert main([*argv, "--resume", "--seeds", "0,1"]) == 2
     err = capsys.readouterr().err
@@ -174,8 +187,9 @@ def test_resuming_with_other_seeds_is_a_usage_error(capsys, tmp_path):
 
 
 def test_an_existing_study_needs_resume(capsys, tmp_path):
-    (tmp_path / "nnpid").mkdir()
-    (tmp_path / "nnpid" / "study.sqlite3").write_bytes(b"")
+    folder = tmp_path / "projected" / "replicate-0" / "nnpid"
+    folder.mkdir(parents=True)
+    (folder / "study.sqlite3").write_bytes(b"")
     assert main(["tune", "--controller", "nnpid", "--budget", "2", "--out", str(tmp_path)]) == 2
     assert "study.sqlite3 exists: pass --resume to continue it" in capsys.readouterr().err
 
@@ -214,6 +228,7 @@ def test_the_registered_best_value_is_reproduced_by_the_objective(name):
 
     record = registered()[name]
     space = SEARCH_SPACES[name]
-    costs = task_costs(space.base, record["settings"], list(TUNING_TASKS.values()), [0, 1, 2, 3, 4])
+    tasks = [TUNING_TASKS[n] for n in record["config"]["tasks"]]  # the tasks it was tuned on
+    costs = task_costs(space.base, record["settings"], tasks, [0, 1, 2, 3, 4])
     value, _ = objective_value(costs, record["reference_costs"])
     assert value == pytest.approx(record["best_value"], rel=1e-9)

@@ -37,8 +37,8 @@ modelled are exact (:func:`mismatch_parameters`).
 them
 by name like the paper's four. :data:`TUNING_TASKS` are the variants that settings are
 tuned on (different targets, frequency, payload and timing, 3 s each, so that no evaluated
-task is the one tuned on), with the paper's no-load step, all with 0.05 deg measurement
-noise. :data:`TASK_METRICS` says which of
+task is the one tuned on), with the paper's no-load step and its max-load and disturbance
+scenarios on the tuning seeds, all with 0.05 deg measurement noise. :data:`TASK_METRICS` says which of
 the tracking metrics apply to which scenario or task (NaN elsewhere).
 """
 
@@ -161,8 +161,9 @@ TUNING_DURATION: float = 3.0
 #: high (a noise-free search ended at Kp 738 V/rad, Ki 3.7e4 V/(rad s) for the PID).
 TUNING_NOISE_DEG: float = 0.05
 
-#: The tuning set: the paper's no-load step and a held-out variant of each task, all with
-#: the measurement noise :data:`TUNING_NOISE_DEG`.
+#: The tuning set: the paper's no-load step, a held-out variant of each task and the
+#: max-load and disturbance scenarios, all 3 s with the measurement noise
+#: :data:`TUNING_NOISE_DEG`, run on the tuning seeds 0-4 (never the evaluation seeds).
 TUNING_TASKS: dict[str, Scenario] = {
     s.name: s
     for s in (
@@ -180,6 +181,12 @@ TUNING_TASKS: dict[str, Scenario] = {
                  noise_sigma_deg=TUNING_NOISE_DEG),
         Scenario("payload-change-tune", "holding q_ref, payload 0 -> 1.5 kg at 1.5 s",
                  q0=_TARGET, payload_change=PayloadChangeFault(1.5, 1.5), t_end=TUNING_DURATION,
+                 noise_sigma_deg=TUNING_NOISE_DEG),
+        # the paper's own hard cases, on the tuning seeds (3 s: the pulse at 2 s and 1 s after)
+        Scenario("max-load-tune", "maximum load (2 kg), the paper's step (3 s)", payload=2.0,
+                 t_end=TUNING_DURATION, noise_sigma_deg=TUNING_NOISE_DEG),
+        Scenario("disturbance-tune", "no load, the paper's step and its -10 N m pulse at 2 s",
+                 disturbance=TorqueDisturbance(), t_end=TUNING_DURATION,
                  noise_sigma_deg=TUNING_NOISE_DEG),
     )
 }  # fmt: skip
