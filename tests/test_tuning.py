@@ -12,7 +12,6 @@ from nnpid_cosim.cli import main
 from nnpid_cosim.controllers import CONTROLLERS
 from nnpid_cosim.experiments.scenarios import with_overrides
 from nnpid_cosim.experiments.tasks import TUNING_TASKS
-from nnpid_cosim.experiments.tuning.spaces import setting_space
 from nnpid_cosim.experiments.tuning import (
     INFEASIBLE,
     N_STARTUP_TRIALS,
@@ -23,6 +22,7 @@ from nnpid_cosim.experiments.tuning import (
     task_costs,
     tune,
 )
+from nnpid_cosim.experiments.tuning.spaces import setting_space
 
 TINY = [TUNING_TASKS["small-step-tune"], TUNING_TASKS["payload-change-tune"]]
 
