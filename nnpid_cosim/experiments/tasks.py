@@ -38,8 +38,8 @@ them
 by name like the paper's four. :data:`TUNING_TASKS` are the variants that settings are
 tuned on (different targets, frequency, payload and timing, 3 s each, so that no evaluated
 task is the one tuned on), with the paper's no-load step and its max-load and disturbance
-scenarios on the tuning seeds, all with 0.05 deg measurement noise. :data:`TASK_METRICS` says which of
-the tracking metrics apply to which scenario or task (NaN elsewhere).
+scenarios on the tuning seeds, all with 0.05 deg measurement noise. :data:`TASK_METRICS`
+says which of the tracking metrics apply to which scenario or task (NaN elsewhere).
 """
 
 from __future__ import annotations
