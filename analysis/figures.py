@@ -25,6 +25,7 @@ Matplotlib runs with the non-interactive Agg backend; nothing is shown on screen
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -348,10 +349,14 @@ def learning_curve_figure(
             if values.size == 0 or np.all(np.isnan(values)):
                 continue
             style = _style(name, k)
-            med = np.nanmedian(values, axis=0)
+            with warnings.catch_warnings():  # a move the run does not reach: NaN, not drawn
+                warnings.simplefilter("ignore", RuntimeWarning)
+                med = np.nanmedian(values, axis=0)
             ax.plot(moves, med, marker="o", label=CONTROLLER_LABELS.get(name, name), **style)
             if values.shape[0] > 1:
-                lo, hi = np.nanpercentile(values, [25, 75], axis=0)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    lo, hi = np.nanpercentile(values, [25, 75], axis=0)
                 ax.fill_between(moves, lo, hi, color=style["color"], alpha=0.15)
         ax.set_title(f"joint {j + 1}")
         ax.set_xticks(moves)
@@ -361,9 +366,10 @@ def learning_curve_figure(
         ax.set_xlabel("move (odd: to q_ref, even: back to q0)")
     handles, labels = axes.flat[0].get_legend_handles_labels()
     if handles:
-        fig.legend(handles, labels, loc="upper center", ncol=min(len(labels), 5), fontsize=8)
-    fig.suptitle(f"Learning curves, task '{scenario}'", y=0.995)
-    fig.tight_layout(rect=(0, 0, 1, 0.93))
+        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.95),
+                   ncol=min(len(labels), 5), fontsize=8)  # fmt: skip
+    fig.suptitle(f"Learning curves, task '{scenario}'", y=0.99)
+    fig.tight_layout(rect=(0, 0, 1, 0.9))
     return fig
 
 

@@ -160,6 +160,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="skip the physical-limit optimal control problems (T_min)",
     )  # fmt: skip
     parser.add_argument(
+        "--tuning-record", default=None, metavar="FILE",
+        help="a tuning record (the settings x replicates JSON of tune) to evaluate instead of "
+        "the registered one",
+    )  # fmt: skip
+    parser.add_argument(
         "--mode", choices=RUN_MODES, default="normal",
         help="run mode of every run: normal (the Python master, default) or accelerated (each "
         "diagram compiled to one C loop: the same results; about 10-15 s of gcc per diagram "
@@ -264,11 +269,14 @@ def reproduce(
     ablations: bool = False,
     progress: bool = True,
     mode: str = "normal",
+    tuning_record: Path | None = None,
 ) -> tuple[dict[str, Any], int]:
     """Run the campaign and write every output; returns (run.json content, exit status).
 
     Without ``resume`` the results of an earlier campaign in ``out`` are replaced. ``mode``
     is the run mode of every run (:data:`~nnpid_cosim.diagram.core.RUN_MODES`).
+    ``tuning_record`` is the tuning record whose settings and replicates are evaluated
+    (default the package's registered ``data/tuning.json``).
     """
     from nnpid_cosim.experiments.ablations import (
         ABLATION_SCENARIOS,
@@ -313,8 +321,13 @@ def reproduce(
                                 replace=True, traces="run_id", csv_views=False,
                                 progress=progress)  # fmt: skip
 
+    pairs, pair_campaigns = _pair_campaigns(out, controllers, scenarios, seeds, common, jobs,
+                                            resume, progress, campaign.interrupted,
+                                            tuning_record)  # fmt: skip
     interrupted = campaign.interrupted or bool(variants and variants.interrupted)
+    interrupted = interrupted or any(c.interrupted for c in pair_campaigns)
     failures = campaign.failures + (variants.failures if variants else [])
+    failures += [f for c in pair_campaigns for f in c.failures]
     # the outputs: Ctrl-C stops at once; run.json and report.md, written last, go first
     (out / "run.json").unlink(missing_ok=True)
     (out / "report.md").unlink(missing_ok=True)
@@ -330,7 +343,7 @@ def reproduce(
                 out, configs=configs, variant_configs=variant_configs, variant_of=variant_of,
                 seeds=seeds, scenarios=scenarios, t_min=t_min or None,
                 event_times=_event_times(scenarios), plant=plant,
-                fmu_path=fmu_path, t_end=t_end,
+                fmu_path=fmu_path, t_end=t_end, pairs=pairs,
             )  # fmt: skip
             run_info = {
                 "command": "nnpid-cosim reproduce",
@@ -347,6 +360,18 @@ def reproduce(
                 "controllers": controllers,
                 "controller_settings": _controller_settings(controllers),
                 "variants": _variant_settings(variant_names if variant_configs else []),
+                "tuning_record": str(tuning_record) if tuning_record else "registered",
+                "settings_replicates": [
+                    {
+                        "setting": p.setting,
+                        "replicate": p.replicate,
+                        "legacy": p.legacy,
+                        "options": p.options,
+                        "from_main_campaign": sorted(p.from_main),
+                        "runs": len(cfgs),
+                    }
+                    for p, cfgs, _ in pairs
+                ],  # fmt: skip
                 "seeds": seeds,
                 "seed_independent_runs": sorted(
                     {
@@ -363,8 +388,15 @@ def reproduce(
                 "runs": [_run_record(r) for r in campaign.results],
                 "variant_runs": [
                     _run_record(r, variant_of) for r in (variants.results if variants else [])
+                ]
+                + [
+                    _run_record(r, names)
+                    for (_, _, names), c in zip(pairs, pair_campaigns, strict=True)
+                    for r in c.results
                 ],  # fmt: skip
-                "skipped_on_resume": campaign.skipped + (variants.skipped if variants else 0),
+                "skipped_on_resume": campaign.skipped
+                + (variants.skipped if variants else 0)
+                + sum(c.skipped for c in pair_campaigns),
                 "interrupted": interrupted,
                 "files": {k: str(v) for k, v in files.items()},
                 "total_wall_time_s": round(time.perf_counter() - started, 2),
@@ -379,6 +411,40 @@ def reproduce(
             raise OutputsInterrupted(message) from None
     status = 130 if interrupted else 1 if failures else 0
     return run_info, status
+
+
+def _pair_campaigns(out, controllers, scenarios, seeds, common, jobs, resume, progress,
+                    interrupted, record=None):  # fmt: skip
+    """Every tuned setting and replicate of the tuning record
+    (:mod:`nnpid_cosim.experiments.settings_runs`) and the campaigns of the runs that are
+    not the main campaign's: ``([(pair, configs, names)], [campaign results])``."""
+    from nnpid_cosim.experiments.settings_runs import evaluation_pairs, pair_folder, plan_pair_runs
+    from nnpid_cosim.experiments.sweep import run_campaign
+
+    pairs, campaigns = [], []
+    for pair in evaluation_pairs(controllers, record):
+        configs, names = plan_pair_runs(pair, scenarios, seeds, **common)
+        if configs and not interrupted:
+            result = run_campaign(configs, pair_folder(out, pair), jobs=jobs, resume=resume,
+                                  replace=True, traces="run_id", csv_views=False,
+                                  progress=progress)  # fmt: skip
+            campaigns.append(result)
+            interrupted = result.interrupted
+        elif configs:
+            continue  # interrupted before: not run, not reported
+        else:
+            campaigns.append(_NoRuns())
+        pairs.append((pair, configs, names))
+    return pairs, campaigns
+
+
+class _NoRuns:
+    """The campaign of a pair whose runs are all the main campaign's."""
+
+    interrupted = False
+    failures: list = []
+    results: list = []
+    skipped = 0
 
 
 def _physical_limits(scenarios: list[str], sigint: OutputsInterruptGuard) -> dict[str, float]:
@@ -472,6 +538,20 @@ def _controller_settings(controllers: list[str]) -> dict[str, Any]:
     return {name: controller_settings(name) for name in controllers}
 
 
+def _record_path(text: str | None) -> Path | None:
+    """``--tuning-record``: an existing readable record, else a usage error naming it."""
+    if text is None:
+        return None
+    path = Path(text)
+    try:
+        from nnpid_cosim.experiments.tuning.replicates import load_replicates
+
+        load_replicates(path)
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise UsageError(f"--tuning-record {text}: not a readable tuning record ({exc})") from None
+    return path
+
+
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``nnpid-cosim reproduce``."""
     from nnpid_cosim.experiments.scenarios import SCENARIOS
@@ -504,6 +584,7 @@ def run(args: argparse.Namespace) -> int:
             t_end=QUICK_DURATION if args.quick else DURATION, jobs=jobs, scenarios=scenarios,
             controllers=controllers, resume=args.resume, physical_limit=not args.no_limit,
             quick=args.quick, ablations=args.ablations, mode=args.mode,
+            tuning_record=_record_path(args.tuning_record),
         )  # fmt: skip
     except OutputsInterrupted as exc:
         print(f"nnpid-cosim reproduce: {exc.message}", file=sys.stderr)

@@ -38,6 +38,7 @@ from nnpid_cosim.analysis.tables import (
     build_table1,
     load_metrics,
 )
+from nnpid_cosim.experiments.report_settings import pair_outputs, task_lengths
 
 __all__ = [
     "DIVERGENCE_THRESHOLD_DEG",
@@ -269,6 +270,7 @@ def write_outputs(
     plant: str = "analytical",
     fmu_path: str | None = None,
     t_end: float = 5.0,
+    pairs: Sequence[tuple[Any, Sequence[Any], Mapping[str, str]]] = (),
 ) -> dict[str, Path]:
     """Write the tables, comparisons, claims, figures and report of a campaign in ``out``.
 
@@ -294,6 +296,11 @@ def write_outputs(
         scenario -> instant of its disturbance or payload change (s), marked in the figures.
     plant, fmu_path, t_end
         Of the gains figure's extra runs (the same as the campaign's; t_end in s).
+    pairs : sequence of (EvaluationPair, configs, names)
+        Every tuned setting and replicate (:mod:`nnpid_cosim.experiments.settings_runs`)
+        with its own runs (in ``out/settings/<label>``) and their run id -> controller
+        name; each gets its comparisons (``setting``, ``replicate`` columns) and claims
+        (:mod:`nnpid_cosim.experiments.report_settings`).
 
     Returns
     -------
@@ -320,9 +327,10 @@ def write_outputs(
     seeds_text = f"seeds {seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else f"seed {seeds[0]}"
 
     comparisons: list[dict[str, object]] = []
+    settings_text = ""
     if "nnpid-ac" in controllers and len(controllers) > 1:
-        comparisons = comparison_rows(rows, plant=plant)
-        files["comparisons"] = write_comparisons(comparisons, root / "comparisons.csv")
+        comparisons, every_pair, settings_text = pair_outputs(root, rows, pairs, plant, t_end)
+        files["comparisons"] = write_comparisons(every_pair, root / "comparisons.csv")
 
     variant_rows: list[dict[str, object]] = []
     variant_comparisons: list[dict[str, object]] = []
@@ -359,8 +367,13 @@ def write_outputs(
             )  # fmt: skip
         claims = evaluate_claims(comparisons, rows, variant_comparisons=rule_comparisons)
         files["claims"], files["claims_json"] = write_claims(
-            claims, rows, root, variant_metrics=variant_rows, seeds_text=seeds_text
-        )
+            claims, rows, root, variant_metrics=variant_rows, seeds_text=seeds_text,
+            run_length_s=task_lengths(scenarios, t_end),
+            setting_text="the registered settings",
+        )  # fmt: skip
+        if settings_text:
+            text = files["claims"].read_text()
+            atomic_write_text(files["claims"], text.rstrip() + "\n\n" + settings_text)
 
     from nnpid_cosim.experiments.ablations import CLAIM_VARIANTS
 
@@ -408,14 +421,17 @@ def write_outputs(
             figure_files += save_figure(fig, figures / "gains")
     files["report"] = root / "report.md"
     atomic_write_text(
-        files["report"], _report_markdown(root, rows, files, figure_files, seeds_text, scenarios)
+        files["report"],
+        _report_markdown(
+            root, rows, files, figure_files, seeds_text, scenarios, [p for p, _, _ in pairs]
+        ),  # fmt: skip
     )
     return files
 
 
 def _report_markdown(root: Path, rows: Sequence[Mapping[str, Any]], files: Mapping[str, Path],
                      figures: Sequence[Path], seeds_text: str,
-                     scenarios: Sequence[str]) -> str:  # fmt: skip
+                     scenarios: Sequence[str], pairs: Sequence[Any] = ()) -> str:  # fmt: skip
     def rel(p: Path) -> str:
         return os.path.relpath(p, root)
 
@@ -446,7 +462,20 @@ def _report_markdown(root: Path, rows: Sequence[Mapping[str, Any]], files: Mappi
     if "ablation_comparisons" in files:
         lines.append(f"- [ablations/comparisons.csv]({rel(files['ablation_comparisons'])}): "
                      "NNPID-AC against its variants")  # fmt: skip
-    lines.append("- [metrics.csv](metrics.csv): every run, joint and metric")
+    lines.append("- [metrics.csv](metrics.csv): every run, joint and metric (registered settings)")
+    if pairs:
+        lines.append(
+            "- Per tuned setting and replicate ("
+            + ", ".join(p.label for p in pairs)
+            + "): verdicts in [claims.md](claims.md) and [claims_settings.json]"
+            "(claims_settings.json), comparisons in comparisons.csv (columns setting, "
+            "replicate), runs other than the registered ones in settings/<setting>-<replicate>/"
+        )
+    if any(p.legacy for p in pairs):
+        lines.append(
+            "- The tuning record predates the settings: read as the `projected` setting, "
+            "replicate 0 (the registered settings); `paper` is not tuned in it"
+        )
     if "claims" in files:
         import json
 
