@@ -1,0 +1,99 @@
+"""reproduce over the tuned settings and replicates of a tuning record (a synthetic record
+here: the registered settings and two others), and the old record read as one replicate."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from nnpid_cosim.cli import main
+from nnpid_cosim.controllers import controller_settings
+from nnpid_cosim.experiments.settings_runs import evaluation_pairs
+from nnpid_cosim.experiments.tuning.replicates import SCHEMA
+
+
+def _record(path):
+    registered = controller_settings("nnpid-ac")
+    entry = lambda seed, settings: {"sampler_seed": seed, "settings": settings,  # noqa: E731
+                                    "best_value": 1.0 + seed, "n_trials": 60}  # fmt: skip
+    data = {
+        "schema": SCHEMA,
+        "settings": {
+            "paper": {"nnpid-ac": [entry(0, {**registered, "kd_projection": False})]},
+            "projected": {
+                "nnpid-ac": [
+                    entry(0, registered),
+                    entry(1, {**registered, "kappa": 2.0 * registered["kappa"]}),
+                ]
+            },
+        },  # fmt: skip
+    }
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_the_pairs_of_a_record(tmp_path):
+    pairs = evaluation_pairs(["pid", "nnpid-ac", "nnpid-ac-stroud"], _record(tmp_path / "t.json"))
+    assert [p.label for p in pairs] == ["paper-0", "projected-0", "projected-1"]
+    assert pairs[1].from_main == {"nnpid-ac", "nnpid-ac-stroud"}  # the registered settings
+    assert pairs[0].from_main == set() and pairs[0].options["nnpid-ac"]["kd_projection"] is False
+    assert pairs[2].options["nnpid-ac-stroud"]["rule"] == "stroud53"
+    # the registered record, written before the settings: projected, replicate 0
+    legacy = evaluation_pairs(["pid", "nnpid-ac"])
+    if legacy[0].legacy:
+        assert [p.label for p in legacy] == ["projected-0"]
+        assert legacy[0].from_main == {"nnpid-ac"}
+
+
+def test_reproduce_evaluates_every_setting_and_replicate(tmp_path):
+    out = tmp_path / "out"
+    argv = ["reproduce", "--quick", "--out", str(out), "--scenarios", "no-load",
+            "--controllers", "pid,nnpid-ac", "--no-limit", "--jobs", "1",
+            "--tuning-record", str(_record(tmp_path / "t.json"))]  # fmt: skip
+    assert main(argv) == 0
+    with (out / "comparisons.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert {(r["setting"], r["replicate"]) for r in rows} == {
+        ("paper", "0"),
+        ("projected", "0"),
+        ("projected", "1"),
+    }
+    # a pair's own runs, in its folder; the registered pair's are the main campaign's
+    assert (out / "settings" / "paper-0" / "metrics.csv").exists()
+    assert (out / "settings" / "projected-1" / "metrics.csv").exists()
+    assert not (out / "settings" / "projected-0").exists()
+    verdicts = json.loads((out / "claims_settings.json").read_text())
+    assert verdicts["no-load"]["projected: holds in"] in ("0 of 2", "1 of 2", "2 of 2")
+    assert set(verdicts["no-load"]) >= {"paper-0", "projected-0", "projected-1"}
+    claims = (out / "claims.md").read_text()
+    assert "## Per setting and tuning replicate" in claims
+    assert "setting `paper`, replicate 0" in claims  # its critic share, in words
+    info = json.loads((out / "run.json").read_text())
+    assert [p["setting"] + str(p["replicate"]) for p in info["settings_replicates"]] == [
+        "paper0",
+        "projected0",
+        "projected1",
+    ]
+
+
+def test_a_bad_tuning_record_is_a_usage_error(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    status = main(["reproduce", "--quick", "--out", str(tmp_path / "o"),
+                   "--tuning-record", str(bad)])  # fmt: skip
+    assert status == 2
+    err = capsys.readouterr().err
+    assert "--tuning-record" in err and "not a readable tuning record" in err
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("setting", ["moon"])
+def test_an_unknown_setting_in_a_record_is_refused(tmp_path, setting, capsys):
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps({"settings": {setting: {}}}))
+    status = main(["reproduce", "--quick", "--out", str(tmp_path / "o"),
+                   "--tuning-record", str(path)])  # fmt: skip
+    assert status == 2
+    assert "unknown setting 'moon'; accepted: paper, projected" in capsys.readouterr().err
