@@ -423,7 +423,7 @@ def _pair_campaigns(out, controllers, scenarios, seeds, common, jobs, resume, pr
 
     pairs, campaigns = [], []
     for pair in evaluation_pairs(controllers, record):
-        configs, names = plan_pair_runs(pair, scenarios, seeds, **common)
+        configs, names = plan_pair_runs(pair, scenarios, seeds, seed_independent, **common)
         if configs and not interrupted:
             result = run_campaign(configs, pair_folder(out, pair), jobs=jobs, resume=resume,
                                   replace=True, traces="run_id", csv_views=False,

@@ -329,7 +329,8 @@ def write_outputs(
     comparisons: list[dict[str, object]] = []
     settings_text = ""
     if "nnpid-ac" in controllers and len(controllers) > 1:
-        comparisons, every_pair, settings_text = pair_outputs(root, rows, pairs, plant, t_end)
+        comparisons, every_pair, settings_text = pair_outputs(root, rows, pairs, plant, t_end,
+                                                              variant_metrics)  # fmt: skip
         files["comparisons"] = write_comparisons(every_pair, root / "comparisons.csv")
 
     variant_rows: list[dict[str, object]] = []

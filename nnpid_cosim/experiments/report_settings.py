@@ -21,7 +21,6 @@ __all__ = [
     "evaluate_pairs",
     "settings_markdown",
     "settings_verdicts",
-    "own_rows",
     "pair_outputs",
     "task_lengths",
 ]
@@ -158,15 +157,6 @@ def _held(pairs: Sequence[Any], claims: Mapping[str, Sequence[Any]], i: int, set
     return f"{sum(v == 'supported' for v in tested)} of {len(tested)}"
 
 
-def own_rows(root: Path, configs: Sequence[Any], names: Mapping[str, str]) -> list[dict]:
-    """The stored rows of a pair's own runs (also written to ``root/metrics.csv``)."""
-    from nnpid_cosim.experiments.report import variant_metrics
-
-    if not configs:
-        return []
-    return variant_metrics(root, configs, names)
-
-
 def settings_verdicts(pairs: Sequence[Any], claims: Mapping[str, Sequence[Any]]) -> dict:
     """claim key -> {pair label: verdict, and "<setting>: holds in": "k of n"} (JSON)."""
     labels = [p.label for p in pairs if p.label in claims]
@@ -189,7 +179,7 @@ def task_lengths(scenarios: Sequence[str], t_end: float) -> dict[str, float]:
     return {s: max(t_end, get_scenario(s).t_end) if t_end >= 5.0 else t_end for s in scenarios}
 
 
-def pair_outputs(root: Path, rows, pairs, plant: str, t_end: float) -> tuple:
+def pair_outputs(root: Path, rows, pairs, plant: str, t_end: float, read_rows) -> tuple:
     """(the registered settings' comparisons, every pair's comparisons, the settings text)."""
     import json
 
@@ -200,7 +190,9 @@ def pair_outputs(root: Path, rows, pairs, plant: str, t_end: float) -> tuple:
     if not pairs:
         main = comparison_rows(rows, plant=plant, setting="registered")
         return main, main, ""
-    data = [(p, own_rows(pair_folder(root, p), cfgs, names)) for p, cfgs, names in pairs]
+    # read_rows(folder, configs, names): the stored rows of a pair's own runs
+    data = [(p, read_rows(pair_folder(root, p), cfgs, names) if cfgs else [])
+            for p, cfgs, names in pairs]  # fmt: skip
     every, claims, metrics = evaluate_pairs(rows, data, plant=plant)
     whole = [p for p, _ in data if p.from_main == set(p.options)]
     if whole:  # the registered settings are one pair's: its rows

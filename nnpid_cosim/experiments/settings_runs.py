@@ -15,7 +15,7 @@ A record without settings is read as the ``projected`` setting with one replicat
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -113,12 +113,15 @@ def pair_folder(out: str | Path, pair: EvaluationPair) -> Path:
 
 
 def plan_pair_runs(
-    pair: EvaluationPair, scenarios: Sequence[str], seeds: Sequence[int], **config: Any
+    pair: EvaluationPair,
+    scenarios: Sequence[str],
+    seeds: Sequence[int],
+    seed_independent: Callable[[str, str], bool],
+    **config: Any,
 ) -> tuple[list[Any], dict[str, str]]:
     """The runs of a pair's controllers that are not the main campaign's, and run id ->
-    controller name (a seed-independent controller on the first seed only, as in
-    :func:`nnpid_cosim.commands.reproduce.plan_runs`)."""
-    from nnpid_cosim.commands.reproduce import seed_independent
+    controller name; ``seed_independent(controller, scenario)`` says which run on the first
+    seed only (``reproduce`` passes its own rule)."""
     from nnpid_cosim.experiments.sweep import make_config
 
     configs, names = [], {}
