@@ -1,8 +1,8 @@
 """The registered variants of NNPID-AC that ``reproduce`` runs beside the controllers.
 
-Each variant is the registered ``nnpid-ac`` with some settings replaced (the keyword
-arguments of :class:`~nnpid_cosim.controllers.NNPIDAC`); everything else, including the
-seeds, is the same, so a variant is compared with ``nnpid-ac`` paired by seed.
+Each variant is a registered controller (``nnpid-ac`` unless said) with some settings
+replaced (the keyword arguments of its class); everything else, including the seeds, is the
+same, so a variant is compared with ``nnpid-ac`` paired by seed.
 
 ==========================  ==============================================================
 variant                     what changes
@@ -21,6 +21,11 @@ variant                     what changes
                             paper's references 22-24), with the settings that
                             ``nnpid-cosim tune --controller nnpid-ac-td`` registered (the
                             same budget, objective and seeds as ``nnpid-ac``)
+``nnpid-ac-pid-init``       warm-started: the weights start at the paper's PID gains
+                            (``init="pid"``) instead of random ones
+``ckf-nnpid-pid-init``      Hybrid CKF-NNPID warm-started the same way: with NNPID (which
+                            starts from the PID already) the three learning rules then start
+                            from equal knowledge (:data:`WARM_START_VARIANTS`)
 ==========================  ==============================================================
 
 :data:`CLAIM_VARIANTS` run with every ``reproduce``; :data:`ABLATION_VARIANTS` with
@@ -39,6 +44,7 @@ __all__ = [
     "ABLATION_VARIANTS",
     "ABLATION_SCENARIOS",
     "CLAIM_SCENARIOS",
+    "WARM_START_VARIANTS",
 ]
 
 
@@ -98,8 +104,15 @@ VARIANTS: dict[str, Variant] = {
         Variant("nnpid-ac-td", "nnpid-ac", _learned_critic(),
                 "a learned critic: a quadratic action-state value in (e, d, u) updated by "
                 "TD(0), whose minimising command the actor is pulled to (tuned, same budget)"),
+        Variant("nnpid-ac-pid-init", "nnpid-ac", {"init": "pid"},
+                "warm-started at the paper's PID gains (init='pid') instead of random weights"),
+        Variant("ckf-nnpid-pid-init", "ckf-nnpid", {"init": "pid"},
+                "Hybrid CKF-NNPID warm-started at the paper's PID gains (init='pid')"),
     )
 }  # fmt: skip
+
+#: the warm-started learners, compared with each other and with NNPID (the PID start too)
+WARM_START_VARIANTS: tuple[str, ...] = ("nnpid-ac-pid-init", "ckf-nnpid-pid-init")
 
 #: variants every ``reproduce`` runs (the rule claim needs the third-degree rule)
 CLAIM_VARIANTS: tuple[str, ...] = ("nnpid-ac-ckf3",)

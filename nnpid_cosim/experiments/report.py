@@ -39,6 +39,7 @@ from nnpid_cosim.analysis.tables import (
     load_metrics,
 )
 from nnpid_cosim.experiments.report_settings import pair_outputs, task_lengths
+from nnpid_cosim.experiments.warm_start import warm_start_comparisons
 
 __all__ = [
     "DIVERGENCE_THRESHOLD_DEG",
@@ -348,6 +349,9 @@ def write_outputs(
             files["ablation_comparisons"] = write_comparisons(
                 variant_comparisons, vroot / "comparisons.csv"
             )
+            warm = warm_start_comparisons(rows, variant_rows, plant)
+            if warm:
+                files["warm_start"] = write_comparisons(warm, vroot / "warm_start_comparisons.csv")
     if comparisons:
         # the rule claim's own Holm family: NNPID-AC against the claim variants on the claim
         # scenarios only, the same with or without --ablations
@@ -460,6 +464,11 @@ def _report_markdown(root: Path, rows: Sequence[Mapping[str, Any]], files: Mappi
         )
     if "ablations" in files:
         lines.append(f"- [Ablations]({rel(files['ablations'])})")
+    if "warm_start" in files:
+        lines.append(
+            f"- [ablations/warm_start_comparisons.csv]({rel(files['warm_start'])}): the "
+            "warm-started NNPID-AC against the warm-started CKF-NNPID and NNPID"
+        )
     if "ablation_comparisons" in files:
         lines.append(f"- [ablations/comparisons.csv]({rel(files['ablation_comparisons'])}): "
                      "NNPID-AC against its variants")  # fmt: skip
