@@ -26,7 +26,7 @@ LEARNERS = ("nnpid-ac", "nnpid", "ckf-nnpid")
 
 def _rows(level: dict[str, float], *, scenarios=("no-load", "max-load", "disturbance"),
           controllers=(*LEARNERS, "pid"), unstable=()) -> list[dict[str, object]]:  # fmt: skip
-    """Every metric = level[controller] * (1 + noise); the PID runs once (seed-independent);
+    """Every metric = 10 level[controller] (1 + noise); the PID runs once (seed-independent);
     ``unstable`` (controller, scenario, joint) never settles."""
     rng = np.random.default_rng(3)
     rows = []
@@ -37,8 +37,10 @@ def _rows(level: dict[str, float], *, scenarios=("no-load", "max-load", "disturb
                     row: dict[str, object] = dict(scenario=scenario, controller=ctrl,
                                                   plant="analytical", joint=joint, seed=seed,
                                                   diverged=False)  # fmt: skip
-                    for m in METRIC_COLUMNS:
-                        row[m] = level[ctrl] * (1.0 + 0.05 * rng.standard_normal())
+                    for m in METRIC_COLUMNS:  # x 10: differences well beyond the margins
+                        noise = 0.05 * rng.standard_normal()
+                        # the seed-independent PID: its one run at its level exactly
+                        row[m] = 10.0 * level[ctrl] * (1.0 + (0.0 if ctrl == "pid" else noise))
                     if (ctrl, scenario, joint) in unstable:
                         row["settling_time_s"] = math.nan
                     rows.append(row)
@@ -61,6 +63,9 @@ def test_aggregate_rule() -> None:
     assert aggregate_verdict(["better"] * 3) == "supported"
     assert aggregate_verdict(["better", "worse", "better"]) == "not supported"
     assert aggregate_verdict(["better", "indistinguishable"]) == "not distinguishable"
+    assert aggregate_verdict(["equivalent", "equivalent"]) == "equivalent"
+    assert aggregate_verdict(["equivalent", "better"]) == "not distinguishable"
+    assert aggregate_verdict(["equivalent", "worse"]) == "not supported"
     assert aggregate_verdict([]) == "not tested"
 
 
