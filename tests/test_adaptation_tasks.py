@@ -98,3 +98,20 @@ def test_metrics_of_the_other_adaptation_tasks() -> None:
     assert heavy[1]["max_abs_u_V"] == pytest.approx(5.0)
     assert math.isnan(heavy[1]["peak_deviation_deg"])  # no event
     assert all(math.isnan(heavy[1][m]) for m in MOVE_METRICS)
+
+
+def test_bad_spikes_step_sequences_and_lookaheads_are_refused() -> None:
+    from nnpid_cosim.blocks.references import StepSequence
+    from nnpid_cosim.controllers import NNPIDAC
+
+    with pytest.raises(ValueError, match="SensorSpikeFault duration must be > 0 s"):
+        SensorSpikeFault(2.0, 0.0, 10.0)
+    with pytest.raises(ValueError, match="SensorSpikeFault amplitude_deg must be finite"):
+        SensorSpikeFault(2.0, 0.02, math.nan)
+    with pytest.raises(ValueError, match="StepSequence moves must be an integer >= 1, got 0"):
+        StepSequence(1.5, 0)
+    with pytest.raises(ValueError, match=r"StepSequence hold \(s\) must be finite and > 0"):
+        StepSequence(-1.0, 5)
+    with pytest.raises(ValueError, match="need a finite horizon >= 0 samples"):
+        NNPIDAC(horizon=-1.0)
+    NNPIDAC(horizon=0.0)  # H = 0: the lookahead off, accepted

@@ -86,6 +86,7 @@ def test_a_bad_tuning_record_is_a_usage_error(tmp_path, capsys):
     assert status == 2
     err = capsys.readouterr().err
     assert "--tuning-record" in err and "not a readable tuning record" in err
+    assert "has neither 'settings' nor 'controllers'" in err
     assert "Traceback" not in err
 
 

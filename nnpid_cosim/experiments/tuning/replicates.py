@@ -114,6 +114,11 @@ def load_replicates(
         A ``settings`` entry naming an unknown setting, or a replicate without its keys.
     """
     data = json.loads(Path(path).read_text())
+    if not isinstance(data, dict) or not ({"settings", "controllers"} & set(data)):
+        raise ValueError(
+            f"{path} has neither 'settings' nor 'controllers': not a tuning record of "
+            "nnpid-cosim tune"
+        )
     if "settings" not in data:  # the record before settings: projected, replicate 0
         legacy = {
             name: [Replicate("projected", name, 0, int(r["config"]["sampler_seed"]),
