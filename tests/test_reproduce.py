@@ -29,7 +29,8 @@ N_RUNS_QUICK = len(ALL_SCENARIOS) * len(CONTROLLERS)
 EXPECTED_COLUMNS = (
     "scenario,controller,plant,joint,seed,e_ss_deg,peak_time_s,settling_time_s,overshoot_pct,"
     "rise_time_s,iae_deg_s,max_abs_u_V,saturated_frac,rms_error_deg,max_abs_error_deg,"
-    "peak_deviation_deg,recovery_time_s,tv_u_V,rms_du_V,diverged"
+    "peak_deviation_deg,recovery_time_s,tv_u_V,rms_du_V,iae_move1_deg_s,iae_move2_deg_s,"
+    "iae_move3_deg_s,iae_move4_deg_s,iae_move5_deg_s,critic_share,negative_kp_time_s,diverged"
 ).split(",")
 TRACE_COLUMNS = ["t"] + [f"{s}{j}" for s in "rqu" for j in range(1, 5)]  # written out: a test
 
@@ -81,7 +82,14 @@ def test_quick_reproduce_writes_every_output(quick_analytical):
     # (in the order they finished)
     assert sorted((r["scenario"], r["controller"]) for r in info["variant_runs"]) == [
         ("max-load", "nnpid-ac-ckf3"), ("no-load", "nnpid-ac-ckf3")]  # fmt: skip
-    assert set(info["t_min_s"]) == set(SCENARIOS) | {"small-step"}  # the steps from rest
+    # the steps from rest
+    assert set(info["t_min_s"]) == set(SCENARIOS) | {
+        "small-step",
+        "payload-3kg",
+        "parameter-mismatch",
+        "sensor-spike",
+    }
+    assert [p["setting"] for p in info["settings_replicates"]] == ["projected"]
     assert all(r["wall_time_s"] > 0 for r in info["runs"])
 
 
@@ -136,7 +144,9 @@ def test_comparisons_csv_columns_and_verdicts_follow_from_the_metrics(six_seeds)
     assert status == 0
     columns, rows = _rows(out / "comparisons.csv")
     assert columns == ("scenario,joint,metric,controller,baseline,median_diff,ci_low,ci_high,"
-                       "p_value,p_holm,verdict").split(",")  # fmt: skip
+                       "p_value,p_holm,verdict,tost_p,effect_size,setting,replicate").split(",")  # fmt: skip
+    # the registered record predates the settings: the projected setting, replicate 0
+    assert {(r["setting"], r["replicate"]) for r in rows} == {("projected", "0")}
     assert tuple(columns) == COMPARISON_COLUMNS
     metrics = load_metrics(out / "metrics.csv")
 
@@ -161,7 +171,11 @@ def test_comparisons_csv_columns_and_verdicts_follow_from_the_metrics(six_seeds)
             checked += 1
         # Holm: never below the raw p, never above m * p; the verdict from p_holm and sign
         assert float(r["p_holm"]) >= float(r["p_value"]) - 1e-12
-        if float(r["p_holm"]) < ALPHA:
+        # equivalent first (the Holm-corrected TOST p, never below the raw one), then the
+        # difference test
+        if r["verdict"] == "equivalent":
+            assert float(r["tost_p"]) < ALPHA
+        elif float(r["p_holm"]) < ALPHA:
             assert r["verdict"] == ("better" if float(r["median_diff"]) < 0 else "worse")
         else:
             assert r["verdict"] == "indistinguishable"

@@ -460,9 +460,9 @@ def _physical_limits(scenarios: list[str], sigint: OutputsInterruptGuard) -> dic
         if scenario.reference is not None or scenario.payload_change is not None:
             continue  # not a step from rest to rest: no minimum move time
         try:
+            params = ArmParameters(**dict(scenario.plant_parameters), payload=scenario.payload)
             t_min[name] = float(
-                minimum_time(np.array(scenario.q0), np.array(scenario.q_ref),
-                             ArmParameters(payload=scenario.payload)).t_min
+                minimum_time(np.array(scenario.q0), np.array(scenario.q_ref), params).t_min
             )  # fmt: skip
         except Exception as exc:  # noqa: BLE001 - report, keep the other outputs
             if sigint.requested:  # IPOPT caught the Ctrl-C and reported a failed solve
