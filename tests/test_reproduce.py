@@ -143,8 +143,10 @@ def test_comparisons_csv_columns_and_verdicts_follow_from_the_metrics(six_seeds)
     out, status = six_seeds
     assert status == 0
     columns, rows = _rows(out / "comparisons.csv")
-    assert columns == ("scenario,joint,metric,controller,baseline,median_diff,ci_low,ci_high,"
-                       "p_value,p_holm,verdict,tost_p,effect_size,setting,replicate").split(",")  # fmt: skip
+    assert columns == (
+        "scenario,joint,metric,controller,baseline,median_diff,ci_low,ci_high,"
+        "p_value,p_holm,verdict,tost_p,effect_size,setting,replicate"
+    ).split(",")
     # the registered record predates the settings: the projected setting, replicate 0
     assert {(r["setting"], r["replicate"]) for r in rows} == {("projected", "0")}
     assert tuple(columns) == COMPARISON_COLUMNS
