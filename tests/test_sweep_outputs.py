@@ -39,6 +39,10 @@ def test_percentile_counts_nan_as_worst():
     assert math.isnan(percentile([], 50))
 
 
+#: metrics NaN in most runs of this sweep: the per-move IAE and the learners' diagnostics
+_RARE = {*(f"iae_move{i}_deg_s" for i in range(1, 6)), "critic_share", "negative_kp_time_s"}
+
+
 def test_summary_statistics_match_numpy_on_the_stored_rows(reference, tmp_path):
     out, _ = reference
     spec = _spec()
@@ -67,11 +71,13 @@ def test_summary_statistics_match_numpy_on_the_stored_rows(reference, tmp_path):
             assert float(s["p5"]) == np.percentile(values, 5)
             assert float(s["p95"]) == np.percentile(values, 95)
             assert float(s["worst"]) == np.max(values)
-            checked += 1
+            checked += s["metric"] not in _RARE
         else:
             assert float(s["worst"]) == math.inf
             assert int(s["n_undefined"]) == int(np.sum(np.isnan(values)))
-    assert checked >= len(summary) // 2
+    # most cells are numbers (not counting the per-move IAE of repeated-steps and the
+    # learners' diagnostics, NaN in most runs here)
+    assert checked >= sum(s["metric"] not in _RARE for s in summary) // 2
     # the pooled table: every condition of a controller together
     overall = summarize_sweep(rows, ["controller", "joint"])
     iae = {(o["controller"], o["joint"]): o for o in overall if o["metric"] == "iae_deg_s"}

@@ -454,14 +454,19 @@ def _physical_limits(scenarios: list[str], sigint: OutputsInterruptGuard) -> dic
     from ..analysis.physical_limit import minimum_time
     from ..plants import ArmParameters
 
-    t_min = {}
+    t_min: dict[str, float] = {}
+    solved: dict[tuple, float] = {}
     for name in scenarios:
         scenario = get_scenario(name)
         if scenario.reference is not None or scenario.payload_change is not None:
             continue  # not a step from rest to rest: no minimum move time
         try:
+            key = (scenario.q0, scenario.q_ref, scenario.payload, scenario.plant_parameters)
+            if key in solved:  # the same move of the same plant (sensor-spike: no-load's)
+                t_min[name] = solved[key]
+                continue
             params = ArmParameters(**dict(scenario.plant_parameters), payload=scenario.payload)
-            t_min[name] = float(
+            t_min[name] = solved[key] = float(
                 minimum_time(np.array(scenario.q0), np.array(scenario.q_ref), params).t_min
             )  # fmt: skip
         except Exception as exc:  # noqa: BLE001 - report, keep the other outputs
