@@ -43,7 +43,6 @@ import os
 import platform
 import sys
 import time
-from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -51,6 +50,14 @@ import numpy as np
 
 from ..constants import DURATION, EVALUATION_SEEDS, RUN_MODES, STEP
 from . import UsageError
+from .run_record import controller_settings as _controller_settings
+from .run_record import event_times as _event_times
+from .run_record import json_default as _json_default
+from .run_record import load_average as _load_average
+from .run_record import run_record as _run_record
+from .run_record import scenario_info as _scenario_info
+from .run_record import variant_settings as _variant_settings
+from .run_record import versions as _versions
 
 if TYPE_CHECKING:
     from nnpid_cosim.experiments.sweep.interrupt import OutputsInterruptGuard
@@ -183,16 +190,6 @@ def _subset(text: str | None, accepted: list[str], what: str) -> list[str]:
     return chosen
 
 
-def _versions() -> dict[str, str]:
-    versions = {"python": platform.python_version()}
-    for package in ("nnpid-cosim", "numpy", "scipy", "casadi", "control", "fmpy", "matplotlib"):
-        try:
-            versions[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            versions[package] = "not installed"
-    return versions
-
-
 def seed_independent(controller: str, scenario: str) -> bool:
     """Whether a run of ``controller`` on ``scenario`` is the same on every seed.
 
@@ -286,6 +283,7 @@ def reproduce(
     )
     from nnpid_cosim.experiments.report import write_outputs
     from nnpid_cosim.experiments.scenarios import get_scenario
+    from nnpid_cosim.experiments.settings_runs import run_pair_campaigns
     from nnpid_cosim.experiments.sweep import run_campaign
     from nnpid_cosim.experiments.sweep.interrupt import OutputsInterruptGuard
 
@@ -321,9 +319,9 @@ def reproduce(
                                 replace=True, traces="run_id", csv_views=False,
                                 progress=progress)  # fmt: skip
 
-    pairs, pair_campaigns = _pair_campaigns(out, controllers, scenarios, seeds, common, jobs,
-                                            resume, progress, campaign.interrupted,
-                                            tuning_record)  # fmt: skip
+    pairs, pair_campaigns = run_pair_campaigns(out, controllers, scenarios, seeds, common, jobs,
+                                               resume, progress, campaign.interrupted,
+                                               seed_independent, tuning_record)  # fmt: skip
     interrupted = campaign.interrupted or bool(variants and variants.interrupted)
     interrupted = interrupted or any(c.interrupted for c in pair_campaigns)
     failures = campaign.failures + (variants.failures if variants else [])
@@ -413,40 +411,6 @@ def reproduce(
     return run_info, status
 
 
-def _pair_campaigns(out, controllers, scenarios, seeds, common, jobs, resume, progress,
-                    interrupted, record=None):  # fmt: skip
-    """Every tuned setting and replicate of the tuning record
-    (:mod:`nnpid_cosim.experiments.settings_runs`) and the campaigns of the runs that are
-    not the main campaign's: ``([(pair, configs, names)], [campaign results])``."""
-    from nnpid_cosim.experiments.settings_runs import evaluation_pairs, pair_folder, plan_pair_runs
-    from nnpid_cosim.experiments.sweep import run_campaign
-
-    pairs, campaigns = [], []
-    for pair in evaluation_pairs(controllers, record):
-        configs, names = plan_pair_runs(pair, scenarios, seeds, seed_independent, **common)
-        if configs and not interrupted:
-            result = run_campaign(configs, pair_folder(out, pair), jobs=jobs, resume=resume,
-                                  replace=True, traces="run_id", csv_views=False,
-                                  progress=progress)  # fmt: skip
-            campaigns.append(result)
-            interrupted = result.interrupted
-        elif configs:
-            continue  # interrupted before: not run, not reported
-        else:
-            campaigns.append(_NoRuns())
-        pairs.append((pair, configs, names))
-    return pairs, campaigns
-
-
-class _NoRuns:
-    """The campaign of a pair whose runs are all the main campaign's."""
-
-    interrupted = False
-    failures: list = []
-    results: list = []
-    skipped = 0
-
-
 def _physical_limits(scenarios: list[str], sigint: OutputsInterruptGuard) -> dict[str, float]:
     """scenario -> T_min (s) of each step from rest to rest (NaN where IPOPT failed)."""
     from nnpid_cosim.experiments.scenarios import get_scenario
@@ -475,72 +439,6 @@ def _physical_limits(scenarios: list[str], sigint: OutputsInterruptGuard) -> dic
             print(f"physical limit of {name} failed: {exc}", file=sys.stderr)
             t_min[name] = float("nan")
     return t_min
-
-
-def _run_record(result: Any, variant_of: dict[str, str] | None = None) -> dict[str, Any]:
-    return {
-        "scenario": result.config.scenario,
-        "controller": (variant_of or {}).get(result.config.run_id, result.config.controller),
-        "seed": result.config.seed,
-        "run_id": result.config.run_id,
-        "wall_time_s": round(result.wall_time_s, 3),
-        "diverged": result.diverged,
-        "failed": result.failed,
-        "error": result.error,
-    }
-
-
-def _event_times(scenarios: list[str]) -> dict[str, float]:
-    """scenario -> the instant of its disturbance pulse or payload change (s)."""
-    from nnpid_cosim.experiments.scenarios import get_scenario
-
-    times = {}
-    for name in scenarios:
-        s = get_scenario(name)
-        if s.disturbance is not None:
-            times[name] = s.disturbance.start
-        elif s.payload_change is not None:
-            times[name] = s.payload_change.time
-    return times
-
-
-def _load_average() -> list[float] | None:
-    try:
-        return [round(v, 2) for v in os.getloadavg()]
-    except OSError:  # pragma: no cover - not available
-        return None
-
-
-def _variant_settings(names: list[str]) -> dict[str, Any]:
-    from nnpid_cosim.experiments.ablations import VARIANTS
-
-    return {n: {"controller": VARIANTS[n].controller, "options": VARIANTS[n].options,
-                "description": VARIANTS[n].description} for n in names}  # fmt: skip
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return str(value)
-
-
-def _scenario_info(scenario: Any) -> dict[str, Any]:
-    return {
-        "description": scenario.description,
-        "payload_kg": scenario.payload,
-        "disturbance": None if scenario.disturbance is None else vars(scenario.disturbance),
-        "noise_sigma_deg": scenario.noise_sigma_deg,
-        "q0_deg": np.degrees(scenario.q0).round(6).tolist(),
-        "q_ref_deg": np.degrees(scenario.q_ref).round(6).tolist(),
-    }
-
-
-def _controller_settings(controllers: list[str]) -> dict[str, Any]:
-    from ..controllers import controller_settings
-
-    return {name: controller_settings(name) for name in controllers}
 
 
 def _record_path(text: str | None) -> Path | None:

@@ -20,7 +20,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["EvaluationPair", "evaluation_pairs", "plan_pair_runs", "pair_folder"]
+__all__ = [
+    "EvaluationPair",
+    "evaluation_pairs",
+    "plan_pair_runs",
+    "pair_folder",
+    "run_pair_campaigns",
+]
 
 
 @dataclass
@@ -134,3 +140,36 @@ def plan_pair_runs(
                 configs.append(c)
                 names[c.run_id] = name
     return configs, names
+
+
+def run_pair_campaigns(out, controllers, scenarios, seeds, common, jobs, resume, progress,
+                       interrupted, seed_independent, record=None):  # fmt: skip
+    """Every tuned setting and replicate of the tuning record
+    (:mod:`nnpid_cosim.experiments.settings_runs`) and the campaigns of the runs that are
+    not the main campaign's: ``([(pair, configs, names)], [campaign results])``."""
+    from nnpid_cosim.experiments.sweep import run_campaign
+
+    pairs, campaigns = [], []
+    for pair in evaluation_pairs(controllers, record):
+        configs, names = plan_pair_runs(pair, scenarios, seeds, seed_independent, **common)
+        if configs and not interrupted:
+            result = run_campaign(configs, pair_folder(out, pair), jobs=jobs, resume=resume,
+                                  replace=True, traces="run_id", csv_views=False,
+                                  progress=progress)  # fmt: skip
+            campaigns.append(result)
+            interrupted = result.interrupted
+        elif configs:
+            continue  # interrupted before: not run, not reported
+        else:
+            campaigns.append(_NoRuns())
+        pairs.append((pair, configs, names))
+    return pairs, campaigns
+
+
+class _NoRuns:
+    """The campaign of a pair whose runs are all the main campaign's."""
+
+    interrupted = False
+    failures: list = []
+    results: list = []
+    skipped = 0
