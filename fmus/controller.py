@@ -77,7 +77,8 @@ UNIT_NAMES = {
     "samples": "1",
 }
 #: Units of the diagnostics by base name.
-_DIAGNOSTIC_UNITS = {"kp": "V/rad", "ki": "V/(rad.s)", "kd": "V.s/rad", "R": "V2"}
+_DIAGNOSTIC_UNITS = {"kp": "V/rad", "ki": "V/(rad.s)", "kd": "V.s/rad", "R": "V2", "nu": "V",
+                     "nu_critic": "V"}  # fmt: skip
 _DIAGNOSTIC_TEXT = {
     "kp": "effective proportional gain",
     "ki": "effective integral gain",
@@ -85,6 +86,8 @@ _DIAGNOSTIC_TEXT = {
     "R": "measurement-noise variance of the weight filter",
     "guard_events": "number of guard events of the weight filter (so far)",
     "downdate_failures": "number of failed Cholesky downdates (so far)",
+    "nu": "innovation of the weight filter",
+    "nu_critic": "the critic's part of the innovation (nu minus its lookahead-free value)",
 }
 _NAME = re.compile(r"^(?P<base>[A-Za-z_]+)\[(?P<joint>\d+)\]$")
 
