@@ -598,7 +598,7 @@ def comparison_rows(
         families.setdefault(tuple(row[k] for k in family), []).append(i)
     for members in families.values():
         adjusted = holm([out[i]["p_value"] for i in members])
-        tost_adjusted = holm([out[i]["tost_p"] for i in members])
+        tost_adjusted = holm([float(out[i]["tost_p"]) for i in members])  # type: ignore[arg-type]
         for i, p_adj, t_adj in zip(members, adjusted, tost_adjusted, strict=True):
             out[i]["p_holm"] = float(p_adj)
             out[i]["verdict"] = verdict(

@@ -120,6 +120,10 @@ def mismatch_parameters(
     return tuple((k, float(f[k])) for k in ("no_load_speed", "stall_torque", "no_load_current"))
 
 
+#: The payload change of ``payload-change`` and the spike of ``sensor-spike``.
+_PAYLOAD_CHANGE = PayloadChangeFault(2.5, 2.0)
+_SPIKE = SensorSpikeFault(2.0, 0.02, 10.0)
+
 #: The moves of the repeated-steps task.
 REPEATED_STEPS = StepSequence(hold=1.5, moves=5)
 
@@ -132,7 +136,7 @@ ADAPTATION_TASKS: dict[str, Scenario] = {
         Scenario("parameter-mismatch", "the paper's step; motor constant -20 %, viscous "
                  "friction x3", plant_parameters=mismatch_parameters()),
         Scenario("sensor-spike", "the paper's step; +10 deg on every measured angle for 20 ms "
-                 "at 2 s", sensor_spike=SensorSpikeFault(2.0, 0.02, 10.0)),
+                 "at 2 s", sensor_spike=_SPIKE),
         Scenario("repeated-steps", "five moves hanging -> q_ref -> hanging ..., 1.5 s each",
                  reference=REPEATED_STEPS, t_end=REPEATED_STEPS.hold * REPEATED_STEPS.moves),
     )
@@ -149,7 +153,7 @@ TASKS: dict[str, Scenario] = {
         Scenario("sine-tracking", "no load, 10 deg 0.5 Hz sine about q_ref from rest there",
                  q0=_TARGET, reference=SineWave(10.0, 0.5)),
         Scenario("payload-change", "holding q_ref from rest there, payload 0 -> 2 kg at 2.5 s",
-                 q0=_TARGET, payload_change=PayloadChangeFault(2.5, 2.0)),
+                 q0=_TARGET, payload_change=_PAYLOAD_CHANGE),
     )
 } | ADAPTATION_TASKS  # fmt: skip
 
@@ -228,8 +232,8 @@ MOVE_METRICS: tuple[str, ...] = tuple(f"iae_move{i}_deg_s" for i in range(1, 6))
 #: the instant each rejection metric is measured from (s)
 EVENT_TIMES: dict[str, float] = {
     "disturbance": TorqueDisturbance().start,
-    "payload-change": TASKS["payload-change"].payload_change.time,
-    "sensor-spike": TASKS["sensor-spike"].sensor_spike.start,
+    "payload-change": _PAYLOAD_CHANGE.time,
+    "sensor-spike": _SPIKE.start,
 }
 
 #: Reference amplitude of the 2 % recovery band per joint (rad): the benchmark's step
