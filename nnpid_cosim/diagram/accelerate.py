@@ -18,10 +18,9 @@ that consumes a NaN or Inf (:class:`~.errors.NonFiniteSignalError`), a block's s
 reproduced by its form (the arm's Newton residual above its tolerance, its non-finite
 state, a payload out of range), and the watches of :meth:`Diagram.watch`, replayed in
 Python on the state after each of the block's steps (:class:`~.errors.DivergenceError`;
-a :func:`~nnpid_cosim.experiments.scenarios.weight_check` is first evaluated on all ticks at once
-with
-numpy). For that replay the loop keeps the state of every watched block after each of its
-steps (8 bytes per state entry per sample).
+a check with a declared vectorised form, :func:`~nnpid_cosim.diagram.watch.weight_check`,
+is first evaluated on all ticks at once with numpy). For that replay the loop keeps the
+state of every watched block after each of its steps (8 bytes per state entry per sample).
 Whichever happened first (in sample, phase and execution order) is the one reported, as
 the Python master would have stopped there.
 
@@ -154,6 +153,15 @@ def _structure(
     return (plan.n_signals, tuple(parts), tuple(logs))
 
 
+def _wire(column: dict[tuple[int, int], Any], lo: int, hi: int) -> Any:
+    """The expression of record columns ``lo:hi``: an output port, or elements of one (an
+    element wire, ``"arm.q[2] -> x.u"``)."""
+    if (lo, hi) in column:
+        return column[(lo, hi)]
+    a, b = next((a, b) for a, b in column if a <= lo and hi <= b)
+    return column[(a, b)][lo - a : hi - a]
+
+
 def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
     """The fused step ``(x, p, t, k, tab) -> (x_next, row, mon)`` and the slots."""
     import casadi as ca
@@ -180,7 +188,7 @@ def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
     hold_next: list[Any] = []
     for i, (e, f) in enumerate(zip(entries, forms, strict=True)):
         xe, held = xs[2 * i], xs[2 * i + 1]
-        ins = {name: column[(lo, hi)] for name, lo, hi in e.ins} if e.feedthrough else None
+        ins = {name: _wire(column, lo, hi) for name, lo, hi in e.ins} if e.feedthrough else None
         used_ins[i] = ins
         out = f.outputs(t, xe, ps[i], ins, tabs[i])
         values = [_column(out[name], hi - lo, f"'{e.name}.{name}'") for name, lo, hi in e.outs]
@@ -194,7 +202,7 @@ def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
             now = ca.vertcat(*values)
             now = _select(tick, now, held)
             hold_next.append(now)
-            values = _split(now, [v.numel() for v in values]) if len(values) > 1 else [now]
+            values = _split(now, [v.numel() for v in values]) if len(values) != 1 else [now]
         else:
             hold_next.append(ca.MX(0, 1))
         for (_, lo, hi), v in zip(e.outs, values, strict=False):
@@ -210,7 +218,7 @@ def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
         if f.update is not None:
             ins = used_ins[i] if e.feedthrough else None
             if ins is None:
-                ins = {name: column[(lo, hi)] for name, lo, hi in e.ins}
+                ins = {name: _wire(column, lo, hi) for name, lo, hi in e.ins}
             new, monitor = f.update(t, xe, ps[i], ins, tabs[i])
             new = _column(new, nx, f"the next state of '{e.name}'") if nx else ca.MX(0, 1)
             if monitor is not None and monitor.numel():
@@ -316,16 +324,13 @@ def _pointer(a: np.ndarray):
     return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
 
-def _weight_limit(check: Any) -> float | None:
-    """The limit of a :class:`~nnpid_cosim.experiments.scenarios.WeightCheck` (its public
-    ``limit``),
-    None for any other check (a subclass that redefines the call included): those are
-    called tick by tick."""
-    from nnpid_cosim.experiments.scenarios import WeightCheck
-
-    if not isinstance(check, WeightCheck) or type(check).__call__ is not WeightCheck.__call__:
-        return None
-    return float(check.limit)
+def _vectorised(check: Any) -> tuple[str, float] | None:
+    """The declared vectorised form ``(state array, bound)`` of a watch
+    (:meth:`~nnpid_cosim.diagram.watch.WeightCheck.vectorised`), None for a check that
+    declares none: those are called tick by tick."""
+    declared = getattr(check, "vectorised", None)
+    form = declared() if callable(declared) else None
+    return None if form is None else (str(form[0]), float(form[1]))
 
 
 class _AcceleratedRun(_Run):
@@ -383,11 +388,22 @@ class _AcceleratedRun(_Run):
         if failure is not None:
             k, exc = failure
             self.rows_done = k + 1
+            self._replay_inputs(forms, times)
             raise exc
         self.rows_done = n + 1
+        self._replay_inputs(forms, times)
         for f, s in zip(forms, loop.slots, strict=True):
             if f.set_state is not None and s.x[1] > s.x[0]:
                 f.set_state(x_end[s.x[0] : s.x[1]].copy())
+
+    def _replay_inputs(self, forms: list[SymbolicStep], times: np.ndarray) -> None:
+        """Hand a block whose form asks for it (``extra["replay_inputs"]``, a Recorder) the
+        times and input values of its ticks up to the last completed sample."""
+        for e, f in zip(self.plan.entries, forms, strict=True):
+            replay = f.extra.get("replay_inputs")
+            if replay is not None:
+                ticks = np.arange(0, self.rows_done, e.every)
+                replay(times[ticks], {name: self.data[ticks, lo:hi] for name, lo, hi in e.ins})
 
     def _first_failure(self, forms, loop: _Loop, mon: np.ndarray, times: np.ndarray):
         """The first error the Python master would have raised: (sample, exception)."""
@@ -440,8 +456,8 @@ class _AcceleratedRun(_Run):
 
         A watch is a Python callable on the block, so the block's state after each of its
         steps is set back into it and the watches are called as the master calls them. A
-        :func:`~nnpid_cosim.experiments.scenarios.weight_check` is first looked at for all ticks at
-        once: it
+        check with a declared vectorised form (:func:`~nnpid_cosim.diagram.watch.weight_check`)
+        is first looked at for all ticks at once: it
         passes wherever no weight exceeds its limit in magnitude (``abs`` and ``max`` do not
         round; NaN counts as exceeding), so it is called only from the first tick where one
         does (and tick by tick from there, should it still pass).
@@ -459,11 +475,11 @@ class _AcceleratedRun(_Run):
         first = ticks.size  # index into ticks of the first tick any vectorised check fails
         slow = []
         for check in e.watches:
-            bound = _weight_limit(check)
-            if bound is None or "w" not in arrays:
+            form = _vectorised(check)
+            if form is None or form[0] not in arrays:
                 slow.append(check)
                 continue
-            lo, hi = arrays["w"]
+            bound, (lo, hi) = form[1], arrays[form[0]]
             with np.errstate(invalid="ignore"):
                 fine = np.max(np.abs(trace[ticks, lo:hi]), axis=1) <= bound
             bad = np.flatnonzero(~fine)

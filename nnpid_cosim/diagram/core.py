@@ -9,11 +9,12 @@ from pathlib import Path
 
 from ..blocks.base import Block
 from ..constants import DURATION, RUN_MODES, STEP
-from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan
-from .errors import DiagramError, WatchCheck
+from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan, split_element
+from .errors import DiagramError, SimulationError, WatchCheck
 from .result import SimulationResult
 from .run import _Run
-from .subsystem import flatten
+from .subsystem import flatten, outport_aliases
+from .watch import UNWATCHED, with_default_watches
 
 __all__ = ["Diagram"]
 
@@ -56,8 +57,16 @@ class Diagram:
         """The connections, in the order they were made."""
         return tuple(self._connections)
 
-    def add(self, name: str, block: Block) -> Block:
-        """Add ``block`` under ``name`` (letters, digits, ``_``, ``-``; no dots); return it."""
+    def add(self, name: str, block: Block, *, watch: bool = True) -> Block:
+        """Add ``block`` under ``name`` (letters, digits, ``_``, ``-``; no dots); return it.
+
+        A learning controller is watched with
+        :func:`~nnpid_cosim.diagram.watch.weight_check` after each of its steps (a diverging
+        learner stops the run with :class:`DivergenceError`); ``watch=False`` turns that off
+        for this block (:mod:`nnpid_cosim.diagram.watch`).
+        """
+        if not isinstance(watch, bool):
+            raise TypeError(f"add({name!r}, ..., watch=...) must be True or False, got {watch!r}")
         if not isinstance(name, str) or not _BLOCK_NAME.match(name):
             raise ValueError(
                 f"block name {name!r} is not valid: use letters, digits, '_' and '-', "
@@ -77,19 +86,27 @@ class Diagram:
                     f"{other!r}; a block holds state, create a second instance"
                 )
         self._blocks[name] = block
+        if not watch:
+            self._watches.setdefault(name, []).append(UNWATCHED)
         return block
 
     def connect(self, source: str, *destinations: str) -> None:
         """Wire the output ``"block.port"`` ``source`` to one or more inputs ``"block.port"``.
 
-        Names are checked by :meth:`check` (run calls it), so blocks may be added later.
+        ``"block.port[i]"`` wires the element i (1-based, as the result's columns) of a
+        vector output: ``connect("arm.q[2]", "x.u")`` drives a width-1 input with the second
+        joint angle (Simulink's Selector on the line). Names are checked by :meth:`check`
+        (run calls it), so blocks may be added later.
         """
         if not destinations:
             raise ValueError(f"connect({source!r}) needs at least one destination 'block.port'")
         sb, sp = _split_endpoint(source, "the source")
+        sp, element = split_element(sp)
+        if element is not None and element < 1:
+            raise ValueError(f"the source {source!r}: elements are 1-based ({sp}[1] is the first)")
         for dst in destinations:
             db, dp = _split_endpoint(dst, "the destination")
-            self._connections.append(Connection(sb, sp, db, dp))
+            self._connections.append(Connection(sb, sp, db, dp, element))
 
     def watch(self, name: str, check: WatchCheck) -> None:
         """Check block ``name`` after each of its steps with ``check(block) -> str | None``.
@@ -120,12 +137,13 @@ class Diagram:
         """The blocks, connections and watches with every Subsystem replaced by its inner
         blocks (named ``"sub.g"``): what the master checks and runs."""
         blocks, connections, watches, _ = flatten(self._blocks, self._connections, self._watches)
-        return blocks, connections, watches
+        return blocks, connections, with_default_watches(blocks, watches)
 
     def _compile(self, t_end: float | None) -> _Plan:
         blocks, connections, watches, problems = flatten(
             self._blocks, self._connections, self._watches
         )
+        watches = with_default_watches(blocks, watches)
         return compile_plan(blocks, connections, watches, self.step, self.t0, t_end, problems)
 
     # -- linearising ---------------------------------------------------------------------
@@ -158,6 +176,10 @@ class Diagram:
     ) -> Path:
         """Write the diagram as a diagram file (TOML) that loads back to the same diagram.
 
+        File paths (an FMUBlock's FMU) are written relative to the file's folder, which is
+        where the loader resolves them, so the file loads from any working directory and
+        travels with its FMUs.
+
         Parameters
         ----------
         path : str or Path
@@ -177,11 +199,11 @@ class Diagram:
         """
         from nnpid_cosim.files.diagram_toml import diagram_to_toml
 
+        path = Path(path)
         text = diagram_to_toml(
             self, t_end=t_end, record=None if record is None else list(record),
-            description=description,
+            description=description, base=path.parent,
         )  # fmt: skip
-        path = Path(path)
         path.write_text(text, encoding="utf-8")
         return path
 
@@ -215,11 +237,27 @@ class Diagram:
 
         return to_dot(self, title)
 
+    def _repr_svg_(self) -> str | None:
+        """The picture in a notebook (Jupyter's rich display): the SVG laid out by
+        Graphviz's ``dot``; None without ``dot``, so the notebook shows the text of
+        :meth:`__repr__` (the blocks and the wires) instead."""
+        from .draw import svg_text
+
+        return svg_text(self)
+
     def __repr__(self) -> str:
-        return (
+        head = (
             f"Diagram(step={self.step:g}, t0={self.t0:g}; {len(self._blocks)} blocks, "
             f"{len(self._connections)} connections)"
         )
+        if not self._blocks:
+            return head
+        lines = [head, "  blocks:"]
+        lines += [f"    {n}: {b!r}" for n, b in self._blocks.items()]
+        if self._connections:
+            lines.append("  connections:")
+            lines += [f"    {c}" for c in self._connections]
+        return "\n".join(lines)
 
     # -- running -------------------------------------------------------------------------
 
@@ -235,7 +273,9 @@ class Diagram:
         record : sequence of str, optional
             ``"block.port"`` names to keep in the result (default: every output port), and
             logged signals ``"block.signal"`` of a block's ``log_ports`` (the arm's currents
-            and motor torques, a learning controller's gains; recorded only when named here).
+            and motor torques, a learning controller's gains; recorded only when named here),
+            and a subsystem's output ports by their outer names (``"ctl.u"`` for the inner
+            output it shows; the result's column is called ``"ctl.u"``).
             All signals are held in memory during the run (8 bytes per element per sample).
         mode : {"normal", "accelerated"}
             ``"normal"`` (default): the Python master calls every block at every sample.
@@ -261,7 +301,18 @@ class Diagram:
                 f"unknown run mode {mode!r}; accepted: " + ", ".join(repr(m) for m in RUN_MODES)
             )
         plan = self._compile(t_end)
+        outer: dict[str, str] = {}  # flat inner name -> the subsystem port's outer name
         if record is not None:
+            aliases = outport_aliases(self._blocks)
+            flat = [aliases.get(r, r) for r in record]
+            twice = [
+                f"record: {r!r} shows {f!r}, which is also named; record it once"
+                for r, f in zip(record, flat, strict=True) if r != f and flat.count(f) > 1
+            ]  # fmt: skip
+            if twice:
+                raise DiagramError(twice)
+            outer = {aliases[r]: r for r in record if r in aliases}
+            record = flat
             unknown = [r for r in record if r not in plan.columns and r not in plan.log_ports]
             logged = f"; logged signals: {', '.join(plan.log_ports)}" if plan.log_ports else ""
             if unknown:
@@ -274,8 +325,15 @@ class Diagram:
                     ]
                 )
         n = round((float(t_end) - self.t0) / self.step)
-        if mode == "accelerated":
-            from .accelerate import run_accelerated
+        try:
+            if mode == "accelerated":
+                from .accelerate import run_accelerated
 
-            return run_accelerated(plan, self.t0, self.step, n, record)
-        return _Run(plan, self.t0, self.step, n, record).execute()
+                result = run_accelerated(plan, self.t0, self.step, n, record)
+            else:
+                result = _Run(plan, self.t0, self.step, n, record).execute()
+        except SimulationError as exc:
+            if outer and exc.result is not None:
+                exc.result = exc.result.renamed(outer)
+            raise
+        return result.renamed(outer) if outer else result

@@ -134,6 +134,19 @@ class Subsystem(Block):
         )
 
 
+def outport_aliases(blocks: Mapping[str, Block], prefix: str = "") -> dict[str, str]:
+    """``{"ctl.u": "ctl.nnpid.u"}``: every subsystem output port (nested too) by its outer
+    name, mapped to the flat inner output it shows."""
+    aliases: dict[str, str] = {}
+    for name, block in blocks.items():
+        if isinstance(block, Subsystem):
+            for port in block.output_map:
+                ib, ip = block.flat_output(port)
+                aliases[f"{prefix}{name}.{port}"] = f"{prefix}{name}.{ib}.{ip}"
+            aliases.update(outport_aliases(block.inner.blocks, f"{prefix}{name}."))
+    return aliases
+
+
 def flatten(
     blocks: Mapping[str, Block],
     connections: Sequence[Connection],
@@ -157,7 +170,13 @@ def flatten(
             problems += [f"subsystem {name!r}: {p}" for p in ip]
             flat.update({f"{name}.{k}": v for k, v in ib.items()})
             wires += [
-                Connection(f"{name}.{c.src_block}", c.src_port, f"{name}.{c.dst_block}", c.dst_port)
+                Connection(
+                    f"{name}.{c.src_block}",
+                    c.src_port,
+                    f"{name}.{c.dst_block}",
+                    c.dst_port,
+                    c.element,
+                )  # fmt: skip
                 for c in ic
             ]
             checks.update({f"{name}.{k}": list(v) for k, v in iw.items()})
@@ -186,9 +205,9 @@ def flatten(
                 )
                 continue
             for ib, ip in sub.flat_inputs(c.dst_port):
-                wires.append(Connection(src_block, src_port, f"{c.dst_block}.{ib}", ip))
+                wires.append(Connection(src_block, src_port, f"{c.dst_block}.{ib}", ip, c.element))
         else:
-            wires.append(Connection(src_block, src_port, c.dst_block, c.dst_port))
+            wires.append(Connection(src_block, src_port, c.dst_block, c.dst_port, c.element))
     seen: dict[int, str] = {}
     for name, block in flat.items():
         other = seen.setdefault(id(block), name)

@@ -47,6 +47,7 @@ from nnpid_cosim.diagram.core import RUN_MODES as _RUN_MODES
 from nnpid_cosim.errors import NnpidCosimError
 from nnpid_cosim.files.block_registry import BlockRegistry, default_registry, register_block
 from nnpid_cosim.files.tomlfile import TomlLocator, keyword_parameters
+from nnpid_cosim.files.value_checks import is_float_text, non_number_leaf, path_from_file
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -64,8 +65,9 @@ __all__ = [
     "register_block",
 ]
 
-#: accepted top-level keys and keys of [run]
-TOP_LEVEL_KEYS = ("description", "connections", "run", "blocks")
+#: accepted top-level keys and keys of [run]; ``[layout]`` (the studio's block positions,
+#: ``name = [x, y]``) is accepted and ignored by the runners
+TOP_LEVEL_KEYS = ("description", "connections", "run", "blocks", "layout")
 RUN_KEYS = ("step", "t_end", "t0", "record", "mode")
 #: accepted values of ``[run] mode`` (:meth:`Diagram.run`'s modes)
 RUN_MODES = _RUN_MODES
@@ -128,6 +130,7 @@ _KINDS = {
     "list": {"list"},
     "tuple": {"list"},
     "ndarray": {"list"},
+    "ArrayLike": {"number", "list"},
     "Mapping": {"table"},
     "dict": {"table"},
     "None": set(),
@@ -199,10 +202,25 @@ def _type_problem(factory: Callable[..., Any], key: str, value: Any) -> str | No
     except (TypeError, ValueError):
         return None
     kinds = None if parameter is None else _annotation_kinds(parameter.annotation)
-    if kinds is None or _kind_of(value) in kinds:
+    if kinds is None:
         return None
+    if _kind_of(value) in kinds:
+        if "number" not in kinds or not isinstance(value, list):
+            return None
+        bad = non_number_leaf(value)
+        if bad is None:
+            return None
+        return (
+            f"parameter {key!r} must be a number or a list of numbers, got {value!r} (the "
+            f"element {bad!r} is {_KIND_TEXT.get(_kind_of(bad), type(bad).__name__)}: write "
+            "numbers without quotes; true and false are not numbers)"
+        )
     wanted = " or ".join(_KIND_TEXT[k] for k in sorted(kinds) if k != "integer" or len(kinds) == 1)
     message = f"parameter {key!r} must be {wanted or 'left out'}, got {value!r}"
+    if isinstance(value, str) and "number" in kinds and is_float_text(value):
+        return message + f" (a number in quotes: write {key} = {value.strip()} without them)"
+    if isinstance(value, bool) and "number" in kinds:
+        return message + " (true and false are not numbers: write 1.0 or 0.0)"
     m = _NUMBER_WITH_UNIT.match(value) if isinstance(value, str) else None
     if m and "number" in kinds:
         factor = _UNIT_FACTORS.get(m.group(2))
@@ -268,6 +286,13 @@ def _build_into(
             raise loc.error(f"blocks.{table}{local} must be a table [blocks.{table}{local}]", line)
         params = dict(spec)
         type_name = params.pop("type", None)
+        watch = params.pop("watch", True)
+        if not isinstance(watch, bool):
+            raise loc.error(
+                f"block {name!r}: watch must be true or false (false: do not stop a diverging "
+                f"learner), got {watch!r}",
+                loc.block_line(table + local, "watch"),
+            )
         if not isinstance(type_name, str):
             raise loc.error(
                 f'block {name!r} needs type = "..."; accepted types: '
@@ -325,14 +350,14 @@ def _build_into(
             )
         for p in path_params:
             if isinstance(params.get(p), str):
-                params[p] = str((Path(base_dir) / params[p]).expanduser())
+                params[p] = str(path_from_file(base_dir, params[p]))
         try:
             block = factory(**params)
         except Exception as exc:  # noqa: BLE001 - any construction failure becomes a file error
             raise loc.error(
                 f"block {name!r} ({type_name}): {type(exc).__name__}: {exc}", line
             ) from exc
-        _add(diagram, local, block, loc, line)
+        _add(diagram, local, block, loc, line, watch)
         types[name] = type_name
 
     if not isinstance(connections, list):
@@ -354,9 +379,11 @@ def _build_into(
     return types
 
 
-def _add(diagram: Diagram, name: str, block: Any, loc: _Locator, line: int | None) -> None:
+def _add(
+    diagram: Diagram, name: str, block: Any, loc: _Locator, line: int | None, watch: bool = True
+) -> None:
     try:
-        diagram.add(name, block)
+        diagram.add(name, block, watch=watch)
     except (TypeError, ValueError) as exc:
         raise loc.error(str(exc), line) from None
 
@@ -371,7 +398,7 @@ def _ssp(name: str, params: dict, loc: _Locator, base_dir: str | Path, table: st
         raise loc.error(message, loc.block_line(table, key))
     if not isinstance(params.get("file"), str):
         raise loc.error(f'block {name!r} (SSP) needs file = "system.ssp"', loc.block_line(table))
-    path = (Path(base_dir) / params["file"]).expanduser()
+    path = path_from_file(base_dir, params["file"])
     try:
         inner = from_ssp(path)
         return Subsystem(inner, params.get("inputs", {}), params.get("outputs", {}))
@@ -413,7 +440,7 @@ def _subsystem(
             )
         if not isinstance(params["file"], str):
             raise loc.error(f"block {name!r} (Subsystem): file must be a string", line)
-        path = (Path(base_dir) / params["file"]).expanduser()
+        path = path_from_file(base_dir, params["file"])
         try:
             text = path.read_text(encoding="utf-8")
         except OSError as exc:
