@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from nnpid_cosim.analysis.registry import DIAGNOSTIC_COLUMNS
 from nnpid_cosim.analysis.statistics import (
     COMPARISON_COLUMNS,
     LOWER_IS_BETTER,
@@ -229,7 +230,11 @@ def test_comparison_rows_mark_a_worse_controller_and_equal_ones() -> None:
     worse = comparison_rows(_records(+0.3), baselines=["ckf-nnpid"])
     assert [r["verdict"] for r in worse] == ["worse", "worse"]
     same = comparison_rows(_records(0.0, noise=0.0), baselines=["ckf-nnpid"])
-    assert [r["verdict"] for r in same] == ["indistinguishable", "indistinguishable"]
+    # equal on every seed: inside the 0.05 deg margin of e_ss, so shown equal (TOST)
+    assert [r["verdict"] for r in same] == ["equivalent", "equivalent"]
+    # d = 0 on every seed: both one-sided tests see 20 tied values 0.05 deg off the margin
+    expected = stats.wilcoxon(np.full(20, 0.05), alternative="greater").pvalue
+    assert [r["tost_p"] for r in same] == pytest.approx([expected, expected], rel=1e-12)
 
 
 def test_missing_values_count_as_worse_than_any_number() -> None:
@@ -255,7 +260,8 @@ def test_comparison_rows_refuse_unpaired_seeds_and_unknown_names() -> None:
 
 
 def test_every_metrics_csv_column_has_a_direction() -> None:
-    assert set(METRIC_COLUMNS) <= set(LOWER_IS_BETTER)
+    # every metric but the learners' diagnostics, which are reported, not compared
+    assert set(METRIC_COLUMNS) - set(DIAGNOSTIC_COLUMNS) == set(LOWER_IS_BETTER)
 
 
 def _holm_by_hand(p: list[float]) -> list[float]:

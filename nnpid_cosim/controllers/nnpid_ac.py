@@ -50,6 +50,7 @@ Options for each pitfall of ``docs/algorithms.md`` 4.5 (paper-literal value in b
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -118,7 +119,8 @@ class NNPIDAC(FilteredLearningController):
     gamma : float
         Critic discount of the successor value (dimensionless).
     horizon : float
-        Critic lookahead H (samples).
+        Critic lookahead H (samples), >= 0; H = 0 switches the critic's lookahead off (the
+        innovation is then :math:`\\kappa s e`, as in CKF-NNPID).
     innovation : {"signed", "value", "signed-sqrt"}
         :math:`\\kappa s\\bar e` (default), the paper-literal cost :math:`\\kappa V_k`, or
         :math:`\\kappa\\,\\mathrm{sgn}(s\\bar e)\\sqrt{2V_k}`.
@@ -200,8 +202,11 @@ class NNPIDAC(FilteredLearningController):
             )
         if r_fading is not None and not 0 < r_fading < 1:
             raise ValueError(f"r_fading must be in (0, 1) or None, got {r_fading!r}")
-        if not horizon > 0 or not gamma >= 0:
-            raise ValueError(f"need horizon > 0 samples and gamma >= 0; got {horizon!r}, {gamma!r}")
+        if not horizon >= 0 or not gamma >= 0 or math.isinf(horizon):
+            raise ValueError(
+                f"need a finite horizon >= 0 samples (0: no lookahead, the critic off) and "
+                f"gamma >= 0; got {horizon!r}, {gamma!r}"
+            )
         self.rule = rule
         self.xi, self.rule_weights = cubature_rule(rule, N_WEIGHTS)
         self.guard_eps = resolve_guard_eps(guard_eps, self.rule_weights)
@@ -237,10 +242,30 @@ class NNPIDAC(FilteredLearningController):
         out = super()._diagnostic_arrays(state)
         out = {"kp": out["kp"], "ki": out["ki"], "kd": out["kd"], "R": state["R"],
                "guard_events": out["guard_events"],
-               "downdate_failures": out["downdate_failures"]}  # fmt: skip
+               "downdate_failures": out["downdate_failures"], "nu": state["nu"],
+               "nu_critic": state["nu"] - self.critic_free_innovation(state["e_prev"])}  # fmt: skip
         if self.critic == "td":
             out["td_error"] = state["td_error"]
         return out
+
+    def critic_free_innovation(self, e: np.ndarray) -> np.ndarray:
+        """The innovation without the critic's lookahead (H = 0) for errors ``e`` (rad), in V.
+
+        ``signed``: :math:`\\kappa s e`; ``value``: :math:`\\kappa (1+\\gamma) e^2/2`;
+        ``signed-sqrt``: :math:`\\kappa s e \\sqrt{1+\\gamma}`; ``critic="td"``: 0 (the
+        whole innovation is the critic's). The diagnostic ``nu_critic`` is
+        :math:`\\nu_k` minus this: the critic's part of the innovation, whose RMS over the
+        RMS of :math:`\\nu_k` is the run's ``critic_share`` (``docs/algorithms.md`` 4.7).
+        """
+        e = np.asarray(e, dtype=float)
+        if self.critic == "td":
+            return np.zeros_like(e)
+        s = np.sign(self.sensitivity_settings.g0)
+        if self.innovation == "signed":
+            return self.kappa * s * e
+        if self.innovation == "value":
+            return self.kappa * (1.0 + self.gamma) * 0.5 * e**2
+        return self.kappa * s * e * np.sqrt(1.0 + self.gamma)
 
     # -- the law (the numpy reference of the CasADi law) -----------------------------------
     def _compute(

@@ -38,10 +38,13 @@ from nnpid_cosim.analysis.tables import (
     build_table1,
     load_metrics,
 )
+from nnpid_cosim.experiments.report_settings import pair_outputs, task_lengths
+from nnpid_cosim.experiments.warm_start import warm_start_comparisons
 
 __all__ = [
     "DIVERGENCE_THRESHOLD_DEG",
     "GAINS_SCENARIO",
+    "LEARNING_SCENARIO",
     "write_outputs",
     "write_comparisons",
     "variant_metrics",
@@ -54,6 +57,9 @@ DIVERGENCE_THRESHOLD_DEG: float = 90.0
 
 #: The scenario of the learned-gains figure (the paper's Table 1).
 GAINS_SCENARIO: str = "max-load"
+
+#: The task of the learning-curve figure (the IAE per move).
+LEARNING_SCENARIO: str = "repeated-steps"
 
 _LEARNERS = ("nnpid", "ckf-nnpid", "nnpid-ac", "nnpid-ac-stroud")
 
@@ -265,6 +271,7 @@ def write_outputs(
     plant: str = "analytical",
     fmu_path: str | None = None,
     t_end: float = 5.0,
+    pairs: Sequence[tuple[Any, Sequence[Any], Mapping[str, str]]] = (),
 ) -> dict[str, Path]:
     """Write the tables, comparisons, claims, figures and report of a campaign in ``out``.
 
@@ -290,13 +297,23 @@ def write_outputs(
         scenario -> instant of its disturbance or payload change (s), marked in the figures.
     plant, fmu_path, t_end
         Of the gains figure's extra runs (the same as the campaign's; t_end in s).
+    pairs : sequence of (EvaluationPair, configs, names)
+        Every tuned setting and replicate (:mod:`nnpid_cosim.experiments.settings_runs`)
+        with its own runs (in ``out/settings/<label>``) and their run id -> controller
+        name; each gets its comparisons (``setting``, ``replicate`` columns) and claims
+        (:mod:`nnpid_cosim.experiments.report_settings`).
 
     Returns
     -------
     dict
         name -> path of every file written.
     """
-    from nnpid_cosim.analysis.figures import gains_figure, save_figure, save_scenario_figures
+    from nnpid_cosim.analysis.figures import (
+        gains_figure,
+        learning_curve_figure,
+        save_figure,
+        save_scenario_figures,
+    )
     from nnpid_cosim.experiments.sweep import trace_path
     from nnpid_cosim.traces import read_trace
 
@@ -311,9 +328,11 @@ def write_outputs(
     seeds_text = f"seeds {seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else f"seed {seeds[0]}"
 
     comparisons: list[dict[str, object]] = []
+    settings_text = ""
     if "nnpid-ac" in controllers and len(controllers) > 1:
-        comparisons = comparison_rows(rows, plant=plant)
-        files["comparisons"] = write_comparisons(comparisons, root / "comparisons.csv")
+        comparisons, every_pair, settings_text = pair_outputs(root, rows, pairs, plant, t_end,
+                                                              variant_metrics)  # fmt: skip
+        files["comparisons"] = write_comparisons(every_pair, root / "comparisons.csv")
 
     variant_rows: list[dict[str, object]] = []
     variant_comparisons: list[dict[str, object]] = []
@@ -330,6 +349,9 @@ def write_outputs(
             files["ablation_comparisons"] = write_comparisons(
                 variant_comparisons, vroot / "comparisons.csv"
             )
+            warm = warm_start_comparisons(rows, variant_rows, plant)
+            if warm:
+                files["warm_start"] = write_comparisons(warm, vroot / "warm_start_comparisons.csv")
     if comparisons:
         # the rule claim's own Holm family: NNPID-AC against the claim variants on the claim
         # scenarios only, the same with or without --ablations
@@ -350,8 +372,13 @@ def write_outputs(
             )  # fmt: skip
         claims = evaluate_claims(comparisons, rows, variant_comparisons=rule_comparisons)
         files["claims"], files["claims_json"] = write_claims(
-            claims, rows, root, variant_metrics=variant_rows, seeds_text=seeds_text
-        )
+            claims, rows, root, variant_metrics=variant_rows, seeds_text=seeds_text,
+            run_length_s=task_lengths(scenarios, t_end),
+            setting_text="the registered settings",
+        )  # fmt: skip
+        if settings_text:
+            text = files["claims"].read_text()
+            atomic_write_text(files["claims"], text.rstrip() + "\n\n" + settings_text)
 
     from nnpid_cosim.experiments.ablations import CLAIM_VARIANTS
 
@@ -388,6 +415,9 @@ def write_outputs(
             figure_files += save_scenario_figures(
                 traces, figures, scenario=name, disturbance_time=event_times.get(name)
             )
+    if LEARNING_SCENARIO in scenarios and any(r["scenario"] == LEARNING_SCENARIO for r in rows):
+        fig = learning_curve_figure(list(rows), scenario=LEARNING_SCENARIO)
+        figure_files += save_figure(fig, figures / f"{LEARNING_SCENARIO}_learning")
     learners = [c for c in controllers if c in _LEARNERS]
     if GAINS_SCENARIO in scenarios and learners:
         gains = _gains(GAINS_SCENARIO, learners, seeds[0], plant, fmu_path, t_end)
@@ -396,14 +426,17 @@ def write_outputs(
             figure_files += save_figure(fig, figures / "gains")
     files["report"] = root / "report.md"
     atomic_write_text(
-        files["report"], _report_markdown(root, rows, files, figure_files, seeds_text, scenarios)
+        files["report"],
+        _report_markdown(
+            root, rows, files, figure_files, seeds_text, scenarios, [p for p, _, _ in pairs]
+        ),  # fmt: skip
     )
     return files
 
 
 def _report_markdown(root: Path, rows: Sequence[Mapping[str, Any]], files: Mapping[str, Path],
                      figures: Sequence[Path], seeds_text: str,
-                     scenarios: Sequence[str]) -> str:  # fmt: skip
+                     scenarios: Sequence[str], pairs: Sequence[Any] = ()) -> str:  # fmt: skip
     def rel(p: Path) -> str:
         return os.path.relpath(p, root)
 
@@ -431,10 +464,28 @@ def _report_markdown(root: Path, rows: Sequence[Mapping[str, Any]], files: Mappi
         )
     if "ablations" in files:
         lines.append(f"- [Ablations]({rel(files['ablations'])})")
+    if "warm_start" in files:
+        lines.append(
+            f"- [ablations/warm_start_comparisons.csv]({rel(files['warm_start'])}): the "
+            "warm-started NNPID-AC against the warm-started CKF-NNPID and NNPID"
+        )
     if "ablation_comparisons" in files:
         lines.append(f"- [ablations/comparisons.csv]({rel(files['ablation_comparisons'])}): "
                      "NNPID-AC against its variants")  # fmt: skip
-    lines.append("- [metrics.csv](metrics.csv): every run, joint and metric")
+    lines.append("- [metrics.csv](metrics.csv): every run, joint and metric (registered settings)")
+    if pairs:
+        lines.append(
+            "- Per tuned setting and replicate ("
+            + ", ".join(p.label for p in pairs)
+            + "): verdicts in [claims.md](claims.md) and [claims_settings.json]"
+            "(claims_settings.json), comparisons in comparisons.csv (columns setting, "
+            "replicate), runs other than the registered ones in settings/<setting>-<replicate>/"
+        )
+    if any(p.legacy for p in pairs):
+        lines.append(
+            "- The tuning record predates the settings: read as the `projected` setting, "
+            "replicate 0 (the registered settings); `paper` is not tuned in it"
+        )
     if "claims" in files:
         import json
 
