@@ -43,9 +43,10 @@ def _release(proc: subprocess.Popen) -> None:
 
 
 def test_tune_resume_on_a_study_another_process_holds_is_refused_naming_it(capsys, tmp_path):
-    (tmp_path / "pid-search").mkdir()
-    (tmp_path / "pid-search" / "study.sqlite3").write_bytes(b"")  # the study to resume
-    proc = _hold(tmp_path / "pid-search" / ".tune.lock")
+    folder = tmp_path / "projected" / "replicate-0"  # tune's folder of the default setting
+    (folder / "pid-search").mkdir(parents=True)
+    (folder / "pid-search" / "study.sqlite3").write_bytes(b"")  # the study to resume
+    proc = _hold(folder / "pid-search" / ".tune.lock")
     try:
         status = main(["tune", "--controller", "pid-search", "--budget", "1", "--resume", "--out",
                        str(tmp_path)])  # fmt: skip
@@ -53,12 +54,12 @@ def test_tune_resume_on_a_study_another_process_holds_is_refused_naming_it(capsy
         _release(proc)
     assert status == 2
     err = capsys.readouterr().err.strip()
-    study = tmp_path / "pid-search" / "study.sqlite3"
+    study = folder / "pid-search" / "study.sqlite3"
     assert err.startswith(
         f"nnpid-cosim tune: error: the study {study} is in use by process {proc.pid} (nnpid-cosim "
     ), err
     assert "wait for it to finish, or stop it" in err
-    assert (tmp_path / "pid-search" / "study.sqlite3").read_bytes() == b""  # untouched
+    assert study.read_bytes() == b""  # untouched
 
 
 def test_a_lock_left_by_a_dead_process_is_taken_over(tmp_path):

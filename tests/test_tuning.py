@@ -54,9 +54,11 @@ def test_objective_is_the_geometric_mean_of_the_normalised_worst_seeds():
 
 
 def test_every_learner_gets_the_kd_projection_and_supports_it():
+    fixed_gain = ("pid-search", "computed-torque", "lqr-i")  # no weights to project
     for name, space in SEARCH_SPACES.items():
-        if name == "pid-search":
+        if name in fixed_gain:
             assert space.fixed == {}
+            assert setting_space(name, "paper") is space
             continue
         # the learned-critic ablation fixes its critic as well: the same remedy otherwise
         critic = {"critic": "td"} if name == "nnpid-ac-td" else {}
@@ -204,7 +206,9 @@ def test_the_registered_settings_are_the_best_trials_of_one_tuning_run():
 
     assert TUNING_JSON == settings.TUNING_JSON
     records = registered()
-    assert set(records) == set(SEARCH_SPACES)
+    # the model-based baselines are registered by their stated rule until they are tuned
+    untuned = set(settings.BASELINE_SETTINGS)
+    assert set(records) == set(SEARCH_SPACES) - untuned  # nmpc has no space: its weights are stated
     budgets = {r["budget"] for r in records.values()}
     configs = {json.dumps({k: v for k, v in r["config"].items() if k != "controller"})
                for r in records.values()}  # fmt: skip
