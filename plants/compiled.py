@@ -22,6 +22,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 import casadi as ca
@@ -156,7 +157,9 @@ class CompiledFunction:
             return Path(tmp, "f.c").read_text()
 
     @staticmethod
-    def _compile(source: str, library: Path, optimization: str = "-O1") -> None:
+    def _compile(
+        source: str, library: Path, optimization: str = "-O1", libraries: tuple[Path, ...] = ()
+    ) -> None:
         compiler = _compiler()
         library.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
@@ -164,6 +167,8 @@ class CompiledFunction:
             c_file.write_text(source)
             so_file = Path(tmp, library.name)
             command = [compiler, optimization, *_COMMON_FLAGS, "-fPIC", "-shared", str(c_file)]
+            # linked by absolute path (they have no soname): the loader finds them there
+            command += [str(Path(lib).resolve()) for lib in libraries]
             command += ["-o", str(so_file)]
             result = subprocess.run(command, capture_output=True, text=True)
             if result.returncode != 0 and "semantic-interposition" in result.stderr:
@@ -292,7 +297,9 @@ def _exclusive(path: Path):
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def _build_once(source: str, library: Path, optimization: str) -> None:
+def _build_once(
+    source: str, library: Path, optimization: str, libraries: tuple[Path, ...] = ()
+) -> None:
     """Compile ``source`` into ``library`` unless it is there, once across processes.
 
     The check is repeated under the lock ``<library>.lock``: of two processes missing the
@@ -305,7 +312,7 @@ def _build_once(source: str, library: Path, optimization: str) -> None:
     library.parent.mkdir(parents=True, exist_ok=True)
     with _exclusive(library.with_name(library.name + ".lock")):
         if not library.exists():
-            CompiledFunction._compile(source, library, optimization)
+            CompiledFunction._compile(source, library, optimization, libraries)
 
 
 def generate_source(function: ca.Function) -> str:
@@ -319,6 +326,7 @@ def compile_source(
     directory: str | os.PathLike | None = None,
     *,
     optimization: str = "-O1",
+    libraries: Sequence[str | os.PathLike] = (),
 ) -> Path:
     """Compile C ``source`` into a shared library cached by the hash of the source and flags.
 
@@ -326,16 +334,27 @@ def compile_source(
     the flags of :class:`CompiledFunction` on a miss and reused otherwise; load it with
     :mod:`ctypes`. Raises :class:`CompilerNotFoundError` without a C compiler and
     RuntimeError with the compiler's message when compiling fails.
+
+    ``libraries`` are shared libraries the source calls into (functions it declares
+    ``extern``, such as the cached libraries of :class:`CompiledFunction`): they are linked
+    by their absolute paths, which enter the hash, so a library rebuilt under a new name
+    (its own source changed) gives a new library here too.
     """
     if optimization not in _OPTIMIZATIONS:
         raise ValueError(
             f"optimization must be one of {', '.join(_OPTIMIZATIONS)}, got {optimization!r}"
         )
+    linked = tuple(Path(lib).resolve() for lib in libraries)
+    for lib in linked:
+        if not lib.is_file():
+            raise FileNotFoundError(f"compile_source: the library to link {lib} does not exist")
     key = f"{' '.join((optimization, *_COMMON_FLAGS))}\n{source}"
+    if linked:
+        key += "\n/* linked: " + " ".join(str(lib) for lib in linked) + " */"
     digest = hashlib.sha256(key.encode()).hexdigest()[:16]
     folder = Path(directory) if directory is not None else cache_dir()
     library = folder / f"{name}_{digest}.so"
-    _build_once(source, library, optimization)
+    _build_once(source, library, optimization, linked)
     return library
 
 

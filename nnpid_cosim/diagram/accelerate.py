@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from .compile import _Entry, _Plan
+from .compiled_calls import check_compile
 from .errors import AccelerationError, NonFiniteSignalError, SimulationError
 from .result import SimulationResult
 from .run import _Run
@@ -144,7 +145,7 @@ def _split(symbol, sizes: list[int]) -> list:
 def _structure(
     plan: _Plan, forms: list[SymbolicStep], logs: list[tuple[int, str, int]], watched: set[int]
 ) -> tuple:
-    parts = []
+    parts: list[tuple] = [tuple(str(lib) for f in forms for lib in f.libraries)]
     for i, (e, f) in enumerate(zip(plan.entries, forms, strict=True)):
         parts.append((
             f.key, e.every, e.feedthrough, tuple(e.outs), tuple(e.ins), f.x0.size, f.p.size,
@@ -285,6 +286,14 @@ int {loop}(long long n, const casadi_real* x0, const casadi_real* p, const casad
 """
 
 
+def _libraries(forms: list[SymbolicStep]) -> list:
+    """The blocks' libraries the fused step calls, each once, in order."""
+    out: list = []
+    for f in forms:
+        out += [lib for lib in f.libraries if lib not in out]
+    return out
+
+
 def _compile(plan, forms, logs, watched) -> _Loop:
     from nnpid_cosim.plants.compiled import compile_source, generate_source
 
@@ -297,7 +306,9 @@ def _compile(plan, forms, logs, watched) -> _Loop:
         nmon=n_mon,
     )  # fmt: skip
     generated = _time.perf_counter()
-    path = compile_source(source, "nnpid_accel", optimization=_OPTIMIZATION)
+    path = compile_source(
+        source, "nnpid_accel", optimization=_OPTIMIZATION, libraries=_libraries(forms)
+    )
     library = ctypes.CDLL(str(path))
     entry = getattr(library, _LOOP_NAME)
     dp = ctypes.POINTER(ctypes.c_double)
@@ -329,13 +340,17 @@ def _weight_limit(check: Any) -> float | None:
 class _AcceleratedRun(_Run):
     """:class:`~.run._Run` with the loop replaced by one call of the compiled horizon."""
 
+    #: the blocks' CasADi functions compiled into the fused source (``compile="inline"``)
+    #: rather than called in their own libraries (``"modular"``)
+    inline = False
+
     def _loop(self) -> None:
         plan, n, h, t0 = self.plan, self.n, self.h, self.t0
         entries = plan.entries
         forms = []
         for e in entries:
             try:
-                forms.append(symbolic_form(e.block, e.period))
+                forms.append(symbolic_form(e.block, e.period, inline=self.inline))
             except Exception as exc:
                 raise self._wrap(exc, e, "step", t0) from exc
         logs = []
@@ -493,9 +508,18 @@ class _AcceleratedRun(_Run):
 
 
 def run_accelerated(
-    plan: _Plan, t0: float, h: float, n: int, record: Sequence[str] | None
+    plan: _Plan,
+    t0: float,
+    h: float,
+    n: int,
+    record: Sequence[str] | None,
+    compile: str = "modular",
 ) -> SimulationResult:
     """Run ``plan`` over ``n`` steps in accelerated mode (see the module docstring).
+
+    ``compile`` is ``"modular"`` (the fused step calls the blocks' own compiled libraries)
+    or ``"inline"`` (their code is compiled into the fused source); see
+    :mod:`.compiled_calls`.
 
     Raises
     ------
@@ -506,6 +530,7 @@ def run_accelerated(
     nnpid_cosim.plants.compiled.CompilerNotFoundError
         No C compiler: the mode needs one.
     """
+    check_compile(compile)
     if unsupported_blocks(plan):
         _refuse(plan)
     unlogged = []
@@ -524,4 +549,6 @@ def run_accelerated(
                 )
     if unlogged:
         raise AccelerationError(unlogged)
-    return _AcceleratedRun(plan, t0, h, n, record).execute()
+    run = _AcceleratedRun(plan, t0, h, n, record)
+    run.inline = compile == "inline"
+    return run.execute()

@@ -224,7 +224,12 @@ class Diagram:
     # -- running -------------------------------------------------------------------------
 
     def run(
-        self, t_end: float, *, record: Sequence[str] | None = None, mode: str = "normal"
+        self,
+        t_end: float,
+        *,
+        record: Sequence[str] | None = None,
+        mode: str = "normal",
+        compile: str = "modular",
     ) -> SimulationResult:
         """Check the diagram, then simulate from ``t0`` to ``t_end`` (s).
 
@@ -243,6 +248,12 @@ class Diagram:
             function and the horizon runs as one compiled C loop (the same semantics, checks
             and result; every block needs a symbolic form, else :class:`AccelerationError`
             refuses the run); see :mod:`nnpid_cosim.diagram.accelerate`.
+        compile : {"modular", "inline"}
+            How the accelerated loop is built: ``"modular"`` (default) calls the blocks' own
+            compiled libraries (the arm's step, the laws) from a small fused step, compiled
+            in well under a second; ``"inline"`` compiles their code into the fused source
+            (seconds of gcc). Ignored in normal mode; see
+            :mod:`nnpid_cosim.diagram.compiled_calls`.
 
         Returns
         -------
@@ -277,5 +288,5 @@ class Diagram:
         if mode == "accelerated":
             from .accelerate import run_accelerated
 
-            return run_accelerated(plan, self.t0, self.step, n, record)
+            return run_accelerated(plan, self.t0, self.step, n, record, compile)
         return _Run(plan, self.t0, self.step, n, record).execute()

@@ -88,6 +88,10 @@ class SymbolicStep:
         handed to ``check`` as ``inputs["x"]``), ``"fast_set_state"`` (a cheaper
         ``set_state`` for the watch replay), ``"state_arrays"`` (``{name: (lo, hi)}`` of
         the state's named parts, e.g. a controller's weights ``"w"``).
+    libraries : tuple of pathlib.Path
+        Shared libraries the expressions call (``casadi.external`` functions of the
+        blocks' own compiled code, see :mod:`.compiled_calls`): the fused loop is linked
+        against them.
     """
 
     key: tuple
@@ -101,6 +105,7 @@ class SymbolicStep:
     check: Callable[..., StepFailure | None] | None = None
     set_state: Callable[[np.ndarray], None] | None = None
     extra: dict = field(default_factory=dict)
+    libraries: tuple = ()
 
 
 # -- the library blocks ----------------------------------------------------------------------
@@ -247,19 +252,20 @@ def _linear_plant(block, h: float) -> SymbolicStep:
                         update, set_state=block.set_state)  # fmt: skip
 
 
-def _arm(block, h: float) -> SymbolicStep:
+def _arm(block, h: float, inline: bool = False) -> SymbolicStep:
     from nnpid_cosim.plants import ArmPlant
     from nnpid_cosim.plants.parameters import PARAMETER_NAMES, PARAMETER_TABLE
     from nnpid_cosim.plants.plant import NewtonConvergenceError, NonFiniteInputError
-    from nnpid_cosim.plants.stepping import substep_function
 
     from ..blocks.base import BlockError
+    from .compiled_calls import arm_substep_call
 
     step = block.h if block.h is not None else h
     if block.h is not None and not math.isclose(h, block.h, rel_tol=1e-12):
         block.plant(h)  # raises the block's own error for the mismatch
     substeps, newton = int(block.substeps), int(block.newton_iterations)
-    sub = substep_function(block.scheme, newton)
+    call = arm_substep_call(block.scheme, newton, inline)
+    sub = call.function
     tolerance = inspect.signature(ArmPlant).parameters["newton_tolerance"].default
     i_payload = PARAMETER_NAMES.index("payload")
     n_par = len(PARAMETER_NAMES)
@@ -328,18 +334,20 @@ def _arm(block, h: float) -> SymbolicStep:
         outputs=lambda t, x, p, ins, tab: {"q": x[:n_j], "qd": x[n_j : 2 * n_j],
                                            "i": x[2 * n_j :]},
         update=update, log=log, check=check, set_state=set_state,
-        extra={"state_from_outputs": True},
+        extra={"state_from_outputs": True}, libraries=call.libraries,
     )  # fmt: skip
 
 
-def _controller(block, h: float) -> SymbolicStep:
+def _controller(block, h: float, inline: bool = False) -> SymbolicStep:
     from nnpid_cosim.controllers.laws import law_of, law_spec
 
+    from .compiled_calls import law_call
     from .logging import log_interface
 
     law = law_of(block)
     spec_key = law_spec(block).cache_key
-    function = law.function
+    compiled = law_call(block, law.function, inline)
+    function = compiled.function
     memo: dict[int, Any] = {}
 
     def call(x, p, ins):
@@ -386,6 +394,7 @@ def _controller(block, h: float) -> SymbolicStep:
         outputs=lambda t, x, p, ins, tab: {"u": call(x, p, ins)[1]},
         update=lambda t, x, p, ins, tab: (call(x, p, ins)[0], None),
         log=log if groups else None, set_state=set_state, extra=extra,
+        libraries=compiled.libraries,
     )  # fmt: skip
 
 
@@ -558,9 +567,13 @@ def has_symbolic_form(block: Block) -> bool:
     return _find_form(block) is not None
 
 
-def symbolic_form(block: Block, h: float) -> SymbolicStep:
+def symbolic_form(block: Block, h: float, *, inline: bool = False) -> SymbolicStep:
     """The :class:`SymbolicStep` of ``block`` stepped with period ``h`` (s), from its current
     (just initialised) state.
+
+    ``inline=False`` (default): the arm's step and the controllers' laws are called in
+    their own compiled libraries (:mod:`.compiled_calls`); ``inline=True``: their CasADi
+    functions are part of the form, to be compiled with the fused step.
 
     Raises
     ------
@@ -573,4 +586,6 @@ def symbolic_form(block: Block, h: float) -> SymbolicStep:
             f"{type(block).__name__} has no symbolic form; accepted: "
             + ", ".join(ACCELERATED_BLOCKS)
         )
+    if form in (_arm, _controller):
+        return form(block, h, inline=inline)
     return form(block, h)
