@@ -46,10 +46,17 @@ from .result import SimulationResult
 from .run import _Run
 from .symbolic import ACCELERATED_BLOCKS, SymbolicStep, has_symbolic_form, symbolic_form
 
-__all__ = ["AccelerationError", "last_build", "run_accelerated", "unsupported_blocks"]
+__all__ = [
+    "AccelerationError",
+    "check_accelerated",
+    "last_build",
+    "run_accelerated",
+    "unsupported_blocks",
+]
 
 _STEP_NAME = "nnpid_accel_step"
 _LOOP_NAME = "nnpid_accel_loop"
+_BATCH_NAME = "nnpid_accel_batch"
 #: the compiler's optimisation level: -O2 as the controllers' laws (the NNPID-AC loop runs
 #: 20 % faster than at -O1; the arm's step alone is as fast at -O1, which compiles faster)
 _OPTIMIZATION = "-O2"
@@ -94,6 +101,7 @@ class _Loop:
 
     library: Any
     function: Any  # the ctypes entry of the loop
+    batch: Any  # the ctypes entry of the batch of loops
     n_x: int
     n_p: int
     n_tab: int
@@ -283,6 +291,17 @@ int {loop}(long long n, const casadi_real* x0, const casadi_real* p, const casad
   free(arg); free(res); free(iw); free(w); free(xa); free(xb);
   return status;
 }}
+
+/* m runs of one structure: run i's inputs and outputs at its offset (row-major blocks) */
+void {batch}(long long m, long long n, const casadi_real* x0, const casadi_real* p,
+             const casadi_real* t, const casadi_real* tab, casadi_real* rows, casadi_real* mon,
+             casadi_real* x_end, int* status) {{
+  long long i;
+  for (i = 0; i < m; ++i)
+    status[i] = {loop}(n, x0 + i * {nx1}, p + i * {np1}, t, tab + i * (n + 1) * {ntab1},
+                       rows + i * (n + 1) * {nrow1}, mon + i * (n + 1) * {nmon1},
+                       x_end + i * {nx1});
+}}
 """
 
 
@@ -302,8 +321,9 @@ def _compile(plan, forms, logs, watched) -> _Loop:
     built = _time.perf_counter()
     n_row = plan.n_signals + sum(w for _, _, w in logs)
     source = generate_source(function) + _DRIVER.format(
-        loop=_LOOP_NAME, step=_STEP_NAME, nx=n_x, nx1=max(n_x, 1), ntab=n_tab, nrow=n_row,
-        nmon=n_mon,
+        loop=_LOOP_NAME, batch=_BATCH_NAME, step=_STEP_NAME, nx=n_x, nx1=max(n_x, 1),
+        np1=max(n_p, 1), ntab=n_tab, ntab1=max(n_tab, 1), nrow=n_row, nrow1=max(n_row, 1),
+        nmon=n_mon, nmon1=max(n_mon, 1),
     )  # fmt: skip
     generated = _time.perf_counter()
     path = compile_source(
@@ -314,9 +334,13 @@ def _compile(plan, forms, logs, watched) -> _Loop:
     dp = ctypes.POINTER(ctypes.c_double)
     entry.argtypes = [ctypes.c_longlong, dp, dp, dp, dp, dp, dp, dp]
     entry.restype = ctypes.c_int
+    batch = getattr(library, _BATCH_NAME)
+    batch.argtypes = [ctypes.c_longlong, ctypes.c_longlong, dp, dp, dp, dp, dp, dp, dp,
+                      ctypes.POINTER(ctypes.c_int)]  # fmt: skip
+    batch.restype = None
     done = _time.perf_counter()
     seconds = {"build": built - start, "generate": generated - built, "compile": done - generated}
-    return _Loop(library, entry, n_x, n_p, n_tab, n_row, n_mon, slots, str(path), seconds)
+    return _Loop(library, entry, batch, n_x, n_p, n_tab, n_row, n_mon, slots, str(path), seconds)
 
 
 # -- the run -------------------------------------------------------------------------------
@@ -324,6 +348,27 @@ def _compile(plan, forms, logs, watched) -> _Loop:
 
 def _pointer(a: np.ndarray):
     return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+@dataclass
+class _Prepared:
+    """One run's forms, compiled loop (and its structure key) and loop inputs."""
+
+    forms: list[SymbolicStep]
+    loop: _Loop
+    key: tuple
+    times: np.ndarray
+    x0: np.ndarray
+    p: np.ndarray
+    tab: np.ndarray
+
+
+def _outputs(loop: _Loop, n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Buffers for ``m`` runs of ``n`` steps: rows, monitors and final states (C order, the
+    strides of the loop's batch entry)."""
+    rows = np.empty((m, n + 1, max(loop.n_row, 1)))
+    mon = np.empty((m, n + 1, max(loop.n_mon, 1)))
+    return rows, mon, np.empty((m, max(loop.n_x, 1)))
 
 
 def _weight_limit(check: Any) -> float | None:
@@ -345,6 +390,49 @@ class _AcceleratedRun(_Run):
     inline = False
 
     def _loop(self) -> None:
+        prepared = self.prepare()
+        loop = prepared.loop
+        rows, mon, x_end = _outputs(loop, self.n, 1)
+        status = loop.function(self.n, _pointer(prepared.x0), _pointer(prepared.p),
+                               _pointer(prepared.times), _pointer(prepared.tab), _pointer(rows),
+                               _pointer(mon), _pointer(x_end))  # fmt: skip
+        self.finish(prepared, rows[0], mon[0], x_end[0], status)
+
+    def begin(self) -> _Prepared:
+        """Initialise the blocks and :meth:`prepare` (a batch's first half of
+        :meth:`execute`); on failure the blocks are terminated and the error raised."""
+        self._start = _time.perf_counter()
+        self._initialized: list[_Entry] = []
+        try:
+            for e in self.plan.entries:
+                self._initialized.append(e)
+                try:
+                    e.block.initialize(self.t0)
+                except Exception as exc:
+                    raise self._wrap(exc, e, "initialize", self.t0) from exc
+            return self.prepare()
+        except BaseException as exc:
+            self._terminate(self._initialized, exc, _time.perf_counter() - self._start)
+            raise
+
+    def end(self, prepared: _Prepared, rows, mon, x_end, status: int, seconds: float):
+        """The second half of :meth:`execute` after the loop ran (in a batch): check, set
+        the final state, terminate; the result (``seconds``: its share of the batch's C)."""
+        start = _time.perf_counter()
+        failure: BaseException | None = None
+        try:
+            self.finish(prepared, rows, mon, x_end, status)
+        except BaseException as exc:
+            failure = exc
+            raise
+        finally:
+            wall = _time.perf_counter() - start + seconds + self._prepare_seconds
+            self._terminate(self._initialized, failure, wall)
+        return self.result(True, wall)
+
+    def prepare(self) -> _Prepared:
+        """The blocks' forms, the compiled loop of their structure, and its inputs."""
+        start = _time.perf_counter()
         plan, n, h, t0 = self.plan, self.n, self.h, self.t0
         entries = plan.entries
         forms = []
@@ -376,28 +464,28 @@ class _AcceleratedRun(_Run):
             if f.table is not None:
                 values = np.asarray(f.table(times[:: e.every]), dtype=float)
                 tab[:, s.tab[0] : s.tab[1]] = np.repeat(values, e.every, axis=0)[: n + 1]
-        if loop.n_tab == 0:
-            tab = np.zeros((n + 1, 1))
-        rows = np.empty((n + 1, loop.n_row))
-        mon = np.empty((n + 1, max(loop.n_mon, 1)))
-        x_end = np.empty(max(loop.n_x, 1))
-        status = loop.function(n, _pointer(x0), _pointer(p), _pointer(times), _pointer(tab),
-                               _pointer(rows), _pointer(mon), _pointer(x_end))  # fmt: skip
+        self._prepare_seconds = _time.perf_counter() - start
+        return _Prepared(forms, loop, key, times, x0, p, tab)
+
+    def finish(self, prepared: _Prepared, rows, mon, x_end, status: int) -> None:
+        """Take the loop's outputs: the record, the first failure, the final state."""
+        plan, loop, forms = self.plan, prepared.loop, prepared.forms
         if status:
             raise SimulationError(
                 f"the accelerated loop failed at sample {status - 1} (status {status})",
-                block=entries[0].name, time=t0 + max(status - 1, 0) * h, phase="step",
+                block=plan.entries[0].name, time=self.t0 + max(status - 1, 0) * self.h,
+                phase="step",
             )  # fmt: skip
         ns = plan.n_signals
         self.data[:] = rows[:, :ns]
         if self.logdata.shape[1]:
-            self.logdata[:] = rows[:, ns:]
-        failure = self._first_failure(forms, loop, mon, times)
+            self.logdata[:] = rows[:, ns : loop.n_row]
+        failure = self._first_failure(forms, loop, mon, prepared.times)
         if failure is not None:
             k, exc = failure
             self.rows_done = k + 1
             raise exc
-        self.rows_done = n + 1
+        self.rows_done = self.n + 1
         for f, s in zip(forms, loop.slots, strict=True):
             if f.set_state is not None and s.x[1] > s.x[0]:
                 f.set_state(x_end[s.x[0] : s.x[1]].copy())
@@ -507,6 +595,31 @@ class _AcceleratedRun(_Run):
         return None
 
 
+def check_accelerated(plan: _Plan, record: Sequence[str] | None, compile: str) -> None:
+    """Refuse what the accelerated mode cannot run (:class:`AccelerationError`, nothing run):
+    a block without a symbolic form, a logged signal in ``record`` without one, an unknown
+    ``compile``."""
+    check_compile(compile)
+    if unsupported_blocks(plan):
+        _refuse(plan)
+    unlogged = []
+    for s in record or ():
+        if s in plan.log_ports:
+            e = plan.log_ports[s][0]
+            try:
+                has_log = symbolic_form(e.block, e.period).log is not None
+            except Exception:  # noqa: BLE001 - reported, wrapped, when the run builds it
+                continue
+            if not has_log:
+                unlogged.append(
+                    f"record: the logged signal {s!r} of {type(e.block).__name__} has no "
+                    "symbolic form, so mode='accelerated' cannot record it; record it with "
+                    "mode='normal' or leave it out"
+                )
+    if unlogged:
+        raise AccelerationError(unlogged)
+
+
 def run_accelerated(
     plan: _Plan,
     t0: float,
@@ -530,25 +643,7 @@ def run_accelerated(
     nnpid_cosim.plants.compiled.CompilerNotFoundError
         No C compiler: the mode needs one.
     """
-    check_compile(compile)
-    if unsupported_blocks(plan):
-        _refuse(plan)
-    unlogged = []
-    for s in record or ():
-        if s in plan.log_ports:
-            e = plan.log_ports[s][0]
-            try:
-                has_log = symbolic_form(e.block, e.period).log is not None
-            except Exception:  # noqa: BLE001 - reported, wrapped, when the run builds it
-                continue
-            if not has_log:
-                unlogged.append(
-                    f"record: the logged signal {s!r} of {type(e.block).__name__} has no "
-                    "symbolic form, so mode='accelerated' cannot record it; record it with "
-                    "mode='normal' or leave it out"
-                )
-    if unlogged:
-        raise AccelerationError(unlogged)
+    check_accelerated(plan, record, compile)
     run = _AcceleratedRun(plan, t0, h, n, record)
     run.inline = compile == "inline"
     return run.execute()

@@ -6,11 +6,12 @@ import math
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from ..blocks.base import Block
 from ..constants import DURATION, RUN_MODES, STEP
 from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan
-from .errors import DiagramError, WatchCheck
+from .errors import DiagramError, SimulationError, WatchCheck
 from .result import SimulationResult
 from .run import _Run
 from .subsystem import flatten
@@ -272,21 +273,95 @@ class Diagram:
                 f"unknown run mode {mode!r}; accepted: " + ", ".join(repr(m) for m in RUN_MODES)
             )
         plan = self._compile(t_end)
-        if record is not None:
-            unknown = [r for r in record if r not in plan.columns and r not in plan.log_ports]
-            logged = f"; logged signals: {', '.join(plan.log_ports)}" if plan.log_ports else ""
-            if unknown:
-                raise DiagramError(
-                    [
-                        f"record: no output port or logged signal {r!r}; output ports: "
-                        + ", ".join(plan.columns)
-                        + logged
-                        for r in unknown
-                    ]
-                )
+        _check_record(plan, record)
         n = round((float(t_end) - self.t0) / self.step)
         if mode == "accelerated":
             from .accelerate import run_accelerated
 
             return run_accelerated(plan, self.t0, self.step, n, record, compile)
         return _Run(plan, self.t0, self.step, n, record).execute()
+
+    def apply(self, variant: Mapping[str, Any]) -> dict[str, Any]:
+        """Change settings of blocks: ``{"block.setting": value}`` (``{"ctl.seed": 105,
+        "arm.payload": 1.5}``); returns the variant that undoes it (``d.apply(undo)``).
+
+        What a variant may change (numbers, not the structure) is listed in
+        :mod:`nnpid_cosim.diagram.variants`; anything else is refused with a
+        :class:`DiagramError` naming the block, the setting and what it accepts.
+        """
+        from .variants import apply_variant
+
+        blocks, _, _ = self.flat()
+        return apply_variant(blocks, variant)
+
+    def run_batch(
+        self,
+        t_end: float,
+        variants: Sequence[Mapping[str, Any]],
+        *,
+        record: Sequence[str] | None = None,
+        mode: str = "accelerated",
+        compile: str = "modular",
+        jobs: int = 1,
+    ) -> list[SimulationResult | SimulationError]:
+        """Run variants of this diagram; the results in the order of ``variants``.
+
+        Result ``i`` equals ``d.apply(variants[i])`` then ``d.run(t_end, record=record,
+        mode=mode)`` bit for bit; the blocks' settings are as before afterwards (their state
+        is the last run's). A run that fails gives its :class:`SimulationError` (with the
+        partial result in ``.result``) in its place instead of raising.
+
+        Parameters
+        ----------
+        t_end : float
+            End time (s) of every run.
+        variants : sequence of dict
+            ``{"block.setting": value}`` each (see :meth:`apply`); ``{}`` runs the diagram
+            as it is.
+        record, compile
+            As for :meth:`run`.
+        mode : {"accelerated", "normal"}
+            ``"accelerated"`` (default): the runs that share a structure go through one call
+            of its compiled loop (:mod:`nnpid_cosim.diagram.batch`); ``"normal"``: one
+            Python-master run after the other.
+        jobs : int
+            Threads that share the compiled runs (>= 1; the C releases the GIL).
+        """
+        from .batch import run_batch_accelerated, run_batch_normal
+        from .variants import check_variants
+
+        if mode not in RUN_MODES:
+            raise ValueError(
+                f"unknown run mode {mode!r}; accepted: " + ", ".join(repr(m) for m in RUN_MODES)
+            )
+        if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+            raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
+        blocks, _, _ = self.flat()
+        checked = check_variants(blocks, variants)
+        plan = self._compile(t_end)
+        _check_record(plan, record)
+        n = round((float(t_end) - self.t0) / self.step)
+        if mode == "normal":
+            return run_batch_normal(
+                lambda: _Run(plan, self.t0, self.step, n, record).execute(), blocks, checked
+            )
+        return run_batch_accelerated(
+            plan, blocks, self.t0, self.step, n, record, checked, compile, jobs
+        )
+
+
+def _check_record(plan, record: Sequence[str] | None) -> None:
+    """Refuse names in ``record`` that are neither an output port nor a logged signal."""
+    if record is None:
+        return
+    unknown = [r for r in record if r not in plan.columns and r not in plan.log_ports]
+    logged = f"; logged signals: {', '.join(plan.log_ports)}" if plan.log_ports else ""
+    if unknown:
+        raise DiagramError(
+            [
+                f"record: no output port or logged signal {r!r}; output ports: "
+                + ", ".join(plan.columns)
+                + logged
+                for r in unknown
+            ]
+        )
