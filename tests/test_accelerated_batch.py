@@ -14,8 +14,7 @@ import pytest
 from nnpid_cosim.blocks import Constant
 from nnpid_cosim.blocks.arm import ArmPlantBlock
 from nnpid_cosim.blocks.controller import Controller
-from nnpid_cosim.diagram import Diagram, DiagramError, DivergenceError, SimulationError
-from nnpid_cosim.diagram import accelerate
+from nnpid_cosim.diagram import Diagram, DiagramError, DivergenceError, SimulationError, accelerate
 from nnpid_cosim.plants import Q_REF, compiled
 from nnpid_cosim.scenarios import weight_check
 
