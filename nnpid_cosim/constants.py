@@ -20,6 +20,8 @@ TUNING_SEEDS: tuple[int, ...] = tuple(range(0, 5))
 #: Seeds on which results are reported (20 seeds, 100-119); never used for tuning.
 EVALUATION_SEEDS: tuple[int, ...] = tuple(range(100, 120))
 
-#: Run modes of a diagram (``Diagram.run(mode=...)``): the Python master calls every block at
-#: every sample, or the whole diagram runs as one compiled C loop (the same results).
-RUN_MODES: tuple[str, ...] = ("normal", "accelerated")
+#: Run modes of a diagram (``Diagram.run(mode=...)``): ``"auto"`` (the default) is
+#: ``"accelerated"`` when every block has a symbolic form and ``"normal"`` otherwise (with one
+#: note naming the blocks); ``"normal"``: the Python master calls every block at every
+#: sample; ``"accelerated"``: the whole diagram runs as one compiled C loop (the same results).
+RUN_MODES: tuple[str, ...] = ("auto", "normal", "accelerated")

@@ -39,7 +39,10 @@ Semantics (the FMI 2.0 co-simulation contract, see :mod:`nnpid_cosim.blocks.base
 
 ``Diagram.run(t_end, mode="accelerated")`` runs the same semantics as one compiled C loop
 when every block has a symbolic (CasADi) form (:mod:`nnpid_cosim.diagram.accelerate`); a
-diagram with a block that has none is refused with :class:`AccelerationError`.
+diagram with a block that has none is refused with :class:`AccelerationError`. The default
+``mode="auto"`` runs a diagram accelerated when it can, and in normal mode otherwise with one
+:class:`NotAcceleratedWarning` naming the blocks. ``Diagram.run_batch(t_end, variants)``
+runs variants of one structure (seeds, parameters) through one call of the compiled loop.
 
 Before running, :meth:`Diagram.check` refuses an inconsistent diagram with a
 :class:`DiagramError` listing every problem (unknown block or port, unconnected input, input
@@ -58,6 +61,7 @@ from .errors import (
     DiagramError,
     DivergenceError,
     NonFiniteSignalError,
+    NotAcceleratedWarning,
     SimulationError,
     WatchCheck,
 )
@@ -71,6 +75,7 @@ __all__ = [
     "DiagramError",
     "DivergenceError",
     "NonFiniteSignalError",
+    "NotAcceleratedWarning",
     "SimulationError",
     "SimulationResult",
     "Subsystem",

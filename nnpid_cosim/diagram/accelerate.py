@@ -41,14 +41,21 @@ import numpy as np
 
 from .compile import _Entry, _Plan
 from .compiled_calls import check_compile
-from .errors import AccelerationError, NonFiniteSignalError, SimulationError
+from .errors import (
+    AccelerationError,
+    NonFiniteSignalError,
+    NotAcceleratedWarning,
+    SimulationError,
+)
 from .result import SimulationResult
 from .run import _Run
 from .symbolic import ACCELERATED_BLOCKS, SymbolicStep, has_symbolic_form, symbolic_form
 
 __all__ = [
     "AccelerationError",
+    "NotAcceleratedWarning",
     "check_accelerated",
+    "resolve_auto",
     "last_build",
     "run_accelerated",
     "unsupported_blocks",
@@ -618,6 +625,35 @@ def check_accelerated(plan: _Plan, record: Sequence[str] | None, compile: str) -
                 )
     if unlogged:
         raise AccelerationError(unlogged)
+
+
+def resolve_auto(plan: _Plan, record: Sequence[str] | None, compile: str) -> str:
+    """``"accelerated"`` when the accelerated mode can run ``plan``, else ``"normal"`` with
+    one :class:`NotAcceleratedWarning` naming the reason (the blocks without a symbolic
+    form, a logged signal without one, no C compiler)."""
+    import warnings
+
+    from nnpid_cosim.plants.compiled import CompilerNotFoundError, _compiler
+
+    try:
+        check_accelerated(plan, record, compile)
+        _compiler()
+    except AccelerationError as exc:
+        missing = unsupported_blocks(plan)
+        if missing:
+            listed = ", ".join(f"{e.name!r} ({type(e.block).__name__})" for e in missing)
+            why = f"{'these blocks have' if len(missing) > 1 else 'this block has'} no " \
+                  f"symbolic form: {listed}"  # fmt: skip
+        else:
+            why = "; ".join(exc.problems)
+        warnings.warn(f"mode='auto' runs this diagram in normal mode (the Python master): "
+                      f"{why}", NotAcceleratedWarning, stacklevel=3)  # fmt: skip
+        return "normal"
+    except CompilerNotFoundError as exc:
+        warnings.warn(f"mode='auto' runs this diagram in normal mode: {exc}",
+                      NotAcceleratedWarning, stacklevel=3)  # fmt: skip
+        return "normal"
+    return "accelerated"
 
 
 def run_accelerated(

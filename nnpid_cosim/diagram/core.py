@@ -229,7 +229,7 @@ class Diagram:
         t_end: float,
         *,
         record: Sequence[str] | None = None,
-        mode: str = "normal",
+        mode: str = "auto",
         compile: str = "modular",
     ) -> SimulationResult:
         """Check the diagram, then simulate from ``t0`` to ``t_end`` (s).
@@ -243,12 +243,15 @@ class Diagram:
             logged signals ``"block.signal"`` of a block's ``log_ports`` (the arm's currents
             and motor torques, a learning controller's gains; recorded only when named here).
             All signals are held in memory during the run (8 bytes per element per sample).
-        mode : {"normal", "accelerated"}
-            ``"normal"`` (default): the Python master calls every block at every sample.
+        mode : {"auto", "normal", "accelerated"}
+            ``"auto"`` (default): ``"accelerated"`` when it can run the diagram (every block
+            has a symbolic form, every logged signal in ``record`` too, a C compiler is
+            there), else ``"normal"`` with one :class:`NotAcceleratedWarning` naming why (the
+            blocks). ``"normal"``: the Python master calls every block at every sample.
             ``"accelerated"``: the whole diagram's master step is fused into one CasADi
             function and the horizon runs as one compiled C loop (the same semantics, checks
             and result; every block needs a symbolic form, else :class:`AccelerationError`
-            refuses the run); see :mod:`nnpid_cosim.diagram.accelerate`.
+            refuses the run: it never falls back); see :mod:`nnpid_cosim.diagram.accelerate`.
         compile : {"modular", "inline"}
             How the accelerated loop is built: ``"modular"`` (default) calls the blocks' own
             compiled libraries (the arm's step, the laws) from a small fused step, compiled
@@ -275,6 +278,10 @@ class Diagram:
         plan = self._compile(t_end)
         _check_record(plan, record)
         n = round((float(t_end) - self.t0) / self.step)
+        if mode == "auto":
+            from .accelerate import resolve_auto
+
+            mode = resolve_auto(plan, record, compile)
         if mode == "accelerated":
             from .accelerate import run_accelerated
 
@@ -300,7 +307,7 @@ class Diagram:
         variants: Sequence[Mapping[str, Any]],
         *,
         record: Sequence[str] | None = None,
-        mode: str = "accelerated",
+        mode: str = "auto",
         compile: str = "modular",
         jobs: int = 1,
     ) -> list[SimulationResult | SimulationError]:
@@ -320,10 +327,10 @@ class Diagram:
             as it is.
         record, compile
             As for :meth:`run`.
-        mode : {"accelerated", "normal"}
-            ``"accelerated"`` (default): the runs that share a structure go through one call
-            of its compiled loop (:mod:`nnpid_cosim.diagram.batch`); ``"normal"``: one
-            Python-master run after the other.
+        mode : {"auto", "accelerated", "normal"}
+            ``"accelerated"``: the runs that share a structure go through one call of its
+            compiled loop (:mod:`nnpid_cosim.diagram.batch`); ``"normal"``: one
+            Python-master run after the other; ``"auto"`` (default): as for :meth:`run`.
         jobs : int
             Threads that share the compiled runs (>= 1; the C releases the GIL).
         """
@@ -341,6 +348,10 @@ class Diagram:
         plan = self._compile(t_end)
         _check_record(plan, record)
         n = round((float(t_end) - self.t0) / self.step)
+        if mode == "auto":
+            from .accelerate import resolve_auto
+
+            mode = resolve_auto(plan, record, compile)
         if mode == "normal":
             return run_batch_normal(
                 lambda: _Run(plan, self.t0, self.step, n, record).execute(), blocks, checked

@@ -22,6 +22,7 @@ __all__ = [
     "DiagramError",
     "DivergenceError",
     "NonFiniteSignalError",
+    "NotAcceleratedWarning",
     "SimulationError",
     "WatchCheck",
 ]
@@ -43,6 +44,11 @@ class DiagramError(ValueError):
 class AccelerationError(DiagramError):
     """The diagram cannot run with ``mode="accelerated"``: a block has no symbolic (CasADi)
     form, or a logged signal asked for has none. Nothing was run."""
+
+
+class NotAcceleratedWarning(UserWarning):
+    """``mode="auto"`` runs a diagram in normal mode; the message says why (the blocks
+    without a symbolic form, by name)."""
 
 
 class SimulationError(BlockError):
