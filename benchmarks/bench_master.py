@@ -12,11 +12,14 @@
       reference (``backend="numpy"``);
    c. the loop of b. run by the master in accelerated mode (``Diagram.run(...,
       mode="accelerated")``: the whole diagram's step fused into one CasADi function, the
-      5 s one compiled C loop). Its build and gcc compile (in a fresh cache folder, so the
-      compiler really runs) is timed once and reported apart; the per-run figures exclude it
-      (the compiled loop is reused, as by every later run of the same diagram).
+      5 s one compiled C loop). Its build and gcc compile (in a fresh cache folder holding
+      the blocks' own libraries, so the compiler really runs for the fused loop) is timed
+      once and reported apart; the per-run figures exclude it (the compiled loop is
+      reused, as by every later run of the same diagram).
 3. NNPID-AC (registered, seed 100) around the arm for 5 s, normal against accelerated mode
-   (the same trajectory; its compile time reported apart).
+   (the same trajectory; its compile time reported apart), the accelerated loop built both
+   ways: ``compile="modular"`` (the default: the fused step calls the arm's and the law's
+   cached libraries) and ``compile="inline"`` (their code compiled into the fused source).
 
 Per-controller step costs and 5 s closed loops are in ``bench_controllers.py``.
 
@@ -101,7 +104,7 @@ def overhead(n_blocks: int, cls: type, steps: int, repeat: int) -> float:
         d.add(f"b{i}", cls())
         d.connect(prev, f"b{i}.u")
         prev = f"b{i}.y"
-    _, cpu, _ = best_wall_cpu(repeat, lambda: d.run(steps * H))
+    _, cpu, _ = best_wall_cpu(repeat, lambda: d.run(steps * H, mode="normal"))
     return cpu / steps / (n_blocks + 1) * 1e6
 
 
@@ -147,7 +150,7 @@ def linear_master() -> Callable[[], np.ndarray]:
     d.connect("joint.y", "err.u2")
     d.connect("err.y", "pid.e")
     d.connect("pid.u", "joint.u")
-    return lambda: d.run(T_END)["joint.y"]
+    return lambda: d.run(T_END, mode="normal")["joint.y"]
 
 
 def linear_python_control() -> Callable[[], np.ndarray]:
@@ -197,31 +200,49 @@ def arm_master(backend: str = "compiled") -> Callable[[], np.ndarray]:
     from nnpid_cosim.controllers import PID as ArmPID
 
     d = arm_diagram(ArmPID(backend=backend))
-    return lambda: d.run(T_END)["arm.q"]
+    return lambda: d.run(T_END, mode="normal")["arm.q"]
 
 
 #: build figures of the accelerated loops: label -> (first run s, last_build())
 BUILDS: dict[str, tuple[float, dict]] = {}
 
 
-def accelerated(d: Diagram, label: str) -> Callable[[], np.ndarray]:
-    """Build and compile the accelerated loop of ``d`` once, in a fresh cache folder (gcc
-    really runs), recording the time in :data:`BUILDS`; return the (timed) run."""
-    from nnpid_cosim.diagram.accelerate import last_build
+def accelerated(d: Diagram, label: str, compile: str = "modular") -> Callable[[], np.ndarray]:
+    """Build and compile the accelerated loop of ``d`` once, in a fresh cache folder that
+    holds the blocks' own libraries (copied from the cache: gcc really runs, for the fused
+    loop only), recording the time in :data:`BUILDS`; return the (timed) run."""
+    import shutil
 
+    from nnpid_cosim.diagram import accelerate
+    from nnpid_cosim.plants.compiled import cache_dir
+
+    d.run(T_END, mode="normal")  # the blocks' libraries, in the cache
     old = os.environ.get("NNPID_COSIM_CACHE")
     with tempfile.TemporaryDirectory() as tmp:
+        for lib in cache_dir().glob("*.so"):
+            if not lib.name.startswith("nnpid_accel_"):
+                shutil.copy2(lib, tmp)
         os.environ["NNPID_COSIM_CACHE"] = tmp
         try:
-            start = time.perf_counter()
-            d.run(T_END, mode="accelerated")
-            BUILDS[label] = (time.perf_counter() - start, last_build())
+            start, cpu = time.perf_counter(), _children_cpu()
+            d.run(T_END, mode="accelerated", compile=compile)
+            wall, gcc_cpu = time.perf_counter() - start, _children_cpu() - cpu
+            BUILDS[label] = (wall, {**accelerate.last_build(), "gcc_cpu": gcc_cpu})
         finally:
             if old is None:
                 del os.environ["NNPID_COSIM_CACHE"]
             else:
                 os.environ["NNPID_COSIM_CACHE"] = old
-    return lambda: d.run(T_END, mode="accelerated")["arm.q"]
+            # the loop's library was in the deleted folder: the next run loads it again
+            accelerate._LOOPS.clear()
+    d.run(T_END, mode="accelerated", compile=compile)  # into the real cache (untimed)
+    return lambda: d.run(T_END, mode="accelerated", compile=compile)["arm.q"]
+
+
+def _children_cpu() -> float:
+    """CPU time (s) of the finished child processes (gcc)."""
+    usage = os.times()
+    return usage.children_user + usage.children_system
 
 
 def print_build(label: str) -> None:
@@ -229,7 +250,8 @@ def print_build(label: str) -> None:
     print(
         f"    (not in the figures above: the first run {first:.2f} s wall, of which building "
         f"the CasADi step {info['build']:.3f} s, generating its C {info['generate']:.2f} s, "
-        f"gcc {info['compile']:.2f} s; cached on disk and in the process after that)"
+        f"gcc {info['compile']:.2f} s wall, {info['gcc_cpu']:.2f} s CPU; cached on disk and "
+        "in the process after that)"
     )
 
 
@@ -238,20 +260,32 @@ def nnpid_ac_modes(repeat: int) -> None:
     from nnpid_cosim.blocks.controller import Controller
 
     d = arm_diagram(Controller("nnpid-ac", seed=100))
-    d.run(T_END)  # warm-up
-    run_fast = accelerated(d, "nnpid-ac")
-    t_n, c_n, y_n = best_wall_cpu(repeat, lambda: d.run(T_END)["arm.q"])
-    t_a, c_a, y_a = best_wall_cpu(repeat, run_fast)
-    err = float(np.max(np.abs(y_n - y_a)))
+    d.run(T_END, mode="normal")  # warm-up
+    run_modular = accelerated(d, "nnpid-ac", "modular")
+    run_inline = accelerated(d, "nnpid-ac inline", "inline")
+    t_n, c_n, y_n = best_wall_cpu(repeat, lambda: d.run(T_END, mode="normal")["arm.q"])
+    # modular and inline alternated, so that both see the same load
+    t_a = c_a = t_i = c_i = float("inf")
+    for _ in range(repeat):
+        w, c, y_a = best_wall_cpu(1, run_modular)
+        t_a, c_a = min(t_a, w), min(c_a, c)
+        w, c, y_i = best_wall_cpu(1, run_inline)
+        t_i, c_i = min(t_i, w), min(c_i, c)
+    same = np.array_equal(y_n, y_a) and np.array_equal(y_n, y_i)
     steps = T_END / H
-    print(f"NNPID-AC (seed 100) around the arm, {T_END:g} s  (max|diff| {err:.1e})")
-    for name, t, c in (("normal mode", t_n, c_n), ("accelerated mode", t_a, c_a)):
+    print(f"NNPID-AC (seed 100) around the arm, {T_END:g} s  (bit-identical: {same})")
+    for name, t, c in (("normal mode", t_n, c_n), ("accelerated, modular", t_a, c_a),
+                       ("accelerated, inline", t_i, c_i)):  # fmt: skip
         print(
             f"    {name:22s} wall {t:6.3f} s ({t / steps * 1e6:5.1f} us/step)  "
             f"CPU {c:6.3f} s ({c / steps * 1e6:5.1f} us/step)"
         )
-    print(f"    ratio                  wall {t_n / t_a:5.1f}x{'':18s}CPU {c_n / c_a:5.1f}x")
+    print(f"    normal / modular       wall {t_n / t_a:5.1f}x{'':18s}CPU {c_n / c_a:5.1f}x")
+    print(f"    modular / inline       CPU {c_a / c_i:5.2f} (per step; 1.20 is the limit)")
+    print("  modular build:")
     print_build("nnpid-ac")
+    print("  inline build:")
+    print_build("nnpid-ac inline")
 
 
 def arm_python_control(backend: str = "compiled") -> Callable[[], np.ndarray]:
@@ -318,7 +352,7 @@ def arm_master_stubs(repeat: int) -> float:
     d.connect("arm.q", "ctl.y")
     d.connect("ctl.u", "arm.u")
     d.connect("tau.y", "arm.tau_d")
-    return best_wall_cpu(repeat, lambda: d.run(T_END))[1]
+    return best_wall_cpu(repeat, lambda: d.run(T_END, mode="normal"))[1]
 
 
 def arm_block_costs(repeat: int) -> tuple[float, float, float]:

@@ -33,10 +33,10 @@ def test_a_constant_is_read_once_per_run_and_held_in_every_row():
     c.outputs = counting  # an instance attribute: the class's outputs, so still held
     d = Diagram(step=H)
     d.add("c", c)
-    result = d.run(10 * H)
+    result = d.run(10 * H, mode="normal")  # the Python master's fast path
     assert calls == [0.0]
     assert np.array_equal(result["c.y"], np.tile([1.5, -2.0], (11, 1)))
-    d.run(5 * H)  # every run reads it again at t0
+    d.run(5 * H, mode="normal")  # every run reads it again at t0
     assert calls == [0.0, 0.0]
 
 

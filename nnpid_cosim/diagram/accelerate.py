@@ -469,10 +469,20 @@ class _AcceleratedRun(_Run):
             x0[s.x[0] : s.x[1]] = f.x0
             p[s.p[0] : s.p[1]] = f.p
             if f.table is not None:
-                values = np.asarray(f.table(times[:: e.every]), dtype=float)
-                tab[:, s.tab[0] : s.tab[1]] = np.repeat(values, e.every, axis=0)[: n + 1]
+                tab[:, s.tab[0] : s.tab[1]] = self._table(e, f, times)
         self._prepare_seconds = _time.perf_counter() - start
         return _Prepared(forms, loop, key, times, x0, p, tab)
+
+    def _table(self, e: _Entry, f: SymbolicStep, times: np.ndarray) -> np.ndarray:
+        """The block's exogenous table, one row per sample (held between its ticks); a
+        source's outputs are first checked as the Python master checks them at t0."""
+        try:
+            if not e.block.input_ports:
+                self._validate_outputs(e, e.block.outputs(times[0], None), float(times[0]))
+            values = np.asarray(f.table(times[:: e.every]), dtype=float)
+        except Exception as exc:
+            raise self._wrap(exc, e, "outputs", float(times[0])) from exc
+        return np.repeat(values, e.every, axis=0)[: self.n + 1]
 
     def finish(self, prepared: _Prepared, rows, mon, x_end, status: int) -> None:
         """Take the loop's outputs: the record, the first failure, the final state."""
