@@ -15,7 +15,8 @@ A diagram file::
     t_end = 2.0              # end time (s)
     t0 = 0.0                 # optional start time (s)
     record = ["motor.y"]     # optional: signals to keep (default: every output port)
-    mode = "normal"          # optional: "normal" (default) or "accelerated" (one C loop)
+    mode = "auto"            # optional: "auto" (default: accelerated when it can), "normal"
+                             # or "accelerated" (one C loop)
 
     [blocks.ref]
     type = "Step"            # a registered block type (the block's class name)
@@ -91,11 +92,11 @@ class DiagramFile:
     description: str = ""
     source: str = "<string>"
     block_types: dict[str, str] = field(default_factory=dict)
-    mode: str = "normal"
+    mode: str = "auto"
 
     def run(self, t_end: float | None = None, mode: str | None = None) -> SimulationResult:
         """Run the diagram to ``t_end`` (s; default: the file's ``[run] t_end``) in ``mode``
-        (default: the file's ``[run] mode``, else ``"normal"``; see :meth:`Diagram.run`)."""
+        (default: the file's ``[run] mode``, else ``"auto"``; see :meth:`Diagram.run`)."""
         return self.diagram.run(
             self.t_end if t_end is None else t_end,
             record=self.record,
@@ -472,7 +473,7 @@ def loads_diagram(
         raise loc.error(
             "[run] record must be a list of 'block.port' strings", loc.line_of(r"^\s*record")
         )
-    mode = run.get("mode", "normal")
+    mode = run.get("mode", "auto")
     if mode not in RUN_MODES:
         raise loc.error(
             f"[run] mode must be one of {', '.join(repr(m) for m in RUN_MODES)}, got {mode!r}",

@@ -211,7 +211,7 @@ def diagram_to_toml(
     registry : BlockRegistry, optional
         Where block types are looked up (default :data:`default_registry`).
     mode : {"normal", "accelerated"}, optional
-        ``[run] mode``; default: not written (the file runs in normal mode).
+        ``[run] mode``; default: not written (the file runs in ``"auto"`` mode).
 
     Raises
     ------

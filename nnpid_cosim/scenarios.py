@@ -99,8 +99,9 @@ __all__ = [
 #: Plants a scenario can run on.
 PLANTS = ("analytical", "fmu")
 
-#: How a scenario's diagram can be run (:meth:`Diagram.run`'s ``mode``): the Python master
-#: (``"normal"``, the default) or one compiled C loop (``"accelerated"``, analytical plant).
+#: How a scenario's diagram can be run (:meth:`Diagram.run`'s ``mode``): accelerated when it
+#: can (``"auto"``, the default), the Python master (``"normal"``) or one compiled C loop
+#: (``"accelerated"``, analytical plant).
 RUN_MODES = _DIAGRAM_RUN_MODES
 
 #: Largest magnitude a learning controller's weight may reach before the run counts as
@@ -596,15 +597,17 @@ def run_scenario(
     step: float = STEP,
     fmu_path: str | Path | None = None,
     controller_options: Mapping[str, Any] | None = None,
-    mode: str = "normal",
+    mode: str = "auto",
 ) -> ScenarioRun:
     """Run one scenario with one controller and return the traces.
 
     Parameters are those of :func:`build_diagram`, plus ``t_end`` (s; default the
     scenario's, 5 s) and ``mode``, how the diagram is run (:data:`RUN_MODES`):
-    ``"normal"`` (default) the Python master, ``"accelerated"`` the whole closed loop as one
-    compiled C loop (:mod:`nnpid_cosim.diagram.accelerate`; the same traces, analytical
-    plant only: the FMU has no symbolic form). A run that stops on a non-finite signal or
+    ``"auto"`` (default) accelerated on the analytical plant and normal on the FMU (with one
+    :class:`~nnpid_cosim.diagram.NotAcceleratedWarning` naming it), ``"normal"`` the Python
+    master, ``"accelerated"`` the whole closed loop as one compiled C loop
+    (:mod:`nnpid_cosim.diagram.accelerate`; the same traces, analytical plant only: the FMU
+    has no symbolic form). A run that stops on a non-finite signal or
     on diverging controller weights is returned with ``diverged=True``; one stopped by
     another block failure with ``failed=True``; both with ``error``, ``error_record`` and
     the traces up to the failure. A diagram that cannot run at all (bad settings, a step

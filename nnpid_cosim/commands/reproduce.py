@@ -25,9 +25,11 @@ atomically, complete or not at all; report.md and run.json, the last ones, are r
 this phase starts, so an interrupted folder has neither. The runs are all in the store:
 ``--resume`` writes the outputs without running them again.
 
-``--mode accelerated`` runs every closed loop as one compiled C loop (the same results, bit
-for bit; gcc compiles each diagram structure once, 10-15 s, cached after: it pays when the
-campaign is run again, not on a cold cache; analytical plant only).
+``--mode`` (default ``auto``: accelerated on the analytical plant, normal on the FMU):
+``accelerated`` runs every closed loop as one compiled C loop (the same results, bit for bit;
+gcc compiles each diagram structure's small fused loop once, under a second, cached after;
+the plant's and the laws' own libraries are shared with the normal mode; analytical plant
+only), ``normal`` runs the Python master.
 
 Outputs (:mod:`nnpid_cosim.analysis.report`): metrics.csv, table1.md (medians with bootstrap
 95 % intervals), comparisons.csv, claims.md, figures (PNG and PDF), report.md, run.json.
@@ -159,9 +161,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="skip the physical-limit optimal control problems (T_min)",
     )  # fmt: skip
     parser.add_argument(
-        "--mode", choices=RUN_MODES, default="normal",
-        help="run mode of every run: normal (the Python master, default) or accelerated (each "
-        "diagram compiled to one C loop: the same results; about 10-15 s of gcc per diagram "
+        "--mode", choices=RUN_MODES, default="auto",
+        help="run mode of every run: auto (default: accelerated on the analytical plant, "
+        "normal on the FMU), normal (the Python master) or accelerated (each diagram "
+        "compiled to one C loop: the same results; under a second of gcc per diagram "
         "structure the first time, cached after; analytical plant only)",
     )  # fmt: skip
 
@@ -261,7 +264,7 @@ def reproduce(
     quick: bool = False,
     ablations: bool = False,
     progress: bool = True,
-    mode: str = "normal",
+    mode: str = "auto",
 ) -> tuple[dict[str, Any], int]:
     """Run the campaign and write every output; returns (run.json content, exit status).
 

@@ -16,11 +16,13 @@ stdout carry the units). Scenario mode records the closed loop's ``reference.y``
 ``plant.q``, ``controller.u``, ``disturbance.y`` (and ``sensor.y``, ... when present).
 ``--plot PNG`` draws every recorded signal, in both modes.
 
-``--mode accelerated`` (both modes; default: a diagram file's ``[run] mode``, else
-``normal``) runs the whole diagram as one compiled C loop (nnpid_cosim.diagram.accelerate:
-the same results; gcc compiles the loop on the first run of a diagram structure, 10-20 s
-with the arm, cached on disk after that). A diagram with a block that has no symbolic form
-(an FMU, a Python block) is refused in that mode with the block named, exit status 2.
+``--mode`` (both modes; default: a diagram file's ``[run] mode``, else ``auto``):
+``accelerated`` runs the whole diagram as one compiled C loop (nnpid_cosim.diagram.accelerate:
+the same results; gcc compiles the small fused loop on the first run of a diagram structure,
+under a second, cached on disk after that), and refuses a diagram with a block that has no
+symbolic form (an FMU, a Python block) with the block named, exit status 2; ``auto`` runs
+such a diagram in ``normal`` mode (the Python master) with a note naming the blocks, and
+every other diagram accelerated.
 """
 
 from __future__ import annotations
@@ -51,8 +53,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mode", choices=RUN_MODES, default=None,
         help="normal: the Python master; accelerated: the whole diagram as one compiled C "
-        "loop (same results; the first run of a structure compiles it). Default: the "
-        "file's [run] mode, else normal",
+        "loop (same results; the first run of a structure compiles it); auto: accelerated "
+        "when every block can be. Default: the file's [run] mode, else auto",
     )  # fmt: skip
     scenario = parser.add_argument_group("scenario mode (instead of DIAGRAM.toml)")
     scenario.add_argument("--scenario", metavar="S", help="no-load, disturbance, max-load, ...")
@@ -120,7 +122,8 @@ def _run_diagram(args: argparse.Namespace) -> int:
     title = loaded.description or str(args.diagram)
     print(
         f"{title}: {len(result.time) - 1} steps of {d.step:g} s, t = {d.t0:g} .. {t_end:g} s, "
-        f"{len(d.blocks)} blocks, wall time {result.wall_time:.3g} s{_mode_note(mode)}"
+        f"{len(d.blocks)} blocks, wall time {result.wall_time:.3g} s"
+        f"{_mode_note(getattr(result, 'mode', mode))}"
     )
     _final_values(result)
     if args.out is not None:
@@ -195,7 +198,8 @@ def _run_scenario(args: argparse.Namespace) -> int:
         if hasattr(outcome, key)
     )
     wall = getattr(outcome, "wall_time", float("nan"))
-    print(f"{summary}: wall time {wall:.3g} s{_mode_note(options.get('mode', 'normal'))}")
+    ran = getattr(signals, "mode", options.get("mode", "normal"))
+    print(f"{summary}: wall time {wall:.3g} s{_mode_note(ran)}")
     if signals is not None:
         _final_values(signals)
     if args.out is not None:

@@ -54,9 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument(
         "--mode", choices=RUN_MODES, default=None,
-        help="run every closed loop in this mode, overriding the spec's [run] mode: normal "
-        "(the Python master) or accelerated (one compiled C loop per run, the same results; "
-        "compiled once per structure)",
+        help="run every closed loop in this mode, overriding the spec's [run] mode (default "
+        "auto: accelerated when it can): normal (the Python master) or accelerated (one "
+        "compiled C loop per run, the same results; compiled once per structure)",
     )  # fmt: skip
     parser.add_argument("--no-progress", action="store_true", help="no progress on stderr")
 

@@ -262,6 +262,7 @@ class Diagram:
         Returns
         -------
         SimulationResult
+            Its ``mode`` attribute says which mode ran (``"normal"`` or ``"accelerated"``).
 
         Raises
         ------
@@ -282,11 +283,19 @@ class Diagram:
             from .accelerate import resolve_auto
 
             mode = resolve_auto(plan, record, compile)
-        if mode == "accelerated":
-            from .accelerate import run_accelerated
+        try:
+            if mode == "accelerated":
+                from .accelerate import run_accelerated
 
-            return run_accelerated(plan, self.t0, self.step, n, record, compile)
-        return _Run(plan, self.t0, self.step, n, record).execute()
+                result = run_accelerated(plan, self.t0, self.step, n, record, compile)
+            else:
+                result = _Run(plan, self.t0, self.step, n, record).execute()
+        except SimulationError as exc:
+            if exc.result is not None:
+                exc.result.mode = mode
+            raise
+        result.mode = mode
+        return result
 
     def apply(self, variant: Mapping[str, Any]) -> dict[str, Any]:
         """Change settings of blocks: ``{"block.setting": value}`` (``{"ctl.seed": 105,

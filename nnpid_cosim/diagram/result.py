@@ -53,6 +53,8 @@ class SimulationResult:
         self.step = step
         self.complete = complete
         self.wall_time = wall_time
+        #: the run mode that made it ("normal" or "accelerated"; set by Diagram.run)
+        self.mode = "normal"
 
     @property
     def signals(self) -> list[str]:

@@ -93,7 +93,7 @@ class RunConfig:
     fmu_sha256: str | None = None
     sample: int = -1
     faults: tuple[tuple[str, Any], ...] = ()
-    mode: str = "normal"
+    mode: str = "auto"
 
     def identity(self) -> dict[str, Any]:
         """The configuration that determines the result (JSON-able)."""
@@ -198,7 +198,7 @@ def make_config(
     conditions: dict[str, float] | None = None,
     faults: dict[str, Any] | None = None,
     sample: int = -1,
-    mode: str = "normal",
+    mode: str = "auto",
 ) -> RunConfig:
     """One run of a registered scenario with a registered controller.
 
@@ -229,7 +229,7 @@ def make_config(
         ``payload_change``).
     sample : int
         Index of the random draw (-1: none).
-    mode : {"normal", "accelerated"}
+    mode : {"auto", "normal", "accelerated"}
         How the run is run (:attr:`RunConfig.mode`; not in its identity).
 
     Raises

@@ -207,7 +207,7 @@ def _parse_run(
     traces = run.get("traces", False)
     if not isinstance(traces, bool):
         raise loc.error("traces must be true or false", ("run",), ("traces",))
-    mode = run.get("mode", "normal")
+    mode = run.get("mode", "auto")
     problem = mode_problem(mode, plant)
     if problem:
         raise loc.error(problem, ("run",), ("mode",))

@@ -166,7 +166,7 @@ class SweepSpec:
     plant: str = "analytical"
     fmu_path: str | None = None
     traces: bool = False
-    mode: str = "normal"
+    mode: str = "auto"
     fixed: dict[str, Any] = field(default_factory=dict)
     grid: dict[str, tuple[Any, ...]] = field(default_factory=dict)
     random: dict[str, tuple[str, tuple[Any, ...]]] = field(default_factory=dict)
