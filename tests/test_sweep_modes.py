@@ -84,7 +84,7 @@ def test_sweep_mode_on_the_command_line(tmp_path, capsys):
     with pytest.raises(SystemExit) as stop:
         cli.main(["sweep", str(path), "--out", str(tmp_path / "o"), "--mode", "fast"])
     assert stop.value.code == 2
-    assert "'normal', 'accelerated'" in capsys.readouterr().err
+    assert "'auto', 'normal', 'accelerated'" in capsys.readouterr().err
     fmu = tmp_path / "fmu.toml"
     fmu.write_text(SPEC.format(mode='plant = "fmu"', seeds="[1]"))
     argv = ["sweep", str(fmu), "--out", str(tmp_path / "f"), "--mode", "accelerated"]
