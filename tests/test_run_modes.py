@@ -59,7 +59,7 @@ den = [0.05, 1.0]
 @pytest.mark.parametrize(("scenario", "controller"), [("disturbance", "pid"),
                                                       ("no-load", "nnpid-ac")])  # fmt: skip
 def test_run_scenario_gives_the_same_traces_in_both_modes(scenario, controller):
-    normal = run_scenario(scenario, controller, t_end=2.5)
+    normal = run_scenario(scenario, controller, t_end=2.5, mode="normal")
     accelerate._LAST.clear()
     fast = run_scenario(scenario, controller, t_end=2.5, mode="accelerated")
     assert last_build()["library"]  # the accelerated loop really ran
