@@ -15,8 +15,8 @@ from nnpid_cosim.blocks import Constant
 from nnpid_cosim.blocks.arm import ArmPlantBlock
 from nnpid_cosim.blocks.controller import Controller
 from nnpid_cosim.diagram import Diagram, DiagramError, DivergenceError, SimulationError, accelerate
+from nnpid_cosim.experiments.scenarios import weight_check
 from nnpid_cosim.plants import Q_REF, compiled
-from nnpid_cosim.scenarios import weight_check
 
 H = 1e-3
 T_END = 0.3

@@ -19,8 +19,8 @@ import pytest
 from nnpid_cosim.blocks import Block, Gain, Port, Step
 from nnpid_cosim.controllers import CONTROLLERS
 from nnpid_cosim.diagram import AccelerationError, Diagram, NotAcceleratedWarning
-from nnpid_cosim.scenarios import SCENARIOS, run_scenario
-from nnpid_cosim.tasks import TASKS
+from nnpid_cosim.experiments.scenarios import SCENARIOS, run_scenario
+from nnpid_cosim.experiments.tasks import TASKS
 
 T_END = 0.25  # s: 250 samples, 25 ticks of a 10 ms controller
 

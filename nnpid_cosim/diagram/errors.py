@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from nnpid_cosim.errors import NnpidCosimError
+
 from ..blocks.base import Block, BlockError
 
 if TYPE_CHECKING:
@@ -28,7 +30,7 @@ __all__ = [
 ]
 
 
-class DiagramError(ValueError):
+class DiagramError(NnpidCosimError, ValueError):
     """The diagram is inconsistent; ``problems`` lists one message per problem."""
 
     def __init__(self, problems: Sequence[str]) -> None:
@@ -46,9 +48,10 @@ class AccelerationError(DiagramError):
     form, or a logged signal asked for has none. Nothing was run."""
 
 
-class NotAcceleratedWarning(UserWarning):
+class NotAcceleratedWarning(NnpidCosimError, UserWarning):
     """``mode="auto"`` runs a diagram in normal mode; the message says why (the blocks
-    without a symbolic form, by name)."""
+    without a symbolic form, by name). A note, not an error (issued with ``warnings.warn``);
+    under the project's root like every exception class of the package."""
 
 
 class SimulationError(BlockError):
