@@ -113,7 +113,8 @@ def test_a_failing_variant_gives_its_error_in_its_place_with_the_partial_result(
         ([{"nope.seed": 1}], ["no block 'nope'", "blocks: ref, ctl, arm, tau"]),
         ([{"seed": 1}], ["expected 'block.setting'"]),
         ([{"arm.colour": 1}], ["has no setting 'colour'", "accepted:", "payload"]),
-        ([{"tau.value": 1.0}, {"ctl.rule": "x"}], ["variant 1", "'rule'", "seed, "]),
+        ([{"tau.value": 1.0}, {"ctl.rule": "x"}], ["variant 1", "'rule'", "seed, u_max"]),
+        ([{"ctl.ts": 0.01}], ["no setting 'ts'", "accepted: seed, u_max"]),  # its structure
         ({"ctl.seed": 1}, ["expected a list of dicts"]),
         ([3], ["variant 0: expected a dict"]),
     ],
@@ -131,7 +132,7 @@ def test_a_bad_variant_key_is_refused_naming_it_and_what_is_accepted(variants, w
     [
         ({"ctl.seed": 1.5}, ["'ctl.seed'", "int or None", "1.5"]),
         ({"arm.payload": float("nan")}, ["'arm.payload'", "finite number"]),
-        ({"arm.payload": 99.0}, ["payload"]),
+        ({"arm.payload": 99.0}, ["variant 'arm.payload': ", "out of range", "[0, 50] kg"]),
         ({"ref.value": [1.0, 2.0]}, ["'ref.value'", "4 finite value(s)"]),
     ],
 )

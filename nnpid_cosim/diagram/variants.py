@@ -27,11 +27,16 @@ __all__ = ["Variant", "accepted_settings", "apply_variant", "check_variants"]
 Variant = Mapping[str, Any]
 
 
+#: a controller's settings that set its structure, not numbers: the sample period ``ts`` (s)
+#: sets its ticks
+_STRUCTURAL = {"ts"}
+
+
 def _law_scalars(block: Any) -> list[str]:
     """The controller's float attributes that are parameters of its law, by name."""
     from nnpid_cosim.controllers.laws import law_of
 
-    names = {q.name for q in law_of(block).parameters}
+    names = {q.name for q in law_of(block).parameters} - _STRUCTURAL
     return sorted(n for n in names if isinstance(getattr(block, n, None), float))
 
 
@@ -93,7 +98,11 @@ def _set(block: Block, setting: str, value: Any, label: str) -> None:
             setattr(block, setting, _finite(value, label))
             _refresh_law(block)
     elif isinstance(block, ArmPlantBlock):
-        block.params = block.params.replace(**{setting: _finite(value, label)})
+        number = _finite(value, label)
+        try:
+            block.params = block.params.replace(**{setting: number})
+        except ValueError as exc:
+            raise ValueError(f"{label}: {exc}") from None
         block._plants.clear()  # the plants are built from the parameters
         block._stepper = None
         block._payload = block.params.payload
