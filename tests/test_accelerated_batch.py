@@ -179,3 +179,21 @@ def test_the_fused_loop_links_the_blocks_libraries_and_is_not_recompiled(monkeyp
 def test_compile_is_checked():
     with pytest.raises(ValueError, match="compile must be one of 'modular', 'inline'"):
         _loop("pid").run(T_END, mode="accelerated", compile="fast")
+
+
+@pytest.mark.parametrize(("scenario", "controller"), [("sensor-noise", "nnpid-ac"),
+                                                      ("payload-change", "pid")])  # fmt: skip
+def test_a_scenario_batch_over_seeds_is_run_scenario_of_each_seed(scenario, controller):
+    from nnpid_cosim.experiments.scenario_batch import run_scenario_batch
+    from nnpid_cosim.experiments.scenarios import run_scenario
+
+    seeds = [101, 100, 7]
+    batch = run_scenario_batch(scenario, controller, seeds, t_end=T_END, jobs=2)
+    assert [r.seed for r in batch] == seeds
+    for run in batch:
+        one = run_scenario(scenario, controller, seed=run.seed, t_end=T_END, mode="normal")
+        for name in ("time", "r", "q", "y", "u", "tau_d"):
+            np.testing.assert_array_equal(getattr(run, name), getattr(one, name), err_msg=name)
+        assert (run.diverged, run.failed, run.error) == (one.diverged, one.failed, one.error)
+    # the seeds did matter (the noise, and a learner's initial weights)
+    assert not np.array_equal(batch[0].y, batch[1].y) or controller == "pid"

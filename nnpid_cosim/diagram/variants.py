@@ -4,7 +4,8 @@ A variant changes numbers, never the diagram's structure: the seed of a controll
 initial weights it draws), a controller's scalar numeric setting that is a parameter of its
 control law (``"ctl.kappa"``), a parameter of the arm (``"arm.payload"`` kg, or any field of
 :class:`~nnpid_cosim.plants.ArmParameters` in its unit), the value of a
-:class:`~nnpid_cosim.blocks.Constant` (``"ref.value"``, same width), or a setting of a block
+:class:`~nnpid_cosim.blocks.Constant` (``"ref.value"``, same width), the seed of a
+:class:`~nnpid_cosim.blocks.MeasurementNoise` (``"sensor.seed"``), or a setting of a block
 of your own that has a method ``set_setting(name, value)`` (it raises ValueError for what it
 refuses). :meth:`Diagram.apply <nnpid_cosim.diagram.Diagram.apply>` applies one and returns
 the variant that undoes it; :meth:`Diagram.run_batch <nnpid_cosim.diagram.Diagram.run_batch>`
@@ -42,7 +43,7 @@ def _law_scalars(block: Any) -> list[str]:
 
 def accepted_settings(block: Block) -> list[str]:
     """The settings a variant may change on ``block`` (empty: none)."""
-    from nnpid_cosim.blocks import Constant
+    from nnpid_cosim.blocks import Constant, MeasurementNoise
     from nnpid_cosim.blocks.arm import ArmPlantBlock
     from nnpid_cosim.controllers.base import JointController
     from nnpid_cosim.plants.parameters import PARAMETER_NAMES
@@ -55,6 +56,8 @@ def accepted_settings(block: Block) -> list[str]:
         return list(PARAMETER_NAMES)
     if isinstance(block, Constant):
         return ["value"]
+    if isinstance(block, MeasurementNoise):
+        return ["seed"]
     return []
 
 
@@ -81,7 +84,7 @@ def _current(block: Block, setting: str) -> Any:
 
 
 def _set(block: Block, setting: str, value: Any, label: str) -> None:
-    from nnpid_cosim.blocks import Constant
+    from nnpid_cosim.blocks import Constant, MeasurementNoise
     from nnpid_cosim.blocks.arm import ArmPlantBlock
     from nnpid_cosim.controllers.base import JointController
 
@@ -116,6 +119,10 @@ def _set(block: Block, setting: str, value: Any, label: str) -> None:
                 f"got {value!r}"
             )
         block.value[:] = new  # in place: the block's outputs are views of it
+    elif isinstance(block, MeasurementNoise):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise ValueError(f"{label}: a noise seed is an integer >= 0, got {value!r}")
+        block.seed = int(value)  # initialize() draws from it
 
 
 def _refresh_law(block: Any) -> None:

@@ -1,0 +1,92 @@
+"""Many seeds of one scenario in one call: :func:`run_scenario_batch`.
+
+The runs of one scenario, controller and settings that differ only in their seed share a
+diagram structure: the diagram is built once and its runs are variants of it
+(:meth:`~nnpid_cosim.diagram.Diagram.run_batch`): the controller's seed (its initial
+weights) and the measurement noise's seed (:func:`~.scenarios.noise_seed` of the run's
+seed). Each :class:`~.scenarios.ScenarioRun` equals ``run_scenario`` of its seed, bit for
+bit; the tuner and the sweep use it for the seeds of one setting.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ..constants import STEP
+from ..diagram import DivergenceError, NonFiniteSignalError, SimulationError
+from .scenarios import (
+    PLANTS,
+    Scenario,
+    ScenarioRun,
+    _traces,
+    build_diagram,
+    check_mode,
+    get_scenario,
+    noise_seed,
+)
+
+__all__ = ["run_scenario_batch"]
+
+
+def _variant(seed: int, blocks: Mapping[str, Any]) -> dict[str, Any]:
+    variant: dict[str, Any] = {"controller.seed": int(seed)}
+    if "sensor" in blocks:
+        variant["sensor.seed"] = noise_seed(seed)
+    return variant
+
+
+def run_scenario_batch(
+    scenario: str | Scenario,
+    controller: str,
+    seeds: Sequence[int],
+    *,
+    plant: str = "analytical",
+    t_end: float | None = None,
+    step: float = STEP,
+    fmu_path: str | Path | None = None,
+    controller_options: Mapping[str, Any] | None = None,
+    mode: str = "auto",
+    jobs: int = 1,
+) -> list[ScenarioRun]:
+    """The runs of ``seeds`` (ints >= 0) of one scenario and controller, in their order.
+
+    The parameters are those of :func:`~.scenarios.run_scenario` (``controller`` a
+    registered name, so that its seed is a setting of the built block), with ``seeds``
+    instead of ``seed`` and ``jobs`` threads for the compiled runs. Each run equals
+    ``run_scenario(..., seed=s)`` (traces, status, error); its ``controller_block`` is None
+    (the runs share one block, which holds the last run's state).
+    """
+    scenario = get_scenario(scenario)
+    if plant not in PLANTS:
+        raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
+    check_mode(mode, plant)
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        return []
+    t_end = scenario.t_end if t_end is None else float(t_end)
+    diagram = build_diagram(
+        scenario, controller, plant=plant, seed=seeds[0], step=step, fmu_path=fmu_path,
+        controller_options=controller_options,
+    )  # fmt: skip
+    record = ["reference.y", "plant.q", "controller.u", "disturbance.y"]
+    record += [f"{b}.y" for b in ("sensor", "dropout", "actuator") if b in diagram.blocks]
+    variants = [_variant(s, diagram.blocks) for s in seeds]
+    items = diagram.run_batch(t_end, variants, record=record, mode=mode, jobs=jobs)
+    runs = []
+    for seed, item in zip(seeds, items, strict=True):
+        error = error_record = None
+        diverged = failed = False
+        result = item
+        if isinstance(item, SimulationError):
+            result, error, error_record = item.result, str(item), item.to_dict()
+            diverged = isinstance(item, (NonFiniteSignalError, DivergenceError))
+            failed = not diverged
+        runs.append(ScenarioRun(
+            scenario=scenario.name, controller=controller, plant=plant, seed=seed,
+            diverged=diverged, failed=failed, error=error, error_record=error_record,
+            wall_time=float(getattr(result, "wall_time", 0.0)), controller_block=None,
+            signals=result, **_traces(result),
+        ))  # fmt: skip
+    return runs
