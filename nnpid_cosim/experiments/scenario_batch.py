@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..blocks.base import Block
 from ..constants import STEP
 from ..diagram import DivergenceError, NonFiniteSignalError, SimulationError
 from .scenarios import (
@@ -39,7 +40,7 @@ def _variant(seed: int, blocks: Mapping[str, Any]) -> dict[str, Any]:
 
 def run_scenario_batch(
     scenario: str | Scenario,
-    controller: str,
+    controller: str | Block,
     seeds: Sequence[int],
     *,
     plant: str = "analytical",
@@ -53,7 +54,7 @@ def run_scenario_batch(
     """The runs of ``seeds`` (ints >= 0) of one scenario and controller, in their order.
 
     The parameters are those of :func:`~.scenarios.run_scenario` (``controller`` a
-    registered name, so that its seed is a setting of the built block), with ``seeds``
+    registered name or a controller block, whose ``seed`` each run sets), with ``seeds``
     instead of ``seed`` and ``jobs`` threads for the compiled runs. Each run equals
     ``run_scenario(..., seed=s)`` (traces, status, error); its ``controller_block`` is None
     (the runs share one block, which holds the last run's state).
@@ -66,6 +67,7 @@ def run_scenario_batch(
     if not seeds:
         return []
     t_end = scenario.t_end if t_end is None else float(t_end)
+    name = controller if isinstance(controller, str) else type(controller).__name__
     diagram = build_diagram(
         scenario, controller, plant=plant, seed=seeds[0], step=step, fmu_path=fmu_path,
         controller_options=controller_options,
@@ -84,7 +86,7 @@ def run_scenario_batch(
             diverged = isinstance(item, (NonFiniteSignalError, DivergenceError))
             failed = not diverged
         runs.append(ScenarioRun(
-            scenario=scenario.name, controller=controller, plant=plant, seed=seed,
+            scenario=scenario.name, controller=name, plant=plant, seed=seed,
             diverged=diverged, failed=failed, error=error, error_record=error_record,
             wall_time=float(getattr(result, "wall_time", 0.0)), controller_block=None,
             signals=result, **_traces(result),

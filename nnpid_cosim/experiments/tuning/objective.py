@@ -91,17 +91,20 @@ def run_cost(time: np.ndarray, r: np.ndarray, q: np.ndarray, u: np.ndarray) -> f
     return float(np.sum(iae + TAIL_WEIGHT * tail_error + CHATTER_WEIGHT * chatter))
 
 
-def _one_run(job: tuple[str, dict, Scenario, int, float | None]) -> float:
-    """Cost of one (controller, settings, task, seed) run; module-level for process pools."""
-    base, kwargs, task, seed, t_end = job
-    from nnpid_cosim.controllers import CONTROLLERS
-    from nnpid_cosim.experiments.scenarios import run_scenario
+def _task_runs(job: tuple[str, dict, Scenario, tuple[int, ...], float | None]) -> list[float]:
+    """Costs of the seeds of one (controller, settings, task): the seeds are variants of one
+    diagram run in one batch (:func:`~nnpid_cosim.experiments.scenario_batch.run_scenario_batch`,
+    each run as ``run_scenario`` gives it); module-level for process pools."""
+    base, kwargs, task, seeds, t_end = job
+    from ...controllers import CONTROLLERS
+    from ..scenario_batch import run_scenario_batch
 
-    controller = CONTROLLERS[base][0](seed=seed, **kwargs)
-    run = run_scenario(task, controller, seed=seed, t_end=t_end)
-    if run.diverged or run.failed:
-        return math.inf
-    return run_cost(run.time, run.r, run.q, run.u)
+    controller = CONTROLLERS[base][0](seed=seeds[0], **kwargs)
+    runs = run_scenario_batch(task, controller, seeds, t_end=t_end)
+    return [
+        math.inf if run.diverged or run.failed else run_cost(run.time, run.r, run.q, run.u)
+        for run in runs
+    ]
 
 
 def task_costs(
@@ -116,15 +119,14 @@ def task_costs(
     """The costs :math:`J_T(s)` of one setting: ``{task name: [cost per seed]}``.
 
     ``base`` is the registry name whose class is built with ``kwargs`` (plus ``seed``);
-    ``t_end`` (s) overrides every task's duration; ``executor`` runs the runs in parallel
-    (the result does not depend on it).
+    ``t_end`` (s) overrides every task's duration; ``executor`` runs the tasks in parallel
+    (the result does not depend on it). The seeds of a task run as one batch.
     """
-    jobs = [(base, dict(kwargs), task, int(seed), t_end) for task in tasks for seed in seeds]
-    costs = list(executor.map(_one_run, jobs)) if executor else [_one_run(j) for j in jobs]
-    out: dict[str, list[float]] = {}
-    for (_, _, task, _, _), cost in zip(jobs, costs, strict=True):
-        out.setdefault(task.name, []).append(cost)
-    return out
+    if not seeds:
+        return {}
+    jobs = [(base, dict(kwargs), task, tuple(int(s) for s in seeds), t_end) for task in tasks]
+    costs = list(executor.map(_task_runs, jobs)) if executor else [_task_runs(j) for j in jobs]
+    return {task.name: list(c) for task, c in zip(tasks, costs, strict=True)}
 
 
 def reference_costs(
