@@ -21,6 +21,11 @@
    ways: ``compile="modular"`` (the default: the fused step calls the arm's and the law's
    cached libraries) and ``compile="inline"`` (their code compiled into the fused source).
 
+4. ``Diagram.run_batch``: N runs of 3. (seeds 100.., one structure) in one call of the
+   compiled loop, with ``jobs=1`` and ``jobs=2`` threads: runs per second of wall time and
+   per CPU-second (the process's CPU time, both threads), against N ``Diagram.run`` calls in
+   normal mode; every batch result is checked bit for bit against its single run.
+
 Per-controller step costs and 5 s closed loops are in ``bench_controllers.py``.
 
 Times are wall-clock and CPU (``time.process_time``: the process's own CPU time, what the
@@ -288,6 +293,40 @@ def nnpid_ac_modes(repeat: int) -> None:
     print_build("nnpid-ac inline")
 
 
+def batch_throughput(n_runs: int, repeat: int) -> None:
+    """NNPID-AC around the arm, ``n_runs`` seeds of 5 s: run_batch against normal runs."""
+    from nnpid_cosim.blocks.controller import Controller
+
+    d = arm_diagram(Controller("nnpid-ac", seed=100))
+    variants = [{"ctl.seed": 100 + i} for i in range(n_runs)]
+    d.run_batch(T_END, variants[:2])  # the loop compiled or loaded, the libraries loaded
+    print(f"run_batch: {n_runs} runs of NNPID-AC (seeds 100-{99 + n_runs}) around the arm, "
+          f"{T_END:g} s each")  # fmt: skip
+    results = {}
+    for jobs in (1, 2):
+        wall, cpu, out = best_wall_cpu(repeat, lambda j=jobs: d.run_batch(T_END, variants, jobs=j))
+        results[jobs] = out
+        print(f"    run_batch jobs={jobs}        wall {wall:6.2f} s ({n_runs / wall:5.1f} runs/s)  "
+              f"CPU {cpu:6.2f} s ({n_runs / cpu:5.1f} runs per CPU-s)")  # fmt: skip
+    singles = []
+
+    def normal_runs():
+        singles.clear()
+        for v in variants:
+            undo = d.apply(v)
+            singles.append(d.run(T_END, mode="normal"))
+            d.apply(undo)
+
+    wall, cpu, _ = best_wall_cpu(1, normal_runs)
+    print(f"    normal mode, one by one  wall {wall:6.2f} s ({n_runs / wall:5.1f} runs/s)  "
+          f"CPU {cpu:6.2f} s ({n_runs / cpu:5.1f} runs per CPU-s)")  # fmt: skip
+    same = all(
+        np.array_equal(a["arm.q"], b["arm.q"]) and np.array_equal(a["ctl.u"], b["ctl.u"])
+        for jobs in (1, 2) for a, b in zip(results[jobs], singles, strict=True)
+    )  # fmt: skip
+    print(f"    every batch run bit-identical to its normal run: {same}")
+
+
 def arm_python_control(backend: str = "compiled") -> Callable[[], np.ndarray]:
     from nnpid_cosim.controllers import PID as ArmPID
     from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmPlant
@@ -421,6 +460,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="best of N runs (default 3)")
     parser.add_argument("--quick", action="store_true", help="overhead and linear loop only")
+    parser.add_argument("--batch", type=int, default=20, help="runs in the batch (default 20)")
     args = parser.parse_args()
     load = " ".join(f"{v:.2f}" for v in os.getloadavg())
     print(f"{machine_description()}, control {control.__version__}; load average {load}")
@@ -461,6 +501,8 @@ def main() -> None:
         )
         print()
         nnpid_ac_modes(args.repeat)
+        print()
+        batch_throughput(args.batch, args.repeat)
     load = " ".join(f"{v:.2f}" for v in os.getloadavg())
     print(f"load average after: {load}")
 
