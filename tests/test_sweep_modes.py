@@ -58,8 +58,8 @@ def test_the_spec_reads_the_mode_and_configs_carry_it():
 @pytest.mark.parametrize(
     ("mode", "words"),
     [
-        ('mode = "fast"', "unknown run mode 'fast'; accepted: normal, accelerated"),
-        ("mode = true", "unknown run mode True; accepted: normal, accelerated"),
+        ('mode = "fast"', "unknown run mode 'fast'; accepted: auto, normal, accelerated"),
+        ("mode = true", "unknown run mode True; accepted: auto, normal, accelerated"),
         ('mode = "accelerated"\nplant = "fmu"', "'plant' (FMUBlock"),
     ],
 )
