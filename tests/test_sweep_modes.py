@@ -46,10 +46,10 @@ def _table(out):
 
 
 def test_the_spec_reads_the_mode_and_configs_carry_it():
-    assert _spec().mode == "normal"
+    assert _spec().mode == "auto"  # the default
     spec = _spec('mode = "accelerated"')
     assert spec.mode == "accelerated"
-    fast, normal = expand(spec), expand(_spec())
+    fast, normal = expand(spec), expand(_spec('mode = "normal"'))
     assert [c.mode for c in fast] == ["accelerated"] * 4
     # the same runs: the mode is not part of a run's identity
     assert [c.run_id for c in fast] == [c.run_id for c in normal]
@@ -76,7 +76,7 @@ def test_sweep_mode_on_the_command_line(tmp_path, capsys):
     path = tmp_path / "spec.toml"
     path.write_text(SPEC.format(mode="", seeds="[1]"))
     assert cli.main(["sweep", str(path), "--out", str(tmp_path / "o"), "--dry-run"]) == 0
-    assert "normal mode" in capsys.readouterr().out
+    assert "auto mode" in capsys.readouterr().out
     argv = ["sweep", str(path), "--out", str(tmp_path / "o"), "--dry-run", "--mode",
             "accelerated"]  # fmt: skip
     assert cli.main(argv) == 0
@@ -96,8 +96,8 @@ def test_sweep_mode_on_the_command_line(tmp_path, capsys):
 
 def test_both_modes_store_the_same_results_and_resume_says_which_ran(tmp_path):
     normal_dir, mixed_dir = tmp_path / "normal", tmp_path / "mixed"
-    reference = run_sweep(_spec(seeds="[1, 2, 3]"), normal_dir, jobs=1, progress=False,
-                          summary=False)  # fmt: skip
+    reference = run_sweep(_spec('mode = "normal"', seeds="[1, 2, 3]"), normal_dir, jobs=1,
+                          progress=False, summary=False)  # fmt: skip
     assert reference.complete
     # a campaign begun in accelerated mode (2 seeds), resumed in normal mode (+1 seed)
     first = run_sweep(_spec('mode = "accelerated"'), mixed_dir, jobs=1, progress=False,
@@ -105,8 +105,8 @@ def test_both_modes_store_the_same_results_and_resume_says_which_ran(tmp_path):
     assert first.complete and len(first.results) == 4
     assert json.loads((mixed_dir / "sweep.json").read_text())["mode"] == "accelerated"
     notices = io.StringIO()
-    second = run_sweep(_spec(seeds="[1, 2, 3]"), mixed_dir, jobs=1, resume=True,
-                       progress=False, stream=notices, summary=False)  # fmt: skip
+    second = run_sweep(_spec('mode = "normal"', seeds="[1, 2, 3]"), mixed_dir, jobs=1,
+                       resume=True, progress=False, stream=notices, summary=False)  # fmt: skip
     assert second.skipped == 4 and len(second.results) == 2  # not run again
     said = notices.getvalue()
     assert "holds runs computed in accelerated mode; this session runs normal mode" in said
