@@ -28,4 +28,4 @@ def test_the_run_modes_of_the_command_line_are_the_masters():
     from nnpid_cosim.constants import RUN_MODES
     from nnpid_cosim.diagram import core
 
-    assert core.RUN_MODES is RUN_MODES == ("normal", "accelerated")
+    assert core.RUN_MODES is RUN_MODES == ("auto", "normal", "accelerated")

@@ -9,9 +9,12 @@ a sampled block with ``sample_period = sys.dt``.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
+
+if TYPE_CHECKING:
+    import control
 
 from .base import Block, Port
 
@@ -51,6 +54,8 @@ class LinearPlant(Block):
         output_unit: str = "1",
         state_unit: str = "1",
     ) -> None:
+        import control  # imported when used: python-control's import costs ~0.5 s of start-up
+
         if not isinstance(sys, (control.StateSpace, control.TransferFunction)):
             raise TypeError(
                 f"LinearPlant needs a control.StateSpace or control.TransferFunction, got "
@@ -101,6 +106,8 @@ class LinearPlant(Block):
                 "LinearPlant: give either the matrices A, B, C (and optionally D) or the "
                 "transfer function num, den"
             )
+        import control
+
         if given_ss:
             if A is None or B is None or C is None:
                 raise ValueError("LinearPlant: A, B and C are all needed (D defaults to 0)")
@@ -160,6 +167,8 @@ class LinearPlant(Block):
         try:
             return self._cache[h]
         except KeyError:
+            import control
+
             sysd = control.c2d(self.sys, h, "zoh")
             pair = (np.asarray(sysd.A, dtype=float), np.asarray(sysd.B, dtype=float))
             self._cache[h] = pair

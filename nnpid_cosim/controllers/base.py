@@ -28,9 +28,12 @@ from __future__ import annotations
 import warnings
 from collections.abc import Mapping
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
+
+if TYPE_CHECKING:
+    import control
 from numpy.typing import ArrayLike
 
 from nnpid_cosim.blocks.base import Block, Port
@@ -391,6 +394,8 @@ class JointController(Block):
             return self._packed_step(x, uin[:N_JOINTS], uin[N_JOINTS:], runner)[1]
 
         joints = range(1, N_JOINTS + 1)
+        import control  # imported when used: python-control's import costs ~0.5 s of start-up
+
         sys = control.NonlinearIOSystem(
             updfcn,
             outfcn,
