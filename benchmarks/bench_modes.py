@@ -16,9 +16,7 @@ engine's start-up, every run, the store; no summary), the median wall time of on
 inside the workers (the first run of a worker carries the loop's compile or load), and the
 break-even: the number of runs of one structure from which the accelerated session is
 faster than the normal one, cold and warm, from ``T(N) = T_fixed + N t_run / jobs`` with
-t_run the median run, and the CPU time of the session process with its reaped children
-(``RUSAGE_CHILDREN``: the pool's workers and gcc, where the session waited for them). The
-load average is printed before and after.
+t_run the median run. The load average is printed before and after.
 
 Usage::
 
@@ -31,7 +29,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import shutil
 import subprocess
 import sys
@@ -84,17 +81,13 @@ def _run_session(args: argparse.Namespace, controller: str, mode: str, jobs: int
     command = [sys.executable, __file__, "--session", controller, mode, str(jobs),
                "--runs", str(args.runs), "--t-end", repr(args.t_end)]  # fmt: skip
     env = {**os.environ, "NNPID_COSIM_CACHE": str(cache)}
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(command, env=env, capture_output=True, text=True)
     process = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if done.returncode != 0:
         raise SystemExit(f"session {controller} {mode} jobs={jobs} failed:\n{done.stderr}")
     out = json.loads(done.stdout.strip().splitlines()[-1])
     out["process_s"] = process  # with Python's start-up and the imports
-    out["cpu_s"] = cpu  # the session's CPU with its reaped workers and gcc
     return out
 
 
@@ -168,13 +161,13 @@ def main(argv: list[str] | None = None) -> int:
                     f"\n{controller}, jobs={jobs}: {args.runs} runs of {args.t_end:g} s "
                     "(no-load, one structure)"
                 )
-                print(f"{'mode':26s} {'session s':>10s} {'process s':>10s} {'CPU s':>7s} "
-                      f"{'first s':>8s} {'median s/run':>12s} {'slowest s':>9s}")  # fmt: skip
+                print(f"{'mode':26s} {'session s':>10s} {'process s':>10s} {'first s':>8s} "
+                      f"{'median s/run':>12s} {'slowest s':>9s}")  # fmt: skip
                 for name, r in rows.items():
                     report[f"{controller} jobs={jobs} {name}"] = r
                     print(f"{name:26s} {r['wall_s']:10.2f} {r['process_s']:10.2f} "
-                          f"{r['cpu_s']:7.2f} {r['first_result_s']:8.2f} "
-                          f"{r['median_run_s']:12.3f} {r['slowest_run_s']:9.2f}")  # fmt: skip
+                          f"{r['first_result_s']:8.2f} {r['median_run_s']:12.3f} "
+                          f"{r['slowest_run_s']:9.2f}")  # fmt: skip
                 for kind in ("cold", "warm"):
                     n = _break_even(rows["normal"], rows[f"accelerated, {kind} cache"], jobs)
                     report[f"{controller} jobs={jobs} break-even {kind}"] = {"runs": n}
