@@ -102,25 +102,11 @@ def structure_key(
     return (plan.n_signals, tuple(parts), tuple(logs))
 
 
-def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
-    """The fused step ``(x, p, t, k, tab) -> (x_next, row, mon)`` and the slots."""
+def _outputs_phase(entries, forms: list[SymbolicStep], logs, xs, ps, tabs, t, k):
+    """Every block's outputs (and logged signals) at sample k in execution order, sampled
+    blocks held between their ticks: ``(column, log_values, used_ins, ticks, hold_next)``."""
     import casadi as ca
 
-    entries = plan.entries
-    hold_sizes = []
-    for i, e in enumerate(entries):
-        width = e.hi - e.lo + sum(w for j, _, w in logs if j == i)
-        hold_sizes.append(width if e.every != 1 else 0)
-    x_sizes = []
-    for f, hs in zip(forms, hold_sizes, strict=True):
-        x_sizes += [f.x0.size, hs]
-    n_x, n_p = sum(x_sizes), sum(f.p.size for f in forms)
-    n_tab = sum(f.table_width for f in forms)
-    x, p, tab = ca.MX.sym("x", n_x), ca.MX.sym("p", n_p), ca.MX.sym("tab", n_tab)
-    t, k = ca.MX.sym("t"), ca.MX.sym("k")
-    xs = _split(x, x_sizes)
-    ps = _split(p, [f.p.size for f in forms])
-    tabs = _split(tab, [f.table_width for f in forms])
     column: dict[tuple[int, int], Any] = {}
     log_values: dict[tuple[int, str], Any] = {}
     used_ins: dict[int, Any] = {}
@@ -149,6 +135,31 @@ def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
             column[(lo, hi)] = v
         for (s, _), v in zip(mine, values[len(e.outs) :], strict=True):
             log_values[(i, s)] = v
+    return column, log_values, used_ins, ticks, hold_next
+
+
+def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
+    """The fused step ``(x, p, t, k, tab) -> (x_next, row, mon)`` and the slots."""
+    import casadi as ca
+
+    entries = plan.entries
+    hold_sizes = []
+    for i, e in enumerate(entries):
+        width = e.hi - e.lo + sum(w for j, _, w in logs if j == i)
+        hold_sizes.append(width if e.every != 1 else 0)
+    x_sizes = []
+    for f, hs in zip(forms, hold_sizes, strict=True):
+        x_sizes += [f.x0.size, hs]
+    n_x, n_p = sum(x_sizes), sum(f.p.size for f in forms)
+    n_tab = sum(f.table_width for f in forms)
+    x, p, tab = ca.MX.sym("x", n_x), ca.MX.sym("p", n_p), ca.MX.sym("tab", n_tab)
+    t, k = ca.MX.sym("t"), ca.MX.sym("k")
+    xs = _split(x, x_sizes)
+    ps = _split(p, [f.p.size for f in forms])
+    tabs = _split(tab, [f.table_width for f in forms])
+    column, log_values, used_ins, ticks, hold_next = _outputs_phase(
+        entries, forms, logs, xs, ps, tabs, t, k
+    )
     x_next, monitors, slots = [], [], []
     xo = po = to = mo = 0
     for i, (e, f) in enumerate(zip(entries, forms, strict=True)):

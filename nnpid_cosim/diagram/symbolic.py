@@ -27,14 +27,14 @@ from __future__ import annotations
 
 import inspect
 import math
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from ..blocks.base import Block
+from .symbolic_step import StepFailure, SymbolicStep, _reached, _select, _time_threshold
 
 __all__ = [
     "ACCELERATED_BLOCKS",
@@ -43,92 +43,6 @@ __all__ = [
     "has_symbolic_form",
     "symbolic_form",
 ]
-
-#: (index into the block's ticks, the exception the block would have raised in step())
-StepFailure = tuple[int, Exception]
-
-Outputs = Callable[..., Mapping[str, Any]]
-
-
-@dataclass
-class SymbolicStep:
-    """One block as CasADi expressions over one of its periods (see the module docstring).
-
-    Attributes
-    ----------
-    key : tuple
-        The structure of the expressions (hashable; equal keys give equal expressions).
-    x0 : numpy.ndarray
-        The state after ``initialize(t0)`` (empty for a stateless block).
-    p : numpy.ndarray
-        The numeric parameters (a runtime input of the compiled loop).
-    outputs : callable
-        ``outputs(t, x, p, inputs, table) -> {port: MX}``; ``inputs`` maps the input ports to
-        MX column vectors, or is None when the block has no direct feedthrough.
-    update : callable or None
-        ``update(t, x, p, inputs, table) -> (x_next, monitor)`` (MX, MX column vector or
-        None); None for a block without ``step``.
-    log : callable or None
-        ``log(t, x, p, inputs, table) -> {signal: MX}`` of the block's logged signals.
-    table_width : int
-        Width of the exogenous table (0: none).
-    table : callable or None
-        ``table(times) -> array (len(times), table_width)`` for the block's tick times (s):
-        called once per run, before the loop.
-    check : callable or None
-        ``check(monitor, inputs, ticks) -> (j, exception) | None``: ``monitor`` the monitor
-        values of the block's steps (one row per tick j that was stepped, at sample
-        ``ticks[j]``), ``inputs`` the input values at those samples; the first failing
-        step and the exception ``step()`` would have raised there.
-    set_state : callable or None
-        ``set_state(x)`` writes the final state back into the block after a complete run
-        (and the state after each step while the watches of the block are replayed).
-    extra : dict
-        Optional hints for the master: ``"state_from_outputs"`` (the outputs are the state,
-        handed to ``check`` as ``inputs["x"]``), ``"fast_set_state"`` (a cheaper
-        ``set_state`` for the watch replay), ``"state_arrays"`` (``{name: (lo, hi)}`` of
-        the state's named parts, e.g. a controller's weights ``"w"``).
-    libraries : tuple of pathlib.Path
-        Shared libraries the expressions call (``casadi.external`` functions of the
-        blocks' own compiled code, see :mod:`.compiled_calls`): the fused loop is linked
-        against them.
-    """
-
-    key: tuple
-    x0: np.ndarray
-    p: np.ndarray
-    outputs: Outputs
-    update: Callable[..., tuple[Any, Any]] | None = None
-    log: Outputs | None = None
-    table_width: int = 0
-    table: Callable[[np.ndarray], np.ndarray] | None = None
-    check: Callable[..., StepFailure | None] | None = None
-    set_state: Callable[[np.ndarray], None] | None = None
-    extra: dict = field(default_factory=dict)
-    libraries: tuple = ()
-
-
-# -- the library blocks ----------------------------------------------------------------------
-
-
-def _time_threshold(t_event: float) -> float:
-    """The smallest sample time that counts as having reached ``t_event`` (see
-    :func:`nnpid_cosim.blocks._util.time_reached`, which the expression reproduces)."""
-    from ..blocks._util import TIME_TOLERANCE
-
-    return t_event - TIME_TOLERANCE * max(1.0, abs(t_event))
-
-
-def _reached(t: ca.MX, t_event: ca.MX) -> ca.MX:
-    """``time_reached(t, t_event)`` on symbols (the same floating-point operations)."""
-    from ..blocks._util import TIME_TOLERANCE
-
-    return t >= t_event - TIME_TOLERANCE * ca.fmax(1.0, ca.fabs(t_event))
-
-
-def _select(cond: ca.MX, a: ca.MX, b: ca.MX) -> ca.MX:
-    """``a if cond else b`` (short-circuit: the untaken branch's value never mixes in)."""
-    return ca.if_else(cond, a, b, True)
 
 
 def _constant(block, h: float) -> SymbolicStep:
@@ -422,51 +336,6 @@ def _noise(block, h: float) -> SymbolicStep:
     )  # fmt: skip
 
 
-def _window(block) -> np.ndarray:
-    """``[start, end]`` thresholds of a fault window (``active(t)`` of the block)."""
-    return np.array([_time_threshold(block.start), _time_threshold(block.end)])
-
-
-def _active(t, p):
-    return ca.logic_and(t >= p[0], ca.logic_not(t >= p[1]))
-
-
-def _stuck_actuator(block, h: float) -> SymbolicStep:
-    mask = tuple(bool(m) for m in block.mask)
-
-    def outputs(t, x, p, ins, tab):
-        active, u = _active(t, p), ins["u"]
-        y = [_select(active, p[2 + i], u[i]) if m else u[i] for i, m in enumerate(mask)]
-        return {"y": ca.vertcat(*y)}
-
-    return SymbolicStep(("StuckActuator", mask), np.zeros(0),
-                        np.concatenate([_window(block), block.value]), outputs)  # fmt: skip
-
-
-def _sensor_dropout(block, h: float) -> SymbolicStep:
-    """State ``[holding (0 or 1), held value]``: the block's ``_held`` (None or an array)."""
-    mask = tuple(bool(m) for m in block.mask)
-    w = len(mask)
-    held = block._held
-    x0 = np.zeros(1 + w) if held is None else np.concatenate([[1.0], held])
-
-    def outputs(t, x, p, ins, tab):
-        hold, u = ca.logic_and(x[0] == 1, _active(t, p)), ins["u"]
-        y = [_select(hold, x[1 + i], u[i]) if m else u[i] for i, m in enumerate(mask)]
-        return {"y": ca.vertcat(*y)}
-
-    def update(t, x, p, ins, tab):
-        start = ca.vertcat(1.0, ins["u"])
-        new = _select(x[0] == 1, x, start)
-        return _select(_active(t, p), new, ca.MX.zeros(1 + w)), None
-
-    def set_state(x):
-        block._held = None if x[0] == 0 else np.array(x[1:], dtype=float)
-
-    return SymbolicStep(("SensorDropout", mask), x0, _window(block), outputs, update,
-                        set_state=set_state)  # fmt: skip
-
-
 def _tabulated(block, h: float) -> SymbolicStep:
     """A source (no inputs, no step): its samples, computed by its own ``outputs``."""
     ports = [(name, port.width) for name, port in block.output_ports.items()]
@@ -511,6 +380,7 @@ def _library() -> list[tuple[type, Callable[[Any, float], SymbolicStep], tuple[s
         Sum,
         UnitDelay,
     )
+    from .symbolic_faults import _sensor_dropout, _stuck_actuator
 
     life = ("initialize", "outputs", "step")
     return [
