@@ -119,7 +119,7 @@ def _outputs_phase(entries, forms: list[SymbolicStep], logs, xs, ps, tabs, t, k)
         out = f.outputs(t, xe, ps[i], ins, tabs[i])
         values = [_column(out[name], hi - lo, f"'{e.name}.{name}'") for name, lo, hi in e.outs]
         mine = [(s, w) for j, s, w in logs if j == i]
-        if mine:
+        if mine and f.log is not None:  # a logged signal asked for has a form (checked)
             logged = f.log(t, xe, ps[i], ins, tabs[i])
             values += [_column(logged[s], w, f"logged '{e.name}.{s}'") for s, w in mine]
         if e.every != 1:

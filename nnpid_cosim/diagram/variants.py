@@ -75,8 +75,9 @@ def _current(block: Block, setting: str) -> Any:
     """The value of ``setting`` now (what undoes a change of it)."""
     from nnpid_cosim.blocks.arm import ArmPlantBlock
 
-    if callable(getattr(block, "get_setting", None)):
-        return block.get_setting(setting)
+    getter = getattr(block, "get_setting", None)
+    if callable(getter):
+        return getter(setting)
     if isinstance(block, ArmPlantBlock):
         return getattr(block.params, setting)
     value = getattr(block, setting)
@@ -88,8 +89,9 @@ def _set(block: Block, setting: str, value: Any, label: str) -> None:
     from nnpid_cosim.blocks.arm import ArmPlantBlock
     from nnpid_cosim.controllers.base import JointController
 
-    if callable(getattr(block, "set_setting", None)):
-        block.set_setting(setting, value)
+    setter = getattr(block, "set_setting", None)
+    if callable(setter):
+        setter(setting, value)
     elif isinstance(block, JointController):
         if setting == "seed":
             if value is not None and (

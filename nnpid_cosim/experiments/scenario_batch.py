@@ -78,13 +78,16 @@ def run_scenario_batch(
     items = diagram.run_batch(t_end, variants, record=record, mode=mode, jobs=jobs)
     runs = []
     for seed, item in zip(seeds, items, strict=True):
-        error = error_record = None
+        error: str | None = None
+        error_record: dict | None = None
         diverged = failed = False
-        result = item
         if isinstance(item, SimulationError):
+            assert item.result is not None  # run_batch returns only errors with a result
             result, error, error_record = item.result, str(item), item.to_dict()
             diverged = isinstance(item, (NonFiniteSignalError, DivergenceError))
             failed = not diverged
+        else:
+            result = item
         runs.append(ScenarioRun(
             scenario=scenario.name, controller=name, plant=plant, seed=seed,
             diverged=diverged, failed=failed, error=error, error_record=error_record,
