@@ -405,7 +405,7 @@ def test_a_non_symmetric_matrix_gain_gives_the_same_output_in_both_modes_bit_for
     d.add("u", Constant(u))
     d.add("g", Gain(k))
     d.connect("u.y", "g.u")
-    normal, fast = d.run(0.01), d.run(0.01, mode="accelerated")
+    normal, fast = d.run(0.01, mode="normal"), d.run(0.01, mode="accelerated")
     np.testing.assert_array_equal(fast["g.y"], normal["g.y"])
     # and both are K u = (4, 7.75): K read row by row into a column-major matrix would give
     # [[1, 3, 5], [2, 4, 6]] u = (6.75, 8)
@@ -419,7 +419,7 @@ def test_a_watch_on_a_structure_first_run_unwatched_still_stops_the_accelerated_
     seen: list[float] = []
     probe = _arm_loop(Controller("nnpid-ac", seed=100))
     probe.watch("ctl", lambda block: seen.append(float(np.max(np.abs(block.state["w"])))))
-    probe.run(0.2)
+    probe.run(0.2, mode="normal")
     # a limit that the learner passes after a few samples: the weight check fires there
     first = next(j for j, m in enumerate(seen) if m > max(seen[:20]))
     limit = (max(seen[:20]) + seen[first]) / 2
