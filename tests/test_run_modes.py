@@ -139,7 +139,7 @@ def test_the_files_run_mode_is_read_and_used(tmp_path, capsys):
     text = LTI.format(mode='mode = "accelerated"')
     loaded = loads_diagram(text)
     assert loaded.mode == "accelerated"
-    assert loads_diagram(LTI.format(mode="")).mode == "normal"
+    assert loads_diagram(LTI.format(mode="")).mode == "auto"  # the default
     normal = loaded.run(mode="normal")
     accelerate._LAST.clear()
     fast = loaded.run()  # the file's mode
