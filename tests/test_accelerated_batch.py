@@ -197,3 +197,26 @@ def test_a_scenario_batch_over_seeds_is_run_scenario_of_each_seed(scenario, cont
         assert (run.diverged, run.failed, run.error) == (one.diverged, one.failed, one.error)
     # the seeds did matter (the noise, and a learner's initial weights)
     assert not np.array_equal(batch[0].y, batch[1].y) or controller == "pid"
+
+
+def test_the_inline_build_gives_the_modular_build_and_the_normal_run_bit_for_bit():
+    import control
+
+    from nnpid_cosim.blocks import LinearPlant
+    from nnpid_cosim.controllers import PID
+
+    # four decoupled first-order joints (exact products: diagonal matrices), a PID on each
+    plant = control.ss(-2.0 * np.eye(4), np.eye(4), np.eye(4), np.zeros((4, 4)))
+    d = Diagram(step=H)
+    d.add("ref", Constant(Q_REF, unit="rad"))
+    d.add("ctl", PID())
+    d.add("joints", LinearPlant(plant, input_unit="V", output_unit="rad"))
+    d.connect("ref.y", "ctl.r")
+    d.connect("joints.y", "ctl.y")
+    d.connect("ctl.u", "joints.u")
+    normal = d.run(T_END, mode="normal")
+    modular = d.run(T_END, mode="accelerated")
+    inline = d.run(T_END, mode="accelerated", compile="inline")
+    _identical(modular, normal)
+    _identical(inline, normal)
+    assert np.ptp(normal["joints.y"]) > 0
