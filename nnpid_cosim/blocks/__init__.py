@@ -3,9 +3,14 @@
 The contract is :mod:`~nnpid_cosim.blocks.base`. The library:
 
 - sources (:mod:`.sources`): :class:`Constant`, :class:`Step`, :class:`Pulse`,
-  :class:`TorquePulse` (the joint-torque disturbance);
+  :class:`TorquePulse` (the joint-torque disturbance); waveforms (:mod:`.waveforms`):
+  :class:`Sine`, :class:`Ramp`, :class:`Chirp`, :class:`RepeatingSequence`; references
+  (:mod:`.references`): :class:`SineReference`, :class:`QuinticReference`;
+  ``FromFile`` (:mod:`.from_file`, a CSV or Parquet file played back);
+- routing (:mod:`.routing`): :class:`Mux`, :class:`Demux`, :class:`Selector`;
 - signal blocks (:mod:`.signal`): :class:`Gain`, :class:`Sum`, :class:`Saturation`,
-  :class:`UnitDelay`;
+  :class:`UnitDelay`; :class:`UnitConversion` (:mod:`.conversion`, a Gain whose factor
+  the unit checker knows);
 - :class:`MeasurementNoise` (:mod:`.noise`), :class:`Drive` (:mod:`.drive`, the PWM
   H-bridge), :class:`Recorder` (:mod:`.recorder`);
 - faults (:mod:`.faults`): :class:`SensorDropout`, :class:`StuckActuator`,
@@ -24,37 +29,52 @@ from __future__ import annotations
 from typing import Any
 
 from .base import Block, BlockError, Port
+from .conversion import UnitConversion
 from .drive import DRIVE_MODES, Drive
 from .faults import PayloadChange, SensorDropout, StuckActuator
 from .linear import LinearPlant
 from .noise import MeasurementNoise
 from .recorder import Recorder
+from .references import QuinticReference, SineReference
+from .routing import Demux, Mux, Selector
 from .signal import Gain, Saturation, Sum, UnitDelay
 from .sources import Constant, Pulse, Step, TorquePulse
+from .waveforms import Chirp, Ramp, RepeatingSequence, Sine
 
 __all__ = [
     "ArmPlantBlock",
     "Block",
     "BlockError",
+    "Chirp",
     "Constant",
     "Controller",
     "DRIVE_MODES",
+    "Demux",
     "Drive",
     "FMUBlock",
     "FMUError",
+    "FromFile",
     "Gain",
     "LinearPlant",
     "MeasurementNoise",
+    "Mux",
     "PayloadChange",
     "Port",
     "Pulse",
+    "QuinticReference",
+    "Ramp",
     "Recorder",
+    "RepeatingSequence",
     "Saturation",
+    "Selector",
     "SensorDropout",
+    "Sine",
+    "SineReference",
     "Step",
     "StuckActuator",
     "Sum",
     "TorquePulse",
+    "UnitConversion",
     "UnitDelay",
 ]
 
@@ -63,6 +83,7 @@ _LAZY = {
     "Controller": ".controller",
     "FMUBlock": ".fmu",
     "FMUError": ".fmu",
+    "FromFile": ".from_file",
 }
 
 

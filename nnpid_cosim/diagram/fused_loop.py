@@ -102,6 +102,15 @@ def structure_key(
     return (plan.n_signals, tuple(parts), tuple(logs))
 
 
+def _wire(column: dict[tuple[int, int], Any], lo: int, hi: int) -> Any:
+    """The expression of record columns ``lo:hi``: an output port, or elements of one (an
+    element wire, ``"arm.q[2] -> x.u"``)."""
+    if (lo, hi) in column:
+        return column[(lo, hi)]
+    a, b = next((a, b) for a, b in column if a <= lo and hi <= b)
+    return column[(a, b)][lo - a : hi - a]
+
+
 def _outputs_phase(entries, forms: list[SymbolicStep], logs, xs, ps, tabs, t, k):
     """Every block's outputs (and logged signals) at sample k in execution order, sampled
     blocks held between their ticks: ``(column, log_values, used_ins, ticks, hold_next)``."""
@@ -114,7 +123,7 @@ def _outputs_phase(entries, forms: list[SymbolicStep], logs, xs, ps, tabs, t, k)
     hold_next: list[Any] = []
     for i, (e, f) in enumerate(zip(entries, forms, strict=True)):
         xe, held = xs[2 * i], xs[2 * i + 1]
-        ins = {name: column[(lo, hi)] for name, lo, hi in e.ins} if e.feedthrough else None
+        ins = {name: _wire(column, lo, hi) for name, lo, hi in e.ins} if e.feedthrough else None
         used_ins[i] = ins
         out = f.outputs(t, xe, ps[i], ins, tabs[i])
         values = [_column(out[name], hi - lo, f"'{e.name}.{name}'") for name, lo, hi in e.outs]
@@ -128,7 +137,7 @@ def _outputs_phase(entries, forms: list[SymbolicStep], logs, xs, ps, tabs, t, k)
             now = ca.vertcat(*values)
             now = _select(tick, now, held)
             hold_next.append(now)
-            values = _split(now, [v.numel() for v in values]) if len(values) > 1 else [now]
+            values = _split(now, [v.numel() for v in values]) if len(values) != 1 else [now]
         else:
             hold_next.append(ca.MX(0, 1))
         for (_, lo, hi), v in zip(e.outs, values, strict=False):
@@ -169,7 +178,7 @@ def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
         if f.update is not None:
             ins = used_ins[i] if e.feedthrough else None
             if ins is None:
-                ins = {name: column[(lo, hi)] for name, lo, hi in e.ins}
+                ins = {name: _wire(column, lo, hi) for name, lo, hi in e.ins}
             new, monitor = f.update(t, xe, ps[i], ins, tabs[i])
             new = _column(new, nx, f"the next state of '{e.name}'") if nx else ca.MX(0, 1)
             if monitor is not None and monitor.numel():

@@ -9,7 +9,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .symbolic_step import SymbolicStep, _select, _time_threshold
+from ..blocks.symbolic_step import SymbolicStep
+from .symbolic_util import _select, _time_threshold
 
 __all__: list[str] = []
 

@@ -17,43 +17,18 @@ one unit (read as ``N*m``), as are ``"m/s2"`` and ``"m/s^2"``.
 
 from __future__ import annotations
 
-import math
-import re
 from collections.abc import Callable, Mapping, Sequence
 
-__all__ = ["UNIT_CONVERSIONS", "conversion_hint", "same_unit", "unit_key", "unit_problem"]
+from ..blocks.unit_table import UNIT_CONVERSIONS, conversion_factor, unit_key
 
-#: Compound spellings without a separator that mean a product (``Nm`` is N*m, not nano-m).
-_COMPOUNDS = {"Nm": "N.m", "Ws": "W.s", "Vs": "V.s", "As": "A.s", "kgm2": "kg.m2"}
-
-#: Factor k with ``value_in_to = k * value_in_from`` for the conversions users meet.
-UNIT_CONVERSIONS: dict[tuple[str, str], float] = {
-    ("deg", "rad"): math.pi / 180.0,
-    ("rad", "deg"): 180.0 / math.pi,
-    ("deg/s", "rad/s"): math.pi / 180.0,
-    ("rad/s", "deg/s"): 180.0 / math.pi,
-    ("rpm", "rad/s"): 2.0 * math.pi / 60.0,
-    ("rad/s", "rpm"): 60.0 / (2.0 * math.pi),
-    ("ms", "s"): 1e-3,
-    ("s", "ms"): 1e3,
-    ("mV", "V"): 1e-3,
-    ("V", "mV"): 1e3,
-    ("mA", "A"): 1e-3,
-    ("A", "mA"): 1e3,
-    ("g", "kg"): 1e-3,
-    ("kg", "g"): 1e3,
-    ("mm", "m"): 1e-3,
-    ("m", "mm"): 1e3,
-    ("N.mm", "N.m"): 1e-3,
-}
-
-
-def unit_key(unit: str) -> str:
-    """A unit's spelling normalised for comparison (``"N m"``, ``"N.m"``, ``"N*m"``, ``"Nm"``
-    all give ``"N.m"``; ``"m/s^2"`` gives ``"m/s2"``)."""
-    text = str(unit).strip()
-    text = re.sub(r"[\s.*\u00b7]+", ".", text).replace("^", "")
-    return ".".join(_COMPOUNDS.get(part, part) for part in text.split("."))
+__all__ = [
+    "UNIT_CONVERSIONS",
+    "conversion_factor",
+    "conversion_hint",
+    "same_unit",
+    "unit_key",
+    "unit_problem",
+]
 
 
 def same_unit(a: str, b: str) -> bool:
@@ -63,12 +38,13 @@ def same_unit(a: str, b: str) -> bool:
 
 def conversion_hint(src: str, dst: str) -> str:
     """The Gain that converts ``src`` into ``dst``, or a general hint when none is known."""
-    k = UNIT_CONVERSIONS.get((unit_key(src), unit_key(dst)))
+    k = conversion_factor(src, dst)
     if k is None:
         return "convert with a Gain whose input_unit and output_unit say so"
     return (
-        f"convert with Gain({k!r}, input_unit={src!r}, output_unit={dst!r}); in a diagram "
-        f'file: type = "Gain", k = {k!r}, input_unit = "{src}", output_unit = "{dst}"'
+        f"convert with UnitConversion({src!r}, {dst!r}) or Gain({k!r}, input_unit={src!r}, "
+        f'output_unit={dst!r}); in a diagram file: type = "UnitConversion", from_unit = '
+        f'"{src}", to_unit = "{dst}"'
     )
 
 

@@ -1,8 +1,10 @@
-"""The :class:`SymbolicStep` of a block and the helpers its expressions share.
+"""``SymbolicStep``: a block over one of its periods as CasADi expressions.
 
-The contract is described in :mod:`.symbolic` (which re-exports :class:`SymbolicStep` and
-:data:`StepFailure`); the forms of the library blocks are there and in
-:mod:`.symbolic_faults`.
+What a block's own ``symbolic_step(h)`` returns, and what the built-in forms of
+:mod:`nnpid_cosim.diagram.symbolic` build, for the accelerated run mode
+(:mod:`nnpid_cosim.diagram.accelerate`). It lives with the block contract so that a block
+can carry its accelerated form without importing the master; see
+:mod:`nnpid_cosim.diagram.symbolic` for the symbols and the semantics.
 """
 
 from __future__ import annotations
@@ -11,10 +13,9 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
-__all__ = ["StepFailure", "SymbolicStep"]
+__all__ = ["Outputs", "StepFailure", "SymbolicStep"]
 
 #: (index into the block's ticks, the exception the block would have raised in step())
 StepFailure = tuple[int, Exception]
@@ -59,11 +60,13 @@ class SymbolicStep:
         Optional hints for the master: ``"state_from_outputs"`` (the outputs are the state,
         handed to ``check`` as ``inputs["x"]``), ``"fast_set_state"`` (a cheaper
         ``set_state`` for the watch replay), ``"state_arrays"`` (``{name: (lo, hi)}`` of
-        the state's named parts, e.g. a controller's weights ``"w"``).
+        the state's named parts, e.g. a controller's weights ``"w"``), ``"replay_inputs"``
+        (``replay(times, inputs)`` called after the loop with the block's tick times and its
+        input values there, up to the last completed sample: how a Recorder keeps them).
     libraries : tuple of pathlib.Path
         Shared libraries the expressions call (``casadi.external`` functions of the
-        blocks' own compiled code, see :mod:`.compiled_calls`): the fused loop is linked
-        against them.
+        blocks' own compiled code, see :mod:`nnpid_cosim.diagram.compiled_calls`): the
+        fused loop is linked against them.
     """
 
     key: tuple
@@ -78,23 +81,3 @@ class SymbolicStep:
     set_state: Callable[[np.ndarray], None] | None = None
     extra: dict = field(default_factory=dict)
     libraries: tuple = ()
-
-
-def _time_threshold(t_event: float) -> float:
-    """The smallest sample time that counts as having reached ``t_event`` (see
-    :func:`nnpid_cosim.blocks._util.time_reached`, which the expression reproduces)."""
-    from ..blocks._util import TIME_TOLERANCE
-
-    return t_event - TIME_TOLERANCE * max(1.0, abs(t_event))
-
-
-def _reached(t: ca.MX, t_event: ca.MX) -> ca.MX:
-    """``time_reached(t, t_event)`` on symbols (the same floating-point operations)."""
-    from ..blocks._util import TIME_TOLERANCE
-
-    return t >= t_event - TIME_TOLERANCE * ca.fmax(1.0, ca.fabs(t_event))
-
-
-def _select(cond: ca.MX, a: ca.MX, b: ca.MX) -> ca.MX:
-    """``a if cond else b`` (short-circuit: the untaken branch's value never mixes in)."""
-    return ca.if_else(cond, a, b, True)
