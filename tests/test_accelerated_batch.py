@@ -130,7 +130,7 @@ def test_a_bad_variant_key_is_refused_naming_it_and_what_is_accepted(variants, w
 @pytest.mark.parametrize(
     ("variant", "words"),
     [
-        ({"ctl.seed": 1.5}, ["'ctl.seed'", "int or None", "1.5"]),
+        ({"ctl.seed": 1.5}, ["'ctl.seed'", "seed must be an int >= 0", "1.5"]),
         ({"arm.payload": float("nan")}, ["'arm.payload'", "finite number"]),
         ({"arm.payload": 99.0}, ["variant 'arm.payload': ", "out of range", "[0, 50] kg"]),
         ({"ref.value": [1.0, 2.0]}, ["'ref.value'", "4 finite value(s)"]),

@@ -94,11 +94,7 @@ def _set(block: Block, setting: str, value: Any, label: str) -> None:
         setter(setting, value)
     elif isinstance(block, JointController):
         if setting == "seed":
-            if value is not None and (
-                isinstance(value, bool) or not isinstance(value, (int, np.integer))
-            ):
-                raise ValueError(f"{label}: a seed is an int or None, got {value!r}")
-            block.seed = None if value is None else int(value)
+            block.seed = _seed(value, label)
         else:
             setattr(block, setting, _finite(value, label))
             _refresh_law(block)
@@ -122,9 +118,17 @@ def _set(block: Block, setting: str, value: Any, label: str) -> None:
             )
         block.value[:] = new  # in place: the block's outputs are views of it
     elif isinstance(block, MeasurementNoise):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-            raise ValueError(f"{label}: a noise seed is an integer >= 0, got {value!r}")
-        block.seed = int(value)  # initialize() draws from it
+        block.seed = _seed(value, label)  # initialize() draws from it
+
+
+def _seed(value: Any, label: str) -> int:
+    """The seed a block uses for ``value`` (:func:`nnpid_cosim.seeds.resolve_seed`)."""
+    from nnpid_cosim.seeds import resolve_seed
+
+    try:
+        return resolve_seed(value)
+    except ValueError as exc:
+        raise ValueError(f"{label}: {exc}") from None
 
 
 def _refresh_law(block: Any) -> None:
