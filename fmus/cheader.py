@@ -35,6 +35,13 @@ def _c_macro(text: str) -> str:
     return "".join(ch if ch.isalnum() else "_" for ch in text).upper()
 
 
+def _choices_text(v: FmuVariable) -> str:
+    """``" (1 = full, 2 = quasi-static)"`` for an Integer with choices, else ``""``."""
+    if not v.choices:
+        return ""
+    return " (" + ", ".join(f"{value} = {meaning}" for value, meaning in v.choices) + ")"
+
+
 def c_header(table: ModelTable, guid: str) -> str:
     """The text of ``model_variables.h`` for ``table`` with GUID ``guid``."""
     reals = [v for v in table.variables if v.storage == "Real"]
@@ -61,6 +68,9 @@ def c_header(table: ModelTable, guid: str) -> str:
         f"#define M_SZ_IW {max(1, sz_iw)}",
         f"#define M_SZ_W {max(1, sz_w)}",
         f"#define M_STEP_SIZE {table.default_experiment[2]!r}",
+        f"#define M_HAS_JACOBIAN {int(table.provides_directional_derivatives)}",
+        f"#define M_JAC_ROWS {len(table.jacobian_unknowns)}",
+        f"#define M_JAC_COLS {len(table.jacobian_knowns)}",
         "",
         "/* first slot and length of each named block */",
     ]
@@ -82,7 +92,7 @@ def c_header(table: ModelTable, guid: str) -> str:
     lines += [f"#define M_{name} {value}" for name, value in table.c_constants.items()]
     lines += ["", "/* kinds of variables */"]
     lines += [f"#define M_KIND_{kind} {k}" for k, kind in enumerate(C_KINDS)]
-    lines += ["#define M3_TYPE_TIME 0", "#define M3_TYPE_FLOAT64 1", "#define M3_TYPE_INT32 2"]
+    lines += ["#define M3_TYPE_TIME 0", "#define M3_TYPE_FLOAT64 1", "#define M3_TYPE_INT64 2"]
     lines += ["#define M3_TYPE_ENUMERATION 3 /* accessed with the Int64 functions */"]
     fmi3 = table.fmi3_variables()
     lines.append(f"#define M3_N_VARIABLES {len(fmi3) + 1} /* value reference 0 is time */")
@@ -110,11 +120,16 @@ def c_header(table: ModelTable, guid: str) -> str:
     array("int", "M_REAL_MIN_OPEN", [str(int(v.lower_open)) for v in reals])
     array("int", "M_REAL_MAX_OPEN", [str(int(v.upper_open)) for v in reals])
     array("double", "M_REAL_NOMINAL", [_c_double(v.nominal or 1.0) for v in reals])
+    rows = {name: k for k, name in enumerate(table.jacobian_unknowns)}
+    cols = {name: k for k, name in enumerate(table.jacobian_knowns)}
+    array("int", "M_REAL_JAC_ROW", [str(rows.get(v.name, -1)) for v in reals])
+    array("int", "M_REAL_JAC_COL", [str(cols.get(v.name, -1)) for v in reals])
     array("char *const", "M_INTEGER_NAME", [f'"{v.name}"' for v in ints])
     array("int", "M_INTEGER_KIND", [f"M_KIND_{v.kind}" for v in ints])
     array("int", "M_INTEGER_START", [str(int(v.start or 0)) for v in ints])
     array("int", "M_INTEGER_MIN", [str(int(v.lower)) for v in ints])
     array("int", "M_INTEGER_MAX", [str(int(v.upper)) for v in ints])
+    array("char *const", "M_INTEGER_CHOICES", [f'"{_choices_text(v)}"' for v in ints])
     array(
         "int",
         "M_INTEGER_STRUCTURAL",
@@ -122,7 +137,7 @@ def c_header(table: ModelTable, guid: str) -> str:
     )
     type_code = {
         "Real": "M3_TYPE_FLOAT64",
-        "Integer": "M3_TYPE_INT32",
+        "Integer": "M3_TYPE_INT64",
         "Enumeration": "M3_TYPE_ENUMERATION",
     }
     array("int", "M3_TYPE", ["M3_TYPE_TIME"] + [type_code[v.first.type] for v in fmi3])

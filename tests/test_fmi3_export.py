@@ -8,6 +8,7 @@ reference for the numbers is the FMI 2.0 FMU built from the same sources, and Ar
 from __future__ import annotations
 
 import ctypes
+import re
 import subprocess
 import zipfile
 from dataclasses import replace
@@ -52,7 +53,7 @@ def run_slave(fmu, vr: dict[str, int], version: int, n: int = N, **ints: int) ->
     else:
         fmu.setFloat64([vr["payload"]], [PAYLOAD])
         if ints:
-            fmu.setInt32([vr[k] for k in ints], list(ints.values()))
+            fmu.setInt64([vr[k] for k in ints], list(ints.values()))
         fmu.enterInitializationMode(startTime=0.0)
     fmu.exitInitializationMode()
 
@@ -121,8 +122,9 @@ def test_archive_and_model_description_come_from_the_table(robot_arm_fmu3: Path)
         assert v.valueReference == var.value_reference
         assert v.causality == var.first.causality
     assert [float(x) for x in by_name["q0"].start.split()] == list(Q0_HANGING)
-    assert by_name["model"].causality == "structuralParameter"
-    assert by_name["model"].type == "Enumeration"
+    # model: a fixed Int64 parameter (1 = full, 2 = quasi-static), settable in every tool
+    assert (by_name["model"].type, by_name["model"].causality) == ("Int64", "parameter")
+    assert by_name["model"].variability == "fixed" and by_name["model"].start == "1"
     assert [d.variable.name for d in md.derivatives] == ["der(q)", "der(qd)", "der(i_state)"]
     assert [d.variable.derivative.name for d in md.derivatives] == ["q", "qd", "i_state"]
 
@@ -177,14 +179,20 @@ def test_fmi3_errors_name_what_was_wrong(robot_arm_fmu3: Path, tmp_path: Path):
         fmu.setFloat64([vr["u"]], [1.0, 2.0])  # an array of 4 given 2 values
     assert "hold 4 values" in messages[-1]
     with pytest.raises(FMICallException):
-        fmu.setInt32([vr["model"]], [2])  # an Enumeration: Int64 functions
-    assert "not of this type" in messages[-1]
-    fmu.setInt64([vr["model"]], [2])
+        fmu.setInt32([vr["model"]], [2])  # an Int64: the Int64 functions
+    assert "has no variables of this type" in messages[-1]
+    with pytest.raises(FMICallException):
+        fmu.setInt64([vr["model"]], [3])
+    assert messages[-1] == (
+        "fmi3SetInt64: parameter model = 3 is out of range; accepted: 1..2 "
+        "(1 = full, 2 = quasi-static)"
+    )
     fmu.enterInitializationMode(startTime=0.0)
+    fmu.setInt64([vr["model"]], [2])  # a fixed parameter: settable until initialized
+    fmu.exitInitializationMode()
     with pytest.raises(FMICallException):
         fmu.setInt64([vr["model"]], [1])
-    assert "structural parameter" in messages[-1]
-    fmu.exitInitializationMode()
+    assert "model is a fixed parameter" in messages[-1]
     fmu.setFloat64([vr["u"]], [5.0, 5.0, -5.0, 5.0])
     with pytest.raises(FMICallException):
         fmu.doStep(0.0, 0.02)  # 20 ms from rest at full voltage in one Radau substep
@@ -232,6 +240,46 @@ def test_nominals_of_the_states_are_the_table_s(robot_arm_fmu3: Path, tmp_path: 
     assert list(nominals) == expected and set(expected) == {1.0, 10.0}
     fmu.terminate()
     fmu.freeInstance()
+
+
+# ---------------------------------------------------------------------- descriptions
+
+
+def _fmi3_texts(table) -> list[tuple[str, str]]:
+    """(element name, text) of every description in the FMI 3.0 model description."""
+    from xml.etree import ElementTree
+
+    from nnpid_cosim.fmus import xml3
+
+    root = ElementTree.fromstring(xml3.model_description_xml(table, "{GUID}", "tool"))
+    return [
+        (e.get("name", e.tag), e.get("description")) for e in root.iter() if e.get("description")
+    ]
+
+
+@pytest.mark.parametrize("name", ["RobotArm4", "pid", "nnpid-ac", "ckf-nnpid"])
+def test_fmi3_descriptions_name_no_fmi2_function_and_no_single_joint_of_an_array(name):
+    from nnpid_cosim.fmus.controller import controller_recipe
+
+    table = TABLE if name == "RobotArm4" else controller_recipe(name).table
+    texts = _fmi3_texts(table)
+    arrays = {v.name for v in table.fmi3_variables() if v.is_array}
+    assert len(texts) > 15 and len(arrays) >= 7
+    assert [(n, t) for n, t in texts if "fmi2" in t.lower()] == []
+    assert [(n, t) for n, t in texts if n in arrays and re.search(r"\bjoint \d", t)] == []
+    # the FMI 2.0 scalars keep their joint
+    assert TABLE.variable("u[2]").description.startswith("drive command of joint 2")
+
+
+def test_scalars_fmu_validates_and_has_the_fmi2_names(robot_arm_fmu3_scalars: Path):
+    assert validate_fmu(str(robot_arm_fmu3_scalars)) == []
+    md = fmpy.read_model_description(str(robot_arm_fmu3_scalars))
+    names = [v.name for v in md.modelVariables]
+    assert md.fmiVersion == "3.0" and names == ["time", *(v.name for v in TABLE.variables)]
+    assert all(v.shape in (None, ()) or not v.dimensions for v in md.modelVariables)
+    by_name = {v.name: v for v in md.modelVariables}
+    assert by_name["u[2]"].description == TABLE.variable("u[2]").description
+    assert [d.variable.name for d in md.derivatives][:2] == ["der(q[1])", "der(q[2])"]
 
 
 # ---------------------------------------------------------------------- ModelStructure

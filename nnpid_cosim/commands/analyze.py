@@ -18,8 +18,10 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.atomic import atomic_write_text
 from ..constants import STEP
 from . import UsageError
+from .outputs import save_figure
 
 __all__ = ["add_arguments", "run", "analyze_loops", "pid_gains", "distinct_plants"]
 
@@ -44,7 +46,7 @@ def pid_gains(controller: str) -> np.ndarray:
         For an unknown name, or a controller that is not a fixed-gain PID (a learning
         controller's gains change during a run: there is no one loop to analyse).
     """
-    from ..controllers import CONTROLLERS, PID, make_controller
+    from ..controllers import CONTROLLERS, PID, controller_settings
 
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; accepted: {', '.join(CONTROLLERS)}")
@@ -54,7 +56,7 @@ def pid_gains(controller: str) -> np.ndarray:
             f"{controller} is not a fixed-gain PID: its gains are learned during the run, so "
             f"the classical analysis has no one loop to linearise; accepted: {', '.join(pids)}"
         )
-    return np.asarray(make_controller(controller, seed=0).effective_gains, float)
+    return np.asarray(PID(seed=0, **controller_settings(controller)).effective_gains, float)
 
 
 def _is_pid(cls: Any, pid: type) -> bool:
@@ -132,13 +134,14 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     results, poles = analyze_loops(controllers=controllers, progress=sys.stderr)
     text = analysis_markdown(results, poles)
-    (out / "analysis.md").write_text(text)
+    atomic_write_text(out / "analysis.md", text)
     print(text)
     for (payload, q_ref), names in distinct_plants(list(SCENARIOS)).items():
         print(f"analyze: Bode plots of {', '.join(names)}", file=sys.stderr, flush=True)
-        fig = bode_figure(
-            payload, q_ref, gains, label=", ".join(names), path=out / f"bode_{names[0]}.png"
-        )
-        plt.close(fig)
+        fig = bode_figure(payload, q_ref, gains, label=", ".join(names))
+        try:
+            save_figure(fig, out / f"bode_{names[0]}.png", dpi=110)
+        finally:
+            plt.close(fig)
     print(f"written: {out}/analysis.md and {out}/bode_<scenario>.png (one per plant)")
     return 0

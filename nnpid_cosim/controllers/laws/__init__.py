@@ -21,6 +21,7 @@ from nnpid_cosim.plants.compiled import (
     compile_function,
 )
 
+from .arm_base import ArmLawSpec, build_arm_function
 from .base import (
     ControlLaw,
     JointLawSpec,
@@ -43,8 +44,9 @@ __all__ = [
 ]
 
 
-def law_spec(ctrl) -> JointLawSpec:
-    """The per-joint law specification of a controller instance."""
+def law_spec(ctrl) -> JointLawSpec | ArmLawSpec:
+    """The law specification of a controller instance (per joint, or MIMO for an
+    :class:`~nnpid_cosim.controllers.arm_controller.ArmController`)."""
     from ..ckf_nnpid import HybridCKFNNPID
     from ..nnpid import GradientNNPID
     from ..nnpid_ac import NNPIDAC
@@ -52,6 +54,9 @@ def law_spec(ctrl) -> JointLawSpec:
     from .learning_laws import ckf_nnpid_spec, gradient_nnpid_spec, nnpid_ac_spec
     from .pid_law import pid_spec
 
+    own = getattr(type(ctrl), "law_spec", None)
+    if callable(own):  # an ArmController (MIMO) states its own law
+        return ctrl.law_spec()
     for cls, maker in (
         (PID, pid_spec),
         (NNPIDAC, nnpid_ac_spec),
@@ -68,12 +73,12 @@ _COMPILED: dict[tuple, CompiledFunction | VirtualMachineFunction] = {}
 _LOCK = threading.Lock()
 
 
-def _function(spec: JointLawSpec) -> ca.Function:
+def _function(spec: JointLawSpec | ArmLawSpec) -> ca.Function:
     key = spec.cache_key
     with _LOCK:
         fn = _FUNCTIONS.get(key) if key else None
     if fn is None:
-        fn = build_function(spec)
+        fn = build_arm_function(spec) if isinstance(spec, ArmLawSpec) else build_function(spec)
         if key:
             with _LOCK:
                 _FUNCTIONS[key] = fn
@@ -110,9 +115,22 @@ def controller_law(name: str, seed: int | None = None, **overrides) -> ControlLa
         Settings replacing the stored ones, as for
         :func:`~nnpid_cosim.controllers.make_controller`.
     """
-    from .. import make_controller
+    from .. import has_control_law, make_controller
 
+    if not has_control_law(name):
+        raise ValueError(
+            f"controller {name!r} has no CasADi step: its command is an optimisation solved at "
+            "every decision, which a control law (and an FMU) cannot hold; it runs in the "
+            "Python master (mode='normal'). Controllers with a law: "
+            + ", ".join(n for n in _registered() if has_control_law(n))
+        )
     return law_of(make_controller(name, seed=seed, backend="numpy", **overrides), name)
+
+
+def _registered() -> list[str]:
+    from .. import CONTROLLERS
+
+    return list(CONTROLLERS)
 
 
 def compiled_law(
