@@ -1,5 +1,7 @@
 """The run modes agree to the last bit on every registered controller and scenario.
 
+(NMPC has no symbolic form: ``auto`` runs it in normal mode, with one note naming it.)
+
 ``mode="auto"`` (the default of ``run_scenario``, ``simulate``, ``sweep``, ``tune`` and
 ``reproduce``) runs the analytical closed loops accelerated, so the published numbers rest
 on the accelerated mode giving what the Python master gives. Every pair (controller,
@@ -17,7 +19,7 @@ import numpy as np
 import pytest
 
 from nnpid_cosim.blocks import Block, Gain, Port, Step
-from nnpid_cosim.controllers import CONTROLLERS
+from nnpid_cosim.controllers import CONTROLLERS, has_control_law
 from nnpid_cosim.diagram import AccelerationError, Diagram, NotAcceleratedWarning
 from nnpid_cosim.experiments.scenarios import SCENARIOS, run_scenario
 from nnpid_cosim.experiments.tasks import TASKS
@@ -30,10 +32,16 @@ PAIRS = [(s, c) for s in (*SCENARIOS, *TASKS) for c in CONTROLLERS]
 @pytest.mark.parametrize(("scenario", "controller"), PAIRS)
 def test_both_modes_and_auto_give_the_same_run_bit_for_bit(scenario, controller):
     normal = run_scenario(scenario, controller, t_end=T_END, mode="normal")
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", NotAcceleratedWarning)  # auto must not fall back here
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         auto = run_scenario(scenario, controller, t_end=T_END)
-    assert normal.signals.mode == "normal" and auto.signals.mode == "accelerated"
+    notes = [str(w.message) for w in caught if issubclass(w.category, NotAcceleratedWarning)]
+    if has_control_law(controller):  # accelerated, without a note
+        assert notes == [] and auto.signals.mode == "accelerated"
+    else:  # NMPC (an optimisation per step): normal mode, one note naming it
+        assert len(notes) == 1 and "'controller' (NMPC)" in notes[0]
+        assert auto.signals.mode == "normal"
+    assert normal.signals.mode == "normal"
     assert normal.signals.signals == auto.signals.signals
     for name in normal.signals.signals:
         np.testing.assert_array_equal(normal.signals[name], auto.signals[name], err_msg=name)
