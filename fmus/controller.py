@@ -81,8 +81,8 @@ UNIT_NAMES = {
     "samples": "1",
 }
 #: Units of the diagnostics by base name.
-_DIAGNOSTIC_UNITS = {"kp": "V/rad", "ki": "V/(rad.s)", "kd": "V.s/rad", "R": "V2",
-                     "qd_est": "rad/s", "tau": "N.m", "z": "rad.s"}  # fmt: skip
+_DIAGNOSTIC_UNITS = {"kp": "V/rad", "ki": "V/(rad.s)", "kd": "V.s/rad", "R": "V2", "nu": "V",
+                     "nu_critic": "V", "qd_est": "rad/s", "tau": "N.m", "z": "rad.s"}  # fmt: skip
 _DIAGNOSTIC_TEXT = {
     "kp": "effective proportional gain",
     "ki": "effective integral gain",
@@ -93,6 +93,8 @@ _DIAGNOSTIC_TEXT = {
     "qd_est": "filtered-difference velocity estimate",
     "tau": "computed joint torque",
     "z": "integral of q - r",
+    "nu": "innovation of the weight filter",
+    "nu_critic": "the critic's part of the innovation (nu minus its lookahead-free value)",
 }
 _NAME = re.compile(r"^(?P<base>[A-Za-z_]+)\[(?P<joint>\d+)\]$")
 

@@ -45,7 +45,6 @@ import os
 import platform
 import sys
 import time
-from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -53,6 +52,14 @@ import numpy as np
 
 from ..constants import DURATION, EVALUATION_SEEDS, RUN_MODES, STEP
 from . import UsageError
+from .run_record import controller_settings as _controller_settings
+from .run_record import event_times as _event_times
+from .run_record import json_default as _json_default
+from .run_record import load_average as _load_average
+from .run_record import run_record as _run_record
+from .run_record import scenario_info as _scenario_info
+from .run_record import variant_settings as _variant_settings
+from .run_record import versions as _versions
 
 if TYPE_CHECKING:
     from nnpid_cosim.experiments.sweep.interrupt import OutputsInterruptGuard
@@ -162,6 +169,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="skip the physical-limit optimal control problems (T_min)",
     )  # fmt: skip
     parser.add_argument(
+        "--tuning-record", default=None, metavar="FILE",
+        help="a tuning record (the settings x replicates JSON of tune) to evaluate instead of "
+        "the registered one",
+    )  # fmt: skip
+    parser.add_argument(
         "--mode", choices=RUN_MODES, default="auto",
         help="run mode of every run: auto (default: accelerated on the analytical plant, "
         "normal on the FMU), normal (the Python master) or accelerated (each diagram "
@@ -179,16 +191,6 @@ def _subset(text: str | None, accepted: list[str], what: str) -> list[str]:
         raise UsageError(f"unknown {what} {', '.join(unknown) or '(none)'}; accepted: "
                          f"{', '.join(accepted)}")  # fmt: skip
     return chosen
-
-
-def _versions() -> dict[str, str]:
-    versions = {"python": platform.python_version()}
-    for package in ("nnpid-cosim", "numpy", "scipy", "casadi", "control", "fmpy", "matplotlib"):
-        try:
-            versions[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            versions[package] = "not installed"
-    return versions
 
 
 def seed_independent(controller: str, scenario: str) -> bool:
@@ -283,11 +285,14 @@ def _reproduce_locked(
     ablations: bool = False,
     progress: bool = True,
     mode: str = "auto",
+    tuning_record: Path | None = None,
 ) -> tuple[dict[str, Any], int]:
     """Run the campaign and write every output; returns (run.json content, exit status).
 
     Without ``resume`` the results of an earlier campaign in ``out`` are replaced. ``mode``
     is the run mode of every run (:data:`~nnpid_cosim.diagram.core.RUN_MODES`).
+    ``tuning_record`` is the tuning record whose settings and replicates are evaluated
+    (default the package's registered ``data/tuning.json``).
     """
     from nnpid_cosim.experiments.ablations import (
         ABLATION_SCENARIOS,
@@ -297,6 +302,7 @@ def _reproduce_locked(
     )
     from nnpid_cosim.experiments.report import write_outputs
     from nnpid_cosim.experiments.scenarios import get_scenario
+    from nnpid_cosim.experiments.settings_runs import run_pair_campaigns
     from nnpid_cosim.experiments.sweep import run_campaign
     from nnpid_cosim.experiments.sweep.interrupt import OutputsInterruptGuard
 
@@ -332,8 +338,13 @@ def _reproduce_locked(
                                 replace=True, traces="run_id", csv_views=False,
                                 progress=progress)  # fmt: skip
 
+    pairs, pair_campaigns = run_pair_campaigns(out, controllers, scenarios, seeds, common, jobs,
+                                               resume, progress, campaign.interrupted,
+                                               seed_independent, tuning_record)  # fmt: skip
     interrupted = campaign.interrupted or bool(variants and variants.interrupted)
+    interrupted = interrupted or any(c.interrupted for c in pair_campaigns)
     failures = campaign.failures + (variants.failures if variants else [])
+    failures += [f for c in pair_campaigns for f in c.failures]
     # the outputs: Ctrl-C stops at once; run.json and report.md, written last, go first
     (out / "run.json").unlink(missing_ok=True)
     (out / "report.md").unlink(missing_ok=True)
@@ -349,7 +360,7 @@ def _reproduce_locked(
                 out, configs=configs, variant_configs=variant_configs, variant_of=variant_of,
                 seeds=seeds, scenarios=scenarios, t_min=t_min or None,
                 event_times=_event_times(scenarios), plant=plant,
-                fmu_path=fmu_path, t_end=t_end,
+                fmu_path=fmu_path, t_end=t_end, pairs=pairs,
             )  # fmt: skip
             run_info = {
                 "command": "nnpid-cosim reproduce",
@@ -366,6 +377,18 @@ def _reproduce_locked(
                 "controllers": controllers,
                 "controller_settings": _controller_settings(controllers),
                 "variants": _variant_settings(variant_names if variant_configs else []),
+                "tuning_record": str(tuning_record) if tuning_record else "registered",
+                "settings_replicates": [
+                    {
+                        "setting": p.setting,
+                        "replicate": p.replicate,
+                        "legacy": p.legacy,
+                        "options": p.options,
+                        "from_main_campaign": sorted(p.from_main),
+                        "runs": len(cfgs),
+                    }
+                    for p, cfgs, _ in pairs
+                ],  # fmt: skip
                 "seeds": seeds,
                 "seed_independent_runs": sorted(
                     {
@@ -382,8 +405,15 @@ def _reproduce_locked(
                 "runs": [_run_record(r) for r in campaign.results],
                 "variant_runs": [
                     _run_record(r, variant_of) for r in (variants.results if variants else [])
+                ]
+                + [
+                    _run_record(r, names)
+                    for (_, _, names), c in zip(pairs, pair_campaigns, strict=True)
+                    for r in c.results
                 ],  # fmt: skip
-                "skipped_on_resume": campaign.skipped + (variants.skipped if variants else 0),
+                "skipped_on_resume": campaign.skipped
+                + (variants.skipped if variants else 0)
+                + sum(c.skipped for c in pair_campaigns),
                 "interrupted": interrupted,
                 "files": {k: str(v) for k, v in files.items()},
                 "total_wall_time_s": round(time.perf_counter() - started, 2),
@@ -407,15 +437,20 @@ def _physical_limits(scenarios: list[str], sigint: OutputsInterruptGuard) -> dic
     from ..analysis.physical_limit import minimum_time
     from ..plants import ArmParameters
 
-    t_min = {}
+    t_min: dict[str, float] = {}
+    solved: dict[tuple, float] = {}
     for name in scenarios:
         scenario = get_scenario(name)
         if scenario.reference is not None or scenario.payload_change is not None:
             continue  # not a step from rest to rest: no minimum move time
         try:
-            t_min[name] = float(
-                minimum_time(np.array(scenario.q0), np.array(scenario.q_ref),
-                             ArmParameters(payload=scenario.payload)).t_min
+            key = (scenario.q0, scenario.q_ref, scenario.payload, scenario.plant_parameters)
+            if key in solved:  # the same move of the same plant (sensor-spike: no-load's)
+                t_min[name] = solved[key]
+                continue
+            params = ArmParameters(**dict(scenario.plant_parameters), payload=scenario.payload)
+            t_min[name] = solved[key] = float(
+                minimum_time(np.array(scenario.q0), np.array(scenario.q_ref), params).t_min
             )  # fmt: skip
         except Exception as exc:  # noqa: BLE001 - report, keep the other outputs
             if sigint.requested:  # IPOPT caught the Ctrl-C and reported a failed solve
@@ -425,70 +460,18 @@ def _physical_limits(scenarios: list[str], sigint: OutputsInterruptGuard) -> dic
     return t_min
 
 
-def _run_record(result: Any, variant_of: dict[str, str] | None = None) -> dict[str, Any]:
-    return {
-        "scenario": result.config.scenario,
-        "controller": (variant_of or {}).get(result.config.run_id, result.config.controller),
-        "seed": result.config.seed,
-        "run_id": result.config.run_id,
-        "wall_time_s": round(result.wall_time_s, 3),
-        "diverged": result.diverged,
-        "failed": result.failed,
-        "error": result.error,
-    }
-
-
-def _event_times(scenarios: list[str]) -> dict[str, float]:
-    """scenario -> the instant of its disturbance pulse or payload change (s)."""
-    from nnpid_cosim.experiments.scenarios import get_scenario
-
-    times = {}
-    for name in scenarios:
-        s = get_scenario(name)
-        if s.disturbance is not None:
-            times[name] = s.disturbance.start
-        elif s.payload_change is not None:
-            times[name] = s.payload_change.time
-    return times
-
-
-def _load_average() -> list[float] | None:
-    try:
-        return [round(v, 2) for v in os.getloadavg()]
-    except OSError:  # pragma: no cover - not available
+def _record_path(text: str | None) -> Path | None:
+    """``--tuning-record``: an existing readable record, else a usage error naming it."""
+    if text is None:
         return None
+    path = Path(text)
+    try:
+        from nnpid_cosim.experiments.tuning.replicates import load_replicates
 
-
-def _variant_settings(names: list[str]) -> dict[str, Any]:
-    from nnpid_cosim.experiments.ablations import VARIANTS
-
-    return {n: {"controller": VARIANTS[n].controller, "options": VARIANTS[n].options,
-                "description": VARIANTS[n].description} for n in names}  # fmt: skip
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return str(value)
-
-
-def _scenario_info(scenario: Any) -> dict[str, Any]:
-    return {
-        "description": scenario.description,
-        "payload_kg": scenario.payload,
-        "disturbance": None if scenario.disturbance is None else vars(scenario.disturbance),
-        "noise_sigma_deg": scenario.noise_sigma_deg,
-        "q0_deg": np.degrees(scenario.q0).round(6).tolist(),
-        "q_ref_deg": np.degrees(scenario.q_ref).round(6).tolist(),
-    }
-
-
-def _controller_settings(controllers: list[str]) -> dict[str, Any]:
-    from ..controllers import controller_settings
-
-    return {name: controller_settings(name) for name in controllers}
+        load_replicates(path)
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise UsageError(f"--tuning-record {text}: not a readable tuning record ({exc})") from None
+    return path
 
 
 def run(args: argparse.Namespace) -> int:
@@ -523,6 +506,7 @@ def run(args: argparse.Namespace) -> int:
             t_end=QUICK_DURATION if args.quick else DURATION, jobs=jobs, scenarios=scenarios,
             controllers=controllers, resume=args.resume, physical_limit=not args.no_limit,
             quick=args.quick, ablations=args.ablations, mode=args.mode,
+            tuning_record=_record_path(args.tuning_record),
         )  # fmt: skip
     except OutputsInterrupted as exc:
         print(f"nnpid-cosim reproduce: {exc.message}", file=sys.stderr)
