@@ -59,7 +59,7 @@ den = [0.05, 1.0]
 @pytest.mark.parametrize(("scenario", "controller"), [("disturbance", "pid"),
                                                       ("no-load", "nnpid-ac")])  # fmt: skip
 def test_run_scenario_gives_the_same_traces_in_both_modes(scenario, controller):
-    normal = run_scenario(scenario, controller, t_end=2.5)
+    normal = run_scenario(scenario, controller, t_end=2.5, mode="normal")
     accelerate._LAST.clear()
     fast = run_scenario(scenario, controller, t_end=2.5, mode="accelerated")
     assert last_build()["library"]  # the accelerated loop really ran
@@ -73,7 +73,9 @@ def test_run_scenario_gives_the_same_traces_in_both_modes(scenario, controller):
 
 
 def test_run_scenario_refuses_an_unknown_mode_and_the_fmu_in_accelerated_mode():
-    with pytest.raises(ValueError, match=r"unknown run mode 'fast'; accepted: 'normal', 'acc"):
+    with pytest.raises(
+        ValueError, match=r"unknown run mode 'fast'; accepted: 'auto', 'normal', 'acc"
+    ):
         run_scenario("no-load", "pid", t_end=0.01, mode="fast")
     # refused before the FMU is built or anything runs, naming the block
     with pytest.raises(AccelerationError, match=r"'plant' \(FMUBlock"):
@@ -137,7 +139,7 @@ def test_the_files_run_mode_is_read_and_used(tmp_path, capsys):
     text = LTI.format(mode='mode = "accelerated"')
     loaded = loads_diagram(text)
     assert loaded.mode == "accelerated"
-    assert loads_diagram(LTI.format(mode="")).mode == "normal"
+    assert loads_diagram(LTI.format(mode="")).mode == "auto"  # the default
     normal = loaded.run(mode="normal")
     accelerate._LAST.clear()
     fast = loaded.run()  # the file's mode
@@ -158,7 +160,7 @@ def test_a_bad_run_mode_names_the_line_and_the_accepted_values(value):
     with pytest.raises(DiagramFileError) as caught:
         loads_diagram(text, source="loop.toml")
     message = str(caught.value)
-    assert message.startswith(f"loop.toml:{line}: [run] mode must be one of 'normal', 'acc")
+    assert message.startswith(f"loop.toml:{line}: [run] mode must be one of 'auto', 'normal', 'acc")
 
 
 def test_a_saved_diagram_keeps_its_mode():
@@ -166,7 +168,7 @@ def test_a_saved_diagram_keeps_its_mode():
     text = diagram_to_toml(loaded.diagram, t_end=0.2, mode="accelerated")
     assert loads_diagram(text).mode == "accelerated"
     assert "mode" not in diagram_to_toml(loaded.diagram, t_end=0.2).split("[blocks")[0]
-    with pytest.raises(ValueError, match="mode must be one of 'normal', 'accelerated'"):
+    with pytest.raises(ValueError, match="mode must be one of 'auto', 'normal', 'accelerated'"):
         diagram_to_toml(loaded.diagram, t_end=0.2, mode="fast")
 
 

@@ -63,6 +63,10 @@ class SymbolicStep:
         the state's named parts, e.g. a controller's weights ``"w"``), ``"replay_inputs"``
         (``replay(times, inputs)`` called after the loop with the block's tick times and its
         input values there, up to the last completed sample: how a Recorder keeps them).
+    libraries : tuple of pathlib.Path
+        Shared libraries the expressions call (``casadi.external`` functions of the
+        blocks' own compiled code, see :mod:`nnpid_cosim.diagram.compiled_calls`): the
+        fused loop is linked against them.
     """
 
     key: tuple
@@ -76,3 +80,4 @@ class SymbolicStep:
     check: Callable[..., StepFailure | None] | None = None
     set_state: Callable[[np.ndarray], None] | None = None
     extra: dict = field(default_factory=dict)
+    libraries: tuple = ()

@@ -40,18 +40,29 @@ from typing import Any
 import numpy as np
 
 from .compile import _Entry, _Plan
-from .errors import AccelerationError, NonFiniteSignalError, SimulationError
+from .compiled_calls import check_compile
+from .errors import (
+    AccelerationError,
+    NonFiniteSignalError,
+    NotAcceleratedWarning,
+    SimulationError,
+)
+from .fused_loop import LAST as _LAST
+from .fused_loop import LOOPS as _LOOPS
+from .fused_loop import _Loop, build_loop, structure_key
 from .result import SimulationResult
 from .run import _Run
 from .symbolic import ACCELERATED_BLOCKS, SymbolicStep, has_symbolic_form, symbolic_form
 
-__all__ = ["AccelerationError", "last_build", "run_accelerated", "unsupported_blocks"]
-
-_STEP_NAME = "nnpid_accel_step"
-_LOOP_NAME = "nnpid_accel_loop"
-#: the compiler's optimisation level: -O2 as the controllers' laws (the NNPID-AC loop runs
-#: 20 % faster than at -O1; the arm's step alone is as fast at -O1, which compiles faster)
-_OPTIMIZATION = "-O2"
+__all__ = [
+    "AccelerationError",
+    "NotAcceleratedWarning",
+    "check_accelerated",
+    "resolve_auto",
+    "last_build",
+    "run_accelerated",
+    "unsupported_blocks",
+]
 
 
 def unsupported_blocks(plan: _Plan) -> list[_Entry]:
@@ -72,41 +83,6 @@ def _refuse(plan: _Plan) -> None:
     raise AccelerationError(problems)
 
 
-# -- building the fused step ---------------------------------------------------------------
-
-
-@dataclass
-class _Slot:
-    """Where one entry's pieces live in the fused function's vectors."""
-
-    x: tuple[int, int]  # its state in x
-    hold: tuple[int, int]  # its held outputs (and logs) in x, sampled blocks only
-    p: tuple[int, int]
-    tab: tuple[int, int]
-    monitor: tuple[int, int]  # its monitor values in mon
-    trace: tuple[int, int]  # its state after the step in mon (watched blocks only)
-
-
-@dataclass
-class _Loop:
-    """A compiled loop for one diagram structure."""
-
-    library: Any
-    function: Any  # the ctypes entry of the loop
-    n_x: int
-    n_p: int
-    n_tab: int
-    n_row: int
-    n_mon: int
-    slots: list[_Slot]
-    path: str
-    seconds: dict[str, float]
-
-
-_LOOPS: dict[tuple, _Loop] = {}
-_LAST: dict[str, Any] = {}
-
-
 def last_build() -> dict[str, Any]:
     """What the last accelerated run spent on its loop: ``{"cached": bool, "library": path,
     "build": s, "generate": s, "compile": s}`` (``build``: the CasADi graph, ``generate``: the
@@ -115,213 +91,32 @@ def last_build() -> dict[str, Any]:
     return dict(_LAST)
 
 
-def _column(value: Any, width: int, what: str):
-    import casadi as ca
-
-    v = ca.MX(value) if not isinstance(value, ca.MX) else value
-    if v.numel() == 1 and width > 1:
-        v = ca.repmat(v, width, 1)
-    if v.shape != (width, 1):
-        if v.numel() == width:
-            v = ca.reshape(v, width, 1)
-        else:
-            raise ValueError(f"{what}: the symbolic form gives shape {v.shape}, expected {width}")
-    return v
-
-
-def _split(symbol, sizes: list[int]) -> list:
-    import casadi as ca
-
-    offsets = [0]
-    for s in sizes:
-        offsets.append(offsets[-1] + s)
-    if offsets[-1] == 0:
-        return [ca.MX(0, 1) for _ in sizes]
-    parts = ca.vertsplit(symbol, offsets)
-    return [parts[i] if sizes[i] else ca.MX(0, 1) for i in range(len(sizes))]
-
-
-def _structure(
-    plan: _Plan, forms: list[SymbolicStep], logs: list[tuple[int, str, int]], watched: set[int]
-) -> tuple:
-    parts = []
-    for i, (e, f) in enumerate(zip(plan.entries, forms, strict=True)):
-        parts.append((
-            f.key, e.every, e.feedthrough, tuple(e.outs), tuple(e.ins), f.x0.size, f.p.size,
-            f.table_width, f.update is not None, i in watched,
-        ))  # fmt: skip
-    return (plan.n_signals, tuple(parts), tuple(logs))
-
-
-def _wire(column: dict[tuple[int, int], Any], lo: int, hi: int) -> Any:
-    """The expression of record columns ``lo:hi``: an output port, or elements of one (an
-    element wire, ``"arm.q[2] -> x.u"``)."""
-    if (lo, hi) in column:
-        return column[(lo, hi)]
-    a, b = next((a, b) for a, b in column if a <= lo and hi <= b)
-    return column[(a, b)][lo - a : hi - a]
-
-
-def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
-    """The fused step ``(x, p, t, k, tab) -> (x_next, row, mon)`` and the slots."""
-    import casadi as ca
-
-    entries = plan.entries
-    hold_sizes = []
-    for i, e in enumerate(entries):
-        width = e.hi - e.lo + sum(w for j, _, w in logs if j == i)
-        hold_sizes.append(width if e.every != 1 else 0)
-    x_sizes = []
-    for f, hs in zip(forms, hold_sizes, strict=True):
-        x_sizes += [f.x0.size, hs]
-    n_x, n_p = sum(x_sizes), sum(f.p.size for f in forms)
-    n_tab = sum(f.table_width for f in forms)
-    x, p, tab = ca.MX.sym("x", n_x), ca.MX.sym("p", n_p), ca.MX.sym("tab", n_tab)
-    t, k = ca.MX.sym("t"), ca.MX.sym("k")
-    xs = _split(x, x_sizes)
-    ps = _split(p, [f.p.size for f in forms])
-    tabs = _split(tab, [f.table_width for f in forms])
-    column: dict[tuple[int, int], Any] = {}
-    log_values: dict[tuple[int, str], Any] = {}
-    used_ins: dict[int, Any] = {}
-    ticks: dict[int, Any] = {}
-    hold_next: list[Any] = []
-    for i, (e, f) in enumerate(zip(entries, forms, strict=True)):
-        xe, held = xs[2 * i], xs[2 * i + 1]
-        ins = {name: _wire(column, lo, hi) for name, lo, hi in e.ins} if e.feedthrough else None
-        used_ins[i] = ins
-        out = f.outputs(t, xe, ps[i], ins, tabs[i])
-        values = [_column(out[name], hi - lo, f"'{e.name}.{name}'") for name, lo, hi in e.outs]
-        mine = [(s, w) for j, s, w in logs if j == i]
-        if mine:
-            logged = f.log(t, xe, ps[i], ins, tabs[i])
-            values += [_column(logged[s], w, f"logged '{e.name}.{s}'") for s, w in mine]
-        if e.every != 1:
-            tick = ca.fmod(k, float(e.every)) == 0
-            ticks[i] = tick
-            now = ca.vertcat(*values)
-            now = _select(tick, now, held)
-            hold_next.append(now)
-            values = _split(now, [v.numel() for v in values]) if len(values) != 1 else [now]
-        else:
-            hold_next.append(ca.MX(0, 1))
-        for (_, lo, hi), v in zip(e.outs, values, strict=False):
-            column[(lo, hi)] = v
-        for (s, _), v in zip(mine, values[len(e.outs) :], strict=True):
-            log_values[(i, s)] = v
-    x_next, monitors, slots = [], [], []
-    xo = po = to = mo = 0
-    for i, (e, f) in enumerate(zip(entries, forms, strict=True)):
-        xe = xs[2 * i]
-        nx, hs = f.x0.size, hold_sizes[i]
-        monitor_slot = trace_slot = (mo, mo)
-        if f.update is not None:
-            ins = used_ins[i] if e.feedthrough else None
-            if ins is None:
-                ins = {name: _wire(column, lo, hi) for name, lo, hi in e.ins}
-            new, monitor = f.update(t, xe, ps[i], ins, tabs[i])
-            new = _column(new, nx, f"the next state of '{e.name}'") if nx else ca.MX(0, 1)
-            if monitor is not None and monitor.numel():
-                monitor = ca.reshape(monitor, monitor.numel(), 1)
-                monitors.append(monitor)
-                monitor_slot = (mo, mo + monitor.numel())
-                mo += monitor.numel()
-            trace_slot = (mo, mo)
-            if i in watched and nx:
-                monitors.append(new)
-                trace_slot = (mo, mo + nx)
-                mo += nx
-            if e.every != 1 and nx:
-                new = _select(ticks[i], new, xe)
-            x_next.append(new)
-        else:
-            x_next.append(xe)
-        x_next.append(hold_next[i])
-        slots.append(_Slot((xo, xo + nx), (xo + nx, xo + nx + hs), (po, po + f.p.size),
-                           (to, to + f.table_width), monitor_slot, trace_slot))  # fmt: skip
-        xo += nx + hs
-        po += f.p.size
-        to += f.table_width
-    row = [column[(lo, hi)] for e in entries for _, lo, hi in e.outs]
-    row += [log_values[(i, s)] for i, s, _ in logs]
-    function = ca.Function(
-        _STEP_NAME, [x, p, t, k, tab],
-        [ca.vertcat(*x_next) if n_x else ca.MX(0, 1), ca.vertcat(*row),
-         ca.vertcat(*monitors) if monitors else ca.MX(0, 1)],
-        ["x", "p", "t", "k", "tab"], ["x_next", "row", "mon"],
-    )  # fmt: skip
-    return function, slots, (n_x, n_p, n_tab, mo)
-
-
-def _select(cond, a, b):
-    import casadi as ca
-
-    return ca.if_else(cond, a, b, True)
-
-
-_DRIVER = """
-#include <stdlib.h>
-#include <string.h>
-
-/* the whole horizon: the fused step at samples 0..n; rows and monitors row-major */
-int {loop}(long long n, const casadi_real* x0, const casadi_real* p, const casadi_real* t,
-           const casadi_real* tab, casadi_real* rows, casadi_real* mon, casadi_real* x_end) {{
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  long long k;
-  int status = 0;
-  {step}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg > 5 ? sz_arg : 5));
-  casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res > 3 ? sz_res : 3));
-  casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw > 1 ? sz_iw : 1));
-  casadi_real* w = malloc(sizeof(casadi_real) * (sz_w > 1 ? sz_w : 1));
-  casadi_real* xa = malloc(sizeof(casadi_real) * {nx1});
-  casadi_real* xb = malloc(sizeof(casadi_real) * {nx1});
-  casadi_real kd;
-  if (!arg || !res || !iw || !w || !xa || !xb) status = -1;
-  if (status == 0) memcpy(xa, x0, sizeof(casadi_real) * {nx});
-  for (k = 0; status == 0 && k <= n; ++k) {{
-    casadi_real* swap;
-    kd = (casadi_real)k;
-    arg[0] = xa; arg[1] = p; arg[2] = t + k; arg[3] = &kd; arg[4] = tab + k * {ntab};
-    res[0] = xb; res[1] = rows + k * {nrow}; res[2] = mon + k * {nmon};
-    if (k == n) memcpy(x_end, xa, sizeof(casadi_real) * {nx});
-    if ({step}(arg, res, iw, w, 0)) status = (int)(k + 1);
-    swap = xa; xa = xb; xb = swap;
-  }}
-  free(arg); free(res); free(iw); free(w); free(xa); free(xb);
-  return status;
-}}
-"""
-
-
-def _compile(plan, forms, logs, watched) -> _Loop:
-    from nnpid_cosim.plants.compiled import compile_source, generate_source
-
-    start = _time.perf_counter()
-    function, slots, (n_x, n_p, n_tab, n_mon) = _build(plan, forms, logs, watched)
-    built = _time.perf_counter()
-    n_row = plan.n_signals + sum(w for _, _, w in logs)
-    source = generate_source(function) + _DRIVER.format(
-        loop=_LOOP_NAME, step=_STEP_NAME, nx=n_x, nx1=max(n_x, 1), ntab=n_tab, nrow=n_row,
-        nmon=n_mon,
-    )  # fmt: skip
-    generated = _time.perf_counter()
-    path = compile_source(source, "nnpid_accel", optimization=_OPTIMIZATION)
-    library = ctypes.CDLL(str(path))
-    entry = getattr(library, _LOOP_NAME)
-    dp = ctypes.POINTER(ctypes.c_double)
-    entry.argtypes = [ctypes.c_longlong, dp, dp, dp, dp, dp, dp, dp]
-    entry.restype = ctypes.c_int
-    done = _time.perf_counter()
-    seconds = {"build": built - start, "generate": generated - built, "compile": done - generated}
-    return _Loop(library, entry, n_x, n_p, n_tab, n_row, n_mon, slots, str(path), seconds)
-
-
 # -- the run -------------------------------------------------------------------------------
 
 
 def _pointer(a: np.ndarray):
     return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+@dataclass
+class _Prepared:
+    """One run's forms, compiled loop (and its structure key) and loop inputs."""
+
+    forms: list[SymbolicStep]
+    loop: _Loop
+    key: tuple
+    times: np.ndarray
+    x0: np.ndarray
+    p: np.ndarray
+    tab: np.ndarray
+
+
+def _outputs(loop: _Loop, n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Buffers for ``m`` runs of ``n`` steps: rows, monitors and final states (C order, the
+    strides of the loop's batch entry)."""
+    rows = np.empty((m, n + 1, max(loop.n_row, 1)))
+    mon = np.empty((m, n + 1, max(loop.n_mon, 1)))
+    return rows, mon, np.empty((m, max(loop.n_x, 1)))
 
 
 def _vectorised(check: Any) -> tuple[str, float] | None:
@@ -336,13 +131,60 @@ def _vectorised(check: Any) -> tuple[str, float] | None:
 class _AcceleratedRun(_Run):
     """:class:`~.run._Run` with the loop replaced by one call of the compiled horizon."""
 
+    #: the blocks' CasADi functions compiled into the fused source (``compile="inline"``)
+    #: rather than called in their own libraries (``"modular"``)
+    inline = False
+
     def _loop(self) -> None:
+        prepared = self.prepare()
+        loop = prepared.loop
+        rows, mon, x_end = _outputs(loop, self.n, 1)
+        status = loop.function(self.n, _pointer(prepared.x0), _pointer(prepared.p),
+                               _pointer(prepared.times), _pointer(prepared.tab), _pointer(rows),
+                               _pointer(mon), _pointer(x_end))  # fmt: skip
+        self.finish(prepared, rows[0], mon[0], x_end[0], status)
+
+    def begin(self) -> _Prepared:
+        """Initialise the blocks and :meth:`prepare` (a batch's first half of
+        :meth:`execute`); on failure the blocks are terminated and the error raised."""
+        self._start = _time.perf_counter()
+        self._initialized: list[_Entry] = []
+        try:
+            for e in self.plan.entries:
+                self._initialized.append(e)
+                try:
+                    e.block.initialize(self.t0)
+                except Exception as exc:
+                    raise self._wrap(exc, e, "initialize", self.t0) from exc
+            return self.prepare()
+        except BaseException as exc:
+            self._terminate(self._initialized, exc, _time.perf_counter() - self._start)
+            raise
+
+    def end(self, prepared: _Prepared, rows, mon, x_end, status: int, seconds: float):
+        """The second half of :meth:`execute` after the loop ran (in a batch): check, set
+        the final state, terminate; the result (``seconds``: its share of the batch's C)."""
+        start = _time.perf_counter()
+        failure: BaseException | None = None
+        try:
+            self.finish(prepared, rows, mon, x_end, status)
+        except BaseException as exc:
+            failure = exc
+            raise
+        finally:
+            wall = _time.perf_counter() - start + seconds + self._prepare_seconds
+            self._terminate(self._initialized, failure, wall)
+        return self.result(True, wall)
+
+    def prepare(self) -> _Prepared:
+        """The blocks' forms, the compiled loop of their structure, and its inputs."""
+        start = _time.perf_counter()
         plan, n, h, t0 = self.plan, self.n, self.h, self.t0
         entries = plan.entries
         forms = []
         for e in entries:
             try:
-                forms.append(symbolic_form(e.block, e.period))
+                forms.append(symbolic_form(e.block, e.period, inline=self.inline))
             except Exception as exc:
                 raise self._wrap(exc, e, "step", t0) from exc
         logs = []
@@ -351,10 +193,10 @@ class _AcceleratedRun(_Run):
                 logs.append((entries.index(e), signal, port.width))
         logs.sort(key=lambda item: self.log_columns[f"{entries[item[0]].name}.{item[1]}"][0])
         watched = {i for i, e in enumerate(entries) if e.watches}
-        key = _structure(plan, forms, logs, watched)
+        key = structure_key(plan, forms, logs, watched)
         loop = _LOOPS.get(key)
         if loop is None:
-            loop = _LOOPS[key] = _compile(plan, forms, logs, watched)
+            loop = _LOOPS[key] = build_loop(plan, forms, logs, watched)
             _LAST.update(cached=False, library=loop.path, **loop.seconds)
         else:
             _LAST.update(cached=True, library=loop.path, build=0.0, generate=0.0, compile=0.0)
@@ -366,32 +208,42 @@ class _AcceleratedRun(_Run):
             x0[s.x[0] : s.x[1]] = f.x0
             p[s.p[0] : s.p[1]] = f.p
             if f.table is not None:
-                values = np.asarray(f.table(times[:: e.every]), dtype=float)
-                tab[:, s.tab[0] : s.tab[1]] = np.repeat(values, e.every, axis=0)[: n + 1]
-        if loop.n_tab == 0:
-            tab = np.zeros((n + 1, 1))
-        rows = np.empty((n + 1, loop.n_row))
-        mon = np.empty((n + 1, max(loop.n_mon, 1)))
-        x_end = np.empty(max(loop.n_x, 1))
-        status = loop.function(n, _pointer(x0), _pointer(p), _pointer(times), _pointer(tab),
-                               _pointer(rows), _pointer(mon), _pointer(x_end))  # fmt: skip
+                tab[:, s.tab[0] : s.tab[1]] = self._table(e, f, times)
+        self._prepare_seconds = _time.perf_counter() - start
+        return _Prepared(forms, loop, key, times, x0, p, tab)
+
+    def _table(self, e: _Entry, f: SymbolicStep, times: np.ndarray) -> np.ndarray:
+        """The block's exogenous table, one row per sample (held between its ticks); a
+        source's outputs are first checked as the Python master checks them at t0."""
+        try:
+            if not e.block.input_ports:
+                self._validate_outputs(e, e.block.outputs(times[0], None), float(times[0]))
+            values = np.asarray(f.table(times[:: e.every]), dtype=float)
+        except Exception as exc:
+            raise self._wrap(exc, e, "outputs", float(times[0])) from exc
+        return np.repeat(values, e.every, axis=0)[: self.n + 1]
+
+    def finish(self, prepared: _Prepared, rows, mon, x_end, status: int) -> None:
+        """Take the loop's outputs: the record, the first failure, the final state."""
+        plan, loop, forms = self.plan, prepared.loop, prepared.forms
         if status:
             raise SimulationError(
                 f"the accelerated loop failed at sample {status - 1} (status {status})",
-                block=entries[0].name, time=t0 + max(status - 1, 0) * h, phase="step",
+                block=plan.entries[0].name, time=self.t0 + max(status - 1, 0) * self.h,
+                phase="step",
             )  # fmt: skip
         ns = plan.n_signals
         self.data[:] = rows[:, :ns]
         if self.logdata.shape[1]:
-            self.logdata[:] = rows[:, ns:]
-        failure = self._first_failure(forms, loop, mon, times)
+            self.logdata[:] = rows[:, ns : loop.n_row]
+        failure = self._first_failure(forms, loop, mon, prepared.times)
         if failure is not None:
             k, exc = failure
             self.rows_done = k + 1
-            self._replay_inputs(forms, times)
+            self._replay_inputs(forms, prepared.times)
             raise exc
-        self.rows_done = n + 1
-        self._replay_inputs(forms, times)
+        self.rows_done = self.n + 1
+        self._replay_inputs(forms, prepared.times)
         for f, s in zip(forms, loop.slots, strict=True):
             if f.set_state is not None and s.x[1] > s.x[0]:
                 f.set_state(x_end[s.x[0] : s.x[1]].copy())
@@ -511,20 +363,11 @@ class _AcceleratedRun(_Run):
         return None
 
 
-def run_accelerated(
-    plan: _Plan, t0: float, h: float, n: int, record: Sequence[str] | None
-) -> SimulationResult:
-    """Run ``plan`` over ``n`` steps in accelerated mode (see the module docstring).
-
-    Raises
-    ------
-    AccelerationError
-        A block has no symbolic form (nothing was run).
-    NonFiniteSignalError, DivergenceError, SimulationError
-        As the Python master, with the same partial result in ``.result``.
-    nnpid_cosim.plants.compiled.CompilerNotFoundError
-        No C compiler: the mode needs one.
-    """
+def check_accelerated(plan: _Plan, record: Sequence[str] | None, compile: str) -> None:
+    """Refuse what the accelerated mode cannot run (:class:`AccelerationError`, nothing run):
+    a block without a symbolic form, a logged signal in ``record`` without one, an unknown
+    ``compile``."""
+    check_compile(compile)
     if unsupported_blocks(plan):
         _refuse(plan)
     unlogged = []
@@ -543,4 +386,61 @@ def run_accelerated(
                 )
     if unlogged:
         raise AccelerationError(unlogged)
-    return _AcceleratedRun(plan, t0, h, n, record).execute()
+
+
+def resolve_auto(plan: _Plan, record: Sequence[str] | None, compile: str) -> str:
+    """``"accelerated"`` when the accelerated mode can run ``plan``, else ``"normal"`` with
+    one :class:`NotAcceleratedWarning` naming the reason (the blocks without a symbolic
+    form, a logged signal without one, no C compiler)."""
+    import warnings
+
+    from nnpid_cosim.plants.compiled import CompilerNotFoundError, _compiler
+
+    try:
+        check_accelerated(plan, record, compile)
+        _compiler()
+    except AccelerationError as exc:
+        missing = unsupported_blocks(plan)
+        if missing:
+            listed = ", ".join(f"{e.name!r} ({type(e.block).__name__})" for e in missing)
+            why = f"{'these blocks have' if len(missing) > 1 else 'this block has'} no " \
+                  f"symbolic form: {listed}"  # fmt: skip
+        else:
+            why = "; ".join(exc.problems)
+        warnings.warn(f"mode='auto' runs this diagram in normal mode (the Python master): "
+                      f"{why}", NotAcceleratedWarning, stacklevel=3)  # fmt: skip
+        return "normal"
+    except CompilerNotFoundError as exc:
+        warnings.warn(f"mode='auto' runs this diagram in normal mode: {exc}",
+                      NotAcceleratedWarning, stacklevel=3)  # fmt: skip
+        return "normal"
+    return "accelerated"
+
+
+def run_accelerated(
+    plan: _Plan,
+    t0: float,
+    h: float,
+    n: int,
+    record: Sequence[str] | None,
+    compile: str = "modular",
+) -> SimulationResult:
+    """Run ``plan`` over ``n`` steps in accelerated mode (see the module docstring).
+
+    ``compile`` is ``"modular"`` (the fused step calls the blocks' own compiled libraries)
+    or ``"inline"`` (their code is compiled into the fused source); see
+    :mod:`.compiled_calls`.
+
+    Raises
+    ------
+    AccelerationError
+        A block has no symbolic form (nothing was run).
+    NonFiniteSignalError, DivergenceError, SimulationError
+        As the Python master, with the same partial result in ``.result``.
+    nnpid_cosim.plants.compiled.CompilerNotFoundError
+        No C compiler: the mode needs one.
+    """
+    check_accelerated(plan, record, compile)
+    run = _AcceleratedRun(plan, t0, h, n, record)
+    run.inline = compile == "inline"
+    return run.execute()

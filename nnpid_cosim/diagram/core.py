@@ -6,7 +6,7 @@ import math
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from ..blocks.base import Block
 from ..constants import DURATION, RUN_MODES, STEP
@@ -275,7 +275,12 @@ class Diagram:
     # -- running -------------------------------------------------------------------------
 
     def run(
-        self, t_end: float, *, record: Sequence[str] | None = None, mode: str = "normal"
+        self,
+        t_end: float,
+        *,
+        record: Sequence[str] | None = None,
+        mode: str = "auto",
+        compile: str = "modular",
     ) -> SimulationResult:
         """Check the diagram, then simulate from ``t0`` to ``t_end`` (s).
 
@@ -290,16 +295,26 @@ class Diagram:
             and a subsystem's output ports by their outer names (``"ctl.u"`` for the inner
             output it shows; the result's column is called ``"ctl.u"``).
             All signals are held in memory during the run (8 bytes per element per sample).
-        mode : {"normal", "accelerated"}
-            ``"normal"`` (default): the Python master calls every block at every sample.
+        mode : {"auto", "normal", "accelerated"}
+            ``"auto"`` (default): ``"accelerated"`` when it can run the diagram (every block
+            has a symbolic form, every logged signal in ``record`` too, a C compiler is
+            there), else ``"normal"`` with one :class:`NotAcceleratedWarning` naming why (the
+            blocks). ``"normal"``: the Python master calls every block at every sample.
             ``"accelerated"``: the whole diagram's master step is fused into one CasADi
             function and the horizon runs as one compiled C loop (the same semantics, checks
             and result; every block needs a symbolic form, else :class:`AccelerationError`
-            refuses the run); see :mod:`nnpid_cosim.diagram.accelerate`.
+            refuses the run: it never falls back); see :mod:`nnpid_cosim.diagram.accelerate`.
+        compile : {"modular", "inline"}
+            How the accelerated loop is built: ``"modular"`` (default) calls the blocks' own
+            compiled libraries (the arm's step, the laws) from a small fused step, compiled
+            in well under a second; ``"inline"`` compiles their code into the fused source
+            (seconds of gcc). Ignored in normal mode; see
+            :mod:`nnpid_cosim.diagram.compiled_calls`.
 
         Returns
         -------
         SimulationResult
+            Its ``mode`` attribute says which mode ran (``"normal"`` or ``"accelerated"``).
 
         Raises
         ------
@@ -314,40 +329,145 @@ class Diagram:
                 f"unknown run mode {mode!r}; accepted: " + ", ".join(repr(m) for m in RUN_MODES)
             )
         plan = self._compile(t_end)
-        outer: dict[str, str] = {}  # flat inner name -> the subsystem port's outer name
-        if record is not None:
-            aliases = outport_aliases(self._blocks)
-            flat = [aliases.get(r, r) for r in record]
-            twice = [
-                f"record: {r!r} shows {f!r}, which is also named; record it once"
-                for r, f in zip(record, flat, strict=True) if r != f and flat.count(f) > 1
-            ]  # fmt: skip
-            if twice:
-                raise DiagramError(twice)
-            outer = {aliases[r]: r for r in record if r in aliases}
-            record = flat
-            unknown = [r for r in record if r not in plan.columns and r not in plan.log_ports]
-            logged = f"; logged signals: {', '.join(plan.log_ports)}" if plan.log_ports else ""
-            if unknown:
-                raise DiagramError(
-                    [
-                        f"record: no output port or logged signal {r!r}; output ports: "
-                        + ", ".join(plan.columns)
-                        + logged
-                        for r in unknown
-                    ]
-                )
+        record, outer = self._resolve_record(plan, record)
         width = 1 + plan.n_signals + sum(p.width for _, _, p in plan.log_ports.values())
         n = check_run_size(float(t_end) - self.t0, self.step, width) - 1
+        if mode == "auto":
+            from .accelerate import resolve_auto
+
+            mode = resolve_auto(plan, record, compile)
         try:
             if mode == "accelerated":
                 from .accelerate import run_accelerated
 
-                result = run_accelerated(plan, self.t0, self.step, n, record)
+                result = run_accelerated(plan, self.t0, self.step, n, record, compile)
             else:
                 result = _Run(plan, self.t0, self.step, n, record).execute()
         except SimulationError as exc:
-            if outer and exc.result is not None:
-                exc.result = exc.result.renamed(outer)
+            if exc.result is not None:
+                exc.result.mode = mode
+                if outer:
+                    exc.result = exc.result.renamed(outer)
             raise
+        result.mode = mode
         return result.renamed(outer) if outer else result
+
+    def _resolve_record(
+        self, plan: _Plan, record: Sequence[str] | None
+    ) -> tuple[list[str] | None, dict[str, str]]:
+        """``record`` with a subsystem port's outer names replaced by the flat inner ones,
+        checked (DiagramError for a name that is neither an output port nor a logged
+        signal, or one signal named twice), and ``{inner: outer}`` to rename the result."""
+        if record is None:
+            return None, {}
+        aliases = outport_aliases(self._blocks)
+        flat = [aliases.get(r, r) for r in record]
+        twice = [
+            f"record: {r!r} shows {f!r}, which is also named; record it once"
+            for r, f in zip(record, flat, strict=True) if r != f and flat.count(f) > 1
+        ]  # fmt: skip
+        if twice:
+            raise DiagramError(twice)
+        _check_record(plan, flat)
+        return flat, {aliases[r]: r for r in record if r in aliases}
+
+    def apply(self, variant: Mapping[str, Any]) -> dict[str, Any]:
+        """Change settings of blocks: ``{"block.setting": value}`` (``{"ctl.seed": 105,
+        "arm.payload": 1.5}``); returns the variant that undoes it (``d.apply(undo)``).
+
+        What a variant may change (numbers, not the structure) is listed in
+        :mod:`nnpid_cosim.diagram.variants`; anything else is refused with a
+        :class:`DiagramError` naming the block, the setting and what it accepts.
+        """
+        from .variants import apply_variant
+
+        blocks, _, _ = self.flat()
+        return apply_variant(blocks, variant)
+
+    def run_batch(
+        self,
+        t_end: float,
+        variants: Sequence[Mapping[str, Any]],
+        *,
+        record: Sequence[str] | None = None,
+        mode: str = "auto",
+        compile: str = "modular",
+        jobs: int = 1,
+    ) -> list[SimulationResult | SimulationError]:
+        """Run variants of this diagram; the results in the order of ``variants``.
+
+        Result ``i`` equals ``d.apply(variants[i])`` then ``d.run(t_end, record=record,
+        mode=mode)`` bit for bit; the blocks' settings are as before afterwards (their state
+        is the last run's). A run that fails gives its :class:`SimulationError` (with the
+        partial result in ``.result``) in its place instead of raising.
+
+        Parameters
+        ----------
+        t_end : float
+            End time (s) of every run.
+        variants : sequence of dict
+            ``{"block.setting": value}`` each (see :meth:`apply`); ``{}`` runs the diagram
+            as it is.
+        record, compile
+            As for :meth:`run`.
+        mode : {"auto", "accelerated", "normal"}
+            ``"accelerated"``: the runs that share a structure go through one call of its
+            compiled loop (:mod:`nnpid_cosim.diagram.batch`); ``"normal"``: one
+            Python-master run after the other; ``"auto"`` (default): as for :meth:`run`.
+        jobs : int
+            Threads that share the compiled runs (>= 1; the C releases the GIL).
+        """
+        from .batch import run_batch_accelerated, run_batch_normal
+        from .variants import check_variants
+
+        if mode not in RUN_MODES:
+            raise ValueError(
+                f"unknown run mode {mode!r}; accepted: " + ", ".join(repr(m) for m in RUN_MODES)
+            )
+        if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+            raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
+        blocks, _, _ = self.flat()
+        checked = check_variants(blocks, variants)
+        plan = self._compile(t_end)
+        record, outer = self._resolve_record(plan, record)
+        width = 1 + plan.n_signals + sum(p.width for _, _, p in plan.log_ports.values())
+        n = check_run_size(float(t_end) - self.t0, self.step, width) - 1
+        if mode == "auto":
+            from .accelerate import resolve_auto
+
+            mode = resolve_auto(plan, record, compile)
+        if mode == "normal":
+            items = run_batch_normal(
+                lambda: _Run(plan, self.t0, self.step, n, record).execute(), blocks, checked
+            )
+        else:
+            items = run_batch_accelerated(
+                plan, blocks, self.t0, self.step, n, record, checked, compile, jobs
+            )
+        for item in items:
+            result = item.result if isinstance(item, SimulationError) else item
+            if result is not None:
+                result.mode = mode
+        if not outer:
+            return items
+        for item in items:
+            if isinstance(item, SimulationError) and item.result is not None:
+                item.result = item.result.renamed(outer)
+        return [i if isinstance(i, SimulationError) else i.renamed(outer) for i in items]
+
+
+def _check_record(plan, record: Sequence[str] | None) -> None:
+    """Refuse names in ``record`` that are neither an output port nor a logged signal."""
+    if record is None:
+        return
+    unknown = [r for r in record if r not in plan.columns and r not in plan.log_ports]
+    logged = f"; logged signals: {', '.join(plan.log_ports)}" if plan.log_ports else ""
+    if unknown:
+        raise DiagramError(
+            [
+                f"record: no output port or logged signal {r!r}; output ports: "
+                + ", ".join(plan.columns)
+                + logged
+                for r in unknown
+            ]
+        )

@@ -25,6 +25,7 @@ __all__ = [
     "DivergenceError",
     "NonFiniteOutputWarning",
     "NonFiniteSignalError",
+    "NotAcceleratedWarning",
     "SimulationError",
     "WatchCheck",
 ]
@@ -65,6 +66,12 @@ class NonFiniteOutputWarning(NnpidCosimError, RuntimeWarning):
 class AccelerationError(DiagramError):
     """The diagram cannot run with ``mode="accelerated"``: a block has no symbolic (CasADi)
     form, or a logged signal asked for has none. Nothing was run."""
+
+
+class NotAcceleratedWarning(NnpidCosimError, UserWarning):
+    """``mode="auto"`` runs a diagram in normal mode; the message says why (the blocks
+    without a symbolic form, by name). A note, not an error (issued with ``warnings.warn``);
+    under the project's root like every exception class of the package."""
 
 
 class SimulationError(BlockError):

@@ -70,6 +70,8 @@ class SimulationResult:
         self.step = step
         self.complete = complete
         self.wall_time = wall_time
+        #: the run mode that made it ("normal" or "accelerated"; set by Diagram.run)
+        self.mode = "normal"
         self.seeds = dict(seeds or {})
 
     def renamed(self, names: Mapping[str, str]) -> SimulationResult:
@@ -77,10 +79,12 @@ class SimulationResult:
         shown under the subsystem port's outer name); the data is shared, not copied."""
         columns = {names.get(k, k): v for k, v in self._columns.items()}
         units = {names.get(k, k): v for k, v in self.units.items()}
-        return SimulationResult(
+        twin = SimulationResult(
             self.time, self._data, columns, units, step=self.step, complete=self.complete,
             wall_time=self.wall_time, seeds=self.seeds,
         )  # fmt: skip
+        twin.mode = self.mode
+        return twin
 
     @property
     def signals(self) -> list[str]:

@@ -35,6 +35,7 @@ import numpy as np
 
 from ..blocks.base import Block
 from ..blocks.symbolic_step import StepFailure, SymbolicStep
+from .symbolic_util import _reached, _select, _time_threshold
 
 __all__ = [
     "ACCELERATED_BLOCKS",
@@ -46,29 +47,6 @@ __all__ = [
 
 # SymbolicStep (and StepFailure, Outputs) live with the block contract, in
 # nnpid_cosim.blocks.symbolic_step: a block's own symbolic_step() returns one.
-
-
-# -- the library blocks ----------------------------------------------------------------------
-
-
-def _time_threshold(t_event: float) -> float:
-    """The smallest sample time that counts as having reached ``t_event`` (see
-    :func:`nnpid_cosim.blocks._util.time_reached`, which the expression reproduces)."""
-    from ..blocks._util import TIME_TOLERANCE
-
-    return t_event - TIME_TOLERANCE * max(1.0, abs(t_event))
-
-
-def _reached(t: ca.MX, t_event: ca.MX) -> ca.MX:
-    """``time_reached(t, t_event)`` on symbols (the same floating-point operations)."""
-    from ..blocks._util import TIME_TOLERANCE
-
-    return t >= t_event - TIME_TOLERANCE * ca.fmax(1.0, ca.fabs(t_event))
-
-
-def _select(cond: ca.MX, a: ca.MX, b: ca.MX) -> ca.MX:
-    """``a if cond else b`` (short-circuit: the untaken branch's value never mixes in)."""
-    return ca.if_else(cond, a, b, True)
 
 
 def _constant(block, h: float) -> SymbolicStep:
@@ -206,19 +184,20 @@ def _linear_plant(block, h: float) -> SymbolicStep:
                         set_state=block.set_state)  # fmt: skip
 
 
-def _arm(block, h: float) -> SymbolicStep:
+def _arm(block, h: float, inline: bool = False) -> SymbolicStep:
     from nnpid_cosim.plants import ArmPlant
     from nnpid_cosim.plants.parameters import PARAMETER_NAMES, PARAMETER_TABLE
     from nnpid_cosim.plants.plant import NewtonConvergenceError, NonFiniteInputError
-    from nnpid_cosim.plants.stepping import substep_function
 
     from ..blocks.base import BlockError
+    from .compiled_calls import arm_substep_call
 
     step = block.h if block.h is not None else h
     if block.h is not None and not math.isclose(h, block.h, rel_tol=1e-12):
         block.plant(h)  # raises the block's own error for the mismatch
     substeps, newton = int(block.substeps), int(block.newton_iterations)
-    sub = substep_function(block.scheme, newton)
+    call = arm_substep_call(block.scheme, newton, inline)
+    sub = call.function
     tolerance = inspect.signature(ArmPlant).parameters["newton_tolerance"].default
     i_payload = PARAMETER_NAMES.index("payload")
     n_par = len(PARAMETER_NAMES)
@@ -287,18 +266,20 @@ def _arm(block, h: float) -> SymbolicStep:
         outputs=lambda t, x, p, ins, tab: {"q": x[:n_j], "qd": x[n_j : 2 * n_j],
                                            "i": x[2 * n_j :]},
         update=update, log=log, check=check, set_state=set_state,
-        extra={"state_from_outputs": True},
+        extra={"state_from_outputs": True}, libraries=call.libraries,
     )  # fmt: skip
 
 
-def _controller(block, h: float) -> SymbolicStep:
+def _controller(block, h: float, inline: bool = False) -> SymbolicStep:
     from nnpid_cosim.controllers.laws import law_of, law_spec
 
+    from .compiled_calls import law_call
     from .logging import log_interface
 
     law = law_of(block)
     spec_key = law_spec(block).cache_key
-    function = law.function
+    compiled = law_call(block, law.function, inline)
+    function = compiled.function
     memo: dict[int, Any] = {}
 
     def call(x, p, ins):
@@ -345,6 +326,7 @@ def _controller(block, h: float) -> SymbolicStep:
         outputs=lambda t, x, p, ins, tab: {"u": call(x, p, ins)[1]},
         update=lambda t, x, p, ins, tab: (call(x, p, ins)[0], None),
         log=log if groups else None, set_state=set_state, extra=extra,
+        libraries=compiled.libraries,
     )  # fmt: skip
 
 
@@ -370,51 +352,6 @@ def _noise(block, h: float) -> SymbolicStep:
         update=lambda t, x, p, ins, tab: (x + 1.0, None),  # counts the draws
         table_width=w, table=table, set_state=set_state,
     )  # fmt: skip
-
-
-def _window(block) -> np.ndarray:
-    """``[start, end]`` thresholds of a fault window (``active(t)`` of the block)."""
-    return np.array([_time_threshold(block.start), _time_threshold(block.end)])
-
-
-def _active(t, p):
-    return ca.logic_and(t >= p[0], ca.logic_not(t >= p[1]))
-
-
-def _stuck_actuator(block, h: float) -> SymbolicStep:
-    mask = tuple(bool(m) for m in block.mask)
-
-    def outputs(t, x, p, ins, tab):
-        active, u = _active(t, p), ins["u"]
-        y = [_select(active, p[2 + i], u[i]) if m else u[i] for i, m in enumerate(mask)]
-        return {"y": ca.vertcat(*y)}
-
-    return SymbolicStep(("StuckActuator", mask), np.zeros(0),
-                        np.concatenate([_window(block), block.value]), outputs)  # fmt: skip
-
-
-def _sensor_dropout(block, h: float) -> SymbolicStep:
-    """State ``[holding (0 or 1), held value]``: the block's ``_held`` (None or an array)."""
-    mask = tuple(bool(m) for m in block.mask)
-    w = len(mask)
-    held = block._held
-    x0 = np.zeros(1 + w) if held is None else np.concatenate([[1.0], held])
-
-    def outputs(t, x, p, ins, tab):
-        hold, u = ca.logic_and(x[0] == 1, _active(t, p)), ins["u"]
-        y = [_select(hold, x[1 + i], u[i]) if m else u[i] for i, m in enumerate(mask)]
-        return {"y": ca.vertcat(*y)}
-
-    def update(t, x, p, ins, tab):
-        start = ca.vertcat(1.0, ins["u"])
-        new = _select(x[0] == 1, x, start)
-        return _select(_active(t, p), new, ca.MX.zeros(1 + w)), None
-
-    def set_state(x):
-        block._held = None if x[0] == 0 else np.array(x[1:], dtype=float)
-
-    return SymbolicStep(("SensorDropout", mask), x0, _window(block), outputs, update,
-                        set_state=set_state)  # fmt: skip
 
 
 def _tabulated(block, h: float) -> SymbolicStep:
@@ -461,6 +398,7 @@ def _library() -> list[tuple[type, Callable[[Any, float], SymbolicStep], tuple[s
         Sum,
         UnitDelay,
     )
+    from .symbolic_faults import _sensor_dropout, _stuck_actuator
 
     life = ("initialize", "outputs", "step")
     return [
@@ -518,9 +456,13 @@ def has_symbolic_form(block: Block) -> bool:
     return _find_form(block) is not None
 
 
-def symbolic_form(block: Block, h: float) -> SymbolicStep:
+def symbolic_form(block: Block, h: float, *, inline: bool = False) -> SymbolicStep:
     """The :class:`SymbolicStep` of ``block`` stepped with period ``h`` (s), from its current
     (just initialised) state.
+
+    ``inline=False`` (default): the arm's step and the controllers' laws are called in
+    their own compiled libraries (:mod:`.compiled_calls`); ``inline=True``: their CasADi
+    functions are part of the form, to be compiled with the fused step.
 
     Raises
     ------
@@ -533,4 +475,6 @@ def symbolic_form(block: Block, h: float) -> SymbolicStep:
             f"{type(block).__name__} has no symbolic form; accepted: "
             + ", ".join(ACCELERATED_BLOCKS)
         )
+    if form in (_arm, _controller):
+        return form(block, h, inline=inline)
     return form(block, h)

@@ -253,7 +253,7 @@ def diagram_to_toml(
     registry : BlockRegistry, optional
         Where block types are looked up (default :data:`default_registry`).
     mode : {"normal", "accelerated"}, optional
-        ``[run] mode``; default: not written (the file runs in normal mode).
+        ``[run] mode``; default: not written (the file runs in ``"auto"`` mode).
     base : path-like, optional
         The folder the file will be saved in: file paths (an FMU's) are written relative to
         it, as the loader reads them. Default None: written as given.
