@@ -173,7 +173,7 @@ def test_a_campaign_interrupted_during_the_runs_exits_130_like_sweep(tmp_path, m
                                                                       capsys):  # fmt: skip
     import dataclasses
 
-    from nnpid_cosim import sweep
+    from nnpid_cosim.experiments import sweep
 
     real = sweep.run_campaign
 

@@ -1,7 +1,7 @@
 """The studio's diagram document: a diagram file as JSON data, checked by the file loader.
 
 The page holds a diagram as the same tree as a diagram file (see
-:mod:`nnpid_cosim.diagram_file`), with every value kept as its TOML literal text so that no
+:mod:`nnpid_cosim.files.diagram_file`), with every value kept as its TOML literal text so that no
 number passes through JavaScript::
 
     {"description": "...",
@@ -14,7 +14,7 @@ number passes through JavaScript::
 
 :func:`document_to_toml` checks the shape (names, keys, one TOML value per literal: a literal
 is parsed and written again, so it cannot add keys) and writes the diagram file text;
-:func:`check_document` loads that text with :func:`~nnpid_cosim.diagram_file.loads_diagram`
+:func:`check_document` loads that text with :func:`~nnpid_cosim.files.diagram_file.loads_diagram`
 and checks the diagram as :meth:`Diagram.check` does, and reports every problem with the
 block, the wire and the parameter it concerns. Nothing the page sends is ever executed:
 it is data, built into blocks by the registered factories only.

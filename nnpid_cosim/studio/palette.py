@@ -1,7 +1,7 @@
 """The block palette: every registered block type, grouped, with its help and parameters.
 
 The palette is read from the block registry of the diagram files
-(:data:`nnpid_cosim.block_registry.default_registry`) each time it is asked for, so a block
+(:data:`nnpid_cosim.files.block_registry.default_registry`) each time it is asked for, so a block
 type registered by any module shows up without a change here. A type's group is the module
 of :mod:`nnpid_cosim.blocks` it lives in (``sources``, ``signal``, ``faults``, ...), labelled
 with the first words of that module's docstring, as the package docstring groups them; the

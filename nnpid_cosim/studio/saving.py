@@ -1,6 +1,6 @@
 """Saving and exporting the studio's document: ``to_toml``, ``draw`` (SVG) and ``to_ssp``.
 
-Save is :func:`~nnpid_cosim.diagram_toml.diagram_to_toml` of the diagram the loader built
+Save is :func:`~nnpid_cosim.files.diagram_toml.diagram_to_toml` of the diagram the loader built
 from the document, with the document's ``[layout]``: a file saved by the studio (or by
 ``Diagram.to_toml``) opens and saves again to the same bytes, and runs in ``simulate`` as
 in the studio. A document the loader refuses is not saved.
