@@ -71,3 +71,23 @@ def first_order_loop(h, kp, K, tau, r, x0=0.0):
     d.connect("err.y", "kp.u")
     d.connect("kp.y", "plant.u")
     return d
+
+
+#: A diagram file whose LinearPlant overflows to inf at t = 0.2 s (a NaN/Inf failure with a
+#: partial trace), shared by the command-line, outputs and studio tests.
+NAN_DIAGRAM = """connections = ["z.y -> c.u", "c.y -> g.u"]
+[run]
+step = 0.1
+t_end = 1.0
+[blocks.z]
+type = "Constant"
+[blocks.c]
+type = "LinearPlant"
+A = [[1.0e200]]
+B = [[0.0]]
+C = [[1.0]]
+dt = 0.1
+x0 = [1.0]
+[blocks.g]
+type = "Gain"
+"""

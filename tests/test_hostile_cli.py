@@ -17,27 +17,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from diagram_helpers import NAN_DIAGRAM
 
 from nnpid_cosim.cli import COMMANDS, main
 
 CLI = [sys.executable, "-m", "nnpid_cosim.cli"]
-
-NAN_DIAGRAM = """connections = ["z.y -> c.u", "c.y -> g.u"]
-[run]
-step = 0.1
-t_end = 1.0
-[blocks.z]
-type = "Constant"
-[blocks.c]
-type = "LinearPlant"
-A = [[1.0e200]]
-B = [[0.0]]
-C = [[1.0]]
-dt = 0.1
-x0 = [1.0]
-[blocks.g]
-type = "Gain"
-"""
 
 
 def _err_lines(capsys) -> list[str]:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from diagram_helpers import NAN_DIAGRAM
 from starlette.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
@@ -45,23 +46,6 @@ k = 2.0
 
 [blocks.d]
 type = "UnitDelay"
-"""
-
-NAN_DIAGRAM = """connections = ["z.y -> c.u", "c.y -> g.u"]
-[run]
-step = 0.1
-t_end = 1.0
-[blocks.z]
-type = "Constant"
-[blocks.c]
-type = "LinearPlant"
-A = [[1.0e200]]
-B = [[0.0]]
-C = [[1.0]]
-dt = 0.1
-x0 = [1.0]
-[blocks.g]
-type = "Gain"
 """
 
 
@@ -369,7 +353,7 @@ def test_a_refused_run_says_why_and_runs_nothing(client):
     assert failed[0]["message"] == "not run: block 'h' (Gain): input port 'u' is not connected"
     assert failed[0]["problems"][0]["block"] == "h"
     bad_mode = _run(client, _doc(client), mode="turbo")[-1]
-    assert bad_mode["message"] == "mode must be one of normal, accelerated, got 'turbo'"
+    assert bad_mode["message"] == "mode must be one of auto, normal, accelerated, got 'turbo'"
     with client.websocket_connect("/ws/run") as socket:
         socket.send_json({"no": "document"})
         assert socket.receive_json()["message"].startswith('send {"document": ...')

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from diagram_helpers import NAN_DIAGRAM
 
 from nnpid_cosim.blocks import Gain
 from nnpid_cosim.diagram import DiagramError, SimulationError
@@ -220,24 +221,6 @@ type = "Gain"
 k = 3.0
 [blocks.d]
 type = "UnitDelay"
-"""
-
-
-NAN_DIAGRAM = """connections = ["z.y -> c.u", "c.y -> g.u"]
-[run]
-step = 0.1
-t_end = 1.0
-[blocks.z]
-type = "Constant"
-[blocks.c]
-type = "LinearPlant"
-A = [[1.0e200]]
-B = [[0.0]]
-C = [[1.0]]
-dt = 0.1
-x0 = [1.0]
-[blocks.g]
-type = "Gain"
 """
 
 

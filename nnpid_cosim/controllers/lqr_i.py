@@ -35,11 +35,9 @@ nominal arm (no payload) on every task.
 
 from __future__ import annotations
 
-import control
 import numpy as np
 
 from nnpid_cosim.plants.arm import shared_model
-from nnpid_cosim.plants.linear import linearize
 from nnpid_cosim.plants.parameters import Q_REF, ArmParameters
 
 from .arm_controller import DEFAULT_VELOCITY_FILTER, ArmController
@@ -60,6 +58,10 @@ def lqr_i_matrices(
     model: ArmParameters, q_op: np.ndarray, ts: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(A_a, B_a, u_op)``: the augmented discrete model of the module docstring."""
+    import control  # python-control only where an LQR-I is designed (a fast start elsewhere)
+
+    from nnpid_cosim.plants.linear import linearize
+
     lin = linearize(model, q_op, model="quasi-static")
     a = np.asarray(lin.A)
     b = np.asarray(lin.B)[:, :N_JOINTS]
@@ -88,6 +90,8 @@ def lqr_i_design(
     (rad/s), ``integral_tolerance`` (rad s) and ``u_max`` (V); ``control.dlqr`` on
     :func:`lqr_i_matrices`.
     """
+    import control
+
     a_a, b_a, u_op = lqr_i_matrices(model, q_op, ts)
     weights = np.repeat(
         [1 / angle_tolerance**2, 1 / velocity_tolerance**2, 1 / integral_tolerance**2], N_JOINTS
