@@ -35,8 +35,10 @@ def test_scenario_mode_writes_the_diagram_convention_in_si_units_and_plots(tmp_p
             "--out", str(out), "--plot", str(png)]  # fmt: skip
     assert main(argv) == 0
     header, table = _read(out)
+    # controller.kp: the logged gain behind negative_kp_time_s (docs/evaluation.md)
     assert header == ["time", *_joints("reference.y"), *_joints("plant.q"),
-                      *_joints("controller.u"), *_joints("disturbance.y")]  # fmt: skip
+                      *_joints("controller.u"), *_joints("disturbance.y"),
+                      *_joints("controller.kp")]  # fmt: skip
     run = run_scenario("max-load", "pid", t_end=0.05)
     np.testing.assert_array_equal(table[:, 0], run.time)
     np.testing.assert_array_equal(table[:, 5:9], run.q)  # radians, every digit

@@ -122,7 +122,8 @@ def _simulate_last(path: Path, column: str, tmp_path: Path) -> float:
         [sys.executable, "-m", "nnpid_cosim.cli", "simulate", str(path), "--out", str(csv)],
         check=True, capture_output=True, text=True,
     )  # fmt: skip
-    header = csv.read_text().splitlines()[0].split(",")
+    # headers carry their units ("arm.q[2] [rad]"); the column is named without it
+    header = [h.split(" [", 1)[0] for h in csv.read_text().splitlines()[0].split(",")]
     return float(np.loadtxt(csv, delimiter=",", skiprows=1)[-1, header.index(column)])
 
 

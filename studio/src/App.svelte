@@ -154,7 +154,7 @@
       if (mine) return mine.message;
       if (!checked.loaded) return checked.problems[0]?.message;
       // a wire that makes any new problem (an algebraic loop, a width) is refused too
-      const fresh = checked.problems.find((p) => !before.has(p.message) && !p.message.endsWith('is not connected'));
+      const fresh = checked.problems.find((p) => !before.has(p.message) && !p.message.includes('is not connected'));
       return fresh ? fresh.message : '';
     });
     return null; // the wire is drawn when the server has accepted it
@@ -214,7 +214,7 @@
       if (text === null) delete spec.params[key]; else spec.params[key] = text;
     }, (checked) => {
       if (!checked.loaded) return checked.problems[0]?.message;
-      const fresh = checked.problems.find((p) => p.block === full && !before.has(p.message) && !p.message.endsWith('is not connected'));
+      const fresh = checked.problems.find((p) => p.block === full && !before.has(p.message) && !p.message.includes('is not connected'));
       return fresh ? fresh.message : '';
     });
     if (key === 'name' && selectedSpec()?.type === 'Controller') loadControllerInfo();
