@@ -304,7 +304,8 @@ def test_a_controller_is_named_one_way_with_its_registered_settings_and_checked_
     msg = error_of(CONTROLLER.replace('"nnpid-ac"', '"nnpid-acc"'))
     assert msg == (
         "d.toml:14: block 'ctl' (Controller): unknown controller 'nnpid-acc'; accepted: 'pid', "
-        "'pid-tuned', 'nnpid', 'ckf-nnpid', 'nnpid-ac', 'nnpid-ac-stroud', 'pid-search'"
+        "'pid-tuned', 'nnpid', 'ckf-nnpid', 'nnpid-ac', 'nnpid-ac-stroud', 'pid-search', "
+        "'computed-torque', 'lqr-i', 'nmpc'"
     )
     # the class name alone would silently take the class defaults: refused, saying how
     msg = error_of(CONTROLLER.replace('type = "Controller"\nname = "nnpid-ac"', 'type = "NNPIDAC"'))

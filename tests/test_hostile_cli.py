@@ -74,10 +74,12 @@ def test_unknown_options_of_every_command_are_usage_errors(capsys):
         (["--seeds", "0"], "nnpid-cosim reproduce: error: --seeds must be >= 1, got 0"),
         (["--jobs", "0"], "nnpid-cosim reproduce: error: --jobs must be >= 1, got 0"),
         (["--controllers", "pid,lqr"], "nnpid-cosim reproduce: error: unknown controller(s) lqr; "
-         "accepted: pid, pid-tuned, nnpid, ckf-nnpid, nnpid-ac, nnpid-ac-stroud, pid-search"),
+         "accepted: pid, pid-tuned, nnpid, ckf-nnpid, nnpid-ac, nnpid-ac-stroud, pid-search, "
+         "computed-torque, lqr-i, nmpc"),
         (["--scenarios", "moon"], "nnpid-cosim reproduce: error: unknown scenario(s) moon; "
          "accepted: no-load, disturbance, max-load, sensor-noise, small-step, point-to-point, "
-         "sine-tracking, payload-change"),
+         "sine-tracking, payload-change, payload-3kg, parameter-mismatch, sensor-spike, "
+         "repeated-steps"),
         (["--plant", "lego"], "nnpid-cosim reproduce: error: argument --plant: invalid choice: "
          "'lego' (choose from analytical, fmu) (see nnpid-cosim reproduce --help)"),
     ],

@@ -51,9 +51,10 @@ def test_a_dying_worker_shows_its_own_error_and_the_campaign_goes_on(crashing_fm
     failed = by_id[crash.run_id]
     assert failed.status == "failed"
     assert failed.error.startswith("the worker process ")
-    assert " died in this run (it was killed by SIGBUS): Fatal Python error: Bus error" in (
-        failed.error
-    )
+    # how the process ended is the OS's word (killed by SIGBUS, or an exit status when the
+    # interpreter's fault handler ends it first, as seen under load); its own error is the point
+    assert " died in this run (it " in failed.error
+    assert "): Fatal Python error: Bus error" in failed.error
     assert "innermost Python frame: File " in failed.error  # where it was: the dlopen
     (record,) = json.loads((tmp_path / "out" / "failures.json").read_text())
     assert record["run_id"] == crash.run_id and "Fatal Python error: Bus error" in record["error"]
