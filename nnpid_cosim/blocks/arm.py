@@ -10,6 +10,7 @@ every step call takes, is then built for the payload at the start of each step.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import fields
@@ -23,6 +24,24 @@ from nnpid_cosim.plants.parameters import PARAMETER_TABLE
 from .base import Block, BlockError, Port
 
 __all__ = ["ArmPlantBlock"]
+
+
+@functools.lru_cache(maxsize=8)
+def _step_jacobians(scheme: str, h: float, substeps: int, newton_iterations: int):
+    """The CasADi function ``(x, u, tau_d, p) -> (dx+/dx, dx+/du, dx+/dtau_d, dx+/dpayload)``
+    of one plant step h (s); built once per setting (building it takes seconds)."""
+    import casadi as ca
+
+    from nnpid_cosim.plants.parameters import PARAMETER_NAMES
+    from nnpid_cosim.plants.stepping import step_function
+
+    f = step_function(scheme, h, substeps, newton_iterations)
+    x, u, tau = ca.MX.sym("x", N_STATES), ca.MX.sym("u", N_JOINTS), ca.MX.sym("t", N_JOINTS)
+    p = ca.MX.sym("p", len(PARAMETER_NAMES))
+    x_next = f(x, u, tau, p)[0]
+    return ca.Function("arm_step_jacobians", [x, u, tau, p], [
+        ca.jacobian(x_next, x), ca.jacobian(x_next, u), ca.jacobian(x_next, tau),
+        ca.jacobian(x_next, p)[:, PARAMETER_NAMES.index("payload")]])  # fmt: skip
 
 
 class ArmPlantBlock(Block):
@@ -224,18 +243,7 @@ class ArmPlantBlock(Block):
         """``(A, B, C, D, "CasADi Jacobian")`` of one step ``h`` (s) at the current state:
         the exact derivatives of the plant's step map (its scheme, substeps and Newton
         iterations) with respect to x and the inputs ``u``, ``tau_d`` (and ``payload``)."""
-        import casadi as ca
-
-        from nnpid_cosim.plants.parameters import PARAMETER_NAMES
-        from nnpid_cosim.plants.stepping import step_function
-
-        f = step_function(self.scheme, self.h or h, self.substeps, self.newton_iterations)
-        x, u, tau = ca.MX.sym("x", N_STATES), ca.MX.sym("u", N_JOINTS), ca.MX.sym("t", N_JOINTS)
-        p = ca.MX.sym("p", len(PARAMETER_NAMES))
-        x_next = f(x, u, tau, p)[0]
-        jac = ca.Function("arm_step_jacobians", [x, u, tau, p], [
-            ca.jacobian(x_next, x), ca.jacobian(x_next, u), ca.jacobian(x_next, tau),
-            ca.jacobian(x_next, p)[:, PARAMETER_NAMES.index("payload")]])  # fmt: skip
+        jac = _step_jacobians(self.scheme, self.h or h, self.substeps, self.newton_iterations)
         params = self.params.replace(payload=self._payload)
         A, Bu, Bt, Bp = (np.asarray(M, dtype=float) for M in jac(
             self._x, inputs["u"], inputs["tau_d"], params.to_vector()))  # fmt: skip

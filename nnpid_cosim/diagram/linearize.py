@@ -20,12 +20,19 @@ order (so a feedthrough chain composes exactly): every block contributes
 
 - the block's own ``jacobians(t, h, inputs) -> (A, B, C, D, method)`` where it has one:
   LinearPlant (its exact ZOH matrices), Gain, Sum and UnitDelay (exact), the arm plant (the
-  CasADi Jacobian of its compiled step, exact derivatives of the map it simulates);
+  CasADi Jacobian of its compiled step, exact derivatives of the map it simulates), a
+  Model Exchange FMUBlock (its directional derivatives or central differences on its
+  continuous states, discretised with a zero-order hold:
+  :mod:`nnpid_cosim.blocks.fmu.linearization`);
 - central finite differences otherwise, on the block's state (``get_state``/``set_state``,
   or a controller's ``pack_state``/``unpack_state``) and inputs.
 
 The returned system says which was used per block in its attribute ``jacobians``
-(``{"arm": "CasADi Jacobian", "ctl": "finite differences"}``).
+(``{"arm": "CasADi Jacobian", "ctl": "finite differences"}``). A block may say why it cannot
+be linearised (``linearization_refusal() -> str | None``: a Co-Simulation FMUBlock); the
+reasons are listed with the other problems before anything runs. The operating-point run
+(``at=t``) leaves the blocks alive in their state at t (an FMU keeps its instance), and every
+block is terminated at the end, as at the end of a run.
 """
 
 from __future__ import annotations
@@ -38,8 +45,10 @@ import control
 import numpy as np
 
 from ..blocks.base import Block
+from .bounds import check_run_size
 from .compile import _Entry, _Plan
 from .errors import DiagramError
+from .run import _Run
 
 if TYPE_CHECKING:
     from .core import Diagram
@@ -156,6 +165,24 @@ def _finite_differences(
     return A, B, C, D
 
 
+class _RunToOperatingPoint(_Run):
+    """A normal-mode run whose blocks are not terminated at its end (only on a failure):
+    :func:`linearize` terminates them once it has linearised them."""
+
+    def _terminate(self, entries, failure, wall):  # noqa: ANN001 - as _Run._terminate
+        if failure is not None:
+            super()._terminate(entries, failure, wall)
+
+
+def _terminate_all(plan: _Plan) -> None:
+    """Every block's terminate(), as at the end of a run (an FMU frees its instance)."""
+    for e in plan.entries:
+        try:
+            e.block.terminate()
+        except Exception:  # noqa: BLE001 - every block must get its terminate()
+            pass
+
+
 def _operating_point(diagram: Diagram, plan: _Plan, at: Any) -> float:
     """Put every block in the operating point's state; return its time t (s)."""
     if at is None or isinstance(at, Mapping):
@@ -181,7 +208,10 @@ def _operating_point(diagram: Diagram, plan: _Plan, at: Any) -> float:
         return diagram.t0
     t = float(at)
     if t != diagram.t0:
-        diagram.run(t, record=[])  # leaves every block in its state at t
+        # the master's run to t, leaving every block alive in its state at t (an FMU too)
+        run_plan = diagram._compile(t)
+        n = check_run_size(t - diagram.t0, diagram.step, 1 + run_plan.n_signals) - 1
+        _RunToOperatingPoint(run_plan, diagram.t0, diagram.step, n, []).execute()
     else:
         for e in plan.entries:
             e.block.initialize(diagram.t0)
@@ -222,7 +252,8 @@ def linearize(
     Raises
     ------
     DiagramError
-        Unknown ports, a sampled block with a state, a block whose state cannot be reached.
+        Unknown ports, a sampled block with a state, a block whose state cannot be reached,
+        a block that refuses (a Co-Simulation FMUBlock).
     """
     plan = diagram._compile(None)
     h = diagram.step
@@ -249,7 +280,11 @@ def linearize(
                 f"{e.every} steps; the diagram is then not one linear system at the step "
                 f"{h:g} s (give it sample_period = None or the step)"
             )
-        if not own and access[e.name] is None and type(e.block).step is not Block.step:
+        refusal = getattr(e.block, "linearization_refusal", None)
+        refused = refusal() if callable(refusal) else None
+        if refused:
+            problems.append(f"linearize: block {e.name!r} ({type(e.block).__name__}) {refused}")
+        elif not own and access[e.name] is None and type(e.block).step is not Block.step:
             problems.append(
                 f"linearize: block {e.name!r} ({type(e.block).__name__}) has a step() but its "
                 "state cannot be read and set (give it get_state() and set_state(x), or "
@@ -258,7 +293,24 @@ def linearize(
     if problems:
         raise DiagramError(problems)
 
-    t = _operating_point(diagram, plan, at)
+    try:
+        t = _operating_point(diagram, plan, at)
+        return _assemble(plan, t, h, inputs, outputs, access, in_ports)
+    finally:
+        _terminate_all(plan)
+
+
+def _assemble(
+    plan: _Plan,
+    t: float,
+    h: float,
+    inputs: Sequence[str],
+    outputs: Sequence[str],
+    access: dict[str, Any],
+    in_ports: dict[str, tuple[_Entry, str, int]],
+) -> control.StateSpace:
+    """The blocks' Jacobians at the operating point (the blocks in their state at t),
+    composed through the wiring in execution order."""
     # the operating point's signals (the outputs pass of the master at t)
     row = np.zeros(plan.n_signals)
     for e in plan.entries:

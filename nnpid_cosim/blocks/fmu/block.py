@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..base import Block, Port
-from . import archive
+from . import archive, linearization
 from .archive_limits import DEFAULT_LIMITS, ExtractionLimits, extract_checked
 from .cosim import CoSimulationRun
 from .description import (
@@ -372,6 +372,44 @@ class FMUBlock(Block):
 
     def terminate(self) -> None:
         self._free()
+
+    # -- linearising (Model Exchange; see .linearization) ---------------------------------
+
+    def linearization_refusal(self) -> str | None:
+        """Why ``Diagram.linearize`` cannot linearise this block (Co-Simulation), or None."""
+        return linearization.refusal(self)
+
+    def jacobians(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> tuple:
+        """``(A_d, B_d, C, D, method)`` of one step h (s) at the current state and
+        ``inputs``: the FMU's continuous linearisation (directional derivatives, or finite
+        differences) discretised with a zero-order hold; the FMU is left as it was
+        (:mod:`~nnpid_cosim.blocks.fmu.linearization`)."""
+        self._need_model_exchange("jacobians()")
+        return linearization.discrete_jacobians(self, t, h, inputs)
+
+    def get_state(self) -> np.ndarray:
+        """Model Exchange: the FMU's continuous states (their units: :meth:`state_names`)."""
+        run = self._need_model_exchange("get_state()")
+        return linearization.read_states(run.fmu, self._t)
+
+    def set_state(self, x: np.ndarray) -> None:
+        """Model Exchange: set the FMU's continuous states; the integrator restarts there."""
+        run = self._need_model_exchange("set_state()")
+        linearization.write_states(run.fmu, self._t, x)
+        run.integrator.reset(self._t)
+
+    def state_names(self) -> list[str]:
+        """The names of the FMU's state variables, in the order of its continuous states."""
+        return [u.variable.derivative.name if u.variable.derivative is not None else
+                u.variable.name for u in self.model_description.derivatives]  # fmt: skip
+
+    def _need_model_exchange(self, what: str) -> ModelExchangeRun:
+        refused = linearization.refusal(self)
+        if refused:
+            raise FMUError(f"FMU {self.model_identifier!r}: {what}: the block {refused}")
+        if self._run is None:
+            raise FMUError(f"FMU {self.model_identifier!r}: {what} before initialize()")
+        return self._run
 
     def _free(self) -> None:
         """Terminate (if healthy) and free the instance and the library; never raises."""
