@@ -145,9 +145,12 @@ def test_the_pid_loop_matches_the_loop_on_the_analytical_plant(robot_arm_fmu, po
             np.testing.assert_allclose(fmu(z), arm(z), rtol=2e-3, atol=1e-6 * np.abs(arm(z)).max())
 
 
-def test_the_fmu_is_left_as_it_was_bit_for_bit(robot_arm_fmu, point):
+@pytest.mark.parametrize("fmu_state", [True, False], ids=["GetFMUstate", "states-and-inputs"])
+def test_the_fmu_is_left_as_it_was_bit_for_bit(robot_arm_fmu, point, fmu_state):
     params, u_hold, x_op, exact = point
     blocks = [me_block(robot_arm_fmu), me_block(robot_arm_fmu)]
+    # without canGetAndSetFMUstate the continuous states and the inputs are set back
+    blocks[1].model_description.modelExchange.canGetAndSetFMUstate = fmu_state
     inputs = {"u": u_hold + 0.3, "tau_d": np.array([0.0, 1.0, 0.0, 0.0])}
     traces = []
     for linearised, block in enumerate(blocks):

@@ -300,26 +300,11 @@ def linearize(
         _terminate_all(plan)
 
 
-def _assemble(
-    plan: _Plan,
-    t: float,
-    h: float,
-    inputs: Sequence[str],
-    outputs: Sequence[str],
-    access: dict[str, Any],
-    in_ports: dict[str, tuple[_Entry, str, int]],
-) -> control.StateSpace:
-    """The blocks' Jacobians at the operating point (the blocks in their state at t),
-    composed through the wiring in execution order."""
-    # the operating point's signals (the outputs pass of the master at t)
-    row = np.zeros(plan.n_signals)
-    for e in plan.entries:
-        ins = {p: row[lo:hi].copy() for p, lo, hi in e.ins} if e.feedthrough else None
-        out = e.block.outputs(t, ins)
-        for p, lo, hi in e.outs:
-            row[lo:hi] = out[p]
-
-    # per-block Jacobians and the layout of the stacked state and perturbation
+def _block_jacobians(
+    plan: _Plan, t: float, h: float, access: dict[str, Any], row: np.ndarray
+) -> tuple[dict[str, tuple[np.ndarray, ...]], dict[str, str], dict[str, tuple[int, int]], list]:
+    """Every block's ``(A, B, C, D)`` at the operating point's signals ``row``, the method
+    used, its slice of the stacked state and the state names."""
     blocks: dict[str, tuple[np.ndarray, ...]] = {}
     methods: dict[str, str] = {}
     x_slices: dict[str, tuple[int, int]] = {}
@@ -346,6 +331,30 @@ def _assemble(
         x_slices[e.name] = (nx, nx + n)
         state_names += _state_names(e.name, e.block, n)
         nx += n
+    return blocks, methods, x_slices, state_names
+
+
+def _assemble(
+    plan: _Plan,
+    t: float,
+    h: float,
+    inputs: Sequence[str],
+    outputs: Sequence[str],
+    access: dict[str, Any],
+    in_ports: dict[str, tuple[_Entry, str, int]],
+) -> control.StateSpace:
+    """The blocks' Jacobians at the operating point (the blocks in their state at t),
+    composed through the wiring in execution order."""
+    # the operating point's signals (the outputs pass of the master at t)
+    row = np.zeros(plan.n_signals)
+    for e in plan.entries:
+        ins = {p: row[lo:hi].copy() for p, lo, hi in e.ins} if e.feedthrough else None
+        out = e.block.outputs(t, ins)
+        for p, lo, hi in e.outs:
+            row[lo:hi] = out[p]
+
+    blocks, methods, x_slices, state_names = _block_jacobians(plan, t, h, access, row)
+    nx = len(state_names)
 
     du_slices: dict[str, tuple[int, int]] = {}
     nu = 0

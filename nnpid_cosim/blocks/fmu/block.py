@@ -126,7 +126,9 @@ class FMUBlock(Block):
     that have no port.
 
     States: inside the FMU (Co-Simulation) or integrated by the block (Model Exchange,
-    :mod:`~nnpid_cosim.blocks.fmu.modelexchange`). Maths: whatever the FMU computes; the
+    :mod:`~nnpid_cosim.blocks.fmu.modelexchange`; :meth:`get_state` / :meth:`set_state`
+    read and set its continuous states, and ``Diagram.linearize`` linearises it,
+    :mod:`~nnpid_cosim.blocks.fmu.linearization`). Maths: whatever the FMU computes; the
     inputs are held over each communication step (the master's zero-order hold).
     """
 
