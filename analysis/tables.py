@@ -240,13 +240,17 @@ def summarize(
     Summary
         NaN median and worst (``n = 0``) when no row matches. The interval's resampling is
         seeded by the selection (scenario, controller, joint, column), so a cell's interval
-        does not depend on the other cells.
+        does not depend on the other cells, and it resamples the runs in seed order, so it
+        does not depend on the order of ``rows`` either.
     """
     if column not in METRIC_COLUMNS:
         raise ValueError(
             f"unknown metric column {column!r}; expected one of {list(METRIC_COLUMNS)}"
         )
     sel = _select(rows, scenario=scenario, controller=controller, joint=joint, plant=plant)
+    # the resampling draws indices: order the sample by seed (and plant) so that the interval
+    # does not depend on the order the runs finished in (a parallel run's rows)
+    sel = sorted(sel, key=lambda r: (int(r.get("seed", 0)), str(r.get("plant", ""))))  # type: ignore[call-overload]
     if not sel:
         return Summary(float("nan"), float("nan"), 0, 0)
     diverged = np.array([bool(r["diverged"]) for r in sel])

@@ -270,3 +270,23 @@ def test_even_count_median_is_the_mean_of_the_middle_two() -> None:
     s = summarize(rows, "settling_time_s", scenario="no-load", controller="pid", joint=1)
     assert s.median == 2.5 and s.worst == 10.0
     assert 1.0 <= s.ci_low <= 2.5 <= s.ci_high <= 10.0
+
+
+def test_interval_does_not_depend_on_the_order_of_the_rows() -> None:
+    # a parallel reproduce appends the runs in the order they finish: the bootstrap interval of
+    # a cell must be a function of the (seed, value) pairs, not of their order in the file
+    # (with this sample, 30 orders gave two different intervals before the runs were sorted)
+    values = 0.5 + 0.01 * np.random.default_rng(3).standard_cauchy(20)
+    rows = [
+        dict(scenario="no-load", controller="nnpid-ac", plant="analytical", joint=1,
+             seed=100 + i, diverged=False, peak_time_s=v)
+        for i, v in enumerate(values)
+    ]  # fmt: skip
+    intervals = set()
+    for order in range(30):
+        perm = np.random.default_rng(order).permutation(len(rows))
+        s = summarize([rows[i] for i in perm], "peak_time_s", scenario="no-load",
+                      controller="nnpid-ac", joint=1)  # fmt: skip
+        assert s.median == float(np.median(values))
+        intervals.add((s.ci_low, s.ci_high))
+    assert len(intervals) == 1
