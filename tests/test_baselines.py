@@ -22,7 +22,7 @@ from nnpid_cosim.controllers import (
     make_controller,
 )
 from nnpid_cosim.controllers.computed_torque import bandwidth_rule, designed_step_command
-from nnpid_cosim.controllers.settings import BASELINE_SETTINGS
+from nnpid_cosim.controllers.settings import BASELINE_RULE_SETTINGS
 from nnpid_cosim.experiments.scenarios import build_diagram, run_scenario
 from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmParameters, ArmPlant
 from nnpid_cosim.plants.arm import shared_model
@@ -79,9 +79,9 @@ def test_computed_torque_command_is_the_inverse_dynamics_of_its_model():
         np.testing.assert_allclose([ctrl.diagnostics[f"tau[{j}]"] for j in (1, 2, 3, 4)], tau)
 
 
-def test_the_registered_bandwidth_is_the_rule_and_needs_the_full_command():
+def test_the_rule_bandwidth_is_the_rule_and_needs_the_full_command():
     wn = bandwidth_rule()
-    assert BASELINE_SETTINGS["computed-torque"]["omega_n"] == pytest.approx(wn, abs=1e-3)
+    assert BASELINE_RULE_SETTINGS["computed-torque"]["omega_n"] == pytest.approx(wn, abs=1e-3)
     assert np.abs(designed_step_command(wn)).max() == pytest.approx(5.0, abs=0.01)
     assert np.abs(designed_step_command(1.1 * wn)).max() > 5.0
 

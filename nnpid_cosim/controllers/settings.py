@@ -15,8 +15,13 @@
     not
     edit it by hand: rerun the command.
 ``BASELINE_SETTINGS``
-    The registered settings of the model-based baselines until they are tuned, each by a
-    stated rule (no run on an evaluation seed): ``computed-torque`` the bandwidth rule of
+    The registered settings of the model-based baselines: the tuned ones of the record for
+    the baselines it holds (``computed-torque`` and ``lqr-i`` are tuned with the learners'
+    budget), else the rule settings ``BASELINE_RULE_SETTINGS``.
+``BASELINE_RULE_SETTINGS``
+    The settings of the baselines by a stated rule (no run on an evaluation seed), used
+    while the record has no tuned setting for them, and always for ``nmpc``, whose weights
+    are stated, not tuned: ``computed-torque`` the bandwidth rule of
     :func:`~nnpid_cosim.controllers.computed_torque.bandwidth_rule` (the largest natural
     frequency, critically damped, whose designed response to the benchmark step needs at
     most 5 V on the nominal model: 8.092 rad/s); ``lqr-i`` Bryson's rule with an angle
@@ -41,6 +46,7 @@ __all__ = [
     "TUNING_JSON",
     "TUNING_RECORD",
     "BASELINE_SETTINGS",
+    "BASELINE_RULE_SETTINGS",
 ]
 
 #: SIMC closed-loop time constant of ``pid-tuned`` (s)
@@ -53,8 +59,8 @@ PID_TUNED_GAINS = {
     "kp": (32.1986739701872, 32.23398210422212, 31.63704602521449, 31.45823876373904),
 }
 
-#: registered settings of the baselines (keyword arguments), by the rules of the docstring
-BASELINE_SETTINGS: dict[str, dict] = {
+#: settings of the baselines (keyword arguments) by the rules of the docstring
+BASELINE_RULE_SETTINGS: dict[str, dict] = {
     "computed-torque": {"omega_n": 8.092, "zeta": 1.0, "velocity_filter": 5e-3},
     "lqr-i": {"angle_tolerance": 0.0872664626, "velocity_tolerance": 3.16,
               "integral_tolerance": 0.00872664626, "velocity_filter": 5e-3},
@@ -65,6 +71,12 @@ BASELINE_SETTINGS: dict[str, dict] = {
 TUNING_JSON: Path = Path(__file__).resolve().parents[1] / "data" / "tuning.json"
 
 _TUNED: dict[str, dict] = json.loads(TUNING_JSON.read_text())["controllers"]
+
+#: registered settings of the baselines: tuned where the record has them, else the rule's
+BASELINE_SETTINGS: dict[str, dict] = {
+    name: dict(_TUNED[name]["settings"]) if name in _TUNED else dict(rule)
+    for name, rule in BASELINE_RULE_SETTINGS.items()
+}
 
 #: gains of ``pid-search``, the same on every joint: Kp (V/rad), Ki (V/(rad s)), Kd (V s/rad)
 PID_SEARCH_GAINS: dict[str, float] = {
