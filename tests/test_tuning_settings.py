@@ -70,11 +70,14 @@ def test_register_refuses_a_partial_run(tmp_path):
     assert not (tmp_path / "x.json").exists()
 
 
-def test_the_old_record_reads_as_the_projected_setting_replicate_0():
-    old = json.loads(TUNING_JSON.read_text())
-    loaded = load_replicates(TUNING_JSON)
-    if "settings" in old:
-        pytest.skip("the registered record already has settings")
+def test_the_old_record_reads_as_the_projected_setting_replicate_0(tmp_path):
+    # a record written before the settings existed holds only "controllers" (the registered
+    # record's "controllers" has that layout in both versions)
+    current = json.loads(TUNING_JSON.read_text())
+    old = {"written_by": "nnpid-cosim tune --register", "budgets": current["budgets"],
+           "controllers": current["controllers"]}  # fmt: skip
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    loaded = load_replicates(tmp_path / "old.json")
     assert list(loaded) == ["projected"]
     for name, reps in loaded["projected"].items():
         assert len(reps) == 1 and reps[0].legacy and reps[0].replicate == 0
@@ -89,3 +92,30 @@ def test_the_tuning_set_has_the_hard_cases_and_never_an_evaluated_task():
     assert not set(TUNING_TASKS) & set(ADAPTATION_TASKS)
     with pytest.raises(ValueError, match="evaluation seeds"):
         tune("pid-search", 1, "unused", seeds=[EVALUATION_SEEDS[0]])
+
+
+def test_a_run_of_one_more_controller_merges_into_the_record(tmp_path):
+    path = tmp_path / "t.json"
+    register_settings(_records(tmp_path / "a"), wall_time_s=10.0, path=path)
+    first = json.loads(path.read_text())
+    extra = {}
+    for setting in SETTINGS:
+        for k in range(2):
+            folder = tmp_path / "b" / setting / f"replicate-{k}"
+            r = tune("pid-search", 2, folder, seed=10 + k, evaluate=_Synthetic(1.0),
+                     space=setting_space("pid-search", setting))  # fmt: skip
+            r = {**r, "controller": "pid-extra"}
+            extra.setdefault(setting, {}).setdefault("pid-extra", []).append(r)
+    register_settings(extra, wall_time_s=2.5, path=path, merge=True)
+    data = json.loads(path.read_text())
+    for setting in SETTINGS:  # the first run's entries are kept, the new controller added
+        assert data["settings"][setting]["pid-search"] == first["settings"][setting]["pid-search"]
+        assert [r["sampler_seed"] for r in data["settings"][setting]["pid-extra"]] == [10, 11]
+    assert data["controllers"]["pid-search"] == first["controllers"]["pid-search"]
+    assert data["controllers"]["pid-extra"]["controller"] == "pid-extra"
+    assert [(r["controllers"], r["wall_time_s"]) for r in data["runs"]] == [
+        (["pid-search"], 10.0), (["pid-extra"], 2.5)]  # fmt: skip
+    assert data["wall_time_s"] == 12.5
+    # without merge the file holds the one run
+    register_settings(extra, wall_time_s=2.5, path=path)
+    assert set(json.loads(path.read_text())["settings"]["paper"]) == {"pid-extra"}

@@ -12,7 +12,8 @@ DIR/<setting>/replicate-<k>/<controller>/trials.csv as it finishes, the study to
 .../record.json. A best setting on a bound widens that bound and the search goes on.
 --controller all tunes every controller in turn with the same budget; --register (with
 --setting both) stores the replicates of both settings, and the wall time of the run, in the
-package's data/tuning.json, from which the registered settings are read
+package's data/tuning.json (a run of one controller replaces its entries there and keeps the
+others, listing both runs and their wall times), from which the registered settings are read
 (:mod:`nnpid_cosim.experiments.tuning.replicates`).
 """
 
@@ -52,7 +53,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "S..S+K-1 (default 1)")  # fmt: skip
     parser.add_argument("--register", action="store_true",
                         help="store the records in nnpid_cosim/data/tuning.json (needs "
-                        "--setting both)")  # fmt: skip
+                        "--setting both); with --controller all the file holds this run "
+                        "only, with one controller its entries are replaced and the others "
+                        "kept")  # fmt: skip
 
 
 def _seeds(text: str | None) -> tuple[int, ...]:
@@ -134,7 +137,8 @@ def run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - started
     print(f"tuning wall time {wall:.0f} s")
     if args.register:
-        print(f"registered: {register_settings(records, wall_time_s=wall)}")
+        path = register_settings(records, wall_time_s=wall, merge=args.controller != "all")
+        print(f"registered: {path}")
     print(
         f"trials and records in {out}/<setting>/replicate-<k>/<controller>/ (trials.csv, "
         "record.json, study.sqlite3)"

@@ -2,9 +2,14 @@
 
 ``nnpid-cosim tune --controller all --setting both --replicates 3 --register`` writes::
 
-    {"schema": 2, "written_by": ..., "wall_time_s": ..., "budget": N,
+    {"schema": 2, "written_by": ..., "wall_time_s": ..., "budgets": [N],
+     "runs": [{"controllers": [...], "budgets": [N], "wall_time_s": ...}, ...],
      "settings": {"paper" | "projected": {controller: [replicate, ...]}},
      "controllers": {controller: record}}
+
+A run of a few controllers registered with ``merge`` (``tune --register`` of a subset, e.g.
+an ablation tuned after the main run) replaces their entries and keeps the others; ``runs``
+lists each run and its wall time, and ``wall_time_s`` is their sum.
 
 Each replicate (:func:`replicate_entry`) holds ``sampler_seed``, ``trials`` (every completed
 trial: number, value, params), ``n_trials``, ``best_value``, ``best_params``, ``settings`` (the
@@ -169,6 +174,7 @@ def register_settings(
     *,
     wall_time_s: float,
     path: str | Path = TUNING_JSON,
+    merge: bool = False,
 ) -> Path:
     """Write the tuning record of a run over settings and replicates (module docstring).
 
@@ -183,6 +189,12 @@ def register_settings(
         Wall time of the whole tuning run (s).
     path : path-like
         The file (default the package's ``data/tuning.json``), replaced as a whole.
+    merge : bool
+        Keep the entries of the controllers this run did not tune from the record at
+        ``path`` (a run of one more controller, e.g. an ablation, added to the main run);
+        the tuned controllers' entries are replaced. Without it the file holds this run only.
+        ``runs`` lists every run that wrote the record (its controllers, budgets and wall
+        time, s); ``wall_time_s`` is their sum.
     """
     if set(records) != set(SETTINGS):
         raise ValueError(
@@ -197,15 +209,33 @@ def register_settings(
                       for r in reps})  # fmt: skip
     default = {n: dict(records["projected"][n][registered_default(settings, n)])
                for n in records["projected"]}  # fmt: skip
+    path = Path(path)
+    run = {"controllers": names["projected"], "budgets": budgets,
+           "wall_time_s": round(float(wall_time_s), 1)}  # fmt: skip
+    runs = [run]
+    if merge and path.exists():
+        old = json.loads(path.read_text())
+        if "settings" not in old:
+            raise ValueError(f"{path} has no settings to merge into: register a full run first")
+        for s in SETTINGS:
+            settings[s] = {**{n: e for n, e in old["settings"].get(s, {}).items()
+                              if n not in settings[s]}, **settings[s]}  # fmt: skip
+        default = {**{n: r for n, r in old["controllers"].items() if n not in default},
+                   **default}  # fmt: skip
+        previous = old.get("runs") or [{"controllers": sorted(old["settings"]["projected"]),
+                                        "budgets": old.get("budgets", []),
+                                        "wall_time_s": old.get("wall_time_s")}]  # fmt: skip
+        runs = [*previous, run]
+        budgets = sorted({*old.get("budgets", []), *budgets})
     data = {
         "schema": SCHEMA,
         "written_by": "nnpid-cosim tune --controller all --setting both --register",
         "budgets": budgets,
-        "wall_time_s": round(float(wall_time_s), 1),
-        "settings": settings,
+        "wall_time_s": round(sum(float(r["wall_time_s"] or 0.0) for r in runs), 1),
+        "runs": runs,
+        "settings": {s: dict(sorted(by.items())) for s, by in settings.items()},
         "controllers": dict(sorted(default.items())),
     }
-    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(json.dumps(data, indent=1) + "\n")
