@@ -12,6 +12,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from nnpid_cosim.analysis.atomic import atomic_write_text
+
 __all__ = ["TUNING_JSON", "register", "registered"]
 
 #: The registered tuning record of the package (its path lives with the settings that read it).
@@ -38,5 +40,5 @@ def register(records: Mapping[str, Mapping[str, Any]], path: str | Path = TUNING
         "controllers": dict(sorted(controllers.items())),
     }
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=1) + "\n")
+    atomic_write_text(path, json.dumps(data, indent=1) + "\n")  # never a half-written record
     return path

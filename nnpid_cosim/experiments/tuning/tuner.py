@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from nnpid_cosim.analysis.atomic import atomic_write_text
 from nnpid_cosim.constants import EVALUATION_SEEDS, TUNING_SEEDS
 from nnpid_cosim.errors import NnpidCosimError
 from nnpid_cosim.experiments.tuning import objective as obj
@@ -251,7 +252,7 @@ def tune(
         if executor is not None:
             executor.shutdown()
     record = _record(_study(db, controller), space, budget)
-    (folder / "record.json").write_text(json.dumps(record, indent=1) + "\n")
+    atomic_write_text(folder / "record.json", json.dumps(record, indent=1) + "\n")
     return record
 
 
