@@ -119,4 +119,3 @@ def test_a_run_of_one_more_controller_merges_into_the_record(tmp_path):
     # without merge the file holds the one run
     register_settings(extra, wall_time_s=2.5, path=path)
     assert set(json.loads(path.read_text())["settings"]["paper"]) == {"pid-extra"}
-
