@@ -31,6 +31,7 @@ MOVED: dict[str, str] = {
     "nnpid_cosim.diagram_toml": "nnpid_cosim.files.diagram_toml",
     "nnpid_cosim.block_registry": "nnpid_cosim.files.block_registry",
     "nnpid_cosim.tomlfile": "nnpid_cosim.files.tomlfile",
+    "nnpid_cosim.commands.run_record": "nnpid_cosim.experiments.run_record",
 }
 
 

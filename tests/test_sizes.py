@@ -19,7 +19,6 @@ FUNCTION_LIMIT = 80
 #: "path::function" -> its length (lines, docstrings excluded) when the rule became a test
 LONG_FUNCTIONS: dict[str, int] = {
     "nnpid_cosim/blocks/fmu/block.py::__init__": 97,
-    "nnpid_cosim/commands/reproduce.py::_reproduce_locked": 125,
     "nnpid_cosim/controllers/laws/learning_laws.py::nnpid_ac_spec": 88,
     "nnpid_cosim/diagram/compile.py::compile": 130,
     "nnpid_cosim/diagram/linearize.py::linearize": 134,

@@ -2,7 +2,7 @@
 ``reproduce`` or from a sweep spec) on an engine, shows one progress meter, writes one kind
 of trace, keeps every finished run in one store and resumes from it; :func:`run_sweep` is
 its sweep preset (summary, ``sweep.json``), ``nnpid-cosim reproduce`` another
-(:mod:`nnpid_cosim.commands.reproduce`).
+(:mod:`nnpid_cosim.experiments.reproduction`).
 
 A folder of a campaign::
 

@@ -1,5 +1,5 @@
 """What ``reproduce`` writes into ``run.json`` about each run, scenario, controller and the
-machine (the plain-data helpers of :mod:`nnpid_cosim.commands.reproduce`)."""
+machine (the plain-data helpers of :mod:`nnpid_cosim.experiments.reproduction`)."""
 
 from __future__ import annotations
 
