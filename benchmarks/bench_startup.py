@@ -9,7 +9,8 @@ on disk is warm after the first repeat):
 
 each as the best of ``--repeats`` wall-clock times and child CPU times (user + system,
 ``resource.getrusage``): on a shared machine the wall time also counts the waits for a core,
-the CPU time is what the process itself spent. The load average is printed with the machine.
+the CPU time is what the process itself spent. The load average is printed with the machine
+and again at the end.
 
 Usage::
 
@@ -68,6 +69,7 @@ def main() -> None:
             if inner:
                 line += f" (the run itself: best {min(inner):.2f} s wall)"
             print(line)
+    print(f"load average after: {os.getloadavg()[0]:.1f} (1 min), {os.getloadavg()[1]:.1f} (5 min)")
 
 
 if __name__ == "__main__":
