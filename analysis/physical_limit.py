@@ -176,7 +176,8 @@ def speed_limit_bound(q0: ArrayLike, q_ref: ArrayLike, params: ArmParameters) ->
     voltage (rad/s) and N the gear ratio: instant acceleration to the speed the motor reaches
     without load, and instant stop. Beyond that speed the motor torque opposes the motion, so
     only gravity or the other links could drive a joint faster (they do not for the benchmark
-    move, in which joints 2-4 lift their links); this is a sanity bound, not a proof.
+    move, in which joints 2-4 lift their links; a gear efficiency below 1 only lowers the
+    speed the joint reaches); this is a sanity bound, not a proof.
     """
     q0_arr, qr_arr = _check_pose("q0", q0), _check_pose("q_ref", q_ref)
     w_max = params.no_load_speed / params.gear_ratio

@@ -37,7 +37,19 @@ Equations of motion (Lagrange)
         c = \\frac{\\partial (M\\dot q)}{\\partial q}\\dot q - \\frac{\\partial T}{\\partial q},
         \\quad G = \\frac{\\partial V}{\\partial q},
 
-    with the motor torque at the joint :math:`\\tau_m = N k i - N^2 b_m \\dot q`.
+    with the motor torque at the joint :math:`\\tau_m = \\eta N k i - N^2 b_m \\dot q`.
+
+Gear efficiency
+    :math:`\\eta \\in (0, 1]` (``gear_efficiency``) scales the electromagnetic torque
+    delivered through the gear, :math:`\\eta N k i`; the motor side sees the full back-EMF
+    :math:`k N \\dot q`, and the motor's viscous friction and rotor inertia stay reflected
+    as :math:`N^2 b_m` and :math:`N^2 J_m`. It is the forward-driving efficiency applied in
+    both directions of power flow: a real gear driven back by its load loses more (the
+    link would see :math:`N k i / \\eta` while the motor brakes), but a sign-dependent
+    efficiency switches at zero power, a discontinuity in the right-hand side that the
+    fixed-step Radau Newton iteration, CVODE and the exact Jacobians of the linear models
+    do not handle; the constant one keeps the model smooth (linear in i). With the
+    default 1.0 the model multiplies by exactly 1: every result is the same to the bit.
 
 Drive and armature (per joint, the full model)
     .. math::
@@ -193,7 +205,9 @@ class ArmModel:
         par = ParameterSymbols(self._p)
         motor = _motor(par)
         n = par.gear_ratio
-        tau_motor = n * motor.torque_constant * current - n**2 * motor.viscous_friction * self._qd
+        # eta N k i: (eta * N) is N exactly for eta = 1, so the default is bit-identical
+        torque = n * par.gear_efficiency * motor.torque_constant * current
+        tau_motor = torque - n**2 * motor.viscous_friction * self._qd
         rhs = tau_motor + tau_d - self._coriolis_expr - self._gravity_expr
         return ca.solve(self._mass_expr, rhs)
 
@@ -289,13 +303,14 @@ class ArmModel:
     def holding_command(self, q: np.ndarray, params: ArmParameters) -> np.ndarray:
         """Drive command u (V) that holds the arm at rest at pose ``q`` (rad) against gravity.
 
-        At rest ``N k i = G(q)`` and ``V_a = R i``, so ``u = u_max/V_s * R G / (N k)``.
-        Values beyond the command limit mean the pose cannot be held.
+        At rest ``eta N k i = G(q)`` and ``V_a = R i``, so
+        ``u = u_max/V_s * R G / (eta N k)`` (gear efficiency eta). Values beyond the command
+        limit mean the pose cannot be held.
         """
         p = params.to_vector()
         k, resistance, _ = (float(v) for v in self.motor_constants(p))
         gravity = np.asarray(self.gravity_torque(np.asarray(q, float), p)).reshape(-1)
-        current = gravity / (params.gear_ratio * k)
+        current = gravity / (params.gear_efficiency * params.gear_ratio * k)
         return params.command_limit / params.supply_voltage * resistance * current
 
 

@@ -8,12 +8,14 @@ Two models:
 
     .. math::
 
-        J\\ddot\\theta = N k i - N^2 b_m\\dot\\theta + \\tau_d,\\qquad
+        J\\ddot\\theta = \\eta N k i - N^2 b_m\\dot\\theta + \\tau_d,\\qquad
         L\\,\\frac{di}{dt} = \\frac{V_s}{u_{max}}u - R i - kN\\dot\\theta,\\qquad
         J = N^2 J_m + J_{load},
 
-    states (theta rad, omega rad/s, i A), inputs (u V, tau_d N m), output theta (rad), or
-    the second-order model without the inductance (``include_inductance=False``).
+    with the gear efficiency :math:`\\eta` on the motor's torque only (the back-EMF is
+    :math:`kN\\dot\\theta`, :mod:`nnpid_cosim.plants.arm`); states (theta rad, omega rad/s,
+    i A), inputs (u V, tau_d N m), output theta (rad), or the second-order model without the
+    inductance (``include_inductance=False``).
 
 :func:`linearize`
     The full nonlinear arm linearised exactly (CasADi Jacobians, no finite differences)
@@ -65,7 +67,9 @@ class _JointPhysics:
     """The constants of one joint's linear model (SI units)."""
 
     inertia: float  # J = N^2 J_m + J_load (kg m^2)
-    kn: float  # k N (N m/A)
+    kn: float  # k N (back-EMF, V s/rad)
+    torque_gain: float  # eta k N (torque at the joint per ampere, N m/A)
+    efficiency: float  # eta (1)
     damping: float  # N^2 b_m (N m s/rad)
     drive_gain: float  # V_s / u_max (1)
     resistance: float  # R (ohm)
@@ -90,7 +94,8 @@ def _joint_physics(
     n = params.gear_ratio
     physics = _JointPhysics(
         inertia=n**2 * m.rotor_inertia + load_inertia, kn=m.torque_constant * n,
-        damping=n**2 * m.viscous_friction,
+        torque_gain=params.gear_efficiency * (m.torque_constant * n),
+        efficiency=params.gear_efficiency, damping=n**2 * m.viscous_friction,
         drive_gain=params.supply_voltage / params.command_limit,
         resistance=m.resistance, inductance=m.inductance,
     )  # fmt: skip
@@ -128,15 +133,16 @@ def joint_state_space(
     """
     params, joint, jp = _joint_physics(params, joint, load_inertia, q)
     inertia, kn, damping, drive_gain = jp.inertia, jp.kn, jp.damping, jp.drive_gain
+    gain = jp.torque_gain  # eta k N; exactly k N for eta = 1
     tag = f"[{joint}]"
     if include_inductance:
-        a = [[0, 1, 0], [0, -damping / inertia, kn / inertia], [0, -kn / jp.inductance,
+        a = [[0, 1, 0], [0, -damping / inertia, gain / inertia], [0, -kn / jp.inductance,
              -jp.resistance / jp.inductance]]  # fmt: skip
         b = [[0, 0], [0, 1 / inertia], [drive_gain / jp.inductance, 0]]
         states = [f"q{tag}", f"qd{tag}", f"i{tag}"]
     else:
-        a = [[0, 1], [0, -(damping + kn**2 / jp.resistance) / inertia]]
-        b = [[0, 0], [kn * drive_gain / (jp.resistance * inertia), 1 / inertia]]
+        a = [[0, 1], [0, -(damping + jp.efficiency * kn**2 / jp.resistance) / inertia]]
+        b = [[0, 0], [gain * drive_gain / (jp.resistance * inertia), 1 / inertia]]
         states = [f"q{tag}", f"qd{tag}"]
     c = [[1] + [0] * (len(states) - 1)]
     return control.ss(
@@ -156,8 +162,8 @@ def joint_transfer_function(
 
     .. math::
 
-        \\frac{q}{u}(s) = \\frac{(V_s/u_{max})\\,kN}
-        {s\\,[(Js + N^2 b_m)(Ls + R) + (kN)^2]}
+        \\frac{q}{u}(s) = \\frac{(V_s/u_{max})\\,\\eta kN}
+        {s\\,[(Js + N^2 b_m)(Ls + R) + \\eta (kN)^2]}
 
     (with L = 0 when ``include_inductance`` is False). Arguments as for
     :func:`joint_state_space`.
@@ -166,9 +172,9 @@ def joint_transfer_function(
     inductance = jp.inductance if include_inductance else 0.0
     mech = np.array([jp.inertia, jp.damping])
     elec = np.array([inductance, jp.resistance])
-    den = np.polyadd(np.polymul(mech, elec), [jp.kn**2])
+    den = np.polyadd(np.polymul(mech, elec), [jp.efficiency * jp.kn**2])
     den = np.polymul(den, [1.0, 0.0])
-    num = [jp.drive_gain * jp.kn]
+    num = [jp.drive_gain * jp.torque_gain]
     return control.tf(
         num, np.trim_zeros(den, "f"), inputs=[f"u[{joint}]"], outputs=[f"q[{joint}]"],
         name=f"joint{joint}",

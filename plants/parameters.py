@@ -111,9 +111,19 @@ PARAMETER_TABLE: tuple[ParameterSpec, ...] = (
         "gear_ratio",
         100.0,
         "1",
-        "gear ratio N (motor speed / joint speed), ideal, every joint",
+        "gear ratio N (motor speed / joint speed), every joint",
         "assumed",
         0.0,
+    ),
+    ParameterSpec(
+        "gear_efficiency",
+        1.0,
+        "1",
+        "gear efficiency eta, every joint: motor torque at the joint eta N k i, back-EMF "
+        "k N qd unchanged, in both directions of power flow (1: ideal gear)",
+        "assumed",
+        0.0,
+        1.0,
     ),
     # --- arm geometry and masses ---
     ParameterSpec(
@@ -175,7 +185,9 @@ class ArmParameters:
 
     Every field is a float in SI units; the defaults are the benchmark's. Construction
     validates every field: a value outside its accepted range (a negative mass, length or
-    gear ratio, a NaN) raises :class:`ValueError` naming the field and the range.
+    gear ratio, a gear efficiency outside (0, 1], a NaN) or one that is not a number (a
+    string, even ``"0.8"``, or a boolean) raises :class:`ValueError` naming the field and
+    the range.
 
     Parameters
     ----------
@@ -194,7 +206,14 @@ class ArmParameters:
     command_limit : float
         Command saturation u_max (V); V_a = supply_voltage / command_limit * sat(u). 5 V.
     gear_ratio : float
-        Gear ratio N (1), ideal, the same at every joint. 100.
+        Gear ratio N (1), the same at every joint. 100.
+    gear_efficiency : float
+        Gear efficiency :math:`\\eta` (1, dimensionless), in (0, 1], the same at every
+        joint. The torque the motor delivers at the joint is :math:`\\eta N k i`; the
+        motor still sees the full back-EMF :math:`k N \\dot q`. It is the forward-driving
+        efficiency applied in both directions of power flow (also when the link drives the
+        motor back). 1.0 (an ideal gear, the benchmark's): the model then multiplies by
+        exactly 1, so every result is the same to the bit as without the parameter.
     base_inertia : float
         Inertia of the rotating base about z (kg m^2). 1e-3.
     shoulder_height : float
@@ -217,6 +236,7 @@ class ArmParameters:
     rotor_inertia: float = 1.0e-6
     command_limit: float = 5.0
     gear_ratio: float = 100.0
+    gear_efficiency: float = 1.0
     base_inertia: float = 1.0e-3
     shoulder_height: float = 0.10
     upper_arm_length: float = 0.25
@@ -233,6 +253,8 @@ class ArmParameters:
             spec = _SPECS[field.name]
             value = getattr(self, field.name)
             try:
+                if isinstance(value, (str, bytes, bool, np.bool_)):
+                    raise TypeError  # "0.8" and True are not numbers (strict types)
                 number = float(value)
             except (TypeError, ValueError):
                 raise ValueError(

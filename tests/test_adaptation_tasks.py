@@ -31,6 +31,7 @@ def test_the_mismatched_motor_has_the_stated_constants() -> None:
     assert changed.torque_constant == pytest.approx(0.8 * nominal.torque_constant, rel=1e-12)
     assert changed.viscous_friction == pytest.approx(3.0 * nominal.viscous_friction, rel=1e-12)
     assert changed.resistance == pytest.approx(nominal.resistance, rel=1e-12)
+    assert f["gear_efficiency"] == 0.8 and len(f) == 4  # the lossy gear, passed through
     assert dict(ADAPTATION_TASKS["parameter-mismatch"].plant_parameters) == f
 
 

@@ -67,8 +67,8 @@ class ArmPlantBlock(Block):
     out ``q`` [4] (rad): joint angles; ``qd`` [4] (rad/s): joint rates;
     ``i`` [4] (A): motor currents.
     logged (recorded when asked, ``record=["arm.tau_m"]``): ``tau_m`` [4] (N m): the motor
-    torques at the joints, ``N k_t i`` (gear ratio N, torque constant k_t, current i; the
-    viscous friction of the motor is not included).
+    torques at the joints, ``eta N k_t i`` (gear efficiency eta, gear ratio N, torque
+    constant k_t, current i; the viscous friction of the motor is not included).
 
     States: ``x`` = [q, qd, i] (12). Maths: ``x_(k+1) = Phi_h(x_k, u_k, tau_d,k; p_k)``, one
     step of the plant's scheme over ``[t_k, t_k + h]`` with the parameter vector ``p_k`` (the
@@ -86,7 +86,7 @@ class ArmPlantBlock(Block):
         "qd": Port(N_JOINTS, "rad/s", "joint rates"),
         "i": Port(N_JOINTS, "A", "motor currents"),
     }
-    log_ports = {"tau_m": Port(N_JOINTS, "N m", "motor torques at the joints, N k_t i")}
+    log_ports = {"tau_m": Port(N_JOINTS, "N m", "motor torques at the joints, eta N k_t i")}
     direct_feedthrough = False
 
     def __init__(
@@ -244,10 +244,10 @@ class ArmPlantBlock(Block):
         return A, B, C, np.zeros((N_STATES, B.shape[1])), "CasADi Jacobian"
 
     def log(self, t: float) -> dict[str, np.ndarray]:
-        """The motor torques at the joints ``N k_t i`` (N m) at ``t`` (s)."""
+        """The motor torques at the joints ``eta N k_t i`` (N m) at ``t`` (s)."""
         if self._torque_factor is None:
             k = float(shared_model().motor_constants(self.params.to_vector())[0])
-            self._torque_factor = self.params.gear_ratio * k
+            self._torque_factor = self.params.gear_efficiency * self.params.gear_ratio * k
         return {"tau_m": self._torque_factor * self._x[2 * N_JOINTS :]}
 
     def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:

@@ -12,12 +12,13 @@ acceleration and torque are
     \\tau = \\hat M(y)\\,a + \\hat c(y, \\hat{\\dot q}) + \\hat G(y),
 
 and the drive command inverts the quasi-static motor and drive
-(:math:`\\tau = N k i - N^2 b_m \\dot q`, :math:`R i = V_a - kN\\dot q`,
-:math:`V_a = (V_s/u_{max}) u`; the inductance, L/R = 0.42 us, is neglected):
+(:math:`\\tau = \\eta N k i - N^2 b_m \\dot q` with the assumed gear efficiency
+:math:`\\eta`, :math:`R i = V_a - kN\\dot q`, :math:`V_a = (V_s/u_{max}) u`; the inductance,
+L/R = 0.42 us, is neglected):
 
 .. math::
 
-    u = \\mathrm{sat}_{\\pm u_{max}}\\Big(\\frac{u_{max}}{V_s}\\Big[\\frac{R}{Nk}
+    u = \\mathrm{sat}_{\\pm u_{max}}\\Big(\\frac{u_{max}}{V_s}\\Big[\\frac{R}{\\eta Nk}
         (\\tau + N^2 b_m\\hat{\\dot q}) + kN\\hat{\\dot q}\\Big]\\Big).
 
 With the exact model, the true velocity and no saturation the error obeys
@@ -25,7 +26,8 @@ With the exact model, the true velocity and no saturation the error obeys
 (:math:`\\dot r = 0`) the angle follows :math:`\\omega_n^2/(s^2 + 2\\zeta\\omega_n s +
 \\omega_n^2)`. The derivative acts on the measurement (the reference's derivative is not
 measured), so a moving reference is tracked with a lag. The controller keeps its assumed
-model whatever the plant does (a payload it is not told about, the mismatch task).
+model whatever the plant does (a payload it is not told about; the mismatch task's weaker
+motor, more friction and lossy gear).
 
 :func:`bandwidth_rule` is the rule of the registered ``omega_n``: the largest
 :math:`\\omega_n` (with :math:`\\zeta = 1`) whose designed response to the benchmark step needs
@@ -120,6 +122,7 @@ def designed_step_command(
     arm, p = shared_model(), model.to_vector()
     k, resistance, b_m = (float(v) for v in arm.motor_constants(p))
     n, drive = model.gear_ratio, model.command_limit / model.supply_voltage
+    eta = model.gear_efficiency  # (eta * n) is n exactly for eta = 1
     dq = Q_REF - Q0_HANGING
     t = np.linspace(0.0, 10.0 / omega_n, n_points)[:, None]
     decay = np.exp(-omega_n * t)
@@ -132,7 +135,7 @@ def designed_step_command(
     coriolis = np.asarray(arm.coriolis.map(n_points)(q.T, qd.T, p)).T
     gravity = np.asarray(arm.gravity_torque.map(n_points)(q.T, p)).T
     tau = np.einsum("tij,tj->ti", mass, qdd) + coriolis + gravity
-    return drive * (resistance / (n * k) * (tau + n * n * b_m * qd) + k * n * qd)
+    return drive * (resistance / (eta * n * k) * (tau + n * n * b_m * qd) + k * n * qd)
 
 
 def bandwidth_rule(u_max: float = DEFAULT_U_MAX, model: ArmParameters | None = None) -> float:

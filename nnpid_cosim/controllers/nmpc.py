@@ -17,13 +17,14 @@ until the next decision. The weights are Bryson's, as ``lqr-i``'s: :math:`e_{max
 the disturbance estimate.
 
 Model. :math:`F` steps the nominal quasi-static arm (no payload, the CasADi model of
-:mod:`nnpid_cosim.plants.arm`: :math:`M\\ddot q + c + G = (Nk/R)(V_s/u_{max})u - D\\dot q`,
-:math:`D = (kN)^2/R + N^2 b_m`) over one decision period with ``substeps`` (default 4)
+:mod:`nnpid_cosim.plants.arm`: :math:`M\\ddot q + c + G = (\\eta Nk/R)(V_s/u_{max})u - D\\dot q`,
+:math:`D = \\eta (kN)^2/R + N^2 b_m`, :math:`\\eta` the model's gear efficiency, 1) over one
+decision period with ``substeps`` (default 4)
 linearly implicit Euler steps of h = 5 ms,
 
 .. math::
 
-    (M + hD)\\,\\dot q^{+} = M\\dot q + h\\big[(Nk/R)(V_s/u_{max})u - c - G\\big],\\qquad
+    (M + hD)\\,\\dot q^{+} = M\\dot q + h\\big[(\\eta Nk/R)(V_s/u_{max})u - c - G\\big],\\qquad
     q^{+} = q + h\\dot q^{+},
 
 implicit in the electrical damping :math:`D` (about 1000 times the link inertia of joints
@@ -176,14 +177,14 @@ class NMPC(Block):
         arm, p = shared_model(), self.model.to_vector()
         x, u = ca.SX.sym("x", _N_X), ca.SX.sym("u", N_JOINTS)
         k, resistance, b_m = arm.motor_constants(p)
-        n = self.model.gear_ratio
-        damping = (k * n) ** 2 / resistance + n * n * b_m
+        n, eta = self.model.gear_ratio, self.model.gear_efficiency  # eta * x is x for eta = 1
+        damping = eta * (k * n) ** 2 / resistance + n * n * b_m
         drive = self.model.supply_voltage / self.model.command_limit
         h = self.decision_period / self.substeps
         q, qd = x[:N_JOINTS], x[N_JOINTS:]
         for _ in range(self.substeps):
             mass = arm.mass_matrix(q, p)
-            force = (n * k / resistance * drive * u - arm.coriolis(q, qd, p)
+            force = (eta * n * k / resistance * drive * u - arm.coriolis(q, qd, p)
                      - arm.gravity_torque(q, p))  # fmt: skip
             qd = ca.solve(mass + h * damping * ca.SX.eye(N_JOINTS), mass @ qd + h * force)
             q = q + h * qd
@@ -195,7 +196,7 @@ class NMPC(Block):
         self._step = compile_function(step, optimization="-O1")
         r_sym = ca.SX.sym("r", N_JOINTS)
         self._hold = ca.Function(
-            "hold", [r_sym], [arm.gravity_torque(r_sym, p) * resistance / (n * k * drive)]
+            "hold", [r_sym], [arm.gravity_torque(r_sym, p) * resistance / (eta * n * k * drive)]
         )
         # input blocking: move i is held over blocks[i] decision periods
         starts = np.cumsum([0, *self.blocks[:-1]])

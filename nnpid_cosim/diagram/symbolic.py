@@ -220,7 +220,8 @@ def _arm(block, h: float, inline: bool = False) -> SymbolicStep:
         from nnpid_cosim.plants.arm import shared_model
 
         k = shared_model().motor_constants(p[:n_par])[0]
-        return {"tau_m": p[PARAMETER_NAMES.index("gear_ratio")] * k * x[2 * n_j :]}
+        gear = p[PARAMETER_NAMES.index("gear_efficiency")] * p[PARAMETER_NAMES.index("gear_ratio")]
+        return {"tau_m": gear * k * x[2 * n_j :]}
 
     spec = next(s for s in PARAMETER_TABLE if s.name == "payload")
 

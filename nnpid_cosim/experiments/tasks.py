@@ -20,7 +20,8 @@ on: each lies outside the tuning set's range of load, plant and events):
 task                    what happens                                                   load
 ======================  =============================================================  =====
 ``payload-3kg``         the paper's step with 3 kg from the start (tuned on <= 2 kg)   3 kg
-``parameter-mismatch``  the paper's step; motor constant -20 %, viscous friction x3    0 kg
+``parameter-mismatch``  the paper's step; motor constant -20 %, viscous friction x3,   0 kg
+                        gear efficiency 0.8
 ``sensor-spike``        the paper's step; +10 deg on every measured angle for 20 ms    0 kg
                         at 2 s (the paper's "instantaneous noise at 2 s" read as a
                         measurement spike)
@@ -28,10 +29,11 @@ task                    what happens                                            
                         IAE of each move, ``iae_move1..5_deg_s``, is a learning curve
 ======================  =============================================================  =====
 
-The mismatch task's gear efficiency of 0.8 is not modelled: the arm's gears are ideal
-(:mod:`nnpid_cosim.plants`) and a lossy gear needs a torque constant different from the
-back-EMF constant, which the five motor figures cannot express. The two changes that are
-modelled are exact (:func:`mismatch_parameters`).
+The mismatch task's three changes are exact (:func:`mismatch_parameters`): the motor's
+figures give k' = 0.8 k and b' = 3 b_m at the same R, and the plant parameter
+``gear_efficiency`` = 0.8 makes the torque at the joint 0.8 N k' i while the back-EMF stays
+k' N qd (:mod:`nnpid_cosim.plants.arm`). The controllers are not told: the model-based
+baselines keep their nominal model (``ArmParameters()``).
 
 :data:`TASKS` holds them (5 s each); :func:`nnpid_cosim.experiments.scenarios.get_scenario` finds
 them
@@ -88,9 +90,10 @@ _TARGET = tuple(Q_REF.tolist())
 
 
 def mismatch_parameters(
-    motor_constant: float = 0.8, viscous_friction: float = 3.0
+    motor_constant: float = 0.8, viscous_friction: float = 3.0, gear_efficiency: float = 0.8
 ) -> tuple[tuple[str, float], ...]:
-    """Motor figures of a motor whose constant and viscous friction differ from the benchmark's.
+    """Plant parameters of a motor whose constant and viscous friction differ from the
+    benchmark's, behind a lossy gear.
 
     The motor's constants k (N m/A), R (ohm), b_m (N m s/rad) follow from its figures
     (:mod:`nnpid_cosim.plants.motor`); this inverts that: with :math:`k' = a k`,
@@ -103,11 +106,15 @@ def mismatch_parameters(
         Factor a of the torque and back-EMF constant (dimensionless; 0.8: -20 %).
     viscous_friction : float
         Factor c of the motor's viscous friction (dimensionless).
+    gear_efficiency : float
+        The gear efficiency :math:`\\eta` (dimensionless, in (0, 1]; 0.8: the torque at the
+        joint is :math:`0.8 N k' i`), passed through.
 
     Returns
     -------
     tuple of (name, value)
-        ``no_load_speed`` (rad/s), ``stall_torque`` (N m), ``no_load_current`` (A), for
+        ``no_load_speed`` (rad/s), ``stall_torque`` (N m), ``no_load_current`` (A),
+        ``gear_efficiency`` (1), for
         :class:`~nnpid_cosim.experiments.scenarios.Scenario`'s ``plant_parameters``.
     """
     p = ArmParameters()
@@ -117,7 +124,8 @@ def mismatch_parameters(
                              viscous_friction * c.viscous_friction, c.inductance,
                              c.rotor_inertia)  # fmt: skip
     f = motor_figures(changed, p.supply_voltage)
-    return tuple((k, float(f[k])) for k in ("no_load_speed", "stall_torque", "no_load_current"))
+    figures = tuple((k, float(f[k])) for k in ("no_load_speed", "stall_torque", "no_load_current"))
+    return (*figures, ("gear_efficiency", float(gear_efficiency)))
 
 
 #: The payload change of ``payload-change`` and the spike of ``sensor-spike``.
@@ -134,7 +142,7 @@ ADAPTATION_TASKS: dict[str, Scenario] = {
         Scenario("payload-3kg", "the paper's step with a 3 kg payload from the start",
                  payload=3.0),
         Scenario("parameter-mismatch", "the paper's step; motor constant -20 %, viscous "
-                 "friction x3", plant_parameters=mismatch_parameters()),
+                 "friction x3, gear efficiency 0.8", plant_parameters=mismatch_parameters()),
         Scenario("sensor-spike", "the paper's step; +10 deg on every measured angle for 20 ms "
                  "at 2 s", sensor_spike=_SPIKE),
         Scenario("repeated-steps", "five moves hanging -> q_ref -> hanging ..., 1.5 s each",

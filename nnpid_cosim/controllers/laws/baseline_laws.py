@@ -70,12 +70,13 @@ def computed_torque_spec(ctrl) -> ArmLawSpec:
         acc = wn * wn * (r - y) - 2.0 * zeta * wn * qd
         tau = arm.mass_matrix(y, pm) @ acc + arm.coriolis(y, qd, pm) + arm.gravity_torque(y, pm)
         k, resistance, b_m = arm.motor_constants(pm)
-        n = p["model_gear_ratio"]
+        n, eta = p["model_gear_ratio"], p["model_gear_efficiency"]
         drive = p["model_command_limit"] / p["model_supply_voltage"]
         # the velocity over the coming hold: the estimate lags by T_s + T_f (backward
         # difference and zero-order hold T_s/2 each, the filter T_f)
         qd_hold = qd + (p["ts"] + p["velocity_filter"]) * acc
-        v = drive * (resistance / (n * k) * (tau + n * n * b_m * qd_hold) + k * n * qd_hold)
+        # (eta * n) is n exactly for eta = 1: the nominal law is unchanged to the bit
+        v = drive * (resistance / (eta * n * k) * (tau + n * n * b_m * qd_hold) + k * n * qd_hold)
         return new, _clip(v, p["u_max"]), {"qd_est": qd, "tau": tau}
 
     return ArmLawSpec(
