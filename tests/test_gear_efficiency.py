@@ -32,7 +32,7 @@ def _hand_holding_current(q: np.ndarray, payload: float, eta: float) -> np.ndarr
     """i = G(q) / (eta N k) (A), from statics by hand: G of the rods at mid-length and the
     payload at the tip, k from the paper's five motor figures."""
     g, l2, l3, l4, m2, m3, m4 = 9.81, 0.25, 0.25, 0.10, 0.40, 0.30, 0.10
-    c2, c23, c234 = (math.cos(sum(q[1 : j + 1])) for j in (2, 3, 4))
+    c2, c23, c234 = (math.cos(sum(q[1 : j + 1])) for j in (1, 2, 3))
     g4 = g * (m4 / 2 + payload) * l4 * c234
     g3 = g * (m3 * l3 / 2 + (m4 + payload) * l3) * c23 + g4
     g2 = g * (m2 * l2 / 2 + (m3 + m4 + payload) * l2) * c2 + g3
@@ -106,41 +106,53 @@ def _digest(*arrays: np.ndarray) -> str:
 #: gear efficiency existed (x86-64 Linux, the project's compiler flags: no FMA, no
 #: fast-math): eta = 1 must change none of them.
 PINNED = {
-    "plant/radau5/compiled": "PLACEHOLDER",
-    "plant/radau5/casadi": "PLACEHOLDER",
-    "plant/quasi-static/compiled": "PLACEHOLDER",
-    "plant/quasi-static/casadi": "PLACEHOLDER",
-    "linearize": "PLACEHOLDER",
-    "computed-torque": "PLACEHOLDER",
+    "plant/radau5/compiled": "1cbdb756e60b0adb3014",
+    "plant/radau5/casadi": "1cbdb756e60b0adb3014",
+    "plant/quasi-static/compiled": "e3ee4db7c35b474a463a",
+    "plant/quasi-static/casadi": "e3ee4db7c35b474a463a",
+    "rhs": "4b09d6bf0641b9015b42",
+    "rhs_qs": "312324b89db3d39bfe48",
+    "hold": "c040b893258eea7d2d65",
+    "lin/full": "680a64dcd82bedd2cdc4",
+    "lin/quasi-static": "b9a0eb72309716486cdc",
+    "joint_ss": "693c1fe37984a70a58f4",
+    "computed-torque": "612f1f361d6594a812f3",
+    "tau_m": "dc7929ddd127980d6d0c",
 }
-
-
-def _plant_digest(scheme: str, backend: str) -> str:
-    plant = ArmPlant(ArmParameters(), scheme=scheme, backend=backend)
-    x, rows = plant.initial_state(), []
-    for k in range(300):
-        x = plant.step(x, np.array([5.0, 3.0, -2.0, 1.0]) * math.sin(0.01 * k),
-                       np.array([0.1, -0.2, 0.3, 0.0]))  # fmt: skip
-        rows.append(np.array(x))
-    return _digest(*rows)
 
 
 @pytest.mark.parametrize("scheme", ["radau5", "quasi-static"])
 @pytest.mark.parametrize("backend", ["compiled", "casadi"])
 def test_the_default_plant_is_the_same_to_the_bit(scheme, backend):
-    assert _plant_digest(scheme, backend) == PINNED[f"plant/{scheme}/{backend}"]
+    plant = ArmPlant(ArmParameters(), scheme=scheme, backend=backend)
+    x, rows = plant.initial_state(), []
+    for k in range(300):
+        u = np.array([5.0, 3.0, -2.0, 1.0]) * np.sin(0.01 * k)
+        x = plant.step(x, u, np.array([0.1, -0.2, 0.3, 0.0]))
+        rows.append(np.array(x))
+    assert _digest(*rows) == PINNED[f"plant/{scheme}/{backend}"]
 
 
 def test_the_default_models_and_laws_are_the_same_to_the_bit():
-    params = ArmParameters()
-    lins = [linearize(params, Q_REF, model=m) for m in ("full", "quasi-static")]
-    hold = shared_model().holding_command(Q_REF, params.replace(payload=PAYLOAD))
-    js = joint_state_space(params, 2)
-    assert _digest(*[m for lin in lins for m in (lin.A, lin.B)], hold, js.A, js.B) == PINNED[
-        "linearize"
-    ]
-    run = run_scenario("no-load", "computed-torque", seed=100, t_end=0.3, mode="accelerated")
-    assert _digest(run.q, run.u) == PINNED["computed-torque"]
+    model, params = shared_model(), ArmParameters()
+    p, x = params.to_vector(), np.linspace(-1, 1, 12)
+    u, tau = [1, 2, -3, 4], [0.1, 0.2, 0.3, 0.4]
+    got = {
+        "rhs": _digest(model.rhs(x, u, tau, p)),
+        "rhs_qs": _digest(model.rhs_quasi_static(x[:8], u, tau, p)),
+        "hold": _digest(model.holding_command(Q_REF, params),
+                        model.holding_command(Q_REF, params.replace(payload=2.0))),
+        "joint_ss": _digest(joint_state_space(params, 2).A, joint_state_space(params, 2).B),
+    }  # fmt: skip
+    for kind in ("full", "quasi-static"):
+        lin = linearize(params, Q_REF, model=kind)
+        got[f"lin/{kind}"] = _digest(lin.A, lin.B, lin.C, lin.D)
+    run = run_scenario("no-load", "computed-torque", seed=100, t_end=0.3, mode="normal")
+    got["computed-torque"] = _digest(run.q, run.u, run.y)
+    logged = build_diagram("no-load", "pid", seed=100).run(0.2, record=["plant.tau_m"],
+                                                           mode="normal")  # fmt: skip
+    got["tau_m"] = _digest(logged["plant.tau_m"])
+    assert got == {k: PINNED[k] for k in got}
 
 
 # ----------------------------------------------------------------- the mismatch task
@@ -179,23 +191,24 @@ def test_the_computed_torque_law_divides_by_its_models_efficiency():
         np.testing.assert_allclose(u, shared_model().holding_command(Q_REF, model), rtol=1e-12)
 
 
-def test_the_nmpc_prediction_uses_its_models_efficiency():
-    """NMPC told eta = 0.8 predicts the lossy plant within 1 deg over 0.3 s of 2 V (as the
-    nominal one predicts the nominal plant), while the nominal prediction misses it by more."""
-    plant = ArmPlant(ArmParameters(gear_efficiency=ETA))
-    x = plant.initial_state(Q0_HANGING)
-    u = np.full(4, 2.0)
-    models = {eta: NMPC(model=ArmParameters(gear_efficiency=eta)) for eta in (1.0, ETA)}
-    preds = {eta: np.concatenate([Q0_HANGING, np.zeros(4)]) for eta in models}
-    for ctrl in models.values():
+def test_the_nmpc_model_holds_with_its_models_efficiency():
+    """NMPC's holding command is the statics' R G / (eta N k) (V_s/u_max)^-1, and its
+    prediction model F keeps the arm at rest under it; the command of the ideal gear lets
+    the lossy model's arm sag."""
+    x0 = np.concatenate([Q_REF, np.zeros(4)])
+    for eta in (1.0, ETA):
+        model = ArmParameters(gear_efficiency=eta)
+        ctrl = NMPC(model=model)
         ctrl._build()
-    for _ in range(15):
-        for eta, ctrl in models.items():
-            preds[eta] = np.asarray(ctrl._step(preds[eta], u)[0]).reshape(-1)
-        for _ in range(20):
-            x = plant.step(x, u, np.zeros(4))
-    assert np.degrees(np.abs(preds[ETA][:4] - x[:4])).max() < 1.0
-    assert np.degrees(np.abs(preds[1.0][:4] - x[:4])).max() > 2.0
+        hold = np.asarray(ctrl._hold(Q_REF)).reshape(-1)
+        np.testing.assert_allclose(hold, shared_model().holding_command(Q_REF, model), rtol=1e-12)
+        np.testing.assert_allclose(hold, 5 / 6 * 0.28329 * _hand_holding_current(Q_REF, 0.0, eta),
+                                   rtol=1e-4)  # fmt: skip
+        rest = np.asarray(ctrl._step(x0, hold)[0]).reshape(-1)
+        assert np.abs(rest - x0).max() < 1e-12
+    ideal = shared_model().holding_command(Q_REF, ArmParameters())
+    sag = np.asarray(ctrl._step(x0, ideal)[0]).reshape(-1)  # the eta = 0.8 model
+    assert np.all(sag[5:8] < 0) and sag[5:7].max() < -1e-3  # joints 2-4 start to fall (rad/s)
 
 
 # ---------------------------------------------------------------------------- refusals
