@@ -46,6 +46,13 @@ Options for each pitfall of ``docs/algorithms.md`` 4.5 (paper-literal value in b
 :math:`u^*` gives the innovation :math:`\\nu_k = u^*_k - \\hat u` (V); the value
 :math:`V_k` is then the TD target :math:`c_k + \\gamma\\sum_i W_i Q_\\theta(\\cdot, U_i)`
 (normalised units: rad^2 / c_P^2).
+
+``critic="hdp"`` is the HDP reading of ``docs/algorithms.md`` 4.8
+(:mod:`~nnpid_cosim.controllers.hdp_critic`): a quadratic state value
+:math:`V_\\theta(e, d)` learned by heuristic dynamic programming at decision instants every
+:math:`M = \\mathrm{round}(T_c/T_s)` samples; the innovation is the minimiser of
+:math:`\\tfrac12\\lambda\\bar U^2 + \\gamma V_\\theta` at the one-step successors of the cubature
+points' commands minus :math:`\\hat u`, and between decision instants the filter does not step.
 """
 
 from __future__ import annotations
@@ -63,7 +70,16 @@ from nnpid_cosim.estimation.updates import sr_update_scalar_structured
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
 from .learning import FilteredLearningController
-from .td_critic import N_FEATURES, greedy_command, quadratic_features, td_update
+from .hdp_critic import (
+    N_VALUE_FEATURES,
+    PERIOD_RANGE,
+    THETA0,
+    cost_coefficients,
+    decision_samples,
+    successor_coefficients,
+    value_features,
+)
+from .td_critic import CURVATURE_MIN, N_FEATURES, greedy_command, quadratic_features, td_update
 
 __all__ = ["NNPIDAC", "PAPER_LITERAL", "INNOVATIONS", "INTEGRALS", "CRITICS"]
 
@@ -71,8 +87,9 @@ __all__ = ["NNPIDAC", "PAPER_LITERAL", "INNOVATIONS", "INTEGRALS", "CRITICS"]
 INNOVATIONS = ("signed", "value", "signed-sqrt")
 #: accepted I-branch forms
 INTEGRALS = ("state", "recurrence")
-#: accepted critics: the one-step successor-error model, or the TD(0)-learned quadratic
-CRITICS = ("model", "td")
+#: accepted critics: the one-step successor-error model, the TD(0)-learned quadratic
+#: action-state value, or the HDP-learned quadratic state value
+CRITICS = ("model", "td", "hdp")
 #: the paper-literal setting (pass as ``NNPIDAC(**PAPER_LITERAL)``)
 PAPER_LITERAL = {
     "rule": "jia5",
@@ -126,17 +143,22 @@ class NNPIDAC(FilteredLearningController):
         :math:`\\kappa\\,\\mathrm{sgn}(s\\bar e)\\sqrt{2V_k}`.
     integral : {"state", "recurrence"}
         I branch as :math:`w^1_2 z_k` or the literal recurrence.
-    critic : {"model", "td"}
-        The one-step successor-error critic (default, steps 6-7) or the quadratic
-        action-state value learned by TD(0) (:mod:`~nnpid_cosim.controllers.td_critic`;
-        needs ``gamma < 1`` and ``innovation="signed"``; ``kappa`` and ``horizon`` unused).
+    critic : {"model", "td", "hdp"}
+        The one-step successor-error critic (default, steps 6-7), the quadratic
+        action-state value learned by TD(0) (:mod:`~nnpid_cosim.controllers.td_critic`) or
+        the quadratic state value learned by HDP at decision instants
+        (:mod:`~nnpid_cosim.controllers.hdp_critic`). Both learned critics need
+        ``gamma < 1`` and ``innovation="signed"``; ``kappa`` and ``horizon`` are unused.
     critic_rate : float
-        Normalised TD(0) step :math:`\\alpha` in (0, 2) (dimensionless; ``critic="td"``).
+        Normalised TD(0) / HDP step :math:`\\alpha` in (0, 2) (dimensionless).
     critic_control_weight : float
-        Weight :math:`\\lambda \\ge 0` of :math:`\\bar u^2` in the stage cost
-        (dimensionless; ``critic="td"``).
+        Weight :math:`\\lambda` of :math:`\\bar u^2` in the stage cost (dimensionless):
+        :math:`\\ge 0` for ``critic="td"``, :math:`> 0` for ``critic="hdp"``.
     critic_warmup : float
-        Samples the TD critic learns before it moves the actor (``critic="td"``), >= 0.
+        Samples the learned critic learns before it moves the actor, >= 0.
+    critic_period : float
+        Decision period :math:`T_c` of ``critic="hdp"`` (s), in [0.01, 0.02]; the critic
+        and the filter act every :math:`M = \\mathrm{round}(T_c/T_s)` samples.
     **kwargs
         Actor, regressor, sensitivity, initialisation, ``kd_projection``, ``ts``, ``u_max``
         and ``seed`` options of :class:`~nnpid_cosim.controllers.learning.LearningController`.
@@ -176,6 +198,7 @@ class NNPIDAC(FilteredLearningController):
         critic_rate: float = 0.1,
         critic_control_weight: float = 0.0,
         critic_warmup: float = 100.0,
+        critic_period: float = 0.01,
         **kwargs,
     ) -> None:
         if innovation not in INNOVATIONS:
@@ -190,9 +213,11 @@ class NNPIDAC(FilteredLearningController):
             raise ValueError(
                 f"unknown critic {critic!r}; accepted: " + ", ".join(map(repr, CRITICS))
             )
-        if critic == "td":
+        if critic in ("td", "hdp"):
             _check_td_settings(gamma, innovation, critic_rate, critic_control_weight,
-                               critic_warmup)  # fmt: skip
+                               critic_warmup, critic)  # fmt: skip
+        if critic == "hdp":
+            _check_hdp_settings(critic_control_weight, critic_period)
         if time_update not in ("tria", "cholesky"):
             raise ValueError(f"time_update must be 'tria' or 'cholesky', got {time_update!r}")
         if not p0 > 0 or not q >= 0 or not r0 > 0 or not r_min >= 0:
@@ -217,7 +242,13 @@ class NNPIDAC(FilteredLearningController):
         self.critic, self.critic_rate = critic, float(critic_rate)
         self.critic_control_weight = float(critic_control_weight)
         self.critic_warmup = float(critic_warmup)
+        self.critic_period = float(critic_period)
         super().__init__(**kwargs)
+        if critic == "hdp" and not decision_samples(self.critic_period, self.ts) >= 1:
+            raise ValueError(
+                f"critic_period={critic_period!r} s is under half the sample period ts="
+                f"{self.ts!r} s: the decision period needs at least one sample"
+            )
 
     # -- state -----------------------------------------------------------------------------
     def _initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -230,6 +261,10 @@ class NNPIDAC(FilteredLearningController):
         if self.critic == "td":
             state["theta"] = np.zeros((N_JOINTS, N_FEATURES))
             state["phi"] = np.zeros((N_JOINTS, N_FEATURES))
+            state["td_error"] = np.zeros(N_JOINTS)
+        elif self.critic == "hdp":
+            state["theta"] = np.tile(np.asarray(THETA0, dtype=float), (N_JOINTS, 1))
+            state["psi"] = np.zeros((N_JOINTS, N_VALUE_FEATURES))
             state["td_error"] = np.zeros(N_JOINTS)
         return state
 
@@ -244,7 +279,7 @@ class NNPIDAC(FilteredLearningController):
                "guard_events": out["guard_events"],
                "downdate_failures": out["downdate_failures"], "nu": state["nu"],
                "nu_critic": state["nu"] - self.critic_free_innovation(state["e_prev"])}  # fmt: skip
-        if self.critic == "td":
+        if self.critic in ("td", "hdp"):
             out["td_error"] = state["td_error"]
         return out
 
@@ -252,13 +287,13 @@ class NNPIDAC(FilteredLearningController):
         """The innovation without the critic's lookahead (H = 0) for errors ``e`` (rad), in V.
 
         ``signed``: :math:`\\kappa s e`; ``value``: :math:`\\kappa (1+\\gamma) e^2/2`;
-        ``signed-sqrt``: :math:`\\kappa s e \\sqrt{1+\\gamma}`; ``critic="td"``: 0 (the
-        whole innovation is the critic's). The diagnostic ``nu_critic`` is
+        ``signed-sqrt``: :math:`\\kappa s e \\sqrt{1+\\gamma}`; ``critic="td"`` and
+        ``critic="hdp"``: 0 (the whole innovation is the critic's). The diagnostic ``nu_critic`` is
         :math:`\\nu_k` minus this: the critic's part of the innovation, whose RMS over the
         RMS of :math:`\\nu_k` is the run's ``critic_share`` (``docs/algorithms.md`` 4.7).
         """
         e = np.asarray(e, dtype=float)
-        if self.critic == "td":
+        if self.critic in ("td", "hdp"):
             return np.zeros_like(e)
         s = np.sign(self.sensitivity_settings.g0)
         if self.innovation == "signed":
@@ -280,8 +315,11 @@ class NNPIDAC(FilteredLearningController):
         pts = cubature_points(w, s, self.xi)
         u_pts = self._command(pts, x[:, None, :], None if a2 is None else a2[:, None])[0]
         # 6.-7. critic and innovation
+        decide = True  # the filter steps (every sample except between HDP decisions)
         if self.critic == "td":
             nu, value, td_state = self._td_critic(state, x, u_pts)
+        elif self.critic == "hdp":
+            nu, value, td_state, decide = self._hdp_critic(state, rho, x, g, u_pts)
         else:
             nu, value = self._model_critic(state, rho, g, u_pts)
             td_state = {}
@@ -293,6 +331,9 @@ class NNPIDAC(FilteredLearningController):
         w_new, s_new, _, _, fired, failed, _ = sr_update_scalar_structured(
             w, s, self.xi, self.rule_weights, u_pts, r_new, nu, self.guard_eps
         )
+        if not decide:  # HDP between decision instants: no filter step
+            w_new, s_new, r_new, k = w, state["S"], state["R"], state["k"][0]
+            fired, failed = 0.0 * fired, 0.0 * failed
         # 12. optional projection to an effective Kd >= 0
         w_new = self._project(w_new)
         # 13. command with the posterior weights
@@ -303,9 +344,9 @@ class NNPIDAC(FilteredLearningController):
         new["a2"] = pre[:, 1] if a2 is not None else state["a2"]
         new["guard_events"] = state["guard_events"] + fired
         new["downdate_failures"] = state["downdate_failures"] + failed
-        if td_state:
+        if self.critic == "td":
             td_state["phi"] = quadratic_features(x[:, 0], x[:, 2], u / self.u_max)
-            new.update(td_state)
+        new.update(td_state)
         return u, new
 
     def _model_critic(self, state, rho, g, u_pts):
@@ -352,13 +393,54 @@ class NNPIDAC(FilteredLearningController):
         nu = np.where(active, u_max * u_star - u_pts @ self.rule_weights, 0.0)
         return nu, target, {"theta": theta, "td_error": delta}
 
+    def _hdp_critic(self, state, rho, x, g, u_pts):
+        """The HDP critic (:mod:`~nnpid_cosim.controllers.hdp_critic`): nu (V), the value
+        sum_i W_i J_i, the critic's new state (theta, psi, td_error) and whether this sample
+        is a decision instant. Between decision instants everything is held and nu = 0."""
+        e_n, d_n, u_max, lam = x[:, 0], x[:, 2], self.u_max, self.critic_control_weight
+        n_samples = state["n_samples"][0]
+        m = decision_samples(self.critic_period, self.ts)
+        if math.fmod(n_samples, m) != 0.0:
+            held = {k: state[k] for k in ("theta", "psi", "td_error")}
+            return np.zeros(N_JOINTS), state["value"], held, False
+        psi = value_features(e_n, d_n)
+        theta = state["theta"]
+        cost = 0.5 * (e_n**2 + lam * (state["u1"] / u_max) ** 2)
+        target = cost + self.gamma * np.einsum("jf,jf->j", theta, psi)
+        if n_samples >= 1.0:
+            theta, delta = td_update(theta, state["psi"], target, self.critic_rate)
+        else:
+            delta = np.zeros(N_JOINTS)
+        de = self._error_change(state, rho)
+        c_p, _, c_d = self.actor.scales
+        ae, be, ad, bd = successor_coefficients(rho[:, 0], de, g, state["u1"], u_max, m,
+                                                self.ts, c_p, c_d)  # fmt: skip
+        # the cost J_i of every point's command, point by point
+        un = u_pts / u_max
+        succ = value_features(ae[:, None] + be[:, None] * un, ad[:, None] + bd[:, None] * un)
+        j_pts = 0.5 * lam * un**2 + self.gamma * np.einsum("jmf,jf->jm", succ, theta)
+        a, b, _ = cost_coefficients(theta.T, ae, be, ad, bd, self.gamma, lam)
+        valid = a > CURVATURE_MIN
+        u_star = np.where(valid, np.clip(-b / (2.0 * np.where(valid, a, 1.0)), -1.0, 1.0), 0.0)
+        active = valid & (n_samples >= self.critic_warmup)
+        nu = np.where(active, u_max * u_star - u_pts @ self.rule_weights, 0.0)
+        new = {"theta": theta, "psi": psi, "td_error": delta}
+        return nu, j_pts @ self.rule_weights, new, True
 
-def _check_td_settings(gamma, innovation, rate, control_weight, warmup) -> None:
+    def _error_change(self, state, rho):
+        """The error's change over the last sample (rad), as the model critic reads it."""
+        e = rho[:, 0]
+        if self.regressor_settings.derivative == "error":
+            return rho[:, 2] * self.ts
+        return e - state["e_prev"] if state["started"][0] > 0.0 else 0.0 * e
+
+
+def _check_td_settings(gamma, innovation, rate, control_weight, warmup, critic="td") -> None:
     if not gamma < 1:
-        raise ValueError(f"critic='td' needs a discount gamma < 1, got {gamma!r}")
+        raise ValueError(f"critic={critic!r} needs a discount gamma < 1, got {gamma!r}")
     if innovation != "signed":
         raise ValueError(
-            f"innovation={innovation!r} applies to critic='model'; with critic='td' the "
+            f"innovation={innovation!r} applies to critic='model'; with critic={critic!r} the "
             "innovation is the critic's minimising command minus the actor's (leave the default)"
         )
     if not 0 < rate < 2:
@@ -367,3 +449,16 @@ def _check_td_settings(gamma, innovation, rate, control_weight, warmup) -> None:
         raise ValueError(f"critic_control_weight must be >= 0, got {control_weight!r}")
     if not warmup >= 0:
         raise ValueError(f"critic_warmup must be >= 0 samples, got {warmup!r}")
+
+
+def _check_hdp_settings(control_weight, period) -> None:
+    if not control_weight > 0:
+        raise ValueError(
+            f"critic='hdp' needs a control weight critic_control_weight > 0, got {control_weight!r}"
+        )
+    low, high = PERIOD_RANGE
+    if not low <= period <= high:
+        raise ValueError(
+            f"critic_period must be in [{low}, {high}] s (a decision period of 10-20 ms), "
+            f"got {period!r}"
+        )

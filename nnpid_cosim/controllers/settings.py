@@ -8,7 +8,7 @@
     :math:`\\theta = T_s/2`.
 ``PID_SEARCH_GAINS``, ``LEARNING_SETTINGS``
     The gains of ``pid-search`` and one set of hyperparameters per learning controller
-    (and per tuned ablation, ``nnpid-ac-td``),
+    (and per tuned ablation, ``nnpid-ac-td`` and ``nnpid-ac-hdp`` once registered),
     fixed for all joints and scenarios, read from ``nnpid_cosim/data/tuning.json``: the
     record of one run of ``nnpid-cosim tune --controller all --register`` (the same budget,
     objective, tuning tasks and seeds 0-4 for the four; :mod:`nnpid_cosim.experiments.tuning`). Do
@@ -72,10 +72,10 @@ PID_SEARCH_GAINS: dict[str, float] = {
 }
 
 #: hyperparameters per learning controller (keyword arguments of its class), and of the
-#: learned-critic ablation ``nnpid-ac-td`` once it is registered
+#: learned-critic ablations ``nnpid-ac-td`` and ``nnpid-ac-hdp`` once they are registered
 LEARNING_SETTINGS: dict[str, dict] = {
     name: dict(_TUNED[name]["settings"])
-    for name in ("nnpid", "ckf-nnpid", "nnpid-ac", "nnpid-ac-td")
+    for name in ("nnpid", "ckf-nnpid", "nnpid-ac", "nnpid-ac-td", "nnpid-ac-hdp")
     if name in _TUNED
 }
 

@@ -21,6 +21,14 @@ variant                     what changes
                             paper's references 22-24), with the settings that
                             ``nnpid-cosim tune --controller nnpid-ac-td`` registered (the
                             same budget, objective and seeds as ``nnpid-ac``)
+``nnpid-ac-hdp``            the HDP reading of the critic (``docs/algorithms.md`` 4.8): a
+                            quadratic state value V(e, d) learned by heuristic dynamic
+                            programming at decision instants every 10-20 ms, the actor
+                            pulled to the command minimising the control cost plus the
+                            discounted value at the one-step successors of the cubature
+                            points; the settings ``nnpid-cosim tune --controller
+                            nnpid-ac-hdp`` registered, else ``HDP_DEFAULTS`` of
+                            :mod:`~nnpid_cosim.controllers.hdp_critic`
 ``nnpid-ac-pid-init``       warm-started: the weights start at the paper's PID gains
                             (``init="pid"``) instead of random ones
 ``ckf-nnpid-pid-init``      Hybrid CKF-NNPID warm-started the same way: with NNPID (which
@@ -84,6 +92,15 @@ def _learned_critic() -> dict[str, Any]:
     return dict(LEARNING_SETTINGS["nnpid-ac-td"])
 
 
+def _hdp_critic() -> dict[str, Any]:
+    """The registered settings of the HDP critic, or its stated defaults until a tuning run
+    registers them (``kappa`` and ``horizon`` are unused with ``critic="hdp"``)."""
+    from nnpid_cosim.controllers.hdp_critic import HDP_DEFAULTS
+    from nnpid_cosim.controllers.settings import LEARNING_SETTINGS
+
+    return dict(LEARNING_SETTINGS.get("nnpid-ac-hdp", HDP_DEFAULTS))
+
+
 #: every variant, by name
 VARIANTS: dict[str, Variant] = {
     v.name: v
@@ -104,6 +121,10 @@ VARIANTS: dict[str, Variant] = {
         Variant("nnpid-ac-td", "nnpid-ac", _learned_critic(),
                 "a learned critic: a quadratic action-state value in (e, d, u) updated by "
                 "TD(0), whose minimising command the actor is pulled to (tuned, same budget)"),
+        Variant("nnpid-ac-hdp", "nnpid-ac", _hdp_critic(),
+                "the HDP reading: a quadratic state value V(e, d) learned at 10-20 ms decision "
+                "instants, the actor pulled to the minimiser of the control cost plus the "
+                "discounted value at the points' one-step successors (tuned, same budget)"),
         Variant("nnpid-ac-pid-init", "nnpid-ac", {"init": "pid"},
                 "warm-started at the paper's PID gains (init='pid') instead of random weights"),
         Variant("ckf-nnpid-pid-init", "ckf-nnpid", {"init": "pid"},

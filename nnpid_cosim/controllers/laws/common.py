@@ -51,15 +51,24 @@ STATE_INFO: dict[str, tuple[str, str]] = {
     "R": ("V^2", "adaptive measurement-noise variance R_k"),
     "k": ("1", "sample counter of the R adaptation, shared by the joints"),
     "a2": ("1", "I pre-activation memory (integral='recurrence')"),
-    "value": ("rad^2", "critic value V_k (critic='td': the TD target, in units of c_P^2)"),
+    "value": (
+        "rad^2",
+        "critic value V_k (critic='td': the TD target, critic='hdp': "
+        "sum_i W_i J_i, both in units of c_P^2)",
+    ),
     "nu": ("V", "signed innovation nu_k"),
     "slg": ("1/V", "statistical-linearisation gradient P^-1 P_wu (gradient fusion)"),
     "grad": ("1/V", "network gradient dv/dw / u_max at the previous sample"),
     "jsign": ("1", "plant-Jacobian sign estimate"),
     "v2": ("V", "unsaturated command v_{k-2}"),
-    "theta": ("1", "parameters of the quadratic TD(0) critic Q(e, d, u) per joint"),
+    "theta": (
+        "1",
+        "parameters of the quadratic TD(0) critic Q(e, d, u) (critic='hdp': of "
+        "the state value V(e, d)) per joint",
+    ),
+    "psi": ("1", "HDP critic features of the previous decision instant's (e, d) per joint"),
     "phi": ("1", "critic features of the previous sample's (e, d, u) per joint"),
-    "td_error": ("1", "TD error delta_k of the critic per joint"),
+    "td_error": ("1", "TD (or HDP) error delta_k of the critic per joint"),
     "qd_est": ("rad/s", "filtered-difference joint velocity estimate (MIMO baselines)"),
     "z_lqr": ("rad s", "integral of q - r of LQR-I (conditional integration)"),
 }

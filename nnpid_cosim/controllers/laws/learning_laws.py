@@ -21,6 +21,7 @@ import numpy as np
 
 from ..td_critic import CURVATURE_MIN
 from .base import JointLawSpec, _Param
+from .hdp_law import hdp_critic, hdp_params, hold_filter
 from .common import (
     INF,
     actor_command,
@@ -123,7 +124,7 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
     xi, wts = np.asarray(ctrl.xi), np.asarray(ctrl.rule_weights)
     guarded = ctrl.guard_eps is not None
     b = 1.0 if ctrl.r_fading is None else ctrl.r_fading
-    td = ctrl.critic == "td"
+    td, hdp = ctrl.critic == "td", ctrl.critic == "hdp"
     params = [
         *_common_params(ctrl),
         *_filter_params(ctrl),
@@ -141,6 +142,8 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
             _Param("critic_warmup", ctrl.critic_warmup, "samples", 0.0, INF,
                    "samples the critic learns before it moves the actor"),
         ]  # fmt: skip
+    elif hdp:
+        params += hdp_params(ctrl)
     else:
         params += [
             _Param("kappa", ctrl.kappa, "V/rad", -INF, INF, "innovation gain kappa"),
@@ -162,6 +165,9 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
         stats = scalar_statistics(u_pts, wts)
         if td:
             nu, value, td_new = _td_critic(state, x, stats, p)
+        elif hdp:
+            de = _error_change(ctrl, state, e, d, p)
+            nu, value, td_new, decide = hdp_critic(state, e, de, x, g, stats, p)
         else:
             nu, value = _model_critic(ctrl, state, e, d, g, stats, p)
         k = state["k"] + 1.0
@@ -171,6 +177,8 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
         upd = structured_scalar_update(
             w, s, xi, wts, u_pts, r_new, nu, p["guard_eps"] if guarded else None
         )
+        if hdp:  # between decision instants the filter does not step
+            upd, r_new, k = hold_filter(decide, state, w, upd, r_new, k)
         w_new = project_kd(upd["w"]) if ctrl.kd_projection else upd["w"]
         u, v, pre = actor_command(activation, w_new, x, u_max, a2)
         new["v_prev"] = v
@@ -192,6 +200,9 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
             new["td_error"] = td_new["td_error"]
             new["phi"] = td_features(x[0], x[2], u / u_max)
             diag["td_error"] = td_new["td_error"]
+        elif hdp:
+            new.update(td_new)
+            diag["td_error"] = td_new["td_error"]
         return new, u, diag
 
     options = (ctrl.rule, guarded, ctrl.innovation, ctrl.integral, activation,
@@ -204,7 +215,7 @@ def nnpid_ac_spec(ctrl) -> JointLawSpec:
         layout=ctrl._layout(),
         shared={"started", "n_samples", "k"},
         params=params,
-        diagnostics=diagnostics + (["td_error"] if td else []),
+        diagnostics=diagnostics + (["td_error"] if td or hdp else []),
         step=step,
         cache_key=("nnpid-ac", *options),
     )
@@ -215,10 +226,10 @@ def _critic_free_innovation(ctrl, e, p):
     the actor's own error. The critic's part is nu_k minus this (``docs/algorithms.md`` 4.7).
 
     ``signed``: :math:`\\kappa s e`; ``value``: :math:`\\kappa (1+\\gamma) e^2/2`;
-    ``signed-sqrt``: :math:`\\kappa s e \\sqrt{1+\\gamma}`; the TD critic: 0 (its whole
-    innovation is the critic's).
+    ``signed-sqrt``: :math:`\\kappa s e \\sqrt{1+\\gamma}`; the TD and HDP critics: 0 (their
+    whole innovation is the critic's).
     """
-    if ctrl.critic == "td":
+    if ctrl.critic in ("td", "hdp"):
         return ca.SX(0.0)
     polarity = ca.sign(p["g0"])
     if ctrl.innovation == "signed":
@@ -230,10 +241,7 @@ def _critic_free_innovation(ctrl, e, p):
 
 def _model_critic(ctrl, state, e, d, g, stats, p):
     """Steps 6-7 of NNPIDAC (the one-step successor-error critic): nu_k (V) and V_k."""
-    if ctrl.regressor_settings.derivative == "error":
-        de = d * p["ts"]
-    else:
-        de = ca.if_else(state["started"] > 0.0, e - state["e_prev"], 0.0)
+    de = _error_change(ctrl, state, e, d, p)
     # the successor errors e_hat_i = e + H (de - g (U_i - u_{k-1})) are affine in U_i:
     # their weighted mean is e_bar = e + H (de - g (u_hat - u_{k-1})) and their weighted
     # mean square e_bar^2 + (H g)^2 sum W_i (U_i - u_hat)^2 (the weights sum to 1)
@@ -249,6 +257,13 @@ def _model_critic(ctrl, state, e, d, g, stats, p):
     else:
         nu = p["kappa"] * ca.sign(polarity * e_bar) * ca.sqrt(2.0 * value)
     return nu, value
+
+
+def _error_change(ctrl, state, e, d, p):
+    """The error's change over the last sample (rad): d Ts, or the difference of errors."""
+    if ctrl.regressor_settings.derivative == "error":
+        return d * p["ts"]
+    return ca.if_else(state["started"] > 0.0, e - state["e_prev"], 0.0)
 
 
 def td_features(e, d, u) -> list:

@@ -27,6 +27,12 @@ controller (class)      setting           initial bounds       scale   unit / me
 ``nnpid-ac-td``         ``critic_rate``   [1e-3, 1.9]          log     1, normalised TD(0) step
 (NNPIDAC,               ``gamma``         [0.5, 0.999]         linear  1, critic discount
 ``critic="td"``)        ``q``             [1e-9, 1e-2]         log     1, random-walk variance
+``nnpid-ac-hdp``        ``critic_rate``   [1e-3, 1.9]          log     1, normalised HDP step
+(NNPIDAC,               ``gamma``         [0.5, 0.999]         linear  1, critic discount
+``critic="hdp"``)       ``critic_``       [1e-3, 1]            log     1, control weight lambda
+                        ``control_weight``
+                        ``critic_period`` [0.01, 0.02]         linear  s, decision period T_c
+                        ``q``             [1e-9, 1e-2]         log     1, random-walk variance
 ======================  ================  ===================  ======  ========================
 
 The lookahead H of NNPID-AC starts at 0 in the law (``horizon=0`` switches the lookahead
@@ -43,6 +49,10 @@ rates and the Jacobian mode.
 with the quadratic action-state value learned by TD(0) in place of the one-step model
 critic, given the same budget as the four so that its verdict is not one of tuning; its
 warm-up (100 samples) and control weight (0) stay at the class defaults.
+``nnpid-ac-hdp`` is the HDP reading of the critic (``docs/algorithms.md`` 4.8) with the same
+budget: its control weight is searched (it must be > 0), and so is its decision period,
+continuously, within its hard range of 10-20 ms (the law rounds it to whole samples, so the
+objective is piecewise constant in it); its warm-up stays at 100 samples.
 
 Two settings (:data:`SETTINGS`, :func:`setting_space`), each tuned with the same budget:
 ``paper``, no Kd projection for any learner (as in the paper), and ``projected``, the
@@ -239,6 +249,22 @@ SEARCH_SPACES: dict[str, SearchSpace] = {
                 _Q,
             ),
             fixed={**_PROJECTION, "critic": "td"},
+        ),
+        SearchSpace(
+            "nnpid-ac-hdp",
+            "nnpid-ac",
+            (
+                Parameter("critic_rate", 1e-3, 1.9, "1", "normalised HDP step alpha",
+                          hard_high=1.99),
+                Parameter("gamma", 0.5, 0.999, "1", "critic discount gamma", log=False,
+                          hard_high=0.9999),
+                Parameter("critic_control_weight", 1e-3, 1.0, "1",
+                          "weight lambda of (u/u_max)^2 in the stage cost", hard_low=1e-6),
+                Parameter("critic_period", 0.01, 0.02, "s", "decision period T_c", log=False,
+                          hard_low=0.01, hard_high=0.02),
+                _Q,
+            ),
+            fixed={**_PROJECTION, "critic": "hdp"},
         ),
         SearchSpace(
             "computed-torque",
