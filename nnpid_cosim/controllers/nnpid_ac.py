@@ -69,7 +69,6 @@ from nnpid_cosim.estimation.updates import sr_update_scalar_structured
 
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
-from .learning import FilteredLearningController
 from .hdp_critic import (
     N_VALUE_FEATURES,
     PERIOD_RANGE,
@@ -79,6 +78,7 @@ from .hdp_critic import (
     successor_coefficients,
     value_features,
 )
+from .learning import FilteredLearningController
 from .td_critic import CURVATURE_MIN, N_FEATURES, greedy_command, quadratic_features, td_update
 
 __all__ = ["NNPIDAC", "PAPER_LITERAL", "INNOVATIONS", "INTEGRALS", "CRITICS"]

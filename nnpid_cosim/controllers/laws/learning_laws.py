@@ -21,7 +21,6 @@ import numpy as np
 
 from ..td_critic import CURVATURE_MIN
 from .base import JointLawSpec, _Param
-from .hdp_law import hdp_critic, hdp_params, hold_filter
 from .common import (
     INF,
     actor_command,
@@ -35,6 +34,7 @@ from .common import (
     sensitivity,
     sensitivity_params,
 )
+from .hdp_law import hdp_critic, hdp_params, hold_filter
 from .symbolic import activation as phi
 from .symbolic import (
     activation_derivative,
