@@ -72,6 +72,20 @@ CASES = [
             "derivative_filter": 0.01,
         },
     ),
+    (NNPIDAC, VARIANTS["nnpid-ac-hdp"].options),  # the HDP reading, every 20 ms
+    (
+        NNPIDAC,
+        {
+            "critic": "hdp",
+            "gamma": 0.8,
+            "critic_control_weight": 0.05,
+            "critic_period": 0.015,
+            "critic_warmup": 0,
+            "q": 1e-4,
+            "derivative": "measurement",
+            "derivative_filter": 0.01,
+        },
+    ),
     (HybridCKFNNPID, {}),
     (HybridCKFNNPID, {"kappa": 100.0, "kd_projection": True, "r": 100.0}),
     (HybridCKFNNPID, {"rule": "stroud53", "q": 0.0, "activation": "logistic"}),

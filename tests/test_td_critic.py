@@ -143,7 +143,7 @@ def test_warmup_keeps_the_actor_still(backend):
 
 
 @pytest.mark.parametrize(("options", "message"), [
-    ({"critic": "learned"}, "unknown critic 'learned'; accepted: 'model', 'td'"),
+    ({"critic": "learned"}, "unknown critic 'learned'; accepted: 'model', 'td', 'hdp'"),
     ({"critic": "td", "gamma": 1.0}, "critic='td' needs a discount gamma < 1, got 1.0"),
     ({"critic": "td", "gamma": 0.9, "innovation": "value"},
      "innovation='value' applies to critic='model'"),

@@ -61,10 +61,12 @@ def test_every_learner_gets_the_kd_projection_and_supports_it():
             assert setting_space(name, "paper") is space
             continue
         # the learned-critic ablation fixes its critic as well: the same remedy otherwise
-        critic = {"critic": "td"} if name == "nnpid-ac-td" else {}
+        critic = {"nnpid-ac-td": {"critic": "td"}, "nnpid-ac-hdp": {"critic": "hdp"}}.get(name, {})
         assert space.fixed == {"kd_projection": True, **critic}
         assert space.base in CONTROLLERS
-        trial = {"gamma": 0.9} if critic else {}  # a TD critic needs a discount < 1
+        trial = {"gamma": 0.9} if critic else {}  # a learned critic needs a discount < 1
+        if name == "nnpid-ac-hdp":  # and the HDP critic a positive control weight
+            trial["critic_control_weight"] = 0.01
         assert CONTROLLERS[space.base][0](seed=0, **space.fixed, **trial).kd_projection is True
         # the paper's setting: the same space without the projection
         paper = setting_space(name, "paper")
@@ -157,7 +159,7 @@ def test_an_evaluation_seed_is_refused(tmp_path):
     [
         (["--controller", "lqr", "--budget", "2"],
          "unknown controller 'lqr'; accepted: pid-search, nnpid, ckf-nnpid, nnpid-ac, nnpid-ac-td, "
-         "computed-torque, lqr-i, "
+         "nnpid-ac-hdp, computed-torque, lqr-i, "
          "all"),
         (["--controller", "nnpid", "--budget", "0"], "--budget must be >= 1, got 0"),
         (["--controller", "nnpid", "--budget", "2", "--jobs", "0"], "--jobs must be >= 1, got 0"),
@@ -208,6 +210,8 @@ def test_the_registered_settings_are_the_best_trials_of_one_tuning_run():
     records = registered()
     # the model-based baselines are registered by their stated rule until they are tuned
     untuned = set(settings.BASELINE_SETTINGS)
+    # the HDP ablation keeps its stated defaults (HDP_DEFAULTS) until a run registers it
+    untuned |= {"nnpid-ac-hdp"} - set(records)
     assert set(records) == set(SEARCH_SPACES) - untuned  # nmpc has no space: its weights are stated
     budgets = {r["budget"] for r in records.values()}
     configs = {json.dumps({k: v for k, v in r["config"].items() if k != "controller"})
@@ -219,7 +223,10 @@ def test_the_registered_settings_are_the_best_trials_of_one_tuning_run():
         best = min(r["trials"], key=lambda t: t["value"])
         assert (best["number"], best["value"]) == (r["best_trial"], r["best_value"])
         assert r["settings"] == {**SEARCH_SPACES[name].fixed, **best["params"]}
-        if name == "nnpid-ac-td":  # an ablation: a variant of nnpid-ac, not a registry name
+        if name in (
+            "nnpid-ac-td",
+            "nnpid-ac-hdp",
+        ):  # an ablation: a variant of nnpid-ac, not a registry name
             assert VARIANTS[name].options == r["settings"] == settings.LEARNING_SETTINGS[name]
             continue
         stored = controller_settings(name)

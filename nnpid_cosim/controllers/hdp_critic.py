@@ -88,7 +88,8 @@ HDP_DEFAULTS = {
     "gamma": 0.9,
     "critic_rate": 0.1,
     "critic_control_weight": 0.01,
-    "critic_period": 0.01,
+    "critic_period": 0.02,
+    "q": 0.5,
 }
 
 
