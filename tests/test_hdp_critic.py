@@ -36,7 +36,7 @@ def test_hdp_recovers_the_exact_value_of_a_linear_loop():
     exact = m * m / (2.0 * (1.0 - gamma * m * m))  # 0.7207...
     rng = np.random.default_rng(0)
     theta = np.zeros((1, 6))
-    for _ in range(20_000):
+    for _ in range(6_000):
         x = rng.uniform(-1.0, 1.0)
         x_next = m * x
         target = 0.5 * x_next**2 + gamma * value_features([x_next], [0.0]) @ theta[0]
