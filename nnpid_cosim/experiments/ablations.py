@@ -36,7 +36,8 @@ variant                     what changes
                             from equal knowledge (:data:`WARM_START_VARIANTS`)
 ==========================  ==============================================================
 
-:data:`CLAIM_VARIANTS` run with every ``reproduce``; :data:`ABLATION_VARIANTS` with
+:data:`CLAIM_VARIANTS` (``nnpid-ac-ckf3``, ``nnpid-ac-hdp`` and the two warm-started
+learners) run with every ``reproduce``, on :data:`CLAIM_SCENARIOS`; :data:`ABLATION_VARIANTS` with
 ``reproduce --ablations``, on :data:`ABLATION_SCENARIOS`.
 """
 
@@ -135,8 +136,10 @@ VARIANTS: dict[str, Variant] = {
 #: the warm-started learners, compared with each other and with NNPID (the PID start too)
 WARM_START_VARIANTS: tuple[str, ...] = ("nnpid-ac-pid-init", "ckf-nnpid-pid-init")
 
-#: variants every ``reproduce`` runs (the rule claim needs the third-degree rule)
-CLAIM_VARIANTS: tuple[str, ...] = ("nnpid-ac-ckf3",)
+#: variants every ``reproduce`` runs: the rule claim needs the third-degree rule; the HDP
+#: critic is the closest reading of the paper's critic that learns, and the warm-started
+#: learners start from equal knowledge, both asked of the question the evaluation decides
+CLAIM_VARIANTS: tuple[str, ...] = ("nnpid-ac-ckf3", "nnpid-ac-hdp", *WARM_START_VARIANTS)
 
 #: variants ``reproduce --ablations`` adds
 ABLATION_VARIANTS: tuple[str, ...] = tuple(VARIANTS)
