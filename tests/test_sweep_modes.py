@@ -132,4 +132,5 @@ def test_runs_of_one_mode_resumed_in_the_same_mode_say_nothing(tmp_path):
     run_sweep(_spec(seeds="[1, 2]"), out, jobs=1, resume=True, progress=False, stream=notices,
               summary=False)  # fmt: skip
     assert "mode" not in notices.getvalue()
-    assert ResultStore(out).modes() == {"auto"}  # the spec's default
+    # the spec's default "auto", stored as what it ran: accelerated on the analytical arm
+    assert ResultStore(out).modes() == {"accelerated"}

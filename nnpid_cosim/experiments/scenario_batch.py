@@ -26,6 +26,7 @@ from .scenarios import (
     check_mode,
     get_scenario,
     noise_seed,
+    scenario_record,
 )
 
 __all__ = ["run_scenario_batch"]
@@ -72,8 +73,7 @@ def run_scenario_batch(
         scenario, controller, plant=plant, seed=seeds[0], step=step, fmu_path=fmu_path,
         controller_options=controller_options,
     )  # fmt: skip
-    record = ["reference.y", "plant.q", "controller.u", "disturbance.y"]
-    record += [f"{b}.y" for b in ("sensor", "dropout", "actuator") if b in diagram.blocks]
+    record = scenario_record(diagram)
     variants = [_variant(s, diagram.blocks) for s in seeds]
     items = diagram.run_batch(t_end, variants, record=record, mode=mode, jobs=jobs)
     runs = []

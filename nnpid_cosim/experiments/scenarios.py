@@ -99,6 +99,7 @@ __all__ = [
     "get_scenario",
     "noise_seed",
     "run_scenario",
+    "scenario_record",
     "weight_check",
     "with_overrides",
 ]
@@ -617,9 +618,7 @@ def run_scenario(
         scenario, controller, plant=plant, seed=seed, step=step, fmu_path=fmu_path,
         controller_options=controller_options,
     )  # fmt: skip
-    record = ["reference.y", "plant.q", "controller.u", "disturbance.y"]
-    record += [f"{b}.y" for b in ("sensor", "dropout", "spike", "actuator") if b in diagram.blocks]
-    record += _learning_signals(diagram.blocks["controller"])
+    record = scenario_record(diagram)
     diverged = failed = False
     error, error_record = None, None
     try:
@@ -637,6 +636,16 @@ def run_scenario(
         wall_time=float(getattr(result, "wall_time", 0.0)),
         controller_block=diagram.blocks["controller"], signals=result, **traces,
     )  # fmt: skip
+
+
+def scenario_record(diagram: Diagram) -> list[str]:
+    """The signals a scenario run records (:func:`run_scenario`, and each run of
+    :func:`~nnpid_cosim.experiments.scenario_batch.run_scenario_batch`): the reference, the
+    arm's angles, the command, the disturbance, the outputs of the sensor-side and actuator
+    blocks the scenario has, and the controller's logged learning signals."""
+    record = ["reference.y", "plant.q", "controller.u", "disturbance.y"]
+    record += [f"{b}.y" for b in ("sensor", "dropout", "spike", "actuator") if b in diagram.blocks]
+    return record + _learning_signals(diagram.blocks["controller"])
 
 
 def _learning_signals(block: Block) -> list[str]:

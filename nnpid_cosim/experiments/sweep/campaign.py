@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from nnpid_cosim.analysis.atomic import atomic_write_text
+from nnpid_cosim.experiments.sweep.batches import BATCH_SIZE, plan_units
 from nnpid_cosim.experiments.sweep.engines import (
     dask_results,
     engine_name,
@@ -97,6 +98,8 @@ class SweepResult:
         What ran the runs.
     files : dict
         Summary files written: name -> path.
+    batch_size : int
+        The most runs of one structure a worker ran as one batch (1: each on its own).
     """
 
     configs: list[RunConfig]
@@ -107,6 +110,7 @@ class SweepResult:
     wall_time_s: float
     engine: str
     files: dict[str, Path] = field(default_factory=dict)
+    batch_size: int = 1
 
     @property
     def failures(self) -> list[RunResult]:
@@ -209,6 +213,7 @@ def run_campaign(
     store: ResultStore | None = None,
     prepare: Callable[[], None] | None = None,
     finish: Callable[[SweepResult], None] | None = None,
+    batch_size: int = BATCH_SIZE,
 ) -> SweepResult:
     """Run every configuration not done yet in ``out_dir``; keep every finished run.
 
@@ -248,6 +253,11 @@ def run_campaign(
         Called under the folder lock once the folder is checked, before any run.
     finish : callable, optional
         Called under the folder lock with the :class:`SweepResult` at the end.
+    batch_size : int
+        The most consecutive runs of one structure (configurations that differ only in
+        the seed) that a local worker runs as one batch
+        (:mod:`~nnpid_cosim.experiments.sweep.batches`; the same results bit for bit);
+        1 runs every run on its own. The Dask engine runs one run per task.
 
     Returns
     -------
@@ -264,6 +274,7 @@ def run_campaign(
         jobs = os.cpu_count() or 1
     if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
         raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
+    plan_units([], batch_size)  # refuses a bad batch_size before anything is touched
     if traces is not None and traces not in TRACE_NAMES:
         raise ValueError(f"unknown trace naming {traces!r}; accepted: {', '.join(TRACE_NAMES)}")
     notices = stream or sys.stderr
@@ -305,11 +316,13 @@ def run_campaign(
                 file=notices,
             )
         stored_modes = store.modes() if done else set()
-        mixed = stored_modes - {c.mode for c in configs}
+        expected = {m for c in configs for m in _modes_of(c)}
+        mixed = stored_modes - expected
         if mixed:
+            session = sorted({_modes_of(c)[-1] for c in configs})
             print(
                 f"sweep: note: {root} holds runs computed in {' and '.join(sorted(mixed))} "
-                f"mode; this session runs {' and '.join(sorted({c.mode for c in configs}))} "
+                f"mode; this session runs {' and '.join(session)} "
                 "mode. They are not run again: the modes give the same results bit for bit "
                 "on the arm's loops (each run's mode is in the store's `mode` column)",
                 file=notices,
@@ -330,10 +343,12 @@ def run_campaign(
             source: Iterator[RunResult] = iter(())
         elif scheduler is not None:
             source = dask_results(todo, scheduler, with_trace, lost, stop)
-        elif jobs == 1 or len(todo) == 1:
-            source = serial_results(todo, with_trace, stop)
         else:
-            source = pool_results(todo, min(jobs, len(todo)), with_trace, stop)
+            units = plan_units(todo, batch_size, jobs)
+            if jobs == 1 or len(units) == 1:
+                source = serial_results(units, with_trace, stop)
+            else:
+                source = pool_results(units, min(jobs, len(units)), with_trace, stop)
         try:
             for result in source:
                 if result.trace is not None and traces is not None:
@@ -369,11 +384,21 @@ def run_campaign(
                 if meter:
                     meter.close()
         outcome = SweepResult(
-            configs, skipped, results, lost, stop.requested, time.perf_counter() - started, engine
-        )
+            configs, skipped, results, lost, stop.requested, time.perf_counter() - started,
+            engine, batch_size=1 if scheduler is not None else batch_size,
+        )  # fmt: skip
         if finish:
             finish(outcome)
     return outcome
+
+
+def _modes_of(config: RunConfig) -> tuple[str, ...]:
+    """The stored modes a run of ``config`` may have, what it runs in last: ``"auto"`` is
+    stored as what it resolves to (accelerated on the analytical plant, normal on the FMU)
+    and, in stores written before that, as ``"auto"``."""
+    if config.mode != "auto":
+        return (config.mode,)
+    return ("auto", "normal" if config.plant == "fmu" else "accelerated")
 
 
 def run_sweep(
@@ -388,6 +413,7 @@ def run_sweep(
     on_result: Callable[[RunResult], None] | None = None,
     flush_seconds: float = 5.0,
     summary: bool = True,
+    batch_size: int = BATCH_SIZE,
 ) -> SweepResult:
     """Run every run of a spec not yet in ``out_dir``'s store; write the summary.
 
@@ -413,7 +439,7 @@ def run_sweep(
         configs, root, jobs=jobs, scheduler=scheduler, resume=resume, progress=progress,
         stream=stream, on_result=on_result, flush_seconds=flush_seconds,
         traces="run_id" if spec.traces else None, csv_views=False,
-        store=_store_for(root, spec), prepare=prepare, finish=finish,
+        store=_store_for(root, spec), prepare=prepare, finish=finish, batch_size=batch_size,
     )  # fmt: skip
 
 
@@ -427,6 +453,8 @@ def _write_session(root: Path, spec: SweepSpec, outcome: SweepResult, jobs: int)
         "engine": outcome.engine,
         "jobs": jobs,
         "mode": spec.mode,
+        "modes_run": sorted({r.mode for r in outcome.results if r.mode}),
+        "batch_size": outcome.batch_size,
         "machine": {
             "host": socket.gethostname(),
             "platform": platform.platform(),

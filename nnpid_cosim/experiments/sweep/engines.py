@@ -1,7 +1,9 @@
 """The engines of a campaign: in this process, a local pool from a fork server, a Dask
 cluster. Each is a generator of :class:`~nnpid_cosim.experiments.sweep.worker.RunResult` that stops
 starting runs once its :class:`~nnpid_cosim.experiments.sweep.interrupt.InterruptGuard` is
-requested.
+requested. The local engines take the runs in units
+(:func:`~nnpid_cosim.experiments.sweep.batches.plan_units`: runs of one structure run as one
+batch); the Dask engine takes them one by one.
 """
 
 from __future__ import annotations
@@ -18,10 +20,11 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from nnpid_cosim.experiments.sweep.batches import Unit, run_unit, run_unit_in_pool
 from nnpid_cosim.experiments.sweep.expand import RunConfig
 from nnpid_cosim.experiments.sweep.interrupt import InterruptGuard, ignore_sigint
 from nnpid_cosim.experiments.sweep.variables import SweepError
-from nnpid_cosim.experiments.sweep.worker import RunResult, run_config, run_config_in_pool
+from nnpid_cosim.experiments.sweep.worker import RunResult, run_config
 
 __all__ = ["serial_results", "pool_results", "dask_results", "engine_name"]
 
@@ -50,12 +53,13 @@ def _mp_context() -> Any:
 
 
 def serial_results(
-    configs: Sequence[RunConfig], with_trace: bool, stop: InterruptGuard
+    units: Sequence[Unit], with_trace: bool, stop: InterruptGuard
 ) -> Iterator[RunResult]:
-    for config in configs:
+    """The results of the units run one after the other in this process."""
+    for unit in units:
         if stop.requested:
             return
-        yield run_config(config, with_trace)
+        yield from run_unit(unit, with_trace)
 
 
 def _signal_name(exitcode: int | None) -> str:
@@ -101,7 +105,7 @@ def _exitcodes(pool: ProcessPoolExecutor) -> dict[int, int]:
 
 
 def pool_results(
-    configs: Sequence[RunConfig],
+    units: Sequence[Unit],
     jobs: int,
     with_trace: bool,
     stop: InterruptGuard,
@@ -109,41 +113,50 @@ def pool_results(
 ) -> Iterator[RunResult]:
     """Results from a pool of ``jobs`` spawned processes, restarted when a worker dies.
 
-    At most ``jobs`` runs are in flight, each one running. Every worker records a fatal
-    error of its own before it dies (:func:`~nnpid_cosim.experiments.sweep.worker.
-    run_config_in_pool`: faulthandler's report in a fault file per run and process). When
-    the pool breaks, the run whose worker died is reported as failed at once with that
-    error (the signal, the Python frame); the other runs in flight go back in the queue.
-    A death no worker recorded (SIGKILL from outside, the out-of-memory killer) gives every
-    run in flight a strike; a run with ``max_strikes`` strikes is reported as failed, with
-    the way the workers ended. After ``stop.requested`` the
-    queued runs are dropped and the running ones finish.
+    At most ``jobs`` units (:func:`~nnpid_cosim.experiments.sweep.batches.plan_units`: a
+    batch of runs of one structure, or one run) are in flight, each one running. Every
+    worker records a fatal error of its own before it dies
+    (:func:`~nnpid_cosim.experiments.sweep.batches.run_unit_in_pool`: faulthandler's report
+    in a fault file per unit and process). When the pool breaks, the run whose worker died
+    is reported as failed at once with that error (the signal, the Python frame); the other
+    units in flight go back in the queue. A unit of several runs goes back as its runs one
+    by one, so that a run that kills its worker is found and blamed alone. A death no worker
+    recorded (SIGKILL from outside, the out-of-memory killer) gives every single run in
+    flight a strike; a run with ``max_strikes`` strikes is reported as failed, with the way
+    the workers ended. After ``stop.requested`` the queued units are dropped and the running
+    ones finish.
     """
     fault_dir = Path(tempfile.mkdtemp(prefix="nnpid-workers-"))
     try:
-        yield from _pool_results(configs, jobs, with_trace, stop, max_strikes, fault_dir)
+        yield from _pool_results(units, jobs, with_trace, stop, max_strikes, fault_dir)
     finally:
         shutil.rmtree(fault_dir, ignore_errors=True)
 
 
 def _pool_results(
-    configs: Sequence[RunConfig],
+    units: Sequence[Unit],
     jobs: int,
     with_trace: bool,
     stop: InterruptGuard,
     max_strikes: int,
     fault_dir: Path,
 ) -> Iterator[RunResult]:
-    queue = deque(configs)
+    queue: deque[Unit] = deque(units)
     strikes: Counter[str] = Counter()
-    window = jobs  # every submitted run is running: after Ctrl-C no other starts
+    window = jobs  # every submitted unit is running: after Ctrl-C no other starts
     faults = str(fault_dir)
     while queue and not stop.requested:
         pool = ProcessPoolExecutor(
             max_workers=jobs, mp_context=_mp_context(), initializer=ignore_sigint
         )
-        inflight: dict[Future, RunConfig] = {}
+        inflight: dict[Future, Unit] = {}
         broken = False
+
+        def submit() -> None:
+            while not broken and queue and len(inflight) < window and not stop.requested:
+                unit = queue.popleft()
+                inflight[pool.submit(run_unit_in_pool, unit, with_trace, faults)] = unit
+
         try:
             while not broken and (inflight or (queue and not stop.requested)):
                 if stop.requested:  # drop what has not started; let the rest finish
@@ -151,59 +164,71 @@ def _pool_results(
                         del inflight[future]
                     if not inflight:
                         break
-                while queue and len(inflight) < window and not stop.requested:
-                    config = queue.popleft()
-                    inflight[pool.submit(run_config_in_pool, config, with_trace, faults)] = config
+                submit()
                 finished, _ = wait(inflight, timeout=0.5, return_when=FIRST_COMPLETED)
-                ready = []
+                ready: list[RunResult] = []
                 for future in finished:
                     exc = future.exception()
                     if isinstance(exc, BrokenProcessPool):
                         broken = True  # handled with the others below
                         continue
-                    config = inflight.pop(future)
+                    unit = inflight.pop(future)
                     if exc is None:
-                        ready.append(future.result())
+                        ready += future.result()
                     else:  # e.g. the result could not be pickled
-                        ready.append(failed_result(config, f"{type(exc).__name__}: {exc}"))
-                # keep the workers busy while the caller writes these results
-                while not broken and queue and len(inflight) < window and not stop.requested:
-                    config = queue.popleft()
-                    inflight[pool.submit(run_config_in_pool, config, with_trace, faults)] = config
+                        ready += [failed_result(c, f"{type(exc).__name__}: {exc}") for c in unit]
+                submit()  # keep the workers busy while the caller writes these results
                 yield from ready
             if broken:
-                requeue = []
-                for future, config in inflight.items():
-                    if future.done() and not future.cancelled() and future.exception() is None:
-                        yield future.result()  # finished before the pool broke
-                    else:
-                        requeue.append(config)
-                exitcodes = _exitcodes(pool)
-                errors = {c.run_id: _worker_error(fault_dir, c, exitcodes) for c in requeue}
-                if any(errors.values()):  # the worker said which run killed it
-                    for config in requeue:
-                        error = errors[config.run_id]
-                        if error:
-                            yield failed_result(config, error)
-                    for config in reversed([c for c in requeue if not errors[c.run_id]]):
-                        queue.appendleft(config)
-                    inflight.clear()
-                    continue
-                deaths = sorted({_signal_name(c) for c in exitcodes.values() if c != 0})
-                how = f" (last time: {', '.join(deaths)})" if deaths else ""
-                for config in reversed(requeue):
-                    strikes[config.run_id] += 1
-                    if strikes[config.run_id] >= max_strikes:
-                        yield failed_result(
-                            config,
-                            f"a worker process died while this run was in flight, "
-                            f"{max_strikes} times{how}; no worker recorded an error of its own",
-                        )
-                    else:
-                        queue.appendleft(config)
+                yield from _after_break(pool, inflight, queue, strikes, max_strikes, fault_dir)
                 inflight.clear()
         finally:
             pool.shutdown(wait=not broken, cancel_futures=True)
+
+
+def _after_break(
+    pool: ProcessPoolExecutor,
+    inflight: dict[Future, Unit],
+    queue: deque[Unit],
+    strikes: Counter[str],
+    max_strikes: int,
+    fault_dir: Path,
+) -> Iterator[RunResult]:
+    """After the pool broke: the results of the units that finished, the failure of the
+    run whose worker recorded its death, and the other units back in ``queue`` (a unit of
+    several runs as its single runs; a single run with a strike when no worker recorded
+    anything)."""
+    requeue: list[Unit] = []
+    for future, unit in inflight.items():
+        if future.done() and not future.cancelled() and future.exception() is None:
+            yield from future.result()  # finished before the pool broke
+        else:
+            requeue.append(unit)
+    exitcodes = _exitcodes(pool)
+    errors = {u[0].run_id: _worker_error(fault_dir, u[0], exitcodes) for u in requeue}
+    back: list[Unit] = []
+    for unit in requeue:
+        error = errors[unit[0].run_id]
+        if len(unit) > 1:  # its runs one by one: the one that kills its worker is found
+            back += [(config,) for config in unit]
+        elif error:
+            yield failed_result(unit[0], error)
+        elif any(errors.values()):  # another worker said which run killed it
+            back.append(unit)
+        else:
+            back.append(unit)
+            strikes[unit[0].run_id] += 1
+    if not any(errors.values()):
+        deaths = sorted({_signal_name(c) for c in exitcodes.values() if c != 0})
+        how = f" (last time: {', '.join(deaths)})" if deaths else ""
+        for unit in [u for u in back if len(u) == 1 and strikes[u[0].run_id] >= max_strikes]:
+            back.remove(unit)
+            yield failed_result(
+                unit[0],
+                f"a worker process died while this run was in flight, "
+                f"{max_strikes} times{how}; no worker recorded an error of its own",
+            )
+    queue.extendleft(reversed(back))
 
 
 def dask_results(

@@ -237,6 +237,7 @@ class ResultStore:
     def add(self, result: RunResult) -> None:
         """Buffer a finished run (or a failure) for the next :meth:`flush`."""
         base = self._config_row(result.config)
+        base["mode"] = result.mode or base["mode"]  # what "auto" resolved to, when it ran
         common = {
             "status": result.status,
             "error": result.error,

@@ -27,6 +27,8 @@ from nnpid_cosim.traces import trace_array
 
 __all__ = [
     "fault_file",
+    "failed_run",
+    "measure_run",
     "run_config_in_pool",
     "RunResult",
     "run_config",
@@ -75,6 +77,7 @@ class RunResult:
     worker: str = ""
     code_version: str = ""
     trace: np.ndarray | None = None
+    mode: str | None = None
 
     @property
     def failed(self) -> bool:
@@ -141,6 +144,59 @@ def code_version() -> str:
     return _CODE_VERSION
 
 
+def measure_run(
+    config: RunConfig, run: Any, with_trace: bool, wall_time_s: float
+) -> RunResult:
+    """The :class:`RunResult` of ``config`` from its finished
+    :class:`~nnpid_cosim.experiments.scenarios.ScenarioRun` ``run`` (never raises).
+
+    Parameters
+    ----------
+    config : RunConfig
+        The run.
+    run : ScenarioRun
+        What :func:`~nnpid_cosim.experiments.scenarios.run_scenario` (or one item of
+        :func:`~nnpid_cosim.experiments.scenario_batch.run_scenario_batch`) returned for it.
+    with_trace : bool
+        Also keep the sampled trace.
+    wall_time_s : float
+        Wall-clock time of the run (s), recorded as given.
+
+    Returns
+    -------
+    RunResult
+        ``status="failed"`` when a block failed part-way (no metrics) or measuring raised;
+        ``mode`` the mode the run was run in (``"normal"`` or ``"accelerated"``).
+    """
+    mode = getattr(getattr(run, "signals", None), "mode", None) or config.mode
+    common = dict(worker=_worker_name(), code_version=code_version(), mode=mode)
+    try:
+        trace = trace_array(run) if with_trace else None
+        if getattr(run, "failed", False):  # a block failed part-way: no metrics
+            record = getattr(run, "error_record", None)
+            return RunResult(
+                config, "failed", [], error=run.error,
+                detail=None if record is None else json.dumps(_jsonable(record)),
+                wall_time_s=wall_time_s, trace=trace, **common,
+            )  # fmt: skip
+        rows = run_rows(run)
+        status = "diverged" if run.diverged else "ok"
+        return RunResult(config, status, rows, error=run.error, wall_time_s=wall_time_s,
+                         trace=trace, **common)  # fmt: skip
+    except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the sweep goes on
+        return failed_run(config, exc, wall_time_s)
+
+
+def failed_run(config: RunConfig, exc: BaseException, wall_time_s: float) -> RunResult:
+    """The :class:`RunResult` of a run that raised ``exc`` (call it in the ``except``
+    block: it records the current traceback)."""
+    return RunResult(
+        config, "failed", [], error=f"{type(exc).__name__}: {exc}",
+        traceback=traceback.format_exc(), wall_time_s=wall_time_s, worker=_worker_name(),
+        code_version=code_version(),
+    )  # fmt: skip
+
+
 def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
     """Run one configuration and measure it (the worker of every engine; never raises).
 
@@ -172,37 +228,9 @@ def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
                 controller_options=dict(config.controller_options),
                 mode=config.mode,
             )
-            trace = trace_array(run) if with_trace else None
-            if getattr(run, "failed", False):  # a block failed part-way: no metrics
-                record = getattr(run, "error_record", None)
-                return RunResult(
-                    config, "failed", [], error=run.error,
-                    detail=None if record is None else json.dumps(_jsonable(record)),
-                    wall_time_s=time.perf_counter() - start, worker=_worker_name(),
-                    code_version=code_version(), trace=trace,
-                )  # fmt: skip
-            rows = run_rows(run)
-            return RunResult(
-                config,
-                "diverged" if run.diverged else "ok",
-                rows,
-                error=run.error,
-                wall_time_s=time.perf_counter() - start,
-                worker=_worker_name(),
-                code_version=code_version(),
-                trace=trace,
-            )
         except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the sweep goes on
-            return RunResult(
-                config,
-                "failed",
-                [],
-                error=f"{type(exc).__name__}: {exc}",
-                traceback=traceback.format_exc(),
-                wall_time_s=time.perf_counter() - start,
-                worker=_worker_name(),
-                code_version=code_version(),
-            )
+            return failed_run(config, exc, time.perf_counter() - start)
+        return measure_run(config, run, with_trace, time.perf_counter() - start)
 
 
 def fault_file(fault_dir: str | os.PathLike, run_id: str, pid: int) -> Path:
