@@ -39,6 +39,20 @@ def _spec():
     return loads_spec(textwrap.dedent(SPEC), source="spec.toml")
 
 
+def _same_rows(a: list[dict], b: list[dict]) -> bool:
+    """The same rows, floats compared as bit patterns (NaN equal to NaN)."""
+    if len(a) != len(b) or any(x.keys() != y.keys() for x, y in zip(a, b, strict=True)):
+        return False
+    for x, y in zip(a, b, strict=True):
+        for key, value in x.items():
+            if isinstance(value, float):
+                if np.float64(value).view(np.int64) != np.float64(y[key]).view(np.int64):
+                    return False
+            elif value != y[key]:
+                return False
+    return True
+
+
 class _Spy:
     """Counts the calls of a function it replaces (and passes them on)."""
 
@@ -118,24 +132,26 @@ def test_a_batch_that_raises_runs_its_runs_one_by_one(monkeypatch):
     assert [r.status for r in results] == ["ok", "ok"]
     for got, config in zip(results, unit, strict=True):
         want = run_config(config)
-        assert got.rows == want.rows and got.config == config
+        assert got.config == config and _same_rows(got.rows, want.rows)
 
 
-def test_a_diverging_run_of_a_batch_is_kept_as_diverged_with_its_own_error():
-    # kappa 1e6 drives NNPID-AC's weights past the limit within 0.3 s for these seeds
+def test_a_diverging_run_of_a_batch_is_kept_as_diverged_with_its_own_error(monkeypatch, spies):
+    from nnpid_cosim.diagram.watch import weight_check
+
+    # the weight watch at |w| <= 3: at kappa 5000 seed 3 passes it within 0.3 s, seed 1 not
+    monkeypatch.setattr(scenarios, "weight_check", lambda: weight_check(3.0))
     unit = tuple(
-        make_config("no-load", "nnpid-ac", s, t_end=0.3, controller_options={"kappa": 1e6})
-        for s in (1, 2)
+        make_config("no-load", "nnpid-ac", s, t_end=0.3, controller_options={"kappa": 5000.0})
+        for s in (1, 3)
     )
     batched = run_unit(unit)
+    assert len(spies[0].calls) == 1 and not spies[1].calls  # one batch, no single run
+    assert [r.status for r in batched] == ["ok", "diverged"]
+    assert "its weights diverged" in batched[1].error and "(limit |w| <= 3)" in batched[1].error
     for got, config in zip(batched, unit, strict=True):
         want = run_config(config)
-        assert got.status == want.status == "diverged"
-        assert got.error == want.error and "weights diverged" in got.error
-        for x, y in zip(got.rows, want.rows, strict=True):
-            assert x.keys() == y.keys()
-            for k in x:
-                assert np.array_equal(x[k], y[k], equal_nan=True), k
+        assert (got.status, got.error) == (want.status, want.error)
+        assert _same_rows(got.rows, want.rows)
 
 
 def test_the_session_record_says_which_mode_ran(tmp_path):

@@ -72,7 +72,9 @@ def _group(configs: Sequence[RunConfig]) -> list[list[RunConfig]]:
     return groups
 
 
-def plan_units(configs: Sequence[RunConfig], batch_size: int = BATCH_SIZE, jobs: int = 1) -> list[Unit]:
+def plan_units(
+    configs: Sequence[RunConfig], batch_size: int = BATCH_SIZE, jobs: int = 1
+) -> list[Unit]:
     """The runs, in their order, cut into units for the workers.
 
     Parameters

@@ -151,12 +151,7 @@ def _pool_results(
         )
         inflight: dict[Future, Unit] = {}
         broken = False
-
-        def submit() -> None:
-            while not broken and queue and len(inflight) < window and not stop.requested:
-                unit = queue.popleft()
-                inflight[pool.submit(run_unit_in_pool, unit, with_trace, faults)] = unit
-
+        fill = (pool, inflight, queue, window, stop, with_trace, faults)
         try:
             while not broken and (inflight or (queue and not stop.requested)):
                 if stop.requested:  # drop what has not started; let the rest finish
@@ -164,7 +159,7 @@ def _pool_results(
                         del inflight[future]
                     if not inflight:
                         break
-                submit()
+                _fill(*fill)
                 finished, _ = wait(inflight, timeout=0.5, return_when=FIRST_COMPLETED)
                 ready: list[RunResult] = []
                 for future in finished:
@@ -177,13 +172,29 @@ def _pool_results(
                         ready += future.result()
                     else:  # e.g. the result could not be pickled
                         ready += [failed_result(c, f"{type(exc).__name__}: {exc}") for c in unit]
-                submit()  # keep the workers busy while the caller writes these results
+                if not broken:  # keep the workers busy while the caller writes these results
+                    _fill(*fill)
                 yield from ready
             if broken:
                 yield from _after_break(pool, inflight, queue, strikes, max_strikes, fault_dir)
                 inflight.clear()
         finally:
             pool.shutdown(wait=not broken, cancel_futures=True)
+
+
+def _fill(
+    pool: ProcessPoolExecutor,
+    inflight: dict[Future, Unit],
+    queue: deque[Unit],
+    window: int,
+    stop: InterruptGuard,
+    with_trace: bool,
+    faults: str,
+) -> None:
+    """Submit queued units until ``window`` are in flight (none after ``stop.requested``)."""
+    while queue and len(inflight) < window and not stop.requested:
+        unit = queue.popleft()
+        inflight[pool.submit(run_unit_in_pool, unit, with_trace, faults)] = unit
 
 
 def _after_break(

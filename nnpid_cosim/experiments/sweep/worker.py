@@ -144,9 +144,7 @@ def code_version() -> str:
     return _CODE_VERSION
 
 
-def measure_run(
-    config: RunConfig, run: Any, with_trace: bool, wall_time_s: float
-) -> RunResult:
+def measure_run(config: RunConfig, run: Any, with_trace: bool, wall_time_s: float) -> RunResult:
     """The :class:`RunResult` of ``config`` from its finished
     :class:`~nnpid_cosim.experiments.scenarios.ScenarioRun` ``run`` (never raises).
 
