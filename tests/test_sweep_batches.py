@@ -162,3 +162,16 @@ def test_the_session_record_says_which_mode_ran(tmp_path):
     assert info["mode"] == "auto" and info["modes_run"] == ["accelerated"]
     assert info["batch_size"] == 32
     assert ResultStore(tmp_path).modes() == {"accelerated"}
+
+
+def test_the_workers_write_each_runs_trace_as_the_run_alone_gives_it(tmp_path):
+    from nnpid_cosim.experiments.sweep import run_campaign, trace_path
+    from nnpid_cosim.traces import write_trace
+
+    configs = [make_config("sensor-noise", "nnpid-ac", s, t_end=0.1) for s in (5, 6, 7, 8)]
+    result = run_campaign(configs, tmp_path / "c", jobs=2, progress=False)
+    assert result.complete and all(r.trace is None and r.trace_written for r in result.results)
+    for config in configs:
+        alone = run_config(config, with_trace=True)
+        expected = write_trace(tmp_path / f"{config.seed}.csv", alone.trace).read_bytes()
+        assert trace_path(tmp_path / "c", config).read_bytes() == expected

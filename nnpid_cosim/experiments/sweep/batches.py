@@ -37,7 +37,15 @@ from nnpid_cosim.experiments.sweep.worker import (
     run_config,
 )
 
-__all__ = ["BATCH_SIZE", "Unit", "batch_key", "plan_units", "run_unit", "run_unit_in_pool"]
+__all__ = [
+    "BATCH_SIZE",
+    "TraceTarget",
+    "Unit",
+    "batch_key",
+    "plan_units",
+    "run_unit",
+    "run_unit_in_pool",
+]
 
 #: the most runs of one structure a worker runs in one call (default of ``batch_size``)
 BATCH_SIZE = 32
@@ -120,7 +128,32 @@ def _run_batch(unit: Unit) -> tuple[list[Any] | None, float]:
     return runs, time.perf_counter() - start
 
 
-def run_unit(unit: Unit, with_trace: bool = False) -> list[RunResult]:
+#: where a worker writes the traces itself: (the campaign folder, the trace naming of
+#: :func:`~nnpid_cosim.experiments.sweep.campaign.trace_path`)
+TraceTarget = tuple[str, str]
+
+
+def _write_traces(results: list[RunResult], target: TraceTarget) -> list[RunResult]:
+    """Write each result's trace where the campaign keeps it and drop it from the result
+    (the campaign's master then has only the rows to store)."""
+    from nnpid_cosim.experiments.sweep.campaign import trace_path
+    from nnpid_cosim.traces import write_trace
+
+    root, naming = target
+    for result in results:
+        if result.trace is None:
+            continue
+        path = write_trace(trace_path(root, result.config, naming), result.trace)
+        if result.detail:
+            result.detail = json.dumps({**json.loads(result.detail), "trace": str(path)})
+        result.trace = None
+        result.trace_written = True
+    return results
+
+
+def run_unit(
+    unit: Unit, with_trace: bool = False, trace_to: TraceTarget | None = None
+) -> list[RunResult]:
     """Run the runs of a unit and measure each (never raises).
 
     A unit of one run is :func:`~nnpid_cosim.experiments.sweep.worker.run_config`. A unit
@@ -133,7 +166,10 @@ def run_unit(unit: Unit, with_trace: bool = False) -> list[RunResult]:
     unit : tuple of RunConfig
         Runs of one structure (:func:`plan_units`).
     with_trace : bool
-        Also return each run's sampled trace.
+        Also take each run's sampled trace.
+    trace_to : (str, str), optional
+        Write the traces here (the campaign folder and its trace naming) instead of
+        returning them: the workers share the CSV formatting, a few tens of ms a run.
 
     Returns
     -------
@@ -141,16 +177,21 @@ def run_unit(unit: Unit, with_trace: bool = False) -> list[RunResult]:
         One per run, in the unit's order.
     """
     if len(unit) == 1:
-        return [run_config(unit[0], with_trace)]
-    with _RUN_LOCK:
-        runs, seconds = _run_batch(unit)
-    if runs is None:
-        return [run_config(config, with_trace) for config in unit]
-    each = seconds / len(unit)
-    return [measure_run(c, r, with_trace, each) for c, r in zip(unit, runs, strict=True)]
+        results = [run_config(unit[0], with_trace)]
+    else:
+        with _RUN_LOCK:
+            runs, seconds = _run_batch(unit)
+        if runs is None:
+            results = [run_config(config, with_trace) for config in unit]
+        else:
+            each = seconds / len(unit)
+            results = [measure_run(c, r, with_trace, each) for c, r in zip(unit, runs, strict=True)]
+    return results if trace_to is None else _write_traces(results, trace_to)
 
 
-def run_unit_in_pool(unit: Unit, with_trace: bool, fault_dir: str) -> list[RunResult]:
+def run_unit_in_pool(
+    unit: Unit, with_trace: bool, fault_dir: str, trace_to: TraceTarget | None = None
+) -> list[RunResult]:
     """:func:`run_unit` in a pool worker that leaves a record if the process dies: as
     :func:`~nnpid_cosim.experiments.sweep.worker.run_config_in_pool`, the fault file named
     by the unit's first run."""
@@ -160,7 +201,7 @@ def run_unit_in_pool(unit: Unit, with_trace: bool, fault_dir: str) -> list[RunRe
     with path.open("w") as handle:
         faulthandler.enable(file=handle, all_threads=False)
         try:
-            results = run_unit(unit, with_trace)
+            results = run_unit(unit, with_trace, trace_to)
         finally:
             faulthandler.disable()
     path.unlink(missing_ok=True)

@@ -345,10 +345,13 @@ def run_campaign(
             source = dask_results(todo, scheduler, with_trace, lost, stop)
         else:
             units = plan_units(todo, batch_size, jobs)
+            trace_to = None if traces is None else (str(root), traces)  # the workers write them
             if jobs == 1 or len(units) == 1:
-                source = serial_results(units, with_trace, stop)
+                source = serial_results(units, with_trace, stop, trace_to)
             else:
-                source = pool_results(units, min(jobs, len(units)), with_trace, stop)
+                source = pool_results(
+                    units, min(jobs, len(units)), with_trace, stop, trace_to=trace_to
+                )
         try:
             for result in source:
                 if result.trace is not None and traces is not None:

@@ -20,7 +20,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
-from nnpid_cosim.experiments.sweep.batches import Unit, run_unit, run_unit_in_pool
+from nnpid_cosim.experiments.sweep.batches import TraceTarget, Unit, run_unit, run_unit_in_pool
 from nnpid_cosim.experiments.sweep.expand import RunConfig
 from nnpid_cosim.experiments.sweep.interrupt import InterruptGuard, ignore_sigint
 from nnpid_cosim.experiments.sweep.variables import SweepError
@@ -53,13 +53,16 @@ def _mp_context() -> Any:
 
 
 def serial_results(
-    units: Sequence[Unit], with_trace: bool, stop: InterruptGuard
+    units: Sequence[Unit],
+    with_trace: bool,
+    stop: InterruptGuard,
+    trace_to: TraceTarget | None = None,
 ) -> Iterator[RunResult]:
     """The results of the units run one after the other in this process."""
     for unit in units:
         if stop.requested:
             return
-        yield from run_unit(unit, with_trace)
+        yield from run_unit(unit, with_trace, trace_to)
 
 
 def _signal_name(exitcode: int | None) -> str:
@@ -110,6 +113,7 @@ def pool_results(
     with_trace: bool,
     stop: InterruptGuard,
     max_strikes: int = 3,
+    trace_to: TraceTarget | None = None,
 ) -> Iterator[RunResult]:
     """Results from a pool of ``jobs`` spawned processes, restarted when a worker dies.
 
@@ -124,11 +128,12 @@ def pool_results(
     recorded (SIGKILL from outside, the out-of-memory killer) gives every single run in
     flight a strike; a run with ``max_strikes`` strikes is reported as failed, with the way
     the workers ended. After ``stop.requested`` the queued units are dropped and the running
-    ones finish.
+    ones finish. With ``trace_to`` the workers write the traces themselves.
     """
     fault_dir = Path(tempfile.mkdtemp(prefix="nnpid-workers-"))
+    traces = (with_trace, trace_to)
     try:
-        yield from _pool_results(units, jobs, with_trace, stop, max_strikes, fault_dir)
+        yield from _pool_results(units, jobs, traces, stop, max_strikes, fault_dir)
     finally:
         shutil.rmtree(fault_dir, ignore_errors=True)
 
@@ -136,7 +141,7 @@ def pool_results(
 def _pool_results(
     units: Sequence[Unit],
     jobs: int,
-    with_trace: bool,
+    traces: tuple[bool, TraceTarget | None],
     stop: InterruptGuard,
     max_strikes: int,
     fault_dir: Path,
@@ -151,7 +156,7 @@ def _pool_results(
         )
         inflight: dict[Future, Unit] = {}
         broken = False
-        fill = (pool, inflight, queue, window, stop, with_trace, faults)
+        fill = (pool, inflight, queue, window, stop, traces, faults)
         try:
             while not broken and (inflight or (queue and not stop.requested)):
                 if stop.requested:  # drop what has not started; let the rest finish
@@ -188,13 +193,14 @@ def _fill(
     queue: deque[Unit],
     window: int,
     stop: InterruptGuard,
-    with_trace: bool,
+    traces: tuple[bool, TraceTarget | None],
     faults: str,
 ) -> None:
     """Submit queued units until ``window`` are in flight (none after ``stop.requested``)."""
+    with_trace, trace_to = traces
     while queue and len(inflight) < window and not stop.requested:
         unit = queue.popleft()
-        inflight[pool.submit(run_unit_in_pool, unit, with_trace, faults)] = unit
+        inflight[pool.submit(run_unit_in_pool, unit, with_trace, faults, trace_to)] = unit
 
 
 def _after_break(

@@ -63,8 +63,15 @@ class RunResult:
         :func:`code_version` of the process that ran it.
     trace : ndarray or None
         ``(N, 13)`` in SI units (t s, r and q rad, u V; the columns of
-        :data:`nnpid_cosim.traces.TRACE_COLUMNS`), when asked for; the campaign writes it
-        (in degrees, :func:`nnpid_cosim.traces.write_trace`) and drops it.
+        :data:`nnpid_cosim.traces.TRACE_COLUMNS`), when asked for; the campaign (or the
+        worker, ``trace_written``) writes it (in degrees,
+        :func:`nnpid_cosim.traces.write_trace`) and drops it.
+    mode : str or None
+        The mode the run was actually run in (``"normal"`` or ``"accelerated"``: what
+        ``"auto"`` resolved to); None when it raised before running (the store then
+        writes the configuration's mode).
+    trace_written : bool
+        The worker wrote the trace itself, where the campaign keeps it, and dropped it.
     """
 
     config: RunConfig
@@ -78,6 +85,7 @@ class RunResult:
     code_version: str = ""
     trace: np.ndarray | None = None
     mode: str | None = None
+    trace_written: bool = False
 
     @property
     def failed(self) -> bool:
