@@ -32,7 +32,7 @@ Times are wall-clock and CPU (``time.process_time``: the process's own CPU time,
 run costs when the machine is idle; on a shared machine the wall time also counts the waits
 for a core); both are the best of ``--repeat`` runs, and the ratios are given for both.
 
-Run:  python benchmarks/bench_master.py [--repeat 3] [--quick]
+Run:  python benchmarks/bench_master.py [--repeat 3] [--quick] [--batch 20] [--batch-only]
 """
 
 from __future__ import annotations
@@ -461,10 +461,16 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="best of N runs (default 3)")
     parser.add_argument("--quick", action="store_true", help="overhead and linear loop only")
     parser.add_argument("--batch", type=int, default=20, help="runs in the batch (default 20)")
+    parser.add_argument("--batch-only", action="store_true", help="part 4 only")
     args = parser.parse_args()
     load = " ".join(f"{v:.2f}" for v in os.getloadavg())
     print(f"{machine_description()}, control {control.__version__}; load average {load}")
     print()
+    if args.batch_only:
+        batch_throughput(args.batch, args.repeat)
+        load = " ".join(f"{v:.2f}" for v in os.getloadavg())
+        print(f"load average after: {load}")
+        return
     print("master overhead per block per step (us CPU), chain of pass-through blocks, 5000 steps")
     for n in (1, 10, 50):
         a = overhead(n, Pass, 5000, args.repeat)
