@@ -104,7 +104,7 @@ def test_a_pool_of_batches_gives_the_in_process_runs(reference, tmp_path):
     _assert_bit_identical(_table(tmp_path), expected)
 
 
-def test_the_units_keep_the_order_and_cut_only_runs_of_one_structure():
+def test_the_units_keep_the_order_and_cut_only_runs_of_one_structure(tmp_path):
     configs = [make_config("no-load", "pid", s, t_end=0.1) for s in (1, 2, 3, 4, 5)]
     configs.insert(2, make_config("no-load", "pid", 9, t_end=0.2))  # another structure
     configs.append(make_config("no-load", "pid", 6, t_end=0.1, mode="normal"))
@@ -120,6 +120,11 @@ def test_the_units_keep_the_order_and_cut_only_runs_of_one_structure():
     for bad in (0, 1.5, True):
         with pytest.raises(ValueError, match=f"batch_size must be an integer >= 1, got {bad!r}"):
             plan_units(configs, batch_size=bad)
+    from nnpid_cosim.experiments.sweep import run_campaign
+
+    with pytest.raises(ValueError, match="batch_size must be an integer >= 1, got 0"):
+        run_campaign(configs, tmp_path / "never", batch_size=0, progress=False)
+    assert not (tmp_path / "never").exists()  # refused before the folder is touched
 
 
 def test_a_batch_that_raises_runs_its_runs_one_by_one(monkeypatch):
