@@ -277,10 +277,15 @@ def test_first_ctrl_c_finishes_the_running_run(tmp_path):
             ctrl_c.sent = True
             os.kill(os.getpid(), signal.SIGINT)
 
+    from nnpid_cosim.experiments.sweep.batches import plan_units
+
     stream = io.StringIO()
     result = run_sweep(_spec(), tmp_path, jobs=1, stream=stream, summary=False, on_result=ctrl_c)
     assert "finishing the run(s) in progress" in stream.getvalue()
-    assert result.interrupted and len(result.results) == 1
+    # the runs in progress are the first batch (the 2 seeds of the first setting): both kept
+    first_batch = plan_units(expand(_spec()))[0]
+    assert len(first_batch) == 2
+    assert result.interrupted and [r.config for r in result.results] == list(first_batch)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
     assert ResultStore(tmp_path).done_ids() == {r.config.run_id for r in result.results}
 
@@ -401,16 +406,24 @@ def test_a_run_stored_twice_reads_back_once_with_its_latest_rows(tmp_path):
 
 
 def test_failures_are_recorded_and_retried_on_resume(monkeypatch, tmp_path):
+    import nnpid_cosim.experiments.scenario_batch as scenario_batch
     import nnpid_cosim.experiments.scenarios as scenarios
 
     original = scenarios.run_scenario
+    original_batch = scenario_batch.run_scenario_batch
 
     def flaky(scenario, controller, **kwargs):
         if controller == "nnpid-ac" and kwargs["seed"] == 2:
             raise RuntimeError("solver exploded (test)")
         return original(scenario, controller, **kwargs)
 
+    def flaky_batch(scenario, controller, seeds, **kwargs):
+        if controller == "nnpid-ac" and 2 in seeds:  # the batch raises: its runs run alone
+            raise RuntimeError("solver exploded (test)")
+        return original_batch(scenario, controller, seeds, **kwargs)
+
     monkeypatch.setattr(scenarios, "run_scenario", flaky)
+    monkeypatch.setattr(scenario_batch, "run_scenario_batch", flaky_batch)
     spec = _spec(SMALL)
     first = run_sweep(spec, tmp_path, jobs=1, progress=False)
     assert len(first.failures) == 4 and not first.complete
@@ -424,6 +437,7 @@ def test_failures_are_recorded_and_retried_on_resume(monkeypatch, tmp_path):
     assert "4 failed" in summary and "solver exploded (test)" in summary
 
     monkeypatch.setattr(scenarios, "run_scenario", original)
+    monkeypatch.setattr(scenario_batch, "run_scenario_batch", original_batch)
     second = run_sweep(spec, tmp_path, jobs=1, resume=True, progress=False, summary=False)
     assert len(second.results) == 4 and second.complete and not second.failures
     assert _table(tmp_path).num_rows == 48
