@@ -24,6 +24,7 @@ from nnpid_cosim.experiments.tuning import (
     tune,
     widen_bounds,
 )
+from nnpid_cosim.experiments.tuning.replicates import load_replicates
 from nnpid_cosim.experiments.tuning.spaces import setting_space
 
 TINY = [TUNING_TASKS["small-step-tune"], TUNING_TASKS["payload-change-tune"]]
@@ -208,30 +209,36 @@ def test_the_registered_settings_are_the_best_trials_of_one_tuning_run():
 
     assert TUNING_JSON == settings.TUNING_JSON
     records = registered()
-    # the model-based baselines are registered by their stated rule until they are tuned
-    untuned = set(settings.BASELINE_SETTINGS)
-    # the HDP ablation keeps its stated defaults (HDP_DEFAULTS) until a run registers it
-    untuned |= {"nnpid-ac-hdp"} - set(records)
-    assert set(records) == set(SEARCH_SPACES) - untuned  # nmpc has no space: its weights are stated
+    # every controller with a search space is tuned (nmpc has none: its weights are stated)
+    assert set(records) == set(SEARCH_SPACES)
+    assert "nmpc" not in records and settings.BASELINE_SETTINGS["nmpc"] == {}
     budgets = {r["budget"] for r in records.values()}
-    configs = {json.dumps({k: v for k, v in r["config"].items() if k != "controller"})
+    # one protocol: the same tasks, seeds and start-up trials; the registered default of each
+    # controller is the replicate (sampler seed) with the best value, so the seeds may differ
+    configs = {json.dumps({k: v for k, v in r["config"].items()
+                           if k not in ("controller", "sampler_seed")})
                for r in records.values()}  # fmt: skip
-    assert len(budgets) == 1 and len(configs) == 1  # one budget, one protocol for the four
+    assert len(budgets) == 1 and len(configs) == 1
+    replicates = load_replicates(TUNING_JSON)
     for name, r in records.items():
         assert r["n_trials"] == r["budget"] == len(r["trials"])
         assert r["config"]["seeds"] == [0, 1, 2, 3, 4]
         best = min(r["trials"], key=lambda t: t["value"])
         assert (best["number"], best["value"]) == (r["best_trial"], r["best_value"])
         assert r["settings"] == {**SEARCH_SPACES[name].fixed, **best["params"]}
-        if name in (
-            "nnpid-ac-td",
-            "nnpid-ac-hdp",
-        ):  # an ablation: a variant of nnpid-ac, not a registry name
+        # the registered default is the projected replicate with the lowest best value
+        projected = replicates["projected"][name]
+        chosen = min(projected, key=lambda rep: rep.best_value)
+        assert (chosen.sampler_seed, chosen.best_value) == (
+            r["config"]["sampler_seed"], r["best_value"])  # fmt: skip
+        if name in ("nnpid-ac-td", "nnpid-ac-hdp"):  # ablations: variants of nnpid-ac
             assert VARIANTS[name].options == r["settings"] == settings.LEARNING_SETTINGS[name]
             continue
         stored = controller_settings(name)
         if name == "pid-search":
             assert stored == {k: best["params"][k] for k in ("kp", "ki", "kd")}
+        elif name in settings.BASELINE_RULE_SETTINGS:  # a baseline: tuned, no projection
+            assert stored == r["settings"] == settings.BASELINE_SETTINGS[name]
         else:
             assert stored == r["settings"] and stored["kd_projection"] is True
 
