@@ -31,6 +31,11 @@ def _c_double(value: float) -> str:
     return repr(float(value))
 
 
+def _c_string(text: str) -> str:
+    """``text`` as a C string literal (backslashes and quotes escaped)."""
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
 def _c_macro(text: str) -> str:
     return "".join(ch if ch.isalnum() else "_" for ch in text).upper()
 
@@ -146,6 +151,8 @@ def c_header(table: ModelTable, guid: str) -> str:
     array("char *const", "M3_NAME", ['"time"'] + [f'"{v.name}"' for v in fmi3])
     for name, values in table.c_tables.items():
         array("double", f"M_{name}", [_c_double(x) for x in values])
+    for name, texts in table.c_strings.items():
+        array("char *const", f"M_{name}", [_c_string(x) for x in texts])
     lines += ["", "/* the tables (defined once, in glue_core.c) */", *declarations]
     lines += ["", "#ifdef M_DEFINE_TABLES", "#include <math.h>", "", *definitions]
     lines += ["", "#endif /* M_DEFINE_TABLES */", "", "#endif /* MODEL_VARIABLES_H */", ""]

@@ -150,9 +150,9 @@ class FmuVariable:
 
     @property
     def c_name(self) -> str:
-        """C identifier part, e.g. ``u_1``, ``der_q_1``, ``payload``."""
+        """C identifier part, e.g. ``u_1``, ``der_q_1``, ``payload``, ``arm_q_1``."""
         out = self.name.replace("der(", "der_").replace("[", "_").replace("]", "")
-        return out.replace(")", "")
+        return re.sub(r"\W", "_", out.replace(")", ""), flags=re.ASCII)  # "arm.q_1": arm_q_1
 
     def accepts(self, value: float) -> bool:
         """Whether the FMU accepts ``value`` for this variable (mirrors the C check)."""
@@ -264,6 +264,8 @@ class ModelTable:
         Model-specific integer macros of the header (``M_<NAME>``).
     c_tables : mapping
         Model-specific constant arrays of the header (``static const double M_<NAME>[]``).
+    c_strings : mapping
+        Model-specific constant string arrays of the header (``M_<NAME>[]``, for messages).
     casadi_basename : str
         Base name of the CasADi-generated ``.c``/``.h`` the model file calls.
     workspace : tuple of int
@@ -303,6 +305,7 @@ class ModelTable:
     blocks_in_header: tuple[str, ...] = ()
     c_constants: Mapping[str, int] = field(default_factory=dict)
     c_tables: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+    c_strings: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     casadi_basename: str = "model_casadi"
     workspace: tuple[int, int, int, int] = (1, 1, 1, 1)
     n_internal: int = 0

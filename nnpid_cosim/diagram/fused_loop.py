@@ -19,7 +19,7 @@ from typing import Any
 from .compile import _Plan
 from .symbolic import SymbolicStep
 
-__all__ = ["LOOPS", "build_loop", "structure_key"]
+__all__ = ["LOOPS", "build_loop", "fused_step", "structure_key"]
 
 _STEP_NAME = "nnpid_accel_step"
 _LOOP_NAME = "nnpid_accel_loop"
@@ -211,6 +211,23 @@ def _build(plan: _Plan, forms: list[SymbolicStep], logs, watched: set[int]):
         ["x", "p", "t", "k", "tab"], ["x_next", "row", "mon"],
     )  # fmt: skip
     return function, slots, (n_x, n_p, n_tab, mo)
+
+
+def fused_step(
+    plan: _Plan,
+    forms: list[SymbolicStep],
+    logs: list[tuple[int, str, int]] = (),  # type: ignore[assignment]
+    watched: set[int] = frozenset(),  # type: ignore[assignment]
+):
+    """The fused step of one master step of ``plan`` (what :func:`build_loop` compiles).
+
+    Returns ``(function, slots, (n_x, n_p, n_tab, n_mon))``: the CasADi function ``(x, p,
+    t, k, tab) -> (x_next, row, mon)`` (``t`` the sample time in s, ``k`` the sample index,
+    ``row`` the plan's signals then the ``logs`` ``(entry index, signal, width)``), where
+    each entry's pieces live in those vectors (:class:`_Slot`), and their lengths. Used by
+    the diagram FMU (:mod:`nnpid_cosim.fmus.diagram_fmu`) with the blocks' code inlined.
+    """
+    return _build(plan, forms, list(logs), set(watched))
 
 
 def _select(cond, a, b):

@@ -46,6 +46,7 @@ from nnpid_cosim.diagram import Diagram, SimulationResult, Subsystem
 from nnpid_cosim.diagram.core import RUN_MODES as _RUN_MODES
 from nnpid_cosim.errors import NnpidCosimError
 from nnpid_cosim.files.block_registry import BlockRegistry, default_registry, register_block
+from nnpid_cosim.files.fmu_table import FmuPorts, parse_fmu_table
 from nnpid_cosim.files.include_guard import (
     MAX_DEPTH,
     IncludeError,
@@ -72,8 +73,9 @@ __all__ = [
 ]
 
 #: accepted top-level keys and keys of [run]; ``[layout]`` (the studio's block positions,
-#: ``name = [x, y]``) is accepted and ignored by the runners
-TOP_LEVEL_KEYS = ("description", "connections", "run", "blocks", "layout")
+#: ``name = [x, y]``) is accepted and ignored by the runners; ``[fmu]`` declares the
+#: boundary ports of the diagram's FMU (:mod:`nnpid_cosim.files.fmu_table`)
+TOP_LEVEL_KEYS = ("description", "connections", "run", "blocks", "layout", "fmu")
 RUN_KEYS = ("step", "t_end", "t0", "record", "mode")
 #: accepted values of ``[run] mode`` (:meth:`Diagram.run`'s modes)
 RUN_MODES = _RUN_MODES
@@ -92,7 +94,8 @@ class DiagramFileError(NnpidCosimError, ValueError):
 
 @dataclass
 class DiagramFile:
-    """A loaded diagram file: the diagram and its run settings (``mode``: ``[run] mode``)."""
+    """A loaded diagram file: the diagram and its run settings (``mode``: ``[run] mode``;
+    ``fmu``: the ``[fmu]`` boundary ports, :class:`~nnpid_cosim.files.fmu_table.FmuPorts`)."""
 
     diagram: Diagram
     t_end: float
@@ -101,6 +104,7 @@ class DiagramFile:
     source: str = "<string>"
     block_types: dict[str, str] = field(default_factory=dict)
     mode: str = "auto"
+    fmu: FmuPorts = field(default_factory=FmuPorts)
 
     def run(self, t_end: float | None = None, mode: str | None = None) -> SimulationResult:
         """Run the diagram to ``t_end`` (s; default: the file's ``[run] t_end``) in ``mode``
@@ -426,6 +430,15 @@ def loads_diagram(
     )
 
     description = doc.get("description", "")
+    fmu = FmuPorts()
+    if "fmu" in doc:
+        fmu = parse_fmu_table(
+            doc["fmu"],
+            lambda message, key: loc.error(
+                message,
+                loc.line(("fmu",), (key,)) if key else loc.line_of(r"^\s*\[\s*fmu\s*\]"),
+            ),
+        )
     return DiagramFile(
         diagram=diagram,
         t_end=t_end,
@@ -434,6 +447,7 @@ def loads_diagram(
         source=source,
         block_types=types,
         mode=mode,
+        fmu=fmu,
     )
 
 
