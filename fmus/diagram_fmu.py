@@ -370,6 +370,15 @@ def _dependencies(model: _Model, outputs, p_map, inputs: list[str]) -> dict[str,
     return out
 
 
+def _array_descriptions(variables) -> dict[str, str]:
+    """The FMI 3.0 text of each array: its first element's without ``, element 1``."""
+    out: dict[str, str] = {}
+    for v in variables:
+        if v.array != v.name and v.array not in out:
+            out[v.array] = v.description.replace(", element 1", "")
+    return out
+
+
 def diagram_table(model: _Model, model_identifier: str, description: str) -> ModelTable:
     """The :class:`ModelTable` of a prepared diagram."""
     rows, p_map = _rows(model)
@@ -406,6 +415,7 @@ def diagram_table(model: _Model, model_identifier: str, description: str) -> Mod
         },  # fmt: skip
         c_tables=_tables(model, variables, p_map),
         c_strings={"BLOCK_NAME": tuple(e.name for e in model.plan.entries)},
+        array_descriptions=_array_descriptions(variables),
         casadi_basename="diagram_casadi",
         n_internal=i_p + n_p,
     )

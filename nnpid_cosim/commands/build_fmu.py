@@ -1,4 +1,5 @@
-"""Build an FMU: the plant RobotArm4.fmu, or a controller FMU with ``--controller``; print its path.
+"""Build an FMU: the plant RobotArm4.fmu, a controller FMU with ``--controller``, or a whole
+diagram ``build-fmu DIAGRAM.toml``; print its path.
 
 The FMU is generated from CasADi (C by CasADi's CodeGenerator under the project's shared
 FMI glue), compiled with gcc and zipped with its C sources. ``--fmi-version 3`` writes
@@ -14,6 +15,12 @@ A controller FMU's initial weights come from ``--seed N``, by default
 :data:`~nnpid_cosim.fmus.controller.DEFAULT_SEED` (1000), so the same command builds the
 same FMU; ``--seed random`` draws a fresh seed. The seed is recorded in the FMU's model
 description and printed on stderr.
+
+``build-fmu DIAGRAM.toml`` writes one Co-Simulation FMU of the whole diagram
+(:mod:`nnpid_cosim.fmus.diagram_fmu`; default ``<stem>.fmu`` in the FMU folder): every
+block needs a symbolic form (else the blocks without one are named, exit status 2); its
+inputs and outputs are the file's ``[fmu]`` table (default: no inputs, the ``[run] record``
+signals), its parameters the blocks' settings, its step the fused step.
 """
 
 from __future__ import annotations
@@ -28,6 +35,16 @@ __all__ = ["add_arguments", "run"]
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``build-fmu`` options to ``parser``."""
+    parser.add_argument(
+        "diagram",
+        nargs="?",
+        type=Path,
+        default=None,
+        metavar="DIAGRAM.toml",
+        help="export this diagram file as one Co-Simulation FMU (every block needs a symbolic "
+        "form; inputs and outputs: its [fmu] table, default no inputs and the [run] record "
+        "signals; parameters: the blocks' settings) instead of RobotArm4",
+    )
     parser.add_argument(
         "--out",
         type=Path,
@@ -109,6 +126,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(
             "--scalars applies to --fmi-version 3 (FMI 2 variables are always scalars)"
         )
+    if args.diagram is not None:
+        return _run_diagram(args, say)
     if args.controller is None:
         if args.seed is not None:
             raise UsageError(
@@ -171,6 +190,40 @@ def run(args: argparse.Namespace) -> int:
         )
         say("done")
     print(Path(out).resolve())
+    return 0
+
+
+def _run_diagram(args: argparse.Namespace, say) -> int:
+    """``build-fmu DIAGRAM.toml``: the FMU of the whole diagram; print its path."""
+    from nnpid_cosim.commands import UsageError
+    from nnpid_cosim.diagram import DiagramError
+    from nnpid_cosim.files.diagram_file import DiagramFileError, load_diagram
+    from nnpid_cosim.fmus import build_fmu, default_fmu_path
+    from nnpid_cosim.fmus.diagram_fmu import DiagramFmuError, diagram_identifier, diagram_recipe
+
+    path = args.diagram
+    if path.suffix != ".toml":
+        raise UsageError(f"build-fmu DIAGRAM: expected a diagram file ending in .toml, got "
+                         f"'{path}'")  # fmt: skip
+    for flag, given in (("--controller", args.controller), ("--seed", args.seed),
+                        ("--if-stale", args.if_stale or None)):  # fmt: skip
+        if given is not None:
+            raise UsageError(f"{flag} does not apply to a diagram FMU (build-fmu DIAGRAM.toml; "
+                             "a controller's seed is the diagram file's)")  # fmt: skip
+    try:
+        loaded = load_diagram(path)
+        say(f"making the fused step of {path.name}")
+        recipe = diagram_recipe(loaded)
+    except (DiagramFileError, DiagramFmuError) as exc:
+        raise UsageError(str(exc)) from None
+    except DiagramError as exc:
+        raise UsageError(f"{path}: {exc}") from None
+    ident = diagram_identifier(path)
+    out = Path(args.out or default_fmu_path(ident, args.fmi_version, scalars=args.scalars))
+    build_fmu(out, fmi_version=args.fmi_version, recipe=recipe, progress=say,
+              scalars=args.scalars)  # fmt: skip
+    say("done")
+    print(out.resolve())
     return 0
 
 
