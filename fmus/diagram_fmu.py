@@ -161,8 +161,10 @@ def _output_names(plan, names: list[str]) -> tuple[list[tuple[str, int, str | No
 def _unknown_output(plan, name: str) -> str:
     ports = ", ".join(f"{n} ({b - a})" for n, (a, b) in plan.columns.items())
     logged = f"; logged signals: {', '.join(plan.log_ports)}" if plan.log_ports else ""
-    return (f"[fmu] outputs: no output port, element or logged signal {name!r}; accepted: "
-            f"the output ports (widths) {ports}, an element 'block.port[i]' (1-based){logged}")  # fmt: skip
+    return (
+        f"[fmu] outputs: no output port, element or logged signal {name!r}; accepted: "
+        f"the output ports (widths) {ports}, an element 'block.port[i]' (1-based){logged}"
+    )
 
 
 # -- the plan and the fused step -------------------------------------------------------------
@@ -252,8 +254,8 @@ def _rows(model: _Model) -> tuple[list[FmuVariable], list[FmuVariable | int | No
     for name, (_, width, unit) in model.inputs.items():
         for j in range(width):
             element = name if width == 1 else f"{name}[{j + 1}]"
-            rows.append(real(element, "input", _fmu_unit(unit), "in", "INPUT",
-                             f"the diagram's input {name}" + _unit_note(unit), start=0.0))  # fmt: skip
+            text = f"the diagram's input {name}" + _unit_note(unit)
+            rows.append(real(element, "input", _fmu_unit(unit), "in", "INPUT", text, start=0.0))
     for name, _, unit in model.outputs:
         rows.append(real(name, "output", _fmu_unit(unit), "out", "OUTPUT",
                          f"the diagram's signal {name}" + _unit_note(unit),
@@ -302,8 +304,8 @@ def _tables(model: _Model, variables, p_map) -> dict[str, tuple[float, ...]]:
         if f.key[0] == "ArmPlantBlock":
             mon_limit[s.monitor[0] : s.monitor[1]] = _newton_tolerance()
     p_slot, p_value = [], []
-    for entry, value in zip(p_map, np.concatenate([np.asarray(f.p, float) for f in forms]
-                                                  if forms else [np.zeros(0)]), strict=True):  # fmt: skip
+    values = np.concatenate([np.asarray(f.p, float) for f in forms])
+    for entry, value in zip(p_map, values, strict=True):
         if entry is None:
             p_slot.append(-1.0)
         elif isinstance(entry, int):
@@ -391,8 +393,10 @@ def diagram_table(model: _Model, model_identifier: str, description: str) -> Mod
     inputs = [v.name for v in variables if v.kind == "INPUT"]
     horizon = (f"; exogenous samples computed at build up to t = {model.t_end:g} s"
                if n_tab else "")  # fmt: skip
-    text = (f"nnpid-cosim diagram {description!r} as one FMU: the fused step of its "
-            f"{len(model.plan.entries)} blocks every {model.step:g} s" + _seeds(model) + horizon)  # fmt: skip
+    text = (
+        f"nnpid-cosim diagram {description!r} as one FMU: the fused step of its "
+        f"{len(model.plan.entries)} blocks every {model.step:g} s" + _seeds(model) + horizon
+    )
     i_row = n_x + 1
     i_mon = i_row + n_row
     i_p = i_mon + n_mon
@@ -407,11 +411,19 @@ def diagram_table(model: _Model, model_identifier: str, description: str) -> Mod
         default_experiment=(model.t0, model.t_end, model.step),
         can_handle_variable_step=False,
         c_constants={
-            "N_X": n_x, "N_P": n_p, "N_TAB": n_tab, "N_ROW": n_row, "N_MON": n_mon,
-            "N_OUT": len(outputs), "OUT_FIRST": outputs[0].slot if outputs else 0,
+            "N_X": n_x,
+            "N_P": n_p,
+            "N_TAB": n_tab,
+            "N_ROW": n_row,
+            "N_MON": n_mon,
+            "N_OUT": len(outputs),
+            "OUT_FIRST": outputs[0].slot if outputs else 0,
             "N_WATCH": len(_watch_slots(model.plan, model.forms)),
             "TAB_ROWS": _tab_rows(model) if n_tab else 0,
-            "I_T0": n_x, "I_ROW": i_row, "I_MON": i_mon, "I_P": i_p,
+            "I_T0": n_x,
+            "I_ROW": i_row,
+            "I_MON": i_mon,
+            "I_P": i_p,
         },  # fmt: skip
         c_tables=_tables(model, variables, p_map),
         c_strings={"BLOCK_NAME": tuple(e.name for e in model.plan.entries)},

@@ -105,7 +105,8 @@ def _gain(block: Any) -> list[BlockParameter | None]:
         rows, cols = K.shape
         return [
             BlockParameter(f"k[{i + 1},{j + 1}]", None, f"gain matrix entry ({i + 1}, {j + 1})")
-            for j in range(cols) for i in range(rows)
+            for j in range(cols)
+            for i in range(rows)
         ]  # fmt: skip  (column-major, as the form's p)
     return _vector("k", K.size, None, "gain")
 

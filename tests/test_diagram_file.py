@@ -93,7 +93,7 @@ def test_unknown_top_level_and_run_keys_list_the_accepted_keys():
     msg = error_of("title = 'x'\n" + MINIMAL)
     assert msg == (
         "d.toml:1: unknown key 'title' in the top level; accepted: description, connections, "
-        "run, blocks, layout"
+        "run, blocks, layout, fmu"
     )
     msg = error_of(MINIMAL.replace("step = 0.01", "dt = 0.01"))
     assert msg == "d.toml:4: unknown key 'dt' in [run]; accepted: step, t_end, t0, record, mode"

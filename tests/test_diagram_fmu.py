@@ -1,4 +1,4 @@
-"""A whole diagram as one FMU (``nnpid-cosim build-fmu DIAGRAM.toml``, nnpid_cosim.fmus.diagram_fmu).
+"""A whole diagram as one FMU: ``build-fmu DIAGRAM.toml`` (nnpid_cosim.fmus.diagram_fmu).
 
 The FMU of the closed loop ``examples/arm_pid.toml`` is built once per FMI version through the
 command line; ``fmpy.simulate_fmu`` of it must equal ``load_diagram(...).run()`` (what
@@ -63,8 +63,9 @@ unit = "V"
 """
 #: the same diagram driven by a Step in Python instead of the FMU input
 SMALL_DRIVEN = (
-    SMALL.replace('connections = ["k.y', 'connections = ["src.y -> k.u", "k.y')
-    .replace('[fmu]\ninputs = ["k.u"]\noutputs = ["acc.y", "z.y[2]"]\n', "")
+    SMALL.replace('connections = ["k.y', 'connections = ["src.y -> k.u", "k.y').replace(
+        '[fmu]\ninputs = ["k.u"]\noutputs = ["acc.y", "z.y[2]"]\n', ""
+    )
     + """
 [blocks.src]
 type = "Step"
@@ -95,7 +96,9 @@ def arm_pid_run():
 def small_fmu(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("small")
     (folder / "small.toml").write_text(SMALL)
-    return build_fmu(folder / "small.fmu", recipe=diagram_recipe(load_diagram(folder / "small.toml")))
+    return build_fmu(
+        folder / "small.fmu", recipe=diagram_recipe(load_diagram(folder / "small.toml"))
+    )
 
 
 def _names(result) -> list[str]:

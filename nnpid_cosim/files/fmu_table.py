@@ -72,9 +72,7 @@ def parse_fmu_table(table: Any, error: Any) -> FmuPorts:
             continue
         value = table[key]
         if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
-            raise error(
-                f'[fmu] {key} must be a list of "block.port" strings, got {value!r}', key
-            )
+            raise error(f'[fmu] {key} must be a list of "block.port" strings, got {value!r}', key)
         twice = sorted({v for v in value if value.count(v) > 1})
         if twice:
             raise error(f"[fmu] {key} names {twice[0]!r} twice; name each port once", key)
