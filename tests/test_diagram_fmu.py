@@ -251,6 +251,10 @@ def test_unknown_and_driven_ports_are_refused_with_the_accepted_ones():
     assert _refusal(SMALL.replace('inputs = ["k.u"]', 'inputs = ["k.x"]')) == (
         f"[fmu] inputs: 'k.x' is not an input port of the diagram; {accepted}"
     )
+    assert _refusal(SMALL.replace('inputs = ["k.u"]', 'inputs = ["k.u[1]"]')) == (
+        f"[fmu] inputs: 'k.u[1]' is an element; an FMU input is a whole input port "
+        f"('block.port'); {accepted}"
+    )
     driven = SMALL.replace('inputs = ["k.u"]', 'inputs = ["z.u"]')
     assert _refusal(driven).startswith(
         "[fmu] inputs: 'z.u' is driven by 'acc.y'; an FMU input must be an input port no "
@@ -281,3 +285,44 @@ def test_the_command_line_refusals(tmp_path, capsys):
     assert "expected a diagram file ending in .toml, got" in capsys.readouterr().err
     assert main(["build-fmu", str(ARM_PID), "--controller", "pid"]) == 2
     assert "--controller does not apply to a diagram FMU" in capsys.readouterr().err
+
+
+NOISY = """
+description = "a held noisy signal"
+connections = ["c.y -> n.u", "n.y -> z.u"]
+
+[run]
+step = 1e-3
+t_end = 0.05
+
+[blocks.c]
+type = "Constant"
+value = [1.0, -2.0]
+
+[blocks.n]
+type = "MeasurementNoise"
+sigma = [0.1, 0.3]
+seed = 7
+sample_period = 2e-3
+
+[blocks.z]
+type = "UnitDelay"
+initial = [0.0, 0.0]
+"""
+
+
+def test_noise_draws_are_fixed_at_build_and_the_horizon_is_the_files(tmp_path):
+    source = tmp_path / "noisy.toml"
+    source.write_text(NOISY)
+    path = build_fmu(tmp_path / "noisy.fmu", recipe=diagram_recipe(load_diagram(source)))
+    md = fmpy.read_model_description(str(path))
+    assert "random draws fixed at build: n seed 7" in md.description
+    assert "exogenous samples computed at build up to t = 0.05 s" in md.description
+    result = fmpy.simulate_fmu(str(path), output_interval=1e-3)
+    reference = load_diagram(source).run()
+    for name in _names(result):
+        assert np.array_equal(result[name], reference[name]), name
+    assert np.ptp(result["n.y[2]"]) > 0.1  # noisy, and held between its 2 ms ticks:
+    assert result["n.y[2]"][1] == result["n.y[2]"][0] != result["n.y[2]"][2]
+    with pytest.raises(Exception, match="failed"):  # sample 51 is past the tabulated ones
+        fmpy.simulate_fmu(str(path), output_interval=1e-3, stop_time=0.06)
