@@ -141,17 +141,17 @@ def test_parameters_are_the_blocks_settings(arm_pid_fmu):
 
 def test_a_parameter_set_through_fmpy_equals_the_same_change_in_the_file(arm_pid_fmu, arm_pid_run):
     version, path = arm_pid_fmu
-    if version == 3:
-        pytest.skip("one version suffices: the parameters are the same table")
     text = ARM_PID.read_text()
     assert "payload = 0.0" in text
     changed = loads_diagram(text.replace("payload = 0.0", "payload = 2.0")).run(t_end=2.2)
-    result = fmpy.simulate_fmu(str(path), output_interval=1e-3, stop_time=2.2,
-                               start_values={"arm.payload": 2.0, })  # fmt: skip
-    for name in ("arm.q[2]", "ctl.u[3]"):
-        assert np.max(np.abs(result[name] - changed[name])) <= 1e-12
-    n = len(result)
-    assert np.max(np.abs(result["arm.q[2]"] - arm_pid_run["arm.q[2]"][:n])) > 1e-3
+    result = fmpy.simulate_fmu(
+        str(path), output_interval=1e-3, stop_time=2.2, start_values={"arm.payload": 2.0}
+    )
+    for name, j in (("arm.q", 1), ("ctl.u", 2)):
+        got = result[f"{name}[{j + 1}]"] if version == 2 else result[name][:, j]
+        assert np.max(np.abs(got - changed[name][:, j])) <= 1e-12, name
+    q2 = result["arm.q[2]"] if version == 2 else result["arm.q"][:, 1]
+    assert np.max(np.abs(q2 - arm_pid_run["arm.q[2]"][: len(result)])) > 1e-3  # it mattered
 
 
 def test_an_fmu_input_driven_by_fmpy_equals_the_diagram_driven_in_python(small_fmu, tmp_path):

@@ -23,6 +23,10 @@ A diagram file::
     time = 0.5               # the type's parameters, by name
     final = 1.0
 
+An optional ``[fmu]`` table (``inputs = [...]``, ``outputs = [...]``) declares the boundary
+ports of the diagram exported as one FMU (``nnpid-cosim build-fmu DIAGRAM.toml``; see
+:mod:`nnpid_cosim.files.fmu_table`); the runners ignore it.
+
 Block types come from a :class:`BlockRegistry`; :data:`default_registry` knows the block
 library of :mod:`nnpid_cosim.blocks` and anything registered with :func:`register_block`
 (controllers and plants register themselves; their modules are imported on first use, see
