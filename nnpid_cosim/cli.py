@@ -86,6 +86,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"nnpid-cosim: error: give a command: {', '.join(COMMANDS)} "
               "(see nnpid-cosim --help)", file=sys.stderr)  # fmt: skip
         return 2
+    from .errors import show_warnings_as_notes
+
+    show_warnings_as_notes()
     try:
         status = int(args._module.run(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit

@@ -45,3 +45,27 @@ def test_a_refused_input_is_caught_by_the_root_and_by_its_builtin_kind() -> None
         d.run(0.01)
     assert isinstance(root.value, ValueError)
     assert str(root.value) == "block 'g' (Gain): input port 'u' is not connected"
+
+
+def test_the_project_warnings_print_as_one_line_notes(capsys):
+    import warnings
+
+    from nnpid_cosim.diagram.errors import NotAcceleratedWarning
+    from nnpid_cosim.errors import show_warnings_as_notes
+
+    saved = warnings.showwarning
+    others = []
+    try:
+        warnings.showwarning = lambda message, category, *a, **k: others.append(category)
+        show_warnings_as_notes()
+        show_warnings_as_notes()  # idempotent: one wrapper
+        with warnings.catch_warnings():
+            warnings.simplefilter("always")
+            warnings.showwarning = warnings.showwarning  # keep the wrapper inside the block
+            warnings.warn("runs in normal mode: 'ctl' (NMPC)", NotAcceleratedWarning, stacklevel=1)
+            warnings.warn("something else", UserWarning, stacklevel=1)
+    finally:
+        warnings.showwarning = saved
+    err = capsys.readouterr().err
+    assert err == "nnpid-cosim: note: runs in normal mode: 'ctl' (NMPC)\n"
+    assert others == [UserWarning]  # the other warning goes to the previous handler

@@ -79,5 +79,9 @@ class OutputsInterruptGuard(SigintHandler):
 
 
 def ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is for the parent, which lets running runs finish."""
+    """Worker initializer: Ctrl-C is for the parent, which lets running runs finish; the
+    project's warnings print as one-line notes, as in the parent's command line."""
+    from nnpid_cosim.errors import show_warnings_as_notes
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    show_warnings_as_notes()
