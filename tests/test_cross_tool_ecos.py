@@ -69,7 +69,8 @@ def test_ecos_fmi2_is_the_plain_loop_one_step_late(
     np.testing.assert_allclose(q, late, rtol=0, atol=TOL)
     same_step = PlainLoop(controller_fmu(name), robot_arm_fmu, tmp_path / "gs")
     gap = np.abs(q - same_step.gauss_seidel(STEPS)).max()
-    assert gap > 1e-4, gap  # the delay is real, and visible (PID 4.7e-3 rad, NNPID-AC 4.7e-3)
+    # the delay is real, and visible (measured: PID 4.7e-3 rad, NNPID-AC 3.2e-3)
+    assert gap > 1e-4, gap
 
 
 @pytest.mark.parametrize("name", ["pid", "nnpid-ac"])
@@ -80,3 +81,31 @@ def test_ecos_fmi3_scalars_give_the_fmi2_closed_loop(
     fmi2 = run_ecos(ecospy, controller_fmu(name), robot_arm_fmu, STEPS)
     assert np.ptp(fmi2, axis=0).min() > 1e-3  # every joint moves
     np.testing.assert_allclose(fmi3, fmi2, rtol=0, atol=TOL)
+
+
+def test_ecos_reads_and_writes_fmi3_arrays_wrongly_without_an_error(
+    ecospy, controller_fmu, robot_arm_fmu
+):
+    """An FMI 3.0 array is one Ecos property (``controller::r``, no ``r[1]``) and Ecos passes
+    one value for it: the FMU refuses every such get and set (``the value references hold 4
+    values, nValues is 1``, in Ecos's debug log only), and Ecos returns a stale buffer."""
+    values = {}
+    for version in (2, 3):
+        suffix = "[1]" if version == 2 else ""
+        with ecospy.EcosSimulationStructure() as structure:
+            structure.add_model("controller", str(controller_fmu("pid", version)))
+            with ecospy.EcosSimulation(structure=structure, step_size=STEP) as simulation:
+                assert simulation.init()
+                simulation.set_real(f"controller::r{suffix}", 0.5)  # no error in either
+                simulation.step(3)
+                values[version] = [
+                    simulation.get_real(f"controller::{n}{suffix}") for n in ("r", "kp", "u")
+                ]
+                if version == 3:
+                    with pytest.raises(Exception, match=r"No real property controller::r\[1\]"):
+                        simulation.get_real("controller::r[1]")
+    r, kp, u = values[2]
+    assert r == 0.5 and kp > 0 and u > 0  # FMI 2.0: set, and the command follows e = 0.5
+    # FMI 3.0 arrays: r was not set and kp not read; what Ecos returns is whatever its buffer
+    # held (measured: 0.0 in a fresh process, 5.0 after the FMI 2.0 run above read u = 5.0)
+    assert values[3][0] != 0.5 and values[3][1] != kp

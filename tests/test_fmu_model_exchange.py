@@ -1,9 +1,10 @@
 """RobotArm4's Model Exchange variants (FMI 2.0 and 3.0): ``model = full`` and ``quasi-static``.
 
 The full model's electrical mode (about -2.4e6 1/s) is stiff. With a ramp input (fmpy sets
-inputs only at communication points) fmpy's CVode fails at ``relative_tolerance`` 1e-6 and
-1e-8 (the error test fails at hmin near t = 3.8 ms), but runs at fmpy's default (1e-5) and
-then agrees with the Co-Simulation scheme to below 1e-3 rad: the first test shows it. The
+inputs only at communication points) fmpy's CVode (fmpy 0.3.32, SUNDIALS 7.5.0) fails at
+``relative_tolerance`` 1e-6 and 1e-8 (the error test fails at hmin near t = 3.8 ms; at 1e-7
+too, measured), but runs at fmpy's default (1e-5) and then agrees with the Co-Simulation
+scheme with the ramp sampled and held to 3.3e-4 rad: the first test shows it. The
 quasi-static variant (the current algebraic,
 i = (V_a - k N qd)/R) runs, and is checked against an independent integration of the
 CasADi reduced model (scipy, tight tolerances), against the quasi-static Co-Simulation
@@ -91,7 +92,7 @@ def reduced_solution(held) -> np.ndarray:
     return np.array(rows)
 
 
-def test_full_model_with_a_ramp_input_fails_in_cvode_at_rtol_1e_6_only(fmu):
+def test_full_model_with_a_ramp_input_runs_in_cvode_at_the_default_rtol_only(fmu):
     version, path = fmu
     rows = [(0.0, ramp(0.0)), (T_END, ramp(T_END))]
     for rtol in (1e-6, 1e-8):  # the error test fails at hmin near t = 3.8 ms
