@@ -94,12 +94,16 @@ class PlainLoop:
         """The value references of ``base[1]`` .. ``base[4]``."""
         return [vr[f"{base}[{j + 1}]"] for j in range(4)]
 
-    def gauss_seidel(self, steps: int, delay: bool = False) -> np.ndarray:
+    def gauss_seidel(
+        self, steps: int, delay: bool = False, times: np.ndarray | None = None
+    ) -> np.ndarray:
         """q (rad) at t_0 .. t_steps, shape (steps + 1, 4).
 
         Per step k: set r = Q_REF, y = q_k; get u_k (sample k); set the plant's u to u_k, or
         with ``delay`` to the command held after the controller's step k - 1 (u_0 at k = 0);
-        step both by ``STEP`` from k STEP.
+        step both from t_k by h_k. Without ``times`` t_k = k STEP and h_k = STEP; with them
+        (s, steps + 1 values) h_k = t_k+1 - t_k, as libcosim computes the step from its
+        integer-nanosecond clock (it differs from STEP by a few ulps).
         """
         ctl, arm, vc, va = self.ctl, self.arm, self.vc, self.va
         q = arm.get(self.refs(va, "q"))
@@ -108,8 +112,9 @@ class PlainLoop:
             ctl.set(self.refs(vc, "r") + self.refs(vc, "y"), [*Q_REF, *q])
             u = ctl.get(self.refs(vc, "u"))  # sample k (direct feedthrough)
             arm.set(self.refs(va, "u"), held if delay and held is not None else u)
-            ctl.doStep(k * STEP, STEP)
-            arm.doStep(k * STEP, STEP)
+            t, h = (k * STEP, STEP) if times is None else (times[k], times[k + 1] - times[k])
+            ctl.doStep(t, h)
+            arm.doStep(t, h)
             held = ctl.get(self.refs(vc, "u"))  # held after the step
             q = arm.get(self.refs(va, "q"))
             rows.append(q)
