@@ -130,9 +130,9 @@ def test_reproduce_reports_failed_runs_and_exits_1(capsys, tmp_path, monkeypatch
         rows = list(csv.DictReader(handle))
     assert [r["controller"] for r in rows] == ["pid-tuned"] * 4  # the other run carried on
     info = json.loads((tmp_path / "run.json").read_text())
-    assert [(r["controller"], r["failed"]) for r in info["runs"]] == [
-        ("pid", True),
-        ("pid-tuned", False),
+    assert [(r["controller"], r["status"]) for r in info["runs"]] == [
+        ("pid", "failed"),
+        ("pid-tuned", "ok"),
     ]
     # --resume runs the failed one again (its partial trace is not a finished run)
     monkeypatch.setattr(scenarios, "_plant_block", real)

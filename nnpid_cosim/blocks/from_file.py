@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from ..element_names import group_elements
 from ._util import TIME_TOLERANCE
 from .base import Block, Port
 from .waveforms import tabulated_step
@@ -20,16 +21,10 @@ __all__ = ["FromFile", "INTERPOLATIONS"]
 #: How FromFile reads between the file's time points.
 INTERPOLATIONS = ("linear", "zoh")
 
-_ELEMENT = re.compile(r"^(.*)\[(\d+)\]$")
-
 
 def _groups(names: Sequence[str]) -> dict[str, list[str]]:
     """Columns grouped by signal: ``arm.q[1]`` .. ``arm.q[4]`` are one group ``arm.q``."""
-    groups: dict[str, list[str]] = {}
-    for name in names:
-        m = _ELEMENT.match(name)
-        groups.setdefault(m.group(1) if m else name, []).append(name)
-    return groups
+    return group_elements(names)
 
 
 def _port_name(signal: str) -> str:

@@ -14,14 +14,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..element_names import split_element
 from .base import Block, Port
 
 if TYPE_CHECKING:  # python-control is imported where a LinearPlant is made (a slow import)
     import control
 
 __all__ = ["LinearPlant"]
-
-_LABEL = re.compile(r"^(.*?)\[(\d+)\]$")
 
 
 def _groups(labels: list[str], default: str, width: int) -> list[tuple[str, int]]:
@@ -32,9 +31,8 @@ def _groups(labels: list[str], default: str, width: int) -> list[tuple[str, int]
         return [(default, width)]
     runs: list[list] = []
     for label in labels:
-        m = _LABEL.match(label)
-        name = m.group(1) if m else label
-        if runs and runs[-1][0] == name and m:
+        name, index = split_element(label)
+        if runs and runs[-1][0] == name and index is not None:
             runs[-1][1] += 1
         else:
             runs.append([name, 1])

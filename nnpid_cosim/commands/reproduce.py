@@ -29,6 +29,7 @@ from ..experiments.reproduction import (
     reproduce,
     seed_independent,
 )
+from ..run_status import RunStatus
 from . import UsageError
 
 __all__ = [
@@ -155,8 +156,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"nnpid-cosim reproduce: {exc.message}", file=sys.stderr)
         return 130
     runs = info["runs"] + info["variant_runs"]
-    failed = [r for r in runs if r["failed"]]
-    diverged = [r for r in runs if r["diverged"]]
+    failed = [r for r in runs if r["status"] == RunStatus.FAILED]
+    diverged = [r for r in runs if r["status"] == RunStatus.DIVERGED]
     print(f"{len(runs)} runs in {info['total_wall_time_s']:.0f} s "
           f"({info['skipped_on_resume']} already done), {len(diverged)} diverged, "
           f"{len(failed)} failed")  # fmt: skip

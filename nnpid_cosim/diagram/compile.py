@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import numbers
-import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -59,15 +58,6 @@ class Connection:
 
     def __str__(self) -> str:
         return f"{self.source} -> {self.destination}"
-
-
-_ELEMENT = re.compile(r"^(.+)\[(\d+)\]$")
-
-
-def split_element(port: str) -> tuple[str, int | None]:
-    """``"q[2]"`` -> ``("q", 2)`` (1-based); ``"q"`` -> ``("q", None)``."""
-    m = _ELEMENT.match(port)
-    return (m.group(1), int(m.group(2))) if m else (port, None)
 
 
 def _split_endpoint(text: str, role: str) -> tuple[str, str]:

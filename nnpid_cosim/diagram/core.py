@@ -10,8 +10,9 @@ from typing import TYPE_CHECKING, Any
 
 from ..blocks.base import Block
 from ..constants import DURATION, RUN_MODES, STEP
+from ..element_names import split_element
 from .bounds import check_run_size
-from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan, split_element
+from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan
 from .errors import DiagramError, SimulationError, WatchCheck
 from .result import SimulationResult
 from .run import _Run

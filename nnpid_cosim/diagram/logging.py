@@ -9,13 +9,13 @@ logged signal per name (``"ctl.kp"``, width 4) in the units of :data:`DIAGNOSTIC
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
 from ..blocks.base import Block, Port
+from ..element_names import group_elements
 
 __all__ = ["DIAGNOSTIC_UNITS", "log_interface"]
 
@@ -40,8 +40,6 @@ _DESCRIPTIONS = {
     "nu_critic": "the critic's part of the innovation per joint (nu minus its H = 0 value)",
 }
 
-_ELEMENT = re.compile(r"^(.+)\[(\d+)\]$")
-
 
 def log_interface(
     block: Block,
@@ -57,10 +55,7 @@ def log_interface(
         listed = tuple(block.diagnostic_names)
     except Exception:  # noqa: BLE001 - a block whose diagnostics cannot be listed logs nothing
         return None
-    groups: dict[str, list[str]] = {}
-    for n in listed:
-        m = _ELEMENT.match(n)
-        groups.setdefault(m.group(1) if m else n, []).append(n)
+    groups = group_elements(listed)
     ports = {
         g: Port(len(members), DIAGNOSTIC_UNITS.get(g, "1"), _DESCRIPTIONS.get(g, g))
         for g, members in groups.items()

@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import html
 import json
-import re
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -13,6 +12,8 @@ from typing import Any
 import numpy as np
 
 from nnpid_cosim.analysis.atomic import atomic_path, atomic_write_text
+from nnpid_cosim.element_names import element_base, element_offset, split_element
+from nnpid_cosim.run_status import RunStatus
 from nnpid_cosim.signal_table import column_header
 
 __all__ = ["SimulationResult", "sidecar_path"]
@@ -40,8 +41,12 @@ class SimulationResult:
         Unit of every recorded signal.
     step : float
         Communication step h (s).
+    status : RunStatus
+        ``ok`` for a run that reached its end time; ``diverged`` or ``failed`` for the
+        partial result attached to a :class:`SimulationError` (``diverged``: a
+        non-finite signal or a divergence check stopped it).
     complete : bool
-        False for the partial result attached to a :class:`SimulationError`.
+        ``status is RunStatus.OK`` (read only).
     wall_time : float
         Wall-clock duration of the run (s).
     seeds : dict[str, int]
@@ -62,13 +67,18 @@ class SimulationResult:
         complete: bool = True,
         wall_time: float = float("nan"),
         seeds: Mapping[str, int] | None = None,
+        status: RunStatus | str | None = None,
     ) -> None:
+        """``status`` (a :class:`RunStatus` or its value) wins over ``complete`` (True:
+        ``ok``, False: ``failed``), which is kept for the callers that pass it."""
         self.time = time
         self._data = data
         self._columns = dict(columns)
         self.units = dict(units)
         self.step = step
-        self.complete = complete
+        if status is None:
+            status = RunStatus.OK if complete else RunStatus.FAILED
+        self.status = RunStatus.read(status)
         self.wall_time = wall_time
         #: the run mode that made it ("normal" or "accelerated"; set by Diagram.run)
         self.mode = "normal"
@@ -80,11 +90,16 @@ class SimulationResult:
         columns = {names.get(k, k): v for k, v in self._columns.items()}
         units = {names.get(k, k): v for k, v in self.units.items()}
         twin = SimulationResult(
-            self.time, self._data, columns, units, step=self.step, complete=self.complete,
+            self.time, self._data, columns, units, step=self.step, status=self.status,
             wall_time=self.wall_time, seeds=self.seeds,
         )  # fmt: skip
         twin.mode = self.mode
         return twin
+
+    @property
+    def complete(self) -> bool:
+        """True when the run reached its end time (:attr:`status` is ``ok``)."""
+        return self.status is RunStatus.OK
 
     @property
     def signals(self) -> list[str]:
@@ -114,13 +129,10 @@ class SimulationResult:
             raise KeyError(f"no recorded signal {name!r}; recorded: {listed}") from None
 
     def __getitem__(self, name: str) -> np.ndarray:
-        match = re.fullmatch(r"(.+)\[(\d+)\]", name) if name not in self._columns else None
-        if match:
-            base, index = match.group(1), int(match.group(2))
+        base, index = split_element(name) if name not in self._columns else (name, None)
+        if index is not None:
             lo, hi = self._lookup(base)
-            if not 1 <= index <= hi - lo:
-                raise KeyError(f"{name!r}: {base} has elements 1..{hi - lo} (1-based)")
-            return self._data[:, lo + index - 1]
+            return self._data[:, lo + element_offset(name, hi - lo)]
         lo, hi = self._lookup(name)
         return self._data[:, lo] if hi - lo == 1 else self._data[:, lo:hi]
 
@@ -156,7 +168,7 @@ class SimulationResult:
         same floats. Every header carries its unit, ``time [s]``, ``arm.q[1] [rad]``
         (:meth:`from_csv` and ``FromFile`` read both forms). Beside it,
         :func:`sidecar_path` (``run.csv`` -> ``run.json``) records what the numbers do not
-        say: every column's unit, the step (s), whether the run was complete, and the seeds
+        say: every column's unit, the step (s), the run's :attr:`status`, and the seeds
         of the random blocks (:attr:`seeds`).
         """
         chosen = self.signals if signals is None else list(signals)
@@ -181,7 +193,7 @@ class SimulationResult:
             units.update({c: self.units.get(s, "1") for c in self.column_names([s])})
         meta = {
             "csv": path.name, "step_s": self.step, "samples": len(self.time),
-            "complete": self.complete, "units": units, "seeds": self.seeds,
+            "status": self.status.value, "units": units, "seeds": self.seeds,
         }  # fmt: skip
         atomic_write_text(sidecar_path(path), json.dumps(meta, indent=2) + "\n")
         return path
@@ -190,7 +202,8 @@ class SimulationResult:
     def from_csv(cls, path: str | Path) -> SimulationResult:
         """Read a CSV written by :meth:`to_csv` (headers with or without units) back into a
         result: the same signals, units, times and values (17 digits: the same floats), and
-        the seeds and step from the JSON sidecar where there is one."""
+        the seeds, step and status from the JSON sidecar where there is one (an old sidecar's
+        ``"complete"`` read as the status: :meth:`RunStatus.from_record`)."""
         from nnpid_cosim.signal_table import read_signal_table
 
         table = read_signal_table(path)
@@ -199,8 +212,7 @@ class SimulationResult:
         columns: dict[str, tuple[int, int]] = {}
         units: dict[str, str] = {}
         for i, name in enumerate(table.names[1:]):
-            m = re.fullmatch(r"(.+)\[(\d+)\]", name)
-            base = m.group(1) if m else name
+            base = element_base(name)
             lo, _ = columns.get(base, (i, i))
             columns[base] = (lo, i + 1)
             units[base] = table.units[name]
@@ -209,7 +221,7 @@ class SimulationResult:
         time = table.data[:, 0]
         step = meta.get("step_s", float(time[1] - time[0]) if len(time) > 1 else float("nan"))
         return cls(time, table.data[:, 1:], columns, units, step=step,
-                   complete=meta.get("complete", True), seeds=meta.get("seeds", {}))  # fmt: skip
+                   status=RunStatus.from_record(meta), seeds=meta.get("seeds", {}))  # fmt: skip
 
     def to_pandas(self, signals: Sequence[str] | None = None) -> Any:
         """The signals as a ``pandas.DataFrame`` indexed by time (s), one column per element.

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ..run_status import RunStatus
 from ..seeds import block_seed
 from .compile import _Entry, _Plan
 from .errors import (
@@ -55,7 +56,9 @@ class _Run:
         self.logging = list(by_entry.values())
         self.logdata = np.full((n + 1, pos), np.nan)
 
-    def result(self, complete: bool, wall: float) -> SimulationResult:
+    def result(
+        self, complete: bool, wall: float, status: RunStatus | None = None
+    ) -> SimulationResult:
         k = self.rows_done
         time = self.t0 + np.arange(k) * self.h
         plan = self.plan
@@ -81,7 +84,7 @@ class _Run:
         seeds = {e.name: seed for e in plan.entries if (seed := block_seed(e.block)) is not None}
         return SimulationResult(
             time, data, columns, units, step=self.h, complete=complete, wall_time=wall,
-            seeds=seeds,
+            seeds=seeds, status=status,
         )  # fmt: skip
 
     def execute(self) -> SimulationResult:
@@ -109,7 +112,9 @@ class _Run:
 
     def _terminate(self, entries: list[_Entry], failure: BaseException | None, wall: float):
         if isinstance(failure, SimulationError) and failure.result is None:
-            failure.result = self.result(False, wall)
+            diverged = isinstance(failure, (NonFiniteSignalError, DivergenceError))
+            status = RunStatus.DIVERGED if diverged else RunStatus.FAILED
+            failure.result = self.result(False, wall, status)
         errors: list[SimulationError] = []
         t_last = self.t0 + max(self.rows_done - 1, 0) * self.h
         for e in entries:

@@ -4,8 +4,8 @@ annotation, connector element names (``u[3]``)."""
 
 from __future__ import annotations
 
-import re
-
+from nnpid_cosim.element_names import group_elements as _group_elements
+from nnpid_cosim.element_names import split_element
 from nnpid_cosim.errors import NnpidCosimError
 
 __all__ = [
@@ -18,7 +18,6 @@ __all__ = [
     "group_elements",
 ]
 
-_ELEMENT = re.compile(r"^(.*)\[(\d+)\]$")
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 #: the type of this project's component annotation: FMUBlock settings SSP has no words for
 ANNOTATION = "org.nnpid-cosim.fmublock"
@@ -38,20 +37,15 @@ def fmu_blocks() -> tuple[type, type]:
 
 def group_elements(names: list[str]) -> dict[str, list[str]]:
     """``["u[1]", "u[2]", "t"]`` -> ``{"u": ["u[1]", "u[2]"], "t": ["t"]}`` (element order)."""
-    groups: dict[str, list[str]] = {}
-    for n in names:
-        m = _ELEMENT.match(n)
-        groups.setdefault(m.group(1) if m else n, []).append(n)
-    return groups
+    return _group_elements(names)
 
 
 def element_base(name: str) -> str:
     """``"u[3]"`` -> ``"u"``; a name without an index is its own base."""
-    m = _ELEMENT.match(name)
-    return m.group(1) if m else name
+    return split_element(name)[0]
 
 
 def element_index(name: str) -> int:
     """``"u[3]"`` -> 3; a name without an index is element 1."""
-    m = _ELEMENT.match(name)
-    return int(m.group(2)) if m else 1
+    index = split_element(name)[1]
+    return 1 if index is None else index

@@ -35,6 +35,7 @@ import numpy as np
 
 from ..blocks.base import Block
 from ..blocks.symbolic_step import StepFailure, SymbolicStep
+from ..element_names import element_base
 from .symbolic_util import _reached, _select, _time_threshold
 
 __all__ = [
@@ -292,11 +293,8 @@ def _controller(block, h: float, inline: bool = False) -> SymbolicStep:
     interface = log_interface(block)
     groups: dict[str, list[int]] = {}
     if interface is not None:
-        import re
-
         for i, n in enumerate(names):
-            m = re.match(r"^(.+)\[(\d+)\]$", n)
-            groups.setdefault(m.group(1) if m else n, []).append(i)
+            groups.setdefault(element_base(n), []).append(i)
 
     def log(t, x, p, ins, tab):
         d = call(x, p, ins)[2]

@@ -34,15 +34,17 @@ def versions() -> dict[str, str]:
 
 
 def run_record(result: Any, variant_of: dict[str, str] | None = None) -> dict[str, Any]:
-    """One run of a campaign as plain data (``variant_of``: run id -> the name it is shown as)."""
+    """One run of a campaign as plain data (``variant_of``: run id -> the name it is shown as);
+    its ``status`` is the :class:`~nnpid_cosim.run_status.RunStatus` value (``ok``,
+    ``diverged``, ``failed``; before RunStatus, run.json had ``diverged`` and ``failed``
+    flags: :meth:`~nnpid_cosim.run_status.RunStatus.from_record` reads both)."""
     return {
         "scenario": result.config.scenario,
         "controller": (variant_of or {}).get(result.config.run_id, result.config.controller),
         "seed": result.config.seed,
         "run_id": result.config.run_id,
         "wall_time_s": round(result.wall_time_s, 3),
-        "diverged": result.diverged,
-        "failed": result.failed,
+        "status": str(result.status),
         "error": result.error,
     }
 

@@ -16,12 +16,11 @@ from typing import Any
 
 from ..blocks.base import Block
 from ..constants import STEP
-from ..diagram import DivergenceError, NonFiniteSignalError, SimulationError
+from ..diagram import SimulationError
 from .scenarios import (
     PLANTS,
     Scenario,
     ScenarioRun,
-    _traces,
     build_diagram,
     check_mode,
     get_scenario,
@@ -80,18 +79,15 @@ def run_scenario_batch(
     for seed, item in zip(seeds, items, strict=True):
         error: str | None = None
         error_record: dict | None = None
-        diverged = failed = False
         if isinstance(item, SimulationError):
             assert item.result is not None  # run_batch returns only errors with a result
             result, error, error_record = item.result, str(item), item.to_dict()
-            diverged = isinstance(item, (NonFiniteSignalError, DivergenceError))
-            failed = not diverged
         else:
             result = item
         runs.append(ScenarioRun(
             scenario=scenario.name, controller=name, plant=plant, seed=seed,
-            diverged=diverged, failed=failed, error=error, error_record=error_record,
+            status=result.status, error=error, error_record=error_record,
             wall_time=float(getattr(result, "wall_time", 0.0)), controller_block=None,
-            signals=result, **_traces(result),
+            signals=result,
         ))  # fmt: skip
     return runs

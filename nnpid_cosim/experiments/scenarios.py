@@ -45,6 +45,7 @@ looked up by :func:`get_scenario` like the four; no load unless said, 5 s):
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -70,14 +71,13 @@ from nnpid_cosim.constants import DEFAULT_SEED, DURATION, STEP, WEIGHT_LIMIT
 from nnpid_cosim.diagram import (
     AccelerationError,
     Diagram,
-    DivergenceError,
-    NonFiniteSignalError,
     SimulationError,
     SimulationResult,
 )
 from nnpid_cosim.diagram.core import RUN_MODES as _DIAGRAM_RUN_MODES
 from nnpid_cosim.diagram.watch import WeightCheck, weight_check
-from nnpid_cosim.plants import Q0_HANGING, Q_REF
+from nnpid_cosim.plants import N_JOINTS, Q0_HANGING, Q_REF
+from nnpid_cosim.run_status import RunStatus
 from nnpid_cosim.seeds import resolve_seed
 from nnpid_cosim.traces import TRACE_COLUMNS, trace_array, write_trace
 
@@ -497,7 +497,10 @@ def build_diagram(
 
 @dataclass
 class ScenarioRun:
-    """Traces of one closed-loop run.
+    """Traces of one closed-loop run: a view over its :class:`SimulationResult`.
+
+    The arrays are properties over :attr:`signals` (``q`` is ``signals["plant.q"]``, not a
+    copy of it), computed once on first use.
 
     Attributes
     ----------
@@ -505,20 +508,15 @@ class ScenarioRun:
         What ran.
     seed : int
         The run's seed.
-    time : ndarray (N,)
-        Sample times t_k = k h (s).
-    r, q, y : ndarray (N, 4)
-        Reference, true joint angles and measured angles (rad).
-    u : ndarray (N, 4)
-        Controller commands (V).
-    tau_d : ndarray (N, 4)
-        External torques (N m).
-    diverged : bool
-        True if the run stopped early because the loop blew up numerically: a non-finite
-        signal reached a block, or the controller's weights diverged.
-    failed : bool
-        True if the run stopped early because a block failed otherwise (an FMU returning
-        fmi2Error, a plant refusing an input); the traces hold the samples before it.
+    signals : SimulationResult
+        Every recorded signal of the diagram (``reference.y``, ``plant.q``, ...; SI units),
+        the result behind the arrays below: ``simulate --scenario`` writes and plots it like
+        a diagram file's result.
+    status : RunStatus
+        ``ok``; ``diverged`` if the run stopped early because the loop blew up numerically
+        (a non-finite signal reached a block, or the controller's weights diverged);
+        ``failed`` if a block failed otherwise (an FMU returning fmi2Error, a plant refusing
+        an input). A run stopped early keeps the samples before it.
     error : str or None
         What stopped it (the message names the block, the port and the time).
     error_record : dict or None
@@ -527,34 +525,83 @@ class ScenarioRun:
         Wall-clock time of the run (s).
     controller_block : Block
         The controller after the run (its weights and gains can be inspected).
+    time : ndarray (N,)
+        Sample times t_k = k h (s).
+    r, q, y : ndarray (N, 4)
+        Reference, true joint angles and measured angles (rad).
+    u : ndarray (N, 4)
+        Controller commands (V).
+    tau_d : ndarray (N, 4)
+        External torques (N m).
     u_applied : ndarray (N, 4) or None
         Commands the plant received when they differ from ``u`` (a stuck actuator).
-    signals : SimulationResult or None
-        Every recorded signal of the diagram (``reference.y``, ``plant.q``, ...; SI units),
-        the view behind the arrays above: ``simulate --scenario`` writes and plots it like
-        a diagram file's result.
+    diverged, failed : bool
+        ``status`` is ``diverged``, ``failed``.
     """
 
     scenario: str
     controller: str
     plant: str
     seed: int
-    time: np.ndarray
-    r: np.ndarray
-    q: np.ndarray
-    y: np.ndarray
-    u: np.ndarray
-    tau_d: np.ndarray
-    diverged: bool = False
+    signals: SimulationResult
+    status: RunStatus = RunStatus.OK
     error: str | None = None
     wall_time: float = 0.0
     controller_block: Block | None = None
-    failed: bool = False
     error_record: dict[str, Any] | None = None
-    u_applied: np.ndarray | None = None
-    signals: SimulationResult | None = None
 
     TRACE_COLUMNS = TRACE_COLUMNS
+
+    def _joints(self, signal: str) -> np.ndarray:
+        return np.asarray(self.signals[signal]).reshape(-1, N_JOINTS)
+
+    @property
+    def time(self) -> np.ndarray:
+        """Sample times (s): ``signals.time``."""
+        return self.signals.time
+
+    @functools.cached_property
+    def r(self) -> np.ndarray:
+        """Reference (rad), (N, 4): ``signals["reference.y"]``."""
+        return self._joints("reference.y")
+
+    @functools.cached_property
+    def q(self) -> np.ndarray:
+        """True joint angles (rad), (N, 4): ``signals["plant.q"]``."""
+        return self._joints("plant.q")
+
+    @functools.cached_property
+    def y(self) -> np.ndarray:
+        """Measured angles (rad), (N, 4): the last sensor block's output (``spike.y``,
+        ``dropout.y``, ``sensor.y``), else ``plant.q``."""
+        key = next(k for k in _MEASURED if k in self.signals)
+        return self._joints(key)
+
+    @functools.cached_property
+    def u(self) -> np.ndarray:
+        """Controller commands (V), (N, 4): ``signals["controller.u"]``."""
+        return self._joints("controller.u")
+
+    @functools.cached_property
+    def tau_d(self) -> np.ndarray:
+        """External torques (N m), (N, 4): ``signals["disturbance.y"]``."""
+        return self._joints("disturbance.y")
+
+    @functools.cached_property
+    def u_applied(self) -> np.ndarray | None:
+        """Commands the plant received (V), (N, 4): ``signals["actuator.y"]``, or None
+        without a stuck-actuator block."""
+        return self._joints("actuator.y") if "actuator.y" in self.signals else None
+
+    @property
+    def diverged(self) -> bool:
+        """True when :attr:`status` is ``diverged``."""
+        return self.status is RunStatus.DIVERGED
+
+    @property
+    def failed(self) -> bool:
+        """True when :attr:`status` is ``failed``."""
+        return self.status is RunStatus.FAILED
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the run's trace file (:mod:`nnpid_cosim.traces`: ``t`` s, ``r1..r4``,
@@ -562,20 +609,8 @@ class ScenarioRun:
         return write_trace(path, trace_array(self))
 
 
-def _traces(result: SimulationResult) -> dict[str, Any]:
-    y_key = next(k for k in ("spike.y", "dropout.y", "sensor.y", "plant.q") if k in result)
-    extra = {}
-    if "actuator.y" in result:
-        extra["u_applied"] = np.asarray(result["actuator.y"]).reshape(-1, 4)
-    return {
-        **extra,
-        "time": np.asarray(result.time),
-        "r": np.asarray(result["reference.y"]).reshape(-1, 4),
-        "q": np.asarray(result["plant.q"]).reshape(-1, 4),
-        "y": np.asarray(result[y_key]).reshape(-1, 4),
-        "u": np.asarray(result["controller.u"]).reshape(-1, 4),
-        "tau_d": np.asarray(result["disturbance.y"]).reshape(-1, 4),
-    }
+#: The measured-angle signals, the last sensor block first (``plant.q``: no sensor block).
+_MEASURED = ("spike.y", "dropout.y", "sensor.y", "plant.q")
 
 
 def run_scenario(
@@ -620,7 +655,7 @@ def run_scenario(
     record = ["reference.y", "plant.q", "controller.u", "disturbance.y"]
     record += [f"{b}.y" for b in ("sensor", "dropout", "spike", "actuator") if b in diagram.blocks]
     record += _learning_signals(diagram.blocks["controller"])
-    diverged = failed = False
+    status = RunStatus.OK
     error, error_record = None, None
     try:
         result = diagram.run(t_end, record=record, mode=mode)
@@ -628,14 +663,12 @@ def run_scenario(
         if exc.result is None:
             raise
         result, error, error_record = exc.result, str(exc), exc.to_dict()
-        diverged = isinstance(exc, (NonFiniteSignalError, DivergenceError))
-        failed = not diverged
-    traces = _traces(result)
+        status = result.status
     return ScenarioRun(
-        scenario=scenario.name, controller=name, plant=plant, seed=int(seed), diverged=diverged,
-        failed=failed, error=error, error_record=error_record,
+        scenario=scenario.name, controller=name, plant=plant, seed=int(seed), status=status,
+        error=error, error_record=error_record,
         wall_time=float(getattr(result, "wall_time", 0.0)),
-        controller_block=diagram.blocks["controller"], signals=result, **traces,
+        controller_block=diagram.blocks["controller"], signals=result,
     )  # fmt: skip
 
 

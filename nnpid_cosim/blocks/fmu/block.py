@@ -14,12 +14,12 @@ from typing import Any
 
 import numpy as np
 
+from ...element_names import split_element
 from ..base import Block, Port
 from . import archive
 from .archive_limits import DEFAULT_LIMITS, ExtractionLimits, extract_checked
 from .cosim import CoSimulationRun
 from .description import (
-    ELEMENT,
     KIND_OF_TYPE,
     FMUPort,
     array_width,
@@ -423,16 +423,16 @@ class FMUBlock(Block):
             )
         if self.unmapped:
             listing += "; without a port: " + ", ".join(f"{n} ({t})" for n, t, _ in self.unmapped)
-        m = ELEMENT.match(port)
-        if m and m.group(1) in self.port_map:
-            whole = self.port_map[m.group(1)]
+        base, index = split_element(port)
+        if index is not None and base in self.port_map:
+            whole = self.port_map[base]
             return (
-                f"'{port}' is element {m.group(2)} of the FMU port '{whole.name}' (width "
+                f"'{port}' is element {index} of the FMU port '{whole.name}' (width "
                 f"{whole.width}): connect the whole port '{whole.name}'"
             )
         other_role = "output" if role == "input" else "input"
         others = self._out_map if role == "input" else self._in_map
-        wanted = f"{port!r}" if m else f"{port!r} or {port + '[1]'!r}.."
+        wanted = f"{port!r}" if index is not None else f"{port!r} or {port + '[1]'!r}.."
         text = f"the FMU {self.path.name} has no Real {role} variable {wanted}"
         if any(p.name == port for p in others):
             text += f" ('{port}' is an {other_role} of the FMU)"

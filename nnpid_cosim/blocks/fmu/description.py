@@ -22,10 +22,11 @@ variables and FMI 3.0 clocks have no port: :func:`unmapped_variables` lists them
 from __future__ import annotations
 
 import collections
-import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
+
+from ...element_names import split_element
 
 __all__ = [
     "FMUPort",
@@ -39,7 +40,6 @@ __all__ = [
     "unmapped_variables",
 ]
 
-ELEMENT = re.compile(r"^(.+)\[(\d+)\]$")
 
 #: Port kind of every FMI variable type that becomes a port.
 KIND_OF_TYPE = {
@@ -158,9 +158,8 @@ def group_ports(variables: list[Any], widths: dict[str, int] | None = None) -> l
     groups: dict[str, dict[int, Any]] = collections.OrderedDict()
     order: list[tuple[str, Any]] = []  # (port name, the scalar variable or None for a group)
     for v in variables:
-        m = ELEMENT.match(v.name)
-        if m and widths.get(v.name, 1) == 1:
-            base, index = m.group(1), int(m.group(2))
+        base, index = split_element(v.name)
+        if index is not None and widths.get(v.name, 1) == 1:
             if base not in groups:
                 groups[base] = {}
                 order.append((base, None))

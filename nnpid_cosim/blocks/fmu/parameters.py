@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from .description import ELEMENT, KIND_OF_TYPE, unit_of
+from ...element_names import split_element
+from .description import KIND_OF_TYPE, unit_of
 from .errors import FMUError
 
 __all__ = ["check_range", "resolve_parameters", "settable_variables"]
@@ -101,9 +102,9 @@ def resolve_parameters(
     settable = settable_variables(model_description)
     vectors: dict[str, list[tuple[int, Any]]] = {}
     for name, v in settable.items():
-        m = ELEMENT.match(name)
-        if m:
-            vectors.setdefault(m.group(1), []).append((int(m.group(2)), v))
+        base, index = split_element(name)
+        if index is not None:
+            vectors.setdefault(base, []).append((index, v))
     resolved: list[tuple[Any, Any]] = []
     problems: list[str] = []
     for name, value in given.items():
@@ -131,7 +132,7 @@ def resolve_parameters(
     if problems:
         names = sorted(
             {
-                (ELEMENT.match(n).group(1) + "[..]") if ELEMENT.match(n) else n
+                (split_element(n)[0] + "[..]") if split_element(n)[1] is not None else n
                 for n, v in settable.items()
                 if v.causality != "input"
             }

@@ -23,6 +23,7 @@ from nnpid_cosim.analysis.registry import run_rows
 from nnpid_cosim.constants import STEP
 from nnpid_cosim.experiments.sweep.expand import RunConfig
 from nnpid_cosim.experiments.sweep.variables import _jsonable
+from nnpid_cosim.run_status import RunStatus
 from nnpid_cosim.traces import trace_array
 
 __all__ = [
@@ -42,8 +43,9 @@ class RunResult:
     ----------
     config : RunConfig
         The run.
-    status : str
-        ``"ok"``, ``"diverged"`` (kept, metrics NaN) or ``"failed"`` (no metrics).
+    status : RunStatus
+        ``ok``, ``diverged`` (kept, metrics NaN) or ``failed`` (no metrics); given as a
+        RunStatus or its value.
     rows : list of dict
         Four rows (joints 1-4): ``joint``, the metric columns, ``diverged``.
     error : str or None
@@ -66,7 +68,7 @@ class RunResult:
     """
 
     config: RunConfig
-    status: str
+    status: RunStatus
     rows: list[dict[str, Any]] = field(default_factory=list)
     error: str | None = None
     traceback: str | None = None
@@ -76,15 +78,18 @@ class RunResult:
     code_version: str = ""
     trace: np.ndarray | None = None
 
+    def __post_init__(self) -> None:
+        self.status = RunStatus.read(self.status)
+
     @property
     def failed(self) -> bool:
         """True when the run raised or a block failed part-way (no metrics)."""
-        return self.status == "failed"
+        return self.status is RunStatus.FAILED
 
     @property
     def diverged(self) -> bool:
         """True when the run diverged (kept, metrics NaN)."""
-        return self.status == "diverged"
+        return self.status is RunStatus.DIVERGED
 
 
 #: One run at a time per process: the compiled plant step keeps its buffers per process.
@@ -176,7 +181,7 @@ def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
             if getattr(run, "failed", False):  # a block failed part-way: no metrics
                 record = getattr(run, "error_record", None)
                 return RunResult(
-                    config, "failed", [], error=run.error,
+                    config, RunStatus.FAILED, [], error=run.error,
                     detail=None if record is None else json.dumps(_jsonable(record)),
                     wall_time_s=time.perf_counter() - start, worker=_worker_name(),
                     code_version=code_version(), trace=trace,
@@ -184,7 +189,7 @@ def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
             rows = run_rows(run)
             return RunResult(
                 config,
-                "diverged" if run.diverged else "ok",
+                RunStatus.DIVERGED if run.diverged else RunStatus.OK,
                 rows,
                 error=run.error,
                 wall_time_s=time.perf_counter() - start,
@@ -195,7 +200,7 @@ def run_config(config: RunConfig, with_trace: bool = False) -> RunResult:
         except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the sweep goes on
             return RunResult(
                 config,
-                "failed",
+                RunStatus.FAILED,
                 [],
                 error=f"{type(exc).__name__}: {exc}",
                 traceback=traceback.format_exc(),
