@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from nnpid_cosim.errors import NnpidCosimError
+from nnpid_cosim.run_status import RunStatus
 
 from ..blocks.base import Block, BlockError
 
@@ -28,6 +29,7 @@ __all__ = [
     "NotAcceleratedWarning",
     "SimulationError",
     "WatchCheck",
+    "run_status_of",
 ]
 
 
@@ -162,6 +164,15 @@ class DivergenceError(SimulationError):
         record = super().to_dict()
         record["check"] = self.check
         return record
+
+
+def run_status_of(failure: BaseException) -> RunStatus:
+    """The status of a run stopped by ``failure``: ``diverged`` for a non-finite signal
+    (:class:`NonFiniteSignalError`) or a divergence check (:class:`DivergenceError`),
+    ``failed`` for any other failure."""
+    if isinstance(failure, (NonFiniteSignalError, DivergenceError)):
+        return RunStatus.DIVERGED
+    return RunStatus.FAILED
 
 
 #: A divergence check: called with the block after each of its steps; returns None while

@@ -23,6 +23,7 @@ from .errors import (
     NonFiniteSignalError,
     SimulationError,
     _time_str,
+    run_status_of,
 )
 from .result import SimulationResult
 
@@ -112,9 +113,7 @@ class _Run:
 
     def _terminate(self, entries: list[_Entry], failure: BaseException | None, wall: float):
         if isinstance(failure, SimulationError) and failure.result is None:
-            diverged = isinstance(failure, (NonFiniteSignalError, DivergenceError))
-            status = RunStatus.DIVERGED if diverged else RunStatus.FAILED
-            failure.result = self.result(False, wall, status)
+            failure.result = self.result(False, wall, run_status_of(failure))
         errors: list[SimulationError] = []
         t_last = self.t0 + max(self.rows_done - 1, 0) * self.h
         for e in entries:

@@ -17,6 +17,8 @@ from typing import Any
 from ..blocks.base import Block
 from ..constants import STEP
 from ..diagram import SimulationError
+from ..diagram.errors import run_status_of
+from ..run_status import RunStatus
 from .scenarios import (
     PLANTS,
     Scenario,
@@ -25,6 +27,7 @@ from .scenarios import (
     check_mode,
     get_scenario,
     noise_seed,
+    scenario_record,
 )
 
 __all__ = ["run_scenario_batch"]
@@ -71,22 +74,23 @@ def run_scenario_batch(
         scenario, controller, plant=plant, seed=seeds[0], step=step, fmu_path=fmu_path,
         controller_options=controller_options,
     )  # fmt: skip
-    record = ["reference.y", "plant.q", "controller.u", "disturbance.y"]
-    record += [f"{b}.y" for b in ("sensor", "dropout", "actuator") if b in diagram.blocks]
+    record = scenario_record(diagram)
     variants = [_variant(s, diagram.blocks) for s in seeds]
     items = diagram.run_batch(t_end, variants, record=record, mode=mode, jobs=jobs)
     runs = []
     for seed, item in zip(seeds, items, strict=True):
         error: str | None = None
         error_record: dict | None = None
+        status = RunStatus.OK
         if isinstance(item, SimulationError):
             assert item.result is not None  # run_batch returns only errors with a result
             result, error, error_record = item.result, str(item), item.to_dict()
+            status = run_status_of(item)
         else:
             result = item
         runs.append(ScenarioRun(
             scenario=scenario.name, controller=name, plant=plant, seed=seed,
-            status=result.status, error=error, error_record=error_record,
+            status=status, error=error, error_record=error_record,
             wall_time=float(getattr(result, "wall_time", 0.0)), controller_block=None,
             signals=result,
         ))  # fmt: skip

@@ -75,6 +75,7 @@ from nnpid_cosim.diagram import (
     SimulationResult,
 )
 from nnpid_cosim.diagram.core import RUN_MODES as _DIAGRAM_RUN_MODES
+from nnpid_cosim.diagram.errors import run_status_of
 from nnpid_cosim.diagram.watch import WeightCheck, weight_check
 from nnpid_cosim.plants import N_JOINTS, Q0_HANGING, Q_REF
 from nnpid_cosim.run_status import RunStatus
@@ -99,6 +100,7 @@ __all__ = [
     "get_scenario",
     "noise_seed",
     "run_scenario",
+    "scenario_record",
     "weight_check",
     "with_overrides",
 ]
@@ -652,9 +654,7 @@ def run_scenario(
         scenario, controller, plant=plant, seed=seed, step=step, fmu_path=fmu_path,
         controller_options=controller_options,
     )  # fmt: skip
-    record = ["reference.y", "plant.q", "controller.u", "disturbance.y"]
-    record += [f"{b}.y" for b in ("sensor", "dropout", "spike", "actuator") if b in diagram.blocks]
-    record += _learning_signals(diagram.blocks["controller"])
+    record = scenario_record(diagram)
     status = RunStatus.OK
     error, error_record = None, None
     try:
@@ -663,13 +663,23 @@ def run_scenario(
         if exc.result is None:
             raise
         result, error, error_record = exc.result, str(exc), exc.to_dict()
-        status = result.status
+        status = run_status_of(exc)
     return ScenarioRun(
         scenario=scenario.name, controller=name, plant=plant, seed=int(seed), status=status,
         error=error, error_record=error_record,
         wall_time=float(getattr(result, "wall_time", 0.0)),
         controller_block=diagram.blocks["controller"], signals=result,
     )  # fmt: skip
+
+
+def scenario_record(diagram: Diagram) -> list[str]:
+    """The signals a scenario run records (:func:`run_scenario`, and each run of
+    :func:`~nnpid_cosim.experiments.scenario_batch.run_scenario_batch`): the reference, the
+    arm's angles, the command, the disturbance, the outputs of the sensor-side and actuator
+    blocks the scenario has, and the controller's logged learning signals."""
+    record = ["reference.y", "plant.q", "controller.u", "disturbance.y"]
+    record += [f"{b}.y" for b in ("sensor", "dropout", "spike", "actuator") if b in diagram.blocks]
+    return record + _learning_signals(diagram.blocks["controller"])
 
 
 def _learning_signals(block: Block) -> list[str]:
