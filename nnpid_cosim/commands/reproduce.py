@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 from ..constants import DURATION, RUN_MODES
+from ..errors import check_range
 from ..experiments.reproduction import (
     DEFAULT_SEEDS,
     FIRST_SEED,
@@ -130,11 +131,9 @@ def run(args: argparse.Namespace) -> int:
         n_seeds = args.seeds
     else:
         n_seeds = 1 if args.quick else DEFAULT_SEEDS
-    if n_seeds < 1:
-        raise UsageError(f"--seeds must be >= 1, got {n_seeds}")
+    check_range("--seeds", n_seeds, low=1, error=UsageError)
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
-    if jobs < 1:
-        raise UsageError(f"--jobs must be >= 1, got {jobs}")
+    check_range("--jobs", jobs, low=1, error=UsageError)
     if args.mode != "normal":
         from nnpid_cosim.experiments.sweep.spec import mode_problem
 

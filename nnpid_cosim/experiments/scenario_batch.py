@@ -18,6 +18,7 @@ from ..blocks.base import Block
 from ..constants import STEP
 from ..diagram import SimulationError
 from ..diagram.errors import run_status_of
+from ..errors import check_choice
 from ..run_status import RunStatus
 from .scenarios import (
     PLANTS,
@@ -62,8 +63,7 @@ def run_scenario_batch(
     (the runs share one block, which holds the last run's state).
     """
     scenario = get_scenario(scenario)
-    if plant not in PLANTS:
-        raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
+    check_choice("plant", plant, PLANTS)
     check_mode(mode, plant)
     seeds = [int(s) for s in seeds]
     if not seeds:

@@ -77,6 +77,7 @@ from nnpid_cosim.diagram import (
 from nnpid_cosim.diagram.core import RUN_MODES as _DIAGRAM_RUN_MODES
 from nnpid_cosim.diagram.errors import run_status_of
 from nnpid_cosim.diagram.watch import WeightCheck, weight_check
+from nnpid_cosim.errors import check_choice
 from nnpid_cosim.plants import N_JOINTS, Q0_HANGING, Q_REF
 from nnpid_cosim.run_status import RunStatus
 from nnpid_cosim.seeds import resolve_seed
@@ -644,8 +645,7 @@ def run_scenario(
     (:class:`~nnpid_cosim.diagram.AccelerationError`, naming it).
     """
     scenario = get_scenario(scenario)
-    if plant not in PLANTS:
-        raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
+    check_choice("plant", plant, PLANTS)
     check_mode(mode, plant)
     seed = resolve_seed(seed)
     t_end = scenario.t_end if t_end is None else float(t_end)
