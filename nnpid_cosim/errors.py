@@ -8,14 +8,21 @@ package derives from it.
 
 :func:`check_choice` and :func:`check_range` build the refusal of a value that is not one
 of the accepted ones, or outside its range, naming the value and what is accepted.
+
+The command line shows the project's warnings (those that subclass it, such as
+``NotAcceleratedWarning``) as one line each, ``nnpid-cosim: note: ...``, without the source
+line Python's default format adds (:func:`show_warnings_as_notes`; the campaign's worker
+processes install it too). Other warnings keep Python's format.
 """
 
 from __future__ import annotations
 
+import sys
+import warnings
 from collections.abc import Iterable
 from typing import Any
 
-__all__ = ["NnpidCosimError", "check_choice", "check_range"]
+__all__ = ["NnpidCosimError", "check_choice", "check_range", "show_warnings_as_notes"]
 
 
 class NnpidCosimError(Exception):
@@ -72,3 +79,23 @@ def check_range(
             wanted = "a number"
         raise error(f"{name} must be {wanted}, got {value}")
     return value
+
+
+def show_warnings_as_notes() -> None:
+    """Print the project's warnings as ``nnpid-cosim: note: <message>`` on stderr.
+
+    Installed by the command line and by the campaign's worker processes. A warning whose
+    category does not subclass :class:`NnpidCosimError` goes to the previous handler.
+    """
+    previous = warnings.showwarning
+    if getattr(previous, "_nnpid_cosim_notes", False):
+        return
+
+    def show(message, category, filename, lineno, file=None, line=None):  # noqa: ANN001
+        if isinstance(category, type) and issubclass(category, NnpidCosimError):
+            print(f"nnpid-cosim: note: {message}", file=sys.stderr if file is None else file)
+            return
+        previous(message, category, filename, lineno, file, line)
+
+    show._nnpid_cosim_notes = True  # type: ignore[attr-defined]
+    warnings.showwarning = show
