@@ -16,12 +16,14 @@ from typing import Any
 
 from ..blocks.base import Block
 from ..constants import STEP
-from ..diagram import DivergenceError, NonFiniteSignalError, SimulationError
+from ..diagram import SimulationError
+from ..diagram.errors import run_status_of
+from ..errors import check_choice
+from ..run_status import RunStatus
 from .scenarios import (
     PLANTS,
     Scenario,
     ScenarioRun,
-    _traces,
     build_diagram,
     check_mode,
     get_scenario,
@@ -61,8 +63,7 @@ def run_scenario_batch(
     (the runs share one block, which holds the last run's state).
     """
     scenario = get_scenario(scenario)
-    if plant not in PLANTS:
-        raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
+    check_choice("plant", plant, PLANTS)
     check_mode(mode, plant)
     seeds = [int(s) for s in seeds]
     if not seeds:
@@ -80,18 +81,17 @@ def run_scenario_batch(
     for seed, item in zip(seeds, items, strict=True):
         error: str | None = None
         error_record: dict | None = None
-        diverged = failed = False
+        status = RunStatus.OK
         if isinstance(item, SimulationError):
             assert item.result is not None  # run_batch returns only errors with a result
             result, error, error_record = item.result, str(item), item.to_dict()
-            diverged = isinstance(item, (NonFiniteSignalError, DivergenceError))
-            failed = not diverged
+            status = run_status_of(item)
         else:
             result = item
         runs.append(ScenarioRun(
             scenario=scenario.name, controller=name, plant=plant, seed=seed,
-            diverged=diverged, failed=failed, error=error, error_record=error_record,
+            status=status, error=error, error_record=error_record,
             wall_time=float(getattr(result, "wall_time", 0.0)), controller_block=None,
-            signals=result, **_traces(result),
+            signals=result,
         ))  # fmt: skip
     return runs
