@@ -180,6 +180,7 @@ KNOWN_CIRCLES: list[tuple[set[str], str]] = [
             "nnpid_cosim.controllers.laws.arm_base",
             "nnpid_cosim.controllers.laws.base",
             "nnpid_cosim.controllers.laws.common",
+            "nnpid_cosim.controllers.laws.hdp_law",
             "nnpid_cosim.controllers.laws.learning_laws",
             "nnpid_cosim.controllers.laws.pid_law",
             "nnpid_cosim.controllers.learning",

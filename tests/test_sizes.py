@@ -21,7 +21,6 @@ LONG_FUNCTIONS: dict[str, int] = {
     "nnpid_cosim/blocks/fmu/block.py::__init__": 97,
     "nnpid_cosim/controllers/laws/learning_laws.py::nnpid_ac_spec": 88,
     "nnpid_cosim/diagram/compile.py::compile": 130,
-    "nnpid_cosim/diagram/linearize.py::linearize": 134,
     "nnpid_cosim/diagram/ssp.py::ssd_text": 104,
     "nnpid_cosim/diagram/symbolic.py::_arm": 83,
     "nnpid_cosim/experiments/report.py::write_outputs": 117,

@@ -129,14 +129,14 @@ def _run_batch(unit: Unit) -> tuple[list[Any] | None, float]:
 
 
 #: where a worker writes the traces itself: (the campaign folder, the trace naming of
-#: :func:`~nnpid_cosim.experiments.sweep.campaign.trace_path`)
+#: :func:`~nnpid_cosim.experiments.sweep.trace_names.trace_path`)
 TraceTarget = tuple[str, str]
 
 
 def _write_traces(results: list[RunResult], target: TraceTarget) -> list[RunResult]:
     """Write each result's trace where the campaign keeps it and drop it from the result
     (the campaign's master then has only the rows to store)."""
-    from nnpid_cosim.experiments.sweep.campaign import trace_path
+    from nnpid_cosim.experiments.sweep.trace_names import trace_path
     from nnpid_cosim.traces import write_trace
 
     root, naming = target

@@ -47,6 +47,7 @@ from nnpid_cosim.experiments.sweep.interrupt import InterruptGuard
 from nnpid_cosim.experiments.sweep.progress import Progress
 from nnpid_cosim.experiments.sweep.store import ResultStore, _store_for
 from nnpid_cosim.experiments.sweep.summary import write_summary
+from nnpid_cosim.experiments.sweep.trace_names import TRACE_NAMES, trace_path
 from nnpid_cosim.experiments.sweep.variables import SweepError, SweepSpec
 from nnpid_cosim.experiments.sweep.worker import RunResult, code_version
 from nnpid_cosim.traces import write_trace
@@ -59,21 +60,6 @@ __all__ = [
     "run_sweep",
     "trace_path",
 ]
-
-#: How trace files are named: ``"named"`` ``<scenario>_<controller>_seed<k>.csv`` (one run
-#: per scenario, controller and seed, as ``reproduce`` has), ``"run_id"`` ``<run_id>.csv``.
-TRACE_NAMES = ("named", "run_id")
-
-
-def trace_path(root: str | os.PathLike, config: RunConfig, naming: str = "named") -> Path:
-    """Where the trace of ``config`` goes in the campaign folder ``root``."""
-    if naming == "run_id":
-        name = config.run_id
-    elif naming == "named":
-        name = f"{config.scenario}_{config.controller}_seed{config.seed}"
-    else:
-        raise ValueError(f"unknown trace naming {naming!r}; accepted: {', '.join(TRACE_NAMES)}")
-    return Path(root) / "traces" / f"{name}.csv"
 
 
 @dataclass

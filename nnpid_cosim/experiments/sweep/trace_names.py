@@ -1,0 +1,31 @@
+"""Where a campaign keeps each run's trace: ``<root>/traces/<name>.csv``.
+
+Two namings (:data:`TRACE_NAMES`): ``named``, ``<scenario>_<controller>_seed<seed>`` (the
+main campaign of ``reproduce``, one run per scenario, controller and seed), and ``run_id``
+(campaigns whose runs differ in more than those three: the variants, the tuned settings).
+Both the campaign's master (:mod:`~nnpid_cosim.experiments.sweep.campaign`) and the workers
+that write the traces themselves (:mod:`~nnpid_cosim.experiments.sweep.batches`) use it.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from nnpid_cosim.experiments.sweep.expand import RunConfig
+
+__all__ = ["TRACE_NAMES", "trace_path"]
+
+#: the accepted trace namings
+TRACE_NAMES = ("named", "run_id")
+
+
+def trace_path(root: str | os.PathLike, config: RunConfig, naming: str = "named") -> Path:
+    """Where the trace of ``config`` goes in the campaign folder ``root``."""
+    if naming == "run_id":
+        name = config.run_id
+    elif naming == "named":
+        name = f"{config.scenario}_{config.controller}_seed{config.seed}"
+    else:
+        raise ValueError(f"unknown trace naming {naming!r}; accepted: {', '.join(TRACE_NAMES)}")
+    return Path(root) / "traces" / f"{name}.csv"
