@@ -116,3 +116,15 @@ def test_bad_spikes_step_sequences_and_lookaheads_are_refused() -> None:
     with pytest.raises(ValueError, match="need a finite horizon >= 0 samples"):
         NNPIDAC(horizon=-1.0)
     NNPIDAC(horizon=0.0)  # H = 0: the lookahead off, accepted
+
+
+def test_a_campaign_runs_the_repeated_steps_for_all_five_moves():
+    # the protocol's default length (5 s) stands for the task's own, 7.5 s: every move is
+    # measured; a length given explicitly is kept
+    from nnpid_cosim.constants import DURATION
+    from nnpid_cosim.experiments.sweep import make_config
+
+    assert make_config("repeated-steps", "pid", 100).t_end == 7.5
+    assert make_config("repeated-steps", "pid", 100, t_end=DURATION).t_end == 7.5
+    assert make_config("no-load", "pid", 100).t_end == DURATION
+    assert make_config("repeated-steps", "pid", 100, t_end=3.0).t_end == 3.0

@@ -218,7 +218,10 @@ def make_config(
     plant : {"analytical", "fmu"}
         Which plant.
     t_end : float
-        Duration (s).
+        Duration (s). The protocol's default length
+        (:data:`~nnpid_cosim.constants.DURATION`) stands for the scenario's own length, which
+        is that default except for a task that needs longer (``repeated-steps``: its five
+        moves of 1.5 s, 7.5 s); any other value is the run's length as given.
     fmu_path : path-like, optional
         The FMU for ``plant="fmu"`` (default the project's RobotArm4.fmu, built on demand).
     fmu_sha256 : str, optional
@@ -289,7 +292,7 @@ def make_config(
         scenario=base.name,
         seed=int(seed),
         plant=plant,
-        t_end=float(t_end),
+        t_end=float(base.t_end if t_end == DURATION else t_end),
         payload=payload,
         disturbance_amplitude=amp,
         disturbance_start=start,
