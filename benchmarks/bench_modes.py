@@ -178,13 +178,14 @@ def _protocol_session(jobs: int) -> None:
     configs = protocol_628()
     folder = Path(tempfile.mkdtemp(prefix="bench_628_"))
     try:
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         result = run_campaign(configs, folder, jobs=jobs, progress=False)
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     counts = {s: sum(r.status == s for r in result.results) for s in ("ok", "diverged", "failed")}
-    print(json.dumps({"wall_s": wall, "runs": len(result.results), **counts,
+    # cpu_s: this process only (with jobs=1 every run, the store and the traces)
+    print(json.dumps({"wall_s": wall, "cpu_s": cpu, "runs": len(result.results), **counts,
                       "modes": sorted({r.mode or "?" for r in result.results})}))  # fmt: skip
 
 
@@ -203,8 +204,9 @@ def _cli() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "nnpid_cosim.cli"]
 
 
-def campaigns(names: list[str], jobs: int, root: Path) -> dict[str, dict]:
-    """Time the campaigns ``names`` (module docstring) on ``jobs`` workers; print each."""
+def campaigns(names: list[str], jobs: int, root: Path, warm_only: bool = False) -> dict[str, dict]:
+    """Time the campaigns ``names`` (module docstring) on ``jobs`` workers; print each
+    (``warm_only``: the 628 runs only warm, in the shared cache)."""
     from nnpid_cosim.plants.compiled import cache_dir
 
     report: dict[str, dict] = {}
@@ -225,14 +227,15 @@ def campaigns(names: list[str], jobs: int, root: Path) -> dict[str, dict]:
               f"modes {info['modes_run']}); load {_load()}")  # fmt: skip
     if "protocol628" in names:
         cold = Path(tempfile.mkdtemp(prefix="cold_all_", dir=root))
-        for kind in ("cold", "warm"):
-            env = {**os.environ, "NNPID_COSIM_CACHE": str(cold)}
+        for kind in ("warm",) if warm_only else ("cold", "warm"):
+            env = warm if warm_only else {**os.environ, "NNPID_COSIM_CACHE": str(cold)}
             command = [sys.executable, __file__, "--protocol-session", str(jobs)]
             wall, out = _timed(command, env, root)
             info = json.loads(out.strip().splitlines()[-1])
             report[f"protocol628 {kind}"] = {"process_s": wall, **info, "load": _load()}
             print(f"former reproduce protocol, {info['runs']} runs of 5 s, jobs={jobs}, {kind} "
-                  f"cache: {wall:.1f} s process, {info['wall_s']:.1f} s campaign ({info['ok']} "
+                  f"cache: {wall:.1f} s process, {info['wall_s']:.1f} s campaign, "
+                  f"{info['cpu_s']:.1f} s CPU of its process ({info['ok']} "
                   f"ok, {info['diverged']} diverged, {info['failed']} failed; modes "
                   f"{info['modes']}); load {_load()}")  # fmt: skip
     if "reproduce" in names:
@@ -265,6 +268,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--session", nargs=3, metavar=("CONTROLLER", "MODE", "JOBS"),
                         help=argparse.SUPPRESS)  # fmt: skip
+    parser.add_argument("--warm-only", action="store_true",
+                        help="the 628 runs only with the shared (warm) cache")  # fmt: skip
     parser.add_argument("--protocol-session", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.session:
@@ -280,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
         root = Path(tempfile.mkdtemp(prefix="bench_campaigns_"))
         try:
             names = args.campaigns or ["sweep40", "protocol628", "reproduce"]
-            report = campaigns(names, max(args.jobs), root)
+            report = campaigns(names, max(args.jobs), root, args.warm_only)
         finally:
             shutil.rmtree(root, ignore_errors=True)
         print("load average at the end (1, 5, 15 min): " + _load())
