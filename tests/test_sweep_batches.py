@@ -143,15 +143,12 @@ def test_a_batch_that_raises_runs_its_runs_one_by_one(monkeypatch):
 def test_a_diverging_run_of_a_batch_is_kept_as_diverged_with_its_own_error(monkeypatch, spies):
     from nnpid_cosim.diagram.watch import weight_check
 
-    # the weight watch at |w| <= 3: at kappa 5000 seed 3 passes it within 0.3 s, seed 1 not
+    # the weight watch at |w| <= 3: the registered NNPID-AC passes it within 0.3 s
     monkeypatch.setattr(scenarios, "weight_check", lambda: weight_check(3.0))
-    unit = tuple(
-        make_config("no-load", "nnpid-ac", s, t_end=0.3, controller_options={"kappa": 5000.0})
-        for s in (1, 3)
-    )
+    unit = tuple(make_config("no-load", "nnpid-ac", s, t_end=0.3) for s in (1, 3))
     batched = run_unit(unit)
     assert len(spies[0].calls) == 1 and not spies[1].calls  # one batch, no single run
-    assert [r.status for r in batched] == ["ok", "diverged"]
+    assert [r.status for r in batched] == ["diverged", "diverged"]
     assert "its weights diverged" in batched[1].error and "(limit |w| <= 3)" in batched[1].error
     for got, config in zip(batched, unit, strict=True):
         want = run_config(config)
