@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 from ..constants import DURATION, RUN_MODES
+from ..errors import check_range
 from ..experiments.reproduction import (
     DEFAULT_SEEDS,
     FIRST_SEED,
@@ -29,6 +30,7 @@ from ..experiments.reproduction import (
     reproduce,
     seed_independent,
 )
+from ..run_status import RunStatus
 from . import UsageError
 
 __all__ = [
@@ -129,11 +131,9 @@ def run(args: argparse.Namespace) -> int:
         n_seeds = args.seeds
     else:
         n_seeds = 1 if args.quick else DEFAULT_SEEDS
-    if n_seeds < 1:
-        raise UsageError(f"--seeds must be >= 1, got {n_seeds}")
+    check_range("--seeds", n_seeds, low=1, error=UsageError)
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
-    if jobs < 1:
-        raise UsageError(f"--jobs must be >= 1, got {jobs}")
+    check_range("--jobs", jobs, low=1, error=UsageError)
     if args.mode != "normal":
         from nnpid_cosim.experiments.sweep.spec import mode_problem
 
@@ -155,8 +155,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"nnpid-cosim reproduce: {exc.message}", file=sys.stderr)
         return 130
     runs = info["runs"] + info["variant_runs"]
-    failed = [r for r in runs if r["failed"]]
-    diverged = [r for r in runs if r["diverged"]]
+    failed = [r for r in runs if r["status"] == RunStatus.FAILED]
+    diverged = [r for r in runs if r["status"] == RunStatus.DIVERGED]
     print(f"{len(runs)} runs in {info['total_wall_time_s']:.0f} s "
           f"({info['skipped_on_resume']} already done), {len(diverged)} diverged, "
           f"{len(failed)} failed")  # fmt: skip

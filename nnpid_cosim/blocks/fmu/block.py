@@ -14,12 +14,12 @@ from typing import Any
 
 import numpy as np
 
+from ...element_names import split_element
 from ..base import Block, Port
-from . import archive
+from . import archive, linearization
 from .archive_limits import DEFAULT_LIMITS, ExtractionLimits, extract_checked
 from .cosim import CoSimulationRun
 from .description import (
-    ELEMENT,
     KIND_OF_TYPE,
     FMUPort,
     array_width,
@@ -126,7 +126,9 @@ class FMUBlock(Block):
     that have no port.
 
     States: inside the FMU (Co-Simulation) or integrated by the block (Model Exchange,
-    :mod:`~nnpid_cosim.blocks.fmu.modelexchange`). Maths: whatever the FMU computes; the
+    :mod:`~nnpid_cosim.blocks.fmu.modelexchange`; :meth:`get_state` / :meth:`set_state`
+    read and set its continuous states, and ``Diagram.linearize`` linearises it,
+    :mod:`~nnpid_cosim.blocks.fmu.linearization`). Maths: whatever the FMU computes; the
     inputs are held over each communication step (the master's zero-order hold).
     """
 
@@ -373,6 +375,44 @@ class FMUBlock(Block):
     def terminate(self) -> None:
         self._free()
 
+    # -- linearising (Model Exchange; see .linearization) ---------------------------------
+
+    def linearization_refusal(self) -> str | None:
+        """Why ``Diagram.linearize`` cannot linearise this block (Co-Simulation), or None."""
+        return linearization.refusal(self)
+
+    def jacobians(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> tuple:
+        """``(A_d, B_d, C, D, method)`` of one step h (s) at the current state and
+        ``inputs``: the FMU's continuous linearisation (directional derivatives, or finite
+        differences) discretised with a zero-order hold; the FMU is left as it was
+        (:mod:`~nnpid_cosim.blocks.fmu.linearization`)."""
+        self._need_model_exchange("jacobians()")
+        return linearization.discrete_jacobians(self, t, h, inputs)
+
+    def get_state(self) -> np.ndarray:
+        """Model Exchange: the FMU's continuous states (their units: :meth:`state_names`)."""
+        run = self._need_model_exchange("get_state()")
+        return linearization.read_states(run.fmu, self._t)
+
+    def set_state(self, x: np.ndarray) -> None:
+        """Model Exchange: set the FMU's continuous states; the integrator restarts there."""
+        run = self._need_model_exchange("set_state()")
+        linearization.write_states(run.fmu, self._t, x)
+        run.integrator.reset(self._t)
+
+    def state_names(self) -> list[str]:
+        """The names of the FMU's state variables, in the order of its continuous states."""
+        return [u.variable.derivative.name if u.variable.derivative is not None else
+                u.variable.name for u in self.model_description.derivatives]  # fmt: skip
+
+    def _need_model_exchange(self, what: str) -> ModelExchangeRun:
+        refused = linearization.refusal(self)
+        if refused:
+            raise FMUError(f"FMU {self.model_identifier!r}: {what}: the block {refused}")
+        if self._run is None:
+            raise FMUError(f"FMU {self.model_identifier!r}: {what} before initialize()")
+        return self._run
+
     def _free(self) -> None:
         """Terminate (if healthy) and free the instance and the library; never raises."""
         instance, self._instance = self._instance, None
@@ -423,16 +463,16 @@ class FMUBlock(Block):
             )
         if self.unmapped:
             listing += "; without a port: " + ", ".join(f"{n} ({t})" for n, t, _ in self.unmapped)
-        m = ELEMENT.match(port)
-        if m and m.group(1) in self.port_map:
-            whole = self.port_map[m.group(1)]
+        base, index = split_element(port)
+        if index is not None and base in self.port_map:
+            whole = self.port_map[base]
             return (
-                f"'{port}' is element {m.group(2)} of the FMU port '{whole.name}' (width "
+                f"'{port}' is element {index} of the FMU port '{whole.name}' (width "
                 f"{whole.width}): connect the whole port '{whole.name}'"
             )
         other_role = "output" if role == "input" else "input"
         others = self._out_map if role == "input" else self._in_map
-        wanted = f"{port!r}" if m else f"{port!r} or {port + '[1]'!r}.."
+        wanted = f"{port!r}" if index is not None else f"{port!r} or {port + '[1]'!r}.."
         text = f"the FMU {self.path.name} has no Real {role} variable {wanted}"
         if any(p.name == port for p in others):
             text += f" ('{port}' is an {other_role} of the FMU)"
