@@ -16,6 +16,7 @@ import numpy as np
 from nnpid_cosim.errors import NnpidCosimError
 
 from .arm import N_STATES
+from .checks import newton_message, non_finite_message
 from .compiled import CompiledFunction, CompilerNotFoundError, cache_dir
 from .parameters import N_JOINTS, Q0_HANGING, ArmParameters
 from .stepping import check_step_settings, substep_function
@@ -183,11 +184,7 @@ class ArmPlant:
             x_next, worst = self._step_generic(x, u, tau_d)
         self.last_residual = worst
         if not worst <= self.newton_tolerance:
-            raise NewtonConvergenceError(
-                f"the Radau step did not converge (Newton residual {worst:.3g} rad/s > "
-                f"{self.newton_tolerance:g}); use more substeps or a shorter step than "
-                f"h = {self.h:g} s"
-            )
+            raise NewtonConvergenceError(newton_message(worst, self.newton_tolerance, self.h))
         if out is None:
             return x_next.copy()
         out[:] = x_next
@@ -235,7 +232,7 @@ class ArmPlant:
             if value.size != width:
                 raise ValueError(f"plant input {name} must have {width} entries, got {value.size}")
             if not np.all(np.isfinite(value)):
-                raise NonFiniteInputError(f"plant input {name} is not finite: {value}")
+                raise NonFiniteInputError(non_finite_message(name, value))
         worst = 0.0
         x_next = np.asarray(x, dtype=float).reshape(-1)
         for _ in range(self.substeps):

@@ -24,7 +24,6 @@ LONG_FUNCTIONS: dict[str, int] = {
     "nnpid_cosim/diagram/compile.py::compile": 130,
     "nnpid_cosim/diagram/linearize.py::linearize": 134,
     "nnpid_cosim/diagram/ssp.py::ssd_text": 104,
-    "nnpid_cosim/diagram/symbolic.py::_arm": 83,
     "nnpid_cosim/experiments/report.py::write_outputs": 117,
     "nnpid_cosim/experiments/sweep/campaign.py::run_campaign": 132,
     "nnpid_cosim/experiments/sweep/figures.py::sweep_figures": 107,

@@ -42,6 +42,7 @@ from .sources import Constant, Pulse, Step, TorquePulse
 from .waveforms import Chirp, Ramp, RepeatingSequence, Sine
 
 __all__ = [
+    "LIBRARY",
     "ArmPlantBlock",
     "Block",
     "BlockError",
@@ -77,6 +78,16 @@ __all__ = [
     "UnitConversion",
     "UnitDelay",
 ]
+
+#: The library's block classes by name, in the order of this docstring (what the accelerated
+#: mode lists as accepted, :data:`nnpid_cosim.diagram.symbolic.ACCELERATED_BLOCKS`).
+LIBRARY = (
+    "Constant", "Step", "Pulse", "TorquePulse", "Sine", "Ramp", "Chirp", "RepeatingSequence",
+    "SineReference", "QuinticReference", "FromFile", "Mux", "Demux", "Selector", "Gain",
+    "Sum", "Saturation", "UnitDelay", "UnitConversion", "MeasurementNoise", "Drive",
+    "Recorder", "SensorDropout", "StuckActuator", "PayloadChange", "LinearPlant", "FMUBlock",
+    "ArmPlantBlock",
+)  # fmt: skip
 
 _LAZY = {
     "ArmPlantBlock": ".arm",

@@ -11,16 +11,20 @@ every step call takes, is then built for the payload at the start of each step.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import fields
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from nnpid_cosim.plants import N_JOINTS, N_STATES, Q0_HANGING, ArmParameters, ArmPlant
 from nnpid_cosim.plants.arm import shared_model
-from nnpid_cosim.plants.parameters import PARAMETER_TABLE
+from nnpid_cosim.plants.checks import newton_message, non_finite_message, payload_message
 
 from .base import Block, BlockError, Port
+
+if TYPE_CHECKING:
+    from .symbolic_step import StepFailure, SymbolicStep
 
 __all__ = ["ArmPlantBlock"]
 
@@ -260,11 +264,100 @@ class ArmPlantBlock(Block):
     def _set_payload(self, value: float, t: float) -> None:
         if value == self._payload:
             return
-        spec = next(s for s in PARAMETER_TABLE if s.name == "payload")
-        if not spec.accepts(value):
-            raise BlockError(
-                f"ArmPlantBlock input payload = {value!r} kg at t = {t:.9g} s is out of range; "
-                f"accepted: {spec.range_text()} kg"
-            )
+        problem = payload_message(value, t)
+        if problem is not None:
+            raise BlockError(problem)
         self._payload = value
         self._stepper = None
+
+    symbolic_methods = ("initialize", "outputs", "step", "plant")
+
+    def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
+        """The accelerated form: the plant's substeps (its own compiled library, or its
+        CasADi function with ``inline=True``, :mod:`~nnpid_cosim.blocks.compiled_calls`)
+        with the parameters and the substep length as ``p``; the Newton residuals are the
+        monitor, which :attr:`SymbolicStep.check` turns into the error :meth:`step` would
+        have raised (the messages of :mod:`nnpid_cosim.plants.checks`)."""
+        import casadi as ca
+
+        from nnpid_cosim.plants.parameters import PARAMETER_NAMES
+
+        from .compiled_calls import arm_substep_call
+        from .symbolic_step import SymbolicStep
+
+        step = self.h if self.h is not None else h
+        if self.h is not None and not math.isclose(h, self.h, rel_tol=1e-12):
+            self.plant(h)  # raises the block's own error for the mismatch
+        substeps, newton = int(self.substeps), int(self.newton_iterations)
+        call = arm_substep_call(self.scheme, newton, inline)
+        sub = call.function
+        i_payload = PARAMETER_NAMES.index("payload")
+        n_par = len(PARAMETER_NAMES)
+        payload_input = bool(self.payload_input)
+        params = self.params.replace(payload=self.payload)
+        p = np.concatenate([params.to_vector(), [step / substeps]])
+
+        def update(t, x, p, ins, tab):
+            par = p[:n_par]
+            if payload_input:
+                par = ca.vertcat(par[:i_payload], ins["payload"], par[i_payload + 1 :])
+            xk, residuals = x, []
+            for _ in range(substeps):
+                xk, res = sub(xk, ins["u"], ins["tau_d"], par, p[n_par])
+                residuals.append(res)
+            return xk, ca.vertcat(*residuals)
+
+        def log(t, x, p, ins, tab):
+            k = shared_model().motor_constants(p[:n_par])[0]
+            return {"tau_m": p[PARAMETER_NAMES.index("gear_ratio")] * k * x[2 * N_JOINTS :]}
+
+        def outputs(t, x, p, ins, tab):
+            return {"q": x[:N_JOINTS], "qd": x[N_JOINTS : 2 * N_JOINTS], "i": x[2 * N_JOINTS :]}
+
+        return SymbolicStep(
+            ("ArmPlantBlock", self.scheme, substeps, newton, payload_input),
+            self.get_state(), p, outputs=outputs, update=update, log=log,
+            check=_step_check(step, payload_input), set_state=self.set_state,
+            extra={"state_from_outputs": True}, libraries=call.libraries,
+        )  # fmt: skip
+
+
+def _step_check(step: float, payload_input: bool) -> Callable[..., StepFailure | None]:
+    """The ``check`` of the arm's symbolic form: the first of its steps that would have
+    raised in :meth:`ArmPlantBlock.step` (a payload out of range, a non-finite input, a
+    Newton residual above the plant's tolerance), and that error; ``step`` (s) is the
+    plant's step."""
+    import inspect
+
+    from nnpid_cosim.plants import NewtonConvergenceError, NonFiniteInputError
+
+    tolerance = inspect.signature(ArmPlant).parameters["newton_tolerance"].default
+
+    def check(monitor, inputs, ticks) -> StepFailure | None:
+        residual = np.where(np.isnan(monitor), 0.0, monitor)  # max(0.0, nan) is 0.0
+        worst = np.maximum(residual.max(axis=1, initial=0.0), 0.0)
+        bad = worst > tolerance
+        probe = np.hstack([inputs["x"], inputs["u"], inputs["tau_d"]])
+        nonfinite = ~np.all(np.isfinite(probe), axis=1)
+        failures: list[StepFailure] = []
+        if payload_input:
+            values, times = inputs["payload"][:, 0], inputs["t"]
+            for j in range(len(values)):
+                problem = payload_message(float(values[j]), float(times[j]))
+                if problem is not None:
+                    failures.append((j, BlockError(problem)))
+                    break
+        if nonfinite.any():
+            j = int(np.argmax(nonfinite))
+            for name, lo, hi in (("x", 0, 12), ("u", 12, 16), ("tau_d", 16, 20)):
+                value = probe[j, lo:hi]
+                if not np.all(np.isfinite(value)):
+                    failures.append((j, NonFiniteInputError(non_finite_message(name, value))))
+                    break
+        if bad.any():
+            j = int(np.argmax(bad))
+            message = newton_message(float(worst[j]), tolerance, step)
+            failures.append((j, NewtonConvergenceError(message)))
+        return min(failures, key=lambda f: f[0]) if failures else None
+
+    return check

@@ -39,6 +39,31 @@ Logged signals
     for them only when a run records them (``Diagram.run(record=["arm.tau_m"])``), so a
     block pays nothing for them otherwise, and asking changes no other signal.
 
+Accelerated form
+    A block that can run in the accelerated mode (one compiled loop for the whole horizon,
+    :mod:`nnpid_cosim.diagram.accelerate`) returns its period as CasADi expressions from
+    :meth:`~Block.symbolic_step` (a :class:`~nnpid_cosim.blocks.symbolic_step.SymbolicStep`;
+    the symbols and their semantics are described there). The form is inherited by a
+    subclass unless the subclass overrides one of the methods the form reproduces
+    (:attr:`~Block.symbolic_methods`); :meth:`~Block.has_symbolic_step` says whether a block
+    has one. A source without inputs and without ``step`` needs none: the master tabulates
+    its ``outputs`` before the loop.
+
+Optional capabilities
+    Besides the life cycle, the master reads what a block declares of these, and only
+    these (:mod:`nnpid_cosim.blocks.capabilities` declares them as ``typing.Protocol``
+    classes checked with ``isinstance``):
+
+    - its state as one vector, ``get_state()`` / ``set_state(x)``
+      (:class:`~nnpid_cosim.blocks.capabilities.HasState`);
+    - its diagnostics, ``diagnostics`` (``{name: float}``) with ``diagnostic_names``,
+      logged as grouped signals (:class:`~nnpid_cosim.blocks.capabilities.HasDiagnostics`);
+    - port hints for the wiring checks: ``port_hint(kind, name)`` (what to say of an unknown
+      port), ``optional_inputs`` with ``unconnected_hint`` (inputs that may stay unwired),
+      ``infer_widths(widths)`` (widths taken from the wires) and ``constant_outputs`` (outputs
+      that never change) (:class:`~nnpid_cosim.blocks.capabilities.PortHints` and the
+      classes next to it).
+
 Ports are :class:`Port` records with a width and a unit; values are 1-D float arrays of
 that width (scalars are arrays of width 1). The master hands ``inputs`` as read-only views
 of its record (they never change afterwards, so a block may keep them; copy before
@@ -50,11 +75,14 @@ from __future__ import annotations
 import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from nnpid_cosim.errors import NnpidCosimError
+
+if TYPE_CHECKING:
+    from .symbolic_step import SymbolicStep
 
 __all__ = ["INHERITED", "PORT_KINDS", "Port", "Block", "BlockError"]
 
@@ -129,6 +157,15 @@ class Block:
         Sample period (s) of a discrete block, or None to run every communication step.
     log_ports : Mapping[str, Port]
         Internal signals the block can log (see :meth:`log`); empty by default.
+    symbolic_methods : tuple of str
+        The methods the class's :meth:`symbolic_step` reproduces: a subclass that overrides
+        one of them does not inherit the form (empty, the default: the form is inherited
+        whatever the subclass overrides).
+    optional_inputs : frozenset of str
+        Input ports that may stay unwired (an FMU's inputs with a start value); empty by
+        default: every input must be wired.
+    unconnected_hint : str or None
+        Text the wiring check adds to its refusal of an unwired input (what to do about it).
     """
 
     input_ports: Mapping[str, Port] = {}
@@ -137,6 +174,9 @@ class Block:
     direct_feedthrough: bool = False
     feedthrough_outputs: frozenset[str] | None = None
     sample_period: float | None = None
+    symbolic_methods: tuple[str, ...] = ()
+    optional_inputs: frozenset[str] = frozenset()
+    unconnected_hint: str | None = None
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Record how each instance was made (its class and constructor arguments), so that
@@ -180,6 +220,68 @@ class Block:
 
     def terminate(self) -> None:
         """Release external resources; called once after a run, also after a failure."""
+
+    # -- optional capabilities: what the master reads when a block declares it -------------
+    @property
+    def constant_outputs(self) -> bool:
+        """Whether the outputs are the same at every sample of a run (a Constant): the
+        master then calls :meth:`outputs` at ``t0`` only. False by default."""
+        return False
+
+    def port_hint(self, role: str, port: str) -> str | None:
+        """What to add to the refusal of an unknown ``port`` (``role`` ``"input"`` or
+        ``"output"``): a close name, how to declare it. None (the default): nothing."""
+        return None
+
+    def infer_widths(self, widths: Mapping[str, int]) -> bool:
+        """Take the port widths from the wires: ``widths`` maps input ports to the widths
+        of their drivers; return True when the block changed its ports (the master repeats
+        until no block does). The default keeps the declared widths (False)."""
+        return False
+
+    @property
+    def diagnostic_names(self) -> tuple[str, ...] | None:
+        """Names of :attr:`diagnostics` (``"kp[1]"`` .. ``"kd[4]"``, ...), grouped by the
+        master into logged signals (``"kp"`` of width 4); None (the default): none."""
+        return None
+
+    @property
+    def diagnostics(self) -> Mapping[str, float] | None:
+        """``{name: value}`` of the most recent sample, by :attr:`diagnostic_names`; None
+        (the default): the block has no diagnostics."""
+        return None
+
+    def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
+        """The block over one period ``h`` (s) as CasADi expressions, from its current (just
+        initialised) state, for the accelerated mode.
+
+        ``inline=False``: functions that have a compiled library of their own (the arm's
+        substep, a controller's law) are called in it; ``inline=True``: their CasADi
+        functions are part of the form. A block of your own may leave ``inline`` out of its
+        signature (``symbolic_step(self, h)``); it is then called with ``h`` alone.
+
+        Raises
+        ------
+        NotImplementedError
+            Here, in the base class: a block has no symbolic form unless its class defines
+            one (see :meth:`has_symbolic_step`).
+        """
+        raise NotImplementedError(f"{type(self).__name__} has no symbolic form")
+
+    @classmethod
+    def defines_symbolic_step(cls) -> bool:
+        """Whether the class has a symbolic form: a class below :class:`Block` defines
+        :meth:`symbolic_step`, and the class overrides none of that class's
+        :attr:`symbolic_methods`."""
+        owner = next(c for c in cls.__mro__ if "symbolic_step" in c.__dict__)
+        if owner is Block:
+            return False
+        return all(getattr(cls, m) is getattr(owner, m) for m in owner.symbolic_methods)
+
+    def has_symbolic_step(self) -> bool:
+        """Whether :meth:`symbolic_step` gives this block's form (by default
+        :meth:`defines_symbolic_step` of its class; a block may refuse more)."""
+        return type(self).defines_symbolic_step()
 
     def __repr__(self) -> str:
         ins = ", ".join(f"{k}[{p.width}]" for k, p in self.input_ports.items())

@@ -18,11 +18,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ._util import as_vector, check_width, time_reached
 from .base import Block, Port
+
+if TYPE_CHECKING:
+    from .symbolic_step import SymbolicStep
 
 __all__ = ["PayloadChange", "SensorDropout", "StuckActuator", "fault_window"]
 
@@ -59,6 +63,21 @@ def _channels(channels: Sequence[int] | None, width: int, name: str) -> np.ndarr
             )
         mask[int(c) - 1] = True
     return mask
+
+
+def _window(block: _WindowFault) -> np.ndarray:
+    """``[start, end]`` thresholds of a fault window (``active(t)`` of the block) for its
+    symbolic form."""
+    from .symbolic_util import _time_threshold
+
+    return np.array([_time_threshold(block.start), _time_threshold(block.end)])
+
+
+def _symbolic_active(t: Any, p: Any) -> Any:
+    """``active(t)`` on symbols, with ``p[:2]`` the thresholds of :func:`_window`."""
+    import casadi as ca
+
+    return ca.logic_and(t >= p[0], ca.logic_not(t >= p[1]))
 
 
 class _WindowFault(Block):
@@ -140,6 +159,37 @@ class SensorDropout(_WindowFault):
         elif self._held is None:
             self._held = np.array(inputs["u"], dtype=float)
 
+    symbolic_methods = ("initialize", "outputs", "step", "active")
+
+    def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
+        """The accelerated form: state ``[holding (0 or 1), held value]`` (``_held``, None
+        or an array), ``p`` the window's thresholds."""
+        import casadi as ca
+
+        from .symbolic_step import SymbolicStep
+        from .symbolic_util import _select
+
+        mask = tuple(bool(m) for m in self.mask)
+        w = len(mask)
+        held = self._held
+        x0 = np.zeros(1 + w) if held is None else np.concatenate([[1.0], held])
+
+        def outputs(t, x, p, ins, tab):
+            hold, u = ca.logic_and(x[0] == 1, _symbolic_active(t, p)), ins["u"]
+            y = [_select(hold, x[1 + i], u[i]) if m else u[i] for i, m in enumerate(mask)]
+            return {"y": ca.vertcat(*y)}
+
+        def update(t, x, p, ins, tab):
+            start = ca.vertcat(1.0, ins["u"])
+            new = _select(x[0] == 1, x, start)
+            return _select(_symbolic_active(t, p), new, ca.MX.zeros(1 + w)), None
+
+        def set_state(x):
+            self._held = None if x[0] == 0 else np.array(x[1:], dtype=float)
+
+        return SymbolicStep(("SensorDropout", mask), x0, _window(self), outputs, update,
+                            set_state=set_state)  # fmt: skip
+
 
 class StuckActuator(_WindowFault):
     """Drive commands stuck at a value (by default the +5 V limit) for a period.
@@ -187,6 +237,26 @@ class StuckActuator(_WindowFault):
         if not self.active(t):
             return {"y": u}
         return {"y": np.where(self.mask, self.value, u)}
+
+    symbolic_methods = ("initialize", "outputs", "step", "active")
+
+    def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
+        """The accelerated form: the masked channels switched to ``value`` inside the
+        window, ``p = [window thresholds, value]``."""
+        import casadi as ca
+
+        from .symbolic_step import SymbolicStep
+        from .symbolic_util import _select
+
+        mask = tuple(bool(m) for m in self.mask)
+
+        def outputs(t, x, p, ins, tab):
+            active, u = _symbolic_active(t, p), ins["u"]
+            y = [_select(active, p[2 + i], u[i]) if m else u[i] for i, m in enumerate(mask)]
+            return {"y": ca.vertcat(*y)}
+
+        return SymbolicStep(("StuckActuator", mask), np.zeros(0),
+                            np.concatenate([_window(self), self.value]), outputs)  # fmt: skip
 
 
 class PayloadChange(Block):

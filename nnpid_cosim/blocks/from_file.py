@@ -138,6 +138,6 @@ class FromFile(Block):
             return {port: values[j] for port, values in self._ports}
         return {port: values[j] + w * (values[j + 1] - values[j]) for port, values in self._ports}
 
-    def symbolic_step(self, h: float) -> Any:
+    def symbolic_step(self, h: float, *, inline: bool = False) -> Any:
         """The accelerated form: the samples tabulated before the loop from :meth:`outputs`."""
         return tabulated_step(self, "FromFile")

@@ -19,6 +19,8 @@ from .base import Block, Port
 if TYPE_CHECKING:  # python-control is imported where a LinearPlant is made (a slow import)
     import control
 
+    from .symbolic_step import SymbolicStep
+
 __all__ = ["LinearPlant"]
 
 _LABEL = re.compile(r"^(.*?)\[(\d+)\]$")
@@ -270,3 +272,53 @@ class LinearPlant(Block):
     def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
         Ad, Bd = self.discretized(h)
         self._x = Ad @ self._x + Bd @ self._u(inputs)
+
+    symbolic_methods = ("initialize", "outputs", "step", "discretized")
+
+    def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
+        """The accelerated form: ``x+ = Ad x + Bd u``, ``y = C x + D u`` with the matrices
+        of :meth:`discretized` (column-major) as ``p`` and the named port groups as
+        structure."""
+        import casadi as ca
+
+        from .symbolic_step import SymbolicStep
+
+        Ad, Bd = self.discretized(h)
+        C, D = self._C, self._D
+        n, m, q = Ad.shape[0], Bd.shape[1], C.shape[0]
+        feedthrough = bool(self.direct_feedthrough)
+        shapes = [M.shape for M in (Ad, Bd, C, D)]
+        p = np.concatenate([M.ravel(order="F") for M in (Ad, Bd, C, D)])
+
+        def unpack(p):
+            out, i = [], 0
+            for r, c in shapes:
+                out.append(ca.reshape(p[i : i + r * c], r, c))
+                i += r * c
+            return out
+
+        in_groups, out_groups = tuple(self.input_groups), tuple(self.output_groups)
+
+        def u_of(ins):
+            return ins[in_groups[0][0]] if len(in_groups) == 1 else ca.vertcat(
+                *[ins[g] for g, _ in in_groups])  # fmt: skip
+
+        def outputs(t, x, p, ins, tab):
+            _, _, Cs, Ds = unpack(p)
+            y = ca.mtimes(Cs, x)
+            if feedthrough:
+                y = y + ca.mtimes(Ds, u_of(ins))
+            out, i = {}, 0
+            for g, w in out_groups:
+                out[g] = y if len(out_groups) == 1 else y[i : i + w]
+                i += w
+            out["x"] = x
+            return out
+
+        def update(t, x, p, ins, tab):
+            As, Bs, _, _ = unpack(p)
+            return ca.mtimes(As, x) + ca.mtimes(Bs, u_of(ins)), None
+
+        key = ("LinearPlant", n, m, q, feedthrough, in_groups, out_groups)
+        return SymbolicStep(key, self.get_state(), p, outputs, update,
+                            set_state=self.set_state)  # fmt: skip

@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..seeds import resolve_seed
 from ._util import as_vector, check_width, common_width
 from .base import Block, Port
+
+if TYPE_CHECKING:
+    from .symbolic_step import SymbolicStep
 
 __all__ = ["MeasurementNoise"]
 
@@ -95,3 +99,33 @@ class MeasurementNoise(Block):
 
     def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
         self._n = self._draw()
+
+    symbolic_methods = ("initialize", "outputs", "step", "_draw")
+
+    def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
+        """The accelerated form: ``y = u + n`` with the draws tabulated before the loop
+        (the generator of :meth:`initialize`, one draw per tick); the state counts the
+        draws, so that the final generator and draw are set back after the run."""
+        from .symbolic_step import SymbolicStep
+
+        w = self.sigma.size
+        seed, mean, sigma = self.seed, self.mean.copy(), self.sigma.copy()
+
+        def table(times: np.ndarray) -> np.ndarray:
+            rng = np.random.default_rng(seed)  # what initialize() does, then one draw per tick
+            z = rng.standard_normal(w * len(times)).reshape(len(times), w)
+            return mean + sigma * z
+
+        def set_state(x):
+            draws = int(x[0])  # the number of draws the run made (initialize + steps)
+            rng = np.random.default_rng(seed)
+            z = rng.standard_normal(w * draws).reshape(draws, w)
+            self._rng = rng
+            self._n = mean + sigma * z[-1]
+
+        return SymbolicStep(
+            ("MeasurementNoise", w), np.ones(1), np.zeros(0),
+            outputs=lambda t, x, p, ins, tab: {"y": ins["u"] + tab},
+            update=lambda t, x, p, ins, tab: (x + 1.0, None),  # counts the draws
+            table_width=w, table=table, set_state=set_state,
+        )  # fmt: skip

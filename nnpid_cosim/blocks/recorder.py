@@ -84,7 +84,7 @@ class Recorder(Block):
             values.append(np.array(inputs[name], dtype=float))
         return {}
 
-    def symbolic_step(self, h: float) -> Any:
+    def symbolic_step(self, h: float, *, inline: bool = False) -> Any:
         """The accelerated form: no outputs, no state; after the loop the master hands the
         recorded inputs of every tick back (``extra["replay_inputs"]``), so ``rec.time`` and
         ``rec["q"]`` hold what the normal mode records."""

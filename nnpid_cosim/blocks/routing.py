@@ -70,7 +70,7 @@ class Mux(Block):
         n = sum(self.widths)
         return np.zeros((0, 0)), np.zeros((0, n)), np.zeros((n, 0)), np.eye(n), "exact"
 
-    def symbolic_step(self, h: float) -> Any:
+    def symbolic_step(self, h: float, *, inline: bool = False) -> Any:
         """The accelerated form: ``y = vertcat(u1, ..., un)``."""
         import casadi as ca
 
@@ -117,7 +117,7 @@ class Demux(Block):
         n = sum(self.widths)
         return np.zeros((0, 0)), np.zeros((0, n)), np.zeros((n, 0)), np.eye(n), "exact"
 
-    def symbolic_step(self, h: float) -> Any:
+    def symbolic_step(self, h: float, *, inline: bool = False) -> Any:
         """The accelerated form: each output a slice of ``u``."""
         slices = self._slices
         return _symbolic(
@@ -193,7 +193,7 @@ class Selector(Block):
         D[np.arange(len(self.indices)), self._rows] = 1.0
         return np.zeros((0, 0)), np.zeros((0, m)), np.zeros((D.shape[0], 0)), D, "exact"
 
-    def symbolic_step(self, h: float) -> Any:
+    def symbolic_step(self, h: float, *, inline: bool = False) -> Any:
         """The accelerated form: the picked rows of ``u``."""
         import casadi as ca
 

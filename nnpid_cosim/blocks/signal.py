@@ -7,11 +7,15 @@ has a state and no feedthrough: it is the block that breaks an algebraic loop.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._util import as_vector, check_width, common_width
 from .base import Block, Port
+
+if TYPE_CHECKING:
+    from .symbolic_step import SymbolicStep
 
 __all__ = ["Gain", "Sum", "Saturation", "UnitDelay"]
 
@@ -102,6 +106,33 @@ class Gain(Block):
         D = self.k if self._matrix else np.diag(np.broadcast_to(self.k, (m,)))
         return np.zeros((0, 0)), np.zeros((0, m)), np.zeros((D.shape[0], 0)), D, "exact"
 
+    symbolic_methods = ("initialize", "outputs", "step")
+
+    def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
+        """The accelerated form: ``y = K u`` with the gain (scalar, elementwise or a matrix,
+        column-major) as ``p``."""
+        import casadi as ca
+
+        from .symbolic_step import SymbolicStep
+
+        K = np.asarray(self.k, dtype=float)
+        m = self.input_ports["u"].width
+        if self._matrix:
+            rows, cols = K.shape
+
+            def matrix_outputs(t, x, p, ins, tab):
+                return {"y": ca.mtimes(ca.reshape(p, rows, cols), ins["u"])}
+
+            return SymbolicStep(("Gain", "matrix", rows, cols), np.zeros(0),
+                                K.ravel(order="F"), matrix_outputs)  # fmt: skip
+        scalar = K.ndim == 0
+
+        def outputs(t, x, p, ins, tab):
+            return {"y": (p[0] if scalar else p) * ins["u"]}
+
+        return SymbolicStep(("Gain", "scalar" if scalar else "elementwise", m), np.zeros(0),
+                            K.reshape(-1), outputs)  # fmt: skip
+
 
 #: Relative tolerance of a Gain's factor against the known conversion factor.
 CONVERSION_RTOL = 1e-12
@@ -182,6 +213,23 @@ class Sum(Block):
         D = np.hstack([s * np.eye(w) for s in self.signs])
         return np.zeros((0, 0)), np.zeros((0, D.shape[1])), np.zeros((w, 0)), D, "exact"
 
+    symbolic_methods = ("initialize", "outputs", "step")
+
+    def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
+        """The accelerated form: the signed sum of the inputs (the signs are structure)."""
+        from .symbolic_step import SymbolicStep
+
+        names, signs = self._names, self.signs
+
+        def outputs(t, x, p, ins, tab):
+            y = 0.0
+            for name, s in zip(names, signs, strict=True):
+                y = y + ins[name] if s > 0 else y - ins[name]
+            return {"y": y}
+
+        w = self.output_ports["y"].width
+        return SymbolicStep(("Sum", signs, w), np.zeros(0), np.zeros(0), outputs)
+
 
 class Saturation(Block):
     """Clip the input to ``[lower, upper]``.
@@ -229,6 +277,22 @@ class Saturation(Block):
 
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         return {"y": np.minimum(np.maximum(inputs["u"], self.lower), self.upper)}
+
+    symbolic_methods = ("initialize", "outputs", "step")
+
+    def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
+        """The accelerated form: ``min(max(u, lower), upper)``, ``p = [lower, upper]``."""
+        import casadi as ca
+
+        from .symbolic_step import SymbolicStep
+
+        w = self.lower.size
+
+        def outputs(t, x, p, ins, tab):
+            return {"y": ca.fmin(ca.fmax(ins["u"], p[:w]), p[w:])}
+
+        return SymbolicStep(("Saturation", w), np.zeros(0),
+                            np.concatenate([self.lower, self.upper]), outputs)  # fmt: skip
 
 
 class UnitDelay(Block):
@@ -296,3 +360,17 @@ class UnitDelay(Block):
         """``(0, I, I, 0, "exact")``: x+ = u, y = x."""
         n = self.initial.size
         return np.zeros((n, n)), np.eye(n), np.eye(n), np.zeros((n, n)), "exact"
+
+    symbolic_methods = ("initialize", "outputs", "step")
+
+    def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
+        """The accelerated form: the state is the output, the next state the input."""
+        from .symbolic_step import SymbolicStep
+
+        n = self.initial.size
+        return SymbolicStep(
+            ("UnitDelay", n), np.array(self.get_state(), dtype=float), np.zeros(0),
+            outputs=lambda t, x, p, ins, tab: {"y": x},
+            update=lambda t, x, p, ins, tab: (ins["u"], None),
+            set_state=self.set_state,
+        )  # fmt: skip

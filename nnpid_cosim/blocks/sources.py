@@ -10,11 +10,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._util import TIME_TOLERANCE, as_vector, check_width, common_width, time_reached
 from .base import Block, Port
+
+if TYPE_CHECKING:
+    from .symbolic_step import SymbolicStep
 
 __all__ = ["Constant", "Step", "Pulse", "TorquePulse"]
 
@@ -55,6 +59,16 @@ class Constant(Block):
 
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         return self._out
+
+    symbolic_methods = ("initialize", "outputs", "step")
+
+    def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
+        """The accelerated form: the value is the parameter vector ``p``."""
+        from .symbolic_step import SymbolicStep
+
+        w = self.value.size
+        return SymbolicStep(("Constant", w), np.zeros(0), self.value.copy(),
+                            lambda t, x, p, ins, tab: {"y": p})  # fmt: skip
 
 
 class Step(Block):
@@ -98,6 +112,22 @@ class Step(Block):
 
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         return self._after if time_reached(t, self.time) else self._before
+
+    symbolic_methods = ("initialize", "outputs", "step")
+
+    def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
+        """The accelerated form: ``p = [threshold of time, initial, final]``, the output
+        selected by ``t >= threshold`` (:func:`~._util.time_reached`)."""
+        from .symbolic_step import SymbolicStep
+        from .symbolic_util import _select, _time_threshold
+
+        w = self.initial.size
+        p = np.concatenate([[_time_threshold(self.time)], self.initial, self.final])
+
+        def outputs(t, x, p, ins, tab):
+            return {"y": _select(t >= p[0], p[1 + w : 1 + 2 * w], p[1 : 1 + w])}
+
+        return SymbolicStep(("Step", w), np.zeros(0), p, outputs)
 
 
 class Pulse(Block):
@@ -170,6 +200,33 @@ class Pulse(Block):
 
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         return self._on if self.is_on(t) else self._off
+
+    symbolic_methods = ("initialize", "outputs", "step", "is_on")
+
+    def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
+        """The accelerated form: :meth:`is_on` on symbols (the same floating-point
+        operations), ``p = [start, duration, period or 0, amplitude, baseline]``."""
+        import casadi as ca
+
+        from .symbolic_step import SymbolicStep
+        from .symbolic_util import _reached, _select
+
+        w = self.amplitude.size
+        periodic = self.period is not None
+        p = np.concatenate(
+            [[self.start, self.duration, self.period or 0.0], self.amplitude, self.baseline]
+        )
+
+        def outputs(t, x, p, ins, tab):
+            start, duration, period = p[0], p[1], p[2]
+            begin = start
+            if periodic:
+                tol = TIME_TOLERANCE * ca.fmax(1.0, ca.fabs(t))
+                begin = start + ca.floor((t - start + tol) / period) * period
+            on = ca.logic_and(_reached(t, start), ca.logic_not(_reached(t, begin + duration)))
+            return {"y": _select(on, p[3 : 3 + w], p[3 + w : 3 + 2 * w])}
+
+        return SymbolicStep(("Pulse", w, periodic), np.zeros(0), p, outputs)
 
 
 class TorquePulse(Pulse):

@@ -116,7 +116,7 @@ class Sine(Block):
             "y": self.bias + self.amplitude * np.sin(2.0 * np.pi * self.frequency * t + self.phase)
         }
 
-    def symbolic_step(self, h: float) -> Any:
+    def symbolic_step(self, h: float, *, inline: bool = False) -> Any:
         """The accelerated form: the same expression in CasADi."""
         import casadi as ca
 
@@ -169,7 +169,7 @@ class Ramp(Block):
     def outputs(self, t: float, inputs: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
         return {"y": self.initial + self.slope * max(0.0, t - self.start)}
 
-    def symbolic_step(self, h: float) -> Any:
+    def symbolic_step(self, h: float, *, inline: bool = False) -> Any:
         """The accelerated form: the same expression in CasADi."""
         import casadi as ca
 
@@ -233,7 +233,7 @@ class Chirp(Block):
             "y": self.amplitude * math.sin(2.0 * math.pi * (self.f0 * tau + 0.5 * k * tau * tau))
         }
 
-    def symbolic_step(self, h: float) -> Any:
+    def symbolic_step(self, h: float, *, inline: bool = False) -> Any:
         """The accelerated form: the same expression in CasADi."""
         import casadi as ca
 
@@ -305,6 +305,6 @@ class RepeatingSequence(Block):
         w = 0.0 if t_hi == t_lo else (tau - t_lo) / (t_hi - t_lo)
         return {"y": self.values[j] + w * (self.values[j + 1] - self.values[j])}
 
-    def symbolic_step(self, h: float) -> Any:
+    def symbolic_step(self, h: float, *, inline: bool = False) -> Any:
         """The accelerated form: the samples tabulated before the loop (:func:`tabulated_step`)."""
         return tabulated_step(self, "RepeatingSequence")

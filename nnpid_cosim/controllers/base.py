@@ -40,6 +40,8 @@ from nnpid_cosim.seeds import resolve_seed
 if TYPE_CHECKING:  # imported in as_iosys: python-control is a slow import (matplotlib, scipy)
     import control
 
+    from nnpid_cosim.blocks.symbolic_step import SymbolicStep
+
 __all__ = ["JointController", "N_JOINTS", "DEFAULT_TS", "DEFAULT_U_MAX", "BACKENDS"]
 
 #: number of joints of the benchmark arm
@@ -413,3 +415,31 @@ class JointController(Block):
     def iosys_x0(self) -> np.ndarray:
         """Initial state vector of :meth:`as_iosys`."""
         return self.pack_state(self.initial_state())
+
+    # -- the accelerated mode --------------------------------------------------------------
+    symbolic_methods = ("initialize", "outputs", "step")
+
+    def has_symbolic_step(self) -> bool:
+        """Whether the controller has an accelerated form: its class keeps the life cycle
+        (see :meth:`Block.has_symbolic_step`) and has a CasADi law
+        (:func:`~nnpid_cosim.controllers.laws.law_spec` knows it; a controller class of
+        your own has none unless it states its ``law_spec()``)."""
+        if not super().has_symbolic_step():
+            return False
+        from .laws import law_spec
+
+        try:
+            law_spec(self)
+        except TypeError:
+            return False
+        return True
+
+    def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
+        """The accelerated form: the compiled law in the loop (see
+        :func:`~nnpid_cosim.controllers.symbolic_form.controller_symbolic_step`)."""
+        from .laws import compiled_law, law_of, law_spec
+        from .symbolic_form import controller_symbolic_step
+
+        runner = None if inline else compiled_law(self)[1]
+        law = law_of(self)
+        return controller_symbolic_step(self, law, law_spec(self).cache_key, runner, inline)

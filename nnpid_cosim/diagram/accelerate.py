@@ -52,7 +52,7 @@ from .fused_loop import LOOPS as _LOOPS
 from .fused_loop import _Loop, build_loop, structure_key
 from .result import SimulationResult
 from .run import _Run
-from .symbolic import ACCELERATED_BLOCKS, SymbolicStep, has_symbolic_form, symbolic_form
+from .symbolic import SymbolicStep, accepted_forms, has_symbolic_form, symbolic_form
 
 __all__ = [
     "AccelerationError",
@@ -78,7 +78,7 @@ def _refuse(plan: _Plan) -> None:
         problems.append(
             f"mode='accelerated' needs a symbolic (CasADi) form of every block; "
             f"{'these blocks have' if len(missing) > 1 else 'this block has'} none: {listed}. "
-            "Accepted: " + "; ".join(ACCELERATED_BLOCKS) + ". Run with mode='normal' instead"
+            "Accepted: " + "; ".join(accepted_forms()) + ". Run with mode='normal' instead"
         )
     raise AccelerationError(problems)
 

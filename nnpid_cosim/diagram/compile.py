@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 
 from ..blocks.base import Block, Port
+from ..blocks.log_signals import log_interface
 from .errors import DiagramError, WatchCheck
-from .logging import log_interface
 from .units import infer_units, unit_problem
 
 __all__ = ["Connection", "compile_plan"]
@@ -255,10 +255,10 @@ class _Compiler:
                 problems.append(f"watch: no block named {name!r} (blocks: {names})")
 
         for name, block in self._blocks.items():
-            optional = getattr(block, "optional_inputs", None) or ()
+            optional = block.optional_inputs
             for pname in self._ports(block, "input_ports"):
                 if (name, pname) not in driver and pname not in optional:
-                    unwired = getattr(block, "unconnected_hint", None)
+                    unwired = block.unconnected_hint
                     problems.append(
                         f"block {name!r} ({type(block).__name__}): input port {pname!r} is not "
                         "connected" + (f"; {unwired}" if unwired else "")
@@ -284,11 +284,12 @@ class _Compiler:
     def _infer_widths(self) -> None:
         """Let blocks that infer their width (a scalar Gain) take it from their drivers.
 
-        A block offers ``infer_widths({input port: width of its driver}) -> bool`` (True when
-        it changed its ports); repeated until nothing changes, so a chain of such blocks
-        resolves in any insertion order.
+        A block overrides :meth:`~nnpid_cosim.blocks.base.Block.infer_widths` (``{input port:
+        width of its driver} -> bool``, True when it changed its ports); repeated until
+        nothing changes, so a chain of such blocks resolves in any insertion order.
         """
-        hooks = {n: b.infer_widths for n, b in self._blocks.items() if hasattr(b, "infer_widths")}
+        hooks = {n: b.infer_widths for n, b in self._blocks.items()
+                 if type(b).infer_widths is not Block.infer_widths}  # fmt: skip
         if not hooks:
             return
         for _ in range(len(self._blocks) + 1):
@@ -328,12 +329,9 @@ class _Compiler:
 
     @staticmethod
     def _port_hint(block: Block, role: str, port: str) -> str:
-        """``"; " + block.port_hint(role, port)`` when the block offers one, else ``""``."""
-        hint = getattr(block, "port_hint", None)
-        if not callable(hint):
-            return ""
+        """``"; " + block.port_hint(role, port)`` when the block gives one, else ``""``."""
         try:
-            text = hint(role, port)
+            text = block.port_hint(role, port)
         except Exception:  # noqa: BLE001 - a hint must never hide the problem itself
             return ""
         return f"; {text}" if text else ""
@@ -380,7 +378,7 @@ class _Compiler:
         demotable: set[str] = set()
         for name, block in self._blocks.items():
             declared[name] = bool(block.direct_feedthrough)
-            ports = getattr(block, "feedthrough_outputs", None)
+            ports = block.feedthrough_outputs
             if declared[name] and ports is not None and not wired.get(name, set()) & set(ports):
                 demotable.add(name)
         return declared, demotable
@@ -478,9 +476,7 @@ class _Compiler:
                     step=block.step,
                     steps=steps,
                     watches=tuple(self._watches.get(name, ())),
-                    held=getattr(block, "constant_outputs", False) is True
-                    and not ins
-                    and not steps,
+                    held=block.constant_outputs is True and not ins and not steps,
                 )
             )
         log_ports, log_fns = {}, {}

@@ -24,8 +24,8 @@ from typing import TYPE_CHECKING
 from nnpid_cosim.errors import NnpidCosimError
 
 from ..blocks.base import Block, Port
+from ..blocks.log_signals import log_interface
 from .errors import DiagramError
-from .logging import log_interface
 from .subsystem import Subsystem
 
 if TYPE_CHECKING:
