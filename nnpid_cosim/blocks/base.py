@@ -50,19 +50,21 @@ Accelerated form
     its ``outputs`` before the loop.
 
 Optional capabilities
-    Besides the life cycle, the master reads what a block declares of these, and only
-    these (:mod:`nnpid_cosim.blocks.capabilities` declares them as ``typing.Protocol``
-    classes checked with ``isinstance``):
+    Besides the life cycle, the master reads these, declared here on :class:`Block` with
+    their "not available" defaults (and overridden by the blocks that have them), and no
+    others:
 
-    - its state as one vector, ``get_state()`` / ``set_state(x)``
-      (:class:`~nnpid_cosim.blocks.capabilities.HasState`);
-    - its diagnostics, ``diagnostics`` (``{name: float}``) with ``diagnostic_names``,
-      logged as grouped signals (:class:`~nnpid_cosim.blocks.capabilities.HasDiagnostics`);
-    - port hints for the wiring checks: ``port_hint(kind, name)`` (what to say of an unknown
-      port), ``optional_inputs`` with ``unconnected_hint`` (inputs that may stay unwired),
-      ``infer_widths(widths)`` (widths taken from the wires) and ``constant_outputs`` (outputs
-      that never change) (:class:`~nnpid_cosim.blocks.capabilities.PortHints` and the
-      classes next to it).
+    - its state as one vector, ``get_state()`` / ``set_state(x)``: the
+      :class:`HasState` protocol (``isinstance(block, HasState)``), as Block has no state
+      of its own;
+    - its diagnostics, :attr:`~Block.diagnostics` (``{name: float}``) with
+      :attr:`~Block.diagnostic_names`, logged as grouped signals
+      (:mod:`nnpid_cosim.blocks.log_signals`); None on Block;
+    - port hints for the wiring checks: :meth:`~Block.port_hint` (what to say of an unknown
+      port), :attr:`~Block.optional_inputs` with :attr:`~Block.unconnected_hint` (inputs
+      that may stay unwired), :meth:`~Block.infer_widths` (widths taken from the wires),
+      :attr:`~Block.constant_outputs` (outputs that never change);
+    - :attr:`~Block.learning_block`: a learning controller, whose weights a watch checks.
 
 Ports are :class:`Port` records with a width and a unit; values are 1-D float arrays of
 that width (scalars are arrays of width 1). The master hands ``inputs`` as read-only views
@@ -75,7 +77,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -84,7 +86,7 @@ from nnpid_cosim.errors import NnpidCosimError
 if TYPE_CHECKING:
     from .symbolic_step import SymbolicStep
 
-__all__ = ["INHERITED", "PORT_KINDS", "Port", "Block", "BlockError"]
+__all__ = ["INHERITED", "PORT_KINDS", "Port", "Block", "BlockError", "HasState"]
 
 #: What a port's float values stand for (:attr:`Port.kind`).
 PORT_KINDS = ("real", "integer", "boolean")
@@ -127,6 +129,17 @@ class Port:
             raise ValueError(f"Port kind must be one of {', '.join(PORT_KINDS)}, got {self.kind!r}")
 
 
+@runtime_checkable
+class HasState(Protocol):
+    """A block whose state is one float vector it can give and take: ``get_state()``
+    returns a copy, ``set_state(x)`` sets it (the linearisation and the accelerated mode's
+    final state use them). Checked with ``isinstance(block, HasState)``."""
+
+    def get_state(self) -> np.ndarray: ...
+
+    def set_state(self, x: np.ndarray) -> None: ...
+
+
 class BlockError(NnpidCosimError, RuntimeError):
     """A block failed during a run; the message names the block, the port and the time."""
 
@@ -166,6 +179,9 @@ class Block:
         default: every input must be wired.
     unconnected_hint : str or None
         Text the wiring check adds to its refusal of an unwired input (what to do about it).
+    learning_block : bool
+        Whether the block is a learning controller (its weights are what
+        :func:`~nnpid_cosim.diagram.watch.weight_check` watches); False by default.
     """
 
     input_ports: Mapping[str, Port] = {}
@@ -177,6 +193,7 @@ class Block:
     symbolic_methods: tuple[str, ...] = ()
     optional_inputs: frozenset[str] = frozenset()
     unconnected_hint: str | None = None
+    learning_block: bool = False
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Record how each instance was made (its class and constructor arguments), so that

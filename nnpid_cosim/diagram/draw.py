@@ -44,13 +44,13 @@ class DrawError(NnpidCosimError, RuntimeError):
 def _label(name: str, block: Block, units: dict[str, str]) -> str:
     """An HTML-like Graphviz label: name and type, inputs left, outputs right."""
     esc = html.escape
-    ins = list(getattr(block, "input_ports", {}).items())
-    outs = list(getattr(block, "output_ports", {}).items())
+    ins = list(block.input_ports.items())
+    outs = list(block.output_ports.items())
     interface = log_interface(block)  # declared log_ports, or a controller's diagnostics
     logs = [] if interface is None else list(interface[0].items())
     rows = max(len(ins), len(outs), 1)
     short = name.rsplit(".", 1)[-1]
-    period = getattr(block, "sample_period", None)
+    period = block.sample_period
     sampled = f" &#183; T = {period:g} s" if period else ""
     cells = [
         f'<TR><TD COLSPAN="2" BGCOLOR="#dde6f0"><B>{esc(short)}</B><BR/>'

@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 import control
 import numpy as np
 
-from ..blocks.base import Block
+from ..blocks.base import Block, HasState
 from .compile import _Entry, _Plan
 from .errors import DiagramError
 
@@ -55,7 +55,7 @@ def state_access(
 ) -> tuple[Callable[[], np.ndarray], Callable[[np.ndarray], None]] | None:
     """``(get, set)`` of a block's state as one flat float vector, or None when it has none
     that can be reached (``get_state``/``set_state``, or a controller's ``pack_state``)."""
-    if callable(getattr(block, "get_state", None)) and callable(getattr(block, "set_state", None)):
+    if isinstance(block, HasState):
         return block.get_state, block.set_state
     if callable(getattr(block, "pack_state", None)) and callable(
         getattr(block, "unpack_state", None)

@@ -115,8 +115,9 @@ UNWATCHED = _Unwatched()
 
 
 def is_learner(block: Any) -> bool:
-    """Whether ``block`` is a learning controller (its class sets ``learning_block``)."""
-    return bool(getattr(block, "learning_block", False))
+    """Whether ``block`` is a learning controller (its class sets
+    :attr:`~nnpid_cosim.blocks.base.Block.learning_block`)."""
+    return bool(block.learning_block)
 
 
 def with_default_watches(
