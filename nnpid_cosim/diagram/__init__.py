@@ -47,9 +47,10 @@ runs variants of one structure (seeds, parameters) through one call of the compi
 Before running, :meth:`Diagram.check` refuses an inconsistent diagram with a
 :class:`DiagramError` listing every problem (unknown block or port, unconnected input, input
 driven twice, mismatched widths or units, sample period not a multiple of the step, t_end not
-a whole number of steps, algebraic loop). A block may help with its own ports: a method
-``port_hint(role, port) -> str | None`` (role ``"input"`` or ``"output"``) adds its text to the
-message about an unknown port (an FMU names the variables it has).
+a whole number of steps, algebraic loop). A block may help with its own ports: its
+``port_hint(role, port) -> str | None`` (role ``"input"`` or ``"output"``, declared on
+:class:`~nnpid_cosim.blocks.base.Block` with the other optional capabilities the master reads)
+adds its text to the message about an unknown port (an FMU names the variables it has).
 """
 
 from __future__ import annotations
