@@ -39,8 +39,8 @@ from typing import Any
 
 import numpy as np
 
+from ..blocks.compiled_calls import check_compile
 from .compile import _Entry, _Plan
-from .compiled_calls import check_compile
 from .errors import (
     AccelerationError,
     NonFiniteSignalError,

@@ -20,7 +20,6 @@ from nnpid_cosim.blocks.compiled_calls import (
     check_compile,
     library_call,
 )
-from nnpid_cosim.controllers.symbolic_form import law_call as _law_call
 
 __all__ = [
     "COMPILE_OPTIONS",
@@ -39,5 +38,6 @@ def law_call(controller: Any, function: ca.Function, inline: bool) -> CompiledCa
     if inline:
         return CompiledCall(function)
     from nnpid_cosim.controllers.laws import compiled_law
+    from nnpid_cosim.controllers.symbolic_form import law_call as call
 
-    return _law_call(function, compiled_law(controller)[1], inline)
+    return call(function, compiled_law(controller)[1], inline)
