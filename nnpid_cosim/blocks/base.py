@@ -77,7 +77,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, cast, runtime_checkable
 
 import numpy as np
 
@@ -290,7 +290,7 @@ class Block:
         """Whether the class has a symbolic form: a class below :class:`Block` defines
         :meth:`symbolic_step`, and the class overrides none of that class's
         :attr:`symbolic_methods`."""
-        owner = next(c for c in cls.__mro__ if "symbolic_step" in c.__dict__)
+        owner = cast("type[Block]", next(c for c in cls.__mro__ if "symbolic_step" in c.__dict__))
         if owner is Block:
             return False
         return all(getattr(cls, m) is getattr(owner, m) for m in owner.symbolic_methods)

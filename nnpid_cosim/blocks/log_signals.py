@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -71,7 +71,7 @@ def log_interface(
     }
 
     def log(t: float) -> dict[str, np.ndarray]:
-        values = block.diagnostics
+        values = cast(Mapping[str, float], block.diagnostics)  # overridden: not None
         return {g: np.array([values[n] for n in members]) for g, members in groups.items()}
 
     return ports, log

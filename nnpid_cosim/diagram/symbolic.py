@@ -85,7 +85,8 @@ def _accelerated_blocks() -> tuple[str, ...]:
 
     classes = [getattr(blocks, name) for name in blocks.LIBRARY]
     classes += [cls for cls, _ in CONTROLLERS.values()]
-    names = [c.__name__ for c in classes if isinstance(c, type) and c.defines_symbolic_step()]
+    block_classes = [c for c in classes if isinstance(c, type) and issubclass(c, Block)]
+    names = [c.__name__ for c in block_classes if c.defines_symbolic_step()]
     return tuple(dict.fromkeys(names))
 
 
