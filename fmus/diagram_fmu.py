@@ -172,7 +172,7 @@ def _unknown_output(plan, name: str) -> str:
 
 def _refuse_unsupported(plan) -> None:
     from nnpid_cosim.diagram.accelerate import unsupported_blocks
-    from nnpid_cosim.diagram.symbolic import ACCELERATED_BLOCKS
+    from nnpid_cosim.diagram.symbolic import accepted_forms
 
     missing = unsupported_blocks(plan)
     if missing:
@@ -180,7 +180,7 @@ def _refuse_unsupported(plan) -> None:
         raise DiagramFmuError(
             "build-fmu: a diagram FMU needs a symbolic (CasADi) form of every block; "
             f"{'these blocks have' if len(missing) > 1 else 'this block has'} none: {listed}. "
-            "Accepted: " + "; ".join(ACCELERATED_BLOCKS)
+            "Accepted: " + "; ".join(accepted_forms())
         )
 
 
