@@ -11,7 +11,6 @@ circle of theirs).
 
 from __future__ import annotations
 
-import re
 from typing import Any
 
 import casadi as ca
@@ -20,6 +19,7 @@ import numpy as np
 from nnpid_cosim.blocks.compiled_calls import CompiledCall, library_call
 from nnpid_cosim.blocks.log_signals import log_interface
 from nnpid_cosim.blocks.symbolic_step import SymbolicStep
+from nnpid_cosim.element_names import element_base
 
 __all__ = ["controller_symbolic_step", "law_call"]
 
@@ -43,8 +43,7 @@ def _diagnostic_groups(ctrl: Any, names: list[str]) -> dict[str, list[int]]:
     if log_interface(ctrl) is None:
         return groups
     for i, n in enumerate(names):
-        m = re.match(r"^(.+)\[(\d+)\]$", n)
-        groups.setdefault(m.group(1) if m else n, []).append(i)
+        groups.setdefault(element_base(n), []).append(i)
     return groups
 
 

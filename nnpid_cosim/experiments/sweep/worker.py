@@ -23,6 +23,7 @@ from nnpid_cosim.analysis.registry import run_rows
 from nnpid_cosim.constants import STEP
 from nnpid_cosim.experiments.sweep.expand import RunConfig
 from nnpid_cosim.experiments.sweep.variables import _jsonable
+from nnpid_cosim.run_status import RunStatus
 from nnpid_cosim.traces import trace_array
 
 __all__ = [
@@ -44,8 +45,9 @@ class RunResult:
     ----------
     config : RunConfig
         The run.
-    status : str
-        ``"ok"``, ``"diverged"`` (kept, metrics NaN) or ``"failed"`` (no metrics).
+    status : RunStatus
+        ``ok``, ``diverged`` (kept, metrics NaN) or ``failed`` (no metrics); given as a
+        RunStatus or its value.
     rows : list of dict
         Four rows (joints 1-4): ``joint``, the metric columns, ``diverged``.
     error : str or None
@@ -75,7 +77,7 @@ class RunResult:
     """
 
     config: RunConfig
-    status: str
+    status: RunStatus
     rows: list[dict[str, Any]] = field(default_factory=list)
     error: str | None = None
     traceback: str | None = None
@@ -87,15 +89,18 @@ class RunResult:
     mode: str | None = None
     trace_written: bool = False
 
+    def __post_init__(self) -> None:
+        self.status = RunStatus.read(self.status)
+
     @property
     def failed(self) -> bool:
         """True when the run raised or a block failed part-way (no metrics)."""
-        return self.status == "failed"
+        return self.status is RunStatus.FAILED
 
     @property
     def diverged(self) -> bool:
         """True when the run diverged (kept, metrics NaN)."""
-        return self.status == "diverged"
+        return self.status is RunStatus.DIVERGED
 
 
 #: One run at a time per process: the compiled plant step keeps its buffers per process.
@@ -181,12 +186,12 @@ def measure_run(config: RunConfig, run: Any, with_trace: bool, wall_time_s: floa
         if getattr(run, "failed", False):  # a block failed part-way: no metrics
             record = getattr(run, "error_record", None)
             return RunResult(
-                config, "failed", [], error=run.error,
+                config, RunStatus.FAILED, [], error=run.error,
                 detail=None if record is None else json.dumps(_jsonable(record)),
                 wall_time_s=wall_time_s, trace=trace, **common,
             )  # fmt: skip
         rows = run_rows(run)
-        status = "diverged" if run.diverged else "ok"
+        status = RunStatus.DIVERGED if run.diverged else RunStatus.OK
         return RunResult(config, status, rows, error=run.error, wall_time_s=wall_time_s,
                          trace=trace, **common)  # fmt: skip
     except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the sweep goes on
@@ -197,7 +202,7 @@ def failed_run(config: RunConfig, exc: BaseException, wall_time_s: float) -> Run
     """The :class:`RunResult` of a run that raised ``exc`` (call it in the ``except``
     block: it records the current traceback)."""
     return RunResult(
-        config, "failed", [], error=f"{type(exc).__name__}: {exc}",
+        config, RunStatus.FAILED, [], error=f"{type(exc).__name__}: {exc}",
         traceback=traceback.format_exc(), wall_time_s=wall_time_s, worker=_worker_name(),
         code_version=code_version(),
     )  # fmt: skip
