@@ -124,7 +124,8 @@ def _output_names(plan, names: list[str]) -> tuple[list[tuple[str, int, str | No
     entries = plan.entries
     logs: list[tuple[int, str, int]] = []
     for name in names:
-        base = _ELEMENT.match(name)["base"] if _ELEMENT.match(name) else name
+        found = _ELEMENT.match(name)
+        base = found["base"] if found else name
         if base not in plan.columns and base in plan.log_ports:
             e, signal, port = plan.log_ports[base]
             item = (entries.index(e), signal, port.width)
@@ -144,7 +145,7 @@ def _output_names(plan, names: list[str]) -> tuple[list[tuple[str, int, str | No
             continue
         a, b = spans[base]
         unit = plan.units.get(base) if base in plan.columns else plan.log_ports[base][2].unit
-        if base != name:
+        if base != name and match is not None:
             index = int(match["index"])
             if not 1 <= index <= b - a:
                 problems.append(f"[fmu] outputs: {base!r} has elements 1..{b - a} (1-based), "
@@ -256,9 +257,9 @@ def _rows(model: _Model) -> tuple[list[FmuVariable], list[FmuVariable | int | No
             element = name if width == 1 else f"{name}[{j + 1}]"
             text = f"the diagram's input {name}" + _unit_note(unit)
             rows.append(real(element, "input", _fmu_unit(unit), "in", "INPUT", text, start=0.0))
-    for name, _, unit in model.outputs:
-        rows.append(real(name, "output", _fmu_unit(unit), "out", "OUTPUT",
-                         f"the diagram's signal {name}" + _unit_note(unit),
+    for out_name, _, out_unit in model.outputs:
+        rows.append(real(out_name, "output", _fmu_unit(out_unit), "out", "OUTPUT",
+                         f"the diagram's signal {out_name}" + _unit_note(out_unit),
                          variability="discrete"))  # fmt: skip
     taken = {v.name for v in rows} | {n.split("[")[0] for n in (v.name for v in rows)}
     by_const = {const: name for name, (const, _, _) in model.inputs.items()}

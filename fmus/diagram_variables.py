@@ -174,8 +174,8 @@ def parameter_rows(
         if full in taken or full.split("[")[0] in taken:
             base, _, index = entry.setting.partition("[")
             full = f"{name}.{base}_setting" + (f"[{index}" if index else "")
-        unit = entry.unit if entry.unit in UNITS else None
-        text = entry.description
+        unit: str | None = entry.unit if entry.unit in UNITS else None
+        text = entry.description or ""
         if entry.unit not in (None, "1") and unit is None:
             text += f" (unit {entry.unit})"
         rows.append(real(

@@ -167,7 +167,13 @@ class FmuVariable:
 
 
 def real(
-    name: str, causality: str, unit: str, block: str, kind: str, description: str, **kw: object
+    name: str,
+    causality: str,
+    unit: str | None,
+    block: str,
+    kind: str,
+    description: str,
+    **kw: object,
 ) -> FmuVariable:
     """A Real variable with the usual variability and initial of its causality."""
     defaults: dict[str, object] = {

@@ -38,7 +38,7 @@ class RunStatus(str, enum.Enum):
 
     # the value's str, format and hash: a status and its value are one dict key
     __str__ = str.__str__
-    __format__ = str.__format__
+    __format__ = str.__format__  # type: ignore[assignment]
     __hash__ = str.__hash__
 
     @property

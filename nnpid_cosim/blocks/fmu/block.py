@@ -409,7 +409,7 @@ class FMUBlock(Block):
         refused = linearization.refusal(self)
         if refused:
             raise FMUError(f"FMU {self.model_identifier!r}: {what}: the block {refused}")
-        if self._run is None:
+        if not isinstance(self._run, ModelExchangeRun):  # None: not initialised yet
             raise FMUError(f"FMU {self.model_identifier!r}: {what} before initialize()")
         return self._run
 

@@ -207,14 +207,16 @@ class _Point:
     def directional_derivatives(self, state_vrs: list[int]) -> tuple[np.ndarray, ...]:
         fmu = self.fmu
         der_vrs = [u.variable.valueReference for u in fmu.model_description.derivatives]
-        out_vrs, out_rows = [], []
+        out_vrs: list[int] = []
+        out_rows: list[int] = []
         row = 0
         for p in self.out_ports:
             if p.kind == "real":
                 out_vrs += list(p.value_references)
                 out_rows += range(row, row + p.width)
             row += p.width
-        in_vrs, in_cols = [], []
+        in_vrs: list[int] = []
+        in_cols: list[int] = []
         col = 0
         for p in self.in_ports:
             if p.kind == "real":

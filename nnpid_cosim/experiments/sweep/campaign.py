@@ -50,6 +50,7 @@ from nnpid_cosim.experiments.sweep.summary import write_summary
 from nnpid_cosim.experiments.sweep.trace_names import TRACE_NAMES, trace_path
 from nnpid_cosim.experiments.sweep.variables import SweepError, SweepSpec
 from nnpid_cosim.experiments.sweep.worker import RunResult, code_version
+from nnpid_cosim.run_status import RunStatus
 from nnpid_cosim.traces import write_trace
 
 __all__ = [
@@ -452,9 +453,9 @@ def _write_session(root: Path, spec: SweepSpec, outcome: SweepResult, jobs: int)
         "runs_in_spec": len(outcome.configs),
         "already_done": outcome.skipped,
         "ran": len(outcome.results),
-        "ok": counts["ok"],
-        "diverged": counts["diverged"],
-        "failed": counts["failed"],
+        "ok": counts[RunStatus.OK],
+        "diverged": counts[RunStatus.DIVERGED],
+        "failed": counts[RunStatus.FAILED],
         "lost": len(outcome.lost),
         "interrupted": outcome.interrupted,
         "complete": outcome.complete,

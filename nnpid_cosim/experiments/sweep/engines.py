@@ -25,12 +25,13 @@ from nnpid_cosim.experiments.sweep.expand import RunConfig
 from nnpid_cosim.experiments.sweep.interrupt import InterruptGuard, ignore_sigint
 from nnpid_cosim.experiments.sweep.variables import SweepError
 from nnpid_cosim.experiments.sweep.worker import RunResult, run_config
+from nnpid_cosim.run_status import RunStatus
 
 __all__ = ["serial_results", "pool_results", "dask_results", "engine_name"]
 
 
 def failed_result(config: RunConfig, error: str) -> RunResult:
-    return RunResult(config, "failed", [], error=error, worker="(master)")
+    return RunResult(config, RunStatus.FAILED, [], error=error, worker="(master)")
 
 
 def _mp_context() -> Any:

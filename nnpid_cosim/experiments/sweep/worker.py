@@ -180,7 +180,7 @@ def measure_run(config: RunConfig, run: Any, with_trace: bool, wall_time_s: floa
         ``mode`` the mode the run was run in (``"normal"`` or ``"accelerated"``).
     """
     mode = getattr(getattr(run, "signals", None), "mode", None) or config.mode
-    common = dict(worker=_worker_name(), code_version=code_version(), mode=mode)
+    common: dict[str, Any] = dict(worker=_worker_name(), code_version=code_version(), mode=mode)
     try:
         trace = trace_array(run) if with_trace else None
         if getattr(run, "failed", False):  # a block failed part-way: no metrics

@@ -210,7 +210,7 @@ def register_settings(
     default = {n: dict(records["projected"][n][registered_default(settings, n)])
                for n in records["projected"]}  # fmt: skip
     path = Path(path)
-    run = {"controllers": names["projected"], "budgets": budgets,
+    run: dict[str, Any] = {"controllers": names["projected"], "budgets": budgets,
            "wall_time_s": round(float(wall_time_s), 1)}  # fmt: skip
     runs = [run]
     if merge and path.exists():
