@@ -7,12 +7,17 @@ from the sources under test. Skipped where it cannot be built (no C compiler, no
 ``reference``: the small sweep of ``sweep_helpers.SMALL`` run in process once per session
 (its folder and sorted result table), the reference of the sweep tests; ``sweep_command``:
 ``nnpid-cosim``'s entry point with the sweep command.
+
+``default_sigint`` (every test): Python's own Ctrl-C handler is installed again before each
+test, so a library that replaced it at the C level in an earlier test (a co-simulation
+engine run in process) cannot hide the SIGINT that the interrupt tests send themselves.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+import signal
 import sys
 from pathlib import Path
 
@@ -94,3 +99,10 @@ def sweep_command():
 
     assert cli.COMMANDS["sweep"][0] == "nnpid_cosim.commands.sweep"
     return cli.main
+
+
+@pytest.fixture(autouse=True)
+def default_sigint():
+    """Python's own SIGINT handler during every test (module docstring)."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield

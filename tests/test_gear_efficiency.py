@@ -147,7 +147,12 @@ def test_the_default_models_and_laws_are_the_same_to_the_bit():
     for kind in ("full", "quasi-static"):
         lin = linearize(params, Q_REF, model=kind)
         got[f"lin/{kind}"] = _digest(lin.A, lin.B, lin.C, lin.D)
-    run = run_scenario("no-load", "computed-torque", seed=100, t_end=0.3, mode="normal")
+    # the settings the digest was pinned with (the bandwidth rule; the registered ones are
+    # the tuner's since the tuning run, which changes the run, not the model)
+    from nnpid_cosim.controllers.settings import BASELINE_RULE_SETTINGS
+
+    run = run_scenario("no-load", "computed-torque", seed=100, t_end=0.3, mode="normal",
+                       controller_options=BASELINE_RULE_SETTINGS["computed-torque"])  # fmt: skip
     got["computed-torque"] = _digest(run.q, run.u, run.y)
     logged = build_diagram("no-load", "pid", seed=100).run(0.2, record=["plant.tau_m"],
                                                            mode="normal")  # fmt: skip
