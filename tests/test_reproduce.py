@@ -17,10 +17,13 @@ from nnpid_cosim.analysis.tables import load_metrics
 from nnpid_cosim.cli import main
 from nnpid_cosim.commands.reproduce import seed_independent
 from nnpid_cosim.controllers import CONTROLLERS
+from nnpid_cosim.experiments.ablations import CLAIM_VARIANTS
 from nnpid_cosim.experiments.scenarios import SCENARIOS
 from nnpid_cosim.experiments.sweep import make_config, run_campaign
 from nnpid_cosim.experiments.sweep.worker import run_config
 from nnpid_cosim.experiments.tasks import TASKS
+from nnpid_cosim.experiments.tuning import TUNING_JSON
+from nnpid_cosim.experiments.tuning.replicates import load_replicates
 
 ALL_SCENARIOS = {**SCENARIOS, **TASKS}
 #: seed-independent runs (a fixed-gain PID without noise) run once per scenario
@@ -80,8 +83,12 @@ def test_quick_reproduce_writes_every_output(quick_analytical):
     assert len(info["runs"]) == N_RUNS_QUICK
     assert {r["controller"] for r in info["runs"]} == set(CONTROLLERS)
     # (in the order they finished)
-    assert sorted((r["scenario"], r["controller"]) for r in info["variant_runs"]) == [
-        ("max-load", "nnpid-ac-ckf3"), ("no-load", "nnpid-ac-ckf3")]  # fmt: skip
+    # the claim variants on no-load and max-load, then the runs of the tuned pairs
+    variant_runs = [r for r in info["variant_runs"] if r["controller"] in CLAIM_VARIANTS]
+    assert sorted((r["scenario"], r["controller"]) for r in variant_runs) == sorted(
+        (s, v) for s in ("max-load", "no-load") for v in CLAIM_VARIANTS)  # fmt: skip
+    pair_runs = sum(p["runs"] for p in info["settings_replicates"])
+    assert len(info["variant_runs"]) == len(variant_runs) + pair_runs
     # the steps from rest
     assert set(info["t_min_s"]) == set(SCENARIOS) | {
         "small-step",
@@ -89,7 +96,10 @@ def test_quick_reproduce_writes_every_output(quick_analytical):
         "parameter-mismatch",
         "sensor-spike",
     }
-    assert [p["setting"] for p in info["settings_replicates"]] == ["projected"]
+    record = load_replicates(TUNING_JSON)  # every setting and replicate of the record
+    assert [p["setting"] for p in info["settings_replicates"]] == [
+        s for s in ("paper", "projected") for _ in range(max(map(len, record[s].values())))
+    ]
     assert all(r["wall_time_s"] > 0 for r in info["runs"])
 
 
@@ -147,8 +157,11 @@ def test_comparisons_csv_columns_and_verdicts_follow_from_the_metrics(six_seeds)
         "scenario,joint,metric,controller,baseline,median_diff,ci_low,ci_high,"
         "p_value,p_holm,verdict,tost_p,effect_size,setting,replicate"
     ).split(",")
-    # the registered record predates the settings: the projected setting, replicate 0
-    assert {(r["setting"], r["replicate"]) for r in rows} == {("projected", "0")}
+    # the registered settings, and every setting and replicate of the tuning record
+    record = load_replicates(TUNING_JSON)
+    assert {(r["setting"], r["replicate"]) for r in rows} == {("registered", "")} | {
+        (s, str(k)) for s, by in record.items() for k in range(max(map(len, by.values())))
+    }
     assert tuple(columns) == COMPARISON_COLUMNS
     metrics = load_metrics(out / "metrics.csv")
 
@@ -162,6 +175,8 @@ def test_comparisons_csv_columns_and_verdicts_follow_from_the_metrics(six_seeds)
     assert {r["controller"] for r in rows} == {"nnpid-ac"}
     checked = 0
     for r in rows:
+        if r["setting"] != "registered":  # a tuned pair's rows compare its own runs
+            continue
         x = values("nnpid-ac", int(r["joint"]), r["metric"])
         y = values(r["baseline"], int(r["joint"]), r["metric"])
         assert len(x) == 6 and len(y) == (1 if r["baseline"] == "pid" else 6)
@@ -193,7 +208,7 @@ def test_claims_are_generated_from_the_runs_data(six_seeds):
         for k in ("median_diff", "ci_low", "ci_high", "p_value", "p_holm"):
             r[k] = float(r[k])
     _, variant = _rows(out / "ablations" / "comparisons.csv")
-    assert {r["baseline"] for r in variant} == {"nnpid-ac-ckf3"}
+    assert {r["baseline"] for r in variant} == set(CLAIM_VARIANTS)
     again = evaluate_claims(comparisons, load_metrics(out / "metrics.csv"),
                             variant_comparisons=variant)  # fmt: skip
     assert [c["verdict"] for c in claims] == [c.verdict for c in again]
