@@ -300,8 +300,11 @@ def test_an_interrupted_reproduce_keeps_finished_runs_and_resume_skips_them(tmp_
     out = tmp_path / "results"
     exe = shutil.which("nnpid-cosim", path=os.path.dirname(sys.executable))
     base = [exe] if exe else CLI
+    # the normal mode runs one run per task, so runs finish one by one (the accelerated
+    # campaign finishes a structure's runs as one batch, and Ctrl-C lets that batch end)
     argv = [*base, "reproduce", "--scenarios", "no-load", "--controllers", "pid,nnpid-ac",
-            "--quick", "--seeds", "5", "--no-limit", "--out", str(out)]  # fmt: skip
+            "--quick", "--seeds", "5", "--no-limit", "--out", str(out),
+            "--mode", "normal"]  # fmt: skip
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     metrics = out / "metrics.csv"
@@ -336,7 +339,7 @@ def test_an_interrupted_reproduce_keeps_finished_runs_and_resume_skips_them(tmp_
 
     status = main(["reproduce", "--scenarios", "no-load", "--controllers", "pid,nnpid-ac",
                    "--quick", "--seeds", "5", "--no-limit", "--out", str(out), "--resume",
-                   "--jobs", "1"])  # fmt: skip
+                   "--jobs", "1", "--mode", "normal"])  # fmt: skip
     assert status == 0
     info = json.loads((out / "run.json").read_text())
     assert info["skipped_on_resume"] == len(before) and not info["interrupted"]
