@@ -45,7 +45,8 @@ import math
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import stats
+
+from .signed_rank import signed_rank_pvalue
 
 __all__ = [
     "ABSOLUTE_MARGINS",
@@ -97,7 +98,7 @@ def _finite_stand_in(d: np.ndarray) -> np.ndarray:
 def _one_sided(d: np.ndarray, alternative: str) -> float:
     if not np.any(d != 0.0):
         return 1.0  # every difference on the margin: no evidence either way
-    return float(stats.wilcoxon(d, zero_method="wilcox", alternative=alternative).pvalue)
+    return signed_rank_pvalue(d, alternative)
 
 
 def tost_p(differences: ArrayLike, margin: float) -> float:

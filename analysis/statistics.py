@@ -70,6 +70,7 @@ from scipy import stats
 
 from .equivalence import effect_size, equivalence_margin, tost_p
 from .registry import DIAGNOSTIC_COLUMNS, METRICS_CSV_COLUMNS
+from .signed_rank import signed_rank_pvalue
 from .tracking import TRACKING_CSV_COLUMNS
 
 __all__ = [
@@ -324,7 +325,7 @@ def signed_rank_p(differences: ArrayLike) -> float:
     # +-inf: ranked above every finite value (scipy's ranks of inf are the same; a large
     # finite stand-in keeps its normal approximation, when used, free of inf - inf)
     d = np.where(np.isinf(d), np.sign(d) * (2.0 * finite_max + 1.0), d)
-    return float(stats.wilcoxon(d, zero_method="wilcox", alternative="two-sided").pvalue)
+    return signed_rank_pvalue(d, "two-sided")
 
 
 def _direction(d: np.ndarray, median_diff: float) -> int:
