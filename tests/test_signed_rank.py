@@ -89,7 +89,8 @@ def test_the_cached_p_value_is_scipys_bit_for_bit() -> None:
                         with pytest.raises(ValueError, match="two or more observations"):
                             signed_rank_pvalue(sample, alternative)
                         continue
-                    got, expected = signed_rank_pvalue(sample, alternative), _scipy(sample, alternative)
+                    got = signed_rank_pvalue(sample, alternative)
+                    expected = _scipy(sample, alternative)
                 assert _bits(got) == _bits(expected)
                 checked["all zero"] += 1
                 continue

@@ -27,7 +27,6 @@ LONG_FUNCTIONS: dict[str, int] = {
     "nnpid_cosim/experiments/sweep/figures.py::sweep_figures": 107,
     "nnpid_cosim/experiments/sweep/summary.py::summary_markdown": 90,
     "nnpid_cosim/files/diagram_file.py::_build_into": 105,
-    "analysis/statistics.py::comparison_rows": 90,
     "fmus/cheader.py::c_header": 99,
     "fmus/controller.py::_rows": 94,
     "fmus/variables.py::_rows": 125,

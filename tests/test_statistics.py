@@ -291,3 +291,38 @@ def test_the_holm_family_is_one_scenario_and_metric_not_the_whole_scenario() -> 
     # and the table is one where the wider family (the whole scenario, 8 tests) differs
     wide = _holm_by_hand([float(r["p_value"]) for r in rows])
     assert not np.allclose([r["p_holm"] for r in rows], wide, rtol=1e-6)
+
+
+def _bootstrap_before(x: np.ndarray, n_resamples: int, seed: int) -> tuple[float, float, float]:
+    """bootstrap_median_ci as it was: every resample sorted, the medians sorted."""
+
+    def medians(a: np.ndarray) -> np.ndarray:
+        s = np.sort(a, axis=-1)
+        n = s.shape[-1]
+        if n % 2:
+            return s[..., n // 2]
+        lo, hi = s[..., n // 2 - 1], s[..., n // 2]
+        with np.errstate(invalid="ignore"):
+            return np.where(lo == hi, lo, 0.5 * (lo + hi))
+
+    idx = np.random.default_rng(seed).integers(0, x.size, size=(n_resamples, x.size))
+    m = np.sort(medians(x[idx]))
+    lo_k, hi_k = math.ceil(n_resamples * 0.025 - 1e-9), math.ceil(n_resamples * 0.975 - 1e-9)
+    return float(medians(x[None, :])[0]), float(m[lo_k - 1]), float(m[hi_k - 1])
+
+
+def test_the_bootstrap_interval_is_the_row_sorts_one_bit_for_bit() -> None:
+    rng = np.random.default_rng(4)
+    for i in range(300):
+        n = int(rng.integers(1, 26))
+        kind = i % 4
+        x = np.round(rng.normal(size=n), 1) if kind else rng.normal(size=n)
+        if kind == 2:
+            x[rng.random(n) < 0.3] = math.inf
+            x[rng.random(n) < 0.2] = -math.inf
+        if kind == 3:
+            x = rng.choice([0.0, -0.0, 1.0, -1.0], size=n) if i % 8 == 3 else np.full(n, x[0])
+        ci = bootstrap_median_ci(x, n_resamples=1000, seed=i)
+        got = np.array([ci.median, ci.low, ci.high])
+        expected = np.array(_bootstrap_before(x, 1000, i))
+        assert np.array_equal(got.view(np.int64), expected.view(np.int64)), x
