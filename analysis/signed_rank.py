@@ -20,9 +20,10 @@ Each of scipy's three methods reads only these: the exact null distribution of
 all :math:`2^n` sign flips (ties or zeros, n <= 13) needs the ranks and :math:`r_+`; the
 normal approximation needs :math:`r_+`, the count of nonzero differences and the tie
 correction :math:`\\sum_k (t_k^3 - t_k)`. The key (n, z, :math:`t_1, t_2, \\dots`,
-:math:`2 r_+`, alternative) costs a sort (a few microseconds); :func:`signed_rank_pvalue`
-calls scipy once per key, on the first sample with that key, and answers every later sample
-with the same key from a bounded cache (least recently used first out). The floating-point
+:math:`2 r_+`, alternative) costs a sort of n Python floats (about 20 us for n = 20);
+:func:`signed_rank_pvalue` calls scipy once per key, on the first sample with that key, and
+answers every later sample with the same key from a bounded cache (least recently used
+first out). The floating-point
 operations scipy performs on a key's samples are the same (ranks and rank sums are
 multiples of 1/2, exact in float64), so the p-value is the same number, bit for bit: the
 tests compare it with a direct call of the installed scipy as bit patterns, so a scipy
@@ -44,10 +45,10 @@ ALTERNATIVES: tuple[str, ...] = ("two-sided", "greater", "less")
 #: Keys kept in the cache (each a few hundred bytes).
 CACHE_SIZE: int = 1 << 16
 
-_cache: OrderedDict[tuple[int, int, bytes, int, str], float] = OrderedDict()
+_cache: OrderedDict[tuple[int, int, tuple, int, str], float] = OrderedDict()
 
 
-def signed_rank_key(d: np.ndarray, alternative: str) -> tuple[int, int, bytes, int, str]:
+def signed_rank_key(d: np.ndarray, alternative: str) -> tuple[int, int, tuple, int, str]:
     """What the signed-rank p-value of ``d`` depends on: (n, z, tie sizes, 2 r+, alternative).
 
     Parameters
@@ -61,22 +62,24 @@ def signed_rank_key(d: np.ndarray, alternative: str) -> tuple[int, int, bytes, i
     -------
     tuple
         n; the number z of zero differences; the sizes :math:`t_k` of the groups of equal
-        nonzero :math:`|d_i|` in ascending order (int64 bytes); :math:`2 r_+` with
+        nonzero :math:`|d_i|` in ascending order (a tuple); :math:`2 r_+` with
         :math:`r_+` the sum of the average ranks of the positive differences; the
         alternative.
     """
-    nonzero = d[d != 0.0]
-    magnitude = np.abs(nonzero)
-    order = np.argsort(magnitude, kind="stable")
-    s = magnitude[order]
-    new = np.empty(s.size, dtype=bool)
-    new[:1] = True
-    np.not_equal(s[1:], s[:-1], out=new[1:])
-    starts = np.flatnonzero(new)
-    sizes = np.diff(starts, append=s.size)
-    twice_ranks = np.repeat(2 * starts + sizes + 1, sizes)  # 2 x average rank, sorted order
-    twice_r_plus = int(twice_ranks[nonzero[order] > 0.0].sum())
-    return (int(d.size), int(d.size - nonzero.size), sizes.tobytes(), twice_r_plus, alternative)
+    pairs = sorted((abs(v), v > 0.0) for v in d.tolist() if v != 0.0)  # (|d|, positive)
+    sizes: list[int] = []
+    twice_r_plus = 0
+    start = 0
+    while start < len(pairs):
+        end = start + 1
+        while end < len(pairs) and pairs[end][0] == pairs[start][0]:
+            end += 1
+        size = end - start
+        positive = sum(1 for k in range(start, end) if pairs[k][1])
+        twice_r_plus += positive * (2 * start + size + 1)  # 2 x the group's average rank
+        sizes.append(size)
+        start = end
+    return (int(d.size), int(d.size) - len(pairs), tuple(sizes), twice_r_plus, alternative)
 
 
 def signed_rank_pvalue(d: np.ndarray, alternative: str = "two-sided") -> float:

@@ -116,7 +116,7 @@ def test_the_key_reads_ties_zeros_and_the_rank_sum() -> None:
     # nonzero |d| = 2, 2, 0.5, 3: ranks 2.5, 2.5, 1, 4; r+ = 2.5 + 1 + 4
     assert (n, n_zero, twice_r_plus, alternative) == (6, 2, 15, "less")
     assert stats.wilcoxon(d, zero_method="wilcox", alternative="less").statistic == 7.5
-    assert np.frombuffer(sizes, dtype=np.int64).tolist() == [1, 2, 1]
+    assert sizes == (1, 2, 1)
 
 
 def test_a_wrong_alternative_is_refused_by_name() -> None:
