@@ -155,15 +155,18 @@ def _resample_medians(arr: np.ndarray, idx: np.ndarray) -> np.ndarray:
 
     Each resample's order statistics are the values of ``arr`` at the order statistics of
     its draws' ranks in ``arr`` (``arr`` sorted once); the ranks of all resamples, offset by
-    n per resample, are sorted as one integer array. Equal values of ``arr`` must be the
+    n per resample, are sorted as one int32 array (twice as fast as the row sorts for
+    n = 20 on an AMD EPYC; for n < 8 the row sorts are used). Equal values of ``arr`` must be the
     same float (the ranks of ties are interchangeable), which 0.0 and -0.0 are not: the
     caller sends a sample holding both to the row sorts of :func:`_medians`.
     """
     n_resamples, n = idx.shape
+    if n < 8 or n_resamples * n >= 2**31:  # row sorts: as fast for small n; int32 keys
+        return _medians(arr[idx])
     order = np.argsort(arr, kind="stable")
-    rank = np.empty(n, dtype=np.int64)
-    rank[order] = np.arange(n)
-    offset = np.arange(0, n_resamples * n, n)
+    rank = np.empty(n, dtype=np.int32)
+    rank[order] = np.arange(n, dtype=np.int32)
+    offset = np.arange(0, n_resamples * n, n, dtype=np.int32)
     keys = (rank[idx] + offset[:, None]).ravel()
     keys.sort()
     ranked = keys.reshape(n_resamples, n)
