@@ -283,8 +283,9 @@ def holm(p_values: ArrayLike) -> np.ndarray:
 def signed_rank_p(differences: ArrayLike) -> float:
     """Two-sided Wilcoxon signed-rank p-value of differences about 0.
 
-    ``scipy.stats.wilcoxon(d, zero_method="wilcox")``: zero differences are dropped; when all
-    are zero the p-value is 1 (no evidence of a difference). Infinite differences are ranked
+    ``scipy.stats.wilcoxon(d, zero_method="wilcox")``, the same float, cached by what it
+    depends on (:func:`~nnpid_cosim.analysis.signed_rank.signed_rank_pvalue`): zero
+    differences are dropped; when all are zero the p-value is 1 (no evidence of a difference). Infinite differences are ranked
     above every finite one.
 
     Parameters
