@@ -285,8 +285,8 @@ def signed_rank_p(differences: ArrayLike) -> float:
 
     ``scipy.stats.wilcoxon(d, zero_method="wilcox")``, the same float, cached by what it
     depends on (:func:`~nnpid_cosim.analysis.signed_rank.signed_rank_pvalue`): zero
-    differences are dropped; when all are zero the p-value is 1 (no evidence of a difference). Infinite differences are ranked
-    above every finite one.
+    differences are dropped; when all are zero the p-value is 1 (no evidence of a
+    difference). Infinite differences are ranked above every finite one.
 
     Parameters
     ----------
