@@ -10,6 +10,7 @@ import pytest
 
 from nnpid_cosim.cli import main
 from nnpid_cosim.controllers import controller_settings
+from nnpid_cosim.experiments.report_settings import pair_rows
 from nnpid_cosim.experiments.settings_runs import evaluation_pairs
 from nnpid_cosim.experiments.tuning.replicates import SCHEMA
 
@@ -37,9 +38,18 @@ def _record(path):
 def test_the_pairs_of_a_record(tmp_path):
     pairs = evaluation_pairs(["pid", "nnpid-ac", "nnpid-ac-stroud"], _record(tmp_path / "t.json"))
     assert [p.label for p in pairs] == ["paper-0", "projected-0", "projected-1"]
-    assert pairs[1].from_main == {"nnpid-ac", "nnpid-ac-stroud"}  # the registered settings
+    assert pairs[1].from_main == {"nnpid-ac"}  # the registered settings
     assert pairs[0].from_main == set() and pairs[0].options["nnpid-ac"]["kd_projection"] is False
-    assert pairs[2].options["nnpid-ac-stroud"]["rule"] == "stroud53"
+    # the Stroud-rule ablation is evaluated in the main campaign only, in no pair's runs...
+    assert all("nnpid-ac-stroud" not in p.options for p in pairs)
+    main_rows = [{"controller": c, "seed": 100} for c in ("pid", "nnpid-ac", "nnpid-ac-stroud")]
+    tuned = {c for p in pairs for c in p.options}
+    # ...nor in a pair's rows: the untuned baselines' and the pair's own
+    own = [{"controller": "nnpid-ac", "seed": 100, "own": True}]
+    assert pair_rows(main_rows, pairs[2], own, tuned) == [
+        {"controller": "pid", "seed": 100},
+        {"controller": "nnpid-ac", "seed": 100, "own": True},
+    ]
     # the registered record, written before the settings: projected, replicate 0
     legacy = evaluation_pairs(["pid", "nnpid-ac"])
     if legacy[0].legacy:

@@ -45,8 +45,13 @@ def pair_rows(
     tuned : set of str
         Every controller that is tuned per setting in some pair (their main rows stand for
         the pair only where the pair's settings are the registered ones).
+
+    The controllers that no pair evaluates
+    (:data:`~nnpid_cosim.experiments.settings_runs.NOT_IN_PAIRS`) are in no pair's rows.
     """
-    out = [dict(r) for r in rows if r["controller"] not in tuned]
+    from nnpid_cosim.experiments.settings_runs import NOT_IN_PAIRS
+
+    out = [dict(r) for r in rows if r["controller"] not in tuned | NOT_IN_PAIRS]
     out += [dict(r) for r in rows if r["controller"] in pair.from_main]
     out += [dict(r) for r in own_rows if r["controller"] in pair.options]
     return out

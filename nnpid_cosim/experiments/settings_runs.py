@@ -9,6 +9,12 @@ replicate settings are the registered ones (:func:`nnpid_cosim.controllers.contr
 is the run of the main campaign already; the others run into
 ``OUT/settings/<setting>-<replicate>/`` (:func:`plan_pair_runs`).
 
+The Stroud-rule ablation ``nnpid-ac-stroud`` (:data:`NOT_IN_PAIRS`) is not evaluated per
+pair: it is NNPID-AC's registered settings with another cubature rule, compared in the main
+campaign (its row of every table). Left out of the pairs, it costs no runs there (a quarter
+of the pairs' runs when it was in them), and its registered-settings rows do not enter a
+pair's comparisons either.
+
 A record without settings is read as the ``projected`` setting with one replicate, 0
 (``legacy``): its settings are the registered ones, so it adds no runs.
 """
@@ -21,12 +27,17 @@ from pathlib import Path
 from typing import Any
 
 __all__ = [
+    "NOT_IN_PAIRS",
     "EvaluationPair",
     "evaluation_pairs",
     "plan_pair_runs",
     "pair_folder",
     "run_pair_campaigns",
 ]
+
+
+#: registered controllers that no setting-replicate pair evaluates (module docstring)
+NOT_IN_PAIRS = frozenset({"nnpid-ac-stroud"})
 
 
 @dataclass
@@ -84,8 +95,8 @@ def evaluation_pairs(controllers: Sequence[str], record_path: str | Path | None 
     Returns
     -------
     list of EvaluationPair
-        Ordered by setting (``paper``, ``projected``) and replicate; ``nnpid-ac-stroud`` takes
-        its pair's NNPID-AC settings with Stroud's rule.
+        Ordered by setting (``paper``, ``projected``) and replicate; the controllers of
+        :data:`NOT_IN_PAIRS` are in none.
     """
     from nnpid_cosim.controllers import controller_settings
     from nnpid_cosim.experiments.tuning.registry import TUNING_JSON
@@ -103,9 +114,8 @@ def evaluation_pairs(controllers: Sequence[str], record_path: str | Path | None 
                     continue
                 pair.legacy = pair.legacy or reps[k].legacy
                 pair.options[name] = dict(reps[k].settings)
-            if "nnpid-ac" in pair.options:
-                pair.options["nnpid-ac-stroud"] = {**pair.options["nnpid-ac"], "rule": "stroud53"}
-            pair.options = {c: o for c, o in pair.options.items() if c in controllers}
+            pair.options = {c: o for c, o in pair.options.items()
+                            if c in controllers and c not in NOT_IN_PAIRS}  # fmt: skip
             pair.from_main = {c for c, o in pair.options.items()
                               if _same(o, controller_settings(c))}  # fmt: skip
             if pair.options:
