@@ -59,7 +59,7 @@ def test_the_pairs_of_a_record(tmp_path):
 
 def test_reproduce_evaluates_every_setting_and_replicate(tmp_path):
     out = tmp_path / "out"
-    argv = ["reproduce", "--quick", "--out", str(out), "--scenarios", "no-load",
+    argv = ["reproduce", "--seeds", "1", "--out", str(out), "--scenarios", "no-load",
             "--controllers", "pid,nnpid-ac", "--no-limit", "--jobs", "1",
             "--tuning-record", str(_record(tmp_path / "t.json"))]  # fmt: skip
     assert main(argv) == 0
@@ -86,6 +86,23 @@ def test_reproduce_evaluates_every_setting_and_replicate(tmp_path):
         "projected0",
         "projected1",
     ]
+
+
+def test_quick_evaluates_the_first_replicate_of_each_setting(tmp_path):
+    out = tmp_path / "out"
+    argv = ["reproduce", "--quick", "--out", str(out), "--scenarios", "no-load",
+            "--controllers", "pid,nnpid-ac", "--no-limit", "--jobs", "1",
+            "--tuning-record", str(_record(tmp_path / "t.json"))]  # fmt: skip
+    assert main(argv) == 0
+    info = json.loads((out / "run.json").read_text())
+    assert [p["setting"] + str(p["replicate"]) for p in info["settings_replicates"]] == [
+        "paper0",
+        "projected0",
+    ]
+    assert not (out / "settings" / "projected-1").exists()
+    with (out / "comparisons.csv").open() as fh:
+        pairs = {(r["setting"], r["replicate"]) for r in csv.DictReader(fh)}
+    assert pairs == {("paper", "0"), ("projected", "0")}
 
 
 def test_a_bad_tuning_record_is_a_usage_error(tmp_path, capsys):

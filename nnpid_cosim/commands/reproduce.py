@@ -61,7 +61,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--quick", action="store_true",
         help=f"smoke test: one seed, {QUICK_DURATION:g} s per run (the pulse and the payload "
-        "change inside)",
+        "change inside), the first tuning replicate of each setting",
     )  # fmt: skip
     parser.add_argument(
         "--scenarios", default=None, help="comma-separated subset of the scenarios and tasks"

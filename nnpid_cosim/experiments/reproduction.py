@@ -70,6 +70,7 @@ __all__ = [
     "DEFAULT_SEEDS",
     "FIRST_SEED",
     "QUICK_DURATION",
+    "QUICK_REPLICATES",
     "OutputsInterrupted",
     "reproduce",
     "plan_runs",
@@ -84,6 +85,10 @@ FIRST_SEED = EVALUATION_SEEDS[0]
 #: Duration of a run with --quick (s): long enough that the disturbance pulse (2 s) and the
 #: payload change (2.5 s) happen inside it, with time to recover.
 QUICK_DURATION = 3.0
+
+#: Tuning replicates of each setting that --quick evaluates (the first; the default run
+#: evaluates every replicate of the tuning record).
+QUICK_REPLICATES = 1
 
 
 class OutputsInterrupted(KeyboardInterrupt):
@@ -269,7 +274,8 @@ def _reproduce_locked(
     runs = _run_campaigns(out, plant=plant, seeds=seeds, t_end=t_end, jobs=jobs,
                           scenarios=scenarios, controllers=controllers, resume=resume,
                           ablations=ablations, progress=progress, mode=mode,
-                          tuning_record=tuning_record)  # fmt: skip
+                          tuning_record=tuning_record,
+                          replicates=QUICK_REPLICATES if quick else None)  # fmt: skip
     interrupted, failures = runs.interrupted, runs.failures
     # the outputs: Ctrl-C stops at once; run.json and report.md, written last, go first
     (out / "run.json").unlink(missing_ok=True)
@@ -308,9 +314,11 @@ def _run_campaigns(
     progress: bool,
     mode: str,
     tuning_record: Path | None,
+    replicates: int | None = None,
 ) -> _Campaigns:
     """Run the main campaign into ``out``, the variants' into ``out/ablations`` and the
-    settings' replicates (:func:`~nnpid_cosim.experiments.settings_runs.run_pair_campaigns`)."""
+    settings' replicates (:func:`~nnpid_cosim.experiments.settings_runs.run_pair_campaigns`;
+    the first ``replicates`` of each setting if given)."""
     from nnpid_cosim.experiments.ablations import (
         ABLATION_SCENARIOS,
         ABLATION_VARIANTS,
@@ -352,7 +360,8 @@ def _run_campaigns(
 
     pairs, pair_campaigns = run_pair_campaigns(out, controllers, scenarios, seeds, common, jobs,
                                                resume, progress, campaign.interrupted,
-                                               seed_independent, tuning_record)  # fmt: skip
+                                               seed_independent, tuning_record,
+                                               replicates)  # fmt: skip
     return _Campaigns(common, configs, campaign, variant_names, variant_configs, variant_of,
                       variants, pairs, pair_campaigns)  # fmt: skip
 

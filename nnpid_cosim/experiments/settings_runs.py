@@ -82,7 +82,11 @@ def _close(x: Any, y: Any) -> bool:
     return x == y
 
 
-def evaluation_pairs(controllers: Sequence[str], record_path: str | Path | None = None):
+def evaluation_pairs(
+    controllers: Sequence[str],
+    record_path: str | Path | None = None,
+    replicates: int | None = None,
+):
     """The setting-replicate pairs of the tuning record, restricted to ``controllers``.
 
     Parameters
@@ -91,6 +95,9 @@ def evaluation_pairs(controllers: Sequence[str], record_path: str | Path | None 
         The registry names being evaluated.
     record_path : path-like, optional
         The tuning record (default the package's ``data/tuning.json``).
+    replicates : int, optional
+        Evaluate only the first ``replicates`` replicates of each setting (``reproduce
+        --quick``: 1); default every replicate.
 
     Returns
     -------
@@ -107,7 +114,7 @@ def evaluation_pairs(controllers: Sequence[str], record_path: str | Path | None 
     for setting in ("paper", "projected"):
         by_controller = record.get(setting, {})
         n = max((len(v) for v in by_controller.values()), default=0)
-        for k in range(n):
+        for k in range(n if replicates is None else min(n, replicates)):
             pair = EvaluationPair(setting, k)
             for name, reps in by_controller.items():
                 if k >= len(reps):
@@ -153,14 +160,16 @@ def plan_pair_runs(
 
 
 def run_pair_campaigns(out, controllers, scenarios, seeds, common, jobs, resume, progress,
-                       interrupted, seed_independent, record=None):  # fmt: skip
+                       interrupted, seed_independent, record=None,
+                       replicates=None):  # fmt: skip
     """Every tuned setting and replicate of the tuning record
-    (:mod:`nnpid_cosim.experiments.settings_runs`) and the campaigns of the runs that are
-    not the main campaign's: ``([(pair, configs, names)], [campaign results])``."""
+    (:mod:`nnpid_cosim.experiments.settings_runs`; the first ``replicates`` of each setting
+    if given) and the campaigns of the runs that are not the main campaign's:
+    ``([(pair, configs, names)], [campaign results])``."""
     from nnpid_cosim.experiments.sweep import run_campaign
 
     pairs, campaigns = [], []
-    for pair in evaluation_pairs(controllers, record):
+    for pair in evaluation_pairs(controllers, record, replicates):
         configs, names = plan_pair_runs(pair, scenarios, seeds, seed_independent, **common)
         if configs and not interrupted:
             result = run_campaign(configs, pair_folder(out, pair), jobs=jobs, resume=resume,
