@@ -6,15 +6,17 @@ command line: arguments, printing, exit codes). A preset of the campaign pipelin
 (DIR/results/*.parquet), progress, traces and resume.
 
 By default every scenario of the paper (no-load, disturbance, max-load, sensor-noise) and
-every task (small-step, point-to-point, sine-tracking, payload-change) with every registered
+every task (:data:`~nnpid_cosim.experiments.scenarios.SCENARIOS`) with every registered
 controller on the 20 evaluation seeds 100-119 (:data:`~nnpid_cosim.constants.EVALUATION_SEEDS`),
-on the analytical plant or the FMU. A controller whose initial state does not depend on the
-seed (the fixed-gain PIDs; NNPID, which starts from the PID's gains) on a scenario without
-measurement noise gives the same run on every seed: it runs once (seed 100) and is compared
-by that single value (:func:`seed_independent`).
-Beside them the claim variants of :mod:`nnpid_cosim.experiments.ablations` (NNPID-AC with the
-third-degree rule, for the rule claim) run into DIR/ablations/; ``ablations=True`` adds every
-variant there. Finished runs are written as they finish; ``resume=True`` skips them after an
+on the analytical plant or the FMU, each run's trace in DIR/traces/. A controller whose
+initial state does not depend on the seed (the fixed-gain PIDs; NNPID, which starts from the
+PID's gains) on a scenario without measurement noise gives the same run on every seed: it
+runs once (seed 100) and is compared by that single value (:func:`seed_independent`).
+Beside them the claim variants of :mod:`nnpid_cosim.experiments.ablations` run into
+DIR/ablations/ (metrics only; ``ablations=True`` adds every variant, with traces, which its
+report reads), and every tuned setting and replicate into DIR/settings/
+(:mod:`~nnpid_cosim.experiments.settings_runs`, metrics only). Finished runs are written as
+they finish; ``resume=True`` skips them after an
 interruption (Ctrl-C lets the runs in progress finish; a second Ctrl-C abandons them). A
 diverged run is kept, marked ``diverged`` in metrics.csv and reported with its time; a failed
 run is listed in failures.json. :func:`reproduce` returns the exit status: 1 if any run
@@ -354,9 +356,11 @@ def _run_campaigns(
         variant_configs, variant_of = plan_variant_runs(
             variant_names, variant_scenarios, seeds, **common
         )
+        # the traces of the variants: read by the --ablations report (when and how a
+        # variant leaves the task); the claims' variants are decided on their metrics
         variants = run_campaign(variant_configs, out / "ablations", jobs=jobs, resume=resume,
-                                replace=True, traces="run_id", csv_views=False,
-                                progress=progress)  # fmt: skip
+                                replace=True, traces="run_id" if ablations else None,
+                                csv_views=False, progress=progress)  # fmt: skip
 
     pairs, pair_campaigns = run_pair_campaigns(out, controllers, scenarios, seeds, common, jobs,
                                                resume, progress, campaign.interrupted,

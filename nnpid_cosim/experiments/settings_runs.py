@@ -7,7 +7,9 @@ replicate's settings, evaluated on the evaluation seeds against the controllers 
 tuned per setting (the paper's and the SIMC PID, the baselines). A controller whose
 replicate settings are the registered ones (:func:`nnpid_cosim.controllers.controller_settings`)
 is the run of the main campaign already; the others run into
-``OUT/settings/<setting>-<replicate>/`` (:func:`plan_pair_runs`).
+``OUT/settings/<setting>-<replicate>/`` (:func:`plan_pair_runs`): their store and metrics,
+without traces (no output reads them; writing the CSV traces of the pairs' 2,900 runs took
+a quarter of the default reproduce's CPU time and 1.8 GB).
 
 The Stroud-rule ablation ``nnpid-ac-stroud`` (:data:`NOT_IN_PAIRS`) is not evaluated per
 pair: it is NNPID-AC's registered settings with another cubature rule, compared in the main
@@ -173,7 +175,7 @@ def run_pair_campaigns(out, controllers, scenarios, seeds, common, jobs, resume,
         configs, names = plan_pair_runs(pair, scenarios, seeds, seed_independent, **common)
         if configs and not interrupted:
             result = run_campaign(configs, pair_folder(out, pair), jobs=jobs, resume=resume,
-                                  replace=True, traces="run_id", csv_views=False,
+                                  replace=True, traces=None, csv_views=False,
                                   progress=progress)  # fmt: skip
             campaigns.append(result)
             interrupted = result.interrupted
