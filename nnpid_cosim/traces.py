@@ -62,7 +62,11 @@ def write_trace(path: str | os.PathLike, trace: np.ndarray) -> Path:
     tmp = path.with_name(path.name + ".tmp")
     data = np.array(trace, dtype=float).reshape(-1, len(TRACE_COLUMNS))
     data[:, _ANGLES] = np.degrees(data[:, _ANGLES])
-    np.savetxt(tmp, data, fmt="%.10g", delimiter=",", header=",".join(TRACE_COLUMNS), comments="")
+    # the bytes of np.savetxt(fmt="%.10g", delimiter=","), a quarter faster: Python floats
+    # format faster than numpy scalars
+    row = ",".join(["%.10g"] * data.shape[1])
+    lines = [",".join(TRACE_COLUMNS), *(row % tuple(r) for r in data.tolist())]
+    tmp.write_text("\n".join(lines) + "\n")
     os.replace(tmp, path)
     return path
 

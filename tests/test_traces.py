@@ -40,3 +40,18 @@ def test_reading_a_file_that_is_not_a_trace_says_so(tmp_path):
     path.write_text("time,arm.q[1]\n0,1\n")
     with pytest.raises(ValueError, match="not a trace file: no column 't'"):
         read_trace(path)
+
+
+def test_a_trace_file_has_the_bytes_of_numpy_savetxt(tmp_path):
+    """The fast writer formats as ``np.savetxt(fmt="%.10g", delimiter=",")`` does, to the
+    byte: tiny and huge magnitudes, signed zero, inf and NaN."""
+    rng = np.random.default_rng(7)
+    array = rng.normal(size=(200, len(TRACE_COLUMNS))) * np.logspace(-14, 14, len(TRACE_COLUMNS))
+    array[3, 4], array[5, 6], array[7, 2], array[9, 10] = np.inf, np.nan, -0.0, -1e300
+    path = write_trace(tmp_path / "x.csv", array)
+    expected = array.copy()
+    expected[:, 1:9] = np.degrees(expected[:, 1:9])  # the angles r, q
+    reference = tmp_path / "ref.csv"
+    np.savetxt(reference, expected, fmt="%.10g", delimiter=",",
+               header=",".join(TRACE_COLUMNS), comments="")  # fmt: skip
+    assert path.read_bytes() == reference.read_bytes()
