@@ -18,6 +18,7 @@ from nnpid_cosim.cli import main
 from nnpid_cosim.commands.reproduce import seed_independent
 from nnpid_cosim.controllers import CONTROLLERS
 from nnpid_cosim.experiments.ablations import CLAIM_VARIANTS
+from nnpid_cosim.experiments.reproduction import QUICK_REPLICATES
 from nnpid_cosim.experiments.scenarios import SCENARIOS
 from nnpid_cosim.experiments.sweep import make_config, run_campaign
 from nnpid_cosim.experiments.sweep.worker import run_config
@@ -96,9 +97,11 @@ def test_quick_reproduce_writes_every_output(quick_analytical):
         "parameter-mismatch",
         "sensor-spike",
     }
-    record = load_replicates(TUNING_JSON)  # every setting and replicate of the record
-    assert [p["setting"] for p in info["settings_replicates"]] == [
-        s for s in ("paper", "projected") for _ in range(max(map(len, record[s].values())))
+    record = load_replicates(TUNING_JSON)  # --quick: the first replicate of each setting
+    assert [(p["setting"], p["replicate"]) for p in info["settings_replicates"]] == [
+        (s, k)
+        for s in ("paper", "projected")
+        for k in range(min(QUICK_REPLICATES, max(map(len, record[s].values()))))
     ]
     assert all(r["wall_time_s"] > 0 for r in info["runs"])
 
@@ -157,10 +160,13 @@ def test_comparisons_csv_columns_and_verdicts_follow_from_the_metrics(six_seeds)
         "scenario,joint,metric,controller,baseline,median_diff,ci_low,ci_high,"
         "p_value,p_holm,verdict,tost_p,effect_size,setting,replicate"
     ).split(",")
-    # the registered settings, and every setting and replicate of the tuning record
+    # the registered settings, and every setting of the tuning record (--quick: its first
+    # replicate; tests/test_reproduce_settings.py runs every replicate)
     record = load_replicates(TUNING_JSON)
     assert {(r["setting"], r["replicate"]) for r in rows} == {("registered", "")} | {
-        (s, str(k)) for s, by in record.items() for k in range(max(map(len, by.values())))
+        (s, str(k))
+        for s, by in record.items()
+        for k in range(min(QUICK_REPLICATES, max(map(len, by.values()))))
     }
     assert tuple(columns) == COMPARISON_COLUMNS
     metrics = load_metrics(out / "metrics.csv")

@@ -70,3 +70,67 @@ def test_pool_survives_a_killed_worker_bit_for_bit(reference, tmp_path):
     workers = {w.rsplit(":", 1)[1] for w in got.column("worker").to_pylist()}
     assert len(workers) >= 3  # the 2 first workers and at least one of the restarted pool
     _assert_bit_identical(got, expected)
+
+
+def _shared_campaign(tmp_path, name, pool, on_result=None):
+    from nnpid_cosim.experiments.sweep import expand, run_campaign
+    from nnpid_cosim.experiments.sweep.store import _store_for
+
+    spec, root = _spec(), tmp_path / name
+    return run_campaign(expand(spec), root, jobs=2, progress=False, traces=None,
+                        csv_views=False, store=_store_for(root, spec), pool=pool,
+                        on_result=on_result)  # fmt: skip
+
+
+def _workers(folder) -> set[str]:
+    return {w.rsplit(":", 1)[1] for w in _table(folder).column("worker").to_pylist()}
+
+
+def test_campaigns_on_a_shared_pool_run_in_the_same_workers_bit_for_bit(reference, tmp_path):
+    from nnpid_cosim.experiments.sweep.engines import WorkerPool
+
+    _, expected = reference
+    with WorkerPool(2) as pool:
+        first = _shared_campaign(tmp_path, "a", pool)
+        second = _shared_campaign(tmp_path, "b", pool)
+        alive = {p.pid for p in multiprocessing.active_children()
+                 if isinstance(p, multiprocessing.context.ForkServerProcess)}  # fmt: skip
+    assert first.complete and second.complete
+    # the second campaign ran on the first one's workers, which were still alive after it
+    assert _workers(tmp_path / "b") == _workers(tmp_path / "a")
+    assert {int(pid) for pid in _workers(tmp_path / "a")} <= alive
+    for folder in ("a", "b"):
+        _assert_bit_identical(_table(tmp_path / folder), expected)
+    # the workers end with the pool
+    assert not {p.pid for p in multiprocessing.active_children()} & alive
+
+
+def test_a_shared_pool_replaces_a_killed_worker_for_the_next_campaign(reference, tmp_path):
+    from nnpid_cosim.experiments.sweep.engines import WorkerPool
+
+    _, expected = reference
+    killed: list[int] = []
+
+    def kill_a_worker(result):
+        if not killed:
+            pool = [p for p in multiprocessing.active_children()
+                    if isinstance(p, multiprocessing.context.ForkServerProcess)]  # fmt: skip
+            os.kill(pool[-1].pid, signal.SIGKILL)
+            killed.append(pool[-1].pid)
+
+    with WorkerPool(2) as pool:
+        first = _shared_campaign(tmp_path, "a", pool, on_result=kill_a_worker)
+        second = _shared_campaign(tmp_path, "b", pool)
+    assert killed and first.complete and not first.failures
+    assert second.complete and not second.failures
+    assert str(killed[0]) not in _workers(tmp_path / "b")
+    for folder in ("a", "b"):
+        _assert_bit_identical(_table(tmp_path / folder), expected)
+
+
+@pytest.mark.parametrize("jobs", [0, -1, 1.5, True, "2"])
+def test_a_worker_pool_refuses_a_bad_number_of_jobs(jobs):
+    from nnpid_cosim.experiments.sweep.engines import WorkerPool
+
+    with pytest.raises(ValueError, match=r"jobs must be an integer >= 1, got "):
+        WorkerPool(jobs)

@@ -320,15 +320,10 @@ def _run_campaigns(
 ) -> _Campaigns:
     """Run the main campaign into ``out``, the variants' into ``out/ablations`` and the
     settings' replicates (:func:`~nnpid_cosim.experiments.settings_runs.run_pair_campaigns`;
-    the first ``replicates`` of each setting if given)."""
-    from nnpid_cosim.experiments.ablations import (
-        ABLATION_SCENARIOS,
-        ABLATION_VARIANTS,
-        CLAIM_SCENARIOS,
-        CLAIM_VARIANTS,
-    )
-    from nnpid_cosim.experiments.settings_runs import run_pair_campaigns
+    the first ``replicates`` of each setting if given), all on one pool of ``jobs`` workers
+    (:class:`~nnpid_cosim.experiments.sweep.engines.WorkerPool`)."""
     from nnpid_cosim.experiments.sweep import run_campaign
+    from nnpid_cosim.experiments.sweep.engines import WorkerPool
 
     from ..plants import ArmPlant
 
@@ -343,8 +338,26 @@ def _run_campaigns(
     common: dict[str, Any] = {"plant": plant, "t_end": t_end, "fmu_path": fmu_path,
                               "mode": mode}  # fmt: skip
     configs = plan_runs(scenarios, controllers, seeds, **common)
-    campaign = run_campaign(configs, out, jobs=jobs, resume=resume, replace=True,
-                            progress=progress)  # fmt: skip
+    with WorkerPool(jobs) as pool:  # one set of workers for every campaign
+        run = functools.partial(run_campaign, jobs=jobs, resume=resume, replace=True,
+                                progress=progress, pool=pool)  # fmt: skip
+        return _run_all(out, run, configs, common, scenarios, controllers, seeds, ablations,
+                        resume, progress, jobs, tuning_record, replicates, pool)  # fmt: skip
+
+
+def _run_all(out, run, configs, common, scenarios, controllers, seeds, ablations, resume,
+             progress, jobs, tuning_record, replicates, pool) -> _Campaigns:  # fmt: skip
+    """The campaigns of :func:`_run_campaigns`, each ``run`` (run_campaign on the shared
+    ``pool``)."""
+    from nnpid_cosim.experiments.ablations import (
+        ABLATION_SCENARIOS,
+        ABLATION_VARIANTS,
+        CLAIM_SCENARIOS,
+        CLAIM_VARIANTS,
+    )
+    from nnpid_cosim.experiments.settings_runs import run_pair_campaigns
+
+    campaign = run(configs, out)
 
     variant_names = list(ABLATION_VARIANTS if ablations else CLAIM_VARIANTS)
     variant_scenarios = [s for s in (ABLATION_SCENARIOS if ablations else CLAIM_SCENARIOS)
@@ -358,14 +371,13 @@ def _run_campaigns(
         )
         # the traces of the variants: read by the --ablations report (when and how a
         # variant leaves the task); the claims' variants are decided on their metrics
-        variants = run_campaign(variant_configs, out / "ablations", jobs=jobs, resume=resume,
-                                replace=True, traces="run_id" if ablations else None,
-                                csv_views=False, progress=progress)  # fmt: skip
+        variants = run(variant_configs, out / "ablations",
+                       traces="run_id" if ablations else None, csv_views=False)  # fmt: skip
 
     pairs, pair_campaigns = run_pair_campaigns(out, controllers, scenarios, seeds, common, jobs,
                                                resume, progress, campaign.interrupted,
                                                seed_independent, tuning_record,
-                                               replicates)  # fmt: skip
+                                               replicates, pool)  # fmt: skip
     return _Campaigns(common, configs, campaign, variant_names, variant_configs, variant_of,
                       variants, pairs, pair_campaigns)  # fmt: skip
 

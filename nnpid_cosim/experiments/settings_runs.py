@@ -163,10 +163,11 @@ def plan_pair_runs(
 
 def run_pair_campaigns(out, controllers, scenarios, seeds, common, jobs, resume, progress,
                        interrupted, seed_independent, record=None,
-                       replicates=None):  # fmt: skip
+                       replicates=None, pool=None):  # fmt: skip
     """Every tuned setting and replicate of the tuning record
     (:mod:`nnpid_cosim.experiments.settings_runs`; the first ``replicates`` of each setting
-    if given) and the campaigns of the runs that are not the main campaign's:
+    if given) and the campaigns of the runs that are not the main campaign's, on the
+    shared ``pool`` if given (a :class:`~nnpid_cosim.experiments.sweep.engines.WorkerPool`):
     ``([(pair, configs, names)], [campaign results])``."""
     from nnpid_cosim.experiments.sweep import run_campaign
 
@@ -176,7 +177,7 @@ def run_pair_campaigns(out, controllers, scenarios, seeds, common, jobs, resume,
         if configs and not interrupted:
             result = run_campaign(configs, pair_folder(out, pair), jobs=jobs, resume=resume,
                                   replace=True, traces=None, csv_views=False,
-                                  progress=progress)  # fmt: skip
+                                  progress=progress, pool=pool)  # fmt: skip
             campaigns.append(result)
             interrupted = result.interrupted
         elif configs:

@@ -37,6 +37,7 @@ from typing import Any
 from nnpid_cosim.analysis.atomic import atomic_write_text
 from nnpid_cosim.experiments.sweep.batches import BATCH_SIZE, plan_units
 from nnpid_cosim.experiments.sweep.engines import (
+    WorkerPool,
     dask_results,
     engine_name,
     pool_results,
@@ -201,6 +202,7 @@ def run_campaign(
     prepare: Callable[[], None] | None = None,
     finish: Callable[[SweepResult], None] | None = None,
     batch_size: int = BATCH_SIZE,
+    pool: WorkerPool | None = None,
 ) -> SweepResult:
     """Run every configuration not done yet in ``out_dir``; keep every finished run.
 
@@ -245,6 +247,9 @@ def run_campaign(
         the seed) that a local worker runs as one batch
         (:mod:`~nnpid_cosim.experiments.sweep.batches`; the same results bit for bit);
         1 runs every run on its own. The Dask engine runs one run per task.
+    pool : WorkerPool, optional
+        Local workers shared with other campaigns (``reproduce``'s); default a pool of this
+        campaign's own, of ``jobs`` processes, ended with it.
 
     Returns
     -------
@@ -337,8 +342,9 @@ def run_campaign(
                 source = serial_results(units, with_trace, stop, trace_to)
             else:
                 source = pool_results(
-                    units, min(jobs, len(units)), with_trace, stop, trace_to=trace_to
-                )
+                    units, min(jobs, len(units)), with_trace, stop, trace_to=trace_to,
+                    shared=pool,
+                )  # fmt: skip
         try:
             for result in source:
                 if result.trace is not None and traces is not None:

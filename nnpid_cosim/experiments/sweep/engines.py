@@ -27,7 +27,7 @@ from nnpid_cosim.experiments.sweep.variables import SweepError
 from nnpid_cosim.experiments.sweep.worker import RunResult, run_config
 from nnpid_cosim.run_status import RunStatus
 
-__all__ = ["serial_results", "pool_results", "dask_results", "engine_name"]
+__all__ = ["WorkerPool", "serial_results", "pool_results", "dask_results", "engine_name"]
 
 
 def failed_result(config: RunConfig, error: str) -> RunResult:
@@ -51,6 +51,55 @@ def _mp_context() -> Any:
             ["nnpid_cosim.experiments.sweep", "nnpid_cosim.experiments.scenarios"]
         )
     return context
+
+
+class WorkerPool:
+    """Local worker processes that several campaigns share, one after the other.
+
+    ``reproduce`` runs its main campaign, the claim variants and every setting-replicate
+    pair on one pool: the workers start once, and keep what they built from one campaign to
+    the next (the compiled laws and loops they loaded, the controllers' CasADi functions),
+    instead of a new pool per campaign building it all again. The pool starts with the first
+    campaign that needs it (:meth:`executor`); when a worker dies it is replaced by a new
+    one (:meth:`discard`), as a campaign's own pool is. Use it as a context manager (the
+    workers end with it) or call :meth:`close`.
+
+    Parameters
+    ----------
+    jobs : int
+        Worker processes (>= 1).
+    """
+
+    def __init__(self, jobs: int):
+        if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+            raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
+        self.jobs = jobs
+        self._executor: ProcessPoolExecutor | None = None
+
+    def executor(self) -> ProcessPoolExecutor:
+        """The running pool (started on the first call, and after :meth:`discard`)."""
+        if self._executor is None:
+            self._executor = ProcessPoolExecutor(
+                max_workers=self.jobs, mp_context=_mp_context(), initializer=ignore_sigint
+            )
+        return self._executor
+
+    def discard(self, wait: bool = True) -> None:
+        """End the workers (``wait``: let the running units finish; queued ones are
+        cancelled); the next :meth:`executor` starts new ones."""
+        if self._executor is not None:
+            executor, self._executor = self._executor, None
+            executor.shutdown(wait=wait, cancel_futures=True)
+
+    def close(self) -> None:
+        """End the workers, waiting for the running units."""
+        self.discard(wait=True)
+
+    def __enter__(self) -> WorkerPool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 def serial_results(
@@ -115,6 +164,7 @@ def pool_results(
     stop: InterruptGuard,
     max_strikes: int = 3,
     trace_to: TraceTarget | None = None,
+    shared: WorkerPool | None = None,
 ) -> Iterator[RunResult]:
     """Results from a pool of ``jobs`` spawned processes, restarted when a worker dies.
 
@@ -129,12 +179,16 @@ def pool_results(
     recorded (SIGKILL from outside, the out-of-memory killer) gives every single run in
     flight a strike; a run with ``max_strikes`` strikes is reported as failed, with the way
     the workers ended. After ``stop.requested`` the queued units are dropped and the running
-    ones finish. With ``trace_to`` the workers write the traces themselves.
+    ones finish. With ``trace_to`` the workers write the traces themselves. With ``shared``
+    (a :class:`WorkerPool`) the units run on its workers, which are kept when this ends
+    (unless units were still in flight), instead of on a pool of their own.
     """
     fault_dir = Path(tempfile.mkdtemp(prefix="nnpid-workers-"))
     traces = (with_trace, trace_to)
+    owner = shared if shared is not None else WorkerPool(jobs)
     try:
-        yield from _pool_results(units, jobs, traces, stop, max_strikes, fault_dir)
+        yield from _pool_results(units, jobs, traces, stop, max_strikes, fault_dir, owner,
+                                 keep=shared is not None)  # fmt: skip
     finally:
         shutil.rmtree(fault_dir, ignore_errors=True)
 
@@ -146,15 +200,15 @@ def _pool_results(
     stop: InterruptGuard,
     max_strikes: int,
     fault_dir: Path,
+    owner: WorkerPool,
+    keep: bool,
 ) -> Iterator[RunResult]:
     queue: deque[Unit] = deque(units)
     strikes: Counter[str] = Counter()
-    window = jobs  # every submitted unit is running: after Ctrl-C no other starts
+    window = min(jobs, owner.jobs)  # every submitted unit is running: after Ctrl-C no other starts
     faults = str(fault_dir)
     while queue and not stop.requested:
-        pool = ProcessPoolExecutor(
-            max_workers=jobs, mp_context=_mp_context(), initializer=ignore_sigint
-        )
+        pool = owner.executor()
         inflight: dict[Future, Unit] = {}
         broken = False
         fill = (pool, inflight, queue, window, stop, traces, faults)
@@ -185,7 +239,8 @@ def _pool_results(
                 yield from _after_break(pool, inflight, queue, strikes, max_strikes, fault_dir)
                 inflight.clear()
         finally:
-            pool.shutdown(wait=not broken, cancel_futures=True)
+            if broken or inflight or not keep:  # a shared pool is kept only when idle
+                owner.discard(wait=not broken)
 
 
 def _fill(
