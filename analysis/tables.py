@@ -440,9 +440,10 @@ def scenario_tables_markdown(
                 lines.append("| " + " | ".join(head) + " |")
                 lines.append("|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|")
                 for ctrl in _controllers(srows):
+                    crows = _select(srows, controller=ctrl, joint=joint)  # scanned once
                     stats = {
                         col: summarize(
-                            srows,
+                            crows,
                             col,
                             scenario=scenario,
                             controller=ctrl,

@@ -17,6 +17,7 @@ people and spreadsheets in degrees. Its columns (:data:`TRACE_SCHEMA`)::
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -72,11 +73,28 @@ def write_trace(path: str | os.PathLike, trace: np.ndarray) -> Path:
 
 
 def read_trace(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """A trace file back in SI units: ``t`` (N,) s, ``r``, ``q`` (N, 4) rad, ``u`` (N, 4) V."""
-    data = np.genfromtxt(path, delimiter=",", names=True, ndmin=1)
-    missing = [c for c in TRACE_COLUMNS if c not in (data.dtype.names or ())]
-    if missing:
-        raise ValueError(f"{path}: not a trace file: no column {missing[0]!r}")
+    """A trace file back in SI units: ``t`` (N,) s, ``r``, ``q`` (N, 4) rad, ``u`` (N, 4) V.
+
+    Raises ValueError naming the file when a column is missing or a value is not a number.
+    """
+    with open(path, encoding="utf-8") as handle:
+        names = handle.readline().strip().split(",")
+        missing = [c for c in TRACE_COLUMNS if c not in names]
+        if missing:
+            raise ValueError(f"{path}: not a trace file: no column {missing[0]!r}")
+        try:
+            with warnings.catch_warnings():  # a header without rows: an empty trace
+                warnings.simplefilter("ignore", UserWarning)
+                table = np.loadtxt(handle, delimiter=",", ndmin=2)
+        except ValueError as exc:
+            raise ValueError(f"{path}: not a trace file: {exc}") from None
+    if table.size == 0:
+        table = np.empty((0, len(names)))
+    if table.shape[1] != len(names):
+        raise ValueError(
+            f"{path}: not a trace file: {table.shape[1]} values a row for {len(names)} columns"
+        )
+    data = {name: table[:, k] for k, name in enumerate(names)}
 
     def columns(prefix: str) -> np.ndarray:
         return np.column_stack([data[f"{prefix}{j}"] for j in range(1, 5)])

@@ -55,3 +55,24 @@ def test_a_trace_file_has_the_bytes_of_numpy_savetxt(tmp_path):
     np.savetxt(reference, expected, fmt="%.10g", delimiter=",",
                header=",".join(TRACE_COLUMNS), comments="")  # fmt: skip
     assert path.read_bytes() == reference.read_bytes()
+    # and reads back as numpy's own CSV reader reads it (inf and NaN included)
+    back = read_trace(path)
+    table = np.genfromtxt(reference, delimiter=",", skip_header=1)
+    np.testing.assert_array_equal(back["t"], table[:, 0])
+    np.testing.assert_array_equal(back["q"], np.radians(table[:, 5:9]))
+    np.testing.assert_array_equal(back["u"], table[:, 9:13])
+
+
+def test_a_trace_file_with_a_bad_value_or_row_says_which_file(tmp_path):
+    header = ",".join(TRACE_COLUMNS)
+    bad_value = tmp_path / "bad.csv"
+    bad_value.write_text(header + "\n" + ",".join(["0"] * 12 + ["x"]) + "\n")
+    with pytest.raises(ValueError, match=r"bad\.csv: not a trace file: .*'x'"):
+        read_trace(bad_value)
+    short_rows = tmp_path / "short.csv"
+    short_rows.write_text(header + "\n" + ",".join(["0"] * 12) + "\n")
+    with pytest.raises(ValueError, match=r"short\.csv: not a trace file: 12 values a row for 13"):
+        read_trace(short_rows)
+    empty = tmp_path / "empty.csv"
+    empty.write_text(header + "\n")
+    assert read_trace(empty)["q"].shape == (0, 4)
