@@ -7,7 +7,15 @@ replicate's settings, evaluated on the evaluation seeds against the controllers 
 tuned per setting (the paper's and the SIMC PID, the baselines). A controller whose
 replicate settings are the registered ones (:func:`nnpid_cosim.controllers.controller_settings`)
 is the run of the main campaign already; the others run into
-``OUT/settings/<setting>-<replicate>/`` (:func:`plan_pair_runs`).
+``OUT/settings/<setting>-<replicate>/`` (:func:`plan_pair_runs`): their store and metrics,
+without traces (no output reads them; writing the CSV traces of the pairs' 2,900 runs took
+a quarter of the default reproduce's CPU time and 1.8 GB).
+
+The Stroud-rule ablation ``nnpid-ac-stroud`` (:data:`NOT_IN_PAIRS`) is not evaluated per
+pair: it is NNPID-AC's registered settings with another cubature rule, compared in the main
+campaign (its row of every table). Left out of the pairs, it costs no runs there (a quarter
+of the pairs' runs when it was in them), and its registered-settings rows do not enter a
+pair's comparisons either.
 
 A record without settings is read as the ``projected`` setting with one replicate, 0
 (``legacy``): its settings are the registered ones, so it adds no runs.
@@ -21,12 +29,17 @@ from pathlib import Path
 from typing import Any
 
 __all__ = [
+    "NOT_IN_PAIRS",
     "EvaluationPair",
     "evaluation_pairs",
     "plan_pair_runs",
     "pair_folder",
     "run_pair_campaigns",
 ]
+
+
+#: registered controllers that no setting-replicate pair evaluates (module docstring)
+NOT_IN_PAIRS = frozenset({"nnpid-ac-stroud"})
 
 
 @dataclass
@@ -71,7 +84,11 @@ def _close(x: Any, y: Any) -> bool:
     return x == y
 
 
-def evaluation_pairs(controllers: Sequence[str], record_path: str | Path | None = None):
+def evaluation_pairs(
+    controllers: Sequence[str],
+    record_path: str | Path | None = None,
+    replicates: int | None = None,
+):
     """The setting-replicate pairs of the tuning record, restricted to ``controllers``.
 
     Parameters
@@ -80,12 +97,15 @@ def evaluation_pairs(controllers: Sequence[str], record_path: str | Path | None 
         The registry names being evaluated.
     record_path : path-like, optional
         The tuning record (default the package's ``data/tuning.json``).
+    replicates : int, optional
+        Evaluate only the first ``replicates`` replicates of each setting (``reproduce
+        --quick``: 1); default every replicate.
 
     Returns
     -------
     list of EvaluationPair
-        Ordered by setting (``paper``, ``projected``) and replicate; ``nnpid-ac-stroud`` takes
-        its pair's NNPID-AC settings with Stroud's rule.
+        Ordered by setting (``paper``, ``projected``) and replicate; the controllers of
+        :data:`NOT_IN_PAIRS` are in none.
     """
     from nnpid_cosim.controllers import controller_settings
     from nnpid_cosim.experiments.tuning.registry import TUNING_JSON
@@ -96,16 +116,15 @@ def evaluation_pairs(controllers: Sequence[str], record_path: str | Path | None 
     for setting in ("paper", "projected"):
         by_controller = record.get(setting, {})
         n = max((len(v) for v in by_controller.values()), default=0)
-        for k in range(n):
+        for k in range(n if replicates is None else min(n, replicates)):
             pair = EvaluationPair(setting, k)
             for name, reps in by_controller.items():
                 if k >= len(reps):
                     continue
                 pair.legacy = pair.legacy or reps[k].legacy
                 pair.options[name] = dict(reps[k].settings)
-            if "nnpid-ac" in pair.options:
-                pair.options["nnpid-ac-stroud"] = {**pair.options["nnpid-ac"], "rule": "stroud53"}
-            pair.options = {c: o for c, o in pair.options.items() if c in controllers}
+            pair.options = {c: o for c, o in pair.options.items()
+                            if c in controllers and c not in NOT_IN_PAIRS}  # fmt: skip
             pair.from_main = {c for c, o in pair.options.items()
                               if _same(o, controller_settings(c))}  # fmt: skip
             if pair.options:
@@ -143,19 +162,22 @@ def plan_pair_runs(
 
 
 def run_pair_campaigns(out, controllers, scenarios, seeds, common, jobs, resume, progress,
-                       interrupted, seed_independent, record=None):  # fmt: skip
+                       interrupted, seed_independent, record=None,
+                       replicates=None, pool=None):  # fmt: skip
     """Every tuned setting and replicate of the tuning record
-    (:mod:`nnpid_cosim.experiments.settings_runs`) and the campaigns of the runs that are
-    not the main campaign's: ``([(pair, configs, names)], [campaign results])``."""
+    (:mod:`nnpid_cosim.experiments.settings_runs`; the first ``replicates`` of each setting
+    if given) and the campaigns of the runs that are not the main campaign's, on the
+    shared ``pool`` if given (a :class:`~nnpid_cosim.experiments.sweep.engines.WorkerPool`):
+    ``([(pair, configs, names)], [campaign results])``."""
     from nnpid_cosim.experiments.sweep import run_campaign
 
     pairs, campaigns = [], []
-    for pair in evaluation_pairs(controllers, record):
+    for pair in evaluation_pairs(controllers, record, replicates):
         configs, names = plan_pair_runs(pair, scenarios, seeds, seed_independent, **common)
         if configs and not interrupted:
             result = run_campaign(configs, pair_folder(out, pair), jobs=jobs, resume=resume,
-                                  replace=True, traces="run_id", csv_views=False,
-                                  progress=progress)  # fmt: skip
+                                  replace=True, traces=None, csv_views=False,
+                                  progress=progress, pool=pool)  # fmt: skip
             campaigns.append(result)
             interrupted = result.interrupted
         elif configs:
