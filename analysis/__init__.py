@@ -16,6 +16,9 @@
 - :mod:`~nnpid_cosim.analysis.statistics`: bootstrap confidence intervals of medians, paired
   Wilcoxon signed-rank comparisons over seeds with the Holm correction, ``comparisons.csv``
   rows.
+  It re-exports :mod:`~nnpid_cosim.analysis.paired` (intervals, tests, Holm, verdicts),
+  :mod:`~nnpid_cosim.analysis.comparisons` (the rows) and uses
+  :mod:`~nnpid_cosim.analysis.signed_rank` (scipy's signed-rank p-value, cached by key).
 
 Only the metrics and the tracking metrics are imported here; the other modules load
 matplotlib, CasADi or scipy.stats and are imported on first use
