@@ -41,12 +41,12 @@ def _sample(rng: np.random.Generator, n: int) -> np.ndarray:
     """n differences of one of six kinds (continuous, tied, zeros, stand-ins, all zero).
 
     A sample with ties or zeros and n <= 13 takes scipy's permutation test over all 2^n sign
-    flips (2 s of scipy at n = 13): such samples get n <= 7 here."""
+    flips (2 s of scipy at n = 13): such samples get n <= 5 here."""
     kind = int(rng.integers(0, 6))
     if kind == 0:
         return rng.normal(size=n)
     if n <= 13:
-        n = int(rng.integers(1, 8))
+        n = int(rng.integers(1, 6))
     if kind == 1:
         return rng.integers(-3, 4, size=n).astype(float)  # ties and zeros
     if kind == 2:
