@@ -34,7 +34,7 @@ from .paired import (
     verdict,
 )
 
-__all__ = ["COMPARISON_COLUMNS", "ROW_CACHE_SIZE", "comparison_rows"]
+__all__ = ["COMPARISON_COLUMNS", "ROW_CACHE_SIZE", "comparison_rows", "clear_row_cache"]
 
 #: Columns of ``comparisons.csv``, in order.
 COMPARISON_COLUMNS: tuple[str, ...] = (
@@ -264,6 +264,11 @@ def _numbers(
     if len(_row_cache) > ROW_CACHE_SIZE:
         _row_cache.popitem(last=False)
     return numbers
+
+
+def clear_row_cache() -> None:
+    """Forget every computed row (the next call computes each row again)."""
+    _row_cache.clear()
 
 
 def _holm_verdicts(

@@ -65,7 +65,7 @@ def _bootstrap_before(
 
 def _clear() -> None:
     signed_rank.clear_cache()
-    comparisons._row_cache.clear()
+    comparisons.clear_row_cache()
 
 
 def _compare(rows: Sequence[dict[str, object]]) -> list[dict[str, object]]:
