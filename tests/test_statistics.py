@@ -326,3 +326,23 @@ def test_the_bootstrap_interval_is_the_row_sorts_one_bit_for_bit() -> None:
         got = np.array([ci.median, ci.low, ci.high])
         expected = np.array(_bootstrap_before(x, 1000, i))
         assert np.array_equal(got.view(np.int64), expected.view(np.int64)), x
+
+
+def test_a_cached_row_is_the_computed_one_and_a_changed_value_is_computed_again() -> None:
+    from nnpid_cosim.analysis.comparisons import clear_row_cache
+
+    records = _records(-0.3)
+    clear_row_cache()
+    first = comparison_rows(records, n_resamples=500)
+    again = comparison_rows(records, n_resamples=500)  # every row from the cache
+    clear_row_cache()
+    assert first == again == comparison_rows(records, n_resamples=500)
+    changed = [dict(r) for r in records]
+    for r in changed:  # NNPID-AC 0.1 lower on joint 1, every seed
+        if r["controller"] == "nnpid-ac" and r["joint"] == 1:
+            r["e_ss_deg"] = float(r["e_ss_deg"]) - 0.1  # type: ignore[arg-type]
+    moved = {(r["joint"], r["baseline"]): r for r in comparison_rows(changed, n_resamples=500)}
+    kept = {(r["joint"], r["baseline"]): r for r in first}
+    shift = moved[(1, "ckf-nnpid")]["median_diff"] - kept[(1, "ckf-nnpid")]["median_diff"]
+    assert shift == pytest.approx(-0.1, abs=1e-12)
+    assert moved[(2, "ckf-nnpid")] == kept[(2, "ckf-nnpid")]
