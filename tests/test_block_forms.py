@@ -19,6 +19,7 @@ import pytest
 
 from nnpid_cosim.blocks import Block, BlockError, Gain, Port, Pulse, Step, TorquePulse
 from nnpid_cosim.blocks.arm import ArmPlantBlock
+from nnpid_cosim.blocks.base import HasState, PacksState
 from nnpid_cosim.blocks.symbolic_step import SymbolicStep
 from nnpid_cosim.controllers import CONTROLLERS
 from nnpid_cosim.diagram import Diagram
@@ -166,22 +167,89 @@ def test_the_optional_capabilities_are_declared_on_block():
     assert not bare.has_symbolic_step()
     with pytest.raises(NotImplementedError, match="^Bare has no symbolic form$"):
         bare.symbolic_step(0.01)
+    assert not bare.has_jacobians() and bare.state_names() is None
+    assert bare.linearization_refusal() is None
+    with pytest.raises(NotImplementedError, match="^Bare has no Jacobians of its own$"):
+        bare.jacobians(0.0, 0.01, {})
+    assert not bare.takes_settings() and bare.settings == ()
+    assert not isinstance(bare, HasState) and not isinstance(bare, PacksState)
+    arm = ArmPlantBlock()
+    assert arm.has_jacobians() and isinstance(arm, HasState) and not isinstance(arm, PacksState)
+    assert arm.state_names()[0] == "q[1]" and len(arm.state_names()) == 12
+    pid = CONTROLLERS["pid"][0]()
+    assert isinstance(pid, PacksState) and not pid.has_jacobians()
+
+
+class _Scaled(Block):
+    """A gain of one's own whose factor a variant may change (``set_setting``)."""
+
+    input_ports = {"u": Port(1)}
+    output_ports = {"y": Port(1)}
+    direct_feedthrough = True
+    settings = ("factor",)
+
+    def __init__(self) -> None:
+        self.factor = 2.0
+
+    def outputs(self, t, inputs):
+        return {"y": self.factor * inputs["u"]}
+
+    def set_setting(self, name, value):
+        if not float(value) > 0:
+            raise ValueError(f"factor must be > 0, got {value!r}")
+        self.factor = float(value)
+
+
+def test_a_block_of_ones_own_takes_the_settings_it_declares_in_a_variant():
+    from nnpid_cosim.blocks import Constant
+    from nnpid_cosim.diagram import DiagramError
+
+    d = Diagram(step=0.1)
+    d.add("ref", Constant(3.0))
+    d.add("g", _Scaled())
+    d.connect("ref.y", "g.u")
+    undo = d.apply({"g.factor": 5.0})
+    assert undo == {"g.factor": 2.0} and d.blocks["g"].factor == 5.0
+    assert d.run(0.2, mode="normal")["g.y"][-1] == 15.0
+    with pytest.raises(DiagramError, match="factor must be > 0, got -1"):
+        d.apply({"g.factor": -1})
+    assert d.blocks["g"].factor == 5.0  # a refused value leaves the setting as it was
+    d.apply(undo)
+    assert d.blocks["g"].factor == 2.0
+
+
+def test_the_weight_check_declares_its_vectorised_form_and_a_plain_check_none():
+    from nnpid_cosim.diagram.watch import (
+        VectorisedCheck,
+        WeightCheck,
+        vectorised_form,
+        weight_check,
+    )
+
+    class Louder(WeightCheck):
+        def __call__(self, block):
+            return None
+
+    assert vectorised_form(weight_check(7.5)) == ("w", 7.5)
+    assert isinstance(weight_check(), VectorisedCheck)
+    assert vectorised_form(lambda block: None) is None
+    assert vectorised_form(Louder()) is None  # redefines the call, not the form
 
 
 CAPABILITIES = {
     "symbolic_step", "get_state", "set_state", "port_hint", "optional_inputs",
     "unconnected_hint", "infer_widths", "constant_outputs", "diagnostics",
-    "diagnostic_names", "feedthrough_outputs", "log_ports",
+    "diagnostic_names", "feedthrough_outputs", "log_ports", "learning_block", "jacobians",
+    "state_names", "linearization_refusal", "pack_state", "unpack_state", "_pending",
+    "set_setting", "get_setting", "settings", "vectorised", "input_ports", "output_ports",
+    "_runner", "_finalizers",
 }  # fmt: skip
 
 
 def test_the_master_probes_no_block_capability():
-    """No ``getattr``/``hasattr`` of a capability name in the master (diagram/linearize.py
-    aside: its state and Jacobian probes are another change's)."""
+    """No ``getattr``/``hasattr`` of a capability name in the master."""
     found = []
     for path in sorted(DIAGRAM.glob("*.py")):
-        if path.name == "linearize.py":
-            continue
         for node in ast.walk(ast.parse(path.read_text())):
             if (
                 isinstance(node, ast.Call)

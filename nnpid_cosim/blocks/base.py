@@ -64,7 +64,16 @@ Optional capabilities
       port), :attr:`~Block.optional_inputs` with :attr:`~Block.unconnected_hint` (inputs
       that may stay unwired), :meth:`~Block.infer_widths` (widths taken from the wires),
       :attr:`~Block.constant_outputs` (outputs that never change);
-    - :attr:`~Block.learning_block`: a learning controller, whose weights a watch checks.
+    - :attr:`~Block.learning_block`: a learning controller, whose weights a watch checks;
+    - for the linearisation (:mod:`nnpid_cosim.diagram.linearize`): its own Jacobians,
+      :meth:`~Block.jacobians` with :meth:`~Block.has_jacobians`; the names of its state's
+      entries, :meth:`~Block.state_names`; why it cannot be linearised,
+      :meth:`~Block.linearization_refusal`; a controller's state dictionary packed as one
+      vector, the :class:`PacksState` protocol (``pack_state()`` / ``unpack_state(x)`` and
+      the ``state`` it sets);
+    - settings a variant may change (:mod:`nnpid_cosim.diagram.variants`):
+      :meth:`~Block.set_setting` with :meth:`~Block.takes_settings`,
+      :meth:`~Block.get_setting` and :attr:`~Block.settings`.
 
 Ports are :class:`Port` records with a width and a unit; values are 1-D float arrays of
 that width (scalars are arrays of width 1). The master hands ``inputs`` as read-only views
@@ -86,7 +95,7 @@ from nnpid_cosim.errors import NnpidCosimError
 if TYPE_CHECKING:
     from .symbolic_step import SymbolicStep
 
-__all__ = ["INHERITED", "PORT_KINDS", "Port", "Block", "BlockError", "HasState"]
+__all__ = ["INHERITED", "PORT_KINDS", "Port", "Block", "BlockError", "HasState", "PacksState"]
 
 #: What a port's float values stand for (:attr:`Port.kind`).
 PORT_KINDS = ("real", "integer", "boolean")
@@ -140,6 +149,20 @@ class HasState(Protocol):
     def set_state(self, x: np.ndarray) -> None: ...
 
 
+@runtime_checkable
+class PacksState(Protocol):
+    """A block whose state is a dictionary of float arrays (``state``, settable) that it
+    packs into one vector and back: ``pack_state()`` returns the vector, ``unpack_state(x)``
+    the dictionary (a controller; the linearisation reads and sets its state through
+    them). Checked with ``isinstance(block, PacksState)``."""
+
+    state: Mapping[str, np.ndarray]
+
+    def pack_state(self) -> np.ndarray: ...
+
+    def unpack_state(self, x: np.ndarray) -> Mapping[str, np.ndarray]: ...
+
+
 class BlockError(NnpidCosimError, RuntimeError):
     """A block failed during a run; the message names the block, the port and the time."""
 
@@ -182,6 +205,9 @@ class Block:
     learning_block : bool
         Whether the block is a learning controller (its weights are what
         :func:`~nnpid_cosim.diagram.watch.weight_check` watches); False by default.
+    settings : tuple of str
+        The settings :meth:`set_setting` takes, by name (read only when the class overrides
+        :meth:`set_setting`); empty by default.
     """
 
     input_ports: Mapping[str, Port] = {}
@@ -194,6 +220,7 @@ class Block:
     optional_inputs: frozenset[str] = frozenset()
     unconnected_hint: str | None = None
     learning_block: bool = False
+    settings: tuple[str, ...] = ()
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Record how each instance was made (its class and constructor arguments), so that
@@ -267,6 +294,57 @@ class Block:
         """``{name: value}`` of the most recent sample, by :attr:`diagnostic_names`; None
         (the default): the block has no diagnostics."""
         return None
+
+    def state_names(self) -> list[str] | None:
+        """The names of the entries of the state vector (``"q[1]"`` .. ``"i[4]"``), used by
+        the linearisation to name the states; None (the default): ``x[1]``, ``x[2]``, ..."""
+        return None
+
+    def jacobians(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> tuple:
+        """``(A, B, C, D, method)`` of one step ``h`` (s) at time ``t`` (s), the current state
+        and ``inputs``: the block's own linearisation (``method`` names how it was made).
+
+        Raises
+        ------
+        NotImplementedError
+            Here, in the base class: the linearisation uses finite differences on the
+            block's state unless its class overrides this (see :meth:`has_jacobians`).
+        """
+        raise NotImplementedError(f"{type(self).__name__} has no Jacobians of its own")
+
+    def has_jacobians(self) -> bool:
+        """Whether the class overrides :meth:`jacobians` (False on Block)."""
+        return type(self).jacobians is not Block.jacobians
+
+    def linearization_refusal(self) -> str | None:
+        """Why ``Diagram.linearize`` cannot linearise this block (an FMU for Co-Simulation),
+        as the end of a sentence naming the block; None (the default): it can."""
+        return None
+
+    def set_setting(self, name: str, value: Any) -> None:
+        """Change the setting ``name`` to ``value`` (a variant of a diagram,
+        :mod:`nnpid_cosim.diagram.variants`); raise ValueError for a value it refuses.
+
+        A block of your own overrides this (and lists its settings in :attr:`settings`) to
+        take part in variants; the library's blocks (controllers, the arm, Constant,
+        MeasurementNoise) have their settings handled by the variants module.
+
+        Raises
+        ------
+        NotImplementedError
+            Here, in the base class (see :meth:`takes_settings`).
+        """
+        raise NotImplementedError(f"{type(self).__name__} has no set_setting()")
+
+    def takes_settings(self) -> bool:
+        """Whether the class overrides :meth:`set_setting` (False on Block)."""
+        return type(self).set_setting is not Block.set_setting
+
+    def get_setting(self, name: str) -> Any:
+        """The value of the setting ``name`` now (what undoes a change of it by
+        :meth:`set_setting`); by default the attribute of that name (arrays copied)."""
+        value = getattr(self, name)
+        return value.copy() if isinstance(value, np.ndarray) else value
 
     def symbolic_step(self, h: float, *, inline: bool = False) -> SymbolicStep:
         """The block over one period ``h`` (s) as CasADi expressions, from its current (just

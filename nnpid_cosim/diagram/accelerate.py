@@ -53,6 +53,7 @@ from .fused_loop import _Loop, build_loop, structure_key
 from .result import SimulationResult
 from .run import _Run
 from .symbolic import SymbolicStep, accepted_forms, has_symbolic_form, symbolic_form
+from .watch import vectorised_form
 
 __all__ = [
     "AccelerationError",
@@ -117,15 +118,6 @@ def _outputs(loop: _Loop, n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.nd
     rows = np.empty((m, n + 1, max(loop.n_row, 1)))
     mon = np.empty((m, n + 1, max(loop.n_mon, 1)))
     return rows, mon, np.empty((m, max(loop.n_x, 1)))
-
-
-def _vectorised(check: Any) -> tuple[str, float] | None:
-    """The declared vectorised form ``(state array, bound)`` of a watch
-    (:meth:`~nnpid_cosim.diagram.watch.WeightCheck.vectorised`), None for a check that
-    declares none: those are called tick by tick."""
-    declared = getattr(check, "vectorised", None)
-    form = declared() if callable(declared) else None
-    return None if form is None else (str(form[0]), float(form[1]))
 
 
 class _AcceleratedRun(_Run):
@@ -327,7 +319,7 @@ class _AcceleratedRun(_Run):
         first = ticks.size  # index into ticks of the first tick any vectorised check fails
         slow = []
         for check in e.watches:
-            form = _vectorised(check)
+            form = vectorised_form(check)
             if form is None or form[0] not in arrays:
                 slow.append(check)
                 continue

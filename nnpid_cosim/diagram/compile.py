@@ -127,7 +127,7 @@ class _Compiler:
 
     @staticmethod
     def _ports(block: Block, kind: str) -> Mapping[str, Port]:
-        ports = getattr(block, kind, None)
+        ports = block.input_ports if kind == "input_ports" else block.output_ports
         return ports if isinstance(ports, Mapping) else {}
 
     def compile(self, t_end: float | None, problems: Sequence[str] = ()) -> _Plan:
@@ -141,8 +141,8 @@ class _Compiler:
         # ports and sample periods of each block
         every: dict[str, int] = {}
         for name, block in self._blocks.items():
-            for kind in ("input_ports", "output_ports"):
-                ports = getattr(block, kind, None)
+            for kind, ports in (("input_ports", block.input_ports),
+                                ("output_ports", block.output_ports)):  # fmt: skip
                 if not isinstance(ports, Mapping) or not all(
                     isinstance(k, str) and isinstance(p, Port) for k, p in ports.items()
                 ):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -50,6 +50,8 @@ class Diagram:
         self._blocks: dict[str, Block] = {}
         self._connections: list[Connection] = []
         self._watches: dict[str, list[WatchCheck]] = {}
+        #: cleanups of the temporary files the diagram owns (see :meth:`close`)
+        self._finalizers: list[Callable[[], Any]] = []
 
     # -- building ------------------------------------------------------------------------
 
@@ -233,7 +235,7 @@ class Diagram:
     def close(self) -> None:
         """Remove the temporary files the diagram owns (the FMUs of an imported SSP, in a
         temporary folder); idempotent. They are removed at exit or collection otherwise."""
-        for cleanup in getattr(self, "_finalizers", ()):
+        for cleanup in self._finalizers:
             cleanup()
 
     # -- pictures ------------------------------------------------------------------------

@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING, Any
 import control
 import numpy as np
 
-from ..blocks.base import Block, HasState
+from ..blocks.base import Block, HasState, PacksState
 from .bounds import check_run_size
 from .compile import _Entry, _Plan
 from .errors import DiagramError
@@ -63,19 +63,17 @@ def state_access(
     block: Block,
 ) -> tuple[Callable[[], np.ndarray], Callable[[np.ndarray], None]] | None:
     """``(get, set)`` of a block's state as one flat float vector, or None when it has none
-    that can be reached (``get_state``/``set_state``, or a controller's ``pack_state``)."""
+    that can be reached (the :class:`~nnpid_cosim.blocks.base.HasState` protocol, or a
+    controller's :class:`~nnpid_cosim.blocks.base.PacksState`)."""
     if isinstance(block, HasState):
         return block.get_state, block.set_state
-    if callable(getattr(block, "pack_state", None)) and callable(
-        getattr(block, "unpack_state", None)
-    ):
+    if isinstance(block, PacksState):
+        packs = block
 
         def put(x: np.ndarray) -> None:
-            block.state = block.unpack_state(np.asarray(x, dtype=float))
-            if hasattr(block, "_pending"):
-                block._pending = None
+            packs.state = packs.unpack_state(np.asarray(x, dtype=float))
 
-        return lambda: np.asarray(block.pack_state(), dtype=float), put
+        return lambda: np.asarray(packs.pack_state(), dtype=float), put
     return None
 
 
@@ -87,8 +85,7 @@ def signal_name(name: str, width: int) -> list[str]:
 
 
 def _state_names(name: str, block: Block, n: int) -> list[str]:
-    names = getattr(block, "state_names", None)
-    listed = list(names()) if callable(names) else []
+    listed = list(block.state_names() or [])
     if len(listed) != n:
         listed = [f"x[{i}]" for i in range(1, n + 1)]
     return [f"{name.replace('.', '_')}_{s}" for s in listed]
@@ -272,7 +269,7 @@ def linearize(
             )
     access = {e.name: state_access(e.block) for e in plan.entries}
     for e in plan.entries:
-        own = callable(getattr(e.block, "jacobians", None))
+        own = e.block.has_jacobians()
         steps = type(e.block).step is not Block.step
         if e.every != 1 and (access[e.name] is not None or e.outs and (steps or e.ins)):
             problems.append(
@@ -280,8 +277,7 @@ def linearize(
                 f"{e.every} steps; the diagram is then not one linear system at the step "
                 f"{h:g} s (give it sample_period = None or the step)"
             )
-        refusal = getattr(e.block, "linearization_refusal", None)
-        refused = refusal() if callable(refusal) else None
+        refused = e.block.linearization_refusal()
         if refused:
             problems.append(f"linearize: block {e.name!r} ({type(e.block).__name__}) {refused}")
         elif not own and access[e.name] is None and type(e.block).step is not Block.step:
@@ -312,10 +308,9 @@ def _block_jacobians(
     nx = 0
     for e in plan.entries:
         u0 = np.concatenate([row[lo:hi] for _, lo, hi in e.ins]) if e.ins else np.zeros(0)
-        own = getattr(e.block, "jacobians", None)
-        if callable(own):
+        if e.block.has_jacobians():
             ins = {p: row[lo:hi].copy() for p, lo, hi in e.ins}
-            A, B, C, D, method = own(t, h, ins)
+            A, B, C, D, method = e.block.jacobians(t, h, ins)
         elif access[e.name] is None and not (e.ins and e.outs):
             A, B = np.zeros((0, 0)), np.zeros((0, u0.size))
             C, D = np.zeros((e.hi - e.lo, 0)), np.zeros((e.hi - e.lo, u0.size))

@@ -157,7 +157,7 @@ def _folder_for(diagram: Any, extract_to: str | Path | None) -> Path:
         return folder
     folder = Path(tempfile.mkdtemp(prefix="ssp-"))
     cleanup = weakref.finalize(diagram, shutil.rmtree, str(folder), ignore_errors=True)
-    diagram._finalizers = [*getattr(diagram, "_finalizers", []), cleanup]
+    diagram._finalizers = [*diagram._finalizers, cleanup]
     return folder
 
 
@@ -271,7 +271,8 @@ def _connect(path: Path, d: Any, connections: list, transforms: list) -> None:
 def _check_whole_port(path: Path, d: Any, key: tuple, pairs: list) -> None:
     sb, sp, db, dp = key
     for block, port, kind, index in ((db, dp, "input", 1), (sb, sp, "output", 0)):
-        ports = getattr(d.blocks.get(block), f"{kind}_ports", None) or {}
+        found = d.blocks.get(block)
+        ports = {} if found is None else found.input_ports if index else found.output_ports
         if port not in ports:
             continue  # d.connect names the missing block or port
         width = ports[port].width

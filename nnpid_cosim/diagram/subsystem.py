@@ -83,7 +83,7 @@ class Subsystem(Block):
         if block not in blocks:
             return [f"{what} maps to '{block}.{port}' but the inner diagram has no block "
                     f"{block!r} (blocks: {', '.join(blocks) or 'none'})"]  # fmt: skip
-        ports = getattr(blocks[block], kind, {})
+        ports = blocks[block].input_ports if kind == "input_ports" else blocks[block].output_ports
         if port not in ports:
             role = kind.split("_")[0]
             return [f"{what} maps to '{block}.{port}' but {block!r} has no {role} port "

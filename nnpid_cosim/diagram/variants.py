@@ -6,15 +6,16 @@ control law (``"ctl.kappa"``), a parameter of the arm (``"arm.payload"`` kg, or 
 :class:`~nnpid_cosim.plants.ArmParameters` in its unit), the value of a
 :class:`~nnpid_cosim.blocks.Constant` (``"ref.value"``, same width), the seed of a
 :class:`~nnpid_cosim.blocks.MeasurementNoise` (``"sensor.seed"``), or a setting of a block
-of your own that has a method ``set_setting(name, value)`` (it raises ValueError for what it
-refuses). :meth:`Diagram.apply <nnpid_cosim.diagram.Diagram.apply>` applies one and returns
+of your own that overrides :meth:`~nnpid_cosim.blocks.base.Block.set_setting` (it raises
+ValueError for what it refuses; :attr:`~nnpid_cosim.blocks.base.Block.settings` lists what
+it takes). :meth:`Diagram.apply <nnpid_cosim.diagram.Diagram.apply>` applies one and returns
 the variant that undoes it; :meth:`Diagram.run_batch <nnpid_cosim.diagram.Diagram.run_batch>`
 runs many.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
@@ -48,8 +49,8 @@ def accepted_settings(block: Block) -> list[str]:
     from nnpid_cosim.controllers.base import JointController
     from nnpid_cosim.plants.parameters import PARAMETER_NAMES
 
-    if callable(getattr(block, "set_setting", None)):
-        return list(getattr(block, "settings", ()))
+    if block.takes_settings():
+        return list(block.settings)
     if isinstance(block, JointController):
         return ["seed", *_law_scalars(block)]
     if isinstance(block, ArmPlantBlock):
@@ -66,7 +67,7 @@ def _quick_accept(block: Block, setting: str) -> bool:
     controller, and any setting of a block with its own ``set_setting``."""
     from nnpid_cosim.controllers.base import JointController
 
-    if callable(getattr(block, "set_setting", None)):
+    if block.takes_settings():
         return True
     return setting == "seed" and isinstance(block, JointController)
 
@@ -75,13 +76,9 @@ def _current(block: Block, setting: str) -> Any:
     """The value of ``setting`` now (what undoes a change of it)."""
     from nnpid_cosim.blocks.arm import ArmPlantBlock
 
-    getter = getattr(block, "get_setting", None)
-    if callable(getter):
-        return getter(setting)
     if isinstance(block, ArmPlantBlock):
         return getattr(block.params, setting)
-    value = getattr(block, setting)
-    return value.copy() if isinstance(value, np.ndarray) else value
+    return block.get_setting(setting)
 
 
 def _set(block: Block, setting: str, value: Any, label: str) -> None:
@@ -89,9 +86,8 @@ def _set(block: Block, setting: str, value: Any, label: str) -> None:
     from nnpid_cosim.blocks.arm import ArmPlantBlock
     from nnpid_cosim.controllers.base import JointController
 
-    setter = getattr(block, "set_setting", None)
-    if callable(setter):
-        setter(setting, value)
+    if block.takes_settings():
+        block.set_setting(setting, value)
     elif isinstance(block, JointController):
         if setting == "seed":
             block.seed = _seed(value, label)
@@ -136,7 +132,7 @@ def _refresh_law(block: Any) -> None:
     buffers stay the ones the accelerated mode's state setter holds)."""
     from nnpid_cosim.controllers.laws import law_of
 
-    if getattr(block, "_runner", None) is not None:
+    if block._runner is not None:  # a JointController: None with the numpy backend
         block.law = law_of(block)
         block._runner.inputs[3][:] = block.law.parameter_values
 
@@ -167,7 +163,7 @@ def _split(key: Any, blocks: Mapping[str, Block]) -> tuple[str, str]:
 def check_variants(blocks: Mapping[str, Block], variants: Any) -> list[dict[str, Any]]:
     """The variants as a list of dicts, every key checked (DiagramError listing the bad ones:
     the block, the setting and what the block accepts). Values are checked when applied."""
-    if isinstance(variants, Mapping) or not hasattr(variants, "__iter__"):
+    if isinstance(variants, Mapping) or not isinstance(variants, Iterable):
         raise DiagramError(
             [f"variants: expected a list of dicts {{'block.setting': value}}, got {variants!r}"]
         )

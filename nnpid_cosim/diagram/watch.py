@@ -10,16 +10,18 @@ diagram files, subsystems, both run modes, sweeps): a weight that is not finite 
 with the partial result in ``.result``. ``Diagram.add(name, block, watch=False)`` (in a
 diagram file ``watch = false`` in the block's table) turns it off for that block.
 
-The check declares a vectorised form (:meth:`WeightCheck.vectorised`): the name of a state
-array and a bound, meaning "passes at every tick where max |x[name]| <= bound". The
-accelerated run mode evaluates a check that declares one on all ticks at once and calls it
-only where the bound is exceeded; any other check is called tick by tick.
+The check declares a vectorised form (:meth:`WeightCheck.vectorised`, the
+:class:`VectorisedCheck` protocol): the name of a state array and a bound, meaning "passes
+at every tick where max |x[name]| <= bound". The accelerated run mode evaluates a check that
+declares one on all ticks at once and calls it only where the bound is exceeded; any other
+check is called tick by tick. A check of your own declares one the same way, by a method
+``vectorised()``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -27,8 +29,28 @@ from ..blocks.base import Block
 from ..constants import WEIGHT_LIMIT
 from .errors import WatchCheck
 
-__all__ = ["UNWATCHED", "WEIGHT_LIMIT", "WeightCheck", "is_learner", "weight_check",
-           "with_default_watches"]  # fmt: skip
+__all__ = ["UNWATCHED", "WEIGHT_LIMIT", "VectorisedCheck", "WeightCheck", "is_learner",
+           "vectorised_form", "weight_check", "with_default_watches"]  # fmt: skip
+
+
+@runtime_checkable
+class VectorisedCheck(Protocol):
+    """A watch check with a declared vectorised form: ``vectorised()`` returns ``(state
+    array, bound)``, meaning the check passes at every tick where ``max |x[array]| <=
+    bound`` (NaN exceeds it), or None when it has none. Checked with
+    ``isinstance(check, VectorisedCheck)``."""
+
+    def __call__(self, block: Block) -> str | None: ...
+
+    def vectorised(self) -> tuple[str, float] | None: ...
+
+
+def vectorised_form(check: Any) -> tuple[str, float] | None:
+    """The declared vectorised form ``(state array, bound)`` of a watch check
+    (:class:`VectorisedCheck`), None for a check that declares none: those are called tick
+    by tick."""
+    form = check.vectorised() if isinstance(check, VectorisedCheck) else None
+    return None if form is None else (str(form[0]), float(form[1]))
 
 
 class WeightCheck:
