@@ -23,7 +23,14 @@ matplotlib, CasADi or scipy.stats and are imported on first use
 """
 
 from .metrics import StepMetrics, step_metrics, step_metrics_deg
-from .registry import METRICS, METRICS_CSV_COLUMNS, Metric, csv_row, run_rows, trace_metrics_deg
+from .registry import (
+    METRICS,
+    METRICS_CSV_COLUMNS,
+    Metric,
+    csv_row,
+    metric_rows,
+    trace_metrics_deg,
+)
 from .tracking import (
     TRACKING_CSV_COLUMNS,
     max_abs_error,
@@ -39,7 +46,7 @@ __all__ = [
     "METRICS",
     "METRICS_CSV_COLUMNS",
     "Metric",
-    "run_rows",
+    "metric_rows",
     "StepMetrics",
     "csv_row",
     "step_metrics",

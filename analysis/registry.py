@@ -3,19 +3,20 @@
 Each :class:`Metric` has its column name (with the unit in it, as in ``metrics.csv``), its
 unit, a short table heading, an axis label, what it means and a number format. The tables
 (:mod:`~nnpid_cosim.analysis.tables`), the sweep's store, summary and figures
-(:mod:`nnpid_cosim.experiments.sweep`) and :func:`run_rows` all read :data:`METRICS`; a new metric
-is
-one more entry below, and a run where it does not apply stores NaN.
+(:mod:`nnpid_cosim.experiments.sweep`) and :func:`metric_rows` all read :data:`METRICS`; a
+new metric is one more entry below, and a run where it does not apply stores NaN.
 
-:func:`trace_metrics_deg` measures a multi-joint trace given in radians; :func:`run_rows`
+:func:`trace_metrics_deg` measures a multi-joint trace given in radians; :func:`metric_rows`
 gives the four rows of one closed-loop run (the ``metrics.csv`` rows without the run's
-keys); :func:`csv_row` the metric columns of one joint.
+keys), its tracking metrics passed in (the experiments know which apply to a task:
+:func:`nnpid_cosim.experiments.tasks.run_rows`); :func:`csv_row` the metric columns of one
+joint.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,7 +32,7 @@ __all__ = [
     "DIAGNOSTIC_COLUMNS",
     "controller_diagnostic_rows",
     "csv_row",
-    "run_rows",
+    "metric_rows",
     "trace_metrics_deg",
 ]
 
@@ -253,30 +254,43 @@ def controller_diagnostic_rows(time: ArrayLike, signals: Any, n_joints: int = 4)
     return rows
 
 
-def run_rows(run: Any) -> list[dict[str, Any]]:
+def metric_rows(
+    run: Any,
+    tracking: Callable[..., Sequence[Mapping[str, float]]] | None = None,
+    not_applicable: Iterable[str] = (),
+) -> list[dict[str, Any]]:
     """The four per-joint rows of one closed-loop run: ``joint``, the metrics, ``diverged``.
 
-    ``run`` is a :class:`~nnpid_cosim.experiments.scenarios.ScenarioRun` (``time`` s, ``r``, ``q``
-    rad,
-    ``u`` V, ``diverged``). Metrics follow :func:`step_metrics_deg` (degrees, seconds,
-    percent, volts), the target of joint j being ``r[-1, j]`` and the start ``q[0, j]``. A
-    diverged run's metrics are NaN: a partial trace has no steady state. So is a metric that
-    does not apply to the run (non-finite), and the columns that do not suit the scenario
-    (:data:`nnpid_cosim.experiments.tasks.TASK_METRICS`,
-    :data:`nnpid_cosim.experiments.tasks.NOT_APPLICABLE`).
-    """
-    from nnpid_cosim.experiments.tasks import NOT_APPLICABLE, tracking_metric_rows
+    Parameters
+    ----------
+    run : object
+        The run's arrays: ``time`` (N,) s, ``r`` and ``q`` (N, 4) rad, ``u`` (N, 4) V,
+        ``diverged`` (bool), and optionally ``tau_d`` (N, 4) N m and ``signals`` (the
+        logged controller diagnostics); a
+        :class:`~nnpid_cosim.experiments.scenarios.ScenarioRun` has them.
+    tracking : callable, optional
+        ``tracking(time, r, q, u, tau_d=...)`` -> one dict of tracking metrics per joint
+        (what applies to the run's task; called only for a run that has at least two samples
+        and did not diverge). None: the tracking metrics are NaN.
+    not_applicable : iterable of str
+        Metric columns that do not suit the run's task, set to NaN.
 
+    Metrics follow :func:`step_metrics_deg` (degrees, seconds, percent, volts), the target of
+    joint j being ``r[-1, j]`` and the start ``q[0, j]``. A diverged run's metrics are NaN: a
+    partial trace has no steady state. So is a metric that does not apply to the run
+    (non-finite). :func:`nnpid_cosim.experiments.tasks.run_rows` gives the rows of a
+    scenario's run with its task's tracking metrics.
+    """
     nan = dict.fromkeys(METRICS, float("nan"))
     rows = []
     n_joints = np.shape(run.q)[1] if np.ndim(run.q) == 2 else 4
-    scenario = getattr(run, "scenario", None)
     measured = not run.diverged and len(run.time) >= 2
-    tracking = (
-        tracking_metric_rows(scenario, run.time, run.r, run.q, run.u,
-                             tau_d=getattr(run, "tau_d", None))
-        if measured else []
-    )  # fmt: skip
+    tracked = (
+        tracking(run.time, run.r, run.q, run.u, tau_d=getattr(run, "tau_d", None))
+        if measured and tracking is not None
+        else [{} for _ in range(n_joints)]
+    )
+    blank = dict.fromkeys(not_applicable, float("nan"))
     learning = controller_diagnostic_rows(run.time, getattr(run, "signals", None), n_joints)
     for j in range(n_joints):
         values = dict(nan)
@@ -286,8 +300,8 @@ def run_rows(run: Any) -> list[dict[str, Any]]:
                 u=run.u[:, j],
             )  # fmt: skip
             values.update(csv_row(m))
-            values.update(tracking[j])
-            values.update(dict.fromkeys(NOT_APPLICABLE.get(scenario, ()), float("nan")))
+            values.update(tracked[j])
+            values.update(blank)
         values.update(learning[j])  # also of a diverged run: how it learned up to the stop
         rows.append(
             {

@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from nnpid_cosim.analysis.registry import run_rows
 from nnpid_cosim.experiments.scenarios import SensorSpikeFault, run_scenario, with_overrides
 from nnpid_cosim.experiments.tasks import (
     ADAPTATION_TASKS,
@@ -16,6 +15,7 @@ from nnpid_cosim.experiments.tasks import (
     TUNING_TASKS,
     mismatch_parameters,
     move_iae_deg_s,
+    run_rows,
 )
 from nnpid_cosim.plants import Q0_HANGING, Q_REF, ArmParameters
 from nnpid_cosim.plants.motor import motor_constants

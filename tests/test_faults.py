@@ -11,7 +11,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from nnpid_cosim.analysis.registry import run_rows
 from nnpid_cosim.blocks import Block, Constant, PayloadChange, Port, SensorDropout, StuckActuator
 from nnpid_cosim.blocks.arm import ArmPlantBlock
 from nnpid_cosim.controllers import CONTROLLERS
@@ -27,6 +26,7 @@ from nnpid_cosim.experiments.scenarios import (
     with_overrides,
 )
 from nnpid_cosim.experiments.sweep import make_config, run_campaign
+from nnpid_cosim.experiments.tasks import run_rows
 
 H = 1e-3
 

@@ -27,9 +27,6 @@ FOLDERS = {
 }
 #: (importing module, imported module) pairs that break the contract today, with the reason.
 KNOWN_UPWARD: dict[tuple[str, str], str] = {
-    ("nnpid_cosim.analysis.registry", "nnpid_cosim.experiments.tasks"): (
-        "the tracking-metric rows of a task live with the tasks"
-    ),
     ("nnpid_cosim.blocks.controller", "nnpid_cosim.controllers"): (
         "the Controller block looks up the controller registry"
     ),

@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from nnpid_cosim.analysis.registry import controller_diagnostic_rows, run_rows
+from nnpid_cosim.analysis.registry import controller_diagnostic_rows
 from nnpid_cosim.controllers import NNPIDAC
 from nnpid_cosim.experiments.scenarios import run_scenario
+from nnpid_cosim.experiments.tasks import run_rows
 from nnpid_cosim.plants import Q0_HANGING, Q_REF
 
 

@@ -98,7 +98,8 @@ def test_tracking_metrics_apply_where_they_suit_and_are_nan_elsewhere():
 
 
 def test_metrics_rows_carry_the_tracking_columns_and_nan_where_they_do_not_apply():
-    from nnpid_cosim.analysis.registry import METRICS_CSV_COLUMNS, run_rows
+    from nnpid_cosim.analysis.registry import METRICS_CSV_COLUMNS
+    from nnpid_cosim.experiments.tasks import run_rows
 
     hold = run_rows(run_scenario("payload-change", "pid-tuned", seed=0, t_end=3.0))
     assert all(tuple(k for k in row if k in METRICS_CSV_COLUMNS) == METRICS_CSV_COLUMNS

@@ -74,6 +74,7 @@ __all__ = [
     "EVENT_TIMES",
     "RECOVERY_AMPLITUDE",
     "tracking_metric_rows",
+    "run_rows",
     "move_iae_deg_s",
     "MOVE_METRICS",
     "STEP_ONLY_METRICS",
@@ -299,6 +300,24 @@ def tracking_metric_rows(
         row.update({m: (math.nan if moves is None else moves[i][j])
                     for i, m in enumerate(MOVE_METRICS)})  # fmt: skip
     return rows
+
+
+def run_rows(run: Any) -> list[dict[str, Any]]:
+    """The four per-joint rows of one closed-loop run: ``joint``, the metrics, ``diverged``.
+
+    ``run`` is a :class:`~nnpid_cosim.experiments.scenarios.ScenarioRun` (``time`` s, ``r``,
+    ``q`` rad, ``u`` V, ``diverged``, its ``scenario`` name): the rows of
+    :func:`nnpid_cosim.analysis.registry.metric_rows`, with the tracking metrics of the
+    run's task (:func:`tracking_metric_rows`, :data:`TASK_METRICS`) and NaN in the columns
+    that do not suit it (:data:`NOT_APPLICABLE`).
+    """
+    from functools import partial
+
+    from nnpid_cosim.analysis.registry import metric_rows
+
+    scenario = getattr(run, "scenario", None)
+    tracking = partial(tracking_metric_rows, scenario)
+    return metric_rows(run, tracking, NOT_APPLICABLE.get(scenario, ()))
 
 
 def move_iae_deg_s(

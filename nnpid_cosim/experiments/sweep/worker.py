@@ -19,10 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from nnpid_cosim.analysis.registry import run_rows
 from nnpid_cosim.constants import STEP
 from nnpid_cosim.experiments.sweep.expand import RunConfig
 from nnpid_cosim.experiments.sweep.variables import _jsonable
+from nnpid_cosim.experiments.tasks import run_rows
 from nnpid_cosim.run_status import RunStatus
 from nnpid_cosim.traces import trace_array
 
