@@ -20,6 +20,10 @@ Examples
 >>> path = ensure_fmu()          # doctest: +SKIP
 """
 
+from pathlib import Path
+
+from nnpid_cosim.blocks.missing_files import register_builder
+
 from .build import BuildError, build_fmu, default_fmu_dir, default_fmu_path, ensure_fmu, is_stale
 from .table import FmuVariable, ModelTable
 from .variables import MODEL_CODES, MODEL_IDENTIFIER, SCHEME_CODES, VARIABLES
@@ -35,6 +39,22 @@ __all__ = [
     "build_fmu",
     "default_fmu_dir",
     "default_fmu_path",
+    "build_missing_default",
     "ensure_fmu",
     "is_stale",
 ]
+
+
+def build_missing_default(path: Path) -> Path | None:
+    """The project's RobotArm4.fmu (FMI 2.0 or 3.0) built by :func:`ensure_fmu` when ``path``
+    is its default path (:func:`default_fmu_path`), else None: the builder of a missing FMU
+    that this package registers for FMUBlock (:mod:`nnpid_cosim.blocks.missing_files`)."""
+    target = Path(path).resolve()
+    if target == Path(default_fmu_path()).resolve():
+        return Path(ensure_fmu())
+    if target == Path(default_fmu_path(fmi_version=3)).resolve():
+        return Path(ensure_fmu(fmi_version=3))
+    return None
+
+
+register_builder(build_missing_default)

@@ -80,6 +80,27 @@ def test_a_missing_default_fmu_is_built(tmp_path, robot_arm_fmu, monkeypatch):
     assert built == [1] and block.path == robot_arm_fmu
 
 
+def test_a_missing_fmu_is_asked_of_the_registered_builders(tmp_path, robot_arm_fmu, monkeypatch):
+    """The block library builds nothing itself: a builder registered by a higher layer
+    (nnpid_cosim.fmus, the commands) makes the missing file, or says it is not its file."""
+    from nnpid_cosim.blocks import missing_files
+    from nnpid_cosim.blocks.fmu.block import PROJECT_FMU
+    from nnpid_cosim.commands import _build_project_fmu
+    from nnpid_cosim.fmus import MODEL_IDENTIFIER, build_missing_default
+
+    assert PROJECT_FMU == f"{MODEL_IDENTIFIER}.fmu"
+    assert build_missing_default in missing_files._BUILDERS  # registered by nnpid_cosim.fmus
+    asked = []
+    monkeypatch.setattr(missing_files, "_BUILDERS", [])
+    missing_files.register_builder(lambda path: asked.append(path))  # not its file: None
+    missing_files.register_builder(lambda path: robot_arm_fmu if path.name == "a.fmu" else None)
+    assert FMUBlock(tmp_path / "a.fmu").path == robot_arm_fmu
+    with pytest.raises(FileNotFoundError, match="FMUBlock: no FMU at '.*b.fmu'$"):
+        FMUBlock(tmp_path / "b.fmu")
+    assert asked == [tmp_path / "a.fmu", tmp_path / "b.fmu"]
+    assert _build_project_fmu(tmp_path / "RobotArm4.fmu") is None  # not the default path
+
+
 def test_a_file_that_is_not_a_zip(tmp_path):
     bad = tmp_path / "text.fmu"
     bad.write_text("this is not an FMU\n")

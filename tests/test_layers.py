@@ -30,9 +30,6 @@ KNOWN_UPWARD: dict[tuple[str, str], str] = {
     ("nnpid_cosim.blocks.controller", "nnpid_cosim.controllers"): (
         "the Controller block looks up the controller registry"
     ),
-    ("nnpid_cosim.blocks.fmu.block", "nnpid_cosim.fmus"): (
-        "a missing default RobotArm4.fmu is built on demand"
-    ),
     ("nnpid_cosim.diagram.core", "nnpid_cosim.files.diagram_toml"): (
         "Diagram.to_toml is a method of the master"
     ),

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from nnpid_cosim.cli import UsageError
 
+from . import build_missing_fmus
 from .outputs import refuse_inputs_as_outputs, write_atomically
 
 __all__ = ["add_arguments", "run"]
@@ -36,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from nnpid_cosim.diagram.draw import DrawError
     from nnpid_cosim.files.diagram_file import DiagramFileError, load_diagram
 
+    build_missing_fmus()  # a file may name the project's FMU before it is built
     try:
         loaded = load_diagram(args.diagram)
     except DiagramFileError as exc:

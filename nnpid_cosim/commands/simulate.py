@@ -38,7 +38,7 @@ from typing import Any
 
 from ..analysis.atomic import atomic_write_text
 from ..constants import DEFAULT_SEED, RUN_MODES
-from . import UsageError
+from . import UsageError, build_missing_fmus
 from .outputs import diagram_inputs, refuse_inputs_as_outputs, save_figure
 
 __all__ = ["add_arguments", "run"]
@@ -184,6 +184,7 @@ def _run_diagram(args: argparse.Namespace) -> int:
 
     if args.t_end is not None and not math.isfinite(args.t_end):
         raise UsageError(f"--t-end must be a finite number of seconds, got {args.t_end}")
+    build_missing_fmus()  # a file may name the project's FMU before it is built
     try:
         loaded = load_diagram(args.diagram)
     except DiagramFileError as exc:

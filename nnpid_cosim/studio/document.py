@@ -31,6 +31,7 @@ from typing import Any
 
 from nnpid_cosim.errors import NnpidCosimError
 
+from ..commands import build_missing_fmus
 from ..diagram import DiagramError
 from ..files.block_registry import default_registry
 from ..files.diagram_file import DiagramFile, DiagramFileError, loads_diagram
@@ -314,6 +315,7 @@ def check_document(document: Any, workspace: Workspace, base_dir: Path | None = 
         return Checked(None, [problem(str(exc), block=exc.block, param=exc.param)])
     names = block_names(document.get("blocks", {}))
     wires = list(document.get("connections", []))
+    build_missing_fmus()  # a document may name the project's FMU before it is built
     try:
         loaded = loads_diagram(text, base_dir=base_dir, source=_SOURCE)
     except DiagramFileError as exc:

@@ -16,6 +16,7 @@ import numpy as np
 
 from ...element_names import split_element
 from ..base import Block, Port
+from ..missing_files import build_missing
 from . import archive, linearization
 from .archive_limits import DEFAULT_LIMITS, ExtractionLimits, extract_checked
 from .cosim import CoSimulationRun
@@ -44,24 +45,21 @@ INTERFACES = ("co-simulation", "model-exchange")
 UNCONNECTED = ("error", "start")
 
 
-def _missing_fmu(path: Path) -> Path:
-    """Build the project's default RobotArm4.fmu when that is what is missing; else raise."""
-    from ... import fmus
+#: The file name of the project's plant FMU (``nnpid_cosim.fmus.MODEL_IDENTIFIER`` + ".fmu"),
+#: named in the refusal of a missing one
+PROJECT_FMU = "RobotArm4.fmu"
 
-    target = path.resolve()
-    for version in (2, 3):
-        default = fmus.default_fmu_path() if version == 2 else None
-        if version == 3:
-            try:
-                default = fmus.default_fmu_path(fmi_version=3)
-            except TypeError:  # a generator without FMI 3.0
-                continue
-        if target == Path(default).resolve():
-            return Path(fmus.ensure_fmu() if version == 2 else fmus.ensure_fmu(fmi_version=3))
+
+def _missing_fmu(path: Path) -> Path:
+    """The FMU a registered builder makes for the missing ``path`` (the project's default
+    RobotArm4.fmu: :mod:`nnpid_cosim.blocks.missing_files`); else raise."""
+    built = build_missing(path)
+    if built is not None:
+        return built
     hint = ""
-    if path.name == f"{fmus.MODEL_IDENTIFIER}.fmu":
+    if path.name == PROJECT_FMU:
         hint = (
-            f"; the project's {fmus.MODEL_IDENTIFIER}.fmu is built by `nnpid-cosim build-fmu` "
+            f"; the project's {PROJECT_FMU} is built by `nnpid-cosim build-fmu` "
             "(or nnpid_cosim.fmus.build_fmu(path))"
         )
     raise FileNotFoundError(f"FMUBlock: no FMU at {str(path)!r}{hint}")
