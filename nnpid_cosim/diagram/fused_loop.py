@@ -93,6 +93,22 @@ def _split(symbol, sizes: list[int]) -> list:
 def structure_key(
     plan: _Plan, forms: list[SymbolicStep], logs: list[tuple[int, str, int]], watched: set[int]
 ) -> tuple:
+    """The key of the compiled loop of a diagram's structure: two diagrams with the same key
+    run in the same library (the blocks' form keys, periods, feedthrough, ports, state and
+    parameter sizes, tables, updates and watches, the record's width and the logged signals;
+    numbers that are parameters of the forms are not in it).
+
+    Parameters
+    ----------
+    plan : _Plan
+        The compiled plan of the diagram (its entries in run order).
+    forms : list of SymbolicStep
+        Each entry's symbolic form, in the plan's order.
+    logs : list of (int, str, int)
+        The logged signals: entry index, name, width.
+    watched : set of int
+        The indices of the entries that have a watch.
+    """
     parts: list[tuple] = [tuple(str(lib) for f in forms for lib in f.libraries)]
     for i, (e, f) in enumerate(zip(plan.entries, forms, strict=True)):
         parts.append((
@@ -291,6 +307,9 @@ def _libraries(forms: list[SymbolicStep]) -> list:
 
 
 def build_loop(plan, forms, logs, watched) -> _Loop:
+    """Generate, compile and load the fused loop of a diagram (the C of its CasADi step and
+    the driver over the horizon); the arguments are those of :func:`structure_key`. The
+    build's times (s) are in the loop's ``seconds``."""
     from nnpid_cosim.plants.compiled import compile_source, generate_source
 
     start = _time.perf_counter()

@@ -15,6 +15,7 @@ __all__ = ["is_float_text", "non_number_leaf", "path_from_file", "type_problem"]
 
 
 def is_float_text(text: str) -> bool:
+    """Whether ``text`` reads as a float (``float(text)`` succeeds: ``"1e-3"``, ``"nan"``)."""
     try:
         float(text)
     except ValueError:

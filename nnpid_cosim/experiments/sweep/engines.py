@@ -31,6 +31,8 @@ __all__ = ["serial_results", "pool_results", "dask_results", "engine_name"]
 
 
 def failed_result(config: RunConfig, error: str) -> RunResult:
+    """The result of a run that failed before a worker returned it (``error``: why), no
+    rows, recorded as run by the master."""
     return RunResult(config, RunStatus.FAILED, [], error=error, worker="(master)")
 
 
@@ -311,6 +313,8 @@ def dask_results(
 
 
 def engine_name(jobs: int, scheduler: Any) -> str:
+    """The name of the engine that runs a campaign of ``jobs`` processes, or on a Dask
+    ``scheduler`` (an address or a client; None: no Dask)."""
     if scheduler is not None:
         return f"dask ({scheduler if isinstance(scheduler, str) else 'client'})"
     return "in process" if jobs == 1 else f"local pool ({jobs} processes)"
