@@ -31,7 +31,9 @@ KNOWN_UPWARD: dict[tuple[str, str], str] = {
         "the Controller block looks up the controller registry"
     ),
     ("nnpid_cosim.diagram.core", "nnpid_cosim.files.diagram_toml"): (
-        "Diagram.to_toml is a method of the master"
+        "Diagram.to_toml is a method of the master and works with only nnpid_cosim.diagram "
+        "imported (tests/test_scopes.py); a writer registered by files/ would make it "
+        "depend on what else was imported"
     ),
 }
 #: circles (sets of modules) allowed or not removed yet
