@@ -315,7 +315,7 @@ def run_rows(run: Any) -> list[dict[str, Any]]:
 
     from nnpid_cosim.analysis.registry import metric_rows
 
-    scenario = getattr(run, "scenario", None)
+    scenario = getattr(run, "scenario", None) or ""  # a run of no scenario: no task metrics
     tracking = partial(tracking_metric_rows, scenario)
     return metric_rows(run, tracking, NOT_APPLICABLE.get(scenario, ()))
 
