@@ -7,7 +7,11 @@ built-in clauses catch it. ``tests/test_errors.py`` checks that every exception 
 package derives from it.
 
 :func:`check_choice` and :func:`check_range` build the refusal of a value that is not one
-of the accepted ones, or outside its range, naming the value and what is accepted.
+of the accepted ones, or outside its range, naming the value and what is accepted;
+:func:`choice_message` and :func:`accepted_text` give the same words to a caller that raises
+its own error (a file error with its line) or builds a longer message. No other module writes
+``accepted:`` itself (``tests/test_checks.py`` scans for it). :func:`check_run_mode` is the one
+check of a run mode.
 
 The command line shows the project's warnings (those that subclass it, such as
 ``NotAcceleratedWarning``) as one line each, ``nnpid-cosim: note: ...``, without the source
@@ -22,18 +26,88 @@ import warnings
 from collections.abc import Iterable
 from typing import Any
 
-__all__ = ["NnpidCosimError", "check_choice", "check_range", "show_warnings_as_notes"]
+from .constants import RUN_MODES
+
+__all__ = [
+    "NnpidCosimError",
+    "accepted_text",
+    "check_choice",
+    "check_range",
+    "check_run_mode",
+    "choice_message",
+    "show_warnings_as_notes",
+]
 
 
 class NnpidCosimError(Exception):
     """Base class of every error raised by nnpid-cosim."""
 
 
+def accepted_text(accepted: Iterable[Any], *, quote: bool = False, empty: str = "none") -> str:
+    """The tail of every refusal that lists what is accepted: ``accepted: analytical, fmu``.
+
+    Parameters
+    ----------
+    accepted : iterable
+        The accepted values, in the order the message lists them.
+    quote : bool
+        List each value as its ``repr`` (``'pid', 'nnpid'``) instead of its ``str``.
+    empty : str
+        What the message says when nothing is accepted (``"none"``).
+    """
+    listed = ", ".join(repr(c) if quote else str(c) for c in accepted)
+    return f"accepted: {listed or empty}"
+
+
+def choice_message(
+    name: str,
+    value: Any,
+    accepted: Iterable[Any],
+    *,
+    where: str = "",
+    quote: bool = False,
+    empty: str = "none",
+) -> str:
+    """The refusal of a value that is not one of ``accepted``:
+    ``unknown key 'x' in [fmu]; accepted: inputs, outputs``.
+
+    For a caller that raises its own error class with more arguments than the message (a
+    file error with its line), or collects messages; :func:`check_choice` raises it.
+
+    Parameters
+    ----------
+    name : str
+        What the value is (``"plant"``, ``"key"``).
+    value : object
+        The value given (shown as its ``repr``).
+    accepted : iterable
+        The accepted values (see :func:`accepted_text` for ``quote`` and ``empty``).
+    where : str
+        Where the value was given, after it (``" in [fmu]"``; empty by default).
+    """
+    tail = accepted_text(accepted, quote=quote, empty=empty)
+    return f"unknown {name} {value!r}{where}; {tail}"
+
+
+def _is_one_of(value: Any, choices: list[Any]) -> bool:
+    """``value in choices``, False for a value that cannot be compared (an array)."""
+    try:
+        return any(value is c or bool(value == c) for c in choices)
+    except (TypeError, ValueError):
+        return False
+
+
 def check_choice(
-    name: str, value: Any, accepted: Iterable[Any], *, error: type[Exception] = ValueError
+    name: str,
+    value: Any,
+    accepted: Iterable[Any],
+    *,
+    error: type[Exception] = ValueError,
+    where: str = "",
+    quote: bool = False,
 ) -> Any:
     """Return ``value`` if it is one of ``accepted``, else raise ``error`` naming both:
-    ``unknown plant 'lego'; accepted: analytical, fmu``.
+    ``unknown plant 'lego'; accepted: analytical, fmu`` (:func:`choice_message`).
 
     Parameters
     ----------
@@ -45,12 +119,25 @@ def check_choice(
         The accepted values, in the order the message lists them.
     error : exception class
         Raised on a refusal (default ``ValueError``; a command's ``UsageError``).
+    where, quote
+        As for :func:`choice_message`.
     """
     choices = list(accepted)
-    if value not in choices:
-        listed = ", ".join(str(c) for c in choices) or "none"
-        raise error(f"unknown {name} {value!r}; accepted: {listed}")
+    if not _is_one_of(value, choices):
+        raise error(choice_message(name, value, choices, where=where, quote=quote))
     return value
+
+
+def check_run_mode(mode: Any, *, error: type[Exception] = ValueError) -> str:
+    """Return ``mode`` if it is one of :data:`~nnpid_cosim.constants.RUN_MODES`, else raise
+    ``error``: ``unknown run mode 'fast'; accepted: auto, normal, accelerated``.
+
+    The one check of a run mode: ``Diagram.run``, ``Diagram.run_batch``, ``run_scenario``,
+    diagram files, saved diagrams, sweep specs and the studio's runs all call it.
+    """
+    if not isinstance(mode, str):
+        raise error(choice_message("run mode", mode, RUN_MODES))
+    return check_choice("run mode", mode, RUN_MODES, error=error)
 
 
 def check_range(

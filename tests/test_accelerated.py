@@ -290,7 +290,7 @@ def test_a_block_of_ones_own_runs_through_its_symbolic_step_and_keeps_its_final_
 
 def test_an_unknown_mode_is_refused():
     with pytest.raises(
-        ValueError, match="unknown run mode 'fast'; accepted: 'auto', 'normal', 'accelerated'"
+        ValueError, match="^unknown run mode 'fast'; accepted: auto, normal, accelerated$"
     ):
         _linear_loop().run(1.0, mode="fast")
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 HEAVY = ("casadi", "control", "fmpy", "optuna", "scipy", "nnpid_cosim.diagram",
          "nnpid_cosim.experiments.scenarios")  # fmt: skip
 
@@ -26,6 +28,9 @@ def test_building_the_parser_loads_none_of_the_numerical_stack():
 
 def test_the_run_modes_of_the_command_line_are_the_masters():
     from nnpid_cosim.constants import RUN_MODES
-    from nnpid_cosim.diagram import core
+    from nnpid_cosim.diagram import Diagram
 
-    assert core.RUN_MODES is RUN_MODES == ("auto", "normal", "accelerated")
+    assert RUN_MODES == ("auto", "normal", "accelerated")
+    with pytest.raises(ValueError) as info:
+        Diagram().run(0.01, mode="fast")  # the master's one check lists the same modes
+    assert str(info.value) == "unknown run mode 'fast'; accepted: " + ", ".join(RUN_MODES)

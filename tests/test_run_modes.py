@@ -74,7 +74,7 @@ def test_run_scenario_gives_the_same_traces_in_both_modes(scenario, controller):
 
 def test_run_scenario_refuses_an_unknown_mode_and_the_fmu_in_accelerated_mode():
     with pytest.raises(
-        ValueError, match=r"unknown run mode 'fast'; accepted: 'auto', 'normal', 'acc"
+        ValueError, match=r"^unknown run mode 'fast'; accepted: auto, normal, accelerated$"
     ):
         run_scenario("no-load", "pid", t_end=0.01, mode="fast")
     # refused before the FMU is built or anything runs, naming the block
@@ -160,7 +160,10 @@ def test_a_bad_run_mode_names_the_line_and_the_accepted_values(value):
     with pytest.raises(DiagramFileError) as caught:
         loads_diagram(text, source="loop.toml")
     message = str(caught.value)
-    assert message.startswith(f"loop.toml:{line}: [run] mode must be one of 'auto', 'normal', 'acc")
+    shown = value.replace('"', "'")  # the value as Python writes it: 'fast', 1, ['accelerated']
+    assert message == (
+        f"loop.toml:{line}: [run] unknown run mode {shown}; accepted: auto, normal, accelerated"
+    )
 
 
 def test_a_saved_diagram_keeps_its_mode():
@@ -168,7 +171,7 @@ def test_a_saved_diagram_keeps_its_mode():
     text = diagram_to_toml(loaded.diagram, t_end=0.2, mode="accelerated")
     assert loads_diagram(text).mode == "accelerated"
     assert "mode" not in diagram_to_toml(loaded.diagram, t_end=0.2).split("[blocks")[0]
-    with pytest.raises(ValueError, match="mode must be one of 'auto', 'normal', 'accelerated'"):
+    with pytest.raises(ValueError, match="^unknown run mode 'fast'; accepted: auto, normal, accelerated$"):
         diagram_to_toml(loaded.diagram, t_end=0.2, mode="fast")
 
 

@@ -353,7 +353,7 @@ def test_a_refused_run_says_why_and_runs_nothing(client):
     assert failed[0]["message"] == "not run: block 'h' (Gain): input port 'u' is not connected"
     assert failed[0]["problems"][0]["block"] == "h"
     bad_mode = _run(client, _doc(client), mode="turbo")[-1]
-    assert bad_mode["message"] == "mode must be one of auto, normal, accelerated, got 'turbo'"
+    assert bad_mode["message"] == "unknown run mode 'turbo'; accepted: auto, normal, accelerated"
     with client.websocket_connect("/ws/run") as socket:
         socket.send_json({"no": "document"})
         assert socket.receive_json()["message"].startswith('send {"document": ...')

@@ -9,8 +9,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..blocks.base import Block
-from ..constants import DURATION, RUN_MODES, STEP
+from ..constants import DURATION, STEP
 from ..element_names import split_element
+from ..errors import check_run_mode
 from .bounds import check_run_size
 from .compile import Connection, _is_number, _Plan, _split_endpoint, compile_plan
 from .errors import DiagramError, SimulationError, WatchCheck
@@ -325,10 +326,7 @@ class Diagram:
         NonFiniteSignalError, SimulationError
             A block failed or received NaN/Inf; ``.result`` holds the partial result.
         """
-        if mode not in RUN_MODES:
-            raise ValueError(
-                f"unknown run mode {mode!r}; accepted: " + ", ".join(repr(m) for m in RUN_MODES)
-            )
+        check_run_mode(mode)
         plan = self._compile(t_end)
         record, outer = self._resolve_record(plan, record)
         width = 1 + plan.n_signals + sum(p.width for _, _, p in plan.log_ports.values())
@@ -421,10 +419,7 @@ class Diagram:
         from .batch import run_batch_accelerated, run_batch_normal
         from .variants import check_variants
 
-        if mode not in RUN_MODES:
-            raise ValueError(
-                f"unknown run mode {mode!r}; accepted: " + ", ".join(repr(m) for m in RUN_MODES)
-            )
+        check_run_mode(mode)
         if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
             raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
         blocks, _, _ = self.flat()

@@ -68,16 +68,16 @@ from nnpid_cosim.blocks.base import Block
 from nnpid_cosim.blocks.faults import fault_window
 from nnpid_cosim.blocks.references import QuinticMove, SineWave, StepSequence
 from nnpid_cosim.constants import DEFAULT_SEED, DURATION, STEP, WEIGHT_LIMIT
+from nnpid_cosim.constants import RUN_MODES as _DIAGRAM_RUN_MODES
 from nnpid_cosim.diagram import (
     AccelerationError,
     Diagram,
     SimulationError,
     SimulationResult,
 )
-from nnpid_cosim.diagram.core import RUN_MODES as _DIAGRAM_RUN_MODES
 from nnpid_cosim.diagram.errors import run_status_of
 from nnpid_cosim.diagram.watch import WeightCheck, weight_check
-from nnpid_cosim.errors import check_choice
+from nnpid_cosim.errors import check_choice, check_run_mode
 from nnpid_cosim.plants import N_JOINTS, Q0_HANGING, Q_REF
 from nnpid_cosim.run_status import RunStatus
 from nnpid_cosim.seeds import resolve_seed
@@ -704,10 +704,7 @@ def check_mode(mode: str, plant: str = "analytical") -> str:
     AccelerationError
         ``mode="accelerated"`` on the FMU plant (an FMU has no symbolic form).
     """
-    if not isinstance(mode, str) or mode not in RUN_MODES:
-        raise ValueError(
-            f"unknown run mode {mode!r}; accepted: " + ", ".join(repr(m) for m in RUN_MODES)
-        )
+    check_run_mode(mode)
     if mode == "accelerated" and plant == "fmu":
         raise AccelerationError(
             [

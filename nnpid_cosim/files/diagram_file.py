@@ -46,9 +46,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from nnpid_cosim.constants import RUN_MODES as _RUN_MODES
 from nnpid_cosim.diagram import Diagram, SimulationResult, Subsystem
-from nnpid_cosim.diagram.core import RUN_MODES as _RUN_MODES
-from nnpid_cosim.errors import NnpidCosimError
+from nnpid_cosim.errors import NnpidCosimError, check_run_mode
 from nnpid_cosim.files.block_registry import BlockRegistry, default_registry, register_block
 from nnpid_cosim.files.fmu_table import FmuPorts, parse_fmu_table
 from nnpid_cosim.files.include_guard import (
@@ -419,11 +419,10 @@ def loads_diagram(
             "[run] record must be a list of 'block.port' strings", loc.line_of(r"^\s*record")
         )
     mode = run.get("mode", "auto")
-    if mode not in RUN_MODES:
-        raise loc.error(
-            f"[run] mode must be one of {', '.join(repr(m) for m in RUN_MODES)}, got {mode!r}",
-            loc.line(("run",), ("mode",)),
-        )
+    try:
+        check_run_mode(mode)
+    except ValueError as exc:
+        raise loc.error(f"[run] {exc}", loc.line(("run",), ("mode",))) from None
     try:
         diagram = Diagram(step=step, t0=t0)
     except ValueError as exc:

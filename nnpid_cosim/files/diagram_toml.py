@@ -282,12 +282,9 @@ def diagram_to_toml(
     if record is not None:
         out.append(f"record = {_value(list(record))}")
     if mode is not None:
-        from nnpid_cosim.diagram.core import RUN_MODES
+        from nnpid_cosim.errors import check_run_mode
 
-        if mode not in RUN_MODES:
-            raise ValueError(
-                f"mode must be one of {', '.join(repr(m) for m in RUN_MODES)}, got {mode!r}"
-            )
+        check_run_mode(mode)
         out.append(f"mode = {_value(mode)}")
     problems: list[str] = []
     for name, block in diagram.blocks.items():

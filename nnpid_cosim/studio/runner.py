@@ -27,7 +27,8 @@ import numpy as np
 
 from ..diagram import DiagramError, SimulationError, SimulationResult
 from ..diagram.run import _Run
-from ..files.diagram_file import RUN_MODES, DiagramFile
+from ..errors import check_run_mode
+from ..files.diagram_file import DiagramFile
 
 __all__ = ["CANCELLED", "StudioRun", "failure_data", "result_data"]
 
@@ -90,8 +91,7 @@ class StudioRun:
     """
 
     def __init__(self, loaded: DiagramFile, mode: str) -> None:
-        if mode not in RUN_MODES:
-            raise ValueError(f"mode must be one of {', '.join(RUN_MODES)}, got {mode!r}")
+        check_run_mode(mode)
         self.loaded = loaded
         self.mode = mode
         self.phase = "starting"

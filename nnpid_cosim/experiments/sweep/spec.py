@@ -222,10 +222,13 @@ def _parse_run(
 
 def mode_problem(mode: Any, plant: str) -> str | None:
     """Why the runs of a sweep on ``plant`` cannot run in ``mode`` (None: they can)."""
-    from nnpid_cosim.experiments.scenarios import RUN_MODES, check_mode
+    from nnpid_cosim.errors import check_run_mode
+    from nnpid_cosim.experiments.scenarios import check_mode
 
-    if not isinstance(mode, str) or mode not in RUN_MODES:
-        return f"unknown run mode {mode!r}; accepted: {_accepted(RUN_MODES)}"
+    try:
+        check_run_mode(mode)
+    except ValueError as exc:
+        return str(exc)
     try:
         check_mode(mode, plant)
     except ValueError as exc:
