@@ -171,7 +171,9 @@ def test_a_saved_diagram_keeps_its_mode():
     text = diagram_to_toml(loaded.diagram, t_end=0.2, mode="accelerated")
     assert loads_diagram(text).mode == "accelerated"
     assert "mode" not in diagram_to_toml(loaded.diagram, t_end=0.2).split("[blocks")[0]
-    with pytest.raises(ValueError, match="^unknown run mode 'fast'; accepted: auto, normal, accelerated$"):
+    with pytest.raises(
+        ValueError, match="^unknown run mode 'fast'; accepted: auto, normal, accelerated$"
+    ):
         diagram_to_toml(loaded.diagram, t_end=0.2, mode="fast")
 
 

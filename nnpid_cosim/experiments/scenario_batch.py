@@ -18,14 +18,13 @@ from ..blocks.base import Block
 from ..constants import STEP
 from ..diagram import SimulationError
 from ..diagram.errors import run_status_of
-from ..errors import check_choice
 from ..run_status import RunStatus
 from .scenarios import (
-    PLANTS,
     Scenario,
     ScenarioRun,
     build_diagram,
     check_mode,
+    check_plant,
     get_scenario,
     noise_seed,
     scenario_record,
@@ -63,7 +62,7 @@ def run_scenario_batch(
     (the runs share one block, which holds the last run's state).
     """
     scenario = get_scenario(scenario)
-    check_choice("plant", plant, PLANTS)
+    check_plant(plant)
     check_mode(mode, plant)
     seeds = [int(s) for s in seeds]
     if not seeds:

@@ -85,6 +85,7 @@ from nnpid_cosim.traces import TRACE_COLUMNS, trace_array, write_trace
 
 __all__ = [
     "PLANTS",
+    "check_plant",
     "RUN_MODES",
     "SCENARIOS",
     "WEIGHT_LIMIT",
@@ -108,6 +109,17 @@ __all__ = [
 
 #: Plants a scenario can run on.
 PLANTS = ("analytical", "fmu")
+
+
+def check_plant(plant: Any, *, error: type[Exception] = ValueError) -> str:
+    """Return ``plant`` if it is one of :data:`PLANTS`, else raise ``error``:
+    ``unknown plant 'lego'; accepted: analytical, fmu``.
+
+    The one check of a plant name: ``run_scenario``, ``run_scenario_batch``, ``plant_block``,
+    the sweep's runs and sweep specs call it.
+    """
+    return check_choice("plant", plant, PLANTS, error=error)
+
 
 #: How a scenario's diagram can be run (:meth:`Diagram.run`'s ``mode``): accelerated when it
 #: can (``"auto"``, the default), the Python master (``"normal"``) or one compiled C loop
@@ -362,6 +374,7 @@ def noise_seed(seed: int) -> int:
 
 
 def _plant_block(plant: str, scenario: Scenario, fmu_path: str | Path | None) -> Block:
+    check_plant(plant)
     if plant == "analytical":
         from nnpid_cosim.blocks.arm import ArmPlantBlock
 
@@ -376,15 +389,13 @@ def _plant_block(plant: str, scenario: Scenario, fmu_path: str | Path | None) ->
             f"scenario {scenario.name!r}: payload_change needs plant='analytical'; the FMU's "
             "payload is a fixed parameter (it cannot change during a run)"
         )
-    if plant == "fmu":
-        from nnpid_cosim.blocks.fmu import FMUBlock
-        from nnpid_cosim.fmus import ensure_fmu
+    from nnpid_cosim.blocks.fmu import FMUBlock  # plant == "fmu"
+    from nnpid_cosim.fmus import ensure_fmu
 
-        path = ensure_fmu() if fmu_path is None else Path(fmu_path)
-        parameters = {**dict(scenario.plant_parameters), "payload": scenario.payload}
-        parameters.update({f"q0[{j + 1}]": float(v) for j, v in enumerate(scenario.q0)})
-        return FMUBlock(path, parameters=parameters)
-    raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
+    path = ensure_fmu() if fmu_path is None else Path(fmu_path)
+    parameters = {**dict(scenario.plant_parameters), "payload": scenario.payload}
+    parameters.update({f"q0[{j + 1}]": float(v) for j, v in enumerate(scenario.q0)})
+    return FMUBlock(path, parameters=parameters)
 
 
 def build_diagram(
@@ -645,7 +656,7 @@ def run_scenario(
     (:class:`~nnpid_cosim.diagram.AccelerationError`, naming it).
     """
     scenario = get_scenario(scenario)
-    check_choice("plant", plant, PLANTS)
+    check_plant(plant)
     check_mode(mode, plant)
     seed = resolve_seed(seed)
     t_end = scenario.t_end if t_end is None else float(t_end)

@@ -249,16 +249,15 @@ def make_config(
     """
     from nnpid_cosim.controllers import controller_settings
     from nnpid_cosim.experiments.scenarios import (
-        PLANTS,
         TorqueDisturbance,
         check_mode,
+        check_plant,
         get_scenario,
     )
 
     base = get_scenario(scenario)
     stored = controller_settings(controller)
-    if plant not in PLANTS:
-        raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
+    check_plant(plant)
     check_mode(mode, plant)
     values = dict(conditions or {})
     unknown = [k for k in values if k not in VARIABLES]

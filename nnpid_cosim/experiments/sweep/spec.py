@@ -187,17 +187,17 @@ def _parse_run(
     run: Mapping[str, Any], loc: _Locator, base_dir: str | os.PathLike | None
 ) -> tuple[float, str, str | None, bool, str]:
     """``(t_end, plant, fmu_path, traces, mode)`` of ``[run]``."""
-    from nnpid_cosim.experiments.scenarios import PLANTS
+    from nnpid_cosim.experiments.scenarios import check_plant
 
     _unknown_keys(run, _RUN_KEYS, "run", loc)
     t_end = run.get("t_end", DURATION)
     if not _is_number(t_end) or not math.isfinite(t_end) or t_end <= 0:
         raise loc.error(f"t_end must be a number > 0 (s), got {t_end!r}", ("run",), ("t_end",))
     plant = run.get("plant", "analytical")
-    if plant not in PLANTS:
-        raise loc.error(
-            f"unknown plant {plant!r}; accepted: {_accepted(PLANTS)}", ("run",), ("plant",)
-        )
+    try:
+        check_plant(plant)
+    except ValueError as exc:
+        raise loc.error(str(exc), ("run",), ("plant",)) from None
     fmu_path = run.get("fmu")
     if fmu_path is not None:
         if not isinstance(fmu_path, str):
