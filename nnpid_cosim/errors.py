@@ -35,6 +35,7 @@ __all__ = [
     "check_range",
     "check_run_mode",
     "choice_message",
+    "range_message",
     "show_warnings_as_notes",
 ]
 
@@ -166,6 +167,34 @@ def check_range(
             wanted = "a number"
         raise error(f"{name} must be {wanted}, got {value}")
     return value
+
+
+def range_message(
+    what: str, value: Any, interval: str, unit: str = "", *, at: str = "", detail: str = ""
+) -> str:
+    """The refusal of a value outside an interval written as text:
+    ``ArmParameters.payload = 60.0 kg is out of range; accepted: [0, 50] kg (point mass ...)``.
+
+    For ranges whose text carries more than :func:`check_range` writes (open or closed
+    bounds, the unit after the value and after the interval).
+
+    Parameters
+    ----------
+    what : str
+        What the value is (``"PayloadChange payload"``).
+    value : object
+        The value given (shown as its ``repr``).
+    interval : str
+        The accepted interval as text (``"[0, 50]"``, ``"(0, inf)"``).
+    unit : str
+        The unit of the value and of the interval (``"kg"``; empty: none).
+    at : str
+        When or where the value was read, after the value (``" at t = 0.01 s"``).
+    detail : str
+        Appended after the interval (``" (the model description's min/max)"``).
+    """
+    u = f" {unit}" if unit else ""
+    return f"{what} = {value!r}{u}{at} is out of range; accepted: {interval}{u}{detail}"
 
 
 def show_warnings_as_notes() -> None:

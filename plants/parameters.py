@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nnpid_cosim.errors import choice_message, range_message
+
 __all__ = [
     "ParameterSpec",
     "PARAMETER_TABLE",
@@ -263,8 +265,13 @@ class ArmParameters:
                 ) from None
             if not spec.accepts(number):
                 raise ValueError(
-                    f"ArmParameters.{field.name} = {value!r} {spec.unit} is out of range; "
-                    f"accepted: {spec.range_text()} {spec.unit} ({spec.description})"
+                    range_message(
+                        f"ArmParameters.{field.name}",
+                        value,
+                        spec.range_text(),
+                        spec.unit,
+                        detail=f" ({spec.description})",
+                    )  # fmt: skip
                 )
             object.__setattr__(self, field.name, number)
         if self.no_load_current * self.supply_voltage >= self.stall_torque * self.no_load_speed:
@@ -292,7 +299,5 @@ class ArmParameters:
         """A copy with some fields changed (validated); unknown names are a ValueError."""
         unknown = sorted(set(changes) - set(PARAMETER_NAMES))
         if unknown:
-            raise ValueError(
-                f"unknown plant parameter(s) {unknown}; accepted: {', '.join(PARAMETER_NAMES)}"
-            )
+            raise ValueError(choice_message("plant parameter(s)", unknown, PARAMETER_NAMES))
         return dataclasses.replace(self, **changes)

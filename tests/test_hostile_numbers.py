@@ -228,9 +228,14 @@ def test_plant_parameters_out_of_range_are_refused_naming_the_field(kwargs, expe
 
 
 def test_scenario_settings_out_of_range_are_refused():
-    with pytest.raises(ValueError, match="scenario 'x': payload must be >= 0 kg, got -2"):
+    with pytest.raises(
+        ValueError,
+        match=r"^scenario 'x': payload = -2.0 kg is out of range; accepted: \[0, 50\] kg$",
+    ):
         Scenario("x", "bad", payload=-2.0)
-    with pytest.raises(ValueError, match="payload must be >= 0 kg, got nan"):
+    with pytest.raises(
+        ValueError, match=r"payload = nan kg is out of range; accepted: \[0, 50\] kg$"
+    ):
         with_overrides("no-load", payload=math.nan)
     with pytest.raises(ValueError, match="noise_sigma_deg must be >= 0 deg"):
         with_overrides("no-load", noise_sigma_deg=-1.0)

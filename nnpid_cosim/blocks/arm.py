@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from nnpid_cosim.errors import choice_message
 from nnpid_cosim.plants import N_JOINTS, N_STATES, Q0_HANGING, ArmParameters, ArmPlant
 from nnpid_cosim.plants.arm import shared_model
 from nnpid_cosim.plants.checks import newton_message, non_finite_message, payload_message
@@ -133,8 +134,7 @@ class ArmPlantBlock(Block):
             unknown = [k for k in given if k not in known]
             if unknown:
                 raise ValueError(
-                    f"ArmPlantBlock: unknown plant parameters {unknown}; accepted: "
-                    + ", ".join(known)
+                    "ArmPlantBlock: " + choice_message("plant parameters", unknown, known)
                 )
             params = ArmParameters(**given)
         if payload is not None:

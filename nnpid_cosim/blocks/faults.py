@@ -285,18 +285,12 @@ class PayloadChange(Block):
     output_ports = {"y": Port(1, "kg", "payload at the tip")}
 
     def __init__(self, time: float, payload: float, initial: float = 0.0) -> None:
-        from nnpid_cosim.plants.parameters import PARAMETER_TABLE
+        from nnpid_cosim.plants.checks import check_payload
 
         if isinstance(time, bool) or not isinstance(time, (int, float)) or not math.isfinite(time):
             raise ValueError(f"PayloadChange time must be a finite number of seconds, got {time!r}")
-        spec = next(s for s in PARAMETER_TABLE if s.name == "payload")
         for label, value in (("payload", payload), ("initial", initial)):
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-            if not ok or not spec.accepts(float(value)):
-                raise ValueError(
-                    f"PayloadChange {label} = {value!r} kg is out of range; accepted: "
-                    f"{spec.range_text()} kg"
-                )
+            check_payload(f"PayloadChange {label}", value)
         self.time = float(time)
         self.payload = float(payload)
         self.initial = float(initial)

@@ -79,6 +79,7 @@ from nnpid_cosim.diagram.errors import run_status_of
 from nnpid_cosim.diagram.watch import WeightCheck, weight_check
 from nnpid_cosim.errors import check_choice, check_run_mode
 from nnpid_cosim.plants import N_JOINTS, Q0_HANGING, Q_REF
+from nnpid_cosim.plants.checks import check_payload
 from nnpid_cosim.run_status import RunStatus
 from nnpid_cosim.seeds import resolve_seed
 from nnpid_cosim.traces import TRACE_COLUMNS, trace_array, write_trace
@@ -308,8 +309,7 @@ class Scenario:
     plant_parameters: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.payload) and self.payload >= 0):
-            raise ValueError(f"scenario {self.name!r}: payload must be >= 0 kg, got {self.payload}")
+        check_payload(f"scenario {self.name!r}: payload", self.payload)
         if not (math.isfinite(self.noise_sigma_deg) and self.noise_sigma_deg >= 0):
             raise ValueError(
                 f"scenario {self.name!r}: noise_sigma_deg must be >= 0 deg, "
