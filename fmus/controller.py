@@ -43,6 +43,7 @@ import casadi as ca
 import numpy as np
 
 from nnpid_cosim.constants import DEFAULT_SEED as _DEFAULT_SEED
+from nnpid_cosim.errors import check_choice
 
 from .generate import FmuRecipe
 from .jacobians import controller_jacobian, dependencies
@@ -319,8 +320,7 @@ def controller_recipe(
     from nnpid_cosim.constants import WEIGHT_LIMIT
     from nnpid_cosim.controllers import CONTROLLERS, controller_law
 
-    if name not in CONTROLLERS:
-        raise ValueError(f"unknown controller {name!r}; accepted: {', '.join(CONTROLLERS)}")
+    check_choice("controller", name, CONTROLLERS)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(
             f"seed must be an int >= 0, got {seed!r} (default {DEFAULT_SEED}; fresh random "

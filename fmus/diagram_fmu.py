@@ -42,7 +42,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from nnpid_cosim.errors import NnpidCosimError
+from nnpid_cosim.errors import NnpidCosimError, accepted_text
 
 from .diagram_variables import parameter_rows
 from .generate import FmuRecipe
@@ -91,7 +91,7 @@ def _add_inputs(diagram, names) -> dict[str, tuple[str, int, str]]:
     blocks = diagram.blocks
     driven = {(c.dst_block, c.dst_port): c.source for c in diagram.connections}
     free = [f"{n}.{p}" for n, b in blocks.items() for p in b.input_ports if (n, p) not in driven]
-    accepted = f"accepted: the input ports no connection drives: {', '.join(free) or 'none'}"
+    accepted = accepted_text(free, what="the input ports no connection drives: ")
     problems, found = [], {}
     for name in names:
         block, _, port = name.rpartition(".")
@@ -160,11 +160,12 @@ def _output_names(plan, names: list[str]) -> tuple[list[tuple[str, int, str | No
 
 
 def _unknown_output(plan, name: str) -> str:
-    ports = ", ".join(f"{n} ({b - a})" for n, (a, b) in plan.columns.items())
+    ports = [f"{n} ({b - a})" for n, (a, b) in plan.columns.items()]
     logged = f"; logged signals: {', '.join(plan.log_ports)}" if plan.log_ports else ""
     return (
-        f"[fmu] outputs: no output port, element or logged signal {name!r}; accepted: "
-        f"the output ports (widths) {ports}, an element 'block.port[i]' (1-based){logged}"
+        f"[fmu] outputs: no output port, element or logged signal {name!r}; "
+        + accepted_text(ports, what="the output ports (widths) ")
+        + f", an element 'block.port[i]' (1-based){logged}"
     )
 
 

@@ -44,7 +44,14 @@ class NnpidCosimError(Exception):
     """Base class of every error raised by nnpid-cosim."""
 
 
-def accepted_text(accepted: Iterable[Any], *, quote: bool = False, empty: str = "none") -> str:
+def accepted_text(
+    accepted: Iterable[Any],
+    *,
+    quote: bool = False,
+    empty: str = "none",
+    what: str = "",
+    sep: str = ", ",
+) -> str:
     """The tail of every refusal that lists what is accepted: ``accepted: analytical, fmu``.
 
     Parameters
@@ -55,9 +62,13 @@ def accepted_text(accepted: Iterable[Any], *, quote: bool = False, empty: str = 
         List each value as its ``repr`` (``'pid', 'nnpid'``) instead of its ``str``.
     empty : str
         What the message says when nothing is accepted (``"none"``).
+    what : str
+        Written before the list (``"the input ports no connection drives: "``).
+    sep : str
+        Between the values (``", "``).
     """
-    listed = ", ".join(repr(c) if quote else str(c) for c in accepted)
-    return f"accepted: {listed or empty}"
+    listed = sep.join(repr(c) if quote else str(c) for c in accepted)
+    return f"accepted: {what}{listed or empty}"
 
 
 def choice_message(

@@ -14,6 +14,8 @@ from __future__ import annotations
 import enum
 from collections.abc import Mapping
 
+from nnpid_cosim.errors import accepted_text
+
 __all__ = ["RunStatus"]
 
 
@@ -67,8 +69,7 @@ class RunStatus(str, enum.Enum):
             for member in cls:
                 if value == member.value:
                     return member
-        accepted = ", ".join(m.value for m in cls)
-        raise ValueError(f"not a run status: {value!r}; accepted: {accepted}")
+        raise ValueError(f"not a run status: {value!r}; " + accepted_text(m.value for m in cls))
 
     @classmethod
     def from_record(cls, record: Mapping[str, object]) -> RunStatus:

@@ -74,8 +74,10 @@ def cache_dir() -> Path:
     return _usable_cache(str(root))
 
 
-class CacheWarning(UserWarning):
-    """The compiled-code cache was replaced by a temporary one, or an entry was rebuilt."""
+class CacheWarning(NnpidCosimError, UserWarning):
+    """The compiled-code cache was replaced by a temporary one, or an entry was rebuilt.
+
+    A project warning: the command line prints it as one ``nnpid-cosim: note: ...`` line."""
 
 
 @functools.cache

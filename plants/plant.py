@@ -13,7 +13,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from nnpid_cosim.errors import NnpidCosimError
+from nnpid_cosim.errors import NnpidCosimError, check_choice
 
 from .arm import N_STATES
 from .checks import newton_message, non_finite_message
@@ -99,8 +99,7 @@ class ArmPlant:
         self.scheme = scheme
         self.h = float(h)
         self.substeps = int(substeps)
-        if backend not in BACKENDS:
-            raise ValueError(f"unknown backend {backend!r}; accepted: {', '.join(BACKENDS)}")
+        check_choice("backend", backend, BACKENDS)
         check_step_settings(scheme, h, substeps, newton_iterations)
         # one compiled substep (h is an input) serves every step size and substep count
         function = substep_function(scheme, int(newton_iterations))

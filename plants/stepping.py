@@ -37,6 +37,8 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from nnpid_cosim.errors import check_choice
+
 from .arm import N_STATES, ArmModel, ParameterSymbols, shared_model
 from .parameters import N_JOINTS, PARAMETER_NAMES
 
@@ -66,8 +68,7 @@ RADAU_C = np.array([(4 - _S6) / 10, (4 + _S6) / 10, 1.0])
 
 def check_step_settings(scheme: str, h: float, substeps: int, newton_iterations: int) -> None:
     """Raise ValueError naming the bad setting and what is accepted."""
-    if scheme not in SCHEMES:
-        raise ValueError(f"unknown stepping scheme {scheme!r}; accepted: {', '.join(SCHEMES)}")
+    check_choice("stepping scheme", scheme, SCHEMES)
     if not (isinstance(h, (int, float)) and math.isfinite(h) and h > 0):
         raise ValueError(f"step size h must be a positive number of seconds, got {h!r}")
     if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):

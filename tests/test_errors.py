@@ -12,14 +12,33 @@ import nnpid_cosim
 from nnpid_cosim.errors import NnpidCosimError
 
 
+#: The package and the three folders installed inside it (pyproject's package-dir): their
+#: modules are not below ``nnpid_cosim.__path__``, so each is walked from its own path.
+PACKAGES = ("nnpid_cosim", "nnpid_cosim.plants", "nnpid_cosim.analysis", "nnpid_cosim.fmus")
+
+
+def _project_modules() -> list[str]:
+    names = set(PACKAGES)
+    for package in PACKAGES:
+        path = importlib.import_module(package).__path__
+        names.update(info.name for info in pkgutil.walk_packages(path, f"{package}."))
+    return sorted(names)
+
+
 def _project_exception_classes() -> list[type[BaseException]]:
     found = []
-    for info in pkgutil.walk_packages(nnpid_cosim.__path__, "nnpid_cosim."):
-        module = importlib.import_module(info.name)
+    for name in _project_modules():
+        module = importlib.import_module(name)
         for _, obj in inspect.getmembers(module, inspect.isclass):
-            if issubclass(obj, BaseException) and obj.__module__ == info.name:
+            if issubclass(obj, BaseException) and obj.__module__ == name:
                 found.append(obj)
     return found
+
+
+def test_the_walk_reaches_every_folder_of_the_package() -> None:
+    modules = _project_modules()
+    for package in PACKAGES[1:]:
+        assert sum(m.startswith(f"{package}.") for m in modules) >= 5, package
 
 
 def test_every_project_error_derives_from_the_root() -> None:

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from nnpid_cosim.errors import accepted_text, check_choice
+
 from ..analysis.atomic import atomic_write_text
 from ..constants import STEP
 from . import UsageError
@@ -48,13 +50,12 @@ def pid_gains(controller: str) -> np.ndarray:
     """
     from ..controllers import CONTROLLERS, PID, controller_settings
 
-    if controller not in CONTROLLERS:
-        raise ValueError(f"unknown controller {controller!r}; accepted: {', '.join(CONTROLLERS)}")
+    check_choice("controller", controller, CONTROLLERS)
     pids = [name for name, (cls, _) in CONTROLLERS.items() if _is_pid(cls, PID)]
     if controller not in pids:
         raise ValueError(
             f"{controller} is not a fixed-gain PID: its gains are learned during the run, so "
-            f"the classical analysis has no one loop to linearise; accepted: {', '.join(pids)}"
+            "the classical analysis has no one loop to linearise; " + accepted_text(pids)
         )
     return np.asarray(PID(seed=0, **controller_settings(controller)).effective_gains, float)
 

@@ -30,6 +30,8 @@ import sys
 import time
 from pathlib import Path
 
+from nnpid_cosim.errors import check_choice
+
 __all__ = ["add_arguments", "run"]
 
 
@@ -144,10 +146,7 @@ def run(args: argparse.Namespace) -> int:
             random_seed,
         )
 
-        if args.controller not in CONTROLLERS:
-            raise UsageError(
-                f"unknown controller {args.controller!r}; accepted: {', '.join(CONTROLLERS)}"
-            )
+        check_choice("controller", args.controller, CONTROLLERS, error=UsageError)
         from nnpid_cosim.controllers import has_control_law
 
         if not has_control_law(args.controller):

@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from ..constants import DURATION, RUN_MODES
-from ..errors import check_range
+from ..errors import accepted_text, check_range
 from ..experiments.reproduction import (
     DEFAULT_SEEDS,
     FIRST_SEED,
@@ -101,8 +101,8 @@ def _subset(text: str | None, accepted: list[str], what: str) -> list[str]:
     chosen = [t.strip() for t in text.split(",") if t.strip()]
     unknown = [c for c in chosen if c not in accepted]
     if unknown or not chosen:
-        raise UsageError(f"unknown {what} {', '.join(unknown) or '(none)'}; accepted: "
-                         f"{', '.join(accepted)}")  # fmt: skip
+        raise UsageError(f"unknown {what} {', '.join(unknown) or '(none)'}; "
+                         + accepted_text(accepted))  # fmt: skip
     return chosen
 
 

@@ -24,6 +24,8 @@ import sys
 import time
 from pathlib import Path
 
+from nnpid_cosim.errors import check_choice
+
 __all__ = ["add_arguments", "run"]
 
 
@@ -80,13 +82,8 @@ def run(args: argparse.Namespace) -> int:
 
     from ..cli import UsageError
 
-    if args.controller == "all":
-        controllers = list(SEARCH_SPACES)
-    elif args.controller in SEARCH_SPACES:
-        controllers = [args.controller]
-    else:
-        raise UsageError(f"unknown controller {args.controller!r}; accepted: "
-                         f"{', '.join(SEARCH_SPACES)}, all")  # fmt: skip
+    check_choice("controller", args.controller, [*SEARCH_SPACES, "all"], error=UsageError)
+    controllers = list(SEARCH_SPACES) if args.controller == "all" else [args.controller]
     if args.budget < 1:
         raise UsageError(f"--budget must be >= 1, got {args.budget}")
     if args.jobs < 1:

@@ -36,6 +36,7 @@ import numpy as np
 
 from ..blocks.base import Block
 from ..blocks.symbolic_step import StepFailure, SymbolicStep
+from ..errors import accepted_text
 
 __all__ = [
     "ACCELERATED_BLOCKS",
@@ -151,5 +152,5 @@ def symbolic_form(block: Block, h: float, *, inline: bool = False) -> SymbolicSt
     if not block.input_ports and type(block).step is Block.step:
         return _tabulated(block, h)
     raise TypeError(
-        f"{type(block).__name__} has no symbolic form; accepted: " + ", ".join(accepted_forms())
+        f"{type(block).__name__} has no symbolic form; " + accepted_text(accepted_forms())
     )

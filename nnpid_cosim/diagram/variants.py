@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..blocks.base import Block
+from ..errors import accepted_text
 from .errors import DiagramError
 
 __all__ = ["Variant", "accepted_settings", "apply_variant", "check_variants"]
@@ -190,7 +191,7 @@ def check_variants(blocks: Mapping[str, Block], variants: Any) -> list[dict[str,
                 kind = type(blocks[name]).__name__
                 problems.append(
                     f"variant {i}: {kind} {name!r} has no setting {setting!r} a variant may "
-                    "change; accepted: " + (", ".join(accepted) or "none (its structure only)")
+                    "change; " + accepted_text(accepted, empty="none (its structure only)")
                 )
         out.append(dict(variant))
     if problems:

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..errors import check_choice
 from .algebra import (
     _as_sqrt_q,
     _masks,
@@ -43,6 +44,9 @@ __all__ = [
     "sr_update_scalar_structured",
     "SquareRootCKF",
 ]
+
+#: The square-root covariance updates (``method``): a QR (``"tria"``) or rank-1 downdates.
+METHODS: tuple[str, ...] = ("tria", "rank1")
 
 # ------------------------------------------------------------------------------------------
 # measurement updates
@@ -168,8 +172,7 @@ def sr_measurement_update(
     -------
     MeasurementUpdate
     """
-    if method not in ("tria", "rank1"):
-        raise ValueError(f"unknown method {method!r}; accepted: 'tria', 'rank1'")
+    check_choice("method", method, METHODS, quote=True)
     zp = np.asarray(z_points, dtype=float)
     if zp.ndim == 2:
         zp = zp[..., None]
@@ -354,8 +357,7 @@ class SquareRootCKF:
         n = x0.shape[-1]
         if batch < 1:
             raise ValueError(f"batch must be >= 1, got {batch!r}")
-        if method not in ("tria", "rank1"):
-            raise ValueError(f"unknown method {method!r}; accepted: 'tria', 'rank1'")
+        check_choice("method", method, METHODS, quote=True)
         self.rule = rule
         self.xi, self.weights = cubature_rule(rule, n)
         self.n = n

@@ -77,7 +77,7 @@ from nnpid_cosim.diagram import (
 )
 from nnpid_cosim.diagram.errors import run_status_of
 from nnpid_cosim.diagram.watch import WeightCheck, weight_check
-from nnpid_cosim.errors import check_choice, check_run_mode
+from nnpid_cosim.errors import check_choice, check_run_mode, choice_message
 from nnpid_cosim.plants import N_JOINTS, Q0_HANGING, Q_REF
 from nnpid_cosim.plants.checks import check_payload
 from nnpid_cosim.run_status import RunStatus
@@ -362,8 +362,7 @@ def get_scenario(name: str | Scenario) -> Scenario:
         return SCENARIOS[name]
     except (KeyError, TypeError):
         raise ValueError(
-            f"unknown scenario {name!r}; accepted: {', '.join(SCENARIOS)}; "
-            f"tasks: {', '.join(TASKS)}"
+            choice_message("scenario", name, SCENARIOS) + f"; tasks: {', '.join(TASKS)}"
         ) from None
 
 

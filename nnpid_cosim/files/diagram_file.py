@@ -48,7 +48,7 @@ from typing import Any
 
 from nnpid_cosim.constants import RUN_MODES as _RUN_MODES
 from nnpid_cosim.diagram import Diagram, SimulationResult, Subsystem
-from nnpid_cosim.errors import NnpidCosimError, check_run_mode
+from nnpid_cosim.errors import NnpidCosimError, accepted_text, check_run_mode
 from nnpid_cosim.files.block_registry import BlockRegistry, default_registry, register_block
 from nnpid_cosim.files.fmu_table import FmuPorts, parse_fmu_table
 from nnpid_cosim.files.include_guard import (
@@ -137,8 +137,8 @@ def _unknown_keys(given: Iterable[str], accepted: Sequence[str], what: str) -> s
     if not unknown:
         return None
     keys = ", ".join(repr(k) for k in unknown)
-    return f"unknown key{'s' if len(unknown) > 1 else ''} {keys} in {what}; accepted: " + (
-        ", ".join(accepted)
+    return f"unknown key{'s' if len(unknown) > 1 else ''} {keys} in {what}; " + accepted_text(
+        accepted
     )
 
 
@@ -252,8 +252,8 @@ def _build_into(
         missing = [r for r in required if r not in params]
         if missing:
             raise loc.error(
-                f"block {name!r} ({type_name}) needs {', '.join(missing)}; accepted: "
-                + ", ".join(accepted),
+                f"block {name!r} ({type_name}) needs {', '.join(missing)}; "
+                + accepted_text(accepted),
                 line,
             )
         for p in path_params:

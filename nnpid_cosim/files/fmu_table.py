@@ -19,6 +19,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from nnpid_cosim.errors import choice_message
+
 __all__ = ["FMU_KEYS", "FmuPorts", "parse_fmu_table"]
 
 #: the accepted keys of ``[fmu]``
@@ -63,9 +65,7 @@ def parse_fmu_table(table: Any, error: Any) -> FmuPorts:
         raise error("'fmu' must be a table [fmu] with inputs = [...] and outputs = [...]", None)
     unknown = [k for k in table if k not in FMU_KEYS]
     if unknown:
-        raise error(
-            f"unknown key {unknown[0]!r} in [fmu]; accepted: {', '.join(FMU_KEYS)}", unknown[0]
-        )
+        raise error(choice_message("key", unknown[0], FMU_KEYS, where=" in [fmu]"), unknown[0])
     lists: dict[str, tuple[str, ...]] = {}
     for key in FMU_KEYS:
         if key not in table:

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from nnpid_cosim.errors import NnpidCosimError
+from nnpid_cosim.errors import NnpidCosimError, choice_message
 
 from ..diagram import DiagramError
 from ..files.block_registry import default_registry
@@ -101,7 +101,7 @@ def _mapping(value: Any, where: str, accepted: tuple[str, ...], block: str | Non
     unknown = [k for k in value if k not in accepted]
     if unknown:
         raise DocumentError(
-            f"unknown key {unknown[0]!r} in {where}; accepted: {', '.join(accepted)}", block=block
+            choice_message("key", unknown[0], accepted, where=f" in {where}"), block=block
         )
     return value
 

@@ -13,7 +13,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from nnpid_cosim.errors import NnpidCosimError
+from nnpid_cosim.errors import NnpidCosimError, check_choice
 
 from ..files.diagram_toml import DiagramSaveError, diagram_to_toml
 from .document import DocumentError, check_document, ordered_layout
@@ -96,8 +96,7 @@ def export_document(
         An unknown format, a document the loader refuses, or the exporter's refusal (an SSP
         of blocks other than FMUs and constants; no Graphviz for SVG).
     """
-    if fmt not in EXPORT_FORMATS:
-        raise SaveError(f"unknown export format {fmt!r}; accepted: {', '.join(EXPORT_FORMATS)}")
+    check_choice("export format", fmt, EXPORT_FORMATS, error=SaveError)
     path = workspace.resolve(relative, must_exist=False, suffix=EXPORT_FORMATS[fmt])
     checked = check_document(document, workspace, base_dir)
     if checked.loaded is None:

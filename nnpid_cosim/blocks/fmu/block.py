@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from nnpid_cosim.errors import accepted_text
+
 from ...element_names import split_element
 from ..base import Block, Port
 from . import archive, linearization
@@ -181,7 +183,7 @@ class FMUBlock(Block):
         self.fmi_version = version
         self.interface = self._choose_interface(md, interface)
         if solver not in SOLVERS:
-            raise ValueError(f"FMUBlock: solver {solver!r}; accepted: {', '.join(SOLVERS)}")
+            raise ValueError(f"FMUBlock: solver {solver!r}; " + accepted_text(SOLVERS))
         if tolerance is not None and not (isinstance(tolerance, (int, float)) and tolerance > 0):
             raise ValueError(f"FMUBlock: tolerance must be a number > 0, got {tolerance!r}")
         self._refuse_clocks(md)
@@ -265,7 +267,7 @@ class FMUBlock(Block):
         name = self.path.name
         if interface is not None and interface not in INTERFACES:
             raise ValueError(
-                f"FMUBlock: interface {interface!r}; accepted: None, {', '.join(INTERFACES)}"
+                f"FMUBlock: interface {interface!r}; " + accepted_text(("None", *INTERFACES))
             )
         if not has:
             extra = (

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from nnpid_cosim.errors import accepted_text, range_message
+
 from ...element_names import split_element
 from .description import KIND_OF_TYPE, unit_of
 from .errors import FMUError
@@ -41,10 +43,10 @@ def _enumeration_value(fmu: str, variable: Any, value: Any) -> Any:
     for item in items:
         if item.name == value:
             return int(item.value)
-    accepted = ", ".join(f"{i.name!r} ({i.value})" for i in items) or "integers"
+    accepted = accepted_text((f"{i.name!r} ({i.value})" for i in items), empty="integers")
     raise FMUError(
         f"FMUBlock {fmu}: parameter {variable.name!r} = {value!r} is not an item of its "
-        f"enumeration; accepted: {accepted}"
+        f"enumeration; {accepted}"
     )
 
 
@@ -86,8 +88,13 @@ def check_range(fmu: str, variable: Any, value: Any) -> None:
                 f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
             )
             raise FMUError(
-                f"FMUBlock {fmu}: parameter {variable.name!r} = {value!r} {unit} is out "
-                f"of range; accepted: {accepted} {unit} (the model description's min/max)"
+                range_message(
+                    f"FMUBlock {fmu}: parameter {variable.name!r}",
+                    value,
+                    accepted,
+                    unit,
+                    detail=" (the model description's min/max)",
+                )  # fmt: skip
             )
 
 

@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from nnpid_cosim.analysis.atomic import atomic_write_text
+from nnpid_cosim.errors import check_choice
 from nnpid_cosim.experiments.sweep.batches import BATCH_SIZE, plan_units
 from nnpid_cosim.experiments.sweep.engines import (
     dask_results,
@@ -262,8 +263,8 @@ def run_campaign(
     if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
         raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
     plan_units([], batch_size)  # refuses a bad batch_size before anything is touched
-    if traces is not None and traces not in TRACE_NAMES:
-        raise ValueError(f"unknown trace naming {traces!r}; accepted: {', '.join(TRACE_NAMES)}")
+    if traces is not None:
+        check_choice("trace naming", traces, TRACE_NAMES)
     notices = stream or sys.stderr
     started = time.perf_counter()
     root = Path(out_dir)

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from nnpid_cosim.constants import DURATION, STEP
+from nnpid_cosim.errors import check_choice
 from nnpid_cosim.experiments.sweep.variables import VARIABLES, SweepSpec, _freeze, _jsonable, _owner
 
 __all__ = [
@@ -260,13 +261,11 @@ def make_config(
     check_plant(plant)
     check_mode(mode, plant)
     values = dict(conditions or {})
-    unknown = [k for k in values if k not in VARIABLES]
-    if unknown:
-        raise ValueError(f"unknown condition {unknown[0]!r}; accepted: {', '.join(VARIABLES)}")
+    for k in values:
+        check_choice("condition", k, VARIABLES)
     fault_fields = ("sensor_dropout", "stuck_actuator", "payload_change")
-    bad = [k for k in (faults or {}) if k not in fault_fields]
-    if bad:
-        raise ValueError(f"unknown fault {bad[0]!r}; accepted: {', '.join(fault_fields)}")
+    for k in faults or {}:
+        check_choice("fault", k, fault_fields)
     payload = float(values.get("payload", base.payload))
     noise = float(values.get("noise_sigma_deg", base.noise_sigma_deg))
     dist = base.disturbance

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from nnpid_cosim.constants import DURATION
+from nnpid_cosim.errors import accepted_text, choice_message
 from nnpid_cosim.experiments.sweep.variables import (
     _METRICS,
     _RESERVED_SETTINGS,
@@ -115,9 +116,7 @@ def _names(doc: Mapping[str, Any], key: str, registry: Mapping[str, Any], loc: _
         raise loc.error(f"`{key}` must be a non-empty list of names", (), (key,))
     bad = [v for v in value if v not in registry]
     if bad:
-        raise loc.error(
-            f"unknown {key[:-1]} {bad[0]!r}; accepted: {_accepted(registry)}", (), (key,)
-        )
+        raise loc.error(choice_message(key[:-1], bad[0], registry), (), (key,))
     if len(set(value)) != len(value):
         raise loc.error(f"`{key}` lists a name twice", (), (key,))
     return tuple(value)
@@ -174,7 +173,7 @@ def _unknown_keys(table: Mapping[str, Any], accepted: Sequence[str], where: str,
     bad = [k for k in table if k not in accepted]
     if bad:
         raise loc.error(
-            f"unknown key {bad[0]!r} in [{where}]; accepted: {_accepted(accepted)}",
+            choice_message("key", bad[0], accepted, where=f" in [{where}]"),
             (where,),
             (bad[0],),
         )
@@ -268,15 +267,14 @@ def _flatten(
                     )
                 if name not in accepted:
                     raise loc.error(
-                        f"unknown setting {name!r} of controller {key!r}; accepted: "
-                        f"{_accepted(accepted)}",
+                        choice_message("setting", name, accepted, where=f" of controller {key!r}"),
                         (where,),
                         (key, name),
                     )
                 out[f"{key}.{name}"] = leaf(f"{key}.{name}", sub, (key, name))
             continue
         raise loc.error(
-            f"unknown variable {key!r} in [{where}]; accepted: {_accepted(VARIABLES)}, and the "
+            choice_message("variable", key, VARIABLES, where=f" in [{where}]") + ", and the "
             f"settings of a listed controller as <controller>.<setting> "
             f"({_accepted(controllers)})",
             (where,),
@@ -327,8 +325,8 @@ def _parse_random(table: Mapping[str, Any], loc: _Locator, controllers: Sequence
         if not _is_distribution(value):
             raise fail(
                 f"a random variable takes one distribution, e.g. {var} = "
-                f"{{ uniform = [low, high] }}; accepted: "
-                + "; ".join(f"{k} = {v}" for k, v in DISTRIBUTIONS.items())
+                "{ uniform = [low, high] }; "
+                + accepted_text((f"{k} = {v}" for k, v in DISTRIBUTIONS.items()), sep="; ")
             )
         dist, params = next(iter(value.items()))
         if not isinstance(params, list) or not params:
@@ -438,7 +436,7 @@ def _parse_summary(summary: Mapping[str, Any], loc: _Locator) -> tuple[tuple[str
     bad = [m for m in metrics if m not in _METRICS]
     if bad:
         raise loc.error(
-            f"unknown metric {bad[0]!r}; accepted: {_accepted(_METRICS)}",
+            choice_message("metric", bad[0], _METRICS),
             ("summary",),
             ("metrics",),
         )
@@ -491,9 +489,7 @@ def loads_spec(
     doc = _parse_toml(text, source)
     unknown = [k for k in doc if k not in _TOP_KEYS]
     if unknown:
-        raise loc.error(
-            f"unknown key {unknown[0]!r}; accepted: {_accepted(_TOP_KEYS)}", (), (unknown[0],)
-        )
+        raise loc.error(choice_message("key", unknown[0], _TOP_KEYS), (), (unknown[0],))
     controllers = _names(doc, "controllers", CONTROLLERS, loc)
     scenarios = _names(doc, "scenarios", SCENARIOS, loc)
     seeds = _parse_seeds(doc, loc)

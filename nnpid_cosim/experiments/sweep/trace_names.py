@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from nnpid_cosim.errors import check_choice
 from nnpid_cosim.experiments.sweep.expand import RunConfig
 
 __all__ = ["TRACE_NAMES", "trace_path"]
@@ -22,10 +23,9 @@ TRACE_NAMES = ("named", "run_id")
 
 def trace_path(root: str | os.PathLike, config: RunConfig, naming: str = "named") -> Path:
     """Where the trace of ``config`` goes in the campaign folder ``root``."""
+    check_choice("trace naming", naming, TRACE_NAMES)
     if naming == "run_id":
         name = config.run_id
-    elif naming == "named":
+    else:  # "named"
         name = f"{config.scenario}_{config.controller}_seed{config.seed}"
-    else:
-        raise ValueError(f"unknown trace naming {naming!r}; accepted: {', '.join(TRACE_NAMES)}")
     return Path(root) / "traces" / f"{name}.csv"
