@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from ..constants import DURATION, N_JOINTS
 from .atomic import atomic_write_text
 from .statistics import ALPHA, holm
 from .tables import CONTROLLER_LABELS, METRIC_COLUMNS, summarize
@@ -99,7 +100,7 @@ class ClaimSpec:
     statement: str
     kind: str
     scenarios: tuple[str, ...]
-    joints: tuple[int, ...] = (1, 2, 3, 4)
+    joints: tuple[int, ...] = tuple(range(1, N_JOINTS + 1))
     metrics: tuple[str, ...] = ()
     baseline: str = ""
 
@@ -385,7 +386,7 @@ def claims_markdown(
         lines.append("")
     lengths = dict(run_length_s or {})
     for name in {str(m["scenario"]) for m in metrics} - set(lengths):
-        lengths[name] = 5.0
+        lengths[name] = DURATION  # the default run length (s)
     lines += diagnostic_lines(metrics, lengths, setting_text=setting_text)
     return "\n".join(lines).rstrip() + "\n"
 

@@ -32,7 +32,7 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..constants import STEP
+from ..constants import N_JOINTS, STEP
 from ..plants import ArmParameters
 from ..plants.linear import linearize
 
@@ -86,7 +86,7 @@ def arm_channels(
     # the quasi-static model: the electrical modes (-2.4e6 1/s) are z = exp(-2400) = 0 after
     # the 1 ms hold and only make the discrete model ill-conditioned
     full = linearize(params, np.asarray(q_op, float), model="quasi-static")
-    channel = full[0:4, 0:4]
+    channel = full[0:N_JOINTS, 0:N_JOINTS]  # u -> q
     return channel, control.c2d(channel, ts, "zoh")
 
 
@@ -128,11 +128,11 @@ def _per_joint_gains(gains: ArrayLike, label: str) -> np.ndarray:
     """(4, 3) [Kp, Ki, Kd] per joint from (3,) or (4, 3), checked finite."""
     array = np.asarray(gains, dtype=float)
     if array.shape == (3,):
-        array = np.broadcast_to(array, (4, 3))
-    if array.shape != (4, 3) or not np.all(np.isfinite(array)):
+        array = np.broadcast_to(array, (N_JOINTS, 3))
+    if array.shape != (N_JOINTS, 3) or not np.all(np.isfinite(array)):
         raise ValueError(
             f"gains of {label!r} must be finite [Kp V/rad, Ki V/(rad s), Kd V s/rad], one "
-            f"triple or one per joint (4 x 3), got shape {np.shape(gains)}"
+            f"triple or one per joint ({N_JOINTS} x 3), got shape {np.shape(gains)}"
         )
     return np.array(array)
 
@@ -242,10 +242,10 @@ def analyze_plant(
     results = []
     for controller, value in gains.items():
         k = _per_joint_gains(value, controller)
-        pids = [discrete_pid(k[j, 0], k[j, 1], k[j, 2], ts) for j in range(4)]
+        pids = [discrete_pid(k[j, 0], k[j, 1], k[j, 2], ts) for j in range(N_JOINTS)]
         full = control.feedback(plant_d, _diagonal(pids, ts), sign=-1)
         stable = bool(np.all(np.abs(full.poles()) < 1.0))
-        for joint in range(1, 5):
+        for joint in range(1, N_JOINTS + 1):
             if on_loop:
                 on_loop(controller, joint)
             loop = loop_at_a_time(plant_d, pids, joint, ts)
@@ -354,13 +354,15 @@ def bode_figure(
 
     params = ArmParameters(payload=float(payload))
     omega = np.logspace(-1, math.log10(0.999 * math.pi / ts), 600)
-    fig, axes = plt.subplots(2, 4, figsize=(15, 6.5), sharex=True, constrained_layout=True)
+    fig, axes = plt.subplots(2, N_JOINTS, figsize=(15, 6.5), sharex=True, constrained_layout=True)
     _, plant_d = arm_channels(params, np.asarray(q_ref, float), ts)
     pid_sets = {}
     for controller, value in gains.items():
         k = _per_joint_gains(value, controller)
-        pid_sets[controller] = [discrete_pid(k[j, 0], k[j, 1], k[j, 2], ts) for j in range(4)]
-    for joint in range(1, 5):
+        pid_sets[controller] = [
+            discrete_pid(k[j, 0], k[j, 1], k[j, 2], ts) for j in range(N_JOINTS)
+        ]
+    for joint in range(1, N_JOINTS + 1):
         for controller, pids in pid_sets.items():
             loop = loop_at_a_time(plant_d, pids, joint, ts)
             response = loop(np.exp(1j * omega * ts))

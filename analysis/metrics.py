@@ -42,6 +42,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from nnpid_cosim.constants import U_MAX
+
 __all__ = [
     "StepMetrics",
     "step_metrics",
@@ -419,7 +421,7 @@ def step_metrics(
     *,
     y0: float | None = None,
     u: ArrayLike | None = None,
-    u_max: float = 5.0,
+    u_max: float = U_MAX,
     mode: Literal["stepinfo", "python-control"] = "stepinfo",
     band: float = 0.02,
     rise_limits: tuple[float, float] = (0.1, 0.9),

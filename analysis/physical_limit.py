@@ -46,6 +46,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
+from nnpid_cosim.constants import STEP
 from nnpid_cosim.errors import NnpidCosimError
 from nnpid_cosim.plants import N_JOINTS, Q0_HANGING, Q_REF, ArmParameters
 from nnpid_cosim.plants.arm import shared_model
@@ -139,7 +140,7 @@ class MinimumTimeResult:
         out[t_arr >= self.t_min] = self.u_hold
         return out
 
-    def sampled_controls(self, h: float = 1e-3, duration: float | None = None) -> np.ndarray:
+    def sampled_controls(self, h: float = STEP, duration: float | None = None) -> np.ndarray:
         """The command resampled to a zero-order hold of step ``h`` (s), shape (K, 4) (V).
 
         Sample k is the mean of the optimal piecewise-constant command over

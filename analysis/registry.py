@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..constants import N_JOINTS
 from .metrics import StepMetrics, step_metrics_deg
 
 __all__ = [
@@ -205,7 +206,9 @@ def trace_metrics_deg(
     ]
 
 
-def controller_diagnostic_rows(time: ArrayLike, signals: Any, n_joints: int = 4) -> list[dict]:
+def controller_diagnostic_rows(
+    time: ArrayLike, signals: Any, n_joints: int = N_JOINTS
+) -> list[dict]:
     """The :data:`DIAGNOSTIC_COLUMNS` of one run from its logged controller signals.
 
     Parameters
@@ -269,7 +272,7 @@ def run_rows(run: Any) -> list[dict[str, Any]]:
 
     nan = dict.fromkeys(METRICS, float("nan"))
     rows = []
-    n_joints = np.shape(run.q)[1] if np.ndim(run.q) == 2 else 4
+    n_joints = np.shape(run.q)[1] if np.ndim(run.q) == 2 else N_JOINTS
     scenario = getattr(run, "scenario", None)
     measured = not run.diverged and len(run.time) >= 2
     tracking = (

@@ -43,6 +43,7 @@ import casadi as ca
 import numpy as np
 
 from nnpid_cosim.constants import DEFAULT_SEED as _DEFAULT_SEED
+from nnpid_cosim.constants import DURATION, N_JOINTS
 from nnpid_cosim.errors import check_choice
 
 from .generate import FmuRecipe
@@ -113,7 +114,7 @@ def fmu_unit(unit: str) -> str:
 def _rows(law, weight_limit: float, seed: int | None) -> list[FmuVariable]:
     rows: list[FmuVariable] = []
     for base, text in (("r", "reference angle"), ("y", "measured angle")):
-        for j in range(4):
+        for j in range(N_JOINTS):
             rows.append(
                 real(
                     f"{base}[{j + 1}]",
@@ -125,7 +126,7 @@ def _rows(law, weight_limit: float, seed: int | None) -> list[FmuVariable]:
                     start=0.0,
                 )  # fmt: skip
             )
-    for j in range(4):
+    for j in range(N_JOINTS):
         rows.append(
             real(
                 f"u[{j + 1}]",
@@ -175,7 +176,7 @@ def _rows(law, weight_limit: float, seed: int | None) -> list[FmuVariable]:
     w_offset, w_size = _weights(law)
     if w_size:
         w0 = np.asarray(law.initial_state, dtype=float)[w_offset : w_offset + w_size]
-        per_joint = w_size // 4
+        per_joint = w_size // N_JOINTS
         for k in range(w_size):
             rows.append(
                 real(
@@ -247,8 +248,8 @@ def controller_table(
     variables = assign_slots(_rows(law, weight_limit, seed))
     # the outputs' dependencies on the inputs: the sparsity of the Jacobian the FMU's
     # directional derivatives come from
-    unknowns = (*(f"u[{j + 1}]" for j in range(4)), *law.diagnostics)
-    knowns = (*(f"r[{j + 1}]" for j in range(4)), *(f"y[{j + 1}]" for j in range(4)))
+    unknowns = (*(f"u[{j + 1}]" for j in range(N_JOINTS)), *law.diagnostics)
+    knowns = (*(f"r[{j + 1}]" for j in range(N_JOINTS)), *(f"y[{j + 1}]" for j in range(N_JOINTS)))
     deps = dependencies((controller_jacobian(law),), unknowns, knowns)
     outputs: dict[str, list[str] | None] = {name: deps[name] for name in unknowns}
     w_offset, w_size = _weights(law)
@@ -268,7 +269,7 @@ def controller_table(
         output_dependencies=outputs,
         derivative_dependencies={},
         initial_unknowns=tuple((name, None) for name in outputs),
-        default_experiment=(0.0, 5.0, ts),
+        default_experiment=(0.0, DURATION, ts),
         blocks_in_header=("r", "y", "u", "diag", "p", *(("w0", "weight_limit") if w_size else ())),
         c_constants={
             "N_X": len(law.initial_state),

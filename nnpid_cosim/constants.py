@@ -1,15 +1,26 @@
-"""The project's defaults, written once: the communication step, the run length, the seeds,
-the run modes, the weight limit of the learners.
+"""The project's defaults, written once: the joint count, the drive's command limit, the
+communication step, the run length, the seeds, the run modes, the weight limit of the
+learners and the registered settings' file.
 
-Every module that needs one of these imports it from here; nothing else writes 1 ms.
+Every module that needs one of these imports it from here; nothing else writes 1 ms, 5 V or
+the joint count 4.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 __all__ = [
-    "STEP", "DURATION", "DEFAULT_SEED", "TUNING_SEEDS", "EVALUATION_SEEDS", "RUN_MODES",
-    "WEIGHT_LIMIT",
+    "N_JOINTS", "U_MAX", "STEP", "DURATION", "DEFAULT_SEED", "TUNING_SEEDS", "EVALUATION_SEEDS",
+    "RUN_MODES", "WEIGHT_LIMIT", "TUNING_JSON",
 ]  # fmt: skip
+
+#: Joints of the benchmark arm (and so the width of ``r``, ``q``, ``u`` and ``tau_d``).
+N_JOINTS: int = 4
+
+#: The drive's command limit u_max (V): every controller's output and the drive's input are
+#: saturated to +-5 V (the plant's ``command_limit`` default, the paper's value).
+U_MAX: float = 5.0
 
 #: Communication step of the master and sample period of every controller (s): 1 ms.
 STEP: float = 1e-3
@@ -42,3 +53,6 @@ RUN_MODES: tuple[str, ...] = ("auto", "normal", "accelerated")
 #: diverged (dimensionless; the tuned controllers stay below 20 on every scenario). The
 #: scenarios' weight check and the controller FMUs' ``weight_limit`` default both use it.
 WEIGHT_LIMIT: float = 1e6
+
+#: The registered settings of the controllers, written by ``nnpid-cosim tune --register``.
+TUNING_JSON: Path = Path(__file__).resolve().parent / "data" / "tuning.json"

@@ -22,14 +22,16 @@ from typing import Any
 
 import numpy as np
 
+from .constants import N_JOINTS
+
 __all__ = ["TRACE_SCHEMA", "TRACE_COLUMNS", "trace_array", "write_trace", "read_trace"]
 
 #: Column -> (unit, meaning) of a trace file, in column order.
 TRACE_SCHEMA: dict[str, tuple[str, str]] = {
     "t": ("s", "sample time"),
-    **{f"r{j}": ("deg", f"reference of joint {j}") for j in range(1, 5)},
-    **{f"q{j}": ("deg", f"angle of joint {j}") for j in range(1, 5)},
-    **{f"u{j}": ("V", f"drive command of joint {j}") for j in range(1, 5)},
+    **{f"r{j}": ("deg", f"reference of joint {j}") for j in range(1, N_JOINTS + 1)},
+    **{f"q{j}": ("deg", f"angle of joint {j}") for j in range(1, N_JOINTS + 1)},
+    **{f"u{j}": ("V", f"drive command of joint {j}") for j in range(1, N_JOINTS + 1)},
 }
 
 #: The column names of a trace file, in order.
@@ -75,7 +77,7 @@ def read_trace(path: str | os.PathLike) -> dict[str, np.ndarray]:
         raise ValueError(f"{path}: not a trace file: no column {missing[0]!r}")
 
     def columns(prefix: str) -> np.ndarray:
-        return np.column_stack([data[f"{prefix}{j}"] for j in range(1, 5)])
+        return np.column_stack([data[f"{prefix}{j}"] for j in range(1, N_JOINTS + 1)])
 
     return {
         "t": np.atleast_1d(data["t"]),

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nnpid_cosim.constants import N_JOINTS, U_MAX
 from nnpid_cosim.errors import choice_message, range_message
 
 __all__ = [
@@ -32,7 +33,6 @@ __all__ = [
     "N_JOINTS",
 ]
 
-N_JOINTS = 4
 
 #: Initial pose of every benchmark scenario: the arm hangs down at rest (rad).
 Q0_HANGING = np.radians([0.0, -90.0, 0.0, 0.0])
@@ -102,7 +102,7 @@ PARAMETER_TABLE: tuple[ParameterSpec, ...] = (
     # --- drive and gearing ---
     ParameterSpec(
         "command_limit",
-        5.0,
+        U_MAX,
         "V",
         "controller command range +-u_max; armature "
         "voltage = supply_voltage/command_limit * sat(u)",
@@ -236,7 +236,7 @@ class ArmParameters:
     no_load_current: float = 0.008
     armature_inductance: float = 0.12e-6
     rotor_inertia: float = 1.0e-6
-    command_limit: float = 5.0
+    command_limit: float = U_MAX
     gear_ratio: float = 100.0
     gear_efficiency: float = 1.0
     base_inertia: float = 1.0e-3

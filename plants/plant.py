@@ -13,6 +13,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from nnpid_cosim.constants import STEP
 from nnpid_cosim.errors import NnpidCosimError, check_choice
 
 from .arm import N_STATES
@@ -87,7 +88,7 @@ class ArmPlant:
         self,
         params: ArmParameters | None = None,
         scheme: str = "radau5",
-        h: float = 1e-3,
+        h: float = STEP,
         substeps: int = 1,
         newton_iterations: int = 3,
         newton_tolerance: float = 1e-6,

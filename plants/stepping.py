@@ -37,6 +37,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from nnpid_cosim.constants import STEP
 from nnpid_cosim.errors import check_choice
 
 from .arm import N_STATES, ArmModel, ParameterSymbols, shared_model
@@ -175,7 +176,7 @@ def substep_function(scheme: str = "radau5", newton_iterations: int = 3) -> ca.F
 
 def step_function(
     scheme: str = "radau5",
-    h: float = 1e-3,
+    h: float = STEP,
     substeps: int = 1,
     newton_iterations: int = 3,
 ) -> ca.Function:

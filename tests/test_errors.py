@@ -8,9 +8,7 @@ import pkgutil
 
 import pytest
 
-import nnpid_cosim
 from nnpid_cosim.errors import NnpidCosimError
-
 
 #: The package and the three folders installed inside it (pyproject's package-dir): their
 #: modules are not below ``nnpid_cosim.__path__``, so each is walked from its own path.

@@ -13,6 +13,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from nnpid_cosim.constants import U_MAX
+
 from ._util import check_width
 from .base import Block, Port
 
@@ -59,7 +61,7 @@ class Drive(Block):
         mode: str = "bipolar",
         *,
         supply: float = 6.0,
-        command_limit: float = 5.0,
+        command_limit: float = U_MAX,
         width: int = 1,
     ) -> None:
         if mode not in DRIVE_MODES:

@@ -22,6 +22,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from nnpid_cosim.constants import U_MAX
+
 from ._util import as_vector, check_width, time_reached
 from .base import Block, Port
 
@@ -223,7 +225,7 @@ class StuckActuator(_WindowFault):
         self,
         start: float,
         duration: float,
-        value: float | Sequence[float] = 5.0,
+        value: float | Sequence[float] = U_MAX,
         *,
         width: int = 1,
         channels: Sequence[int] | None = None,

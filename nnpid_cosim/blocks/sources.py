@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from nnpid_cosim.constants import N_JOINTS
+
 from ._util import TIME_TOLERANCE, as_vector, check_width, common_width, time_reached
 from .base import Block, Port
 
@@ -260,7 +262,7 @@ class TorquePulse(Pulse):
         start: float = 2.0,
         duration: float = 0.05,
         *,
-        width: int = 4,
+        width: int = N_JOINTS,
     ) -> None:
         width = check_width(width, "TorquePulse width")
         amp = as_vector(amplitude, None if np.ndim(amplitude) else width, "TorquePulse amplitude")

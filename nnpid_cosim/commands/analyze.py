@@ -21,7 +21,7 @@ import numpy as np
 from nnpid_cosim.errors import accepted_text, check_choice
 
 from ..analysis.atomic import atomic_write_text
-from ..constants import STEP
+from ..constants import N_JOINTS, STEP
 from . import UsageError
 from .outputs import save_figure
 
@@ -95,7 +95,7 @@ def analyze_loops(
 
     gains = {c: pid_gains(c) for c in controllers}
     plants = distinct_plants(list(scenarios or SCENARIOS))
-    total, done = len(plants) * len(gains) * 4, [0]
+    total, done = len(plants) * len(gains) * N_JOINTS, [0]
     start = time.perf_counter()
     results, poles = [], {}
     for (payload, q_ref), names in plants.items():

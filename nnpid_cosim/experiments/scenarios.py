@@ -67,7 +67,7 @@ from nnpid_cosim.blocks import (
 from nnpid_cosim.blocks.base import Block
 from nnpid_cosim.blocks.faults import fault_window
 from nnpid_cosim.blocks.references import QuinticMove, SineWave, StepSequence
-from nnpid_cosim.constants import DEFAULT_SEED, DURATION, STEP, WEIGHT_LIMIT
+from nnpid_cosim.constants import DEFAULT_SEED, DURATION, STEP, U_MAX, WEIGHT_LIMIT
 from nnpid_cosim.constants import RUN_MODES as _DIAGRAM_RUN_MODES
 from nnpid_cosim.diagram import (
     AccelerationError,
@@ -107,6 +107,9 @@ __all__ = [
     "weight_check",
     "with_overrides",
 ]
+
+#: Every joint (1-based): the default joints of a fault.
+JOINTS: tuple[int, ...] = tuple(range(1, N_JOINTS + 1))
 
 #: Plants a scenario can run on.
 PLANTS = ("analytical", "fmu")
@@ -149,10 +152,11 @@ class TorqueDisturbance:
 
 def _check_joints(joints: tuple[int, ...], what: str) -> None:
     if not joints or not all(
-        isinstance(j, int) and not isinstance(j, bool) and 1 <= j <= 4 for j in joints
+        isinstance(j, int) and not isinstance(j, bool) and 1 <= j <= N_JOINTS for j in joints
     ):
         raise ValueError(
-            f"{what}: joints must be a non-empty tuple of joint numbers 1..4, got {joints!r}"
+            f"{what}: joints must be a non-empty tuple of joint numbers 1..{N_JOINTS}, "
+            f"got {joints!r}"
         )
 
 
@@ -172,7 +176,7 @@ class SensorDropoutFault:
 
     start: float = 1.0
     duration: float = 0.5
-    joints: tuple[int, ...] = (1, 2, 3, 4)
+    joints: tuple[int, ...] = JOINTS
 
     def __post_init__(self) -> None:
         fault_window(self.start, self.duration, "SensorDropoutFault")
@@ -198,8 +202,8 @@ class StuckActuatorFault:
 
     start: float = 1.0
     duration: float = 0.5
-    value: float = 5.0
-    joints: tuple[int, ...] = (1, 2, 3, 4)
+    value: float = U_MAX
+    joints: tuple[int, ...] = JOINTS
 
     def __post_init__(self) -> None:
         fault_window(self.start, self.duration, "StuckActuatorFault")
@@ -316,8 +320,10 @@ class Scenario:
                 f"got {self.noise_sigma_deg}"
             )
         for label, pose in (("q0", self.q0), ("q_ref", self.q_ref)):
-            if len(pose) != 4 or not all(math.isfinite(v) for v in pose):
-                raise ValueError(f"scenario {self.name!r}: {label} must be 4 finite angles (rad)")
+            if len(pose) != N_JOINTS or not all(math.isfinite(v) for v in pose):
+                raise ValueError(
+                    f"scenario {self.name!r}: {label} must be {N_JOINTS} finite angles (rad)"
+                )
         for label, kind in (
             ("sensor_dropout", SensorDropoutFault),
             ("stuck_actuator", StuckActuatorFault),
@@ -455,7 +461,7 @@ def build_diagram(
     d.add("plant", _plant_block(plant, scenario, fmu_path))
     dist = scenario.disturbance
     if dist is None:
-        d.add("disturbance", Constant(np.zeros(4), unit="N m"))
+        d.add("disturbance", Constant(np.zeros(N_JOINTS), unit="N m"))
     else:
         d.add(
             "disturbance",
@@ -469,14 +475,16 @@ def build_diagram(
     else:
         d.add(
             "actuator",
-            StuckActuator(stuck.start, stuck.duration, stuck.value, width=4, channels=stuck.joints),
+            StuckActuator(
+                stuck.start, stuck.duration, stuck.value, width=N_JOINTS, channels=stuck.joints
+            ),
         )
         d.connect("controller.u", "actuator.u")
         d.connect("actuator.y", "plant.u")
     measured = "plant.q"
     if scenario.noise_sigma_deg > 0:
         sigma = math.radians(scenario.noise_sigma_deg)
-        d.add("sensor", MeasurementNoise(sigma, noise_seed(seed), width=4, unit="rad"))
+        d.add("sensor", MeasurementNoise(sigma, noise_seed(seed), width=N_JOINTS, unit="rad"))
         d.connect("plant.q", "sensor.u")
         measured = "sensor.y"
     dropout = scenario.sensor_dropout
@@ -484,16 +492,16 @@ def build_diagram(
         d.add(
             "dropout",
             SensorDropout(
-                dropout.start, dropout.duration, width=4, channels=dropout.joints, unit="rad"
+                dropout.start, dropout.duration, width=N_JOINTS, channels=dropout.joints, unit="rad"
             ),
         )
         d.connect(measured, "dropout.u")
         measured = "dropout.y"
     spike = scenario.sensor_spike
     if spike is not None:
-        offset = np.full(4, math.radians(spike.amplitude_deg))
+        offset = np.full(N_JOINTS, math.radians(spike.amplitude_deg))
         d.add("spike_source", Pulse(offset, spike.start, spike.duration, unit="rad"))
-        d.add("spike", Sum("++", width=4, unit="rad"))
+        d.add("spike", Sum("++", width=N_JOINTS, unit="rad"))
         d.connect(measured, "spike.u1")
         d.connect("spike_source.y", "spike.u2")
         measured = "spike.y"

@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from nnpid_cosim.constants import RUN_MODES as _RUN_MODES
+from nnpid_cosim.constants import STEP
 from nnpid_cosim.diagram import Diagram, SimulationResult, Subsystem
 from nnpid_cosim.errors import NnpidCosimError, accepted_text, check_run_mode
 from nnpid_cosim.files.block_registry import BlockRegistry, default_registry, register_block
@@ -408,7 +409,7 @@ def loads_diagram(
         raise loc.error(message, loc.line_of(rf"^\s*{re.escape(key)}\s*="))
     if "t_end" not in run:
         raise loc.error("[run] needs t_end (the end time in s)", loc.line_of(r"^\s*\[\s*run"))
-    step = _number(run.get("step", 1e-3), "step", loc, loc.line_of(r"^\s*step\s*="))
+    step = _number(run.get("step", STEP), "step", loc, loc.line_of(r"^\s*step\s*="))
     t0 = _number(run.get("t0", 0.0), "t0", loc, loc.line_of(r"^\s*t0\s*="))
     t_end = _number(run["t_end"], "t_end", loc, loc.line_of(r"^\s*t_end\s*="))
     record = run.get("record")

@@ -18,7 +18,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from nnpid_cosim.constants import DURATION
+from nnpid_cosim.constants import DURATION, N_JOINTS
 from nnpid_cosim.errors import accepted_text, choice_message
 from nnpid_cosim.experiments.sweep.variables import (
     _METRICS,
@@ -440,14 +440,18 @@ def _parse_summary(summary: Mapping[str, Any], loc: _Locator) -> tuple[tuple[str
             ("summary",),
             ("metrics",),
         )
-    joints = summary.get("joints", [1, 2, 3, 4])
+    every_joint = list(range(1, N_JOINTS + 1))
+    joints = summary.get("joints", every_joint)
     if (
         not isinstance(joints, list)
         or not joints
-        or not all(isinstance(j, int) and not isinstance(j, bool) and 1 <= j <= 4 for j in joints)
+        or not all(
+            isinstance(j, int) and not isinstance(j, bool) and j in every_joint for j in joints
+        )
     ):
         raise loc.error(
-            f"joints must be a non-empty list out of 1, 2, 3, 4, got {joints!r}",
+            f"joints must be a non-empty list out of {', '.join(map(str, every_joint))}, "
+            f"got {joints!r}",
             ("summary",),
             ("joints",),
         )
