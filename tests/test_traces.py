@@ -40,3 +40,39 @@ def test_reading_a_file_that_is_not_a_trace_says_so(tmp_path):
     path.write_text("time,arm.q[1]\n0,1\n")
     with pytest.raises(ValueError, match="not a trace file: no column 't'"):
         read_trace(path)
+
+
+def test_a_trace_file_has_the_bytes_of_numpy_savetxt(tmp_path):
+    """The fast writer formats as ``np.savetxt(fmt="%.10g", delimiter=",")`` does, to the
+    byte: tiny and huge magnitudes, signed zero, inf and NaN."""
+    rng = np.random.default_rng(7)
+    array = rng.normal(size=(200, len(TRACE_COLUMNS))) * np.logspace(-14, 14, len(TRACE_COLUMNS))
+    array[3, 4], array[5, 6], array[7, 2], array[9, 10] = np.inf, np.nan, -0.0, -1e300
+    path = write_trace(tmp_path / "x.csv", array)
+    expected = array.copy()
+    expected[:, 1:9] = np.degrees(expected[:, 1:9])  # the angles r, q
+    reference = tmp_path / "ref.csv"
+    np.savetxt(reference, expected, fmt="%.10g", delimiter=",",
+               header=",".join(TRACE_COLUMNS), comments="")  # fmt: skip
+    assert path.read_bytes() == reference.read_bytes()
+    # and reads back as numpy's own CSV reader reads it (inf and NaN included)
+    back = read_trace(path)
+    table = np.genfromtxt(reference, delimiter=",", skip_header=1)
+    np.testing.assert_array_equal(back["t"], table[:, 0])
+    np.testing.assert_array_equal(back["q"], np.radians(table[:, 5:9]))
+    np.testing.assert_array_equal(back["u"], table[:, 9:13])
+
+
+def test_a_trace_file_with_a_bad_value_or_row_says_which_file(tmp_path):
+    header = ",".join(TRACE_COLUMNS)
+    bad_value = tmp_path / "bad.csv"
+    bad_value.write_text(header + "\n" + ",".join(["0"] * 12 + ["x"]) + "\n")
+    with pytest.raises(ValueError, match=r"bad\.csv: not a trace file: .*'x'"):
+        read_trace(bad_value)
+    short_rows = tmp_path / "short.csv"
+    short_rows.write_text(header + "\n" + ",".join(["0"] * 12) + "\n")
+    with pytest.raises(ValueError, match=r"short\.csv: not a trace file: 12 values a row for 13"):
+        read_trace(short_rows)
+    empty = tmp_path / "empty.csv"
+    empty.write_text(header + "\n")
+    assert read_trace(empty)["q"].shape == (0, 4)

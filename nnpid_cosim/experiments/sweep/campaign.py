@@ -38,6 +38,7 @@ from nnpid_cosim.analysis.atomic import atomic_write_text
 from nnpid_cosim.errors import check_choice
 from nnpid_cosim.experiments.sweep.batches import BATCH_SIZE, plan_units
 from nnpid_cosim.experiments.sweep.engines import (
+    WorkerPool,
     dask_results,
     engine_name,
     pool_results,
@@ -202,6 +203,7 @@ def run_campaign(
     prepare: Callable[[], None] | None = None,
     finish: Callable[[SweepResult], None] | None = None,
     batch_size: int = BATCH_SIZE,
+    pool: WorkerPool | None = None,
 ) -> SweepResult:
     """Run every configuration not done yet in ``out_dir``; keep every finished run.
 
@@ -246,6 +248,9 @@ def run_campaign(
         the seed) that a local worker runs as one batch
         (:mod:`~nnpid_cosim.experiments.sweep.batches`; the same results bit for bit);
         1 runs every run on its own. The Dask engine runs one run per task.
+    pool : WorkerPool, optional
+        Local workers shared with other campaigns (``reproduce``'s); default a pool of this
+        campaign's own, of ``jobs`` processes, ended with it.
 
     Returns
     -------
@@ -338,8 +343,9 @@ def run_campaign(
                 source = serial_results(units, with_trace, stop, trace_to)
             else:
                 source = pool_results(
-                    units, min(jobs, len(units)), with_trace, stop, trace_to=trace_to
-                )
+                    units, min(jobs, len(units)), with_trace, stop, trace_to=trace_to,
+                    shared=pool,
+                )  # fmt: skip
         try:
             for result in source:
                 if result.trace is not None and traces is not None:
