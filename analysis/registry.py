@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..constants import N_JOINTS
 from .metrics import StepMetrics, step_metrics_deg
 
 __all__ = [
@@ -206,7 +207,9 @@ def trace_metrics_deg(
     ]
 
 
-def controller_diagnostic_rows(time: ArrayLike, signals: Any, n_joints: int = 4) -> list[dict]:
+def controller_diagnostic_rows(
+    time: ArrayLike, signals: Any, n_joints: int = N_JOINTS
+) -> list[dict]:
     """The :data:`DIAGNOSTIC_COLUMNS` of one run from its logged controller signals.
 
     Parameters
@@ -283,7 +286,7 @@ def metric_rows(
     """
     nan = dict.fromkeys(METRICS, float("nan"))
     rows = []
-    n_joints = np.shape(run.q)[1] if np.ndim(run.q) == 2 else 4
+    n_joints = np.shape(run.q)[1] if np.ndim(run.q) == 2 else N_JOINTS
     measured = not run.diverged and len(run.time) >= 2
     tracked = (
         tracking(run.time, run.r, run.q, run.u, tau_d=getattr(run, "tau_d", None))

@@ -22,6 +22,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from nnpid_cosim.constants import U_MAX
+
 from ._util import as_vector, check_width, time_reached
 from .base import Block, Port
 
@@ -223,7 +225,7 @@ class StuckActuator(_WindowFault):
         self,
         start: float,
         duration: float,
-        value: float | Sequence[float] = 5.0,
+        value: float | Sequence[float] = U_MAX,
         *,
         width: int = 1,
         channels: Sequence[int] | None = None,
@@ -285,18 +287,12 @@ class PayloadChange(Block):
     output_ports = {"y": Port(1, "kg", "payload at the tip")}
 
     def __init__(self, time: float, payload: float, initial: float = 0.0) -> None:
-        from nnpid_cosim.plants.parameters import PARAMETER_TABLE
+        from nnpid_cosim.plants.checks import check_payload
 
         if isinstance(time, bool) or not isinstance(time, (int, float)) or not math.isfinite(time):
             raise ValueError(f"PayloadChange time must be a finite number of seconds, got {time!r}")
-        spec = next(s for s in PARAMETER_TABLE if s.name == "payload")
         for label, value in (("payload", payload), ("initial", initial)):
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-            if not ok or not spec.accepts(float(value)):
-                raise ValueError(
-                    f"PayloadChange {label} = {value!r} kg is out of range; accepted: "
-                    f"{spec.range_text()} kg"
-                )
+            check_payload(f"PayloadChange {label}", value)
         self.time = float(time)
         self.payload = float(payload)
         self.initial = float(initial)
