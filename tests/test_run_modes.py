@@ -16,7 +16,8 @@ import pytest
 
 from nnpid_cosim.cli import main
 from nnpid_cosim.diagram import AccelerationError, accelerate
-from nnpid_cosim.diagram.accelerate import _vectorised, last_build
+from nnpid_cosim.diagram.accelerate import last_build
+from nnpid_cosim.diagram.watch import vectorised_form
 from nnpid_cosim.experiments.scenarios import WeightCheck, run_scenario, weight_check
 from nnpid_cosim.files.diagram_file import DiagramFileError, loads_diagram
 from nnpid_cosim.files.diagram_toml import diagram_to_toml
@@ -185,14 +186,14 @@ def test_weight_check_has_a_read_only_limit_that_the_accelerated_path_uses():
     assert isinstance(check, WeightCheck) and check.limit == 25.0
     with pytest.raises(AttributeError):
         check.limit = 1.0
-    assert _vectorised(check) == ("w", 25.0)  # its declared vectorised form
+    assert vectorised_form(check) == ("w", 25.0)  # its declared vectorised form
 
     class Louder(WeightCheck):
         def __call__(self, block):  # a different test: not the vectorised one
             return "always"
 
-    assert _vectorised(Louder(25.0)) is None
-    assert _vectorised(lambda block: None) is None
+    assert vectorised_form(Louder(25.0)) is None
+    assert vectorised_form(lambda block: None) is None
     with pytest.raises(TypeError, match="limit must be a number"):
         weight_check("1e6")
 

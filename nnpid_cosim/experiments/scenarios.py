@@ -403,6 +403,36 @@ def _plant_block(plant: str, scenario: Scenario, fmu_path: str | Path | None) ->
     return FMUBlock(path, parameters=parameters)
 
 
+def _add_sensor_chain(d: Diagram, scenario: Scenario, seed: int) -> str:
+    """Add the scenario's sensor blocks after ``plant.q`` (measurement noise, a dropout, a
+    spike, in that order); returns the port the controller measures."""
+    measured = "plant.q"
+    if scenario.noise_sigma_deg > 0:
+        sigma = math.radians(scenario.noise_sigma_deg)
+        d.add("sensor", MeasurementNoise(sigma, noise_seed(seed), width=N_JOINTS, unit="rad"))
+        d.connect("plant.q", "sensor.u")
+        measured = "sensor.y"
+    dropout = scenario.sensor_dropout
+    if dropout is not None:
+        d.add(
+            "dropout",
+            SensorDropout(
+                dropout.start, dropout.duration, width=N_JOINTS, channels=dropout.joints, unit="rad"
+            ),
+        )
+        d.connect(measured, "dropout.u")
+        measured = "dropout.y"
+    spike = scenario.sensor_spike
+    if spike is not None:
+        offset = np.full(N_JOINTS, math.radians(spike.amplitude_deg))
+        d.add("spike_source", Pulse(offset, spike.start, spike.duration, unit="rad"))
+        d.add("spike", Sum("++", width=N_JOINTS, unit="rad"))
+        d.connect(measured, "spike.u1")
+        d.connect("spike_source.y", "spike.u2")
+        measured = "spike.y"
+    return measured
+
+
 def build_diagram(
     scenario: str | Scenario,
     controller: str | Block,
@@ -481,30 +511,7 @@ def build_diagram(
         )
         d.connect("controller.u", "actuator.u")
         d.connect("actuator.y", "plant.u")
-    measured = "plant.q"
-    if scenario.noise_sigma_deg > 0:
-        sigma = math.radians(scenario.noise_sigma_deg)
-        d.add("sensor", MeasurementNoise(sigma, noise_seed(seed), width=N_JOINTS, unit="rad"))
-        d.connect("plant.q", "sensor.u")
-        measured = "sensor.y"
-    dropout = scenario.sensor_dropout
-    if dropout is not None:
-        d.add(
-            "dropout",
-            SensorDropout(
-                dropout.start, dropout.duration, width=N_JOINTS, channels=dropout.joints, unit="rad"
-            ),
-        )
-        d.connect(measured, "dropout.u")
-        measured = "dropout.y"
-    spike = scenario.sensor_spike
-    if spike is not None:
-        offset = np.full(N_JOINTS, math.radians(spike.amplitude_deg))
-        d.add("spike_source", Pulse(offset, spike.start, spike.duration, unit="rad"))
-        d.add("spike", Sum("++", width=N_JOINTS, unit="rad"))
-        d.connect(measured, "spike.u1")
-        d.connect("spike_source.y", "spike.u2")
-        measured = "spike.y"
+    measured = _add_sensor_chain(d, scenario, seed)
     d.connect(measured, "controller.y")
     change = scenario.payload_change
     if change is not None:

@@ -58,18 +58,8 @@ __all__ = [
     "mode_problem",
 ]
 
-_TOP_KEYS = (
-    "name",
-    "description",
-    "controllers",
-    "scenarios",
-    "seeds",
-    "run",
-    "fixed",
-    "grid",
-    "random",
-    "summary",
-)
+_TOP_KEYS = ("name", "description", "controllers", "scenarios", "seeds", "run", "fixed", "grid",
+             "random", "summary")  # fmt: skip
 _RUN_KEYS = ("t_end", "plant", "fmu", "traces", "mode")
 _SUMMARY_KEYS = ("metrics", "joints")
 #: the tables of variables, in the order a variable's values are looked up
