@@ -49,11 +49,10 @@ def _registry() -> tuple[dict, Callable[[str], dict]]:
 
 
 def _check_name(name: object) -> None:
-    controllers, _ = _registry()
-    if name not in controllers:
-        raise ValueError(
-            f"unknown controller {name!r}; accepted: " + ", ".join(repr(k) for k in controllers)
-        )
+    from nnpid_cosim.controllers.registry import controller_names, unknown_name
+
+    if name not in controller_names():
+        raise ValueError(unknown_name(name, controller_names()))
 
 
 def controller_settings_signature(name: str) -> inspect.Signature:

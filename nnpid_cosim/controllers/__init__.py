@@ -28,6 +28,11 @@ Every controller's sample step is also one CasADi function (:func:`controller_la
 package :mod:`~nnpid_cosim.controllers.laws`), which the blocks run compiled to C by default;
 ``backend="numpy"`` selects the numpy reference (``_compute``).
 
+The names, classes, stored settings, seed dependence, search spaces and variants are declared
+once, in :mod:`~nnpid_cosim.controllers.registry`; :data:`CONTROLLERS` is its view of the
+controllers. The package loads its classes on first use (reading the registry's names costs
+no CasADi import).
+
 ``pid-search`` and the learning controllers use the settings stored in
 :mod:`~nnpid_cosim.controllers.settings` (chosen by ``nnpid-cosim tune``, the same budget and
 objective for the four, on the tuning tasks with seeds 0-4).
@@ -35,20 +40,11 @@ objective for the four, on the tuning tasks with seeds 0-4).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import importlib
+from typing import Any
 
-from .actor import PIDActor
-from .arm_controller import ArmController
-from .base import BACKENDS, JointController
-from .ckf_nnpid import HybridCKFNNPID
-from .computed_torque import ComputedTorque
-from .laws import ControlLaw, LawParameter, LawState, controller_law, law_of
-from .lqr_i import LQRI
-from .nmpc import NMPC
-from .nnpid import GradientNNPID
-from .nnpid_ac import NNPIDAC, PAPER_LITERAL
-from .pid import PAPER_GAINS, PID, simc_pid_gains
-from .settings import BASELINE_SETTINGS, LEARNING_SETTINGS, PID_SEARCH_GAINS, PID_TUNED_GAINS
+from .registry import controller_class, controller_names, entry, unknown_name
+from .registry import make_controller as _make
 
 __all__ = [
     "CONTROLLERS",
@@ -76,65 +72,76 @@ __all__ = [
     "has_control_law",
 ]
 
-#: name -> (class, one-line description)
-CONTROLLERS: dict[str, tuple[Callable[..., JointController | NMPC], str]] = {
-    "pid": (PID, "discrete PID, the paper's gains (Kp 25 V/rad, Ki 1.5 V/(rad s), Kd -1 V s/rad)"),
-    "pid-tuned": (PID, "discrete PID, per-joint SIMC gains on the linear joint models"),
-    "nnpid": (GradientNNPID, "PID-like network, sign-Jacobian gradient learning (Cong & Liang)"),
-    "ckf-nnpid": (HybridCKFNNPID, "PID-like network, third-degree CKF weight estimation"),
-    "nnpid-ac": (NNPIDAC, "NNPID-AC, fifth-degree SRCKF (Jia rule, guarded) actor-critic"),
-    "nnpid-ac-stroud": (NNPIDAC, "NNPID-AC with the positive Stroud 5-3 rule (ablation)"),
-    "pid-search": (PID, "discrete PID, gains found by the tuner (nnpid-cosim tune)"),
-    "computed-torque": (ComputedTorque, "computed torque: nominal-model inverse dynamics + PD"),
-    "lqr-i": (LQRI, "LQR with integral action on the arm linearised at q_ref"),
-    "nmpc": (NMPC, "constrained nonlinear MPC of the nominal arm (20 ms, 0.3 s horizon)"),
-}
+#: public name -> the submodule that defines it (imported on first use)
+_LAZY = {
+    "controller_law": ".laws", "law_of": ".laws", "ControlLaw": ".laws",
+    "LawParameter": ".laws", "LawState": ".laws", "BACKENDS": ".base",
+    "JointController": ".base", "PID": ".pid", "PAPER_GAINS": ".pid",
+    "simc_pid_gains": ".pid", "PIDActor": ".actor", "GradientNNPID": ".nnpid",
+    "HybridCKFNNPID": ".ckf_nnpid", "NNPIDAC": ".nnpid_ac", "PAPER_LITERAL": ".nnpid_ac",
+    "ArmController": ".arm_controller", "ComputedTorque": ".computed_torque",
+    "LQRI": ".lqr_i", "NMPC": ".nmpc",
+}  # fmt: skip
+
+
+def __getattr__(name: str) -> Any:
+    """The classes and laws (CasADi) on first use, and :data:`CONTROLLERS`."""
+    if name == "CONTROLLERS":
+        from .registry import controllers_view
+
+        value = controllers_view()
+    elif name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value  # the same object on every access
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+def _check(name: object) -> None:
+    if name not in controller_names():
+        raise ValueError(unknown_name(name, controller_names()))
 
 
 def has_control_law(name: str) -> bool:
     """Whether the registered controller ``name`` has a CasADi step (:func:`controller_law`):
     every one but ``nmpc``, whose command is an optimisation."""
-    if name not in CONTROLLERS:
-        raise ValueError(
-            f"unknown controller {name!r}; accepted: " + ", ".join(repr(k) for k in CONTROLLERS)
-        )
-    cls = CONTROLLERS[name][0]
+    from .base import JointController
+
+    _check(name)
+    cls = controller_class(name)
     return isinstance(cls, type) and issubclass(cls, JointController)
 
 
 def controller_settings(name: str) -> dict:
-    """The stored keyword arguments that :func:`make_controller` passes for ``name``."""
-    if name not in CONTROLLERS:
-        raise ValueError(
-            f"unknown controller {name!r}; accepted: " + ", ".join(repr(k) for k in CONTROLLERS)
-        )
-    if name == "pid":
-        return {}
-    if name == "pid-tuned":
-        return {k: tuple(v) for k, v in PID_TUNED_GAINS.items()}
-    if name == "pid-search":
-        return dict(PID_SEARCH_GAINS)
-    if name in BASELINE_SETTINGS:
-        return dict(BASELINE_SETTINGS[name])
-    if name == "nnpid-ac-stroud":
-        return {**LEARNING_SETTINGS["nnpid-ac"], "rule": "stroud53"}
-    return dict(LEARNING_SETTINGS[name])
+    """The stored keyword arguments that :func:`make_controller` passes for ``name`` (a
+    registered controller)."""
+    _check(name)
+    return entry(name).settings()
 
 
-def make_controller(
-    name: str, seed: int | str | None = None, **overrides
-) -> JointController | NMPC:
-    """A fresh controller of the registry.
+def make_controller(name: str, seed: int | str | None = None, *, registered: bool = True,
+                    **overrides):  # fmt: skip
+    """A fresh controller of the registry, or of one of its variants.
 
     Parameters
     ----------
     name : str
         One of :data:`CONTROLLERS` ("pid", "pid-tuned", "nnpid", "ckf-nnpid", "nnpid-ac",
-        "nnpid-ac-stroud", "pid-search", "computed-torque", "lqr-i", "nmpc").
+        "nnpid-ac-stroud", "pid-search", "computed-torque", "lqr-i", "nmpc"), or a variant
+        of :data:`nnpid_cosim.experiments.ablations.VARIANTS` (its controller with the
+        variant's settings).
     seed : int, None or "random"
         Seed of the controller's random initial weights; None (the default) is
         :data:`nnpid_cosim.constants.DEFAULT_SEED`, ``"random"`` a drawn seed, kept as the
         controller's ``seed``.
+    registered : bool
+        True (the default): start from the stored settings; False: from the class
+        defaults (what the tuner searches from).
     **overrides
         Keyword arguments replacing stored settings (e.g. ``ts=2e-3``, ``kd_projection=True``),
         and ``backend`` ("compiled", the default; "casadi"; "numpy": the reference).
@@ -142,9 +149,7 @@ def make_controller(
     Raises
     ------
     ValueError
-        For an unknown name (the message lists the accepted ones).
+        For an unknown name (the message lists the accepted ones) or a retired one (the
+        message names its replacement: ``nnpid-ac-stroud53`` -> ``nnpid-ac-stroud``).
     """
-    kwargs = controller_settings(name)
-    kwargs.update(overrides)
-    cls = CONTROLLERS[name][0]
-    return cls(seed=seed, **kwargs)
+    return _make(name, seed, registered=registered, **overrides)

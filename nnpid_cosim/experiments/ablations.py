@@ -10,7 +10,6 @@ variant                     what changes
 ``nnpid-ac-ckf3``           the third-degree spherical-radial rule (2n points) instead of
                             Jia's fifth-degree rule: the claim that the fifth-degree rule is
                             more accurate (run by every ``reproduce``)
-``nnpid-ac-stroud53``       the positive Stroud 5-3 fifth-degree rule
 ``nnpid-ac-h1``             critic lookahead H = 1 exactly (the registered H is the tuner's)
 ``nnpid-ac-h10``            critic lookahead H = 10 (the class default)
 ``nnpid-ac-no-projection``  without the projection to an effective Kd >= 0
@@ -39,12 +38,17 @@ variant                     what changes
 :data:`CLAIM_VARIANTS` (``nnpid-ac-ckf3``, ``nnpid-ac-hdp`` and the two warm-started
 learners) run with every ``reproduce``, on :data:`CLAIM_SCENARIOS`; :data:`ABLATION_VARIANTS` with
 ``reproduce --ablations``, on :data:`ABLATION_SCENARIOS`.
+
+The variants are declared with their controllers in :mod:`nnpid_cosim.controllers.registry`;
+:data:`VARIANTS` is its view (the same order). The positive Stroud 5-3 rule is the registered
+controller ``nnpid-ac-stroud`` (a row of every table); the variant ``nnpid-ac-stroud53``,
+the same configuration under a second name, was retired: looking it up raises a ``KeyError``
+naming ``nnpid-ac-stroud``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from nnpid_cosim.controllers.registry import RETIRED, Variant, unknown_name, variants_view
 
 __all__ = [
     "Variant",
@@ -57,81 +61,17 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
-class Variant:
-    """A registered controller with some settings replaced.
+class _Variants(dict):
+    """``name -> Variant``; a retired name's ``KeyError`` names its replacement."""
 
-    Attributes
-    ----------
-    name : str
-        The variant's name (the ``controller`` column of ``ablations/metrics.csv``).
-    controller : str
-        The registered controller it changes.
-    options : dict
-        The replaced settings (keyword arguments of the controller's class).
-    description : str
-        What it changes and why it is run.
-    """
-
-    name: str
-    controller: str
-    options: dict[str, Any] = field(default_factory=dict)
-    description: str = ""
+    def __missing__(self, name: str) -> Variant:
+        if name in RETIRED:
+            raise KeyError(unknown_name(name, tuple(self), "variant"))
+        raise KeyError(name)
 
 
-def _paper_literal() -> dict[str, Any]:
-    from nnpid_cosim.controllers import PAPER_LITERAL
-
-    return dict(PAPER_LITERAL)
-
-
-def _learned_critic() -> dict[str, Any]:
-    """The registered settings of the TD(0) critic (they replace all the critic's settings of
-    ``nnpid-ac``; ``kappa`` and ``horizon`` are unused with ``critic="td"``)."""
-    from nnpid_cosim.controllers.settings import LEARNING_SETTINGS
-
-    return dict(LEARNING_SETTINGS["nnpid-ac-td"])
-
-
-def _hdp_critic() -> dict[str, Any]:
-    """The registered settings of the HDP critic, or its stated defaults until a tuning run
-    registers them (``kappa`` and ``horizon`` are unused with ``critic="hdp"``)."""
-    from nnpid_cosim.controllers.hdp_critic import HDP_DEFAULTS
-    from nnpid_cosim.controllers.settings import LEARNING_SETTINGS
-
-    return dict(LEARNING_SETTINGS.get("nnpid-ac-hdp", HDP_DEFAULTS))
-
-
-#: every variant, by name
-VARIANTS: dict[str, Variant] = {
-    v.name: v
-    for v in (
-        Variant("nnpid-ac-ckf3", "nnpid-ac", {"rule": "ckf3"},
-                "third-degree spherical-radial rule instead of Jia's fifth-degree rule"),
-        Variant("nnpid-ac-stroud53", "nnpid-ac", {"rule": "stroud53"},
-                "positive Stroud 5-3 fifth-degree rule instead of Jia's"),
-        Variant("nnpid-ac-h1", "nnpid-ac", {"horizon": 1.0},
-                "critic lookahead H = 1 (one step) instead of the registered H"),
-        Variant("nnpid-ac-h10", "nnpid-ac", {"horizon": 10.0},
-                "critic lookahead H = 10 (the class default) instead of the registered H"),
-        Variant("nnpid-ac-no-projection", "nnpid-ac", {"kd_projection": False},
-                "without the projection to an effective Kd >= 0"),
-        Variant("nnpid-ac-paper-literal", "nnpid-ac", _paper_literal(),
-                "the paper read literally: no process noise, no R floor or fading, value "
-                "innovation, logistic hidden layer, random weights, no Kd projection"),
-        Variant("nnpid-ac-td", "nnpid-ac", _learned_critic(),
-                "a learned critic: a quadratic action-state value in (e, d, u) updated by "
-                "TD(0), whose minimising command the actor is pulled to (tuned, same budget)"),
-        Variant("nnpid-ac-hdp", "nnpid-ac", _hdp_critic(),
-                "the HDP reading: a quadratic state value V(e, d) learned at 10-20 ms decision "
-                "instants, the actor pulled to the minimiser of the control cost plus the "
-                "discounted value at the points' one-step successors (tuned, same budget)"),
-        Variant("nnpid-ac-pid-init", "nnpid-ac", {"init": "pid"},
-                "warm-started at the paper's PID gains (init='pid') instead of random weights"),
-        Variant("ckf-nnpid-pid-init", "ckf-nnpid", {"init": "pid"},
-                "Hybrid CKF-NNPID warm-started at the paper's PID gains (init='pid')"),
-    )
-}  # fmt: skip
+#: every variant, by name (the registry's view)
+VARIANTS: dict[str, Variant] = _Variants(variants_view())
 
 #: the warm-started learners, compared with each other and with NNPID (the PID start too)
 WARM_START_VARIANTS: tuple[str, ...] = ("nnpid-ac-pid-init", "ckf-nnpid-pid-init")

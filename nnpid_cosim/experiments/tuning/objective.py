@@ -96,10 +96,11 @@ def _task_runs(job: tuple[str, dict, Scenario, tuple[int, ...], float | None]) -
     diagram run in one batch (:func:`~nnpid_cosim.experiments.scenario_batch.run_scenario_batch`,
     each run as ``run_scenario`` gives it); module-level for process pools."""
     base, kwargs, task, seeds, t_end = job
-    from ...controllers import CONTROLLERS
+    from ...controllers import make_controller
     from ..scenario_batch import run_scenario_batch
 
-    controller = CONTROLLERS[base][0](seed=seeds[0], **kwargs)
+    # the class defaults with the trial's settings (never the record the tuner replaces)
+    controller = make_controller(base, seed=seeds[0], registered=False, **kwargs)
     runs = run_scenario_batch(task, controller, seeds, t_end=t_end)
     return [
         math.inf if run.diverged or run.failed else run_cost(run.time, run.r, run.q, run.u)
@@ -118,7 +119,8 @@ def task_costs(
 ) -> dict[str, list[float]]:
     """The costs :math:`J_T(s)` of one setting: ``{task name: [cost per seed]}``.
 
-    ``base`` is the registry name whose class is built with ``kwargs`` (plus ``seed``);
+    ``base`` is the registry name whose class is built with ``kwargs`` (plus ``seed``), from
+    the class defaults (``make_controller(base, registered=False, **kwargs)``);
     ``t_end`` (s) overrides every task's duration; ``executor`` runs the tasks in parallel
     (the result does not depend on it). The seeds of a task run as one batch.
     """

@@ -61,6 +61,13 @@ effective derivative gain kept >= 0 after every weight update for all three lear
 holds the ``projected`` spaces. Everything else stays at the class defaults (Jia's rule
 with the guard for NNPID-AC, the PID warm start for NNPID).
 
+The spaces are declared with their controllers in :mod:`nnpid_cosim.controllers.registry`
+(:data:`SEARCH_SPACES` is its view, in its ``TUNING_ORDER``); ``seeded`` is the registry's
+``seed_dependent``. A setting's hard limit is the bound its control law declares
+(:func:`~nnpid_cosim.controllers.search_space.hard_limits`) except where the table's search
+is deliberately narrower: H >= 1e-4 samples, the model critic's gamma <= 1, b <= 0.99999, the
+learned critics' rate <= 1.99 and gamma <= 0.9999, the HDP control weight >= 1e-6.
+
 Bounds are not final: when the best trial so far sits on a bound (in the outer
 :data:`EDGE_FRACTION` of the range, in log units for a log scale) the tuner widens that
 bound by :data:`WIDEN_FACTOR` (log scale) and goes on, never past the setting's hard limit.
@@ -68,10 +75,11 @@ bound by :data:`WIDEN_FACTOR` (log scale) and goes on, never past the setting's 
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
+
+from nnpid_cosim.controllers.registry import search_spaces_view
+from nnpid_cosim.controllers.search_space import Choice, Parameter, SearchSpace, hard_limits
 
 __all__ = [
     "SETTINGS",
@@ -83,6 +91,7 @@ __all__ = [
     "SEARCH_SPACES",
     "SearchSpace",
     "get_space",
+    "hard_limits",
 ]
 
 #: Fraction of a range (log units on a log scale) at each end that counts as "on the bound".
@@ -92,90 +101,6 @@ EDGE_FRACTION: float = 0.05
 WIDEN_FACTOR: float = 10.0
 
 
-@dataclass(frozen=True)
-class Parameter:
-    """One searched real setting.
-
-    Parameters
-    ----------
-    name : str
-        Keyword argument of the controller class.
-    low, high : float
-        Initial bounds (``unit``), 0 < low < high for a log scale.
-    unit : str
-        Unit of the setting.
-    meaning : str
-        One line.
-    log : bool
-        Sample on a log scale.
-    hard_low, hard_high : float
-        Limits that widening never passes (the setting's valid range).
-    """
-
-    name: str
-    low: float
-    high: float
-    unit: str
-    meaning: str
-    log: bool = True
-    hard_low: float = 0.0
-    hard_high: float = math.inf
-
-    def __post_init__(self) -> None:
-        if not (self.hard_low <= self.low < self.high <= self.hard_high):
-            raise ValueError(f"{self.name}: need hard_low <= low < high <= hard_high")
-        if self.log and self.low <= 0:
-            raise ValueError(f"{self.name}: a log-scale range needs low > 0, got {self.low}")
-
-
-@dataclass(frozen=True)
-class Choice:
-    """One searched categorical setting (``choices`` are keyword values of the class)."""
-
-    name: str
-    choices: tuple[Any, ...]
-    meaning: str
-    unit: str = "-"
-
-
-@dataclass(frozen=True)
-class SearchSpace:
-    """What is searched for one controller.
-
-    Parameters
-    ----------
-    controller : str
-        Name of the tuned controller (``pid-search`` or a learner's registry name).
-    base : str
-        Registry name whose class is built (``pid`` for ``pid-search``).
-    parameters : tuple of Parameter or Choice
-        The searched settings.
-    fixed : mapping
-        Settings passed unchanged to every trial.
-    seeded : bool
-        Whether the controller depends on the seed (random initial weights). One that does
-        not is evaluated once per task when no tuning task has measurement noise (its five
-        seeds would give the same run).
-    """
-
-    controller: str
-    base: str
-    parameters: tuple[Parameter | Choice, ...]
-    fixed: Mapping[str, Any] = field(default_factory=dict)
-    seeded: bool = True
-
-    def bounds(self) -> dict[str, list[float]]:
-        """The initial bounds of the real settings: ``{name: [low, high]}``."""
-        return {p.name: [p.low, p.high] for p in self.parameters if isinstance(p, Parameter)}
-
-
-_PROJECTION = {"kd_projection": True}
-_Q = Parameter("q", 1e-9, 1e-2, "1", "random-walk variance of the weights per sample")
-_VELOCITY_FILTER = Parameter("velocity_filter", 1e-4, 0.02, "s",
-                             "time constant of the filtered-difference velocity")  # fmt: skip
-_P0 = Parameter("p0", 1e-2, 1e2, "1", "initial weight variance P0 (S0 = sqrt(P0) I)")
-_INIT_STD = Parameter("init_std", 0.1, 3.0, "1", "standard deviation of the initial weights")
-
 #: setting -> the settings it fixes for every learner (``paper``: no projection, as in the
 #: paper; ``projected``: the Kd >= 0 projection for all three)
 SETTINGS: dict[str, dict[str, Any]] = {
@@ -183,112 +108,8 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "projected": {"kd_projection": True},
 }
 
-#: controller -> its search space (the table of the module docstring)
-SEARCH_SPACES: dict[str, SearchSpace] = {
-    s.controller: s
-    for s in (
-        SearchSpace(
-            "pid-search",
-            "pid",
-            (
-                Parameter("kp", 2.0, 200.0, "V/rad", "proportional gain, every joint"),
-                Parameter("ki", 0.1, 1000.0, "V/(rad s)", "integral gain, every joint"),
-                Parameter("kd", 0.005, 2.0, "V s/rad", "derivative gain, every joint"),
-            ),
-            seeded=False,
-        ),
-        SearchSpace(
-            "nnpid",
-            "nnpid",
-            (
-                Parameter("eta_out", 1e-2, 1e3, "1", "learning rate of the output weights"),
-                Parameter("eta_hidden", 1e-6, 1.0, "1", "learning rate of the hidden weights"),
-                Choice("jacobian", ("fixed", "estimated"), "plant-Jacobian sign"),
-            ),
-            fixed=_PROJECTION,
-            seeded=False,
-        ),
-        SearchSpace(
-            "ckf-nnpid",
-            "ckf-nnpid",
-            (
-                Parameter("kappa", 1.0, 1e3, "V/rad", "innovation gain"),
-                Parameter("r", 1.0, 1e4, "V^2", "measurement-noise variance R"),
-                _Q,
-                _P0,
-                _INIT_STD,
-            ),
-            fixed=_PROJECTION,
-        ),
-        SearchSpace(
-            "nnpid-ac",
-            "nnpid-ac",
-            (
-                Parameter("kappa", 0.5, 500.0, "V/rad", "innovation gain"),
-                Parameter("horizon", 0.01, 300.0, "samples", "critic lookahead H",
-                          hard_low=1e-4),
-                Parameter("gamma", 0.0, 1.0, "1", "critic discount gamma", log=False,
-                          hard_high=1.0),
-                _Q,
-                Parameter("r_min", 1e-4, 10.0, "V^2", "floor of the adaptive R"),
-                Parameter("r_fading", 0.5, 0.9999, "1", "fading b of R, d_k = max(1/k, 1 - b)",
-                          log=False, hard_high=0.99999),
-                _P0,
-                _INIT_STD,
-            ),
-            fixed=_PROJECTION,
-        ),
-        SearchSpace(
-            "nnpid-ac-td",
-            "nnpid-ac",
-            (
-                Parameter("critic_rate", 1e-3, 1.9, "1", "normalised TD(0) step alpha",
-                          hard_high=1.99),
-                Parameter("gamma", 0.5, 0.999, "1", "critic discount gamma", log=False,
-                          hard_high=0.9999),
-                _Q,
-            ),
-            fixed={**_PROJECTION, "critic": "td"},
-        ),
-        SearchSpace(
-            "nnpid-ac-hdp",
-            "nnpid-ac",
-            (
-                Parameter("critic_rate", 1e-3, 1.9, "1", "normalised HDP step alpha",
-                          hard_high=1.99),
-                Parameter("gamma", 0.5, 0.999, "1", "critic discount gamma", log=False,
-                          hard_high=0.9999),
-                Parameter("critic_control_weight", 1e-3, 1.0, "1",
-                          "weight lambda of (u/u_max)^2 in the stage cost", hard_low=1e-6),
-                Parameter("critic_period", 0.01, 0.02, "s", "decision period T_c", log=False,
-                          hard_low=0.01, hard_high=0.02),
-                _Q,
-            ),
-            fixed={**_PROJECTION, "critic": "hdp"},
-        ),
-        SearchSpace(
-            "computed-torque",
-            "computed-torque",
-            (
-                Parameter("omega_n", 2.0, 40.0, "rad/s", "natural frequency, every joint"),
-                Parameter("zeta", 0.5, 2.0, "1", "damping ratio, every joint"),
-                _VELOCITY_FILTER,
-            ),
-            seeded=False,
-        ),
-        SearchSpace(
-            "lqr-i",
-            "lqr-i",
-            (
-                Parameter("angle_tolerance", 1e-3, 0.5, "rad", "Bryson angle error e_max"),
-                Parameter("integral_tolerance", 1e-5, 0.1, "rad s",
-                          "Bryson integral error z_max"),
-                _VELOCITY_FILTER,
-            ),
-            seeded=False,
-        ),
-    )
-}  # fmt: skip
+#: controller -> its search space (the table of the module docstring): the registry's view
+SEARCH_SPACES: dict[str, SearchSpace] = search_spaces_view()
 
 
 def setting_space(controller: str, setting: str) -> SearchSpace:

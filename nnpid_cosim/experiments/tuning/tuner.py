@@ -40,6 +40,7 @@ from nnpid_cosim.experiments.tuning.spaces import (
     Parameter,
     SearchSpace,
     get_space,
+    hard_limits,
 )
 
 if TYPE_CHECKING:
@@ -103,17 +104,18 @@ def widen_bounds(
         if not isinstance(p, Parameter):
             continue
         low, high = bounds[p.name]
+        hard_low, hard_high = hard_limits(space, p)
         value = float(best[p.name])
         f = (lambda x: math.log(x)) if p.log else (lambda x: x)
         frac = (f(value) - f(low)) / (f(high) - f(low))
-        if frac >= 1 - EDGE_FRACTION and high < p.hard_high:
+        if frac >= 1 - EDGE_FRACTION and high < hard_high:
             new = high * WIDEN_FACTOR if p.log else high + (high - low) / 2
             changes.append({"param": p.name, "side": "high", "old": high,
-                            "new": min(new, p.hard_high)})  # fmt: skip
-        if frac <= EDGE_FRACTION and low > p.hard_low:
+                            "new": min(new, hard_high)})  # fmt: skip
+        if frac <= EDGE_FRACTION and low > hard_low:
             new = low / WIDEN_FACTOR if p.log else low - (high - low) / 2
             changes.append({"param": p.name, "side": "low", "old": low,
-                            "new": max(new, p.hard_low)})  # fmt: skip
+                            "new": max(new, hard_low)})  # fmt: skip
     return changes
 
 
