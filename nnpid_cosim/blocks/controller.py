@@ -49,10 +49,11 @@ def _registry() -> tuple[dict, Callable[[str], dict]]:
 
 
 def _check_name(name: object) -> None:
-    from nnpid_cosim.controllers.registry import controller_names, unknown_name
-
-    if name not in controller_names():
-        raise ValueError(unknown_name(name, controller_names()))
+    """A ValueError for a name that is not a registered controller (the registry's message:
+    the accepted names, or the replacement of a retired one)."""
+    controllers, settings_of = _registry()
+    if name not in controllers:
+        settings_of(name)  # raises
 
 
 def controller_settings_signature(name: str) -> inspect.Signature:

@@ -48,6 +48,7 @@ __all__ = [
     "variants_view",
     "search_spaces_view",
     "law_bounds",
+    "hard_limits",
     "unknown_name",
 ]
 
@@ -412,3 +413,21 @@ def law_bounds(name: str, **settings: Any) -> dict[str, tuple[float, float]]:
     if not issubclass(controller_class(name), JointController):
         return {}
     return dict(_law_bounds(name, tuple(sorted(settings.items()))))
+
+
+def hard_limits(space: SearchSpace, parameter: Parameter) -> tuple[float, float]:
+    """The limits widening never passes for ``parameter`` of ``space``: ``(low, high)``.
+
+    A limit the parameter states; else the bound the law of ``space.base`` declares for it
+    (built with ``space.fixed`` and the space's lower bounds,
+    :func:`law_bounds`; on a log scale never below 0);
+    else 0 and inf for a setting that is no entry of the law.
+    """
+    if parameter.hard_low is not None and parameter.hard_high is not None:
+        return parameter.hard_low, parameter.hard_high
+    trial = {p.name: p.low if isinstance(p, Parameter) else p.choices[0] for p in space.parameters}
+    law = law_bounds(space.base, **space.fixed, **trial).get(parameter.name, (0.0, math.inf))
+    law_low = max(law[0], 0.0) if parameter.log else law[0]  # a log scale stays above 0
+    low = law_low if parameter.hard_low is None else parameter.hard_low
+    high = law[1] if parameter.hard_high is None else parameter.hard_high
+    return low, high

@@ -5,7 +5,8 @@ The spaces themselves are declared with their controllers in
 :mod:`~nnpid_cosim.controllers.registry`; :mod:`nnpid_cosim.experiments.tuning.spaces` is the
 tuner's view of them. A real setting's hard limits (what widening never passes) are the
 bounds its control law declares (the ``_Param`` bounds of :mod:`~nnpid_cosim.controllers.laws`)
-unless the space states narrower ones (:func:`hard_limits`); a setting that is no entry of
+unless the space states narrower ones
+(:func:`~nnpid_cosim.controllers.registry.hard_limits`); a setting that is no entry of
 the law (an initial variance, a design rule's frequency) is limited to ``(0, inf)``.
 """
 
@@ -16,7 +17,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["Choice", "Parameter", "SearchSpace", "hard_limits"]
+__all__ = ["Choice", "Parameter", "SearchSpace"]
 
 
 @dataclass(frozen=True)
@@ -37,7 +38,8 @@ class Parameter:
         Sample on a log scale.
     hard_low, hard_high : float or None
         Limits that widening never passes; None (the default): the bound the controller's
-        law declares for the setting (:func:`hard_limits`). State one only where the search
+        law declares for the setting
+        (:func:`~nnpid_cosim.controllers.registry.hard_limits`). State one only where the search
         is deliberately narrower than the law.
     """
 
@@ -99,23 +101,3 @@ class SearchSpace:
     def bounds(self) -> dict[str, list[float]]:
         """The initial bounds of the real settings: ``{name: [low, high]}``."""
         return {p.name: [p.low, p.high] for p in self.parameters if isinstance(p, Parameter)}
-
-
-def hard_limits(space: SearchSpace, parameter: Parameter) -> tuple[float, float]:
-    """The limits widening never passes for ``parameter`` of ``space``: ``(low, high)``.
-
-    A limit the parameter states; else the bound the law of ``space.base`` declares for it
-    (built with ``space.fixed`` and the space's lower bounds,
-    :func:`~nnpid_cosim.controllers.registry.law_bounds`; on a log scale never below 0);
-    else 0 and inf for a setting that is no entry of the law.
-    """
-    if parameter.hard_low is not None and parameter.hard_high is not None:
-        return parameter.hard_low, parameter.hard_high
-    from .registry import law_bounds
-
-    trial = {p.name: p.low if isinstance(p, Parameter) else p.choices[0] for p in space.parameters}
-    law = law_bounds(space.base, **space.fixed, **trial).get(parameter.name, (0.0, math.inf))
-    law_low = max(law[0], 0.0) if parameter.log else law[0]  # a log scale stays above 0
-    low = law_low if parameter.hard_low is None else parameter.hard_low
-    high = law[1] if parameter.hard_high is None else parameter.hard_high
-    return low, high

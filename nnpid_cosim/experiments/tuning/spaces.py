@@ -64,7 +64,7 @@ with the guard for NNPID-AC, the PID warm start for NNPID).
 The spaces are declared with their controllers in :mod:`nnpid_cosim.controllers.registry`
 (:data:`SEARCH_SPACES` is its view, in its ``TUNING_ORDER``); ``seeded`` is the registry's
 ``seed_dependent``. A setting's hard limit is the bound its control law declares
-(:func:`~nnpid_cosim.controllers.search_space.hard_limits`) except where the table's search
+(:func:`~nnpid_cosim.controllers.registry.hard_limits`) except where the table's search
 is deliberately narrower: H >= 1e-4 samples, the model critic's gamma <= 1, b <= 0.99999, the
 learned critics' rate <= 1.99 and gamma <= 0.9999, the HDP control weight >= 1e-6.
 
@@ -78,8 +78,8 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
-from nnpid_cosim.controllers.registry import search_spaces_view
-from nnpid_cosim.controllers.search_space import Choice, Parameter, SearchSpace, hard_limits
+from nnpid_cosim.controllers.registry import hard_limits, search_spaces_view
+from nnpid_cosim.controllers.search_space import Choice, Parameter, SearchSpace
 
 __all__ = [
     "SETTINGS",
