@@ -41,6 +41,7 @@ objective for the four, on the tuning tasks with seeds 0-4).
 from __future__ import annotations
 
 import importlib
+import importlib.util
 from typing import Any
 
 from .registry import controller_class, controller_names, entry, unknown_name
@@ -80,18 +81,23 @@ _LAZY = {
     "simc_pid_gains": ".pid", "PIDActor": ".actor", "GradientNNPID": ".nnpid",
     "HybridCKFNNPID": ".ckf_nnpid", "NNPIDAC": ".nnpid_ac", "PAPER_LITERAL": ".nnpid_ac",
     "ArmController": ".arm_controller", "ComputedTorque": ".computed_torque",
-    "LQRI": ".lqr_i", "NMPC": ".nmpc",
+    "LQRI": ".lqr_i", "NMPC": ".nmpc", "BASELINE_SETTINGS": ".settings",
+    "LEARNING_SETTINGS": ".settings", "PID_SEARCH_GAINS": ".settings",
+    "PID_TUNED_GAINS": ".settings",
 }  # fmt: skip
 
 
 def __getattr__(name: str) -> Any:
-    """The classes and laws (CasADi) on first use, and :data:`CONTROLLERS`."""
+    """The classes and laws (CasADi), the stored settings and the submodules on first use,
+    and :data:`CONTROLLERS`."""
     if name == "CONTROLLERS":
         from .registry import controllers_view
 
         value = controllers_view()
     elif name in _LAZY:
         value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+    elif importlib.util.find_spec(f"{__name__}.{name}") is not None:  # a submodule
+        value = importlib.import_module(f"{__name__}.{name}")
     else:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     globals()[name] = value  # the same object on every access

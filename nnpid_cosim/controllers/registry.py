@@ -48,6 +48,7 @@ __all__ = [
     "variants_view",
     "search_spaces_view",
     "law_bounds",
+    "setting_units",
     "hard_limits",
     "unknown_name",
 ]
@@ -397,11 +398,22 @@ def search_spaces_view() -> dict[str, SearchSpace]:
 
 
 @functools.cache
-def _law_bounds(name: str, fixed: tuple) -> dict[str, tuple[float, float]]:
+def _law_params(name: str, registered: bool, fixed: tuple) -> dict[str, tuple[float, float, str]]:
     from .laws import law_spec
 
-    ctrl = make_controller(name, seed=0, registered=False, backend="numpy", **dict(fixed))
-    return {q.name: (q.lower, q.upper) for q in law_spec(ctrl).params}
+    ctrl = make_controller(name, seed=0, registered=registered, backend="numpy", **dict(fixed))
+    return {q.name: (q.lower, q.upper, q.unit) for q in law_spec(ctrl).params}
+
+
+def setting_units(name: str) -> dict[str, str]:
+    """The unit of each numeric setting of the law of the registered ``name`` (with its
+    stored settings): ``{setting: unit}``, e.g. ``{"kp": "V/rad", ...}``. Empty for a
+    controller without a law (``nmpc``)."""
+    from .base import JointController
+
+    if not issubclass(controller_class(name), JointController):
+        return {}
+    return {k: unit for k, (_, _, unit) in _law_params(name, True, ()).items()}
 
 
 def law_bounds(name: str, **settings: Any) -> dict[str, tuple[float, float]]:
@@ -412,7 +424,8 @@ def law_bounds(name: str, **settings: Any) -> dict[str, tuple[float, float]]:
 
     if not issubclass(controller_class(name), JointController):
         return {}
-    return dict(_law_bounds(name, tuple(sorted(settings.items()))))
+    params = _law_params(name, False, tuple(sorted(settings.items())))
+    return {k: (lower, upper) for k, (lower, upper, _) in params.items()}
 
 
 def hard_limits(space: SearchSpace, parameter: Parameter) -> tuple[float, float]:

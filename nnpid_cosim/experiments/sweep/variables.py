@@ -62,10 +62,6 @@ DEFAULT_FIGURE_METRICS: tuple[str, ...] = (
 )
 
 
-#: Units of controller settings that have one (for axis labels).
-_SETTING_UNITS = {"kp": "V/rad", "ki": "V/(rad s)", "kd": "V s/rad", "u_max": "V"}
-
-
 _RESERVED_SETTINGS = {
     "seed": "the seed comes from `seeds`",
     "ts": "the control period is the 1 ms communication step",
@@ -186,10 +182,18 @@ class SweepSpec:
         return tuple(self.grid) + tuple(v for v in self.random if v not in self.grid)
 
     def variable_unit(self, variable: str) -> str:
-        """Unit of a variable ('' when it has none)."""
+        """Unit of a variable ('' when it has none): a condition's from :data:`VARIABLES`, a
+        controller setting's from its law
+        (:func:`~nnpid_cosim.controllers.registry.setting_units`)."""
         if variable in VARIABLES:
             return VARIABLES[variable][0]
-        return _SETTING_UNITS.get(variable.split(".", 1)[-1], "")
+        controller, _, setting = variable.partition(".")
+        from nnpid_cosim.controllers.registry import setting_units
+
+        try:  # the unit the controller's law declares for the setting
+            return setting_units(controller).get(setting, "")
+        except ValueError:  # not a registered controller: the spec check reports it
+            return ""
 
     def variable_label(self, variable: str) -> str:
         """Axis label of a variable, with its unit."""
