@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 
@@ -145,3 +146,43 @@ def test_reading_the_registry_loads_no_casadi():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def _docstring_table() -> dict[str, dict[str, tuple[float, float, bool, str]]]:
+    """The search-space table of ``tuning.spaces``'s docstring: controller -> setting ->
+    (low, high, log scale, unit)."""
+    from nnpid_cosim.experiments.tuning import spaces
+
+    lines = spaces.__doc__.splitlines()
+    rule = next(i for i, line in enumerate(lines) if line.startswith("====="))
+    spans = [(m.start(), m.end()) for m in re.finditer(r"=+", lines[rule])]
+    end = next(i for i in range(rule + 3, len(lines)) if lines[i].startswith("====="))
+    table: dict[str, dict] = {}
+    controller = setting = ""
+    for line in lines[rule + 3 : end]:
+        cells = [line[a:b].strip() if b != spans[-1][1] else line[a:].strip() for a, b in spans]
+        head = re.match(r"``([a-z0-9-]+)``", cells[0])  # not ``critic="td"``)
+        if head:
+            controller = head.group(1)
+        name = cells[1].strip("`")
+        if not cells[2]:  # a setting's name continued on the next line
+            last = table[controller].pop(setting)
+            setting += name
+            table[controller][setting] = last
+            continue
+        setting = name
+        if cells[3] == "choice":
+            continue
+        low, high = (float(v) for v in cells[2].strip("[]").split(","))
+        table.setdefault(controller, {})[setting] = (low, high, cells[3] == "log",
+                                                     cells[4].split(",")[0])  # fmt: skip
+    return table
+
+
+def test_the_docstring_table_of_the_spaces_is_the_registry():
+    table = _docstring_table()
+    assert list(table) == list(SEARCH_SPACES)
+    for name, space in SEARCH_SPACES.items():
+        declared = {p.name: (p.low, p.high, p.log, p.unit) for p in space.parameters
+                    if isinstance(p, Parameter)}  # fmt: skip
+        assert table[name] == declared, name

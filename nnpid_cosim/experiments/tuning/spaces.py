@@ -33,6 +33,16 @@ controller (class)      setting           initial bounds       scale   unit / me
                         ``control_weight``
                         ``critic_period`` [0.01, 0.02]         linear  s, decision period T_c
                         ``q``             [1e-9, 1e-2]         log     1, random-walk variance
+``computed-torque``     ``omega_n``       [2, 40]              log     rad/s, natural frequency
+(ComputedTorque)        ``zeta``          [0.5, 2]             log     1, damping ratio
+                        ``velocity_``     [1e-4, 0.02]         log     s, velocity filter T_f
+                        ``filter``
+``lqr-i`` (LQRI)        ``angle_``        [1e-3, 0.5]          log     rad, Bryson e_max
+                        ``tolerance``
+                        ``integral_``     [1e-5, 0.1]          log     rad s, Bryson z_max
+                        ``tolerance``
+                        ``velocity_``     [1e-4, 0.02]         log     s, velocity filter T_f
+                        ``filter``
 ======================  ================  ===================  ======  ========================
 
 The lookahead H of NNPID-AC starts at 0 in the law (``horizon=0`` switches the lookahead
