@@ -42,7 +42,7 @@ def _class_keywords(cls: type) -> dict[str, inspect.Parameter]:
     return found
 
 
-def _registry() -> tuple[dict, Callable[[str], dict]]:
+def _registry() -> tuple[dict, Callable[[Any], dict]]:
     from nnpid_cosim.controllers import CONTROLLERS, controller_settings
 
     return CONTROLLERS, controller_settings

@@ -90,6 +90,7 @@ _LAZY = {
 def __getattr__(name: str) -> Any:
     """The classes and laws (CasADi), the stored settings and the submodules on first use,
     and :data:`CONTROLLERS`."""
+    value: Any
     if name == "CONTROLLERS":
         from .registry import controllers_view
 

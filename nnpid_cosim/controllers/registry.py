@@ -391,7 +391,7 @@ def variants_view() -> dict[str, Variant]:
 def search_spaces_view() -> dict[str, SearchSpace]:
     """``name -> SearchSpace`` of the tuned names, in :data:`TUNING_ORDER`
     (``tuning.SEARCH_SPACES``)."""
-    spaces = {e.name: e.search_space() for e in REGISTRY if e.search}
+    spaces = {e.name: space for e in REGISTRY if (space := e.search_space()) is not None}
     if set(spaces) != set(TUNING_ORDER):
         raise RuntimeError(f"TUNING_ORDER {TUNING_ORDER} is not the tuned names {sorted(spaces)}")
     return {name: spaces[name] for name in TUNING_ORDER}
