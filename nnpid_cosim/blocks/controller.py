@@ -42,18 +42,18 @@ def _class_keywords(cls: type) -> dict[str, inspect.Parameter]:
     return found
 
 
-def _registry() -> tuple[dict, Callable[[str], dict]]:
+def _registry() -> tuple[dict, Callable[[Any], dict]]:
     from nnpid_cosim.controllers import CONTROLLERS, controller_settings
 
     return CONTROLLERS, controller_settings
 
 
 def _check_name(name: object) -> None:
-    controllers, _ = _registry()
+    """A ValueError for a name that is not a registered controller (the registry's message:
+    the accepted names, or the replacement of a retired one)."""
+    controllers, settings_of = _registry()
     if name not in controllers:
-        raise ValueError(
-            f"unknown controller {name!r}; accepted: " + ", ".join(repr(k) for k in controllers)
-        )
+        settings_of(name)  # raises
 
 
 def controller_settings_signature(name: str) -> inspect.Signature:
