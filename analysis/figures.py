@@ -20,6 +20,12 @@ the payload change) is given it is marked by a vertical line in every panel. The
 the scenario figures is a mapping ``controller -> trace`` where a trace is a mapping with
 ``"t"`` (N,) in s, ``"r"`` and ``"q"`` (N, 4) in rad and, for ``u``, ``"u"`` (N, 4) in V.
 Matplotlib runs with the non-interactive Agg backend; nothing is shown on screen.
+
+The lines of the time plots are drawn with the samples of their min/max envelope
+(:mod:`~nnpid_cosim.analysis.decimate`): about two points per pixel of their axes at the
+PNG's resolution, a subset of the samples that keeps every peak, overshoot and step edge.
+Once a figure is laid out its ticks are fixed (:mod:`~nnpid_cosim.analysis.frozen_ticks`),
+so writing the PNG and the PDF does not locate and format them again.
 """
 
 from __future__ import annotations
@@ -38,6 +44,8 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from .atomic import atomic_path  # noqa: E402
+from .decimate import pixel_buckets, plot_envelope  # noqa: E402
+from .frozen_ticks import freeze_ticks  # noqa: E402
 from .tables import CONTROLLER_LABELS  # noqa: E402
 
 __all__ = [
@@ -50,10 +58,14 @@ __all__ = [
     "save_scenario_figures",
     "CONTROLLER_STYLES",
     "FIGURE_FORMATS",
+    "PNG_DPI",
 ]
 
 #: The formats every figure is written in: a raster for reading, a vector for printing.
 FIGURE_FORMATS: tuple[str, ...] = ("png", "pdf")
+
+#: The resolution of the PNG files (dots per inch); the lines keep two points per pixel.
+PNG_DPI = 130
 
 #: Line colour and width per registered controller (the same in every figure).
 CONTROLLER_STYLES: dict[str, dict[str, object]] = {
@@ -111,6 +123,7 @@ def _zoom_inset(
     names: list[str],
     joint: int,
     disturbance_time: float | None,
+    buckets: int,
 ) -> None:
     """An inset with the errors of the last 60 % of the run on their own scale (deg).
 
@@ -136,7 +149,7 @@ def _zoom_inset(
         sel = t >= t_zoom
         style = _style(name, i)
         style["linewidth"] = 1.0
-        inset.plot(t[sel], r_deg[sel, joint] - q_deg[sel, joint], **style)
+        plot_envelope(inset, t[sel], r_deg[sel, joint] - q_deg[sel, joint], buckets, **style)
     if disturbance_time is not None and disturbance_time >= t_zoom:
         inset.axvline(disturbance_time, color="0.35", linestyle=":", linewidth=1.0)
     limit = 1.15 * max(peak, 1e-3)
@@ -162,23 +175,25 @@ def _figure(
         n_rows, n_cols, figsize=(11.0, 3.1 * n_rows + 1.2), sharex=True, squeeze=False
     )
     names = _order(list(data))
+    buckets = pixel_buckets(fig.get_figwidth() / n_cols, PNG_DPI)  # an upper bound
     for j in range(n_joints):
         ax = axes.flat[j]
         if kind == "angles":
             t_ref, r_deg, _ = data[names[0]]
-            ax.plot(t_ref, r_deg[:, j], color="black", linestyle="--", linewidth=1.2,
-                    label="reference", zorder=5)  # fmt: skip
+            plot_envelope(ax, t_ref, r_deg[:, j], buckets, color="black", linestyle="--",
+                          linewidth=1.2, label="reference", zorder=5)  # fmt: skip
         else:
             ax.axhline(0.0, color="black", linewidth=0.8, zorder=1)
         for i, name in enumerate(names):
             t, r_deg, q_deg = data[name]
             y = q_deg[:, j] if kind == "angles" else r_deg[:, j] - q_deg[:, j]
-            ax.plot(t, y, label=CONTROLLER_LABELS.get(name, name), zorder=3, **_style(name, i))
+            plot_envelope(ax, t, y, buckets, label=CONTROLLER_LABELS.get(name, name), zorder=3,
+                          **_style(name, i))  # fmt: skip
         if disturbance_time is not None:
             ax.axvline(disturbance_time, color="0.35", linestyle=":", linewidth=1.4,
                        label=f"disturbance (t = {disturbance_time:g} s)", zorder=2)  # fmt: skip
         if kind == "errors":
-            _zoom_inset(ax, data, names, j, disturbance_time)
+            _zoom_inset(ax, data, names, j, disturbance_time, max(1, int(0.52 * buckets) + 1))
         ax.set_title(f"joint {j + 1}")
         quantity = "angle" if kind == "angles" else "error r - q"
         ax.set_ylabel(f"{quantity} (deg)")
@@ -198,6 +213,7 @@ def _figure(
     fig.suptitle(title, fontsize=13)
     n_legend_rows = int(np.ceil(len(labels) / 4))
     fig.tight_layout(rect=(0.0, 0.035 * n_legend_rows + 0.02, 1.0, 1.0))
+    freeze_ticks(fig)
     return fig
 
 
@@ -370,6 +386,7 @@ def learning_curve_figure(
                    ncol=min(len(labels), 5), fontsize=8)  # fmt: skip
     fig.suptitle(f"Learning curves, task '{scenario}'", y=0.99)
     fig.tight_layout(rect=(0, 0, 1, 0.9))
+    freeze_ticks(fig)
     return fig
 
 
@@ -394,6 +411,7 @@ def _panel_figure(
         n_rows = int(np.ceil(n_joints / n_cols))
         size = (11.0, 3.1 * n_rows + 1.2)
     fig, axes = plt.subplots(n_rows, n_cols, figsize=size, sharex=True, squeeze=False)
+    buckets = pixel_buckets(size[0] / n_cols, PNG_DPI)  # an upper bound
     for r, (key, series) in enumerate(rows.items()):
         names = _order(list(series))
         for j in range(n_joints):
@@ -401,7 +419,8 @@ def _panel_figure(
             for i, name in enumerate(names):
                 t, y = series[name]
                 y = y.reshape(len(t), -1)
-                ax.plot(t, y[:, j], label=CONTROLLER_LABELS.get(name, name), **_style(name, i))
+                plot_envelope(ax, t, y[:, j], buckets, label=CONTROLLER_LABELS.get(name, name),
+                              **_style(name, i))  # fmt: skip
             if limits and key in limits:
                 for sign in (1.0, -1.0):
                     ax.axhline(sign * limits[key], color="black", linestyle="--",
@@ -421,10 +440,11 @@ def _panel_figure(
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), frameon=False)
     fig.suptitle(title, fontsize=13)
     fig.tight_layout(rect=(0.0, 0.035 * int(np.ceil(len(labels) / 4)) + 0.02, 1.0, 1.0))
+    freeze_ticks(fig)
     return fig
 
 
-def save_figure(fig: Figure, stem: str | os.PathLike[str], *, dpi: int = 130) -> list[Path]:
+def save_figure(fig: Figure, stem: str | os.PathLike[str], *, dpi: int = PNG_DPI) -> list[Path]:
     """Write ``fig`` as ``stem.png`` and ``stem.pdf`` (:data:`FIGURE_FORMATS`), each
     atomically (a file is complete or absent), and close it."""
     paths = []
@@ -445,7 +465,7 @@ def save_scenario_figures(
     *,
     scenario: str,
     disturbance_time: float | None = None,
-    dpi: int = 130,
+    dpi: int = PNG_DPI,
 ) -> list[Path]:
     """Write ``<scenario>_angles``, ``<scenario>_errors`` and, when the traces have ``u``,
     ``<scenario>_u`` into ``out_dir``, each as PNG and PDF.

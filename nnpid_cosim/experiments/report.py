@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -272,6 +273,7 @@ def write_outputs(
     fmu_path: str | None = None,
     t_end: float = 5.0,
     pairs: Sequence[tuple[Any, Sequence[Any], Mapping[str, str]]] = (),
+    jobs: int = 1,
 ) -> dict[str, Path]:
     """Write the tables, comparisons, claims, figures and report of a campaign in ``out``.
 
@@ -302,18 +304,17 @@ def write_outputs(
         with its own runs (in ``out/settings/<label>``) and their run id -> controller
         name; each gets its comparisons (``setting``, ``replicate`` columns) and claims
         (:mod:`nnpid_cosim.experiments.report_settings`).
+    jobs : int
+        Worker processes for the figures (:mod:`nnpid_cosim.experiments.report_figures`);
+        1 draws them in this process. A figure that fails is left out with a warning
+        naming it; the others are written and listed.
 
     Returns
     -------
     dict
         name -> path of every file written.
     """
-    from nnpid_cosim.analysis.figures import (
-        gains_figure,
-        learning_curve_figure,
-        save_figure,
-        save_scenario_figures,
-    )
+    from nnpid_cosim.experiments.report_figures import FigureJob, write_figures
     from nnpid_cosim.experiments.sweep import trace_path
     from nnpid_cosim.traces import read_trace
 
@@ -402,28 +403,28 @@ def write_outputs(
 
     figures = root / "figures"
     figures.mkdir(exist_ok=True)
-    figure_files: list[Path] = []
+    figure_jobs = []
     for name in scenarios:
-        traces = {}
+        trace_files = {}
         for config in configs:
             if config.scenario != name or config.seed not in (seeds[0],):
                 continue
             path = trace_path(root, config)
             if path.exists():
-                traces[config.controller] = read_trace(path)
-        if traces:
-            figure_files += save_scenario_figures(
-                traces, figures, scenario=name, disturbance_time=event_times.get(name)
-            )
+                trace_files[config.controller] = str(path)
+        if trace_files:
+            figure_jobs.append(FigureJob("scenario", name, str(figures), trace_files=trace_files,
+                                         disturbance_time=event_times.get(name)))  # fmt: skip
     if LEARNING_SCENARIO in scenarios and any(r["scenario"] == LEARNING_SCENARIO for r in rows):
-        fig = learning_curve_figure(list(rows), scenario=LEARNING_SCENARIO)
-        figure_files += save_figure(fig, figures / f"{LEARNING_SCENARIO}_learning")
+        figure_jobs.append(FigureJob("learning", LEARNING_SCENARIO, str(figures), rows=list(rows)))
     learners = [c for c in controllers if c in _LEARNERS]
     if GAINS_SCENARIO in scenarios and learners:
-        gains = _gains(GAINS_SCENARIO, learners, seeds[0], plant, fmu_path, t_end)
-        if gains:
-            fig = gains_figure(gains, scenario=GAINS_SCENARIO)
-            figure_files += save_figure(fig, figures / "gains")
+        run = {"scenario": GAINS_SCENARIO, "controllers": learners, "seed": seeds[0],
+               "plant": plant, "fmu_path": fmu_path, "t_end": t_end}  # fmt: skip
+        figure_jobs.append(FigureJob("gains", GAINS_SCENARIO, str(figures), gains_run=run))
+    figure_files, figure_failures = write_figures(figure_jobs, workers=jobs)
+    for failure in figure_failures:
+        warnings.warn(f"figure not written: {failure.label}: {failure.error}", stacklevel=2)
     files["report"] = root / "report.md"
     atomic_write_text(
         files["report"],
