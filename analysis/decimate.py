@@ -2,15 +2,16 @@
 
 A line of N samples drawn into an axes W pixels wide shows at most about 2 W distinct
 vertical extents; the other samples are painted over. :func:`envelope_indices` splits the
-samples into ``n_buckets`` runs of consecutive samples and keeps, per run, the first and
-the last sample and the samples of its minimum and maximum, in their original order. The
+samples into ``n_buckets`` runs of consecutive samples and keeps, per run, the samples of
+its minimum and its maximum, and the line's first and last samples, in their original
+order: about two points per pixel when ``n_buckets`` is the axes' pixel width. The
 decimated line is a subset of the original samples; its minimum, its maximum and the time
 of its (first) maximum and minimum are those of the full line, so no peak, overshoot or
-step edge is lost: a step inside a run keeps both of its levels and the samples next to
-the jump.
+step edge is lost: a run that holds a step keeps both of its levels, and the line between
+two runs joins their extremes, inside one pixel column.
 
 Lines with non-finite values (a diverged run: NaN breaks the line in matplotlib) are not
-decimated; neither are lines with fewer than ``4 n_buckets`` samples.
+decimated; neither are lines of at most ``2 n_buckets + 2`` samples.
 """
 
 from __future__ import annotations
@@ -36,10 +37,10 @@ def envelope_indices(y: np.ndarray, n_buckets: int) -> np.ndarray:
     Returns
     -------
     ndarray of int, shape (M,)
-        Increasing indices into ``y``, M <= 4 n_buckets; every index ``0 .. N-1`` when the
-        line has non-finite values or at most ``4 n_buckets`` samples. Per run
-        ``[k0, k1)``: ``k0``, ``k0 + argmin y[k0:k1]``, ``k0 + argmax y[k0:k1]``,
-        ``k1 - 1``.
+        Increasing indices into ``y``, M <= 2 n_buckets + 2: ``0``, ``N - 1`` and per run
+        ``[k0, k1)`` (``k = round(i N / n_buckets)``) ``k0 + argmin y[k0:k1]`` and
+        ``k0 + argmax y[k0:k1]`` (the first of equal values); every index ``0 .. N-1`` when
+        the line has non-finite values or at most ``2 n_buckets + 2`` samples.
     """
     values = np.asarray(y, dtype=float)
     if values.ndim != 1:
@@ -47,7 +48,7 @@ def envelope_indices(y: np.ndarray, n_buckets: int) -> np.ndarray:
     if isinstance(n_buckets, bool) or not isinstance(n_buckets, (int, np.integer)) or n_buckets < 1:
         raise ValueError(f"envelope_indices: n_buckets must be an integer >= 1, got {n_buckets!r}")
     n = values.size
-    if n <= 4 * n_buckets or not np.all(np.isfinite(values)):
+    if n <= 2 * n_buckets + 2 or not np.all(np.isfinite(values)):
         return np.arange(n)
     edges = np.linspace(0, n, n_buckets + 1).round().astype(np.intp)
     starts, stops = edges[:-1], edges[1:]
@@ -57,7 +58,7 @@ def envelope_indices(y: np.ndarray, n_buckets: int) -> np.ndarray:
     windows = values[offsets]
     lows = starts + np.argmin(windows, axis=1)
     highs = starts + np.argmax(windows, axis=1)
-    kept = np.concatenate([starts, lows, highs, stops - 1])
+    kept = np.concatenate([[0, n - 1], lows, highs])
     return np.unique(kept)
 
 

@@ -217,7 +217,13 @@ def test_error_figure_has_a_zoom_inset_per_joint() -> None:
             t, r, q = (traces["nnpid-ac"][k] for k in ("t", "r", "q"))
             line = insets[0].get_lines()[1]  # the zero line, then NNPID-AC (listed first)
             sel = t >= 0.8
-            assert np.allclose(line.get_ydata(), np.degrees(r[sel, j] - q[sel, j]))
+            expected = np.degrees(r[sel, j] - q[sel, j])
+            # drawn: samples of the window (its min/max envelope), with its extremes
+            index = np.searchsorted(t[sel], line.get_xdata())
+            np.testing.assert_array_equal(t[sel][index], line.get_xdata())
+            assert np.allclose(line.get_ydata(), expected[index])
+            assert np.isclose(line.get_ydata().max(), expected.max())
+            assert np.isclose(line.get_ydata().min(), expected.min())
     finally:
         plt.close(fig)
 
