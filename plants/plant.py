@@ -13,7 +13,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from nnpid_cosim.errors import NnpidCosimError
+from nnpid_cosim.constants import STEP
+from nnpid_cosim.errors import NnpidCosimError, check_choice
 
 from .arm import N_STATES
 from .checks import newton_message, non_finite_message
@@ -87,7 +88,7 @@ class ArmPlant:
         self,
         params: ArmParameters | None = None,
         scheme: str = "radau5",
-        h: float = 1e-3,
+        h: float = STEP,
         substeps: int = 1,
         newton_iterations: int = 3,
         newton_tolerance: float = 1e-6,
@@ -99,8 +100,7 @@ class ArmPlant:
         self.scheme = scheme
         self.h = float(h)
         self.substeps = int(substeps)
-        if backend not in BACKENDS:
-            raise ValueError(f"unknown backend {backend!r}; accepted: {', '.join(BACKENDS)}")
+        check_choice("backend", backend, BACKENDS)
         check_step_settings(scheme, h, substeps, newton_iterations)
         # one compiled substep (h is an input) serves every step size and substep count
         function = substep_function(scheme, int(newton_iterations))

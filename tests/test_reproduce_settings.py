@@ -10,6 +10,7 @@ import pytest
 
 from nnpid_cosim.cli import main
 from nnpid_cosim.controllers import controller_settings
+from nnpid_cosim.experiments.report_settings import pair_rows
 from nnpid_cosim.experiments.settings_runs import evaluation_pairs
 from nnpid_cosim.experiments.tuning.replicates import SCHEMA
 
@@ -37,9 +38,18 @@ def _record(path):
 def test_the_pairs_of_a_record(tmp_path):
     pairs = evaluation_pairs(["pid", "nnpid-ac", "nnpid-ac-stroud"], _record(tmp_path / "t.json"))
     assert [p.label for p in pairs] == ["paper-0", "projected-0", "projected-1"]
-    assert pairs[1].from_main == {"nnpid-ac", "nnpid-ac-stroud"}  # the registered settings
+    assert pairs[1].from_main == {"nnpid-ac"}  # the registered settings
     assert pairs[0].from_main == set() and pairs[0].options["nnpid-ac"]["kd_projection"] is False
-    assert pairs[2].options["nnpid-ac-stroud"]["rule"] == "stroud53"
+    # the Stroud-rule ablation is evaluated in the main campaign only, in no pair's runs...
+    assert all("nnpid-ac-stroud" not in p.options for p in pairs)
+    main_rows = [{"controller": c, "seed": 100} for c in ("pid", "nnpid-ac", "nnpid-ac-stroud")]
+    tuned = {c for p in pairs for c in p.options}
+    # ...nor in a pair's rows: the untuned baselines' and the pair's own
+    own = [{"controller": "nnpid-ac", "seed": 100, "own": True}]
+    assert pair_rows(main_rows, pairs[2], own, tuned) == [
+        {"controller": "pid", "seed": 100},
+        {"controller": "nnpid-ac", "seed": 100, "own": True},
+    ]
     # the registered record, written before the settings: projected, replicate 0
     legacy = evaluation_pairs(["pid", "nnpid-ac"])
     if legacy[0].legacy:
@@ -49,7 +59,7 @@ def test_the_pairs_of_a_record(tmp_path):
 
 def test_reproduce_evaluates_every_setting_and_replicate(tmp_path):
     out = tmp_path / "out"
-    argv = ["reproduce", "--quick", "--out", str(out), "--scenarios", "no-load",
+    argv = ["reproduce", "--seeds", "1", "--out", str(out), "--scenarios", "no-load",
             "--controllers", "pid,nnpid-ac", "--no-limit", "--jobs", "1",
             "--tuning-record", str(_record(tmp_path / "t.json"))]  # fmt: skip
     assert main(argv) == 0
@@ -76,6 +86,23 @@ def test_reproduce_evaluates_every_setting_and_replicate(tmp_path):
         "projected0",
         "projected1",
     ]
+
+
+def test_quick_evaluates_the_first_replicate_of_each_setting(tmp_path):
+    out = tmp_path / "out"
+    argv = ["reproduce", "--quick", "--out", str(out), "--scenarios", "no-load",
+            "--controllers", "pid,nnpid-ac", "--no-limit", "--jobs", "1",
+            "--tuning-record", str(_record(tmp_path / "t.json"))]  # fmt: skip
+    assert main(argv) == 0
+    info = json.loads((out / "run.json").read_text())
+    assert [p["setting"] + str(p["replicate"]) for p in info["settings_replicates"]] == [
+        "paper0",
+        "projected0",
+    ]
+    assert not (out / "settings" / "projected-1").exists()
+    with (out / "comparisons.csv").open() as fh:
+        pairs = {(r["setting"], r["replicate"]) for r in csv.DictReader(fh)}
+    assert pairs == {("paper", "0"), ("projected", "0")}
 
 
 def test_a_bad_tuning_record_is_a_usage_error(tmp_path, capsys):

@@ -16,7 +16,8 @@ import pytest
 
 from nnpid_cosim.cli import main
 from nnpid_cosim.diagram import AccelerationError, accelerate
-from nnpid_cosim.diagram.accelerate import _vectorised, last_build
+from nnpid_cosim.diagram.accelerate import last_build
+from nnpid_cosim.diagram.watch import vectorised_form
 from nnpid_cosim.experiments.scenarios import WeightCheck, run_scenario, weight_check
 from nnpid_cosim.files.diagram_file import DiagramFileError, loads_diagram
 from nnpid_cosim.files.diagram_toml import diagram_to_toml
@@ -74,7 +75,7 @@ def test_run_scenario_gives_the_same_traces_in_both_modes(scenario, controller):
 
 def test_run_scenario_refuses_an_unknown_mode_and_the_fmu_in_accelerated_mode():
     with pytest.raises(
-        ValueError, match=r"unknown run mode 'fast'; accepted: 'auto', 'normal', 'acc"
+        ValueError, match=r"^unknown run mode 'fast'; accepted: auto, normal, accelerated$"
     ):
         run_scenario("no-load", "pid", t_end=0.01, mode="fast")
     # refused before the FMU is built or anything runs, naming the block
@@ -160,7 +161,10 @@ def test_a_bad_run_mode_names_the_line_and_the_accepted_values(value):
     with pytest.raises(DiagramFileError) as caught:
         loads_diagram(text, source="loop.toml")
     message = str(caught.value)
-    assert message.startswith(f"loop.toml:{line}: [run] mode must be one of 'auto', 'normal', 'acc")
+    shown = value.replace('"', "'")  # the value as Python writes it: 'fast', 1, ['accelerated']
+    assert message == (
+        f"loop.toml:{line}: [run] unknown run mode {shown}; accepted: auto, normal, accelerated"
+    )
 
 
 def test_a_saved_diagram_keeps_its_mode():
@@ -168,7 +172,9 @@ def test_a_saved_diagram_keeps_its_mode():
     text = diagram_to_toml(loaded.diagram, t_end=0.2, mode="accelerated")
     assert loads_diagram(text).mode == "accelerated"
     assert "mode" not in diagram_to_toml(loaded.diagram, t_end=0.2).split("[blocks")[0]
-    with pytest.raises(ValueError, match="mode must be one of 'auto', 'normal', 'accelerated'"):
+    with pytest.raises(
+        ValueError, match="^unknown run mode 'fast'; accepted: auto, normal, accelerated$"
+    ):
         diagram_to_toml(loaded.diagram, t_end=0.2, mode="fast")
 
 
@@ -180,14 +186,14 @@ def test_weight_check_has_a_read_only_limit_that_the_accelerated_path_uses():
     assert isinstance(check, WeightCheck) and check.limit == 25.0
     with pytest.raises(AttributeError):
         check.limit = 1.0
-    assert _vectorised(check) == ("w", 25.0)  # its declared vectorised form
+    assert vectorised_form(check) == ("w", 25.0)  # its declared vectorised form
 
     class Louder(WeightCheck):
         def __call__(self, block):  # a different test: not the vectorised one
             return "always"
 
-    assert _vectorised(Louder(25.0)) is None
-    assert _vectorised(lambda block: None) is None
+    assert vectorised_form(Louder(25.0)) is None
+    assert vectorised_form(lambda block: None) is None
     with pytest.raises(TypeError, match="limit must be a number"):
         weight_check("1e6")
 

@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from ..constants import DURATION, RUN_MODES
-from ..errors import check_range
+from ..errors import accepted_text, check_range
 from ..experiments.reproduction import (
     DEFAULT_SEEDS,
     FIRST_SEED,
@@ -61,7 +61,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--quick", action="store_true",
         help=f"smoke test: one seed, {QUICK_DURATION:g} s per run (the pulse and the payload "
-        "change inside)",
+        "change inside), the first tuning replicate of each setting",
     )  # fmt: skip
     parser.add_argument(
         "--scenarios", default=None, help="comma-separated subset of the scenarios and tasks"
@@ -101,8 +101,8 @@ def _subset(text: str | None, accepted: list[str], what: str) -> list[str]:
     chosen = [t.strip() for t in text.split(",") if t.strip()]
     unknown = [c for c in chosen if c not in accepted]
     if unknown or not chosen:
-        raise UsageError(f"unknown {what} {', '.join(unknown) or '(none)'}; accepted: "
-                         f"{', '.join(accepted)}")  # fmt: skip
+        raise UsageError(f"unknown {what} {', '.join(unknown) or '(none)'}; "
+                         + accepted_text(accepted))  # fmt: skip
     return chosen
 
 

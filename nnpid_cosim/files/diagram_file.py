@@ -46,9 +46,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from nnpid_cosim.constants import RUN_MODES as _RUN_MODES
+from nnpid_cosim.constants import STEP
 from nnpid_cosim.diagram import Diagram, SimulationResult, Subsystem
-from nnpid_cosim.diagram.core import RUN_MODES as _RUN_MODES
-from nnpid_cosim.errors import NnpidCosimError
+from nnpid_cosim.errors import NnpidCosimError, accepted_text, check_run_mode
 from nnpid_cosim.files.block_registry import BlockRegistry, default_registry, register_block
 from nnpid_cosim.files.fmu_table import FmuPorts, parse_fmu_table
 from nnpid_cosim.files.include_guard import (
@@ -137,8 +138,8 @@ def _unknown_keys(given: Iterable[str], accepted: Sequence[str], what: str) -> s
     if not unknown:
         return None
     keys = ", ".join(repr(k) for k in unknown)
-    return f"unknown key{'s' if len(unknown) > 1 else ''} {keys} in {what}; accepted: " + (
-        ", ".join(accepted)
+    return f"unknown key{'s' if len(unknown) > 1 else ''} {keys} in {what}; " + accepted_text(
+        accepted
     )
 
 
@@ -252,8 +253,8 @@ def _build_into(
         missing = [r for r in required if r not in params]
         if missing:
             raise loc.error(
-                f"block {name!r} ({type_name}) needs {', '.join(missing)}; accepted: "
-                + ", ".join(accepted),
+                f"block {name!r} ({type_name}) needs {', '.join(missing)}; "
+                + accepted_text(accepted),
                 line,
             )
         for p in path_params:
@@ -408,7 +409,7 @@ def loads_diagram(
         raise loc.error(message, loc.line_of(rf"^\s*{re.escape(key)}\s*="))
     if "t_end" not in run:
         raise loc.error("[run] needs t_end (the end time in s)", loc.line_of(r"^\s*\[\s*run"))
-    step = _number(run.get("step", 1e-3), "step", loc, loc.line_of(r"^\s*step\s*="))
+    step = _number(run.get("step", STEP), "step", loc, loc.line_of(r"^\s*step\s*="))
     t0 = _number(run.get("t0", 0.0), "t0", loc, loc.line_of(r"^\s*t0\s*="))
     t_end = _number(run["t_end"], "t_end", loc, loc.line_of(r"^\s*t_end\s*="))
     record = run.get("record")
@@ -419,11 +420,10 @@ def loads_diagram(
             "[run] record must be a list of 'block.port' strings", loc.line_of(r"^\s*record")
         )
     mode = run.get("mode", "auto")
-    if mode not in RUN_MODES:
-        raise loc.error(
-            f"[run] mode must be one of {', '.join(repr(m) for m in RUN_MODES)}, got {mode!r}",
-            loc.line(("run",), ("mode",)),
-        )
+    try:
+        check_run_mode(mode)
+    except ValueError as exc:
+        raise loc.error(f"[run] {exc}", loc.line(("run",), ("mode",))) from None
     try:
         diagram = Diagram(step=step, t0=t0)
     except ValueError as exc:

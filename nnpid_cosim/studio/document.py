@@ -29,8 +29,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from nnpid_cosim.errors import NnpidCosimError
+from nnpid_cosim.errors import NnpidCosimError, choice_message
 
+from ..commands import build_missing_fmus
 from ..diagram import DiagramError
 from ..files.block_registry import default_registry
 from ..files.diagram_file import DiagramFile, DiagramFileError, loads_diagram
@@ -101,7 +102,7 @@ def _mapping(value: Any, where: str, accepted: tuple[str, ...], block: str | Non
     unknown = [k for k in value if k not in accepted]
     if unknown:
         raise DocumentError(
-            f"unknown key {unknown[0]!r} in {where}; accepted: {', '.join(accepted)}", block=block
+            choice_message("key", unknown[0], accepted, where=f" in {where}"), block=block
         )
     return value
 
@@ -314,6 +315,7 @@ def check_document(document: Any, workspace: Workspace, base_dir: Path | None = 
         return Checked(None, [problem(str(exc), block=exc.block, param=exc.param)])
     names = block_names(document.get("blocks", {}))
     wires = list(document.get("connections", []))
+    build_missing_fmus()  # a document may name the project's FMU before it is built
     try:
         loaded = loads_diagram(text, base_dir=base_dir, source=_SOURCE)
     except DiagramFileError as exc:

@@ -35,8 +35,10 @@ from pathlib import Path
 from typing import Any
 
 from nnpid_cosim.analysis.atomic import atomic_write_text
+from nnpid_cosim.errors import check_choice
 from nnpid_cosim.experiments.sweep.batches import BATCH_SIZE, plan_units
 from nnpid_cosim.experiments.sweep.engines import (
+    WorkerPool,
     dask_results,
     engine_name,
     pool_results,
@@ -201,6 +203,7 @@ def run_campaign(
     prepare: Callable[[], None] | None = None,
     finish: Callable[[SweepResult], None] | None = None,
     batch_size: int = BATCH_SIZE,
+    pool: WorkerPool | None = None,
 ) -> SweepResult:
     """Run every configuration not done yet in ``out_dir``; keep every finished run.
 
@@ -245,6 +248,9 @@ def run_campaign(
         the seed) that a local worker runs as one batch
         (:mod:`~nnpid_cosim.experiments.sweep.batches`; the same results bit for bit);
         1 runs every run on its own. The Dask engine runs one run per task.
+    pool : WorkerPool, optional
+        Local workers shared with other campaigns (``reproduce``'s); default a pool of this
+        campaign's own, of ``jobs`` processes, ended with it.
 
     Returns
     -------
@@ -262,8 +268,8 @@ def run_campaign(
     if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
         raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
     plan_units([], batch_size)  # refuses a bad batch_size before anything is touched
-    if traces is not None and traces not in TRACE_NAMES:
-        raise ValueError(f"unknown trace naming {traces!r}; accepted: {', '.join(TRACE_NAMES)}")
+    if traces is not None:
+        check_choice("trace naming", traces, TRACE_NAMES)
     notices = stream or sys.stderr
     started = time.perf_counter()
     root = Path(out_dir)
@@ -337,8 +343,9 @@ def run_campaign(
                 source = serial_results(units, with_trace, stop, trace_to)
             else:
                 source = pool_results(
-                    units, min(jobs, len(units)), with_trace, stop, trace_to=trace_to
-                )
+                    units, min(jobs, len(units)), with_trace, stop, trace_to=trace_to,
+                    shared=pool,
+                )  # fmt: skip
         try:
             for result in source:
                 if result.trace is not None and traces is not None:

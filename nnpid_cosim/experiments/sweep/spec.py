@@ -18,7 +18,8 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from nnpid_cosim.constants import DURATION
+from nnpid_cosim.constants import DURATION, N_JOINTS
+from nnpid_cosim.errors import accepted_text, choice_message
 from nnpid_cosim.experiments.sweep.variables import (
     _METRICS,
     _RESERVED_SETTINGS,
@@ -57,18 +58,8 @@ __all__ = [
     "mode_problem",
 ]
 
-_TOP_KEYS = (
-    "name",
-    "description",
-    "controllers",
-    "scenarios",
-    "seeds",
-    "run",
-    "fixed",
-    "grid",
-    "random",
-    "summary",
-)
+_TOP_KEYS = ("name", "description", "controllers", "scenarios", "seeds", "run", "fixed", "grid",
+             "random", "summary")  # fmt: skip
 _RUN_KEYS = ("t_end", "plant", "fmu", "traces", "mode")
 _SUMMARY_KEYS = ("metrics", "joints")
 #: the tables of variables, in the order a variable's values are looked up
@@ -115,9 +106,7 @@ def _names(doc: Mapping[str, Any], key: str, registry: Mapping[str, Any], loc: _
         raise loc.error(f"`{key}` must be a non-empty list of names", (), (key,))
     bad = [v for v in value if v not in registry]
     if bad:
-        raise loc.error(
-            f"unknown {key[:-1]} {bad[0]!r}; accepted: {_accepted(registry)}", (), (key,)
-        )
+        raise loc.error(choice_message(key[:-1], bad[0], registry), (), (key,))
     if len(set(value)) != len(value):
         raise loc.error(f"`{key}` lists a name twice", (), (key,))
     return tuple(value)
@@ -174,7 +163,7 @@ def _unknown_keys(table: Mapping[str, Any], accepted: Sequence[str], where: str,
     bad = [k for k in table if k not in accepted]
     if bad:
         raise loc.error(
-            f"unknown key {bad[0]!r} in [{where}]; accepted: {_accepted(accepted)}",
+            choice_message("key", bad[0], accepted, where=f" in [{where}]"),
             (where,),
             (bad[0],),
         )
@@ -187,17 +176,17 @@ def _parse_run(
     run: Mapping[str, Any], loc: _Locator, base_dir: str | os.PathLike | None
 ) -> tuple[float, str, str | None, bool, str]:
     """``(t_end, plant, fmu_path, traces, mode)`` of ``[run]``."""
-    from nnpid_cosim.experiments.scenarios import PLANTS
+    from nnpid_cosim.experiments.scenarios import check_plant
 
     _unknown_keys(run, _RUN_KEYS, "run", loc)
     t_end = run.get("t_end", DURATION)
     if not _is_number(t_end) or not math.isfinite(t_end) or t_end <= 0:
         raise loc.error(f"t_end must be a number > 0 (s), got {t_end!r}", ("run",), ("t_end",))
     plant = run.get("plant", "analytical")
-    if plant not in PLANTS:
-        raise loc.error(
-            f"unknown plant {plant!r}; accepted: {_accepted(PLANTS)}", ("run",), ("plant",)
-        )
+    try:
+        check_plant(plant)
+    except ValueError as exc:
+        raise loc.error(str(exc), ("run",), ("plant",)) from None
     fmu_path = run.get("fmu")
     if fmu_path is not None:
         if not isinstance(fmu_path, str):
@@ -222,10 +211,13 @@ def _parse_run(
 
 def mode_problem(mode: Any, plant: str) -> str | None:
     """Why the runs of a sweep on ``plant`` cannot run in ``mode`` (None: they can)."""
-    from nnpid_cosim.experiments.scenarios import RUN_MODES, check_mode
+    from nnpid_cosim.errors import check_run_mode
+    from nnpid_cosim.experiments.scenarios import check_mode
 
-    if not isinstance(mode, str) or mode not in RUN_MODES:
-        return f"unknown run mode {mode!r}; accepted: {_accepted(RUN_MODES)}"
+    try:
+        check_run_mode(mode)
+    except ValueError as exc:
+        return str(exc)
     try:
         check_mode(mode, plant)
     except ValueError as exc:
@@ -265,15 +257,14 @@ def _flatten(
                     )
                 if name not in accepted:
                     raise loc.error(
-                        f"unknown setting {name!r} of controller {key!r}; accepted: "
-                        f"{_accepted(accepted)}",
+                        choice_message("setting", name, accepted, where=f" of controller {key!r}"),
                         (where,),
                         (key, name),
                     )
                 out[f"{key}.{name}"] = leaf(f"{key}.{name}", sub, (key, name))
             continue
         raise loc.error(
-            f"unknown variable {key!r} in [{where}]; accepted: {_accepted(VARIABLES)}, and the "
+            choice_message("variable", key, VARIABLES, where=f" in [{where}]") + ", and the "
             f"settings of a listed controller as <controller>.<setting> "
             f"({_accepted(controllers)})",
             (where,),
@@ -324,8 +315,8 @@ def _parse_random(table: Mapping[str, Any], loc: _Locator, controllers: Sequence
         if not _is_distribution(value):
             raise fail(
                 f"a random variable takes one distribution, e.g. {var} = "
-                f"{{ uniform = [low, high] }}; accepted: "
-                + "; ".join(f"{k} = {v}" for k, v in DISTRIBUTIONS.items())
+                "{ uniform = [low, high] }; "
+                + accepted_text((f"{k} = {v}" for k, v in DISTRIBUTIONS.items()), sep="; ")
             )
         dist, params = next(iter(value.items()))
         if not isinstance(params, list) or not params:
@@ -435,18 +426,22 @@ def _parse_summary(summary: Mapping[str, Any], loc: _Locator) -> tuple[tuple[str
     bad = [m for m in metrics if m not in _METRICS]
     if bad:
         raise loc.error(
-            f"unknown metric {bad[0]!r}; accepted: {_accepted(_METRICS)}",
+            choice_message("metric", bad[0], _METRICS),
             ("summary",),
             ("metrics",),
         )
-    joints = summary.get("joints", [1, 2, 3, 4])
+    every_joint = list(range(1, N_JOINTS + 1))
+    joints = summary.get("joints", every_joint)
     if (
         not isinstance(joints, list)
         or not joints
-        or not all(isinstance(j, int) and not isinstance(j, bool) and 1 <= j <= 4 for j in joints)
+        or not all(
+            isinstance(j, int) and not isinstance(j, bool) and j in every_joint for j in joints
+        )
     ):
         raise loc.error(
-            f"joints must be a non-empty list out of 1, 2, 3, 4, got {joints!r}",
+            f"joints must be a non-empty list out of {', '.join(map(str, every_joint))}, "
+            f"got {joints!r}",
             ("summary",),
             ("joints",),
         )
@@ -488,9 +483,7 @@ def loads_spec(
     doc = _parse_toml(text, source)
     unknown = [k for k in doc if k not in _TOP_KEYS]
     if unknown:
-        raise loc.error(
-            f"unknown key {unknown[0]!r}; accepted: {_accepted(_TOP_KEYS)}", (), (unknown[0],)
-        )
+        raise loc.error(choice_message("key", unknown[0], _TOP_KEYS), (), (unknown[0],))
     controllers = _names(doc, "controllers", CONTROLLERS, loc)
     scenarios = _names(doc, "scenarios", SCENARIOS, loc)
     seeds = _parse_seeds(doc, loc)
