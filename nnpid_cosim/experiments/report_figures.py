@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 __all__ = ["FigureJob", "FigureFailure", "draw_job", "write_figures"]
 
 #: The kinds of :class:`FigureJob`.
@@ -107,8 +109,6 @@ def draw_job(job: FigureJob) -> list[Path]:
         return figures.save_figure(fig, out / f"{job.name}_learning")
     gains = job.gains
     if not gains and job.gains_run:
-        from nnpid_cosim.experiments.report import _gains
-
         gains = _gains(**job.gains_run)
     if not gains:
         return []
@@ -197,3 +197,29 @@ def _parallel(jobs: Sequence[FigureJob], n_workers: int) -> list[list[Path] | Fi
     finally:
         pool.shutdown(wait=True)
     return results
+
+
+def _gains(scenario: str, controllers: Sequence[str], seed: int, plant: str,
+           fmu_path: str | None, t_end: float) -> dict[str, dict[str, np.ndarray]]:  # fmt: skip
+    """Run the learners once more with their gains logged (``record=["controller.kp", ...]``)."""
+    from nnpid_cosim.constants import STEP
+    from nnpid_cosim.diagram import SimulationError
+    from nnpid_cosim.diagram.logging import log_interface
+    from nnpid_cosim.experiments.scenarios import build_diagram
+
+    out = {}
+    for name in controllers:
+        d = build_diagram(scenario, name, plant=plant, seed=seed, step=STEP, fmu_path=fmu_path)
+        logged = log_interface(d.blocks["controller"])
+        if logged is None or not all(k in logged[0] for k in ("kp", "ki", "kd")):
+            continue
+        record = [f"controller.{k}" for k in ("kp", "ki", "kd")]
+        try:
+            result = d.run(t_end, record=record)
+        except SimulationError as exc:  # a diverged learner: plot up to where it stopped
+            if exc.result is None:
+                continue
+            result = exc.result
+        out[name] = {"t": np.asarray(result.time)}
+        out[name].update({k: np.asarray(result[f"controller.{k}"]) for k in ("kp", "ki", "kd")})
+    return out

@@ -406,7 +406,7 @@ def _write_outputs(
         out, configs=runs.configs, variant_configs=runs.variant_configs,
         variant_of=runs.variant_of, seeds=seeds, scenarios=scenarios, t_min=t_min or None,
         event_times=_event_times(scenarios), plant=plant,
-        fmu_path=fmu_path, t_end=runs.common["t_end"], pairs=runs.pairs,
+        fmu_path=fmu_path, t_end=runs.common["t_end"], pairs=runs.pairs, jobs=jobs,
     )  # fmt: skip
     run_info = _run_info(runs, t_min=t_min, seeds=seeds, scenarios=scenarios,
                          controllers=controllers, quick=quick, jobs=jobs,
