@@ -27,17 +27,13 @@ FOLDERS = {
 }
 #: (importing module, imported module) pairs that break the contract today, with the reason.
 KNOWN_UPWARD: dict[tuple[str, str], str] = {
-    ("nnpid_cosim.analysis.registry", "nnpid_cosim.experiments.tasks"): (
-        "the tracking-metric rows of a task live with the tasks"
-    ),
     ("nnpid_cosim.blocks.controller", "nnpid_cosim.controllers"): (
         "the Controller block looks up the controller registry"
     ),
-    ("nnpid_cosim.blocks.fmu.block", "nnpid_cosim.fmus"): (
-        "a missing default RobotArm4.fmu is built on demand"
-    ),
     ("nnpid_cosim.diagram.core", "nnpid_cosim.files.diagram_toml"): (
-        "Diagram.to_toml is a method of the master"
+        "Diagram.to_toml is a method of the master and works with only nnpid_cosim.diagram "
+        "imported (tests/test_scopes.py); a writer registered by files/ would make it "
+        "depend on what else was imported"
     ),
 }
 #: circles (sets of modules) allowed or not removed yet

@@ -67,24 +67,26 @@ from nnpid_cosim.blocks import (
 from nnpid_cosim.blocks.base import Block
 from nnpid_cosim.blocks.faults import fault_window
 from nnpid_cosim.blocks.references import QuinticMove, SineWave, StepSequence
-from nnpid_cosim.constants import DEFAULT_SEED, DURATION, STEP, WEIGHT_LIMIT
+from nnpid_cosim.constants import DEFAULT_SEED, DURATION, STEP, U_MAX, WEIGHT_LIMIT
+from nnpid_cosim.constants import RUN_MODES as _DIAGRAM_RUN_MODES
 from nnpid_cosim.diagram import (
     AccelerationError,
     Diagram,
     SimulationError,
     SimulationResult,
 )
-from nnpid_cosim.diagram.core import RUN_MODES as _DIAGRAM_RUN_MODES
 from nnpid_cosim.diagram.errors import run_status_of
 from nnpid_cosim.diagram.watch import WeightCheck, weight_check
-from nnpid_cosim.errors import check_choice
+from nnpid_cosim.errors import check_choice, check_run_mode, choice_message
 from nnpid_cosim.plants import N_JOINTS, Q0_HANGING, Q_REF
+from nnpid_cosim.plants.checks import check_payload
 from nnpid_cosim.run_status import RunStatus
 from nnpid_cosim.seeds import resolve_seed
 from nnpid_cosim.traces import TRACE_COLUMNS, trace_array, write_trace
 
 __all__ = [
     "PLANTS",
+    "check_plant",
     "RUN_MODES",
     "SCENARIOS",
     "WEIGHT_LIMIT",
@@ -106,8 +108,22 @@ __all__ = [
     "with_overrides",
 ]
 
+#: Every joint (1-based): the default joints of a fault.
+JOINTS: tuple[int, ...] = tuple(range(1, N_JOINTS + 1))
+
 #: Plants a scenario can run on.
 PLANTS = ("analytical", "fmu")
+
+
+def check_plant(plant: Any, *, error: type[Exception] = ValueError) -> str:
+    """Return ``plant`` if it is one of :data:`PLANTS`, else raise ``error``:
+    ``unknown plant 'lego'; accepted: analytical, fmu``.
+
+    The one check of a plant name: ``run_scenario``, ``run_scenario_batch``, ``plant_block``,
+    the sweep's runs and sweep specs call it.
+    """
+    return check_choice("plant", plant, PLANTS, error=error)
+
 
 #: How a scenario's diagram can be run (:meth:`Diagram.run`'s ``mode``): accelerated when it
 #: can (``"auto"``, the default), the Python master (``"normal"``) or one compiled C loop
@@ -136,10 +152,11 @@ class TorqueDisturbance:
 
 def _check_joints(joints: tuple[int, ...], what: str) -> None:
     if not joints or not all(
-        isinstance(j, int) and not isinstance(j, bool) and 1 <= j <= 4 for j in joints
+        isinstance(j, int) and not isinstance(j, bool) and 1 <= j <= N_JOINTS for j in joints
     ):
         raise ValueError(
-            f"{what}: joints must be a non-empty tuple of joint numbers 1..4, got {joints!r}"
+            f"{what}: joints must be a non-empty tuple of joint numbers 1..{N_JOINTS}, "
+            f"got {joints!r}"
         )
 
 
@@ -159,7 +176,7 @@ class SensorDropoutFault:
 
     start: float = 1.0
     duration: float = 0.5
-    joints: tuple[int, ...] = (1, 2, 3, 4)
+    joints: tuple[int, ...] = JOINTS
 
     def __post_init__(self) -> None:
         fault_window(self.start, self.duration, "SensorDropoutFault")
@@ -185,8 +202,8 @@ class StuckActuatorFault:
 
     start: float = 1.0
     duration: float = 0.5
-    value: float = 5.0
-    joints: tuple[int, ...] = (1, 2, 3, 4)
+    value: float = U_MAX
+    joints: tuple[int, ...] = JOINTS
 
     def __post_init__(self) -> None:
         fault_window(self.start, self.duration, "StuckActuatorFault")
@@ -296,16 +313,17 @@ class Scenario:
     plant_parameters: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.payload) and self.payload >= 0):
-            raise ValueError(f"scenario {self.name!r}: payload must be >= 0 kg, got {self.payload}")
+        check_payload(f"scenario {self.name!r}: payload", self.payload)
         if not (math.isfinite(self.noise_sigma_deg) and self.noise_sigma_deg >= 0):
             raise ValueError(
                 f"scenario {self.name!r}: noise_sigma_deg must be >= 0 deg, "
                 f"got {self.noise_sigma_deg}"
             )
         for label, pose in (("q0", self.q0), ("q_ref", self.q_ref)):
-            if len(pose) != 4 or not all(math.isfinite(v) for v in pose):
-                raise ValueError(f"scenario {self.name!r}: {label} must be 4 finite angles (rad)")
+            if len(pose) != N_JOINTS or not all(math.isfinite(v) for v in pose):
+                raise ValueError(
+                    f"scenario {self.name!r}: {label} must be {N_JOINTS} finite angles (rad)"
+                )
         for label, kind in (
             ("sensor_dropout", SensorDropoutFault),
             ("stuck_actuator", StuckActuatorFault),
@@ -350,8 +368,7 @@ def get_scenario(name: str | Scenario) -> Scenario:
         return SCENARIOS[name]
     except (KeyError, TypeError):
         raise ValueError(
-            f"unknown scenario {name!r}; accepted: {', '.join(SCENARIOS)}; "
-            f"tasks: {', '.join(TASKS)}"
+            choice_message("scenario", name, SCENARIOS) + f"; tasks: {', '.join(TASKS)}"
         ) from None
 
 
@@ -362,6 +379,7 @@ def noise_seed(seed: int) -> int:
 
 
 def _plant_block(plant: str, scenario: Scenario, fmu_path: str | Path | None) -> Block:
+    check_plant(plant)
     if plant == "analytical":
         from nnpid_cosim.blocks.arm import ArmPlantBlock
 
@@ -376,15 +394,43 @@ def _plant_block(plant: str, scenario: Scenario, fmu_path: str | Path | None) ->
             f"scenario {scenario.name!r}: payload_change needs plant='analytical'; the FMU's "
             "payload is a fixed parameter (it cannot change during a run)"
         )
-    if plant == "fmu":
-        from nnpid_cosim.blocks.fmu import FMUBlock
-        from nnpid_cosim.fmus import ensure_fmu
+    from nnpid_cosim.blocks.fmu import FMUBlock  # plant == "fmu"
+    from nnpid_cosim.fmus import ensure_fmu
 
-        path = ensure_fmu() if fmu_path is None else Path(fmu_path)
-        parameters = {**dict(scenario.plant_parameters), "payload": scenario.payload}
-        parameters.update({f"q0[{j + 1}]": float(v) for j, v in enumerate(scenario.q0)})
-        return FMUBlock(path, parameters=parameters)
-    raise ValueError(f"unknown plant {plant!r}; accepted: {', '.join(PLANTS)}")
+    path = ensure_fmu() if fmu_path is None else Path(fmu_path)
+    parameters = {**dict(scenario.plant_parameters), "payload": scenario.payload}
+    parameters.update({f"q0[{j + 1}]": float(v) for j, v in enumerate(scenario.q0)})
+    return FMUBlock(path, parameters=parameters)
+
+
+def _add_sensor_chain(d: Diagram, scenario: Scenario, seed: int) -> str:
+    """Add the scenario's sensor blocks after ``plant.q`` (measurement noise, a dropout, a
+    spike, in that order); returns the port the controller measures."""
+    measured = "plant.q"
+    if scenario.noise_sigma_deg > 0:
+        sigma = math.radians(scenario.noise_sigma_deg)
+        d.add("sensor", MeasurementNoise(sigma, noise_seed(seed), width=N_JOINTS, unit="rad"))
+        d.connect("plant.q", "sensor.u")
+        measured = "sensor.y"
+    dropout = scenario.sensor_dropout
+    if dropout is not None:
+        d.add(
+            "dropout",
+            SensorDropout(
+                dropout.start, dropout.duration, width=N_JOINTS, channels=dropout.joints, unit="rad"
+            ),
+        )
+        d.connect(measured, "dropout.u")
+        measured = "dropout.y"
+    spike = scenario.sensor_spike
+    if spike is not None:
+        offset = np.full(N_JOINTS, math.radians(spike.amplitude_deg))
+        d.add("spike_source", Pulse(offset, spike.start, spike.duration, unit="rad"))
+        d.add("spike", Sum("++", width=N_JOINTS, unit="rad"))
+        d.connect(measured, "spike.u1")
+        d.connect("spike_source.y", "spike.u2")
+        measured = "spike.y"
+    return measured
 
 
 def build_diagram(
@@ -445,7 +491,7 @@ def build_diagram(
     d.add("plant", _plant_block(plant, scenario, fmu_path))
     dist = scenario.disturbance
     if dist is None:
-        d.add("disturbance", Constant(np.zeros(4), unit="N m"))
+        d.add("disturbance", Constant(np.zeros(N_JOINTS), unit="N m"))
     else:
         d.add(
             "disturbance",
@@ -459,34 +505,13 @@ def build_diagram(
     else:
         d.add(
             "actuator",
-            StuckActuator(stuck.start, stuck.duration, stuck.value, width=4, channels=stuck.joints),
+            StuckActuator(
+                stuck.start, stuck.duration, stuck.value, width=N_JOINTS, channels=stuck.joints
+            ),
         )
         d.connect("controller.u", "actuator.u")
         d.connect("actuator.y", "plant.u")
-    measured = "plant.q"
-    if scenario.noise_sigma_deg > 0:
-        sigma = math.radians(scenario.noise_sigma_deg)
-        d.add("sensor", MeasurementNoise(sigma, noise_seed(seed), width=4, unit="rad"))
-        d.connect("plant.q", "sensor.u")
-        measured = "sensor.y"
-    dropout = scenario.sensor_dropout
-    if dropout is not None:
-        d.add(
-            "dropout",
-            SensorDropout(
-                dropout.start, dropout.duration, width=4, channels=dropout.joints, unit="rad"
-            ),
-        )
-        d.connect(measured, "dropout.u")
-        measured = "dropout.y"
-    spike = scenario.sensor_spike
-    if spike is not None:
-        offset = np.full(4, math.radians(spike.amplitude_deg))
-        d.add("spike_source", Pulse(offset, spike.start, spike.duration, unit="rad"))
-        d.add("spike", Sum("++", width=4, unit="rad"))
-        d.connect(measured, "spike.u1")
-        d.connect("spike_source.y", "spike.u2")
-        measured = "spike.y"
+    measured = _add_sensor_chain(d, scenario, seed)
     d.connect(measured, "controller.y")
     change = scenario.payload_change
     if change is not None:
@@ -645,7 +670,7 @@ def run_scenario(
     (:class:`~nnpid_cosim.diagram.AccelerationError`, naming it).
     """
     scenario = get_scenario(scenario)
-    check_choice("plant", plant, PLANTS)
+    check_plant(plant)
     check_mode(mode, plant)
     seed = resolve_seed(seed)
     t_end = scenario.t_end if t_end is None else float(t_end)
@@ -704,10 +729,7 @@ def check_mode(mode: str, plant: str = "analytical") -> str:
     AccelerationError
         ``mode="accelerated"`` on the FMU plant (an FMU has no symbolic form).
     """
-    if not isinstance(mode, str) or mode not in RUN_MODES:
-        raise ValueError(
-            f"unknown run mode {mode!r}; accepted: " + ", ".join(repr(m) for m in RUN_MODES)
-        )
+    check_run_mode(mode)
     if mode == "accelerated" and plant == "fmu":
         raise AccelerationError(
             [
