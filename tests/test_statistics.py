@@ -346,3 +346,27 @@ def test_a_cached_row_is_the_computed_one_and_a_changed_value_is_computed_again(
     shift = moved[(1, "ckf-nnpid")]["median_diff"] - kept[(1, "ckf-nnpid")]["median_diff"]
     assert shift == pytest.approx(-0.1, abs=1e-12)
     assert moved[(2, "ckf-nnpid")] == kept[(2, "ckf-nnpid")]
+
+
+def test_comparisons_on_workers_are_the_ones_in_process_bit_for_bit() -> None:
+    from nnpid_cosim.analysis.comparisons import clear_row_cache
+    from nnpid_cosim.experiments.parallel_comparisons import comparison_rows_of
+
+    tasks = [(_records(shift), {"setting": "paper", "replicate": k})
+             for k, shift in enumerate((-0.3, 0.0, 0.2))]  # fmt: skip
+    clear_row_cache()
+    alone = comparison_rows_of(tasks, jobs=1)
+    clear_row_cache()
+    pooled = comparison_rows_of(tasks, jobs=2)
+    assert [len(rows) for rows in pooled] == [len(rows) for rows in alone] != [0, 0, 0]
+    for a, b in zip(alone, pooled, strict=True):
+        for x, y in zip(a, b, strict=True):
+            assert x.keys() == y.keys()
+            for key in x:
+                if isinstance(x[key], float):
+                    assert np.float64(x[key]).view(np.int64) == np.float64(y[key]).view(np.int64)
+                else:
+                    assert x[key] == y[key], key
+    assert {r["replicate"] for r in pooled[2]} == {2}
+    with pytest.raises(ValueError, match=r"jobs must be an integer >= 1, got 0"):
+        comparison_rows_of(tasks, jobs=0)

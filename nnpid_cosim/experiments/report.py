@@ -279,8 +279,10 @@ def write_outputs(
         name; each gets its comparisons (``setting``, ``replicate`` columns) and claims
         (:mod:`nnpid_cosim.experiments.report_settings`).
     jobs : int
-        Worker processes for the figures (:mod:`nnpid_cosim.experiments.report_figures`);
-        1 draws them in this process. A figure that fails is left out with a warning
+        Worker processes for the pairs' comparisons
+        (:mod:`nnpid_cosim.experiments.parallel_comparisons`) and the figures
+        (:mod:`nnpid_cosim.experiments.report_figures`); 1 computes and draws them in this
+        process, with the same outputs. A figure that fails is left out with a warning
         naming it; the others are written and listed.
 
     Returns
@@ -306,7 +308,7 @@ def write_outputs(
     settings_text = ""
     if "nnpid-ac" in controllers and len(controllers) > 1:
         comparisons, every_pair, settings_text = pair_outputs(root, rows, pairs, plant, t_end,
-                                                              variant_metrics)  # fmt: skip
+                                                              variant_metrics, jobs)  # fmt: skip
         files["comparisons"] = write_comparisons(every_pair, root / "comparisons.csv")
 
     variant_rows: list[dict[str, object]] = []

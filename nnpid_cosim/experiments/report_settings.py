@@ -62,6 +62,7 @@ def evaluate_pairs(
     pairs: Sequence[tuple[Any, Sequence[Mapping[str, Any]]]],
     *,
     plant: str,
+    jobs: int = 1,
 ) -> tuple[list[dict[str, Any]], dict[str, list[Any]], dict[str, list[dict[str, Any]]]]:
     """Comparisons and claims of every pair.
 
@@ -73,6 +74,10 @@ def evaluate_pairs(
         Each pair with the rows of its own runs.
     plant : str
         The plant of the rows compared.
+    jobs : int
+        Worker processes for the pairs' comparisons
+        (:func:`~nnpid_cosim.experiments.parallel_comparisons.comparison_rows_of`: the same
+        rows as one pair after the other).
 
     Returns
     -------
@@ -84,19 +89,22 @@ def evaluate_pairs(
         pair label -> its metrics rows.
     """
     from nnpid_cosim.analysis.claims import evaluate_claims
-    from nnpid_cosim.analysis.statistics import comparison_rows
+    from nnpid_cosim.experiments.parallel_comparisons import comparison_rows_of
 
     tuned = {c for pair, _ in pairs for c in pair.options}
     comparisons: list[dict[str, Any]] = []
     claims: dict[str, list[Any]] = {}
     metrics: dict[str, list[dict[str, Any]]] = {}
+    compared = []
     for pair, own in pairs:
         mine = pair_rows(rows, pair, own, tuned)
         metrics[pair.label] = mine
         names = {str(r["controller"]) for r in mine}
-        if "nnpid-ac" not in names or len(names) < 2:
-            continue
-        found = comparison_rows(mine, plant=plant, setting=pair.setting, replicate=pair.replicate)
+        if "nnpid-ac" in names and len(names) >= 2:
+            compared.append((pair, mine))
+    tasks = [(mine, {"plant": plant, "setting": pair.setting, "replicate": pair.replicate})
+             for pair, mine in compared]  # fmt: skip
+    for (pair, mine), found in zip(compared, comparison_rows_of(tasks, jobs), strict=True):
         comparisons += found
         claims[pair.label] = evaluate_claims(found, mine)
     return comparisons, claims, metrics
@@ -184,8 +192,10 @@ def task_lengths(scenarios: Sequence[str], t_end: float) -> dict[str, float]:
     return {s: max(t_end, get_scenario(s).t_end) if t_end >= 5.0 else t_end for s in scenarios}
 
 
-def pair_outputs(root: Path, rows, pairs, plant: str, t_end: float, read_rows) -> tuple:
-    """(the registered settings' comparisons, every pair's comparisons, the settings text)."""
+def pair_outputs(root: Path, rows, pairs, plant: str, t_end: float, read_rows,
+                 jobs: int = 1) -> tuple:  # fmt: skip
+    """(the registered settings' comparisons, every pair's comparisons, the settings text);
+    the pairs compared on ``jobs`` worker processes (:func:`evaluate_pairs`)."""
     import json
 
     from nnpid_cosim.analysis.atomic import atomic_write_text
@@ -198,7 +208,7 @@ def pair_outputs(root: Path, rows, pairs, plant: str, t_end: float, read_rows) -
     # read_rows(folder, configs, names): the stored rows of a pair's own runs
     data = [(p, read_rows(pair_folder(root, p), cfgs, names) if cfgs else [])
             for p, cfgs, names in pairs]  # fmt: skip
-    every, claims, metrics = evaluate_pairs(rows, data, plant=plant)
+    every, claims, metrics = evaluate_pairs(rows, data, plant=plant, jobs=jobs)
     whole = [p for p, _ in data if p.from_main == set(p.options)]
     if whole:  # the registered settings are one pair's: its rows
         main = [r for r in every if (r["setting"], r["replicate"]) ==
