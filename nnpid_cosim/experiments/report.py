@@ -233,6 +233,37 @@ def _ablations_markdown(
     return "\n".join(lines).rstrip() + "\n"
 
 
+def _figure_jobs(root: Path, rows, configs, scenarios, seeds, controllers, event_times,
+                 plant, fmu_path, t_end) -> list[Any]:  # fmt: skip
+    """The report's figures: each scenario's (the first seed's traces), the learning
+    curves, the learned gains."""
+    from nnpid_cosim.experiments.report_figures import FigureJob
+    from nnpid_cosim.experiments.sweep import trace_path
+
+    figures = root / "figures"
+    figures.mkdir(exist_ok=True)
+    figure_jobs = []
+    for name in scenarios:
+        trace_files = {}
+        for config in configs:
+            if config.scenario != name or config.seed not in (seeds[0],):
+                continue
+            path = trace_path(root, config)
+            if path.exists():
+                trace_files[config.controller] = str(path)
+        if trace_files:
+            figure_jobs.append(FigureJob("scenario", name, str(figures), trace_files=trace_files,
+                                         disturbance_time=event_times.get(name)))  # fmt: skip
+    if LEARNING_SCENARIO in scenarios and any(r["scenario"] == LEARNING_SCENARIO for r in rows):
+        figure_jobs.append(FigureJob("learning", LEARNING_SCENARIO, str(figures), rows=list(rows)))
+    learners = [c for c in controllers if c in _LEARNERS]
+    if GAINS_SCENARIO in scenarios and learners:
+        run = {"scenario": GAINS_SCENARIO, "controllers": learners, "seed": seeds[0],
+               "plant": plant, "fmu_path": fmu_path, "t_end": t_end}  # fmt: skip
+        figure_jobs.append(FigureJob("gains", GAINS_SCENARIO, str(figures), gains_run=run))
+    return figure_jobs
+
+
 def write_outputs(
     out: str | os.PathLike[str],
     *,
@@ -290,7 +321,7 @@ def write_outputs(
     dict
         name -> path of every file written.
     """
-    from nnpid_cosim.experiments.report_figures import FigureJob, write_figures
+    from nnpid_cosim.experiments.report_figures import start_figures
     from nnpid_cosim.experiments.sweep import trace_path
     from nnpid_cosim.traces import read_trace
 
@@ -303,102 +334,91 @@ def write_outputs(
     build_table1(rows, files["table1"], t_min=t_min)
     controllers = sorted({str(r["controller"]) for r in rows})
     seeds_text = f"seeds {seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else f"seed {seeds[0]}"
-
-    comparisons: list[dict[str, object]] = []
-    settings_text = ""
-    if "nnpid-ac" in controllers and len(controllers) > 1:
-        comparisons, every_pair, settings_text = pair_outputs(root, rows, pairs, plant, t_end,
-                                                              variant_metrics, jobs)  # fmt: skip
-        files["comparisons"] = write_comparisons(every_pair, root / "comparisons.csv")
-
-    variant_rows: list[dict[str, object]] = []
-    variant_comparisons: list[dict[str, object]] = []
-    if variant_configs:
-        vroot = root / "ablations"
-        variant_rows = variant_metrics(vroot, variant_configs, variant_of or {})
-        files["ablation_metrics"] = vroot / "metrics.csv"
-        if variant_rows:
-            vscen = {str(r["scenario"]) for r in variant_rows}
-            own = [r for r in rows if r["controller"] == "nnpid-ac" and r["scenario"] in vscen]
-            names = sorted({str(r["controller"]) for r in variant_rows})
-            variant_comparisons = comparison_rows(own + variant_rows, baselines=names,
-                                                  plant=plant)  # fmt: skip
-            files["ablation_comparisons"] = write_comparisons(
-                variant_comparisons, vroot / "comparisons.csv"
+    # the figures are drawn by workers while the comparisons are computed (jobs > 1)
+    figures_drawn = start_figures(
+        _figure_jobs(root, rows, configs, scenarios, seeds, controllers, event_times, plant,
+                     fmu_path, t_end), workers=jobs,
+    )  # fmt: skip
+    try:
+        comparisons: list[dict[str, object]] = []
+        settings_text = ""
+        if "nnpid-ac" in controllers and len(controllers) > 1:
+            comparisons, every_pair, settings_text = pair_outputs(
+                root, rows, pairs, plant, t_end, variant_metrics, jobs
             )
-            warm = warm_start_comparisons(rows, variant_rows, plant)
-            if warm:
-                files["warm_start"] = write_comparisons(warm, vroot / "warm_start_comparisons.csv")
-    if comparisons:
-        # the rule claim's own Holm family: NNPID-AC against the claim variants on the claim
-        # scenarios only, the same with or without --ablations
-        from nnpid_cosim.experiments.ablations import CLAIM_SCENARIOS, CLAIM_VARIANTS
+            files["comparisons"] = write_comparisons(every_pair, root / "comparisons.csv")
 
-        claim_rows = [
-            r
-            for r in variant_rows
-            if r["controller"] in CLAIM_VARIANTS and r["scenario"] in CLAIM_SCENARIOS
-        ]
-        rule_comparisons = []
-        if claim_rows:
-            own = [r for r in rows if r["controller"] == "nnpid-ac"
-                   and r["scenario"] in CLAIM_SCENARIOS]  # fmt: skip
-            rule_comparisons = comparison_rows(
-                own + claim_rows, baselines=sorted({str(r["controller"]) for r in claim_rows}),
-                plant=plant,
+        variant_rows: list[dict[str, object]] = []
+        variant_comparisons: list[dict[str, object]] = []
+        if variant_configs:
+            vroot = root / "ablations"
+            variant_rows = variant_metrics(vroot, variant_configs, variant_of or {})
+            files["ablation_metrics"] = vroot / "metrics.csv"
+            if variant_rows:
+                vscen = {str(r["scenario"]) for r in variant_rows}
+                own = [r for r in rows if r["controller"] == "nnpid-ac" and r["scenario"] in vscen]
+                names = sorted({str(r["controller"]) for r in variant_rows})
+                variant_comparisons = comparison_rows(own + variant_rows, baselines=names,
+                                                      plant=plant)  # fmt: skip
+                files["ablation_comparisons"] = write_comparisons(
+                    variant_comparisons, vroot / "comparisons.csv"
+                )
+                warm = warm_start_comparisons(rows, variant_rows, plant)
+                if warm:
+                    files["warm_start"] = write_comparisons(
+                        warm, vroot / "warm_start_comparisons.csv"
+                    )
+        if comparisons:
+            # the rule claim's own Holm family: NNPID-AC against the claim variants on the claim
+            # scenarios only, the same with or without --ablations
+            from nnpid_cosim.experiments.ablations import CLAIM_SCENARIOS, CLAIM_VARIANTS
+
+            claim_rows = [
+                r
+                for r in variant_rows
+                if r["controller"] in CLAIM_VARIANTS and r["scenario"] in CLAIM_SCENARIOS
+            ]
+            rule_comparisons = []
+            if claim_rows:
+                own = [r for r in rows if r["controller"] == "nnpid-ac"
+                       and r["scenario"] in CLAIM_SCENARIOS]  # fmt: skip
+                rule_comparisons = comparison_rows(
+                    own + claim_rows, baselines=sorted({str(r["controller"]) for r in claim_rows}),
+                    plant=plant,
+                )  # fmt: skip
+            claims = evaluate_claims(comparisons, rows, variant_comparisons=rule_comparisons)
+            files["claims"], files["claims_json"] = write_claims(
+                claims, rows, root, variant_metrics=variant_rows, seeds_text=seeds_text,
+                run_length_s=task_lengths(scenarios, t_end),
+                setting_text="the registered settings",
             )  # fmt: skip
-        claims = evaluate_claims(comparisons, rows, variant_comparisons=rule_comparisons)
-        files["claims"], files["claims_json"] = write_claims(
-            claims, rows, root, variant_metrics=variant_rows, seeds_text=seeds_text,
-            run_length_s=task_lengths(scenarios, t_end),
-            setting_text="the registered settings",
-        )  # fmt: skip
-        if settings_text:
-            text = files["claims"].read_text()
-            atomic_write_text(files["claims"], text.rstrip() + "\n\n" + settings_text)
+            if settings_text:
+                text = files["claims"].read_text()
+                atomic_write_text(files["claims"], text.rstrip() + "\n\n" + settings_text)
 
-    from nnpid_cosim.experiments.ablations import CLAIM_VARIANTS
+        from nnpid_cosim.experiments.ablations import CLAIM_VARIANTS
 
-    (root / "ablations.md").unlink(missing_ok=True)  # an earlier --ablations run's
-    if any(n not in CLAIM_VARIANTS for n in (variant_of or {}).values()):
-        divergence = {}
-        by_cell: dict[tuple[str, str], dict[int, Any]] = {}
-        for c in variant_configs:
-            path = trace_path(root / "ablations", c, "run_id")
-            if path.exists():
-                key = ((variant_of or {})[c.run_id], c.scenario)
-                by_cell.setdefault(key, {})[c.seed] = read_trace(path)
-        for key, traces in by_cell.items():
-            divergence[key] = divergence_report(traces)
-        files["ablations"] = root / "ablations.md"
-        atomic_write_text(
-            files["ablations"],
-            _ablations_markdown(variant_rows, variant_comparisons, divergence,
-                                list(rows) + list(variant_rows)),
-        )  # fmt: skip
-
-    figures = root / "figures"
-    figures.mkdir(exist_ok=True)
-    figure_jobs = []
-    for name in scenarios:
-        trace_files = {}
-        for config in configs:
-            if config.scenario != name or config.seed not in (seeds[0],):
-                continue
-            path = trace_path(root, config)
-            if path.exists():
-                trace_files[config.controller] = str(path)
-        if trace_files:
-            figure_jobs.append(FigureJob("scenario", name, str(figures), trace_files=trace_files,
-                                         disturbance_time=event_times.get(name)))  # fmt: skip
-    if LEARNING_SCENARIO in scenarios and any(r["scenario"] == LEARNING_SCENARIO for r in rows):
-        figure_jobs.append(FigureJob("learning", LEARNING_SCENARIO, str(figures), rows=list(rows)))
-    learners = [c for c in controllers if c in _LEARNERS]
-    if GAINS_SCENARIO in scenarios and learners:
-        run = {"scenario": GAINS_SCENARIO, "controllers": learners, "seed": seeds[0],
-               "plant": plant, "fmu_path": fmu_path, "t_end": t_end}  # fmt: skip
-        figure_jobs.append(FigureJob("gains", GAINS_SCENARIO, str(figures), gains_run=run))
-    figure_files, figure_failures = write_figures(figure_jobs, workers=jobs)
+        (root / "ablations.md").unlink(missing_ok=True)  # an earlier --ablations run's
+        if any(n not in CLAIM_VARIANTS for n in (variant_of or {}).values()):
+            divergence = {}
+            by_cell: dict[tuple[str, str], dict[int, Any]] = {}
+            for c in variant_configs:
+                path = trace_path(root / "ablations", c, "run_id")
+                if path.exists():
+                    key = ((variant_of or {})[c.run_id], c.scenario)
+                    by_cell.setdefault(key, {})[c.seed] = read_trace(path)
+            for key, traces in by_cell.items():
+                divergence[key] = divergence_report(traces)
+            files["ablations"] = root / "ablations.md"
+            atomic_write_text(
+                files["ablations"],
+                _ablations_markdown(variant_rows, variant_comparisons, divergence,
+                                    list(rows) + list(variant_rows)),
+            )  # fmt: skip
+    except BaseException:  # Ctrl-C or an error: the figures not started are not drawn
+        figures_drawn.cancel()
+        raise
+    figure_files, figure_failures = figures_drawn.collect()
     for failure in figure_failures:
         warnings.warn(f"figure not written: {failure.label}: {failure.error}", stacklevel=2)
     files["report"] = root / "report.md"

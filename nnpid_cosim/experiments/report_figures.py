@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FigureJob", "FigureFailure", "draw_job", "write_figures"]
+__all__ = ["FigureJob", "FigureFailure", "PendingFigures", "draw_job", "start_figures",
+           "write_figures"]  # fmt: skip
 
 #: The kinds of :class:`FigureJob`.
 _KINDS = ("scenario", "learning", "gains")
@@ -160,43 +161,68 @@ def write_figures(
     failures : list of FigureFailure
         The figures not written, each with its error.
     """
+    return start_figures(jobs, workers=workers).collect()
+
+
+def start_figures(jobs: Sequence[FigureJob], *, workers: int = 1) -> PendingFigures:
+    """Start drawing the figures of ``jobs`` on worker processes and return at once; the
+    caller goes on with other work and then calls :meth:`PendingFigures.collect` (or
+    :meth:`PendingFigures.cancel`). With ``workers=1`` nothing starts: ``collect`` draws
+    them in this process. Parameters as :func:`write_figures`."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
-    n_workers = min(workers, len(jobs), os.cpu_count() or 1)
-    results: list[list[Path] | FigureFailure | None]
-    if n_workers <= 1:
-        results = [_attempt(job) for job in jobs]
-    else:
-        results = _parallel(jobs, n_workers)
-    files: list[Path] = []
-    failures: list[FigureFailure] = []
-    for job, result in zip(jobs, results, strict=True):
-        if result is None:  # its worker died: draw it here
-            result = _attempt(job)
-        if isinstance(result, FigureFailure):
-            failures.append(result)
+    return PendingFigures(list(jobs), min(workers, len(jobs), os.cpu_count() or 1))
+
+
+class PendingFigures:
+    """Figures being drawn by worker processes (:func:`start_figures`) while this process
+    does something else (``reproduce`` compares the settings' pairs meanwhile)."""
+
+    def __init__(self, jobs: list[FigureJob], n_workers: int):
+        self.jobs = jobs
+        self._pool: ProcessPoolExecutor | None = None
+        self._futures: dict[int, Future] = {}
+        if n_workers > 1:
+            self._pool = ProcessPoolExecutor(
+                n_workers, mp_context=_context(), initializer=_worker_start
+            )
+            # the gains first: their runs are the longest job
+            order = sorted(range(len(jobs)), key=lambda i: jobs[i].kind != "gains")
+            self._futures = {i: self._pool.submit(_attempt, jobs[i]) for i in order}
+
+    def cancel(self) -> None:
+        """Cancel the figures not started; the running ones finish whole (their files are
+        written atomically)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def collect(self) -> tuple[list[Path], list[FigureFailure]]:
+        """Wait for the figures (drawing here those of a dead worker, or all of them without
+        workers) and return (the files written, the figures that failed), as
+        :func:`write_figures`."""
+        results: list[list[Path] | FigureFailure | None] = [None] * len(self.jobs)
+        if self._pool is None:
+            results = [_attempt(job) for job in self.jobs]
         else:
-            files += result
-    return files, failures
-
-
-def _parallel(jobs: Sequence[FigureJob], n_workers: int) -> list[list[Path] | FigureFailure | None]:
-    """The jobs' results from a pool of ``n_workers``; ``None`` for a job whose worker died."""
-    results: list[list[Path] | FigureFailure | None] = [None] * len(jobs)
-    pool = ProcessPoolExecutor(n_workers, mp_context=_context(), initializer=_worker_start)
-    try:
-        # the gains first: their runs are the longest job
-        order = sorted(range(len(jobs)), key=lambda i: jobs[i].kind != "gains")
-        futures: dict[int, Future] = {i: pool.submit(_attempt, jobs[i]) for i in order}
-        for index, future in futures.items():
-            with contextlib.suppress(BrokenProcessPool):
-                results[index] = future.result()
-    except KeyboardInterrupt:
-        pool.shutdown(wait=True, cancel_futures=True)  # the running figures finish whole
-        raise
-    finally:
-        pool.shutdown(wait=True)
-    return results
+            try:
+                for index, future in self._futures.items():
+                    with contextlib.suppress(BrokenProcessPool):
+                        results[index] = future.result()
+            except KeyboardInterrupt:
+                self.cancel()
+                raise
+            finally:
+                self._pool.shutdown(wait=True)
+        files: list[Path] = []
+        failures: list[FigureFailure] = []
+        for job, result in zip(self.jobs, results, strict=True):
+            if result is None:  # its worker died: draw it here
+                result = _attempt(job)
+            if isinstance(result, FigureFailure):
+                failures.append(result)
+            else:
+                files += result
+        return files, failures
 
 
 def _gains(scenario: str, controllers: Sequence[str], seed: int, plant: str,

@@ -63,6 +63,7 @@ def evaluate_pairs(
     *,
     plant: str,
     jobs: int = 1,
+    registered: bool = False,
 ) -> tuple[list[dict[str, Any]], dict[str, list[Any]], dict[str, list[dict[str, Any]]]]:
     """Comparisons and claims of every pair.
 
@@ -78,11 +79,14 @@ def evaluate_pairs(
         Worker processes for the pairs' comparisons
         (:func:`~nnpid_cosim.experiments.parallel_comparisons.comparison_rows_of`: the same
         rows as one pair after the other).
+    registered : bool
+        Also compare the main campaign's rows (setting ``registered``), on the same workers.
 
     Returns
     -------
     comparisons : list of dict
-        Every pair's comparison rows (``setting``, ``replicate`` filled in).
+        The registered rows' comparisons (with ``registered``), then every pair's comparison
+        rows (``setting``, ``replicate`` filled in).
     claims : dict
         pair label -> its :class:`~nnpid_cosim.analysis.claims.ClaimResult` list.
     metrics : dict
@@ -104,7 +108,12 @@ def evaluate_pairs(
             compared.append((pair, mine))
     tasks = [(mine, {"plant": plant, "setting": pair.setting, "replicate": pair.replicate})
              for pair, mine in compared]  # fmt: skip
-    for (pair, mine), found in zip(compared, comparison_rows_of(tasks, jobs), strict=True):
+    if registered:
+        tasks.insert(0, (rows, {"plant": plant, "setting": "registered"}))
+    found_all = comparison_rows_of(tasks, jobs)
+    if registered:
+        comparisons += found_all.pop(0)
+    for (pair, mine), found in zip(compared, found_all, strict=True):
         comparisons += found
         claims[pair.label] = evaluate_claims(found, mine)
     return comparisons, claims, metrics
@@ -200,7 +209,7 @@ def pair_outputs(root: Path, rows, pairs, plant: str, t_end: float, read_rows,
 
     from nnpid_cosim.analysis.atomic import atomic_write_text
     from nnpid_cosim.analysis.statistics import comparison_rows
-    from nnpid_cosim.experiments.settings_runs import pair_folder
+    from nnpid_cosim.experiments.settings_runs import NOT_IN_PAIRS, pair_folder
 
     if not pairs:
         main = comparison_rows(rows, plant=plant, setting="registered")
@@ -208,14 +217,17 @@ def pair_outputs(root: Path, rows, pairs, plant: str, t_end: float, read_rows,
     # read_rows(folder, configs, names): the stored rows of a pair's own runs
     data = [(p, read_rows(pair_folder(root, p), cfgs, names) if cfgs else [])
             for p, cfgs, names in pairs]  # fmt: skip
-    every, claims, metrics = evaluate_pairs(rows, data, plant=plant, jobs=jobs)
+    # the registered settings may be one pair's; its rows are then the main comparisons,
+    # unless the main campaign has controllers that no pair holds (NOT_IN_PAIRS)
     whole = [p for p, _ in data if p.from_main == set(p.options)]
-    if whole:  # the registered settings are one pair's: its rows
+    outside = NOT_IN_PAIRS & {str(r["controller"]) for r in rows}
+    every, claims, metrics = evaluate_pairs(rows, data, plant=plant, jobs=jobs,
+                                            registered=not whole or bool(outside))  # fmt: skip
+    if whole and not outside:
         main = [r for r in every if (r["setting"], r["replicate"]) ==
                 (whole[0].setting, whole[0].replicate)]  # fmt: skip
     else:
-        main = comparison_rows(rows, plant=plant, setting="registered")
-        every = main + every
+        main = [r for r in every if r["setting"] == "registered"]
     lengths = task_lengths(sorted({str(r["scenario"]) for r in rows}), t_end)
     text = settings_markdown([p for p, _ in data], claims, metrics, lengths)
     verdicts = settings_verdicts([p for p, _ in data], claims)
