@@ -125,3 +125,22 @@ def test_an_unknown_setting_in_a_record_is_refused(tmp_path, setting, capsys):
                    "--tuning-record", str(path)])  # fmt: skip
     assert status == 2
     assert "unknown setting 'moon'; accepted: paper, projected" in capsys.readouterr().err
+
+
+def test_the_registered_comparisons_keep_the_controllers_no_pair_holds(tmp_path):
+    """projected-0 is the registered settings (a whole pair), but the Stroud ablation is in
+    no pair: the registered comparisons are then the main campaign's own, with it."""
+    out = tmp_path / "out"
+    argv = ["reproduce", "--seeds", "1", "--out", str(out), "--scenarios", "no-load",
+            "--controllers", "pid,nnpid-ac,nnpid-ac-stroud", "--no-limit", "--jobs", "2",
+            "--tuning-record", str(_record(tmp_path / "t.json"))]  # fmt: skip
+    assert main(argv) == 0
+    with (out / "comparisons.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    baselines: dict[tuple[str, str], set[str]] = {}
+    for r in rows:
+        baselines.setdefault((r["setting"], r["replicate"]), set()).add(r["baseline"])
+    assert baselines[("registered", "")] == {"pid", "nnpid-ac-stroud"}
+    assert all("nnpid-ac-stroud" not in b for k, b in baselines.items() if k[0] != "registered")
+    assert set(baselines) == {("registered", ""), ("paper", "0"), ("projected", "0"),
+                              ("projected", "1")}  # fmt: skip

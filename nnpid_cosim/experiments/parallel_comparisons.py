@@ -17,15 +17,17 @@ from typing import Any
 __all__ = ["comparison_rows_of"]
 
 
-def _rows(task: tuple[Sequence[Mapping[str, Any]], dict[str, Any]]) -> list[dict[str, Any]]:
+Task = tuple[Sequence[Mapping[str, Any]], dict[str, Any]]
+
+
+def _rows(group: Sequence[Task]) -> list[list[dict[str, Any]]]:
     from nnpid_cosim.analysis.statistics import comparison_rows
 
-    rows, options = task
-    return comparison_rows(rows, **options)
+    return [comparison_rows(rows, **options) for rows, options in group]
 
 
 def comparison_rows_of(
-    tasks: Sequence[tuple[Sequence[Mapping[str, Any]], dict[str, Any]]], jobs: int = 1
+    tasks: Sequence[Task], jobs: int = 1, together: Sequence[Sequence[int]] = ()
 ) -> list[list[dict[str, Any]]]:
     """``[comparison_rows(rows, **options) for rows, options in tasks]``, on up to ``jobs``
     worker processes (>= 1; 1, or a single task, computes them in this process).
@@ -37,6 +39,10 @@ def comparison_rows_of(
         ``replicate``...).
     jobs : int
         Worker processes.
+    together : sequence of sequence of int
+        Groups of task indices computed by one worker one after the other (calls that share
+        most cells: the second finds them in the worker's row cache); every other task is
+        a group of its own.
 
     Returns
     -------
@@ -45,17 +51,24 @@ def comparison_rows_of(
     """
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
-    if jobs == 1 or len(tasks) <= 1:
-        return [_rows(task) for task in tasks]
+    grouped = {i for group in together for i in group}
+    groups = [list(g) for g in together] + [[i] for i in range(len(tasks)) if i not in grouped]
+    if jobs == 1 or len(groups) <= 1:
+        return _rows(tasks)
     from concurrent.futures import ProcessPoolExecutor
 
     from nnpid_cosim.experiments.sweep.engines import _mp_context
     from nnpid_cosim.experiments.sweep.interrupt import ignore_sigint
 
     pool = ProcessPoolExecutor(
-        max_workers=min(jobs, len(tasks)), mp_context=_mp_context(), initializer=ignore_sigint
+        max_workers=min(jobs, len(groups)), mp_context=_mp_context(), initializer=ignore_sigint
     )
     try:
-        return list(pool.map(_rows, tasks))
+        found = list(pool.map(_rows, [[tasks[i] for i in g] for g in groups]))
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+    out: list[list[dict[str, Any]]] = [[] for _ in tasks]
+    for group, rows in zip(groups, found, strict=True):
+        for i, r in zip(group, rows, strict=True):
+            out[i] = r
+    return out

@@ -330,16 +330,16 @@ def write_outputs(
     event_times = dict(event_times or {})
     files: dict[str, Path] = {}
     rows = load_metrics(root / "metrics.csv")
-    files["table1"] = root / "table1.md"
-    build_table1(rows, files["table1"], t_min=t_min)
     controllers = sorted({str(r["controller"]) for r in rows})
     seeds_text = f"seeds {seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else f"seed {seeds[0]}"
-    # the figures are drawn by workers while the comparisons are computed (jobs > 1)
+    # the figures are drawn by workers while the tables and comparisons are computed
     figures_drawn = start_figures(
         _figure_jobs(root, rows, configs, scenarios, seeds, controllers, event_times, plant,
                      fmu_path, t_end), workers=jobs,
     )  # fmt: skip
     try:
+        files["table1"] = root / "table1.md"
+        build_table1(rows, files["table1"], t_min=t_min)
         comparisons: list[dict[str, object]] = []
         settings_text = ""
         if "nnpid-ac" in controllers and len(controllers) > 1:

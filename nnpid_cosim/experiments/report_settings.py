@@ -108,9 +108,14 @@ def evaluate_pairs(
             compared.append((pair, mine))
     tasks = [(mine, {"plant": plant, "setting": pair.setting, "replicate": pair.replicate})
              for pair, mine in compared]  # fmt: skip
+    together: list[list[int]] = []
     if registered:
         tasks.insert(0, (rows, {"plant": plant, "setting": "registered"}))
-    found_all = comparison_rows_of(tasks, jobs)
+        # a pair of the registered settings shares its cells: one worker computes both
+        whole = [k + 1 for k, (pair, _) in enumerate(compared)
+                 if pair.from_main == set(pair.options)]  # fmt: skip
+        together = [[0, *whole[:1]]]
+    found_all = comparison_rows_of(tasks, jobs, together)
     if registered:
         comparisons += found_all.pop(0)
     for (pair, mine), found in zip(compared, found_all, strict=True):
