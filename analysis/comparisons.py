@@ -80,9 +80,9 @@ def _cells(
     """(scenario, joint, controller) -> seed -> row."""
     cells: dict[tuple[str, int, str], dict[int, Mapping[str, object]]] = {}
     for row in records:
-        for key in ("scenario", "controller", "joint", "seed"):
-            if key not in row:
-                raise ValueError(f"every row needs a {key!r} column; got {sorted(row)}")
+        for column in ("scenario", "controller", "joint", "seed"):
+            if column not in row:
+                raise ValueError(f"every row needs a {column!r} column; got {sorted(row)}")
         if plant is not None and row.get("plant") != plant:
             continue
         key = (str(row["scenario"]), int(row["joint"]), str(row["controller"]))  # type: ignore[call-overload]
@@ -279,7 +279,7 @@ def _holm_verdicts(
     for i, row in enumerate(out):
         families.setdefault(tuple(row[k] for k in family), []).append(i)
     for members in families.values():
-        adjusted = holm([out[i]["p_value"] for i in members])
+        adjusted = holm([float(out[i]["p_value"]) for i in members])  # type: ignore[arg-type]
         tost_adjusted = holm([float(out[i]["tost_p"]) for i in members])  # type: ignore[arg-type]
         for i, p_adj, t_adj in zip(members, adjusted, tost_adjusted, strict=True):
             out[i]["p_holm"] = float(p_adj)

@@ -24,7 +24,7 @@ def freeze_ticks(fig: Figure) -> None:
     giving the same ticks and labels (see the module docstring). Call it last."""
     for ax in fig.get_axes():
         for axis in (ax.xaxis, ax.yaxis):
-            locations = axis.get_majorticklocs()
+            locations = [float(x) for x in axis.get_majorticklocs()]
             formatter = axis.get_major_formatter()
             labels = formatter.format_ticks(locations)
             axis.set_major_locator(FixedLocator(locations))

@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-__all__ = ["comparison_rows_of"]
+__all__ = ["Task", "comparison_rows_of"]
 
 
 Task = tuple[Sequence[Mapping[str, Any]], dict[str, Any]]

@@ -93,7 +93,7 @@ def evaluate_pairs(
         pair label -> its metrics rows.
     """
     from nnpid_cosim.analysis.claims import evaluate_claims
-    from nnpid_cosim.experiments.parallel_comparisons import comparison_rows_of
+    from nnpid_cosim.experiments.parallel_comparisons import Task, comparison_rows_of
 
     tuned = {c for pair, _ in pairs for c in pair.options}
     comparisons: list[dict[str, Any]] = []
@@ -106,8 +106,10 @@ def evaluate_pairs(
         names = {str(r["controller"]) for r in mine}
         if "nnpid-ac" in names and len(names) >= 2:
             compared.append((pair, mine))
-    tasks = [(mine, {"plant": plant, "setting": pair.setting, "replicate": pair.replicate})
-             for pair, mine in compared]  # fmt: skip
+    tasks: list[Task] = [
+        (mine, {"plant": plant, "setting": pair.setting, "replicate": pair.replicate})
+        for pair, mine in compared
+    ]
     together: list[list[int]] = []
     if registered:
         tasks.insert(0, (rows, {"plant": plant, "setting": "registered"}))
