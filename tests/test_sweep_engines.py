@@ -134,3 +134,22 @@ def test_a_worker_pool_refuses_a_bad_number_of_jobs(jobs):
 
     with pytest.raises(ValueError, match=r"jobs must be an integer >= 1, got "):
         WorkerPool(jobs)
+
+
+def test_a_shared_pool_whose_worker_died_while_idle_starts_new_workers(reference, tmp_path):
+    import time
+
+    from nnpid_cosim.experiments.sweep.engines import WorkerPool
+
+    _, expected = reference
+    with WorkerPool(2) as pool:
+        _shared_campaign(tmp_path, "a", pool)
+        for pid in _workers(tmp_path / "a"):  # between the campaigns: the pool breaks
+            os.kill(int(pid), signal.SIGKILL)
+        deadline = time.monotonic() + 30
+        while not getattr(pool._executor, "_broken", False) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        second = _shared_campaign(tmp_path, "b", pool)
+    assert second.complete and not second.failures
+    assert not _workers(tmp_path / "b") & _workers(tmp_path / "a")
+    _assert_bit_identical(_table(tmp_path / "b"), expected)

@@ -6,7 +6,7 @@ command line: arguments, printing, exit codes). A preset of the campaign pipelin
 (DIR/results/*.parquet), progress, traces and resume.
 
 By default every scenario of the paper (no-load, disturbance, max-load, sensor-noise) and
-every task (:data:`~nnpid_cosim.experiments.scenarios.SCENARIOS`) with every registered
+every task (:data:`~nnpid_cosim.experiments.tasks.TASKS`) with every registered
 controller on the 20 evaluation seeds 100-119 (:data:`~nnpid_cosim.constants.EVALUATION_SEEDS`),
 on the analytical plant or the FMU, each run's trace in DIR/traces/. A controller whose
 initial state does not depend on the seed (the fixed-gain PIDs; NNPID, which starts from the

@@ -79,7 +79,10 @@ class WorkerPool:
         self._executor: ProcessPoolExecutor | None = None
 
     def executor(self) -> ProcessPoolExecutor:
-        """The running pool (started on the first call, and after :meth:`discard`)."""
+        """The running pool (started on the first call, after :meth:`discard`, and when a
+        worker died while the pool was idle: a broken pool refuses every unit)."""
+        if self._executor is not None and getattr(self._executor, "_broken", False):
+            self.discard(wait=False)
         if self._executor is None:
             self._executor = ProcessPoolExecutor(
                 max_workers=self.jobs, mp_context=_mp_context(), initializer=ignore_sigint
