@@ -18,11 +18,7 @@ OWNERS = {
     "PLANTS": "nnpid_cosim/experiments/scenarios.py",
 }
 #: (module, name) still assigned outside the owner, with the reason; the list only shrinks.
-NOT_YET_IMPORTED = {
-    ("nnpid_cosim/controllers/base.py", "N_JOINTS"): "controllers/ restructured by its owner",
-    ("nnpid_cosim/controllers/settings.py", "TUNING_JSON"): "controllers/ restructured",
-    ("nnpid_cosim/experiments/tuning/registry.py", "TUNING_JSON"): "tuning/ restructured",
-}
+NOT_YET_IMPORTED: dict[tuple[str, str], str] = {}
 
 
 def _assignments(root: Path) -> set[tuple[str, str]]:
@@ -65,6 +61,6 @@ def test_the_constants_the_others_use_are_the_owners():
     assert Drive().command_limit == constants.U_MAX
     assert StuckActuator(1.0, 0.5).value.tolist() == [constants.U_MAX]
     assert step_metrics.__kwdefaults__["u_max"] == constants.U_MAX
-    # the two copies left in the controllers and the tuning (listed above) agree with it
-    assert settings.TUNING_JSON == registry.TUNING_JSON == constants.TUNING_JSON
+    # the controllers and the tuning read the owner's
+    assert settings.TUNING_JSON is registry.TUNING_JSON is constants.TUNING_JSON
     assert constants.TUNING_JSON.is_file()

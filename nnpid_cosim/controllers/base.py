@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from nnpid_cosim.blocks.base import Block, Port
-from nnpid_cosim.constants import STEP
+from nnpid_cosim.constants import N_JOINTS, STEP, U_MAX
 from nnpid_cosim.seeds import resolve_seed
 
 if TYPE_CHECKING:  # imported in as_iosys: python-control is a slow import (matplotlib, scipy)
@@ -44,12 +44,11 @@ if TYPE_CHECKING:  # imported in as_iosys: python-control is a slow import (matp
 
 __all__ = ["JointController", "N_JOINTS", "DEFAULT_TS", "DEFAULT_U_MAX", "BACKENDS"]
 
-#: number of joints of the benchmark arm
-N_JOINTS = 4
 #: control period (s)
 DEFAULT_TS = STEP
-#: drive-command limit (V); commands are saturated to [-DEFAULT_U_MAX, DEFAULT_U_MAX]
-DEFAULT_U_MAX = 5.0
+#: drive-command limit (V), the drive's (:data:`~nnpid_cosim.constants.U_MAX`); commands are
+#: saturated to [-DEFAULT_U_MAX, DEFAULT_U_MAX]
+DEFAULT_U_MAX = U_MAX
 
 
 _SHAPE = (N_JOINTS,)

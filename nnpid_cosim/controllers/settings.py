@@ -36,7 +36,8 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
+
+from nnpid_cosim.constants import TUNING_JSON
 
 __all__ = [
     "PID_TUNED_TAU_C",
@@ -67,8 +68,8 @@ BASELINE_RULE_SETTINGS: dict[str, dict] = {
     "nmpc": {},
 }  # fmt: skip
 
-#: the registered tuning record (written by ``nnpid-cosim tune --register``)
-TUNING_JSON: Path = Path(__file__).resolve().parents[1] / "data" / "tuning.json"
+# the registered tuning record (written by ``nnpid-cosim tune --register``): TUNING_JSON,
+# owned by nnpid_cosim.constants
 
 _TUNED: dict[str, dict] = json.loads(TUNING_JSON.read_text())["controllers"]
 

@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from nnpid_cosim.errors import check_choice
+
 __all__ = ["FigureJob", "FigureFailure", "PendingFigures", "draw_job", "start_figures",
            "write_figures"]  # fmt: skip
 
@@ -75,8 +77,7 @@ class FigureJob:
     gains_run: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.kind not in _KINDS:
-            raise ValueError(f"unknown figure kind {self.kind!r}; accepted: {', '.join(_KINDS)}")
+        check_choice("figure kind", self.kind, _KINDS)
 
     @property
     def label(self) -> str:

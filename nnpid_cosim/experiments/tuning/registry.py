@@ -13,11 +13,11 @@ from pathlib import Path
 from typing import Any
 
 from nnpid_cosim.analysis.atomic import atomic_write_text
+from nnpid_cosim.constants import TUNING_JSON
 
 __all__ = ["TUNING_JSON", "register", "registered"]
 
-#: The registered tuning record of the package (its path lives with the settings that read it).
-TUNING_JSON: Path = Path(__file__).resolve().parents[2] / "data" / "tuning.json"
+# The registered tuning record of the package: TUNING_JSON, owned by nnpid_cosim.constants.
 
 
 def registered(path: str | Path = TUNING_JSON) -> dict[str, Any]:
