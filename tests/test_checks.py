@@ -51,15 +51,6 @@ def test_run_scenario_refuses_an_unknown_plant_through_check_choice():
     assert str(info.value) == "unknown plant 'lego'; accepted: analytical, fmu"
 
 
-#: Modules whose "accepted:" messages are still written by hand, each with the reason; the
-#: scan skips them (and fails when one no longer has any, so the list only shrinks).
-HAND_BUILT_FOR_NOW = {
-    "nnpid_cosim/controllers": "being restructured by its owner (issue #23): moves to check_choice",
-    "nnpid_cosim/blocks/controller.py": "restructured with the controllers (issue #23)",
-    "nnpid_cosim/experiments/tuning": "restructured with the controllers (issue #23)",
-}
-
-
 def _hand_built_accepted_messages(root: Path) -> dict[str, list[int]]:
     """path -> lines of string literals (docstrings excepted) that write "accepted:"."""
     found: dict[str, list[int]] = {}
@@ -96,11 +87,7 @@ DOCUMENTED = (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)
 def test_no_module_builds_an_accepted_message_by_hand():
     """Every "...; accepted: ..." refusal comes from nnpid_cosim/errors.py, so the words
     are the same everywhere; a new hand-built one fails here with its file and line."""
-    found = _hand_built_accepted_messages(ROOT)
-    skipped = {p for p in found if any(p.startswith(s) for s in HAND_BUILT_FOR_NOW)}
-    assert {p: found[p] for p in sorted(set(found) - skipped)} == {}
-    for prefix in HAND_BUILT_FOR_NOW:  # a skip that is no longer needed goes
-        assert any(p.startswith(prefix) for p in skipped), f"{prefix} has none left: unlist it"
+    assert _hand_built_accepted_messages(ROOT) == {}
 
 
 def test_the_scan_finds_a_hand_built_message(tmp_path):

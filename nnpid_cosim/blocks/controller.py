@@ -16,6 +16,8 @@ import inspect
 from collections.abc import Callable
 from typing import Any
 
+from nnpid_cosim.errors import accepted_text
+
 from .base import Block
 
 __all__ = ["Controller", "controller_settings_signature"]
@@ -112,7 +114,7 @@ def Controller(name: str, seed: int | str | None = None, **settings: Any) -> Blo
         keys = ", ".join(repr(k) for k in unknown)
         raise ValueError(
             f"Controller {name!r} ({cls.__name__}): unknown "
-            f"setting{'s' if len(unknown) > 1 else ''} {keys}; accepted: name, seed, "
-            + ", ".join(accepted)
+            f"setting{'s' if len(unknown) > 1 else ''} {keys}; "
+            + accepted_text(["name", "seed", *accepted])
         )
     return cls(seed=seed, **{**settings_of(name), **settings})

@@ -41,6 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from nnpid_cosim.errors import check_choice
+
 __all__ = ["PIDActor", "ACTIVATIONS", "DEFAULT_SCALES", "N_WEIGHTS"]
 
 #: number of weights per joint
@@ -88,11 +90,7 @@ class PIDActor:
     u_max: float = 5.0
 
     def __post_init__(self) -> None:
-        if self.activation not in ACTIVATIONS:
-            raise ValueError(
-                f"unknown activation {self.activation!r}; accepted: "
-                + ", ".join(repr(a) for a in ACTIVATIONS)
-            )
+        check_choice("activation", self.activation, ACTIVATIONS, quote=True)
         sc = np.asarray(self.scales, dtype=float)
         if sc.shape != (3,) or not np.all(sc > 0) or not np.all(np.isfinite(sc)):
             raise ValueError(

@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike
 
 from nnpid_cosim.blocks.base import Block, Port
 from nnpid_cosim.constants import N_JOINTS, STEP, U_MAX
+from nnpid_cosim.errors import check_choice
 from nnpid_cosim.seeds import resolve_seed
 
 if TYPE_CHECKING:  # imported in as_iosys: python-control is a slow import (matplotlib, scipy)
@@ -109,10 +110,7 @@ class JointController(Block):
         if not np.isfinite(u_max) or u_max <= 0:
             raise ValueError(f"u_max must be a positive voltage in V, got {u_max!r}")
         seed = resolve_seed(seed)
-        if backend not in BACKENDS:
-            raise ValueError(
-                f"unknown backend {backend!r}; accepted: " + ", ".join(repr(b) for b in BACKENDS)
-            )
+        check_choice("backend", backend, BACKENDS, quote=True)
         self.ts = float(ts)
         self.u_max = float(u_max)
         self.seed = seed

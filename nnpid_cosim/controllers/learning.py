@@ -18,6 +18,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from nnpid_cosim.errors import check_choice
 from nnpid_cosim.estimation.algebra import tria
 
 from .actor import DEFAULT_SCALES, N_WEIGHTS, PIDActor
@@ -84,8 +85,7 @@ class LearningController(JointController):
         seed: int | str | None = None,
         backend: str = "compiled",
     ) -> None:
-        if init not in INITS:
-            raise ValueError(f"unknown init {init!r}; accepted: " + ", ".join(map(repr, INITS)))
+        check_choice("init", init, INITS, quote=True)
         if not init_std > 0:
             raise ValueError(f"init_std must be > 0, got {init_std!r}")
         self.actor = PIDActor(activation=activation, scales=tuple(scales), u_max=u_max)

@@ -40,6 +40,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from nnpid_cosim.errors import check_choice
+
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
 from .learning import LearningController
@@ -84,10 +86,7 @@ class GradientNNPID(LearningController):
         init: str = "pid",
         **kwargs,
     ) -> None:
-        if jacobian not in JACOBIANS:
-            raise ValueError(
-                f"unknown jacobian {jacobian!r}; accepted: " + ", ".join(map(repr, JACOBIANS))
-            )
+        check_choice("jacobian", jacobian, JACOBIANS, quote=True)
         if not eta_out >= 0 or not eta_hidden >= 0:
             raise ValueError(f"learning rates must be >= 0, got {eta_out!r}, {eta_hidden!r}")
         self.eta_out, self.eta_hidden = float(eta_out), float(eta_hidden)

@@ -62,6 +62,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from nnpid_cosim.errors import check_choice
 from nnpid_cosim.estimation.algebra import cubature_points
 from nnpid_cosim.estimation.cubature import cubature_rule
 from nnpid_cosim.estimation.guard import resolve_guard_eps
@@ -201,18 +202,9 @@ class NNPIDAC(FilteredLearningController):
         critic_period: float = 0.01,
         **kwargs,
     ) -> None:
-        if innovation not in INNOVATIONS:
-            raise ValueError(
-                f"unknown innovation {innovation!r}; accepted: " + ", ".join(map(repr, INNOVATIONS))
-            )
-        if integral not in INTEGRALS:
-            raise ValueError(
-                f"unknown integral {integral!r}; accepted: " + ", ".join(map(repr, INTEGRALS))
-            )
-        if critic not in CRITICS:
-            raise ValueError(
-                f"unknown critic {critic!r}; accepted: " + ", ".join(map(repr, CRITICS))
-            )
+        check_choice("innovation", innovation, INNOVATIONS, quote=True)
+        check_choice("integral", integral, INTEGRALS, quote=True)
+        check_choice("critic", critic, CRITICS, quote=True)
         if critic in ("td", "hdp"):
             _check_td_settings(gamma, innovation, critic_rate, critic_control_weight,
                                critic_warmup, critic)  # fmt: skip

@@ -30,6 +30,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from nnpid_cosim.errors import choice_message
+
 from .search_space import Choice, Parameter, SearchSpace
 
 __all__ = [
@@ -329,7 +331,7 @@ def unknown_name(name: object, accepted: tuple[str, ...], kind: str = "controlle
         return (f"{kind} {name!r} was retired: it was the same configuration as the "
                 f"registered controller {new!r} (NNPID-AC with the positive Stroud 5-3 rule); "
                 f"use {new!r}")  # fmt: skip
-    return f"unknown {kind} {name!r}; accepted: " + ", ".join(repr(k) for k in accepted)
+    return choice_message(kind, name, accepted, quote=True)
 
 
 def entry(name: str) -> Registered:

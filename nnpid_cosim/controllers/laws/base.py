@@ -29,6 +29,8 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
+from nnpid_cosim.errors import accepted_text
+
 from ..base import N_JOINTS
 
 if TYPE_CHECKING:  # the MIMO spec (arm_base imports _Param from here)
@@ -158,9 +160,7 @@ class ControlLaw:
         index = {q.name: i for i, q in enumerate(self.parameters)}
         for key, value in changes.items():
             if key not in index:
-                raise ValueError(
-                    f"{self.name} has no parameter {key!r}; accepted: " + ", ".join(index)
-                )
+                raise ValueError(f"{self.name} has no parameter {key!r}; " + accepted_text(index))
             q = self.parameters[index[key]]
             if not q.accepts(value):
                 raise ValueError(

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from nnpid_cosim.errors import choice_message
 from nnpid_cosim.experiments.tuning.registry import TUNING_JSON
 from nnpid_cosim.experiments.tuning.spaces import SETTINGS
 
@@ -136,9 +137,7 @@ def load_replicates(
     out: dict[str, dict[str, list[Replicate]]] = {}
     for setting, by_controller in data["settings"].items():
         if setting not in SETTINGS:
-            raise ValueError(
-                f"{path}: unknown setting {setting!r}; accepted: {', '.join(SETTINGS)}"
-            )
+            raise ValueError(f"{path}: " + choice_message("setting", setting, SETTINGS))
         out[setting] = {}
         for name, entries in by_controller.items():
             reps = []

@@ -90,6 +90,7 @@ from typing import Any
 
 from nnpid_cosim.controllers.registry import hard_limits, search_spaces_view
 from nnpid_cosim.controllers.search_space import Choice, Parameter, SearchSpace
+from nnpid_cosim.errors import accepted_text, check_choice
 
 __all__ = [
     "SETTINGS",
@@ -128,8 +129,7 @@ def setting_space(controller: str, setting: str) -> SearchSpace:
     A learner's fixed ``kd_projection`` is the setting's; a controller without a projection
     (``pid-search``) has the same space in both.
     """
-    if setting not in SETTINGS:
-        raise ValueError(f"unknown setting {setting!r}; accepted: " + ", ".join(SETTINGS))
+    check_choice("setting", setting, SETTINGS)
     space = get_space(controller)
     if "kd_projection" not in space.fixed:
         return space
@@ -142,5 +142,5 @@ def get_space(controller: str) -> SearchSpace:
         return SEARCH_SPACES[controller]
     except (KeyError, TypeError):
         raise ValueError(
-            f"controller {controller!r} has no search space; accepted: " + ", ".join(SEARCH_SPACES)
+            f"controller {controller!r} has no search space; " + accepted_text(SEARCH_SPACES)
         ) from None
