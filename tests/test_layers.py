@@ -170,24 +170,6 @@ def _circles(graph: dict[str, set[str]]) -> list[set[str]]:
 KNOWN_CIRCLES: list[tuple[set[str], str]] = [
     (
         {
-            "nnpid_cosim.controllers.base",
-            "nnpid_cosim.controllers.ckf_nnpid",
-            "nnpid_cosim.controllers.laws",
-            "nnpid_cosim.controllers.laws.arm_base",
-            "nnpid_cosim.controllers.laws.base",
-            "nnpid_cosim.controllers.laws.common",
-            "nnpid_cosim.controllers.laws.hdp_law",
-            "nnpid_cosim.controllers.laws.learning_laws",
-            "nnpid_cosim.controllers.laws.pid_law",
-            "nnpid_cosim.controllers.learning",
-            "nnpid_cosim.controllers.nnpid",
-            "nnpid_cosim.controllers.nnpid_ac",
-            "nnpid_cosim.controllers.pid",
-        },
-        "controllers/base.py builds each law; the laws choose by the controller's class",
-    ),
-    (
-        {
             "nnpid_cosim.diagram.core",
             "nnpid_cosim.diagram.draw",
             "nnpid_cosim.diagram.linearize",

@@ -77,10 +77,6 @@ class ArmController(JointController):
     def _extra_state(self) -> dict[str, np.ndarray]:
         return {}
 
-    def law_spec(self):
-        """The :class:`~nnpid_cosim.controllers.laws.arm_base.ArmLawSpec` of this instance."""
-        raise NotImplementedError
-
     # -- the JointController hooks ---------------------------------------------------------
     def _initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
         state = {

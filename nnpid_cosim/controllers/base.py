@@ -87,8 +87,8 @@ class JointController(Block):
     -----
     Subclasses implement ``_initial_state(rng) -> dict[str, ndarray]`` (float arrays only),
     the pure law ``_compute(state, r, y) -> (u, new_state)`` that must not modify ``state``
-    (the numpy reference) and ``_diagnostic_arrays(state)``; the CasADi law of the class is
-    in :mod:`~nnpid_cosim.controllers.laws`.
+    (the numpy reference) and ``_diagnostic_arrays(state)``, and state their CasADi law
+    in ``law_spec()`` (built from :mod:`~nnpid_cosim.controllers.laws`).
     """
 
     input_ports = {
@@ -134,6 +134,13 @@ class JointController(Block):
 
     def _diagnostic_arrays(self, state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         raise NotImplementedError
+
+    def law_spec(self):
+        """The CasADi law of this instance (a
+        :class:`~nnpid_cosim.controllers.laws.base.JointLawSpec`): each controller class states
+        its own, next to its settings. This default raises ``TypeError``: a controller class
+        without a law has no compiled backend, accelerated form or FMU."""
+        raise TypeError(f"no CasADi law for {type(self).__name__}: it states no law_spec()")
 
     # -- the compiled law ------------------------------------------------------------------
     def _setup_runner(self) -> None:

@@ -25,6 +25,7 @@ error of the system" and starts from random weights). Per joint and sample k:
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,6 +37,9 @@ from nnpid_cosim.estimation.updates import sr_update_scalar_structured
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
 from .learning import FilteredLearningController
+
+if TYPE_CHECKING:  # the laws import casadi (slow): imported when a law is built
+    from .laws.base import JointLawSpec
 
 __all__ = ["HybridCKFNNPID"]
 
@@ -109,6 +113,15 @@ class HybridCKFNNPID(FilteredLearningController):
         state = self._filter_initial_state(rng)
         state["slg"] = np.zeros((N_JOINTS, N_WEIGHTS))
         return state
+
+    def law_spec(self) -> JointLawSpec:
+        """The CKF-NNPID law of this instance's settings, built by
+        :func:`~nnpid_cosim.controllers.laws.learning_laws.ckf_nnpid_spec`.
+        It is the one sample step that the compiled block, its accelerated form and its FMU
+        run."""
+        from .laws.learning_laws import ckf_nnpid_spec
+
+        return ckf_nnpid_spec(self)
 
     def _compute(
         self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray

@@ -37,6 +37,7 @@ Jacobian sign, ``jacobian``:
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -45,6 +46,9 @@ from nnpid_cosim.errors import check_choice
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
 from .learning import LearningController
+
+if TYPE_CHECKING:  # the laws import casadi (slow): imported when a law is built
+    from .laws.base import JointLawSpec
 
 __all__ = ["GradientNNPID", "JACOBIANS"]
 
@@ -99,6 +103,15 @@ class GradientNNPID(LearningController):
         state["grad"] = np.zeros((N_JOINTS, N_WEIGHTS))
         state["jsign"] = np.ones(N_JOINTS)
         return state
+
+    def law_spec(self) -> JointLawSpec:
+        """The gradient NNPID law of this instance's settings, built by
+        :func:`~nnpid_cosim.controllers.laws.learning_laws.gradient_nnpid_spec`.
+        It is the one sample step that the compiled block, its accelerated form and its FMU
+        run."""
+        from .laws.learning_laws import gradient_nnpid_spec
+
+        return gradient_nnpid_spec(self)
 
     def _compute(
         self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray

@@ -59,6 +59,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -81,6 +82,9 @@ from .hdp_critic import (
 )
 from .learning import FilteredLearningController
 from .td_critic import CURVATURE_MIN, N_FEATURES, greedy_command, quadratic_features, td_update
+
+if TYPE_CHECKING:  # the laws import casadi (slow): imported when a law is built
+    from .laws.base import JointLawSpec
 
 __all__ = ["NNPIDAC", "PAPER_LITERAL", "INNOVATIONS", "INTEGRALS", "CRITICS"]
 
@@ -295,6 +299,15 @@ class NNPIDAC(FilteredLearningController):
         return self.kappa * s * e * np.sqrt(1.0 + self.gamma)
 
     # -- the law (the numpy reference of the CasADi law) -----------------------------------
+    def law_spec(self) -> JointLawSpec:
+        """The NNPID-AC law of this instance's settings, built by
+        :func:`~nnpid_cosim.controllers.laws.learning_laws.nnpid_ac_spec`.
+        It is the one sample step that the compiled block, its accelerated form and its FMU
+        run."""
+        from .laws.learning_laws import nnpid_ac_spec
+
+        return nnpid_ac_spec(self)
+
     def _compute(
         self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:

@@ -26,12 +26,16 @@ for the formulas; the gains used by the registry are stored in
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .base import DEFAULT_TS, DEFAULT_U_MAX, N_JOINTS, JointController
 from .regressors import RegressorSettings, initial_memory, pid_regressors
+
+if TYPE_CHECKING:  # the laws import casadi (slow): imported when a law is built
+    from .laws.base import JointLawSpec
 
 __all__ = ["PID", "PAPER_GAINS", "simc_pid_gains"]
 
@@ -159,6 +163,15 @@ class PID(JointController):
 
     def _initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
         return initial_memory(N_JOINTS)
+
+    def law_spec(self) -> JointLawSpec:
+        """The PID law of this instance's settings, built by
+        :func:`~nnpid_cosim.controllers.laws.pid_law.pid_spec`.
+        It is the one sample step that the compiled block, its accelerated form and its FMU
+        run."""
+        from .laws.pid_law import pid_spec
+
+        return pid_spec(self)
 
     def _compute(
         self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray

@@ -45,27 +45,15 @@ __all__ = [
 
 
 def law_spec(ctrl) -> JointLawSpec | ArmLawSpec:
-    """The law specification of a controller instance (per joint, or MIMO for an
-    :class:`~nnpid_cosim.controllers.arm_controller.ArmController`)."""
-    from ..ckf_nnpid import HybridCKFNNPID
-    from ..nnpid import GradientNNPID
-    from ..nnpid_ac import NNPIDAC
-    from ..pid import PID
-    from .learning_laws import ckf_nnpid_spec, gradient_nnpid_spec, nnpid_ac_spec
-    from .pid_law import pid_spec
+    """The law specification of a controller instance: its own ``law_spec()`` (per joint,
+    or MIMO for an :class:`~nnpid_cosim.controllers.arm_controller.ArmController`).
 
-    own = getattr(type(ctrl), "law_spec", None)
-    if callable(own):  # an ArmController (MIMO) states its own law
-        return ctrl.law_spec()
-    for cls, maker in (
-        (PID, pid_spec),
-        (NNPIDAC, nnpid_ac_spec),
-        (HybridCKFNNPID, ckf_nnpid_spec),
-        (GradientNNPID, gradient_nnpid_spec),
-    ):
-        if isinstance(ctrl, cls):
-            return maker(ctrl)
-    raise TypeError(f"no CasADi law for {type(ctrl).__name__}")
+    Raises ``TypeError`` for a controller that states no law (a class of your own without
+    ``law_spec()``; :class:`~nnpid_cosim.controllers.base.JointController`'s default)."""
+    own = getattr(ctrl, "law_spec", None)
+    if not callable(own):
+        raise TypeError(f"no CasADi law for {type(ctrl).__name__}: it has no law_spec()")
+    return own()
 
 
 _FUNCTIONS: dict[tuple, ca.Function] = {}

@@ -22,19 +22,15 @@ them does not regenerate or recompile anything.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import casadi as ca
 import numpy as np
 
+from nnpid_cosim.constants import N_JOINTS
 from nnpid_cosim.errors import accepted_text
-
-from ..base import N_JOINTS
-
-if TYPE_CHECKING:  # the MIMO spec (arm_base imports _Param from here)
-    from .arm_base import ArmLawSpec
 
 __all__ = ["ControlLaw", "LawParameter", "LawState", "JointLawSpec", "build_function"]
 
@@ -303,7 +299,19 @@ def build_function(spec: JointLawSpec) -> ca.Function:
     )  # fmt: skip
 
 
-def parameter_entries(spec: JointLawSpec | ArmLawSpec) -> tuple[LawParameter, ...]:
+class LawSpecFields(Protocol):
+    """What :func:`parameter_entries` and :func:`diagnostic_names` read of a law's spec: a
+    :class:`JointLawSpec` or the MIMO
+    :class:`~nnpid_cosim.controllers.laws.arm_base.ArmLawSpec` (which imports this module)."""
+
+    @property
+    def params(self) -> Sequence[_Param]: ...
+
+    @property
+    def diagnostics(self) -> Sequence[str]: ...
+
+
+def parameter_entries(spec: LawSpecFields) -> tuple[LawParameter, ...]:
     """The :class:`LawParameter` entries of ``p`` (per-joint settings expanded, 1-based)."""
     out = []
     for q in spec.params:
@@ -322,6 +330,6 @@ def parameter_entries(spec: JointLawSpec | ArmLawSpec) -> tuple[LawParameter, ..
     return tuple(out)
 
 
-def diagnostic_names(spec: JointLawSpec | ArmLawSpec) -> tuple[str, ...]:
+def diagnostic_names(spec: LawSpecFields) -> tuple[str, ...]:
     """``"kp[1]"`` .. ``"kp[4]"``, then the next diagnostic, ... (1-based joints)."""
     return tuple(f"{d}[{j + 1}]" for d in spec.diagnostics for j in range(N_JOINTS))

@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import casadi as ca
 
+from nnpid_cosim.constants import N_JOINTS
 from nnpid_cosim.plants.arm import shared_model
 from nnpid_cosim.plants.parameters import PARAMETER_NAMES, PARAMETER_TABLE
 
-from ..base import N_JOINTS
 from .arm_base import ArmLawSpec, velocity_estimate, velocity_params
 from .base import _Param
 from .symbolic import clip

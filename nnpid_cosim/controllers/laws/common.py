@@ -9,8 +9,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from nnpid_cosim.constants import N_JOINTS
+
 from ..actor import PIDActor
-from ..base import N_JOINTS
 from ..regressors import RegressorSettings
 from ..sensitivity import SensitivitySettings
 from .base import _Param
