@@ -25,8 +25,9 @@ optimisation at every decision: it is a plain block without a CasADi step
 (:func:`has_control_law` is False), so it runs in the Python master only and has no FMU.
 
 Every controller's sample step is also one CasADi function (:func:`controller_law`, the
-package :mod:`~nnpid_cosim.controllers.laws`), which the blocks run compiled to C by default;
-``backend="numpy"`` selects the numpy reference (``_compute``).
+package :mod:`~nnpid_cosim.controllers.laws`), which the blocks run compiled to C by default
+(``backend="casadi"``: in CasADi's virtual machine). It is the package's one implementation of
+each step; the tests check it against independent numpy oracles.
 
 The names, classes, stored settings, seed dependence, search spaces and variants are declared
 once, in :mod:`~nnpid_cosim.controllers.registry`; :data:`CONTROLLERS` is its view of the
@@ -151,7 +152,7 @@ def make_controller(name: str, seed: int | str | None = None, *, registered: boo
         defaults (what the tuner searches from).
     **overrides
         Keyword arguments replacing stored settings (e.g. ``ts=2e-3``, ``kd_projection=True``),
-        and ``backend`` ("compiled", the default; "casadi"; "numpy": the reference).
+        and ``backend`` ("compiled", the default; "casadi").
 
     Raises
     ------

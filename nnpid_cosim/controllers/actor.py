@@ -53,24 +53,6 @@ DEFAULT_SCALES = (1.0, 1.0, 5.0)
 ACTIVATIONS = ("bipolar", "logistic", "satlin")
 
 
-def _phi(name: str, x: np.ndarray) -> np.ndarray:
-    if name == "bipolar":
-        return np.tanh(0.5 * x)
-    if name == "logistic":
-        return 0.5 * (1.0 + np.tanh(0.5 * x))
-    return np.clip(x, -1.0, 1.0)
-
-
-def _dphi(name: str, x: np.ndarray) -> np.ndarray:
-    if name == "bipolar":
-        t = np.tanh(0.5 * x)
-        return 0.5 * (1.0 - t * t)
-    if name == "logistic":
-        t = np.tanh(0.5 * x)
-        return 0.25 * (1.0 - t * t)
-    return (np.abs(x) < 1.0).astype(float)
-
-
 @dataclass(frozen=True)
 class PIDActor:
     """The PID-like network of the module docstring (stateless; weights are arguments).
@@ -104,74 +86,6 @@ class PIDActor:
     def slope0(self) -> float:
         """:math:`\\phi'(0)` of the activation."""
         return {"bipolar": 0.5, "logistic": 0.25, "satlin": 1.0}[self.activation]
-
-    def phi(self, pre: np.ndarray) -> np.ndarray:
-        """Hidden activation :math:`\\phi` applied elementwise."""
-        return _phi(self.activation, pre)
-
-    def dphi(self, pre: np.ndarray) -> np.ndarray:
-        """Derivative :math:`\\phi'` applied elementwise."""
-        return _dphi(self.activation, pre)
-
-    def normalise(self, rho: np.ndarray) -> np.ndarray:
-        """Network inputs :math:`\\rho_j / c_j` (dimensionless), shape of ``rho``."""
-        return rho * self._inv_scales
-
-    def preactivations(self, w: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Hidden pre-activations :math:`w^1_j x_j` for normalised inputs ``x``.
-
-        ``w`` has shape (..., 6); ``x`` (J, 3) broadcasts against ``w[..., :3]`` -- for a
-        stack of points ``w`` (J, m, 6) pass ``x[:, None, :]``.
-        """
-        return w[..., :3] * x
-
-    def command(self, w: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Saturated and unsaturated command for normalised inputs ``x``.
-
-        Parameters
-        ----------
-        w : numpy.ndarray, shape (..., 6)
-            Weights.
-        x : numpy.ndarray
-            Normalised regressors broadcastable to ``w[..., :3]``.
-
-        Returns
-        -------
-        u, v : numpy.ndarray, shape ``w.shape[:-1]``
-            Command (V) saturated to +-u_max, and before saturation.
-        """
-        u, v, _ = self.evaluate(w, x)
-        return u, v
-
-    def evaluate(
-        self, w: np.ndarray, x: np.ndarray, a2: np.ndarray | None = None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`command` with the pre-activations, and an optional I memory ``a2``.
-
-        ``a2`` (broadcastable to ``w[..., 1]``) is added to the I pre-activation (the
-        literal recurrence of NNPID-AC's ``integral="recurrence"``).
-
-        Returns
-        -------
-        u, v : numpy.ndarray
-            Saturated and raw command (V).
-        pre : numpy.ndarray, shape of ``w[..., :3] * x``
-            Pre-activations :math:`w^1_j x_j` (+ ``a2`` for the I neuron).
-        """
-        pre = w[..., :3] * x
-        if a2 is not None:
-            pre[..., 1] += a2
-        v = self.u_max * np.einsum("...j,...j->...", w[..., 3:], _phi(self.activation, pre))
-        return np.clip(v, -self.u_max, self.u_max), v, pre
-
-    def gradient(self, w: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """:math:`\\partial v/\\partial w` (V per unit weight), shape (..., 6)."""
-        pre = w[..., :3] * x
-        hidden = _phi(self.activation, pre)
-        dh = _dphi(self.activation, pre)
-        g1 = self.u_max * w[..., 3:] * dh * x
-        g2 = self.u_max * hidden
-        return np.concatenate([g1, np.broadcast_to(g2, g1.shape)], axis=-1)
 
     def pid_weights(
         self, kp: ArrayLike, ki: ArrayLike, kd: ArrayLike, n_joints: int = 4

@@ -5,10 +5,9 @@
 rad; ``u``: 4 drive commands, V; ``sample_period = Ts``; the packed state; the compiled
 runner), which is written for 4-vectors, but its law is one CasADi function of all four
 joints (:class:`~nnpid_cosim.controllers.laws.arm_base.ArmLawSpec`) instead of four joint
-copies. That law is the only statement of the step (one source of truth): with
-``backend="numpy"`` the same CasADi function is evaluated numerically (no separate numpy
-reference), with ``"casadi"`` in CasADi's virtual machine and with ``"compiled"`` (the
-default) as generated C.
+copies. That law is the only statement of the step (one source of truth), run in CasADi's
+virtual machine with ``backend="casadi"`` and as generated C with ``"compiled"`` (the
+default).
 
 The state of every subclass starts with the velocity estimator's memories (``y_prev`` rad,
 ``qd_est`` rad/s, ``started``), see
@@ -18,9 +17,6 @@ uniform interface.
 """
 
 from __future__ import annotations
-
-from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 
@@ -46,7 +42,7 @@ class ArmController(JointController):
         5e-3.
     seed : int or None
         Unused (deterministic); accepted for a uniform interface.
-    backend : {"compiled", "casadi", "numpy"}
+    backend : {"compiled", "casadi"}
         Who evaluates the CasADi law (see the module docstring).
 
     Notes
@@ -69,8 +65,6 @@ class ArmController(JointController):
                 f"velocity_filter must be a time constant >= 0 s, got {velocity_filter!r}"
             )
         self.velocity_filter = float(velocity_filter)
-        self._numpy_function: tuple[Any, np.ndarray] | None = None
-        self._numpy_diag: tuple[int, np.ndarray] | None = None
         super().__init__(ts=ts, u_max=u_max, seed=seed, backend=backend)
 
     # -- to be provided by subclasses ------------------------------------------------------
@@ -86,26 +80,3 @@ class ArmController(JointController):
         }
         state.update(self._extra_state())
         return state
-
-    def _compute(
-        self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
-    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        if self._numpy_function is None:
-            from .laws import law_of
-
-            law = law_of(self)
-            self._numpy_function = (law.function, law.parameter_values)
-        function, p = self._numpy_function
-        x_next, u, diag = function(self.pack_state(state), r, y, p)
-        new = self.unpack_state(np.asarray(x_next, dtype=float).reshape(-1))
-        self._numpy_diag = (id(new), np.asarray(diag, dtype=float).reshape(-1))
-        return np.asarray(u, dtype=float).reshape(-1), new
-
-    def _diagnostic_arrays(self, state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        names = self.law_spec().diagnostics
-        cached = self._numpy_diag
-        if cached is not None and cached[0] == id(state):
-            values = cached[1].reshape(len(names), N_JOINTS)
-        else:
-            values = np.full((len(names), N_JOINTS), np.nan)
-        return {name: values[i] for i, name in enumerate(names)}

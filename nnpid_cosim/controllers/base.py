@@ -1,7 +1,9 @@
-"""Block plumbing shared by every joint controller.
+"""The block that runs a controller's CasADi law: the plumbing shared by every controller.
 
-:class:`JointController` turns a pure control law -- ``_compute(state, r, y) -> (u, new_state)``
-on a dictionary of float arrays -- into
+:class:`JointController` is the generic law block: a controller class states its settings,
+its initial state (``_initial_state(rng)``, a dictionary of float arrays) and its law
+(``law_spec()``, the one CasADi sample step ``(x, r, y, p) -> (x_next, u, diag)`` of
+:mod:`~nnpid_cosim.controllers.laws`), and this class turns the law into
 
 * a co-simulation block (:class:`~nnpid_cosim.blocks.base.Block`) with input ports ``r`` and
   ``y`` (4 joint angles, rad), output port ``u`` (4 drive commands, V), direct feedthrough and
@@ -9,14 +11,15 @@ on a dictionary of float arrays -- into
   commits it (the purity rule of the block contract);
 * a plain stepper, :meth:`JointController.step_control`, for loops outside the master;
 * a discrete-time ``control.NonlinearIOSystem`` (:meth:`JointController.as_iosys`) whose
-  state vector is the packed controller state.
+  state vector is the packed controller state;
+* its form in the accelerated loop (:meth:`JointController.symbolic_step`).
 
-Backends: ``backend="compiled"`` (the default) runs the controller's CasADi law
-(:mod:`~nnpid_cosim.controllers.laws`) compiled to C, with the state held in the packed
-vector of :meth:`JointController.pack_state`; ``"casadi"`` runs the same function in CasADi's
-virtual machine (slow; what ``"compiled"`` falls back to, with a warning, when no C compiler is
-found); ``"numpy"`` runs ``_compute``, the readable numpy reference the tests compare the law
-against. All three give the same trajectories to round-off.
+Backends: ``backend="compiled"`` (the default) runs the law compiled to C, with the state held
+in the packed vector of :meth:`JointController.pack_state`; ``"casadi"`` runs the same function
+in CasADi's virtual machine (slow; what ``"compiled"`` falls back to, with a warning, when no
+C compiler is found). Both give the same trajectories to round-off. The law is the package's
+only implementation of each controller's step; the tests check it against independent numpy
+oracles (``tests/reference/``).
 
 Every controller runs one independent controller per joint, vectorised over the joints. A
 controller's only randomness is drawn in :meth:`JointController.initialize` from
@@ -35,7 +38,7 @@ from numpy.typing import ArrayLike
 
 from nnpid_cosim.blocks.base import Block, Port
 from nnpid_cosim.constants import N_JOINTS, STEP, U_MAX
-from nnpid_cosim.errors import check_choice
+from nnpid_cosim.errors import accepted_text, check_choice
 from nnpid_cosim.seeds import resolve_seed
 
 if TYPE_CHECKING:  # imported in as_iosys: python-control is a slow import (matplotlib, scipy)
@@ -55,7 +58,7 @@ DEFAULT_U_MAX = U_MAX
 _SHAPE = (N_JOINTS,)
 
 #: accepted values of ``backend``
-BACKENDS = ("compiled", "casadi", "numpy")
+BACKENDS = ("compiled", "casadi")
 
 
 def _vec(value, name: str) -> np.ndarray:
@@ -80,15 +83,15 @@ class JointController(Block):
         weights); unused by deterministic initialisations. None (the default) is
         :data:`nnpid_cosim.constants.DEFAULT_SEED` (1000); ``"random"`` draws a seed, kept
         as :attr:`seed` (:func:`nnpid_cosim.seeds.resolve_seed`).
-    backend : {"compiled", "casadi", "numpy"}
-        Who computes a sample (see the module docstring). Default "compiled".
+    backend : {"compiled", "casadi"}
+        Who evaluates the law (see the module docstring). Default "compiled".
 
     Notes
     -----
-    Subclasses implement ``_initial_state(rng) -> dict[str, ndarray]`` (float arrays only),
-    the pure law ``_compute(state, r, y) -> (u, new_state)`` that must not modify ``state``
-    (the numpy reference) and ``_diagnostic_arrays(state)``, and state their CasADi law
-    in ``law_spec()`` (built from :mod:`~nnpid_cosim.controllers.laws`).
+    Subclasses set their settings before calling ``super().__init__`` and implement
+    ``_initial_state(rng) -> dict[str, ndarray]`` (float arrays only) and ``law_spec()``,
+    their CasADi law (built from :mod:`~nnpid_cosim.controllers.laws`, which checks every
+    numeric setting against the bounds the law declares).
     """
 
     input_ports = {
@@ -110,14 +113,18 @@ class JointController(Block):
         if not np.isfinite(u_max) or u_max <= 0:
             raise ValueError(f"u_max must be a positive voltage in V, got {u_max!r}")
         seed = resolve_seed(seed)
+        if backend == "numpy":
+            raise ValueError(
+                "backend 'numpy' was removed: the package holds one implementation of each "
+                "control law, its CasADi function; backend='casadi' evaluates it without a C "
+                "compiler. " + accepted_text(BACKENDS, quote=True)
+            )
         check_choice("backend", backend, BACKENDS, quote=True)
         self.ts = float(ts)
         self.u_max = float(u_max)
         self.seed = seed
         self.backend = backend
         self.sample_period = self.ts
-        self._state: dict[str, np.ndarray] = {}
-        self._last: dict[str, np.ndarray] | None = None
         self._pending = None
         self._runner = None
         self._layout_cache: list[tuple[str, tuple[int, ...]]] | None = None
@@ -125,14 +132,6 @@ class JointController(Block):
 
     # -- to be provided by subclasses ----------------------------------------------------
     def _initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
-        raise NotImplementedError
-
-    def _compute(
-        self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
-    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        raise NotImplementedError
-
-    def _diagnostic_arrays(self, state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         raise NotImplementedError
 
     def law_spec(self):
@@ -151,7 +150,7 @@ class JointController(Block):
         if self.backend == "compiled" and runner.library_path is None:
             warnings.warn(
                 f"{type(self).__name__}: no C compiler found; the control law runs in "
-                "CasADi's virtual machine (slow). Install gcc, or pass backend='numpy'.",
+                "CasADi's virtual machine (slow). Install gcc, or pass backend='casadi'.",
                 RuntimeWarning,
                 stacklevel=3,
             )
@@ -197,22 +196,14 @@ class JointController(Block):
     # -- state -----------------------------------------------------------------------------
     @property
     def state(self) -> Mapping[str, np.ndarray]:
-        """The committed state by name (float arrays).
-
-        With the numpy backend a dict that a sample replaces (never modifies); with a
-        compiled backend read-only views of the packed state vector, which the next
-        committed sample overwrites: copy what you keep.
-        """
-        if self._runner is not None:
-            return self._views
-        return self._state
+        """The committed state by name (float arrays): read-only views of the packed state
+        vector, which the next committed sample overwrites (copy what you keep). Assigning a
+        mapping of every entry sets the state."""
+        return self._views
 
     @state.setter
     def state(self, value: Mapping[str, np.ndarray]) -> None:
-        if self._runner is not None:
-            self._x_in[:] = self.pack_state(value)
-        else:
-            self._state = {k: np.asarray(v, dtype=float) for k, v in value.items()}
+        self._x_in[:] = self.pack_state(value)
 
     # -- block life cycle ------------------------------------------------------------------
     def initial_state(self) -> dict[str, np.ndarray]:
@@ -222,13 +213,11 @@ class JointController(Block):
 
     def initialize(self, t0: float = 0.0) -> None:
         """Reset the controller to its initial state (re-drawn from ``seed``)."""
-        if self.backend != "numpy" and self._runner is None:
+        if self._runner is None:
             self._setup_runner()
         self.state = self.initial_state()
         self._pending = None
-        self._last = None
-        if self._runner is not None:
-            self._d_out[:] = np.nan
+        self._d_out[:] = np.nan
 
     def _check_inputs(self, r, y) -> None:
         if np.shape(r) != (N_JOINTS,) or np.shape(y) != (N_JOINTS,):
@@ -244,86 +233,52 @@ class JointController(Block):
         if inputs is None:
             raise ValueError(f"{type(self).__name__} has direct feedthrough and needs inputs")
         r, y = inputs["r"], inputs["y"]
-        if self._runner is not None:
-            try:
-                self._r_in[:] = r
-                self._y_in[:] = y
-            except (ValueError, TypeError):
-                self._check_inputs(r, y)
-                raise
-            # a scalar would broadcast (the master's inputs are arrays: no np.shape call)
-            if getattr(r, "shape", None) != _SHAPE or getattr(y, "shape", None) != _SHAPE:
-                self._check_inputs(r, y)
-            self._evaluate()
-            self._pending = (t, inputs, r, y)
-            return {"u": self._u_out.copy()}
-        r = _vec(r, "input r")
-        y = _vec(y, "input y")
-        u, new = self._compute(self._state, r, y)
-        self._pending = (t, r, y, u, new)
-        self._last = new
-        return {"u": u.copy()}
+        try:
+            self._r_in[:] = r
+            self._y_in[:] = y
+        except (ValueError, TypeError):
+            self._check_inputs(r, y)
+            raise
+        # a scalar would broadcast (the master's inputs are arrays: no np.shape call)
+        if getattr(r, "shape", None) != _SHAPE or getattr(y, "shape", None) != _SHAPE:
+            self._check_inputs(r, y)
+        self._evaluate()
+        self._pending = (t, inputs, r, y)
+        return {"u": self._u_out.copy()}
 
     def step(self, t: float, h: float, inputs: Mapping[str, np.ndarray]) -> None:
         """Commit the state computed for the inputs at ``t`` (recomputed if not cached)."""
         pend = self._pending
-        if self._runner is not None:
-            r, y = inputs["r"], inputs["y"]
-            # the master hands the same dict of read-only views to outputs() and step()
-            fresh = pend is not None and pend[0] == t and (
-                (pend[1] is inputs and pend[2] is r and pend[3] is y
-                 and isinstance(r, np.ndarray) and isinstance(y, np.ndarray)
-                 and not (r.flags.writeable or y.flags.writeable))
-                or (np.array_equal(self._r_in, r) and np.array_equal(self._y_in, y))
-            )  # fmt: skip
-            if not fresh:
-                self._check_inputs(r, y)
-                self._r_in[:] = r
-                self._y_in[:] = y
-                self._evaluate()
-            self._x_in[:] = self._x_out
-            self._pending = None
-            return
-        r = _vec(inputs["r"], "input r")
-        y = _vec(inputs["y"], "input y")
-        if (
-            pend is not None
-            and pend[0] == t
-            and np.array_equal(pend[1], r)
-            and np.array_equal(pend[2], y)
-        ):
-            new = pend[4]
-        else:
-            _, new = self._compute(self._state, r, y)
-        self._state = new
-        self._last = new
+        r, y = inputs["r"], inputs["y"]
+        # the master hands the same dict of read-only views to outputs() and step()
+        fresh = pend is not None and pend[0] == t and (
+            (pend[1] is inputs and pend[2] is r and pend[3] is y
+             and isinstance(r, np.ndarray) and isinstance(y, np.ndarray)
+             and not (r.flags.writeable or y.flags.writeable))
+            or (np.array_equal(self._r_in, r) and np.array_equal(self._y_in, y))
+        )  # fmt: skip
+        if not fresh:
+            self._check_inputs(r, y)
+            self._r_in[:] = r
+            self._y_in[:] = y
+            self._evaluate()
+        self._x_in[:] = self._x_out
         self._pending = None
 
     def step_control(self, r: ArrayLike, y: ArrayLike) -> np.ndarray:
         """Compute the command for ``r``, ``y`` (rad, 4 each) and commit the state; return u (V)."""
-        if self._runner is not None:
-            self._r_in[:] = _vec(r, "r")
-            self._y_in[:] = _vec(y, "y")
-            self._evaluate()
-            self._x_in[:] = self._x_out
-            self._pending = None
-            return self._u_out.copy()
-        u, new = self._compute(self._state, _vec(r, "r"), _vec(y, "y"))
-        self._state = new
-        self._last = new
+        self._r_in[:] = _vec(r, "r")
+        self._y_in[:] = _vec(y, "y")
+        self._evaluate()
+        self._x_in[:] = self._x_out
         self._pending = None
-        return u
+        return self._u_out.copy()
 
     # -- diagnostics -----------------------------------------------------------------------
     @property
     def diagnostic_names(self) -> tuple[str, ...]:
         """Names of :attr:`diagnostics` (``"kp[1]"`` .. ``"kd[4]"``, ``"R[1]"``, ...)."""
-        names = self.__dict__.get("_diag_names")
-        if names is None:
-            arrays = self._diagnostic_arrays(self.initial_state())
-            names = tuple(f"{k}[{j + 1}]" for k in arrays for j in range(N_JOINTS))
-            self._diag_names = names
-        return names
+        return self.law.diagnostics
 
     @property
     def diagnostics(self) -> dict[str, float]:
@@ -332,21 +287,12 @@ class JointController(Block):
         The effective gains Kp, Ki, Kd per joint (V/rad, V/(rad s), V s/rad) of the weights
         after the sample and, where they apply, R (V^2) and the guard and downdate counters.
         """
-        names = self.diagnostic_names
-        if self._runner is not None:
-            return dict(zip(names, self._d_out.tolist(), strict=True))
-        if self._last is None:
-            return dict.fromkeys(names, float("nan"))
-        arrays = self._diagnostic_arrays(self._last)
-        values = np.concatenate([np.asarray(v, dtype=float) for v in arrays.values()])
-        return dict(zip(names, values.tolist(), strict=True))
+        return dict(zip(self.diagnostic_names, self._d_out.tolist(), strict=True))
 
     @property
     def diagnostics_array(self) -> np.ndarray:
         """:attr:`diagnostics` as one vector in the order of :attr:`diagnostic_names` (a copy)."""
-        if self._runner is not None:
-            return self._d_out.copy()
-        return np.array(list(self.diagnostics.values()))
+        return self._d_out.copy()
 
     # -- python-control bridge -------------------------------------------------------------
     def _layout(self) -> list[tuple[str, tuple[int, ...]]]:
@@ -368,15 +314,19 @@ class JointController(Block):
             i += size
         return out
 
-    def _packed_step(self, x: np.ndarray, r: np.ndarray, y: np.ndarray, runner=None):
-        """One sample on a packed state, without touching the block: (x_next, u)."""
-        if runner is not None:
-            x_in, r_in, y_in, _ = runner.inputs
+    def _iosys_stepper(self):
+        """``(x, r, y) -> (x_next, u)``: one sample on a packed state, with buffers of its own
+        (the block may run meanwhile) and without touching the block."""
+        runner = self._runner.clone()
+        runner.inputs[3][:] = self.law.parameter_values
+        x_in, r_in, y_in, _ = runner.inputs
+
+        def packed_step(x: np.ndarray, r: np.ndarray, y: np.ndarray):
             x_in[:], r_in[:], y_in[:] = x, r, y
             x_next, u, _ = runner.evaluate()
             return x_next.copy(), u.copy()
-        u, new = self._compute(self.unpack_state(x), r, y)
-        return self.pack_state(new), u
+
+        return packed_step
 
     def as_iosys(self, name: str | None = None) -> control.NonlinearIOSystem:
         """This controller as a discrete-time ``control.NonlinearIOSystem`` (dt = Ts).
@@ -388,18 +338,15 @@ class JointController(Block):
         law is the one the block uses (same backend), so both give the same trajectory.
         """
         x0 = self.pack_state(self.initial_state())
-        runner = None
-        if self._runner is not None:  # buffers of its own: the block may run meanwhile
-            runner = self._runner.clone()
-            runner.inputs[3][:] = self.law.parameter_values
+        packed_step = self._iosys_stepper()
 
         def updfcn(t, x, uin, params):
             uin = np.asarray(uin, dtype=float)
-            return self._packed_step(x, uin[:N_JOINTS], uin[N_JOINTS:], runner)[0]
+            return packed_step(x, uin[:N_JOINTS], uin[N_JOINTS:])[0]
 
         def outfcn(t, x, uin, params):
             uin = np.asarray(uin, dtype=float)
-            return self._packed_step(x, uin[:N_JOINTS], uin[N_JOINTS:], runner)[1]
+            return packed_step(x, uin[:N_JOINTS], uin[N_JOINTS:])[1]
 
         joints = range(1, N_JOINTS + 1)
         import control

@@ -24,15 +24,12 @@ error of the system" and starts from random weights). Per joint and sample k:
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from nnpid_cosim.estimation.algebra import cubature_points
 from nnpid_cosim.estimation.cubature import cubature_rule
 from nnpid_cosim.estimation.guard import resolve_guard_eps
-from nnpid_cosim.estimation.updates import sr_update_scalar_structured
 
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
@@ -58,7 +55,8 @@ class HybridCKFNNPID(FilteredLearningController):
     q : float
         Random-walk variance per sample (dimensionless), >= 0.
     time_update : {"tria", "cholesky"}
-        How the square root of :math:`S S^T + qI` is formed.
+        How the square root of :math:`S S^T + qI` is formed (as for
+        :class:`~nnpid_cosim.controllers.nnpid_ac.NNPIDAC`: the law uses Cholesky).
     r : float
         Fixed measurement-noise variance R (V^2), > 0.
     kappa : float
@@ -122,36 +120,3 @@ class HybridCKFNNPID(FilteredLearningController):
         from .laws.learning_laws import ckf_nnpid_spec
 
         return ckf_nnpid_spec(self)
-
-    def _compute(
-        self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
-    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        w = state["w"]
-        rho, x, _, g, new = self._inputs(state, r, y)
-        sgn = np.sign(self.sensitivity_settings.g0)  # the estimator keeps the polarity
-        e = rho[:, 0]
-        if self.eta_bp > 0.0:  # gradient fusion
-            w = w + (self.eta_bp * sgn * e)[:, None] * state["slg"]
-        s = self._time_update(state["S"])
-        nu = (self.kappa / self.inner_iterations) * sgn * e
-        r_vec = np.full(N_JOINTS, self.r)
-        fired_total, failed_total, s_prior, a = 0.0, 0.0, s, None
-        for _ in range(self.inner_iterations):
-            s_prior = s
-            u_pts = self._command(cubature_points(w, s, self.xi), x[:, None, :], None)[0]
-            w, s, _, _, fired, failed, a = sr_update_scalar_structured(
-                w, s, self.xi, self.rule_weights, u_pts, r_vec, nu, self.guard_eps
-            )
-            fired_total, failed_total = fired_total + fired, failed_total + failed
-        w = self._project(w)
-        u, v, _ = self._command(w, x, None)
-        new["v_prev"] = v
-        self._store_history(new, state, y, u, g)
-        new.update(w=w, S=s)
-        if self.eta_bp > 0.0:  # P^{-1} P_wu = S^{-T} a
-            new["slg"] = np.linalg.solve(np.swapaxes(s_prior, -1, -2), a[..., None])[..., 0]
-        else:
-            new["slg"] = state["slg"]
-        new["guard_events"] = state["guard_events"] + fired_total
-        new["downdate_failures"] = state["downdate_failures"] + failed_total
-        return u, new

@@ -75,7 +75,7 @@ class ComputedTorque(ArmController):
         Command saturation (V). Default 5.
     seed : int or None
         Unused (deterministic).
-    backend : {"compiled", "casadi", "numpy"}
+    backend : {"compiled", "casadi"}
         Who evaluates the law (:mod:`~nnpid_cosim.controllers.arm_controller`).
     """
 

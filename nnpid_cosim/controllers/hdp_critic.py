@@ -47,15 +47,14 @@ the innovation of the SRCKF measurement update (0 while :math:`a \\le 0` or befo
 decision instants there is no filter step at all (no time update, no measurement update, R
 and the weights held); the command is the actor's with the held weights.
 
-Functions here are the numpy reference; the CasADi law
-(:mod:`~nnpid_cosim.controllers.laws.hdp_law`) computes the same quantities.
+The CasADi law (:mod:`~nnpid_cosim.controllers.laws.hdp_law`) computes these quantities;
+this module holds the critic's constants and the two coefficient maps it shares with the
+law (they work on numpy arrays and CasADi expressions alike).
 """
 
 from __future__ import annotations
 
 import math
-
-import numpy as np
 
 __all__ = [
     "N_VALUE_FEATURES",
@@ -63,7 +62,6 @@ __all__ = [
     "THETA0",
     "PERIOD_RANGE",
     "HDP_DEFAULTS",
-    "value_features",
     "decision_samples",
     "successor_coefficients",
     "cost_coefficients",
@@ -91,18 +89,6 @@ HDP_DEFAULTS = {
     "critic_period": 0.02,
     "q": 0.5,
 }
-
-
-def value_features(e: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """The features :math:`\\psi(\\bar e, \\bar d)` (module docstring), last axis 6.
-
-    Parameters
-    ----------
-    e, d : numpy.ndarray
-        Normalised error :math:`e/c_P` and derivative :math:`d/c_D` (dimensionless).
-    """
-    e, d = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (e, d)))
-    return np.stack([e * e, d * d, e * d, e, d, np.ones_like(e)], axis=-1)
 
 
 def decision_samples(period: float, ts: float) -> float:

@@ -14,18 +14,15 @@ and the weight initialisation:
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import numpy as np
 
 from nnpid_cosim.errors import check_choice
-from nnpid_cosim.estimation.algebra import tria
 
 from .actor import DEFAULT_SCALES, N_WEIGHTS, PIDActor
 from .base import DEFAULT_TS, DEFAULT_U_MAX, N_JOINTS, JointController
 from .pid import PAPER_GAINS
-from .regressors import RegressorSettings, initial_memory, pid_regressors
-from .sensitivity import SensitivitySettings, initial_sensitivity_memory, update_sensitivity
+from .regressors import RegressorSettings, initial_memory
+from .sensitivity import SensitivitySettings, initial_sensitivity_memory
 
 __all__ = ["LearningController", "FilteredLearningController", "INITS"]
 
@@ -112,31 +109,7 @@ class LearningController(JointController):
         """Whether the initial weights are drawn from :attr:`seed` (``init="random"``)."""
         return self.init == "random"
 
-    # -- shared steps of the reference laws ------------------------------------------------
-    def _inputs(self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray,
-                recurrence: bool = False):  # fmt: skip
-        """Regressors, actor inputs, I memory and plant sensitivity of one sample.
-
-        Returns ``rho`` (J, 3) = [e, z, d] (:func:`pid_regressors`, anti-windup with the sign
-        of the I gain :math:`w^1_2 w^2_2`), the actor inputs ``x = rho / c`` (J, 3) -- with
-        ``recurrence`` the I input is the increment :math:`(z_k - z_{k-1})/c_I` and ``a2``
-        the I memory, else ``a2`` is None --, the sensitivity estimate ``g``
-        (:func:`update_sensitivity`) and the new regressor memories.
-        """
-        w = state["w"]
-        rho, new = pid_regressors(r, y, state, w[:, 1] * w[:, 4], self.regressor_settings)
-        x = rho / np.asarray(self.actor.scales)
-        a2 = None
-        if recurrence:
-            x[:, 1] = (rho[:, 1] - state["z"]) / self.actor.scales[1]
-            a2 = state["a2"]
-        g = update_sensitivity(y, state, self.sensitivity_settings, self.u_max)
-        return rho, x, a2, g, new
-
-    def _command(self, w: np.ndarray, x: np.ndarray, a2: np.ndarray | None):
-        """:meth:`PIDActor.evaluate`: saturated and raw command and the pre-activations."""
-        return self.actor.evaluate(w, x, a2)
-
+    # -- the initial state -----------------------------------------------------------------
     def initial_weights(self, rng: np.random.Generator) -> np.ndarray:
         """Initial weights (4, 6) per ``init``."""
         if self.init == "pid":
@@ -148,27 +121,6 @@ class LearningController(JointController):
         state.update(initial_sensitivity_memory(N_JOINTS, self.sensitivity_settings))
         state["w"] = self.initial_weights(rng)
         return state
-
-    @staticmethod
-    def _store_history(new: dict, state: Mapping, y: np.ndarray, u: np.ndarray, g) -> None:
-        """Shift the sensitivity estimator's histories (keys g, y1, y2, u1, u2, n_samples)."""
-        new["g"] = g
-        new["y2"] = state["y1"]
-        new["y1"] = new["y_prev"]
-        new["u2"] = state["u1"]
-        new["u1"] = u
-        new["n_samples"] = state["n_samples"] + 1.0
-
-    def _project(self, w: np.ndarray) -> np.ndarray:
-        """The Kd >= 0 projection if enabled: :math:`w^1_3 = 0` where :math:`w^1_3 w^2_3 < 0`."""
-        if self.kd_projection:
-            w = w.copy()
-            w[w[:, 2] * w[:, 5] < 0.0, 2] = 0.0
-        return w
-
-    def _diagnostic_arrays(self, state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        gains = self.actor.effective_gains(state["w"])
-        return {"kp": gains[:, 0], "ki": gains[:, 1], "kd": gains[:, 2]}
 
     # -- inspection ------------------------------------------------------------------------
     @property
@@ -210,21 +162,6 @@ class FilteredLearningController(LearningController):
         """Weight covariances :math:`S S^T` per joint, (4, 6, 6)."""
         s = self.state["S"]
         return s @ np.swapaxes(s, -1, -2)
-
-    def _diagnostic_arrays(self, state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        out = super()._diagnostic_arrays(state)
-        out["guard_events"] = state["guard_events"]
-        out["downdate_failures"] = state["downdate_failures"]
-        return out
-
-    def _time_update(self, s: np.ndarray) -> np.ndarray:
-        """:math:`\\mathrm{chol}(S S^T + qI)` (q > 0), or ``S`` (q = 0); ``"tria"``: QR."""
-        if self.q == 0.0:
-            return s
-        if self.time_update == "tria":
-            sq = np.broadcast_to(np.sqrt(self.q) * np.eye(N_WEIGHTS), s.shape)
-            return tria(np.concatenate([s, sq], axis=-1))
-        return np.linalg.cholesky(s @ np.swapaxes(s, -1, -2) + self.q * np.eye(N_WEIGHTS))
 
     @property
     def guard_events(self) -> np.ndarray:

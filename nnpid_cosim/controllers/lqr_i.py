@@ -125,7 +125,7 @@ class LQRI(ArmController):
         Command saturation (V), also Bryson's command weight. Default 5.
     seed : int or None
         Unused (deterministic).
-    backend : {"compiled", "casadi", "numpy"}
+    backend : {"compiled", "casadi"}
         Who evaluates the law (:mod:`~nnpid_cosim.controllers.arm_controller`).
 
     Attributes

@@ -36,7 +36,6 @@ Jacobian sign, ``jacobian``:
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -95,7 +94,6 @@ class GradientNNPID(LearningController):
             raise ValueError(f"learning rates must be >= 0, got {eta_out!r}, {eta_hidden!r}")
         self.eta_out, self.eta_hidden = float(eta_out), float(eta_hidden)
         self.jacobian, self.jacobian_eps = jacobian, float(jacobian_eps)
-        self._eta = np.array([eta_hidden] * 3 + [eta_out] * 3)
         super().__init__(activation=activation, init=init, **kwargs)
 
     def _initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -112,27 +110,6 @@ class GradientNNPID(LearningController):
         from .laws.learning_laws import gradient_nnpid_spec
 
         return gradient_nnpid_spec(self)
-
-    def _compute(
-        self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
-    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        w = state["w"]
-        _, x, _, _, new = self._inputs(state, r, y)
-        jsign = state["jsign"]
-        if self.jacobian == "estimated" and state["n_samples"][0] >= 2:
-            dy, dv = y - state["y1"], state["v_prev"] - state["v2"]
-            eps = self.jacobian_eps
-            valid = (abs(dy) > eps) & (abs(dv) > eps) & (abs(state["u1"]) < self.u_max)
-            jsign = np.where(valid, np.sign(dy * dv), jsign)
-        w_new = self._project(w + self._eta * (x[:, 0] * jsign)[:, None] * state["grad"])
-        u, v, _ = self._command(w_new, x, None)
-        active = (np.abs(v) < self.u_max).astype(float)
-        new["grad"] = self.actor.gradient(w_new, x) * (active / self.u_max)[:, None]
-        new["v2"] = state["v_prev"]
-        new["v_prev"] = v
-        self._store_history(new, state, y, u, state["g"])
-        new.update(w=w_new, jsign=jsign)
-        return u, new
 
     def _common_initial_state(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
         state = super()._common_initial_state(rng)

@@ -58,16 +58,13 @@ points' commands minus :math:`\\hat u`, and between decision instants the filter
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from nnpid_cosim.errors import check_choice
-from nnpid_cosim.estimation.algebra import cubature_points
 from nnpid_cosim.estimation.cubature import cubature_rule
 from nnpid_cosim.estimation.guard import resolve_guard_eps
-from nnpid_cosim.estimation.updates import sr_update_scalar_structured
 
 from .actor import N_WEIGHTS
 from .base import N_JOINTS
@@ -75,13 +72,10 @@ from .hdp_critic import (
     N_VALUE_FEATURES,
     PERIOD_RANGE,
     THETA0,
-    cost_coefficients,
     decision_samples,
-    successor_coefficients,
-    value_features,
 )
 from .learning import FilteredLearningController
-from .td_critic import CURVATURE_MIN, N_FEATURES, greedy_command, quadratic_features, td_update
+from .td_critic import N_FEATURES
 
 if TYPE_CHECKING:  # the laws import casadi (slow): imported when a law is built
     from .laws.base import JointLawSpec
@@ -127,9 +121,8 @@ class NNPIDAC(FilteredLearningController):
         Random-walk variance per sample (dimensionless); 0 = the paper.
     time_update : {"tria", "cholesky"}
         Square root of :math:`S S^T + qI` by QR of ``[S, sqrt(q) I]`` or by a Cholesky
-        factorisation (the same unique factor to round-off; "cholesky", the default, is
-        faster). The numpy reference follows this choice; the CasADi law always uses
-        Cholesky.
+        factorisation: the same unique factor to round-off. The law forms it by Cholesky
+        either way (faster); "tria" is accepted for the files and scripts that name it.
     r0 : float
         Initial R (V^2).
     r_min : float
@@ -269,36 +262,7 @@ class NNPIDAC(FilteredLearningController):
         """Adaptive measurement-noise variance R per joint (V^2)."""
         return self.state["R"].copy()
 
-    def _diagnostic_arrays(self, state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        out = super()._diagnostic_arrays(state)
-        out = {"kp": out["kp"], "ki": out["ki"], "kd": out["kd"], "R": state["R"],
-               "guard_events": out["guard_events"],
-               "downdate_failures": out["downdate_failures"], "nu": state["nu"],
-               "nu_critic": state["nu"] - self.critic_free_innovation(state["e_prev"])}  # fmt: skip
-        if self.critic in ("td", "hdp"):
-            out["td_error"] = state["td_error"]
-        return out
-
-    def critic_free_innovation(self, e: np.ndarray) -> np.ndarray:
-        """The innovation without the critic's lookahead (H = 0) for errors ``e`` (rad), in V.
-
-        ``signed``: :math:`\\kappa s e`; ``value``: :math:`\\kappa (1+\\gamma) e^2/2`;
-        ``signed-sqrt``: :math:`\\kappa s e \\sqrt{1+\\gamma}`; ``critic="td"`` and
-        ``critic="hdp"``: 0 (the whole innovation is the critic's). The diagnostic ``nu_critic`` is
-        :math:`\\nu_k` minus this: the critic's part of the innovation, whose RMS over the
-        RMS of :math:`\\nu_k` is the run's ``critic_share`` (``docs/algorithms.md`` 4.7).
-        """
-        e = np.asarray(e, dtype=float)
-        if self.critic in ("td", "hdp"):
-            return np.zeros_like(e)
-        s = np.sign(self.sensitivity_settings.g0)
-        if self.innovation == "signed":
-            return self.kappa * s * e
-        if self.innovation == "value":
-            return self.kappa * (1.0 + self.gamma) * 0.5 * e**2
-        return self.kappa * s * e * np.sqrt(1.0 + self.gamma)
-
-    # -- the law (the numpy reference of the CasADi law) -----------------------------------
+    # -- the law ---------------------------------------------------------------------------
     def law_spec(self) -> JointLawSpec:
         """The NNPID-AC law of this instance's settings, built by
         :func:`~nnpid_cosim.controllers.laws.learning_laws.nnpid_ac_spec`.
@@ -307,137 +271,6 @@ class NNPIDAC(FilteredLearningController):
         from .laws.learning_laws import nnpid_ac_spec
 
         return nnpid_ac_spec(self)
-
-    def _compute(
-        self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
-    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        w = state["w"]
-        # 1.-2. regressors (anti-windup with the sign of w1_2 w2_2) and plant sensitivity
-        rho, x, a2, g, new = self._inputs(state, r, y, self.integral == "recurrence")
-        # 3. time update
-        s = self._time_update(state["S"])
-        # 4.-5. cubature points X_i = w + S xi_i and the actor at every point (J, m)
-        pts = cubature_points(w, s, self.xi)
-        u_pts = self._command(pts, x[:, None, :], None if a2 is None else a2[:, None])[0]
-        # 6.-7. critic and innovation
-        decide = True  # the filter steps (every sample except between HDP decisions)
-        if self.critic == "td":
-            nu, value, td_state = self._td_critic(state, x, u_pts)
-        elif self.critic == "hdp":
-            nu, value, td_state, decide = self._hdp_critic(state, rho, x, g, u_pts)
-        else:
-            nu, value = self._model_critic(state, rho, g, u_pts)
-            td_state = {}
-        # 8. adaptive R (Eq. 15 with a floor and optional fading)
-        k = state["k"][0] + 1.0
-        d_k = 1.0 / k if self.r_fading is None else max(1.0 / k, 1.0 - self.r_fading)
-        r_new = np.maximum(state["R"] + d_k * (nu**2 - state["R"]), self.r_min)
-        # 9.-11. SRCKF measurement update with the guard and the rank-one downdate
-        w_new, s_new, _, _, fired, failed, _ = sr_update_scalar_structured(
-            w, s, self.xi, self.rule_weights, u_pts, r_new, nu, self.guard_eps
-        )
-        if not decide:  # HDP between decision instants: no filter step
-            w_new, s_new, r_new, k = w, state["S"], state["R"], state["k"][0]
-            fired, failed = 0.0 * fired, 0.0 * failed
-        # 12. optional projection to an effective Kd >= 0
-        w_new = self._project(w_new)
-        # 13. command with the posterior weights
-        u, v, pre = self._command(w_new, x, a2)
-        new["v_prev"] = v
-        self._store_history(new, state, y, u, g)
-        new.update(w=w_new, S=s_new, R=r_new, k=np.array([k]), value=value, nu=nu)
-        new["a2"] = pre[:, 1] if a2 is not None else state["a2"]
-        new["guard_events"] = state["guard_events"] + fired
-        new["downdate_failures"] = state["downdate_failures"] + failed
-        if self.critic == "td":
-            td_state["phi"] = quadratic_features(x[:, 0], x[:, 2], u / self.u_max)
-        new.update(td_state)
-        return u, new
-
-    def _model_critic(self, state, rho, g, u_pts):
-        """Steps 6-7: successor errors per point, the value V_k (rad^2) and nu_k (V)."""
-        wts = self.rule_weights
-        e = rho[:, 0]
-        if self.regressor_settings.derivative == "error":
-            de = rho[:, 2] * self.ts
-        else:
-            de = e - state["e_prev"] if state["started"][0] > 0.0 else 0.0 * e
-        e_hat = e[:, None] + self.horizon * (
-            de[:, None] - g[:, None] * (u_pts - state["u1"][:, None])
-        )
-        e_bar = e_hat @ wts
-        value = 0.5 * e**2 + self.gamma * ((0.5 * e_hat**2) @ wts)
-        # s_k = sgn g0, the actuator polarity: the estimator keeps it
-        sign = np.sign(self.sensitivity_settings.g0)
-        if self.innovation == "signed":
-            nu = self.kappa * sign * e_bar
-        elif self.innovation == "value":
-            nu = self.kappa * value
-        else:
-            nu = self.kappa * np.sign(sign * e_bar) * np.sqrt(2.0 * value)
-        return nu, value
-
-    def _td_critic(self, state, x, u_pts):
-        """The TD(0) critic (:mod:`~nnpid_cosim.controllers.td_critic`): nu_k (V), V_k and
-        the critic's new state (theta, td_error; phi is stored after the command)."""
-        e_n, d_n, u_max = x[:, 0], x[:, 2], self.u_max
-        theta = state["theta"]
-        # expected successor value over the cubature points (evaluated point by point)
-        q_pts = np.einsum(
-            "jmf,jf->jm", quadratic_features(e_n[:, None], d_n[:, None], u_pts / u_max), theta
-        )
-        cost = 0.5 * (e_n**2 + self.critic_control_weight * (state["u1"] / u_max) ** 2)
-        target = cost + self.gamma * (q_pts @ self.rule_weights)
-        n_samples = state["n_samples"][0]
-        if n_samples >= 1.0:
-            theta, delta = td_update(theta, state["phi"], target, self.critic_rate)
-        else:
-            delta = np.zeros(N_JOINTS)
-        u_star, valid = greedy_command(theta, e_n, d_n)
-        active = valid & (n_samples >= self.critic_warmup)
-        nu = np.where(active, u_max * u_star - u_pts @ self.rule_weights, 0.0)
-        return nu, target, {"theta": theta, "td_error": delta}
-
-    def _hdp_critic(self, state, rho, x, g, u_pts):
-        """The HDP critic (:mod:`~nnpid_cosim.controllers.hdp_critic`): nu (V), the value
-        sum_i W_i J_i, the critic's new state (theta, psi, td_error) and whether this sample
-        is a decision instant. Between decision instants everything is held and nu = 0."""
-        e_n, d_n, u_max, lam = x[:, 0], x[:, 2], self.u_max, self.critic_control_weight
-        n_samples = state["n_samples"][0]
-        m = decision_samples(self.critic_period, self.ts)
-        if math.fmod(n_samples, m) != 0.0:
-            held = {k: state[k] for k in ("theta", "psi", "td_error")}
-            return np.zeros(N_JOINTS), state["value"], held, False
-        psi = value_features(e_n, d_n)
-        theta = state["theta"]
-        cost = 0.5 * (e_n**2 + lam * (state["u1"] / u_max) ** 2)
-        target = cost + self.gamma * np.einsum("jf,jf->j", theta, psi)
-        if n_samples >= 1.0:
-            theta, delta = td_update(theta, state["psi"], target, self.critic_rate)
-        else:
-            delta = np.zeros(N_JOINTS)
-        de = self._error_change(state, rho)
-        c_p, _, c_d = self.actor.scales
-        ae, be, ad, bd = successor_coefficients(rho[:, 0], de, g, state["u1"], u_max, m,
-                                                self.ts, c_p, c_d)  # fmt: skip
-        # the cost J_i of every point's command, point by point
-        un = u_pts / u_max
-        succ = value_features(ae[:, None] + be[:, None] * un, ad[:, None] + bd[:, None] * un)
-        j_pts = 0.5 * lam * un**2 + self.gamma * np.einsum("jmf,jf->jm", succ, theta)
-        a, b, _ = cost_coefficients(theta.T, ae, be, ad, bd, self.gamma, lam)
-        valid = a > CURVATURE_MIN
-        u_star = np.where(valid, np.clip(-b / (2.0 * np.where(valid, a, 1.0)), -1.0, 1.0), 0.0)
-        active = valid & (n_samples >= self.critic_warmup)
-        nu = np.where(active, u_max * u_star - u_pts @ self.rule_weights, 0.0)
-        new = {"theta": theta, "psi": psi, "td_error": delta}
-        return nu, j_pts @ self.rule_weights, new, True
-
-    def _error_change(self, state, rho):
-        """The error's change over the last sample (rad), as the model critic reads it."""
-        e = rho[:, 0]
-        if self.regressor_settings.derivative == "error":
-            return rho[:, 2] * self.ts
-        return e - state["e_prev"] if state["started"][0] > 0.0 else 0.0 * e
 
 
 def _check_td_settings(gamma, innovation, rate, control_weight, warmup, critic="td") -> None:

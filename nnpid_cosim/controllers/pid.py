@@ -25,14 +25,13 @@ for the formulas; the gains used by the registry are stored in
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .base import DEFAULT_TS, DEFAULT_U_MAX, N_JOINTS, JointController
-from .regressors import RegressorSettings, initial_memory, pid_regressors
+from .regressors import RegressorSettings, initial_memory
 
 if TYPE_CHECKING:  # the laws import casadi (slow): imported when a law is built
     from .laws.base import JointLawSpec
@@ -116,7 +115,7 @@ class PID(JointController):
         Derivative filter time constant (s); 0 (default) = none.
     seed : int or None
         Unused (the PID is deterministic); accepted for a uniform interface.
-    backend : {"compiled", "casadi", "numpy"}
+    backend : {"compiled", "casadi"}
         Compiled CasADi law (default), the same in CasADi's virtual machine, or the numpy
         reference (:class:`~nnpid_cosim.controllers.base.JointController`).
 
@@ -172,14 +171,3 @@ class PID(JointController):
         from .laws.pid_law import pid_spec
 
         return pid_spec(self)
-
-    def _compute(
-        self, state: Mapping[str, np.ndarray], r: np.ndarray, y: np.ndarray
-    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        rho, mem = pid_regressors(r, y, state, np.sign(self.gains[:, 1]), self.regressor_settings)
-        v = np.einsum("jk,jk->j", self.gains, rho)
-        mem["v_prev"] = v
-        return np.clip(v, -self.u_max, self.u_max), mem
-
-    def _diagnostic_arrays(self, state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        return {"kp": self.gains[:, 0], "ki": self.gains[:, 1], "kd": self.gains[:, 2]}

@@ -403,7 +403,7 @@ def search_spaces_view() -> dict[str, SearchSpace]:
 def _law_params(name: str, registered: bool, fixed: tuple) -> dict[str, tuple[float, float, str]]:
     from .laws import law_spec
 
-    ctrl = make_controller(name, seed=0, registered=registered, backend="numpy", **dict(fixed))
+    ctrl = make_controller(name, seed=0, registered=registered, backend="casadi", **dict(fixed))
     return {q.name: (q.lower, q.upper, q.unit) for q in law_spec(ctrl).params}
 
 

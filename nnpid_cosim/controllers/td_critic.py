@@ -40,22 +40,17 @@ of references 23-24): with :math:`a = \\theta_{\\bar u^2}` and
 the innovation of the SRCKF measurement update (0 while :math:`a \\le 0`, while the critic
 has not seen ``warmup`` samples, and on the first sample).
 
-Functions here are the numpy reference; the CasADi law
-(:mod:`~nnpid_cosim.controllers.laws.learning_laws`) computes the same quantities (the
-expected value in closed form: :math:`Q` is quadratic in :math:`\\bar u`).
+The CasADi law (:mod:`~nnpid_cosim.controllers.laws.learning_laws`) computes these
+quantities (the expected value in closed form: :math:`Q` is quadratic in :math:`\\bar u`);
+this module holds the critic's constants.
 """
 
 from __future__ import annotations
-
-import numpy as np
 
 __all__ = [
     "N_FEATURES",
     "FEATURE_NAMES",
     "CURVATURE_MIN",
-    "quadratic_features",
-    "td_update",
-    "greedy_command",
 ]
 
 #: number of parameters theta of the quadratic critic per joint
@@ -66,52 +61,3 @@ FEATURE_NAMES = ("e^2", "d^2", "u^2", "e*d", "e*u", "d*u", "e", "d", "u", "1")
 
 #: smallest curvature a of Q in u for which the critic proposes a command (dimensionless)
 CURVATURE_MIN = 1e-12
-
-
-def quadratic_features(e: np.ndarray, d: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """The features :math:`\\phi(\\bar e, \\bar d, \\bar u)` (module docstring), last axis 10.
-
-    Parameters
-    ----------
-    e, d, u : numpy.ndarray
-        Normalised error :math:`e/c_P`, derivative :math:`d/c_D` and command
-        :math:`u/u_{max}` (dimensionless), broadcast against each other.
-    """
-    e, d, u = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (e, d, u)))
-    return np.stack([e * e, d * d, u * u, e * d, e * u, d * u, e, d, u, np.ones_like(e)], axis=-1)
-
-
-def td_update(
-    theta: np.ndarray, phi_prev: np.ndarray, target: np.ndarray, rate: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """One normalised TD(0) step per joint: the new parameters and the TD error.
-
-    Parameters
-    ----------
-    theta : numpy.ndarray, shape (J, 10)
-        Critic parameters (dimensionless).
-    phi_prev : numpy.ndarray, shape (J, 10)
-        Features of the previous sample's (e, d, u).
-    target : numpy.ndarray, shape (J,)
-        :math:`V_k = c_k + \\gamma E[Q(\\cdot)]` (dimensionless).
-    rate : float
-        Step :math:`\\alpha` in (0, 2).
-    """
-    delta = target - np.einsum("jf,jf->j", theta, phi_prev)
-    norm = 1.0 + np.einsum("jf,jf->j", phi_prev, phi_prev)
-    return theta + (rate * delta / norm)[:, None] * phi_prev, delta
-
-
-def greedy_command(
-    theta: np.ndarray, e: np.ndarray, d: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """The normalised command minimising :math:`Q_\\theta(\\bar e, \\bar d, \\cdot)` on [-1, 1].
-
-    Returns ``(u_star, valid)``: ``u_star`` is 0 where ``valid`` is False (curvature
-    :math:`a \\le` :data:`CURVATURE_MIN`: Q has no minimum in u).
-    """
-    a = theta[:, 2]
-    b = theta[:, 4] * e + theta[:, 5] * d + theta[:, 8]
-    valid = a > CURVATURE_MIN
-    u_star = np.where(valid, np.clip(-b / (2.0 * np.where(valid, a, 1.0)), -1.0, 1.0), 0.0)
-    return u_star, valid

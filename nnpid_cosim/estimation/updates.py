@@ -13,8 +13,9 @@ produces a NaN.
 
 :func:`sr_update_scalar_structured` is the controllers' form for points generated as
 :math:`X_i = x + S\\xi_i`: :math:`S^{-1}P_{xz} = \\sum W_i (U_i - \\hat u)\\xi_i`, so no
-triangular solve is needed. It is the numpy reference of the CasADi update
-(:func:`nnpid_cosim.controllers.laws.symbolic.structured_scalar_update`).
+triangular solve is needed. The controllers' CasADi laws compute the same update
+(:func:`nnpid_cosim.controllers.laws.symbolic.structured_scalar_update`); the tests' numpy
+oracles of the controllers use this one.
 """
 
 from __future__ import annotations

@@ -5,8 +5,8 @@ function, its state layout, its numeric settings and its diagnostics);
 :func:`law_of` the same for any controller instance; :func:`compiled_law` the function
 compiled to C (cached per process by its structural options and on disk by its source hash)
 with fresh buffers for the caller. The controller blocks use :func:`compiled_law` by default
-(``backend="compiled"``); their numpy ``_compute`` is the readable reference the tests
-compare against.
+(``backend="compiled"``). These laws are the package's one implementation of each
+controller's step; the tests compare them with numpy oracles (``tests/reference/``).
 """
 
 from __future__ import annotations
@@ -112,7 +112,7 @@ def controller_law(name: str, seed: int | None = None, **overrides) -> ControlLa
             "Python master (mode='normal'). Controllers with a law: "
             + ", ".join(n for n in _registered() if has_control_law(n))
         )
-    return law_of(make_controller(name, seed=seed, backend="numpy", **overrides), name)
+    return law_of(make_controller(name, seed=seed, backend="casadi", **overrides), name)
 
 
 def _registered() -> list[str]:

@@ -1,7 +1,8 @@
 """Per-joint CasADi pieces shared by the laws: regressors, plant sensitivity, the actor.
 
-Each function mirrors one numpy function of the reference controllers (named in its
-docstring) on SX scalars of one joint; the equations are in those modules' docstrings.
+Each function is one step of the equations in the controller modules' docstrings (named in
+its docstring), on SX scalars of one joint; the tests check each against a numpy oracle of
+its own (``tests/reference/``).
 """
 
 from __future__ import annotations
@@ -87,7 +88,7 @@ def regressor_params(rs: RegressorSettings) -> list[_Param]:
 
 
 def regressors(state: dict, r, y, p: dict, rs: RegressorSettings, ki_sign, u_max) -> tuple:
-    """:func:`~nnpid_cosim.controllers.regressors.pid_regressors` for one joint.
+    """The PID regressors of :mod:`~nnpid_cosim.controllers.regressors` for one joint.
 
     Returns ``(e, z_new, d_new)`` and the new memories (``v_prev`` passed through).
     """
@@ -149,7 +150,7 @@ def sensitivity_params(ss: SensitivitySettings) -> list[_Param]:
 
 
 def sensitivity(state: dict, y, p: dict, ss: SensitivitySettings, u_max):
-    """:func:`~nnpid_cosim.controllers.sensitivity.update_sensitivity` for one joint."""
+    """The sensitivity update of :mod:`~nnpid_cosim.controllers.sensitivity` for one joint."""
     g = state["g"]
     if ss.mode == "fixed":
         return g
@@ -190,7 +191,7 @@ def scales(p: dict) -> tuple:
 
 
 def actor_command(name: str, w: list, x: list, u_max, a2=None, nan_safe: bool = True):
-    """:meth:`~nnpid_cosim.controllers.actor.PIDActor.command` for one joint.
+    """The actor's command (:mod:`~nnpid_cosim.controllers.actor`) for one joint.
 
     Returns the saturated command, the raw command and the pre-activations; ``a2`` is added
     to the I pre-activation (``integral="recurrence"``). ``nan_safe=False`` saturates with

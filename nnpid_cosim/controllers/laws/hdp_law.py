@@ -38,7 +38,7 @@ def hdp_params(ctrl) -> list[_Param]:
 
 
 def value_features(e, d) -> list:
-    """:func:`~nnpid_cosim.controllers.hdp_critic.value_features` of one joint."""
+    """The features psi of :mod:`~nnpid_cosim.controllers.hdp_critic` of one joint."""
     return [e * e, d * d, e * d, e, d, ca.SX(1.0)]
 
 

@@ -267,7 +267,7 @@ def _error_change(ctrl, state, e, d, p):
 
 
 def td_features(e, d, u) -> list:
-    """:func:`~nnpid_cosim.controllers.td_critic.quadratic_features` of one joint."""
+    """The features phi of :mod:`~nnpid_cosim.controllers.td_critic` of one joint."""
     return [e * e, d * d, u * u, e * d, e * u, d * u, e, d, u, ca.SX(1.0)]
 
 

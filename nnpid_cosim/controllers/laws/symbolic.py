@@ -156,7 +156,7 @@ def structured_scalar_update(
 ) -> dict:
     """SRCKF measurement update of one joint for points :math:`X_i = w + S\\xi_i`.
 
-    The numpy reference is :func:`nnpid_cosim.estimation.updates.sr_update_scalar_structured`:
+    The numpy form is :func:`nnpid_cosim.estimation.updates.sr_update_scalar_structured`:
     :math:`\\hat u = \\sum W_i U_i`, spread :math:`\\sum W_i (U_i-\\hat u)^2`,
     :math:`a = \\sum W_i (U_i - \\hat u)\\xi_i = S^{-1}P_{wu}`, :math:`P_{uu}` = spread + R,
     the guard (``eps`` None: none), :math:`\\hat w^+ = \\hat w + S a\\,\\nu/P_{uu}` and
