@@ -1,9 +1,10 @@
-"""Cost of one control step (all 4 joints) per controller, compiled against numpy, and the
-wall time of one 5 s closed loop (plant + controller + master).
+"""Cost of one control step (all 4 joints) per controller, compiled against CasADi's virtual
+machine, and the wall time of one 5 s closed loop (plant + controller + master).
 
 For each registered controller (and a few rule variants) the script builds the block with
-``backend="compiled"`` (the CasADi law compiled to C, the default) and ``backend="numpy"``
-(the reference), warms it up on a moving measurement and times
+``backend="compiled"`` (the CasADi law compiled to C, the default) and ``backend="casadi"``
+(the same law in CasADi's virtual machine: the fallback without a C compiler), warms it up
+on a moving measurement and times
 
 * ``law``: one evaluation of the compiled function alone (ctypes call, no Python work);
 * ``block``: ``outputs(t, inputs)`` + ``step(t, h, inputs)`` as the master calls them, with
@@ -112,22 +113,22 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     load = [round(v, 2) for v in os.getloadavg()]
     print(f"{machine_description()}; load average {load[0]} {load[1]} {load[2]}")
-    print(f"{'':26s} {'law C':>8s} {'block C':>8s} {'block np':>9s} {'speed-up':>8s}"
-          f" {'5 s loop C':>19s} {'5 s loop np':>12s}")  # fmt: skip
+    print(f"{'':26s} {'law C':>8s} {'block C':>8s} {'block VM':>9s} {'speed-up':>8s}"
+          f" {'5 s loop C':>19s} {'5 s loop VM':>12s}")  # fmt: skip
     print(f"{'controller':26s} {'(us per 4-joint step, CPU)':>36s}"
           f" {'wall (s)':>10s} {'CPU (s)':>8s} {'wall (s)':>12s}")  # fmt: skip
     rows = []
     for label, name, overrides in CASES:
         compiled = warmed(name, overrides, "compiled")
-        reference = warmed(name, overrides, "numpy")
+        reference = warmed(name, overrides, "casadi")
         law_us = best_of(compiled._evaluate, args.steps, args.repeats)
         block_c = block_time(compiled, args.steps, args.repeats)
         block_n = block_time(reference, max(args.steps // 10, 20), max(args.repeats // 3, 3))
         loop_c, loop_c_cpu = loop_time(name, overrides, "compiled", args.loop_repeats)
-        loop_n = loop_time(name, overrides, "numpy", 1)[0]
+        loop_n = loop_time(name, overrides, "casadi", 1)[0]
         rows.append({"case": label, "law_us": law_us, "block_compiled_us": block_c,
-                     "block_numpy_us": block_n, "loop_compiled_s": loop_c,
-                     "loop_compiled_cpu_s": loop_c_cpu, "loop_numpy_s": loop_n})  # fmt: skip
+                     "block_vm_us": block_n, "loop_compiled_s": loop_c,
+                     "loop_compiled_cpu_s": loop_c_cpu, "loop_vm_s": loop_n})  # fmt: skip
         print(f"{label:26s} {law_us:8.2f} {block_c:8.2f} {block_n:9.1f} {block_n / block_c:7.0f}x"
               f" {loop_c:10.3f} {loop_c_cpu:8.3f} {loop_n:12.3f}")  # fmt: skip
     load_after = [round(v, 2) for v in os.getloadavg()]

@@ -8,8 +8,8 @@
    a. the linear plant (one arm joint, python-control, exact ZOH) with a Python PID;
    b. the nonlinear CasADi arm (``ArmPlantBlock`` / ``ArmPlant.step``) with the project's
       PID controller (``nnpid_cosim.controllers.PID``, paper gains; its ``as_iosys`` bridge
-      on the python-control side), with the compiled law (the default) and with the numpy
-      reference (``backend="numpy"``);
+      on the python-control side), with the compiled law (the default) and with the same law
+      in CasADi's virtual machine (``backend="casadi"``, the fallback without a C compiler);
    c. the loop of b. run by the master in accelerated mode (``Diagram.run(...,
       mode="accelerated")``: the whole diagram's step fused into one CasADi function, the
       5 s one compiled C loop). Its build and gcc compile (in a fresh cache folder holding
@@ -483,8 +483,8 @@ def main() -> None:
     if not args.quick:
         compare("nonlinear arm (CasADi ArmPlant, paper PID)", arm_master, arm_python_control,
                 args.repeat)  # fmt: skip
-        compare("  the same with the numpy PID (reference)", lambda: arm_master("numpy"),
-                lambda: arm_python_control("numpy"), args.repeat)  # fmt: skip
+        compare("  the same with the PID law in CasADi's VM", lambda: arm_master("casadi"),
+                lambda: arm_python_control("casadi"), args.repeat)  # fmt: skip
         t_plant, t_c, t_ctl = arm_block_costs(args.repeat)
         steps = T_END / H
         t_stub = arm_master_stubs(args.repeat)

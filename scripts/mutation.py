@@ -64,7 +64,6 @@ _GUARD = "nnpid_cosim/estimation/guard.py"
 _SYMBOLIC = "nnpid_cosim/controllers/laws/symbolic.py"
 _LEARNING_LAWS = "nnpid_cosim/controllers/laws/learning_laws.py"
 _ARCHIVE = "nnpid_cosim/blocks/fmu/archive.py"
-_ACCELERATE = "nnpid_cosim/diagram/accelerate.py"
 _TUNER = "nnpid_cosim/experiments/tuning/tuner.py"
 _LAWS_TESTS = "tests/test_control_laws.py"
 _ACC_TESTS = "tests/test_accelerated.py"
@@ -106,7 +105,7 @@ MUTANTS: tuple[Mutant, ...] = (
            "return kp + ki * ts * z / (z - 1) + kd * (z - 1) / (ts * z)",
            "return kp + ki * ts / (z - 1) + kd * (z - 1) / (ts * z)",
            ("tests/test_classical.py",), "integrator of the classical PID delayed one sample"),
-    # --- estimation (numpy: the generic filter and the controllers' numpy backend) ---------
+    # --- estimation (numpy: the generic filter, which the tests' oracles use) -------------
     Mutant("cubature-weight-sign", "nnpid_cosim/estimation/cubature.py",
            "w1 = (4.0 - n) / (2.0 * (n + 2.0) ** 2)", "w1 = (n - 4.0) / (2.0 * (n + 2.0) ** 2)",
            ("tests/test_cubature.py", "tests/test_srckf.py"), "jia5 axis weight's sign"),
@@ -164,26 +163,26 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("anti-windup", "nnpid_cosim/controllers/laws/common.py",
            "ki_sign * e * v_prev > 0.0)", "ki_sign * e * v_prev < 0.0)", _CTRL_TESTS,
            "conditional integration freezes the wrong direction"),
-    # --- the learned critic (critic="td"): numpy reference and CasADi law ------------------
-    Mutant("td-error-sign", "nnpid_cosim/controllers/td_critic.py",
-           'delta = target - np.einsum("jf,jf->j", theta, phi_prev)',
-           'delta = np.einsum("jf,jf->j", theta, phi_prev) - target',
+    # --- the learned critic (critic="td"): its CasADi law ----------------------------------
+    Mutant("td-error-sign", _LEARNING_LAWS,
+           'delta = ca.if_else(learn, target - _sum_products(theta, phi), 0.0)',
+           'delta = ca.if_else(learn, _sum_products(theta, phi) - target, 0.0)',
            ("tests/test_td_critic.py",), "TD error with the wrong sign"),
-    Mutant("td-unnormalised", "nnpid_cosim/controllers/td_critic.py",
-           'norm = 1.0 + np.einsum("jf,jf->j", phi_prev, phi_prev)', "norm = 1.0",
+    Mutant("td-unnormalised", _LEARNING_LAWS,
+           "norm = 1.0 + _sum_products(phi, phi)", "norm = 1.0",
            ("tests/test_td_critic.py",), "plain instead of normalised TD(0) step"),
-    Mutant("td-greedy-sign", "nnpid_cosim/controllers/td_critic.py",
-           "np.clip(-b / (2.0 * np.where(valid, a, 1.0)), -1.0, 1.0)",
-           "np.clip(b / (2.0 * np.where(valid, a, 1.0)), -1.0, 1.0)",
+    Mutant("td-greedy-sign", _LEARNING_LAWS,
+           "u_star = clip(-b / (2.0 * ca.if_else(valid, a, 1.0)), -1.0, 1.0)",
+           "u_star = clip(b / (2.0 * ca.if_else(valid, a, 1.0)), -1.0, 1.0)",
            ("tests/test_td_critic.py",), "the critic's maximiser instead of its minimiser"),
-    Mutant("td-law-spread", "nnpid_cosim/controllers/laws/learning_laws.py",
+    Mutant("td-law-spread", _LEARNING_LAWS,
            "expected = _sum_products(theta, phi_mean) + theta[2] * stats[\"spread\"] / "
            "(u_max * u_max)",
            "expected = _sum_products(theta, phi_mean)",
            ("tests/test_td_critic.py",), "compiled law: expected value without the points' spread"),
-    Mutant("td-warmup", "nnpid_cosim/controllers/nnpid_ac.py",
-           "active = valid & (n_samples >= self.critic_warmup)",
-           "active = valid & (n_samples > self.critic_warmup)",
+    Mutant("td-warmup", _LEARNING_LAWS,
+           'active = ca.logic_and(valid, state["n_samples"] >= p["critic_warmup"])',
+           'active = ca.logic_and(valid, state["n_samples"] > p["critic_warmup"])',
            ("tests/test_td_critic.py",), "warm-up one sample longer"),
     # --- plant ----------------------------------------------------------------------------
     Mutant("rotor-inertia", "plants/parameters.py", "rotor_inertia: float = 1.0e-6",
@@ -246,13 +245,13 @@ MUTANTS: tuple[Mutant, ...] = (
            'key = ("pid", rs.anti_windup, rs.derivative)', 'key = ("pid", rs.anti_windup)',
            (f"{_LAWS_TESTS}::test_a_pid_law_is_chosen_by_its_derivative_as_well_as_its_anti_windup",),
            "PID laws cached without their derivative form"),
-    Mutant("accelerated-watch-cache", _ACCELERATE,
+    Mutant("accelerated-watch-cache", "nnpid_cosim/diagram/fused_loop.py",
            "f.table_width, f.update is not None, i in watched,",
            "f.table_width, f.update is not None,",
            (f"{_ACC_TESTS}::test_a_watch_on_a_structure_first_run_unwatched_still_stops_the_accelerated_run",),
            "accelerated loops cached without which blocks are watched"),
-    Mutant("matrix-gain-order", "nnpid_cosim/diagram/symbolic.py",
-           'np.zeros(0), K.ravel(order="F"),', "np.zeros(0), K.ravel(),",
+    Mutant("matrix-gain-order", "nnpid_cosim/blocks/signal.py",
+           'K.ravel(order="F"), matrix_outputs)', "K.ravel(), matrix_outputs)",
            (f"{_ACC_TESTS}::test_a_non_symmetric_matrix_gain_gives_the_same_output_in_both_modes_bit_for_bit",),
            "accelerated matrix Gain reads K row by row into a column-major matrix"),
     Mutant("fmi3-dependency-union", "fmus/xml3.py",
@@ -323,7 +322,7 @@ MUTANTS: tuple[Mutant, ...] = (
            '"t_end": t_end,',
            (f"{_TUNING_TESTS}::test_resuming_a_study_made_with_other_tasks_is_refused_naming_both_task_lists",),
            "a study's tasks are not part of the settings a resume must match"),
-    Mutant("widen-past-limit", _TUNER, '"new": min(new, p.hard_high)})', '"new": new})',
+    Mutant("widen-past-limit", _TUNER, '"new": min(new, hard_high)})', '"new": new})',
            (f"{_TUNING_TESTS}::test_a_bound_widened_past_its_hard_limit_is_clipped_at_the_limit",),
            "a bound widened past its hard limit is not clipped"),
 )  # fmt: skip

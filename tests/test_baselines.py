@@ -60,7 +60,7 @@ def test_computed_torque_command_is_the_inverse_dynamics_of_its_model():
     rng = np.random.default_rng(5)
     model = ArmParameters(payload=0.7)
     ctrl = ComputedTorque(omega_n=[5.0, 6.0, 7.0, 8.0], zeta=0.8, model=model,
-                          velocity_filter=0.0, u_max=1e6, backend="numpy")  # fmt: skip
+                          velocity_filter=0.0, u_max=1e6, backend="casadi")  # fmt: skip
     arm, p = shared_model(), model.to_vector()
     k, res, b_m = (float(v) for v in arm.motor_constants(p))
     for _ in range(5):
@@ -153,7 +153,7 @@ def test_controller_fmu_samples_equal_the_block(name, controller_fmu, tmp_path):
     assert slave.model_description.modelVariables  # the law's settings are parameters
     names = {v.name for v in slave.model_description.modelVariables}
     assert {"qd_est[1]", "velocity_filter", "u_max"} <= names
-    block = make_controller(name, backend="numpy")
+    block = make_controller(name, backend="casadi")  # the law in the virtual machine
     for k in range(200):
         y = plant_like(k)
         slave.set_inputs(R, y)

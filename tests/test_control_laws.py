@@ -3,7 +3,7 @@
 Every option that selects a different law (rule, activation, innovation, integral form,
 derivative, projection, guard, sensitivity mode, critic, Jacobian mode, inner iterations,
 gradient fusion) is stepped along the same measurement path by the compiled law and by the numpy
-reference ``_compute``, both from the reference's state at every sample: commands and
+oracle (``tests/reference``), both from the oracle's state at every sample: commands and
 states must agree to round-off. No timing here (see ``benchmarks/bench_controllers.py``).
 """
 
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from reference import make_reference, reference_class
 
 from nnpid_cosim.controllers import (
     NNPIDAC,
@@ -116,7 +117,7 @@ def test_a_pid_law_is_chosen_by_its_derivative_as_well_as_its_anti_windup():
 def _assert_compiled_equals_reference(cls, options):
     """Step the compiled law and the numpy reference from the reference's state each sample."""
     compiled = cls(seed=3, **options)
-    reference = cls(seed=3, backend="numpy", **options)
+    reference = reference_class(cls)(seed=3, **options)
     assert compiled.backend == "compiled" and compiled.law.function.n_in() == 4
     assert np.array_equal(compiled.pack_state(), reference.pack_state())
     for k, y in enumerate(_path()):
@@ -147,9 +148,7 @@ def test_controller_law_contract(name):
     assert f.size1_in(3) == len(law.parameters) and f.size1_out(2) == len(law.diagnostics)
     assert law.sample_period == 1e-3
     # x0 holds the weights of make_controller(name, seed)
-    from nnpid_cosim.controllers import make_controller
-
-    ctrl = make_controller(name, seed=100, backend="numpy")
+    ctrl = make_reference(name, seed=100)
     assert np.array_equal(law.initial_state, ctrl.pack_state())
     # one step of the bare function equals the reference block
     x1, u, diag = f(law.initial_state, Q_REF, Q0_HANGING, law.parameter_values)
@@ -173,10 +172,8 @@ def test_law_parameters_have_units_ranges_and_checked_changes(name):
     with pytest.raises(ValueError, match=r"u_max = 0.0 is outside \(0, inf\) V"):
         law.parameter_vector(u_max=0.0)
     if name == "pid":  # a changed entry of p acts as the same setting of the block
-        from nnpid_cosim.controllers import make_controller
-
         p = law.parameter_vector(**{"kp[2]": 3.0})
-        ctrl = make_controller(name, backend="numpy", kp=[25.0, 3.0, 25.0, 25.0])
+        ctrl = make_reference(name, kp=[25.0, 3.0, 25.0, 25.0])
         u = law.function(law.initial_state, Q_REF, Q0_HANGING, p)[1].full().ravel()
         np.testing.assert_allclose(u, ctrl.step_control(Q_REF, Q0_HANGING), atol=1e-12)
         assert u[1] != law.function(law.initial_state, Q_REF, Q0_HANGING,

@@ -1,14 +1,16 @@
 """The compiled control laws in closed loop and at their branches, the guard at its boundary,
 NaN handling, and behavioural checks of NNPID-AC and CKF-NNPID that do not use the code.
 
-* closed loops: for every registered controller the compiled and numpy blocks, each against
-  the nonlinear arm, agree to 1e-9 rad in q over 5 s on ``no-load`` and ``max-load``, seeds
-  100 and 101 (plain loops of ``plant.step`` and ``step_control``: the master adds nothing
-  to compare and costs time);
+* closed loops: for every registered controller the compiled block and the numpy oracle
+  (``tests/reference``; for the MIMO baselines, which have none, the law in CasADi's virtual
+  machine), each against the nonlinear arm, agree to 1e-9 rad in q over 5 s on ``no-load``
+  and ``max-load``, seeds 100 and 101 (plain loops of ``plant.step`` and ``step_control``:
+  the master adds nothing to compare and costs time);
 * one step at each branch from constructed states: the guard firing, failed downdates, the
   first samples, saturation and anti-windup;
 * NaN in, NaN out (the generated ``fmin``/``fmax`` would swallow it);
 * the guard at its boundary (numpy and compiled alike);
+* the package's two backends ("compiled", "casadi") give NaN for NaN and survive a copy;
 * the effective Kd stays >= 0 under the projection, and the critic's successor-error
   prediction recomputed by hand in the test equals the controller's.
 """
@@ -23,6 +25,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+from reference import make_reference, reference_class
 
 from nnpid_cosim.constants import STEP
 from nnpid_cosim.controllers import (
@@ -50,6 +53,20 @@ from nnpid_cosim.plants.compiled import CompiledFunction
 NAMES = [n for n in CONTROLLERS if has_control_law(n)]
 JOINT_NAMES = [n for n in NAMES if not issubclass(CONTROLLERS[n][0], ArmController)]
 STEPS = round(5.0 / STEP)
+
+
+def _reference(name: str, seed: int):
+    """The numpy oracle of ``name``; a MIMO baseline (no oracle) in CasADi's virtual machine."""
+    if name in JOINT_NAMES:
+        return make_reference(name, seed=seed)
+    return make_controller(name, seed=seed, backend="casadi")
+
+
+def _built(name: str, backend: str, **settings):
+    """``make_controller`` with a package backend, or the numpy oracle (``"reference"``)."""
+    if backend == "reference":
+        return make_reference(name, **settings)
+    return make_controller(name, backend=backend, **settings)
 
 
 @pytest.fixture(scope="module")
@@ -88,13 +105,12 @@ def test_compiled_and_numpy_closed_loops_agree(name, scenario, plants):
         compiled = make_controller(name, seed=seed)
         assert compiled.backend == "compiled"
         q_c = closed_loop(compiled, plants[scenario], q0)
-        q_n = closed_loop(make_controller(name, seed=seed, backend="numpy"), plants[scenario], q0)
+        q_n = closed_loop(_reference(name, seed), plants[scenario], q0)
         diff = np.abs(q_c - q_n).max()
         if diff > 1e-9:
             # a loop that amplifies rounding (a learner with a large filter gain) may drift
             # further: bound it by what a 1e-15 rad change of the start does to the reference
-            nudged = closed_loop(make_controller(name, seed=seed, backend="numpy"),
-                                 plants[scenario], q0 + 1e-15)  # fmt: skip
+            nudged = closed_loop(_reference(name, seed), plants[scenario], q0 + 1e-15)
             sensitivity = np.abs(nudged - q_n).max()
             assert diff <= max(1e-9, 10 * sensitivity), f"{name} {scenario} seed {seed}"
         assert np.ptp(q_c, axis=0).min() > 0.05  # every joint moved (rad)
@@ -137,7 +153,7 @@ def test_guard_and_failed_downdate_branches_agree(options, counter):
     without it, downdates fail)."""
     rng = np.random.default_rng(11)
     ctrl_c = NNPIDAC(seed=0, q=0.0, **options)
-    ctrl_n = NNPIDAC(seed=0, q=0.0, backend="numpy", **options)
+    ctrl_n = reference_class(NNPIDAC)(seed=0, q=0.0, **options)
     events = 0
     for _ in range(150):
         state = _random_filter_state(ctrl_n, rng, 10.0 ** rng.uniform(-1, 1), 1e-9)
@@ -161,7 +177,7 @@ def test_guard_and_failed_downdate_branches_agree(options, counter):
 @pytest.mark.parametrize("name", JOINT_NAMES)
 def test_first_sample_has_no_derivative_kick_and_matches(name):
     ctrl_c = make_controller(name, seed=100)
-    ctrl_n = make_controller(name, seed=100, backend="numpy")
+    ctrl_n = make_reference(name, seed=100)
     y0 = Q_REF - np.array([0.3, -0.2, 0.1, 0.05])
     for k in range(3):  # the first samples: started = 0, then the sensitivity's n < 2
         y = y0 + 1e-3 * k
@@ -176,7 +192,7 @@ def test_first_sample_has_no_derivative_kick_and_matches(name):
 
 
 def test_saturation_and_anti_windup_branches():
-    ctrl_c, ctrl_n = PID(), PID(backend="numpy")
+    ctrl_c, ctrl_n = PID(), reference_class(PID)()
     y = Q_REF - np.array([1.0, -1.0, 0.5, -0.5])  # 25 V/rad x 0.5 rad: saturated
     for _ in range(50):
         u_c, u_n = ctrl_c.step_control(Q_REF, y), ctrl_n.step_control(Q_REF, y)
@@ -195,7 +211,7 @@ def test_saturation_and_anti_windup_branches():
 # ---------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+@pytest.mark.parametrize("backend", ["compiled", "casadi"])
 @pytest.mark.parametrize("name", NAMES)
 def test_nan_measurement_gives_nan_command(name, backend):
     ctrl = make_controller(name, seed=100, backend=backend)
@@ -302,9 +318,9 @@ def _by_hand_critic(ctrl, state, r, y, g):
     return e_bar, value
 
 
-@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+@pytest.mark.parametrize("backend", ["compiled", "reference"])
 def test_critic_successor_error_prediction_by_hand(backend, plants):
-    ctrl = make_controller("nnpid-ac", seed=100, backend=backend, horizon=10.0)
+    ctrl = _built("nnpid-ac", backend, seed=100, horizon=10.0)
     assert ctrl.horizon == 10.0 and ctrl.innovation == "signed"
     closed_loop(ctrl, plants["no-load"], np.array(get_scenario("no-load").q0), steps=300)
     state = {k: np.array(v) for k, v in ctrl.state.items()}
@@ -334,7 +350,7 @@ def test_without_a_compiler_the_law_runs_in_casadis_virtual_machine(monkeypatch)
     with pytest.warns(RuntimeWarning, match="no C compiler found"):
         vm = PID(kp=3.0)
     assert vm._runner.library_path is None
-    ref = PID(kp=3.0, backend="numpy")
+    ref = reference_class(PID)(kp=3.0)
     for k in range(20):
         y = Q_REF - 0.1 * np.cos(0.1 * k)
         np.testing.assert_allclose(vm.step_control(Q_REF, y), ref.step_control(Q_REF, y),
@@ -369,11 +385,11 @@ def test_bad_inputs_are_refused_with_the_port_named():
         make_controller("pid", backend="fortran")
 
 
-@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+@pytest.mark.parametrize("backend", ["compiled", "reference"])
 def test_ckf_nnpid_weight_update_by_hand(backend, plants):
     """CKF-NNPID's update from the covariance definitions (no square-root algebra):
     w+ = w + P_wu / P_uu * kappa s e_k, then the Kd projection."""
-    ctrl = make_controller("ckf-nnpid", seed=100, backend=backend)
+    ctrl = _built("ckf-nnpid", backend, seed=100)
     assert ctrl.rule == "ckf3" and ctrl.inner_iterations == 1 and ctrl.eta_bp == 0.0
     closed_loop(ctrl, plants["no-load"], np.array(get_scenario("no-load").q0), steps=300)
     state = {k: np.array(v) for k, v in ctrl.state.items()}
@@ -403,7 +419,7 @@ def test_ckf_nnpid_weight_update_by_hand(backend, plants):
     assert not np.allclose(expected, w)  # the update did something
 
 
-@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+@pytest.mark.parametrize("backend", ["compiled", "casadi"])
 def test_a_copy_continues_where_the_original_is(backend):
     import copy
     import pickle
@@ -449,9 +465,8 @@ for name in CONTROLLERS:
 rng = np.random.default_rng(11)
 for options in ({"r_min": 0.0, "kappa": 1e-3}, {"r_min": 0.0, "kappa": 1e-3, "guard_eps": None}):
     ctrl = NNPIDAC(seed=0, q=0.0, **options)
-    reference = NNPIDAC(seed=0, q=0.0, backend="numpy", **options)
     for _ in range(100):
-        ctrl.state = _random_filter_state(reference, rng, 10.0 ** rng.uniform(-1, 1), 1e-9)
+        ctrl.state = _random_filter_state(ctrl, rng, 10.0 ** rng.uniform(-1, 1), 1e-9)
         trapped(ctrl, Q_REF, Q_REF + rng.uniform(-1.0, 1.0, 4))
 print("no floating-point exception")
 """

@@ -1,7 +1,7 @@
 """Controller FMUs (``build-fmu --controller NAME``): the file, and the Python block's semantics.
 
 The FMUs are built once per session (``controller_fmu`` in conftest.py, seed 100). The
-reference is the controller block itself with ``backend="numpy"`` (the readable numpy
+reference is the controller's numpy oracle (``tests/reference``: the readable numpy
 implementation, not the CasADi function the FMU is generated from), stepped sample by
 sample with :meth:`step_control`.
 """
@@ -27,11 +27,12 @@ from fmpy.fmi2 import (  # noqa: E402
     fmi2CallbackLoggerTYPE,
 )
 from fmpy.validation import validate_fmu  # noqa: E402
+from reference import make_reference  # noqa: E402
 
 from nnpid_cosim.cli import main  # noqa: E402
 from nnpid_cosim.commands import build_fmu as build_fmu_command  # noqa: E402
 from nnpid_cosim.constants import STEP, WEIGHT_LIMIT  # noqa: E402
-from nnpid_cosim.controllers import controller_law, make_controller  # noqa: E402
+from nnpid_cosim.controllers import controller_law  # noqa: E402
 from nnpid_cosim.fmus.controller import controller_table, parameter_name  # noqa: E402
 
 R = np.array([0.3, -1.0, 0.4, 0.2])
@@ -139,9 +140,9 @@ def test_model_description_comes_from_the_law(controller_fmu, name):
 def test_initial_weights_are_those_of_the_seed(controller_fmu):
     md = fmpy.read_model_description(str(controller_fmu("nnpid-ac")))
     w0 = [float(v.start) for v in md.modelVariables if v.name.startswith("w0[")]
-    block = make_controller("nnpid-ac", seed=100, backend="numpy")
+    block = make_reference("nnpid-ac", seed=100)
     np.testing.assert_array_equal(w0, np.asarray(block.state["w"]).ravel())
-    other = make_controller("nnpid-ac", seed=101, backend="numpy")
+    other = make_reference("nnpid-ac", seed=101)
     assert not np.array_equal(w0, np.asarray(other.state["w"]).ravel())
     limit = next(v for v in md.modelVariables if v.name == "weight_limit")
     assert float(limit.start) == WEIGHT_LIMIT
@@ -161,7 +162,7 @@ def test_table_names_a_pid_gain_setting_apart_from_the_gain_output():
 
 def test_samples_equal_the_numpy_block_with_direct_feedthrough(controller_fmu, name, tmp_path):
     slave = Slave(controller_fmu(name), tmp_path).start()
-    block = make_controller(name, seed=100, backend="numpy")
+    block = make_reference(name, seed=100)
     for k in range(300):
         y = plant_like(k)
         slave.set_inputs(R, y)
@@ -226,7 +227,7 @@ def test_diverging_weights_are_reported_through_the_logger(controller_fmu, tmp_p
 def test_parameters_change_the_law_and_are_range_checked(controller_fmu, tmp_path, capsys):
     changed = Slave(controller_fmu("nnpid-ac"), tmp_path / "a").start(kappa=2.0, gamma=0.5)
     default = Slave(controller_fmu("nnpid-ac"), tmp_path / "c").start()
-    block = make_controller("nnpid-ac", seed=100, backend="numpy", kappa=2.0, gamma=0.5)
+    block = make_reference("nnpid-ac", seed=100, kappa=2.0, gamma=0.5)
     for k in range(50):
         for s in (changed, default):
             s.set_inputs(R, plant_like(k))
@@ -274,7 +275,7 @@ def test_every_other_registered_controller_exports(controller_fmu, other, tmp_pa
     path = controller_fmu(other)
     assert validate_fmu(str(path)) == []
     slave = Slave(path, tmp_path).start()
-    block = make_controller(other, seed=100, backend="numpy")
+    block = make_reference(other, seed=100)
     for k in range(100):
         slave.set_inputs(R, plant_like(k))
         np.testing.assert_allclose(slave.u(), block.step_control(R, plant_like(k)), atol=1e-9)
@@ -287,7 +288,7 @@ def test_a_step_refused_for_diverged_weights_leaves_the_last_accepted_outputs(
 ):
     # the reference's weights under inputs held at (R, Y0): a limit that sample `refused`
     # is the first to pass
-    block = make_controller("nnpid-ac", seed=100, backend="numpy")
+    block = make_reference("nnpid-ac", seed=100)
     largest = []
     for _ in range(12):
         block.step_control(R, Y0)

@@ -16,11 +16,11 @@ import pytest
 
 fmpy = pytest.importorskip("fmpy")
 
+from reference import make_reference  # noqa: E402
 from test_controller_fmu import Slave  # noqa: E402
 
 from nnpid_cosim.cli import main  # noqa: E402
 from nnpid_cosim.constants import EVALUATION_SEEDS  # noqa: E402
-from nnpid_cosim.controllers import make_controller  # noqa: E402
 from nnpid_cosim.fmus import controller as controller_fmus  # noqa: E402
 from nnpid_cosim.fmus.controller import (  # noqa: E402
     DEFAULT_SEED,
@@ -55,7 +55,7 @@ def _binary_start_weights(path: Path, tmp: Path) -> np.ndarray:
 
 
 def _block_weights(seed: int) -> np.ndarray:
-    return np.asarray(make_controller(NAME, seed=seed, backend="numpy").state["w"]).ravel()
+    return np.asarray(make_reference(NAME, seed=seed).state["w"]).ravel()
 
 
 def test_the_default_seed_is_neither_an_evaluation_nor_a_tuning_seed():

@@ -6,6 +6,8 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
+from reference import reference_class
+from reference.actor import command
 
 from nnpid_cosim.blocks import Constant, LinearPlant
 from nnpid_cosim.controllers import (
@@ -110,7 +112,7 @@ def test_pid_weights_realise_the_gains(activation):
     for j, scale in enumerate(actor.scales):
         dx = np.zeros((4, 3))
         dx[:, j] = 1e-6
-        du = (actor.command(w, x0 + dx)[1] - actor.command(w, x0 - dx)[1]) / (2e-6 * scale)
+        du = (command(actor, w, x0 + dx)[1] - command(actor, w, x0 - dx)[1]) / (2e-6 * scale)
         assert np.allclose(du, gains[:, j], rtol=1e-6, atol=1e-9)
 
 
@@ -232,10 +234,11 @@ def test_nnpid_ac_state_is_inspectable_and_sane(plant):
 
 @pytest.mark.parametrize("rule", ["jia5", "stroud53"])
 def test_nnpid_ac_square_root_time_updates_agree(rule, plant):
-    # the numpy reference forms the factor either way; the CasADi law always by Cholesky
+    # the numpy oracle forms the factor either way; the CasADi law always by Cholesky
     opts = {"rule": rule, "q": 1e-4, "seed": 1}
-    a = closed_loop(NNPIDAC(**opts, time_update="tria", backend="numpy"), plant, 200)[1]
-    b = closed_loop(NNPIDAC(**opts, time_update="cholesky", backend="numpy"), plant, 200)[1]
+    oracle = reference_class(NNPIDAC)
+    a = closed_loop(oracle(**opts, time_update="tria"), plant, 200)[1]
+    b = closed_loop(oracle(**opts, time_update="cholesky"), plant, 200)[1]
     c = closed_loop(NNPIDAC(**opts, time_update="tria"), plant, 200)[1]
     assert np.allclose(a, b, rtol=0, atol=1e-9) and np.allclose(a, c, rtol=0, atol=1e-9)
     assert np.ptp(a) > 1.0  # the commands moved (V)

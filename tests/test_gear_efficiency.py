@@ -188,7 +188,7 @@ def test_the_computed_torque_law_divides_by_its_models_efficiency():
     (at rest, y = r at a pose with gravity: the command is the holding command)."""
     for eta in (1.0, ETA):
         model = ArmParameters(gear_efficiency=eta)
-        ctrl = ComputedTorque(model=model, velocity_filter=0.0, backend="numpy")
+        ctrl = ComputedTorque(model=model, velocity_filter=0.0, backend="casadi")
         ctrl.state = {"y_prev": Q_REF.copy(), "qd_est": np.zeros(4), "started": np.ones(1)}
         u = ctrl.step_control(Q_REF, Q_REF)
         np.testing.assert_allclose(u, 5 / 6 * 0.28329 * _hand_holding_current(Q_REF, 0.0, eta),

@@ -1,14 +1,16 @@
 """The HDP critic of NNPID-AC (``critic="hdp"``): HDP against an exact V, the closed-form
 minimiser against a grid, decision instants, both backends and both run modes, refusals.
 
-The compiled law against the numpy reference step by step along a measurement path is in
-``tests/test_control_laws.py`` (its CASES hold the hdp variants).
+The compiled law against the numpy oracle (``tests/reference``) step by step along a
+measurement path is in ``tests/test_control_laws.py`` (its CASES hold the hdp variants).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from reference import make_reference, reference_class
+from reference.critics import td_update, value_features
 
 from nnpid_cosim.controllers import NNPIDAC, make_controller
 from nnpid_cosim.controllers.hdp_critic import (
@@ -17,9 +19,7 @@ from nnpid_cosim.controllers.hdp_critic import (
     cost_coefficients,
     decision_samples,
     successor_coefficients,
-    value_features,
 )
-from nnpid_cosim.controllers.td_critic import td_update
 from nnpid_cosim.experiments.ablations import VARIANTS
 from nnpid_cosim.plants import Q0_HANGING, Q_REF
 
@@ -66,11 +66,11 @@ def test_decision_period_in_samples_rounds_half_up():
     assert [decision_samples(p, 1e-3) for p in (0.01, 0.0155, 0.02)] == [10.0, 16.0, 20.0]
 
 
-@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+@pytest.mark.parametrize("backend", ["compiled", "reference"])
 def test_the_filter_steps_at_decision_instants_only(backend):
     """Every M = 15 samples: nu is 0 and the weights, S and R are held in between."""
-    ctrl = NNPIDAC(seed=2, backend=backend, **{**HDP_DEFAULTS, "critic_period": 0.015,
-                                               "critic_warmup": 0})  # fmt: skip
+    cls = reference_class(NNPIDAC) if backend == "reference" else NNPIDAC
+    ctrl = cls(seed=2, **{**HDP_DEFAULTS, "critic_period": 0.015, "critic_warmup": 0})
     path = Q0_HANGING + np.linspace(0, 0.3, 90)[:, None] * (Q_REF - Q0_HANGING)
     moved = []
     for k, y in enumerate(path):
@@ -86,9 +86,10 @@ def test_the_filter_steps_at_decision_instants_only(backend):
 
 
 def _variant(backend: str, seed: int, **changes):
+    """The registered HDP variant, compiled or stepped by the numpy oracle (``"reference"``)."""
     variant = VARIANTS["nnpid-ac-hdp"]
-    return make_controller(variant.controller, seed=seed, backend=backend,
-                           **{**variant.options, **changes})  # fmt: skip
+    make = make_reference if backend == "reference" else make_controller
+    return make(variant.controller, seed=seed, **{**variant.options, **changes})
 
 
 def test_the_ablation_is_registered_with_its_space():
@@ -109,15 +110,16 @@ def test_the_ablation_is_registered_with_its_space():
 
 
 def test_closed_loops_agree_in_both_backends_and_the_critic_learns():
-    """The registered variant on no-load for 3 s (seed 0): compiled = numpy to 1e-12, and
-    the HDP error's RMS over the last second is under a tenth of that over the first."""
+    """The registered variant on no-load for 3 s (seed 0): compiled (accelerated) = the
+    numpy oracle (normal mode) to 1e-12, and the HDP error's RMS over the last second is under
+    a tenth of that over the first."""
     from nnpid_cosim.experiments.scenarios import run_scenario
 
-    runs = {b: run_scenario("no-load", _variant(b, 0), seed=0, t_end=3.0)
-            for b in ("compiled", "numpy")}  # fmt: skip
+    runs = {b: run_scenario("no-load", _variant(b, 0), seed=0, t_end=3.0, mode=mode)
+            for b, mode in (("compiled", "accelerated"), ("reference", "normal"))}  # fmt: skip
     assert not any(r.diverged or r.failed for r in runs.values())
-    np.testing.assert_allclose(runs["compiled"].q, runs["numpy"].q, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(runs["compiled"].u, runs["numpy"].u, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(runs["compiled"].q, runs["reference"].q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(runs["compiled"].u, runs["reference"].u, rtol=0, atol=1e-12)
     # the loop's controller replayed on the recorded measurements gives its HDP errors
     run, ctrl = runs["compiled"], _variant("compiled", 0)
     r, y = run.signals["reference.y"].reshape(-1, 4), run.signals["plant.q"].reshape(-1, 4)
@@ -160,7 +162,7 @@ def test_accelerated_and_normal_mode_are_bit_identical(scenario):
     ({"critic": "hdp", "gamma": 0.9, "critic_control_weight": 0.01, "innovation": "value"},
      "innovation='value' applies to critic='model'; with critic='hdp' the innovation"),
     ({"critic": "hdp", "gamma": 0.9, "critic_control_weight": 0.01, "ts": 0.05,
-      "backend": "numpy"},
+      "backend": "casadi"},
      "critic_period=0.01 s is under half the sample period ts=0.05 s: the decision period "
      "needs at least one sample"),
 ])  # fmt: skip

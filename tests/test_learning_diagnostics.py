@@ -17,7 +17,7 @@ from nnpid_cosim.plants import Q0_HANGING, Q_REF
 
 @pytest.mark.parametrize("innovation", ["signed", "value", "signed-sqrt"])
 def test_the_critic_free_part_of_the_innovation_is_its_h0_value(innovation: str) -> None:
-    ctrl = NNPIDAC(seed=4, backend="numpy", innovation=innovation, kappa=3.0, gamma=0.7)
+    ctrl = NNPIDAC(seed=4, innovation=innovation, kappa=3.0, gamma=0.7)
     y = Q0_HANGING.copy()
     for _ in range(5):
         y = y + 0.01 * (Q_REF - y)

@@ -53,7 +53,7 @@ def test_the_views_are_the_registry_in_its_order():
 
 def _initial_state(name: str, seed: int) -> dict:
     cls = (CONTROLLERS.get(name) or CONTROLLERS[VARIANTS[name].controller])[0]
-    extra = {"backend": "numpy"} if issubclass(cls, JointController) else {}
+    extra = {"backend": "casadi"} if issubclass(cls, JointController) else {}
     ctrl = make_controller(name, seed=seed, **extra)
     return {k: np.array(v, copy=True) for k, v in ctrl.state.items()}
 
@@ -66,12 +66,14 @@ def test_the_declared_seed_dependence_is_the_controllers(name):
 
 
 def test_a_variant_is_built_by_the_one_constructor_with_its_settings():
-    ctrl = make_controller("nnpid-ac-ckf3", seed=3, backend="numpy")
+    ctrl = make_controller("nnpid-ac-ckf3", seed=3, backend="casadi")
     assert ctrl.rule == "ckf3" and ctrl.seed == 3
     assert ctrl.kappa == controller_settings("nnpid-ac")["kappa"]
     # registered=False: the class defaults (what the tuner searches from)
-    fresh = make_controller("nnpid-ac", seed=0, registered=False, backend="numpy")
-    assert fresh.kappa == NNPIDAC(backend="numpy").kappa != controller_settings("nnpid-ac")["kappa"]
+    fresh = make_controller("nnpid-ac", seed=0, registered=False, backend="casadi")
+    assert (
+        fresh.kappa == NNPIDAC(backend="casadi").kappa != controller_settings("nnpid-ac")["kappa"]
+    )
 
 
 def test_the_tuning_objective_builds_through_make_controller(monkeypatch):
@@ -109,7 +111,7 @@ def test_every_search_space_lies_inside_its_laws_bounds(name):
             assert p.name in NOT_LAW_PARAMETERS, p.name
         # the class accepts both ends of the range (and so every value between)
         for value in (p.low, p.high):
-            make_controller(space.base, seed=0, registered=False, backend="numpy",
+            make_controller(space.base, seed=0, registered=False, backend="casadi",
                             **{**space.fixed, **trial, p.name: value})  # fmt: skip
 
 

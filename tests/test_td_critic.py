@@ -3,26 +3,24 @@
 * the numpy pieces (features, normalised TD(0), the minimising command) recover the exact
   action-state value of a scalar linear system under a fixed policy, which is quadratic
   in (x, u) and known in closed form;
-* one controller step in both backends against a hand computation, point by point;
+* one controller step, compiled and in the numpy oracle, against a hand computation, point
+  by point;
 * settings that make no sense for a TD critic are refused with the setting named.
 
-The compiled law against the numpy reference along a measurement path is in
-``tests/test_control_laws.py``; the closed loops of the registered variant in both backends
-are here.
+The compiled law against the numpy oracle (``tests/reference``) along a measurement path is
+in ``tests/test_control_laws.py``; the closed loops of the registered variant, compiled and in
+the oracle, are here.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from reference import make_reference, reference_class
+from reference.critics import greedy_command, quadratic_features, td_update
 
 from nnpid_cosim.controllers import NNPIDAC, make_controller
-from nnpid_cosim.controllers.td_critic import (
-    FEATURE_NAMES,
-    greedy_command,
-    quadratic_features,
-    td_update,
-)
+from nnpid_cosim.controllers.td_critic import FEATURE_NAMES
 from nnpid_cosim.plants import Q0_HANGING, Q_REF
 
 
@@ -108,10 +106,11 @@ def _by_hand(ctrl, state, r, y):
     return nu, value, theta_new
 
 
-@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+@pytest.mark.parametrize("backend", ["compiled", "reference"])
 def test_one_td_step_by_hand(backend):
-    ctrl = NNPIDAC(seed=7, backend=backend, critic="td", gamma=0.95, critic_rate=0.3,
-                   critic_control_weight=0.2, critic_warmup=20, kd_projection=True)  # fmt: skip
+    cls = reference_class(NNPIDAC) if backend == "reference" else NNPIDAC
+    ctrl = cls(seed=7, critic="td", gamma=0.95, critic_rate=0.3, critic_control_weight=0.2,
+               critic_warmup=20, kd_projection=True)  # fmt: skip
     path = Q0_HANGING + np.linspace(0, 0.3, 60)[:, None] * (Q_REF - Q0_HANGING)
     for y in path:
         ctrl.step_control(Q_REF, y)
@@ -129,10 +128,11 @@ def test_one_td_step_by_hand(backend):
     )
 
 
-@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+@pytest.mark.parametrize("backend", ["compiled", "reference"])
 def test_warmup_keeps_the_actor_still(backend):
     """Before critic_warmup samples the innovation is 0: the weights move only by q."""
-    ctrl = NNPIDAC(seed=1, backend=backend, critic="td", gamma=0.9, critic_warmup=50, q=0.0)
+    cls = reference_class(NNPIDAC) if backend == "reference" else NNPIDAC
+    ctrl = cls(seed=1, critic="td", gamma=0.9, critic_warmup=50, q=0.0)
     w0 = ctrl.weights
     for y in Q0_HANGING + np.linspace(0, 0.2, 50)[:, None] * (Q_REF - Q0_HANGING):
         ctrl.step_control(Q_REF, y)
@@ -163,7 +163,8 @@ def _variant(backend: str, seed: int, **changes):
 
     variant = VARIANTS["nnpid-ac-td"]
     options = {**variant.options, **changes}
-    return make_controller(variant.controller, seed=seed, backend=backend, **options)
+    make = make_reference if backend == "reference" else make_controller
+    return make(variant.controller, seed=seed, **options)
 
 
 def test_registered_variant_is_the_tuned_learned_critic():
@@ -185,7 +186,8 @@ def test_registered_variant_is_the_tuned_learned_critic():
 
 @pytest.mark.parametrize("scenario", ["no-load", "max-load"])
 def test_learned_critic_closed_loops_agree_in_both_backends(scenario):
-    """The variant with q = 1e-6, compiled and numpy, against the arm for 5 s (seed 100).
+    """The variant with q = 1e-6, compiled (accelerated) and in the numpy oracle (normal
+    mode), against the arm for 5 s (seed 100).
 
     With the registered q (about 0.9 per sample) the weights random-walk so fast that a
     round-off difference flips a branch (the guard, a clip) after about 0.5 s and the two
@@ -194,9 +196,9 @@ def test_learned_critic_closed_loops_agree_in_both_backends(scenario):
     """
     from nnpid_cosim.experiments.scenarios import run_scenario
 
-    runs = {b: run_scenario(scenario, _variant(b, 100, q=1e-6), seed=100)
-            for b in ("compiled", "numpy")}  # fmt: skip
+    runs = {b: run_scenario(scenario, _variant(b, 100, q=1e-6), seed=100, mode=mode)
+            for b, mode in (("compiled", "accelerated"), ("reference", "normal"))}  # fmt: skip
     assert not any(r.diverged or r.failed for r in runs.values())
-    np.testing.assert_allclose(runs["compiled"].q, runs["numpy"].q, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(runs["compiled"].u, runs["numpy"].u, rtol=0, atol=1e-7)
-    assert np.ptp(runs["numpy"].u) > 1.0  # the loop moved
+    np.testing.assert_allclose(runs["compiled"].q, runs["reference"].q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(runs["compiled"].u, runs["reference"].u, rtol=0, atol=1e-7)
+    assert np.ptp(runs["reference"].u) > 1.0  # the loop moved

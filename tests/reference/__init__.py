@@ -45,16 +45,19 @@ _CLASSES: dict[type, type] = {}
 def reference_class(cls: type) -> type:
     """The subclass of the package's controller class ``cls`` that steps with its oracle."""
     if cls not in _CLASSES:
-        for base, step, diagnostics in ORACLES:
-            if issubclass(cls, base):
-                break
-        else:
+        found = [(step, diag) for base, step, diag in ORACLES if issubclass(cls, base)]
+        if not found:
             raise TypeError(f"no numpy oracle for {cls.__name__}")
-        _CLASSES[cls] = type(
-            f"Reference{cls.__name__}",
+        step, diagnostics = found[0]
+        name = f"Reference{cls.__name__}"
+        made = type(
+            name,
             (ReferenceStepping, cls),
-            {"_compute": step, "_diagnostic_arrays": diagnostics, "__module__": __name__},
-        )
+            {"_compute": step, "_diagnostic_arrays": diagnostics, "__module__": __name__,
+             "__qualname__": name},
+        )  # fmt: skip
+        globals()[name] = made  # found by name: instances pickle
+        _CLASSES[cls] = made
     return _CLASSES[cls]
 
 
