@@ -9,8 +9,10 @@ on a moving measurement and times
 * ``law``: one evaluation of the compiled function alone (ctypes call, no Python work);
 * ``block``: ``outputs(t, inputs)`` + ``step(t, h, inputs)`` as the master calls them, with
   the master's read-only input views;
-* ``5 s loop``: ``build_diagram("no-load", name).run(5.0)``: the master, the arm
-  (``ArmPlantBlock``, compiled Radau step), the controller and the sources, 5,001 samples;
+* ``5 s loop``: ``build_diagram("no-load", name).run(5.0, mode="normal")``: the Python
+  master, the arm (``ArmPlantBlock``, compiled Radau step), the controller block with the
+  backend and the sources, 5,001 samples (the accelerated mode is timed by
+  ``bench_master.py``);
   wall-clock and CPU time (``time.process_time``, the process's own CPU time: what the run
   costs on an idle machine; on a shared one the wall time also counts the waits for a core).
 
@@ -94,11 +96,11 @@ def loop_time(name: str, overrides: dict, backend: str, repeats: int) -> tuple[f
     """Wall and CPU time (s, each the best of ``repeats``) of one 5 s no-load closed loop."""
     options = {**overrides, "backend": backend}
     diagram = build_diagram("no-load", name, seed=100, controller_options=options)
-    diagram.run(0.01)  # builds the plant's compiled step
+    diagram.run(0.01, mode="normal")  # builds the plant's compiled step
     wall = cpu = float("inf")
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
-        diagram.run(DURATION)
+        diagram.run(DURATION, mode="normal")
         wall = min(wall, time.perf_counter() - t0)
         cpu = min(cpu, time.process_time() - c0)
     return wall, cpu

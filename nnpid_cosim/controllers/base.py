@@ -150,7 +150,8 @@ class JointController(Block):
         if self.backend == "compiled" and runner.library_path is None:
             warnings.warn(
                 f"{type(self).__name__}: no C compiler found; the control law runs in "
-                "CasADi's virtual machine (slow). Install gcc, or pass backend='casadi'.",
+                "CasADi's virtual machine (slow). Install gcc, or pass backend='casadi' to "
+                "choose the virtual machine without this warning.",
                 RuntimeWarning,
                 stacklevel=3,
             )
