@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import stats
 
 from .registry import DIAGNOSTIC_COLUMNS, METRICS_CSV_COLUMNS
 from .signed_rank import signed_rank_pvalue
@@ -311,6 +310,8 @@ def _direction(d: np.ndarray, median_diff: float) -> int:
     nz = d[d != 0.0]
     if nz.size == 0:
         return 0
+    from scipy import stats  # on first use: importing scipy.stats costs about a second
+
     ranks = stats.rankdata(np.abs(nz))  # +-inf ranks above every finite difference
     signed = float(np.sum(np.sign(nz) * ranks))
     return int(np.sign(signed))

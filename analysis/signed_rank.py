@@ -35,7 +35,6 @@ from __future__ import annotations
 from collections import OrderedDict
 
 import numpy as np
-from scipy import stats
 
 __all__ = ["ALTERNATIVES", "CACHE_SIZE", "signed_rank_key", "signed_rank_pvalue", "clear_cache"]
 
@@ -121,4 +120,6 @@ def clear_cache() -> None:
 
 
 def _scipy_p(d: np.ndarray, alternative: str) -> float:
+    from scipy import stats  # on first use: importing scipy.stats costs about a second
+
     return float(stats.wilcoxon(d, zero_method="wilcox", alternative=alternative).pvalue)
