@@ -24,7 +24,6 @@ LONG_FUNCTIONS: dict[str, int] = {
     "nnpid_cosim/diagram/ssp.py::ssd_text": 104,
     "nnpid_cosim/experiments/report.py::write_outputs": 117,
     "nnpid_cosim/experiments/sweep/campaign.py::run_campaign": 132,
-    "nnpid_cosim/experiments/sweep/figures.py::sweep_figures": 107,
     "nnpid_cosim/experiments/sweep/summary.py::summary_markdown": 90,
     "nnpid_cosim/files/diagram_file.py::_build_into": 105,
     "fmus/cheader.py::c_header": 99,

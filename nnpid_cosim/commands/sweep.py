@@ -106,14 +106,20 @@ def _plan(spec, per: dict[str, int], exact: bool = True) -> str:  # noqa: ANN001
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``nnpid-cosim sweep``."""
-    from nnpid_cosim.experiments.sweep import SpecError, SweepError, load_spec, run_sweep
-
     from . import UsageError
 
     if args.jobs is not None and args.jobs < 1:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
     if not args.flush_seconds > 0:
         raise UsageError(f"--flush-seconds must be > 0, got {args.flush_seconds}")
+    if not args.dry_run and args.scheduler is None and (args.jobs or os.cpu_count() or 1) > 1:
+        # the workers' fork server imports the simulation code while this process imports
+        # the sweep and reads the spec (started only when local workers will run)
+        from nnpid_cosim.experiments import fork_server
+
+        fork_server.start()
+    from nnpid_cosim.experiments.sweep import SpecError, SweepError, load_spec, run_sweep
+
     try:
         spec = load_spec(args.spec)
     except SpecError as exc:

@@ -36,6 +36,7 @@ from typing import Any
 
 from nnpid_cosim.analysis.atomic import atomic_write_text
 from nnpid_cosim.errors import check_choice
+from nnpid_cosim.experiments import fork_server
 from nnpid_cosim.experiments.sweep.batches import BATCH_SIZE, plan_units
 from nnpid_cosim.experiments.sweep.engines import (
     WorkerPool,
@@ -47,7 +48,7 @@ from nnpid_cosim.experiments.sweep.engines import (
 from nnpid_cosim.experiments.sweep.expand import RunConfig, expand
 from nnpid_cosim.experiments.sweep.interrupt import InterruptGuard
 from nnpid_cosim.experiments.sweep.progress import Progress
-from nnpid_cosim.experiments.sweep.store import ResultStore, _store_for
+from nnpid_cosim.experiments.sweep.store import ResultStore, _store_for, warm_pyarrow
 from nnpid_cosim.experiments.sweep.summary import write_summary
 from nnpid_cosim.experiments.sweep.trace_names import TRACE_NAMES, trace_path
 from nnpid_cosim.experiments.sweep.variables import SweepError, SweepSpec
@@ -272,6 +273,7 @@ def run_campaign(
         check_choice("trace naming", traces, TRACE_NAMES)
     notices = stream or sys.stderr
     started = time.perf_counter()
+    _start_early(jobs, scheduler)
     root = Path(out_dir)
     root.mkdir(parents=True, exist_ok=True)
     configs = list(configs)
@@ -389,6 +391,16 @@ def run_campaign(
     return outcome
 
 
+def _start_early(jobs: int, scheduler: Any) -> None:
+    """With local workers: start their fork server now (its imports run beside this
+    process's work: :func:`nnpid_cosim.experiments.fork_server.start`) and meanwhile import
+    what storing the first results needs (:func:`~nnpid_cosim.experiments.sweep.store.
+    warm_pyarrow`)."""
+    if scheduler is None and jobs > 1:
+        fork_server.start()
+        warm_pyarrow()
+
+
 def _modes_of(config: RunConfig) -> tuple[str, ...]:
     """The stored modes a run of ``config`` may have, what it runs in last: ``"auto"`` is
     stored as what it resolves to (accelerated on the analytical plant, normal on the FMU)
@@ -422,22 +434,37 @@ def run_sweep(
     """
     root = Path(out_dir)
     configs = expand(spec)
+    pool = _sweep_pool(jobs, scheduler) if summary else None
 
     def prepare() -> None:
         atomic_write_text(root / "spec.toml", spec.text)
 
     def finish(outcome: SweepResult) -> None:
-        if summary:
-            outcome.files = write_summary(root, spec, configs)
+        if summary:  # the figures drawn by the sweep's workers, when they run
+            outcome.files = write_summary(root, spec, configs, pool)
         _write_session(root, spec, outcome, jobs or os.cpu_count() or 1)
 
     root.mkdir(parents=True, exist_ok=True)
-    return run_campaign(
-        configs, root, jobs=jobs, scheduler=scheduler, resume=resume, progress=progress,
-        stream=stream, on_result=on_result, flush_seconds=flush_seconds,
-        traces="run_id" if spec.traces else None, csv_views=False,
-        store=_store_for(root, spec), prepare=prepare, finish=finish, batch_size=batch_size,
-    )  # fmt: skip
+    try:
+        return run_campaign(
+            configs, root, jobs=jobs, scheduler=scheduler, resume=resume, progress=progress,
+            stream=stream, on_result=on_result, flush_seconds=flush_seconds,
+            traces="run_id" if spec.traces else None, csv_views=False,
+            store=_store_for(root, spec), prepare=prepare, finish=finish,
+            batch_size=batch_size, pool=pool,
+        )  # fmt: skip
+    finally:
+        if pool is not None:
+            pool.close()
+
+
+def _sweep_pool(jobs: int | None, scheduler: Any) -> WorkerPool | None:
+    """The local workers of a sweep, kept after its runs so that they draw its figures
+    (None: no local workers, or ``jobs`` is refused by :func:`run_campaign`)."""
+    n = os.cpu_count() or 1 if jobs is None else jobs
+    if scheduler is not None or isinstance(n, bool) or not isinstance(n, int) or n < 2:
+        return None
+    return WorkerPool(n)
 
 
 def _write_session(root: Path, spec: SweepSpec, outcome: SweepResult, jobs: int) -> None:

@@ -16,10 +16,10 @@ from collections import Counter, deque
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from nnpid_cosim.experiments import fork_server
 from nnpid_cosim.experiments.sweep.batches import TraceTarget, Unit, run_unit, run_unit_in_pool
 from nnpid_cosim.experiments.sweep.expand import RunConfig
 from nnpid_cosim.experiments.sweep.interrupt import InterruptGuard, ignore_sigint
@@ -37,22 +37,14 @@ def failed_result(config: RunConfig, error: str) -> RunResult:
 
 
 def _mp_context() -> Any:
-    """A fork server that has imported the simulation code (POSIX), else spawn.
+    """A fork server that has imported the simulation code (POSIX), else spawn
+    (:func:`nnpid_cosim.experiments.fork_server.context`).
 
     Workers forked from it start in milliseconds instead of importing numpy, scipy and
     casadi again (seconds each), which also makes restarting a broken pool cheap. The fork
     server is a single-threaded process of its own, so forking it is safe.
     """
-    import multiprocessing
-
-    if "forkserver" not in multiprocessing.get_all_start_methods():  # pragma: no cover
-        return get_context("spawn")
-    context = get_context("forkserver")
-    with contextlib.suppress(Exception):
-        context.set_forkserver_preload(
-            ["nnpid_cosim.experiments.sweep", "nnpid_cosim.experiments.scenarios"]
-        )
-    return context
+    return fork_server.context()
 
 
 class WorkerPool:
@@ -88,6 +80,11 @@ class WorkerPool:
                 max_workers=self.jobs, mp_context=_mp_context(), initializer=ignore_sigint
             )
         return self._executor
+
+    @property
+    def running(self) -> bool:
+        """The workers have started and the pool is not broken (a campaign ran on it)."""
+        return self._executor is not None and not getattr(self._executor, "_broken", False)
 
     def discard(self, wait: bool = True) -> None:
         """End the workers (``wait``: let the running units finish; queued ones are

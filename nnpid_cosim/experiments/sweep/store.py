@@ -26,6 +26,7 @@ from nnpid_cosim.experiments.sweep.worker import RunResult
 
 __all__ = [
     "ResultStore",
+    "warm_pyarrow",
 ]
 
 
@@ -36,6 +37,15 @@ def _pyarrow() -> tuple[Any, Any]:
     except ImportError:  # pragma: no cover - pyarrow is a dependency of the sweep
         raise SweepError("the sweep's results store needs pyarrow: pip install pyarrow") from None
     return pa, pq
+
+
+def warm_pyarrow() -> None:
+    """Import pyarrow and what its first array imports (pandas, when it is installed:
+    pyarrow checks each input against pandas' types, about half a second), so that the
+    first :meth:`ResultStore.flush` does not pay for it; a campaign calls it while its
+    workers start."""
+    pa, _ = _pyarrow()
+    pa.array([0.0], type=pa.float64())
 
 
 def _fsync_dir(path: Path) -> None:

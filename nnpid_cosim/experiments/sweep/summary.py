@@ -160,7 +160,10 @@ def summary_markdown(
 
 
 def write_summary(
-    out_dir: str | os.PathLike, spec: SweepSpec, configs: Sequence[RunConfig] | None = None
+    out_dir: str | os.PathLike,
+    spec: SweepSpec,
+    configs: Sequence[RunConfig] | None = None,
+    pool: Any = None,
 ) -> dict[str, Path]:
     """Write ``summary.csv``, ``summary_overall.csv``, ``summary.md`` and the figures.
 
@@ -172,6 +175,9 @@ def write_summary(
         The sweep (its runs are summarised; other runs in the store are ignored).
     configs : sequence of RunConfig, optional
         ``expand(spec)``, if already at hand.
+    pool : WorkerPool, optional
+        The sweep's workers, when they still run: they draw the figures side by side
+        (:func:`~nnpid_cosim.experiments.sweep.figures.sweep_figures`); the same files.
 
     Returns
     -------
@@ -223,5 +229,9 @@ def write_summary(
     text = summary_markdown(spec, per_condition, overall, by, counts, failures, notes)
     atomic_write_text(files["summary.md"], text)
     if rows:
-        files.update(sweep_figures(rows, spec, root / "figures"))
+        # the rows in the spec's order: the store's order is the order the runs finished in,
+        # and the figures draw the runs in the order given (overlapping markers, bytes)
+        order = {c.run_id: i for i, c in enumerate(configs)}
+        ordered = sorted(rows, key=lambda r: order[r["run_id"]])
+        files.update(sweep_figures(ordered, spec, root / "figures", pool))
     return files
