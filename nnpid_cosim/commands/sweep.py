@@ -113,11 +113,12 @@ def run(args: argparse.Namespace) -> int:
     if not args.flush_seconds > 0:
         raise UsageError(f"--flush-seconds must be > 0, got {args.flush_seconds}")
     if not args.dry_run and args.scheduler is None and (args.jobs or os.cpu_count() or 1) > 1:
-        # the workers' fork server imports the simulation code while this process imports
-        # the sweep and reads the spec (started only when local workers will run)
+        # the workers' fork server imports the simulation code (and matplotlib: the workers
+        # draw the summary's figures) while this process imports the sweep and reads the
+        # spec (started only when local workers will run)
         from nnpid_cosim.experiments import fork_server
 
-        fork_server.start()
+        fork_server.start(figures=True)
     from nnpid_cosim.experiments.sweep import SpecError, SweepError, load_spec, run_sweep
 
     try:

@@ -18,16 +18,20 @@ import contextlib
 import multiprocessing
 from typing import Any
 
-__all__ = ["PRELOAD", "context", "start"]
+__all__ = ["FIGURES", "PRELOAD", "context", "start"]
 
 #: What the fork server imports before it forks the first worker (the sweep pipeline, the
 #: scenarios, and the code version that every result records, computed once).
 PRELOAD: tuple[str, ...] = ("nnpid_cosim.experiments.sweep.preload",)
 
+#: Also imported when the workers will draw figures (matplotlib with the Agg backend: about
+#: half a second, paid once in the fork server instead of in every worker).
+FIGURES: tuple[str, ...] = ("nnpid_cosim.analysis.figures",)
 
-def context() -> Any:
+
+def context(figures: bool = False) -> Any:
     """The multiprocessing context of the workers: a fork server that imports
-    :data:`PRELOAD` (POSIX), else spawn.
+    :data:`PRELOAD` (and :data:`FIGURES` with ``figures``) (POSIX), else spawn.
 
     The preload applies when the fork server starts: a fork server already running (started
     by another part of this process) is used as it is.
@@ -36,14 +40,15 @@ def context() -> Any:
         return multiprocessing.get_context("spawn")
     forkserver = multiprocessing.get_context("forkserver")
     with contextlib.suppress(Exception):
-        forkserver.set_forkserver_preload(list(PRELOAD))
+        forkserver.set_forkserver_preload(list(PRELOAD + (FIGURES if figures else ())))
     return forkserver
 
 
-def start() -> None:
+def start(figures: bool = False) -> None:
     """Start the fork server now, in the background, unless it runs already (a no-op where
-    there is no fork server). Workers started later are forked from it at once."""
-    ctx = context()
+    there is no fork server); ``figures``: the workers will draw figures (:data:`FIGURES`).
+    Workers started later are forked from it at once."""
+    ctx = context(figures)
     if ctx.get_start_method() != "forkserver":  # pragma: no cover - not POSIX
         return
     from multiprocessing import forkserver

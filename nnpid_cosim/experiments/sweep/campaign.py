@@ -445,6 +445,8 @@ def run_sweep(
         _write_session(root, spec, outcome, jobs or os.cpu_count() or 1)
 
     root.mkdir(parents=True, exist_ok=True)
+    if pool is not None:
+        fork_server.start(figures=True)  # its workers draw the figures: matplotlib preloaded
     try:
         return run_campaign(
             configs, root, jobs=jobs, scheduler=scheduler, resume=resume, progress=progress,
