@@ -9,10 +9,11 @@ whichever process drew it.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +30,7 @@ __all__ = [
     "FigureJob",
     "draw_figure",
     "figure_jobs",
+    "start_figures",
     "sweep_figures",
 ]
 
@@ -97,6 +99,19 @@ def sweep_figures(
     dict
         File name -> path, in the order of :func:`figure_jobs`.
     """
+    return start_figures(rows, spec, folder, pool)()
+
+
+def start_figures(
+    rows: Sequence[Mapping[str, Any]],
+    spec: SweepSpec,
+    folder: str | os.PathLike,
+    pool: Any = None,
+) -> Callable[[], dict[str, Path]]:
+    """:func:`sweep_figures` in two steps: start drawing the figures on the pool's workers
+    (when they run) and return at once; the function returned waits for them (drawing in
+    this process what they did not) and returns the files. Without running workers it
+    draws them all when called."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     jobs = figure_jobs(spec)
@@ -105,16 +120,18 @@ def sweep_figures(
     if pool is not None and getattr(pool, "running", False) and len(jobs) > 1:
         executor = pool.executor()
         futures = [executor.submit(draw_figure, rows, spec, folder, job) for job in jobs]
-    files: dict[str, Path] = {}
-    for i, job in enumerate(jobs):
-        path = None
-        if futures:
-            try:
-                path = futures[i].result()
-            except BrokenProcessPool:  # its worker died: drawn here
-                path = None
-        files[job.name] = path if path is not None else draw_figure(rows, spec, folder, job)
-    return files
+
+    def collect() -> dict[str, Path]:
+        files: dict[str, Path] = {}
+        for i, job in enumerate(jobs):
+            path = None
+            if futures:
+                with contextlib.suppress(BrokenProcessPool):  # its worker died: drawn here
+                    path = futures[i].result()
+            files[job.name] = path if path is not None else draw_figure(rows, spec, folder, job)
+        return files
+
+    return collect
 
 
 def draw_figure(

@@ -14,7 +14,7 @@ from typing import Any
 from nnpid_cosim.analysis.atomic import atomic_write_text
 from nnpid_cosim.analysis.tables import CONTROLLER_LABELS, METRIC_COLUMNS
 from nnpid_cosim.experiments.sweep.expand import RunConfig, expand
-from nnpid_cosim.experiments.sweep.figures import sweep_figures
+from nnpid_cosim.experiments.sweep.figures import start_figures
 from nnpid_cosim.experiments.sweep.stats import summarize_sweep
 from nnpid_cosim.experiments.sweep.store import _store_for
 from nnpid_cosim.experiments.sweep.variables import _METRICS, METRIC_LABELS, SweepSpec
@@ -177,7 +177,8 @@ def write_summary(
         ``expand(spec)``, if already at hand.
     pool : WorkerPool, optional
         The sweep's workers, when they still run: they draw the figures side by side
-        (:func:`~nnpid_cosim.experiments.sweep.figures.sweep_figures`); the same files.
+        (:func:`~nnpid_cosim.experiments.sweep.figures.start_figures`) while this process
+        writes the tables; the same files.
 
     Returns
     -------
@@ -196,6 +197,13 @@ def write_summary(
             if f["run_id"] not in latest or f["finished_at"] >= latest[f["run_id"]]["finished_at"]:
                 latest[f["run_id"]] = f
     failures = sorted(latest.values(), key=lambda f: f["run_id"])
+    figures = None
+    if rows:  # the workers draw the figures while this process writes the tables
+        # the rows in the spec's order: the store's order is the order the runs finished in,
+        # and the figures draw the runs in the order given (overlapping markers, bytes)
+        order = {c.run_id: i for i, c in enumerate(configs)}
+        ordered = sorted(rows, key=lambda r: order[r["run_id"]])
+        figures = start_figures(ordered, spec, root / "figures", pool)
     by = ["controller", "scenario", *spec.swept, "joint"]
     per_condition = summarize_sweep(rows, by)
     overall = summarize_sweep(rows, ["controller", "scenario", "joint"])
@@ -228,10 +236,6 @@ def write_summary(
         )
     text = summary_markdown(spec, per_condition, overall, by, counts, failures, notes)
     atomic_write_text(files["summary.md"], text)
-    if rows:
-        # the rows in the spec's order: the store's order is the order the runs finished in,
-        # and the figures draw the runs in the order given (overlapping markers, bytes)
-        order = {c.run_id: i for i, c in enumerate(configs)}
-        ordered = sorted(rows, key=lambda r: order[r["run_id"]])
-        files.update(sweep_figures(ordered, spec, root / "figures", pool))
+    if figures is not None:
+        files.update(figures())
     return files
