@@ -112,10 +112,12 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
     if not args.flush_seconds > 0:
         raise UsageError(f"--flush-seconds must be > 0, got {args.flush_seconds}")
-    if not args.dry_run and args.scheduler is None and (args.jobs or os.cpu_count() or 1) > 1:
+    local = args.scheduler is None and (args.jobs or os.cpu_count() or 1) > 1
+    if local and not args.dry_run and Path(args.spec).is_file():
         # the workers' fork server imports the simulation code (and matplotlib: the workers
         # draw the summary's figures) while this process imports the sweep and reads the
-        # spec (started only when local workers will run)
+        # spec (started only when local workers may run; a spec that does not parse leaves
+        # it to end on its own once this process has exited)
         from nnpid_cosim.experiments import fork_server
 
         fork_server.start(figures=True)
