@@ -302,7 +302,8 @@ def run_campaign(
                 for c in configs
                 if c.run_id in done and trace_path(root, c, traces).exists()
             }
-        other = store.code_versions() - {code_version()}
+        # the code version hashes the sources: only when there are stored runs to compare
+        other = store.code_versions() - {code_version()} if done else set()
         if done and other:
             print(
                 f"sweep: warning: {root} holds runs computed by other code "
