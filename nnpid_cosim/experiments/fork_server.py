@@ -7,7 +7,7 @@ is a single-threaded process of its own, so forking it is safe.
 
 Starting the fork server takes as long as its imports (about half a second). The parent
 does not need to wait for it: :func:`start` launches it in the background and returns, so
-that ``nnpid-cosim sweep`` starts it before its own imports and the two import side by side;
+that ``nnpid-cosim sweep`` starts it before it imports the sweep and the two import side by side;
 the first worker is then forked as soon as the fork server is ready. This module imports
 only :mod:`multiprocessing`, so that it can be imported before the rest of the package.
 """
