@@ -34,6 +34,7 @@ import os
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -59,6 +60,7 @@ __all__ = [
     "CONTROLLER_STYLES",
     "FIGURE_FORMATS",
     "PNG_DPI",
+    "fixed_metadata",
 ]
 
 #: The formats every figure is written in: a raster for reading, a vector for printing.
@@ -66,6 +68,13 @@ FIGURE_FORMATS: tuple[str, ...] = ("png", "pdf")
 
 #: The resolution of the PNG files (dots per inch); the lines keep two points per pixel.
 PNG_DPI = 130
+
+
+def fixed_metadata(fmt: str) -> dict[str, Any] | None:
+    """The ``savefig(metadata=...)`` that leaves the date out of a PDF or an SVG, so that the
+    same figure gives the same bytes on every run (a PNG has no date); None for the others."""
+    return {"pdf": {"CreationDate": None}, "svg": {"Date": None}}.get(fmt.lower())
+
 
 #: Line colour and width per registered controller (the same in every figure).
 CONTROLLER_STYLES: dict[str, dict[str, object]] = {
@@ -452,7 +461,9 @@ def save_figure(fig: Figure, stem: str | os.PathLike[str], *, dpi: int = PNG_DPI
         for fmt in FIGURE_FORMATS:
             path = Path(f"{stem}.{fmt}")
             with atomic_path(path) as tmp:
-                fig.savefig(tmp, format=fmt, dpi=dpi if fmt == "png" else None)
+                fig.savefig(
+                    tmp, format=fmt, dpi=dpi if fmt == "png" else None, metadata=fixed_metadata(fmt)
+                )
             paths.append(path)
     finally:
         plt.close(fig)

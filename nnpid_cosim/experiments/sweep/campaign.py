@@ -21,15 +21,13 @@ disk; ``resume=True`` runs the others (a run that failed before is tried again).
 from __future__ import annotations
 
 import contextlib
-import csv
 import json
-import math
 import os
 import socket
 import sys
 import time
 from collections import Counter
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,6 +36,7 @@ from nnpid_cosim.analysis.atomic import atomic_write_text
 from nnpid_cosim.errors import check_choice
 from nnpid_cosim.experiments import fork_server
 from nnpid_cosim.experiments.sweep.batches import BATCH_SIZE, plan_units
+from nnpid_cosim.experiments.sweep.csv_views import CsvViews
 from nnpid_cosim.experiments.sweep.engines import (
     WorkerPool,
     dask_results,
@@ -132,58 +131,6 @@ def folder_lock(root: Path) -> Iterator[None]:
 
 
 _folder_lock = folder_lock
-
-
-class _CsvViews:
-    """``metrics.csv`` (rows appended and fsynced as runs finish) and ``failures.json``."""
-
-    #: the run's keys of a metrics.csv row, taken from its configuration
-    KEYS = ("scenario", "controller", "plant", "seed")
-
-    def __init__(self, root: Path, kept: Sequence[Mapping[str, Any]]) -> None:
-        from nnpid_cosim.analysis.tables import COLUMNS
-
-        self.columns = list(COLUMNS)
-        self.root = root
-        self.handle = (root / "metrics.csv").open("w", newline="")
-        self.writer = csv.DictWriter(self.handle, fieldnames=self.columns)
-        self.writer.writeheader()
-        self._write(kept)
-
-    @staticmethod
-    def _text(value: Any) -> Any:
-        if isinstance(value, float):
-            return "nan" if math.isnan(value) else f"{value:.6g}"
-        return value
-
-    def _write(self, rows: Sequence[Mapping[str, Any]]) -> None:
-        for row in rows:
-            self.writer.writerow({k: self._text(row.get(k, float("nan"))) for k in self.columns})
-        self.handle.flush()
-        os.fsync(self.handle.fileno())
-
-    def add(self, result: RunResult) -> None:
-        if result.status == "failed":
-            return
-        keys = {k: getattr(result.config, k) for k in self.KEYS}
-        self._write([{**keys, **row} for row in result.rows])
-
-    def close(self, results: Sequence[RunResult]) -> None:
-        self.handle.close()
-        failed = []
-        for r in results:
-            if r.status != "failed":
-                continue
-            record = {k: getattr(r.config, k) for k in self.KEYS}
-            record.update(run_id=r.config.run_id, error=r.error, traceback=r.traceback or r.error)
-            if r.detail:
-                record["detail"] = json.loads(r.detail)
-            failed.append(record)
-        path = self.root / "failures.json"
-        if failed:
-            atomic_write_text(path, json.dumps(failed, indent=2))
-        else:
-            path.unlink(missing_ok=True)
 
 
 def run_campaign(
@@ -328,7 +275,7 @@ def run_campaign(
         views = None
         if csv_views:
             kept = store.rows_of([c.run_id for c in configs if c.run_id in done])
-            views = _CsvViews(root, kept)
+            views = CsvViews(root, kept, {c.run_id: i for i, c in enumerate(configs)})
         meter = Progress(len(todo), stream) if progress and todo else None
         results: list[RunResult] = []
         lost: list[RunConfig] = []

@@ -144,6 +144,8 @@ def draw_figure(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from nnpid_cosim.analysis.figures import fixed_metadata
+
     grid = _Panels.of(rows, spec)
     fig, axes = plt.subplots(
         len(grid.scenarios), len(grid.joints), squeeze=False, constrained_layout=True,
@@ -155,8 +157,9 @@ def draw_figure(
             _distribution(fig, axes, grid, spec, job.metric)
         else:
             _against(fig, axes, grid, spec, job.metric, job.variable, rows)
+        fmt = path.suffix[1:] or "png"
         with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=110, format=path.suffix[1:] or "png")
+            fig.savefig(tmp, dpi=110, format=fmt, metadata=fixed_metadata(fmt))
     finally:
         plt.close(fig)
     return path
