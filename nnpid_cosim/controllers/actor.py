@@ -82,6 +82,12 @@ class PIDActor:
             raise ValueError(f"u_max must be > 0 V, got {self.u_max!r}")
         object.__setattr__(self, "_inv_scales", 1.0 / sc)
 
+    def __getattr__(self, name: str):
+        """A removed numpy method names where it went (:mod:`~nnpid_cosim.controllers.removed`)."""
+        from .removed import removed
+
+        raise removed("PIDActor", name)
+
     @property
     def slope0(self) -> float:
         """:math:`\\phi'(0)` of the activation."""

@@ -131,3 +131,10 @@ def cost_coefficients(theta, ae, be, ad, bd, gamma, weight):
     )  # fmt: skip
     c = gamma * (t[0] * ae * ae + t[1] * ad * ad + t[2] * ae * ad + t[3] * ae + t[4] * ad + t[5])
     return a, b, c
+
+
+def __getattr__(name: str):
+    """A removed numpy step names where it went (:mod:`~nnpid_cosim.controllers.removed`)."""
+    from .removed import removed
+
+    raise removed(__name__, name)

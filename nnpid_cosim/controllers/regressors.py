@@ -80,3 +80,10 @@ def initial_memory(n_joints: int) -> dict[str, np.ndarray]:
         "v_prev": z.copy(),
         "started": np.zeros(1),
     }
+
+
+def __getattr__(name: str):
+    """A removed numpy step names where it went (:mod:`~nnpid_cosim.controllers.removed`)."""
+    from .removed import removed
+
+    raise removed(__name__, name)

@@ -72,3 +72,10 @@ def initial_sensitivity_memory(n_joints: int, settings: SensitivitySettings) -> 
         "u2": z.copy(),
         "n_samples": np.zeros(1),
     }
+
+
+def __getattr__(name: str):
+    """A removed numpy step names where it went (:mod:`~nnpid_cosim.controllers.removed`)."""
+    from .removed import removed
+
+    raise removed(__name__, name)

@@ -61,3 +61,10 @@ FEATURE_NAMES = ("e^2", "d^2", "u^2", "e*d", "e*u", "d*u", "e", "d", "u", "1")
 
 #: smallest curvature a of Q in u for which the critic proposes a command (dimensionless)
 CURVATURE_MIN = 1e-12
+
+
+def __getattr__(name: str):
+    """A removed numpy step names where it went (:mod:`~nnpid_cosim.controllers.removed`)."""
+    from .removed import removed
+
+    raise removed(__name__, name)
