@@ -48,10 +48,12 @@ H = 1e-3
 TOL = 1e-9  # rad
 
 
-def _arm_loop(controller: Block, *, disturbance: Block | None = None) -> Diagram:
+def _arm_loop(
+    controller: Block, *, disturbance: Block | None = None, watch: bool = True
+) -> Diagram:
     d = Diagram(step=H)
     d.add("ref", Constant(Q_REF, unit="rad"))
-    d.add("ctl", controller)
+    d.add("ctl", controller, watch=watch)  # watch=False: not even the default weight watch
     d.add("arm", ArmPlantBlock())
     d.add("tau", disturbance if disturbance is not None else Constant(np.zeros(4), unit="N m"))
     d.connect("ref.y", "ctl.r")
@@ -414,8 +416,10 @@ def test_a_non_symmetric_matrix_gain_gives_the_same_output_in_both_modes_bit_for
 
 def test_a_watch_on_a_structure_first_run_unwatched_still_stops_the_accelerated_run():
     # a record list of this test's own, so that the loop is first compiled here, unwatched
+    # (without the learner's default weight watch too: the same structure, no watch)
     record = ["arm.q", "ctl.kd"]
-    _arm_loop(Controller("nnpid-ac", seed=100)).run(0.2, record=record, mode="accelerated")
+    unwatched = _arm_loop(Controller("nnpid-ac", seed=100), watch=False)
+    unwatched.run(0.2, record=record, mode="accelerated")
     seen: list[float] = []
     probe = _arm_loop(Controller("nnpid-ac", seed=100))
     probe.watch("ctl", lambda block: seen.append(float(np.max(np.abs(block.state["w"])))))
