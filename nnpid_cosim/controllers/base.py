@@ -90,8 +90,9 @@ class JointController(Block):
     -----
     Subclasses set their settings before calling ``super().__init__`` and implement
     ``_initial_state(rng) -> dict[str, ndarray]`` (float arrays only) and ``law_spec()``,
-    their CasADi law (built from :mod:`~nnpid_cosim.controllers.laws`, which checks every
-    numeric setting against the bounds the law declares).
+    their CasADi law (built from :mod:`~nnpid_cosim.controllers.laws`; its parameters declare
+    the bounds that :meth:`~nnpid_cosim.controllers.laws.ControlLaw.parameter_vector`
+    checks).
     """
 
     input_ports = {
