@@ -25,7 +25,9 @@ The lines of the time plots are drawn with the samples of their min/max envelope
 (:mod:`~nnpid_cosim.analysis.decimate`): about two points per pixel of their axes at the
 PNG's resolution, a subset of the samples that keeps every peak, overshoot and step edge.
 Once a figure is laid out its ticks are fixed (:mod:`~nnpid_cosim.analysis.frozen_ticks`),
-so writing the PNG and the PDF does not locate and format them again.
+so writing the PNG and the PDF does not locate and format them again. Writing the files
+(formats, resolution, no date) is :mod:`~nnpid_cosim.analysis.figure_files`; its names are
+also importable from here.
 """
 
 from __future__ import annotations
@@ -34,7 +36,6 @@ import os
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import matplotlib
 
@@ -44,8 +45,8 @@ import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from .atomic import atomic_path  # noqa: E402
 from .decimate import pixel_buckets, plot_envelope  # noqa: E402
+from .figure_files import FIGURE_FORMATS, PNG_DPI, fixed_metadata, save_figure  # noqa: E402
 from .frozen_ticks import freeze_ticks  # noqa: E402
 from .tables import CONTROLLER_LABELS  # noqa: E402
 
@@ -62,19 +63,6 @@ __all__ = [
     "PNG_DPI",
     "fixed_metadata",
 ]
-
-#: The formats every figure is written in: a raster for reading, a vector for printing.
-FIGURE_FORMATS: tuple[str, ...] = ("png", "pdf")
-
-#: The resolution of the PNG files (dots per inch); the lines keep two points per pixel.
-PNG_DPI = 130
-
-
-def fixed_metadata(fmt: str) -> dict[str, Any] | None:
-    """The ``savefig(metadata=...)`` that leaves the date out of a PDF or an SVG, so that the
-    same figure gives the same bytes on every run (a PNG has no date); None for the others."""
-    return {"pdf": {"CreationDate": None}, "svg": {"Date": None}}.get(fmt.lower())
-
 
 #: Line colour and width per registered controller (the same in every figure).
 CONTROLLER_STYLES: dict[str, dict[str, object]] = {
@@ -451,23 +439,6 @@ def _panel_figure(
     fig.tight_layout(rect=(0.0, 0.035 * int(np.ceil(len(labels) / 4)) + 0.02, 1.0, 1.0))
     freeze_ticks(fig)
     return fig
-
-
-def save_figure(fig: Figure, stem: str | os.PathLike[str], *, dpi: int = PNG_DPI) -> list[Path]:
-    """Write ``fig`` as ``stem.png`` and ``stem.pdf`` (:data:`FIGURE_FORMATS`), each
-    atomically (a file is complete or absent), and close it."""
-    paths = []
-    try:
-        for fmt in FIGURE_FORMATS:
-            path = Path(f"{stem}.{fmt}")
-            with atomic_path(path) as tmp:
-                fig.savefig(
-                    tmp, format=fmt, dpi=dpi if fmt == "png" else None, metadata=fixed_metadata(fmt)
-                )
-            paths.append(path)
-    finally:
-        plt.close(fig)
-    return paths
 
 
 def save_scenario_figures(

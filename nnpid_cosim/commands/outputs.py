@@ -85,7 +85,7 @@ def write_atomically(
 
 def save_figure(fig: Any, path: str | os.PathLike[str], **options: Any) -> Path:
     """``fig.savefig`` to ``path`` atomically, the format from the suffix (default png)."""
-    from nnpid_cosim.analysis.figures import fixed_metadata
+    from nnpid_cosim.analysis.figure_files import fixed_metadata
 
     path = Path(path)
     fmt = path.suffix[1:].lower() or "png"

@@ -144,7 +144,7 @@ def draw_figure(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from nnpid_cosim.analysis.figures import fixed_metadata
+    from nnpid_cosim.analysis.figure_files import fixed_metadata
 
     grid = _Panels.of(rows, spec)
     fig, axes = plt.subplots(
