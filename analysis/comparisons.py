@@ -34,7 +34,13 @@ from .paired import (
     verdict,
 )
 
-__all__ = ["COMPARISON_COLUMNS", "ROW_CACHE_SIZE", "comparison_rows", "clear_row_cache"]
+__all__ = [
+    "COMPARISON_COLUMNS",
+    "ROW_CACHE_SIZE",
+    "comparison_rows",
+    "scenario_calls",
+    "clear_row_cache",
+]
 
 #: Columns of ``comparisons.csv``, in order.
 COMPARISON_COLUMNS: tuple[str, ...] = (
@@ -190,6 +196,43 @@ def comparison_rows(
                 )
     _holm_verdicts(out, directions, family, alpha)
     return [{k: row[k] for k in COMPARISON_COLUMNS} for row in out]
+
+
+def scenario_calls(
+    records: Iterable[Mapping[str, object]], **options: object
+) -> list[tuple[str, list[Mapping[str, object]], dict[str, object]]]:
+    """``comparison_rows(records, **options)`` cut into one call per scenario.
+
+    Each call gets the scenario's records and the baselines and metrics that the whole call
+    chooses (those of the scenario's records among them), so that, when the Holm families
+    lie within a scenario (``family`` holds ``"scenario"``, the default), the calls' rows,
+    in the order of the scenarios returned, are the whole call's rows. The arguments are
+    checked as by the whole call.
+
+    Returns
+    -------
+    list of (scenario, records, options)
+        One per scenario of the controller under test, scenarios sorted.
+    """
+    family = options.get("family", ("scenario", "metric"))
+    if "scenario" not in family:  # type: ignore[operator]
+        raise ValueError(f"a call whose Holm families span scenarios cannot be cut: {family}")
+    rows_in = list(records)
+    controller = str(options.get("controller", "nnpid-ac"))
+    cells, baselines, metrics = _checked(
+        rows_in, controller, options.get("baselines"), options.get("metrics"),  # type: ignore[arg-type]
+        options.get("plant"), family,  # type: ignore[arg-type]
+    )  # fmt: skip
+    by_scenario: dict[str, list[Mapping[str, object]]] = {}
+    for row in rows_in:
+        by_scenario.setdefault(str(row["scenario"]), []).append(row)
+    calls = []
+    for scenario in sorted({s for (s, _, c) in cells if c == controller}):
+        present = {c for (s, _, c) in cells if s == scenario}
+        mine = {**options, "metrics": metrics,
+                "baselines": [b for b in baselines if b in present]}  # fmt: skip
+        calls.append((scenario, by_scenario[scenario], mine))
+    return calls
 
 
 def _checked(

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .registry import DIAGNOSTIC_COLUMNS, METRICS_CSV_COLUMNS
+from .resampling import resample_counts, resample_medians
 from .signed_rank import signed_rank_pvalue
 from .tracking import TRACKING_CSV_COLUMNS
 
@@ -149,36 +150,6 @@ def _medians(x: np.ndarray) -> np.ndarray:
     return np.where(a == b, a, mid)
 
 
-def _resample_medians(arr: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """``_medians(arr[idx])``, the same floats, by one sort of small integers.
-
-    Each resample's order statistics are the values of ``arr`` at the order statistics of
-    its draws' ranks in ``arr`` (``arr`` sorted once); the ranks of all resamples, offset by
-    n per resample, are sorted as one int32 array (twice as fast as the row sorts for
-    n = 20 on an AMD EPYC; for n < 8 the row sorts are used). Equal values of ``arr`` must be the
-    same float (the ranks of ties are interchangeable), which 0.0 and -0.0 are not: the
-    caller sends a sample holding both to the row sorts of :func:`_medians`.
-    """
-    n_resamples, n = idx.shape
-    if n < 8 or n_resamples * n >= 2**31:  # row sorts: as fast for small n; int32 keys
-        return _medians(arr[idx])
-    order = np.argsort(arr, kind="stable")
-    rank = np.empty(n, dtype=np.int32)
-    rank[order] = np.arange(n, dtype=np.int32)
-    offset = np.arange(0, n_resamples * n, n, dtype=np.int32)
-    keys = (rank[idx] + offset[:, None]).ravel()
-    keys.sort()
-    ranked = keys.reshape(n_resamples, n)
-    values = arr[order]
-    if n % 2:
-        return values[ranked[:, n // 2] - offset]
-    a = values[ranked[:, n // 2 - 1] - offset]
-    b = values[ranked[:, n // 2] - offset]
-    with np.errstate(invalid="ignore"):
-        mid = 0.5 * (a + b)
-    return np.where(a == b, a, mid)
-
-
 def _quiet(x: float) -> float:
     return math.nan if math.isnan(x) else x
 
@@ -228,12 +199,12 @@ def bootstrap_median_ci(
     if np.all(bits == bits[0]):  # one value (every resample's median is that value)
         low = high = float(arr[0])
     else:
-        rng = np.random.default_rng(seed)
-        idx = rng.integers(0, arr.size, size=(n_resamples, arr.size))
         if _mixed_zeros(arr):  # which zero a sort puts first: the row sorts decide, as before
+            idx = np.random.default_rng(seed).integers(0, arr.size, size=(n_resamples, arr.size))
             low, high = (float(m) for m in np.sort(_medians(arr[idx]))[[lo_k - 1, hi_k - 1]])
         else:
-            medians = np.partition(_resample_medians(arr, idx), [lo_k - 1, hi_k - 1])
+            counts = resample_counts(seed, arr.size, n_resamples)
+            medians = np.partition(resample_medians(arr, counts), [lo_k - 1, hi_k - 1])
             # NaN (the midpoint of -inf and inf) as numpy's sort writes it: the quiet NaN
             low, high = (_quiet(float(medians[k - 1])) for k in (lo_k, hi_k))
     return MedianInterval(

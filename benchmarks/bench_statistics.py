@@ -13,9 +13,18 @@ baseline of the registered settings, as ``reproduce`` computes them), three ways
 The rows of the three are checked equal (the same floats). Times are process CPU time
 (``time.process_time``), so a loaded machine inflates them less than wall time.
 
+``--pairs OUT`` times the seven calls of a full ``reproduce`` output ``OUT`` (the
+registered settings, and each ``OUT/settings/<setting>-<replicate>/`` with the main
+campaign's rows of the controllers it does not hold) two ways: each call whole, one after
+the other, in this process (``whole``); and
+:func:`~nnpid_cosim.experiments.parallel_comparisons.comparison_rows_of`, scenario by
+scenario, in this process (``jobs=1``: CPU time) and on two workers (``jobs=2``: wall
+time). The rows of the three are checked equal.
+
 Usage::
 
     python benchmarks/bench_statistics.py QUICK/metrics.csv FULL/metrics.csv [--skip-before]
+    python benchmarks/bench_statistics.py --pairs FULL
 """
 
 from __future__ import annotations
@@ -99,13 +108,63 @@ def _same(a: list[dict[str, object]], b: list[dict[str, object]]) -> bool:
     return [[key(v) for v in r.values()] for r in a] == [[key(v) for v in r.values()] for r in b]
 
 
+def _pair_tasks(out: Path) -> list[tuple[list[dict[str, object]], dict[str, object]]]:
+    """The registered settings' call and one per stored setting-replicate pair of ``out``."""
+    from nnpid_cosim.experiments.settings_runs import NOT_IN_PAIRS
+
+    main_rows = load_metrics(out / "metrics.csv")
+    tasks = [(main_rows, {"plant": "analytical", "setting": "registered"})]
+    for folder in sorted((out / "settings").glob("*-*")):
+        own = load_metrics(folder / "metrics.csv")
+        names = {r["controller"] for r in own} | NOT_IN_PAIRS
+        rows = own + [r for r in main_rows if r["controller"] not in names]
+        tasks.append((rows, {"plant": "analytical", "setting": folder.name}))
+    return tasks
+
+
+def _pairs(out: Path) -> None:
+    """Print the times of the pairs' comparisons of a reproduce output (module docstring)."""
+    from nnpid_cosim.analysis.resampling import clear_resample_cache
+    from nnpid_cosim.experiments.parallel_comparisons import comparison_rows_of
+
+    tasks = _pair_tasks(out)
+    _clear()
+    clear_resample_cache()
+    start = time.process_time()
+    whole = [_compare_with(rows, options) for rows, options in tasks]
+    whole_s = time.process_time() - start
+    _clear()
+    start = time.process_time()
+    serial = comparison_rows_of(tasks, jobs=1)
+    serial_s = time.process_time() - start
+    _clear()
+    start = time.perf_counter()
+    pooled = comparison_rows_of(tasks, jobs=2)
+    pooled_s = time.perf_counter() - start
+    for a, b, c in zip(whole, serial, pooled, strict=True):
+        if not (_same(a, b) and _same(a, c)):
+            raise SystemExit("the rows computed scenario by scenario differ from the whole calls'")
+    n = sum(len(rows) for rows in whole)
+    print("| calls | comparison rows | whole, CPU (s) | by scenario, CPU (s) | jobs=2, wall (s) |")
+    print("|---|---|---|---|---|")
+    print(f"| {len(tasks)} | {n:,} | {whole_s:.1f} | {serial_s:.1f} | {pooled_s:.1f} |")
+
+
+def _compare_with(rows: Sequence[dict[str, object]], options: dict[str, object]) -> list:
+    return comparisons.comparison_rows(rows, **options)  # type: ignore[arg-type]
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Print the times of the comparisons of each metrics table given."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("metrics", nargs="+", type=Path, help="metrics.csv files")
+    parser.add_argument("metrics", nargs="*", type=Path, help="metrics.csv files")
     parser.add_argument("--skip-before", action="store_true", help="only the new code")
+    parser.add_argument("--pairs", type=Path, help="a full reproduce output folder")
     args = parser.parse_args(argv)
     print(machine_description())
+    if args.pairs is not None:
+        _pairs(args.pairs)
+        return
     print("| metrics.csv | rows in | comparisons | before (s) | after, cold (s) | warm (s) |")
     print("|---|---|---|---|---|---|")
     for path in args.metrics:

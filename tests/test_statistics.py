@@ -350,23 +350,38 @@ def test_a_cached_row_is_the_computed_one_and_a_changed_value_is_computed_again(
 
 def test_comparisons_on_workers_are_the_ones_in_process_bit_for_bit() -> None:
     from nnpid_cosim.analysis.comparisons import clear_row_cache
+    from nnpid_cosim.analysis.resampling import clear_resample_cache
     from nnpid_cosim.experiments.parallel_comparisons import comparison_rows_of
 
-    tasks = [(_records(shift), {"setting": "paper", "replicate": k})
+    def two_scenarios(shift: float) -> list[dict[str, object]]:
+        rows = _records(shift)
+        return rows + [{**r, "scenario": "no-load", "e_ss_deg": float(r["e_ss_deg"]) * 0.5}
+                       for r in _records(shift + 0.05)]  # fmt: skip
+
+    tasks = [(two_scenarios(shift), {"setting": "paper", "replicate": k})
              for k, shift in enumerate((-0.3, 0.0, 0.2))]  # fmt: skip
+    tasks.append((two_scenarios(0.1), {"family": ("metric",), "setting": "whole"}))
     clear_row_cache()
-    alone = comparison_rows_of(tasks, jobs=1)
+    clear_resample_cache()
+    # the reference: each call whole, in this process, one after the other
+    alone = [comparison_rows(rows, **options) for rows, options in tasks]
+    clear_row_cache()
+    in_process = comparison_rows_of(tasks, jobs=1)  # scenario by scenario
     clear_row_cache()
     pooled = comparison_rows_of(tasks, jobs=2)
-    assert [len(rows) for rows in pooled] == [len(rows) for rows in alone] != [0, 0, 0]
-    for a, b in zip(alone, pooled, strict=True):
-        for x, y in zip(a, b, strict=True):
-            assert x.keys() == y.keys()
-            for key in x:
-                if isinstance(x[key], float):
-                    assert np.float64(x[key]).view(np.int64) == np.float64(y[key]).view(np.int64)
-                else:
-                    assert x[key] == y[key], key
+    assert [len(rows) for rows in pooled] == [len(rows) for rows in alone]
+    assert all(len(rows) == 8 for rows in alone)  # 2 scenarios x 2 joints x 2 baselines
+    for found in (in_process, pooled):
+        for a, b in zip(alone, found, strict=True):
+            for x, y in zip(a, b, strict=True):
+                assert x.keys() == y.keys()
+                for key in x:
+                    if isinstance(x[key], float):
+                        assert np.float64(x[key]).view(np.int64) == np.float64(y[key]).view(
+                            np.int64
+                        )
+                    else:
+                        assert x[key] == y[key], key
     assert {r["replicate"] for r in pooled[2]} == {2}
     with pytest.raises(ValueError, match=r"jobs must be an integer >= 1, got 0"):
         comparison_rows_of(tasks, jobs=0)

@@ -110,14 +110,9 @@ def evaluate_pairs(
         (mine, {"plant": plant, "setting": pair.setting, "replicate": pair.replicate})
         for pair, mine in compared
     ]
-    together: list[list[int]] = []
     if registered:
         tasks.insert(0, (rows, {"plant": plant, "setting": "registered"}))
-        # a pair of the registered settings shares its cells: one worker computes both
-        whole = [k + 1 for k, (pair, _) in enumerate(compared)
-                 if pair.from_main == set(pair.options)]  # fmt: skip
-        together = [[0, *whole[:1]]]
-    found_all = comparison_rows_of(tasks, jobs, together)
+    found_all = comparison_rows_of(tasks, jobs)
     if registered:
         comparisons += found_all.pop(0)
     for (pair, mine), found in zip(compared, found_all, strict=True):
