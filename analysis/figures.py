@@ -48,6 +48,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from .decimate import pixel_buckets, plot_envelope  # noqa: E402
 from .figure_files import FIGURE_FORMATS, PNG_DPI, fixed_metadata, save_figure  # noqa: E402
 from .frozen_ticks import freeze_ticks  # noqa: E402
+from .panel_layout import panel_layout  # noqa: E402
 from .tables import CONTROLLER_LABELS  # noqa: E402
 
 __all__ = [
@@ -208,8 +209,7 @@ def _figure(
         what = "Joint angles" if kind == "angles" else "Tracking errors"
         title = f"{what}, scenario '{scenario}'"
     fig.suptitle(title, fontsize=13)
-    n_legend_rows = int(np.ceil(len(labels) / 4))
-    fig.tight_layout(rect=(0.0, 0.035 * n_legend_rows + 0.02, 1.0, 1.0))
+    panel_layout(fig, axes, n_legend_rows=int(np.ceil(len(labels) / 4)), hspace=0.17)
     freeze_ticks(fig)
     return fig
 
@@ -436,7 +436,7 @@ def _panel_figure(
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), frameon=False)
     fig.suptitle(title, fontsize=13)
-    fig.tight_layout(rect=(0.0, 0.035 * int(np.ceil(len(labels) / 4)) + 0.02, 1.0, 1.0))
+    panel_layout(fig, axes, n_legend_rows=int(np.ceil(len(labels) / 4)), hspace=0.16)
     freeze_ticks(fig)
     return fig
 

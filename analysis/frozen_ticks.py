@@ -1,7 +1,8 @@
 """Fix a laid-out figure's ticks so that writing it (PNG, then PDF) does not recompute them.
 
 Matplotlib locates and formats the ticks of every axis anew at every draw: once for the
-layout (``tight_layout``), once per file written. :func:`freeze_ticks`, called when the
+layout (``tight_layout``, where a figure uses it), once per file written. :func:`freeze_ticks`,
+called when the
 figure's limits and layout are final, replaces each axis's major locator by the locations
 it gives now (:class:`~matplotlib.ticker.FixedLocator`) and its formatter by the labels it
 gives now (:class:`~matplotlib.ticker.FixedFormatter`), so the later draws show the very

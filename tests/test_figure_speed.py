@@ -105,6 +105,39 @@ def test_error_figure_draws_the_envelope_of_long_traces() -> None:
         plt.close(fig)
 
 
+@pytest.mark.parametrize("amplitude_deg", [0.01, 60.0, 5000.0])
+def test_the_fixed_layout_keeps_every_text_inside_the_figure_and_off_the_panels(
+    amplitude_deg: float,
+) -> None:
+    from nnpid_cosim.analysis.figures import angles_figure, u_figure
+
+    t = np.arange(5000) * 1e-3
+    wave = np.radians(amplitude_deg) * np.sin(7.0 * t)[:, None] * np.array([1.0, -2.0, 0.5, 3.0])
+    names = ["nnpid-ac", "ckf-nnpid", "nnpid", "pid", "pid-tuned", "lqr-i", "nmpc"]
+    traces = {n: {"t": t, "r": np.zeros_like(wave), "q": (k + 1) * wave / 7,
+                  "u": 5.0 * np.tanh(wave + k)} for k, n in enumerate(names)}  # fmt: skip
+    for make in (errors_figure, angles_figure, u_figure):
+        fig = make(traces, scenario="a-long-scenario-name")
+        try:
+            fig.canvas.draw()
+            renderer = fig.canvas.get_renderer()
+            page = fig.bbox
+            panels = [ax for ax in fig.axes if ax.get_title().startswith("joint")]
+            boxes = [ax.get_tightbbox(renderer) for ax in panels]
+            for box in boxes:  # tick labels, axis labels and titles inside the figure
+                assert page.x0 - 0.5 <= box.x0 and box.x1 <= page.x1 + 0.5, make.__name__
+                assert page.y0 - 0.5 <= box.y0 and box.y1 <= page.y1 + 0.5, make.__name__
+            for i, a in enumerate(boxes):  # no panel's texts on another panel
+                for b in boxes[i + 1 :]:
+                    assert not a.overlaps(b), make.__name__
+            legend = fig.legends[0].get_window_extent(renderer)
+            title = fig._suptitle.get_window_extent(renderer)
+            assert all(legend.y1 <= box.y0 + 0.5 for box in boxes), make.__name__
+            assert all(box.y1 <= title.y0 + 0.5 for box in boxes), make.__name__
+        finally:
+            plt.close(fig)
+
+
 def _png(fig) -> np.ndarray:
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=130)
