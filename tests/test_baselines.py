@@ -218,6 +218,35 @@ def test_nmpc_prediction_model_follows_the_plant():
     assert np.degrees(np.abs(x[:4] - Q0_HANGING)).min() > 20.0
 
 
+def test_nmpc_builds_its_functions_once_per_model_and_each_block_steps_on_its_own():
+    """The second block of a model reuses the compiled prediction step (no C generated
+    again) with buffers of its own; another model gets its own step; two blocks stepped
+    in turn give each the commands it gives alone."""
+    from nnpid_cosim.controllers import nmpc as nmpc_module
+
+    first, second = NMPC(), NMPC()
+    first._build()
+    second._build()
+    assert first._step is not second._step
+    assert first._step.library_path == second._step.library_path
+    assert first._qp is second._qp
+    heavy = NMPC(model=ArmParameters(payload=1.0))
+    heavy._build()
+    assert heavy._step.library_path != first._step.library_path
+    assert len({k for k in nmpc_module._BUILT if k[0] == repr(ArmParameters())}) == 1
+    y = Q0_HANGING
+    r = y + np.radians([2.0, -1.0, 1.5, 0.5])  # small errors: commands inside the bound
+    solo = NMPC(decision_period=TS)  # a decision at every sample
+    alone = [solo.step_control(r, y + 0.001 * k) for k in range(3)]
+    a, b = NMPC(decision_period=TS), NMPC(decision_period=TS)
+    together = []
+    for k in range(3):
+        together.append(a.step_control(r, y + 0.001 * k))
+        b.step_control(y, y - 0.002 * k)  # another block of the same model in between
+    assert np.all(np.abs(np.array(alone)) < 4.9) and len({tuple(u) for u in alone}) == 3
+    np.testing.assert_array_equal(np.array(together), np.array(alone))
+
+
 def test_nmpc_has_no_law_no_fmu_and_no_accelerated_mode(capsys):
     from nnpid_cosim.cli import main
     from nnpid_cosim.diagram import AccelerationError

@@ -70,6 +70,10 @@ __all__ = ["NMPC"]
 
 _N_X = 2 * N_JOINTS
 
+#: (model, decision period, substeps, moves) -> the prediction step, the holding command and
+#: the QP solver, built once per process (:meth:`NMPC._build`)
+_BUILT: dict[tuple, tuple] = {}
+
 
 def _check(value, name: str, unit: str, integer: bool = False, minimum: float = 0.0):
     ok = (
@@ -171,7 +175,24 @@ class NMPC(Block):
 
     # -- the prediction model and the Gauss-Newton QP ----------------------------------------
     def _build(self) -> None:
-        """Compile ``F(x, u) -> (x_next, dF/dx, dF/du)`` and make the QP solver."""
+        """Compile ``F(x, u) -> (x_next, dF/dx, dF/du)`` and make the QP solver: once per
+        process for each model and discretisation (:data:`_BUILT`), since generating the C
+        source only to find its cached library costs half a second, a quarter of a run."""
+        key = (repr(self.model), self.decision_period, self.substeps, len(self.blocks))
+        built = _BUILT.get(key)
+        if built is None:
+            built = _BUILT[key] = self._make_functions()
+        step, self._hold, self._qp = built
+        self._step = step.clone()
+        # input blocking: move i is held over blocks[i] decision periods
+        starts = np.cumsum([0, *self.blocks[:-1]])
+        owner = np.searchsorted(starts, np.arange(self.horizon), side="right") - 1
+        self._expand = np.kron(np.eye(len(self.blocks))[owner], np.eye(N_JOINTS))
+        self._starts = starts
+        self._built = True
+
+    def _make_functions(self) -> tuple:
+        """(the compiled prediction step, the holding command, the QP solver)."""
         from nnpid_cosim.plants.compiled import compile_function
 
         arm, p = shared_model(), self.model.to_vector()
@@ -193,22 +214,16 @@ class NMPC(Block):
             "nmpc_step", [x, u],
             [x_next, ca.densify(ca.jacobian(x_next, x)), ca.densify(ca.jacobian(x_next, u))],
         )  # fmt: skip
-        self._step = compile_function(step, optimization="-O1")
         r_sym = ca.SX.sym("r", N_JOINTS)
-        self._hold = ca.Function(
+        hold = ca.Function(
             "hold", [r_sym], [arm.gravity_torque(r_sym, p) * resistance / (eta * n * k * drive)]
         )
-        # input blocking: move i is held over blocks[i] decision periods
-        starts = np.cumsum([0, *self.blocks[:-1]])
-        owner = np.searchsorted(starts, np.arange(self.horizon), side="right") - 1
-        self._expand = np.kron(np.eye(len(self.blocks))[owner], np.eye(N_JOINTS))
-        self._starts = starts
         n_u = N_JOINTS * len(self.blocks)
-        self._qp = ca.conic("nmpc_qp", "qrqp", {"h": ca.Sparsity.dense(n_u, n_u),
-                            "a": ca.Sparsity(0, n_u)},
-                            {"print_iter": False, "print_header": False,
-                             "error_on_fail": False})  # fmt: skip
-        self._built = True
+        qp = ca.conic("nmpc_qp", "qrqp", {"h": ca.Sparsity.dense(n_u, n_u),
+                      "a": ca.Sparsity(0, n_u)},
+                      {"print_iter": False, "print_header": False,
+                       "error_on_fail": False})  # fmt: skip
+        return compile_function(step, optimization="-O1"), hold, qp
 
     def _residuals(self, x0, r, u_seq, u_hold, d):
         """The weighted residuals of the cost and their Jacobian in ``u_seq`` (single shooting:
