@@ -147,24 +147,14 @@ def seed_independent(controller: str, scenario: str) -> bool:
     A controller's seed draws only its initial state (``JointController``: a run is a pure
     function of its seed), and a scenario's seed only its measurement noise. So a run does
     not depend on the seed when the scenario has no noise and the controller's initial state
-    is the same for different seeds: the fixed-gain PIDs, and NNPID with its PID warm start.
+    is the same for every seed, as the registry declares (``seed_dependent``, checked
+    against the controllers' initial states by ``tests/test_registry.py``): the fixed-gain
+    PIDs and baselines, and NNPID with its PID warm start.
     """
+    from nnpid_cosim.controllers.registry import entry
     from nnpid_cosim.experiments.scenarios import get_scenario
 
-    return get_scenario(scenario).noise_sigma_deg == 0.0 and _same_initial_state(controller)
-
-
-@functools.cache
-def _same_initial_state(controller: str) -> bool:
-    from ..controllers import make_controller
-
-    states = [make_controller(controller, seed=s).state for s in EVALUATION_SEEDS[:3]]
-    first = states[0]
-    return all(
-        set(other) == set(first)
-        and all(np.array_equal(np.asarray(first[k]), np.asarray(other[k])) for k in first)
-        for other in states[1:]
-    )
+    return get_scenario(scenario).noise_sigma_deg == 0.0 and not entry(controller).seed_dependent
 
 
 def plan_runs(

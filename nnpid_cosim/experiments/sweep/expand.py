@@ -6,6 +6,7 @@ seeds, identical runs once).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -135,9 +136,10 @@ class RunConfig:
         """The identity as canonical JSON (sorted keys, no spaces)."""
         return json.dumps(self.identity(), sort_keys=True, separators=(",", ":"))
 
-    @property
+    @functools.cached_property
     def run_id(self) -> str:
-        """16 hex digits of the SHA-256 of :meth:`config_json`."""
+        """16 hex digits of the SHA-256 of :meth:`config_json` (computed once: the
+        configuration is frozen)."""
         return hashlib.sha256(self.config_json().encode()).hexdigest()[:16]
 
     def scenario_object(self) -> Any:
