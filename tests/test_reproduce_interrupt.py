@@ -26,6 +26,7 @@ from nnpid_cosim.analysis.atomic import atomic_path, atomic_write_text
 from nnpid_cosim.analysis.figures import save_figure
 from nnpid_cosim.cli import main
 from nnpid_cosim.commands.reproduce import _interrupted_message, _snapshot
+from nnpid_cosim.experiments import physical_limits
 
 ARGS = ["reproduce", "--quick", "--scenarios", "no-load", "--controllers", "pid",
         "--jobs", "1"]  # fmt: skip
@@ -105,15 +106,20 @@ def test_sigint_while_writing_the_figures_ends_cleanly_and_resume_finishes(
     assert _partials(folder) == []
 
 
-def test_sigint_swallowed_by_the_solver_still_stops_reproduce(folder, monkeypatch, capsys):
-    def ipopt_like(*args, **kwargs):
-        try:  # like IPOPT: catch the KeyboardInterrupt, report a failed solve
-            os.kill(os.getpid(), signal.SIGINT)
-        except KeyboardInterrupt:
-            pass
-        raise RuntimeError("IPOPT did not solve the minimum-time problem")
+def test_ctrl_c_while_the_limits_are_solved_stops_reproduce_and_ends_the_solver(
+    folder, monkeypatch, capsys
+):
+    class Solving:  # the limits' worker still solving when Ctrl-C comes
+        cancelled = False
 
-    monkeypatch.setattr(physical_limit, "minimum_time", ipopt_like)
+        def result(self):
+            os.kill(os.getpid(), signal.SIGINT)  # the guard raises KeyboardInterrupt here
+            raise AssertionError("Ctrl-C did not stop the wait for the limits")
+
+        def cancel(self):
+            Solving.cancelled = True
+
+    monkeypatch.setattr(physical_limits, "start_physical_limits", lambda scenarios: Solving())
     table1 = (folder / "table1.md").read_text()
     assert main([*ARGS, "--resume", "--out", str(folder)]) == 130
     err = capsys.readouterr().err
@@ -121,10 +127,36 @@ def test_sigint_swallowed_by_the_solver_still_stops_reproduce(folder, monkeypatc
         "nnpid-cosim reproduce: interrupted while solving the physical-limit problems: "
         f"nothing written yet; {RESUME_LINE}"
     )
-    assert "physical limit of no-load failed" not in err  # not reported as a failed solve
     assert (folder / "table1.md").read_text() == table1  # untouched
     assert not (folder / "report.md").exists() and not (folder / "run.json").exists()
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def test_the_limits_solved_by_their_worker_are_the_ones_solved_here(capsys):
+    pending = physical_limits.start_physical_limits(["small-step", "sine-tracking"])
+    found = pending.result()
+    assert found == physical_limits.physical_limits(["small-step", "sine-tracking"])
+    assert set(found) == {"small-step"} and 0.01 < found["small-step"] < 1.0  # s; no step
+    cancelled = physical_limits.start_physical_limits(["no-load", "max-load"])
+    workers = list(cancelled._pool._processes.values())
+    cancelled.cancel()  # ends the worker at once, whatever it was solving
+    assert workers and all(not p.is_alive() for p in workers)
+
+
+def test_a_failed_limit_is_nan_and_named_and_the_others_are_kept(monkeypatch, capsys):
+    real = physical_limit.minimum_time
+
+    def failing_for_the_payload(q0, q_ref, params, *args, **kwargs):
+        if params.payload > 0.0:
+            raise RuntimeError("IPOPT did not solve the minimum-time problem")
+        return real(q0, q_ref, params, *args, **kwargs)
+
+    monkeypatch.setattr(physical_limit, "minimum_time", failing_for_the_payload)
+    found = physical_limits.physical_limits(["small-step", "max-load"])
+    assert found["small-step"] > 0.01 and found["max-load"] != found["max-load"]  # NaN
+    assert capsys.readouterr().err.strip() == (
+        "physical limit of max-load failed: IPOPT did not solve the minimum-time problem"
+    )
 
 
 def test_the_message_after_an_interrupted_campaign_says_runs_are_missing(tmp_path):

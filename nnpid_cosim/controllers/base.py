@@ -393,6 +393,5 @@ class JointController(Block):
         from .laws import compiled_law, law_of, law_spec
         from .symbolic_form import controller_symbolic_step
 
-        runner = None if inline else compiled_law(self)[1]
-        law = law_of(self)
+        law, runner = (law_of(self), None) if inline else compiled_law(self)
         return controller_symbolic_step(self, law, law_spec(self).cache_key, runner, inline)

@@ -23,12 +23,13 @@ run is listed in failures.json. :func:`reproduce` returns the exit status: 1 if 
 failed, 130 if the campaign was interrupted (as ``sweep``; the finished runs are still
 written).
 
-After the runs, Ctrl-C (while the physical-limit problems are solved or the outputs are
-written) stops at once with one line naming what was being done and what was already
-written (:class:`OutputsInterrupted`). Every output file is written atomically, complete or
-not at all; report.md and run.json, the last ones, are removed when this phase starts, so an
-interrupted folder has neither. The runs are all in the store: ``resume=True`` writes the
-outputs without running them again.
+The physical-limit problems (T_min) are solved by a worker process while the campaigns run
+(:mod:`nnpid_cosim.experiments.physical_limits`). After the runs, Ctrl-C (while waiting for
+them or while the outputs are written) stops at once with one line naming what was being
+done and what was already written (:class:`OutputsInterrupted`). Every output file is
+written atomically, complete or not at all; report.md and run.json, the last ones, are
+removed when this phase starts, so an interrupted folder has neither. The runs are all in
+the store: ``resume=True`` writes the outputs without running them again.
 
 ``mode`` (default ``auto``: accelerated on the analytical plant, normal on the FMU):
 ``accelerated`` runs every closed loop as one compiled C loop (the same results, bit for bit;
@@ -48,12 +49,9 @@ import functools
 import json
 import os
 import platform
-import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
-
-import numpy as np
+from typing import Any
 
 from ..constants import EVALUATION_SEEDS, STEP
 from .run_record import controller_settings as _controller_settings
@@ -64,9 +62,6 @@ from .run_record import run_record as _run_record
 from .run_record import scenario_info as _scenario_info
 from .run_record import variant_settings as _variant_settings
 from .run_record import versions as _versions
-
-if TYPE_CHECKING:
-    from nnpid_cosim.experiments.sweep.interrupt import OutputsInterruptGuard
 
 __all__ = [
     "DEFAULT_SEEDS",
@@ -259,15 +254,23 @@ def _reproduce_locked(
     ``tuning_record`` is the tuning record whose settings and replicates are evaluated
     (default the package's registered ``data/tuning.json``).
     """
+    from nnpid_cosim.experiments.physical_limits import start_physical_limits
     from nnpid_cosim.experiments.sweep.interrupt import OutputsInterruptGuard
 
     started = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
-    runs = _run_campaigns(out, plant=plant, seeds=seeds, t_end=t_end, jobs=jobs,
-                          scenarios=scenarios, controllers=controllers, resume=resume,
-                          ablations=ablations, progress=progress, mode=mode,
-                          tuning_record=tuning_record,
-                          replicates=QUICK_REPLICATES if quick else None)  # fmt: skip
+    # the physical limits depend on no run: solved by a worker while the campaigns run
+    limits = start_physical_limits(scenarios) if physical_limit else None
+    try:
+        runs = _run_campaigns(out, plant=plant, seeds=seeds, t_end=t_end, jobs=jobs,
+                              scenarios=scenarios, controllers=controllers, resume=resume,
+                              ablations=ablations, progress=progress, mode=mode,
+                              tuning_record=tuning_record,
+                              replicates=QUICK_REPLICATES if quick else None)  # fmt: skip
+    except BaseException:
+        if limits is not None:
+            limits.cancel()
+        raise
     interrupted, failures = runs.interrupted, runs.failures
     # the outputs: Ctrl-C stops at once; run.json and report.md, written last, go first
     (out / "run.json").unlink(missing_ok=True)
@@ -277,8 +280,10 @@ def _reproduce_locked(
     with OutputsInterruptGuard() as sigint:
         try:
             t_min: dict[str, float] = {}
-            if physical_limit and not runs.campaign.interrupted:
-                t_min = _physical_limits(scenarios, sigint)
+            if limits is not None and runs.campaign.interrupted:
+                limits.cancel()
+            elif limits is not None:
+                t_min = limits.result()
             stage = "writing the outputs"
             run_info = _write_outputs(out, runs, t_min=t_min, seeds=seeds, scenarios=scenarios,
                                       controllers=controllers, quick=quick, jobs=jobs,
@@ -477,33 +482,3 @@ def _run_info(
         + sum(c.skipped for c in runs.pair_campaigns),
         "interrupted": runs.interrupted,
     }
-
-
-def _physical_limits(scenarios: list[str], sigint: OutputsInterruptGuard) -> dict[str, float]:
-    """scenario -> T_min (s) of each step from rest to rest (NaN where IPOPT failed)."""
-    from nnpid_cosim.experiments.scenarios import get_scenario
-
-    from ..analysis.physical_limit import minimum_time
-    from ..plants import ArmParameters
-
-    t_min: dict[str, float] = {}
-    solved: dict[tuple, float] = {}
-    for name in scenarios:
-        scenario = get_scenario(name)
-        if scenario.reference is not None or scenario.payload_change is not None:
-            continue  # not a step from rest to rest: no minimum move time
-        try:
-            key = (scenario.q0, scenario.q_ref, scenario.payload, scenario.plant_parameters)
-            if key in solved:  # the same move of the same plant (sensor-spike: no-load's)
-                t_min[name] = solved[key]
-                continue
-            params = ArmParameters(**dict(scenario.plant_parameters), payload=scenario.payload)
-            t_min[name] = solved[key] = float(
-                minimum_time(np.array(scenario.q0), np.array(scenario.q_ref), params).t_min
-            )  # fmt: skip
-        except Exception as exc:  # noqa: BLE001 - report, keep the other outputs
-            if sigint.requested:  # IPOPT caught the Ctrl-C and reported a failed solve
-                raise KeyboardInterrupt from None
-            print(f"physical limit of {name} failed: {exc}", file=sys.stderr)
-            t_min[name] = float("nan")
-    return t_min
