@@ -67,6 +67,7 @@ def _module_at(revision: str, folder: Path):
 def _campaign(root: Path) -> dict:
     """The scenarios, the first seed's trace files, the rows and the gains of ``root``."""
     from nnpid_cosim.experiments import report
+    from nnpid_cosim.experiments.report_figures import _gains
     from nnpid_cosim.experiments.run_record import event_times
 
     run = json.loads((root / "run.json").read_text())
@@ -77,8 +78,7 @@ def _campaign(root: Path) -> dict:
         files[name] = {c: str(p) for c, p in found.items() if p.exists()}
     learners = [c for c in run["controllers"] if c in report._LEARNERS]
     t_end = float(run["t_end_s"])
-    gains = report._gains(report.GAINS_SCENARIO, learners, seed, run["plant"], run.get("fmu"),
-                          t_end)  # fmt: skip
+    gains = _gains(report.GAINS_SCENARIO, learners, seed, run["plant"], run.get("fmu"), t_end)
     rows = report.load_metrics(root / "metrics.csv")
     names = {"learning": report.LEARNING_SCENARIO, "gains_scenario": report.GAINS_SCENARIO}
     return {"files": files, "events": event_times(scenarios), "rows": rows, "gains": gains,
