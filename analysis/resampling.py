@@ -97,9 +97,9 @@ def resample_medians(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
     order = np.argsort(values, kind="stable")
     sorted_values = values[order]
     ranks = (n // 2,) if n % 2 else (n // 2 - 1, n // 2)
-    small = np.int16 if n < 2**15 else np.int64
-    cumulated = np.zeros(n_resamples, dtype=small)
-    positions = [np.zeros(n_resamples, dtype=small) for _ in ranks]
+    small: type[np.signedinteger] = np.int16 if n < 2**15 else np.int64
+    cumulated: np.ndarray = np.zeros(n_resamples, dtype=small)
+    positions: list[np.ndarray] = [np.zeros(n_resamples, dtype=small) for _ in ranks]
     for j in order:  # the sorted positions in turn: cumulated counts, positions below each rank
         cumulated += counts[j]
         for position, rank in zip(positions, ranks, strict=True):
