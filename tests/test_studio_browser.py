@@ -36,6 +36,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))  # fmu_models: the test FMUs
 EXAMPLE = REPO / "examples" / "arm_pid.toml"
 TOKEN = "browser-test-token-0123456789abcdef"
+#: the reproduce output the results page is tested with (written by the test)
+TABLE1_FILE = "table1.md"
 
 
 def chromium_path() -> str | None:
@@ -241,7 +243,7 @@ def test_subsystems_fmus_undo_and_the_results_page(studio, page, tmp_path):
     fmu = build_fmu(BALL2, workspace / "fmus")
     out = workspace / "out"
     (out / "traces").mkdir(parents=True)
-    (out / "table1.md").write_text("| joint | Ts (s) |\n|---|---|\n| 2 | 0.705 |\n")
+    (out / TABLE1_FILE).write_text("| joint | Ts (s) |\n|---|---|\n| 2 | 0.705 |\n")
     trace = np.column_stack([np.arange(3) * 1e-3, np.zeros((3, 8)), np.ones((3, 4))])
     write_trace(out / "traces" / "no-load_pid_seed100.csv", trace)
     page.goto(url)
@@ -291,8 +293,10 @@ def test_subsystems_fmus_undo_and_the_results_page(studio, page, tmp_path):
     assert "c.y" in page.get_by_test_id("scope").inner_text()
     # the results page: Table 1 rendered, a trace plotted on demand
     page.get_by_test_id("results-open").select_option("out")
-    page.get_by_test_id("results-table1.md").wait_for()
-    assert "0.705" in page.get_by_test_id("results-table1.md").inner_text()
+    # the pane of each text output is "results-" + its file name (Results.svelte)
+    table_pane = page.get_by_test_id("results-" + TABLE1_FILE)
+    table_pane.wait_for()
+    assert "0.705" in table_pane.inner_text()
     page.get_by_role("button", name="plot").click()
     page.get_by_test_id("scope").wait_for()
     assert (
