@@ -5,6 +5,7 @@ with the key and the line; a NaN or Inf on any recorded signal, read or not, is 
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -82,6 +83,10 @@ def test_an_unread_nan_is_reported_with_the_signal_and_the_time():
         "block reads it, so the run went on (result.non_finite() lists them; simulate "
         "--strict exits 1)"
     )
+    # rebuilt from its arguments (pickle; pytest-xdist's workers call cls(*args)): the same
+    warning = seen[0].message
+    for rebuilt in (type(warning)(*warning.args), pickle.loads(pickle.dumps(warning))):
+        assert rebuilt.signals == {"bad.y": 0.004} and str(rebuilt) == str(warning)
     with pytest.warns(NonFiniteOutputWarning):  # recorded only when asked: not here
         _diagram().run(0.01, record=["bad.y"])
     import warnings

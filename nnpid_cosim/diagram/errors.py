@@ -56,8 +56,13 @@ class NonFiniteOutputWarning(NnpidCosimError, RuntimeWarning):
 
     def __init__(self, signals: dict[str, float]) -> None:
         self.signals = dict(signals)
+        # the arguments are the constructor's, so that the warning can be rebuilt from them
+        # (pickle, and pytest-xdist's workers, call ``cls(*args)``); the text is __str__
+        super().__init__(self.signals)
+
+    def __str__(self) -> str:
         listed = ", ".join(f"{s!r} from t = {t:.6g} s" for s, t in self.signals.items())
-        super().__init__(
+        return (
             f"non-finite values (NaN or Inf) in the recorded signal"
             f"{'s' if len(self.signals) > 1 else ''} {listed}; no block reads "
             f"{'them' if len(self.signals) > 1 else 'it'}, so the run went on "
