@@ -322,6 +322,14 @@ def controller_recipe(
     from nnpid_cosim.controllers import CONTROLLERS, controller_law
 
     check_choice("controller", name, CONTROLLERS)
+    from nnpid_cosim.controllers import has_fmu
+
+    if not has_fmu(name):
+        raise ValueError(
+            f"controller {name!r} has no controller FMU (its law solves QPs; the FMU's "
+            "directional derivatives would run through the QP solver); exportable: "
+            + ", ".join(n for n in CONTROLLERS if has_fmu(n))
+        )
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(
             f"seed must be an int >= 0, got {seed!r} (default {DEFAULT_SEED}; fresh random "

@@ -203,37 +203,64 @@ def test_nmpc_respects_the_bound_and_reaches_the_target_despite_an_unmodelled_pa
 def test_nmpc_prediction_model_follows_the_plant():
     """The implicit-Euler prediction F over 15 periods (0.3 s) of a constant 2 V on every
     joint against the Radau plant: within 1 deg (the 5 ms first-order steps), and the plant
-    moved by more than 20 deg."""
-    ctrl = NMPC()
-    ctrl._build()
+    moved by more than 20 deg. F's chained Jacobians equal central differences."""
+    from nnpid_cosim.controllers.laws.nmpc_law import _prediction_functions
+
+    step, _ = _prediction_functions(4, 0.02)
+    pm = ArmParameters().to_vector()
     plant = ArmPlant(ArmParameters(), h=TS)
     x = plant.initial_state(Q0_HANGING)
     pred = np.concatenate([Q0_HANGING, np.zeros(4)])
     u = np.full(4, 2.0)
     for _ in range(15):
-        pred = np.array(ctrl._step(pred, u)[0])
+        pred = np.array(step(pred, u, pm)[0]).ravel()
         for _ in range(20):
             x = plant.step(x, u, np.zeros(4))
     assert np.degrees(np.abs(pred[:4] - x[:4])).max() < 1.0
     assert np.degrees(np.abs(x[:4] - Q0_HANGING)).min() > 20.0
+    _, a, b = (np.array(v) for v in step(pred, u, pm))
+    eps = 1e-6
+    for j in range(8):
+        dx = np.zeros(8)
+        dx[j] = eps
+        diff = np.array(step(pred + dx, u, pm)[0]) - np.array(step(pred - dx, u, pm)[0])
+        np.testing.assert_allclose(a[:, j], diff.ravel() / (2 * eps), rtol=1e-5, atol=1e-7)
+    for j in range(4):
+        du = np.zeros(4)
+        du[j] = eps
+        diff = np.array(step(pred, u + du, pm)[0]) - np.array(step(pred, u - du, pm)[0])
+        np.testing.assert_allclose(b[:, j], diff.ravel() / (2 * eps), rtol=1e-5, atol=1e-9)
 
 
-def test_nmpc_builds_its_functions_once_per_model_and_each_block_steps_on_its_own():
-    """The second block of a model reuses the compiled prediction step (no C generated
-    again) with buffers of its own; another model gets its own step; two blocks stepped
-    in turn give each the commands it gives alone."""
-    from nnpid_cosim.controllers import nmpc as nmpc_module
+@pytest.mark.parametrize("settings", [{}, {"decision_period": 0.01, "max_iterations": 3,
+                                          "model": ArmParameters(payload=1.0)}])  # fmt: skip
+def test_nmpc_law_equals_its_numpy_oracle(settings):
+    """The CasADi law (compiled) against the numpy oracle of tests/reference/nmpc.py over
+    300 samples of a measured trajectory towards a far target (commands at the bound) and
+    back: the commands to 1e-9 V, the disturbance estimate to 1e-9 V, no failed QP."""
+    from reference.nmpc import ReferenceNMPC
 
-    first, second = NMPC(), NMPC()
-    first._build()
-    second._build()
-    assert first._step is not second._step
-    assert first._step.library_path == second._step.library_path
-    assert first._qp is second._qp
-    heavy = NMPC(model=ArmParameters(payload=1.0))
-    heavy._build()
-    assert heavy._step.library_path != first._step.library_path
-    assert len({k for k in nmpc_module._BUILT if k[0] == repr(ArmParameters())}) == 1
+    block = NMPC(**settings)
+    oracle = ReferenceNMPC(block)
+    r = Q0_HANGING + np.radians([40.0, -25.0, 50.0, 20.0])
+    commands = []
+    for k in range(300):
+        y = Q0_HANGING + (r - Q0_HANGING) * (1 - np.exp(-k / 120.0)) + 0.01 * np.sin(k / 7.0)
+        u = block.step_control(r, y)
+        np.testing.assert_allclose(u, oracle.step_control(r, y), rtol=0, atol=1e-9, err_msg=k)
+        commands.append(u)
+    np.testing.assert_allclose(block.state["d_est"], oracle.state["d_est"], rtol=0, atol=1e-9)
+    assert oracle.state["failures"] == 0 and block.state["failures"][0] == 0
+    assert np.isclose(np.abs(commands).max(), 5.0)  # the bound is active
+    assert block.state["count"][0] == 300
+
+
+def test_nmpc_instances_share_one_compiled_law_and_step_on_their_own():
+    """Every NMPC of one structure runs the same compiled library (the assumed model is a
+    parameter of the law, not its structure) with buffers of its own: two blocks stepped in
+    turn give each the commands it gives alone; another assumed payload other commands."""
+    first, heavy = NMPC(), NMPC(model=ArmParameters(payload=1.0))
+    assert first._runner.library_path == heavy._runner.library_path is not None
     y = Q0_HANGING
     r = y + np.radians([2.0, -1.0, 1.5, 0.5])  # small errors: commands inside the bound
     solo = NMPC(decision_period=TS)  # a decision at every sample
@@ -245,22 +272,47 @@ def test_nmpc_builds_its_functions_once_per_model_and_each_block_steps_on_its_ow
         b.step_control(y, y - 0.002 * k)  # another block of the same model in between
     assert np.all(np.abs(np.array(alone)) < 4.9) and len({tuple(u) for u in alone}) == 3
     np.testing.assert_array_equal(np.array(together), np.array(alone))
+    other = NMPC(decision_period=TS, model=ArmParameters(payload=1.0)).step_control(r, y)
+    assert np.abs(other - alone[0]).max() > 1e-3  # measured 8.9e-3 V
 
 
-def test_nmpc_has_no_law_no_fmu_and_no_accelerated_mode(capsys):
+def test_a_failed_nmpc_iteration_keeps_its_moves():
+    """An iteration whose QP step is not finite (a NaN state) reports failure and leaves
+    the moves as they were; a solvable one meets the QP's optimality conditions."""
+    from nnpid_cosim.controllers.laws.nmpc_law import _iteration_functions, _prediction_functions
+
+    step, _ = _prediction_functions(4, 0.02)
+    iterate, _ = _iteration_functions((1, 1, 2, 3, 4, 4), step)
+    moves = np.linspace(-1.0, 1.0, 24)
+    pm, prm = ArmParameters().to_vector(), [5.0, 0.0872664626, 3.16]
+    args = (Q0_HANGING, np.zeros(4), np.zeros(4), pm, prm)
+    bad = iterate(moves, np.full(8, np.nan), *args)
+    np.testing.assert_array_equal(np.array(bad[0]).ravel(), moves)
+    assert float(bad[1]) == 0.0
+    x0 = np.concatenate([Q0_HANGING, np.zeros(4)])
+    good = iterate(moves, x0, Q0_HANGING + 0.5, *args[1:])
+    assert float(good[1]) == 1.0 and np.abs(np.array(good[0]).ravel()).max() <= 5.0
+    assert not np.array_equal(np.array(good[0]).ravel(), moves)
+
+
+def test_nmpc_has_a_law_and_the_accelerated_mode_but_no_fmu(capsys):
+    """NMPC's law is a CasADi function like every other controller's: the accelerated loop
+    gives the master's run bit for bit; ``build-fmu`` refuses it with the reason."""
     from nnpid_cosim.cli import main
-    from nnpid_cosim.diagram import AccelerationError
+    from nnpid_cosim.controllers import has_fmu
 
-    with pytest.raises(ValueError, match="controller 'nmpc' has no CasADi step: its command is "
-                                         "an optimisation"):  # fmt: skip
-        controller_law("nmpc")
+    law = controller_law("nmpc")
+    assert has_control_law("nmpc") and "failures[1]" in law.diagnostics
+    assert not has_fmu("nmpc") and has_fmu("lqr-i")
     assert main(["build-fmu", "--controller", "nmpc"]) == 2
     err = capsys.readouterr().err
-    assert "--controller nmpc: it has no CasADi step" in err and "exportable: pid," in err
-    assert "Traceback" not in err
-    with pytest.raises(AccelerationError, match="'controller' \\(NMPC\\)"):
-        run_scenario("no-load", "nmpc", t_end=0.1, mode="accelerated")
-    assert not has_control_law("nmpc") and has_control_law("lqr-i")
+    assert "--controller nmpc: it has no controller FMU (its law solves QPs" in err
+    assert "exportable: pid," in err and "Traceback" not in err
+    fast = run_scenario("disturbance", "nmpc", t_end=0.5, mode="accelerated")
+    slow = run_scenario("disturbance", "nmpc", t_end=0.5, mode="normal")
+    assert fast.signals.mode == "accelerated"
+    np.testing.assert_array_equal(fast.q, slow.q)
+    np.testing.assert_array_equal(fast.u, slow.u)
 
 
 @pytest.mark.parametrize(

@@ -46,7 +46,8 @@ def test_accelerated_blocks_are_the_registered_block_classes_that_define_symboli
     assert set(ACCELERATED_BLOCKS) == expected
     assert len(ACCELERATED_BLOCKS) == len(set(ACCELERATED_BLOCKS))
     assert {"Constant", "Gain", "LinearPlant", "ArmPlantBlock", "PID", "NNPIDAC", "Mux"} <= expected
-    assert not {"Drive", "FMUBlock", "NMPC", "PayloadChange", "SineReference"} & expected
+    assert "NMPC" in expected  # its SQP is part of its law
+    assert not {"Drive", "FMUBlock", "PayloadChange", "SineReference"} & expected
 
 
 class _Leaky(Block):

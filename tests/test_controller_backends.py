@@ -48,7 +48,7 @@ from nnpid_cosim.experiments.scenarios import get_scenario
 from nnpid_cosim.plants import Q_REF, ArmParameters, ArmPlant
 from nnpid_cosim.plants.compiled import CompiledFunction
 
-#: the controllers with a CasADi law (not nmpc, an optimisation); the per-joint ones (not the
+#: the controllers with a CasADi law (every registered one); the per-joint ones (not the
 #: MIMO baselines) have the regressor state
 NAMES = [n for n in CONTROLLERS if has_control_law(n)]
 JOINT_NAMES = [n for n in NAMES if not issubclass(CONTROLLERS[n][0], ArmController)]

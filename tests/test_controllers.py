@@ -31,7 +31,7 @@ from nnpid_cosim.plants.linear import joint_state_space, joint_transfer_function
 
 TS = 1e-3
 NAMES = list(CONTROLLERS)
-LAW_NAMES = [n for n in NAMES if has_control_law(n)]  # not nmpc: no CasADi step, no iosys
+LAW_NAMES = [n for n in NAMES if has_control_law(n)]  # every registered one
 RANDOM_INIT = ("ckf-nnpid", "nnpid-ac", "nnpid-ac-stroud")
 
 

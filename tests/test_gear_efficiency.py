@@ -200,19 +200,23 @@ def test_the_nmpc_model_holds_with_its_models_efficiency():
     """NMPC's holding command is the statics' R G / (eta N k) (V_s/u_max)^-1, and its
     prediction model F keeps the arm at rest under it; the command of the ideal gear lets
     the lossy model's arm sag."""
+    from nnpid_cosim.controllers.laws.nmpc_law import _prediction_functions
+
     x0 = np.concatenate([Q_REF, np.zeros(4)])
+    ctrl = NMPC()
+    step, hold_fn = _prediction_functions(ctrl.substeps, ctrl.decision_period)
     for eta in (1.0, ETA):
         model = ArmParameters(gear_efficiency=eta)
-        ctrl = NMPC(model=model)
-        ctrl._build()
-        hold = np.asarray(ctrl._hold(Q_REF)).reshape(-1)
+        pm = NMPC(model=model).law.parameter_values[-len(model.to_vector()) :]
+        np.testing.assert_array_equal(pm, model.to_vector())  # the law's model parameters
+        hold = np.asarray(hold_fn(Q_REF, pm)).reshape(-1)
         np.testing.assert_allclose(hold, shared_model().holding_command(Q_REF, model), rtol=1e-12)
         np.testing.assert_allclose(hold, 5 / 6 * 0.28329 * _hand_holding_current(Q_REF, 0.0, eta),
                                    rtol=1e-4)  # fmt: skip
-        rest = np.asarray(ctrl._step(x0, hold)[0]).reshape(-1)
+        rest = np.asarray(step(x0, hold, pm)[0]).reshape(-1)
         assert np.abs(rest - x0).max() < 1e-12
     ideal = shared_model().holding_command(Q_REF, ArmParameters())
-    sag = np.asarray(ctrl._step(x0, ideal)[0]).reshape(-1)  # the eta = 0.8 model
+    sag = np.asarray(step(x0, ideal, pm)[0]).reshape(-1)  # the eta = 0.8 model
     assert np.all(sag[5:8] < 0) and sag[5:7].max() < -1e-3  # joints 2-4 start to fall (rad/s)
 
 

@@ -1,6 +1,7 @@
 """The run modes agree to the last bit on every registered controller and scenario.
 
-(NMPC has no symbolic form: ``auto`` runs it in normal mode, with one note naming it.)
+(Every registered controller has a law, NMPC's SQP included: ``auto`` runs each accelerated,
+without a note.)
 
 ``mode="auto"`` (the default of ``run_scenario``, ``simulate``, ``sweep``, ``tune`` and
 ``reproduce``) runs the analytical closed loops accelerated, so the published numbers rest
@@ -36,11 +37,8 @@ def test_both_modes_and_auto_give_the_same_run_bit_for_bit(scenario, controller)
         warnings.simplefilter("always")
         auto = run_scenario(scenario, controller, t_end=T_END)
     notes = [str(w.message) for w in caught if issubclass(w.category, NotAcceleratedWarning)]
-    if has_control_law(controller):  # accelerated, without a note
-        assert notes == [] and auto.signals.mode == "accelerated"
-    else:  # NMPC (an optimisation per step): normal mode, one note naming it
-        assert len(notes) == 1 and "'controller' (NMPC)" in notes[0]
-        assert auto.signals.mode == "normal"
+    assert has_control_law(controller)
+    assert notes == [] and auto.signals.mode == "accelerated"  # accelerated, without a note
     assert normal.signals.mode == "normal"
     assert normal.signals.signals == auto.signals.signals
     for name in normal.signals.signals:

@@ -73,7 +73,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="NAME",
         help="build the controller FMU of a registered controller (pid, pid-tuned, nnpid, "
-        "ckf-nnpid, nnpid-ac, nnpid-ac-stroud, pid-search, computed-torque, lqr-i, but not nmpc) "
+        "ckf-nnpid, nnpid-ac, nnpid-ac-stroud, pid-search, computed-torque, lqr-i; not nmpc) "
         "instead of RobotArm4",
     )
     parser.add_argument(
@@ -147,14 +147,14 @@ def run(args: argparse.Namespace) -> int:
         )
 
         check_choice("controller", args.controller, CONTROLLERS, error=UsageError)
-        from nnpid_cosim.controllers import has_control_law
+        from nnpid_cosim.controllers import has_fmu
 
-        if not has_control_law(args.controller):
-            exportable = ", ".join(n for n in CONTROLLERS if has_control_law(n))
+        if not has_fmu(args.controller):
+            exportable = ", ".join(n for n in CONTROLLERS if has_fmu(n))
             raise UsageError(
-                f"--controller {args.controller}: it has no CasADi step (its command is an "
-                f"optimisation solved at every decision), so it has no FMU; exportable: "
-                f"{exportable}"
+                f"--controller {args.controller}: it has no controller FMU (its law solves "
+                f"QPs, and the FMU's directional derivatives would run through the QP "
+                f"solver); exportable: {exportable}"
             )
         if args.seed == "random" and args.if_stale:
             raise UsageError(

@@ -20,9 +20,11 @@ maps the names used by the scenarios and the command line to configured instance
 
 The two model-based baselines are MIMO (:class:`ArmController`: one law of the whole arm's
 state, the velocity from a filtered difference of ``y``); their settings are
-``settings.BASELINE_SETTINGS``, chosen by the rules stated there. ``nmpc`` solves an
-optimisation at every decision: it is a plain block without a CasADi step
-(:func:`has_control_law` is False), so it runs in the Python master only and has no FMU.
+``settings.BASELINE_SETTINGS``, chosen by the rules stated there. ``nmpc`` solves QPs at
+every decision; its law holds them (CasADi's ``qrqp``, generated to C with the rest), so it
+runs compiled and accelerated like the others, but it has no controller FMU
+(:func:`has_fmu` is False: the FMU's directional derivatives would run through the QP
+solver).
 
 Every controller's sample step is also one CasADi function (:func:`controller_law`, the
 package :mod:`~nnpid_cosim.controllers.laws`), which the blocks run compiled to C by default
@@ -72,6 +74,7 @@ __all__ = [
     "LQRI",
     "NMPC",
     "has_control_law",
+    "has_fmu",
 ]
 
 #: public name -> the submodule that defines it (imported on first use)
@@ -117,12 +120,22 @@ def _check(name: object) -> None:
 
 def has_control_law(name: str) -> bool:
     """Whether the registered controller ``name`` has a CasADi step (:func:`controller_law`):
-    every one but ``nmpc``, whose command is an optimisation."""
+    every registered one (a class of your own may have none)."""
     from .base import JointController
 
     _check(name)
     cls = controller_class(name)
     return isinstance(cls, type) and issubclass(cls, JointController)
+
+
+def has_fmu(name: str) -> bool:
+    """Whether the registered controller ``name`` travels as a controller FMU
+    (``build-fmu --controller``): a law whose class does not refuse it (``exports_fmu``;
+    ``nmpc`` does)."""
+    from .base import JointController
+
+    cls = controller_class(name)
+    return has_control_law(name) and issubclass(cls, JointController) and cls.exports_fmu
 
 
 def controller_settings(name: str) -> dict:

@@ -102,6 +102,9 @@ class JointController(Block):
     output_ports = {"u": Port(N_JOINTS, "V", "drive commands, saturated to +-u_max")}
     direct_feedthrough = True
 
+    #: whether the controller travels as a controller FMU (``build-fmu --controller``)
+    exports_fmu: bool = True
+
     def __init__(
         self,
         ts: float = DEFAULT_TS,

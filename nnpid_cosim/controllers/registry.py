@@ -410,7 +410,7 @@ def _law_params(name: str, registered: bool, fixed: tuple) -> dict[str, tuple[fl
 def setting_units(name: str) -> dict[str, str]:
     """The unit of each numeric setting of the law of the registered ``name`` (with its
     stored settings): ``{setting: unit}``, e.g. ``{"kp": "V/rad", ...}``. Empty for a
-    controller without a law (``nmpc``)."""
+    controller without a law (a class of your own)."""
     from .base import JointController
 
     if not issubclass(controller_class(name), JointController):
@@ -421,7 +421,7 @@ def setting_units(name: str) -> dict[str, str]:
 def law_bounds(name: str, **settings: Any) -> dict[str, tuple[float, float]]:
     """The bounds the law of ``name`` (class defaults with ``settings``) declares for each
     of its numeric settings: ``{setting: (lower, upper)}`` (a per-joint gain once).
-    Empty for a controller without a law (``nmpc``)."""
+    Empty for a controller without a law (a class of your own)."""
     from .base import JointController
 
     if not issubclass(controller_class(name), JointController):

@@ -107,9 +107,7 @@ def controller_law(name: str, seed: int | None = None, **overrides) -> ControlLa
 
     if not has_control_law(name):
         raise ValueError(
-            f"controller {name!r} has no CasADi step: its command is an optimisation solved at "
-            "every decision, which a control law (and an FMU) cannot hold; it runs in the "
-            "Python master (mode='normal'). Controllers with a law: "
+            f"controller {name!r} has no CasADi step; controllers with a law: "
             + ", ".join(n for n in _registered() if has_control_law(n))
         )
     return law_of(make_controller(name, seed=seed, backend="casadi", **overrides), name)

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -62,6 +63,9 @@ class ArmLawSpec:
         ``step(state, r, y, p) -> (new_state, u, diag)`` on SX column vectors.
     cache_key : tuple
         The structure of the function (equal keys give equal functions).
+    symbols : {"SX", "MX"}
+        The symbols ``step`` receives: SX (the default, one expression graph) or MX, for a
+        step that calls functions SX cannot hold (the NMPC's QP solver).
     """
 
     name: str
@@ -71,32 +75,37 @@ class ArmLawSpec:
     step: Callable
     cache_key: tuple = field(default=())
     shared: set[str] = field(default_factory=set)
+    symbols: str = "SX"
 
 
 def build_arm_function(spec: ArmLawSpec) -> ca.Function:
-    """The SX function ``(x, r, y, p) -> (x_next, u, diag)`` of a MIMO spec."""
+    """The function ``(x, r, y, p) -> (x_next, u, diag)`` of a MIMO spec (SX, or MX when the
+    spec asks for it)."""
+    if spec.symbols not in ("SX", "MX"):
+        raise ValueError(f"{spec.name}: symbols must be 'SX' or 'MX', got {spec.symbols!r}")
+    sym: Any = ca.SX if spec.symbols == "SX" else ca.MX
     sizes = [int(np.prod(s)) for _, s in spec.layout]
-    x = ca.SX.sym("x", sum(sizes))
+    x = sym.sym("x", sum(sizes))
     state, i = {}, 0
     for (key, _), size in zip(spec.layout, sizes, strict=True):
         state[key] = x[i] if size == 1 else x[i : i + size]
         i += size
     n_p = sum(N_JOINTS if q.per_joint else 1 for q in spec.params)
-    p = ca.SX.sym("p", n_p)
+    p = sym.sym("p", n_p)
     params, i = {}, 0
     for q in spec.params:
         width = N_JOINTS if q.per_joint else 1
         params[q.name] = p[i : i + width] if q.per_joint else p[i]
         i += width
-    r, y = ca.SX.sym("r", N_JOINTS), ca.SX.sym("y", N_JOINTS)
+    r, y = sym.sym("r", N_JOINTS), sym.sym("y", N_JOINTS)
     new, u, diag = spec.step(state, r, y, params)
     if set(new) != set(state):
         raise RuntimeError(f"{spec.name}: the step returned keys {sorted(new)}")
-    x_next = ca.vertcat(*[ca.vec(ca.SX(new[key])) for key, _ in spec.layout])
-    d = ca.vertcat(*[ca.SX(diag[name]) for name in spec.diagnostics])
+    x_next = ca.vertcat(*[ca.vec(sym(new[key])) for key, _ in spec.layout])
+    d = ca.vertcat(*[sym(diag[name]) for name in spec.diagnostics])
     return ca.Function(
-        spec.name, [x, r, y, p], [x_next, ca.SX(u), d],
-        ["x", "r", "y", "p"], ["x_next", "u", "diag"], {"cse": True},
+        spec.name, [x, r, y, p], [x_next, sym(u), d],
+        ["x", "r", "y", "p"], ["x_next", "u", "diag"], {"cse": True} if sym is ca.SX else {},
     )  # fmt: skip
 
 
@@ -110,14 +119,15 @@ def velocity_params(ts: float, velocity_filter: float, u_max: float) -> list[_Pa
     ]  # fmt: skip
 
 
-def velocity_estimate(state: dict, y: ca.SX, p: dict) -> tuple[ca.SX, dict]:
+def velocity_estimate(state: dict, y, p: dict) -> tuple:
     """The filtered-difference velocity (rad/s) and the estimator's new memories.
 
     ``state`` holds ``y_prev`` (rad), ``qd_est`` (rad/s) and ``started`` (0 before the
-    first sample: the estimate starts at 0, no difference kick).
+    first sample: the estimate starts at 0, no difference kick). SX or MX, as ``y``.
     """
+    sym = type(y)
     tf, ts = p["velocity_filter"], p["ts"]
     raw = y - state["y_prev"]
     qd = (tf * state["qd_est"] + raw) / (tf + ts)
-    qd = ca.if_else(state["started"] > 0.0, qd, ca.SX.zeros(N_JOINTS))
-    return qd, {"y_prev": y, "qd_est": qd, "started": ca.SX(1.0)}
+    qd = ca.if_else(state["started"] > 0.0, qd, sym.zeros(N_JOINTS))
+    return qd, {"y_prev": y, "qd_est": qd, "started": sym(1.0)}

@@ -73,6 +73,13 @@ STATE_INFO: dict[str, tuple[str, str]] = {
     "td_error": ("1", "TD (or HDP) error delta_k of the critic per joint"),
     "qd_est": ("rad/s", "filtered-difference joint velocity estimate (MIMO baselines)"),
     "z_lqr": ("rad s", "integral of q - r of LQR-I (conditional integration)"),
+    "u_held": ("V", "NMPC command held since the last decision"),
+    "count": ("1", "NMPC sample counter (a decision when a multiple of the samples per decision)"),
+    "failures": ("1", "NMPC decisions with an iteration whose QP failed"),
+    "d_est": ("V", "NMPC input-disturbance estimate"),
+    "x_pred": ("rad, rad/s", "NMPC prediction of the next decision's state (q, qd)"),
+    "b_pred": ("rad/V, rad/(s V)", "NMPC dF/du at the last decision (8x4, column-major)"),
+    "plan": ("V", "NMPC warm start: the last plan's moves shifted by one decision period"),
 }
 
 
