@@ -15,7 +15,7 @@ OWNERS = {
     "STEP": "nnpid_cosim/constants.py",
     "WEIGHT_LIMIT": "nnpid_cosim/constants.py",
     "TUNING_JSON": "nnpid_cosim/constants.py",
-    "PLANTS": "nnpid_cosim/experiments/scenarios.py",
+    "PLANTS": "nnpid_cosim/experiments/scenario_records.py",
 }
 #: (module, name) still assigned outside the owner, with the reason; the list only shrinks.
 NOT_YET_IMPORTED: dict[tuple[str, str], str] = {}

@@ -180,7 +180,7 @@ KNOWN_CIRCLES: list[tuple[set[str], str]] = [
         "import Diagram (core <-> subsystem alone is allowed)",
     ),
     (
-        {"nnpid_cosim.experiments.scenarios", "nnpid_cosim.experiments.tasks"},
+        {"nnpid_cosim.experiments.scenario_records", "nnpid_cosim.experiments.tasks"},
         "get_scenario finds the tasks by name; the tasks are built from Scenario",
     ),
 ]

@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 
 from nnpid_cosim.blocks.references import QuinticMove, SineWave, StepSequence
-from nnpid_cosim.experiments.scenarios import (
+from nnpid_cosim.experiments.scenario_records import (
     PayloadChangeFault,
     Scenario,
     SensorSpikeFault,
