@@ -30,7 +30,6 @@ Examples
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import zlib
@@ -40,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .atomic import atomic_write_text
-from .registry import METRICS, METRICS_CSV_COLUMNS
+from .metrics_table import COLUMNS, METRIC_COLUMNS, load_metrics
 from .statistics import bootstrap_median_ci
 
 __all__ = [
@@ -55,16 +54,6 @@ __all__ = [
     "scenario_tables_markdown",
     "build_table1",
 ]
-
-#: The columns of ``metrics.csv`` (docs/architecture.md section 7), in order: the run's keys, the
-#: metrics of :data:`~nnpid_cosim.analysis.registry.METRICS_CSV_COLUMNS`, the divergence flag.
-COLUMNS: tuple[str, ...] = (
-    ("scenario", "controller", "plant", "joint", "seed") + METRICS_CSV_COLUMNS + ("diverged",)
-)
-
-#: The numeric metric columns, with a short heading and a number format each (from the
-#: metric registry, :data:`~nnpid_cosim.analysis.registry.METRICS`).
-METRIC_COLUMNS: dict[str, tuple[str, str]] = {m.name: (m.heading, m.fmt) for m in METRICS.values()}
 
 #: The paper's Table 1 (maximum load, joint 2) as printed: e_ss (deg), Tp (s), Ts (s), %OS.
 _PAPER_TABLE1_TEXT: dict[str, tuple[str, str, str, str]] = {
@@ -99,8 +88,6 @@ _T_MIN_NOTE = (
     "nnpid_cosim.analysis.physical_limit). Ts / T_min below 1 is possible: the 2 % band is "
     "entered before the exact arrival, and one joint alone can be faster than the slowest."
 )
-_INTS = ("joint", "seed")
-_STRINGS = ("scenario", "controller", "plant")
 
 
 @dataclass(frozen=True)
@@ -134,72 +121,6 @@ class Summary:
 # --------------------------------------------------------------------------------------------
 # input
 # --------------------------------------------------------------------------------------------
-
-
-def _parse_bool(value: object) -> bool:
-    if isinstance(value, bool | np.bool_):
-        return bool(value)
-    if isinstance(value, int | float):
-        return bool(value)
-    text = str(value).strip().lower()
-    if text in ("true", "1", "yes"):
-        return True
-    if text in ("false", "0", "no", ""):
-        return False
-    raise ValueError(f"diverged must be a boolean, got {value!r}")
-
-
-def _normalise_row(row: Mapping[str, object], index: int) -> dict[str, object]:
-    # the tracking columns came later: a table without them reads as NaN there
-    optional = {name for name, m in METRICS.items() if m.value is None}
-    missing = [c for c in COLUMNS if c not in row and c not in optional]
-    if missing:
-        raise ValueError(f"metrics row {index} lacks the column(s) {', '.join(missing)}")
-    out: dict[str, object] = {}
-    for name in _STRINGS:
-        out[name] = str(row[name])
-    for name in _INTS:
-        try:
-            out[name] = int(row[name])  # type: ignore[call-overload]
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"metrics row {index}: {name} must be an integer") from exc
-    for name in METRIC_COLUMNS:
-        raw = row.get(name)
-        try:
-            out[name] = float("nan") if raw in ("", None) else float(raw)  # type: ignore[arg-type]
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"metrics row {index}: {name} must be a number, got {raw!r}") from exc
-    out["diverged"] = _parse_bool(row["diverged"])
-    return out
-
-
-def load_metrics(
-    source: str | os.PathLike[str] | Iterable[Mapping[str, object]],
-) -> list[dict[str, object]]:
-    """Read a metrics table into a list of typed rows.
-
-    Parameters
-    ----------
-    source : path or iterable of mappings
-        A ``metrics.csv`` path or rows with (at least) the columns :data:`COLUMNS`.
-
-    Returns
-    -------
-    list of dict
-        ``scenario``, ``controller``, ``plant`` as str; ``joint``, ``seed`` as int; the
-        metrics as float (empty cells become NaN); ``diverged`` as bool.
-
-    Raises
-    ------
-    ValueError
-        A missing column or a value of the wrong type (the message names the row).
-    """
-    if isinstance(source, str | os.PathLike):
-        with open(source, newline="", encoding="utf-8") as fh:
-            rows: Iterable[Mapping[str, object]] = list(csv.DictReader(fh))
-    else:
-        rows = source
-    return [_normalise_row(row, i) for i, row in enumerate(rows)]
 
 
 # --------------------------------------------------------------------------------------------
