@@ -12,10 +12,10 @@ from nnpid_cosim.analysis.claims import (
     CLAIMS,
     PAPER_BASELINES,
     aggregate_verdict,
-    claims_markdown,
     evaluate_claims,
     stability_counts,
 )
+from nnpid_cosim.analysis.claims_report import claims_markdown
 from nnpid_cosim.analysis.statistics import comparison_rows
 from nnpid_cosim.analysis.tables import METRIC_COLUMNS
 from nnpid_cosim.constants import EVALUATION_SEEDS

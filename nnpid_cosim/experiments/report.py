@@ -30,7 +30,8 @@ from typing import Any
 import numpy as np
 
 from nnpid_cosim.analysis.atomic import atomic_path, atomic_write_text
-from nnpid_cosim.analysis.claims import evaluate_claims, write_claims
+from nnpid_cosim.analysis.claims import evaluate_claims
+from nnpid_cosim.analysis.claims_report import write_claims
 from nnpid_cosim.analysis.statistics import COMPARISON_COLUMNS, comparison_rows
 from nnpid_cosim.analysis.tables import (
     COLUMNS,
@@ -164,7 +165,7 @@ def _ablations_markdown(
     divergence: Mapping[tuple[str, str], Mapping[str, Any]],
     pool: Sequence[Mapping[str, Any]],
 ) -> str:
-    from nnpid_cosim.analysis.claims import _median_text  # the same cell format as claims.md
+    from nnpid_cosim.analysis.claims_report import _median_text  # the cell format of claims.md
     from nnpid_cosim.experiments.ablations import VARIANTS
 
     lines = [
