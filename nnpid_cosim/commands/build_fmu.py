@@ -73,7 +73,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="NAME",
         help="build the controller FMU of a registered controller (pid, pid-tuned, nnpid, "
-        "ckf-nnpid, nnpid-ac, nnpid-ac-stroud, pid-search, computed-torque, lqr-i; not nmpc) "
+        "ckf-nnpid, nnpid-ac, nnpid-ac-stroud, pid-search, computed-torque, lqr-i, but not nmpc) "
         "instead of RobotArm4",
     )
     parser.add_argument(
