@@ -31,6 +31,7 @@ Examples
 from __future__ import annotations
 
 import math
+import operator
 import os
 import zlib
 from collections.abc import Iterable, Mapping, Sequence
@@ -129,7 +130,14 @@ class Summary:
 
 
 def _select(rows: Sequence[Mapping[str, object]], **where: object) -> list[Mapping[str, object]]:
-    return [r for r in rows if all(r[k] == v for k, v in where.items() if v is not None)]
+    """The rows whose entries equal every ``where`` value that is not None (one itemgetter
+    per call: the tables and claims.md select 10,000 cells from 37,000 rows)."""
+    keys = [k for k, v in where.items() if v is not None]
+    if not keys:
+        return list(rows)
+    get = operator.itemgetter(*keys)
+    target = where[keys[0]] if len(keys) == 1 else tuple(where[k] for k in keys)
+    return [r for r in rows if get(r) == target]
 
 
 def summarize(
