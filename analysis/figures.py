@@ -154,7 +154,7 @@ def _zoom_inset(
     inset.set_xlim(t_zoom, t_end)
     inset.set_ylim(-limit, limit)
     inset.tick_params(labelsize=7)
-    inset.set_title(f"zoom: t >= {t_zoom:.3g} s (deg)", fontsize=7, pad=2)
+    inset.set_title(f"zoom: t >= {t_zoom:.3g} s (deg)", fontsize=7, pad=2, y=1.0)
     inset.grid(True, alpha=0.3)
 
 
@@ -192,7 +192,9 @@ def _figure(
                        label=f"disturbance (t = {disturbance_time:g} s)", zorder=2)  # fmt: skip
         if kind == "errors":
             _zoom_inset(ax, data, names, j, disturbance_time, max(1, int(0.52 * buckets) + 1))
-        ax.set_title(f"joint {j + 1}")
+        # a given y: matplotlib skips placing the title by the x axis's tight bbox at every
+        # draw (8 % of a figure's time; the same pixels: the axes have no top ticks)
+        ax.set_title(f"joint {j + 1}", y=1.0)
         quantity = "angle" if kind == "angles" else "error r - q"
         ax.set_ylabel(f"{quantity} (deg)")
         ax.grid(True, alpha=0.3)
@@ -371,7 +373,7 @@ def learning_curve_figure(
                     warnings.simplefilter("ignore", RuntimeWarning)
                     lo, hi = np.nanpercentile(values, [25, 75], axis=0)
                 ax.fill_between(moves, lo, hi, color=style["color"], alpha=0.15)
-        ax.set_title(f"joint {j + 1}")
+        ax.set_title(f"joint {j + 1}", y=1.0)
         ax.set_xticks(moves)
         ax.set_ylabel("IAE of the move (deg s)")
         ax.grid(True, alpha=0.3)
@@ -424,7 +426,7 @@ def _panel_figure(
                                linewidth=0.8)  # fmt: skip
             if disturbance_time is not None:
                 ax.axvline(disturbance_time, color="0.35", linestyle=":", linewidth=1.2)
-            ax.set_title(f"joint {j + 1}", fontsize=9)
+            ax.set_title(f"joint {j + 1}", fontsize=9, y=1.0)
             if j == 0 or not by_row:
                 ax.set_ylabel(ylabels[key])
             ax.grid(True, alpha=0.3)

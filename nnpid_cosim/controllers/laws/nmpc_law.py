@@ -116,7 +116,8 @@ def _iteration_functions(blocks: tuple[int, ...], step: ca.Function) -> tuple[ca
     n_u = N_JOINTS * n_moves
     owner = np.repeat(np.arange(n_moves), blocks)
     moves, x0 = ca.MX.sym("moves", n_u), ca.MX.sym("x0", _N_X)
-    r, u_hold, d = ca.MX.sym("r", N_JOINTS), ca.MX.sym("u_hold", N_JOINTS), ca.MX.sym("d", 4)
+    r, u_hold = ca.MX.sym("r", N_JOINTS), ca.MX.sym("u_hold", N_JOINTS)
+    d = ca.MX.sym("d", N_JOINTS)
     pm, prm = ca.MX.sym("pm", len(PARAMETER_NAMES)), ca.MX.sym("prm", 3)
     u_max, angle_tolerance, velocity_tolerance = ca.vertsplit(prm)
     scale = ca.vertcat(ca.repmat(1.0 / angle_tolerance, N_JOINTS, 1),
@@ -142,8 +143,9 @@ def _iteration_functions(blocks: tuple[int, ...], step: ca.Function) -> tuple[ca
     lower, upper = -u_max - moves, u_max - moves
     delta = qp(h=hessian, g=gradient, lbx=lower, ubx=upper, x0=ca.DM.zeros(n_u))["x"]
     kkt = delta - _clip(delta - (hessian @ delta + gradient), lower, upper)
+    # finite: a NaN or Inf anywhere in the step or its residual makes the sum not < inf
     size = ca.sum1(ca.fabs(delta)) + ca.sum1(ca.fabs(kkt))
-    ok = ca.logic_and(size - size == 0.0, ca.mmax(ca.fabs(kkt)) <= KKT_TOLERANCE)
+    ok = ca.logic_and(size < INF, ca.mmax(ca.fabs(kkt)) <= KKT_TOLERANCE)
     moved = _clip(moves + delta, -u_max, u_max)
     small = ca.mmax(ca.fabs(delta)) < STEP_TOLERANCE
     names = ["moves", "x0", "r", "u_hold", "d", "pm", "prm"]
